@@ -1,0 +1,68 @@
+"""Numeric CSV files in and out for the command line, with errors that name line and column."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+
+class CsvInputError(ValueError):
+    """A malformed input file; the message names the file, line and column."""
+
+
+def read_numeric_csv(path: str | Path, columns: Sequence[str]) -> np.ndarray:
+    """Read the named columns (others are ignored) as finite floats, shape (N, len(columns))."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise CsvInputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    reader = csv.reader(io.StringIO(text))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise CsvInputError(f"{path}: line 1: the file is empty; expected a header {','.join(columns)}") from None
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise CsvInputError(f"{path}: line 1: missing column(s) {', '.join(missing)}; expected {','.join(columns)}")
+    idx = [header.index(c) for c in columns]
+    rows = []
+    for line_no, row in enumerate(reader, start=2):
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        if len(row) != len(header):
+            raise CsvInputError(f"{path}: line {line_no}: expected {len(header)} fields, found {len(row)}")
+        values = []
+        for name, i in zip(columns, idx):
+            cell = row[i].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                raise CsvInputError(f"{path}: line {line_no}, column {name}: {cell!r} is not a number") from None
+            if not math.isfinite(v):
+                raise CsvInputError(f"{path}: line {line_no}, column {name}: {cell!r} is not a finite number")
+            values.append(v)
+        rows.append(values)
+    if not rows:
+        raise CsvInputError(f"{path}: no data rows after the header")
+    return np.array(rows, dtype=float)
+
+
+def write_csv(stream, header: Sequence[str], rows) -> None:
+    w = csv.writer(stream, lineterminator="\n")
+    w.writerow(header)
+    for row in rows:
+        w.writerow([_fmt(v) for v in row])
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (float, np.floating)):
+        return "" if math.isnan(v) else repr(float(v))
+    return str(v)

@@ -1,0 +1,22 @@
+import numpy as np
+import pytest
+
+from workers.model import NoLimitCycleError, apex_map, find_limit_cycle
+
+
+def test_theta_star_of_the_paper(paper_limit_cycles):
+    t = paper_limit_cycles
+    for xd, y, theta in zip(t["fixed_xdot"], t["fixed_y"], t["theta_star"]):
+        lc = find_limit_cycle(float(xd), float(y))
+        assert abs(lc.theta - theta) < 1e-8
+        assert lc.error < 1e-10
+        # and the fast path agrees that it is a fixed point
+        b = apex_map([xd, y], [lc.theta, 0.0, 0.0])
+        assert np.abs(b.next_states[0] - [xd, y]).max() < 1e-7
+
+
+def test_no_limit_cycle_is_a_clear_error():
+    with pytest.raises(NoLimitCycleError, match="xdot > 0"):
+        find_limit_cycle(-1.0, 1.3)
+    with pytest.raises(NoLimitCycleError, match="above the touchdown height"):
+        find_limit_cycle(2.0, 0.3)

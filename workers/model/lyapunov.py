@@ -1,0 +1,91 @@
+"""The orbital Lyapunov function V(x; x_i) = (x - x_i)^T S (x - x_i) and samplers of its region of attraction."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, slots=True)
+class OrbitalLyapunov:
+    """S = diag(1/s1^2, 1/s2^2); region of attraction {V <= c}; required decay V_{k+1} <= (1 - alpha) V_k."""
+
+    s1: float = 1.0
+    s2: float = 0.3
+    c: float = 1.0
+    alpha: float = 0.9
+
+    def __post_init__(self) -> None:
+        if not (self.s1 > 0 and self.s2 > 0 and self.c > 0):
+            raise ValueError("s1, s2 and c must be positive")
+        if not (0.0 <= self.alpha <= 1.0):
+            raise ValueError(f"alpha must lie in [0, 1], got {self.alpha}")
+
+    @property
+    def S(self) -> np.ndarray:
+        return np.diag([1.0 / self.s1**2, 1.0 / self.s2**2])
+
+    @property
+    def deltas(self) -> tuple[float, float]:
+        """(delta_xdot, delta_y) = (s1 sqrt(c), s2 sqrt(c)): the semi-axes of the ROA ellipse."""
+        return (self.s1 * np.sqrt(self.c), self.s2 * np.sqrt(self.c))
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    def value(self, x, x_i) -> np.ndarray:
+        """V(x; x_i), batched over rows of x (and of x_i)."""
+        return orbital_lyapunov(x, x_i, self.s1, self.s2)
+
+    def decay_bound(self, v_k) -> np.ndarray:
+        """(1 - alpha) V_k: the largest V_{k+1} the decay condition (paper Eq. 7) allows."""
+        return (1.0 - self.alpha) * np.asarray(v_k, dtype=float)
+
+    def grid(self, fixed_point, levels: int = 5, angles: int = 21) -> "InitialConditions":
+        return grid_initial_conditions(fixed_point, levels, angles, self.s1, self.s2, self.c)
+
+    def random(self, fixed_point, n: int, seed: int) -> "InitialConditions":
+        return random_initial_conditions(fixed_point, n, seed, self.s1, self.s2, self.c)
+
+
+def orbital_lyapunov(x, x_i, s1: float = 1.0, s2: float = 0.3) -> np.ndarray:
+    """V(x; x_i) = (x - x_i)^T diag(1/s1^2, 1/s2^2) (x - x_i)."""
+    d = np.asarray(x, dtype=float) - np.asarray(x_i, dtype=float)
+    return (d[..., 0] / s1) ** 2 + (d[..., 1] / s2) ** 2
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    states: np.ndarray  # (N, 2)
+    level: np.ndarray  # (N,) level c of the grid, NaN for random samples
+    angle_index: np.ndarray  # (N,) int, -1 for random samples
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+
+def grid_initial_conditions(fixed_point, levels: int = 5, angles: int = 21, s1: float = 1.0, s2: float = 0.3,
+                            c: float = 1.0) -> InitialConditions:
+    """The paper's grid: levels linspace(0, c, L) x angles linspace(0, 2 pi, A), endpoint included,
+    x = x_i + (s1 sqrt(level) cos(phi), s2 sqrt(level) sin(phi)); level-major order as in the table."""
+    if levels < 1 or angles < 1:
+        raise ValueError("the grid needs at least one level and one angle")
+    lv = np.repeat(np.linspace(0.0, c, levels), angles)
+    ai = np.tile(np.arange(angles), levels)
+    phi = np.linspace(0.0, 2.0 * np.pi, angles)[ai]
+    r = np.sqrt(lv)
+    xi = np.asarray(fixed_point, dtype=float)
+    states = np.c_[xi[0] + s1 * r * np.cos(phi), xi[1] + s2 * r * np.sin(phi)]
+    return InitialConditions(states, lv, ai)
+
+
+def random_initial_conditions(fixed_point, n: int, seed: int, s1: float = 1.0, s2: float = 0.3,
+                              c: float = 1.0) -> InitialConditions:
+    """n states uniform (by area) inside the ellipse V <= c, reproducible from the seed."""
+    rng = np.random.default_rng(seed)
+    r = np.sqrt(c * rng.uniform(0.0, 1.0, n))
+    phi = rng.uniform(0.0, 2.0 * np.pi, n)
+    xi = np.asarray(fixed_point, dtype=float)
+    states = np.c_[xi[0] + s1 * r * np.cos(phi), xi[1] + s2 * r * np.sin(phi)]
+    return InitialConditions(states, np.full(n, np.nan), np.full(n, -1))

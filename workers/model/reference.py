@@ -1,0 +1,94 @@
+"""Accurate path of the apex-to-apex map: scipy ``solve_ivp`` (DOP853, tight tolerances)
+with event location. It is the truth the fast path is tested against; it is slow (ms per step).
+
+The stance is integrated in segments, split at every event: mid-stance (vy = 0) switches the
+actuator from P_c to P_r, take-off (l = l0) ends it, and l' = 0 is a split only, so that the
+kink of the energy integrand never falls inside an integrator step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from workers.model.equations import (
+    fall_to_touchdown,
+    leg_velocity,
+    mechanical_cost_of_transport,
+    rise_to_apex,
+    stance_dynamics,
+)
+from workers.model.params import HopperParams
+from workers.model.status import StepStatus
+
+_stance = stance_dynamics.py_func
+_ldot = leg_velocity.py_func
+_fall = fall_to_touchdown.py_func
+_rise = rise_to_apex.py_func
+_mcot = mechanical_cost_of_transport.py_func
+
+RTOL = 1e-12
+ATOL = 1e-12
+
+
+def _event(fun, direction: float):
+    fun.terminal = True
+    fun.direction = direction
+    return fun
+
+
+def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
+                   params: HopperParams, rtol: float = RTOL, atol: float = ATOL) -> tuple[StepStatus, dict]:
+    """One step from the apex (xdot, y) with control (theta, p_c, p_r).
+
+    Returns (status, values) where values has next_xdot, next_y, e_spring, e_pc, e_pr,
+    distance, mcot, t_stance (NaN unless status is OK)."""
+    m, g, l0, k, eps, t_max = params.as_tuple()
+    nan = dict.fromkeys(("next_xdot", "next_y", "e_spring", "e_pc", "e_pr", "distance", "mcot", "t_stance"), math.nan)
+    if not (y > l0 * math.cos(theta)):
+        return StepStatus.APEX_BELOW_TOUCHDOWN, nan
+    t_fall, vy = _fall(y, theta, g, l0)
+    x_td = -l0 * math.sin(theta)
+    s = np.array([x_td, l0 * math.cos(theta), xdot, vy, 0.0, 0.0])
+    t = 0.0
+    phase = 0
+    e_pc = 0.0
+    ldot_direction = 1.0 if _ldot(*s[:4]) < 0.0 else -1.0  # the next sign change of l' to watch for
+    while True:
+        push = p_c if phase == 0 else p_r
+
+        def rhs(_t, z, push=push):
+            return _stance(z[0], z[1], z[2], z[3], push, m, g, l0, k, eps)
+
+        main = _event((lambda _t, z: z[3]) if phase == 0 else (lambda _t, z: math.hypot(z[0], z[1]) - l0), 1.0)
+        split = _event(lambda _t, z: _ldot(z[0], z[1], z[2], z[3]), ldot_direction)
+        ground = _event(lambda _t, z: z[1], -1.0)
+        sol = solve_ivp(rhs, (t, t_max), s, method="DOP853", rtol=rtol, atol=atol,
+                        events=(main, split, ground))
+        if sol.status == -1:  # integration failure: treat as no completion of the phase
+            return (StepStatus.NO_MIDSTANCE if phase == 0 else StepStatus.NO_TAKEOFF), nan
+        hits = [(ev[0], i) for i, ev in enumerate(sol.t_events) if len(ev)]
+        if not hits:
+            return (StepStatus.NO_MIDSTANCE if phase == 0 else StepStatus.NO_TAKEOFF), nan
+        t, which = min(hits)
+        s = sol.y_events[which][0]
+        if which == 2:
+            return StepStatus.HIT_GROUND, nan
+        if which == 1:
+            ldot_direction = -ldot_direction
+            continue
+        if phase == 0:
+            e_pc, s[5], phase = s[5], 0.0, 1
+            continue
+        break
+    x, yy, vx, vy, e_spring, e_pr = s
+    if not (vy > 0.0):
+        return StepStatus.NO_UPWARD_VELOCITY, nan
+    t_rise, y_apex = _rise(yy, vy, g)
+    distance = xdot * t_fall + (x - x_td) + vx * t_rise
+    return StepStatus.OK, {
+        "next_xdot": vx, "next_y": y_apex, "e_spring": e_spring, "e_pc": e_pc, "e_pr": e_pr,
+        "distance": distance, "mcot": _mcot(e_spring + e_pc + e_pr, m, g, distance), "t_stance": t,
+    }

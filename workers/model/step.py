@@ -1,0 +1,111 @@
+"""apex_map: the batched apex-to-apex Poincare map of the hopper, the one entry point.
+
+``apex_map(states (N,2), controls (N,3))`` returns a StepBatch. A step that cannot happen
+physically is a per-row status with a reason; malformed input raises ValueError naming
+the row.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from workers.model import fast
+from workers.model.params import DEFAULT_PARAMS, HopperParams
+from workers.model.status import StepStatus
+
+#: Batches at least this large use the multi-threaded kernel (when allowed).
+PARALLEL_THRESHOLD = 512
+
+
+@dataclass(frozen=True)
+class StepBatch:
+    """Result of N steps. Failed rows hold NaN in every numeric field and a non-zero status."""
+
+    next_states: np.ndarray  # (N, 2): next apex (xdot, y)
+    mcot: np.ndarray  # (N,)
+    e_spring: np.ndarray
+    e_pc: np.ndarray
+    e_pr: np.ndarray
+    distance: np.ndarray
+    t_stance: np.ndarray
+    status: np.ndarray  # (N,) int8 StepStatus codes
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == StepStatus.OK
+
+    def reasons(self) -> list[str]:
+        return [StepStatus(int(s)).reason for s in self.status]
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+
+def _as_batch(name: str, a, width: int) -> np.ndarray:
+    # Cheap checks first: this runs on every call, including the planner's single steps.
+    arr = a if (type(a) is np.ndarray and a.dtype == np.float64) else np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1 and arr.shape[0] == width:
+        arr = arr.reshape(1, width)
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise ValueError(f"{name} must have shape (N, {width}), got {np.shape(a)}")
+    if not math.isfinite(np.add.reduce(arr, axis=None)):  # NaN or inf somewhere (or an overflowing sum)
+        bad = np.argwhere(~np.isfinite(arr))
+        if len(bad):
+            row, col = map(int, bad[0])
+            raise ValueError(f"{name} row {row} column {col} is not a finite number ({arr[row, col]!r})")
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
+
+
+def validate_inputs(states, controls) -> tuple[np.ndarray, np.ndarray]:
+    """Shapes (N,2) and (N,3), finite numbers; a 1-D state/control is taken as one row."""
+    x = _as_batch("states", states, 2)
+    u = _as_batch("controls", controls, 3)
+    if x.shape[0] != u.shape[0]:
+        raise ValueError(f"states has {x.shape[0]} rows but controls has {u.shape[0]}")
+    return x, u
+
+
+@lru_cache(maxsize=64)
+def _params_array(params: HopperParams) -> np.ndarray:
+    a = np.array(params.as_tuple())
+    a.setflags(write=False)
+    return a
+
+
+def apex_map(states, controls, params: HopperParams = DEFAULT_PARAMS, *, method: str = "fast",
+             dt: float = fast.DEFAULT_DT, parallel: bool | None = None) -> StepBatch:
+    """Map N apex states x_k = (xdot, y) with controls u_k = (theta, P_c, P_r) to x_{k+1}.
+
+    method "fast" (numba RK4, the default) or "reference" (solve_ivp, slow and accurate).
+    ``parallel`` None: threads for large batches; False inside worker processes that
+    already use every core."""
+    x, u = validate_inputs(states, controls)
+    n = x.shape[0]
+    if method == "fast":
+        out = np.empty((n, fast.N_OUT))
+        status = np.empty(n, dtype=np.int8)
+        p = _params_array(params)
+        use_threads = (n >= PARALLEL_THRESHOLD) if parallel is None else parallel
+        kernel = fast.step_batch_parallel if use_threads else fast.step_batch
+        kernel(x, u, p, float(dt), out, status)
+    elif method == "reference":
+        from workers.model.reference import step_reference
+
+        out = np.full((n, fast.N_OUT), np.nan)
+        status = np.empty(n, dtype=np.int8)
+        for i in range(n):
+            st, v = step_reference(*x[i], *u[i], params)
+            status[i] = st
+            out[i] = (v["next_xdot"], v["next_y"], v["e_spring"], v["e_pc"], v["e_pr"], v["distance"], v["mcot"], v["t_stance"])
+    else:
+        raise ValueError(f"method must be 'fast' or 'reference', got {method!r}")
+    # Views into one buffer: no copies on the hot path.
+    return StepBatch(
+        next_states=out[:, :2], mcot=out[:, fast.OUT_MCOT], e_spring=out[:, fast.OUT_E_SPRING],
+        e_pc=out[:, fast.OUT_E_PC], e_pr=out[:, fast.OUT_E_PR], distance=out[:, fast.OUT_DISTANCE],
+        t_stance=out[:, fast.OUT_T_STANCE], status=status,
+    )

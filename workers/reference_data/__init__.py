@@ -1,0 +1,34 @@
+"""The paper authors' published tables (pab47/HopperRRT), copied verbatim from shared/reference,
+so that the demo and benchmarks can print the paper's figures beside ours on any machine.
+Tests check these copies byte for byte against shared/reference."""
+
+from __future__ import annotations
+
+import csv
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+DATA_DIR = Path(__file__).parent
+
+#: The paper's 7 training limit cycles (apex velocity m/s, apex height m).
+PAPER_FIXED_POINTS: tuple[tuple[float, float], ...] = (
+    (2.0, 1.3), (2.0, 1.6), (3.0, 1.5), (4.0, 1.4), (4.0, 1.6), (5.0, 1.4), (5.0, 1.6),
+)
+
+#: The paper's planning scenarios (Fig. 6 and 7): start, goal, steps the paper needed.
+PAPER_SCENARIOS: tuple[tuple[tuple[float, float], tuple[float, float], int], ...] = (
+    ((2.0, 1.3), (5.0, 1.3), 5),
+    ((5.0, 1.3), (2.0, 1.3), 5),
+    ((2.0, 1.3), (4.0, 1.6), 5),
+    ((5.0, 1.3), (2.0, 1.6), 6),
+)
+
+
+@lru_cache(maxsize=None)
+def load_table(name: str = "paper_table.csv") -> dict[str, np.ndarray]:
+    """A reference CSV as a dict of column arrays (floats)."""
+    with open(DATA_DIR / name, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}
