@@ -109,6 +109,304 @@ def _print_paper_limit_cycles(as_json: bool) -> None:
     Console().print(table)
 
 
+# --------------------------------------------------------------------------- the store
+def db_option(f):
+    return click.option("--db", "db_url", envvar="HOPPER_DATABASE_URL", default=None,
+                        help="database URL (default: $HOPPER_DATABASE_URL or sqlite:///hopper.db)")(f)
+
+
+def _open_store(db_url: str | None, migrate: bool | None = None):
+    from db.store import Store, StoreError
+
+    try:
+        return Store(db_url, migrate=migrate)
+    except StoreError as exc:
+        _fail(str(exc), code=1)
+
+
+def _console(stderr: bool = False):
+    from rich.console import Console
+
+    # A fixed width when not on a terminal, so that piped tables are not cut.
+    f = sys.stderr if stderr else sys.stdout
+    return Console(file=f, width=None if f.isatty() else 140)
+
+
+def _parse_pair(text: str, what: str) -> tuple[float, float]:
+    import math
+
+    parts = text.split(",")
+    try:
+        a, b = (float(p) for p in parts)
+    except ValueError:
+        raise click.BadParameter(f"{what} must be two numbers XDOT,Y, got {text!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise click.BadParameter(f"{what} must be finite, got {text!r}")
+    return (a, b)
+
+
+def _parse_grid(text: str) -> tuple[int, int]:
+    try:
+        a, b = (int(p) for p in text.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"--grid must look like 5x21 (levels x angles), got {text!r}") from None
+    if a < 1 or b < 1:
+        raise click.BadParameter("--grid needs at least 1 level and 1 angle")
+    return a, b
+
+
+def _parse_fixed_grid(text: str) -> list[tuple[float, float]]:
+    import numpy as np
+
+    try:
+        xs, ys = text.split(",")
+        x0, x1, nx = xs.split(":")
+        y0, y1, ny = ys.split(":")
+        return [(float(a), float(b)) for a in np.linspace(float(x0), float(x1), int(nx))
+                for b in np.linspace(float(y0), float(y1), int(ny))]
+    except ValueError:
+        raise click.BadParameter(f"--fixed-grid must look like 1:7:8,1.2:1.8:5, got {text!r}") from None
+
+
+@cli.group()
+def db() -> None:
+    """The result store: migrate, inspect, export."""
+
+
+@db.command("upgrade")
+@db_option
+def db_upgrade(db_url: str | None) -> None:
+    """Apply the Alembic migrations (the embedded SQLite database is migrated on first use)."""
+    store = _open_store(db_url, migrate=True)
+    click.echo(f"{store.safe_url}: at revision {store.stats()['revision']}")
+
+
+@db.command("stats")
+@db_option
+@click.option("--json", "as_json", is_flag=True)
+def db_stats(db_url: str | None, as_json: bool) -> None:
+    """Row counts of every table."""
+    st = _open_store(db_url).stats()
+    if as_json:
+        _echo_json(st)
+        return
+    for k, v in st.items():
+        click.echo(f"{k:>17}: {v}")
+
+
+@db.command("export")
+@db_option
+@click.option("--job", "job_id", type=int, help="only this job's rows")
+@click.option("--feasible-only", is_flag=True)
+@click.option("--format", "fmt", type=click.Choice(["csv"]), default="csv")
+@click.option("--output", "output_path", type=click.Path(dir_okay=False), help="file to write (default: stdout)")
+def db_export(db_url, job_id, feasible_only, fmt, output_path) -> None:
+    """The samples joined with their fixed points, as CSV."""
+    from db.store import EXPORT_COLUMNS
+
+    store = _open_store(db_url)
+    if job_id is not None and store.get_job(job_id) is None:
+        _fail(f"no job with id {job_id}", code=1)
+    rows = store.export_rows(job_id=job_id, feasible=True if feasible_only else None)
+    if output_path:
+        with open(output_path, "w", newline="") as f:
+            write_csv(f, EXPORT_COLUMNS, rows)
+        click.echo(f"wrote {output_path}", err=True)
+    else:
+        write_csv(sys.stdout, EXPORT_COLUMNS, rows)
+
+
+# --------------------------------------------------------------------------- jobs
+def _job_json(job: dict) -> dict:
+    from db.store import isoformat
+
+    return {k: isoformat(v) for k, v in job.items()}
+
+
+@cli.group()
+def jobs() -> None:
+    """Optimisation and training jobs."""
+
+
+@jobs.command("list")
+@db_option
+@click.option("--json", "as_json", is_flag=True)
+@click.option("--limit", type=int, default=50)
+def jobs_list(db_url, as_json, limit) -> None:
+    """The newest jobs first."""
+    rows = _open_store(db_url).list_jobs(limit=limit)
+    if as_json:
+        _echo_json([_job_json(j) for j in rows])
+        return
+    from rich.table import Table
+
+    t = Table(title=f"jobs ({len(rows)})")
+    for c in ("id", "kind", "status", "done / total", "infeasible", "created", "error"):
+        t.add_column(c)
+    for j in rows:
+        t.add_row(str(j["id"]), j["kind"], j["status"], f"{j['n_done']} / {j['n_total']}", str(j["n_failed"]),
+                  j["created_at"].strftime("%Y-%m-%d %H:%M:%S"), (j["error"] or "")[:60])
+    _console().print(t)
+
+
+@jobs.command("show")
+@click.argument("job_id", type=int)
+@db_option
+@click.option("--json", "as_json", is_flag=True)
+def jobs_show(job_id, db_url, as_json) -> None:
+    """One job: parameters, progress and, for an optimisation, the summary per fixed point."""
+    store = _open_store(db_url)
+    job = store.get_job(job_id)
+    if job is None:
+        _fail(f"no job with id {job_id}", code=1)
+    summary = store.job_summary(job_id=job_id) if job["kind"] == "optimise" else []
+    if as_json:
+        _echo_json({**_job_json(job), "fixed_points": summary})
+        return
+    for k in ("id", "kind", "status", "n_total", "n_done", "n_failed", "created_at", "started_at", "finished_at",
+              "error", "result"):
+        click.echo(f"{k:>12}: {job[k]}")
+    if summary:
+        _print_optimise_summary(summary, paper=None)
+
+
+# --------------------------------------------------------------------------- the main job
+@cli.command()
+@click.option("--paper", is_flag=True, help="the paper's 7 fixed points on the 5x21 grid")
+@click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y", help="a limit cycle's apex (repeatable)")
+@click.option("--fixed-grid", metavar="X0:X1:NX,Y0:Y1:NY", help="a grid of fixed points, e.g. 1:7:8,1.2:1.8:5")
+@click.option("--grid", "grid", metavar="LxA", help="levels x angles of the ROA grid (default 5x21)")
+@click.option("--random", "n_random", type=int, help="N random initial conditions per fixed point instead of the grid")
+@click.option("--seed", type=int, default=0, show_default=True, help="seed of --random")
+@click.option("--alpha", type=float, default=0.9, show_default=True, help="required decay V_k+1 <= (1-alpha) V_k")
+@click.option("--max-force", type=float, default=10000.0, show_default=True, help="upper bound on P_c and P_r (N)")
+@click.option("--chunk-size", type=int, default=35, show_default=True, help="initial conditions per Ray task")
+@db_option
+@click.option("--workers", type=int, help="CPUs of the local Ray cluster (default: all)")
+@click.option("--ray-address", envvar="RAY_ADDRESS", help="join this Ray cluster instead of starting one")
+@click.option("--resume", "resume_id", type=int, metavar="JOB_ID", help="finish this job without recomputing stored rows")
+@click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
+def optimise(paper, fixed_points, fixed_grid, grid, n_random, seed, alpha, max_force, chunk_size, db_url, workers,
+             ray_address, resume_id, as_json) -> None:
+    """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store."""
+    from workers.fanout import OptimiseJobSpec
+    from workers.reference_data import PAPER_FIXED_POINTS
+    from workers.trajopt import Bounds, OptimiseSettings
+    from workers.model import OrbitalLyapunov
+
+    store = _open_store(db_url)
+    if resume_id is not None:
+        job = store.get_job(resume_id)
+        if job is None:
+            _fail(f"no job with id {resume_id}", code=1)
+        if job["kind"] != "optimise":
+            _fail(f"job {resume_id} is a {job['kind']} job", code=1)
+        job_id = resume_id
+        spec = OptimiseJobSpec.from_dict(job["parameters"])
+    else:
+        fps = [_parse_pair(t, "--fixed-point") for t in fixed_points]
+        if fixed_grid:
+            fps += _parse_fixed_grid(fixed_grid)
+        if paper:
+            fps = list(PAPER_FIXED_POINTS) + fps
+        if not fps:
+            _fail("give --paper, --fixed-point XDOT,Y, --fixed-grid or --resume JOB_ID")
+        if n_random is not None:
+            if n_random < 1:
+                _fail("--random needs N >= 1")
+            sampler = {"kind": "random", "n": n_random, "seed": seed}
+        else:
+            levels, angles = _parse_grid(grid) if grid else (5, 21)
+            sampler = {"kind": "grid", "levels": levels, "angles": angles}
+        try:
+            settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha),
+                                        bounds=Bounds(p_c=(0.0, max_force), p_r=(0.0, max_force)))
+            spec = OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler,
+                                   settings=settings.as_dict(), chunk_size=chunk_size)
+        except ValueError as exc:
+            _fail(str(exc))
+        job_id = store.create_job(kind="optimise", parameters=spec.as_dict(), n_total=spec.n_total)["id"]
+    click.echo(f"job {job_id}: {len(spec.fixed_points)} fixed points x {spec.n_per_fixed_point()} initial conditions "
+               f"= {spec.n_total} optimisations -> {store.safe_url}", err=True)
+    summary = _run_with_progress(store, job_id, ray_address, workers)
+    if as_json:
+        _echo_json({**summary, "job": _job_json(store.get_job(job_id))})
+        return
+    is_paper_grid = spec.sampler == {"kind": "grid", "levels": 5, "angles": 21} and \
+        set(map(tuple, spec.fixed_points)) >= set(PAPER_FIXED_POINTS) and alpha_is_paper(spec)
+    comparison = None
+    if is_paper_grid:
+        from workers.compare import compare_with_paper
+
+        from db.store import EXPORT_COLUMNS
+
+        rows = [dict(zip(EXPORT_COLUMNS, r)) for r in store.export_rows(job_id=job_id)]
+        comparison = compare_with_paper(rows)
+    _print_optimise_summary(summary["fixed_points"], paper=comparison, elapsed=summary["elapsed"])
+
+
+def alpha_is_paper(spec) -> bool:
+    return abs(spec.settings["lyapunov"]["alpha"] - 0.9) < 1e-12
+
+
+def _run_with_progress(store, job_id: int, ray_address, workers) -> dict:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from workers.fanout import JobFailed, run_optimise_job
+
+    with Progress(TextColumn("[bold]job {task.fields[job]}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("infeasible {task.fields[failed]}"), TimeElapsedColumn(),
+                  console=_console(stderr=True), transient=False) as bar:
+        task = bar.add_task("optimise", total=None, job=job_id, failed=0)
+
+        def on_progress(p):
+            bar.update(task, total=p.n_total, completed=p.n_done, failed=p.n_failed)
+
+        try:
+            return run_optimise_job(store, job_id, ray_address=ray_address, num_cpus=workers, on_progress=on_progress)
+        except KeyboardInterrupt:
+            bar.stop()
+            click.echo(f"\ninterrupted: job {job_id} cancelled; its stored rows are kept. "
+                       f"Finish it with: hopper optimise --resume {job_id}", err=True)
+            sys.exit(130)
+        except JobFailed as exc:
+            bar.stop()
+            _fail(f"job {job_id} failed: {exc}", code=1)
+
+
+def _print_optimise_summary(fixed_points: list[dict], paper: dict | None, elapsed: float | None = None) -> None:
+    from rich.table import Table
+
+    t = Table(title="optimisation summary" + (" (paper's figures in brackets)" if paper else ""))
+    for c in ("fixed point", "θ*", "initial conditions", "feasible", "mean MCOT", "solver s"):
+        t.add_column(c, justify="right")
+    for r in fixed_points:
+        fp = (r["xdot"], r["y"])
+        feas = f"{100 * r['n_feasible'] / max(r['n'], 1):.1f} %"
+        mc = f"{r['mean_mcot']:.4f}" if r["mean_mcot"] is not None else "-"
+        if paper and fp in paper["per_fixed_point"]:
+            pp = paper["per_fixed_point"][fp]
+            feas += f" [{100 * pp['paper_feasible']:.1f} %]"
+            mc += f" [{pp['paper_mean_mcot']:.4f}]"
+        t.add_row(f"({r['xdot']:g}, {r['y']:g})", f"{r['theta_star']:.6f}", str(r["n"]), feas, mc,
+                  f"{r['solve_time']:.2f}")
+    con = _console()
+    con.print(t)
+    total_solve = sum(r["solve_time"] for r in fixed_points)
+    if paper:
+        from workers.compare import PAPER_SECONDS
+
+        con.print(f"feasible off the fixed point: {100 * paper['feasible_off_fixed_point']:.1f} % of "
+                  f"{paper['off_fixed_point']} (paper: {100 * paper['paper_feasible_off_fixed_point']:.1f} %)")
+        con.print(f"MCOT <= paper + 0.5 % on {100 * paper['mcot_within_0p5pct']:.1f} % of the {paper['both_solved']} "
+                  f"rows both solved; median ratio ours/paper {paper['mcot_ratio_median']:.3f}, "
+                  f"largest {paper['mcot_ratio_max']:.3f}")
+        con.print(f"solver time {total_solve:.1f} s (summed over workers; paper: {PAPER_SECONDS:,.0f} s)"
+                  + (f", job wall time {elapsed:.1f} s" if elapsed else ""))
+    elif elapsed:
+        con.print(f"solver time {total_solve:.1f} s summed over workers, job wall time {elapsed:.1f} s")
+
+
 def main() -> None:
     cli()
 

@@ -45,7 +45,7 @@ class OrbitalLyapunov:
     def grid(self, fixed_point, levels: int = 5, angles: int = 21) -> "InitialConditions":
         return grid_initial_conditions(fixed_point, levels, angles, self.s1, self.s2, self.c)
 
-    def random(self, fixed_point, n: int, seed: int) -> "InitialConditions":
+    def random(self, fixed_point, n: int, seed: int | list[int]) -> "InitialConditions":
         return random_initial_conditions(fixed_point, n, seed, self.s1, self.s2, self.c)
 
 
@@ -80,7 +80,7 @@ def grid_initial_conditions(fixed_point, levels: int = 5, angles: int = 21, s1: 
     return InitialConditions(states, lv, ai)
 
 
-def random_initial_conditions(fixed_point, n: int, seed: int, s1: float = 1.0, s2: float = 0.3,
+def random_initial_conditions(fixed_point, n: int, seed: int | list[int], s1: float = 1.0, s2: float = 0.3,
                               c: float = 1.0) -> InitialConditions:
     """n states uniform (by area) inside the ellipse V <= c, reproducible from the seed."""
     rng = np.random.default_rng(seed)

@@ -1,0 +1,126 @@
+"""Tables of the result store (SQLAlchemy 2 typed ORM). The schema itself is made by the
+Alembic migrations in db/migrations; tests check that the two agree."""
+
+from __future__ import annotations
+
+from datetime import datetime, timezone
+
+from sqlalchemy import (JSON, Boolean, DateTime, Float, ForeignKey, Integer, LargeBinary, String, Text,
+                        UniqueConstraint)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+
+def utcnow() -> datetime:
+    return datetime.now(timezone.utc)
+
+
+class Base(DeclarativeBase):
+    pass
+
+
+class Job(Base):
+    """An optimisation or training job: its parameters, progress counters and outcome."""
+
+    __tablename__ = "jobs"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    kind: Mapped[str] = mapped_column(String(16))  # optimise | train
+    status: Mapped[str] = mapped_column(String(16), default="queued")  # queued running completed failed cancelled
+    parameters: Mapped[dict] = mapped_column(JSON)
+    n_total: Mapped[int] = mapped_column(Integer, default=0)
+    n_done: Mapped[int] = mapped_column(Integer, default=0)
+    n_failed: Mapped[int] = mapped_column(Integer, default=0)  # done but not feasible
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, onupdate=utcnow)
+    error: Mapped[str | None] = mapped_column(Text)
+    result: Mapped[dict | None] = mapped_column(JSON)  # summary written at the end (e.g. policy id)
+
+
+class FixedPoint(Base):
+    """A limit cycle: apex fixed point, theta* and MCOT, for one set of model parameters."""
+
+    __tablename__ = "fixed_points"
+    __table_args__ = (UniqueConstraint("xdot", "y", "params_key", name="uq_fixed_points_state_params"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    xdot: Mapped[float] = mapped_column(Float)
+    y: Mapped[float] = mapped_column(Float)
+    theta_star: Mapped[float] = mapped_column(Float)
+    mcot: Mapped[float] = mapped_column(Float)
+    params_key: Mapped[str] = mapped_column(String(64))  # canonical JSON of the model parameters
+    params: Mapped[dict] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Sample(Base):
+    """One initial condition x_k of one fixed point in one job, and its solved control u_k."""
+
+    __tablename__ = "samples"
+    __table_args__ = (UniqueConstraint("job_id", "fixed_point_id", "ic_index", name="uq_samples_job_fp_ic"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"), index=True)
+    fixed_point_id: Mapped[int] = mapped_column(ForeignKey("fixed_points.id"), index=True)
+    ic_index: Mapped[int] = mapped_column(Integer)
+    level: Mapped[float | None] = mapped_column(Float)
+    angle_index: Mapped[int | None] = mapped_column(Integer)
+    xdot: Mapped[float] = mapped_column(Float)
+    y: Mapped[float] = mapped_column(Float)
+    theta: Mapped[float] = mapped_column(Float)
+    p_c: Mapped[float] = mapped_column(Float)
+    p_r: Mapped[float] = mapped_column(Float)
+    next_xdot: Mapped[float | None] = mapped_column(Float)
+    next_y: Mapped[float | None] = mapped_column(Float)
+    v_k: Mapped[float] = mapped_column(Float)
+    v_next: Mapped[float | None] = mapped_column(Float)
+    mcot: Mapped[float | None] = mapped_column(Float)
+    feasible: Mapped[bool] = mapped_column(Boolean)
+    status: Mapped[str] = mapped_column(String(32))
+    message: Mapped[str] = mapped_column(Text)
+    nit: Mapped[int] = mapped_column(Integer)
+    nfev: Mapped[int] = mapped_column(Integer)
+    solve_time: Mapped[float] = mapped_column(Float)
+    worker: Mapped[str | None] = mapped_column(String(128))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Policy(Base):
+    """A trained policy checkpoint, bytes included, so a service anywhere can load it from the database."""
+
+    __tablename__ = "policies"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"))
+    sha256: Mapped[str] = mapped_column(String(64))
+    path: Mapped[str | None] = mapped_column(Text)
+    n_rows: Mapped[int] = mapped_column(Integer)
+    meta: Mapped[dict] = mapped_column(JSON)  # architecture, normalisation, trained-on jobs, validation
+    checkpoint: Mapped[bytes] = mapped_column(LargeBinary)
+    valid: Mapped[bool] = mapped_column(Boolean, default=True)
+
+
+class Plan(Base):
+    """A plan request and its answer, as the service returned it."""
+
+    __tablename__ = "plans"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    policy_id: Mapped[int | None] = mapped_column(ForeignKey("policies.id", ondelete="SET NULL"))
+    found: Mapped[bool] = mapped_column(Boolean)
+    status: Mapped[str] = mapped_column(String(32))
+    n_steps: Mapped[int] = mapped_column(Integer)
+    request: Mapped[dict] = mapped_column(JSON)
+    result: Mapped[dict] = mapped_column(JSON)
+
+
+OPTIMISATION_TABLE_VIEW = """
+CREATE VIEW optimisation_table AS
+SELECT fp.xdot AS fixed_xdot, fp.y AS fixed_y, s.xdot AS xdot, s.y AS y,
+       s.theta AS theta, s.p_c AS p_c, s.p_r AS p_r, s.next_xdot AS next_xdot, s.next_y AS next_y,
+       s.mcot AS mcot, s.feasible AS feasible, s.job_id AS job_id
+FROM samples s JOIN fixed_points fp ON fp.id = s.fixed_point_id
+"""

@@ -1,0 +1,55 @@
+"""Our optimisation table beside the paper authors' (shared/reference/paper_table.csv), row by row."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workers.reference_data import PAPER_FIXED_POINTS, load_table
+
+
+def paper_rows_by_key() -> dict[tuple[float, float, int], dict]:
+    """(fixed_xdot, fixed_y, ic_index) -> the paper's row; ic_index is level-major as in our grid."""
+    t = load_table("paper_table.csv")
+    out = {}
+    for i in range(len(t["xdot"])):
+        fp = (float(t["fixed_xdot"][i]), float(t["fixed_y"][i]))
+        ic = int(round(t["level"][i] * 4)) * 21 + int(t["angle_index"][i])
+        out[(fp[0], fp[1], ic)] = {k: float(v[i]) for k, v in t.items()}
+    return out
+
+
+def compare_with_paper(rows: list[dict]) -> dict:
+    """rows: our samples on the paper grid (keys fixed_xdot, fixed_y, ic_index, feasible, mcot, level).
+
+    Returns the figures of issue 3: feasible share off the fixed point, ours and the paper's;
+    the share of rows both solved where our MCOT <= paper's * 1.005; the median ratio."""
+    paper = paper_rows_by_key()
+    matched = [(r, paper.get((float(r["fixed_xdot"]), float(r["fixed_y"]), int(r["ic_index"])))) for r in rows]
+    matched = [(r, p) for r, p in matched if p is not None]
+    off = [(r, p) for r, p in matched if p["level"] > 0]
+    both = [(r, p) for r, p in matched if r["feasible"] and p["snopt_exitflag"] == 1]
+    ratio = np.array([r["mcot"] / p["mcot"] for r, p in both]) if both else np.array([np.nan])
+    per_fp = {}
+    for fp in PAPER_FIXED_POINTS:
+        ours = [r for r, p in matched if (float(r["fixed_xdot"]), float(r["fixed_y"])) == fp]
+        theirs = [p for (xd, y, _), p in paper.items() if (xd, y) == fp]
+        per_fp[fp] = {
+            "paper_feasible": float(np.mean([p["snopt_exitflag"] == 1 for p in theirs])),
+            "paper_mean_mcot": float(np.mean([p["mcot"] for p in theirs if p["snopt_exitflag"] == 1])),
+            "ours_feasible": float(np.mean([r["feasible"] for r in ours])) if ours else float("nan"),
+        }
+    return {
+        "n_matched": len(matched),
+        "off_fixed_point": len(off),
+        "feasible_off_fixed_point": float(np.mean([r["feasible"] for r, _ in off])) if off else float("nan"),
+        "paper_feasible_off_fixed_point": float(np.mean([p["snopt_exitflag"] == 1 for _, p in off])) if off else float("nan"),
+        "both_solved": len(both),
+        "mcot_within_0p5pct": float(np.mean(ratio <= 1.005)) if both else float("nan"),
+        "mcot_ratio_median": float(np.median(ratio)),
+        "mcot_ratio_max": float(np.max(ratio)),
+        "per_fixed_point": per_fp,
+    }
+
+
+#: The paper's run: 735 optimisations with SNOPT took 7,304 s (shared/reference/README.md).
+PAPER_SECONDS = 7304.0
