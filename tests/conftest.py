@@ -41,3 +41,59 @@ def paper_limit_cycles() -> dict[str, np.ndarray]:
 @pytest.fixture(scope="session")
 def paper_policy_test() -> dict[str, np.ndarray]:
     return _load("paper_policy_test_7_1.3.csv")
+
+
+# --------------------------------------------------------------------------- stores
+PG_ADMIN_URL = os.environ.get("HOPPER_TEST_POSTGRES", "postgresql://postgres@127.0.0.1:5432/test")
+
+
+def _pg_admin():
+    import psycopg
+
+    try:
+        return psycopg.connect(PG_ADMIN_URL, autocommit=True, connect_timeout=5)
+    except psycopg.OperationalError as exc:  # CI must run these: a missing server is a failure, not a skip
+        pytest.fail(f"the Postgres server at {PG_ADMIN_URL} is not reachable ({exc}); .ci/run starts it")
+
+
+@pytest.fixture
+def pg_database():
+    """A fresh, empty Postgres database for one test (so runs and tests cannot collide)."""
+    import uuid
+
+    name = f"hopper_test_{os.getpid()}_{uuid.uuid4().hex[:10]}"
+    with _pg_admin() as conn:
+        conn.execute(f'CREATE DATABASE "{name}"')
+    base = PG_ADMIN_URL.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://", 1)
+    yield f"{base}/{name}"
+    with _pg_admin() as conn:
+        conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+@pytest.fixture(params=["sqlite", "postgres"])
+def db_url(request, tmp_path):
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'hopper.db'}"
+    return request.getfixturevalue("pg_database")
+
+
+@pytest.fixture
+def store(db_url):
+    from db.store import Store
+
+    s = Store(db_url, migrate=True)
+    yield s
+    s.close()
+
+
+# --------------------------------------------------------------------------- Ray
+@pytest.fixture(scope="session")
+def ray_cluster():
+    """One local Ray cluster for the whole session (starting one costs ~4 s); shut down at the end."""
+    import logging
+
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+    yield ray.get_runtime_context().gcs_address
+    ray.shutdown()

@@ -61,7 +61,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     starts = starting_points(theta_star)
     for n_start, z0 in enumerate(starts, start=1):
         r = _slsqp(problem, z0)
-        nit += int(r.nit)
+        nit += int(r.get("nit", 0))
         last = r
         f, _, c, _ = problem.evaluate(r.x)
         if c >= -tol and f < 0.5 * 10.0:  # feasible, and not a penalty value
@@ -75,9 +75,11 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                                    mcot=float(mcot[0]), feasible=True, status=st.value, message=msg, nit=nit,
                                    nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=n_start)
     # No start reached a feasible point: report the last one with the reason.
-    if last.status == 9:
+    # (with every bound pinned, scipy returns early without status or nit)
+    slsqp_status = last.get("status", 0)
+    if slsqp_status == 9:
         st = SolveStatus.ITERATION_LIMIT
-    elif last.status in (0, 4):
+    elif slsqp_status in (0, 4):
         st = SolveStatus.INFEASIBLE
     else:
         st = SolveStatus.FAILED
@@ -87,7 +89,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     return SolveResult(**base, theta=float(u[0]), p_c=float(u[1]), p_r=float(u[2]),
                        next_xdot=float(nxt[0, 0]) if good else None, next_y=float(nxt[0, 1]) if good else None,
                        v_next=float(v_next[0]) if good else None, mcot=float(mcot[0]) if good else None,
-                       feasible=False, status=st.value, message=f"{st.message}; SLSQP: {last.message}", nit=nit,
+                       feasible=False, status=st.value, message=f"{st.message}; SLSQP: {last.get('message', 'no message')}", nit=nit,
                        nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=len(starts))
 
 

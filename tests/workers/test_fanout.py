@@ -1,0 +1,139 @@
+"""The main job end to end through Ray into SQLite and Postgres: rows, counters, resume, kill, Ctrl-C."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from db.store import Store
+from workers.fanout import JobFailed, OptimiseJobSpec, run_optimise_job
+
+SMALL = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 2, "angles": 5}, chunk_size=3)
+
+
+def _job(store, **over):
+    spec = OptimiseJobSpec(**{**SMALL, **over})
+    return store.create_job(kind="optimise", parameters=spec.as_dict(), n_total=spec.n_total)["id"], spec
+
+
+def test_small_job_end_to_end(store, ray_cluster):
+    job_id, spec = _job(store)
+    seen = []
+    summary = run_optimise_job(store, job_id, on_progress=lambda p: seen.append(p.n_done))
+    job = store.get_job(job_id)
+    assert job["status"] == "completed" and job["n_total"] == job["n_done"] == 20 and job["n_failed"] == 0
+    assert seen[-1] == 20 and seen == sorted(seen)
+    rows = store.samples(job_id=job_id, limit=1000)
+    assert len(rows) == 20 and all(r["feasible"] for r in rows)
+    assert all(r["worker"] and r["worker"].count("/") == 2 for r in rows)  # host/node/pid of the Ray worker
+    assert {(r["fixed_point_id"], r["ic_index"]) for r in rows} == {(f, i) for f in {r["fixed_point_id"] for r in rows}
+                                                                   for i in range(10)}
+    assert [s["n"] for s in summary["fixed_points"]] == [10, 10]
+    # level-0 rows are the limit cycle's control
+    for r in rows:
+        if r["level"] == 0.0:
+            assert r["status"] == "fixed_point" and r["p_c"] == 0.0 and r["p_r"] == 0.0
+
+
+def test_resume_computes_only_missing_rows(store, ray_cluster):
+    job_id, _ = _job(store)
+    run_optimise_job(store, job_id)
+    before = {(r["fixed_point_id"], r["ic_index"]): (r["id"], r["created_at"]) for r in store.samples(job_id=job_id)}
+    # lose a few rows, as a killed driver would
+    from sqlalchemy import delete
+
+    from db.models import Sample
+
+    with store.session() as s:
+        s.execute(delete(Sample).where(Sample.job_id == job_id, Sample.ic_index >= 7))
+    store.update_job(job_id, status="cancelled")
+    run_optimise_job(store, job_id)
+    after = {(r["fixed_point_id"], r["ic_index"]): (r["id"], r["created_at"]) for r in store.samples(job_id=job_id)}
+    assert len(after) == 20 and store.get_job(job_id)["status"] == "completed"
+    kept = [k for k in before if k[1] < 7]
+    assert all(after[k] == before[k] for k in kept)  # untouched: not recomputed
+    assert all(after[k] != before[k] for k in before if k[1] >= 7)
+
+
+def test_a_fixed_point_without_limit_cycle_fails_the_job(store, ray_cluster):
+    job_id, _ = _job(store, fixed_points=[(3.0, 1.5), (-1.0, 1.5)])
+    with pytest.raises(JobFailed, match="no limit cycle"):
+        run_optimise_job(store, job_id)
+    job = store.get_job(job_id)
+    assert job["status"] == "failed" and "no limit cycle" in job["error"]
+
+
+def test_spec_validation():
+    with pytest.raises(ValueError, match="at least one fixed point"):
+        OptimiseJobSpec(fixed_points=[])
+    with pytest.raises(ValueError, match="unknown sampler"):
+        OptimiseJobSpec(fixed_points=[(2, 1.3)], sampler={"kind": "sobol"})
+    with pytest.raises(ValueError, match="alpha"):
+        OptimiseJobSpec(fixed_points=[(2, 1.3)], settings={"lyapunov": {"alpha": 2.0}})
+
+
+def test_random_sampler_is_reproducible_on_resume():
+    spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "random", "n": 7, "seed": 3})
+    again = OptimiseJobSpec.from_dict(spec.as_dict())
+    a, b = spec.initial_conditions((4.0, 1.4)), again.initial_conditions((4.0, 1.4))
+    assert (a.states == b.states).all() and len(a) == 7
+    assert not (spec.initial_conditions((3.0, 1.5)).states == a.states).all()
+
+
+def _hopper(*args):
+    exe = os.path.join(os.path.dirname(sys.executable), "hopper")
+    return subprocess.Popen([exe, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_rows(url, job_id, at_least, timeout=90.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            s = Store(url)
+            n = s.count_samples(job_id=job_id)
+            s.close()
+            if n >= at_least:
+                return n
+        except Exception:
+            pass
+        time.sleep(0.2)
+    raise AssertionError(f"no {at_least} rows for job {job_id} within {timeout} s")
+
+
+BIG = dict(fixed_points=[(2.0, 1.3), (3.0, 1.5), (4.0, 1.4), (5.0, 1.6)], sampler={"kind": "grid", "levels": 5, "angles": 21},
+           chunk_size=5)
+
+
+@pytest.mark.slow
+def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster):
+    job_id, spec = _job(store, **BIG)
+    proc = _hopper("optimise", "--resume", str(job_id), "--db", db_url, "--ray-address", ray_cluster)
+    _wait_for_rows(db_url, job_id, 20)
+    proc.kill()  # SIGKILL: no chance to clean up
+    proc.wait(timeout=30)
+    stored = {(r["fixed_point_id"], r["ic_index"]): r["id"] for r in store.samples(job_id=job_id, limit=1000)}
+    assert 20 <= len(stored) < spec.n_total
+    assert store.get_job(job_id)["status"] == "running"  # as it was when killed
+    run_optimise_job(store, job_id)
+    after = {(r["fixed_point_id"], r["ic_index"]): r["id"] for r in store.samples(job_id=job_id, limit=1000)}
+    assert len(after) == spec.n_total == store.count_samples(job_id=job_id)  # no duplicates, nothing missing
+    assert all(after[k] == v for k, v in stored.items())  # stored rows were not recomputed
+    assert store.get_job(job_id)["status"] == "completed"
+
+
+@pytest.mark.slow
+def test_ctrl_c_cancels_and_keeps_rows(store, db_url, ray_cluster):
+    job_id, spec = _job(store, **BIG)
+    proc = _hopper("optimise", "--resume", str(job_id), "--db", db_url, "--ray-address", ray_cluster)
+    _wait_for_rows(db_url, job_id, 10)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert f"hopper optimise --resume {job_id}" in err
+    job = store.get_job(job_id)
+    assert job["status"] == "cancelled" and "interrupted" in job["error"]
+    n = store.count_samples(job_id=job_id)
+    assert 10 <= n and job["n_done"] == n

@@ -1,0 +1,71 @@
+"""The trajectory optimisation (Eqs. 5-7) on initial conditions of the paper's grid."""
+
+import numpy as np
+import pytest
+
+from workers.model import OrbitalLyapunov, apex_map, find_limit_cycle
+from workers.trajopt import Bounds, OptimiseSettings, SolveStatus, solve_initial_condition, solve_initial_conditions
+
+SETTINGS = OptimiseSettings()
+
+
+@pytest.fixture(scope="module")
+def cycle_3_15():
+    return find_limit_cycle(3.0, 1.5)
+
+
+def _paper_rows(t, fp):
+    return np.where((t["fixed_xdot"] == fp[0]) & (t["fixed_y"] == fp[1]))[0]
+
+
+def test_feasible_rows_hold_with_the_reference_path_and_beat_the_paper(paper_table, cycle_3_15):
+    fp = (3.0, 1.5)
+    rows = _paper_rows(paper_table, fp)[21::4]  # levels > 0, a spread of angles
+    L = OrbitalLyapunov()
+    for i in rows:
+        xk = (paper_table["xdot"][i], paper_table["y"][i])
+        r = solve_initial_condition(fp, xk, cycle_3_15.theta, SETTINGS)
+        assert r.feasible and r.status == "solved", r.message
+        # re-simulate the stored control with the accurate path: the decay condition holds (0.1 % relative)
+        ref = apex_map(xk, (r.theta, r.p_c, r.p_r), method="reference")
+        v_next = L.value(ref.next_states[0], fp)
+        assert v_next <= (1 - 0.9) * r.v_k * (1 + 1e-3)
+        assert abs(ref.mcot[0] / r.mcot - 1) < 1e-5
+        # bounds respected
+        assert 0 <= r.theta <= 1 and 0 <= r.p_c <= 1e4 and 0 <= r.p_r <= 1e4
+        if paper_table["snopt_exitflag"][i] == 1:
+            assert r.mcot <= paper_table["mcot"][i] * 1.005
+
+
+def test_fixed_point_row_is_the_limit_cycle(cycle_3_15):
+    r = solve_initial_condition((3.0, 1.5), (3.0, 1.5), cycle_3_15.theta, SETTINGS)
+    assert r.status == SolveStatus.FIXED_POINT.value and r.feasible
+    assert (r.theta, r.p_c, r.p_r) == (cycle_3_15.theta, 0.0, 0.0)
+    assert abs(r.mcot - cycle_3_15.mcot) < 1e-6 and r.v_next < 1e-12
+
+
+def test_an_impossible_problem_is_a_result_not_an_exception(cycle_3_15):
+    # theta pinned and no actuation: x_k+1 is fixed, and far from the fixed point
+    tight = OptimiseSettings(bounds=Bounds(theta=(0.3, 0.3), p_c=(0.0, 0.0), p_r=(0.0, 0.0)))
+    r = solve_initial_condition((3.0, 1.5), (3.8, 1.5), cycle_3_15.theta, tight)
+    assert not r.feasible
+    assert r.status in {"infeasible", "iteration_limit", "failed"}
+    assert r.message and r.starts == 8
+
+
+def test_every_status_has_a_message():
+    assert all(s.message for s in SolveStatus)
+    assert {s for s in SolveStatus if s.success} == {SolveStatus.SOLVED, SolveStatus.FIXED_POINT}
+
+
+def test_chunk_keeps_indices_and_grid_labels(cycle_3_15):
+    ic = OrbitalLyapunov().grid((3.0, 1.5), 2, 3)
+    out = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states[3:], SETTINGS, [3, 4, 5], ic.level[3:],
+                                   ic.angle_index[3:])
+    assert [r.ic_index for r in out] == [3, 4, 5]
+    assert [r.level for r in out] == [1.0, 1.0, 1.0] and [r.angle_index for r in out] == [0, 1, 2]
+
+
+def test_settings_round_trip():
+    s = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=0.5), bounds=Bounds(p_c=(0.0, 500.0)))
+    assert OptimiseSettings.from_dict(s.as_dict()) == s
