@@ -20,3 +20,13 @@ def test_no_limit_cycle_is_a_clear_error():
         find_limit_cycle(-1.0, 1.3)
     with pytest.raises(NoLimitCycleError, match="above the touchdown height"):
         find_limit_cycle(2.0, 0.3)
+
+
+def test_symmetric_gait_where_mid_stance_and_max_compression_coincide():
+    # On a limit cycle vy = 0 and l' = 0 fall at the same instant; a solver that splits the
+    # stance at l' = 0 first must still see mid-stance (this point once reported HIT_GROUND).
+    lc = find_limit_cycle(4.428571428571429, 1.65)
+    for method in ("fast", "reference"):
+        b = apex_map([4.428571428571429, 1.65], [lc.theta, 0.0, 0.0], method=method)
+        assert b.ok[0]
+        assert np.abs(b.next_states[0] - [4.428571428571429, 1.65]).max() < 1e-7

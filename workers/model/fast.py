@@ -115,8 +115,10 @@ def step_one(xdot, yapex, theta, p_c, p_r, m, g, l0, k, eps, t_max, dt, out):
     push = p_c
     ldot_sign = 1.0 if leg_velocity(x, y, vx, vy) >= 0.0 else -1.0
     t = 0.0
+    budget = int(t_max / dt) + 1000  # full steps plus events: a hard stop, whatever the floats do
     while True:
-        if t >= t_max:
+        budget -= 1
+        if t >= t_max or budget < 0:
             return _NO_MIDSTANCE if phase == 0 else _NO_TAKEOFF
         h = dt
         s = _rk4(x, y, vx, vy, es, ep, h, push, m, g, l0, k, eps)
@@ -155,11 +157,20 @@ def step_one(xdot, yapex, theta, p_c, p_r, m, g, l0, k, eps, t_max, dt, out):
             return _HIT_GROUND
         if best == 1:
             ldot_sign = -ldot_sign
-        elif best == 0:
+            # On a symmetric gait l' = 0 and vy = 0 coincide: if the phase's own event has
+            # already happened at this point, take it now (its sign change would be missed).
+            if _event_value(main_kind, x, y, vx, vy, l0) >= 0.0:
+                best = main_kind
+        if best == 1:
+            continue
+        if best == 0:
             e_pc = ep
             ep = 0.0
             phase = 1
             push = p_r
+            # l' may have changed sign right at mid-stance: then the kink is here.
+            if _event_value(1, x, y, vx, vy, l0) * ldot_sign < 0.0:
+                ldot_sign = -ldot_sign
         else:  # take-off
             break
     if not (vy > 0.0):

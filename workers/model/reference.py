@@ -56,7 +56,7 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
     phase = 0
     e_pc = 0.0
     ldot_direction = 1.0 if _ldot(*s[:4]) < 0.0 else -1.0  # the next sign change of l' to watch for
-    while True:
+    for _segment in range(64):  # a few segments per stance; the cap only guards against a float loop
         push = p_c if phase == 0 else p_r
 
         def rhs(_t, z, push=push):
@@ -78,11 +78,20 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
             return StepStatus.HIT_GROUND, nan
         if which == 1:
             ldot_direction = -ldot_direction
-            continue
+            # On a symmetric gait l' = 0 and vy = 0 coincide: if the phase's own event has
+            # already happened at this point, take it now (its sign change would be missed).
+            main_value = s[3] if phase == 0 else math.hypot(s[0], s[1]) - l0
+            if main_value < 0.0:
+                continue
         if phase == 0:
             e_pc, s[5], phase = s[5], 0.0, 1
+            # l' may have changed sign right at mid-stance: then the kink is here.
+            if _ldot(*s[:4]) * -ldot_direction < 0.0:
+                ldot_direction = -ldot_direction
             continue
         break
+    else:
+        return (StepStatus.NO_MIDSTANCE if phase == 0 else StepStatus.NO_TAKEOFF), nan
     x, yy, vx, vy, e_spring, e_pr = s
     if not (vy > 0.0):
         return StepStatus.NO_UPWARD_VELOCITY, nan
