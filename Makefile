@@ -24,9 +24,11 @@ test-fast: venv
 
 demo: venv
 	$(HOPPER) limit-cycle --paper
+	$(HOPPER) optimise --paper
 
 bench: venv
 	$(PY) bench/model.py
+	$(PY) bench/optimise.py
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

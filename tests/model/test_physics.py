@@ -90,3 +90,10 @@ def test_malformed_input_is_rejected(states, controls, message):
 def test_bad_params_rejected():
     with pytest.raises(ValueError, match="HopperParams.m"):
         HopperParams(m=-1.0)
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_hop_in_place_has_infinite_cost_of_transport(method):
+    b = apex_map([0.0, 1.3], [0.0, 0.0, 0.0], method=method)
+    assert b.ok[0] and b.distance[0] == 0.0 and np.isinf(b.mcot[0])
+    assert abs(b.next_states[0, 1] - 1.3) < 1e-7  # passive: back to the same height

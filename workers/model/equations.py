@@ -11,7 +11,7 @@ import math
 from numba import njit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def stance_dynamics(x, y, vx, vy, push, m, g, l0, k, eps):
     """Stance relative to the foot, leg force F = push + k (l0 - l) along the leg, and the
     two integrands of the step energy (paper Eq. 8): sqrt((k (l0-l) l')^2 + eps^2) for the
@@ -28,13 +28,13 @@ def stance_dynamics(x, y, vx, vy, push, m, g, l0, k, eps):
     return vx, vy, f_over_ml * x, f_over_ml * y - g, de_spring, de_push
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def leg_velocity(x, y, vx, vy):
     """l', the rate of change of the leg length."""
     return (x * vx + y * vy) / math.sqrt(x * x + y * y)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def fall_to_touchdown(yapex, theta, g, l0):
     """Ballistic fall from the apex to touchdown at y = l0 cos(theta): (fall time, vy at touchdown).
     The caller checks yapex > l0 cos(theta) first."""
@@ -42,13 +42,15 @@ def fall_to_touchdown(yapex, theta, g, l0):
     return t_fall, -g * t_fall
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def rise_to_apex(y, vy, g):
     """Ballistic rise from take-off (vy > 0) to the next apex: (rise time, apex height)."""
     return vy / g, y + vy * vy / (2.0 * g)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def mechanical_cost_of_transport(energy, m, g, distance):
-    """MCOT = E / (m g D) (paper Eq. 8)."""
+    """MCOT = E / (m g D) (paper Eq. 8); infinite for a hop in place (D = 0)."""
+    if distance == 0.0:
+        return math.inf
     return energy / (m * g * distance)

@@ -37,7 +37,7 @@ DEFAULT_DT = 1.25e-3
 _OK, _APEX_BELOW_TD, _HIT_GROUND, _NO_MIDSTANCE, _NO_TAKEOFF, _NO_UPWARD = 0, 1, 2, 3, 4, 5
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _rk4(x, y, vx, vy, es, ep, h, push, m, g, l0, k, eps):
     k1 = stance_dynamics(x, y, vx, vy, push, m, g, l0, k, eps)
     h2 = 0.5 * h
@@ -55,7 +55,7 @@ def _rk4(x, y, vx, vy, es, ep, h, push, m, g, l0, k, eps):
     )
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _event_value(kind, x, y, vx, vy, l0):
     """0: vertical velocity (mid-stance), 1: leg velocity l', 2: l - l0 (take-off), 3: height."""
     if kind == 0:
@@ -67,13 +67,15 @@ def _event_value(kind, x, y, vx, vy, l0):
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _locate(kind, g0, g1, h, x, y, vx, vy, es, ep, push, m, g, l0, k, eps):
     """Time tau in (0, h] where the event function crosses zero: Illinois regula falsi."""
     a, fa, b, fb = 0.0, g0, h, g1
     side = 0
     tau = b
     for _ in range(60):
+        if fb == fa:
+            break
         tau = (a * fb - b * fa) / (fb - fa)
         s = _rk4(x, y, vx, vy, es, ep, tau, push, m, g, l0, k, eps)
         ft = _event_value(kind, s[0], s[1], s[2], s[3], l0)
@@ -94,7 +96,7 @@ def _locate(kind, g0, g1, h, x, y, vx, vy, es, ep, push, m, g, l0, k, eps):
     return tau
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_one(xdot, yapex, theta, p_c, p_r, m, g, l0, k, eps, t_max, dt, out):
     """One apex-to-apex step; fills ``out`` (N_OUT floats) and returns a status code."""
     for j in range(N_OUT):
@@ -189,7 +191,7 @@ def step_one(xdot, yapex, theta, p_c, p_r, m, g, l0, k, eps, t_max, dt, out):
     return _OK
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_batch(states, controls, params, dt, out, status):
     m, g, l0, k, eps, t_max = params[0], params[1], params[2], params[3], params[4], params[5]
     for i in range(states.shape[0]):
@@ -197,7 +199,7 @@ def step_batch(states, controls, params, dt, out, status):
                              m, g, l0, k, eps, t_max, dt, out[i])
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def step_batch_parallel(states, controls, params, dt, out, status):
     m, g, l0, k, eps, t_max = params[0], params[1], params[2], params[3], params[4], params[5]
     for i in prange(states.shape[0]):
