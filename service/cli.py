@@ -407,6 +407,167 @@ def _print_optimise_summary(fixed_points: list[dict], paper: dict | None, elapse
         con.print(f"solver time {total_solve:.1f} s summed over workers, job wall time {elapsed:.1f} s")
 
 
+# --------------------------------------------------------------------------- the policy
+PAPER_FIG5_7_13 = {"below_0_1": 0.676, "below_0_3": 0.980, "decreased": 0.998, "max_v_next": 0.349}
+
+
+def _checkpoint_dir(value: str | None) -> str:
+    import os
+
+    return value or os.environ.get("HOPPER_CHECKPOINT_DIR", "checkpoints")
+
+
+def _print_validation(results: list[dict], title: str) -> None:
+    from rich.table import Table
+
+    from workers.validate import BIN_LABELS
+
+    t = Table(title=title)
+    for c in ("fixed point", "n", *BIN_LABELS, "< 0.1", "< 0.3", "V decreased", "max V", "V rose in further steps"):
+        t.add_column(c, justify="right")
+    for r in results:
+        fp = tuple(r["fixed_point"])
+        t.add_row(f"({fp[0]:g}, {fp[1]:g})", str(r["n"]), *[f"{100 * b:.1f}" for b in r["bins"]],
+                  f"{100 * r['below_0_1']:.1f} %", f"{100 * r['below_0_3']:.1f} %", f"{100 * r['decreased']:.1f} %",
+                  f"{r['max_v_next']:.3f}", f"{r['n_increasing']} / {r['n']}")
+        if fp == (7.0, 1.3):
+            p = PAPER_FIG5_7_13
+            t.add_row("  paper's policy", "450", *[""] * len(BIN_LABELS), f"{100 * p['below_0_1']:.1f} %",
+                      f"{100 * p['below_0_3']:.1f} %", f"{100 * p['decreased']:.1f} %", f"{p['max_v_next']:.3f}", "")
+    _console().print(t)
+
+
+@cli.command()
+@click.option("--job", "job_ids", type=int, multiple=True, help="optimisation job(s) to train on (default: all with the current model)")
+@db_option
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--epochs", type=int, default=1500, show_default=True, help="Adam epochs (then L-BFGS)")
+@click.option("--checkpoint-dir", help="where checkpoint files go (default: $HOPPER_CHECKPOINT_DIR or ./checkpoints)")
+@click.option("--json", "as_json", is_flag=True)
+def train(job_ids, db_url, seed, epochs, checkpoint_dir, as_json) -> None:
+    """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it."""
+    from db.store import StoreError
+    from workers.train import TrainConfig, run_train_job
+
+    store = _open_store(db_url)
+    if epochs < 1:
+        _fail("--epochs must be >= 1")
+    for j in job_ids:
+        job = store.get_job(j)
+        if job is None or job["kind"] != "optimise":
+            _fail(f"no optimisation job with id {j}", code=1)
+    cfg = TrainConfig(seed=seed, epochs=epochs)
+    job = store.create_job(kind="train", n_total=1, parameters={
+        "job_ids": list(job_ids), "config": cfg.as_dict(), "checkpoint_dir": _checkpoint_dir(checkpoint_dir)})
+    try:
+        out = run_train_job(store, job["id"], log=lambda m: click.echo(m, err=True))
+    except StoreError as exc:
+        _fail(str(exc), code=1)
+    if as_json:
+        _echo_json({"job_id": job["id"], **out})
+        return
+    click.echo(f"policy {out['policy_id']} (sha256 {out['sha256'][:12]}...) trained on {out['n_rows']} rows of jobs "
+               f"{out['job_ids']} in {out['train_seconds']:.1f} s; loss {out['loss']['final']:.2e} "
+               f"(predicting the mean: {out['loss']['mse_of_mean']:.2e}); checkpoint {out['path']}")
+    _print_validation(out["validation"], f"policy {out['policy_id']}: V(x_k+1) after one step (Fig. 5), % per bin")
+
+
+def _load_policy_or_fail(store, policy: str):
+    from db.store import StoreError
+    from workers.policy import CheckpointError, load_policy
+
+    try:
+        return load_policy(store, policy)
+    except (StoreError, CheckpointError, ValueError) as exc:
+        _fail(str(exc), code=1)
+
+
+@cli.command()
+@click.option("--policy", default="latest", show_default=True, help="policy id or 'latest'")
+@db_option
+@click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y",
+              help="validation fixed point (repeatable; default (3.5,1.3) (2,1.7) (7,1.3))")
+@click.option("--grid", default="11x41", show_default=True, metavar="LxA")
+@click.option("--steps", type=int, default=10, show_default=True, help="further steps on the same fixed point")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="write the Fig. 5 histogram (PNG)")
+@click.option("--json", "as_json", is_flag=True)
+def validate(policy, db_url, fixed_points, grid, steps, plot_path, as_json) -> None:
+    """One step (and further steps) from the grid of initial conditions with the policy's controls."""
+    from workers.validate import DEFAULT_VALIDATION_POINTS, ValidationResult, plot_fig5, policy_controller, validate_controller
+
+    store = _open_store(db_url)
+    pol = _load_policy_or_fail(store, policy)
+    fps = [_parse_pair(t, "--fixed-point") for t in fixed_points] or list(DEFAULT_VALIDATION_POINTS)
+    g = _parse_grid(grid)
+    if steps < 0:
+        _fail("--steps must be >= 0")
+    results = [validate_controller(policy_controller(pol), fp, grid=g, steps=steps) for fp in fps]
+    if plot_path:
+        plot_fig5(results, plot_path, title=f"policy {pol.policy_id}: V(x_k+1) after one step")
+        click.echo(f"wrote {plot_path}", err=True)
+    if as_json:
+        _echo_json({"policy_id": pol.policy_id, "results": [r.as_dict() for r in results]})
+        return
+    _print_validation([r.as_dict() for r in results], f"policy {pol.policy_id}: V(x_k+1) after one step, % per bin")
+
+
+PREDICT_IN = ("fixed_xdot", "fixed_y", "xdot", "y")
+
+
+@cli.command()
+@click.option("--policy", default="latest", show_default=True)
+@db_option
+@click.option("--input", "input_path", required=True, type=click.Path(dir_okay=False), help="CSV: fixed_xdot,fixed_y,xdot,y")
+@click.option("--output", "output_path", type=click.Path(dir_okay=False), help="CSV to write (default: stdout)")
+def predict(policy, db_url, input_path, output_path) -> None:
+    """The policy's control (theta, p_c, p_r) for each row of a CSV file."""
+    try:
+        data = read_numeric_csv(input_path, PREDICT_IN)
+    except CsvInputError as exc:
+        _fail(str(exc))
+    store = _open_store(db_url)
+    pol = _load_policy_or_fail(store, policy)
+    u = pol(data[:, :2], data[:, 2:])
+    header = (*PREDICT_IN, "theta", "p_c", "p_r")
+    rows = ((*data[i], *u[i]) for i in range(len(data)))
+    if output_path:
+        with open(output_path, "w", newline="") as f:
+            write_csv(f, header, rows)
+        click.echo(f"wrote {len(data)} rows to {output_path}", err=True)
+    else:
+        write_csv(sys.stdout, header, rows)
+
+
+@cli.group()
+def policies() -> None:
+    """Trained policies in the store."""
+
+
+@policies.command("list")
+@db_option
+@click.option("--json", "as_json", is_flag=True)
+def policies_list(db_url, as_json) -> None:
+    from db.store import isoformat
+
+    rows = _open_store(db_url).list_policies()
+    if as_json:
+        _echo_json([{"id": r["id"], "created_at": isoformat(r["created_at"]), "sha256": r["sha256"],
+                     "n_rows": r["n_rows"], "job_id": r["job_id"], "path": r["path"], "valid": r["valid"],
+                     "trained_on": r["meta"].get("trained_on"), "validation": r["meta"].get("validation")}
+                    for r in rows])
+        return
+    from rich.table import Table
+
+    t = Table(title=f"policies ({len(rows)})")
+    for c in ("id", "created", "rows", "trained on jobs", "< 0.1 per validation point", "sha256", "valid"):
+        t.add_column(c)
+    for r in rows:
+        val = " ".join(f"{100 * v['below_0_1']:.0f}%" for v in r["meta"].get("validation", []))
+        t.add_row(str(r["id"]), r["created_at"].strftime("%Y-%m-%d %H:%M:%S"), str(r["n_rows"]),
+                  str(r["meta"].get("trained_on", {}).get("job_ids")), val, r["sha256"][:12], str(r["valid"]))
+    _console().print(t)
+
+
 def main() -> None:
     cli()
 

@@ -1,0 +1,260 @@
+"""The training job: the optimisation table -> a policy u = f(x_i, x_k) -> checkpoint + validation.
+
+The loss weights the control error by its effect on the next apex state: with J = dx_k+1/du
+at the optimal control (central differences of the fast model), x*_k+1 + J (u - u*) is the
+linearised next state, and its distance from the fixed point in the Lyapunov metric S is the
+V(x_k+1) the control would cause. theta errors matter ~10x more per unit than P errors, and
+this says by how much. A plain MSE term keeps the fit near u* (where the linearisation holds,
+and in the direction J cannot see).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from db.store import Store, StoreError, params_key
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
+from workers.policy import Policy, load_checkpoint, sha256_hex, to_checkpoint
+from workers.trajopt import Bounds, OptimiseSettings
+from workers.validate import DEFAULT_VALIDATION_POINTS, policy_controller, validate_controller
+
+
+@dataclass
+class TrainConfig:
+    seed: int = 0
+    epochs: int = 1500  # Adam, full batch
+    lbfgs_iterations: int = 1000  # then L-BFGS
+    hidden: tuple[int, ...] = (64, 64, 64)
+    activation: str = "silu"  # extrapolates linearly (tanh saturates: measured worse on (7, 1.3))
+    lr: float = 3e-3
+    # loss = |S^1/2 (J (u - u*) + pull (x*_k+1 - x_i))|^2 + mse_weight |u - u*|^2 (normalised u):
+    # the first term is the linearised V(x_k+1) the control causes; pull > 0 aims inside the
+    # decay bound rather than at its edge, where the optimal controls sit.
+    pull: float = 0.5
+    mse_weight: float = 0.03
+    include_fixed_points: bool = True
+    validation_points: tuple[tuple[float, float], ...] = DEFAULT_VALIDATION_POINTS
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class TrainingData:
+    x_i: np.ndarray  # (N, 2)
+    x_k: np.ndarray  # (N, 2)
+    u: np.ndarray  # (N, 3)
+    x_next: np.ndarray  # (N, 2): x_k+1 under u
+    job_ids: list[int]
+    bounds: Bounds
+    lyapunov: OrbitalLyapunov
+    params: HopperParams = field(default_factory=HopperParams)
+
+    def __len__(self) -> int:
+        return len(self.u)
+
+
+def load_training_rows(store: Store, job_ids: list[int] | None = None, params: HopperParams = DEFAULT_PARAMS,
+                       include_fixed_points: bool = True) -> TrainingData:
+    """The feasible rows of the given optimisation jobs (default: every job made with `params`)."""
+    from db.store import EXPORT_COLUMNS
+
+    if job_ids:
+        jobs = [store.require_job(j) for j in job_ids]
+    else:
+        key = params_key(params.as_dict())
+        jobs = [j for j in store.list_jobs(kind="optimise", limit=10_000)
+                if params_key(j["parameters"]["settings"]["params"]) == key]
+    jobs = [j for j in jobs if j["kind"] == "optimise"]
+    if not jobs:
+        raise StoreError("no optimisation job to train on: run `hopper optimise` first")
+    settings = [OptimiseSettings.from_dict(j["parameters"]["settings"]) for j in jobs]
+    if len({(s.lyapunov.s1, s.lyapunov.s2) for s in settings}) > 1:
+        raise StoreError("the jobs use different Lyapunov shapes S; train on one kind at a time (--job)")
+    b = settings[0].bounds
+    bounds = Bounds(theta=(min(s.bounds.theta[0] for s in settings), max(s.bounds.theta[1] for s in settings)),
+                    p_c=(min(s.bounds.p_c[0] for s in settings), max(s.bounds.p_c[1] for s in settings)),
+                    p_r=(min(s.bounds.p_r[0] for s in settings), max(s.bounds.p_r[1] for s in settings))) if b else b
+    rows = []
+    for j in jobs:
+        rows += [dict(zip(EXPORT_COLUMNS, r)) for r in store.export_rows(job_id=j["id"], feasible=True)
+                 if include_fixed_points or r[EXPORT_COLUMNS.index("status")] != "fixed_point"]
+    if not rows:
+        raise StoreError(f"jobs {[j['id'] for j in jobs]} have no feasible rows")
+    x_i = np.array([[r["fixed_xdot"], r["fixed_y"]] for r in rows])
+    x_k = np.array([[r["xdot"], r["y"]] for r in rows])
+    u = np.array([[r["theta"], r["p_c"], r["p_r"]] for r in rows])
+    x_next = np.array([[r["next_xdot"], r["next_y"]] for r in rows])
+    return TrainingData(x_i, x_k, u, x_next, sorted(j["id"] for j in jobs), bounds, settings[0].lyapunov, settings[0].params)
+
+
+def control_sensitivity(x_k: np.ndarray, u: np.ndarray, params: HopperParams, bounds: Bounds) -> np.ndarray:
+    """J = d x_k+1 / d u (N, 2, 3) by central differences of the fast model (one-sided at bounds)."""
+    n = len(u)
+    h = np.array([1e-5, 1e-2, 1e-2])  # rad, N, N
+    lo = np.array([bounds.theta[0], bounds.p_c[0], bounds.p_r[0]])
+    hi = np.array([bounds.theta[1], bounds.p_c[1], bounds.p_r[1]])
+    J = np.zeros((n, 2, 3))
+    for j in range(3):
+        up, dn = u.copy(), u.copy()
+        up[:, j] = np.minimum(u[:, j] + h[j], hi[j])
+        dn[:, j] = np.maximum(u[:, j] - h[j], lo[j])
+        bp, bm = apex_map(x_k, up, params), apex_map(x_k, dn, params)
+        d = (up[:, j] - dn[:, j])[:, None]
+        ok = (bp.ok & bm.ok)[:, None]
+        J[:, :, j] = np.where(ok, (bp.next_states - bm.next_states) / d, 0.0)
+    return J
+
+
+def fit_policy(data: TrainingData, config: TrainConfig) -> tuple[dict[str, np.ndarray], dict, list[float]]:
+    """Fit the network; returns (tensors, normalisation/architecture meta, loss history)."""
+    import torch
+
+    torch.manual_seed(config.seed)
+    torch.use_deterministic_algorithms(True)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # a small full-batch problem: one thread is fastest and reproducible
+    try:
+        mean, std = data.x_i.mean(0), data.x_i.std(0)
+        std = np.where(std > 1e-9, std, 1.0)
+        s = np.array([data.lyapunov.s1, data.lyapunov.s2])
+        lo = np.array([data.bounds.theta[0], data.bounds.p_c[0], data.bounds.p_r[0]])
+        hi = np.array([data.bounds.theta[1], data.bounds.p_c[1], data.bounds.p_r[1]])
+        feats = np.concatenate([(data.x_i - mean) / std, (data.x_k - data.x_i) / s], axis=1)
+        J = control_sensitivity(data.x_k, data.u, data.params, data.bounds)
+        S_half = np.diag(1.0 / s)
+        W = np.einsum("ab,nbc->nac", S_half, J) * (hi - lo)  # error per unit of normalised control
+        X = torch.tensor(feats, dtype=torch.float64)
+        T = torch.tensor((data.u - lo) / (hi - lo), dtype=torch.float64)
+        Wt = torch.tensor(W, dtype=torch.float64)
+        # Where the optimal control sends x_k, in the metric S, relative to the fixed point.
+        R = torch.tensor((data.x_next - data.x_i) / s, dtype=torch.float64)
+        pull = config.pull
+        sizes = [4, *config.hidden, 3]
+        layers = torch.nn.ModuleList(torch.nn.Linear(a, b, dtype=torch.float64) for a, b in zip(sizes, sizes[1:]))
+        act = torch.tanh if config.activation == "tanh" else torch.nn.functional.silu
+
+        def forward(x):
+            for j, layer in enumerate(layers):
+                x = layer(x)
+                if j < len(layers) - 1:
+                    x = act(x)
+            return torch.sigmoid(x)
+
+        opt = torch.optim.Adam(layers.parameters(), lr=config.lr)
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs, eta_min=config.lr * 1e-2)
+        def objective():
+            d = forward(X) - T
+            e = torch.einsum("nac,nc->na", Wt, d) + pull * R
+            return (e ** 2).sum(1).mean() + config.mse_weight * (d ** 2).sum(1).mean()
+
+        history = []
+        for _ in range(config.epochs):
+            opt.zero_grad()
+            loss = objective()
+            loss.backward()
+            opt.step()
+            sched.step()
+            history.append(float(loss.detach()))
+        if config.lbfgs_iterations:
+            # Full-batch quasi-Newton polish: Adam gets close, L-BFGS gets the last orders of magnitude.
+            lbfgs = torch.optim.LBFGS(layers.parameters(), lr=1.0, max_iter=config.lbfgs_iterations,
+                                      history_size=50, tolerance_grad=1e-12, tolerance_change=1e-15,
+                                      line_search_fn="strong_wolfe")
+
+            def closure():
+                lbfgs.zero_grad()
+                loss = objective()
+                loss.backward()
+                return loss
+
+            lbfgs.step(closure)
+            history.append(float(objective().detach()))
+        tensors = {f"layers.{j}.{k}": v.detach().numpy().copy() for j, layer in enumerate(layers)
+                   for k, v in layer.state_dict().items()}
+    finally:
+        torch.set_num_threads(threads)
+    meta = {
+        "architecture": {"kind": "mlp", "sizes": sizes, "activation": config.activation, "n_layers": len(sizes) - 1,
+                         "output": "sigmoid onto bounds"},
+        "normalisation": {"feature_mean": mean.tolist(), "feature_std": std.tolist(), "s": s.tolist()},
+        "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
+    }
+    return tensors, meta, history
+
+
+def baseline_loss(data: TrainingData) -> float:
+    """The loss of predicting the mean control everywhere: what a fit must beat."""
+    lo = np.array([data.bounds.theta[0], data.bounds.p_c[0], data.bounds.p_r[0]])
+    hi = np.array([data.bounds.theta[1], data.bounds.p_c[1], data.bounds.p_r[1]])
+    T = (data.u - lo) / (hi - lo)
+    d = T.mean(0) - T
+    return float((d ** 2).sum(1).mean())
+
+
+def train_policy(store: Store, *, job_ids: list[int] | None = None, config: TrainConfig = TrainConfig(),
+                 checkpoint_dir: str | Path = "checkpoints", train_job_id: int | None = None,
+                 log=lambda msg: None) -> dict:
+    """Train, validate, write the checkpoint file and the `policies` row; returns a summary."""
+    t0 = time.perf_counter()
+    data = load_training_rows(store, job_ids, include_fixed_points=config.include_fixed_points)
+    log(f"training on {len(data)} feasible rows of jobs {data.job_ids} ({config.epochs} epochs, seed {config.seed})")
+    tensors, meta, history = fit_policy(data, config)
+    train_seconds = time.perf_counter() - t0
+    meta.update({
+        "trained_on": {"job_ids": data.job_ids, "n_rows": len(data)},
+        "model_params": data.params.as_dict(),
+        "lyapunov": data.lyapunov.as_dict(),
+        "config": config.as_dict(),
+        "loss": {"final": history[-1], "first": history[0], "mse_of_mean": baseline_loss(data)},
+        "train_seconds": train_seconds,
+        "created_at": datetime.now(timezone.utc).isoformat(),
+    })
+    policy = load_checkpoint(to_checkpoint(tensors, meta))
+    validation = [validate_controller(policy_controller(policy), fp, lyapunov=data.lyapunov, params=data.params)
+                  .as_dict() for fp in config.validation_points]
+    meta["validation"] = validation
+    blob = to_checkpoint(tensors, meta)
+    digest = sha256_hex(blob)
+    pid = store.add_policy(checkpoint=blob, sha256=digest, meta=meta, n_rows=len(data), job_id=train_job_id)
+    folder = Path(checkpoint_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"policy-{pid:04d}.safetensors"
+    path.write_bytes(blob)
+    path.with_suffix(".sha256").write_text(f"{digest}  {path.name}\n")
+    with store.session() as s:
+        from db.models import Policy as PolicyRow
+
+        s.get(PolicyRow, pid).path = str(path)
+    return {"policy_id": pid, "sha256": digest, "path": str(path), "n_rows": len(data), "job_ids": data.job_ids,
+            "train_seconds": train_seconds, "loss": meta["loss"], "validation": validation}
+
+
+def run_train_job(store: Store, job_id: int, *, checkpoint_dir: str | Path = "checkpoints", log=lambda msg: None) -> dict:
+    """Run a `train` job recorded in the store (parameters: job_ids, config)."""
+    job = store.require_job(job_id)
+    if job["kind"] != "train":
+        raise StoreError(f"job {job_id} is a {job['kind']} job, not a training job")
+    p = job["parameters"]
+    cfg = dict(p.get("config", {}))
+    for key in ("hidden", "validation_points"):
+        if key in cfg:
+            cfg[key] = tuple(tuple(v) if isinstance(v, list) else v for v in cfg[key])
+    store.update_job(job_id, status="running", error=None)
+    try:
+        out = train_policy(store, job_ids=p.get("job_ids") or None, config=TrainConfig(**cfg),
+                           checkpoint_dir=p.get("checkpoint_dir", checkpoint_dir), train_job_id=job_id, log=log)
+    except KeyboardInterrupt:
+        store.update_job(job_id, status="cancelled", error="interrupted")
+        raise
+    except Exception as exc:
+        store.update_job(job_id, status="failed", error=f"{exc.__class__.__name__}: {exc}")
+        raise
+    store.update_job(job_id, status="completed", n_total=1, n_done=1,
+                     result={k: out[k] for k in ("policy_id", "sha256", "path", "n_rows", "job_ids", "train_seconds")})
+    return out
