@@ -27,6 +27,10 @@ from bench._common import machine, markdown_table  # noqa: E402
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 DENSE = "1:7:8,1.2:1.8:5"  # 8 velocities x 5 heights = 40 fixed points
+# 7 levels x 15 angles = 105 per fixed point, the levels evenly spaced in sqrt(V) (radius), so
+# that the table also covers the inside of the ROA where a policy's further steps go.
+DENSE_LEVELS = "0,0.01,0.04,0.16,0.36,0.64,1"
+DENSE_ARGS = ["--fixed-grid", DENSE, "--grid", "7x15", "--levels", DENSE_LEVELS]
 
 
 def run_job(args: list[str], db: Path) -> tuple[float, dict]:
@@ -51,7 +55,7 @@ def main() -> None:
     folder = args.keep or Path(tempfile.mkdtemp(prefix="hopper-bench-"))
     folder.mkdir(parents=True, exist_ok=True)
     results = {}
-    for name, job_args in (("paper", ["--paper"]), ("dense", ["--fixed-grid", DENSE])):
+    for name, job_args in (("paper", ["--paper"]), ("dense", DENSE_ARGS)):
         walls, solver, job_walls = [], [], []
         for k in range(args.repeat):
             db = folder / (f"{name}.db" if k == args.repeat - 1 else f"{name}-{k}.db")
@@ -87,7 +91,7 @@ def main() -> None:
         ("end-to-end seconds (process start to exit)", f"{paper['wall']:.2f}", "", "<= 30"),
     ]))
     dense = results["dense"]
-    print(f"\n## dense: `hopper optimise --fixed-grid {DENSE}` (median of {args.repeat})\n")
+    print(f"\n## dense: `hopper optimise {' '.join(DENSE_ARGS)}` (median of {args.repeat})\n")
     print(markdown_table(("figure", "ours", "target"), [
         ("fixed points x initial conditions", f"{dense['fixed_points']} x 105 = {dense['n']}", ">= 40 x 105"),
         ("feasible off the fixed point", f"{100 * dense['feasible_off']:.1f} %", ""),

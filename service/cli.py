@@ -276,6 +276,7 @@ def jobs_show(job_id, db_url, as_json) -> None:
 @click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y", help="a limit cycle's apex (repeatable)")
 @click.option("--fixed-grid", metavar="X0:X1:NX,Y0:Y1:NY", help="a grid of fixed points, e.g. 1:7:8,1.2:1.8:5")
 @click.option("--grid", "grid", metavar="LxA", help="levels x angles of the ROA grid (default 5x21)")
+@click.option("--levels", "levels_text", metavar="C1,C2,...", help="explicit grid levels in [0, c] (with --grid's angles)")
 @click.option("--random", "n_random", type=int, help="N random initial conditions per fixed point instead of the grid")
 @click.option("--seed", type=int, default=0, show_default=True, help="seed of --random")
 @click.option("--alpha", type=float, default=0.9, show_default=True, help="required decay V_k+1 <= (1-alpha) V_k")
@@ -286,7 +287,7 @@ def jobs_show(job_id, db_url, as_json) -> None:
 @click.option("--ray-address", envvar="RAY_ADDRESS", help="join this Ray cluster instead of starting one")
 @click.option("--resume", "resume_id", type=int, metavar="JOB_ID", help="finish this job without recomputing stored rows")
 @click.option("--json", "as_json", is_flag=True, help="print the summary as JSON")
-def optimise(paper, fixed_points, fixed_grid, grid, n_random, seed, alpha, max_force, chunk_size, db_url, workers,
+def optimise(paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, chunk_size, db_url, workers,
              ray_address, resume_id, as_json) -> None:
     """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store."""
     from workers.fanout import OptimiseJobSpec
@@ -317,6 +318,11 @@ def optimise(paper, fixed_points, fixed_grid, grid, n_random, seed, alpha, max_f
             sampler = {"kind": "random", "n": n_random, "seed": seed}
         else:
             levels, angles = _parse_grid(grid) if grid else (5, 21)
+            if levels_text:
+                try:
+                    levels = [float(v) for v in levels_text.split(",")]
+                except ValueError:
+                    _fail(f"--levels must be numbers separated by commas, got {levels_text!r}")
             sampler = {"kind": "grid", "levels": levels, "angles": angles}
         try:
             settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha),

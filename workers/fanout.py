@@ -41,7 +41,14 @@ class OptimiseJobSpec:
                 raise ValueError(f"fixed point ({xd}, {y}) is not finite")
         kind = self.sampler.get("kind")
         if kind == "grid":
-            if int(self.sampler.get("levels", 0)) < 1 or int(self.sampler.get("angles", 0)) < 1:
+            levels = self.sampler.get("levels", 0)
+            if isinstance(levels, (list, tuple)):
+                c = self.optimise_settings.lyapunov.c
+                if not levels or any(not (0.0 <= float(v) <= c) for v in levels):
+                    raise ValueError(f"grid levels must lie in [0, c = {c}], got {levels}")
+            elif int(levels) < 1:
+                raise ValueError("a grid needs levels >= 1 and angles >= 1")
+            if int(self.sampler.get("angles", 0)) < 1:
                 raise ValueError("a grid needs levels >= 1 and angles >= 1")
         elif kind == "random":
             if int(self.sampler.get("n", 0)) < 1:
@@ -65,7 +72,9 @@ class OptimiseJobSpec:
     def initial_conditions(self, fixed_point):
         lyap = self.optimise_settings.lyapunov
         if self.sampler["kind"] == "grid":
-            return lyap.grid(fixed_point, int(self.sampler["levels"]), int(self.sampler["angles"]))
+            levels = self.sampler["levels"]
+            return lyap.grid(fixed_point, list(levels) if isinstance(levels, (list, tuple)) else int(levels),
+                             int(self.sampler["angles"]))
         # One stream per fixed point, from the job's seed and the point's place in the job,
         # so that a resumed job draws the very same samples.
         index = self.fixed_points.index(tuple(fixed_point))
@@ -73,7 +82,10 @@ class OptimiseJobSpec:
 
     def n_per_fixed_point(self) -> int:
         s = self.sampler
-        return int(s["levels"]) * int(s["angles"]) if s["kind"] == "grid" else int(s["n"])
+        if s["kind"] == "grid":
+            n_levels = len(s["levels"]) if isinstance(s["levels"], (list, tuple)) else int(s["levels"])
+            return n_levels * int(s["angles"])
+        return int(s["n"])
 
     @property
     def n_total(self) -> int:

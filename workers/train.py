@@ -35,9 +35,12 @@ class TrainConfig:
     # loss = |S^1/2 (J (u - u*) + pull (x*_k+1 - x_i))|^2 + mse_weight |u - u*|^2 (normalised u):
     # the first term is the linearised V(x_k+1) the control causes; pull > 0 aims inside the
     # decay bound rather than at its edge, where the optimal controls sit.
-    pull: float = 0.5
+    pull: float = 0.3
     mse_weight: float = 0.03
-    include_fixed_points: bool = True
+    # The V = 0 rows hold the passive cycle's control (theta*, 0, 0); the optimal controls near
+    # the fixed point tend to a different, stiffer actuated cycle, so the rows are a jump the
+    # fit would smear over its neighbours (measured: V then rises over further steps).
+    include_fixed_points: bool = False
     validation_points: tuple[tuple[float, float], ...] = DEFAULT_VALIDATION_POINTS
 
     def as_dict(self) -> dict:
@@ -60,7 +63,7 @@ class TrainingData:
 
 
 def load_training_rows(store: Store, job_ids: list[int] | None = None, params: HopperParams = DEFAULT_PARAMS,
-                       include_fixed_points: bool = True) -> TrainingData:
+                       include_fixed_points: bool = False) -> TrainingData:
     """The feasible rows of the given optimisation jobs (default: every job made with `params`)."""
     from db.store import EXPORT_COLUMNS
 

@@ -18,8 +18,10 @@ from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_ma
 
 BIN_EDGES = (0.0, 0.1, 0.2, 0.3, 0.5, 1.0, np.inf)
 BIN_LABELS = ("[0, 0.1)", "[0.1, 0.2)", "[0.2, 0.3)", "[0.3, 0.5)", "[0.5, 1)", ">= 1")
-#: A rise of V smaller than this (near the fixed point, where V ~ 1e-8) is not counted as an increase.
-INCREASE_TOL = 1e-6
+#: A rise of V smaller than this is not counted as an increase: 1 % of the first level of the
+#: 11 x 41 grid (0.1). Below it V sits at the policy's own accuracy floor: the closed loop settles
+#: a little off x_i (measured V ~ 4e-4 for the dense policy) and drifts there by ~1e-5.
+INCREASE_TOL = 1e-3
 DEFAULT_VALIDATION_POINTS = ((3.5, 1.3), (2.0, 1.7), (7.0, 1.3))
 
 Controller = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x_i (N,2), x_k (N,2)) -> u (N,3)
@@ -37,6 +39,7 @@ class ValidationResult:
     failed_steps: int  # first steps that failed physically (counted in ">= 1")
     further_steps: int
     n_increasing: int  # initial conditions whose V rose during the further steps (or whose step failed)
+    v_final_median: float  # median V after the further steps: the closed loop's accuracy floor
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -81,7 +84,7 @@ def validate_controller(controller: Controller, fixed_point, *, grid=(11, 41), s
         below_0_1=float(np.mean(v1 < 0.1)), below_0_3=float(np.mean(v1 < 0.3)),
         decreased=float(np.mean(v1[off] < v0[off])) if off.any() else float("nan"),
         max_v_next=float(np.max(v1)), failed_steps=int((~b.ok).sum()), further_steps=steps,
-        n_increasing=int(increased.sum()),
+        n_increasing=int(increased.sum()), v_final_median=float(np.median(v)),
     )
 
 

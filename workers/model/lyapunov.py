@@ -42,7 +42,7 @@ class OrbitalLyapunov:
         """(1 - alpha) V_k: the largest V_{k+1} the decay condition (paper Eq. 7) allows."""
         return (1.0 - self.alpha) * np.asarray(v_k, dtype=float)
 
-    def grid(self, fixed_point, levels: int = 5, angles: int = 21) -> "InitialConditions":
+    def grid(self, fixed_point, levels: int | list[float] = 5, angles: int = 21) -> "InitialConditions":
         return grid_initial_conditions(fixed_point, levels, angles, self.s1, self.s2, self.c)
 
     def random(self, fixed_point, n: int, seed: int | list[int]) -> "InitialConditions":
@@ -65,14 +65,16 @@ class InitialConditions:
         return len(self.states)
 
 
-def grid_initial_conditions(fixed_point, levels: int = 5, angles: int = 21, s1: float = 1.0, s2: float = 0.3,
-                            c: float = 1.0) -> InitialConditions:
+def grid_initial_conditions(fixed_point, levels: int | list[float] = 5, angles: int = 21, s1: float = 1.0,
+                            s2: float = 0.3, c: float = 1.0) -> InitialConditions:
     """The paper's grid: levels linspace(0, c, L) x angles linspace(0, 2 pi, A), endpoint included,
-    x = x_i + (s1 sqrt(level) cos(phi), s2 sqrt(level) sin(phi)); level-major order as in the table."""
-    if levels < 1 or angles < 1:
+    x = x_i + (s1 sqrt(level) cos(phi), s2 sqrt(level) sin(phi)); level-major order as in the table.
+    ``levels`` may also be an explicit list of level values in [0, c]."""
+    level_values = np.linspace(0.0, c, levels) if np.isscalar(levels) else np.asarray(levels, dtype=float)
+    if len(level_values) < 1 or angles < 1:
         raise ValueError("the grid needs at least one level and one angle")
-    lv = np.repeat(np.linspace(0.0, c, levels), angles)
-    ai = np.tile(np.arange(angles), levels)
+    lv = np.repeat(level_values, angles)
+    ai = np.tile(np.arange(angles), len(level_values))
     phi = np.linspace(0.0, 2.0 * np.pi, angles)[ai]
     r = np.sqrt(lv)
     xi = np.asarray(fixed_point, dtype=float)

@@ -32,3 +32,9 @@ def load_table(name: str = "paper_table.csv") -> dict[str, np.ndarray]:
     with open(DATA_DIR / name, newline="") as f:
         rows = list(csv.DictReader(f))
     return {key: np.array([float(r[key]) for r in rows]) for key in rows[0]}
+
+
+def paper_theta_star() -> dict[tuple[float, float], float]:
+    """The paper's theta* per fixed point."""
+    t = load_table("paper_limit_cycles.csv")
+    return {(float(a), float(b)): float(c) for a, b, c in zip(t["fixed_xdot"], t["fixed_y"], t["theta_star"])}

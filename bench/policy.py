@@ -1,0 +1,97 @@
+"""Benchmark of the training job: both training setups, validation tables, training and inference times.
+
+    .venv/bin/python bench/policy.py [--paper-db URL] [--dense-db URL]
+
+Without the --*-db options it first builds the tables with `hopper optimise` (as in
+bench/optimise.py) into a temporary folder. Targets (issue 4): paper table -> (3.5, 1.3) and
+(2, 1.7) 100 % < 0.3 and >= 90 % < 0.1, (7, 1.3) at least the paper's 98.0 % / 67.6 %;
+dense table -> >= 99.5 % < 0.3 and >= 95 % < 0.1 on the three cycles and on 20 seeded random
+cycles, no V increasing over 10 further steps; training <= 60 s / <= 5 min; inference
+<= 5 ms for 451 rows and <= 100 us for one row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bench._common import machine, markdown_table, median_time  # noqa: E402
+from bench.optimise import DENSE_ARGS  # noqa: E402
+
+HOPPER = str(Path(sys.executable).parent / "hopper")
+PAPER_7_13 = {"below_0_1": 0.676, "below_0_3": 0.980}
+
+
+def build(db: Path, args: list[str]) -> str:
+    url = f"sqlite:///{db}"
+    subprocess.run([HOPPER, "optimise", *args, "--db", url, "--json"], check=True, capture_output=True)
+    return url
+
+
+def random_cycles(n: int = 20, seed: int = 0) -> list[tuple[float, float]]:
+    rng = np.random.default_rng(seed)
+    return [(float(a), float(b)) for a, b in zip(rng.uniform(1.5, 6.5, n), rng.uniform(1.25, 1.75, n))]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--paper-db")
+    ap.add_argument("--dense-db")
+    args = ap.parse_args()
+
+    from db.store import Store
+    from workers.policy import load_policy
+    from workers.train import TrainConfig, train_policy
+    from workers.validate import policy_controller, validate_controller
+
+    tmp = Path(tempfile.mkdtemp(prefix="hopper-bench-policy-"))
+    urls = {"paper": args.paper_db or build(tmp / "paper.db", ["--paper"]),
+            "dense": args.dense_db or build(tmp / "dense.db", DENSE_ARGS)}
+    print(f"machine: {machine()}\n")
+    for name, url in urls.items():
+        store = Store(url)
+        t0 = time.perf_counter()
+        out = train_policy(store, config=TrainConfig(), checkpoint_dir=tmp / "checkpoints")
+        wall = time.perf_counter() - t0
+        pol = load_policy(store, out["policy_id"])
+        cycles = list(TrainConfig().validation_points) + (random_cycles() if name == "dense" else [])
+        results = [validate_controller(policy_controller(pol), fp) for fp in cycles]
+        print(f"## trained on the {name} table: {out['n_rows']} rows, training {out['train_seconds']:.1f} s "
+              f"(with validation and storing {wall:.1f} s), target <= {'60 s' if name == 'paper' else '5 min'}\n")
+        rows = []
+        for r in results[:3]:
+            extra = ""
+            if r.fixed_point == (7.0, 1.3):
+                extra = f" (paper's policy {100 * PAPER_7_13['below_0_1']:.1f} % / {100 * PAPER_7_13['below_0_3']:.1f} %)"
+            rows.append((f"({r.fixed_point[0]:g}, {r.fixed_point[1]:g})", r.n, f"{100 * r.below_0_1:.1f} %",
+                         f"{100 * r.below_0_3:.1f} %" + extra, f"{100 * r.decreased:.1f} %", f"{r.max_v_next:.3f}",
+                         r.n_increasing, f"{r.v_final_median:.1e}"))
+        if name == "dense":
+            rest = results[3:]
+            rows.append(("20 random cycles (worst)", sum(r.n for r in rest), f"{100 * min(r.below_0_1 for r in rest):.1f} %",
+                         f"{100 * min(r.below_0_3 for r in rest):.1f} %", f"{100 * min(r.decreased for r in rest):.1f} %",
+                         f"{max(r.max_v_next for r in rest):.3f}", sum(r.n_increasing for r in rest),
+                         f"{max(r.v_final_median for r in rest):.1e}"))
+        print(markdown_table(("validation cycle", "n", "V_k+1 < 0.1", "V_k+1 < 0.3", "V decreased", "max V_k+1",
+                              "V rose in 10 further steps", "median V after them"), rows))
+        print()
+    # inference: the numpy forward pass of the last policy
+    xi = np.tile([3.5, 1.3], (451, 1))
+    xk = xi + np.random.default_rng(1).normal(0, 0.2, (451, 2))
+    t451 = median_time(lambda: pol(xi, xk), repeat=9, number=50)
+    t1 = median_time(lambda: pol(xi[0], xk[0]), repeat=9, number=2000)
+    print(markdown_table(("inference", "median", "target"), [
+        ("451 rows", f"{t451 * 1e3:.3f} ms", "<= 5 ms"), ("1 row", f"{t1 * 1e6:.1f} µs", "<= 100 µs")]))
+
+
+if __name__ == "__main__":
+    main()

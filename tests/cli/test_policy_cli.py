@@ -1,0 +1,70 @@
+"""`hopper train`, `validate`, `predict`, `policies list` as a user runs them."""
+
+import csv
+import io
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from db.store import Store
+from service.cli import cli
+from tests.helpers import store_paper_table
+
+
+@pytest.fixture
+def db(tmp_path):
+    url = f"sqlite:///{tmp_path / 'h.db'}"
+    store_paper_table(Store(url))
+    return url
+
+
+@pytest.fixture
+def run():
+    runner = CliRunner()
+    return lambda *args: runner.invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+def test_train_validate_predict(db, run, tmp_path):
+    res = run("train", "--db", db, "--epochs", "100", "--checkpoint-dir", tmp_path / "ck", "--json")
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["policy_id"] == 1 and out["n_rows"] == 521 and len(out["validation"]) == 3
+    assert (tmp_path / "ck" / "policy-0001.safetensors").exists()
+    lst = json.loads(run("policies", "list", "--db", db, "--json").stdout)
+    assert lst[0]["id"] == 1 and lst[0]["sha256"] == out["sha256"]
+    jobs = json.loads(run("jobs", "list", "--db", db, "--json").stdout)
+    assert jobs[0]["kind"] == "train" and jobs[0]["status"] == "completed"
+
+    png = tmp_path / "fig5.png"
+    val = json.loads(run("validate", "--db", db, "--fixed-point", "3,1.5", "--grid", "3x8", "--steps", "2",
+                         "--plot", png, "--json").stdout)
+    assert val["results"][0]["n"] == 24 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    src = tmp_path / "in.csv"
+    src.write_text("fixed_xdot,fixed_y,xdot,y\n3,1.5,3.2,1.55\n4,1.4,3.5,1.3\n")
+    rows = list(csv.DictReader(io.StringIO(run("predict", "--db", db, "--input", src).stdout)))
+    assert [list(r) for r in rows][0] == ["fixed_xdot", "fixed_y", "xdot", "y", "theta", "p_c", "p_r"]
+    assert len(rows) == 2 and all(float(r["p_c"]) >= 0 and float(r["p_r"]) >= 0 for r in rows)
+
+
+@pytest.mark.parametrize("content,message", [
+    ("fixed_xdot,fixed_y,xdot,y\n3,1.5,3.2,1.55\n3,1.5,zz,1.5\n", "line 3, column xdot: 'zz' is not a number"),
+    ("fixed_xdot,fixed_y,xdot\n3,1.5,3.2\n", "line 1: missing column(s) y"),
+    ("fixed_xdot,fixed_y,xdot,y\n3,1.5,3.2\n", "line 2: expected 4 fields, found 3"),
+])
+def test_predict_rejects_malformed_files(db, run, tmp_path, content, message):
+    src = tmp_path / "bad.csv"
+    src.write_text(content)
+    res = run("predict", "--db", db, "--input", src)
+    assert res.exit_code == 2 and message in res.stderr
+
+
+def test_no_policy_yet(run, tmp_path):
+    res = run("validate", "--db", f"sqlite:///{tmp_path / 'empty.db'}")
+    assert res.exit_code == 1 and "no policy in the store yet: run `hopper train`" in res.stderr
+
+
+def test_train_without_table(run, tmp_path):
+    res = run("train", "--db", f"sqlite:///{tmp_path / 'empty.db'}")
+    assert res.exit_code == 1 and "no optimisation job to train on" in res.stderr

@@ -1,0 +1,34 @@
+"""Test helpers: the paper authors' table loaded into a store as an optimisation job."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workers.fanout import OptimiseJobSpec
+from workers.reference_data import PAPER_FIXED_POINTS, paper_theta_star, load_table
+
+
+def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
+    """Insert the paper's 735 rows (their controls and next states) as a completed optimisation job."""
+    t = load_table("paper_table.csv")
+    lc = paper_theta_star()
+    spec = OptimiseJobSpec(fixed_points=list(fixed_points))
+    job_id = store.create_job(kind="optimise", parameters=spec.as_dict(), n_total=spec.n_total, status="completed")["id"]
+    for fp in fixed_points:
+        sel = np.where((t["fixed_xdot"] == fp[0]) & (t["fixed_y"] == fp[1]))[0]
+        fid = store.upsert_fixed_point(xdot=fp[0], y=fp[1], theta_star=lc[fp], mcot=float(t["mcot"][sel[0]]),
+                                       params=spec.optimise_settings.params.as_dict())
+        rows = []
+        for n, i in enumerate(sel):
+            lv = float(t["level"][i])
+            dv = ((t["next_xdot"][i] - fp[0]) / 1.0) ** 2 + ((t["next_y"][i] - fp[1]) / 0.3) ** 2
+            rows.append(dict(ic_index=n, level=lv, angle_index=int(t["angle_index"][i]), xdot=float(t["xdot"][i]),
+                             y=float(t["y"][i]), theta=float(t["theta"][i]), p_c=float(t["p_c"][i]),
+                             p_r=float(t["p_r"][i]), next_xdot=float(t["next_xdot"][i]), next_y=float(t["next_y"][i]),
+                             v_k=lv, v_next=float(dv), mcot=float(t["mcot"][i]),
+                             feasible=bool(t["snopt_exitflag"][i] == 1),
+                             status="fixed_point" if lv == 0 else "solved", message="paper", nit=0, nfev=0,
+                             solve_time=0.0, worker="paper"))
+        store.upsert_samples(job_id=job_id, fixed_point_id=fid, rows=rows)
+    store.refresh_job_counts(job_id)
+    return job_id
