@@ -290,10 +290,8 @@ def jobs_show(job_id, db_url, as_json) -> None:
 def optimise(paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, chunk_size, db_url, workers,
              ray_address, resume_id, as_json) -> None:
     """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store."""
-    from workers.fanout import OptimiseJobSpec
+    from workers.fanout import OptimiseJobSpec, build_optimise_spec
     from workers.reference_data import PAPER_FIXED_POINTS
-    from workers.trajopt import Bounds, OptimiseSettings
-    from workers.model import OrbitalLyapunov
 
     store = _open_store(db_url)
     if resume_id is not None:
@@ -308,27 +306,20 @@ def optimise(paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed,
         fps = [_parse_pair(t, "--fixed-point") for t in fixed_points]
         if fixed_grid:
             fps += _parse_fixed_grid(fixed_grid)
-        if paper:
-            fps = list(PAPER_FIXED_POINTS) + fps
-        if not fps:
+        if not (fps or paper):
             _fail("give --paper, --fixed-point XDOT,Y, --fixed-grid or --resume JOB_ID")
-        if n_random is not None:
-            if n_random < 1:
-                _fail("--random needs N >= 1")
-            sampler = {"kind": "random", "n": n_random, "seed": seed}
-        else:
-            levels, angles = _parse_grid(grid) if grid else (5, 21)
-            if levels_text:
-                try:
-                    levels = [float(v) for v in levels_text.split(",")]
-                except ValueError:
-                    _fail(f"--levels must be numbers separated by commas, got {levels_text!r}")
-            sampler = {"kind": "grid", "levels": levels, "angles": angles}
+        if n_random is not None and n_random < 1:
+            _fail("--random needs N >= 1")
+        levels = None
+        if levels_text:
+            try:
+                levels = [float(v) for v in levels_text.split(",")]
+            except ValueError:
+                _fail(f"--levels must be numbers separated by commas, got {levels_text!r}")
         try:
-            settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha),
-                                        bounds=Bounds(p_c=(0.0, max_force), p_r=(0.0, max_force)))
-            spec = OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler,
-                                   settings=settings.as_dict(), chunk_size=chunk_size)
+            spec = build_optimise_spec(paper=paper, fixed_points=fps, grid=_parse_grid(grid) if grid else (5, 21),
+                                       levels=levels, random=n_random, seed=seed, alpha=alpha, max_force=max_force,
+                                       chunk_size=chunk_size)
         except ValueError as exc:
             _fail(str(exc))
         job_id = store.create_job(kind="optimise", parameters=spec.as_dict(), n_total=spec.n_total)["id"]
@@ -572,6 +563,79 @@ def policies_list(db_url, as_json) -> None:
         t.add_row(str(r["id"]), r["created_at"].strftime("%Y-%m-%d %H:%M:%S"), str(r["n_rows"]),
                   str(r["meta"].get("trained_on", {}).get("job_ids")), val, r["sha256"][:12], str(r["valid"]))
     _console().print(t)
+
+
+# --------------------------------------------------------------------------- planning and the service
+@cli.command()
+@click.option("--from", "start", required=True, metavar="XDOT,Y", help="start apex state")
+@click.option("--to", "goal", required=True, metavar="XDOT,Y", help="goal apex state")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--max-nodes", type=click.IntRange(1, 10000), default=1000, show_default=True, help="N_p")
+@click.option("--planner", type=click.Choice(["rrt", "rrt-goal"]), default="rrt-goal", show_default=True)
+@click.option("--policy", default="latest", show_default=True)
+@db_option
+@click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
+@click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="draw the plan (PNG), like Fig. 6/7")
+@click.option("--json", "as_json", is_flag=True)
+def plan(start, goal, seed, max_nodes, planner, policy, db_url, no_verify, plot_path, as_json) -> None:
+    """Plan a gait transition without a server (RRT of the paper's Algorithm 1 on the latest policy)."""
+    from service.planning.rrt import PlannerConfig, RRTPlanner, verify_plan
+    from service.planning.termination import Termination
+
+    s, g = _parse_pair(start, "--from"), _parse_pair(goal, "--to")
+    store = _open_store(db_url)
+    pol = _load_policy_or_fail(store, policy)
+    planner_ = RRTPlanner(pol, config=PlannerConfig(planner=planner))
+    res = planner_.plan(s, g, seed=seed, termination=Termination(max_nodes=max_nodes), include_tree=bool(plot_path))
+    if res["status"] in ("invalid_start", "invalid_goal"):
+        _fail(f"{res['status']}: {res['message']}")
+    if res["found"] and not no_verify:
+        res["verification"] = verify_plan(res, s, g)
+    req = {"start": list(s), "goal": list(g), "seed": seed, "max_nodes": max_nodes, "planner": planner}
+    res["id"] = store.add_plan(request=req, result=res, policy_id=pol.policy_id)
+    if plot_path:
+        from service.planning.figure import plan_figure_png
+
+        with open(plot_path, "wb") as f:
+            f.write(plan_figure_png(req, res))
+        click.echo(f"wrote {plot_path}", err=True)
+    if as_json:
+        res.pop("tree", None)
+        _echo_json(res)
+        return
+    from rich.table import Table
+
+    t = Table(title=f"plan {res['id']}: ({s[0]:g}, {s[1]:g}) -> ({g[0]:g}, {g[1]:g}): {res['status']}, "
+                    f"{res['n_steps']} steps, tree {res['tree_size']}, {res['elapsed_ms']:.1f} ms, policy {pol.policy_id}")
+    for c in ("step", "state", "fixed point", "θ", "P_c", "P_r", "next state", "V next", "V goal"):
+        t.add_column(c, justify="right")
+    for i, st in enumerate(res["steps"], 1):
+        t.add_row(str(i), "({:.3f}, {:.3f})".format(*st["state"]), "({:.3f}, {:.3f})".format(*st["fixed_point"]),
+                  f"{st['control'][0]:.4f}", f"{st['control'][1]:.0f}", f"{st['control'][2]:.0f}",
+                  "({:.3f}, {:.3f})".format(*st["next_state"]), f"{st['v_next']:.4f}", f"{st['v_goal']:.4f}")
+    _console().print(t)
+    if "verification" in res:
+        v = res["verification"]
+        click.echo(f"reference re-simulation: {'verified' if v['verified'] else 'NOT verified'} "
+                   f"(final V to the goal {v.get('v_goal', float('nan')):.4f}, largest deviation "
+                   f"{v.get('max_deviation', float('nan')):.1e})")
+    if not res["found"] and res["closest"]:
+        click.echo(f"closest node {res['closest']['state']} at V = {res['closest']['v_goal']:.3f} from the goal")
+
+
+@cli.command()
+@click.option("--host", default="127.0.0.1", show_default=True)
+@click.option("--port", type=int, default=8000, show_default=True)
+@db_option
+def serve(host, port, db_url) -> None:
+    """Start the REST API (FastAPI under uvicorn); OpenAPI docs at /docs."""
+    import uvicorn
+
+    from service.api.app import create_app
+    from service.settings import Settings
+
+    settings = Settings(**({"database_url": db_url} if db_url else {}))
+    uvicorn.run(create_app(settings), host=host, port=port, log_level="info")
 
 
 def main() -> None:

@@ -92,6 +92,30 @@ class OptimiseJobSpec:
         return len(self.fixed_points) * self.n_per_fixed_point()
 
 
+def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int, int] = (5, 21), levels=None,
+                        random: int | None = None, seed: int = 0, alpha: float = 0.9, max_force: float = 10000.0,
+                        chunk_size: int = 35) -> OptimiseJobSpec:
+    """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed)."""
+    from workers.model import OrbitalLyapunov
+    from workers.reference_data import PAPER_FIXED_POINTS
+    from workers.trajopt import Bounds
+
+    fps = [tuple(map(float, p)) for p in fixed_points]
+    if paper:
+        fps = list(PAPER_FIXED_POINTS) + fps
+    if not fps:
+        raise ValueError("give the paper's fixed points or at least one fixed point")
+    if random is not None:
+        sampler = {"kind": "random", "n": int(random), "seed": int(seed)}
+    else:
+        sampler = {"kind": "grid", "levels": list(map(float, levels)) if levels else int(grid[0]), "angles": int(grid[1])}
+    if chunk_size < 1:
+        raise ValueError("chunk_size must be >= 1")
+    settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha), bounds=Bounds(p_c=(0.0, max_force), p_r=(0.0, max_force)))
+    return OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler, settings=settings.as_dict(),
+                           chunk_size=chunk_size)
+
+
 # --------------------------------------------------------------------------- tasks (pure)
 def worker_name() -> str:
     try:

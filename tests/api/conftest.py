@@ -1,0 +1,39 @@
+import pytest
+from fastapi.testclient import TestClient
+
+from service.api.app import create_app
+from service.settings import Settings
+from tests.helpers import store_paper_table
+from workers.train import TrainConfig, train_policy
+
+#: quick to fit, and good enough to plan the paper's scenarios
+PLAN_CONFIG = TrainConfig(epochs=400, lbfgs_iterations=300, validation_points=((3.5, 1.3),))
+
+
+@pytest.fixture
+def make_client(db_url, tmp_path):
+    clients = []
+
+    def make(**settings):
+        s = Settings(**{"database_url": db_url, "checkpoint_dir": str(tmp_path / "ck"), "run_jobs": False, **settings})
+        c = TestClient(create_app(s))
+        c.__enter__()
+        clients.append(c)
+        return c
+
+    yield make
+    for c in clients:
+        c.__exit__(None, None, None)
+
+
+@pytest.fixture
+def client(make_client):
+    return make_client()
+
+
+@pytest.fixture
+def trained(client, tmp_path):
+    """A store with the paper's table and one policy trained on it."""
+    store = client.app.state.store
+    store_paper_table(store)
+    return train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")

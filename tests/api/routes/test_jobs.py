@@ -1,0 +1,65 @@
+"""Jobs over REST: submitted, run on Ray without blocking, polled to completion, surviving a restart."""
+
+import time
+
+import pytest
+
+
+def _poll(client, job_id, timeout=120.0, until=("completed", "failed", "cancelled")):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        j = client.get(f"/jobs/{job_id}").json()
+        if j["status"] in until:
+            return j
+        time.sleep(0.3)
+    raise AssertionError(f"job {job_id} still {j['status']} after {timeout} s")
+
+
+def test_optimise_then_train_over_rest(make_client, ray_cluster):
+    client = make_client(run_jobs=True, job_poll_seconds=0.2)
+    t0 = time.perf_counter()
+    r = client.post("/jobs/optimise", json={"fixed_points": [[3.0, 1.5], [4.0, 1.4]], "grid": [3, 7]})
+    assert r.status_code == 202 and time.perf_counter() - t0 < 2.0  # answered without waiting for the job
+    job_id = r.json()["job_id"]
+    assert client.get("/health").status_code == 200  # the API keeps serving meanwhile
+    j = _poll(client, job_id)
+    assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 42 and j["progress"] == 1.0
+    assert client.get("/samples", params={"job_id": job_id}).json()["total"] == 42
+    r = client.post("/jobs/train", json={"job_ids": [job_id], "epochs": 50})
+    assert r.status_code == 202
+    t = _poll(client, r.json()["job_id"])
+    assert t["status"] == "completed", t["error"]
+    assert client.get("/policies/latest").json()["id"] == t["result"]["policy_id"]
+    assert [x["id"] for x in client.get("/jobs").json()][:2] == [t["id"], job_id]
+
+
+def test_bad_job_requests(client):
+    assert client.post("/jobs/optimise", json={}).status_code == 422
+    r = client.post("/jobs/optimise", json={"fixed_points": [[3, 1.5]], "alpha": 2})
+    assert r.status_code == 422
+    r = client.post("/jobs/train", json={"job_ids": [77]})
+    assert r.status_code == 422 and "no optimisation job with id 77" in r.json()["detail"]
+    assert client.get("/jobs/77").status_code == 404
+
+
+@pytest.mark.slow
+def test_a_running_job_survives_a_restart_of_the_api(make_client, db_url, ray_cluster):
+    from db.store import Store
+
+    first = make_client(run_jobs=True, job_poll_seconds=0.2)
+    job_id = first.post("/jobs/optimise", json={"fixed_points": [[2, 1.3], [3, 1.5], [4, 1.4], [5, 1.6]],
+                                                "chunk_size": 5}).json()["job_id"]
+    _poll(first, job_id, until=("running",))
+    deadline = time.time() + 60
+    while first.get(f"/jobs/{job_id}").json()["n_done"] < 20 and time.time() < deadline:
+        time.sleep(0.2)
+    first.__exit__(None, None, None)  # the API process stops with the job half done
+    store = Store(db_url)
+    before = store.get_job(job_id)
+    n_stored = store.count_samples(job_id=job_id)
+    assert before["status"] == "queued" and 20 <= n_stored < 420  # handed back, rows kept
+    store.close()
+    second = make_client(run_jobs=True, job_poll_seconds=0.2)
+    j = _poll(second, job_id)
+    assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 420
+    assert second.get("/samples", params={"job_id": job_id}).json()["total"] == 420

@@ -1,0 +1,78 @@
+"""POST /plan and the plan log, against SQLite and Postgres."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.api.conftest import PLAN_CONFIG
+from workers.train import train_policy
+
+
+def test_no_policy_is_503(client):
+    r = client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]})
+    assert r.status_code == 503
+    assert "no policy has been trained yet" in r.json()["detail"]
+
+
+@pytest.mark.parametrize("body,loc,message", [
+    ({"start": [2, 1.3], "goal": [9, 1.3]}, ["body", "goal"], "must lie in the planning box"),
+    ({"start": [2, 0.9], "goal": [5, 1.3]}, ["body", "start"], "must lie in the planning box"),
+    ({"start": [2, 1.0], "goal": [5, 1.3]}, ["body", "start"], "apex height must be above the leg length"),
+    ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 0}, ["body", "max_nodes"], "greater than or equal to 1"),
+    ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 10001}, ["body", "max_nodes"], "less than or equal to 10000"),
+    ({"start": [2, 1.3], "goal": [5, 1.3], "colour": "red"}, ["body", "colour"], "Extra inputs are not permitted"),
+    ({"start": [2, 1.3], "goal": [5, 1.3], "planner": "a*"}, ["body", "planner"], "'rrt' or 'rrt-goal'"),
+    ({"start": [2], "goal": [5, 1.3]}, ["body", "start"], "Field required"),
+])
+def test_bad_requests_are_422_with_field_messages(client, body, loc, message):
+    r = client.post("/plan", json=body)
+    assert r.status_code == 422
+    errors = r.json()["detail"]
+    assert any(e["loc"][:len(loc)] == loc and message in e["msg"] for e in errors), errors
+
+
+def test_non_finite_numbers_are_422(client):
+    r = client.post("/plan", content='{"start": [NaN, 1.3], "goal": [5, Infinity]}',
+                    headers={"content-type": "application/json"})
+    assert r.status_code == 422
+    locs = {tuple(e["loc"][:2]) for e in r.json()["detail"]}
+    assert ("body", "start") in locs and ("body", "goal") in locs
+    assert all("finite" in e["msg"] for e in r.json()["detail"])
+
+
+def test_plan_found_logged_and_drawn(client, trained):
+    r = client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 3, "include_tree": True,
+                                   "verify": True})
+    assert r.status_code == 200, r.text
+    p = r.json()
+    assert p["found"] and p["status"] == "found" and p["policy_id"] == trained["policy_id"]
+    assert p["n_steps"] == len(p["steps"]) >= 3 and p["tree_size"] == len(p["tree"])
+    assert p["verification"]["verified"] and p["verification"]["max_deviation"] < 1e-6
+    # the steps chain: each starts where the last ended, and the last reaches the goal
+    assert p["steps"][0]["state"] == [2.0, 1.3]
+    for a, b in zip(p["steps"], p["steps"][1:]):
+        assert a["next_state"] == b["state"]
+    assert p["steps"][-1]["v_goal"] <= 0.1
+    got = client.get(f"/plans/{p['id']}").json()
+    assert got["steps"] == p["steps"] and got["id"] == p["id"]
+    png = client.get(f"/plans/{p['id']}/figure.png")
+    assert png.status_code == 200 and png.headers["content-type"] == "image/png"
+    assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
+    assert client.get("/plans/9999").status_code == 404
+
+
+def test_not_found_is_200_with_status(client, trained):
+    r = client.post("/plan", json={"start": [2, 1.3], "goal": [6.5, 1.9], "max_nodes": 1, "planner": "rrt"})
+    assert r.status_code == 200
+    p = r.json()
+    assert p["found"] is False and p["status"] == "no_path" and p["closest"]["v_goal"] > 0.1
+
+
+def test_a_newer_policy_is_picked_up_without_restart(client, trained, tmp_path):
+    first = client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]}).json()["policy_id"]
+    newer = train_policy(client.app.state.store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")["policy_id"]
+    assert newer != first
+    assert client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]}).json()["policy_id"] == newer
+    assert client.get("/policies/latest").json()["id"] == newer
+    assert [p["id"] for p in client.get("/policies").json()] == [newer, first]
