@@ -624,6 +624,37 @@ def plan(start, goal, seed, max_nodes, planner, policy, db_url, no_verify, plot_
 
 
 @cli.command()
+@click.option("--seeds", type=int, default=10, show_default=True, help="seeds 0..N-1 per scenario")
+@click.option("--planner", "planners", type=click.Choice(["rrt", "rrt-goal"]), multiple=True,
+              help="planner(s) to run (default both)")
+@click.option("--policy", default="latest", show_default=True)
+@db_option
+@click.option("--json", "as_json", is_flag=True)
+def scenarios(seeds, planners, policy, db_url, as_json) -> None:
+    """The paper's four planning scenarios (Fig. 6, 7): found, verified, steps next to the paper's."""
+    from service.planning.scenarios import run_scenarios
+
+    store = _open_store(db_url)
+    pol = _load_policy_or_fail(store, policy)
+    rows = run_scenarios(pol, planners=planners or ("rrt", "rrt-goal"), seeds=range(seeds))
+    if as_json:
+        _echo_json({"policy_id": pol.policy_id, "scenarios": rows})
+        return
+    from rich.table import Table
+
+    t = Table(title=f"the paper's scenarios, seeds 0-{seeds - 1}, N_p = 1000, policy {pol.policy_id} "
+                    "(verified = re-simulated with the reference path)")
+    for c in ("planner", "start", "goal", "found", "verified", "steps: median (range)", "paper's steps", "median ms"):
+        t.add_column(c, justify="right")
+    for r in rows:
+        steps = f"{r['median_steps']:g} ({r['min_steps']}-{r['max_steps']})" if r["median_steps"] is not None else "-"
+        t.add_row(r["planner"], "({:g}, {:g})".format(*r["start"]), "({:g}, {:g})".format(*r["goal"]),
+                  f"{r['found']}/{r['n']}", f"{r['verified']}/{r['n']}", steps, str(r["paper_steps"]),
+                  f"{r['median_ms']:.1f}")
+    _console().print(t)
+
+
+@cli.command()
 @click.option("--host", default="127.0.0.1", show_default=True)
 @click.option("--port", type=int, default=8000, show_default=True)
 @db_option

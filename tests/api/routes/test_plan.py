@@ -48,7 +48,7 @@ def test_plan_found_logged_and_drawn(client, trained):
     p = r.json()
     assert p["found"] and p["status"] == "found" and p["policy_id"] == trained["policy_id"]
     assert p["n_steps"] == len(p["steps"]) >= 3 and p["tree_size"] == len(p["tree"])
-    assert p["verification"]["verified"] and p["verification"]["max_deviation"] < 1e-6
+    assert p["verification"]["verified"] and p["verification"]["max_deviation"] < 1e-5
     # the steps chain: each starts where the last ended, and the last reaches the goal
     assert p["steps"][0]["state"] == [2.0, 1.3]
     for a, b in zip(p["steps"], p["steps"][1:]):

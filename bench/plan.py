@@ -1,0 +1,114 @@
+"""Benchmark of planning: the paper's four scenarios per planner (verified), and POST /plan latency through uvicorn.
+
+    .venv/bin/python bench/plan.py [--db URL] [--requests 1000]
+
+Without --db it builds the paper table (`hopper optimise --paper`) and trains a policy on it
+in a temporary folder. Latency: `hopper serve` on 127.0.0.1 in a subprocess, 100 warm-up
+requests, then --requests sequential requests over the four scenarios (seeds vary), timed by
+the client (keep-alive). Targets (issue 5): every plan found and verified, median steps <= the
+paper's (5, 5, 5, 6); p50 <= 20 ms, p99 <= 100 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bench._common import machine, markdown_table  # noqa: E402
+
+HOPPER = str(Path(sys.executable).parent / "hopper")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def latency(url: str, n: int) -> tuple[float, float, float]:
+    import httpx
+
+    from workers.reference_data import PAPER_SCENARIOS
+
+    port = free_port()
+    env = {**os.environ, "HOPPER_RUN_JOBS": "false"}
+    proc = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--db", url], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        with httpx.Client(base_url=base, timeout=10.0) as c:
+            deadline = time.time() + 60
+            while True:
+                try:
+                    if c.get("/health").status_code == 200:
+                        break
+                except httpx.TransportError:
+                    pass
+                if time.time() > deadline:
+                    raise SystemExit("the server did not come up")
+                time.sleep(0.2)
+            bodies = [{"start": list(s), "goal": list(g), "seed": k} for k in range(1000) for s, g, _ in PAPER_SCENARIOS]
+            for b in bodies[:100]:
+                c.post("/plan", json=b).raise_for_status()
+            times, found = [], 0
+            for b in bodies[100:100 + n]:
+                t0 = time.perf_counter()
+                r = c.post("/plan", json=b)
+                times.append(time.perf_counter() - t0)
+                r.raise_for_status()
+                found += r.json()["found"]
+        t = np.array(times) * 1e3
+        return float(np.percentile(t, 50)), float(np.percentile(t, 99)), found / len(t)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--db", help="a store with a trained policy (default: build one)")
+    ap.add_argument("--requests", type=int, default=1000)
+    args = ap.parse_args()
+
+    from db.store import Store
+    from service.planning.scenarios import run_scenarios
+    from workers.policy import load_policy
+
+    url = args.db
+    if url is None:
+        tmp = Path(tempfile.mkdtemp(prefix="hopper-bench-plan-"))
+        url = f"sqlite:///{tmp / 'plan.db'}"
+        subprocess.run([HOPPER, "optimise", "--paper", "--db", url, "--json"], check=True, capture_output=True)
+        subprocess.run([HOPPER, "train", "--db", url, "--checkpoint-dir", str(tmp / "ck"), "--json"], check=True,
+                       capture_output=True)
+    pol = load_policy(Store(url))
+    rows = run_scenarios(pol)
+    print(f"machine: {machine()}\n")
+    print(f"## the paper's scenarios, seeds 0-9, N_p = 1000, policy {pol.policy_id} "
+          f"(trained on {pol.meta['trained_on']['n_rows']} rows of jobs {pol.meta['trained_on']['job_ids']})\n")
+    print(markdown_table(("planner", "start -> goal", "found", "verified (reference path)", "steps: median (range)",
+                          "paper", "median ms"), [
+        (r["planner"], "({:g}, {:g}) -> ({:g}, {:g})".format(*r["start"], *r["goal"]), f"{r['found']}/{r['n']}",
+         f"{r['verified']}/{r['n']}", f"{r['median_steps']:g} ({r['min_steps']}-{r['max_steps']})"
+         if r["median_steps"] is not None else "-", r["paper_steps"], f"{r['median_ms']:.1f}") for r in rows]))
+    p50, p99, found = latency(url, args.requests)
+    print(f"\n## POST /plan through uvicorn (127.0.0.1, sequential, keep-alive, {args.requests} requests after "
+          f"100 warm-up)\n")
+    print(markdown_table(("figure", "measured", "target"), [
+        ("p50 latency", f"{p50:.1f} ms", "<= 20 ms"), ("p99 latency", f"{p99:.1f} ms", "<= 100 ms"),
+        ("plans found", f"{100 * found:.1f} %", "")]))
+
+
+if __name__ == "__main__":
+    main()

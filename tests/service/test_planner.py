@@ -1,0 +1,106 @@
+"""The planner's pieces in isolation, and end-to-end plans re-simulated with the reference path."""
+
+import math
+
+import numpy as np
+import pytest
+
+from service.planning.rrt import (PlannerConfig, RRTPlanner, Tree, nearest_neighbor, new_fixed_point,
+                                  verify_plan)
+from service.planning.status import PlanStatus
+from service.planning.termination import Termination
+from tests.helpers import store_paper_table
+from workers.model import OrbitalLyapunov
+from workers.reference_data import PAPER_SCENARIOS
+from workers.train import TrainConfig, train_policy
+
+
+def test_nearest_neighbor_is_euclidean():
+    states = np.array([[2.0, 1.3], [3.0, 1.9], [2.5, 1.2]])
+    assert nearest_neighbor(states, (2.6, 1.25)) == 2
+    assert nearest_neighbor(states, (3.1, 1.5)) == 1  # closer in y-weighted terms it would differ; Euclidean here
+    assert nearest_neighbor(states[:1], (9.0, 9.0)) == 0
+
+
+def test_new_fixed_point_puts_x_near_on_its_roa_boundary():
+    L = OrbitalLyapunov()
+    x_near = (3.0, 1.5)
+    for x_rand in [(6.0, 1.5), (3.0, 1.9), (1.0, 1.1), (4.0, 1.0)]:
+        fp = new_fixed_point(x_near, x_rand, L.deltas)
+        phi = math.atan2(x_rand[1] - x_near[1], x_rand[0] - x_near[0])
+        assert fp == pytest.approx((3.0 + math.cos(phi), 1.5 + 0.3 * math.sin(phi)))
+        assert L.value(x_near, fp) == pytest.approx(1.0)  # V(x_near; x_fixed) = c
+
+
+class _Scripted:
+    """A policy returning a fixed control, for rejection tests."""
+
+    policy_id = None
+
+    def __init__(self, u):
+        self.u = np.asarray(u, float)
+
+    def __call__(self, x_i, x_k):
+        return np.atleast_2d(self.u)
+
+
+def test_failed_or_low_steps_are_rejected():
+    # theta = 1.2 rad: touchdown at 0.36 m... the step lands far too low or fails: every node rejected
+    planner = RRTPlanner(_Scripted([1.2, 0.0, 0.0]), config=PlannerConfig(planner="rrt"))
+    r = planner.plan((2.0, 1.3), (5.0, 1.3), seed=0, termination=Termination(max_nodes=50))
+    assert r["status"] == PlanStatus.NO_PATH.value and r["tree_size"] == 1 and not r["found"]
+    assert r["closest"]["state"] == [2.0, 1.3]
+    assert planner.simulate((2.0, 1.3), (0.16, 0.0, 0.0)) is not None
+    assert planner.simulate((2.0, 0.9), (0.1, 0.0, 0.0)) is None  # apex below touchdown: step fails
+
+
+def test_read_back_follows_parents():
+    t = Tree.empty(5)
+    for s, p in [((0, 0), -1), ((1, 0), 0), ((2, 0), 0), ((3, 0), 2), ((4, 0), 3)]:
+        t.add(s, p, None, None)
+    planner = RRTPlanner(_Scripted([0, 0, 0]))
+    assert planner.read_back(t, 4) == [0, 2, 3, 4]
+    assert planner.read_back(t, 1) == [0, 1]
+
+
+def test_invalid_start_and_goal_and_timeout():
+    planner = RRTPlanner(_Scripted([0.2, 0.0, 0.0]))
+    assert planner.plan((2.0, 0.95), (5.0, 1.3))["status"] == "invalid_start"
+    assert planner.plan((2.0, 1.3), (8.0, 1.3))["status"] == "invalid_goal"
+    r = planner.plan((2.0, 1.3), (6.5, 1.9), termination=Termination(max_nodes=10000, time_budget_ms=0.0))
+    assert r["status"] == "timeout"
+    assert planner.plan((2.0, 1.3), (2.05, 1.3))["n_steps"] == 0  # already at the goal
+    with pytest.raises(ValueError, match="unknown planner"):
+        PlannerConfig(planner="prm")
+
+
+@pytest.fixture(scope="module")
+def policy(tmp_path_factory):
+    from db.store import Store
+    from workers.policy import load_policy
+
+    store = Store(f"sqlite:///{tmp_path_factory.mktemp('p') / 'h.db'}")
+    store_paper_table(store)
+    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, validation_points=()),
+                 checkpoint_dir=tmp_path_factory.mktemp("ck"))
+    return load_policy(store)
+
+
+@pytest.mark.parametrize("planner", ["rrt", "rrt-goal"])
+def test_paper_scenarios_end_to_end_verified(policy, planner):
+    p = RRTPlanner(policy, config=PlannerConfig(planner=planner))
+    for start, goal, _ in PAPER_SCENARIOS:
+        for seed in (0, 1):
+            r = p.plan(start, goal, seed=seed)
+            assert r["found"], (start, goal, seed, r["closest"])
+            v = verify_plan(r, start, goal)
+            assert v["verified"] and v["v_goal"] <= 0.1 and v["max_deviation"] < 1e-5  # fast vs reference, compounded
+            # every step's apex height stays above l0 and every node is in the box
+            assert all(s["next_state"][1] > 1.0 for s in r["steps"])
+            assert r["steps"][0]["state"] == list(start)
+
+
+def test_plans_are_reproducible_from_the_seed(policy):
+    p = RRTPlanner(policy, config=PlannerConfig(planner="rrt"))
+    a, b = p.plan((2, 1.3), (5, 1.3), seed=4), p.plan((2, 1.3), (5, 1.3), seed=4)
+    assert a["steps"] == b["steps"] and a["tree_size"] == b["tree_size"]
