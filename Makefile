@@ -22,13 +22,19 @@ test: venv
 test-fast: venv
 	$(PY) -m pytest -m "not slow"
 
+# The whole pipeline on the embedded defaults (local Ray, sqlite:///hopper.db):
+# limit cycles, the main job, training + Fig. 5 validation, the paper's planning scenarios.
 demo: venv
 	$(HOPPER) limit-cycle --paper
 	$(HOPPER) optimise --paper
+	$(HOPPER) train
+	$(HOPPER) scenarios
 
 bench: venv
 	$(PY) bench/model.py
 	$(PY) bench/optimise.py
+	$(PY) bench/policy.py
+	$(PY) bench/plan.py
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

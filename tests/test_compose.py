@@ -1,0 +1,42 @@
+"""docker-compose.yml is valid against the Compose specification's schema (no Docker engine runs here)."""
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+import yaml
+
+from tests.conftest import REPO, SHARED_REFERENCE
+
+SCHEMA = SHARED_REFERENCE.parent / "schemas" / "compose-spec.json"
+
+
+@pytest.fixture(scope="module")
+def compose():
+    return yaml.safe_load((REPO / "docker-compose.yml").read_text())
+
+
+def test_compose_file_matches_the_specification(compose):
+    if not SCHEMA.exists():
+        pytest.skip(f"{SCHEMA} not present on this machine")
+    schema = json.loads(SCHEMA.read_text())
+    jsonschema.validate(compose, schema)  # raises with the path of the first violation
+    # and the validator itself can fail: a misspelt key is refused
+    bad = {**compose, "services": {**compose["services"], "api": {**compose["services"]["api"], "dependson": []}}}
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, schema)
+
+
+def test_the_api_waits_for_a_migrated_database_and_ray(compose):
+    s = compose["services"]
+    api = s["api"]
+    assert api["depends_on"]["postgres"]["condition"] == "service_healthy"
+    assert api["depends_on"]["migrate"]["condition"] == "service_completed_successfully"
+    assert s["migrate"]["command"] == ["hopper", "db", "upgrade"]
+    assert "/health" in " ".join(api["healthcheck"]["test"])
+    env = api["environment"]
+    assert env["HOPPER_DATABASE_URL"].startswith("postgresql+psycopg://")
+    assert env["RAY_ADDRESS"] == "ray-head:6379"
+    assert s["ray-worker"]["command"][:2] == ["ray", "start"]
+    assert (REPO / "Dockerfile").exists()
