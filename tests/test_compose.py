@@ -21,11 +21,11 @@ def test_compose_file_matches_the_specification(compose):
     if not SCHEMA.exists():
         pytest.skip(f"{SCHEMA} not present on this machine")
     schema = json.loads(SCHEMA.read_text())
-    jsonschema.validate(compose, schema)  # raises with the path of the first violation
+    jsonschema.Draft7Validator(schema).validate(compose)  # raises with the path of the first violation
     # and the validator itself can fail: a misspelt key is refused
     bad = {**compose, "services": {**compose["services"], "api": {**compose["services"]["api"], "dependson": []}}}
     with pytest.raises(jsonschema.ValidationError):
-        jsonschema.validate(bad, schema)
+        jsonschema.Draft7Validator(schema).validate(bad)
 
 
 def test_the_api_waits_for_a_migrated_database_and_ray(compose):
