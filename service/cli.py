@@ -490,7 +490,7 @@ def _load_policy_or_fail(store, policy: str):
 @click.option("--json", "as_json", is_flag=True)
 def validate(policy, db_url, fixed_points, grid, steps, plot_path, as_json) -> None:
     """One step (and further steps) from the grid of initial conditions with the policy's controls."""
-    from workers.validate import DEFAULT_VALIDATION_POINTS, ValidationResult, plot_fig5, policy_controller, validate_controller
+    from workers.validate import DEFAULT_VALIDATION_POINTS, plot_fig5, policy_controller, validate_controller
 
     store = _open_store(db_url)
     pol = _load_policy_or_fail(store, policy)

@@ -1,7 +1,6 @@
 """docker-compose.yml is valid against the Compose specification's schema (no Docker engine runs here)."""
 
 import json
-from pathlib import Path
 
 import jsonschema
 import pytest

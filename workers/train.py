@@ -11,7 +11,7 @@ and in the direction J cannot see).
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -19,32 +19,10 @@ import numpy as np
 
 from db.store import Store, StoreError, params_key
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
-from workers.policy import Policy, load_checkpoint, sha256_hex, to_checkpoint
+from workers.jobspec import TrainConfig
+from workers.policy import load_checkpoint, sha256_hex, to_checkpoint
 from workers.trajopt import Bounds, OptimiseSettings
-from workers.validate import DEFAULT_VALIDATION_POINTS, policy_controller, validate_controller
-
-
-@dataclass
-class TrainConfig:
-    seed: int = 0
-    epochs: int = 1500  # Adam, full batch
-    lbfgs_iterations: int = 1000  # then L-BFGS
-    hidden: tuple[int, ...] = (64, 64, 64)
-    activation: str = "silu"  # extrapolates linearly (tanh saturates: measured worse on (7, 1.3))
-    lr: float = 3e-3
-    # loss = |S^1/2 (J (u - u*) + pull (x*_k+1 - x_i))|^2 + mse_weight |u - u*|^2 (normalised u):
-    # the first term is the linearised V(x_k+1) the control causes; pull > 0 aims inside the
-    # decay bound rather than at its edge, where the optimal controls sit.
-    pull: float = 0.3
-    mse_weight: float = 0.03
-    # The V = 0 rows hold the passive cycle's control (theta*, 0, 0); the optimal controls near
-    # the fixed point tend to a different, stiffer actuated cycle, so the rows are a jump the
-    # fit would smear over its neighbours (measured: V then rises over further steps).
-    include_fixed_points: bool = False
-    validation_points: tuple[tuple[float, float], ...] = DEFAULT_VALIDATION_POINTS
-
-    def as_dict(self) -> dict:
-        return asdict(self)
+from workers.validate import policy_controller, validate_controller
 
 
 @dataclass

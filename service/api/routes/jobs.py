@@ -16,7 +16,7 @@ def job_out(job: dict) -> dict:
 @router.post("/optimise", status_code=202, response_model=JobAccepted,
              summary="Queue an optimisation job (run on Ray; poll GET /jobs/{id})")
 def submit_optimise(req: OptimiseJobRequest, store: StoreDep) -> dict:
-    from workers.fanout import build_optimise_spec
+    from workers.jobspec import build_optimise_spec
 
     try:
         spec = build_optimise_spec(paper=req.paper, fixed_points=req.fixed_points, grid=req.grid, levels=req.levels,
@@ -34,7 +34,7 @@ def submit_train(req: TrainJobRequest, store: StoreDep) -> dict:
         job = store.get_job(j)
         if job is None or job["kind"] != "optimise":
             raise HTTPException(status_code=422, detail=f"no optimisation job with id {j}")
-    from workers.train import TrainConfig
+    from workers.jobspec import TrainConfig
 
     cfg = TrainConfig(seed=req.seed, epochs=req.epochs)
     job = store.create_job(kind="train", n_total=1, parameters={"job_ids": req.job_ids, "config": cfg.as_dict()})

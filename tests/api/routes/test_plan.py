@@ -1,8 +1,6 @@
 """POST /plan and the plan log, against SQLite and Postgres."""
 
-import json
 
-import numpy as np
 import pytest
 
 from tests.api.conftest import PLAN_CONFIG

@@ -1,0 +1,130 @@
+"""What a job computes, as plain data: the parameters that the CLI and the REST API accept and
+the store keeps with each job. The service validates requests with these classes without
+importing the fan-out or the training code.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+from workers.trajopt import OptimiseSettings
+from workers.validate import DEFAULT_VALIDATION_POINTS
+
+
+@dataclass
+class OptimiseJobSpec:
+    """What an optimisation job computes; stored as the job's parameters."""
+
+    fixed_points: list[tuple[float, float]]
+    sampler: dict = field(default_factory=lambda: {"kind": "grid", "levels": 5, "angles": 21})
+    settings: dict = field(default_factory=lambda: OptimiseSettings().as_dict())
+    chunk_size: int = 35
+
+    def __post_init__(self) -> None:
+        self.fixed_points = [(float(a), float(b)) for a, b in self.fixed_points]
+        if not self.fixed_points:
+            raise ValueError("an optimisation job needs at least one fixed point")
+        for xd, y in self.fixed_points:
+            if not (math.isfinite(xd) and math.isfinite(y)):
+                raise ValueError(f"fixed point ({xd}, {y}) is not finite")
+        kind = self.sampler.get("kind")
+        if kind == "grid":
+            levels = self.sampler.get("levels", 0)
+            if isinstance(levels, (list, tuple)):
+                c = self.optimise_settings.lyapunov.c
+                if not levels or any(not (0.0 <= float(v) <= c) for v in levels):
+                    raise ValueError(f"grid levels must lie in [0, c = {c}], got {levels}")
+            elif int(levels) < 1:
+                raise ValueError("a grid needs levels >= 1 and angles >= 1")
+            if int(self.sampler.get("angles", 0)) < 1:
+                raise ValueError("a grid needs levels >= 1 and angles >= 1")
+        elif kind == "random":
+            if int(self.sampler.get("n", 0)) < 1:
+                raise ValueError("random sampling needs n >= 1")
+        else:
+            raise ValueError(f"unknown sampler {kind!r} (grid or random)")
+        OptimiseSettings.from_dict(self.settings)  # validates alpha, bounds, model parameters
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "OptimiseJobSpec":
+        return cls(fixed_points=[tuple(p) for p in d["fixed_points"]], sampler=dict(d["sampler"]),
+                   settings=dict(d["settings"]), chunk_size=int(d.get("chunk_size", 35)))
+
+    @property
+    def optimise_settings(self) -> OptimiseSettings:
+        return OptimiseSettings.from_dict(self.settings)
+
+    def initial_conditions(self, fixed_point):
+        lyap = self.optimise_settings.lyapunov
+        if self.sampler["kind"] == "grid":
+            levels = self.sampler["levels"]
+            return lyap.grid(fixed_point, list(levels) if isinstance(levels, (list, tuple)) else int(levels),
+                             int(self.sampler["angles"]))
+        # One stream per fixed point, from the job's seed and the point's place in the job,
+        # so that a resumed job draws the very same samples.
+        index = self.fixed_points.index(tuple(fixed_point))
+        return lyap.random(fixed_point, int(self.sampler["n"]), seed=[int(self.sampler.get("seed", 0)), index])
+
+    def n_per_fixed_point(self) -> int:
+        s = self.sampler
+        if s["kind"] == "grid":
+            n_levels = len(s["levels"]) if isinstance(s["levels"], (list, tuple)) else int(s["levels"])
+            return n_levels * int(s["angles"])
+        return int(s["n"])
+
+    @property
+    def n_total(self) -> int:
+        return len(self.fixed_points) * self.n_per_fixed_point()
+
+
+def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int, int] = (5, 21), levels=None,
+                        random: int | None = None, seed: int = 0, alpha: float = 0.9, max_force: float = 10000.0,
+                        chunk_size: int = 35) -> OptimiseJobSpec:
+    """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed)."""
+    from workers.model import OrbitalLyapunov
+    from workers.reference_data import PAPER_FIXED_POINTS
+    from workers.trajopt import Bounds
+
+    fps = [tuple(map(float, p)) for p in fixed_points]
+    if paper:
+        fps = list(PAPER_FIXED_POINTS) + fps
+    if not fps:
+        raise ValueError("give the paper's fixed points or at least one fixed point")
+    if random is not None:
+        sampler = {"kind": "random", "n": int(random), "seed": int(seed)}
+    else:
+        sampler = {"kind": "grid", "levels": list(map(float, levels)) if levels else int(grid[0]), "angles": int(grid[1])}
+    if chunk_size < 1:
+        raise ValueError("chunk_size must be >= 1")
+    settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha), bounds=Bounds(p_c=(0.0, max_force), p_r=(0.0, max_force)))
+    return OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler, settings=settings.as_dict(),
+                           chunk_size=chunk_size)
+
+
+@dataclass
+class TrainConfig:
+    seed: int = 0
+    epochs: int = 1500  # Adam, full batch
+    lbfgs_iterations: int = 1000  # then L-BFGS
+    hidden: tuple[int, ...] = (64, 64, 64)
+    activation: str = "silu"  # extrapolates linearly (tanh saturates: measured worse on (7, 1.3))
+    lr: float = 3e-3
+    # loss = |S^1/2 (J (u - u*) + pull (x*_k+1 - x_i))|^2 + mse_weight |u - u*|^2 (normalised u):
+    # the first term is the linearised V(x_k+1) the control causes; pull > 0 aims inside the
+    # decay bound rather than at its edge, where the optimal controls sit.
+    pull: float = 0.3
+    mse_weight: float = 0.03
+    # The V = 0 rows hold the passive cycle's control (theta*, 0, 0); the optimal controls near
+    # the fixed point tend to a different, stiffer actuated cycle, so the rows are a jump the
+    # fit would smear over its neighbours (measured: V then rises over further steps).
+    include_fixed_points: bool = False
+    validation_points: tuple[tuple[float, float], ...] = DEFAULT_VALIDATION_POINTS
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
