@@ -77,6 +77,18 @@ def main() -> None:
         }
     paper = results["paper"]
     cmp = compare_with_paper(paper["rows"])
+    # every row stored as feasible, re-simulated with the accurate reference path
+    import numpy as np
+
+    from workers.model import OrbitalLyapunov, apex_map
+
+    feas = [r for r in paper["rows"] if r["feasible"] and (r["level"] or 0) > 0]
+    ref = apex_map(np.array([[r["xdot"], r["y"]] for r in feas]),
+                   np.array([[r["theta"], r["p_c"], r["p_r"]] for r in feas]), method="reference")
+    v_ref = OrbitalLyapunov().value(ref.next_states, np.array([[r["fixed_xdot"], r["fixed_y"]] for r in feas]))
+    bound = 0.1 * np.array([r["v_k"] for r in feas])
+    holds = int(np.sum(ref.ok & (v_ref <= bound * 1.001)))
+    worst = float(np.max(v_ref / bound))
     print(f"machine: {machine()}\n")
     print(f"## paper grid: `hopper optimise --paper` (median of {args.repeat})\n")
     print(markdown_table(("figure", "ours", "paper", "target"), [
@@ -85,6 +97,8 @@ def main() -> None:
          f"{100 * cmp['paper_feasible_off_fixed_point']:.1f} %", ">= 99 %"),
         ("MCOT <= paper + 0.5 % (rows both solved)", f"{100 * cmp['mcot_within_0p5pct']:.1f} % of {cmp['both_solved']}",
          "", ">= 90 %"),
+        ("feasible rows re-simulated with the reference path: decay holds (0.1 %)",
+         f"{holds} of {len(feas)} (largest V_k+1 / bound {worst:.6f})", "", "all"),
         ("MCOT ratio ours / paper: median (largest)", f"{cmp['mcot_ratio_median']:.3f} ({cmp['mcot_ratio_max']:.3f})", "1", ""),
         ("solver seconds (summed over workers)", f"{paper['solver']:.2f}", f"{PAPER_SECONDS:,.0f}", "<= 5"),
         ("job wall seconds (inside the process)", f"{paper['job_wall']:.2f}", "", ""),

@@ -85,7 +85,6 @@ def limit_cycle(xdot: float | None, y: float | None, paper: bool, as_json: bool)
 
 
 def _print_paper_limit_cycles(as_json: bool) -> None:
-    from rich.console import Console
     from rich.table import Table
 
     from workers.model import find_limit_cycle
@@ -106,7 +105,7 @@ def _print_paper_limit_cycles(as_json: bool) -> None:
     for r in out:
         table.add_row(f"({r['xdot']:g}, {r['y']:g})", f"{r['theta_star']:.12f}", f"{r['paper_theta_star']:.12f}",
                       f"{r['difference']:+.1e}", f"{r['mcot']:.6f}", f"{r['one_step_error']:.1e}")
-    Console().print(table)
+    _console().print(table)
 
 
 # --------------------------------------------------------------------------- the store
