@@ -23,6 +23,16 @@ def _echo_json(obj) -> None:
     click.echo(json.dumps(obj, indent=2, default=float))
 
 
+def _emit_csv(output_path: str | None, header, rows, done: str = "") -> None:
+    """CSV to the file given, else to standard output (then no note on stderr)."""
+    if output_path:
+        with open(output_path, "w", newline="") as f:
+            write_csv(f, header, rows)
+        click.echo(f"wrote {output_path}{done}", err=True)
+    else:
+        write_csv(sys.stdout, header, rows)
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 def cli() -> None:
     """Feedback motion planning of a spring-mass hopper with composed orbital Lyapunov functions."""
@@ -51,12 +61,7 @@ def simulate(input_path: str, output_path: str | None, reference: bool) -> None:
         for i in range(len(batch))
     )
     header = (*SIM_IN, "next_xdot", "next_y", "mcot", "ok", "reason")
-    if output_path:
-        with open(output_path, "w", newline="") as f:
-            write_csv(f, header, rows)
-        click.echo(f"wrote {len(batch)} rows ({int(batch.ok.sum())} ok) to {output_path}", err=True)
-    else:
-        write_csv(sys.stdout, header, rows)
+    _emit_csv(output_path, header, rows, f": {len(batch)} rows, {int(batch.ok.sum())} ok")
 
 
 @cli.command("limit-cycle")
@@ -207,12 +212,7 @@ def db_export(db_url, job_id, feasible_only, fmt, output_path) -> None:
     if job_id is not None and store.get_job(job_id) is None:
         _fail(f"no job with id {job_id}", code=1)
     rows = store.export_rows(job_id=job_id, feasible=True if feasible_only else None)
-    if output_path:
-        with open(output_path, "w", newline="") as f:
-            write_csv(f, EXPORT_COLUMNS, rows)
-        click.echo(f"wrote {output_path}", err=True)
-    else:
-        write_csv(sys.stdout, EXPORT_COLUMNS, rows)
+    _emit_csv(output_path, EXPORT_COLUMNS, rows)
 
 
 # --------------------------------------------------------------------------- jobs
@@ -526,12 +526,7 @@ def predict(policy, db_url, input_path, output_path) -> None:
     u = pol(data[:, :2], data[:, 2:])
     header = (*PREDICT_IN, "theta", "p_c", "p_r")
     rows = ((*data[i], *u[i]) for i in range(len(data)))
-    if output_path:
-        with open(output_path, "w", newline="") as f:
-            write_csv(f, header, rows)
-        click.echo(f"wrote {len(data)} rows to {output_path}", err=True)
-    else:
-        write_csv(sys.stdout, header, rows)
+    _emit_csv(output_path, header, rows, f": {len(data)} rows")
 
 
 @cli.group()
