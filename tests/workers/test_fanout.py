@@ -137,3 +137,42 @@ def test_ctrl_c_cancels_and_keeps_rows(store, db_url, ray_cluster):
     assert job["status"] == "cancelled" and "interrupted" in job["error"]
     n = store.count_samples(job_id=job_id)
     assert 10 <= n and job["n_done"] == n
+
+
+def _pids_with_title(fragment: str) -> list[int]:
+    """Processes whose title (Ray sets ray::<task name> while a task runs) contains fragment."""
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as f:
+                    if fragment.encode() in f.read():
+                        out.append(int(d))
+            except OSError:
+                pass
+    return out
+
+
+@pytest.mark.slow
+def test_a_crashed_worker_is_retried_by_ray(store, ray_cluster):
+    import threading
+
+    job_id, spec = _job(store, **BIG)
+    killed = []
+
+    def kill_one_worker():
+        deadline = time.time() + 60
+        while time.time() < deadline and not killed:
+            for pid in _pids_with_title("ray::solve_chunk"):
+                os.kill(pid, signal.SIGKILL)  # the worker process dies mid-task
+                killed.append(pid)
+                break
+            time.sleep(0.02)
+
+    t = threading.Thread(target=kill_one_worker)
+    t.start()
+    run_optimise_job(store, job_id)
+    t.join()
+    assert killed, "no solve_chunk worker was seen running"
+    assert store.count_samples(job_id=job_id) == spec.n_total  # the lost chunk was computed again
+    assert store.get_job(job_id)["status"] == "completed"
