@@ -438,9 +438,10 @@ def _print_validation(results: list[dict], title: str) -> None:
 @db_option
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--epochs", type=int, default=1500, show_default=True, help="Adam epochs (then L-BFGS)")
+@click.option("--ensemble", type=click.IntRange(1, 20), default=3, show_default=True, help="networks averaged")
 @click.option("--checkpoint-dir", help="where checkpoint files go (default: $HOPPER_CHECKPOINT_DIR or ./checkpoints)")
 @click.option("--json", "as_json", is_flag=True)
-def train(job_ids, db_url, seed, epochs, checkpoint_dir, as_json) -> None:
+def train(job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, as_json) -> None:
     """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it."""
     from db.store import StoreError
     from workers.train import TrainConfig, run_train_job
@@ -452,7 +453,7 @@ def train(job_ids, db_url, seed, epochs, checkpoint_dir, as_json) -> None:
         job = store.get_job(j)
         if job is None or job["kind"] != "optimise":
             _fail(f"no optimisation job with id {j}", code=1)
-    cfg = TrainConfig(seed=seed, epochs=epochs)
+    cfg = TrainConfig(seed=seed, epochs=epochs, ensemble=ensemble)
     job = store.create_job(kind="train", n_total=1, parameters={
         "job_ids": list(job_ids), "config": cfg.as_dict(), "checkpoint_dir": _checkpoint_dir(checkpoint_dir)})
     try:

@@ -122,6 +122,10 @@ class TrainConfig:
     # the fixed point tend to a different, stiffer actuated cycle, so the rows are a jump the
     # fit would smear over its neighbours (measured: V then rises over further steps).
     include_fixed_points: bool = False
+    # Members trained from seeds seed, seed + 1, ...; their controls are averaged. Generalising from
+    # 7 cycles is seed-sensitive (one network: (2, 1.7) < 0.1 from 84 % to 96 % over seeds 0-2);
+    # the average of 3 was measured above every target.
+    ensemble: int = 3
     validation_points: tuple[tuple[float, float], ...] = DEFAULT_VALIDATION_POINTS
 
     def as_dict(self) -> dict:

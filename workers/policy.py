@@ -34,7 +34,7 @@ def sha256_hex(data: bytes) -> str:
 class Policy:
     """A loaded policy: layers as numpy arrays, and everything needed to use it."""
 
-    weights: list[tuple[np.ndarray, np.ndarray]]  # (W (out, in), b (out,)) per layer
+    members: list[list[tuple[np.ndarray, np.ndarray]]]  # per ensemble member: (W (out, in), b (out,)) per layer
     activation: str
     feature_mean: np.ndarray  # (2,) mean of x_i over the training set
     feature_std: np.ndarray  # (2,)
@@ -52,13 +52,17 @@ class Policy:
         """Controls (N, 3) for fixed points x_i and states x_k, each (N, 2) or (2,)."""
         x_i = np.atleast_2d(np.asarray(x_i, dtype=np.float64))
         x_k = np.atleast_2d(np.asarray(x_k, dtype=np.float64))
-        h = self.features(np.broadcast_to(x_i, x_k.shape), x_k)
-        last = len(self.weights) - 1
-        for j, (w, b) in enumerate(self.weights):
-            h = h @ w.T + b
-            if j < last:
-                h = np.tanh(h) if self.activation == "tanh" else h / (1.0 + np.exp(-h))  # SiLU
-        return self.u_lo + (self.u_hi - self.u_lo) / (1.0 + np.exp(-h))
+        f = self.features(np.broadcast_to(x_i, x_k.shape), x_k)
+        out = 0.0
+        for weights in self.members:
+            h = f
+            last = len(weights) - 1
+            for j, (w, b) in enumerate(weights):
+                h = h @ w.T + b
+                if j < last:
+                    h = np.tanh(h) if self.activation == "tanh" else h / (1.0 + np.exp(-h))  # SiLU
+            out = out + 1.0 / (1.0 + np.exp(-h))
+        return self.u_lo + (self.u_hi - self.u_lo) * (out / len(self.members))
 
 
 def to_checkpoint(tensors: dict[str, np.ndarray], meta: dict) -> bytes:
@@ -89,9 +93,13 @@ def load_checkpoint(data: bytes, expected_sha256: str | None = None, *, policy_i
         raise CheckpointError(f"checkpoint refused: format {md.get('format')!r}, expected {FORMAT!r}")
     meta = json.loads(md["meta"])
     arch = meta["architecture"]
-    weights = [(tensors[f"layers.{j}.weight"], tensors[f"layers.{j}.bias"]) for j in range(arch["n_layers"])]
+    try:
+        members = [[(tensors[f"members.{m}.layers.{j}.weight"], tensors[f"members.{m}.layers.{j}.bias"])
+                    for j in range(arch["n_layers"])] for m in range(int(arch.get("n_members", 1)))]
+    except KeyError as exc:
+        raise CheckpointError(f"checkpoint refused: tensor {exc} missing for the architecture it declares") from None
     norm = meta["normalisation"]
-    return Policy(weights=weights, activation=arch["activation"], feature_mean=np.array(norm["feature_mean"]),
+    return Policy(members=members, activation=arch["activation"], feature_mean=np.array(norm["feature_mean"]),
                   feature_std=np.array(norm["feature_std"]), s=np.array(norm["s"]), u_lo=np.array(meta["bounds"]["lo"]),
                   u_hi=np.array(meta["bounds"]["hi"]), meta=meta, sha256=digest, policy_id=policy_id)
 

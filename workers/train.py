@@ -92,11 +92,59 @@ def control_sensitivity(x_k: np.ndarray, u: np.ndarray, params: HopperParams, bo
     return J
 
 
-def fit_policy(data: TrainingData, config: TrainConfig) -> tuple[dict[str, np.ndarray], dict, list[float]]:
-    """Fit the network; returns (tensors, normalisation/architecture meta, loss history)."""
+def _fit_member(seed: int, X, T, Wt, R, config: TrainConfig, sizes: list[int]):
+    """One network of the ensemble: full-batch Adam, then L-BFGS. Returns (state tensors, loss history)."""
     import torch
 
-    torch.manual_seed(config.seed)
+    torch.manual_seed(seed)
+    layers = torch.nn.ModuleList(torch.nn.Linear(a, b, dtype=torch.float64) for a, b in zip(sizes, sizes[1:]))
+    act = torch.tanh if config.activation == "tanh" else torch.nn.functional.silu
+
+    def forward(x):
+        for j, layer in enumerate(layers):
+            x = layer(x)
+            if j < len(layers) - 1:
+                x = act(x)
+        return torch.sigmoid(x)
+
+    def objective():
+        d = forward(X) - T
+        e = torch.einsum("nac,nc->na", Wt, d) + config.pull * R
+        return (e ** 2).sum(1).mean() + config.mse_weight * (d ** 2).sum(1).mean()
+
+    opt = torch.optim.Adam(layers.parameters(), lr=config.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs, eta_min=config.lr * 1e-2)
+    history = []
+    for _ in range(config.epochs):
+        opt.zero_grad()
+        loss = objective()
+        loss.backward()
+        opt.step()
+        sched.step()
+        history.append(float(loss.detach()))
+    if config.lbfgs_iterations:
+        # Full-batch quasi-Newton polish: Adam gets close, L-BFGS gets the last orders of magnitude.
+        lbfgs = torch.optim.LBFGS(layers.parameters(), lr=1.0, max_iter=config.lbfgs_iterations, history_size=50,
+                                  tolerance_grad=1e-12, tolerance_change=1e-15, line_search_fn="strong_wolfe")
+
+        def closure():
+            lbfgs.zero_grad()
+            loss = objective()
+            loss.backward()
+            return loss
+
+        lbfgs.step(closure)
+        history.append(float(objective().detach()))
+    tensors = {f"layers.{j}.{k}": v.detach().numpy().copy() for j, layer in enumerate(layers)
+               for k, v in layer.state_dict().items()}
+    return tensors, history
+
+
+def fit_policy(data: TrainingData, config: TrainConfig) -> tuple[dict[str, np.ndarray], dict, list[float]]:
+    """Fit the ensemble (members seeded config.seed, seed + 1, ...); returns (tensors, meta, loss history
+    of the first member)."""
+    import torch
+
     torch.use_deterministic_algorithms(True)
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # a small full-batch problem: one thread is fastest and reproducible
@@ -108,65 +156,29 @@ def fit_policy(data: TrainingData, config: TrainConfig) -> tuple[dict[str, np.nd
         hi = np.array([data.bounds.theta[1], data.bounds.p_c[1], data.bounds.p_r[1]])
         feats = np.concatenate([(data.x_i - mean) / std, (data.x_k - data.x_i) / s], axis=1)
         J = control_sensitivity(data.x_k, data.u, data.params, data.bounds)
-        S_half = np.diag(1.0 / s)
-        W = np.einsum("ab,nbc->nac", S_half, J) * (hi - lo)  # error per unit of normalised control
+        W = np.einsum("ab,nbc->nac", np.diag(1.0 / s), J) * (hi - lo)  # error per unit of normalised control
         X = torch.tensor(feats, dtype=torch.float64)
         T = torch.tensor((data.u - lo) / (hi - lo), dtype=torch.float64)
         Wt = torch.tensor(W, dtype=torch.float64)
         # Where the optimal control sends x_k, in the metric S, relative to the fixed point.
         R = torch.tensor((data.x_next - data.x_i) / s, dtype=torch.float64)
-        pull = config.pull
         sizes = [4, *config.hidden, 3]
-        layers = torch.nn.ModuleList(torch.nn.Linear(a, b, dtype=torch.float64) for a, b in zip(sizes, sizes[1:]))
-        act = torch.tanh if config.activation == "tanh" else torch.nn.functional.silu
-
-        def forward(x):
-            for j, layer in enumerate(layers):
-                x = layer(x)
-                if j < len(layers) - 1:
-                    x = act(x)
-            return torch.sigmoid(x)
-
-        opt = torch.optim.Adam(layers.parameters(), lr=config.lr)
-        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs, eta_min=config.lr * 1e-2)
-        def objective():
-            d = forward(X) - T
-            e = torch.einsum("nac,nc->na", Wt, d) + pull * R
-            return (e ** 2).sum(1).mean() + config.mse_weight * (d ** 2).sum(1).mean()
-
-        history = []
-        for _ in range(config.epochs):
-            opt.zero_grad()
-            loss = objective()
-            loss.backward()
-            opt.step()
-            sched.step()
-            history.append(float(loss.detach()))
-        if config.lbfgs_iterations:
-            # Full-batch quasi-Newton polish: Adam gets close, L-BFGS gets the last orders of magnitude.
-            lbfgs = torch.optim.LBFGS(layers.parameters(), lr=1.0, max_iter=config.lbfgs_iterations,
-                                      history_size=50, tolerance_grad=1e-12, tolerance_change=1e-15,
-                                      line_search_fn="strong_wolfe")
-
-            def closure():
-                lbfgs.zero_grad()
-                loss = objective()
-                loss.backward()
-                return loss
-
-            lbfgs.step(closure)
-            history.append(float(objective().detach()))
-        tensors = {f"layers.{j}.{k}": v.detach().numpy().copy() for j, layer in enumerate(layers)
-                   for k, v in layer.state_dict().items()}
+        tensors, histories = {}, []
+        for m in range(config.ensemble):
+            member, history = _fit_member(config.seed + m, X, T, Wt, R, config, sizes)
+            tensors.update({f"members.{m}.{k}": v for k, v in member.items()})
+            histories.append(history)
     finally:
         torch.set_num_threads(threads)
     meta = {
-        "architecture": {"kind": "mlp", "sizes": sizes, "activation": config.activation, "n_layers": len(sizes) - 1,
-                         "output": "sigmoid onto bounds"},
+        "architecture": {"kind": "mlp ensemble", "sizes": sizes, "activation": config.activation,
+                         "n_layers": len(sizes) - 1, "n_members": config.ensemble,
+                         "output": "sigmoid onto bounds, averaged over the members"},
         "normalisation": {"feature_mean": mean.tolist(), "feature_std": std.tolist(), "s": s.tolist()},
         "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
+        "member_final_losses": [h[-1] for h in histories],
     }
-    return tensors, meta, history
+    return tensors, meta, histories[0]
 
 
 def baseline_loss(data: TrainingData) -> float:
@@ -192,7 +204,8 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
         "model_params": data.params.as_dict(),
         "lyapunov": data.lyapunov.as_dict(),
         "config": config.as_dict(),
-        "loss": {"final": history[-1], "first": history[0], "mse_of_mean": baseline_loss(data)},
+        "loss": {"final": float(np.mean(meta["member_final_losses"])), "first": history[0],
+                 "mse_of_mean": baseline_loss(data)},
         "train_seconds": train_seconds,
         "created_at": datetime.now(timezone.utc).isoformat(),
     })

@@ -86,6 +86,7 @@ class TrainJobRequest(BaseModel):
     job_ids: list[int] = Field(default_factory=list)
     seed: int = 0
     epochs: int = Field(default=1500, ge=1, le=100000)
+    ensemble: int = Field(default=3, ge=1, le=20, description="networks averaged")
 
 
 class JobAccepted(BaseModel):

@@ -7,7 +7,7 @@ from tests.helpers import store_paper_table
 from workers.train import TrainConfig, train_policy
 
 #: quick to fit, and good enough to plan the paper's scenarios
-PLAN_CONFIG = TrainConfig(epochs=400, lbfgs_iterations=300, validation_points=((3.5, 1.3),))
+PLAN_CONFIG = TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=((3.5, 1.3),))
 
 
 @pytest.fixture

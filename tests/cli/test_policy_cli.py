@@ -26,7 +26,7 @@ def run():
 
 
 def test_train_validate_predict(db, run, tmp_path):
-    res = run("train", "--db", db, "--epochs", "100", "--checkpoint-dir", tmp_path / "ck", "--json")
+    res = run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck", "--json")
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert out["policy_id"] == 1 and out["n_rows"] == 521 and len(out["validation"]) == 3

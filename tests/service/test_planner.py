@@ -81,7 +81,7 @@ def policy(tmp_path_factory):
 
     store = Store(f"sqlite:///{tmp_path_factory.mktemp('p') / 'h.db'}")
     store_paper_table(store)
-    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, validation_points=()),
+    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=()),
                  checkpoint_dir=tmp_path_factory.mktemp("ck"))
     return load_policy(store)
 

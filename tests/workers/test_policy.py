@@ -9,7 +9,7 @@ from workers.policy import CheckpointError, load_checkpoint, load_checkpoint_fil
 from workers.train import TrainConfig, baseline_loss, fit_policy, load_training_rows, train_policy
 from workers.validate import BIN_EDGES, fig5_bins, validate_controller
 
-QUICK = TrainConfig(epochs=150, lbfgs_iterations=50, hidden=(32, 32), validation_points=((3.0, 1.5),))
+QUICK = TrainConfig(epochs=150, lbfgs_iterations=50, hidden=(32, 32), ensemble=2, validation_points=((3.0, 1.5),))
 
 
 @pytest.fixture

@@ -36,7 +36,7 @@ def submit_train(req: TrainJobRequest, store: StoreDep) -> dict:
             raise HTTPException(status_code=422, detail=f"no optimisation job with id {j}")
     from workers.jobspec import TrainConfig
 
-    cfg = TrainConfig(seed=req.seed, epochs=req.epochs)
+    cfg = TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble)
     job = store.create_job(kind="train", n_total=1, parameters={"job_ids": req.job_ids, "config": cfg.as_dict()})
     return {"job_id": job["id"], "status": job["status"], "kind": "train"}
 

@@ -25,7 +25,7 @@ def test_optimise_then_train_over_rest(make_client, ray_cluster):
     j = _poll(client, job_id)
     assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 42 and j["progress"] == 1.0
     assert client.get("/samples", params={"job_id": job_id}).json()["total"] == 42
-    r = client.post("/jobs/train", json={"job_ids": [job_id], "epochs": 50})
+    r = client.post("/jobs/train", json={"job_ids": [job_id], "epochs": 50, "ensemble": 1})
     assert r.status_code == 202
     t = _poll(client, r.json()["job_id"])
     assert t["status"] == "completed", t["error"]
