@@ -29,7 +29,7 @@ from workers.model.equations import (
 OUT_NEXT_XDOT, OUT_NEXT_Y, OUT_E_SPRING, OUT_E_PC, OUT_E_PR, OUT_DISTANCE, OUT_MCOT, OUT_T_STANCE = range(8)
 N_OUT = 8
 
-#: Default RK4 step (s). 1.25 ms keeps the fast path within ~2e-8 of the reference on the
+#: Default RK4 step (s). 1.25 ms keeps the fast path within ~3e-8 of the reference on the
 #: paper's range of states (bench/model.py measures it).
 DEFAULT_DT = 1.25e-3
 
