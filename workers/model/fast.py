@@ -5,7 +5,7 @@ The stance ODE is integrated relative to the foot with a fixed step ``dt``; an e
 step where it happens by Illinois regula falsi on a partial RK4 step, so the event time is
 as accurate as the integrator. Splitting the stance at l' = 0 matters for the energy: the
 integrand sqrt((F l')^2 + eps^2) has a kink there (smoothed over ~1e-7 s only), and a
-fixed-step rule that straddles a kink loses about 1e-5 of the energy.
+fixed-step rule that straddles a kink loses accuracy there (estimated at 1e-5 of the energy).
 
 Everything here works on plain floats; ``workers.model.step`` validates input and wraps it.
 """
