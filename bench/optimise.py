@@ -49,8 +49,9 @@ def main() -> None:
     ap.add_argument("--keep", type=Path, help="keep the databases in this folder (paper.db, dense.db)")
     args = ap.parse_args()
 
-    from db.store import EXPORT_COLUMNS, Store
-    from workers.compare import PAPER_SECONDS, compare_with_paper
+    from db.store import Store
+    from workers.reference_data import PAPER_SECONDS
+    from workers.reference_data.compare import compare_with_paper
 
     folder = args.keep or Path(tempfile.mkdtemp(prefix="hopper-bench-"))
     folder.mkdir(parents=True, exist_ok=True)
@@ -67,11 +68,11 @@ def main() -> None:
             if k != args.repeat - 1:
                 db.unlink(missing_ok=True)
         store = Store(f"sqlite:///{db}")
-        rows = [dict(zip(EXPORT_COLUMNS, r)) for r in store.export_rows(job_id=out["job_id"])]
-        off = [r for r in rows if (r["level"] or 0) > 0]
+        rows = list(store.export_rows(job_id=out["job_id"]))
+        off = [r for r in rows if (r.level or 0) > 0]
         results[name] = {
             "n": len(rows), "fixed_points": len(out["fixed_points"]),
-            "feasible_off": sum(r["feasible"] for r in off) / len(off),
+            "feasible_off": sum(r.feasible for r in off) / len(off),
             "wall": statistics.median(walls), "walls": walls, "job_wall": statistics.median(job_walls),
             "solver": statistics.median(solver), "rows": rows,
         }
@@ -82,11 +83,11 @@ def main() -> None:
 
     from workers.model import OrbitalLyapunov, apex_map
 
-    feas = [r for r in paper["rows"] if r["feasible"] and (r["level"] or 0) > 0]
-    ref = apex_map(np.array([[r["xdot"], r["y"]] for r in feas]),
-                   np.array([[r["theta"], r["p_c"], r["p_r"]] for r in feas]), method="reference")
-    v_ref = OrbitalLyapunov().value(ref.next_states, np.array([[r["fixed_xdot"], r["fixed_y"]] for r in feas]))
-    bound = 0.1 * np.array([r["v_k"] for r in feas])
+    feas = [r for r in paper["rows"] if r.feasible and (r.level or 0) > 0]
+    ref = apex_map(np.array([[r.xdot, r.y] for r in feas]),
+                   np.array([[r.theta, r.p_c, r.p_r] for r in feas]), method="reference")
+    v_ref = OrbitalLyapunov().value(ref.next_states, np.array([[r.fixed_xdot, r.fixed_y] for r in feas]))
+    bound = 0.1 * np.array([r.v_k for r in feas])
     holds = int(np.sum(ref.ok & (v_ref <= bound * 1.001)))
     worst = float(np.max(v_ref / bound))
     print(f"machine: {machine()}\n")

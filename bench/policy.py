@@ -62,10 +62,10 @@ def main() -> None:
         t0 = time.perf_counter()
         out = train_policy(store, config=TrainConfig(), checkpoint_dir=tmp / "checkpoints")
         wall = time.perf_counter() - t0
-        pol = load_policy(store, out["policy_id"])
+        pol = load_policy(store, out.policy_id)
         cycles = list(TrainConfig().validation_points) + (random_cycles() if name == "dense" else [])
         results = [validate_controller(policy_controller(pol), fp) for fp in cycles]
-        print(f"## trained on the {name} table: {out['n_rows']} rows, training {out['train_seconds']:.1f} s "
+        print(f"## trained on the {name} table: {out.n_rows} rows, training {out.train_seconds:.1f} s "
               f"(with validation and storing {wall:.1f} s), target <= {'60 s' if name == 'paper' else '5 min'}\n")
         rows = []
         for r in results[:3]:

@@ -25,7 +25,7 @@ class Job(Base):
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     kind: Mapped[str] = mapped_column(String(16))  # optimise | train
-    status: Mapped[str] = mapped_column(String(16), default="queued")  # queued running completed failed cancelled
+    status: Mapped[str] = mapped_column(String(16), default="queued")  # a db.records.JobStatus value
     parameters: Mapped[dict] = mapped_column(JSON)
     n_total: Mapped[int] = mapped_column(Integer, default=0)
     n_done: Mapped[int] = mapped_column(Integer, default=0)
@@ -115,6 +115,23 @@ class Plan(Base):
     n_steps: Mapped[int] = mapped_column(Integer)
     request: Mapped[dict] = mapped_column(JSON)
     result: Mapped[dict] = mapped_column(JSON)
+
+
+class Execution(Base):
+    """A Monte Carlo rollout of a stored plan on a plant: its parameters, summary and every trial."""
+
+    __tablename__ = "executions"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    plan_id: Mapped[int] = mapped_column(ForeignKey("plans.id", ondelete="CASCADE"), index=True)
+    policy_id: Mapped[int | None] = mapped_column(ForeignKey("policies.id", ondelete="SET NULL"))
+    controller: Mapped[str] = mapped_column(String(16))  # feedback | open-loop | replan
+    n_trials: Mapped[int] = mapped_column(Integer)
+    success_rate: Mapped[float] = mapped_column(Float)
+    parameters: Mapped[dict] = mapped_column(JSON)  # plant, pushes, model error, hold, seed
+    summary: Mapped[dict] = mapped_column(JSON)
+    trials: Mapped[list] = mapped_column(JSON)  # per trial: success, steps, replans, states, pushes, controls, V
 
 
 OPTIMISATION_TABLE_VIEW = """

@@ -1,4 +1,4 @@
-"""Engine, migrations and session scope."""
+"""Engine, migrations and the transaction scope. Only db/ opens sessions."""
 
 from __future__ import annotations
 
@@ -7,31 +7,31 @@ from pathlib import Path
 from typing import Iterator
 
 from sqlalchemy import create_engine, event
-from sqlalchemy.engine import Engine
+from sqlalchemy.engine import URL, Engine
 from sqlalchemy.orm import Session, sessionmaker
-
-from db.settings import database_url
 
 MIGRATIONS = Path(__file__).parent / "migrations"
 
 
-def make_engine(url: str | None = None) -> Engine:
-    url = database_url(url)
-    if url.startswith("sqlite"):
+def make_engine(url: URL) -> Engine:
+    """An engine for a normalised URL (db.url.normalise_url). Connecting happens on first use."""
+    if url.get_backend_name() == "sqlite":
         engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30})
+        in_memory = url.database in (None, "", ":memory:")
 
         @event.listens_for(engine, "connect")
         def _sqlite_pragmas(dbapi_conn, _record):
             # WAL lets the API read while a job writes; foreign keys are off by default in SQLite.
             cur = dbapi_conn.cursor()
-            if ":memory:" not in url:
+            if not in_memory:
                 cur.execute("PRAGMA journal_mode=WAL")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA busy_timeout=30000")
             cur.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True)
+    # pre_ping: a connection the server dropped (a restart) is replaced before it is used.
+    return create_engine(url, pool_pre_ping=True, connect_args={"connect_timeout": 5})
 
 
 def alembic_config(engine: Engine):
@@ -68,6 +68,7 @@ def head_revision(engine: Engine) -> str:
 
 @contextmanager
 def session_scope(factory: sessionmaker) -> Iterator[Session]:
+    """One transaction: committed when the block ends, rolled back on any exception."""
     session = factory()
     try:
         yield session

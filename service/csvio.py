@@ -15,14 +15,30 @@ class CsvInputError(ValueError):
     """A malformed input file; the message names the file, line and column."""
 
 
+def _checked(reader, path):
+    """The reader's rows; a CSV syntax error becomes a CsvInputError naming the line."""
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            raise CsvInputError(f"{path}: line {reader.line_num}: not valid CSV ({exc})") from None
+        yield row
+
+
 def read_numeric_csv(path: str | Path, columns: Sequence[str]) -> np.ndarray:
     """Read the named columns (others are ignored) as finite floats, shape (N, len(columns))."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise CsvInputError(f"{path}: not a text file (byte {exc.start} is not UTF-8); expected CSV") from None
     except OSError as exc:
         raise CsvInputError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    reader = csv.reader(io.StringIO(text))
+    if "\x00" in text:
+        raise CsvInputError(f"{path}: not a text file (it holds NUL bytes); expected CSV")
+    reader = _checked(csv.reader(io.StringIO(text)), path)
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
@@ -58,6 +74,20 @@ def write_csv(stream, header: Sequence[str], rows) -> None:
     w.writerow(header)
     for row in rows:
         w.writerow([_fmt(v) for v in row])
+
+
+def csv_lines(header: Sequence[str], rows, batch: int = 500):
+    """The same CSV as write_csv, as chunks of text (for a streamed response)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for i, row in enumerate(rows, 1):
+        w.writerow([_fmt(v) for v in row])
+        if i % batch == 0:
+            yield buf.getvalue()
+            buf.seek(0)
+            buf.truncate()
+    yield buf.getvalue()
 
 
 def _fmt(v) -> str:

@@ -1,19 +1,42 @@
-"""The service's settings, read from the environment (one class, as the FastAPI template does)."""
+"""Every setting of every entry point, in one class read from the environment (HOPPER_*; Ray's
+own RAY_ADDRESS too). The CLI turns its flags into the same class, so a default or a limit is
+decided here once."""
 
 from __future__ import annotations
 
-from pydantic import AliasChoices, Field
+from pydantic import AliasChoices, Field, SecretStr
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from db.url import DEFAULT_URL
 
 
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="HOPPER_", extra="ignore")
 
-    database_url: str = "sqlite:///hopper.db"
+    # the store
+    database_url: str = Field(DEFAULT_URL, description="sqlite:///FILE or postgresql://USER@HOST:PORT/DB")
+    db_retry_seconds: float = Field(30.0, ge=0, description="how long a lost database connection is retried")
+    # Ray
     ray_address: str | None = Field(default=None, validation_alias=AliasChoices("RAY_ADDRESS", "HOPPER_RAY_ADDRESS"))
-    ray_num_cpus: int | None = None  # CPUs of a local Ray cluster when no address is given
+    ray_num_cpus: int | None = Field(None, ge=1, description="CPUs of a private local Ray cluster (default: all)")
+    # training
     checkpoint_dir: str = "checkpoints"
-    run_jobs: bool = True  # hand submitted jobs to Ray from this process
-    job_poll_seconds: float = 1.0
-    stale_job_seconds: float = 300.0  # a running job with no progress for this long is resumed
-    plan_time_budget_ms: float = 5000.0
+    # jobs
+    max_job_solves: int = Field(1_000_000, ge=1, description="the most optimisations one job may ask for")
+    run_jobs: bool = True  # the API hands submitted jobs to Ray from its own process
+    job_poll_seconds: float = Field(1.0, gt=0)
+    stale_job_seconds: float = Field(300.0, gt=0)  # a running job with no progress for this long is resumed
+    # planning
+    plan_time_budget_ms: float = Field(2000.0, gt=0, le=10_000, description="a plan's time budget unless it asks")
+    # the REST API
+    api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")
+    api_token_reads: bool = Field(False, description="require the token for reads and plans too")
+    max_body_bytes: int = Field(1 << 20, ge=1024, description="larger request bodies get 413")
+    max_in_flight: int = Field(64, ge=1, description="requests served at once; more get 503")
+
+
+
+def load_settings(**values) -> Settings:
+    """Settings from the environment, with the given values (flags the user gave; None: not given)
+    taking precedence. pydantic.ValidationError names the field of a bad value."""
+    return Settings(**{k: v for k, v in values.items() if v is not None})

@@ -81,7 +81,8 @@ def db_url(request, tmp_path):
 def store(db_url):
     from db.store import Store
 
-    s = Store(db_url, migrate=True)
+    s = Store(db_url)
+    s.migrate()
     yield s
     s.close()
 
@@ -94,6 +95,7 @@ def ray_cluster():
 
     import ray
 
-    ray.init(num_cpus=2, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+    # address="local": a private cluster, whatever else runs on the machine
+    ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
     yield ray.get_runtime_context().gcs_address
     ray.shutdown()

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from workers.fanout import OptimiseJobSpec
+from db.records import JobKind, JobStatus
+from workers.jobspec import OptimiseJobSpec
 from workers.reference_data import PAPER_FIXED_POINTS, paper_theta_star, load_table
 
 
@@ -13,7 +14,8 @@ def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
     t = load_table("paper_table.csv")
     lc = paper_theta_star()
     spec = OptimiseJobSpec(fixed_points=list(fixed_points))
-    job_id = store.create_job(kind="optimise", parameters=spec.as_dict(), n_total=spec.n_total, status="completed")["id"]
+    job_id = store.create_job(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
+                              status=JobStatus.COMPLETED).id
     for fp in fixed_points:
         sel = np.where((t["fixed_xdot"] == fp[0]) & (t["fixed_y"] == fp[1]))[0]
         fid = store.upsert_fixed_point(xdot=fp[0], y=fp[1], theta_star=lc[fp], mcot=float(t["mcot"][sel[0]]),

@@ -3,7 +3,8 @@
 Tasks are pure (they compute and return); only the driver writes, with an idempotent upsert
 keyed by (job, fixed point, ic_index), so a retried task never makes a duplicate and a
 resumed job skips every stored row. Results are handled in the order they finish
-(``ray.wait``), with a cap on what is in flight.
+(``ray.wait``), with a cap on what is in flight. The driver looks at the job's row between
+results: a job cancelled there (`hopper jobs cancel`, POST /jobs/{id}/cancel) stops its tasks.
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ from typing import Callable
 
 import numpy as np
 
-from db.store import Store
-from workers.jobspec import OptimiseJobSpec, build_optimise_spec  # noqa: F401 (re-exported)
+from db.records import JobKind, JobStatus
+from db.store import FixedPointSummary, Store
+from workers.jobspec import OptimiseJobSpec
 from workers.model import HopperParams, LimitCycle, NoLimitCycleError, find_limit_cycle
+from workers.raycluster import ensure_ray, plain_error
 from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
 
@@ -56,23 +59,7 @@ def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, stat
 
 
 # --------------------------------------------------------------------------- driver
-def ensure_ray(address: str | None = None, num_cpus: int | None = None) -> None:
-    """Join a cluster (address or RAY_ADDRESS) or start a local one with num_cpus CPUs."""
-    import logging
-
-    import ray
-
-    if ray.is_initialized():
-        return
-    address = address or os.environ.get("RAY_ADDRESS") or None
-    common = dict(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
-    if address:
-        ray.init(address=address, **common)
-    else:
-        ray.init(num_cpus=num_cpus or os.cpu_count(), **common)
-
-
-@dataclass
+@dataclass(frozen=True)
 class Progress:
     n_total: int
     n_done: int
@@ -80,27 +67,52 @@ class Progress:
     elapsed: float
 
 
+@dataclass(frozen=True)
+class OptimiseOutcome:
+    job_id: int
+    elapsed: float
+    n_done: int
+    n_infeasible: int
+    fixed_points: list[FixedPointSummary]
+
+
 class JobFailed(RuntimeError):
-    pass
+    """The job cannot complete (no limit cycle, a broken task); the job row says why."""
+
+
+class JobCancelled(RuntimeError):
+    """The job was cancelled while it ran; its rows are kept and it can be resumed."""
 
 
 def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = None, num_cpus: int | None = None,
-                     on_progress: Callable[[Progress], None] | None = None, max_in_flight: int | None = None) -> dict:
+                     on_progress: Callable[[Progress], None] | None = None, max_in_flight: int | None = None,
+                     poll_seconds: float = 1.0) -> OptimiseOutcome:
     """Run (or resume) the optimisation job: every missing row is computed and stored.
 
-    KeyboardInterrupt marks the job cancelled and re-raises; stored rows stay."""
+    KeyboardInterrupt marks the job cancelled and re-raises; a cancellation seen in the job's
+    row raises JobCancelled. Stored rows stay in both cases."""
     import ray
 
     job = store.require_job(job_id)
-    if job["kind"] != "optimise":
-        raise JobFailed(f"job {job_id} is a {job['kind']} job, not an optimisation")
-    spec = OptimiseJobSpec.from_dict(job["parameters"])
+    if job.kind != JobKind.OPTIMISE:
+        raise JobFailed(f"job {job_id} is a {job.kind.value} job, not an optimisation")
+    spec = OptimiseJobSpec.from_dict(job.parameters)
     t0 = time.perf_counter()
-    store.update_job(job_id, status="running", error=None, n_total=spec.n_total)
-    ensure_ray(ray_address, num_cpus)
+    store.update_job(job_id, status=JobStatus.RUNNING, error=None, n_total=spec.n_total)
+    started_ray = ensure_ray(ray_address, num_cpus)
     remote_lc = ray.remote(max_retries=3)(limit_cycle_task)
     remote_chunk = ray.remote(max_retries=3)(solve_chunk)
     pending = []
+
+    def report():
+        n_done, n_failed = store.refresh_job_counts(job_id)
+        if on_progress:
+            on_progress(Progress(spec.n_total, n_done, n_failed, time.perf_counter() - t0))
+
+    def stop_tasks():
+        for ref in pending:
+            ray.cancel(ref, force=True)
+
     try:
         params = spec.settings["params"]
         cycles = ray.get([remote_lc.remote(fp, params) for fp in spec.fixed_points])
@@ -123,36 +135,50 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
                 idx = todo[start:start + spec.chunk_size]
                 work.append((fp, c["theta_star"], idx, ic.states[idx], ic.level[idx], ic.angle_index[idx]))
         cap = max_in_flight or 4 * int(ray.available_resources().get("CPU", 2) or 2)
-        n_done, n_failed = store.refresh_job_counts(job_id)
-        if on_progress:
-            on_progress(Progress(spec.n_total, n_done, n_failed, time.perf_counter() - t0))
+        report()
         queue = list(reversed(work))
         while queue or pending:
             while queue and len(pending) < cap:
                 fp, th, idx, st, lv, an = queue.pop()
                 pending.append(remote_chunk.remote(fp, th, settings_ref, idx, st, lv, an))
-            ready, pending = ray.wait(pending, num_returns=1)
+            ready, pending = ray.wait(pending, num_returns=1, timeout=poll_seconds)
             for ref in ready:
                 out = ray.get(ref)
                 rows = [{**r, "worker": out["worker"]} for r in out["rows"]]
+                # The upsert retries a lost connection (store.retry_seconds): the rows are in memory till then.
                 store.upsert_samples(job_id=job_id, fixed_point_id=fp_ids[tuple(out["fixed_point"])], rows=rows)
-            n_done, n_failed = store.refresh_job_counts(job_id)
-            if on_progress:
-                on_progress(Progress(spec.n_total, n_done, n_failed, time.perf_counter() - t0))
+            if ready:
+                report()
+            current = store.get_job(job_id)
+            if current is None or current.status == JobStatus.CANCELLED:
+                stop_tasks()
+                store.refresh_job_counts(job_id)
+                raise JobCancelled(f"job {job_id} was cancelled; its rows are kept (resume it to finish)")
     except KeyboardInterrupt:
-        for ref in pending:
-            ray.cancel(ref, force=True)
+        stop_tasks()
         store.refresh_job_counts(job_id)
-        store.update_job(job_id, status="cancelled", error="interrupted (Ctrl-C); resume with --resume")
+        store.update_job(job_id, status=JobStatus.CANCELLED, error="interrupted (Ctrl-C); resume with --resume")
+        raise
+    except JobCancelled:
+        raise
+    except ray.exceptions.TaskCancelledError:
+        # Our tasks were cancelled from outside (the job runner stopping): the job is not failed;
+        # whoever cancelled them decides its status.
+        store.refresh_job_counts(job_id)
         raise
     except JobFailed as exc:
-        store.update_job(job_id, status="failed", error=str(exc))
+        store.update_job(job_id, status=JobStatus.FAILED, error=str(exc))
         raise
     except Exception as exc:
-        store.update_job(job_id, status="failed", error=f"{exc.__class__.__name__}: {exc}")
+        store.update_job(job_id, status=JobStatus.FAILED, error=plain_error(exc))
         raise
+    finally:
+        if started_ray:
+            ray.shutdown()
     elapsed = time.perf_counter() - t0
-    summary = {"job_id": job_id, "elapsed": elapsed, "fixed_points": store.job_summary(job_id=job_id)}
     n_done, n_failed = store.refresh_job_counts(job_id)
-    store.update_job(job_id, status="completed", result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_failed})
-    return summary
+    # Completed only if nobody cancelled it after the last result.
+    store.transition_job(job_id, from_status=[JobStatus.RUNNING], to_status=JobStatus.COMPLETED,
+                         result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_failed})
+    return OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_failed,
+                           fixed_points=store.job_summary(job_id=job_id))

@@ -1,29 +1,23 @@
-"""One entry point that runs a job recorded in the store, whatever its kind.
+"""Run any job recorded in the store, whatever its kind: the one entry point below the use cases.
 
-The service hands it to Ray (`run_job.remote(db_url, job_id)`); it never imports the solver
-or the training code itself. Running a job twice is safe: optimisation rows are upserted
-and stored rows are skipped.
+Running a job twice is safe: optimisation rows are upserted and stored rows are skipped.
+The solver and the training code are imported only when a job of their kind runs.
 """
 
 from __future__ import annotations
 
+from db.records import JobKind
 from db.store import Store
 
 
-def run_job(db_url: str, job_id: int, checkpoint_dir: str = "checkpoints") -> str:
-    store = Store(db_url)
-    try:
-        job = store.require_job(job_id)
-        if job["kind"] == "optimise":
-            from workers.fanout import run_optimise_job
+def run_stored_job(store: Store, job_id: int, *, on_progress=None, ray_address: str | None = None,
+                   num_cpus: int | None = None, log=lambda msg: None):
+    """Run job `job_id` to its end; returns the kind's outcome (OptimiseOutcome or TrainOutcome)."""
+    job = store.require_job(job_id)
+    if job.kind == JobKind.OPTIMISE:
+        from workers.fanout import run_optimise_job
 
-            run_optimise_job(store, job_id)
-        elif job["kind"] == "train":
-            from workers.train import run_train_job
+        return run_optimise_job(store, job_id, on_progress=on_progress, ray_address=ray_address, num_cpus=num_cpus)
+    from workers.train import run_train_job
 
-            run_train_job(store, job_id, checkpoint_dir=checkpoint_dir)
-        else:
-            store.update_job(job_id, status="failed", error=f"unknown job kind {job['kind']!r}")
-        return store.require_job(job_id)["status"]
-    finally:
-        store.close()
+    return run_train_job(store, job_id, log=log)

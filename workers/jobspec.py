@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
 from workers.trajopt import OptimiseSettings
 from workers.validate import DEFAULT_VALIDATION_POINTS
 
@@ -17,7 +18,7 @@ class OptimiseJobSpec:
     """What an optimisation job computes; stored as the job's parameters."""
 
     fixed_points: list[tuple[float, float]]
-    sampler: dict = field(default_factory=lambda: {"kind": "grid", "levels": 5, "angles": 21})
+    sampler: dict = field(default_factory=lambda: {"kind": "grid", "levels": PAPER_GRID[0], "angles": PAPER_GRID[1]})
     settings: dict = field(default_factory=lambda: OptimiseSettings().as_dict())
     chunk_size: int = 35
 
@@ -81,12 +82,11 @@ class OptimiseJobSpec:
         return len(self.fixed_points) * self.n_per_fixed_point()
 
 
-def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int, int] = (5, 21), levels=None,
+def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int, int] = PAPER_GRID, levels=None,
                         random: int | None = None, seed: int = 0, alpha: float = 0.9, max_force: float = 10000.0,
                         chunk_size: int = 35) -> OptimiseJobSpec:
     """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed)."""
     from workers.model import OrbitalLyapunov
-    from workers.reference_data import PAPER_FIXED_POINTS
     from workers.trajopt import Bounds
 
     fps = [tuple(map(float, p)) for p in fixed_points]
@@ -131,4 +131,29 @@ class TrainConfig:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        """The inverse of as_dict (JSON turned the tuples into lists)."""
+        d = dict(d)
+        if "hidden" in d:
+            d["hidden"] = tuple(int(v) for v in d["hidden"])
+        if "validation_points" in d:
+            d["validation_points"] = tuple((float(a), float(b)) for a, b in d["validation_points"])
+        return cls(**d)
 
+
+@dataclass
+class TrainJobSpec:
+    """What a training job computes; stored as the job's parameters."""
+
+    job_ids: list[int] = field(default_factory=list)  # optimisation jobs to train on; empty: all of the model
+    config: TrainConfig = field(default_factory=TrainConfig)
+    checkpoint_dir: str = "checkpoints"
+
+    def as_dict(self) -> dict:
+        return {"job_ids": list(self.job_ids), "config": self.config.as_dict(), "checkpoint_dir": self.checkpoint_dir}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainJobSpec":
+        return cls(job_ids=[int(j) for j in d.get("job_ids", [])], config=TrainConfig.from_dict(d.get("config", {})),
+                   checkpoint_dir=str(d.get("checkpoint_dir", "checkpoints")))

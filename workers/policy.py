@@ -113,12 +113,11 @@ def load_checkpoint_file(path: str | Path) -> Policy:
     return load_checkpoint(data, expected)
 
 
-def load_policy(store, policy: int | str | None = "latest") -> Policy:
-    """A policy from the store's `policies` table (bytes and sha256 there): by id, or the newest valid."""
-    from db.store import StoreError
+def load_policy(store, policy: int | None = None) -> Policy:
+    """A policy from the store's `policies` table (bytes and sha256 there): by id, or the newest valid (None)."""
+    from db.errors import StoreError
 
-    pid = None if policy in (None, "latest") else int(policy)
-    row = store.get_policy(pid)
+    row = store.get_policy(policy)
     if row is None:
-        raise StoreError("no policy in the store yet: run `hopper train`" if pid is None else f"no policy with id {pid}")
-    return load_checkpoint(row["checkpoint"], row["sha256"], policy_id=row["id"])
+        raise StoreError("no policy in the store yet: run `hopper train`" if policy is None else f"no policy with id {policy}")
+    return load_checkpoint(row.checkpoint, row.sha256, policy_id=row.id)

@@ -17,11 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
-from db.store import Store, StoreError, params_key
+from db.errors import StoreError
+from db.records import JobKind, JobStatus
+from db.store import Store, params_key
+from workers.jobspec import TrainConfig, TrainJobSpec
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
-from workers.jobspec import TrainConfig
+from workers.raycluster import plain_error
 from workers.policy import load_checkpoint, sha256_hex, to_checkpoint
-from workers.trajopt import Bounds, OptimiseSettings
+from workers.trajopt import Bounds, OptimiseSettings, SolveStatus
 from workers.validate import policy_controller, validate_controller
 
 
@@ -43,18 +46,16 @@ class TrainingData:
 def load_training_rows(store: Store, job_ids: list[int] | None = None, params: HopperParams = DEFAULT_PARAMS,
                        include_fixed_points: bool = False) -> TrainingData:
     """The feasible rows of the given optimisation jobs (default: every job made with `params`)."""
-    from db.store import EXPORT_COLUMNS
-
     if job_ids:
         jobs = [store.require_job(j) for j in job_ids]
     else:
         key = params_key(params.as_dict())
-        jobs = [j for j in store.list_jobs(kind="optimise", limit=10_000)
-                if params_key(j["parameters"]["settings"]["params"]) == key]
-    jobs = [j for j in jobs if j["kind"] == "optimise"]
+        jobs = [j for j in store.list_jobs(kind=JobKind.OPTIMISE, limit=10_000)
+                if params_key(j.parameters["settings"]["params"]) == key]
+    jobs = [j for j in jobs if j.kind == JobKind.OPTIMISE]
     if not jobs:
         raise StoreError("no optimisation job to train on: run `hopper optimise` first")
-    settings = [OptimiseSettings.from_dict(j["parameters"]["settings"]) for j in jobs]
+    settings = [OptimiseSettings.from_dict(j.parameters["settings"]) for j in jobs]
     if len({(s.lyapunov.s1, s.lyapunov.s2) for s in settings}) > 1:
         raise StoreError("the jobs use different Lyapunov shapes S; train on one kind at a time (--job)")
     b = settings[0].bounds
@@ -63,15 +64,15 @@ def load_training_rows(store: Store, job_ids: list[int] | None = None, params: H
                     p_r=(min(s.bounds.p_r[0] for s in settings), max(s.bounds.p_r[1] for s in settings))) if b else b
     rows = []
     for j in jobs:
-        rows += [dict(zip(EXPORT_COLUMNS, r)) for r in store.export_rows(job_id=j["id"], feasible=True)
-                 if include_fixed_points or r[EXPORT_COLUMNS.index("status")] != "fixed_point"]
+        rows += [r for r in store.export_rows(job_id=j.id, feasible=True)
+                 if include_fixed_points or r.status != SolveStatus.FIXED_POINT.value]
     if not rows:
-        raise StoreError(f"jobs {[j['id'] for j in jobs]} have no feasible rows")
-    x_i = np.array([[r["fixed_xdot"], r["fixed_y"]] for r in rows])
-    x_k = np.array([[r["xdot"], r["y"]] for r in rows])
-    u = np.array([[r["theta"], r["p_c"], r["p_r"]] for r in rows])
-    x_next = np.array([[r["next_xdot"], r["next_y"]] for r in rows])
-    return TrainingData(x_i, x_k, u, x_next, sorted(j["id"] for j in jobs), bounds, settings[0].lyapunov, settings[0].params)
+        raise StoreError(f"jobs {[j.id for j in jobs]} have no feasible rows")
+    x_i = np.array([[r.fixed_xdot, r.fixed_y] for r in rows])
+    x_k = np.array([[r.xdot, r.y] for r in rows])
+    u = np.array([[r.theta, r.p_c, r.p_r] for r in rows])
+    x_next = np.array([[r.next_xdot, r.next_y] for r in rows])
+    return TrainingData(x_i, x_k, u, x_next, sorted(j.id for j in jobs), bounds, settings[0].lyapunov, settings[0].params)
 
 
 def control_sensitivity(x_k: np.ndarray, u: np.ndarray, params: HopperParams, bounds: Bounds) -> np.ndarray:
@@ -190,10 +191,22 @@ def baseline_loss(data: TrainingData) -> float:
     return float((d ** 2).sum(1).mean())
 
 
+@dataclass(frozen=True)
+class TrainOutcome:
+    policy_id: int
+    sha256: str
+    path: str
+    n_rows: int
+    job_ids: list[int]
+    train_seconds: float
+    loss: dict
+    validation: list[dict]
+
+
 def train_policy(store: Store, *, job_ids: list[int] | None = None, config: TrainConfig = TrainConfig(),
                  checkpoint_dir: str | Path = "checkpoints", train_job_id: int | None = None,
-                 log=lambda msg: None) -> dict:
-    """Train, validate, write the checkpoint file and the `policies` row; returns a summary."""
+                 log=lambda msg: None) -> TrainOutcome:
+    """Train, validate, write the checkpoint file and the `policies` row."""
     t0 = time.perf_counter()
     data = load_training_rows(store, job_ids, include_fixed_points=config.include_fixed_points)
     log(f"training on {len(data)} feasible rows of jobs {data.job_ids} ({config.epochs} epochs, seed {config.seed})")
@@ -221,34 +234,28 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
     path = folder / f"policy-{pid:04d}.safetensors"
     path.write_bytes(blob)
     path.with_suffix(".sha256").write_text(f"{digest}  {path.name}\n")
-    with store.session() as s:
-        from db.models import Policy as PolicyRow
-
-        s.get(PolicyRow, pid).path = str(path)
-    return {"policy_id": pid, "sha256": digest, "path": str(path), "n_rows": len(data), "job_ids": data.job_ids,
-            "train_seconds": train_seconds, "loss": meta["loss"], "validation": validation}
+    store.set_policy_path(pid, str(path))
+    return TrainOutcome(policy_id=pid, sha256=digest, path=str(path), n_rows=len(data), job_ids=data.job_ids,
+                        train_seconds=train_seconds, loss=meta["loss"], validation=validation)
 
 
-def run_train_job(store: Store, job_id: int, *, checkpoint_dir: str | Path = "checkpoints", log=lambda msg: None) -> dict:
-    """Run a `train` job recorded in the store (parameters: job_ids, config)."""
+def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOutcome:
+    """Run a `train` job recorded in the store (its parameters are a TrainJobSpec)."""
     job = store.require_job(job_id)
-    if job["kind"] != "train":
-        raise StoreError(f"job {job_id} is a {job['kind']} job, not a training job")
-    p = job["parameters"]
-    cfg = dict(p.get("config", {}))
-    for key in ("hidden", "validation_points"):
-        if key in cfg:
-            cfg[key] = tuple(tuple(v) if isinstance(v, list) else v for v in cfg[key])
-    store.update_job(job_id, status="running", error=None)
+    if job.kind != JobKind.TRAIN:
+        raise StoreError(f"job {job_id} is a {job.kind.value} job, not a training job")
+    spec = TrainJobSpec.from_dict(job.parameters)
+    store.update_job(job_id, status=JobStatus.RUNNING, error=None)
     try:
-        out = train_policy(store, job_ids=p.get("job_ids") or None, config=TrainConfig(**cfg),
-                           checkpoint_dir=p.get("checkpoint_dir", checkpoint_dir), train_job_id=job_id, log=log)
+        out = train_policy(store, job_ids=spec.job_ids or None, config=spec.config,
+                           checkpoint_dir=spec.checkpoint_dir, train_job_id=job_id, log=log)
     except KeyboardInterrupt:
-        store.update_job(job_id, status="cancelled", error="interrupted")
+        store.update_job(job_id, status=JobStatus.CANCELLED, error="interrupted")
         raise
     except Exception as exc:
-        store.update_job(job_id, status="failed", error=f"{exc.__class__.__name__}: {exc}")
+        store.update_job(job_id, status=JobStatus.FAILED, error=plain_error(exc))
         raise
-    store.update_job(job_id, status="completed", n_total=1, n_done=1,
-                     result={k: out[k] for k in ("policy_id", "sha256", "path", "n_rows", "job_ids", "train_seconds")})
+    store.update_job(job_id, status=JobStatus.COMPLETED, n_total=1, n_done=1,
+                     result={"policy_id": out.policy_id, "sha256": out.sha256, "path": out.path,
+                             "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds})
     return out

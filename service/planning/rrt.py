@@ -1,70 +1,82 @@
 """Algorithm 1 of the paper: an RRT whose edges are one-step transitions between limit cycles.
 
-Each iteration: RANDOM_STATE in the planning box; NEAREST_NEIGHBOR in the tree (Euclidean);
+Each iteration: RANDOM_STATE (a sampler); NEAREST_NEIGHBOR in the tree (Euclidean);
 NEW_FIXED_POINT = x_near + (d_xdot cos phi, d_y sin phi) towards the sample, so x_near sits on
-the boundary of the new fixed point's region of attraction; SELECT_INPUT = the policy at
-(x_fixed, x_near); SIMULATION = the fast model. Nodes whose step fails or whose apex height is
-<= l0 are rejected. It stops when V(x_new; x_goal) <= goal_v.
+the boundary of the new fixed point's region of attraction; SELECT_INPUT (the policy, as a
+control sampler); SIMULATION (a propagator, the fast model). Nodes whose step fails or that
+are not valid states (outside the box, apex height <= l0) are rejected. It stops when a node
+enters the goal region, or when the termination condition says so.
 
-`planner="rrt"` is that algorithm. `planner="rrt-goal"` adds two things the paper's conclusion
-asks for, to need fewer steps: the goal itself is drawn as the sample with probability
-goal_bias, and a new node inside the goal's region of attraction (V <= c) tries the step
-onto the goal's own limit cycle at once.
+The planners are compositions of those parts (PLANNERS): "rrt" is the algorithm as published;
+"rrt-goal" draws the goal as the sample with probability 0.2 and, from any new node inside the
+goal's region of attraction, tries the step onto the goal's own limit cycle at once.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from service.planning.goal import GOAL_V, GoalRegion
+from service.planning.result import ClosestNode, PlanResult, PlanStep, TreeNode
+from service.planning.sampling import GoalBiasedSampler, PolicyControlSampler, UniformSampler
+from service.planning.space import DEFAULT_BOX, PlanningBox, StateValidity
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
-from workers.model import fast
-
-PLANNERS = ("rrt", "rrt-goal")
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, Propagator, StepStatus
 
 
 @dataclass(frozen=True)
-class PlanningBox:
-    xdot: tuple[float, float] = (0.0, 7.0)
-    y: tuple[float, float] = (1.0, 2.0)
+class PlannerVariant:
+    """What distinguishes the planners: the goal bias of the sampler, and the step onto the goal's cycle."""
 
-    def contains(self, x) -> bool:
-        return self.xdot[0] <= x[0] <= self.xdot[1] and self.y[0] <= x[1] <= self.y[1]
+    goal_bias: float
+    goal_step: bool
 
 
-@dataclass
+PLANNERS: dict[str, PlannerVariant] = {
+    "rrt": PlannerVariant(goal_bias=0.0, goal_step=False),
+    "rrt-goal": PlannerVariant(goal_bias=0.2, goal_step=True),
+}
+DEFAULT_PLANNER = "rrt-goal"
+#: NEW_FIXED_POINT draws a new sample when the fixed point falls outside the valid states, at
+#: most this many times per iteration (near the box's edge all of them can: then the iteration is rejected).
+MAX_RESAMPLES = 32
+
+
+@dataclass(frozen=True)
 class PlannerConfig:
-    planner: str = "rrt-goal"
-    box: PlanningBox = field(default_factory=PlanningBox)
-    goal_v: float = 0.1  # stop when V(x_new; x_goal) <= goal_v
+    planner: str = DEFAULT_PLANNER
+    box: PlanningBox = DEFAULT_BOX
+    goal_v: float = GOAL_V
     min_height: float | None = None  # reject apex heights <= this (default l0)
-    goal_bias: float = 0.2  # rrt-goal only
+    max_step_v: float | None = None  # reject an edge whose x_new lands at V(x_new; x_fixed) above this
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
             raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
 
+    @property
+    def variant(self) -> PlannerVariant:
+        return PLANNERS[self.planner]
 
-@dataclass
+
 class Tree:
-    """Nodes in insertion order; node 0 is the start."""
+    """Nodes in insertion order (node 0 is the start); grows as needed, so it cannot overflow."""
 
-    states: np.ndarray  # (capacity, 2)
-    parent: list[int]
-    fixed_point: list[tuple[float, float] | None]
-    control: list[tuple[float, float, float] | None]
-    size: int = 0
+    def __init__(self, capacity: int = 64):
+        self.states = np.empty((max(capacity, 1), 2))
+        self.parent: list[int] = []
+        self.fixed_point: list[tuple[float, float] | None] = []
+        self.control: list[tuple[float, float, float] | None] = []
+        self.size = 0
 
-    @classmethod
-    def empty(cls, capacity: int) -> "Tree":
-        return cls(np.empty((capacity, 2)), [], [], [])
-
-    def add(self, state, parent: int, fixed_point, control) -> int:
+    def add(self, state, parent: int, fixed_point=None, control=None) -> int:
+        if self.size == len(self.states):
+            self.states = np.concatenate([self.states, np.empty_like(self.states)])
         self.states[self.size] = state
         self.parent.append(parent)
         self.fixed_point.append(fixed_point)
@@ -72,13 +84,27 @@ class Tree:
         self.size += 1
         return self.size - 1
 
-    def as_dicts(self) -> list[dict]:
-        return [{"state": self.states[i].tolist(), "parent": self.parent[i], "fixed_point": self.fixed_point[i],
-                 "control": self.control[i]} for i in range(self.size)]
+    def state(self, i: int) -> tuple[float, float]:
+        return (float(self.states[i, 0]), float(self.states[i, 1]))
+
+    def nearest(self, x) -> int:
+        """NEAREST_NEIGHBOR: index of the node closest to x (Euclidean in (xdot, y), as the paper)."""
+        return nearest_neighbor(self.states[:self.size], x)
+
+    def path_to(self, node: int) -> list[int]:
+        """Node indices from the start to `node`, following parents back."""
+        path = []
+        while node != -1:
+            path.append(node)
+            node = self.parent[node]
+        return path[::-1]
+
+    def nodes(self) -> list[TreeNode]:
+        return [TreeNode(state=self.state(i), parent=self.parent[i], fixed_point=self.fixed_point[i],
+                         control=self.control[i]) for i in range(self.size)]
 
 
 def nearest_neighbor(states: np.ndarray, x) -> int:
-    """Index of the tree node closest to x (Euclidean in (xdot, y), as the paper)."""
     d = states[:, 0] - x[0]
     e = states[:, 1] - x[1]
     return int(np.argmin(d * d + e * e))
@@ -92,136 +118,109 @@ def new_fixed_point(x_near, x_rand, deltas: tuple[float, float]) -> tuple[float,
 
 class RRTPlanner:
     def __init__(self, policy, params: HopperParams = DEFAULT_PARAMS, lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
-                 config: PlannerConfig | None = None):
+                 config: PlannerConfig | None = None, propagator: Propagator | None = None):
         self.policy = policy
         self.params = params
         self.lyapunov = lyapunov
         self.config = config or PlannerConfig()
-        self._p = params.as_tuple()
-        self._out = np.empty(fast.N_OUT)
+        self.valid = StateValidity(self.config.box, params.l0 if self.config.min_height is None else self.config.min_height)
+        self.propagator = propagator or Propagator(params)
+        self.controls = PolicyControlSampler(policy)
+        self.uniform = UniformSampler(self.config.box)
 
     # -- the pieces of Algorithm 1 -------------------------------------------------
-    def valid_state(self, x) -> bool:
-        h = self.params.l0 if self.config.min_height is None else self.config.min_height
-        return bool(np.all(np.isfinite(x))) and self.config.box.contains(x) and x[1] > h
+    def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator) -> tuple[float, float] | None:
+        """NEW_FIXED_POINT towards x_rand; resampled (a bounded number of times) while it is not valid."""
+        x_fixed = new_fixed_point(x_near, x_rand, self.lyapunov.deltas)
+        for _ in range(MAX_RESAMPLES):
+            if self.valid(x_fixed):
+                return x_fixed
+            x_fixed = new_fixed_point(x_near, self.uniform.sample(rng), self.lyapunov.deltas)
+        return x_fixed if self.valid(x_fixed) else None
 
-    def random_state(self, rng: np.random.Generator) -> tuple[float, float]:
-        b = self.config.box
-        return (rng.uniform(*b.xdot), rng.uniform(*b.y))
-
-    def select_input(self, x_fixed, x_near) -> tuple[float, float, float]:
-        u = self.policy(np.asarray(x_fixed, float), np.asarray(x_near, float))[0]
-        return (float(u[0]), float(u[1]), float(u[2]))
-
-    def simulate(self, x, u) -> tuple[float, float] | None:
-        """One step of the fast model; None when it fails or lands at or below the height limit."""
-        m, g, l0, k, eps, t_max = self._p
-        status = fast.step_one(x[0], x[1], u[0], u[1], u[2], m, g, l0, k, eps, t_max, fast.DEFAULT_DT, self._out)
-        if status != 0:
+    def step(self, x, u) -> tuple[float, float] | None:
+        """SIMULATION: the next apex state, or None when the step fails or lands on an invalid state."""
+        nxt, status = self.propagator.propagate(x, u)
+        if status != StepStatus.OK or not self.valid(nxt):
             return None
-        nxt = (float(self._out[0]), float(self._out[1]))
-        h = self.params.l0 if self.config.min_height is None else self.config.min_height
-        return nxt if nxt[1] > h else None
+        return nxt
 
-    def v(self, x, x_i) -> float:
-        return float(((x[0] - x_i[0]) / self.lyapunov.s1) ** 2 + ((x[1] - x_i[1]) / self.lyapunov.s2) ** 2)
+    def extend(self, tree: Tree, parent: int, x_fixed) -> int | None:
+        """Add the node the policy's step from `parent` towards x_fixed reaches; None when rejected."""
+        x = tree.state(parent)
+        u = self.controls.select(x_fixed, x)
+        x_new = self.step(x, u)
+        if x_new is None:
+            return None
+        if self.config.max_step_v is not None and self.lyapunov.at(x_new, x_fixed) > self.config.max_step_v:
+            return None  # the step would leave its own funnel
+        return tree.add(x_new, parent, tuple(x_fixed), u)
 
     # -- the loop --------------------------------------------------------------------
     def plan(self, start, goal, *, seed: int = 0, termination: Termination | None = None,
-             include_tree: bool = False) -> dict:
+             include_tree: bool = True) -> PlanResult:
         t0 = time.perf_counter()
         term = termination or Termination()
-        cfg = self.config
-        start, goal = tuple(map(float, start)), tuple(map(float, goal))
-        if not self.valid_state(start):
-            return self._result(PlanStatus.INVALID_START, None, None, goal, t0, include_tree)
-        if not self.valid_state(goal):
-            return self._result(PlanStatus.INVALID_GOAL, None, None, goal, t0, include_tree)
+        start, goal = (float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))
+        region = GoalRegion(goal, self.lyapunov, self.config.goal_v)
+        if not self.valid(start):
+            return self._result(PlanStatus.INVALID_START, None, None, region, t0, 0, include_tree)
+        if not self.valid(goal):
+            return self._result(PlanStatus.INVALID_GOAL, None, None, region, t0, 0, include_tree)
+        variant = self.config.variant
+        sampler = GoalBiasedSampler(self.uniform, goal, variant.goal_bias) if variant.goal_bias > 0 else self.uniform
         rng = np.random.default_rng(seed)
-        tree = Tree.empty(term.max_nodes + 2)
-        tree.add(start, -1, None, None)
-        if self.v(start, goal) <= cfg.goal_v:
-            return self._result(PlanStatus.FOUND, tree, 0, goal, t0, include_tree)
-        deltas = self.lyapunov.deltas
+        tree = Tree(min(term.max_nodes + 1, 4096))
+        tree.add(start, -1)
+        if region.reached(start):
+            return self._result(PlanStatus.FOUND, tree, 0, region, t0, 0, include_tree)
         term.start()
-        for _ in range(term.max_nodes):
+        status, iterations = PlanStatus.NO_PATH, 0
+        while iterations < term.max_iterations:
             if term.out_of_time():
-                return self._result(PlanStatus.TIMEOUT, tree, None, goal, t0, include_tree)
-            if cfg.planner == "rrt-goal" and rng.uniform() < cfg.goal_bias:
-                x_rand = goal
-            else:
-                x_rand = self.random_state(rng)
-            near = nearest_neighbor(tree.states[:tree.size], x_rand)
-            x_near = tuple(tree.states[near])
-            x_fixed = new_fixed_point(x_near, x_rand, deltas)
-            while not self.valid_state(x_fixed):  # resampled when outside the box
-                x_rand = self.random_state(rng)
-                x_fixed = new_fixed_point(x_near, x_rand, deltas)
-            u = self.select_input(x_fixed, x_near)
-            x_new = self.simulate(x_near, u)
-            if x_new is None:
-                continue  # rejected: the step failed or the apex is too low
-            node = tree.add(x_new, near, x_fixed, u)
-            if self.v(x_new, goal) <= cfg.goal_v:
-                return self._result(PlanStatus.FOUND, tree, node, goal, t0, include_tree)
-            if cfg.planner == "rrt-goal" and self.v(x_new, goal) <= self.lyapunov.c:
+                status = PlanStatus.TIME_BUDGET_EXCEEDED
+                break
+            iterations += 1
+            x_rand = sampler.sample(rng)
+            near = tree.nearest(x_rand)
+            x_fixed = self.choose_fixed_point(tree.state(near), x_rand, rng)
+            if x_fixed is None:
+                continue
+            node = self.extend(tree, near, x_fixed)
+            if node is None:
+                continue
+            if region.reached(tree.state(node)):
+                return self._result(PlanStatus.FOUND, tree, node, region, t0, iterations, include_tree)
+            if term.tree_full(tree.size):
+                break
+            if variant.goal_step and region.in_basin(tree.state(node)):
                 # inside the goal's region of attraction: try the step onto its limit cycle
-                u_goal = self.select_input(goal, x_new)
-                x_goal_step = self.simulate(x_new, u_goal)
-                if x_goal_step is not None:
-                    last = tree.add(x_goal_step, node, goal, u_goal)
-                    if self.v(x_goal_step, goal) <= cfg.goal_v:
-                        return self._result(PlanStatus.FOUND, tree, last, goal, t0, include_tree)
-        return self._result(PlanStatus.NO_PATH, tree, None, goal, t0, include_tree)
+                last = self.extend(tree, node, goal)
+                if last is not None and region.reached(tree.state(last)):
+                    return self._result(PlanStatus.FOUND, tree, last, region, t0, iterations, include_tree)
+                if term.tree_full(tree.size):
+                    break
+        return self._result(status, tree, None, region, t0, iterations, include_tree)
 
-    def read_back(self, tree: Tree, node: int) -> list[int]:
-        """Node indices from the start to `node`, following parents back from the goal."""
-        path = []
-        while node != -1:
-            path.append(node)
-            node = tree.parent[node]
-        return path[::-1]
-
-    def _result(self, status: PlanStatus, tree: Tree | None, node: int | None, goal, t0: float,
-                include_tree: bool) -> dict:
-        steps = []
+    def _result(self, status: PlanStatus, tree: Tree | None, node: int | None, region: GoalRegion, t0: float,
+                iterations: int, include_tree: bool) -> PlanResult:
+        steps: list[PlanStep] = []
         closest = None
         if tree is not None:
-            if node is None:  # not found: report the closest node to the goal
-                vs = [self.v(tree.states[i], goal) for i in range(tree.size)]
-                node_c = int(np.argmin(vs))
-                closest = {"state": tree.states[node_c].tolist(), "v_goal": vs[node_c],
-                           "n_steps": len(self.read_back(tree, node_c)) - 1}
+            if node is None:  # not found: report the node closest to the goal
+                vs = [region.v(tree.state(i)) for i in range(tree.size)]
+                c = int(np.argmin(vs))
+                closest = ClosestNode(state=tree.state(c), v_goal=vs[c], n_steps=len(tree.path_to(c)) - 1, index=c)
             else:
-                idx = self.read_back(tree, node)
+                idx = tree.path_to(node)
                 for a, b in zip(idx, idx[1:]):
-                    fp = tree.fixed_point[b]
-                    nxt = tree.states[b]
-                    steps.append({"state": tree.states[a].tolist(), "fixed_point": list(fp),
-                                  "control": list(tree.control[b]), "next_state": nxt.tolist(),
-                                  "v_next": self.v(nxt, fp), "v_goal": self.v(nxt, goal)})
-        out = {"found": status == PlanStatus.FOUND, "status": status.value, "message": status.message,
-               "n_steps": len(steps), "tree_size": tree.size if tree is not None else 0,
-               "policy_id": getattr(self.policy, "policy_id", None), "planner": self.config.planner,
-               "elapsed_ms": (time.perf_counter() - t0) * 1e3, "steps": steps, "closest": closest}
-        if include_tree and tree is not None:
-            out["tree"] = tree.as_dicts()
-        return out
-
-
-def verify_plan(result: dict, start, goal, params: HopperParams = DEFAULT_PARAMS,
-                lyapunov: OrbitalLyapunov = OrbitalLyapunov(), goal_v: float = 0.1) -> dict:
-    """Re-simulate the plan's controls from the start with the accurate reference path."""
-    from workers.model import apex_map
-
-    x = np.asarray(start, dtype=float)
-    deviation = 0.0
-    for st in result["steps"]:
-        b = apex_map(x, st["control"], params, method="reference")
-        if not b.ok[0]:
-            return {"verified": False, "reason": f"step from {x.tolist()} failed: {b.reasons()[0]}"}
-        x = b.next_states[0]
-        deviation = max(deviation, float(np.abs(x - np.asarray(st["next_state"])).max()))
-    v_goal = float(lyapunov.value(x, goal))
-    ok = result["found"] and v_goal <= goal_v * (1 + 1e-6) and deviation < 1e-5
-    return {"verified": bool(ok), "final_state": x.tolist(), "v_goal": v_goal, "max_deviation": deviation}
+                    fp, nxt = tree.fixed_point[b], tree.state(b)
+                    steps.append(PlanStep(state=tree.state(a), fixed_point=fp, control=tree.control[b], next_state=nxt,
+                                          v_next=self.lyapunov.at(nxt, fp), v_goal=region.v(nxt)))
+        return PlanResult(
+            found=status == PlanStatus.FOUND, status=status.value, message=status.message, n_steps=len(steps),
+            tree_size=tree.size if tree is not None else 0, iterations=iterations,
+            policy_id=getattr(self.policy, "policy_id", None), planner=self.config.planner,
+            elapsed_ms=(time.perf_counter() - t0) * 1e3, steps=steps,
+            max_step_v=max((s.v_next for s in steps), default=None), closest=closest,
+            tree=tree.nodes() if include_tree and tree is not None else None)

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from enum import Enum
 
+from service.planning.goal import GOAL_V
+
 
 class PlanStatus(str, Enum):
     FOUND = "found"
     NO_PATH = "no_path"
-    TIMEOUT = "timeout"
+    TIME_BUDGET_EXCEEDED = "time_budget_exceeded"
     INVALID_START = "invalid_start"
     INVALID_GOAL = "invalid_goal"
 
@@ -18,9 +20,9 @@ class PlanStatus(str, Enum):
 
 
 _MESSAGES = {
-    PlanStatus.FOUND: "a path reaches V(x; x_goal) <= 0.1",
-    PlanStatus.NO_PATH: "no path within the node budget N_p; the closest node is reported",
-    PlanStatus.TIMEOUT: "the time budget ran out before a path was found; the closest node is reported",
+    PlanStatus.FOUND: f"a path reaches the goal region V(x; x_goal) <= {GOAL_V:g}",
+    PlanStatus.NO_PATH: "no path within the node and iteration budget; the closest node is reported",
+    PlanStatus.TIME_BUDGET_EXCEEDED: "the time budget ran out before a path was found; the closest node is reported",
     PlanStatus.INVALID_START: "the start lies outside the planning box or at an apex height <= l0",
     PlanStatus.INVALID_GOAL: "the goal lies outside the planning box or at an apex height <= l0",
 }

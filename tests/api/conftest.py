@@ -34,6 +34,6 @@ def client(make_client):
 @pytest.fixture
 def trained(client, tmp_path):
     """A store with the paper's table and one policy trained on it."""
-    store = client.app.state.store
+    store = client.app.state.context.store
     store_paper_table(store)
     return train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")

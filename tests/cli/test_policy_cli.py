@@ -15,7 +15,9 @@ from tests.helpers import store_paper_table
 @pytest.fixture
 def db(tmp_path):
     url = f"sqlite:///{tmp_path / 'h.db'}"
-    store_paper_table(Store(url))
+    store = Store(url)
+    store.migrate()
+    store_paper_table(store)
     return url
 
 
@@ -62,7 +64,7 @@ def test_predict_rejects_malformed_files(db, run, tmp_path, content, message):
 
 def test_no_policy_yet(run, tmp_path):
     res = run("validate", "--db", f"sqlite:///{tmp_path / 'empty.db'}")
-    assert res.exit_code == 1 and "no policy in the store yet: run `hopper train`" in res.stderr
+    assert res.exit_code == 1 and "no policy has been trained yet: run `hopper train`" in res.stderr
 
 
 def test_train_without_table(run, tmp_path):

@@ -39,7 +39,7 @@ def test_optimise_then_inspect(tmp_path, run, ray_cluster):
     n, feas = con.execute("SELECT count(*), sum(feasible) FROM optimisation_table WHERE job_id = ?", (job_id,)).fetchone()
     assert (n, feas) == (8, 8)
     stats = json.loads(run("db", "stats", "--db", db, "--json").stdout)
-    assert stats["samples"] == 8 and stats["revision"] == "0001"
+    assert stats["samples"] == 8 and stats["revision"] == "0002"
     # resuming a finished job recomputes nothing
     again = json.loads(run("optimise", "--resume", job_id, "--db", db, "--json").stdout)
     assert again["job"]["n_done"] == 8
@@ -49,7 +49,7 @@ def test_optimise_then_inspect(tmp_path, run, ray_cluster):
     (("optimise",), "give --paper, --fixed-point"),
     (("optimise", "--fixed-point", "3;1.5"), "two numbers XDOT,Y"),
     (("optimise", "--fixed-point", "3,1.5", "--grid", "5by21"), "--grid must look like 5x21"),
-    (("optimise", "--fixed-point", "3,1.5", "--alpha", "1.5"), "alpha must lie in [0, 1]"),
+    (("optimise", "--fixed-point", "3,1.5", "--alpha", "1.5"), "--alpha: Input should be less than or equal to 1"),
     (("optimise", "--resume", "42"), "no job with id 42"),
     (("jobs", "show", "42"), "no job with id 42"),
 ])

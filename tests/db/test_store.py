@@ -1,11 +1,13 @@
-"""The result store against SQLite and the real Postgres server: migrations, upserts, the view."""
+"""The result store against SQLite and the real Postgres server: migrations, upserts, the view, typed records."""
 
 import pytest
 from sqlalchemy import inspect, text
 
+from db.errors import DatabaseUnavailable, InvalidDatabaseURL, NotMigrated
 from db.models import Base
+from db.records import JobKind, JobRecord, JobStatus
 from db.session import current_revision, head_revision
-from db.store import Store, StoreError
+from db.store import Store
 
 VIEW_COLUMNS = ["fixed_xdot", "fixed_y", "xdot", "y", "theta", "p_c", "p_r", "next_xdot", "next_y", "mcot",
                 "feasible", "job_id"]
@@ -20,43 +22,43 @@ def _row(i, **over):
 
 
 def test_migrations_from_empty(store):
-    assert current_revision(store.engine) == head_revision(store.engine) == "0001"
+    assert current_revision(store.engine) == head_revision(store.engine) == "0002"
     insp = inspect(store.engine)
-    assert {"jobs", "fixed_points", "samples", "policies", "plans"} <= set(insp.get_table_names())
+    assert {"jobs", "fixed_points", "samples", "policies", "plans", "executions"} <= set(insp.get_table_names())
     assert "optimisation_table" in insp.get_view_names()
-    # the ORM models and the migration describe the same columns
+    # the ORM models and the migrations describe the same columns
     for table in Base.metadata.sorted_tables:
         assert {c["name"] for c in insp.get_columns(table.name)} == {c.name for c in table.columns}, table.name
 
 
 def test_view_columns(store):
-    job = store.create_job(kind="optimise", parameters={}, n_total=1)
+    job = store.create_job(kind=JobKind.OPTIMISE, parameters={}, n_total=1)
     fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, mcot=0.75, params={"m": 80.0})
-    store.upsert_samples(job_id=job["id"], fixed_point_id=fp, rows=[_row(0)])
+    store.upsert_samples(job_id=job.id, fixed_point_id=fp, rows=[_row(0)])
     with store.engine.connect() as c:
         res = c.execute(text("SELECT * FROM optimisation_table"))
         assert list(res.keys()) == VIEW_COLUMNS
         row = res.one()
-    assert row.fixed_xdot == 2.0 and row.theta == 0.15 and row.job_id == job["id"] and bool(row.feasible)
+    assert row.fixed_xdot == 2.0 and row.theta == 0.15 and row.job_id == job.id and bool(row.feasible)
 
 
 def test_upsert_is_idempotent(store):
-    job = store.create_job(kind="optimise", parameters={"x": 1}, n_total=5)["id"]
+    job = store.create_job(kind=JobKind.OPTIMISE, parameters={"x": 1}, n_total=5).id
     fp = store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, mcot=0.67, params={"m": 80.0})
     assert store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, mcot=0.67, params={"m": 80.0}) == fp
     rows = [_row(i) for i in range(5)]
     store.upsert_samples(job_id=job, fixed_point_id=fp, rows=rows)
-    ids_before = [r["id"] for r in store.samples(job_id=job)]
+    ids_before = [r.id for r in store.samples(job_id=job)]
     store.upsert_samples(job_id=job, fixed_point_id=fp, rows=rows)  # a retried task writes the same rows again
     assert store.count_samples(job_id=job) == 5
-    assert [r["id"] for r in store.samples(job_id=job)] == ids_before
+    assert [r.id for r in store.samples(job_id=job)] == ids_before
     # a later result for the same key replaces the row's values, still one row
     store.upsert_samples(job_id=job, fixed_point_id=fp, rows=[_row(2, feasible=False, status="infeasible", mcot=None)])
     assert store.count_samples(job_id=job) == 5
     assert store.count_samples(job_id=job, feasible=False) == 1
     assert store.refresh_job_counts(job) == (5, 1)
     j = store.get_job(job)
-    assert (j["n_done"], j["n_failed"]) == (5, 1)
+    assert (j.n_done, j.n_failed) == (5, 1)
 
 
 def test_fixed_points_are_keyed_by_model_parameters(store):
@@ -65,25 +67,55 @@ def test_fixed_points_are_keyed_by_model_parameters(store):
     assert a != b and len(store.fixed_points()) == 2
 
 
-def test_jobs_lifecycle(store):
-    j = store.create_job(kind="optimise", parameters={"a": [1, 2]}, n_total=3)
-    assert j["status"] == "queued" and j["parameters"] == {"a": [1, 2]}
-    assert store.claim_job(j["id"]) is True
-    assert store.claim_job(j["id"]) is False  # only one process can take a queued job
-    store.update_job(j["id"], status="completed", result={"ok": 1})
-    j2 = store.get_job(j["id"])
-    assert j2["status"] == "completed" and j2["finished_at"] is not None and j2["result"] == {"ok": 1}
-    with pytest.raises(ValueError, match="unknown job status"):
-        store.update_job(j["id"], status="done")
-    with pytest.raises(StoreError, match="no job with id 999"):
-        store.require_job(999)
+def test_jobs_lifecycle_and_typed_records(store):
+    j = store.create_job(kind=JobKind.OPTIMISE, parameters={"a": [1, 2]}, n_total=3)
+    assert isinstance(j, JobRecord) and j.status is JobStatus.QUEUED and j.kind is JobKind.OPTIMISE
+    assert j.parameters == {"a": [1, 2]} and j.created_at.tzinfo is not None  # UTC, SQLite included
+    assert store.claim_job(j.id) is True
+    assert store.claim_job(j.id) is False  # only one process can take a queued job
+    store.update_job(j.id, status=JobStatus.COMPLETED, result={"ok": 1})
+    j2 = store.get_job(j.id)
+    assert j2.status is JobStatus.COMPLETED and j2.finished_at is not None and j2.result == {"ok": 1}
+    with pytest.raises(ValueError, match="is not a valid JobStatus"):
+        store.update_job(j.id, status="done")
+    assert store.get_job(999) is None and store.get_job(2**70) is None  # beyond 64 bits: no overflow, just none
 
 
-def test_unmigrated_server_is_refused_with_advice(pg_database):
-    with pytest.raises(StoreError, match="not migrated: run `hopper db upgrade"):
-        Store(pg_database)
+def test_transition_and_delete_are_conditional(store):
+    j = store.create_job(kind=JobKind.OPTIMISE, parameters={}, n_total=1).id
+    fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, mcot=0.75, params={"m": 80.0})
+    store.upsert_samples(job_id=j, fixed_point_id=fp, rows=[_row(0), _row(1)])
+    assert not store.transition_job(j, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED)
+    assert store.delete_job(j, statuses=[JobStatus.CANCELLED]) is None  # queued: refused, nothing deleted
+    assert store.count_samples(job_id=j) == 2
+    assert store.transition_job(j, from_status=[JobStatus.QUEUED], to_status=JobStatus.CANCELLED)
+    assert store.delete_job(j, statuses=[JobStatus.CANCELLED]) == 2
+    assert store.get_job(j) is None and store.count_samples(job_id=j) == 0
+
+
+def test_creating_a_store_opens_nothing_and_migration_is_explicit(pg_database):
+    s = Store(pg_database)  # no connection, no schema yet
+    with pytest.raises(NotMigrated, match="not migrated: run `hopper db upgrade"):
+        s.require_migrated()
+    assert s.migrate() == "0002"
+    s.require_migrated()
+    s.close()
 
 
 def test_unreachable_server_is_a_clear_error():
-    with pytest.raises(StoreError, match="cannot open the database"):
-        Store("postgresql+psycopg://postgres@127.0.0.1:1/nothing", migrate=True)
+    s = Store("postgresql://postgres:secret@127.0.0.1:1/nothing")
+    with pytest.raises(DatabaseUnavailable, match=r"postgresql\+psycopg://postgres:\*\*\*@127.0.0.1:1/nothing") as e:
+        s.migrate()
+    assert "secret" not in str(e.value)
+
+
+@pytest.mark.parametrize("url,message", [
+    ("foo://bar", "unsupported database 'foo'"),
+    ("mysql://root:pw@localhost/test", "unsupported database 'mysql'"),
+    ("not a url", "malformed database URL"),
+    ("postgresql://u:pw@host", "no database name"),
+])
+def test_bad_urls_are_refused_at_once_without_the_password(url, message):
+    with pytest.raises(InvalidDatabaseURL, match=message) as e:
+        Store(url)
+    assert "pw" not in str(e.value)

@@ -97,3 +97,21 @@ def test_hop_in_place_has_infinite_cost_of_transport(method):
     b = apex_map([0.0, 1.3], [0.0, 0.0, 0.0], method=method)
     assert b.ok[0] and b.distance[0] == 0.0 and np.isinf(b.mcot[0])
     assert abs(b.next_states[0, 1] - 1.3) < 1e-7  # passive: back to the same height
+
+
+def test_kernel_status_codes_equal_the_enum():
+    from workers.model import fast
+
+    codes = (fast._OK, fast._APEX_BELOW_TD, fast._HIT_GROUND, fast._NO_MIDSTANCE, fast._NO_TAKEOFF, fast._NO_UPWARD)
+    assert codes == tuple(s.value for s in StepStatus)
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_propagator_returns_state_and_status(method):
+    from workers.model import Propagator
+
+    prop = Propagator(method=method)
+    nxt, status = prop.propagate((2.0, 1.3), (0.1603, 0.0, 0.0))
+    b = apex_map([2.0, 1.3], [0.1603, 0.0, 0.0], method=method)
+    assert status == StepStatus.OK and nxt == tuple(b.next_states[0]) and prop.last_mcot == b.mcot[0]
+    assert prop.propagate((2.0, 0.9), (0.1, 0.0, 0.0)) == (None, StepStatus.APEX_BELOW_TOUCHDOWN)

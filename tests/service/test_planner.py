@@ -5,10 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from service.planning.rrt import (PlannerConfig, RRTPlanner, Tree, nearest_neighbor, new_fixed_point,
-                                  verify_plan)
+from service.planning.goal import GOAL_V, GoalRegion
+from service.planning.rrt import PLANNERS, PlannerConfig, RRTPlanner, Tree, nearest_neighbor, new_fixed_point
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
+from service.planning.verify import verify_plan
 from tests.helpers import store_paper_table
 from workers.model import OrbitalLyapunov
 from workers.reference_data import PAPER_SCENARIOS
@@ -45,33 +46,43 @@ class _Scripted:
 
 
 def test_failed_or_low_steps_are_rejected():
-    # theta = 1.2 rad: touchdown at 0.36 m... the step lands far too low or fails: every node rejected
+    # theta = 1.2 rad: the step lands far too low or fails: every node rejected
     planner = RRTPlanner(_Scripted([1.2, 0.0, 0.0]), config=PlannerConfig(planner="rrt"))
     r = planner.plan((2.0, 1.3), (5.0, 1.3), seed=0, termination=Termination(max_nodes=50))
-    assert r["status"] == PlanStatus.NO_PATH.value and r["tree_size"] == 1 and not r["found"]
-    assert r["closest"]["state"] == [2.0, 1.3]
-    assert planner.simulate((2.0, 1.3), (0.16, 0.0, 0.0)) is not None
-    assert planner.simulate((2.0, 0.9), (0.1, 0.0, 0.0)) is None  # apex below touchdown: step fails
+    assert r.status == PlanStatus.NO_PATH.value and r.tree_size == 1 and not r.found
+    assert r.iterations == 500  # the iteration budget (10 per node) ended it, not the node budget
+    assert r.closest.state == (2.0, 1.3)
+    assert planner.step((2.0, 1.3), (0.16, 0.0, 0.0)) is not None
+    assert planner.step((2.0, 0.9), (0.1, 0.0, 0.0)) is None  # apex below touchdown: step fails
 
 
-def test_read_back_follows_parents():
-    t = Tree.empty(5)
+def test_path_to_follows_parents():
+    t = Tree(2)  # grows past its first capacity
     for s, p in [((0, 0), -1), ((1, 0), 0), ((2, 0), 0), ((3, 0), 2), ((4, 0), 3)]:
-        t.add(s, p, None, None)
-    planner = RRTPlanner(_Scripted([0, 0, 0]))
-    assert planner.read_back(t, 4) == [0, 2, 3, 4]
-    assert planner.read_back(t, 1) == [0, 1]
+        t.add(s, p)
+    assert t.size == 5 and t.path_to(4) == [0, 2, 3, 4] and t.path_to(1) == [0, 1]
 
 
-def test_invalid_start_and_goal_and_timeout():
+def test_invalid_start_and_goal_and_time_budget():
     planner = RRTPlanner(_Scripted([0.2, 0.0, 0.0]))
-    assert planner.plan((2.0, 0.95), (5.0, 1.3))["status"] == "invalid_start"
-    assert planner.plan((2.0, 1.3), (8.0, 1.3))["status"] == "invalid_goal"
+    assert planner.plan((2.0, 0.95), (5.0, 1.3)).status == "invalid_start"
+    assert planner.plan((2.0, 1.3), (8.0, 1.3)).status == "invalid_goal"
     r = planner.plan((2.0, 1.3), (6.5, 1.9), termination=Termination(max_nodes=10000, time_budget_ms=0.0))
-    assert r["status"] == "timeout"
-    assert planner.plan((2.0, 1.3), (2.05, 1.3))["n_steps"] == 0  # already at the goal
+    assert r.status == "time_budget_exceeded" and not r.found and r.closest is not None
+    assert planner.plan((2.0, 1.3), (2.05, 1.3)).n_steps == 0  # already at the goal
     with pytest.raises(ValueError, match="unknown planner"):
         PlannerConfig(planner="prm")
+
+
+def test_the_goal_threshold_is_one_constant():
+    region = GoalRegion((3.0, 1.5))
+    assert region.threshold == GOAL_V == 0.1 == PlannerConfig().goal_v
+    assert region.reached((3.0 + math.sqrt(0.1) - 1e-9, 1.5)) and not region.reached((3.0 + math.sqrt(0.1) + 1e-9, 1.5))
+
+
+def test_the_planners_are_compositions():
+    assert PLANNERS["rrt"].goal_bias == 0 and not PLANNERS["rrt"].goal_step
+    assert PLANNERS["rrt-goal"].goal_bias > 0 and PLANNERS["rrt-goal"].goal_step
 
 
 @pytest.fixture(scope="module")
@@ -80,10 +91,20 @@ def policy(tmp_path_factory):
     from workers.policy import load_policy
 
     store = Store(f"sqlite:///{tmp_path_factory.mktemp('p') / 'h.db'}")
+    store.migrate()
     store_paper_table(store)
     train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=()),
                  checkpoint_dir=tmp_path_factory.mktemp("ck"))
     return load_policy(store)
+
+
+def test_the_tree_never_holds_more_than_max_nodes(policy):
+    # rrt-goal can add two nodes in one iteration (the step onto the goal's cycle): the cap still holds
+    p = RRTPlanner(policy, config=PlannerConfig(planner="rrt-goal"))
+    for n in (1, 2, 3, 7):
+        for seed in range(20):
+            r = p.plan((2.0, 1.3), (6.5, 1.9), seed=seed, termination=Termination(max_nodes=n))
+            assert r.tree_size <= n + 1 and len(r.tree) == r.tree_size
 
 
 @pytest.mark.parametrize("planner", ["rrt", "rrt-goal"])
@@ -92,15 +113,16 @@ def test_paper_scenarios_end_to_end_verified(policy, planner):
     for start, goal, _ in PAPER_SCENARIOS:
         for seed in (0, 1):
             r = p.plan(start, goal, seed=seed)
-            assert r["found"], (start, goal, seed, r["closest"])
+            assert r.found, (start, goal, seed, r.closest)
             v = verify_plan(r, start, goal)
-            assert v["verified"] and v["v_goal"] <= 0.1 and v["max_deviation"] < 1e-5  # fast vs reference, compounded
+            assert v.verified and v.v_goal <= 0.1 and v.max_deviation < 1e-5  # fast vs reference, compounded
             # every step's apex height stays above l0 and every node is in the box
-            assert all(s["next_state"][1] > 1.0 for s in r["steps"])
-            assert r["steps"][0]["state"] == list(start)
+            assert all(s.next_state[1] > 1.0 and 0 <= s.next_state[0] <= 7 for s in r.steps)
+            assert r.steps[0].state == tuple(start)
+            assert r.max_step_v == max(s.v_next for s in r.steps)
 
 
 def test_plans_are_reproducible_from_the_seed(policy):
     p = RRTPlanner(policy, config=PlannerConfig(planner="rrt"))
     a, b = p.plan((2, 1.3), (5, 1.3), seed=4), p.plan((2, 1.3), (5, 1.3), seed=4)
-    assert a["steps"] == b["steps"] and a["tree_size"] == b["tree_size"]
+    assert a.steps == b.steps and a.tree_size == b.tree_size

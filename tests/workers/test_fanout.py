@@ -8,15 +8,19 @@ import time
 
 import pytest
 
+from sqlalchemy import text
+
+from db.records import JobKind, JobStatus
 from db.store import Store
-from workers.fanout import JobFailed, OptimiseJobSpec, run_optimise_job
+from workers.fanout import JobFailed, run_optimise_job
+from workers.jobspec import OptimiseJobSpec
 
 SMALL = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 2, "angles": 5}, chunk_size=3)
 
 
 def _job(store, **over):
     spec = OptimiseJobSpec(**{**SMALL, **over})
-    return store.create_job(kind="optimise", parameters=spec.as_dict(), n_total=spec.n_total)["id"], spec
+    return store.create_job(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id, spec
 
 
 def test_small_job_end_to_end(store, ray_cluster):
@@ -24,35 +28,31 @@ def test_small_job_end_to_end(store, ray_cluster):
     seen = []
     summary = run_optimise_job(store, job_id, on_progress=lambda p: seen.append(p.n_done))
     job = store.get_job(job_id)
-    assert job["status"] == "completed" and job["n_total"] == job["n_done"] == 20 and job["n_failed"] == 0
+    assert job.status == JobStatus.COMPLETED and job.n_total == job.n_done == 20 and job.n_failed == 0
     assert seen[-1] == 20 and seen == sorted(seen)
     rows = store.samples(job_id=job_id, limit=1000)
-    assert len(rows) == 20 and all(r["feasible"] for r in rows)
-    assert all(r["worker"] and r["worker"].count("/") == 2 for r in rows)  # host/node/pid of the Ray worker
-    assert {(r["fixed_point_id"], r["ic_index"]) for r in rows} == {(f, i) for f in {r["fixed_point_id"] for r in rows}
-                                                                   for i in range(10)}
-    assert [s["n"] for s in summary["fixed_points"]] == [10, 10]
+    assert len(rows) == 20 and all(r.feasible for r in rows)
+    assert all(r.worker and r.worker.count("/") == 2 for r in rows)  # host/node/pid of the Ray worker
+    assert {(r.fixed_point_id, r.ic_index) for r in rows} == {(f, i) for f in {r.fixed_point_id for r in rows}
+                                                             for i in range(10)}
+    assert [s.n for s in summary.fixed_points] == [10, 10]
     # level-0 rows are the limit cycle's control
     for r in rows:
-        if r["level"] == 0.0:
-            assert r["status"] == "fixed_point" and r["p_c"] == 0.0 and r["p_r"] == 0.0
+        if r.level == 0.0:
+            assert r.status == "fixed_point" and r.p_c == 0.0 and r.p_r == 0.0
 
 
 def test_resume_computes_only_missing_rows(store, ray_cluster):
     job_id, _ = _job(store)
     run_optimise_job(store, job_id)
-    before = {(r["fixed_point_id"], r["ic_index"]): (r["id"], r["created_at"]) for r in store.samples(job_id=job_id)}
-    # lose a few rows, as a killed driver would
-    from sqlalchemy import delete
-
-    from db.models import Sample
-
-    with store.session() as s:
-        s.execute(delete(Sample).where(Sample.job_id == job_id, Sample.ic_index >= 7))
-    store.update_job(job_id, status="cancelled")
+    before = {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples(job_id=job_id)}
+    # lose a few rows, as a killed driver would (plain SQL, as a user with sqlite3/psql would)
+    with store.engine.begin() as c:
+        c.execute(text("DELETE FROM samples WHERE job_id = :j AND ic_index >= 7"), {"j": job_id})
+    store.update_job(job_id, status=JobStatus.CANCELLED)
     run_optimise_job(store, job_id)
-    after = {(r["fixed_point_id"], r["ic_index"]): (r["id"], r["created_at"]) for r in store.samples(job_id=job_id)}
-    assert len(after) == 20 and store.get_job(job_id)["status"] == "completed"
+    after = {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples(job_id=job_id)}
+    assert len(after) == 20 and store.get_job(job_id).status == JobStatus.COMPLETED
     kept = [k for k in before if k[1] < 7]
     assert all(after[k] == before[k] for k in kept)  # untouched: not recomputed
     assert all(after[k] != before[k] for k in before if k[1] >= 7)
@@ -63,7 +63,7 @@ def test_a_fixed_point_without_limit_cycle_fails_the_job(store, ray_cluster):
     with pytest.raises(JobFailed, match="no limit cycle"):
         run_optimise_job(store, job_id)
     job = store.get_job(job_id)
-    assert job["status"] == "failed" and "no limit cycle" in job["error"]
+    assert job.status == JobStatus.FAILED and "no limit cycle" in job.error
 
 
 def test_spec_validation():
@@ -114,14 +114,14 @@ def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster)
     _wait_for_rows(db_url, job_id, 20)
     proc.kill()  # SIGKILL: no chance to clean up
     proc.wait(timeout=30)
-    stored = {(r["fixed_point_id"], r["ic_index"]): r["id"] for r in store.samples(job_id=job_id, limit=1000)}
+    stored = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=1000)}
     assert 20 <= len(stored) < spec.n_total
-    assert store.get_job(job_id)["status"] == "running"  # as it was when killed
+    assert store.get_job(job_id).status == JobStatus.RUNNING  # as it was when killed
     run_optimise_job(store, job_id)
-    after = {(r["fixed_point_id"], r["ic_index"]): r["id"] for r in store.samples(job_id=job_id, limit=1000)}
+    after = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=1000)}
     assert len(after) == spec.n_total == store.count_samples(job_id=job_id)  # no duplicates, nothing missing
     assert all(after[k] == v for k, v in stored.items())  # stored rows were not recomputed
-    assert store.get_job(job_id)["status"] == "completed"
+    assert store.get_job(job_id).status == JobStatus.COMPLETED
 
 
 @pytest.mark.slow
@@ -134,9 +134,9 @@ def test_ctrl_c_cancels_and_keeps_rows(store, db_url, ray_cluster):
     assert proc.returncode == 130, err
     assert f"hopper optimise --resume {job_id}" in err
     job = store.get_job(job_id)
-    assert job["status"] == "cancelled" and "interrupted" in job["error"]
+    assert job.status == JobStatus.CANCELLED and "interrupted" in job.error
     n = store.count_samples(job_id=job_id)
-    assert 10 <= n and job["n_done"] == n
+    assert 10 <= n and job.n_done == n
 
 
 def _pids_with_title(fragment: str) -> list[int]:
@@ -175,4 +175,4 @@ def test_a_crashed_worker_is_retried_by_ray(store, ray_cluster):
     t.join()
     assert killed, "no solve_chunk worker was seen running"
     assert store.count_samples(job_id=job_id) == spec.n_total  # the lost chunk was computed again
-    assert store.get_job(job_id)["status"] == "completed"
+    assert store.get_job(job_id).status == JobStatus.COMPLETED

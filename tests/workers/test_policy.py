@@ -39,34 +39,35 @@ def test_training_is_deterministic(paper_store):
 
 def test_checkpoint_round_trip_and_refusals(paper_store, tmp_path):
     out = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path)
-    row = paper_store.get_policy(out["policy_id"])
-    assert row["sha256"] == out["sha256"] and row["meta"]["trained_on"]["n_rows"] == 521  # solved, off the fixed point
-    from_db = load_policy(paper_store, "latest")
-    from_file = load_checkpoint_file(out["path"])
+    row = paper_store.get_policy(out.policy_id)
+    assert row.sha256 == out.sha256 and row.meta["trained_on"]["n_rows"] == 521  # solved, off the fixed point
+    assert row.path == out.path
+    from_db = load_policy(paper_store)
+    from_file = load_checkpoint_file(out.path)
     xi = np.tile([3.0, 1.5], (50, 1))
     xk = xi + np.random.default_rng(0).normal(0, 0.2, (50, 2))
     ref = from_db(xi, xk)
     assert np.array_equal(ref, from_file(xi, xk))  # bit-identical
-    assert np.array_equal(ref, load_checkpoint(row["checkpoint"], row["sha256"])(xi, xk))
+    assert np.array_equal(ref, load_checkpoint(row.checkpoint, row.sha256)(xi, xk))
     assert (ref[:, 1:] >= 0).all()  # P_c, P_r >= 0 by construction
-    blob = row["checkpoint"]
+    blob = row.checkpoint
     with pytest.raises(CheckpointError, match="sha256 is .* expected .*truncated or altered"):
         load_checkpoint(blob, "0" * 64)
     with pytest.raises(CheckpointError, match="truncated or altered"):
-        load_checkpoint(blob[:-100], row["sha256"])
+        load_checkpoint(blob[:-100], row.sha256)
     with pytest.raises(CheckpointError, match="not a readable safetensors file"):
         load_checkpoint(blob[:-100])
     # a tampered file next to its .sha256 is refused too
     bad = tmp_path / "policy-bad.safetensors"
     bad.write_bytes(blob[:-1] + bytes([blob[-1] ^ 1]))
-    (tmp_path / "policy-bad.sha256").write_text(row["sha256"] + "  policy-bad.safetensors\n")
+    (tmp_path / "policy-bad.sha256").write_text(row.sha256 + "  policy-bad.safetensors\n")
     with pytest.raises(CheckpointError, match="sha256"):
         load_checkpoint_file(bad)
 
 
 def test_latest_is_the_newest_valid(paper_store, tmp_path):
-    a = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path)["policy_id"]
-    b = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path)["policy_id"]
+    a = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path).policy_id
+    b = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path).policy_id
     assert paper_store.latest_policy_id() == b
     paper_store.mark_policy_invalid(b)
     assert load_policy(paper_store).policy_id == a

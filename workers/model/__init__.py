@@ -1,13 +1,14 @@
 """The hopper model: plain numbers in and out; knows nothing of Ray or the database."""
 
-from workers.model.limit_cycle import LimitCycle, NoLimitCycleError, find_limit_cycle
+from workers.model.limit_cycle import LimitCycle, NoLimitCycleError, bracket_limit_cycles, find_limit_cycle
 from workers.model.lyapunov import OrbitalLyapunov, grid_initial_conditions, orbital_lyapunov, random_initial_conditions
 from workers.model.params import DEFAULT_PARAMS, HopperParams
+from workers.model.propagator import Propagator
 from workers.model.status import StepStatus
 from workers.model.step import StepBatch, apex_map
 
 __all__ = [
-    "DEFAULT_PARAMS", "HopperParams", "LimitCycle", "NoLimitCycleError", "OrbitalLyapunov", "StepBatch",
-    "StepStatus", "apex_map", "find_limit_cycle", "grid_initial_conditions", "orbital_lyapunov",
+    "DEFAULT_PARAMS", "HopperParams", "LimitCycle", "NoLimitCycleError", "OrbitalLyapunov", "Propagator", "StepBatch",
+    "StepStatus", "apex_map", "bracket_limit_cycles", "find_limit_cycle", "grid_initial_conditions", "orbital_lyapunov",
     "random_initial_conditions",
 ]

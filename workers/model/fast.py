@@ -33,8 +33,15 @@ N_OUT = 8
 #: paper's range of states (bench/model.py measures it).
 DEFAULT_DT = 1.25e-3
 
-# Status codes, kept equal to workers.model.status.StepStatus (numba cannot use IntEnum here).
+# Status codes, kept equal to workers.model.status.StepStatus (numba cannot use IntEnum here;
+# tests/model/test_physics.py checks that they agree).
 _OK, _APEX_BELOW_TD, _HIT_GROUND, _NO_MIDSTANCE, _NO_TAKEOFF, _NO_UPWARD = 0, 1, 2, 3, 4, 5
+
+# Event kinds: which function of the stance state crosses zero.
+EV_MIDSTANCE = 0  # vy: compression ends, P_c hands over to P_r
+EV_LDOT = 1  # l': a split only, where the energy integrand has its kink
+EV_TAKEOFF = 2  # l - l0: restitution ends
+EV_GROUND = 3  # y: the body reached the ground
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -57,12 +64,12 @@ def _rk4(x, y, vx, vy, es, ep, h, push, m, g, l0, k, eps):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _event_value(kind, x, y, vx, vy, l0):
-    """0: vertical velocity (mid-stance), 1: leg velocity l', 2: l - l0 (take-off), 3: height."""
-    if kind == 0:
+    """The value of event function `kind` (EV_*) at a stance state."""
+    if kind == EV_MIDSTANCE:
         return vy
-    if kind == 1:
+    if kind == EV_LDOT:
         return leg_velocity(x, y, vx, vy)
-    if kind == 2:
+    if kind == EV_TAKEOFF:
         return math.sqrt(x * x + y * y) - l0
     return y
 
@@ -115,6 +122,7 @@ def step_one(xdot, yapex, theta, p_c, p_r, m, g, l0, k, eps, t_max, dt, out):
     e_pc = 0.0
     phase = 0  # 0: compression (push p_c) until vy = 0; 1: restitution (push p_r) until l = l0
     push = p_c
+    # The sign l' has now; a step that ends with the other sign has crossed l' = 0.
     ldot_sign = 1.0 if leg_velocity(x, y, vx, vy) >= 0.0 else -1.0
     t = 0.0
     budget = int(t_max / dt) + 1000  # full steps plus events: a hard stop, whatever the floats do
@@ -124,10 +132,10 @@ def step_one(xdot, yapex, theta, p_c, p_r, m, g, l0, k, eps, t_max, dt, out):
             return _NO_MIDSTANCE if phase == 0 else _NO_TAKEOFF
         h = dt
         s = _rk4(x, y, vx, vy, es, ep, h, push, m, g, l0, k, eps)
-        main_kind = 0 if phase == 0 else 2
+        main_kind = EV_MIDSTANCE if phase == 0 else EV_TAKEOFF
         m0 = _event_value(main_kind, x, y, vx, vy, l0)
         m1 = _event_value(main_kind, s[0], s[1], s[2], s[3], l0)
-        d1 = _event_value(1, s[0], s[1], s[2], s[3], l0)
+        d1 = _event_value(EV_LDOT, s[0], s[1], s[2], s[3], l0)
         hit_main = m0 < 0.0 and m1 >= 0.0
         hit_ldot = d1 * ldot_sign < 0.0
         hit_ground = s[1] <= 0.0
@@ -143,35 +151,36 @@ def step_one(xdot, yapex, theta, p_c, p_r, m, g, l0, k, eps, t_max, dt, out):
             if tau < best_tau:
                 best_tau, best = tau, main_kind
         if hit_ldot:
-            d0 = _event_value(1, x, y, vx, vy, l0)
-            tau = _locate(1, d0, d1, h, x, y, vx, vy, es, ep, push, m, g, l0, k, eps)
+            d0 = _event_value(EV_LDOT, x, y, vx, vy, l0)
+            tau = _locate(EV_LDOT, d0, d1, h, x, y, vx, vy, es, ep, push, m, g, l0, k, eps)
             if tau < best_tau:
-                best_tau, best = tau, 1
+                best_tau, best = tau, EV_LDOT
         if hit_ground:
-            tau = _locate(3, y, s[1], h, x, y, vx, vy, es, ep, push, m, g, l0, k, eps)
+            tau = _locate(EV_GROUND, y, s[1], h, x, y, vx, vy, es, ep, push, m, g, l0, k, eps)
             if tau < best_tau:
-                best_tau, best = tau, 3
+                best_tau, best = tau, EV_GROUND
         x, y, vx, vy, es, ep = _rk4(x, y, vx, vy, es, ep, best_tau, push, m, g, l0, k, eps)
         t += best_tau
         if t > t_max:
             return _NO_MIDSTANCE if phase == 0 else _NO_TAKEOFF
-        if best == 3:
+        if best == EV_GROUND:
             return _HIT_GROUND
-        if best == 1:
+        if best == EV_LDOT:
             ldot_sign = -ldot_sign
             # On a symmetric gait l' = 0 and vy = 0 coincide: if the phase's own event has
             # already happened at this point, take it now (its sign change would be missed).
             if _event_value(main_kind, x, y, vx, vy, l0) >= 0.0:
                 best = main_kind
-        if best == 1:
+        if best == EV_LDOT:
             continue
-        if best == 0:
+        if best == EV_MIDSTANCE:
             e_pc = ep
             ep = 0.0
             phase = 1
             push = p_r
-            # l' may have changed sign right at mid-stance: then the kink is here.
-            if _event_value(1, x, y, vx, vy, l0) * ldot_sign < 0.0:
+            # If l' already has the other sign at mid-stance, its zero coincided with this
+            # event (the kink is here): adopt the new sign, or the next step would split again.
+            if _event_value(EV_LDOT, x, y, vx, vy, l0) * ldot_sign < 0.0:
                 ldot_sign = -ldot_sign
         else:  # take-off
             break

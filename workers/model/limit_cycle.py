@@ -41,30 +41,60 @@ def _velocity_gain(theta: float, xdot: float, y: float, params: HopperParams) ->
     return v["next_xdot"] - xdot
 
 
+def _check_apex(xdot: float, y: float, params: HopperParams, theta_max: float) -> None:
+    if not (np.isfinite(xdot) and np.isfinite(y)):
+        raise ValueError(f"fixed point must be finite, got ({xdot}, {y})")
+    if xdot <= 0.0:
+        raise NoLimitCycleError(f"no limit cycle at xdot={xdot:g}: a forward gait needs xdot > 0")
+    if y <= params.l0 * np.cos(theta_max):
+        raise NoLimitCycleError(f"no limit cycle at y={y:g}: the apex must lie above the touchdown height")
+
+
+def bracket_limit_cycles(fixed_points, params: HopperParams = DEFAULT_PARAMS, theta_max: float = 1.2,
+                         n_scan: int = 241) -> list[tuple[float, float] | str]:
+    """For each apex state, the theta interval holding its limit cycle's theta*, or why there is none.
+
+    One batched fast-path scan over theta for all of them: the gain next_xdot - xdot changes from
+    speeding up (foot behind) to braking (foot ahead) across theta*. Cheap (~4 us per state and
+    angle), so job requests are checked with it before anything is stored."""
+    fixed_points = [(float(a), float(b)) for a, b in fixed_points]
+    out: list[tuple[float, float] | str] = [""] * len(fixed_points)
+    thetas = np.linspace(0.0, theta_max, n_scan)
+    todo = []
+    for j, (xdot, y) in enumerate(fixed_points):
+        try:
+            _check_apex(xdot, y, params, theta_max)
+            todo.append(j)
+        except (NoLimitCycleError, ValueError) as exc:
+            out[j] = str(exc)
+    if todo:
+        states = np.repeat(np.array([fixed_points[j] for j in todo]), n_scan, axis=0)
+        controls = np.c_[np.tile(thetas, len(todo)), np.zeros(len(states)), np.zeros(len(states))]
+        batch = apex_map(states, controls, params)
+        gain = (batch.next_states[:, 0] - states[:, 0]).reshape(len(todo), n_scan)
+        ok = batch.ok.reshape(len(todo), n_scan)
+        for row, j in enumerate(todo):
+            g, o = gain[row], ok[row]
+            hit = np.where(o[:-1] & o[1:] & (g[:-1] > 0.0) & (g[1:] <= 0.0))[0]
+            xdot, y = fixed_points[j]
+            out[j] = (float(thetas[hit[0]]), float(thetas[hit[0] + 1])) if len(hit) else (
+                f"no limit cycle through apex ({xdot:g}, {y:g}): no foot angle in [0, {theta_max}] rad "
+                "returns the apex velocity")
+    return out
+
+
 def find_limit_cycle(xdot: float, y: float, params: HopperParams = DEFAULT_PARAMS,
                      theta_max: float = 1.2, n_scan: int = 241) -> LimitCycle:
     """theta* with P_c = P_r = 0 such that the apex (xdot, y) maps onto itself.
 
     With no actuation the step conserves energy, so x_{k+1} = x_k reduces to one equation,
-    next_xdot(theta) = xdot. A fast-path scan over theta brackets the root where the gain
-    changes from speeding up (foot behind) to braking (foot ahead); Brent's method on the
-    reference path refines it to ~1e-14 rad."""
-    if not (np.isfinite(xdot) and np.isfinite(y)):
-        raise ValueError(f"fixed point must be finite, got ({xdot}, {y})")
-    if xdot <= 0.0:
-        raise NoLimitCycleError(f"no limit cycle at xdot={xdot}: a forward gait needs xdot > 0")
-    if y <= params.l0 * np.cos(theta_max):
-        raise NoLimitCycleError(f"no limit cycle at y={y}: the apex must lie above the touchdown height")
-    thetas = np.linspace(0.0, theta_max, n_scan)
-    batch = apex_map(np.tile([xdot, y], (n_scan, 1)), np.c_[thetas, np.zeros(n_scan), np.zeros(n_scan)], params)
-    gain = batch.next_states[:, 0] - xdot
-    ok = batch.ok
-    for i in range(n_scan - 1):
-        if ok[i] and ok[i + 1] and gain[i] > 0.0 >= gain[i + 1]:
-            theta = brentq(_velocity_gain, thetas[i], thetas[i + 1], args=(xdot, y, params), xtol=1e-15, rtol=1e-15)
-            status, v = step_reference(xdot, y, theta, 0.0, 0.0, params)
-            error = float(np.hypot(v["next_xdot"] - xdot, v["next_y"] - y))
-            return LimitCycle(float(xdot), float(y), float(theta), float(v["mcot"]), error)
-    raise NoLimitCycleError(
-        f"no limit cycle through apex ({xdot}, {y}): no foot angle in [0, {theta_max}] rad returns the apex velocity"
-    )
+    next_xdot(theta) = xdot. A fast-path scan brackets the root (bracket_limit_cycles); Brent's
+    method on the reference path refines it to ~1e-14 rad."""
+    _check_apex(xdot, y, params, theta_max)
+    bracket = bracket_limit_cycles([(xdot, y)], params, theta_max, n_scan)[0]
+    if isinstance(bracket, str):
+        raise NoLimitCycleError(bracket)
+    theta = brentq(_velocity_gain, bracket[0], bracket[1], args=(xdot, y, params), xtol=1e-15, rtol=1e-15)
+    status, v = step_reference(xdot, y, theta, 0.0, 0.0, params)
+    error = float(np.hypot(v["next_xdot"] - xdot, v["next_y"] - y))
+    return LimitCycle(float(xdot), float(y), float(theta), float(v["mcot"]), error)

@@ -38,6 +38,12 @@ class OrbitalLyapunov:
         """V(x; x_i), batched over rows of x (and of x_i)."""
         return orbital_lyapunov(x, x_i, self.s1, self.s2)
 
+    def at(self, x, x_i) -> float:
+        """V(x; x_i) of one state, in plain floats (the planner's inner loop calls it per node)."""
+        a = (x[0] - x_i[0]) / self.s1
+        b = (x[1] - x_i[1]) / self.s2
+        return float(a * a + b * b)
+
     def decay_bound(self, v_k) -> np.ndarray:
         """(1 - alpha) V_k: the largest V_{k+1} the decay condition (paper Eq. 7) allows."""
         return (1.0 - self.alpha) * np.asarray(v_k, dtype=float)

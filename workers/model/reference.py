@@ -55,7 +55,9 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
     t = 0.0
     phase = 0
     e_pc = 0.0
-    ldot_direction = 1.0 if _ldot(*s[:4]) < 0.0 else -1.0  # the next sign change of l' to watch for
+    # The direction of the next zero crossing of l' that solve_ivp must watch for: upward
+    # while l' < 0, downward while l' > 0 (the opposite of the sign l' has now).
+    ldot_direction = 1.0 if _ldot(*s[:4]) < 0.0 else -1.0
     for _segment in range(64):  # a few segments per stance; the cap only guards against a float loop
         push = p_c if phase == 0 else p_r
 
@@ -85,7 +87,8 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
                 continue
         if phase == 0:
             e_pc, s[5], phase = s[5], 0.0, 1
-            # l' may have changed sign right at mid-stance: then the kink is here.
+            # -ldot_direction is the sign l' had; if it already has the other sign at mid-stance,
+            # its zero coincided with this event: watch for the crossing after it instead.
             if _ldot(*s[:4]) * -ldot_direction < 0.0:
                 ldot_direction = -ldot_direction
             continue

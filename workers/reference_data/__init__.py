@@ -17,6 +17,20 @@ PAPER_FIXED_POINTS: tuple[tuple[float, float], ...] = (
     (2.0, 1.3), (2.0, 1.6), (3.0, 1.5), (4.0, 1.4), (4.0, 1.6), (5.0, 1.4), (5.0, 1.6),
 )
 
+#: The paper's grid of initial conditions per fixed point: levels x angles (linspace(0, 1, 5) x
+#: linspace(0, 2 pi, 21), endpoint included), and its required decay alpha.
+PAPER_GRID: tuple[int, int] = (5, 21)
+PAPER_ALPHA = 0.9
+
+#: Their run: 735 optimisations with SNOPT took 7,304 s (shared/reference/README.md).
+PAPER_SECONDS = 7304.0
+
+#: The paper's own policy on its Fig. 5(c) cycle (7, 1.3), measured from
+#: paper_policy_test_7_1.3.csv (shared/reference/README.md; a test recomputes them).
+PAPER_POLICY_FIG5: dict[tuple[float, float], dict[str, float]] = {
+    (7.0, 1.3): {"n": 450, "below_0_1": 0.676, "below_0_3": 0.980, "decreased": 0.998, "max_v_next": 0.349},
+}
+
 #: The paper's planning scenarios (Fig. 6 and 7): start, goal, steps the paper needed.
 PAPER_SCENARIOS: tuple[tuple[tuple[float, float], tuple[float, float], int], ...] = (
     ((2.0, 1.3), (5.0, 1.3), 5),

@@ -23,6 +23,12 @@ U_SCALE = np.array([1.0, 1000.0, 1000.0])
 PENALTY = 10.0
 
 
+def is_penalty(f: float) -> bool:
+    """True when an objective value is the failed-step penalty, not a cost of transport (MCOTs
+    here are O(1); anything above half the penalty can only come from it)."""
+    return f >= 0.5 * PENALTY
+
+
 @dataclass(frozen=True)
 class Bounds:
     theta: tuple[float, float] = (0.0, 1.0)  # rad

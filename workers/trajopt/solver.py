@@ -13,8 +13,14 @@ import warnings
 import numpy as np
 from scipy.optimize import minimize
 
-from workers.trajopt.problem import U_SCALE, DecayProblem, OptimiseSettings
+from workers.trajopt.problem import U_SCALE, DecayProblem, OptimiseSettings, is_penalty
 from workers.trajopt.result import SolveResult, SolveStatus
+
+
+# scipy's SLSQP exit modes that the result distinguishes (scipy/optimize/_slsqp_py.py).
+SLSQP_SUCCESS = 0
+SLSQP_INCOMPATIBLE_CONSTRAINTS = 4  # "Inequality constraints incompatible"
+SLSQP_ITERATION_LIMIT = 9
 
 
 def starting_points(theta_star: float) -> list[np.ndarray]:
@@ -64,7 +70,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         nit += int(r.get("nit", 0))
         last = r
         f, _, c, _ = problem.evaluate(r.x)
-        if c >= -tol and f < 0.5 * 10.0:  # feasible, and not a penalty value
+        if c >= -tol and not is_penalty(f):
             u = settings.bounds.clip(r.x * U_SCALE)
             ok, mcot, nxt, v_next = problem.simulate(u)
             if ok[0] and v_next[0] <= settings.lyapunov.decay_bound(problem.v_k) * (1 + tol) + 1e-15:
@@ -76,10 +82,10 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                                    nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=n_start)
     # No start reached a feasible point: report the last one with the reason.
     # (with every bound pinned, scipy returns early without status or nit)
-    slsqp_status = last.get("status", 0)
-    if slsqp_status == 9:
+    slsqp_status = last.get("status", SLSQP_SUCCESS)
+    if slsqp_status == SLSQP_ITERATION_LIMIT:
         st = SolveStatus.ITERATION_LIMIT
-    elif slsqp_status in (0, 4):
+    elif slsqp_status in (SLSQP_SUCCESS, SLSQP_INCOMPATIBLE_CONSTRAINTS):
         st = SolveStatus.INFEASIBLE
     else:
         st = SolveStatus.FAILED

@@ -1,12 +1,11 @@
 from fastapi import APIRouter
 
-from service.api.deps import StoreDep
+from service.api.deps import ContextDep
+from service.usecases import inspection
 
 router = APIRouter(tags=["health"])
 
 
-@router.get("/health", summary="Liveness and the state of the store")
-def health(store: StoreDep) -> dict:
-    st = store.stats()
-    return {"status": "ok", "database": store.dialect, "revision": st["revision"],
-            "latest_policy_id": store.latest_policy_id(), "jobs_by_status": st["jobs_by_status"]}
+@router.get("/health", response_model=inspection.Health, summary="Liveness and the state of the store")
+def health(ctx: ContextDep) -> inspection.Health:
+    return inspection.health(ctx)

@@ -1,54 +1,55 @@
-from fastapi import APIRouter, HTTPException, Query
+from typing import Annotated
 
-from db.store import isoformat
-from service.api.deps import StoreDep
-from service.api.schemas import Job, JobAccepted, OptimiseJobRequest, TrainJobRequest
+from fastapi import APIRouter, Query
+
+from service.api.deps import ContextDep
+from service.api.errors import responses
+from service.usecases import jobs
+from service.usecases.fields import Id
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
 
-def job_out(job: dict) -> dict:
-    out = {k: isoformat(v) for k, v in job.items()}
-    out["progress"] = job["n_done"] / job["n_total"] if job["n_total"] else 0.0
-    return out
+def _accepted(j: jobs.JobView) -> jobs.JobAccepted:
+    return jobs.JobAccepted(job_id=j.id, status=j.status, kind=j.kind, n_total=j.n_total)
 
 
-@router.post("/optimise", status_code=202, response_model=JobAccepted,
+@router.post("/optimise", status_code=202, response_model=jobs.JobAccepted, responses=responses(409, 413, 422, 503),
              summary="Queue an optimisation job (run on Ray; poll GET /jobs/{id})")
-def submit_optimise(req: OptimiseJobRequest, store: StoreDep) -> dict:
-    from workers.jobspec import build_optimise_spec
-
-    try:
-        spec = build_optimise_spec(paper=req.paper, fixed_points=req.fixed_points, grid=req.grid, levels=req.levels,
-                                   random=req.random, seed=req.seed, alpha=req.alpha, max_force=req.max_force,
-                                   chunk_size=req.chunk_size)
-    except ValueError as exc:
-        raise HTTPException(status_code=422, detail=str(exc)) from None
-    job = store.create_job(kind="optimise", parameters=spec.as_dict(), n_total=spec.n_total)
-    return {"job_id": job["id"], "status": job["status"], "kind": "optimise"}
+def submit_optimise(req: jobs.OptimiseJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
+    return _accepted(jobs.submit_optimise(ctx, req))
 
 
-@router.post("/train", status_code=202, response_model=JobAccepted, summary="Queue a training job (run on Ray)")
-def submit_train(req: TrainJobRequest, store: StoreDep) -> dict:
-    for j in req.job_ids:
-        job = store.get_job(j)
-        if job is None or job["kind"] != "optimise":
-            raise HTTPException(status_code=422, detail=f"no optimisation job with id {j}")
-    from workers.jobspec import TrainConfig
-
-    cfg = TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble)
-    job = store.create_job(kind="train", n_total=1, parameters={"job_ids": req.job_ids, "config": cfg.as_dict()})
-    return {"job_id": job["id"], "status": job["status"], "kind": "train"}
+@router.post("/train", status_code=202, response_model=jobs.JobAccepted, responses=responses(409, 413, 422, 503),
+             summary="Queue a training job (run on Ray)")
+def submit_train(req: jobs.TrainJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
+    return _accepted(jobs.submit_train(ctx, req))
 
 
-@router.get("", response_model=list[Job], summary="Jobs, newest first")
-def list_jobs(store: StoreDep, limit: int = Query(100, ge=1, le=1000)) -> list[dict]:
-    return [job_out(j) for j in store.list_jobs(limit=limit)]
+@router.get("", response_model=list[jobs.JobView], responses=responses(422), summary="Jobs, newest first")
+def list_jobs(ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> list[jobs.JobView]:
+    return jobs.list_jobs(ctx, query).items
 
 
-@router.get("/{job_id}", response_model=Job, summary="One job with its progress")
-def get_job(job_id: int, store: StoreDep) -> dict:
-    job = store.get_job(job_id)
-    if job is None:
-        raise HTTPException(status_code=404, detail=f"no job with id {job_id}")
-    return job_out(job)
+@router.get("/{job_id}", response_model=jobs.JobReport, responses=responses(404, 422),
+            summary="One job with its progress and, for an optimisation, its summary per fixed point")
+def get_job(job_id: Id, ctx: ContextDep) -> jobs.JobReport:
+    return jobs.job_report(ctx, job_id)
+
+
+@router.post("/{job_id}/cancel", response_model=jobs.JobView, responses=responses(404, 409, 422),
+             summary="Cancel a queued or running job: its tasks stop, its rows stay, it can be resumed")
+def cancel_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
+    return jobs.cancel_job(ctx, job_id)
+
+
+@router.post("/{job_id}/resume", status_code=202, response_model=jobs.JobView, responses=responses(404, 409, 422),
+             summary="Queue a cancelled or failed optimisation job again; stored rows are not recomputed")
+def resume_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
+    return jobs.prepare_resume(ctx, job_id, queue=True)
+
+
+@router.delete("/{job_id}", response_model=jobs.Deleted, responses=responses(404, 409, 422),
+               summary="Delete a finished or cancelled job and its rows (one transaction)")
+def delete_job(job_id: Id, ctx: ContextDep) -> jobs.Deleted:
+    return jobs.delete_job(ctx, job_id)

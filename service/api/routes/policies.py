@@ -1,24 +1,18 @@
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter
 
-from db.store import isoformat
-from service.api.deps import StoreDep
-from service.api.schemas import PolicyInfo
+from service.api.deps import ContextDep
+from service.api.errors import responses
+from service.usecases import inspection
 
 router = APIRouter(prefix="/policies", tags=["policies"])
 
 
-def _out(p: dict) -> dict:
-    return {k: isoformat(v) for k, v in p.items() if k != "checkpoint"}
+@router.get("", response_model=list[inspection.PolicyView], summary="Trained policies, newest first")
+def list_policies(ctx: ContextDep) -> list[inspection.PolicyView]:
+    return inspection.list_policies(ctx)
 
 
-@router.get("", response_model=list[PolicyInfo], summary="Trained policies, newest first")
-def list_policies(store: StoreDep) -> list[dict]:
-    return [_out(p) for p in store.list_policies()]
-
-
-@router.get("/latest", response_model=PolicyInfo, summary="The policy the planner uses now")
-def latest_policy(store: StoreDep) -> dict:
-    p = store.get_policy(None)
-    if p is None:
-        raise HTTPException(status_code=404, detail="no policy has been trained yet")
-    return _out(p)
+@router.get("/latest", response_model=inspection.PolicyView, summary="The policy the planner uses now",
+            responses=responses(404))
+def latest_policy(ctx: ContextDep) -> inspection.PolicyView:
+    return inspection.latest_policy(ctx)

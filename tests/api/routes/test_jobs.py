@@ -39,6 +39,8 @@ def test_bad_job_requests(client):
     assert r.status_code == 422
     r = client.post("/jobs/train", json={"job_ids": [77]})
     assert r.status_code == 422 and "no optimisation job with id 77" in r.json()["detail"]
+    r = client.post("/jobs/train", json={})
+    assert r.status_code == 409 and "no optimisation job to train on" in r.json()["detail"]
     assert client.get("/jobs/77").status_code == 404
 
 
@@ -57,7 +59,7 @@ def test_a_running_job_survives_a_restart_of_the_api(make_client, db_url, ray_cl
     store = Store(db_url)
     before = store.get_job(job_id)
     n_stored = store.count_samples(job_id=job_id)
-    assert before["status"] == "queued" and 20 <= n_stored < 420  # handed back, rows kept
+    assert before.status.value == "queued" and 20 <= n_stored < 420  # handed back, rows kept
     store.close()
     second = make_client(run_jobs=True, job_poll_seconds=0.2)
     j = _poll(second, job_id)

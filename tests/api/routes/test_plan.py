@@ -14,9 +14,9 @@ def test_no_policy_is_503(client):
 
 
 @pytest.mark.parametrize("body,loc,message", [
-    ({"start": [2, 1.3], "goal": [9, 1.3]}, ["body", "goal"], "must lie in the planning box"),
-    ({"start": [2, 0.9], "goal": [5, 1.3]}, ["body", "start"], "must lie in the planning box"),
-    ({"start": [2, 1.0], "goal": [5, 1.3]}, ["body", "start"], "apex height must be above the leg length"),
+    ({"start": [2, 1.3], "goal": [9, 1.3]}, ["body", "goal"], "lies outside the planning box"),
+    ({"start": [2, 0.9], "goal": [5, 1.3]}, ["body", "start"], "lies outside the planning box"),
+    ({"start": [2, 1.0], "goal": [5, 1.3]}, ["body", "start"], "is not above the limit 1 m (the leg length l0)"),
     ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 0}, ["body", "max_nodes"], "greater than or equal to 1"),
     ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 10001}, ["body", "max_nodes"], "less than or equal to 10000"),
     ({"start": [2, 1.3], "goal": [5, 1.3], "colour": "red"}, ["body", "colour"], "Extra inputs are not permitted"),
@@ -44,7 +44,7 @@ def test_plan_found_logged_and_drawn(client, trained):
                                    "verify": True})
     assert r.status_code == 200, r.text
     p = r.json()
-    assert p["found"] and p["status"] == "found" and p["policy_id"] == trained["policy_id"]
+    assert p["found"] and p["status"] == "found" and p["policy_id"] == trained.policy_id
     assert p["n_steps"] == len(p["steps"]) >= 3 and p["tree_size"] == len(p["tree"])
     assert p["verification"]["verified"] and p["verification"]["max_deviation"] < 1e-5
     # the steps chain: each starts where the last ended, and the last reaches the goal
@@ -53,7 +53,8 @@ def test_plan_found_logged_and_drawn(client, trained):
         assert a["next_state"] == b["state"]
     assert p["steps"][-1]["v_goal"] <= 0.1
     got = client.get(f"/plans/{p['id']}").json()
-    assert got["steps"] == p["steps"] and got["id"] == p["id"]
+    assert got["steps"] == p["steps"] and got["id"] == p["id"] and got["tree"] is None
+    assert client.get(f"/plans/{p['id']}", params={"include_tree": True}).json()["tree"] == p["tree"]
     png = client.get(f"/plans/{p['id']}/figure.png")
     assert png.status_code == 200 and png.headers["content-type"] == "image/png"
     assert png.content[:8] == b"\x89PNG\r\n\x1a\n"
@@ -69,7 +70,7 @@ def test_not_found_is_200_with_status(client, trained):
 
 def test_a_newer_policy_is_picked_up_without_restart(client, trained, tmp_path):
     first = client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]}).json()["policy_id"]
-    newer = train_policy(client.app.state.store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")["policy_id"]
+    newer = train_policy(client.app.state.context.store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck").policy_id
     assert newer != first
     assert client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]}).json()["policy_id"] == newer
     assert client.get("/policies/latest").json()["id"] == newer

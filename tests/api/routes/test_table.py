@@ -8,11 +8,11 @@ from tests.helpers import store_paper_table
 
 def test_health(client):
     r = client.get("/health")
-    assert r.status_code == 200 and r.json()["status"] == "ok" and r.json()["revision"] == "0001"
+    assert r.status_code == 200 and r.json()["status"] == "ok" and r.json()["revision"] == "0002"
 
 
 def test_samples_are_filtered_and_paginated(client):
-    job = store_paper_table(client.app.state.store)
+    job = store_paper_table(client.app.state.context.store)
     fps = client.get("/fixed-points").json()
     assert len(fps) == 7 and {"xdot", "y", "theta_star", "mcot"} <= set(fps[0])
     page = client.get("/samples", params={"job_id": job, "limit": 100, "offset": 700}).json()

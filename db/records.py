@@ -1,0 +1,212 @@
+"""Typed records the store hands out: plain frozen dataclasses, so that nothing outside db/
+touches an ORM object or a session, and a status is an enum rather than a string."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from datetime import datetime, timezone
+from enum import Enum
+from typing import Any, NamedTuple
+
+
+class JobKind(str, Enum):
+    OPTIMISE = "optimise"
+    TRAIN = "train"
+
+
+class JobStatus(str, Enum):
+    QUEUED = "queued"
+    RUNNING = "running"
+    COMPLETED = "completed"
+    FAILED = "failed"
+    CANCELLED = "cancelled"
+
+    @property
+    def active(self) -> bool:
+        """Queued or running: a job whose rows may still change."""
+        return self in (JobStatus.QUEUED, JobStatus.RUNNING)
+
+    @property
+    def finished(self) -> bool:
+        return not self.active
+
+
+def aware(value: datetime | None) -> datetime | None:
+    """SQLite hands back naive datetimes for DateTime(timezone=True); every time here is UTC."""
+    if value is not None and value.tzinfo is None:
+        return value.replace(tzinfo=timezone.utc)
+    return value
+
+
+def _from_orm(cls, obj, **override):
+    values = {f.name: getattr(obj, f.name) for f in fields(cls) if f.name not in override}
+    values.update(override)
+    for k, v in values.items():
+        if isinstance(v, datetime):
+            values[k] = aware(v)
+    return cls(**values)
+
+
+@dataclass(frozen=True)
+class JobRecord:
+    id: int
+    kind: JobKind
+    status: JobStatus
+    parameters: dict
+    n_total: int
+    n_done: int
+    n_failed: int  # done but not feasible
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    updated_at: datetime
+    error: str | None
+    result: dict | None
+
+    @property
+    def progress(self) -> float:
+        return self.n_done / self.n_total if self.n_total else 0.0
+
+    @classmethod
+    def from_orm(cls, obj) -> "JobRecord":
+        return _from_orm(cls, obj, kind=JobKind(obj.kind), status=JobStatus(obj.status))
+
+
+@dataclass(frozen=True)
+class FixedPointRecord:
+    id: int
+    xdot: float
+    y: float
+    theta_star: float
+    mcot: float
+    params_key: str
+    params: dict
+    created_at: datetime
+
+    @classmethod
+    def from_orm(cls, obj) -> "FixedPointRecord":
+        return _from_orm(cls, obj)
+
+
+@dataclass(frozen=True)
+class SampleRecord:
+    id: int
+    job_id: int
+    fixed_point_id: int
+    ic_index: int
+    level: float | None
+    angle_index: int | None
+    xdot: float
+    y: float
+    theta: float
+    p_c: float
+    p_r: float
+    next_xdot: float | None
+    next_y: float | None
+    v_k: float
+    v_next: float | None
+    mcot: float | None
+    feasible: bool
+    status: str  # a workers.trajopt.SolveStatus value
+    message: str
+    nit: int
+    nfev: int
+    solve_time: float
+    worker: str | None
+    created_at: datetime
+
+    @classmethod
+    def from_orm(cls, obj) -> "SampleRecord":
+        return _from_orm(cls, obj)
+
+
+@dataclass(frozen=True)
+class PolicyRecord:
+    id: int
+    created_at: datetime
+    job_id: int | None
+    sha256: str
+    path: str | None
+    n_rows: int
+    meta: dict
+    valid: bool
+    checkpoint: bytes | None = None  # only when asked for (it is the largest column)
+
+    @classmethod
+    def from_orm(cls, obj, *, with_checkpoint: bool) -> "PolicyRecord":
+        return _from_orm(cls, obj, checkpoint=obj.checkpoint if with_checkpoint else None)
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    id: int
+    created_at: datetime
+    policy_id: int | None
+    found: bool
+    status: str
+    n_steps: int
+    request: dict
+    result: dict
+
+    @classmethod
+    def from_orm(cls, obj) -> "PlanRecord":
+        return _from_orm(cls, obj)
+
+
+@dataclass(frozen=True)
+class ExecutionRecord:
+    id: int
+    created_at: datetime
+    plan_id: int
+    policy_id: int | None
+    controller: str
+    n_trials: int
+    success_rate: float
+    parameters: dict
+    summary: dict
+    trials: list
+
+    @classmethod
+    def from_orm(cls, obj) -> "ExecutionRecord":
+        return _from_orm(cls, obj)
+
+
+class ExportRow(NamedTuple):
+    """One sample joined with its fixed point: the rows of `hopper db export` and GET /samples.csv."""
+
+    job_id: int
+    fixed_xdot: float
+    fixed_y: float
+    theta_star: float
+    ic_index: int
+    level: float | None
+    angle_index: int | None
+    xdot: float
+    y: float
+    theta: float
+    p_c: float
+    p_r: float
+    next_xdot: float | None
+    next_y: float | None
+    v_k: float
+    v_next: float | None
+    mcot: float | None
+    feasible: bool
+    status: str
+    message: str
+    nit: int
+    nfev: int
+    solve_time: float
+    worker: str | None
+
+
+EXPORT_COLUMNS: tuple[str, ...] = ExportRow._fields
+#: The columns of a sample that a solve produces (what a Ray task returns per row).
+SAMPLE_COLUMNS: tuple[str, ...] = EXPORT_COLUMNS[4:]
+
+
+def as_dict(record: Any) -> dict:
+    """A record as a dict of its fields (enums stay enums)."""
+    if isinstance(record, tuple) and hasattr(record, "_asdict"):
+        return record._asdict()
+    return {f.name: getattr(record, f.name) for f in fields(record)}

@@ -1,0 +1,26 @@
+"""Every error the API answers has one shape, {"detail": ...}, and is documented per route."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel
+
+
+class ErrorBody(BaseModel):
+    detail: Any
+
+
+_DESCRIPTIONS = {
+    401: "a bearer token is required (HOPPER_API_TOKEN is set)",
+    404: "no such id",
+    409: "the request does not fit the current state",
+    413: "the request body is too large",
+    422: "the request is malformed; detail names the fields",
+    503: "not available now (no policy yet, the database down, too many requests in flight)",
+}
+
+
+def responses(*codes: int) -> dict[int, dict]:
+    """OpenAPI entries for the error statuses a route can answer."""
+    return {c: {"model": ErrorBody, "description": _DESCRIPTIONS[c]} for c in codes}

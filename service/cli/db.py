@@ -1,0 +1,65 @@
+"""`hopper db ...`: migrate, count, export, check the result store."""
+
+from __future__ import annotations
+
+import click
+
+from db.records import EXPORT_COLUMNS
+from service.cli.common import build, db_option, json_option, open_ctx, settings_from
+from service.cli.render import echo_json, emit_csv
+from service.usecases import database, inspection
+
+
+def register(cli: click.Group) -> None:
+    @cli.group()
+    def db() -> None:
+        """The result store: migrate, inspect, export, check."""
+
+    @db.command("upgrade")
+    @db_option
+    def db_upgrade(db_url: str | None) -> None:
+        """Apply the Alembic migrations (the embedded SQLite database is migrated on first use)."""
+        url, revision = database.upgrade(settings_from(database_url=db_url))
+        click.echo(f"{url}: at revision {revision}")
+
+    @db.command("stats")
+    @db_option
+    @json_option
+    def db_stats(db_url: str | None, as_json: bool) -> None:
+        """Row counts of every table."""
+        st = inspection.stats(open_ctx(db_url))
+        if as_json:
+            return echo_json(st)
+        for k, v in st.model_dump().items():
+            click.echo(f"{k:>17}: {v}")
+
+    @db.command("export")
+    @db_option
+    @click.option("--job", "job_id", type=int, help="only this job's rows")
+    @click.option("--fixed-point-id", type=int, help="only this fixed point's rows")
+    @click.option("--feasible-only", is_flag=True)
+    @click.option("--output", "output_path", type=click.Path(dir_okay=False), help="file to write (default: stdout)")
+    def db_export(db_url, job_id, fixed_point_id, feasible_only, output_path) -> None:
+        """The samples joined with their fixed points, as CSV."""
+        q = build(inspection.ExportQuery, {"job_id": "--job"}, job_id=job_id, fixed_point_id=fixed_point_id,
+                  feasible=True if feasible_only else None)
+        emit_csv(output_path, EXPORT_COLUMNS, inspection.export_rows(open_ctx(db_url), q))
+
+    @db.command("check")
+    @db_option
+    @json_option
+    def db_check(db_url: str | None, as_json: bool) -> None:
+        """Check the store: counters equal rows, no orphans, theta* reproduces every cycle, every
+        feasible row re-simulates within its decay bound, every policy matches its sha256. Exit 1 on a failure."""
+        report = database.check_store(open_ctx(db_url))
+        if as_json:
+            echo_json(report)
+        else:
+            for item in report.items:
+                mark = "ok  " if item.ok else "FAIL"
+                note = f" ({item.note})" if item.note else ""
+                click.echo(f"{mark} {item.name}: {item.checked} checked, {item.n_failed} failed{note}")
+                for f in item.failures:
+                    click.echo(f"       {f}")
+        if not report.ok:
+            raise SystemExit(1)

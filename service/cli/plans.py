@@ -1,0 +1,81 @@
+"""`hopper plan`, `hopper scenarios`: planning without a server."""
+
+from __future__ import annotations
+
+import click
+
+from service.cli.common import build, db_option, json_option, open_ctx, parse_pair, policy_option, policy_ref
+from service.cli.render import echo_json, table, write_bytes
+from service.usecases import plans, scenarios
+
+PLAN_FLAGS = {"start": "--from", "goal": "--to", "policy_id": "--policy", "time_budget_ms": "--time-budget-ms"}
+
+
+def print_plan(p: plans.PlanOutcome) -> None:
+    s, g = p.request["start"], p.request["goal"]
+    table(f"plan {p.id}: ({s[0]:g}, {s[1]:g}) -> ({g[0]:g}, {g[1]:g}): {p.status}, {p.n_steps} steps, "
+          f"tree {p.tree_size}, {p.elapsed_ms:.1f} ms, policy {p.policy_id}",
+          ("step", "state", "fixed point", "θ", "P_c", "P_r", "next state", "V next", "V goal"),
+          [(i, "({:.3f}, {:.3f})".format(*st.state), "({:.3f}, {:.3f})".format(*st.fixed_point),
+            f"{st.control[0]:.4f}", f"{st.control[1]:.0f}", f"{st.control[2]:.0f}",
+            "({:.3f}, {:.3f})".format(*st.next_state), f"{st.v_next:.4f}", f"{st.v_goal:.4f}")
+           for i, st in enumerate(p.steps, 1)])
+    if p.verification is not None:
+        v = p.verification
+        click.echo(f"reference re-simulation: {'verified' if v.verified else 'NOT verified'}"
+                   + (f" (final V to the goal {v.v_goal:.4f}, largest deviation {v.max_deviation:.1e})"
+                      if v.v_goal is not None else f" ({v.reason})"))
+    if not p.found and p.closest:
+        c = p.closest
+        click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}) at V = {c.v_goal:.3f} "
+                   f"from the goal, {c.n_steps} steps")
+
+
+def register(cli: click.Group) -> None:
+    @cli.command()
+    @click.option("--from", "start", required=True, metavar="XDOT,Y", help="start apex state")
+    @click.option("--to", "goal", required=True, metavar="XDOT,Y", help="goal apex state")
+    @click.option("--seed", type=int, help="seed of the random samples (default 0)")
+    @click.option("--max-nodes", type=int, help="N_p: nodes the tree may grow (default 1000)")
+    @click.option("--planner", type=click.Choice(["rrt", "rrt-goal"]), help="default rrt-goal")
+    @click.option("--time-budget-ms", type=float, help="planning time budget (default $HOPPER_PLAN_TIME_BUDGET_MS, 2000)")
+    @click.option("--max-step-v", type=float, help="reject steps landing above this V of their own fixed point")
+    @policy_option
+    @db_option
+    @click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
+    @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="draw the plan (PNG), like Fig. 6/7")
+    @json_option
+    def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, policy, db_url, no_verify, plot_path,
+             as_json) -> None:
+        """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
+        req = build(plans.PlanRequest, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
+                    seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
+                    max_step_v=max_step_v, policy_id=policy_ref(policy), verify=not no_verify)
+        ctx = open_ctx(db_url)
+        out = plans.make_plan(ctx, req)
+        if plot_path:
+            write_bytes(plot_path, plans.plan_figure(ctx, out.id))
+        if as_json:
+            return echo_json(out.model_dump(mode="json", exclude={"tree", "request"}))
+        print_plan(out)
+
+    @cli.command("scenarios")
+    @click.option("--seeds", type=int, help="seeds 0..N-1 per scenario (default 10)")
+    @click.option("--planner", "planners", type=click.Choice(["rrt", "rrt-goal"]), multiple=True,
+                  help="planner(s) to run (default both)")
+    @policy_option
+    @db_option
+    @json_option
+    def scenarios_cmd(seeds, planners, policy, db_url, as_json) -> None:
+        """The paper's four planning scenarios (Fig. 6, 7): found, verified, steps next to the paper's."""
+        req = build(scenarios.ScenariosRequest, {"policy_id": "--policy", "planners": "--planner"}, seeds=seeds,
+                    planners=list(planners) or None, policy_id=policy_ref(policy))
+        rep = scenarios.run_paper_scenarios(open_ctx(db_url), req)
+        if as_json:
+            return echo_json({"policy_id": rep.policy_id, "scenarios": rep.rows})
+        table(f"the paper's scenarios, seeds 0-{rep.seeds - 1}, N_p = 1000, policy {rep.policy_id} "
+              "(verified = re-simulated with the reference path)",
+              ("planner", "start", "goal", "found", "verified", "steps: median (range)", "paper's steps", "median ms"),
+              [(r.planner, "({:g}, {:g})".format(*r.start), "({:g}, {:g})".format(*r.goal), f"{r.found}/{r.n}",
+                f"{r.verified}/{r.n}", f"{r.median_steps:g} ({r.min_steps}-{r.max_steps})"
+                if r.median_steps is not None else "-", r.paper_steps, f"{r.median_ms:.1f}") for r in rep.rows])

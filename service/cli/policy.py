@@ -1,0 +1,116 @@
+"""`hopper train`, `validate`, `predict`, `policies list`: the learned policy."""
+
+from __future__ import annotations
+
+import click
+
+from service.cli.common import (build, db_option, json_option, open_ctx, parse_grid, parse_pair, policy_option,
+                                policy_ref)
+from service.cli.render import echo_json, emit_csv, table, when
+from service.csvio import CsvInputError, read_numeric_csv
+from service.usecases import inspection, jobs, model, validation
+from service.usecases.errors import InvalidRequest
+from workers.validate import BIN_LABELS
+
+PREDICT_IN = ("fixed_xdot", "fixed_y", "xdot", "y")
+
+
+def print_validation(rows: list[validation.ValidationRow], title: str) -> None:
+    out = []
+    for r in rows:
+        fp = r.fixed_point
+        out.append((f"({fp[0]:g}, {fp[1]:g})", r.n, *[f"{100 * b:.1f}" for b in r.bins], f"{100 * r.below_0_1:.1f} %",
+                    f"{100 * r.below_0_3:.1f} %", f"{100 * r.decreased:.1f} %", f"{r.max_v_next:.3f}",
+                    f"{r.n_increasing} / {r.n}"))
+        if r.paper_policy:
+            p = r.paper_policy
+            out.append(("  paper's policy", p.n, *[""] * len(BIN_LABELS), f"{100 * p.below_0_1:.1f} %",
+                        f"{100 * p.below_0_3:.1f} %", f"{100 * p.decreased:.1f} %", f"{p.max_v_next:.3f}", ""))
+    table(title, ("fixed point", "n", *BIN_LABELS, "< 0.1", "< 0.3", "V decreased", "max V", "V rose in further steps"),
+          out)
+
+
+def register(cli: click.Group) -> None:
+    @cli.command()
+    @click.option("--job", "job_ids", type=int, multiple=True,
+                  help="optimisation job(s) to train on (default: all with the current model)")
+    @db_option
+    @click.option("--seed", type=int, help="seed of the first network (default 0)")
+    @click.option("--epochs", type=int, help="Adam epochs, then L-BFGS (default 1500)")
+    @click.option("--ensemble", type=int, help="networks averaged (default 3)")
+    @click.option("--checkpoint-dir", help="where checkpoint files go (default: $HOPPER_CHECKPOINT_DIR or ./checkpoints)")
+    @json_option
+    def train(job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, as_json) -> None:
+        """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it."""
+        ctx = open_ctx(db_url, checkpoint_dir=checkpoint_dir)
+        req = build(jobs.TrainJobRequest, {"job_ids": "--job"}, job_ids=list(job_ids), seed=seed, epochs=epochs,
+                    ensemble=ensemble)
+        job = jobs.submit_train(ctx, req, run_here=True)
+        out = jobs.run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
+        if as_json:
+            return echo_json({"job_id": job.id, **out.__dict__})
+        click.echo(f"policy {out.policy_id} (sha256 {out.sha256[:12]}...) trained on {out.n_rows} rows of jobs "
+                   f"{out.job_ids} in {out.train_seconds:.1f} s; loss {out.loss['final']:.2e} "
+                   f"(predicting the mean: {out.loss['mse_of_mean']:.2e}); checkpoint {out.path}")
+        print_validation(validation.validation_rows(out.validation),
+                         f"policy {out.policy_id}: V(x_k+1) after one step (Fig. 5), % per bin")
+
+    @cli.command()
+    @policy_option
+    @db_option
+    @click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y",
+                  help="validation fixed point (repeatable; default (3.5,1.3) (2,1.7) (7,1.3))")
+    @click.option("--grid", default="11x41", show_default=True, metavar="LxA")
+    @click.option("--steps", type=int, help="further steps on the same fixed point (default 10)")
+    @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="write the Fig. 5 histogram (PNG)")
+    @json_option
+    def validate(policy, db_url, fixed_points, grid, steps, plot_path, as_json) -> None:
+        """One step (and further steps) from the grid of initial conditions with the policy's controls."""
+        req = build(validation.ValidateRequest, {"policy_id": "--policy", "fixed_points": "--fixed-point"},
+                    policy_id=policy_ref(policy), grid=parse_grid(grid),
+                    fixed_points=[parse_pair(t, "--fixed-point") for t in fixed_points] or None, steps=steps)
+        report, results = validation.validate_policy(open_ctx(db_url), req)
+        if plot_path:
+            from workers.validate import plot_fig5
+
+            plot_fig5(results, plot_path, title=f"policy {report.policy_id}: V(x_k+1) after one step")
+            click.echo(f"wrote {plot_path}", err=True)
+        if as_json:
+            return echo_json({"policy_id": report.policy_id, "results": report.rows})
+        print_validation(report.rows, f"policy {report.policy_id}: V(x_k+1) after one step, % per bin")
+
+    @cli.command()
+    @policy_option
+    @db_option
+    @click.option("--input", "input_path", required=True, type=click.Path(dir_okay=False),
+                  help="CSV: fixed_xdot,fixed_y,xdot,y")
+    @click.option("--output", "output_path", type=click.Path(dir_okay=False), help="CSV to write (default: stdout)")
+    def predict(policy, db_url, input_path, output_path) -> None:
+        """The policy's control (theta, p_c, p_r) for each row of a CSV file."""
+        try:
+            data = read_numeric_csv(input_path, PREDICT_IN)
+        except CsvInputError as exc:
+            raise InvalidRequest(str(exc)) from None
+        u, _ = model.predict(open_ctx(db_url), data[:, :2], data[:, 2:], policy=policy_ref(policy))
+        rows = ((*data[i], *u[i]) for i in range(len(data)))
+        emit_csv(output_path, (*PREDICT_IN, "theta", "p_c", "p_r"), rows, f": {len(data)} rows")
+
+    @cli.group()
+    def policies() -> None:
+        """Trained policies in the store."""
+
+    @policies.command("list")
+    @db_option
+    @json_option
+    def policies_list(db_url, as_json) -> None:
+        rows = inspection.list_policies(open_ctx(db_url))
+        if as_json:
+            return echo_json([{"id": r.id, "created_at": r.created_at, "sha256": r.sha256, "n_rows": r.n_rows,
+                               "job_id": r.job_id, "path": r.path, "valid": r.valid,
+                               "trained_on": r.meta.get("trained_on"), "validation": r.meta.get("validation")}
+                              for r in rows])
+        table(f"policies ({len(rows)})", ("id", "created", "rows", "trained on jobs", "< 0.1 per validation point",
+                                          "sha256", "valid"),
+              [(r.id, when(r.created_at), r.n_rows, r.meta.get("trained_on", {}).get("job_ids"),
+                " ".join(f"{100 * v['below_0_1']:.0f}%" for v in r.meta.get("validation", [])), r.sha256[:12], r.valid)
+               for r in rows], justify="left")

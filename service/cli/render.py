@@ -1,0 +1,81 @@
+"""How the commands show results: rich tables on a terminal (full width when piped), JSON, CSV."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import asdict, is_dataclass
+from datetime import datetime
+from enum import Enum
+
+import click
+from pydantic import BaseModel
+
+from service.csvio import write_csv
+
+
+def console(stderr: bool = False):
+    from rich.console import Console
+
+    # A fixed width when not on a terminal, so that piped tables are not cut.
+    f = sys.stderr if stderr else sys.stdout
+    return Console(file=f, width=None if f.isatty() else 140)
+
+
+def table(title: str, columns, rows, justify: str = "right"):
+    from rich.table import Table
+
+    t = Table(title=title)
+    for c in columns:
+        t.add_column(c, justify=justify)
+    for r in rows:
+        t.add_row(*[str(c) for c in r])
+    console().print(t)
+
+
+def _plain(obj):
+    if isinstance(obj, BaseModel):
+        return obj.model_dump(mode="json")
+    if isinstance(obj, (list, tuple)):
+        return [_plain(o) for o in obj]
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    return obj
+
+
+def _default(v):
+    if isinstance(v, datetime):
+        return v.isoformat()
+    if isinstance(v, Enum):
+        return v.value
+    if is_dataclass(v):
+        return asdict(v)
+    return float(v)  # numpy scalars
+
+
+def echo_json(obj) -> None:
+    click.echo(json.dumps(_plain(obj), indent=2, default=_default))
+
+
+def emit_csv(output_path: str | None, header, rows, done: str = "") -> None:
+    """CSV to the file given, else to standard output (then no note on stderr)."""
+    if output_path:
+        with open(output_path, "w", newline="") as f:
+            write_csv(f, header, rows)
+        click.echo(f"wrote {output_path}{done}", err=True)
+    else:
+        write_csv(sys.stdout, header, rows)
+
+
+def write_bytes(path: str, data: bytes, what: str = "") -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+    click.echo(f"wrote {path}{what}", err=True)
+
+
+def when(value) -> str:
+    return value.strftime("%Y-%m-%d %H:%M:%S") if value is not None else "-"
+
+
+def pair(p, fmt: str = "{:g}") -> str:
+    return "(" + ", ".join(fmt.format(v) for v in p) + ")"

@@ -1,0 +1,46 @@
+"""What a planner returns: typed, and the same shape the REST API and the plans table show."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, Field
+
+
+class PlanStep(BaseModel):
+    state: tuple[float, float] = Field(description="apex state x_k (xdot m/s, y m) the step starts from")
+    fixed_point: tuple[float, float] = Field(description="the limit cycle x_fixed whose region the step aims into")
+    control: tuple[float, float, float] = Field(description="(theta rad, P_c N, P_r N) from the policy")
+    next_state: tuple[float, float] = Field(description="x_k+1 under the fast model")
+    v_next: float = Field(description="V(next_state; fixed_point)")
+    v_goal: float = Field(description="V(next_state; goal)")
+
+
+class TreeNode(BaseModel):
+    state: tuple[float, float]
+    parent: int = Field(description="index of the parent node; -1 for the start")
+    fixed_point: tuple[float, float] | None = None
+    control: tuple[float, float, float] | None = None
+
+
+class ClosestNode(BaseModel):
+    state: tuple[float, float]
+    v_goal: float
+    n_steps: int = Field(description="steps from the start to this node")
+    index: int | None = Field(None, description="its index in the tree")
+
+
+class PlanResult(BaseModel):
+    found: bool
+    status: str = Field(description="found, no_path, time_budget_exceeded, invalid_start or invalid_goal")
+    message: str
+    n_steps: int
+    tree_size: int
+    iterations: int = Field(0, description="iterations of Algorithm 1's loop")
+    policy_id: int | None
+    planner: str
+    elapsed_ms: float
+    steps: list[PlanStep]
+    max_step_v: float | None = Field(
+        default=None, description="largest V(next_state; fixed_point) over the steps: above c = 1 a step leaves "
+                                  "its own funnel")
+    closest: ClosestNode | None = Field(default=None, description="the node nearest the goal, when none reached it")
+    tree: list[TreeNode] | None = None

@@ -1,0 +1,43 @@
+"""RANDOM_STATE and SELECT_INPUT: where the tree grows towards, and the control that grows it
+(OMPL's StateSampler and DirectedControlSampler; the learned policy fills the latter)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from service.planning.space import PlanningBox
+
+
+@dataclass(frozen=True)
+class UniformSampler:
+    """Uniform in the planning box (the paper's RANDOM_STATE)."""
+
+    box: PlanningBox
+
+    def sample(self, rng: np.random.Generator) -> tuple[float, float]:
+        return (float(rng.uniform(*self.box.xdot)), float(rng.uniform(*self.box.y)))
+
+
+@dataclass(frozen=True)
+class GoalBiasedSampler:
+    """The goal itself with probability `bias`, else the inner sampler."""
+
+    inner: UniformSampler
+    goal: tuple[float, float]
+    bias: float
+
+    def sample(self, rng: np.random.Generator) -> tuple[float, float]:
+        return self.goal if rng.uniform() < self.bias else self.inner.sample(rng)
+
+
+class PolicyControlSampler:
+    """SELECT_INPUT: the policy's control that drives x_near into x_fixed's region of attraction."""
+
+    def __init__(self, policy):
+        self.policy = policy
+
+    def select(self, x_fixed, x_near) -> tuple[float, float, float]:
+        u = self.policy(np.asarray(x_fixed, float), np.asarray(x_near, float))[0]
+        return (float(u[0]), float(u[1]), float(u[2]))

@@ -1,0 +1,75 @@
+"""What every use case runs against: the settings, the store and the loaded policies."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+
+from db.store import Store
+from service.settings import Settings
+from service.usecases.errors import InvalidRequest, NotFound, Unavailable, translate
+
+
+class PolicyCache:
+    """Loaded policies by id; "latest" follows the store, so a newer policy is used on the next
+    request without a restart."""
+
+    def __init__(self, store: Store):
+        self.store = store
+        self._lock = threading.Lock()
+        self._loaded: dict[int, object] = {}
+
+    def get(self, ref: int | str | None = "latest"):
+        """The policy with id `ref`, or the newest valid one for "latest"/None."""
+        from workers.policy import load_policy
+
+        if ref in (None, "latest"):
+            pid = self.store.latest_policy_id()
+            if pid is None:
+                raise Unavailable("no policy has been trained yet: run `hopper train` (or POST /jobs/train) first")
+        else:
+            try:
+                pid = int(ref)
+            except (TypeError, ValueError):
+                raise InvalidRequest(f"--policy must be a policy id or 'latest', got {ref!r}") from None
+            if pid < 1:
+                raise InvalidRequest(f"--policy must be a policy id (>= 1) or 'latest', got {ref!r}")
+        with self._lock:
+            if pid not in self._loaded:
+                if self.store.get_policy(pid, with_checkpoint=False) is None:
+                    raise NotFound(f"no policy with id {pid}")
+                try:
+                    self._loaded = {pid: load_policy(self.store, pid)}  # keep one: policies are small, ids few
+                except Exception as exc:
+                    raise (translate(exc) or exc) from None
+            return self._loaded[pid]
+
+
+@dataclass
+class Context:
+    settings: Settings
+    store: Store
+    policies: PolicyCache = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.policies = PolicyCache(self.store)
+
+    def close(self) -> None:
+        self.store.close()
+
+
+def open_context(settings: Settings, *, migrate: bool | None = None) -> Context:
+    """A context on settings.database_url. The embedded SQLite default is migrated here, on
+    first use (migrate=None); a server must be at the head revision (`hopper db upgrade`), or
+    this raises Unavailable saying so. migrate=True migrates any database (the API's start-up)."""
+    try:
+        store = Store(settings.database_url, retry_seconds=settings.db_retry_seconds)
+        if migrate is None:
+            migrate = store.dialect == "sqlite"
+        if migrate:
+            store.migrate()
+        else:
+            store.require_migrated()
+    except Exception as exc:
+        raise (translate(exc) or exc) from None
+    return Context(settings, store)

@@ -1,0 +1,105 @@
+"""The database itself: migrating a server, and checking that what is stored is consistent and true."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+from pydantic import BaseModel, Field
+
+from db.records import JobKind
+from service.settings import Settings
+from service.usecases.context import Context, open_context
+
+#: A fixed point's theta* reproduces its cycle when one passive step returns within this (m/s, m);
+#: the fast path's one-step error is ~3e-8.
+CYCLE_TOLERANCE = 1e-6
+#: Relative slack on the decay condition when a feasible row is re-simulated with the same fast path.
+DECAY_TOLERANCE = 1e-6
+CHUNK = 50_000
+
+
+def upgrade(settings: Settings) -> tuple[str, str]:
+    """Migrate the database to the head revision; returns (its URL without password, the revision)."""
+    ctx = open_context(settings, migrate=True)
+    try:
+        return ctx.store.safe_url, ctx.store.revision()
+    finally:
+        ctx.close()
+
+
+class CheckItem(BaseModel):
+    name: str
+    ok: bool
+    checked: int = Field(description="how many things were checked")
+    failures: list[str] = Field(default_factory=list, description="the first few that failed")
+    n_failed: int = 0
+    note: str = ""
+
+
+class CheckReport(BaseModel):
+    url: str
+    ok: bool
+    items: list[CheckItem]
+
+
+def _item(name: str, checked: int, failures: list[str], note: str = "") -> CheckItem:
+    return CheckItem(name=name, ok=not failures, checked=checked, failures=failures[:10], n_failed=len(failures),
+                     note=note)
+
+
+def check_store(ctx: Context) -> CheckReport:
+    """Every job's counters equal its rows; no orphan rows; every fixed point's theta* reproduces its
+    cycle; every row stored as feasible re-simulates (fast path) with V_k+1 <= (1 - alpha) V_k; every
+    policy's bytes match their sha256."""
+    from workers.jobspec import OptimiseJobSpec
+    from workers.model import HopperParams, apex_map
+
+    store = ctx.store
+    items = []
+    counts = store.job_counts()
+    active = [c for c in counts if c.status.active]
+    bad = [f"job {c.job_id}: n_done {c.n_done} / n_failed {c.n_failed}, rows {c.rows} / infeasible {c.infeasible_rows}"
+           for c in counts if c.status.finished and (c.n_done, c.n_failed) != (c.rows, c.infeasible_rows)]
+    items.append(_item("job counts equal their rows", len(counts) - len(active), bad,
+                       f"{len(active)} queued or running jobs not checked" if active else ""))
+    orphans = store.orphan_samples()
+    items.append(_item("no orphan rows", store.count_samples(), [f"{orphans} samples without a job or fixed point"]
+                       if orphans else []))
+    fps = store.fixed_points()
+    bad = []
+    for fp in fps:
+        params = HopperParams(**fp.params)
+        b = apex_map([fp.xdot, fp.y], [fp.theta_star, 0.0, 0.0], params)
+        err = float(np.abs(b.next_states[0] - (fp.xdot, fp.y)).max()) if b.ok[0] else float("inf")
+        if not err <= CYCLE_TOLERANCE:
+            bad.append(f"fixed point {fp.id} ({fp.xdot:g}, {fp.y:g}): one step with theta* = {fp.theta_star:.12g} "
+                       f"misses it by {err:.1e}")
+    items.append(_item("every fixed point's theta* reproduces its cycle", len(fps), bad))
+    bad, n = [], 0
+    for job in store.list_jobs(kind=JobKind.OPTIMISE, limit=1_000_000):
+        spec = OptimiseJobSpec.from_dict(job.parameters)
+        s = spec.optimise_settings
+        rows = list(store.export_rows(job_id=job.id, feasible=True))
+        for i in range(0, len(rows), CHUNK):
+            part = rows[i:i + CHUNK]
+            x = np.array([[r.xdot, r.y] for r in part])
+            u = np.array([[r.theta, r.p_c, r.p_r] for r in part])
+            xi = np.array([[r.fixed_xdot, r.fixed_y] for r in part])
+            b = apex_map(x, u, s.params)
+            v_next = np.where(b.ok, s.lyapunov.value(b.next_states, xi), np.inf)
+            bound = s.lyapunov.decay_bound(np.array([r.v_k for r in part]))
+            holds = v_next <= bound * (1 + DECAY_TOLERANCE) + 1e-12
+            n += len(part)
+            for j in np.flatnonzero(~holds):
+                r = part[j]
+                bad.append(f"job {job.id}, fixed point ({r.fixed_xdot:g}, {r.fixed_y:g}), ic {r.ic_index}: "
+                           f"V_k+1 = {v_next[j]:.3g} > (1 - alpha) V_k = {bound[j]:.3g}")
+    items.append(_item("every feasible row re-simulates within its decay bound", n, bad))
+    bad, n = [], 0
+    for pid, digest, blob in store.policy_checkpoints():
+        n += 1
+        if hashlib.sha256(blob).hexdigest() != digest:
+            bad.append(f"policy {pid}: its bytes do not match its sha256 {digest[:16]}...")
+    items.append(_item("every policy's bytes match their sha256", n, bad))
+    return CheckReport(url=store.safe_url, ok=all(i.ok for i in items), items=items)

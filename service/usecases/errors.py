@@ -1,0 +1,62 @@
+"""What can go wrong in a use case, by kind, so that each front door answers the same way:
+the CLI with one line and an exit status, the REST API with a status code and {"detail": ...}."""
+
+from __future__ import annotations
+
+
+class UseCaseError(Exception):
+    """A request that cannot be served; the message is one line that says why and what to do."""
+
+    http_status = 500
+    exit_code = 1
+
+
+class InvalidRequest(UseCaseError):
+    """Bad input: nothing was created or started."""
+
+    http_status = 422
+    exit_code = 2
+
+
+class NotFound(UseCaseError):
+    """The request names something that does not exist (an id)."""
+
+    http_status = 404
+    exit_code = 2
+
+
+class Conflict(UseCaseError):
+    """The request does not fit the current state (deleting a running job, ...)."""
+
+    http_status = 409
+    exit_code = 1
+
+
+class Unavailable(UseCaseError):
+    """A precondition the user cannot fix in the request: no policy yet, the database down."""
+
+    http_status = 503
+    exit_code = 1
+
+
+class WorkFailed(UseCaseError):
+    """The work started and failed (a job failed, no limit cycle exists); details are stored."""
+
+    http_status = 500
+    exit_code = 1
+
+
+def translate(exc: BaseException) -> UseCaseError | None:
+    """The use-case error for an exception from the layers below, or None for a bug."""
+    from db.errors import DatabaseUnavailable, InvalidDatabaseURL, StoreError
+    from workers.policy import CheckpointError
+
+    if isinstance(exc, UseCaseError):
+        return exc
+    if isinstance(exc, InvalidDatabaseURL):
+        return InvalidRequest(str(exc))
+    if isinstance(exc, (DatabaseUnavailable, CheckpointError)):
+        return Unavailable(str(exc))
+    if isinstance(exc, StoreError):
+        return Unavailable(str(exc))
+    return None

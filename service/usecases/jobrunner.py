@@ -1,0 +1,126 @@
+"""Runs the jobs recorded in the store in the background, from a long-lived process (the API),
+on Ray, without blocking it.
+
+A job is queued by a submission; this thread claims it and submits run_stored_job_task as a
+Ray task. A cancelled job's task is cancelled (recursively: its solves stop too). A job
+survives a restart of the process: on a clean shutdown the jobs it had submitted go back to
+`queued`, and a `running` job whose progress stopped for stale_job_seconds (its driver died)
+is taken over and resumed.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from datetime import datetime, timezone
+
+from db.records import JobStatus
+from db.store import Store
+from service.settings import Settings
+from workers.raycluster import ensure_ray, plain_error
+
+log = logging.getLogger("hopper.jobs")
+#: How long a cancelled job's driver has to stop by itself before its task is killed.
+CANCEL_GRACE_SECONDS = 10.0
+
+
+class JobRunner:
+    def __init__(self, store: Store, settings: Settings):
+        self.store = store
+        self.settings = settings
+        self._refs: dict[int, object] = {}
+        self._cancelled_at: dict[int, float] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="hopper-job-runner", daemon=True)
+        self._started_ray = False
+        self._remote = None
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def _ray(self):
+        import ray
+
+        if not ray.is_initialized():
+            self._started_ray = ensure_ray(self.settings.ray_address, self.settings.ray_num_cpus)
+        if self._remote is None:
+            from service.usecases.jobs import run_stored_job_task
+
+            # The driver task waits on its own sub-tasks most of the time: it takes no CPU slot.
+            self._remote = ray.remote(num_cpus=0, max_retries=1)(run_stored_job_task)
+        return ray
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self.poll()
+            except Exception:  # keep serving; the error is in the log and the job row
+                log.exception("job runner poll failed")
+            self._stop.wait(self.settings.job_poll_seconds)
+
+    def _stale(self, job) -> bool:
+        return (datetime.now(timezone.utc) - job.updated_at).total_seconds() > self.settings.stale_job_seconds
+
+    def poll(self) -> None:
+        active = self.store.list_jobs(status=(JobStatus.QUEUED, JobStatus.RUNNING), limit=1000)
+        active_ids = {j.id for j in active}
+        for job in reversed(active):
+            if job.id in self._refs:
+                continue
+            if job.status == JobStatus.QUEUED:
+                if not self.store.claim_job(job.id):
+                    continue
+            elif not self._stale(job):
+                continue
+            ray = self._ray()
+            log.info("submitting job %s (%s)", job.id, job.kind.value)
+            self.store.update_job(job.id, status=JobStatus.RUNNING)
+            self._refs[job.id] = self._remote.remote(self.settings.database_url, job.id, self.settings.db_retry_seconds)
+        if not self._refs:
+            return
+        ray = self._ray()
+        done, _ = ray.wait(list(self._refs.values()), num_returns=len(self._refs), timeout=0)
+        for jid, ref in list(self._refs.items()):
+            if ref in done:
+                del self._refs[jid]
+                try:
+                    ray.get(ref)
+                except Exception as exc:  # the task itself died; make sure the row says so
+                    job = self.store.get_job(jid)
+                    if job and job.status.active:
+                        self.store.update_job(jid, status=JobStatus.FAILED, error=plain_error(exc))
+            elif jid not in active_ids:
+                # Cancelled (or deleted) while it ran. Its driver sees that in the job's row and stops
+                # its own tasks, counting the rows as it goes; a driver that does not (a training
+                # job) is stopped by force after a grace period.
+                first = self._cancelled_at.setdefault(jid, time.monotonic())
+                if time.monotonic() - first > CANCEL_GRACE_SECONDS:
+                    log.info("stopping cancelled job %s", jid)
+                    ray.cancel(ref, force=True, recursive=True)
+                    if self.store.get_job(jid) is not None:
+                        self.store.refresh_job_counts(jid)
+                    del self._refs[jid]
+        for jid in list(self._cancelled_at):
+            if jid not in self._refs:
+                del self._cancelled_at[jid]
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+        if self._refs:
+            import ray
+
+            for ref in self._refs.values():
+                ray.cancel(ref, force=True, recursive=True)
+            ray.wait(list(self._refs.values()), num_returns=len(self._refs), timeout=10)
+            for jid in self._refs:
+                self.store.transition_job(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.QUEUED,
+                                          error=None)  # resumed by the next process
+                if self.store.get_job(jid) is not None:
+                    self.store.refresh_job_counts(jid)
+            self._refs.clear()
+        if self._started_ray:
+            import ray
+
+            ray.shutdown()

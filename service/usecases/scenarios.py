@@ -1,0 +1,46 @@
+"""The paper's four planning scenarios, planned and verified, beside the paper's step counts."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from service.usecases.context import Context
+from service.usecases.fields import Id
+
+
+class ScenariosRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    seeds: int = Field(10, ge=1, le=1000, description="seeds 0..N-1 per scenario")
+    planners: list[Literal["rrt", "rrt-goal"]] = Field(default_factory=lambda: ["rrt", "rrt-goal"], min_length=1)
+    policy_id: Id | None = None
+
+
+class ScenarioRow(BaseModel):
+    planner: str
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    paper_steps: int
+    n: int
+    found: int
+    verified: int | None
+    median_steps: float | None
+    min_steps: int | None
+    max_steps: int | None
+    median_ms: float | None
+
+
+class ScenariosReport(BaseModel):
+    policy_id: int | None
+    seeds: int
+    rows: list[ScenarioRow]
+
+
+def run_paper_scenarios(ctx: Context, req: ScenariosRequest) -> ScenariosReport:
+    from service.planning.scenarios import run_scenarios
+
+    pol = ctx.policies.get(req.policy_id)
+    rows = run_scenarios(pol, planners=tuple(dict.fromkeys(req.planners)), seeds=range(req.seeds))
+    return ScenariosReport(policy_id=pol.policy_id, seeds=req.seeds, rows=[ScenarioRow(**r) for r in rows])

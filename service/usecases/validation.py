@@ -1,0 +1,73 @@
+"""Validation of a policy as the paper's Fig. 5, beside the paper's own policy where it was measured."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from service.usecases.context import Context
+from service.usecases.fields import Id, Pair
+from workers.validate import DEFAULT_VALIDATION_POINTS
+
+
+class ValidateRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    policy_id: Id | None = Field(None, description="default: the latest policy")
+    fixed_points: list[Pair] = Field(default_factory=lambda: list(DEFAULT_VALIDATION_POINTS), min_length=1,
+                                     max_length=100)
+    grid: tuple[int, int] = Field((11, 41), description="levels x angles")
+    steps: int = Field(10, ge=0, le=1000, description="further steps on the same fixed point")
+
+    def model_post_init(self, _ctx) -> None:
+        if not (1 <= self.grid[0] <= 1000 and 1 <= self.grid[1] <= 1000):
+            raise ValueError(f"grid must have 1-1000 levels and angles, got {self.grid[0]}x{self.grid[1]}")
+
+
+class PaperFigures(BaseModel):
+    n: int
+    below_0_1: float
+    below_0_3: float
+    decreased: float
+    max_v_next: float
+
+
+class ValidationRow(BaseModel):
+    fixed_point: tuple[float, float]
+    n: int
+    bins: list[float]
+    below_0_1: float
+    below_0_3: float
+    decreased: float
+    max_v_next: float
+    failed_steps: int
+    further_steps: int
+    n_increasing: int
+    v_final_median: float
+    paper_policy: PaperFigures | None = Field(None, description="the paper's own policy on this cycle (Fig. 5)")
+
+
+class ValidationReport(BaseModel):
+    policy_id: int | None
+    rows: list[ValidationRow]
+
+
+def validation_rows(results) -> list[ValidationRow]:
+    """workers.validate.ValidationResult(s) with the paper's figures beside them where it has some."""
+    from workers.reference_data import PAPER_POLICY_FIG5
+
+    out = []
+    for r in results:
+        d = r if isinstance(r, dict) else r.as_dict()
+        paper = PAPER_POLICY_FIG5.get(tuple(d["fixed_point"]))
+        out.append(ValidationRow(**d, paper_policy=PaperFigures(**paper) if paper else None))
+    return out
+
+
+def validate_policy(ctx: Context, req: ValidateRequest) -> tuple[ValidationReport, list]:
+    """Fig. 5 for the policy on each fixed point; also returns the raw results (for the plot)."""
+    from workers.validate import policy_controller, validate_controller
+
+    pol = ctx.policies.get(req.policy_id)
+    results = [validate_controller(policy_controller(pol), fp, grid=req.grid, steps=req.steps)
+               for fp in req.fixed_points]
+    return ValidationReport(policy_id=pol.policy_id, rows=validation_rows(results)), results

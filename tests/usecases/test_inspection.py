@@ -1,0 +1,66 @@
+"""Inspection, validation and the database check, once, against SQLite and Postgres."""
+
+import pytest
+from sqlalchemy import text
+
+from service.usecases import database, inspection, validation
+from service.usecases.errors import NotFound
+
+
+def test_samples_and_export(ctx, paper_job):
+    page = inspection.samples(ctx, inspection.SamplesQuery(job_id=paper_job, limit=100, offset=700))
+    assert page.total == 735 and len(page.items) == 35
+    fp = inspection.fixed_points(ctx)[0]
+    one = inspection.samples(ctx, inspection.SamplesQuery(fixed_point_id=fp.id, feasible=False, limit=1000))
+    assert all(r.fixed_point_id == fp.id and not r.feasible for r in one.items)
+    rows = list(inspection.export_rows(ctx, inspection.ExportQuery(job_id=paper_job, fixed_point_id=fp.id)))
+    assert len(rows) == 105 and {(r.fixed_xdot, r.fixed_y) for r in rows} == {(fp.xdot, fp.y)}
+    for q in (inspection.SamplesQuery(job_id=paper_job + 1), inspection.SamplesQuery(fixed_point_id=10**6)):
+        with pytest.raises(NotFound):
+            inspection.samples(ctx, q)
+    with pytest.raises(NotFound, match="no job with id"):
+        inspection.export_rows(ctx, inspection.ExportQuery(job_id=paper_job + 1))
+    st = inspection.stats(ctx)
+    assert st.samples == 735 and st.feasible_samples == 668 and st.jobs_by_status == {"completed": 1}
+
+
+def test_validation_puts_the_papers_figures_beside_ours(ctx, trained):
+    rep, _ = validation.validate_policy(ctx, validation.ValidateRequest(fixed_points=[(7.0, 1.3), (3.0, 1.5)],
+                                                                        grid=(3, 8), steps=1))
+    assert rep.policy_id == trained.policy_id
+    assert rep.rows[0].paper_policy.below_0_3 == 0.980 and rep.rows[1].paper_policy is None
+
+
+def test_check_passes_on_a_true_store_and_finds_each_kind_of_damage(ctx, trained, paper_job, ray_cluster):
+    from service.usecases import jobs
+
+    def failing():
+        return {i.name for i in database.check_store(ctx).items if not i.ok}
+
+    # The paper's own rows under our model are not ours to vouch for (their level-0 rows use their
+    # solver's theta, not theta*): the check says so.
+    assert failing() == {"every feasible row re-simulates within its decay bound"}
+    with ctx.store.engine.begin() as c:
+        c.execute(text("DELETE FROM samples WHERE job_id = :j"), {"j": paper_job})
+    ctx.store.refresh_job_counts(paper_job)
+    ours = jobs.submit_optimise(ctx, jobs.OptimiseJobRequest(fixed_points=[(3.0, 1.5)], grid=(3, 5)), run_here=True)
+    jobs.run_job(ctx, ours.id)
+    report = database.check_store(ctx)
+    assert report.ok and report.items[3].checked == 15 and report.items[4].checked == 1
+    with ctx.store.engine.begin() as c:
+        c.execute(text("UPDATE jobs SET n_done = n_done + 1 WHERE id = :j"), {"j": paper_job})
+    assert failing() == {"job counts equal their rows"}
+    ctx.store.refresh_job_counts(paper_job)
+    with ctx.store.engine.begin() as c:
+        c.execute(text("UPDATE fixed_points SET theta_star = theta_star + 0.01 WHERE id = "
+                       "(SELECT min(id) FROM fixed_points)"))
+    assert failing() == {"every fixed point's theta* reproduces its cycle"}
+    with ctx.store.engine.begin() as c:
+        c.execute(text("UPDATE fixed_points SET theta_star = theta_star - 0.01 WHERE id = "
+                       "(SELECT min(id) FROM fixed_points)"))
+        c.execute(text("UPDATE samples SET theta = theta + 0.05 WHERE id = (SELECT min(id) FROM samples)"))
+    assert failing() == {"every feasible row re-simulates within its decay bound"}
+    with ctx.store.engine.begin() as c:
+        c.execute(text("UPDATE samples SET theta = theta - 0.05 WHERE id = (SELECT min(id) FROM samples)"))
+        c.execute(text("UPDATE policies SET sha256 = :s"), {"s": "0" * 64})
+    assert failing() == {"every policy's bytes match their sha256"}

@@ -1,0 +1,87 @@
+"""The job use cases, once, against SQLite and Postgres: the rules, the lifecycle, the reports."""
+
+import pytest
+
+from db.records import JobKind, JobStatus
+from service.usecases import jobs
+from service.usecases.errors import Conflict, InvalidRequest, NotFound
+
+
+def _req(**kw):
+    return jobs.OptimiseJobRequest(**{"fixed_points": [(3.0, 1.5)], "grid": (2, 3), **kw})
+
+
+def test_submit_records_a_queued_job_with_its_spec(ctx):
+    j = jobs.submit_optimise(ctx, _req(max_force=3000))
+    assert j.status == JobStatus.QUEUED and j.kind == JobKind.OPTIMISE and j.n_total == 6
+    assert j.parameters["settings"]["bounds"]["p_c"] == [0.0, 3000.0]
+    assert jobs.submit_optimise(ctx, _req(), run_here=True).status == JobStatus.RUNNING
+
+
+@pytest.mark.parametrize("kw,message", [
+    (dict(grid=(100_000, 100_000)), "10,000,000,000 optimisations .* the limit is 1,000,000 .HOPPER_MAX_JOB_SOLVES"),
+    (dict(random=10**9), "1,000,000,000 optimisations"),
+    (dict(fixed_points=[(3.0, 1.5), (-1.0, 1.5)]), "no limit cycle at xdot=-1"),
+    (dict(fixed_points=[(3.0, 0.3)]), "the apex must lie above the touchdown height"),
+    (dict(fixed_points=[(3.0, 0.5)]), r"no limit cycle through apex \(3, 0.5\)"),
+])
+def test_bad_jobs_are_refused_before_anything_is_stored(ctx, kw, message):
+    with pytest.raises(InvalidRequest, match=message):
+        jobs.submit_optimise(ctx, _req(**kw))
+    assert ctx.store.count_jobs() == 0
+
+
+def test_the_size_limit_is_a_setting(ctx):
+    ctx.settings = ctx.settings.model_copy(update={"max_job_solves": 5})
+    with pytest.raises(InvalidRequest, match="the limit is 5"):
+        jobs.submit_optimise(ctx, _req())
+
+
+def test_train_requests_are_checked(ctx, paper_job):
+    with pytest.raises(InvalidRequest, match="no optimisation job with id 99"):
+        jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[99]))
+    j = jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[paper_job], epochs=5))
+    assert j.kind == JobKind.TRAIN and j.parameters["checkpoint_dir"] == ctx.settings.checkpoint_dir  # both doors
+
+
+def test_cancel_resume_delete_lifecycle(ctx):
+    j = jobs.submit_optimise(ctx, _req()).id
+    assert jobs.cancel_job(ctx, j).status == JobStatus.CANCELLED
+    assert jobs.cancel_job(ctx, j).status == JobStatus.CANCELLED  # idempotent
+    assert jobs.prepare_resume(ctx, j, queue=True).status == JobStatus.QUEUED
+    with pytest.raises(Conflict, match="queued: cancel it before deleting it"):
+        jobs.delete_job(ctx, j)
+    jobs.cancel_job(ctx, j)
+    assert jobs.delete_job(ctx, j).job_id == j
+    with pytest.raises(NotFound):
+        jobs.job_report(ctx, j)
+    done = ctx.store.create_job(kind=JobKind.OPTIMISE, parameters={}, status=JobStatus.COMPLETED).id
+    with pytest.raises(Conflict, match="completed: nothing to cancel"):
+        jobs.cancel_job(ctx, done)
+    with pytest.raises(Conflict, match="completed: nothing to resume"):
+        jobs.prepare_resume(ctx, done, queue=True)
+
+
+def test_listing_pages_and_filters(ctx):
+    ids = [jobs.submit_optimise(ctx, _req()).id for _ in range(3)]
+    jobs.cancel_job(ctx, ids[0])
+    page = jobs.list_jobs(ctx, jobs.JobsQuery(limit=2))
+    assert page.total == 3 and [j.id for j in page.items] == ids[::-1][:2]
+    assert [j.id for j in jobs.list_jobs(ctx, jobs.JobsQuery(status=JobStatus.CANCELLED)).items] == [ids[0]]
+
+
+def test_a_paper_job_is_reported_beside_the_paper(ctx, paper_job):
+    r = jobs.job_report(ctx, paper_job)
+    assert r.paper is not None and r.paper.off_fixed_point == 588
+    # the paper's own table, compared with itself: its figures
+    assert round(100 * r.paper.feasible_off_fixed_point, 1) == 88.6 == round(100 * r.paper.paper_feasible_off_fixed_point, 1)
+    assert len(r.fixed_points) == 7 and all(f.paper_feasible is not None for f in r.fixed_points)
+
+
+def test_run_a_small_job_here(ctx, ray_cluster):
+    j = jobs.submit_optimise(ctx, _req(), run_here=True).id
+    seen = []
+    out = jobs.run_job(ctx, j, on_progress=lambda p: seen.append(p.n_done))
+    assert out.n_done == 6 and seen[-1] == 6
+    r = jobs.job_report(ctx, j)
+    assert r.status == JobStatus.COMPLETED and r.paper is None and r.fixed_points[0].n_feasible == 6
