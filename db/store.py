@@ -109,6 +109,7 @@ class Store:
         self._session = sessionmaker(self.engine, expire_on_commit=False)
         self.dialect = self.engine.dialect.name
         self.retry_seconds = float(retry_seconds)
+        self.retries = 0  # transient errors retried so far (a lost connection, a locked file)
 
     @property
     def safe_url(self) -> str:
@@ -137,6 +138,7 @@ class Store:
                     raise
                 if time.monotonic() + pause > deadline:
                     raise DatabaseUnavailable(f"cannot reach the database {self.safe_url}: {_first_line(exc)}") from exc
+                self.retries += 1
                 time.sleep(pause)
                 pause = min(2 * pause, 2.0)
 

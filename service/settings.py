@@ -27,7 +27,8 @@ class Settings(BaseSettings):
     job_poll_seconds: float = Field(1.0, gt=0)
     stale_job_seconds: float = Field(300.0, gt=0)  # a running job with no progress for this long is resumed
     # planning
-    plan_time_budget_ms: float = Field(2000.0, gt=0, le=10_000, description="a plan's time budget unless it asks")
+    plan_time_budget_ms: float = Field(2000.0, gt=0, le=10_000, description="a plan request's time budget unless it asks")
+    plan_concurrency: int = Field(2, ge=1, description="plans computed at once; more wait their turn (within their budget)")
     # the REST API
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")
     api_token_reads: bool = Field(False, description="require the token for reads and plans too")

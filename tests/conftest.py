@@ -44,29 +44,52 @@ def paper_policy_test() -> dict[str, np.ndarray]:
 
 
 # --------------------------------------------------------------------------- stores
+#: The Postgres server the tests use: HOPPER_TEST_POSTGRES, else the machine's on 127.0.0.1:5432;
+#: where none runs but the binaries are installed, a throwaway cluster for the session.
 PG_ADMIN_URL = os.environ.get("HOPPER_TEST_POSTGRES", "postgresql://postgres@127.0.0.1:5432/test")
 
 
-def _pg_admin():
+def _reachable(url: str) -> bool:
     import psycopg
 
     try:
-        return psycopg.connect(PG_ADMIN_URL, autocommit=True, connect_timeout=5)
-    except psycopg.OperationalError as exc:  # CI must run these: a missing server is a failure, not a skip
-        pytest.fail(f"the Postgres server at {PG_ADMIN_URL} is not reachable ({exc}); .ci/run starts it")
+        psycopg.connect(url, connect_timeout=3).close()
+        return True
+    except psycopg.OperationalError:
+        return False
+
+
+@pytest.fixture(scope="session")
+def pg_server():
+    """The admin URL of a reachable Postgres server (CI must run these: no server is a failure, not a skip)."""
+    from tests.pgcluster import HOW_TO_GET, ThrowawayPostgres, find_binaries
+
+    if _reachable(PG_ADMIN_URL):
+        yield PG_ADMIN_URL
+        return
+    if "HOPPER_TEST_POSTGRES" in os.environ or find_binaries() is None:
+        pytest.fail(f"no Postgres server at {PG_ADMIN_URL} and no way to start one: {HOW_TO_GET}", pytrace=False)
+    with ThrowawayPostgres() as pg:
+        yield pg.admin_url
+
+
+def _pg_admin(url: str):
+    import psycopg
+
+    return psycopg.connect(url, autocommit=True, connect_timeout=5)
 
 
 @pytest.fixture
-def pg_database():
+def pg_database(pg_server):
     """A fresh, empty Postgres database for one test (so runs and tests cannot collide)."""
     import uuid
 
     name = f"hopper_test_{os.getpid()}_{uuid.uuid4().hex[:10]}"
-    with _pg_admin() as conn:
+    with _pg_admin(pg_server) as conn:
         conn.execute(f'CREATE DATABASE "{name}"')
-    base = PG_ADMIN_URL.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://", 1)
+    base = pg_server.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://", 1)
     yield f"{base}/{name}"
-    with _pg_admin() as conn:
+    with _pg_admin(pg_server) as conn:
         conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 

@@ -34,3 +34,13 @@ def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
         store.upsert_samples(job_id=job_id, fixed_point_id=fid, rows=rows)
     store.refresh_job_counts(job_id)
     return job_id
+
+
+def assert_store_checks(store) -> None:
+    """`hopper db check` on this store passes: counters, orphans, cycles, decay bounds, checksums."""
+    from service.settings import Settings
+    from service.usecases.context import Context
+    from service.usecases.database import check_store
+
+    report = check_store(Context(Settings(database_url=store.url.render_as_string(hide_password=False)), store))
+    assert report.ok, [i for i in report.items if not i.ok]

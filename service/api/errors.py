@@ -12,6 +12,7 @@ class ErrorBody(BaseModel):
 
 
 _DESCRIPTIONS = {
+    400: "the request cannot be parsed (a body that is not UTF-8 JSON, a malformed Content-Length)",
     401: "a bearer token is required (HOPPER_API_TOKEN is set)",
     404: "no such id",
     409: "the request does not fit the current state",
@@ -21,6 +22,11 @@ _DESCRIPTIONS = {
 }
 
 
+#: What any route can answer: an unparsable request, a missing token (for reads only when
+#: HOPPER_API_TOKEN_READS is set), a body over the limit, too many requests in flight.
+ALWAYS = (400, 401, 413, 503)
+
+
 def responses(*codes: int) -> dict[int, dict]:
-    """OpenAPI entries for the error statuses a route can answer."""
-    return {c: {"model": ErrorBody, "description": _DESCRIPTIONS[c]} for c in codes}
+    """OpenAPI entries for the error statuses a route can answer (besides ALWAYS)."""
+    return {c: {"model": ErrorBody, "description": _DESCRIPTIONS[c]} for c in sorted({*codes, *ALWAYS})}

@@ -122,6 +122,24 @@ def parse_numbers(text: str, flag: str) -> list[float]:
         raise InvalidRequest(f"{flag} must be numbers separated by commas, got {text!r}") from None
 
 
+def check_output(ctx, param, value):
+    """A file the command will write: its folder must exist and be writable, checked before any work."""
+    if value is None:
+        return None
+    folder = os.path.dirname(os.path.abspath(value))
+    if os.path.isdir(value):
+        raise click.BadParameter(f"{value} is a directory", ctx=ctx, param=param)
+    if not os.path.isdir(folder):
+        raise click.BadParameter(f"cannot write {value}: no folder {folder}", ctx=ctx, param=param)
+    if not os.access(folder, os.W_OK) or (os.path.exists(value) and not os.access(value, os.W_OK)):
+        raise click.BadParameter(f"cannot write {value}: permission denied", ctx=ctx, param=param)
+    return value
+
+
+def output_option(*names: str, help: str):
+    return click.option(*names, type=click.Path(dir_okay=False), callback=check_output, help=help)
+
+
 def handles_errors(fn):
     """Every use-case error, bad flag value or failed write as one line and its exit status; a bug
     as one line too (HOPPER_DEBUG=1 shows its traceback)."""

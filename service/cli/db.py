@@ -5,7 +5,14 @@ from __future__ import annotations
 import click
 
 from db.records import EXPORT_COLUMNS
-from service.cli.common import build, db_option, json_option, open_ctx, settings_from
+from service.cli.common import (
+    build,
+    db_option,
+    json_option,
+    open_ctx,
+    output_option,
+    settings_from,
+)
 from service.cli.render import echo_json, emit_csv
 from service.usecases import database, inspection
 
@@ -38,7 +45,7 @@ def register(cli: click.Group) -> None:
     @click.option("--job", "job_id", type=int, help="only this job's rows")
     @click.option("--fixed-point-id", type=int, help="only this fixed point's rows")
     @click.option("--feasible-only", is_flag=True)
-    @click.option("--output", "output_path", type=click.Path(dir_okay=False), help="file to write (default: stdout)")
+    @output_option("--output", "output_path", help="file to write (default: stdout)")
     def db_export(db_url, job_id, fixed_point_id, feasible_only, output_path) -> None:
         """The samples joined with their fixed points, as CSV."""
         q = build(inspection.ExportQuery, {"job_id": "--job"}, job_id=job_id, fixed_point_id=fixed_point_id,

@@ -6,7 +6,15 @@ import sys
 
 import click
 
-from service.cli.common import build, db_option, json_option, open_ctx, parse_grid, parse_numbers, parse_pair
+from service.cli.common import (
+    build,
+    db_option,
+    json_option,
+    open_ctx,
+    parse_grid,
+    parse_numbers,
+    parse_pair,
+)
 from service.cli.render import console, echo_json, table, when
 from service.usecases import jobs
 from service.usecases.errors import Conflict, InvalidRequest
@@ -29,7 +37,13 @@ def parse_fixed_grid(text: str) -> jobs.FixedGrid:
 
 def run_with_progress(ctx, job_id: int):
     """Run the job here with a progress bar on stderr; Ctrl-C cancels it and keeps its rows."""
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
     with Progress(TextColumn("[bold]job {task.fields[job]}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("infeasible {task.fields[failed]}"), TimeElapsedColumn(),

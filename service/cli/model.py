@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from service.cli.common import json_option
+from service.cli.common import json_option, output_option
 from service.cli.render import echo_json, emit_csv, table
 from service.csvio import CsvInputError, read_numeric_csv
 from service.usecases import model
@@ -17,7 +17,7 @@ def register(cli: click.Group) -> None:
     @cli.command()
     @click.option("--input", "input_path", required=True, type=click.Path(dir_okay=False),
                   help="CSV with columns xdot,y,theta,p_c,p_r")
-    @click.option("--output", "output_path", type=click.Path(dir_okay=False), help="CSV to write (default: stdout)")
+    @output_option("--output", "output_path", help="CSV to write (default: stdout)")
     @click.option("--reference", is_flag=True, help="use the accurate solve_ivp path instead of the fast one")
     def simulate(input_path: str, output_path: str | None, reference: bool) -> None:
         """One apex-to-apex step for each row of a CSV file."""

@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import click
 
-from service.cli.common import build, db_option, json_option, open_ctx, parse_pair, policy_option, policy_ref
+from service.cli.common import (
+    build,
+    db_option,
+    json_option,
+    open_ctx,
+    output_option,
+    parse_pair,
+    policy_option,
+    policy_ref,
+)
 from service.cli.render import echo_json, table, write_bytes
 from service.usecases import plans, scenarios
 
@@ -43,7 +52,7 @@ def register(cli: click.Group) -> None:
     @policy_option
     @db_option
     @click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
-    @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="draw the plan (PNG), like Fig. 6/7")
+    @output_option("--plot", "plot_path", help="draw the plan (PNG), like Fig. 6/7")
     @json_option
     def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, policy, db_url, no_verify, plot_path,
              as_json) -> None:

@@ -4,8 +4,17 @@ from __future__ import annotations
 
 import click
 
-from service.cli.common import (build, db_option, json_option, open_ctx, parse_grid, parse_pair, policy_option,
-                                policy_ref)
+from service.cli.common import (
+    build,
+    db_option,
+    json_option,
+    open_ctx,
+    output_option,
+    parse_grid,
+    parse_pair,
+    policy_option,
+    policy_ref,
+)
 from service.cli.render import echo_json, emit_csv, table, when
 from service.csvio import CsvInputError, read_numeric_csv
 from service.usecases import inspection, jobs, model, validation
@@ -62,7 +71,7 @@ def register(cli: click.Group) -> None:
                   help="validation fixed point (repeatable; default (3.5,1.3) (2,1.7) (7,1.3))")
     @click.option("--grid", default="11x41", show_default=True, metavar="LxA")
     @click.option("--steps", type=int, help="further steps on the same fixed point (default 10)")
-    @click.option("--plot", "plot_path", type=click.Path(dir_okay=False), help="write the Fig. 5 histogram (PNG)")
+    @output_option("--plot", "plot_path", help="write the Fig. 5 histogram (PNG)")
     @json_option
     def validate(policy, db_url, fixed_points, grid, steps, plot_path, as_json) -> None:
         """One step (and further steps) from the grid of initial conditions with the policy's controls."""
@@ -84,7 +93,7 @@ def register(cli: click.Group) -> None:
     @db_option
     @click.option("--input", "input_path", required=True, type=click.Path(dir_okay=False),
                   help="CSV: fixed_xdot,fixed_y,xdot,y")
-    @click.option("--output", "output_path", type=click.Path(dir_okay=False), help="CSV to write (default: stdout)")
+    @output_option("--output", "output_path", help="CSV to write (default: stdout)")
     def predict(policy, db_url, input_path, output_path) -> None:
         """The policy's control (theta, p_c, p_r) for each row of a CSV file."""
         try:

@@ -50,9 +50,13 @@ class Context:
     settings: Settings
     store: Store
     policies: PolicyCache = field(init=False)
+    planning: threading.BoundedSemaphore = field(init=False)
 
     def __post_init__(self) -> None:
         self.policies = PolicyCache(self.store)
+        # Planning holds the GIL: plans computed one or two at a time each run at full speed, where
+        # thirty-two at once would all crawl past their budgets.
+        self.planning = threading.BoundedSemaphore(self.settings.plan_concurrency)
 
     def close(self) -> None:
         self.store.close()

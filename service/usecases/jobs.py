@@ -8,15 +8,19 @@ a limit cycle through every fixed point, bounds that make sense.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Callable
+from typing import Annotated, Callable
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from db.records import JobKind, JobRecord, JobStatus
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound, WorkFailed, translate
-from service.usecases.fields import Finite, Id, Offset, Pair, Seed
+from service.usecases.fields import Finite, Flag, Int, JsonId, Offset, Pair, Seed
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
+
+
+#: The most fixed points one job may name (each is checked for a limit cycle before it is stored).
+MAX_FIXED_POINTS = 1000
 
 
 # --------------------------------------------------------------------------- requests
@@ -25,16 +29,18 @@ class FixedGrid(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    xdot: tuple[Finite, Finite, int] = Field(description="(lo, hi, n)")
-    y: tuple[Finite, Finite, int] = Field(description="(lo, hi, n)")
+    xdot: tuple[Finite, Finite, Int] = Field(description="(lo, hi, n)")
+    y: tuple[Finite, Finite, Int] = Field(description="(lo, hi, n)")
 
     @model_validator(mode="after")
     def _counts(self):
         for name, (lo, hi, n) in (("xdot", self.xdot), ("y", self.y)):
-            if not 1 <= n <= 1000:
-                raise ValueError(f"{name}: the number of points must lie in [1, 1000], got {n}")
+            if not 1 <= n <= MAX_FIXED_POINTS:
+                raise ValueError(f"{name}: the number of points must lie in [1, {MAX_FIXED_POINTS}], got {n}")
             if lo > hi:
                 raise ValueError(f"{name}: lo {lo:g} > hi {hi:g}")
+        if self.xdot[2] * self.y[2] > MAX_FIXED_POINTS:
+            raise ValueError(f"{self.xdot[2]} x {self.y[2]} fixed points: the most a job may have is {MAX_FIXED_POINTS}")
         return self
 
     def points(self) -> list[tuple[float, float]]:
@@ -47,19 +53,23 @@ class FixedGrid(BaseModel):
 class OptimiseJobRequest(BaseModel):
     """The main job: fixed points x initial conditions, each solved for its optimal control."""
 
-    model_config = ConfigDict(extra="forbid")
+    # The JSON schema says what the validator checks: some fixed points must be named.
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"anyOf": [
+        {"properties": {"paper": {"const": True}}, "required": ["paper"]},
+        {"properties": {"fixed_points": {"minItems": 1}}, "required": ["fixed_points"]},
+        {"properties": {"fixed_grid": {"type": "object"}}, "required": ["fixed_grid"]}]})
 
-    paper: bool = Field(False, description="the paper's 7 fixed points")
-    fixed_points: list[Pair] = Field(default_factory=list, max_length=10_000,
+    paper: Flag = Field(False, description="the paper's 7 fixed points")
+    fixed_points: list[Pair] = Field(default_factory=list, max_length=MAX_FIXED_POINTS,
                                      description="limit cycles' apex states (xdot m/s, y m)")
     fixed_grid: FixedGrid | None = Field(None, description="a grid of fixed points, added to fixed_points")
-    grid: tuple[int, int] = Field(PAPER_GRID, description="levels x angles of the ROA grid")
+    grid: tuple[Annotated[Int, Field(ge=1)], Annotated[Int, Field(ge=1)]] = Field(PAPER_GRID, description="levels x angles of the ROA grid")
     levels: list[Finite] | None = Field(None, max_length=1000, description="explicit grid levels in [0, c] (with grid's angles)")
-    random: int | None = Field(None, ge=1, description="random initial conditions per fixed point instead of the grid")
+    random: Int | None = Field(None, ge=1, description="random initial conditions per fixed point instead of the grid")
     seed: Seed = 0
-    alpha: float = Field(0.9, ge=0.0, le=1.0, description="required decay V_k+1 <= (1 - alpha) V_k")
-    max_force: float = Field(10_000.0, ge=0.0, le=1e6, description="upper bound on P_c and P_r (N)")
-    chunk_size: int = Field(35, ge=1, le=10_000, description="initial conditions per Ray task")
+    alpha: Finite = Field(0.9, ge=0.0, le=1.0, description="required decay V_k+1 <= (1 - alpha) V_k")
+    max_force: Finite = Field(10_000.0, ge=0.0, le=1e6, description="upper bound on P_c and P_r (N)")
+    chunk_size: Int = Field(35, ge=1, le=10_000, description="initial conditions per Ray task")
 
     @model_validator(mode="after")
     def _shape(self):
@@ -75,7 +85,7 @@ class OptimiseJobRequest(BaseModel):
             fps += self.fixed_grid.points()
         if self.paper:
             fps = list(PAPER_FIXED_POINTS) + fps
-        return list(dict.fromkeys(fps))
+        return list(dict.fromkeys(fps))[:MAX_FIXED_POINTS + 1]  # one over the limit is enough to refuse
 
     def n_per_fixed_point(self) -> int:
         if self.random is not None:
@@ -88,10 +98,10 @@ class TrainJobRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    job_ids: list[Id] = Field(default_factory=list, max_length=1000)
+    job_ids: list[JsonId] = Field(default_factory=list, max_length=1000)
     seed: Seed = 0
-    epochs: int = Field(1500, ge=1, le=100_000, description="Adam epochs (then L-BFGS)")
-    ensemble: int = Field(3, ge=1, le=20, description="networks averaged")
+    epochs: Int = Field(1500, ge=1, le=100_000, description="Adam epochs (then L-BFGS)")
+    ensemble: Int = Field(3, ge=1, le=20, description="networks averaged")
 
 
 class JobsQuery(BaseModel):
@@ -182,6 +192,8 @@ def build_spec(ctx: Context, req: OptimiseJobRequest):
     from workers.model import DEFAULT_PARAMS, bracket_limit_cycles
 
     fps = req.all_fixed_points()
+    if len(fps) > MAX_FIXED_POINTS:
+        raise InvalidRequest(f"the job names more than {MAX_FIXED_POINTS} fixed points; split it into several jobs")
     limit = ctx.settings.max_job_solves
     n_total = len(fps) * req.n_per_fixed_point()
     if n_total > limit:
@@ -279,7 +291,7 @@ def prepare_resume(ctx: Context, job_id: int, *, queue: bool) -> JobView:
     the API; the CLI's --resume takes over any job, as a user who killed a driver expects."""
     job = require_job(ctx, job_id)
     if job.kind != JobKind.OPTIMISE:
-        raise InvalidRequest(f"job {job_id} is a {job.kind.value} job; only optimisation jobs resume")
+        raise Conflict(f"job {job_id} is a {job.kind.value} job; only optimisation jobs resume")
     if queue:
         if job.status == JobStatus.COMPLETED:
             raise Conflict(f"job {job_id} is completed: nothing to resume")

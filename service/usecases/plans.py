@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from datetime import datetime
 from typing import Literal
 
@@ -15,30 +16,32 @@ from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
 from service.usecases.errors import NotFound
-from service.usecases.fields import Id, Offset, Pair, Seed
+from service.usecases.fields import Finite, Flag, Int, JsonId, Offset, Pair, Seed, state_in
 
 #: The longest time budget a request may ask for (ms).
 MAX_TIME_BUDGET_MS = 10_000.0
 _VALID = StateValidity()
+Start = state_in(_VALID.box, _VALID.min_height, "apex state (xdot m/s, y m) to start from")
+Goal = state_in(_VALID.box, _VALID.min_height, "apex state (xdot m/s, y m) to reach")
 
 
 class PlanRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    start: Pair = Field(description="apex state (xdot m/s, y m) to start from", examples=[[2.0, 1.3]])
-    goal: Pair = Field(description="apex state (xdot m/s, y m) to reach", examples=[[5.0, 1.3]])
+    start: Start = Field(examples=[[2.0, 1.3]])
+    goal: Goal = Field(examples=[[5.0, 1.3]])
     seed: Seed = 0
-    max_nodes: int = Field(1000, ge=1, le=10_000, description="N_p: nodes the tree may grow (besides the start)")
+    max_nodes: Int = Field(1000, ge=1, le=10_000, description="N_p: nodes the tree may grow (besides the start)")
     planner: Literal["rrt", "rrt-goal"] = Field(DEFAULT_PLANNER, description="rrt: Algorithm 1 as published; "
                                                 "rrt-goal: with goal bias and the step onto the goal's cycle")
-    time_budget_ms: float | None = Field(None, gt=0, le=MAX_TIME_BUDGET_MS,
+    time_budget_ms: Finite | None = Field(None, gt=0, le=MAX_TIME_BUDGET_MS,
                                          description="planning time before it answers time_budget_exceeded "
                                                      "(default HOPPER_PLAN_TIME_BUDGET_MS, 2 s)")
-    max_step_v: float | None = Field(None, gt=0, le=100, description="reject steps that land at "
+    max_step_v: Finite | None = Field(None, gt=0, le=100, description="reject steps that land at "
                                      "V(x_new; x_fixed) above this (default: keep every step, as the paper)")
-    policy_id: Id | None = Field(None, description="the policy to plan with (default: the latest)")
-    include_tree: bool = Field(False, description="return the tree (it is stored with every plan)")
-    verify: bool = Field(False, description="re-simulate the plan with the accurate reference path")
+    policy_id: JsonId | None = Field(None, description="the policy to plan with (default: the latest)")
+    include_tree: Flag = Field(False, description="return the tree (it is stored with every plan)")
+    verify: Flag = Field(False, description="re-simulate the plan with the accurate reference path")
 
     @field_validator("start", "goal")
     @classmethod
@@ -83,23 +86,40 @@ class PlansPage(BaseModel):
     items: list[PlanSummary]
 
 
-def make_plan(ctx: Context, req: PlanRequest) -> PlanOutcome:
+#: The share of a request's time budget planning may use; the rest is for logging and answering.
+PLANNING_SHARE = 0.9
+
+
+def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = None) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (with its tree); never raises for a
-    plan that was not found: that is a status."""
+    plan that was not found: that is a status.
+
+    The time budget counts from `received_at` (time.perf_counter() when the request arrived), so a
+    request that waited for its turn to plan still answers within it: planning stops at
+    PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node."""
+    budget = req.time_budget_ms or ctx.settings.plan_time_budget_ms
+    deadline = (received_at or time.perf_counter()) + PLANNING_SHARE * budget / 1000.0
     policy = ctx.policies.get(req.policy_id)
     planner = RRTPlanner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v))
-    budget = req.time_budget_ms or ctx.settings.plan_time_budget_ms
-    result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=True,
-                          termination=Termination(max_nodes=req.max_nodes, time_budget_ms=budget))
-    verification = verify_plan(result, req.start, req.goal) if req.verify and result.found else None
-    request = req.model_dump(mode="json")
-    stored = {**result.model_dump(mode="json"), "verification": verification.model_dump(mode="json")
-              if verification else None}
-    plan_id = ctx.store.add_plan(request=request, result=stored, policy_id=policy.policy_id)
-    out = PlanOutcome(id=plan_id, verification=verification, request=request, **result.model_dump())
+    # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
+    got_turn = ctx.planning.acquire(timeout=max(deadline - time.perf_counter(), 0.0))
+    try:
+        left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
+        result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=True,
+                              termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms))
+        verification = verify_plan(result, req.start, req.goal) if req.verify and result.found else None
+        request = req.model_dump(mode="json")
+        stored = result.model_dump(mode="json")
+        stored["verification"] = verification.model_dump(mode="json") if verification else None
+        plan_id = ctx.store.add_plan(request=request, result=stored, policy_id=policy.policy_id)
+    finally:
+        if got_turn:
+            ctx.planning.release()
+    fields = {k: getattr(result, k) for k in PlanResult.model_fields}
     if not req.include_tree:
-        out.tree = None
-    return out
+        fields["tree"] = None
+    return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
+                                       **fields)
 
 
 def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:

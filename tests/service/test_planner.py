@@ -126,3 +126,23 @@ def test_plans_are_reproducible_from_the_seed(policy):
     p = RRTPlanner(policy, config=PlannerConfig(planner="rrt"))
     a, b = p.plan((2, 1.3), (5, 1.3), seed=4), p.plan((2, 1.3), (5, 1.3), seed=4)
     assert a.steps == b.steps and a.tree_size == b.tree_size
+
+
+def test_every_plan_ends_within_its_budget(policy):
+    # 1,000 seeded random start/goal pairs in the box, a node budget too large to end them: the time
+    # budget must. (Before, a node outside the box could leave NEW_FIXED_POINT resampling for ever.)
+    budget = 20.0
+    p = RRTPlanner(policy)
+    p.plan((2.0, 1.3), (5.0, 1.3))  # warm: the first call loads the compiled kernel
+    rng = np.random.default_rng(2026)
+    statuses = {}
+    for k in range(1000):
+        start = (rng.uniform(0, 7), rng.uniform(1.0, 2.0))
+        goal = (rng.uniform(0, 7), rng.uniform(1.0, 2.0))
+        r = p.plan(start, goal, seed=k, include_tree=False,
+                   termination=Termination(max_nodes=10_000, time_budget_ms=budget))
+        statuses[r.status] = statuses.get(r.status, 0) + 1
+        assert r.elapsed_ms <= budget + 30.0, (start, goal, k, r.elapsed_ms)  # one iteration and the answer
+        assert r.found or r.closest is not None or r.status.startswith("invalid")
+    assert statuses.get("time_budget_exceeded", 0) >= 1  # the budget was really what ended some of them
+    assert statuses["found"] >= 500  # and most were planned

@@ -13,6 +13,7 @@ from sqlalchemy import text
 from db.records import JobKind, JobStatus
 from db.store import Store
 from workers.fanout import JobFailed, run_optimise_job
+from tests.helpers import assert_store_checks
 from workers.jobspec import OptimiseJobSpec
 
 SMALL = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 2, "angles": 5}, chunk_size=3)
@@ -122,6 +123,7 @@ def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster)
     assert len(after) == spec.n_total == store.count_samples(job_id=job_id)  # no duplicates, nothing missing
     assert all(after[k] == v for k, v in stored.items())  # stored rows were not recomputed
     assert store.get_job(job_id).status == JobStatus.COMPLETED
+    assert_store_checks(store)
 
 
 @pytest.mark.slow
@@ -137,6 +139,7 @@ def test_ctrl_c_cancels_and_keeps_rows(store, db_url, ray_cluster):
     assert job.status == JobStatus.CANCELLED and "interrupted" in job.error
     n = store.count_samples(job_id=job_id)
     assert 10 <= n and job.n_done == n
+    assert_store_checks(store)
 
 
 def _pids_with_title(fragment: str) -> list[int]:
@@ -176,3 +179,22 @@ def test_a_crashed_worker_is_retried_by_ray(store, ray_cluster):
     assert killed, "no solve_chunk worker was seen running"
     assert store.count_samples(job_id=job_id) == spec.n_total  # the lost chunk was computed again
     assert store.get_job(job_id).status == JobStatus.COMPLETED
+    assert_store_checks(store)
+
+
+@pytest.mark.slow
+def test_hopper_jobs_cancel_stops_a_driver_in_another_process(store, db_url, ray_cluster):
+    job_id, spec = _job(store, **BIG)
+    proc = _hopper("optimise", "--resume", str(job_id), "--db", db_url, "--ray-address", ray_cluster)
+    _wait_for_rows(db_url, job_id, 20)
+    cancel = subprocess.run([os.path.join(os.path.dirname(sys.executable), "hopper"), "jobs", "cancel", str(job_id),
+                             "--db", db_url], capture_output=True, text=True, timeout=60)
+    assert cancel.returncode == 0 and "cancelled" in cancel.stdout, cancel.stderr
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and f"job {job_id} was cancelled; its rows are kept" in err
+    job = store.get_job(job_id)
+    n = store.count_samples(job_id=job_id)
+    assert job.status == JobStatus.CANCELLED and 20 <= n < spec.n_total and job.n_done == n
+    assert_store_checks(store)
+    run_optimise_job(store, job_id)  # resumable
+    assert store.count_samples(job_id=job_id) == spec.n_total

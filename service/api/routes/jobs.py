@@ -4,6 +4,7 @@ from fastapi import APIRouter, Query
 
 from service.api.deps import ContextDep
 from service.api.errors import responses
+from service.api.limits import WRITE_ROUTE
 from service.usecases import jobs
 from service.usecases.fields import Id
 
@@ -15,12 +16,14 @@ def _accepted(j: jobs.JobView) -> jobs.JobAccepted:
 
 
 @router.post("/optimise", status_code=202, response_model=jobs.JobAccepted, responses=responses(409, 413, 422, 503),
+             **WRITE_ROUTE,
              summary="Queue an optimisation job (run on Ray; poll GET /jobs/{id})")
 def submit_optimise(req: jobs.OptimiseJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
     return _accepted(jobs.submit_optimise(ctx, req))
 
 
 @router.post("/train", status_code=202, response_model=jobs.JobAccepted, responses=responses(409, 413, 422, 503),
+             **WRITE_ROUTE,
              summary="Queue a training job (run on Ray)")
 def submit_train(req: jobs.TrainJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
     return _accepted(jobs.submit_train(ctx, req))
@@ -31,25 +34,28 @@ def list_jobs(ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> lis
     return jobs.list_jobs(ctx, query).items
 
 
-@router.get("/{job_id}", response_model=jobs.JobReport, responses=responses(404, 422),
+@router.get("/{job_id:int}", response_model=jobs.JobReport, responses=responses(404, 422),
             summary="One job with its progress and, for an optimisation, its summary per fixed point")
 def get_job(job_id: Id, ctx: ContextDep) -> jobs.JobReport:
     return jobs.job_report(ctx, job_id)
 
 
-@router.post("/{job_id}/cancel", response_model=jobs.JobView, responses=responses(404, 409, 422),
+@router.post("/{job_id:int}/cancel", response_model=jobs.JobView, responses=responses(404, 409, 422),
+             **WRITE_ROUTE,
              summary="Cancel a queued or running job: its tasks stop, its rows stay, it can be resumed")
 def cancel_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
     return jobs.cancel_job(ctx, job_id)
 
 
-@router.post("/{job_id}/resume", status_code=202, response_model=jobs.JobView, responses=responses(404, 409, 422),
+@router.post("/{job_id:int}/resume", status_code=202, response_model=jobs.JobView, responses=responses(404, 409, 422),
+             **WRITE_ROUTE,
              summary="Queue a cancelled or failed optimisation job again; stored rows are not recomputed")
 def resume_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
     return jobs.prepare_resume(ctx, job_id, queue=True)
 
 
-@router.delete("/{job_id}", response_model=jobs.Deleted, responses=responses(404, 409, 422),
-               summary="Delete a finished or cancelled job and its rows (one transaction)")
+@router.delete("/{job_id:int}", response_model=jobs.Deleted, responses=responses(404, 409, 422),
+               **WRITE_ROUTE,
+             summary="Delete a finished or cancelled job and its rows (one transaction)")
 def delete_job(job_id: Id, ctx: ContextDep) -> jobs.Deleted:
     return jobs.delete_job(ctx, job_id)

@@ -65,3 +65,39 @@ def test_a_running_job_survives_a_restart_of_the_api(make_client, db_url, ray_cl
     j = _poll(second, job_id)
     assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 420
     assert second.get("/samples", params={"job_id": job_id}).json()["total"] == 420
+
+
+@pytest.mark.slow
+def test_cancel_stops_a_running_job_keeps_its_rows_and_resume_finishes_it(make_client, ray_cluster):
+    c = make_client(run_jobs=True, job_poll_seconds=0.2)
+    job_id = c.post("/jobs/optimise", json={"fixed_points": [[2, 1.3], [3, 1.5], [4, 1.4], [5, 1.6]],
+                                            "chunk_size": 5}).json()["job_id"]
+    deadline = time.time() + 60
+    while c.get(f"/jobs/{job_id}").json()["n_done"] < 20 and time.time() < deadline:
+        time.sleep(0.1)
+    r = c.post(f"/jobs/{job_id}/cancel")
+    assert r.status_code == 200 and r.json()["status"] == "cancelled"
+    # its tasks stop: the row count settles, and the runner lets go of the job
+    runner = c.app.state.runner
+    deadline, last, stable_since = time.time() + 30, -1, time.time()
+    while time.time() < deadline:
+        n = c.get("/samples", params={"job_id": job_id}).json()["total"]
+        if n != last:
+            last, stable_since = n, time.time()
+        elif time.time() - stable_since > 3 and job_id not in runner._refs:
+            break
+        time.sleep(0.2)
+    assert job_id not in runner._refs and 20 <= last < 420
+    j = c.get(f"/jobs/{job_id}").json()
+    assert j["status"] == "cancelled" and j["n_done"] == last  # counted as it stopped
+    assert c.post(f"/jobs/{job_id}/cancel").json()["status"] == "cancelled"  # again: no change
+    assert c.delete(f"/jobs/{job_id + 1}").status_code == 404
+    r = c.post(f"/jobs/{job_id}/resume")
+    assert r.status_code == 202 and r.json()["status"] == "queued"
+    j = _poll(c, job_id)
+    assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 420
+    assert c.get("/samples", params={"job_id": job_id}).json()["total"] == 420
+    assert c.post(f"/jobs/{job_id}/cancel").status_code == 409  # completed: nothing to cancel
+    d = c.delete(f"/jobs/{job_id}")
+    assert d.status_code == 200 and d.json()["samples_deleted"] == 420
+    assert c.get(f"/jobs/{job_id}").status_code == 404 and c.get("/samples").json()["total"] == 0

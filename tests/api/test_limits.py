@@ -1,0 +1,121 @@
+"""Access, body size, requests in flight, unknown parameters, ids beyond 64 bits: what the API
+answers to a careless or hostile client."""
+
+import asyncio
+import json
+
+import pytest
+
+from service.api.limits import InFlightLimit
+
+
+def test_without_a_token_everything_is_open(client):
+    assert client.post("/jobs/optimise", json={"fixed_points": [[3, 1.5]], "grid": [2, 3]}).status_code == 202
+
+
+def test_state_changing_routes_need_the_token(make_client):
+    c = make_client(api_token="s3cret")
+    body = {"fixed_points": [[3, 1.5]], "grid": [2, 3]}
+    for headers in ({}, {"Authorization": "Bearer wrong"}, {"Authorization": "Basic s3cret"}):
+        r = c.post("/jobs/optimise", json=body, headers=headers)
+        assert r.status_code == 401 and r.headers["www-authenticate"].startswith("Bearer")
+        assert "bearer token is required" in r.json()["detail"]
+    ok = {"Authorization": "Bearer s3cret"}
+    job = c.post("/jobs/optimise", json=body, headers=ok).json()["job_id"]
+    for method, path in (("post", f"/jobs/{job}/cancel"), ("delete", f"/jobs/{job}"), ("post", "/jobs/train")):
+        assert c.request(method, path, json={} if path.endswith("train") else None).status_code == 401
+    assert c.post(f"/jobs/{job}/cancel", headers=ok).json()["status"] == "cancelled"
+    assert c.delete(f"/jobs/{job}", headers=ok).status_code == 200
+    # reads and plans stay open
+    assert c.get("/jobs").status_code == 200 and c.get("/samples").status_code == 200
+    assert c.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]}).status_code == 503  # open; no policy yet
+    # the document says so
+    ops = c.get("/openapi.json").json()["paths"]
+    assert ops["/jobs/optimise"]["post"]["security"] == [{"HTTPBearer": []}]
+    assert {} in ops["/samples"]["get"]["security"]
+
+
+def test_reads_can_need_the_token_too(make_client):
+    c = make_client(api_token="s3cret", api_token_reads=True)
+    assert c.get("/jobs").status_code == 401 and c.post("/plan", json={}).status_code == 401
+    assert c.get("/jobs", headers={"Authorization": "Bearer s3cret"}).status_code == 200
+    assert c.get("/health").status_code == 200  # compose healthchecks carry no token
+
+
+def test_a_body_over_the_limit_is_413(make_client):
+    c = make_client(max_body_bytes=4096)
+    big = json.dumps({"fixed_points": [[3.0, 1.5]] * 400})
+    assert len(big) > 4096
+    r = c.post("/jobs/optimise", content=big, headers={"content-type": "application/json"})
+    assert r.status_code == 413 and "larger than 4,096 bytes" in r.json()["detail"]
+
+    def chunks():  # no Content-Length: the body is counted as it arrives
+        for i in range(0, len(big), 1000):
+            yield big[i:i + 1000].encode()
+
+    r = c.post("/jobs/optimise", content=chunks(), headers={"content-type": "application/json"})
+    assert r.status_code == 413
+    assert c.get("/jobs").json() == []  # nothing was created
+
+
+def test_too_many_requests_in_flight_get_503_at_once():
+    release = asyncio.Event()
+
+    async def slow_app(scope, receive, send):
+        await release.wait()
+        await send({"type": "http.response.start", "status": 200, "headers": []})
+        await send({"type": "http.response.body", "body": b"ok"})
+
+    limit = InFlightLimit(slow_app, limit=2)
+
+    async def call(path="/plan"):
+        sent = []
+
+        async def send(m):
+            sent.append(m)
+
+        async def receive():
+            return {"type": "http.request", "body": b""}
+
+        await limit({"type": "http", "path": path, "headers": []}, receive, send)
+        return sent[0]["status"], dict(sent[0]["headers"])
+
+    async def main():
+        first = [asyncio.create_task(call()) for _ in range(2)]
+        await asyncio.sleep(0.01)
+        status, headers = await call()  # the third, while two are served
+        health = asyncio.create_task(call("/health"))
+        await asyncio.sleep(0.01)
+        release.set()
+        return status, headers, [await t for t in first], await health
+
+    status, headers, first, health = asyncio.run(main())
+    assert status == 503 and headers[b"retry-after"] == b"1"
+    assert [s for s, _ in first] == [200, 200] and health[0] == 200 and limit.in_flight == 0
+
+
+@pytest.mark.parametrize("path,params,name", [
+    ("/samples", {"fixed_xdot": 3.5}, "fixed_xdot"),
+    ("/jobs", {"state": "running"}, "state"),
+    ("/samples.csv", {"jobid": 1}, "jobid"),
+    ("/fixed-points", {"limit": 5, "colour": 1}, "colour"),
+    ("/plans", {"page": 2}, "page"),
+])
+def test_unknown_query_parameters_are_422_naming_them(client, path, params, name):
+    r = client.get(path, params=params)
+    assert r.status_code == 422
+    assert any(e["loc"] == ["query", name] and "Extra inputs are not permitted" in e["msg"] for e in r.json()["detail"])
+
+
+@pytest.mark.parametrize("path", ["/samples?job_id=-45415981088410930511872", "/samples?fixed_point_id=99999999999999999999",
+                                  "/fixed-points?job_id=18446744073709551616", "/samples.csv?job_id=9223372036854775808",
+                                  "/jobs/99999999999999999999", "/plans/18446744073709551617/figure.png"])
+def test_ids_beyond_64_bits_are_refused_not_a_500(client, path):
+    assert client.get(path).status_code in (404, 422)
+
+
+def test_unknown_ids_are_404_not_an_empty_200(client):
+    assert client.get("/samples.csv", params={"job_id": 7}).status_code == 404
+    assert client.get("/samples", params={"fixed_point_id": 7}).status_code == 404
+    assert client.post("/jobs/7/cancel").status_code == 404
+    assert client.delete("/jobs/7").status_code == 404

@@ -1,0 +1,59 @@
+"""Faults during the main job, each ending with `hopper db check`: the Postgres server restarted
+mid-job (a throwaway cluster, so the shared server is not touched). The SIGKILLed driver and Ray
+worker are in test_fanout.py."""
+
+import threading
+import time
+
+import pytest
+
+from db.records import JobKind, JobStatus
+from db.store import Store
+from tests.helpers import assert_store_checks
+from tests.pgcluster import ThrowawayPostgres
+from workers.fanout import run_optimise_job
+from workers.jobspec import OptimiseJobSpec
+
+BIG = dict(fixed_points=[(2.0, 1.3), (3.0, 1.5), (4.0, 1.4), (5.0, 1.6)],
+           sampler={"kind": "grid", "levels": 5, "angles": 21}, chunk_size=5)
+
+
+@pytest.mark.slow
+def test_a_postgres_restart_mid_job_loses_and_duplicates_nothing(ray_cluster):
+    with ThrowawayPostgres() as pg:
+        url = pg.url()
+        store = Store(url, retry_seconds=60)
+        store.migrate()
+        spec = OptimiseJobSpec(**BIG)
+        job = store.create_job(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id
+        errors = []
+        driver = threading.Thread(target=lambda: _run(store, job, errors))
+        driver.start()
+        watcher = Store(url, retry_seconds=60)
+        deadline = time.time() + 60
+        while watcher.count_samples(job_id=job) < 40 and time.time() < deadline:
+            time.sleep(0.1)
+        before = watcher.count_samples(job_id=job)
+        assert 40 <= before < spec.n_total, "the job ended before the restart"
+        t0 = time.time()
+        pg.restart()  # every connection is cut; the server is down for a moment
+        restarted_in = time.time() - t0
+        driver.join(timeout=180)
+        assert not driver.is_alive() and not errors, errors
+        j = watcher.get_job(job)
+        assert j.status == JobStatus.COMPLETED and j.n_done == spec.n_total
+        rows = watcher.samples(job_id=job, limit=1000)
+        keys = {(r.fixed_point_id, r.ic_index) for r in rows}
+        assert len(rows) == len(keys) == spec.n_total  # none lost, none twice
+        assert restarted_in < 30
+        assert store.retries > 0  # the driver did lose its connection, and retried
+        assert_store_checks(watcher)
+        watcher.close()
+        store.close()
+
+
+def _run(store, job, errors):
+    try:
+        run_optimise_job(store, job)
+    except Exception as exc:  # reported by the test
+        errors.append(repr(exc))
