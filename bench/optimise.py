@@ -1,11 +1,12 @@
-"""Benchmark of the main job: the paper grid beside the paper's figures, and a dense run.
+"""Benchmark of the main job: the paper grid beside the paper's figures (exact and finite-difference
+gradients side by side), the paper's force structure at two force bounds, and a dense run.
 
     .venv/bin/python bench/optimise.py [--repeat 3] [--keep DIR]
 
-Each run is `hopper optimise ...` as a user types it, timed from process start to exit
-(Ray start, limit cycles, solves, database writes), on a fresh SQLite file.
-Targets (issue 3): paper grid >= 99 % feasible off the fixed point, MCOT <= paper + 0.5 %
-on >= 90 % of rows both solved, <= 5 s solver time, <= 30 s end to end; dense run
+Each run is `hopper optimise ...` as a user types it, timed from process start to exit (Ray start,
+limit cycles, solves, database writes), on a fresh SQLite file. Targets (issues 3 and 10): paper grid
+100 % feasible off the fixed point, every feasible row re-simulated with the reference path within
+its decay bound, solver time summed over workers <= 2.0 s, <= 30 s end to end; dense run
 (40 fixed points x 105) <= 120 s end to end.
 """
 
@@ -20,8 +21,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
+sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import machine, markdown_table  # noqa: E402
 
@@ -31,6 +35,8 @@ DENSE = "1:7:8,1.2:1.8:5"  # 8 velocities x 5 heights = 40 fixed points
 # that the table also covers the inside of the ROA where a policy's further steps go.
 DENSE_LEVELS = "0,0.01,0.04,0.16,0.36,0.64,1"
 DENSE_ARGS = ["--fixed-grid", DENSE, "--grid", "7x15", "--levels", DENSE_LEVELS]
+#: A force below this (N) counts as not used.
+UNUSED_FORCE = 100.0
 
 
 def run_job(args: list[str], db: Path) -> tuple[float, dict]:
@@ -43,69 +49,113 @@ def run_job(args: list[str], db: Path) -> tuple[float, dict]:
     return wall, json.loads(proc.stdout)
 
 
+def repeated(name: str, args: list[str], repeat: int, folder: Path) -> dict:
+    """Run a job `repeat` times; medians of the times, and the rows of the last run."""
+    from db.store import Store
+
+    walls, solver, job_walls = [], [], []
+    for k in range(repeat):
+        db = folder / f"{name}.db"
+        db.unlink(missing_ok=True)
+        wall, out = run_job(args, db)
+        walls.append(wall)
+        job_walls.append(out["elapsed"])
+        solver.append(sum(fp["solve_time"] for fp in out["fixed_points"]))
+    store = Store(f"sqlite:///{db}")
+    rows = list(store.export_rows(job_id=out["job_id"]))
+    store.close()
+    off = [r for r in rows if (r.level or 0) > 0]
+    return {"n": len(rows), "fixed_points": len(out["fixed_points"]), "rows": rows, "off": off,
+            "feasible_off": sum(r.feasible for r in off) / len(off), "wall": statistics.median(walls), "walls": walls,
+            "job_wall": statistics.median(job_walls), "solver": statistics.median(solver), "solvers": solver,
+            "nit": float(np.mean([r.nit for r in off])), "nfev": float(np.mean([r.nfev for r in off]))}
+
+
+def reference_check(rows) -> tuple[int, int, float]:
+    """Every row stored as feasible, re-simulated with the accurate reference path: (holding, rows, worst ratio)."""
+    from workers.model import OrbitalLyapunov, apex_map
+
+    feas = [r for r in rows if r.feasible and (r.level or 0) > 0]
+    ref = apex_map(np.array([[r.xdot, r.y] for r in feas]), np.array([[r.theta, r.p_c, r.p_r] for r in feas]),
+                   method="reference")
+    v_ref = OrbitalLyapunov().value(ref.next_states, np.array([[r.fixed_xdot, r.fixed_y] for r in feas]))
+    bound = 0.1 * np.array([r.v_k for r in feas])
+    return int(np.sum(ref.ok & (v_ref <= bound * 1.001))), len(feas), float(np.max(v_ref / bound))
+
+
+def force_structure(rows, max_force: float) -> dict:
+    """Does the optimum brake with P_c and push with P_r, as the paper's Fig. 6/7 reasoning has it?"""
+    from workers.model import DEFAULT_PARAMS
+
+    p = DEFAULT_PARAMS
+    feas = [r for r in rows if r.feasible and (r.level or 0) > 0]
+    at_bound = np.mean([max(r.p_c, r.p_r) >= max_force * (1 - 1e-3) for r in feas])
+    # the step must add energy when x_k's apex energy is below the cycle's: then P_c is not needed
+    e = lambda xd, y: 0.5 * p.m * xd ** 2 + p.m * p.g * y  # noqa: E731
+    unneeded = [(r.p_c if e(r.xdot, r.y) < e(r.fixed_xdot, r.fixed_y) else r.p_r) for r in feas]
+    return {"at_bound": float(at_bound), "unneeded_below": float(np.mean(np.array(unneeded) < UNUSED_FORCE)),
+            "n": len(feas)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeat", type=int, default=3, help="runs of each job (medians are reported)")
-    ap.add_argument("--keep", type=Path, help="keep the databases in this folder (paper.db, dense.db)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of each timed job (medians are reported)")
+    ap.add_argument("--keep", type=Path, help="keep the databases in this folder")
     args = ap.parse_args()
 
-    from db.store import Store
     from workers.reference_data import PAPER_SECONDS
     from workers.reference_data.compare import compare_with_paper
 
     folder = args.keep or Path(tempfile.mkdtemp(prefix="hopper-bench-"))
     folder.mkdir(parents=True, exist_ok=True)
-    results = {}
-    for name, job_args in (("paper", ["--paper"]), ("dense", DENSE_ARGS)):
-        walls, solver, job_walls = [], [], []
-        for k in range(args.repeat):
-            db = folder / (f"{name}.db" if k == args.repeat - 1 else f"{name}-{k}.db")
-            db.unlink(missing_ok=True)
-            wall, out = run_job(job_args, db)
-            walls.append(wall)
-            job_walls.append(out["elapsed"])
-            solver.append(sum(fp["solve_time"] for fp in out["fixed_points"]))
-            if k != args.repeat - 1:
-                db.unlink(missing_ok=True)
-        store = Store(f"sqlite:///{db}")
-        rows = list(store.export_rows(job_id=out["job_id"]))
-        off = [r for r in rows if (r.level or 0) > 0]
-        results[name] = {
-            "n": len(rows), "fixed_points": len(out["fixed_points"]),
-            "feasible_off": sum(r.feasible for r in off) / len(off),
-            "wall": statistics.median(walls), "walls": walls, "job_wall": statistics.median(job_walls),
-            "solver": statistics.median(solver), "rows": rows,
-        }
-    paper = results["paper"]
-    cmp = compare_with_paper(paper["rows"])
-    # every row stored as feasible, re-simulated with the accurate reference path
-    import numpy as np
-
-    from workers.model import OrbitalLyapunov, apex_map
-
-    feas = [r for r in paper["rows"] if r.feasible and (r.level or 0) > 0]
-    ref = apex_map(np.array([[r.xdot, r.y] for r in feas]),
-                   np.array([[r.theta, r.p_c, r.p_r] for r in feas]), method="reference")
-    v_ref = OrbitalLyapunov().value(ref.next_states, np.array([[r.fixed_xdot, r.fixed_y] for r in feas]))
-    bound = 0.1 * np.array([r.v_k for r in feas])
-    holds = int(np.sum(ref.ok & (v_ref <= bound * 1.001)))
-    worst = float(np.max(v_ref / bound))
+    runs = {
+        "paper": repeated("paper", ["--paper"], args.repeat, folder),
+        "paper-fd": repeated("paper-fd", ["--paper", "--gradients", "fd"], args.repeat, folder),
+        "paper-3kN": repeated("paper-3kN", ["--paper", "--max-force", "3000"], 1, folder),
+        "dense": repeated("dense", DENSE_ARGS, args.repeat, folder),
+    }
     print(f"machine: {machine()}\n")
-    print(f"## paper grid: `hopper optimise --paper` (median of {args.repeat})\n")
-    print(markdown_table(("figure", "ours", "paper", "target"), [
-        ("initial conditions", paper["n"], 735, ""),
-        ("feasible off the fixed point", f"{100 * cmp['feasible_off_fixed_point']:.1f} % of {cmp['off_fixed_point']}",
-         f"{100 * cmp['paper_feasible_off_fixed_point']:.1f} %", ">= 99 %"),
-        ("MCOT <= paper + 0.5 % (rows both solved)", f"{100 * cmp['mcot_within_0p5pct']:.1f} % of {cmp['both_solved']}",
-         "", ">= 90 %"),
-        ("feasible rows re-simulated with the reference path: decay holds (0.1 %)",
-         f"{holds} of {len(feas)} (largest V_k+1 / bound {worst:.6f})", "", "all"),
-        ("MCOT ratio ours / paper: median (largest)", f"{cmp['mcot_ratio_median']:.3f} ({cmp['mcot_ratio_max']:.3f})", "1", ""),
-        ("solver seconds (summed over workers)", f"{paper['solver']:.2f}", f"{PAPER_SECONDS:,.0f}", "<= 5"),
-        ("job wall seconds (inside the process)", f"{paper['job_wall']:.2f}", "", ""),
-        ("end-to-end seconds (process start to exit)", f"{paper['wall']:.2f}", "", "<= 30"),
-    ]))
-    dense = results["dense"]
+    print(f"## paper grid: `hopper optimise --paper` (exact gradients, the default) and `--gradients fd` "
+          f"(median of {args.repeat})\n")
+    table = []
+    cmp = {k: compare_with_paper(runs[k]["rows"]) for k in ("paper", "paper-fd")}
+    checks = {k: reference_check(runs[k]["rows"]) for k in ("paper", "paper-fd")}
+    exact_mcot = {(r.fixed_xdot, r.fixed_y, r.ic_index): r.mcot for r in runs["paper"]["rows"] if r.feasible}
+    fd_ratio = np.array([exact_mcot[(r.fixed_xdot, r.fixed_y, r.ic_index)] / r.mcot for r in runs["paper-fd"]["off"]
+                         if r.feasible and (r.fixed_xdot, r.fixed_y, r.ic_index) in exact_mcot])
+    row = lambda label, f: table.append((label, f("paper"), f("paper-fd")))  # noqa: E731
+    row("feasible off the fixed point (paper 88.6 %)",
+        lambda k: f"{100 * cmp[k]['feasible_off_fixed_point']:.1f} % of {cmp[k]['off_fixed_point']}")
+    row("feasible rows re-simulated with the reference path: decay holds (0.1 %)",
+        lambda k: f"{checks[k][0]} of {checks[k][1]} (largest V_k+1 / bound {checks[k][2]:.6f})")
+    row("MCOT <= paper + 0.5 % (rows both solved)",
+        lambda k: f"{100 * cmp[k]['mcot_within_0p5pct']:.1f} % of {cmp[k]['both_solved']}")
+    row("MCOT ratio ours / paper: median (largest)",
+        lambda k: f"{cmp[k]['mcot_ratio_median']:.3f} ({cmp[k]['mcot_ratio_max']:.3f})")
+    row("SLSQP iterations per initial condition (mean)", lambda k: f"{runs[k]['nit']:.1f}")
+    row("trajectories simulated per initial condition (mean)", lambda k: f"{runs[k]['nfev']:.0f}")
+    row(f"solver seconds, summed over workers (target <= 2.0; paper {PAPER_SECONDS:,.0f})",
+        lambda k: f"{runs[k]['solver']:.2f} (runs {', '.join(f'{v:.2f}' for v in runs[k]['solvers'])})")
+    row("job wall seconds (inside the process)", lambda k: f"{runs[k]['job_wall']:.2f}")
+    row("end-to-end seconds, process start to exit (target <= 30)", lambda k: f"{runs[k]['wall']:.2f}")
+    print(markdown_table(("figure", "exact gradients", "finite differences"), table))
+    print(f"\nMCOT exact / fd on the same rows: median {np.median(fd_ratio):.9f}, largest {fd_ratio.max():.9f}, "
+          f"share <= 1 + 1e-6: {100 * np.mean(fd_ratio <= 1 + 1e-6):.1f} % of {len(fd_ratio)}")
+
+    print("\n## the paper's force structure: `hopper optimise --paper --max-force F`\n")
+    fs = []
+    for key, force in (("paper", 10000.0), ("paper-3kN", 3000.0)):
+        c = compare_with_paper(runs[key]["rows"])
+        st = force_structure(runs[key]["rows"], force)
+        fs.append((f"{force / 1000:g} kN", f"{100 * c['feasible_off_fixed_point']:.1f} %",
+                   f"{c['mcot_ratio_median']:.3f} ({c['mcot_ratio_max']:.3f})", f"{100 * st['at_bound']:.1f} %",
+                   f"{100 * st['unneeded_below']:.1f} %"))
+    print(markdown_table(("max force", "feasible off the fixed point", "MCOT ours / paper: median (largest)",
+                          "rows with a force at its bound", f"rows whose unneeded force stays < {UNUSED_FORCE:g} N"),
+                         fs))
+    print("\n(the unneeded force: P_c when the step must add energy, P_r when it must remove it; the paper's "
+          "table never exceeds 2.8 kN)")
+    dense = runs["dense"]
     print(f"\n## dense: `hopper optimise {' '.join(DENSE_ARGS)}` (median of {args.repeat})\n")
     print(markdown_table(("figure", "ours", "target"), [
         ("fixed points x initial conditions", f"{dense['fixed_points']} x 105 = {dense['n']}", ">= 40 x 105"),
@@ -113,8 +163,7 @@ def main() -> None:
         ("solver seconds (summed over workers)", f"{dense['solver']:.2f}", ""),
         ("end-to-end seconds (process start to exit)", f"{dense['wall']:.2f}", "<= 120"),
     ]))
-    print(f"\nall end-to-end runs (s): paper {[round(w, 1) for w in paper['walls']]}, "
-          f"dense {[round(w, 1) for w in dense['walls']]}")
+    print(f"\nall end-to-end runs (s): " + ", ".join(f"{k} {[round(w, 1) for w in v['walls']]}" for k, v in runs.items()))
     if args.keep:
         print(f"databases kept in {folder}")
 

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
+sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import machine, markdown_table, median_time  # noqa: E402
 from bench.optimise import DENSE_ARGS  # noqa: E402

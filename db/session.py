@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import math
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -13,10 +15,27 @@ from sqlalchemy.orm import Session, sessionmaker
 MIGRATIONS = Path(__file__).parent / "migrations"
 
 
+def _finite(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def dumps_json(obj) -> str:
+    """JSON columns as both back ends take them: JSON has no NaN or infinity (Postgres refuses them,
+    SQLite would store them), so a non-finite number is stored as null."""
+    return json.dumps(_finite(obj), allow_nan=False, default=float)
+
+
 def make_engine(url: URL) -> Engine:
     """An engine for a normalised URL (db.url.normalise_url). Connecting happens on first use."""
     if url.get_backend_name() == "sqlite":
-        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30})
+        engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30},
+                               json_serializer=dumps_json)
         in_memory = url.database in (None, "", ":memory:")
 
         @event.listens_for(engine, "connect")
@@ -31,7 +50,7 @@ def make_engine(url: URL) -> Engine:
 
         return engine
     # pre_ping: a connection the server dropped (a restart) is replaced before it is used.
-    return create_engine(url, pool_pre_ping=True, connect_args={"connect_timeout": 5})
+    return create_engine(url, pool_pre_ping=True, connect_args={"connect_timeout": 5}, json_serializer=dumps_json)
 
 
 def alembic_config(engine: Engine):

@@ -24,7 +24,7 @@ from db.errors import DatabaseUnavailable, NotMigrated, StoreError
 from db.models import Execution, FixedPoint, Job, Plan, Policy, Sample, utcnow
 from db.records import (SAMPLE_COLUMNS, ExecutionRecord, ExportRow, FixedPointRecord, JobKind, JobRecord, JobStatus,
                         PlanRecord, PolicyRecord, SampleRecord, aware)
-from db.session import current_revision, head_revision, make_engine, session_scope, upgrade
+from db.session import current_revision, dumps_json, head_revision, make_engine, session_scope, upgrade
 from db.url import DEFAULT_URL, normalise_url
 
 T = TypeVar("T")
@@ -168,7 +168,7 @@ class Store:
     # ------------------------------------------------------------------ jobs
     def create_job(self, *, kind: JobKind, parameters: dict, n_total: int = 0,
                    status: JobStatus = JobStatus.QUEUED) -> JobRecord:
-        parameters = json.loads(json.dumps(parameters))  # the record shows what the JSON column holds
+        parameters = json.loads(dumps_json(parameters))  # the record shows what the JSON column holds
 
         def fn(s):
             job = Job(kind=JobKind(kind).value, status=JobStatus(status).value, parameters=parameters,

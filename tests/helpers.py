@@ -9,11 +9,21 @@ from workers.jobspec import OptimiseJobSpec
 from workers.reference_data import PAPER_FIXED_POINTS, paper_theta_star, load_table
 
 
+#: A job that runs for seconds on two workers (about 2 ms per initial condition): long enough to be
+#: killed, cancelled or restarted under while it runs.
+LONG_JOB_FIXED_POINTS = [(2.0, 1.3), (3.0, 1.5), (4.0, 1.4), (5.0, 1.6)]
+LONG_JOB_GRID = (10, 60)
+LONG_JOB = dict(fixed_points=LONG_JOB_FIXED_POINTS,
+                sampler={"kind": "grid", "levels": LONG_JOB_GRID[0], "angles": LONG_JOB_GRID[1]}, chunk_size=5)
+LONG_JOB_N = len(LONG_JOB_FIXED_POINTS) * LONG_JOB_GRID[0] * LONG_JOB_GRID[1]
+
+
 def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
     """Insert the paper's 735 rows (their controls and next states) as a completed optimisation job."""
     t = load_table("paper_table.csv")
     lc = paper_theta_star()
-    spec = OptimiseJobSpec(fixed_points=list(fixed_points))
+    spec = OptimiseJobSpec(fixed_points=list(fixed_points))  # the paper's controls: theta in [0, 1]
+    spec.settings["bounds"]["theta"] = (0.0, 1.0)
     job_id = store.create_job(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
                               status=JobStatus.COMPLETED).id
     for fp in fixed_points:

@@ -84,6 +84,7 @@ class OptimiseJobSpec:
 
 def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int, int] = PAPER_GRID, levels=None,
                         random: int | None = None, seed: int = 0, alpha: float = 0.9, max_force: float = 10000.0,
+                        theta_bounds: tuple[float, float] | None = None, gradients: str = "exact",
                         chunk_size: int = 35) -> OptimiseJobSpec:
     """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed)."""
     from workers.model import OrbitalLyapunov
@@ -100,7 +101,9 @@ def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int
         sampler = {"kind": "grid", "levels": list(map(float, levels)) if levels else int(grid[0]), "angles": int(grid[1])}
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
-    settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha), bounds=Bounds(p_c=(0.0, max_force), p_r=(0.0, max_force)))
+    theta = tuple(theta_bounds) if theta_bounds is not None else Bounds().theta
+    settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha), gradients=gradients,
+                                bounds=Bounds(theta=theta, p_c=(0.0, max_force), p_r=(0.0, max_force)))
     return OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler, settings=settings.as_dict(),
                            chunk_size=chunk_size)
 

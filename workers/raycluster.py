@@ -35,7 +35,10 @@ def plain_error(exc: BaseException, limit: int = 2000) -> str:
         exc = cause
     text = _ANSI.sub("", str(exc)).strip()
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    # A Ray error's text ends with the exception itself after its traceback: keep that line.
-    line = next((ln for ln in reversed(lines) if not ln.startswith(("File ", "Traceback", "^"))), "") if lines else ""
+    if "Traceback (most recent call last)" in text:
+        # a traceback in the text ends with the exception itself: keep that line
+        line = next((ln for ln in reversed(lines) if not ln.startswith(("File ", "Traceback", "^"))), "")
+    else:  # a database error's first line is the error; SQL, parameters and a link follow
+        line = lines[0] if lines else ""
     message = f"{exc.__class__.__name__}: {line}" if line else exc.__class__.__name__
     return message[:limit]

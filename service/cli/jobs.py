@@ -20,7 +20,15 @@ from service.usecases import jobs
 from service.usecases.errors import Conflict, InvalidRequest
 
 OPTIMISE_FLAGS = {"fixed_points": "--fixed-point", "fixed_grid": "--fixed-grid", "grid": "--grid",
-                  "levels": "--levels", "random": "--random", "max_force": "--max-force", "chunk_size": "--chunk-size"}
+                  "levels": "--levels", "random": "--random", "max_force": "--max-force", "chunk_size": "--chunk-size",
+                  "theta_bounds": "--theta-bounds"}
+
+
+def parse_bounds(text: str, flag: str) -> tuple[float, float]:
+    values = parse_numbers(text, flag)
+    if len(values) != 2:
+        raise InvalidRequest(f"{flag} must be two numbers LO,HI, got {text!r}")
+    return values[0], values[1]
 
 
 def parse_fixed_grid(text: str) -> jobs.FixedGrid:
@@ -104,14 +112,16 @@ def register(cli: click.Group) -> None:
     @click.option("--seed", type=int, help="seed of --random (default 0)")
     @click.option("--alpha", type=float, help="required decay V_k+1 <= (1-alpha) V_k (default 0.9)")
     @click.option("--max-force", type=float, help="upper bound on P_c and P_r in N (default 10000)")
+    @click.option("--theta-bounds", metavar="LO,HI", help="foot angle bounds in rad (default -0.5,1)")
+    @click.option("--gradients", type=click.Choice(["exact", "fd"]), help="exact (default) or forward differences")
     @click.option("--chunk-size", type=int, help="initial conditions per Ray task (default 35)")
     @db_option
     @click.option("--workers", type=int, help="CPUs of the private local Ray cluster (default: all)")
     @click.option("--ray-address", help="join this Ray cluster instead of starting one (default: $RAY_ADDRESS)")
     @click.option("--resume", "resume_id", type=int, metavar="JOB_ID", help="finish this job without recomputing stored rows")
     @json_option
-    def optimise(paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, chunk_size,
-                 db_url, workers, ray_address, resume_id, as_json) -> None:
+    def optimise(paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, theta_bounds,
+                 gradients, chunk_size, db_url, workers, ray_address, resume_id, as_json) -> None:
         """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store."""
         ctx = open_ctx(db_url, ray_num_cpus=workers, ray_address=ray_address)
         if resume_id is not None:
@@ -122,7 +132,9 @@ def register(cli: click.Group) -> None:
                         fixed_grid=parse_fixed_grid(fixed_grid) if fixed_grid else None,
                         grid=parse_grid(grid) if grid else None,
                         levels=parse_numbers(levels_text, "--levels") if levels_text else None,
-                        random=n_random, seed=seed, alpha=alpha, max_force=max_force, chunk_size=chunk_size)
+                        random=n_random, seed=seed, alpha=alpha, max_force=max_force, chunk_size=chunk_size,
+                        theta_bounds=parse_bounds(theta_bounds, "--theta-bounds") if theta_bounds else None,
+                        gradients=gradients)
             job = jobs.submit_optimise(ctx, req, run_here=True)
         n_fp = len(job.parameters["fixed_points"])
         click.echo(f"job {job.id}: {n_fp} fixed points x {job.n_total // max(n_fp, 1)} initial conditions "

@@ -8,7 +8,7 @@ a limit cycle through every fixed point, bounds that make sense.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Callable
+from typing import Annotated, Callable, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -19,6 +19,7 @@ from service.usecases.fields import Finite, Flag, Int, JsonId, Offset, Pair, See
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
 
 
+DEFAULT_THETA_BOUNDS = (-0.5, 1.0)  # = workers.trajopt.Bounds().theta (a test checks)
 #: The most fixed points one job may name (each is checked for a limit cycle before it is stored).
 MAX_FIXED_POINTS = 1000
 
@@ -69,10 +70,16 @@ class OptimiseJobRequest(BaseModel):
     seed: Seed = 0
     alpha: Finite = Field(0.9, ge=0.0, le=1.0, description="required decay V_k+1 <= (1 - alpha) V_k")
     max_force: Finite = Field(10_000.0, ge=0.0, le=1e6, description="upper bound on P_c and P_r (N)")
+    theta_bounds: tuple[Annotated[Finite, Field(gt=-1.57, lt=1.57)], Annotated[Finite, Field(gt=-1.57, lt=1.57)]] = \
+        Field(DEFAULT_THETA_BOUNDS, description="foot angle bounds (rad); negative: the foot lands behind the mass")
+    gradients: Literal["exact", "fd"] = Field("exact", description="exact: forward sensitivities of the model; "
+                                               "fd: forward differences")
     chunk_size: Int = Field(35, ge=1, le=10_000, description="initial conditions per Ray task")
 
     @model_validator(mode="after")
     def _shape(self):
+        if self.theta_bounds[0] > self.theta_bounds[1]:
+            raise ValueError(f"theta_bounds: lo {self.theta_bounds[0]:g} > hi {self.theta_bounds[1]:g}")
         if self.grid[0] < 1 or self.grid[1] < 1:
             raise ValueError(f"grid needs at least 1 level and 1 angle, got {self.grid[0]}x{self.grid[1]}")
         if not (self.paper or self.fixed_points or self.fixed_grid):
@@ -206,7 +213,7 @@ def build_spec(ctx: Context, req: OptimiseJobRequest):
     try:
         return build_optimise_spec(fixed_points=fps, grid=req.grid, levels=req.levels, random=req.random,
                                    seed=req.seed, alpha=req.alpha, max_force=req.max_force,
-                                   chunk_size=req.chunk_size)
+                                   theta_bounds=req.theta_bounds, gradients=req.gradients, chunk_size=req.chunk_size)
     except ValueError as exc:
         raise InvalidRequest(str(exc)) from None
 

@@ -119,3 +119,11 @@ def test_bad_urls_are_refused_at_once_without_the_password(url, message):
     with pytest.raises(InvalidDatabaseURL, match=message) as e:
         Store(url)
     assert "pw" not in str(e.value)
+
+
+def test_non_finite_numbers_in_json_columns_are_stored_as_null(store):
+    # JSON has no NaN or infinity: Postgres refuses them; both back ends now store null
+    j = store.create_job(kind=JobKind.TRAIN, parameters={"a": float("nan"), "b": [1.0, float("inf")]})
+    store.update_job(j.id, result={"max_v_next": float("inf"), "ok": 1.5})
+    back = store.get_job(j.id)
+    assert back.parameters == {"a": None, "b": [1.0, None]} and back.result == {"max_v_next": None, "ok": 1.5}

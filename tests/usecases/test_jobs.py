@@ -12,9 +12,11 @@ def _req(**kw):
 
 
 def test_submit_records_a_queued_job_with_its_spec(ctx):
-    j = jobs.submit_optimise(ctx, _req(max_force=3000))
+    j = jobs.submit_optimise(ctx, _req(max_force=3000, theta_bounds=(0.0, 0.8), gradients="fd"))
     assert j.status == JobStatus.QUEUED and j.kind == JobKind.OPTIMISE and j.n_total == 6
-    assert j.parameters["settings"]["bounds"]["p_c"] == [0.0, 3000.0]
+    b = j.parameters["settings"]["bounds"]
+    assert b["p_c"] == [0.0, 3000.0] and b["theta"] == [0.0, 0.8] and j.parameters["settings"]["gradients"] == "fd"
+    assert jobs.submit_optimise(ctx, _req()).parameters["settings"]["bounds"]["theta"] == [-0.5, 1.0]
     assert jobs.submit_optimise(ctx, _req(), run_here=True).status == JobStatus.RUNNING
 
 
@@ -29,6 +31,19 @@ def test_bad_jobs_are_refused_before_anything_is_stored(ctx, kw, message):
     with pytest.raises(InvalidRequest, match=message):
         jobs.submit_optimise(ctx, _req(**kw))
     assert ctx.store.count_jobs() == 0
+
+
+@pytest.mark.parametrize("kw,message", [
+    (dict(theta_bounds=(0.5, 0.1)), "theta_bounds: lo 0.5 > hi 0.1"),
+    (dict(theta_bounds=(-2.0, 0.1)), "greater than -1.57"),
+    (dict(max_force=-5.0), "greater than or equal to 0"),
+    (dict(gradients="adjoint"), "'exact' or 'fd'"),
+])
+def test_malformed_job_requests_are_refused_by_the_model(kw, message):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match=message):
+        _req(**kw)
 
 
 def test_the_size_limit_is_a_setting(ctx):

@@ -13,7 +13,7 @@ from sqlalchemy import text
 from db.records import JobKind, JobStatus
 from db.store import Store
 from workers.fanout import JobFailed, run_optimise_job
-from tests.helpers import assert_store_checks
+from tests.helpers import LONG_JOB, assert_store_checks
 from workers.jobspec import OptimiseJobSpec
 
 SMALL = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 2, "angles": 5}, chunk_size=3)
@@ -31,7 +31,7 @@ def test_small_job_end_to_end(store, ray_cluster):
     job = store.get_job(job_id)
     assert job.status == JobStatus.COMPLETED and job.n_total == job.n_done == 20 and job.n_failed == 0
     assert seen[-1] == 20 and seen == sorted(seen)
-    rows = store.samples(job_id=job_id, limit=1000)
+    rows = store.samples(job_id=job_id, limit=10_000)
     assert len(rows) == 20 and all(r.feasible for r in rows)
     assert all(r.worker and r.worker.count("/") == 2 for r in rows)  # host/node/pid of the Ray worker
     assert {(r.fixed_point_id, r.ic_index) for r in rows} == {(f, i) for f in {r.fixed_point_id for r in rows}
@@ -104,8 +104,7 @@ def _wait_for_rows(url, job_id, at_least, timeout=90.0):
     raise AssertionError(f"no {at_least} rows for job {job_id} within {timeout} s")
 
 
-BIG = dict(fixed_points=[(2.0, 1.3), (3.0, 1.5), (4.0, 1.4), (5.0, 1.6)], sampler={"kind": "grid", "levels": 5, "angles": 21},
-           chunk_size=5)
+BIG = LONG_JOB
 
 
 @pytest.mark.slow
@@ -115,11 +114,11 @@ def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster)
     _wait_for_rows(db_url, job_id, 20)
     proc.kill()  # SIGKILL: no chance to clean up
     proc.wait(timeout=30)
-    stored = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=1000)}
+    stored = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=10_000)}
     assert 20 <= len(stored) < spec.n_total
     assert store.get_job(job_id).status == JobStatus.RUNNING  # as it was when killed
     run_optimise_job(store, job_id)
-    after = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=1000)}
+    after = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=10_000)}
     assert len(after) == spec.n_total == store.count_samples(job_id=job_id)  # no duplicates, nothing missing
     assert all(after[k] == v for k, v in stored.items())  # stored rows were not recomputed
     assert store.get_job(job_id).status == JobStatus.COMPLETED

@@ -9,13 +9,12 @@ import pytest
 
 from db.records import JobKind, JobStatus
 from db.store import Store
-from tests.helpers import assert_store_checks
+from tests.helpers import LONG_JOB, assert_store_checks
 from tests.pgcluster import ThrowawayPostgres
 from workers.fanout import run_optimise_job
 from workers.jobspec import OptimiseJobSpec
 
-BIG = dict(fixed_points=[(2.0, 1.3), (3.0, 1.5), (4.0, 1.4), (5.0, 1.6)],
-           sampler={"kind": "grid", "levels": 5, "angles": 21}, chunk_size=5)
+BIG = LONG_JOB
 
 
 @pytest.mark.slow
@@ -42,7 +41,7 @@ def test_a_postgres_restart_mid_job_loses_and_duplicates_nothing(ray_cluster):
         assert not driver.is_alive() and not errors, errors
         j = watcher.get_job(job)
         assert j.status == JobStatus.COMPLETED and j.n_done == spec.n_total
-        rows = watcher.samples(job_id=job, limit=1000)
+        rows = watcher.samples(job_id=job, limit=10_000)
         keys = {(r.fixed_point_id, r.ic_index) for r in rows}
         assert len(rows) == len(keys) == spec.n_total  # none lost, none twice
         assert restarted_in < 30

@@ -32,7 +32,7 @@ def test_feasible_rows_hold_with_the_reference_path_and_beat_the_paper(paper_tab
         assert v_next <= (1 - 0.9) * r.v_k * (1 + 1e-3)
         assert abs(ref.mcot[0] / r.mcot - 1) < 1e-5
         # bounds respected
-        assert 0 <= r.theta <= 1 and 0 <= r.p_c <= 1e4 and 0 <= r.p_r <= 1e4
+        assert -0.5 <= r.theta <= 1 and 0 <= r.p_c <= 1e4 and 0 <= r.p_r <= 1e4
         if paper_table["snopt_exitflag"][i] == 1:
             assert r.mcot <= paper_table["mcot"][i] * 1.005
 
@@ -50,7 +50,51 @@ def test_an_impossible_problem_is_a_result_not_an_exception(cycle_3_15):
     r = solve_initial_condition((3.0, 1.5), (3.8, 1.5), cycle_3_15.theta, tight)
     assert not r.feasible
     assert r.status in {"infeasible", "iteration_limit", "failed"}
-    assert r.message and r.starts == 8
+    # infeasible only after every start and the search: the message says which
+    assert "tried" in r.message and "theta*" in r.message and "a search over" in r.message and r.starts >= 1
+
+
+@pytest.mark.parametrize("gradients", ["exact", "fd"])
+def test_an_apex_below_the_leg_length_is_solved(gradients):
+    # From y_k = 0.95 < l0 the foot must land at theta > acos(0.95) = 0.318 rad; every start at
+    # theta* - 0.1 or so cannot touch down at all (the case that came back infeasible before).
+    fp = (5.5, 1.25)
+    lc = find_limit_cycle(*fp)
+    s = OptimiseSettings(gradients=gradients)
+    r = solve_initial_condition(fp, (5.5, 0.95), lc.theta, s)
+    assert r.feasible and r.status == "solved", r.message
+    assert np.arccos(0.95) < r.theta
+    ref = apex_map((5.5, 0.95), (r.theta, r.p_c, r.p_r), method="reference")
+    assert OrbitalLyapunov().value(ref.next_states[0], fp) <= 0.1 * r.v_k * (1 + 1e-3)
+
+
+def test_exact_and_fd_gradients_find_the_same_optimum(cycle_3_15):
+    ic = OrbitalLyapunov().grid((3.0, 1.5), 3, 7)
+    a = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, OptimiseSettings(gradients="exact"))
+    b = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, OptimiseSettings(gradients="fd"))
+    for x, y in zip(a, b):
+        assert x.feasible and y.feasible
+        assert abs(x.mcot / y.mcot - 1) < 1e-6
+    assert sum(x.nfev for x in a) < sum(y.nfev for y in b)  # one trajectory per evaluation instead of four
+
+
+def test_warm_starts_reach_the_cold_optimum_in_fewer_iterations(cycle_3_15):
+    ic = OrbitalLyapunov().grid((3.0, 1.5), 4, 11)
+    warm = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, SETTINGS)
+    cold = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, SETTINGS, warm_start=False)
+    for w, c in zip(warm, cold):
+        assert w.feasible and c.feasible and abs(w.mcot / c.mcot - 1) < 1e-6
+    assert sum(w.nit for w in warm) < 0.8 * sum(c.nit for c in cold)
+
+
+@pytest.mark.parametrize("bounds,message", [
+    (dict(theta=(0.5, 0.1)), "theta bounds: lo 0.5 > hi 0.1"),
+    (dict(p_c=(-10.0, 100.0)), "must be >= 0"),
+    (dict(theta=(-2.0, 1.0)), r"inside \(-pi/2, pi/2\)"),
+])
+def test_bad_bounds_are_refused(bounds, message):
+    with pytest.raises(ValueError, match=message):
+        Bounds(**bounds)
 
 
 def test_every_status_has_a_message():
@@ -67,5 +111,8 @@ def test_chunk_keeps_indices_and_grid_labels(cycle_3_15):
 
 
 def test_settings_round_trip():
-    s = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=0.5), bounds=Bounds(p_c=(0.0, 500.0)))
+    s = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=0.5), bounds=Bounds(theta=(0.0, 0.8), p_c=(0.0, 500.0)),
+                         gradients="fd")
     assert OptimiseSettings.from_dict(s.as_dict()) == s
+    with pytest.raises(ValueError, match="gradients must be one of"):
+        OptimiseSettings(gradients="adjoint")

@@ -54,3 +54,32 @@ def mechanical_cost_of_transport(energy, m, g, distance):
     if distance == 0.0:
         return math.inf
     return energy / (m * g * distance)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def stance_dynamics_jacobian(x, y, vx, vy, push, m, g, l0, k, eps):
+    """The derivatives of stance_dynamics that are not 0 or 1, for the forward sensitivities.
+
+    x' = vx and y' = vy; the energies never feed back into the motion. Returns
+    (ax_x, ax_y, ay_y, ax_p, ay_p): d(vx', vy')/d(x, y, push) (ay_x = ax_y),
+    (es_x, es_y, es_vx, es_vy): d e_spring'/d(x, y, vx, vy),
+    (ep_x, ep_y, ep_vx, ep_vy, ep_p): d e_push'/d(x, y, vx, vy, push)."""
+    l = math.sqrt(x * x + y * y)
+    inv_l = 1.0 / l
+    inv_l3 = inv_l * inv_l * inv_l
+    spring = k * (l0 - l)
+    force = spring + push
+    ldot = (x * vx + y * vy) * inv_l
+    dl_x, dl_y = x * inv_l, y * inv_l  # dl/dx, dl/dy
+    dld_x, dld_y = (vx - ldot * dl_x) * inv_l, (vy - ldot * dl_y) * inv_l  # dl'/dx, dl'/dy (dl'/dv = dl)
+    ax_x = (-k * dl_x * dl_x + force * y * y * inv_l3) / m
+    ax_y = (-k * dl_x * dl_y - force * x * y * inv_l3) / m
+    ay_y = (-k * dl_y * dl_y + force * x * x * inv_l3) / m
+    q = spring * ldot  # e_spring' = sqrt(q^2 + eps^2)
+    qs = q / math.sqrt(q * q + eps * eps)
+    r = push * ldot  # e_push' = sqrt(r^2 + eps^2)
+    rs = r / math.sqrt(r * r + eps * eps)
+    return (ax_x, ax_y, ay_y, dl_x / m, dl_y / m,
+            qs * (-k * dl_x * ldot + spring * dld_x), qs * (-k * dl_y * ldot + spring * dld_y),
+            qs * spring * dl_x, qs * spring * dl_y,
+            rs * push * dld_x, rs * push * dld_y, rs * push * dl_x, rs * push * dl_y, rs * ldot)

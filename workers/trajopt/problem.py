@@ -5,22 +5,27 @@
                 V(x_{k+1}; x_i) <= (1 - alpha) V(x_k; x_i)      (Eq. 7: the decay of the orbital Lyapunov function)
                 u_lo <= u <= u_hi
 
-The decision variable is scaled, z = u / (1 rad, 1 kN, 1 kN), so that all three are O(1).
-One call of the fast model evaluates a point and its three finite-difference neighbours.
+The decision variable is scaled, z = u / (1 rad, 1 kN, 1 kN), so that all three are O(1). One
+compiled call evaluates the objective, the constraint and both gradients: exact (forward
+sensitivities of the fast model, one trajectory) or by forward differences (four trajectories).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from numba import njit
 
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
+from workers.model import fast
 
 #: u = z * U_SCALE
 U_SCALE = np.array([1.0, 1000.0, 1000.0])
 #: objective and constraint assigned where the step fails or does not move forward
 PENALTY = 10.0
+GRADIENTS = ("exact", "fd")
 
 
 def is_penalty(f: float) -> bool:
@@ -29,19 +34,50 @@ def is_penalty(f: float) -> bool:
     return f >= 0.5 * PENALTY
 
 
+@njit(cache=True, error_model="numpy")
+def mcot_objective(mcot, ok):
+    """Eq. 5: the mechanical cost of transport of the step (PENALTY where it fails)."""
+    return mcot if ok else PENALTY
+
+
+@njit(cache=True, error_model="numpy")
+def decay_constraint(v_next, v_k, alpha, ok):
+    """Eq. 7 scaled by V_k: (1 - alpha) - V(x_{k+1}) / V(x_k) >= 0 (-PENALTY where the step fails)."""
+    return (1.0 - alpha) - v_next / v_k if ok else -PENALTY
+
+
 @dataclass(frozen=True)
 class Bounds:
-    theta: tuple[float, float] = (0.0, 1.0)  # rad
+    # rad. Negative: the foot lands behind the mass, the one way to speed up much in one step
+    # (measured on a 7 x 5 whole-box grid: 107 of 2940 initial conditions infeasible with 0, 33 with -0.5).
+    theta: tuple[float, float] = (-0.5, 1.0)
     p_c: tuple[float, float] = (0.0, 10000.0)  # N
     p_r: tuple[float, float] = (0.0, 10000.0)  # N
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi) in (("theta", self.theta), ("p_c", self.p_c), ("p_r", self.p_r)):
+            if not (math.isfinite(lo) and math.isfinite(hi)):
+                raise ValueError(f"{name} bounds must be finite, got ({lo}, {hi})")
+            if lo > hi:
+                raise ValueError(f"{name} bounds: lo {lo:g} > hi {hi:g}")
+        if self.p_c[0] < 0 or self.p_r[0] < 0:
+            raise ValueError("the actuator forces P_c, P_r must be >= 0 (the leg pushes, it cannot pull)")
+        if not (-math.pi / 2 < self.theta[0] and self.theta[1] < math.pi / 2):
+            raise ValueError(f"theta bounds must lie inside (-pi/2, pi/2), got {self.theta}")
+
+    @property
+    def lo(self) -> np.ndarray:
+        return np.array([self.theta[0], self.p_c[0], self.p_r[0]])
+
+    @property
+    def hi(self) -> np.ndarray:
+        return np.array([self.theta[1], self.p_c[1], self.p_r[1]])
 
     def scaled(self) -> list[tuple[float, float]]:
         return [(lo / s, hi / s) for (lo, hi), s in zip((self.theta, self.p_c, self.p_r), U_SCALE)]
 
     def clip(self, u: np.ndarray) -> np.ndarray:
-        lo = np.array([self.theta[0], self.p_c[0], self.p_r[0]])
-        hi = np.array([self.theta[1], self.p_c[1], self.p_r[1]])
-        return np.clip(u, lo, hi)
+        return np.clip(u, self.lo, self.hi)
 
 
 @dataclass(frozen=True)
@@ -51,10 +87,15 @@ class OptimiseSettings:
     lyapunov: OrbitalLyapunov = field(default_factory=OrbitalLyapunov)
     bounds: Bounds = field(default_factory=Bounds)
     params: HopperParams = DEFAULT_PARAMS
+    gradients: str = "exact"  # exact: forward sensitivities; fd: forward differences
     fd_step: float = 1e-6  # forward-difference step in scaled units
     maxiter: int = 200
     ftol: float = 1e-10
     feasibility_tol: float = 1e-9  # slack allowed on the scaled decay constraint
+
+    def __post_init__(self) -> None:
+        if self.gradients not in GRADIENTS:
+            raise ValueError(f"gradients must be one of {GRADIENTS}, got {self.gradients!r}")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -66,54 +107,111 @@ class OptimiseSettings:
             lyapunov=OrbitalLyapunov(**d.get("lyapunov", {})),
             bounds=Bounds(**{k: tuple(v) for k, v in b.items()}),
             params=HopperParams(**d.get("params", {})),
-            **{k: d[k] for k in ("fd_step", "maxiter", "ftol", "feasibility_tol") if k in d},
+            **{k: d[k] for k in ("gradients", "fd_step", "maxiter", "ftol", "feasibility_tol") if k in d},
         )
 
 
-def mcot_objective(mcot: np.ndarray, ok: np.ndarray) -> np.ndarray:
-    """Eq. 5: the mechanical cost of transport of the step (PENALTY where it fails)."""
-    return np.where(ok, mcot, PENALTY)
+@njit(cache=True, error_model="numpy")
+def _terms(xk0, xk1, xi0, xi1, th, pc, pr, s1, s2, v_k, alpha, p, dt, out):
+    """(objective, constraint, ok, next state) at one control."""
+    status = fast.step_one(xk0, xk1, th, pc, pr, p[0], p[1], p[2], p[3], p[4], p[5], dt, out)
+    # A step that ends behind its start has no meaningful cost of transport (MCOT < 0).
+    ok = status == 0 and out[fast.OUT_DISTANCE] > 0.0
+    a = (out[fast.OUT_NEXT_XDOT] - xi0) / s1
+    b = (out[fast.OUT_NEXT_Y] - xi1) / s2
+    v_next = a * a + b * b
+    return mcot_objective(out[fast.OUT_MCOT], ok), decay_constraint(v_next, v_k, alpha, ok), ok, v_next
 
 
-def decay_constraint(v_next: np.ndarray, v_k: float, alpha: float, ok: np.ndarray) -> np.ndarray:
-    """Eq. 7 scaled by V_k: (1 - alpha) - V(x_{k+1}) / V(x_k) >= 0 (-PENALTY where the step fails)."""
-    return np.where(ok, (1.0 - alpha) - v_next / v_k, -PENALTY)
+@njit(cache=True, error_model="numpy")
+def evaluate_problem(xk0, xk1, xi0, xi1, z0, z1, z2, s1, s2, v_k, alpha, p, dt, exact, fd_step, res, out, grad,
+                     phi_h, gz):
+    """Objective, constraint and their gradients in the scaled control z, into res:
+    [f, df/dz (3), c, dc/dz (3), ok, V_next]."""
+    u0, u1, u2 = z0, z1 * 1000.0, z2 * 1000.0  # U_SCALE
+    if exact:
+        status = fast.step_one_with_gradient(xk0, xk1, u0, u1, u2, p[0], p[1], p[2], p[3], p[4], p[5], dt, out, grad,
+                                             phi_h, gz)
+        ok = status == 0 and out[fast.OUT_DISTANCE] > 0.0
+        a = (out[fast.OUT_NEXT_XDOT] - xi0) / s1
+        b = (out[fast.OUT_NEXT_Y] - xi1) / s2
+        v_next = a * a + b * b
+        res[0] = mcot_objective(out[fast.OUT_MCOT], ok)
+        res[4] = decay_constraint(v_next, v_k, alpha, ok)
+        for c in range(3):
+            scale = 1.0 if c == 0 else 1000.0
+            if ok:
+                dv = 2.0 * a / s1 * grad[fast.GRAD_NEXT_XDOT, c] + 2.0 * b / s2 * grad[fast.GRAD_NEXT_Y, c]
+                res[1 + c] = grad[fast.GRAD_MCOT, c] * scale
+                res[5 + c] = -dv / v_k * scale
+            else:  # the penalty is flat
+                res[1 + c] = 0.0
+                res[5 + c] = 0.0
+    else:
+        f, con, ok, v_next = _terms(xk0, xk1, xi0, xi1, u0, u1, u2, s1, s2, v_k, alpha, p, dt, out)
+        res[0] = f
+        res[4] = con
+        for c in range(3):
+            du0 = fd_step if c == 0 else 0.0
+            du1 = fd_step * 1000.0 if c == 1 else 0.0
+            du2 = fd_step * 1000.0 if c == 2 else 0.0
+            fh, ch, _, _ = _terms(xk0, xk1, xi0, xi1, u0 + du0, u1 + du1, u2 + du2, s1, s2, v_k, alpha, p, dt, out)
+            res[1 + c] = (fh - f) / fd_step
+            res[5 + c] = (ch - con) / fd_step
+        # leave out[] describing the base point
+        _terms(xk0, xk1, xi0, xi1, u0, u1, u2, s1, s2, v_k, alpha, p, dt, out)
+    res[8] = 1.0 if ok else 0.0
+    res[9] = v_next
 
 
 class DecayProblem:
     """One initial condition x_k of the fixed point x_i. ``evaluate(z)`` returns
-    (objective, its gradient, constraint, its gradient) from a single batched model call,
-    and remembers the last point so that SLSQP's separate calls for f, f', c, c' cost one."""
+    (objective, its gradient, constraint, its gradient) from one compiled call, and remembers the
+    last point so that SLSQP's separate calls for f, f', c, c' cost one."""
 
     def __init__(self, x_i, x_k, settings: OptimiseSettings):
         self.x_i = np.asarray(x_i, dtype=float)
         self.x_k = np.asarray(x_k, dtype=float)
         self.settings = settings
         self.v_k = float(settings.lyapunov.value(self.x_k, self.x_i))
-        self._states = np.tile(self.x_k, (4, 1))
-        self._offsets = np.vstack([np.zeros(3), np.eye(3) * settings.fd_step])
+        self._p = np.array(settings.params.as_tuple())
+        self._exact = settings.gradients == "exact"
+        self._res = np.empty(10)
+        self._out = np.empty(fast.N_OUT)
+        self._grad = np.empty((fast.N_GRAD, 3))
+        self._phi_h, self._gz = fast.sensitivity_work()
         self._key: bytes | None = None
         self._value = None
         self.nfev = 0  # trajectories simulated
 
+    def evaluate(self, z: np.ndarray):
+        key = z.tobytes()
+        if key != self._key:
+            L = self.settings.lyapunov
+            evaluate_problem(self.x_k[0], self.x_k[1], self.x_i[0], self.x_i[1], float(z[0]), float(z[1]), float(z[2]),
+                             L.s1, L.s2, self.v_k, L.alpha, self._p, fast.DEFAULT_DT, self._exact,
+                             self.settings.fd_step, self._res, self._out, self._grad, self._phi_h, self._gz)
+            self.nfev += 1 if self._exact else 4
+            r = self._res
+            self._key, self._value = key, (r[0], r[1:4].copy(), r[4], r[5:8].copy())
+        return self._value
+
+    def objective(self, z):
+        f, g, _, _ = self.evaluate(z)
+        return f, g
+
+    def constraint(self, z):
+        return self.evaluate(z)[2]
+
+    def constraint_jac(self, z):
+        return self.evaluate(z)[3]
+
     def simulate(self, u: np.ndarray):
-        """(ok, mcot, next states, V_next) for the controls u (rows)."""
+        """(ok, mcot, next states, V_next) for the controls u (rows), one batched call."""
         s = self.settings
         u = np.atleast_2d(u)
         b = apex_map(np.tile(self.x_k, (len(u), 1)), u, s.params, parallel=False)
-        # A step that ends behind its start has no meaningful cost of transport (MCOT < 0).
         ok = b.ok & (b.distance > 0.0)
         v_next = s.lyapunov.value(b.next_states, self.x_i)
         self.nfev += len(u)
         return ok, b.mcot, b.next_states, v_next
-
-    def evaluate(self, z: np.ndarray):
-        key = z.tobytes()
-        if key != self._key:
-            zz = z + self._offsets
-            ok, mcot, _, v_next = self.simulate(zz * U_SCALE)
-            f = mcot_objective(mcot, ok)
-            c = decay_constraint(v_next, self.v_k, self.settings.lyapunov.alpha, ok)
-            h = self.settings.fd_step
-            self._key, self._value = key, (f[0], (f[1:] - f[0]) / h, c[0], (c[1:] - c[0]) / h)
-        return self._value

@@ -1,35 +1,102 @@
-"""SLSQP over the fast model, with a few fixed restarts when the first start fails.
+"""SLSQP over the fast model: a few starts chosen to work anywhere in the box, then a search.
 
-Measured on the paper grid: ~5 ms per initial condition (about 25 SLSQP iterations,
-each one batched model call of 4 trajectories); the start (theta*, 0, 0) solves 98.5 % of
-the off-fixed-point conditions and the restarts solve the rest.
+The starts, in order: the solution of the nearest initial condition already solved in the same
+chunk (a warm start: neighbours on a ring have nearly the same optimum), the limit cycle's
+control (theta*, 0, 0), a foot angle that can touch down from this apex at all (theta above
+acos(y_k / l0): below it the step fails and SLSQP never leaves the penalty plateau), and a few
+fixed restarts. When every start fails, a coarse search over the bounds (SEARCH_GRID controls, one
+batched call of the fast model) finds the best controls to start SLSQP from once more; a feasible
+control of the search is kept even when SLSQP cannot improve it. Only then is an initial condition
+reported infeasible, and its message says what was tried.
 """
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 
 import numpy as np
 from scipy.optimize import minimize
 
-from workers.trajopt.problem import U_SCALE, DecayProblem, OptimiseSettings, is_penalty
+from workers.trajopt.problem import U_SCALE, Bounds, DecayProblem, OptimiseSettings, is_penalty
 from workers.trajopt.result import SolveResult, SolveStatus
-
 
 # scipy's SLSQP exit modes that the result distinguishes (scipy/optimize/_slsqp_py.py).
 SLSQP_SUCCESS = 0
 SLSQP_INCOMPATIBLE_CONSTRAINTS = 4  # "Inequality constraints incompatible"
 SLSQP_ITERATION_LIMIT = 9
 
+#: Margin (rad) above the smallest foot angle that touches down from the apex.
+TOUCHDOWN_MARGIN = 0.05
+#: The coarse search: foot angles evenly over the bounds, and more just past the touchdown angle
+#: (from an apex below l0 the best steps touch down at once: measured 2e-3 rad past it), times
+#: actuator forces as shares of their range (denser near 0).
+SEARCH_ANGLES = 41
+TOUCHDOWN_OFFSETS = (5e-4, 1e-3, 2e-3, 4e-3, 7e-3, 0.01, 0.015, 0.02, 0.03, 0.045, 0.06, 0.08, 0.1, 0.13, 0.17)
+FORCE_FRACTIONS = (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.35, 0.6, 1.0)
+#: Candidates of the search that are refined (a local grid, halved REFINE_ROUNDS times) and started from.
+SEARCH_STARTS = 3
+REFINE_ROUNDS = 5
 
-def starting_points(theta_star: float) -> list[np.ndarray]:
-    """Starts in scaled units (rad, kN, kN): the limit cycle's control first, as the paper does."""
+
+def touchdown_angle(y_k: float, l0: float) -> float:
+    """The smallest |theta| for which the foot reaches the ground from apex height y_k: touchdown
+    is at l0 cos(theta), so |theta| must exceed acos(y_k / l0) (0 when y_k >= l0)."""
+    return math.acos(min(y_k / l0, 1.0))
+
+
+def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None) -> list[tuple[str, np.ndarray]]:
+    """(label, z) starts in scaled units (rad, kN, kN), best first."""
+    lo, hi = bounds.lo / U_SCALE, bounds.hi / U_SCALE
+    td = touchdown_angle(float(x_k[1]), l0) + TOUCHDOWN_MARGIN
     t = theta_star
-    return [np.array(z, dtype=float) for z in (
-        (t, 0.0, 0.0), (t, 0.0, 2.0), (t, 2.0, 0.0), (t, 2.0, 2.0), (t, 10.0, 10.0),
-        (max(t - 0.1, 0.0), 2.0, 2.0), (t + 0.1, 2.0, 2.0), (0.05, 5.0, 5.0),
-    )]
+    raw: list[tuple[str, tuple]] = []
+    if warm is not None:
+        raw.append(("neighbour", tuple(warm)))
+    raw.append(("theta*", (t, 0.0, 0.0)))
+    if t < td:
+        raw += [("touchdown", (td, 0.0, 0.0)), ("touchdown+push", (td, 0.0, 2.0)), ("touchdown+brake", (td, 2.0, 0.0))]
+    tt = max(t, td)
+    raw += [("restart", z) for z in ((tt, 0.0, 2.0), (tt, 2.0, 0.0), (tt, 2.0, 2.0), (tt, 10.0, 10.0),
+                                     (max(tt - 0.1, td), 2.0, 2.0), (tt + 0.1, 2.0, 2.0))]
+    if bounds.theta[0] < 0:  # the foot behind the mass: the only way to speed up much in one step
+        raw.append(("foot behind", (-max(td, 0.1), 0.0, 2.0)))
+    out, seen = [], set()
+    for label, z in raw:
+        zc = np.clip(np.array(z, dtype=float), lo, hi)
+        key = tuple(np.round(zc, 12))
+        if key not in seen:
+            seen.add(key)
+            out.append((label, zc))
+    return out
+
+
+def search_controls(bounds: Bounds, y_k: float, l0: float) -> np.ndarray:
+    """The coarse search's controls (N, 3) in physical units, inside the bounds."""
+    td = touchdown_angle(y_k, l0)
+    th = list(np.linspace(bounds.theta[0], bounds.theta[1], SEARCH_ANGLES))
+    th += [td + d for d in TOUCHDOWN_OFFSETS] + [-(td + d) for d in TOUCHDOWN_OFFSETS]
+    th = np.unique(np.clip(th, *bounds.theta))
+    fc = bounds.p_c[0] + np.array(FORCE_FRACTIONS) * (bounds.p_c[1] - bounds.p_c[0])
+    fr = bounds.p_r[0] + np.array(FORCE_FRACTIONS) * (bounds.p_r[1] - bounds.p_r[0])
+    return np.array(np.meshgrid(th, fc, fr, indexing="ij")).reshape(3, -1).T
+
+
+def refine(problem: DecayProblem, u: np.ndarray, step: np.ndarray, bounds: Bounds) -> tuple[np.ndarray, float]:
+    """A local grid search around u: 5 x 5 x 5 controls spaced `step`, recentred on the best and
+    halved REFINE_ROUNDS times. Returns the control with the smallest V_k+1 / V_k and that ratio."""
+    offsets = np.array(np.meshgrid(*[np.linspace(-1, 1, 5)] * 3, indexing="ij")).reshape(3, -1).T
+    best_u, best_r = u, math.inf
+    for _ in range(REFINE_ROUNDS):
+        cand = bounds.clip(best_u + offsets * step)
+        ok, _, _, v_next = problem.simulate(cand)
+        r = np.where(ok, v_next / problem.v_k, np.inf)
+        j = int(np.argmin(r))
+        if r[j] <= best_r:
+            best_u, best_r = cand[j], float(r[j])
+        step = step / 2
+    return best_u, best_r
 
 
 def _slsqp(problem: DecayProblem, z0: np.ndarray):
@@ -38,50 +105,101 @@ def _slsqp(problem: DecayProblem, z0: np.ndarray):
     z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return minimize(
-            lambda z: problem.evaluate(z)[0], z0, jac=lambda z: problem.evaluate(z)[1], method="SLSQP",
-            bounds=bounds,
-            constraints=[{"type": "ineq", "fun": lambda z: problem.evaluate(z)[2], "jac": lambda z: problem.evaluate(z)[3]}],
-            options={"maxiter": s.maxiter, "ftol": s.ftol},
-        )
+        return minimize(problem.objective, z0, jac=True, method="SLSQP", bounds=bounds,
+                        constraints=[{"type": "ineq", "fun": problem.constraint, "jac": problem.constraint_jac}],
+                        options={"maxiter": s.maxiter, "ftol": s.ftol})
+
+
+def _accept(problem: DecayProblem, u: np.ndarray):
+    """(ok, mcot, next state, V_next) when u meets the decay condition (re-simulated), else None."""
+    settings = problem.settings
+    ok, mcot, nxt, v_next = problem.simulate(u)
+    tol = settings.feasibility_tol
+    if ok[0] and v_next[0] <= settings.lyapunov.decay_bound(problem.v_k) * (1 + tol) + 1e-15:
+        return ok, mcot, nxt, v_next
+    return None
 
 
 def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSettings, *, ic_index: int = 0,
-                            level: float | None = None, angle_index: int | None = None) -> SolveResult:
-    """Solve Eqs. 5-7 for one initial condition; never raises for a failed solve."""
+                            level: float | None = None, angle_index: int | None = None,
+                            warm: np.ndarray | None = None) -> SolveResult:
+    """Solve Eqs. 5-7 for one initial condition; never raises for a failed solve. warm: a scaled
+    control to try first (the solution of a neighbouring initial condition)."""
     t0 = time.perf_counter()
     problem = DecayProblem(x_i, x_k, settings)
     base = dict(ic_index=int(ic_index), level=level, angle_index=angle_index, xdot=float(x_k[0]), y=float(x_k[1]),
                 v_k=problem.v_k)
+
+    def result(st: SolveStatus, u, sim, message: str, nit: int, starts: int) -> SolveResult:
+        ok, mcot, nxt, v_next = sim
+        good = bool(ok[0])
+        return SolveResult(**base, theta=float(u[0]), p_c=float(u[1]), p_r=float(u[2]),
+                           next_xdot=float(nxt[0, 0]) if good else None, next_y=float(nxt[0, 1]) if good else None,
+                           v_next=float(v_next[0]) if good else None, mcot=float(mcot[0]) if good else None,
+                           feasible=st.success and good, status=st.value, message=message, nit=nit,
+                           nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=starts)
+
     if problem.v_k == 0.0:
         # Eq. 7 then allows only x_{k+1} = x_i: the limit cycle itself.
         u = np.array([theta_star, 0.0, 0.0])
-        ok, mcot, nxt, v_next = problem.simulate(u)
-        st = SolveStatus.FIXED_POINT
-        return SolveResult(**base, theta=u[0], p_c=0.0, p_r=0.0, next_xdot=float(nxt[0, 0]), next_y=float(nxt[0, 1]),
-                           v_next=float(v_next[0]), mcot=float(mcot[0]), feasible=bool(ok[0]), status=st.value,
-                           message=st.message, nit=0, nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=0)
-    nit = 0
-    last = None
-    tol = settings.feasibility_tol
-    starts = starting_points(theta_star)
-    for n_start, z0 in enumerate(starts, start=1):
+        return result(SolveStatus.FIXED_POINT, u, problem.simulate(u), SolveStatus.FIXED_POINT.message, 0, 0)
+    nit, last, tried = 0, None, []
+    starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm)
+
+    def attempt(label: str, z0: np.ndarray):
+        nonlocal nit, last
         r = _slsqp(problem, z0)
         nit += int(r.get("nit", 0))
         last = r
+        tried.append(label)
         f, _, c, _ = problem.evaluate(r.x)
-        if c >= -tol and not is_penalty(f):
+        if c >= -settings.feasibility_tol and not is_penalty(f):
             u = settings.bounds.clip(r.x * U_SCALE)
-            ok, mcot, nxt, v_next = problem.simulate(u)
-            if ok[0] and v_next[0] <= settings.lyapunov.decay_bound(problem.v_k) * (1 + tol) + 1e-15:
-                st = SolveStatus.SOLVED
-                msg = st.message if n_start == 1 else f"{st.message} (start {n_start} of {len(starts)})"
-                return SolveResult(**base, theta=float(u[0]), p_c=float(u[1]), p_r=float(u[2]),
-                                   next_xdot=float(nxt[0, 0]), next_y=float(nxt[0, 1]), v_next=float(v_next[0]),
-                                   mcot=float(mcot[0]), feasible=True, status=st.value, message=msg, nit=nit,
-                                   nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=n_start)
-    # No start reached a feasible point: report the last one with the reason.
-    # (with every bound pinned, scipy returns early without status or nit)
+            sim = _accept(problem, u)
+            if sim is not None:
+                return u, sim
+        return None
+
+    for n, (label, z0) in enumerate(starts, start=1):
+        found = attempt(label, z0)
+        if found:
+            st = SolveStatus.SOLVED
+            msg = st.message if n == 1 else f"{st.message} (start {n}, {label}, after {', '.join(tried[:-1])})"
+            return result(st, *found, msg, nit, n)
+    # Every start failed: search the bounds coarsely, refine the best controls found, and start
+    # SLSQP from them (from the cheapest feasible ones, if any).
+    grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)
+    ok, mcot, _, v_next = problem.simulate(grid)
+    ratio = np.where(ok, v_next / problem.v_k, np.inf)
+    bound = 1.0 - settings.lyapunov.alpha
+    feasible = np.flatnonzero(ratio <= bound)
+    candidates = list(feasible[np.argsort(mcot[feasible])][:SEARCH_STARTS])
+    if not candidates:  # none feasible: refine the most promising ones
+        step = np.array([0.02, 0.05, 0.05]) * (settings.bounds.hi - settings.bounds.lo)
+        for j in np.argsort(ratio)[:SEARCH_STARTS]:
+            if np.isfinite(ratio[j]):
+                grid[j], ratio[j] = refine(problem, grid[j], step, settings.bounds)
+        candidates = [j for j in np.argsort(ratio)[:SEARCH_STARTS] if ratio[j] <= bound] or \
+            [j for j in np.argsort(ratio)[:SEARCH_STARTS] if np.isfinite(ratio[j])]
+    best_ratio = float(np.min(ratio)) if len(ratio) else math.inf
+    n_feasible = int(np.sum(ratio <= bound))
+    search_note = (f"a search over {len(grid)} controls, refined around the best (best V_k+1/V_k {best_ratio:.3g}, "
+                   f"{n_feasible} feasible)")
+    for j in candidates:
+        found = attempt("search", grid[j] / U_SCALE)
+        if found:
+            st = SolveStatus.SOLVED
+            return result(st, *found, f"{st.message} (from {search_note}, after {len(starts)} starts)", nit,
+                          len(tried))
+    feasible = [j for j in candidates if ratio[j] <= bound]
+    if feasible:  # SLSQP could not improve on it: the search's control stands
+        u = grid[min(feasible, key=lambda j: mcot[j] if np.isfinite(mcot[j]) else math.inf)]
+        sim = _accept(problem, u)
+        if sim is not None:
+            st = SolveStatus.SOLVED
+            return result(st, u, sim, f"{st.message} (a control of {search_note}; SLSQP did not improve it)",
+                          nit, len(tried))
+    # Nothing met the decay condition: report the last SLSQP point with the reason.
     slsqp_status = last.get("status", SLSQP_SUCCESS)
     if slsqp_status == SLSQP_ITERATION_LIMIT:
         st = SolveStatus.ITERATION_LIMIT
@@ -90,24 +208,32 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     else:
         st = SolveStatus.FAILED
     u = settings.bounds.clip(last.x * U_SCALE)
-    ok, mcot, nxt, v_next = problem.simulate(u)
-    good = bool(ok[0])
-    return SolveResult(**base, theta=float(u[0]), p_c=float(u[1]), p_r=float(u[2]),
-                       next_xdot=float(nxt[0, 0]) if good else None, next_y=float(nxt[0, 1]) if good else None,
-                       v_next=float(v_next[0]) if good else None, mcot=float(mcot[0]) if good else None,
-                       feasible=False, status=st.value, message=f"{st.message}; SLSQP: {last.get('message', 'no message')}", nit=nit,
-                       nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=len(starts))
+    labels = ", ".join(dict.fromkeys(tried))
+    msg = f"{st.message}; tried {len(starts)} starts ({labels}) and {search_note}; SLSQP: {last.get('message', '-')}"
+    return result(st, u, problem.simulate(u), msg, nit, len(tried))
 
 
 def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, settings: OptimiseSettings,
-                             ic_indices=None, levels=None, angle_indices=None) -> list[SolveResult]:
-    """Solve a chunk of initial conditions of one fixed point (what one Ray task does)."""
+                             ic_indices=None, levels=None, angle_indices=None, warm_start: bool = True) -> list[SolveResult]:
+    """Solve a chunk of initial conditions of one fixed point (what one Ray task does), each warm
+    started from the solution of the nearest one already solved (in the ellipse's own units)."""
     n = len(states)
     ic_indices = range(n) if ic_indices is None else ic_indices
+    L = settings.lyapunov
+    scale = np.array([L.s1, L.s2])
+    solved_x, solved_z = [], []
     out = []
     for j in range(n):
         lv = None if levels is None or levels[j] is None or np.isnan(levels[j]) else float(levels[j])
         ai = None if angle_indices is None or angle_indices[j] is None or angle_indices[j] < 0 else int(angle_indices[j])
-        out.append(solve_initial_condition(x_i, states[j], theta_star, settings, ic_index=int(ic_indices[j]),
-                                           level=lv, angle_index=ai))
+        warm = None
+        if warm_start and solved_x:
+            d = np.sum(((np.array(solved_x) - states[j]) / scale) ** 2, axis=1)
+            warm = solved_z[int(np.argmin(d))]
+        r = solve_initial_condition(x_i, states[j], theta_star, settings, ic_index=int(ic_indices[j]), level=lv,
+                                    angle_index=ai, warm=warm)
+        if r.feasible and r.status == SolveStatus.SOLVED.value:
+            solved_x.append(states[j])
+            solved_z.append(np.array([r.theta, r.p_c, r.p_r]) / U_SCALE)
+        out.append(r)
     return out

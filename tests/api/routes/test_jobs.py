@@ -4,6 +4,10 @@ import time
 
 import pytest
 
+from tests.helpers import LONG_JOB_FIXED_POINTS, LONG_JOB_GRID, LONG_JOB_N
+
+LONG = {"fixed_points": LONG_JOB_FIXED_POINTS, "grid": LONG_JOB_GRID, "chunk_size": 5}
+
 
 def _poll(client, job_id, timeout=120.0, until=("completed", "failed", "cancelled")):
     deadline = time.time() + timeout
@@ -49,8 +53,7 @@ def test_a_running_job_survives_a_restart_of_the_api(make_client, db_url, ray_cl
     from db.store import Store
 
     first = make_client(run_jobs=True, job_poll_seconds=0.2)
-    job_id = first.post("/jobs/optimise", json={"fixed_points": [[2, 1.3], [3, 1.5], [4, 1.4], [5, 1.6]],
-                                                "chunk_size": 5}).json()["job_id"]
+    job_id = first.post("/jobs/optimise", json=LONG).json()["job_id"]
     _poll(first, job_id, until=("running",))
     deadline = time.time() + 60
     while first.get(f"/jobs/{job_id}").json()["n_done"] < 20 and time.time() < deadline:
@@ -59,19 +62,18 @@ def test_a_running_job_survives_a_restart_of_the_api(make_client, db_url, ray_cl
     store = Store(db_url)
     before = store.get_job(job_id)
     n_stored = store.count_samples(job_id=job_id)
-    assert before.status.value == "queued" and 20 <= n_stored < 420  # handed back, rows kept
+    assert before.status.value == "queued" and 20 <= n_stored < LONG_JOB_N  # handed back, rows kept
     store.close()
     second = make_client(run_jobs=True, job_poll_seconds=0.2)
     j = _poll(second, job_id)
-    assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 420
-    assert second.get("/samples", params={"job_id": job_id}).json()["total"] == 420
+    assert j["status"] == "completed" and j["n_done"] == j["n_total"] == LONG_JOB_N
+    assert second.get("/samples", params={"job_id": job_id}).json()["total"] == LONG_JOB_N
 
 
 @pytest.mark.slow
 def test_cancel_stops_a_running_job_keeps_its_rows_and_resume_finishes_it(make_client, ray_cluster):
     c = make_client(run_jobs=True, job_poll_seconds=0.2)
-    job_id = c.post("/jobs/optimise", json={"fixed_points": [[2, 1.3], [3, 1.5], [4, 1.4], [5, 1.6]],
-                                            "chunk_size": 5}).json()["job_id"]
+    job_id = c.post("/jobs/optimise", json=LONG).json()["job_id"]
     deadline = time.time() + 60
     while c.get(f"/jobs/{job_id}").json()["n_done"] < 20 and time.time() < deadline:
         time.sleep(0.1)
@@ -87,7 +89,7 @@ def test_cancel_stops_a_running_job_keeps_its_rows_and_resume_finishes_it(make_c
         elif time.time() - stable_since > 3 and job_id not in runner._refs:
             break
         time.sleep(0.2)
-    assert job_id not in runner._refs and 20 <= last < 420
+    assert job_id not in runner._refs and 20 <= last < LONG_JOB_N
     j = c.get(f"/jobs/{job_id}").json()
     assert j["status"] == "cancelled" and j["n_done"] == last  # counted as it stopped
     assert c.post(f"/jobs/{job_id}/cancel").json()["status"] == "cancelled"  # again: no change
@@ -95,9 +97,9 @@ def test_cancel_stops_a_running_job_keeps_its_rows_and_resume_finishes_it(make_c
     r = c.post(f"/jobs/{job_id}/resume")
     assert r.status_code == 202 and r.json()["status"] == "queued"
     j = _poll(c, job_id)
-    assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 420
-    assert c.get("/samples", params={"job_id": job_id}).json()["total"] == 420
+    assert j["status"] == "completed" and j["n_done"] == j["n_total"] == LONG_JOB_N
+    assert c.get("/samples", params={"job_id": job_id}).json()["total"] == LONG_JOB_N
     assert c.post(f"/jobs/{job_id}/cancel").status_code == 409  # completed: nothing to cancel
     d = c.delete(f"/jobs/{job_id}")
-    assert d.status_code == 200 and d.json()["samples_deleted"] == 420
+    assert d.status_code == 200 and d.json()["samples_deleted"] == LONG_JOB_N
     assert c.get(f"/jobs/{job_id}").status_code == 404 and c.get("/samples").json()["total"] == 0
