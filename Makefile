@@ -22,19 +22,26 @@ test: venv
 test-fast: venv
 	$(PY) -m pytest -m "not slow"
 
-# The whole pipeline on the embedded defaults (local Ray, sqlite:///hopper.db):
-# limit cycles, the main job, training + Fig. 5 validation, the paper's planning scenarios.
+# The whole pipeline on the embedded defaults (local Ray, sqlite:///hopper.db): limit cycles, the
+# main job, training + Fig. 5 validation, the paper's planning scenarios, and a plan executed
+# against pushes with the policy closing the loop (then replaying its controls open loop).
 demo: venv
 	$(HOPPER) limit-cycle --paper
 	$(HOPPER) optimise --paper
 	$(HOPPER) train
 	$(HOPPER) scenarios
+	$(HOPPER) execute --from 2,1.3 --to 5,1.3 --push-sigma 0.3 --trials 50
+	$(HOPPER) execute --from 2,1.3 --to 5,1.3 --push-sigma 0.3 --trials 50 --controller open-loop
 
+# Each writes its table to stdout (README.md shows them, bench/results/ keeps the last run).
 bench: venv
 	$(PY) bench/model.py
-	$(PY) bench/optimise.py
-	$(PY) bench/policy.py
-	$(PY) bench/plan.py
+	$(PY) bench/optimise.py --keep bench/.work
+	$(PY) bench/coverage.py
+	$(PY) bench/policy.py --paper-db sqlite:///bench/.work/paper.db --dense-db sqlite:///bench/.work/dense.db
+	$(PY) bench/plan.py --db sqlite:///bench/.work/paper.db
+	$(PY) bench/load.py --db sqlite:///bench/.work/paper.db
+	$(PY) bench/robustness.py --db sqlite:///bench/.work/dense.db
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

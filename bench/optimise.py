@@ -163,7 +163,7 @@ def main() -> None:
         ("solver seconds (summed over workers)", f"{dense['solver']:.2f}", ""),
         ("end-to-end seconds (process start to exit)", f"{dense['wall']:.2f}", "<= 120"),
     ]))
-    print(f"\nall end-to-end runs (s): " + ", ".join(f"{k} {[round(w, 1) for w in v['walls']]}" for k, v in runs.items()))
+    print("\nall end-to-end runs (s): " + ", ".join(f"{k} {[round(w, 1) for w in v['walls']]}" for k, v in runs.items()))
     if args.keep:
         print(f"databases kept in {folder}")
 

@@ -28,6 +28,7 @@ class Settings(BaseSettings):
     stale_job_seconds: float = Field(300.0, gt=0)  # a running job with no progress for this long is resumed
     # planning
     plan_time_budget_ms: float = Field(2000.0, gt=0, le=10_000, description="a plan request's time budget unless it asks")
+    max_execution_trials: int = Field(1000, ge=1, le=1000, description="the most trials one execution may ask for")
     plan_concurrency: int = Field(2, ge=1, description="plans computed at once; more wait their turn (within their budget)")
     # the REST API
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")

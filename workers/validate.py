@@ -92,22 +92,34 @@ def policy_controller(policy) -> Controller:
     return lambda x_i, x_k: policy(x_i, x_k)
 
 
-def plot_fig5(results: list[ValidationResult], path, title: str = "") -> None:
-    """Histogram of V(x_k+1) per validation fixed point, like the paper's Fig. 5."""
+def plot_fig5(results: list[ValidationResult], path, title: str = "", grid=(11, 41),
+              paper: dict[tuple[float, float], list[float]] | None = None) -> None:
+    """Histogram of V(x_k+1) per validation fixed point, like the paper's Fig. 5; where `paper` has the
+    paper's own policy for a fixed point, its bars stand beside ours."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.6), squeeze=False)
+    paper = paper or {}
+    fig, axes = plt.subplots(1, len(results), figsize=(4.6 * len(results), 4.0), squeeze=False)
+    x = np.arange(len(BIN_LABELS))
     for ax, r in zip(axes[0], results):
-        ax.bar(range(len(BIN_LABELS)), [100 * b for b in r.bins], color="#3b6ea8")
-        ax.set_xticks(range(len(BIN_LABELS)), BIN_LABELS, rotation=35, fontsize=8)
-        ax.set_ylim(0, 100)
+        theirs = paper.get(tuple(r.fixed_point))
+        width = 0.4 if theirs else 0.8
+        ax.bar(x - (width / 2 if theirs else 0), [100 * b for b in r.bins], width=width, color="#3b6ea8", label="ours")
+        if theirs:
+            ax.bar(x + width / 2, [100 * b for b in theirs], width=width, color="#d08a2a", label="the paper's policy")
+            ax.legend(fontsize=8)
+        ax.set_xticks(x, BIN_LABELS, rotation=35, fontsize=8)
+        ax.set_ylim(0, 105)
         ax.set_ylabel("% of initial conditions")
         ax.set_xlabel("V(x_k+1)")
+        dropped = grid[0] * grid[1] - r.n
+        note = (f"\nn = {r.n}: {dropped} grid point{'s' * (dropped != 1)} at apex height <= l0 dropped "
+                "(no touchdown)") if dropped > 0 else ""
         ax.set_title(f"x_i = ({r.fixed_point[0]:g}, {r.fixed_point[1]:g}), n = {r.n}\n"
-                     f"< 0.1: {100 * r.below_0_1:.1f} %, < 0.3: {100 * r.below_0_3:.1f} %", fontsize=9)
+                     f"< 0.1: {100 * r.below_0_1:.1f} %, < 0.3: {100 * r.below_0_3:.1f} %{note}", fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()

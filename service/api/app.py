@@ -5,15 +5,16 @@ from __future__ import annotations
 import math
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI, Request
+from fastapi import Depends, FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from db.errors import StoreError
+from service.api.deps import reject_unknown_query
 from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, ReadAccess
-from service.api.routes import health, jobs, plans, policies, table
+from service.api.routes import executions, health, jobs, plans, policies, table
 from service.settings import Settings
 from service.usecases.context import open_context
 from service.usecases.errors import UseCaseError, translate
@@ -61,13 +62,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.runner.shutdown()
         ctx.close()
 
-    app = FastAPI(title="hopper-rrt", version="0.2.0", lifespan=lifespan,
+    app = FastAPI(title="hopper-rrt", version="0.2.0", lifespan=lifespan, dependencies=[Depends(reject_unknown_query)],
                   description="Feedback motion planning of a spring-mass hopper by composing orbital Lyapunov "
                               "functions with RRT (Zamani, Galloway, Bhounsule, ICRA 2019): plan requests, "
                               "optimisation and training jobs, and the optimisation table.")
     app.state.settings = settings
     app.include_router(health.router)
-    for r in (plans.router, jobs.router, table.router, policies.router):
+    for r in (plans.router, executions.router, jobs.router, table.router, policies.router):
         app.include_router(r, dependencies=[ReadAccess])
     # Outermost first: refuse a burst before reading any body, then cap the body.
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)

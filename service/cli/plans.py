@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import get_args
+
 import click
 
 from service.cli.common import (
@@ -15,8 +17,11 @@ from service.cli.common import (
     policy_ref,
 )
 from service.cli.render import echo_json, table, write_bytes
-from service.usecases import plans, scenarios
+from service.usecases.errors import InvalidRequest, WorkFailed
+from service.usecases import executions, plans, scenarios
+from service.usecases.plans import PlannerName
 
+PLANNER_NAMES = list(get_args(PlannerName))
 PLAN_FLAGS = {"start": "--from", "goal": "--to", "policy_id": "--policy", "time_budget_ms": "--time-budget-ms"}
 
 
@@ -46,7 +51,7 @@ def register(cli: click.Group) -> None:
     @click.option("--to", "goal", required=True, metavar="XDOT,Y", help="goal apex state")
     @click.option("--seed", type=int, help="seed of the random samples (default 0)")
     @click.option("--max-nodes", type=int, help="N_p: nodes the tree may grow (default 1000)")
-    @click.option("--planner", type=click.Choice(["rrt", "rrt-goal"]), help="default rrt-goal")
+    @click.option("--planner", type=click.Choice(PLANNER_NAMES), help="default rrt-goal; rrt-robust for plans to execute")
     @click.option("--time-budget-ms", type=float, help="planning time budget (default $HOPPER_PLAN_TIME_BUDGET_MS, 2000)")
     @click.option("--max-step-v", type=float, help="reject steps landing above this V of their own fixed point")
     @policy_option
@@ -68,9 +73,65 @@ def register(cli: click.Group) -> None:
             return echo_json(out.model_dump(mode="json", exclude={"tree", "request"}))
         print_plan(out)
 
+    @cli.command()
+    @click.option("--plan", "plan_id", type=int, help="a stored plan's id")
+    @click.option("--from", "start", metavar="XDOT,Y", help="or plan first: the start apex state")
+    @click.option("--to", "goal", metavar="XDOT,Y", help="... and the goal")
+    @click.option("--planner", type=click.Choice(PLANNER_NAMES), default="rrt-robust", show_default=True,
+                  help="when planning first: plans to execute leave margin for pushes")
+    @click.option("--plan-seed", type=int, help="when planning first (default 0)")
+    @click.option("--controller", type=click.Choice(["feedback", "open-loop", "replan"]), help="default feedback")
+    @click.option("--trials", type=int, help="seeded trials (default 50, at most 1000)")
+    @click.option("--push-sigma", type=float, help="push before every step, in ellipse units (default 0)")
+    @click.option("--mass-factor", type=float, help="the plant's mass over the model's (default 1)")
+    @click.option("--stiffness-factor", type=float, help="the plant's leg stiffness over the model's (default 1)")
+    @click.option("--leg-factor", type=float, help="the plant's leg length over the model's (default 1)")
+    @click.option("--hold", type=int, help="steps on the goal's cycle after the plan (default 3)")
+    @click.option("--seed", type=int, help="seed of the pushes (default 0)")
+    @click.option("--plant", type=click.Choice(["reference", "fast"]), help="default reference (the accurate path)")
+    @policy_option
+    @db_option
+    @output_option("--plot", "plot_path", help="draw V per step and the trials' states (PNG)")
+    @output_option("--animate", "gif_path", help="animate one trial of the hopper (GIF)")
+    @click.option("--trial", "trial_index", type=int, default=0, show_default=True, help="the trial --animate shows")
+    @json_option
+    def execute(plan_id, start, goal, planner, plan_seed, controller, trials, push_sigma, mass_factor, stiffness_factor,
+                leg_factor, hold, seed, plant, policy, db_url, plot_path, gif_path, trial_index, as_json) -> None:
+        """Execute a plan on a plant, against pushes and model error: the policy closes the loop at every apex."""
+        if (plan_id is None) == (start is None or goal is None):
+            raise InvalidRequest("give --plan ID, or --from X,Y --to X,Y to plan first")
+        req = build(executions.ExecutionRequest, controller=controller, trials=trials, push_sigma=push_sigma,
+                    mass_factor=mass_factor, stiffness_factor=stiffness_factor, leg_factor=leg_factor, hold=hold,
+                    seed=seed, plant=plant)
+        ctx = open_ctx(db_url)
+        if plan_id is None:
+            preq = build(plans.PlanRequest, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
+                         planner=planner, seed=plan_seed, policy_id=policy_ref(policy))
+            planned = plans.make_plan(ctx, preq)
+            if not planned.found:
+                raise WorkFailed(f"plan {planned.id} found no path ({planned.status}): nothing to execute")
+            plan_id = planned.id
+            click.echo(f"plan {plan_id}: {planned.n_steps} steps ({planned.planner})", err=True)
+        ex = executions.execute_plan(ctx, plan_id, req)
+        if plot_path:
+            write_bytes(plot_path, executions.execution_figure(ctx, ex.id))
+        if gif_path:
+            write_bytes(gif_path, executions.execution_animation(ctx, ex.id, trial_index), f" (trial {trial_index})")
+        if as_json:
+            return echo_json(ex)
+        s = ex.summary
+        table(f"execution {ex.id} of plan {plan_id}: {s.controller}, {s.trials} trials on the {req.plant} plant, "
+              f"push sigma {req.push_sigma:g}, m x {req.mass_factor:g}, k x {req.stiffness_factor:g}, "
+              f"l0 x {req.leg_factor:g} ({s.elapsed_s:.2f} s)",
+              ("success at the plan's end", "after holding", "median steps", "largest V", "replans (mean)",
+               "ended early"),
+              [(f"{100 * s.success_rate:.1f} %", f"{100 * s.success_after_hold_rate:.1f} %", f"{s.median_steps:g}",
+                f"{s.largest_v:.3g}" if s.largest_v is not None else "-", f"{s.mean_replans:.2f}",
+                ", ".join(f"{k}: {v}" for k, v in s.failures.items()) or "-")])
+
     @cli.command("scenarios")
     @click.option("--seeds", type=int, help="seeds 0..N-1 per scenario (default 10)")
-    @click.option("--planner", "planners", type=click.Choice(["rrt", "rrt-goal"]), multiple=True,
+    @click.option("--planner", "planners", type=click.Choice(PLANNER_NAMES), multiple=True,
                   help="planner(s) to run (default both)")
     @policy_option
     @db_option

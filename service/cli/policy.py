@@ -80,9 +80,7 @@ def register(cli: click.Group) -> None:
                     fixed_points=[parse_pair(t, "--fixed-point") for t in fixed_points] or None, steps=steps)
         report, results = validation.validate_policy(open_ctx(db_url), req)
         if plot_path:
-            from workers.validate import plot_fig5
-
-            plot_fig5(results, plot_path, title=f"policy {report.policy_id}: V(x_k+1) after one step")
+            validation.validation_figure(results, plot_path, policy_id=report.policy_id, grid=req.grid)
             click.echo(f"wrote {plot_path}", err=True)
         if as_json:
             return echo_json({"policy_id": report.policy_id, "results": report.rows})

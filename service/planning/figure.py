@@ -74,7 +74,7 @@ def draw_plan(ax, plan: PlanResult, start, goal, lyapunov: OrbitalLyapunov = Orb
     ax.axhline(1.0, color="0.5", lw=0.8, ls=":", zorder=0)
     ax.set_xlabel("apex velocity ẋ (m/s)")
     ax.set_ylabel("apex height y (m)")
-    handles = [Line2D([], [], color=TREE, lw=0.8, marker=".", label=f"tree ({len(tree)} nodes)"),
+    handles = ([Line2D([], [], color=TREE, lw=0.8, marker=".", label=f"tree ({len(tree)} nodes)")] if tree else []) + [
                Line2D([], [], color=ROA, lw=1.0, label="region of attraction V ≤ 1"),
                Line2D([], [], color=ROA, ls="none", marker="+", ms=7, label="fixed points"),
                Line2D([], [], color=PATH, marker="o", ms=3.5, label="path (apex states)" if plan.found

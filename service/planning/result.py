@@ -39,7 +39,7 @@ class PlanResult(BaseModel):
     planner: str
     elapsed_ms: float
     steps: list[PlanStep]
-    max_step_v: float | None = Field(
+    largest_step_v: float | None = Field(
         default=None, description="largest V(next_state; fixed_point) over the steps: above c = 1 a step leaves "
                                   "its own funnel")
     closest: ClosestNode | None = Field(default=None, description="the node nearest the goal, when none reached it")

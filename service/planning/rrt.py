@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -31,17 +32,32 @@ from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, Propaga
 
 @dataclass(frozen=True)
 class PlannerVariant:
-    """What distinguishes the planners: the goal bias of the sampler, and the step onto the goal's cycle."""
+    """What distinguishes the planners: the goal bias of the sampler, the step onto the goal's cycle,
+    and how much margin the composed funnels leave for a push (robust composition):
+
+    roa_scale: each new fixed point is placed so that x_near lies at V = roa_scale (the paper: on the
+      region's boundary, 1), and the goal step is taken from V(x; goal) <= roa_scale only;
+    edge_margin: nodes keep this far (in ellipse units) inside the valid states (box, ground);
+    finish_on_goal: a plan ends with the step onto the goal's own cycle, never on another fixed
+      point's step that happens to land in the goal region."""
 
     goal_bias: float
     goal_step: bool
+    roa_scale: float = 1.0
+    edge_margin: float = 0.0
+    finish_on_goal: bool = False
 
 
 PLANNERS: dict[str, PlannerVariant] = {
     "rrt": PlannerVariant(goal_bias=0.0, goal_step=False),
     "rrt-goal": PlannerVariant(goal_bias=0.2, goal_step=True),
+    # measured in bench/robustness.py: pushes of sigma = 0.3 at every apex
+    "rrt-robust": PlannerVariant(goal_bias=0.2, goal_step=True, roa_scale=0.5, edge_margin=0.9, finish_on_goal=True),
 }
 DEFAULT_PLANNER = "rrt-goal"
+#: The planner names, for request models and flags.
+PlannerName = Literal["rrt", "rrt-goal", "rrt-robust"]
+assert set(get_args(PlannerName)) == set(PLANNERS)
 #: NEW_FIXED_POINT draws a new sample when the fixed point falls outside the valid states, at
 #: most this many times per iteration (near the box's edge all of them can: then the iteration is rejected).
 MAX_RESAMPLES = 32
@@ -58,6 +74,7 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
             raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+
 
     @property
     def variant(self) -> PlannerVariant:
@@ -124,6 +141,12 @@ class RRTPlanner:
         self.lyapunov = lyapunov
         self.config = config or PlannerConfig()
         self.valid = StateValidity(self.config.box, params.l0 if self.config.min_height is None else self.config.min_height)
+        variant = self.config.variant
+        m = variant.edge_margin
+        self.node_valid = StateValidity(self.valid.box.shrunk(m * lyapunov.s1, m * lyapunov.s2),
+                                        self.valid.min_height + m * lyapunov.s2) if m > 0 else self.valid
+        scale = math.sqrt(variant.roa_scale)
+        self.deltas = (lyapunov.deltas[0] * scale, lyapunov.deltas[1] * scale)
         self.propagator = propagator or Propagator(params)
         self.controls = PolicyControlSampler(policy)
         self.uniform = UniformSampler(self.config.box)
@@ -131,17 +154,17 @@ class RRTPlanner:
     # -- the pieces of Algorithm 1 -------------------------------------------------
     def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator) -> tuple[float, float] | None:
         """NEW_FIXED_POINT towards x_rand; resampled (a bounded number of times) while it is not valid."""
-        x_fixed = new_fixed_point(x_near, x_rand, self.lyapunov.deltas)
+        x_fixed = new_fixed_point(x_near, x_rand, self.deltas)
         for _ in range(MAX_RESAMPLES):
             if self.valid(x_fixed):
                 return x_fixed
-            x_fixed = new_fixed_point(x_near, self.uniform.sample(rng), self.lyapunov.deltas)
+            x_fixed = new_fixed_point(x_near, self.uniform.sample(rng), self.deltas)
         return x_fixed if self.valid(x_fixed) else None
 
     def step(self, x, u) -> tuple[float, float] | None:
         """SIMULATION: the next apex state, or None when the step fails or lands on an invalid state."""
         nxt, status = self.propagator.propagate(x, u)
-        if status != StepStatus.OK or not self.valid(nxt):
+        if status != StepStatus.OK or not self.node_valid(nxt):
             return None
         return nxt
 
@@ -175,6 +198,10 @@ class RRTPlanner:
         if region.reached(start):
             return self._result(PlanStatus.FOUND, tree, 0, region, t0, 0, include_tree)
         term.start()
+        if variant.goal_step and region.v(start) <= variant.roa_scale * self.lyapunov.c:
+            last = self.extend(tree, 0, goal)  # the start is inside the goal's funnel already
+            if last is not None and region.reached(tree.state(last)):
+                return self._result(PlanStatus.FOUND, tree, last, region, t0, 0, include_tree)
         status, iterations = PlanStatus.NO_PATH, 0
         while iterations < term.max_iterations:
             if term.out_of_time():
@@ -190,10 +217,14 @@ class RRTPlanner:
             if node is None:
                 continue
             if region.reached(tree.state(node)):
+                if variant.finish_on_goal and not term.tree_full(tree.size):
+                    last = self.extend(tree, node, goal)  # land on the goal's own cycle
+                    if last is not None and region.reached(tree.state(last)):
+                        node = last  # (else the plan ends where it reached the goal region)
                 return self._result(PlanStatus.FOUND, tree, node, region, t0, iterations, include_tree)
             if term.tree_full(tree.size):
                 break
-            if variant.goal_step and region.in_basin(tree.state(node)):
+            if variant.goal_step and region.v(tree.state(node)) <= variant.roa_scale * self.lyapunov.c:
                 # inside the goal's region of attraction: try the step onto its limit cycle
                 last = self.extend(tree, node, goal)
                 if last is not None and region.reached(tree.state(last)):
@@ -222,5 +253,5 @@ class RRTPlanner:
             tree_size=tree.size if tree is not None else 0, iterations=iterations,
             policy_id=getattr(self.policy, "policy_id", None), planner=self.config.planner,
             elapsed_ms=(time.perf_counter() - t0) * 1e3, steps=steps,
-            max_step_v=max((s.v_next for s in steps), default=None), closest=closest,
+            largest_step_v=max((s.v_next for s in steps), default=None), closest=closest,
             tree=tree.nodes() if include_tree and tree is not None else None)

@@ -19,6 +19,10 @@ class PlanningBox:
     def contains(self, x) -> bool:
         return self.xdot[0] <= x[0] <= self.xdot[1] and self.y[0] <= x[1] <= self.y[1]
 
+    def shrunk(self, dx: float, dy: float) -> "PlanningBox":
+        """The box with dx, dy taken off each side."""
+        return PlanningBox((self.xdot[0] + dx, self.xdot[1] - dx), (self.y[0] + dy, self.y[1] - dy))
+
 
 @dataclass(frozen=True)
 class StateValidity:

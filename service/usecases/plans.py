@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import time
 from datetime import datetime
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from db.records import PlanRecord
 from service.planning.result import PlanResult, TreeNode
-from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig, RRTPlanner
+from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig, PlannerName, RRTPlanner
 from service.planning.space import StateValidity
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
@@ -32,8 +31,9 @@ class PlanRequest(BaseModel):
     goal: Goal = Field(examples=[[5.0, 1.3]])
     seed: Seed = 0
     max_nodes: Int = Field(1000, ge=1, le=10_000, description="N_p: nodes the tree may grow (besides the start)")
-    planner: Literal["rrt", "rrt-goal"] = Field(DEFAULT_PLANNER, description="rrt: Algorithm 1 as published; "
-                                                "rrt-goal: with goal bias and the step onto the goal's cycle")
+    planner: PlannerName = Field(DEFAULT_PLANNER, description="rrt: Algorithm 1 as published; rrt-goal: with goal "
+                                 "bias and the step onto the goal's cycle; rrt-robust: rrt-goal composing funnels with "
+                                 "margin for pushes (for plans that are executed)")
     time_budget_ms: Finite | None = Field(None, gt=0, le=MAX_TIME_BUDGET_MS,
                                          description="planning time before it answers time_budget_exceeded "
                                                      "(default HOPPER_PLAN_TIME_BUDGET_MS, 2 s)")

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import BaseModel, ConfigDict, Field
 
+from service.planning.rrt import PlannerName
 from service.usecases.context import Context
 from service.usecases.fields import Id
 
@@ -14,7 +13,7 @@ class ScenariosRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     seeds: int = Field(10, ge=1, le=1000, description="seeds 0..N-1 per scenario")
-    planners: list[Literal["rrt", "rrt-goal"]] = Field(default_factory=lambda: ["rrt", "rrt-goal"], min_length=1)
+    planners: list[PlannerName] = Field(default_factory=lambda: ["rrt", "rrt-goal"], min_length=1)
     policy_id: Id | None = None
 
 

@@ -71,3 +71,12 @@ def validate_policy(ctx: Context, req: ValidateRequest) -> tuple[ValidationRepor
     results = [validate_controller(policy_controller(pol), fp, grid=req.grid, steps=req.steps)
                for fp in req.fixed_points]
     return ValidationReport(policy_id=pol.policy_id, rows=validation_rows(results)), results
+
+
+def validation_figure(report_results, path, *, policy_id, grid) -> None:
+    """Fig. 5 for the results, the paper's own policy beside ours where the paper measured it."""
+    from workers.reference_data.compare import paper_policy_fig5_bins
+    from workers.validate import plot_fig5
+
+    plot_fig5(report_results, path, title=f"policy {policy_id}: V(x_k+1) after one step", grid=grid,
+              paper=paper_policy_fig5_bins())

@@ -119,3 +119,10 @@ def test_unknown_ids_are_404_not_an_empty_200(client):
     assert client.get("/samples", params={"fixed_point_id": 7}).status_code == 404
     assert client.post("/jobs/7/cancel").status_code == 404
     assert client.delete("/jobs/7").status_code == 404
+
+
+@pytest.mark.parametrize("path", ["/health?x=1", "/jobs/1?verbose=1", "/plans/1?include_trees=1", "/policies?all=1",
+                                  "/policies/latest?id=3", "/executions/1?trial=2"])
+def test_unknown_query_parameters_are_422_on_every_route(client, path):
+    r = client.get(path)
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"][0] == "query"

@@ -20,8 +20,11 @@ _FOLDER = Path(tempfile.mkdtemp(prefix="hopper-schemathesis-"))
 _URL = f"sqlite:///{_FOLDER / 'h.db'}"
 # The schema is read from the app itself (its lifespan migrates the database); the table and a
 # policy are stored before the first case runs, so plans are planned, not refused.
+# Executions run at most 5 trials here (the schema allows 1000: one such run on the reference plant
+# takes half a minute, and is refused with 422 naming HOPPER_MAX_EXECUTION_TRIALS).
 schema = schemathesis.openapi.from_asgi(
-    "/openapi.json", create_app(Settings(database_url=_URL, checkpoint_dir=str(_FOLDER / "ck"), run_jobs=False)))
+    "/openapi.json", create_app(Settings(database_url=_URL, checkpoint_dir=str(_FOLDER / "ck"), run_jobs=False,
+                                         max_execution_trials=5)))
 
 
 @pytest.fixture(scope="module", autouse=True)

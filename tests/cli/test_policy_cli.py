@@ -70,3 +70,17 @@ def test_no_policy_yet(run, tmp_path):
 def test_train_without_table(run, tmp_path):
     res = run("train", "--db", f"sqlite:///{tmp_path / 'empty.db'}")
     assert res.exit_code == 1 and "no optimisation job to train on" in res.stderr
+
+
+def test_execute_plans_first_and_runs_trials(db, run, tmp_path):
+    assert run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck",
+               "--json").exit_code == 0
+    res = run("execute", "--from", "2,1.3", "--to", "5,1.3", "--planner", "rrt-robust", "--trials", 3, "--plant", "fast",
+              "--push-sigma", 0.1, "--db", db, "--plot", tmp_path / "e.png", "--animate", tmp_path / "e.gif", "--json")
+    assert res.exit_code == 0, res.output
+    ex = json.loads(res.stdout)
+    assert ex["summary"]["trials"] == 3 and (tmp_path / "e.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "e.gif").read_bytes()[:3] == b"GIF"
+    again = run("execute", "--plan", ex["plan_id"], "--trials", 2, "--plant", "fast", "--db", db)
+    assert again.exit_code == 0 and "success at the plan's end" in again.stdout
+    assert run("execute", "--db", db).exit_code == 2  # neither --plan nor --from/--to

@@ -119,7 +119,7 @@ def test_paper_scenarios_end_to_end_verified(policy, planner):
             # every step's apex height stays above l0 and every node is in the box
             assert all(s.next_state[1] > 1.0 and 0 <= s.next_state[0] <= 7 for s in r.steps)
             assert r.steps[0].state == tuple(start)
-            assert r.max_step_v == max(s.v_next for s in r.steps)
+            assert r.largest_step_v == max(s.v_next for s in r.steps)
 
 
 def test_plans_are_reproducible_from_the_seed(policy):

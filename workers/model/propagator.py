@@ -17,12 +17,15 @@ class Propagator:
 
     method "fast" is the numba kernel (µs per step); "reference" the solve_ivp path (ms per step)."""
 
-    def __init__(self, params: HopperParams = DEFAULT_PARAMS, method: str = "fast", dt: float = fast.DEFAULT_DT):
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS, method: str = "fast", dt: float = fast.DEFAULT_DT,
+                 rtol: float | None = None):
+        """rtol: the reference path's tolerance (default its own, 1e-12)."""
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, got {method!r}")
         self.params = params
         self.method = method
         self.dt = float(dt)
+        self.rtol = rtol
         self._p = params.as_tuple()
         self._out = np.empty(fast.N_OUT)
         self.last_mcot = float("nan")  # MCOT of the last successful step
@@ -39,7 +42,8 @@ class Propagator:
             return (float(self._out[fast.OUT_NEXT_XDOT]), float(self._out[fast.OUT_NEXT_Y])), status
         from workers.model.reference import step_reference
 
-        status, v = step_reference(float(x[0]), float(x[1]), float(u[0]), float(u[1]), float(u[2]), self.params)
+        tol = {} if self.rtol is None else {"rtol": self.rtol, "atol": self.rtol}
+        status, v = step_reference(float(x[0]), float(x[1]), float(u[0]), float(u[1]), float(u[2]), self.params, **tol)
         if status != StepStatus.OK:
             return None, status
         self.last_mcot = float(v["mcot"])

@@ -73,3 +73,14 @@ def compare_limit_cycles(params=None) -> list[dict]:
         out.append({"xdot": lc.xdot, "y": lc.y, "theta_star": lc.theta, "paper_theta_star": float(paper_theta),
                     "difference": lc.theta - float(paper_theta), "mcot": lc.mcot, "one_step_error": lc.error})
     return out
+
+
+def paper_policy_fig5_bins() -> dict[tuple[float, float], list[float]]:
+    """The paper's own policy on (7, 1.3), binned as Fig. 5, from their simulated next states."""
+    from workers.model import OrbitalLyapunov
+    from workers.validate import fig5_bins
+
+    t = load_table("paper_policy_test_7_1.3.csv")
+    fp = (7.0, 1.3)
+    v = OrbitalLyapunov().value(np.c_[t["next_xdot"], t["next_y"]], fp)
+    return {fp: fig5_bins(v)}

@@ -10,7 +10,7 @@ from service.usecases.fields import Id
 router = APIRouter(tags=["plans"])
 
 
-@router.post("/plan", response_model=plans.PlanOutcome, responses=responses(413, 422, 503),
+@router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 413, 422, 503),
              summary="Plan a gait transition with the latest policy (Algorithm 1)")
 def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request) -> plans.PlanOutcome:
     return plans.make_plan(ctx, req, received_at=getattr(request.state, "received_at", None))

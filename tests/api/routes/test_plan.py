@@ -20,7 +20,7 @@ def test_no_policy_is_503(client):
     ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 0}, ["body", "max_nodes"], "greater than or equal to 1"),
     ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 10001}, ["body", "max_nodes"], "less than or equal to 10000"),
     ({"start": [2, 1.3], "goal": [5, 1.3], "colour": "red"}, ["body", "colour"], "Extra inputs are not permitted"),
-    ({"start": [2, 1.3], "goal": [5, 1.3], "planner": "a*"}, ["body", "planner"], "'rrt' or 'rrt-goal'"),
+    ({"start": [2, 1.3], "goal": [5, 1.3], "planner": "a*"}, ["body", "planner"], "'rrt-goal' or 'rrt-robust'"),
     ({"start": [2], "goal": [5, 1.3]}, ["body", "start"], "Field required"),
 ])
 def test_bad_requests_are_422_with_field_messages(client, body, loc, message):
@@ -75,3 +75,21 @@ def test_a_newer_policy_is_picked_up_without_restart(client, trained, tmp_path):
     assert client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]}).json()["policy_id"] == newer
     assert client.get("/policies/latest").json()["id"] == newer
     assert [p["id"] for p in client.get("/policies").json()] == [newer, first]
+
+
+def test_executions_over_rest(client, trained):
+    p = client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 1, "planner": "rrt-robust"}).json()
+    r = client.post(f"/plans/{p['id']}/executions", json={"trials": 3, "push_sigma": 0.1, "plant": "fast"})
+    assert r.status_code == 201, r.text
+    ex = r.json()
+    assert ex["summary"]["trials"] == 3 and len(ex["trials"]) == 3 and ex["trials"][0]["records"]
+    assert client.get(f"/executions/{ex['id']}").json()["summary"] == ex["summary"]
+    assert client.get(f"/executions/{ex['id']}", params={"include_trials": False}).json()["trials"] is None
+    png = client.get(f"/executions/{ex['id']}/figure.png")
+    assert png.status_code == 200 and png.content[:4] == b"\x89PNG"
+    gif = client.get(f"/executions/{ex['id']}/animation.gif", params={"trial": 2})
+    assert gif.status_code == 200 and gif.headers["content-type"] == "image/gif"
+    assert client.get(f"/executions/{ex['id']}/animation.gif", params={"trial": 3}).status_code == 404
+    assert client.get("/executions", params={"plan_id": p["id"]}).json()[0]["id"] == ex["id"]
+    assert client.post("/plans/999/executions", json={}).status_code == 404
+    assert client.post(f"/plans/{p['id']}/executions", json={"trials": 0}).status_code == 422

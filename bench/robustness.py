@@ -1,0 +1,159 @@
+"""Robustness of executed plans: feedback, open loop and replanning against pushes and model error.
+
+    .venv/bin/python bench/robustness.py --db URL [--plant reference|fast] [--plans 10] [--trials 50]
+                                          [--processes 2]
+
+The store at URL holds the policy (e.g. the dense table's, from bench/policy.py). For the paper's
+four scenarios, --plans plans each (seeds 0..plans-1) by the robust planner (rrt-robust, the one to
+execute) and by the default rrt-goal, then --trials seeded trials of every plan on the plant:
+pushes sigma in {0, 0.1, 0.2, 0.3, 0.5} (ellipse units, before every step), and at sigma = 0.1 the
+plant's mass or leg stiffness off by 10 %. Targets (issue 11): at sigma = 0.3 feedback >= 97 % and
+replan >= 99.5 %; with +-10 % mass or stiffness replan >= 99 %; a 50-trial execution <= 2 s on the
+reference plant, <= 0.1 s on the fast one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from multiprocessing import Pool
+from pathlib import Path
+
+
+REPO = Path(__file__).resolve().parents[1]
+# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
+sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
+
+from bench._common import machine, markdown_table  # noqa: E402
+
+SIGMAS = (0.0, 0.1, 0.2, 0.3, 0.5)
+MODEL_ERRORS = (("m x 0.9", 0.9, 1.0), ("m x 1.1", 1.1, 1.0), ("k x 0.9", 1.0, 0.9), ("k x 1.1", 1.0, 1.1))
+CONTROLLERS = ("feedback", "open-loop", "replan")
+_POLICY = None
+
+
+def _init(url: str) -> None:
+    global _POLICY
+    from db.store import Store
+    from workers.policy import load_policy
+
+    _POLICY = load_policy(Store(url))
+
+
+def plans_for(planner: str, n: int, max_step_v=None):
+    from service.planning.rrt import PlannerConfig, RRTPlanner
+    from workers.reference_data import PAPER_SCENARIOS
+
+    p = RRTPlanner(_POLICY, config=PlannerConfig(planner=planner, max_step_v=max_step_v))
+    out = []
+    for s, g, _ in PAPER_SCENARIOS:
+        for seed in range(n):
+            r = p.plan(s, g, seed=seed, include_tree=False)
+            out.append((s, g, seed, r))
+    return out
+
+
+def unit(task):
+    """One plan x one condition x one controller: (key, successes, successes after hold, trials, seconds, largest V)."""
+    from service.planning.execution import Executor, Plant
+    from service.planning.rrt import PlannerConfig
+
+    key, planner, max_step_v, start, goal, seed, plan, controller, sigma, mf, kf, trials, plant = task
+    ex = Executor(_POLICY, plan, start, goal, controller=controller, plant=Plant(plant, mf, kf), push_sigma=sigma,
+                  planner_config=PlannerConfig(planner=planner, max_step_v=max_step_v))
+    summary, results = ex.run(trials, seed=seed)
+    return (key, sum(r.success for r in results), sum(r.success_after_hold for r in results), trials, summary.elapsed_s,
+            summary.largest_v, [r.reason for r in results if r.reason])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--db", required=True, help="a store with a trained policy")
+    ap.add_argument("--plant", choices=("reference", "fast"), default="reference")
+    ap.add_argument("--plans", type=int, default=10)
+    ap.add_argument("--trials", type=int, default=50)
+    ap.add_argument("--processes", type=int, default=2)
+    args = ap.parse_args()
+    _init(args.db)
+    t0 = time.perf_counter()
+    planners = {"rrt-robust": (None, "all"), "rrt-goal": (None, "sigma 0.3"), "rrt-goal, max_step_v 0.3": (0.3, "sigma 0.3")}
+    tasks, found = [], {}
+    for label, (msv, scope) in planners.items():
+        name = label.split(",")[0]
+        plans = plans_for(name, args.plans, msv)
+        found[label] = (sum(r.found for *_, r in plans), len(plans), statistics.median(r.n_steps for *_, r in plans
+                                                                                      if r.found))
+        conditions = [(f"sigma {s:g}", s, 1.0, 1.0) for s in SIGMAS] + [(n, 0.1, mf, kf) for n, mf, kf in MODEL_ERRORS]
+        if scope != "all":
+            conditions = [c for c in conditions if c[0] == scope]
+        for s, g, seed, plan in plans:
+            if not plan.found:
+                continue
+            for cname, sigma, mf, kf in conditions:
+                for controller in CONTROLLERS:
+                    tasks.append(((label, cname, controller), name, msv, s, g, seed, plan, controller, sigma, mf, kf,
+                                  args.trials, args.plant))
+    agg: dict = {}
+    with Pool(args.processes, initializer=_init, initargs=(args.db,)) as pool:
+        for key, ok, ok_hold, n, secs, vmax, reasons in pool.imap_unordered(unit, tasks, chunksize=2):
+            a = agg.setdefault(key, [0, 0, 0, [], 0.0, []])
+            a[0] += ok
+            a[1] += ok_hold
+            a[2] += n
+            a[3].append(secs)
+            a[4] = max(a[4], vmax or 0.0)
+            a[5] += reasons
+    total_s = time.perf_counter() - t0
+    print(f"machine: {machine()}\n")
+    print(f"## the paper's four scenarios x {args.plans} plans x {args.trials} trials, {args.plant} plant "
+          f"(plans found: " + ", ".join(f"{k} {f}/{n}, median {m:g} steps" for k, (f, n, m) in found.items()) + ")\n")
+    conds = [f"sigma {s:g}" for s in SIGMAS] + [n for n, *_ in MODEL_ERRORS]
+    for label in planners:
+        rows = []
+        for c in conds:
+            cells = []
+            for controller in CONTROLLERS:
+                a = agg.get((label, c, controller))
+                cells.append(f"{100 * a[0] / a[2]:.1f} % ({100 * a[1] / a[2]:.1f} %)" if a else "-")
+            if any(x != "-" for x in cells):
+                rows.append((c, *cells))
+        print(f"### {label}: success at the plan's end (after the holding steps)\n")
+        print(markdown_table(("pushes / model error", *CONTROLLERS), rows))
+        print()
+    # the targets
+    g = lambda label, c, ctl: 100 * agg[(label, c, ctl)][0] / agg[(label, c, ctl)][2]  # noqa: E731
+    main_label = "rrt-robust"
+    checks = [("feedback at sigma 0.3", g(main_label, "sigma 0.3", "feedback"), 97.0),
+              ("replan at sigma 0.3", g(main_label, "sigma 0.3", "replan"), 99.5)] + \
+             [(f"replan, {n}, sigma 0.1", g(main_label, n, "replan"), 99.0) for n, *_ in MODEL_ERRORS]
+    print("targets (rrt-robust plans): " + "; ".join(f"{n} {v:.1f} % (>= {t:g}): {'met' if v >= t else 'NOT met'}"
+                                                  for n, v, t in checks))
+    reasons: dict = {}
+    for (label, c, ctl), a in agg.items():
+        for r in a[5]:
+            k = "a step failed" if r.startswith("step") else "pushed out of the box" if "box" in r else "pushed below l0"
+            reasons[(ctl, k)] = reasons.get((ctl, k), 0) + 1
+    print("trials that ended early, by controller and reason: " +
+          ", ".join(f"{ctl}/{k}: {n}" for (ctl, k), n in sorted(reasons.items())))
+    # the speed of one 50-trial execution, alone on the machine
+    from service.planning.execution import Executor, Plant
+
+    speed = {}
+    plans = [p for p in plans_for("rrt-robust", 3) if p[3].found]
+    for plant in ("reference", "fast"):
+        times = []
+        for s, goal, seed, plan in plans:
+            ex = Executor(_POLICY, plan, s, goal, controller="feedback", plant=Plant(plant), push_sigma=0.3)
+            t1 = time.perf_counter()
+            ex.run(50, seed=seed)
+            times.append(time.perf_counter() - t1)
+        speed[plant] = (statistics.median(times), statistics.median(len(p.steps) for *_, p in plans))
+    print(f"\nspeed of a 50-trial execution (feedback, sigma 0.3, {len(plans)} plans, median): reference plant "
+          f"{speed['reference'][0]:.2f} s (target <= 2 s), fast plant {speed['fast'][0] * 1e3:.0f} ms (target <= 100 ms); "
+          f"the whole bench {total_s:.0f} s on {args.processes} processes")
+
+
+if __name__ == "__main__":
+    main()

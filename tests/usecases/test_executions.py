@@ -1,0 +1,43 @@
+"""The execution use cases, once, against SQLite and Postgres."""
+
+import pytest
+from pydantic import ValidationError
+
+from service.usecases import executions, plans
+from service.usecases.errors import Conflict, NotFound
+
+
+@pytest.fixture
+def plan_id(ctx, trained):
+    p = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
+    assert p.found
+    return p.id
+
+
+def test_execute_store_and_read_back(ctx, plan_id):
+    req = executions.ExecutionRequest(trials=4, push_sigma=0.2, plant="fast", seed=5, controller="replan")
+    ex = executions.execute_plan(ctx, plan_id, req)
+    assert ex.plan_id == plan_id and ex.summary.trials == 4 and len(ex.trials) == 4
+    assert ex.parameters["push_sigma"] == 0.2 and ex.parameters["controller"] == "replan"
+    back = executions.get_execution(ctx, ex.id)
+    assert back.summary == ex.summary and back.trials == ex.trials  # every step of every trial, stored
+    assert executions.get_execution(ctx, ex.id, include_trials=False).trials is None
+    assert [e.id for e in executions.list_executions(ctx, executions.ExecutionsQuery(plan_id=plan_id))] == [ex.id]
+    assert executions.execution_figure(ctx, ex.id)[:8] == b"\x89PNG\r\n\x1a\n"
+    assert executions.execution_animation(ctx, ex.id, trial=1)[:6] in (b"GIF89a", b"GIF87a")
+    with pytest.raises(NotFound, match="has no trial 9"):
+        executions.execution_animation(ctx, ex.id, trial=9)
+    # the same seed gives the same trials
+    again = executions.execute_plan(ctx, plan_id, req)
+    assert [t.records for t in again.trials] == [t.records for t in ex.trials]
+
+
+def test_what_cannot_be_executed(ctx, trained):
+    with pytest.raises(NotFound, match="no plan with id 99"):
+        executions.execute_plan(ctx, 99, executions.ExecutionRequest())
+    failed = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(6.5, 1.9), max_nodes=1, planner="rrt"))
+    with pytest.raises(Conflict, match="has no steps to execute"):
+        executions.execute_plan(ctx, failed.id, executions.ExecutionRequest())
+    for bad in ({"trials": 1001}, {"push_sigma": -1}, {"mass_factor": 3}, {"controller": "pid"}, {"seed": -1}):
+        with pytest.raises(ValidationError):
+            executions.ExecutionRequest(**bad)
