@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import os
 import subprocess
 import sys
 import tempfile
@@ -25,8 +24,7 @@ REPO = Path(__file__).resolve().parents[1]
 # bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
-from bench._common import machine, markdown_table  # noqa: E402
-from bench.plan import free_port  # noqa: E402
+from bench._common import machine, markdown_table, serving  # noqa: E402
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 
@@ -87,31 +85,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    import httpx
-
     url = args.db or build_store()
     budget_ms = 2000.0  # the default HOPPER_PLAN_TIME_BUDGET_MS
-    port = free_port()
-    env = {**os.environ, "HOPPER_RUN_JOBS": "false"}
-    proc = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--db", url], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        deadline = time.time() + 60
-        while True:
-            try:
-                if httpx.get(f"{base}/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.time() > deadline:
-                raise SystemExit("the server did not come up")
-            time.sleep(0.2)
+    with serving(url, HOPPER) as base:
         asyncio.run(run_load(base, 4, 3.0, args.seed + 1))  # warm-up
         out = asyncio.run(run_load(base, args.clients, args.seconds, args.seed))
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
     print(f"machine: {machine()}\n")
     print(f"## {args.clients} concurrent clients for {args.seconds:g} s on loopback (`hopper serve`, one uvicorn "
           f"worker, SQLite), plan time budget {budget_ms:g} ms\n")

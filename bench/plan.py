@@ -12,8 +12,6 @@ paper's (5, 5, 5, 6); p50 <= 20 ms, p99 <= 100 ms.
 from __future__ import annotations
 
 import argparse
-import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -26,15 +24,9 @@ REPO = Path(__file__).resolve().parents[1]
 # bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
-from bench._common import machine, markdown_table  # noqa: E402
+from bench._common import machine, markdown_table, serving  # noqa: E402
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def latency(url: str, n: int) -> tuple[float, float, float]:
@@ -42,38 +34,19 @@ def latency(url: str, n: int) -> tuple[float, float, float]:
 
     from workers.reference_data import PAPER_SCENARIOS
 
-    port = free_port()
-    env = {**os.environ, "HOPPER_RUN_JOBS": "false"}
-    proc = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--db", url], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        with httpx.Client(base_url=base, timeout=10.0) as c:
-            deadline = time.time() + 60
-            while True:
-                try:
-                    if c.get("/health").status_code == 200:
-                        break
-                except httpx.TransportError:
-                    pass
-                if time.time() > deadline:
-                    raise SystemExit("the server did not come up")
-                time.sleep(0.2)
-            bodies = [{"start": list(s), "goal": list(g), "seed": k} for k in range(1000) for s, g, _ in PAPER_SCENARIOS]
-            for b in bodies[:100]:
-                c.post("/plan", json=b).raise_for_status()
-            times, found = [], 0
-            for b in bodies[100:100 + n]:
-                t0 = time.perf_counter()
-                r = c.post("/plan", json=b)
-                times.append(time.perf_counter() - t0)
-                r.raise_for_status()
-                found += r.json()["found"]
-        t = np.array(times) * 1e3
-        return float(np.percentile(t, 50)), float(np.percentile(t, 99)), found / len(t)
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
+    with serving(url, HOPPER) as base, httpx.Client(base_url=base, timeout=10.0) as c:
+        bodies = [{"start": list(s), "goal": list(g), "seed": k} for k in range(1000) for s, g, _ in PAPER_SCENARIOS]
+        for b in bodies[:100]:
+            c.post("/plan", json=b).raise_for_status()
+        times, found = [], 0
+        for b in bodies[100:100 + n]:
+            t0 = time.perf_counter()
+            r = c.post("/plan", json=b)
+            times.append(time.perf_counter() - t0)
+            r.raise_for_status()
+            found += r.json()["found"]
+    t = np.array(times) * 1e3
+    return float(np.percentile(t, 50)), float(np.percentile(t, 99)), found / len(t)
 
 
 def main() -> None:

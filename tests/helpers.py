@@ -54,3 +54,17 @@ def assert_store_checks(store) -> None:
 
     report = check_store(Context(Settings(database_url=store.url.render_as_string(hide_password=False)), store))
     assert report.ok, [i for i in report.items if not i.ok]
+
+
+def quick_policy(folder):
+    """A policy fitted in seconds to the paper's table (good enough to plan the paper's scenarios)."""
+    from db.store import Store
+    from workers.policy import load_policy
+    from workers.train import TrainConfig, train_policy
+
+    store = Store(f"sqlite:///{folder / 'h.db'}")
+    store.migrate()
+    store_paper_table(store)
+    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=()),
+                 checkpoint_dir=folder / "ck")
+    return load_policy(store)

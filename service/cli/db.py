@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from db.records import EXPORT_COLUMNS
+from db.records import EXPORT_COLUMNS, as_dict
 from service.cli.common import (
     build,
     db_option,
@@ -37,7 +37,7 @@ def register(cli: click.Group) -> None:
         st = inspection.stats(open_ctx(db_url))
         if as_json:
             return echo_json(st)
-        for k, v in st.model_dump().items():
+        for k, v in as_dict(st).items():
             click.echo(f"{k:>17}: {v}")
 
     @db.command("export")

@@ -8,6 +8,7 @@ from typing import Iterator
 from pydantic import BaseModel, ConfigDict, Field
 
 from db.records import ExportRow, FixedPointRecord, PolicyRecord, SampleRecord, as_dict
+from db.store import StoreStats
 from service.usecases.context import Context
 from service.usecases.errors import NotFound
 from service.usecases.fields import Id, Limit, Offset
@@ -39,57 +40,16 @@ class ExportQuery(BaseModel):
     feasible: bool | None = None
 
 
-class FixedPointView(BaseModel):
-    id: int
-    xdot: float
-    y: float
-    theta_star: float
-    mcot: float
-    params_key: str
-    params: dict
-    created_at: datetime
-
-    @classmethod
-    def of(cls, r: FixedPointRecord) -> "FixedPointView":
-        return cls(**as_dict(r))
-
-
-class SampleView(BaseModel):
-    id: int
-    job_id: int
-    fixed_point_id: int
-    ic_index: int
-    level: float | None
-    angle_index: int | None
-    xdot: float
-    y: float
-    theta: float
-    p_c: float
-    p_r: float
-    next_xdot: float | None
-    next_y: float | None
-    v_k: float
-    v_next: float | None
-    mcot: float | None
-    feasible: bool
-    status: str
-    message: str
-    nit: int
-    nfev: int
-    solve_time: float
-    worker: str | None
-    created_at: datetime
-
-    @classmethod
-    def of(cls, r: SampleRecord) -> "SampleView":
-        return cls(**as_dict(r))
+#: The rows as the store hands them out: typed records, shown as they are.
+FixedPointView = FixedPointRecord
+SampleView = SampleRecord
 
 
 class SamplesPage(BaseModel):
     total: int
     limit: int
     offset: int
-    items: list[SampleView]
+    items: list[SampleRecord]
 
 
 class PolicyView(BaseModel):
@@ -107,18 +67,7 @@ class PolicyView(BaseModel):
         return cls(**{k: v for k, v in as_dict(r).items() if k != "checkpoint"})
 
 
-class StatsView(BaseModel):
-    url: str
-    dialect: str
-    revision: str | None
-    jobs: int
-    fixed_points: int
-    samples: int
-    feasible_samples: int
-    policies: int
-    plans: int
-    executions: int
-    jobs_by_status: dict[str, int]
+StatsView = StoreStats
 
 
 def _require_job(ctx: Context, job_id: int | None) -> None:
@@ -133,8 +82,7 @@ def _require_fixed_point(ctx: Context, fixed_point_id: int | None) -> None:
 
 def fixed_points(ctx: Context, query: FixedPointsQuery = FixedPointsQuery()) -> list[FixedPointView]:
     _require_job(ctx, query.job_id)
-    return [FixedPointView.of(f) for f in ctx.store.fixed_points(job_id=query.job_id, limit=query.limit,
-                                                                   offset=query.offset)]
+    return ctx.store.fixed_points(job_id=query.job_id, limit=query.limit, offset=query.offset)
 
 
 def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
@@ -143,8 +91,7 @@ def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
     _require_fixed_point(ctx, query.fixed_point_id)
     f = dict(job_id=query.job_id, fixed_point_id=query.fixed_point_id, feasible=query.feasible)
     rows = ctx.store.samples(**f, limit=query.limit, offset=query.offset)
-    return SamplesPage(total=ctx.store.count_samples(**f), limit=query.limit, offset=query.offset,
-                       items=[SampleView.of(r) for r in rows])
+    return SamplesPage(total=ctx.store.count_samples(**f), limit=query.limit, offset=query.offset, items=rows)
 
 
 def export_rows(ctx: Context, query: ExportQuery) -> Iterator[ExportRow]:
@@ -154,8 +101,8 @@ def export_rows(ctx: Context, query: ExportQuery) -> Iterator[ExportRow]:
     return ctx.store.export_rows(job_id=query.job_id, fixed_point_id=query.fixed_point_id, feasible=query.feasible)
 
 
-def stats(ctx: Context) -> StatsView:
-    return StatsView(**as_dict(ctx.store.stats()))
+def stats(ctx: Context) -> StoreStats:
+    return ctx.store.stats()
 
 
 def list_policies(ctx: Context, *, limit: int = 100, offset: int = 0) -> list[PolicyView]:

@@ -6,22 +6,13 @@ import pytest
 from service.planning.execution import Executor, Plant, push_of
 from service.planning.rrt import PlannerConfig, RRTPlanner
 from service.planning.verify import MAX_DEVIATION
-from tests.helpers import store_paper_table
+from tests.helpers import quick_policy
 from workers.model import OrbitalLyapunov
-from workers.train import TrainConfig, train_policy
 
 
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory):
-    from db.store import Store
-    from workers.policy import load_policy
-
-    store = Store(f"sqlite:///{tmp_path_factory.mktemp('e') / 'h.db'}")
-    store.migrate()
-    store_paper_table(store)
-    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=()),
-                 checkpoint_dir=tmp_path_factory.mktemp("ck"))
-    return load_policy(store)
+    return quick_policy(tmp_path_factory.mktemp("policy"))
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,9 @@ from service.planning.rrt import PLANNERS, PlannerConfig, RRTPlanner, Tree, near
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
 from service.planning.verify import verify_plan
-from tests.helpers import store_paper_table
+from tests.helpers import quick_policy
 from workers.model import OrbitalLyapunov
 from workers.reference_data import PAPER_SCENARIOS
-from workers.train import TrainConfig, train_policy
 
 
 def test_nearest_neighbor_is_euclidean():
@@ -87,15 +86,7 @@ def test_the_planners_are_compositions():
 
 @pytest.fixture(scope="module")
 def policy(tmp_path_factory):
-    from db.store import Store
-    from workers.policy import load_policy
-
-    store = Store(f"sqlite:///{tmp_path_factory.mktemp('p') / 'h.db'}")
-    store.migrate()
-    store_paper_table(store)
-    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=()),
-                 checkpoint_dir=tmp_path_factory.mktemp("ck"))
-    return load_policy(store)
+    return quick_policy(tmp_path_factory.mktemp("policy"))
 
 
 def test_the_tree_never_holds_more_than_max_nodes(policy):
