@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+REPO = Path(__file__).resolve().parents[1]
+# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
+sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import machine, markdown_table, median_time  # noqa: E402
 from workers.model import apex_map  # noqa: E402
