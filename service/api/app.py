@@ -44,6 +44,15 @@ def allowed_methods(app: FastAPI, scope) -> list[str]:
     return out
 
 
+def warm_up() -> None:
+    """Load (or, on a fresh checkout, compile) the model's kernels before serving: else the first
+    job request (its limit cycles are checked) or plan would wait seconds for numba."""
+    from workers.model import Propagator, apex_map
+
+    apex_map([3.0, 1.5], [0.227, 0.0, 0.0])
+    Propagator().propagate((3.0, 1.5), (0.227, 0.0, 0.0))
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
 
@@ -51,6 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         # The database is migrated before the app serves (alembic upgrade head).
         app.state.context = ctx = open_context(settings, migrate=True)
+        warm_up()
         app.state.runner = None
         if settings.run_jobs:
             from service.usecases.jobrunner import JobRunner
