@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -49,28 +50,19 @@ def paper_policy_test() -> dict[str, np.ndarray]:
 PG_ADMIN_URL = os.environ.get("HOPPER_TEST_POSTGRES", "postgresql://postgres@127.0.0.1:5432/test")
 
 
-def _reachable(url: str) -> bool:
-    import psycopg
-
-    try:
-        psycopg.connect(url, connect_timeout=3).close()
-        return True
-    except psycopg.OperationalError:
-        return False
-
-
 @pytest.fixture(scope="session")
 def pg_server():
     """The admin URL of a reachable Postgres server (CI must run these: no server is a failure, not a skip)."""
-    from tests.pgcluster import HOW_TO_GET, ThrowawayPostgres, find_binaries
+    from tests.pgcluster import NoPostgres, postgres_for_tests
 
-    if _reachable(PG_ADMIN_URL):
-        yield PG_ADMIN_URL
-        return
-    if "HOPPER_TEST_POSTGRES" in os.environ or find_binaries() is None:
-        pytest.fail(f"no Postgres server at {PG_ADMIN_URL} and no way to start one: {HOW_TO_GET}", pytrace=False)
-    with ThrowawayPostgres() as pg:
-        yield pg.admin_url
+    why = None
+    try:
+        with postgres_for_tests(PG_ADMIN_URL, explicit="HOPPER_TEST_POSTGRES" in os.environ) as url:
+            yield url
+    except NoPostgres as e:
+        why = str(e)
+    if why:  # outside the handler, so pytest prints the one line once
+        pytest.fail(why, pytrace=False)
 
 
 def _pg_admin(url: str):
@@ -79,18 +71,27 @@ def _pg_admin(url: str):
     return psycopg.connect(url, autocommit=True, connect_timeout=5)
 
 
-@pytest.fixture
-def pg_database(pg_server):
-    """A fresh, empty Postgres database for one test (so runs and tests cannot collide)."""
+@contextlib.contextmanager
+def fresh_pg_database(pg_server: str):
+    """A fresh, empty Postgres database on that server (dropped afterwards), as a SQLAlchemy URL."""
     import uuid
 
     name = f"hopper_test_{os.getpid()}_{uuid.uuid4().hex[:10]}"
     with _pg_admin(pg_server) as conn:
         conn.execute(f'CREATE DATABASE "{name}"')
     base = pg_server.rsplit("/", 1)[0].replace("postgresql://", "postgresql+psycopg://", 1)
-    yield f"{base}/{name}"
-    with _pg_admin(pg_server) as conn:
-        conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+    try:
+        yield f"{base}/{name}"
+    finally:
+        with _pg_admin(pg_server) as conn:
+            conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+
+
+@pytest.fixture
+def pg_database(pg_server):
+    """A fresh, empty Postgres database for one test (so runs and tests cannot collide)."""
+    with fresh_pg_database(pg_server) as url:
+        yield url
 
 
 @pytest.fixture(params=["sqlite", "postgres"])

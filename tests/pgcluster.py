@@ -4,6 +4,7 @@ touching the shared one."""
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import os
 import shutil
@@ -26,6 +27,34 @@ def find_binaries() -> Path | None:
         if os.path.exists(os.path.join(folder, "initdb")) and os.path.exists(os.path.join(folder, "pg_ctl")):
             return Path(folder)
     return None
+
+
+class NoPostgres(RuntimeError):
+    """No server answers and none can be started: the message says how to get one."""
+
+
+def reachable(url: str) -> bool:
+    import psycopg
+
+    try:
+        psycopg.connect(url, connect_timeout=3).close()
+        return True
+    except psycopg.OperationalError:
+        return False
+
+
+@contextlib.contextmanager
+def postgres_for_tests(url: str, *, explicit: bool, binaries=None):
+    """The admin URL of a server for the tests: `url` when it answers; else, unless that URL was
+    asked for explicitly, a throwaway cluster for as long as the block runs (binaries() finds
+    initdb/pg_ctl; find_binaries by default). Raises NoPostgres when neither works."""
+    if reachable(url):
+        yield url
+        return
+    if explicit or (binaries or find_binaries)() is None:
+        raise NoPostgres(f"no Postgres server at {url} and no way to start one: {HOW_TO_GET}")
+    with ThrowawayPostgres() as pg:
+        yield pg.admin_url
 
 
 def free_port() -> int:
