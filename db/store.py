@@ -28,8 +28,9 @@ from db.session import current_revision, dumps_json, head_revision, make_engine,
 from db.url import DEFAULT_URL, normalise_url
 
 T = TypeVar("T")
-#: The largest id a query may name: SQLite integers are 64-bit, and a larger one overflows there.
-MAX_ID = 2**63 - 1
+#: The largest id a query may name: ids are INTEGER columns, 32-bit on Postgres (64-bit on SQLite),
+#: and a larger number in a query overflows there (a 500 before this bound).
+MAX_ID = 2**31 - 1
 
 
 def params_key(params: dict) -> str:

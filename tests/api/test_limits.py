@@ -1,4 +1,4 @@
-"""Access, body size, requests in flight, unknown parameters, ids beyond 64 bits: what the API
+"""Access, body size, requests in flight, unknown parameters, ids beyond the store's integers: what the API
 answers to a careless or hostile client."""
 
 import asyncio
@@ -109,8 +109,11 @@ def test_unknown_query_parameters_are_422_naming_them(client, path, params, name
 
 @pytest.mark.parametrize("path", ["/samples?job_id=-45415981088410930511872", "/samples?fixed_point_id=99999999999999999999",
                                   "/fixed-points?job_id=18446744073709551616", "/samples.csv?job_id=9223372036854775808",
-                                  "/jobs/99999999999999999999", "/plans/18446744073709551617/figure.png"])
-def test_ids_beyond_64_bits_are_refused_not_a_500(client, path):
+                                  "/jobs/99999999999999999999", "/plans/18446744073709551617/figure.png",
+                                  # beyond Postgres' 32-bit INTEGER ids, inside SQLite's 64-bit ones
+                                  "/jobs/2147483648", "/samples?job_id=9223372036854775806",
+                                  "/executions/4294967296", "/policies/2147483648"])
+def test_ids_beyond_the_stores_integers_are_refused_not_a_500(client, path):
     assert client.get(path).status_code in (404, 422)
 
 

@@ -78,7 +78,9 @@ def test_jobs_lifecycle_and_typed_records(store):
     assert j2.status is JobStatus.COMPLETED and j2.finished_at is not None and j2.result == {"ok": 1}
     with pytest.raises(ValueError, match="is not a valid JobStatus"):
         store.update_job(j.id, status="done")
-    assert store.get_job(999) is None and store.get_job(2**70) is None  # beyond 64 bits: no overflow, just none
+    assert store.get_job(999) is None
+    for beyond in (2**31, 2**63, 2**70):  # Postgres ids are 32-bit, SQLite's 64: no overflow, just none
+        assert store.get_job(beyond) is None
 
 
 def test_transition_and_delete_are_conditional(store):

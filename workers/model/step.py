@@ -52,7 +52,9 @@ def _as_batch(name: str, a, width: int) -> np.ndarray:
         arr = arr.reshape(1, width)
     if arr.ndim != 2 or arr.shape[1] != width:
         raise ValueError(f"{name} must have shape (N, {width}), got {np.shape(a)}")
-    if not math.isfinite(np.add.reduce(arr, axis=None)):  # NaN or inf somewhere (or an overflowing sum)
+    with np.errstate(over="ignore"):  # a sum of huge finite numbers may overflow: then look closer
+        total = np.add.reduce(arr, axis=None)
+    if not math.isfinite(total):  # NaN or inf somewhere (or an overflowing sum)
         bad = np.argwhere(~np.isfinite(arr))
         if len(bad):
             row, col = map(int, bad[0])
