@@ -21,10 +21,13 @@ def _poll(client, job_id, timeout=120.0, until=("completed", "failed", "cancelle
 
 def test_optimise_then_train_over_rest(make_client, ray_cluster):
     client = make_client(run_jobs=True, job_poll_seconds=0.2)
-    t0 = time.perf_counter()
     r = client.post("/jobs/optimise", json={"fixed_points": [[3.0, 1.5], [4.0, 1.4]], "grid": [3, 7]})
-    assert r.status_code == 202 and time.perf_counter() - t0 < 2.0  # answered without waiting for the job
+    # answered without waiting for the job: it is queued, nothing done yet (a clock here would only
+    # measure the machine: a fresh checkout's first request once took 6 s compiling numba)
+    assert r.status_code == 202 and r.json()["status"] == "queued" and r.json()["n_total"] == 42
     job_id = r.json()["job_id"]
+    now = client.get(f"/jobs/{job_id}").json()
+    assert now["status"] in ("queued", "running") and now["n_done"] < 42
     assert client.get("/health").status_code == 200  # the API keeps serving meanwhile
     j = _poll(client, job_id)
     assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 42 and j["progress"] == 1.0
