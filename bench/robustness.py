@@ -79,12 +79,16 @@ def main() -> None:
     _init(args.db)
     t0 = time.perf_counter()
     planners = {"rrt-robust": (None, "all"), "rrt-goal": (None, "sigma 0.3"), "rrt-goal, max_step_v 0.3": (0.3, "sigma 0.3")}
-    tasks, found = [], {}
+    tasks, found, funnel, paths = [], {}, {}, {}
     for label, (msv, scope) in planners.items():
         name = label.split(",")[0]
         plans = plans_for(name, args.plans, msv)
         found[label] = (sum(r.found for *_, r in plans), len(plans), statistics.median(r.n_steps for *_, r in plans
                                                                                       if r.found))
+        # how far each found plan's own steps leave their fixed point's region: V(x_new; x_fixed)
+        worst = [r.largest_step_v for *_, r in plans if r.found]
+        funnel[label] = (statistics.median(worst), max(worst), sum(v > 0.3 for v in worst), len(worst))
+        paths[label] = [[(st.state, st.fixed_point, st.control) for st in r.steps] if r.found else None for *_, r in plans]
         conditions = [(f"sigma {s:g}", s, 1.0, 1.0) for s in SIGMAS] + [(n, 0.1, mf, kf) for n, mf, kf in MODEL_ERRORS]
         if scope != "all":
             conditions = [c for c in conditions if c[0] == scope]
@@ -109,6 +113,11 @@ def main() -> None:
     print(f"machine: {machine()}\n")
     print(f"## the paper's four scenarios x {args.plans} plans x {args.trials} trials, {args.plant} plant "
           f"(plans found: " + ", ".join(f"{k} {f}/{n}, median {m:g} steps" for k, (f, n, m) in found.items()) + ")\n")
+    print("largest V(x_new; x_fixed) of each found plan (1 is the edge of the step's own region):\n")
+    print(markdown_table(("planner", "median", "largest", "plans above 0.3"),
+                         [(k, f"{m:.3f}", f"{x:.3f}", f"{n} of {t}") for k, (m, x, n, t) in funnel.items()]))
+    same = sum(a == b for a, b in zip(paths["rrt-goal"], paths["rrt-goal, max_step_v 0.3"]))
+    print(f"\nrrt-goal plans identical with and without max_step_v 0.3 (same seeds): {same} of {len(paths['rrt-goal'])}\n")
     conds = [f"sigma {s:g}" for s in SIGMAS] + [n for n, *_ in MODEL_ERRORS]
     for label in planners:
         rows = []

@@ -52,13 +52,12 @@ def _as_batch(name: str, a, width: int) -> np.ndarray:
         arr = arr.reshape(1, width)
     if arr.ndim != 2 or arr.shape[1] != width:
         raise ValueError(f"{name} must have shape (N, {width}), got {np.shape(a)}")
-    with np.errstate(over="ignore"):  # a sum of huge finite numbers may overflow: then look closer
-        total = np.add.reduce(arr, axis=None)
-    if not math.isfinite(total):  # NaN or inf somewhere (or an overflowing sum)
-        bad = np.argwhere(~np.isfinite(arr))
-        if len(bad):
-            row, col = map(int, bad[0])
-            raise ValueError(f"{name} row {row} column {col} is not a finite number ({arr[row, col]!r})")
+    # Neither check can overflow (a sum could, warning on huge finite numbers); a planner's single
+    # step is checked in Python floats, 3x faster than a numpy reduction on two numbers.
+    finite = all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= 16 else bool(np.isfinite(arr).all())
+    if not finite:
+        row, col = map(int, np.argwhere(~np.isfinite(arr))[0])
+        raise ValueError(f"{name} row {row} column {col} is not a finite number ({float(arr[row, col])})")
     return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)
 
 
