@@ -120,8 +120,8 @@ def main() -> None:
     table = []
     cmp = {k: compare_with_paper(runs[k]["rows"]) for k in ("paper", "paper-fd")}
     checks = {k: reference_check(runs[k]["rows"]) for k in ("paper", "paper-fd")}
-    exact_mcot = {(r.fixed_xdot, r.fixed_y, r.ic_index): r.mcot for r in runs["paper"]["rows"] if r.feasible}
-    fd_ratio = np.array([exact_mcot[(r.fixed_xdot, r.fixed_y, r.ic_index)] / r.mcot for r in runs["paper-fd"]["off"]
+    exact_mcot = {(r.fixed_xdot, r.fixed_y, r.ic_index): r.step_mcot for r in runs["paper"]["rows"] if r.feasible}
+    fd_ratio = np.array([exact_mcot[(r.fixed_xdot, r.fixed_y, r.ic_index)] / r.step_mcot for r in runs["paper-fd"]["off"]
                          if r.feasible and (r.fixed_xdot, r.fixed_y, r.ic_index) in exact_mcot])
     row = lambda label, f: table.append((label, f("paper"), f("paper-fd")))  # noqa: E731
     row("feasible off the fixed point (paper 88.6 %)",

@@ -29,7 +29,7 @@ class Job(Base):
     parameters: Mapped[dict] = mapped_column(JSON)
     n_total: Mapped[int] = mapped_column(Integer, default=0)
     n_done: Mapped[int] = mapped_column(Integer, default=0)
-    n_failed: Mapped[int] = mapped_column(Integer, default=0)  # done but not feasible
+    n_infeasible: Mapped[int] = mapped_column(Integer, default=0)  # rows done but not feasible
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
     finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
@@ -48,7 +48,7 @@ class FixedPoint(Base):
     xdot: Mapped[float] = mapped_column(Float)
     y: Mapped[float] = mapped_column(Float)
     theta_star: Mapped[float] = mapped_column(Float)
-    mcot: Mapped[float] = mapped_column(Float)
+    cycle_mcot: Mapped[float] = mapped_column(Float)  # the limit cycle's cost of transport
     params_key: Mapped[str] = mapped_column(String(64))  # canonical JSON of the model parameters
     params: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
@@ -75,7 +75,7 @@ class Sample(Base):
     next_y: Mapped[float | None] = mapped_column(Float)
     v_k: Mapped[float] = mapped_column(Float)
     v_next: Mapped[float | None] = mapped_column(Float)
-    mcot: Mapped[float | None] = mapped_column(Float)
+    step_mcot: Mapped[float | None] = mapped_column(Float)  # the cost of this step from x_k under u_k
     feasible: Mapped[bool] = mapped_column(Boolean)
     status: Mapped[str] = mapped_column(String(32))
     message: Mapped[str] = mapped_column(Text)
@@ -93,11 +93,12 @@ class Policy(Base):
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"))
+    train_job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"))  # the training job
+    trained_on: Mapped[list | None] = mapped_column(JSON)  # the optimisation jobs whose rows it was fitted to
     sha256: Mapped[str] = mapped_column(String(64))
     path: Mapped[str | None] = mapped_column(Text)
     n_rows: Mapped[int] = mapped_column(Integer)
-    meta: Mapped[dict] = mapped_column(JSON)  # architecture, normalisation, trained-on jobs, validation
+    meta: Mapped[dict] = mapped_column(JSON)  # architecture, normalisation, training config, validation
     checkpoint: Mapped[bytes] = mapped_column(LargeBinary)
     valid: Mapped[bool] = mapped_column(Boolean, default=True)
 
@@ -133,11 +134,3 @@ class Execution(Base):
     summary: Mapped[dict] = mapped_column(JSON)
     trials: Mapped[list] = mapped_column(JSON)  # per trial: success, steps, replans, states, pushes, controls, V
 
-
-OPTIMISATION_TABLE_VIEW = """
-CREATE VIEW optimisation_table AS
-SELECT fp.xdot AS fixed_xdot, fp.y AS fixed_y, s.xdot AS xdot, s.y AS y,
-       s.theta AS theta, s.p_c AS p_c, s.p_r AS p_r, s.next_xdot AS next_xdot, s.next_y AS next_y,
-       s.mcot AS mcot, s.feasible AS feasible, s.job_id AS job_id
-FROM samples s JOIN fixed_points fp ON fp.id = s.fixed_point_id
-"""

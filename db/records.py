@@ -55,7 +55,7 @@ class JobRecord:
     parameters: dict
     n_total: int
     n_done: int
-    n_failed: int  # done but not feasible
+    n_infeasible: int  # rows done but not feasible
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
@@ -78,7 +78,7 @@ class FixedPointRecord:
     xdot: float
     y: float
     theta_star: float
-    mcot: float
+    cycle_mcot: float  # the limit cycle's cost of transport
     params_key: str
     params: dict
     created_at: datetime
@@ -105,7 +105,7 @@ class SampleRecord:
     next_y: float | None
     v_k: float
     v_next: float | None
-    mcot: float | None
+    step_mcot: float | None  # the cost of this step under this control
     feasible: bool
     status: str  # a workers.trajopt.SolveStatus value
     message: str
@@ -114,17 +114,20 @@ class SampleRecord:
     solve_time: float
     worker: str | None
     created_at: datetime
+    fixed_xdot: float  # the fixed point's coordinates, so a row reads on its own
+    fixed_y: float
 
     @classmethod
-    def from_orm(cls, obj) -> "SampleRecord":
-        return _from_orm(cls, obj)
+    def from_orm(cls, obj, *, fixed_xdot: float, fixed_y: float) -> "SampleRecord":
+        return _from_orm(cls, obj, fixed_xdot=fixed_xdot, fixed_y=fixed_y)
 
 
 @dataclass(frozen=True)
 class PolicyRecord:
     id: int
     created_at: datetime
-    job_id: int | None
+    train_job_id: int | None  # the training job that made it
+    trained_on: list[int] | None  # the optimisation jobs whose rows it was fitted to
     sha256: str
     path: str | None
     n_rows: int
@@ -190,7 +193,7 @@ class ExportRow(NamedTuple):
     next_y: float | None
     v_k: float
     v_next: float | None
-    mcot: float | None
+    step_mcot: float | None
     feasible: bool
     status: str
     message: str

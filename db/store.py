@@ -31,6 +31,21 @@ T = TypeVar("T")
 #: The largest id a query may name: ids are INTEGER columns, 32-bit on Postgres (64-bit on SQLite),
 #: and a larger number in a query overflows there (a 500 before this bound).
 MAX_ID = 2**31 - 1
+#: Coordinates and levels given in a filter match stored ones this close (a typed 1.8571428571 finds 13/7).
+COORDINATE_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class SampleFilter:
+    """Which rows of the optimisation table: every field given narrows them (GET /samples, its CSV,
+    `hopper db export` and the per-job CSV all take this one filter)."""
+
+    job_id: int | None = None
+    fixed_point_id: int | None = None
+    fixed_xdot: float | None = None
+    fixed_y: float | None = None
+    feasible: bool | None = None
+    level: float | None = None
 
 
 def params_key(params: dict) -> str:
@@ -80,7 +95,7 @@ class JobCounts:
     status: JobStatus
     n_total: int
     n_done: int
-    n_failed: int
+    n_infeasible: int
     rows: int
     infeasible_rows: int
 
@@ -173,7 +188,7 @@ class Store:
 
         def fn(s):
             job = Job(kind=JobKind(kind).value, status=JobStatus(status).value, parameters=parameters,
-                      n_total=n_total, n_done=0, n_failed=0)
+                      n_total=n_total, n_done=0, n_infeasible=0)
             s.add(job)
             s.flush()
             return JobRecord.from_orm(job)
@@ -247,12 +262,12 @@ class Store:
         return self.transition_job(job_id, from_status=[JobStatus.QUEUED], to_status=JobStatus.RUNNING, error=None)
 
     def refresh_job_counts(self, job_id: int) -> tuple[int, int]:
-        """n_done / n_failed recounted from the samples themselves (so they stay right under retries)."""
+        """n_done / n_infeasible recounted from the samples themselves (so they stay right under retries)."""
         def fn(s):
             done, infeasible = s.execute(
                 select(func.count(Sample.id), func.count(Sample.id).filter(Sample.feasible.is_(False)))
                 .where(Sample.job_id == job_id)).one()
-            s.execute(update(Job).where(Job.id == job_id).values(n_done=done, n_failed=infeasible, updated_at=utcnow()))
+            s.execute(update(Job).where(Job.id == job_id).values(n_done=done, n_infeasible=infeasible, updated_at=utcnow()))
             return int(done), int(infeasible)
 
         return self._tx(fn)
@@ -266,7 +281,7 @@ class Store:
             if job is None or JobStatus(job.status) not in set(map(JobStatus, statuses)):
                 return None
             n = s.execute(delete(Sample).where(Sample.job_id == job_id)).rowcount
-            s.execute(update(Policy).where(Policy.job_id == job_id).values(job_id=None))
+            s.execute(update(Policy).where(Policy.train_job_id == job_id).values(train_job_id=None))
             s.execute(delete(Job).where(Job.id == job_id))
             return int(n)
 
@@ -277,7 +292,7 @@ class Store:
         rows = (select(Sample.job_id, func.count(Sample.id).label("n"),
                        func.count(Sample.id).filter(Sample.feasible.is_(False)).label("bad"))
                 .group_by(Sample.job_id).subquery())
-        q = (select(Job.id, Job.kind, Job.status, Job.n_total, Job.n_done, Job.n_failed,
+        q = (select(Job.id, Job.kind, Job.status, Job.n_total, Job.n_done, Job.n_infeasible,
                     func.coalesce(rows.c.n, 0), func.coalesce(rows.c.bad, 0))
              .outerjoin(rows, rows.c.job_id == Job.id).order_by(Job.id))
         return self._tx(lambda s: [JobCounts(int(i), JobKind(k), JobStatus(st), int(t), int(d), int(f), int(n), int(b))
@@ -291,12 +306,12 @@ class Store:
         return self._tx(lambda s: int(s.scalar(q)))
 
     # ------------------------------------------------------------------ fixed points
-    def upsert_fixed_point(self, *, xdot: float, y: float, theta_star: float, mcot: float, params: dict) -> int:
+    def upsert_fixed_point(self, *, xdot: float, y: float, theta_star: float, cycle_mcot: float, params: dict) -> int:
         key = params_key(params)
-        stmt = self._insert(FixedPoint).values(xdot=xdot, y=y, theta_star=theta_star, mcot=mcot, params_key=key,
-                                               params=params, created_at=utcnow())
+        stmt = self._insert(FixedPoint).values(xdot=xdot, y=y, theta_star=theta_star, cycle_mcot=cycle_mcot,
+                                               params_key=key, params=params, created_at=utcnow())
         stmt = stmt.on_conflict_do_update(index_elements=["xdot", "y", "params_key"],
-                                          set_={"theta_star": theta_star, "mcot": mcot})
+                                          set_={"theta_star": theta_star, "cycle_mcot": cycle_mcot})
 
         def fn(s):
             s.execute(stmt)
@@ -305,13 +320,17 @@ class Store:
 
         return self._tx(fn)
 
-    def fixed_points(self, *, job_id: int | None = None, limit: int | None = None,
-                     offset: int = 0) -> list[FixedPointRecord]:
+    def fixed_points(self, *, job_id: int | None = None, xdot: float | None = None, y: float | None = None,
+                     limit: int | None = None, offset: int = 0) -> list[FixedPointRecord]:
         q = select(FixedPoint).order_by(FixedPoint.xdot, FixedPoint.y, FixedPoint.id).offset(offset)
         if limit is not None:
             q = q.limit(limit)
         if job_id is not None:
             q = q.where(FixedPoint.id.in_(select(Sample.fixed_point_id).where(Sample.job_id == job_id)))
+        if xdot is not None:
+            q = q.where(func.abs(FixedPoint.xdot - xdot) <= COORDINATE_TOLERANCE)
+        if y is not None:
+            q = q.where(func.abs(FixedPoint.y - y) <= COORDINATE_TOLERANCE)
         return self._tx(lambda s: [FixedPointRecord.from_orm(f) for f in s.scalars(q)])
 
     def get_fixed_point(self, fixed_point_id: int) -> FixedPointRecord | None:
@@ -344,33 +363,40 @@ class Store:
         return self._tx(lambda s: {(fp, ic) for fp, ic in s.execute(q)})
 
     @staticmethod
-    def _sample_filter(q, job_id, fixed_point_id, feasible):
-        if job_id is not None:
-            q = q.where(Sample.job_id == job_id)
-        if fixed_point_id is not None:
-            q = q.where(Sample.fixed_point_id == fixed_point_id)
-        if feasible is not None:
-            q = q.where(Sample.feasible.is_(bool(feasible)))
+    def _filtered(q, f: SampleFilter):
+        """The query (which joins FixedPoint) narrowed to the rows the filter names."""
+        if f.job_id is not None:
+            q = q.where(Sample.job_id == f.job_id)
+        if f.fixed_point_id is not None:
+            q = q.where(Sample.fixed_point_id == f.fixed_point_id)
+        if f.fixed_xdot is not None:  # coordinates as typed or as stored: equal to 1e-9
+            q = q.where(func.abs(FixedPoint.xdot - f.fixed_xdot) <= COORDINATE_TOLERANCE)
+        if f.fixed_y is not None:
+            q = q.where(func.abs(FixedPoint.y - f.fixed_y) <= COORDINATE_TOLERANCE)
+        if f.feasible is not None:
+            q = q.where(Sample.feasible.is_(bool(f.feasible)))
+        if f.level is not None:
+            q = q.where(func.abs(Sample.level - f.level) <= COORDINATE_TOLERANCE)
         return q
 
-    def samples(self, *, job_id: int | None = None, fixed_point_id: int | None = None, feasible: bool | None = None,
-                limit: int = 100, offset: int = 0) -> list[SampleRecord]:
-        q = self._sample_filter(select(Sample), job_id, fixed_point_id, feasible)
+    def samples(self, where: SampleFilter | None = None, *, limit: int = 100, offset: int = 0,
+                **fields) -> list[SampleRecord]:
+        """A page of rows, each with its fixed point's coordinates; `where` or SampleFilter's fields."""
+        q = select(Sample, FixedPoint.xdot, FixedPoint.y).join(FixedPoint, FixedPoint.id == Sample.fixed_point_id)
+        q = self._filtered(q, where or SampleFilter(**fields))
         q = q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
-        return self._tx(lambda s: [SampleRecord.from_orm(r) for r in s.scalars(q)])
+        return self._tx(lambda s: [SampleRecord.from_orm(r, fixed_xdot=x, fixed_y=y) for r, x, y in s.execute(q)])
 
-    def count_samples(self, *, job_id: int | None = None, fixed_point_id: int | None = None,
-                      feasible: bool | None = None) -> int:
-        q = self._sample_filter(select(func.count(Sample.id)), job_id, fixed_point_id, feasible)
-        return self._tx(lambda s: int(s.scalar(q)))
+    def count_samples(self, where: SampleFilter | None = None, **fields) -> int:
+        q = select(func.count(Sample.id)).join(FixedPoint, FixedPoint.id == Sample.fixed_point_id)
+        return self._tx(lambda s: int(s.scalar(self._filtered(q, where or SampleFilter(**fields)))))
 
-    def export_rows(self, *, job_id: int | None = None, fixed_point_id: int | None = None,
-                    feasible: bool | None = None) -> Iterator[ExportRow]:
+    def export_rows(self, where: SampleFilter | None = None, **fields) -> Iterator[ExportRow]:
         """Samples joined with their fixed point, in ExportRow order (streamed)."""
         cols = [Sample.job_id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star] + \
                [getattr(Sample, c) for c in SAMPLE_COLUMNS]
-        q = self._sample_filter(select(*cols).join(FixedPoint, FixedPoint.id == Sample.fixed_point_id),
-                                job_id, fixed_point_id, feasible)
+        q = self._filtered(select(*cols).join(FixedPoint, FixedPoint.id == Sample.fixed_point_id),
+                           where or SampleFilter(**fields))
         q = q.order_by(Sample.job_id, FixedPoint.xdot, FixedPoint.y, Sample.ic_index)
         with session_scope(self._session) as s:
             for row in s.execute(q):
@@ -380,7 +406,7 @@ class Store:
         """Per fixed point of the job: initial conditions, feasible share, mean MCOT, solver time."""
         q = (select(FixedPoint.id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star, func.count(Sample.id),
                     func.count(Sample.id).filter(Sample.feasible.is_(True)),
-                    func.avg(Sample.mcot).filter(Sample.feasible.is_(True)), func.sum(Sample.solve_time))
+                    func.avg(Sample.step_mcot).filter(Sample.feasible.is_(True)), func.sum(Sample.solve_time))
              .join(FixedPoint, FixedPoint.id == Sample.fixed_point_id).where(Sample.job_id == job_id)
              .group_by(FixedPoint.id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star)
              .order_by(FixedPoint.xdot, FixedPoint.y))
@@ -402,11 +428,11 @@ class Store:
                           feasible_samples=feasible, jobs_by_status=by_status)
 
     # ------------------------------------------------------------------ policies
-    def add_policy(self, *, checkpoint: bytes, sha256: str, meta: dict, n_rows: int, job_id: int | None = None,
-                   path: str | None = None) -> int:
+    def add_policy(self, *, checkpoint: bytes, sha256: str, meta: dict, n_rows: int, trained_on: Sequence[int],
+                   train_job_id: int | None = None, path: str | None = None) -> int:
         def fn(s):
-            p = Policy(checkpoint=checkpoint, sha256=sha256, meta=meta, n_rows=n_rows, job_id=job_id, path=path,
-                       valid=True)
+            p = Policy(checkpoint=checkpoint, sha256=sha256, meta=meta, n_rows=n_rows, trained_on=list(trained_on),
+                       train_job_id=train_job_id, path=path, valid=True)
             s.add(p)
             s.flush()
             return p.id

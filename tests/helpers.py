@@ -28,7 +28,7 @@ def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
                               status=JobStatus.COMPLETED).id
     for fp in fixed_points:
         sel = np.where((t["fixed_xdot"] == fp[0]) & (t["fixed_y"] == fp[1]))[0]
-        fid = store.upsert_fixed_point(xdot=fp[0], y=fp[1], theta_star=lc[fp], mcot=float(t["mcot"][sel[0]]),
+        fid = store.upsert_fixed_point(xdot=fp[0], y=fp[1], theta_star=lc[fp], cycle_mcot=float(t["mcot"][sel[0]]),
                                        params=spec.optimise_settings.params.as_dict())
         rows = []
         for n, i in enumerate(sel):
@@ -37,7 +37,7 @@ def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
             rows.append(dict(ic_index=n, level=lv, angle_index=int(t["angle_index"][i]), xdot=float(t["xdot"][i]),
                              y=float(t["y"][i]), theta=float(t["theta"][i]), p_c=float(t["p_c"][i]),
                              p_r=float(t["p_r"][i]), next_xdot=float(t["next_xdot"][i]), next_y=float(t["next_y"][i]),
-                             v_k=lv, v_next=float(dv), mcot=float(t["mcot"][i]),
+                             v_k=lv, v_next=float(dv), step_mcot=float(t["mcot"][i]),
                              feasible=bool(t["snopt_exitflag"][i] == 1),
                              status="fixed_point" if lv == 0 else "solved", message="paper", nit=0, nfev=0,
                              solve_time=0.0, worker="paper"))

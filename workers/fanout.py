@@ -48,7 +48,7 @@ def limit_cycle_task(fixed_point, params: dict) -> dict:
         lc = _limit_cycle(float(fixed_point[0]), float(fixed_point[1]), HopperParams(**params))
     except NoLimitCycleError as exc:
         return {"fixed_point": tuple(fixed_point), "error": str(exc)}
-    return {"fixed_point": tuple(fixed_point), "theta_star": lc.theta, "mcot": lc.mcot}
+    return {"fixed_point": tuple(fixed_point), "theta_star": lc.theta, "cycle_mcot": lc.mcot}
 
 
 def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, states, levels, angles) -> dict:
@@ -63,7 +63,7 @@ def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, stat
 class Progress:
     n_total: int
     n_done: int
-    n_failed: int
+    n_infeasible: int
     elapsed: float
 
 
@@ -105,9 +105,9 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
     pending = []
 
     def report():
-        n_done, n_failed = store.refresh_job_counts(job_id)
+        n_done, n_infeasible = store.refresh_job_counts(job_id)
         if on_progress:
-            on_progress(Progress(spec.n_total, n_done, n_failed, time.perf_counter() - t0))
+            on_progress(Progress(spec.n_total, n_done, n_infeasible, time.perf_counter() - t0))
 
     def stop_tasks():
         for ref in pending:
@@ -122,7 +122,7 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
         fp_ids = {}
         for c in cycles:
             fp_ids[tuple(c["fixed_point"])] = store.upsert_fixed_point(
-                xdot=c["fixed_point"][0], y=c["fixed_point"][1], theta_star=c["theta_star"], mcot=c["mcot"],
+                xdot=c["fixed_point"][0], y=c["fixed_point"][1], theta_star=c["theta_star"], cycle_mcot=c["cycle_mcot"],
                 params=params)
         done = store.done_keys(job_id=job_id)
         settings_ref = ray.put(spec.settings)
@@ -176,9 +176,9 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
         if started_ray:
             ray.shutdown()
     elapsed = time.perf_counter() - t0
-    n_done, n_failed = store.refresh_job_counts(job_id)
+    n_done, n_infeasible = store.refresh_job_counts(job_id)
     # Completed only if nobody cancelled it after the last result.
     store.transition_job(job_id, from_status=[JobStatus.RUNNING], to_status=JobStatus.COMPLETED,
-                         result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_failed})
-    return OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_failed,
+                         result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible})
+    return OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_infeasible,
                            fixed_points=store.job_summary(job_id=job_id))

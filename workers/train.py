@@ -228,7 +228,8 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
     meta["validation"] = validation
     blob = to_checkpoint(tensors, meta)
     digest = sha256_hex(blob)
-    pid = store.add_policy(checkpoint=blob, sha256=digest, meta=meta, n_rows=len(data), job_id=train_job_id)
+    pid = store.add_policy(checkpoint=blob, sha256=digest, meta=meta, n_rows=len(data), trained_on=data.job_ids,
+                           train_job_id=train_job_id)
     folder = Path(checkpoint_dir)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"policy-{pid:04d}.safetensors"

@@ -11,10 +11,12 @@ from service.cli.common import (
     json_option,
     open_ctx,
     output_option,
+    parse_pair,
     settings_from,
 )
 from service.cli.render import echo_json, emit_csv
 from service.usecases import database, inspection
+from service.usecases.errors import InvalidRequest
 
 
 def register(cli: click.Group) -> None:
@@ -44,12 +46,22 @@ def register(cli: click.Group) -> None:
     @db_option
     @click.option("--job", "job_id", type=int, help="only this job's rows")
     @click.option("--fixed-point-id", type=int, help="only this fixed point's rows")
-    @click.option("--feasible-only", is_flag=True)
+    @click.option("--fixed-point", "fixed_point", metavar="XDOT,Y", help="only the fixed point at these coordinates")
+    @click.option("--feasible-only", is_flag=True, help="only feasible rows")
+    @click.option("--infeasible-only", is_flag=True, help="only infeasible rows")
+    @click.option("--level", type=float, help="only this level set of V (0: the centre rows)")
     @output_option("--output", "output_path", help="file to write (default: stdout)")
-    def db_export(db_url, job_id, fixed_point_id, feasible_only, output_path) -> None:
-        """The samples joined with their fixed points, as CSV."""
-        q = build(inspection.ExportQuery, {"job_id": "--job"}, job_id=job_id, fixed_point_id=fixed_point_id,
-                  feasible=True if feasible_only else None)
+    def db_export(db_url, job_id, fixed_point_id, fixed_point, feasible_only, infeasible_only, level,
+                  output_path) -> None:
+        """The samples joined with their fixed points, as CSV (the filters of GET /samples.csv)."""
+        if feasible_only and infeasible_only:
+            raise InvalidRequest("--feasible-only and --infeasible-only exclude each other")
+        fx, fy = parse_pair(fixed_point, "--fixed-point") if fixed_point else (None, None)
+        q = build(inspection.ExportQuery, {"job_id": "--job", "fixed_point_id": "--fixed-point-id",
+                                           "fixed_xdot": "--fixed-point", "fixed_y": "--fixed-point",
+                                           "level": "--level"},
+                  job_id=job_id, fixed_point_id=fixed_point_id, fixed_xdot=fx, fixed_y=fy, level=level,
+                  feasible=True if feasible_only else False if infeasible_only else None)
         emit_csv(output_path, EXPORT_COLUMNS, inspection.export_rows(open_ctx(db_url), q))
 
     @db.command("check")

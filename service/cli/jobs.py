@@ -59,7 +59,7 @@ def run_with_progress(ctx, job_id: int):
         task = bar.add_task("optimise", total=None, job=job_id, failed=0)
 
         def on_progress(p):
-            bar.update(task, total=p.n_total, completed=p.n_done, failed=p.n_failed)
+            bar.update(task, total=p.n_total, completed=p.n_done, failed=p.n_infeasible)
 
         try:
             return jobs.run_job(ctx, job_id, on_progress=on_progress)
@@ -163,7 +163,7 @@ def register(cli: click.Group) -> None:
             return echo_json(page.items)
         table(f"jobs ({len(page.items)} of {page.total})",
               ("id", "kind", "status", "done / total", "infeasible", "created", "error"),
-              [(j.id, j.kind.value, j.status.value, f"{j.n_done} / {j.n_total}", j.n_failed, when(j.created_at),
+              [(j.id, j.kind.value, j.status.value, f"{j.n_done} / {j.n_total}", j.n_infeasible, when(j.created_at),
                 (j.error or "")[:60]) for j in page.items], justify="left")
 
     @jobs_group.command("show")
@@ -176,7 +176,7 @@ def register(cli: click.Group) -> None:
         if as_json:
             return echo_json(report)
         j = report
-        for k in ("id", "kind", "status", "n_total", "n_done", "n_failed", "created_at", "started_at", "finished_at",
+        for k in ("id", "kind", "status", "n_total", "n_done", "n_infeasible", "created_at", "started_at", "finished_at",
                   "error", "result"):
             v = getattr(j, k)
             click.echo(f"{k:>12}: {v.value if hasattr(v, 'value') else v}")

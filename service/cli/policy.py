@@ -113,11 +113,11 @@ def register(cli: click.Group) -> None:
         rows = inspection.list_policies(open_ctx(db_url))
         if as_json:
             return echo_json([{"id": r.id, "created_at": r.created_at, "sha256": r.sha256, "n_rows": r.n_rows,
-                               "job_id": r.job_id, "path": r.path, "valid": r.valid,
-                               "trained_on": r.meta.get("trained_on"), "validation": r.meta.get("validation")}
+                               "train_job_id": r.train_job_id, "trained_on": r.trained_on, "path": r.path,
+                               "valid": r.valid, "validation": r.meta.get("validation")}
                               for r in rows])
-        table(f"policies ({len(rows)})", ("id", "created", "rows", "trained on jobs", "< 0.1 per validation point",
-                                          "sha256", "valid"),
-              [(r.id, when(r.created_at), r.n_rows, r.meta.get("trained_on", {}).get("job_ids"),
+        table(f"policies ({len(rows)})", ("id", "created", "rows", "trained on jobs", "training job",
+                                          "< 0.1 per validation point", "sha256", "valid"),
+              [(r.id, when(r.created_at), r.n_rows, ", ".join(map(str, r.trained_on or [])) or "-", r.train_job_id or "-",
                 " ".join(f"{100 * v['below_0_1']:.0f}%" for v in r.meta.get("validation", [])), r.sha256[:12], r.valid)
                for r in rows], justify="left")

@@ -59,8 +59,8 @@ def check_store(ctx: Context) -> CheckReport:
     items = []
     counts = store.job_counts()
     active = [c for c in counts if c.status.active]
-    bad = [f"job {c.job_id}: n_done {c.n_done} / n_failed {c.n_failed}, rows {c.rows} / infeasible {c.infeasible_rows}"
-           for c in counts if c.status.finished and (c.n_done, c.n_failed) != (c.rows, c.infeasible_rows)]
+    bad = [f"job {c.job_id}: n_done {c.n_done} / n_infeasible {c.n_infeasible}, rows {c.rows} / infeasible {c.infeasible_rows}"
+           for c in counts if c.status.finished and (c.n_done, c.n_infeasible) != (c.rows, c.infeasible_rows)]
     items.append(_item("job counts equal their rows", len(counts) - len(active), bad,
                        f"{len(active)} queued or running jobs not checked" if active else ""))
     orphans = store.orphan_samples()

@@ -5,10 +5,10 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Iterator
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from db.records import ExportRow, FixedPointRecord, PolicyRecord, SampleRecord, as_dict
-from db.store import StoreStats
+from db.store import SampleFilter, StoreStats
 from service.usecases.context import Context
 from service.usecases.errors import NotFound
 from service.usecases.fields import Id, Limit, Offset
@@ -22,22 +22,43 @@ class FixedPointsQuery(BaseModel):
     offset: Offset = 0
 
 
-class SamplesQuery(BaseModel):
+class RowsFilter(BaseModel):
+    """Which rows of the optimisation table, besides the job: every field given narrows them."""
+
     model_config = ConfigDict(extra="forbid")
 
-    job_id: Id | None = None
-    fixed_point_id: Id | None = None
-    feasible: bool | None = None
+    fixed_point_id: Id | None = Field(None, description="only this fixed point's rows")
+    fixed_xdot: float | None = Field(None, allow_inf_nan=False,
+                                     description="only the fixed point at this apex velocity (m/s; with fixed_y)")
+    fixed_y: float | None = Field(None, allow_inf_nan=False,
+                                  description="only the fixed point at this apex height (m; with fixed_xdot)")
+    feasible: bool | None = Field(None, description="only feasible (true) or infeasible (false) rows")
+    level: float | None = Field(None, ge=0, allow_inf_nan=False,
+                                description="only the initial conditions on this level set of V (0: the centre rows)")
+
+    @model_validator(mode="after")
+    def _coordinates_together(self):
+        if (self.fixed_xdot is None) != (self.fixed_y is None):
+            raise ValueError("fixed_xdot and fixed_y name a fixed point together: give both or neither")
+        return self
+
+    def where(self, **more) -> SampleFilter:
+        return SampleFilter(**self.model_dump(include=set(SampleFilter.__dataclass_fields__)), **more)
+
+
+class SamplesFilter(RowsFilter):
+    """GET /samples, GET /samples.csv and `hopper db export` take this one filter (GET
+    /jobs/{id}/samples.csv the same, with the job in its path)."""
+
+    job_id: Id | None = Field(None, description="only this job's rows")
+
+
+class SamplesQuery(SamplesFilter):
     limit: Limit = 100
     offset: Offset = 0
 
 
-class ExportQuery(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    job_id: Id | None = None
-    fixed_point_id: Id | None = None
-    feasible: bool | None = None
+ExportQuery = SamplesFilter
 
 
 #: The rows as the store hands them out: typed records, shown as they are.
@@ -57,7 +78,8 @@ class PolicyView(BaseModel):
     created_at: datetime
     sha256: str
     n_rows: int
-    job_id: int | None
+    train_job_id: int | None = Field(description="the training job that made it (none when trained from the CLI)")
+    trained_on: list[int] | None = Field(description="the optimisation jobs whose rows it was fitted to")
     path: str | None
     valid: bool
     meta: dict
@@ -80,25 +102,39 @@ def _require_fixed_point(ctx: Context, fixed_point_id: int | None) -> None:
         raise NotFound(f"no fixed point with id {fixed_point_id}")
 
 
+def _checked(ctx: Context, f: RowsFilter, job_id: int | None = None) -> SampleFilter:
+    """The filter, once every job and fixed point it names exists (NotFound otherwise, never an empty page)."""
+    job_id = getattr(f, "job_id", None) if job_id is None else job_id
+    _require_job(ctx, job_id)
+    _require_fixed_point(ctx, f.fixed_point_id)
+    if f.fixed_xdot is not None and not ctx.store.fixed_points(xdot=f.fixed_xdot, y=f.fixed_y, limit=1):
+        raise NotFound(f"no fixed point at ({f.fixed_xdot:g}, {f.fixed_y:g})")
+    return f.where() if isinstance(f, SamplesFilter) else f.where(job_id=job_id)
+
+
 def fixed_points(ctx: Context, query: FixedPointsQuery = FixedPointsQuery()) -> list[FixedPointView]:
     _require_job(ctx, query.job_id)
     return ctx.store.fixed_points(job_id=query.job_id, limit=query.limit, offset=query.offset)
 
 
+def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
+    fp = ctx.store.get_fixed_point(fixed_point_id)
+    if fp is None:
+        raise NotFound(f"no fixed point with id {fixed_point_id}")
+    return fp
+
+
 def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
-    """A page of the optimisation table; an unknown job or fixed point is NotFound, not an empty page."""
-    _require_job(ctx, query.job_id)
-    _require_fixed_point(ctx, query.fixed_point_id)
-    f = dict(job_id=query.job_id, fixed_point_id=query.fixed_point_id, feasible=query.feasible)
-    rows = ctx.store.samples(**f, limit=query.limit, offset=query.offset)
-    return SamplesPage(total=ctx.store.count_samples(**f), limit=query.limit, offset=query.offset, items=rows)
+    """A page of the optimisation table, each row with its fixed point's coordinates."""
+    where = _checked(ctx, query)
+    rows = ctx.store.samples(where, limit=query.limit, offset=query.offset)
+    return SamplesPage(total=ctx.store.count_samples(where), limit=query.limit, offset=query.offset, items=rows)
 
 
-def export_rows(ctx: Context, query: ExportQuery) -> Iterator[ExportRow]:
-    """The table joined with its fixed points (db.records.EXPORT_COLUMNS), streamed; checked first."""
-    _require_job(ctx, query.job_id)
-    _require_fixed_point(ctx, query.fixed_point_id)
-    return ctx.store.export_rows(job_id=query.job_id, fixed_point_id=query.fixed_point_id, feasible=query.feasible)
+def export_rows(ctx: Context, query: RowsFilter, *, job_id: int | None = None) -> Iterator[ExportRow]:
+    """The table joined with its fixed points (db.records.EXPORT_COLUMNS), streamed; checked first.
+    `job_id` is the job of a per-job export (GET /jobs/{id}/samples.csv)."""
+    return ctx.store.export_rows(_checked(ctx, query, job_id))
 
 
 def stats(ctx: Context) -> StoreStats:
@@ -107,6 +143,13 @@ def stats(ctx: Context) -> StoreStats:
 
 def list_policies(ctx: Context, *, limit: int = 100, offset: int = 0) -> list[PolicyView]:
     return [PolicyView.of(p) for p in ctx.store.list_policies(limit=limit, offset=offset)]
+
+
+def policy(ctx: Context, policy_id: int) -> PolicyView:
+    p = ctx.store.get_policy(policy_id, with_checkpoint=False)
+    if p is None:
+        raise NotFound(f"no policy with id {policy_id}")
+    return PolicyView.of(p)
 
 
 def latest_policy(ctx: Context) -> PolicyView:

@@ -128,7 +128,7 @@ class JobView(BaseModel):
     parameters: dict
     n_total: int
     n_done: int
-    n_failed: int = Field(description="rows done but infeasible")
+    n_infeasible: int = Field(description="rows done but infeasible")
     progress: float
     created_at: datetime
     started_at: datetime | None
@@ -140,7 +140,7 @@ class JobView(BaseModel):
     @classmethod
     def of(cls, job: JobRecord) -> "JobView":
         return cls(progress=job.progress, **{k: getattr(job, k) for k in (
-            "id", "kind", "status", "parameters", "n_total", "n_done", "n_failed", "created_at", "started_at",
+            "id", "kind", "status", "parameters", "n_total", "n_done", "n_infeasible", "created_at", "started_at",
             "finished_at", "updated_at", "error", "result")})
 
 

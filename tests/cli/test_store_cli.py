@@ -34,12 +34,17 @@ def test_optimise_then_inspect(tmp_path, run, ray_cluster):
     exp = run("db", "export", "--job", job_id, "--db", db)
     rows = list(csv.DictReader(io.StringIO(exp.stdout)))
     assert len(rows) == 8 and rows[0]["fixed_xdot"] == "3.0"
+    # the filters of GET /samples.csv: the centre rows (level 0) of the fixed point named by coordinates
+    exp = run("db", "export", "--fixed-point", "3,1.5", "--level", "0", "--db", db)
+    rows = list(csv.DictReader(io.StringIO(exp.stdout)))
+    assert exp.exit_code == 0 and len(rows) == 4 and {r["level"] for r in rows} == {"0.0"}
+    assert run("db", "export", "--infeasible-only", "--job", job_id, "--db", db).stdout.count("\n") == 1  # header
     # plain sqlite3 sees the same table through the view
     con = sqlite3.connect(tmp_path / "h.db")
     n, feas = con.execute("SELECT count(*), sum(feasible) FROM optimisation_table WHERE job_id = ?", (job_id,)).fetchone()
     assert (n, feas) == (8, 8)
     stats = json.loads(run("db", "stats", "--db", db, "--json").stdout)
-    assert stats["samples"] == 8 and stats["revision"] == "0002"
+    assert stats["samples"] == 8 and stats["revision"] == "0003"
     # resuming a finished job recomputes nothing
     again = json.loads(run("optimise", "--resume", job_id, "--db", db, "--json").stdout)
     assert again["job"]["n_done"] == 8

@@ -10,19 +10,19 @@ from db.session import current_revision, head_revision
 from db.store import Store
 
 VIEW_COLUMNS = ["fixed_xdot", "fixed_y", "xdot", "y", "theta", "p_c", "p_r", "next_xdot", "next_y", "mcot",
-                "feasible", "job_id"]
+                "feasible", "job_id", "ic_index", "level", "angle_index", "v_k", "v_next", "status"]
 
 
 def _row(i, **over):
     r = dict(ic_index=i, level=0.25, angle_index=i, xdot=2.0 + i / 10, y=1.3, theta=0.15, p_c=100.0, p_r=0.0,
-             next_xdot=2.0, next_y=1.31, v_k=0.25, v_next=0.02, mcot=0.7 + i / 100, feasible=True, status="solved",
+             next_xdot=2.0, next_y=1.31, v_k=0.25, v_next=0.02, step_mcot=0.7 + i / 100, feasible=True, status="solved",
              message="optimum found", nit=12, nfev=48, solve_time=0.005, worker="host/node/1")
     r.update(over)
     return r
 
 
 def test_migrations_from_empty(store):
-    assert current_revision(store.engine) == head_revision(store.engine) == "0002"
+    assert current_revision(store.engine) == head_revision(store.engine) == "0003"
     insp = inspect(store.engine)
     assert {"jobs", "fixed_points", "samples", "policies", "plans", "executions"} <= set(insp.get_table_names())
     assert "optimisation_table" in insp.get_view_names()
@@ -33,7 +33,7 @@ def test_migrations_from_empty(store):
 
 def test_view_columns(store):
     job = store.create_job(kind=JobKind.OPTIMISE, parameters={}, n_total=1)
-    fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, mcot=0.75, params={"m": 80.0})
+    fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0})
     store.upsert_samples(job_id=job.id, fixed_point_id=fp, rows=[_row(0)])
     with store.engine.connect() as c:
         res = c.execute(text("SELECT * FROM optimisation_table"))
@@ -44,8 +44,8 @@ def test_view_columns(store):
 
 def test_upsert_is_idempotent(store):
     job = store.create_job(kind=JobKind.OPTIMISE, parameters={"x": 1}, n_total=5).id
-    fp = store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, mcot=0.67, params={"m": 80.0})
-    assert store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, mcot=0.67, params={"m": 80.0}) == fp
+    fp = store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, cycle_mcot=0.67, params={"m": 80.0})
+    assert store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, cycle_mcot=0.67, params={"m": 80.0}) == fp
     rows = [_row(i) for i in range(5)]
     store.upsert_samples(job_id=job, fixed_point_id=fp, rows=rows)
     ids_before = [r.id for r in store.samples(job_id=job)]
@@ -53,17 +53,17 @@ def test_upsert_is_idempotent(store):
     assert store.count_samples(job_id=job) == 5
     assert [r.id for r in store.samples(job_id=job)] == ids_before
     # a later result for the same key replaces the row's values, still one row
-    store.upsert_samples(job_id=job, fixed_point_id=fp, rows=[_row(2, feasible=False, status="infeasible", mcot=None)])
+    store.upsert_samples(job_id=job, fixed_point_id=fp, rows=[_row(2, feasible=False, status="infeasible", step_mcot=None)])
     assert store.count_samples(job_id=job) == 5
     assert store.count_samples(job_id=job, feasible=False) == 1
     assert store.refresh_job_counts(job) == (5, 1)
     j = store.get_job(job)
-    assert (j.n_done, j.n_failed) == (5, 1)
+    assert (j.n_done, j.n_infeasible) == (5, 1)
 
 
 def test_fixed_points_are_keyed_by_model_parameters(store):
-    a = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, mcot=0.75, params={"m": 80.0, "k": 32000.0})
-    b = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.17, mcot=0.8, params={"m": 80.0, "k": 30000.0})
+    a = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0, "k": 32000.0})
+    b = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.17, cycle_mcot=0.8, params={"m": 80.0, "k": 30000.0})
     assert a != b and len(store.fixed_points()) == 2
 
 
@@ -85,7 +85,7 @@ def test_jobs_lifecycle_and_typed_records(store):
 
 def test_transition_and_delete_are_conditional(store):
     j = store.create_job(kind=JobKind.OPTIMISE, parameters={}, n_total=1).id
-    fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, mcot=0.75, params={"m": 80.0})
+    fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0})
     store.upsert_samples(job_id=j, fixed_point_id=fp, rows=[_row(0), _row(1)])
     assert not store.transition_job(j, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED)
     assert store.delete_job(j, statuses=[JobStatus.CANCELLED]) is None  # queued: refused, nothing deleted
@@ -99,7 +99,7 @@ def test_creating_a_store_opens_nothing_and_migration_is_explicit(pg_database):
     s = Store(pg_database)  # no connection, no schema yet
     with pytest.raises(NotMigrated, match="not migrated: run `hopper db upgrade"):
         s.require_migrated()
-    assert s.migrate() == "0002"
+    assert s.migrate() == "0003"
     s.require_migrated()
     s.close()
 

@@ -24,6 +24,43 @@ def test_samples_and_export(ctx, paper_job):
     assert st.samples == 735 and st.feasible_samples == 668 and st.jobs_by_status == {"completed": 1}
 
 
+def test_every_filter_narrows_the_rows_the_same_way_for_pages_and_csv(ctx, paper_job, paper_table):
+    t = paper_table
+    fp = next(f for f in inspection.fixed_points(ctx) if (f.xdot, f.y) == (3.0, 1.5))
+    in_table = (t["fixed_xdot"] == 3.0) & (t["fixed_y"] == 1.5)
+    cases = [  # (filter, rows of the reference table it must select)
+        (dict(fixed_xdot=3.0, fixed_y=1.5), in_table),
+        (dict(fixed_point_id=fp.id, level=0.0), in_table & (t["level"] == 0)),  # the centre rows: 21 per fixed point
+        (dict(job_id=paper_job, feasible=False), t["snopt_exitflag"] != 1),
+        (dict(fixed_xdot=3.0 + 1e-12, fixed_y=1.5, level=1.0, feasible=True),
+         in_table & (t["level"] == 1.0) & (t["snopt_exitflag"] == 1)),
+    ]
+    for f, expected in cases:
+        page = inspection.samples(ctx, inspection.SamplesQuery(**f, limit=1000))
+        csv_rows = list(inspection.export_rows(ctx, inspection.ExportQuery(**f)))
+        per_job = list(inspection.export_rows(ctx, inspection.RowsFilter(**{k: v for k, v in f.items()
+                                                                             if k != "job_id"}), job_id=paper_job))
+        assert page.total == len(page.items) == len(csv_rows) == len(per_job) == int(expected.sum()), f
+        assert sorted((r.xdot, r.y) for r in page.items) == sorted((r.xdot, r.y) for r in csv_rows)
+        assert all((r.fixed_xdot, r.fixed_y) == (fp.xdot, fp.y) for r in page.items) or "job_id" in f
+    assert int((in_table & (t["level"] == 0)).sum()) == 21
+    with pytest.raises(NotFound, match=r"no fixed point at \(3.6, 1.5\)"):
+        inspection.samples(ctx, inspection.SamplesQuery(fixed_xdot=3.6, fixed_y=1.5))
+    with pytest.raises(ValueError, match="give both or neither"):
+        inspection.SamplesQuery(fixed_xdot=3.0)
+    assert inspection.fixed_point(ctx, fp.id) == fp
+    with pytest.raises(NotFound, match="no fixed point with id"):
+        inspection.fixed_point(ctx, 10**6)
+
+
+def test_a_policy_names_its_training_job_and_the_jobs_it_was_fitted_to(ctx, trained, paper_job):
+    p = inspection.policy(ctx, trained.policy_id)
+    assert p.trained_on == [paper_job] and p.train_job_id is None  # trained in-process, not by a job
+    assert inspection.latest_policy(ctx) == p
+    with pytest.raises(NotFound, match="no policy with id"):
+        inspection.policy(ctx, 10**6)
+
+
 def test_validation_puts_the_papers_figures_beside_ours(ctx, trained):
     rep, _ = validation.validate_policy(ctx, validation.ValidateRequest(fixed_points=[(7.0, 1.3), (3.0, 1.5)],
                                                                         grid=(3, 8), steps=1))

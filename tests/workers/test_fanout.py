@@ -29,7 +29,7 @@ def test_small_job_end_to_end(store, ray_cluster):
     seen = []
     summary = run_optimise_job(store, job_id, on_progress=lambda p: seen.append(p.n_done))
     job = store.get_job(job_id)
-    assert job.status == JobStatus.COMPLETED and job.n_total == job.n_done == 20 and job.n_failed == 0
+    assert job.status == JobStatus.COMPLETED and job.n_total == job.n_done == 20 and job.n_infeasible == 0
     assert seen[-1] == 20 and seen == sorted(seen)
     rows = store.samples(job_id=job_id, limit=10_000)
     assert len(rows) == 20 and all(r.feasible for r in rows)

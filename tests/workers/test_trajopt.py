@@ -30,18 +30,18 @@ def test_feasible_rows_hold_with_the_reference_path_and_beat_the_paper(paper_tab
         ref = apex_map(xk, (r.theta, r.p_c, r.p_r), method="reference")
         v_next = L.value(ref.next_states[0], fp)
         assert v_next <= (1 - 0.9) * r.v_k * (1 + 1e-3)
-        assert abs(ref.mcot[0] / r.mcot - 1) < 1e-5
+        assert abs(ref.mcot[0] / r.step_mcot - 1) < 1e-5
         # bounds respected
         assert -0.5 <= r.theta <= 1 and 0 <= r.p_c <= 1e4 and 0 <= r.p_r <= 1e4
         if paper_table["snopt_exitflag"][i] == 1:
-            assert r.mcot <= paper_table["mcot"][i] * 1.005
+            assert r.step_mcot <= paper_table["mcot"][i] * 1.005
 
 
 def test_fixed_point_row_is_the_limit_cycle(cycle_3_15):
     r = solve_initial_condition((3.0, 1.5), (3.0, 1.5), cycle_3_15.theta, SETTINGS)
     assert r.status == SolveStatus.FIXED_POINT.value and r.feasible
     assert (r.theta, r.p_c, r.p_r) == (cycle_3_15.theta, 0.0, 0.0)
-    assert abs(r.mcot - cycle_3_15.mcot) < 1e-6 and r.v_next < 1e-12
+    assert abs(r.step_mcot - cycle_3_15.mcot) < 1e-6 and r.v_next < 1e-12
 
 
 def test_an_impossible_problem_is_a_result_not_an_exception(cycle_3_15):
@@ -74,7 +74,7 @@ def test_exact_and_fd_gradients_find_the_same_optimum(cycle_3_15):
     b = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, OptimiseSettings(gradients="fd"))
     for x, y in zip(a, b):
         assert x.feasible and y.feasible
-        assert abs(x.mcot / y.mcot - 1) < 1e-6
+        assert abs(x.step_mcot / y.step_mcot - 1) < 1e-6
     assert sum(x.nfev for x in a) < sum(y.nfev for y in b)  # one trajectory per evaluation instead of four
 
 
@@ -83,7 +83,7 @@ def test_warm_starts_reach_the_cold_optimum_in_fewer_iterations(cycle_3_15):
     warm = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, SETTINGS)
     cold = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, SETTINGS, warm_start=False)
     for w, c in zip(warm, cold):
-        assert w.feasible and c.feasible and abs(w.mcot / c.mcot - 1) < 1e-6
+        assert w.feasible and c.feasible and abs(w.step_mcot / c.step_mcot - 1) < 1e-6
     assert sum(w.nit for w in warm) < 0.8 * sum(c.nit for c in cold)
 
 

@@ -39,7 +39,7 @@ def compare_with_paper(rows) -> dict:
     matched = [(r, p) for r, p in matched if p is not None]
     off = [(r, p) for r, p in matched if p["level"] > 0]
     both = [(r, p) for r, p in matched if r.feasible and p["snopt_exitflag"] == 1]
-    ratio = np.array([r.mcot / p["mcot"] for r, p in both]) if both else np.array([np.nan])
+    ratio = np.array([r.step_mcot / p["mcot"] for r, p in both]) if both else np.array([np.nan])
     per_fp = {}
     for fp in PAPER_FIXED_POINTS:
         ours = [r for r, p in matched if (float(r.fixed_xdot), float(r.fixed_y)) == fp]

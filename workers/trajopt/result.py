@@ -47,7 +47,7 @@ class SolveResult:
     next_y: float | None
     v_k: float
     v_next: float | None
-    mcot: float | None
+    step_mcot: float | None  # the step's cost of transport (None unless feasible)
     feasible: bool
     status: str
     message: str

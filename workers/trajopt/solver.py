@@ -135,7 +135,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         good = bool(ok[0])
         return SolveResult(**base, theta=float(u[0]), p_c=float(u[1]), p_r=float(u[2]),
                            next_xdot=float(nxt[0, 0]) if good else None, next_y=float(nxt[0, 1]) if good else None,
-                           v_next=float(v_next[0]) if good else None, mcot=float(mcot[0]) if good else None,
+                           v_next=float(v_next[0]) if good else None, step_mcot=float(mcot[0]) if good else None,
                            feasible=st.success and good, status=st.value, message=message, nit=nit,
                            nfev=problem.nfev, solve_time=time.perf_counter() - t0, starts=starts)
 

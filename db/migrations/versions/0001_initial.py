@@ -8,7 +8,14 @@ Create Date: 2026-12-13
 import sqlalchemy as sa
 from alembic import op
 
-from db.models import OPTIMISATION_TABLE_VIEW
+# The view as this revision made it (0003 redefines it): a migration never reads today's models.
+OPTIMISATION_TABLE_VIEW = """
+CREATE VIEW optimisation_table AS
+SELECT fp.xdot AS fixed_xdot, fp.y AS fixed_y, s.xdot AS xdot, s.y AS y,
+       s.theta AS theta, s.p_c AS p_c, s.p_r AS p_r, s.next_xdot AS next_xdot, s.next_y AS next_y,
+       s.mcot AS mcot, s.feasible AS feasible, s.job_id AS job_id
+FROM samples s JOIN fixed_points fp ON fp.id = s.fixed_point_id
+"""
 
 revision = "0001"
 down_revision = None

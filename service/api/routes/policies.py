@@ -2,6 +2,7 @@ from fastapi import APIRouter
 
 from service.api.deps import ContextDep
 from service.api.errors import responses
+from service.usecases.fields import Id
 from service.usecases import inspection
 
 router = APIRouter(prefix="/policies", tags=["policies"])
@@ -10,6 +11,12 @@ router = APIRouter(prefix="/policies", tags=["policies"])
 @router.get("", response_model=list[inspection.PolicyView], summary="Trained policies, newest first")
 def list_policies(ctx: ContextDep) -> list[inspection.PolicyView]:
     return inspection.list_policies(ctx)
+
+
+@router.get("/{policy_id:int}", response_model=inspection.PolicyView, summary="One trained policy",
+            responses=responses(404, 422))
+def get_policy(policy_id: Id, ctx: ContextDep) -> inspection.PolicyView:
+    return inspection.policy(ctx, policy_id)
 
 
 @router.get("/latest", response_model=inspection.PolicyView, summary="The policy the planner uses now",

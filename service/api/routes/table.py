@@ -6,6 +6,7 @@ from fastapi.responses import StreamingResponse
 from db.records import EXPORT_COLUMNS
 from service.api.deps import ContextDep
 from service.api.errors import responses
+from service.usecases.fields import Id
 from service.csvio import csv_lines
 from service.usecases import inspection
 
@@ -18,6 +19,12 @@ def fixed_points(ctx: ContextDep, query: Annotated[inspection.FixedPointsQuery, 
     return inspection.fixed_points(ctx, query)
 
 
+@router.get("/fixed-points/{fixed_point_id:int}", response_model=inspection.FixedPointView,
+            responses=responses(404, 422), summary="One limit cycle")
+def fixed_point(fixed_point_id: Id, ctx: ContextDep) -> inspection.FixedPointView:
+    return inspection.fixed_point(ctx, fixed_point_id)
+
+
 @router.get("/samples", response_model=inspection.SamplesPage, responses=responses(404, 422),
             summary="Rows of the optimisation table, filtered and paginated")
 def samples(ctx: ContextDep, query: Annotated[inspection.SamplesQuery, Query()]) -> inspection.SamplesPage:
@@ -27,6 +34,17 @@ def samples(ctx: ContextDep, query: Annotated[inspection.SamplesQuery, Query()])
 @router.get("/samples.csv", summary="The optimisation table joined with its fixed points, as CSV",
             response_class=StreamingResponse, responses={200: {"content": {"text/csv": {}}}, **responses(404, 422)})
 def samples_csv(ctx: ContextDep, query: Annotated[inspection.ExportQuery, Query()]) -> StreamingResponse:
-    rows = inspection.export_rows(ctx, query)  # checked (404) before the response starts
+    return _csv(ctx, query, "samples.csv")
+
+
+@router.get("/jobs/{job_id:int}/samples.csv", summary="One job's rows joined with their fixed points, as CSV",
+            response_class=StreamingResponse, responses={200: {"content": {"text/csv": {}}}, **responses(404, 422)})
+def job_samples_csv(job_id: Id, ctx: ContextDep,
+                    query: Annotated[inspection.RowsFilter, Query()]) -> StreamingResponse:
+    return _csv(ctx, query, f"job-{job_id}-samples.csv", job_id=job_id)
+
+
+def _csv(ctx, query: inspection.RowsFilter, filename: str, job_id: int | None = None) -> StreamingResponse:
+    rows = inspection.export_rows(ctx, query, job_id=job_id)  # checked (404) before the response starts
     return StreamingResponse(csv_lines(EXPORT_COLUMNS, rows), media_type="text/csv",
-                             headers={"Content-Disposition": 'attachment; filename="samples.csv"'})
+                             headers={"Content-Disposition": f'attachment; filename="{filename}"'})

@@ -1,4 +1,4 @@
-"""GET /health, /fixed-points, /samples, /samples.csv, /docs."""
+"""GET /health, /fixed-points(/{id}), /samples, /samples.csv, /jobs/{id}/samples.csv, /policies/{id}, /docs."""
 
 import csv
 import io
@@ -8,13 +8,13 @@ from tests.helpers import store_paper_table
 
 def test_health(client):
     r = client.get("/health")
-    assert r.status_code == 200 and r.json()["status"] == "ok" and r.json()["revision"] == "0002"
+    assert r.status_code == 200 and r.json()["status"] == "ok" and r.json()["revision"] == "0003"
 
 
 def test_samples_are_filtered_and_paginated(client):
     job = store_paper_table(client.app.state.context.store)
     fps = client.get("/fixed-points").json()
-    assert len(fps) == 7 and {"xdot", "y", "theta_star", "mcot"} <= set(fps[0])
+    assert len(fps) == 7 and {"xdot", "y", "theta_star", "cycle_mcot"} <= set(fps[0])
     page = client.get("/samples", params={"job_id": job, "limit": 100, "offset": 700}).json()
     assert page["total"] == 735 and len(page["items"]) == 35
     infeasible = client.get("/samples", params={"feasible": False, "limit": 1000}).json()
@@ -27,11 +27,41 @@ def test_samples_are_filtered_and_paginated(client):
     assert len(rows) == 735 and rows[0]["fixed_xdot"] == "2.0"
 
 
+def test_samples_filters_rows_and_routes_of_one_thing(client):
+    job = store_paper_table(client.app.state.context.store)
+    q = {"fixed_xdot": 3.0, "fixed_y": 1.5, "level": 0}
+    page = client.get("/samples", params=q).json()
+    assert page["total"] == 21 and all((r["fixed_xdot"], r["fixed_y"], r["level"]) == (3.0, 1.5, 0) for r in page["items"])
+    assert {"step_mcot", "v_k", "v_next", "status"} <= set(page["items"][0])
+    for path in ("/samples.csv", f"/jobs/{job}/samples.csv"):
+        r = client.get(path, params=q)
+        assert r.status_code == 200 and len(list(csv.DictReader(io.StringIO(r.text)))) == 21, path
+    r = client.get(f"/jobs/{job}/samples.csv", params={"feasible": False})
+    assert len(list(csv.DictReader(io.StringIO(r.text)))) == 67
+    assert f'job-{job}-samples.csv' in r.headers["content-disposition"]
+    # unknown things are 404, half a coordinate pair 422, never an empty 200
+    assert client.get(f"/jobs/{job + 1}/samples.csv").status_code == 404
+    assert client.get("/samples", params={"fixed_xdot": 3.6, "fixed_y": 1.5}).status_code == 404
+    r = client.get("/samples", params={"fixed_xdot": 3.0})
+    assert r.status_code == 422 and "give both or neither" in str(r.json()["detail"])
+    fp = page["items"][0]["fixed_point_id"]
+    assert client.get(f"/fixed-points/{fp}").json()["xdot"] == 3.0
+    assert client.get("/fixed-points/99999").status_code == 404
+
+
+def test_policies_by_id(client, trained):
+    p = client.get(f"/policies/{trained.policy_id}").json()
+    assert p["id"] == trained.policy_id and p["trained_on"] and p["train_job_id"] is None
+    assert client.get("/policies/latest").json() == p
+    assert client.get("/policies/99999").status_code == 404
+
+
 def test_openapi_is_complete(client):
     spec = client.get("/openapi.json").json()
     paths = set(spec["paths"])
     assert {"/plan", "/plans/{plan_id}", "/plans/{plan_id}/figure.png", "/health", "/jobs/optimise", "/jobs/train",
             "/jobs", "/jobs/{job_id}", "/fixed-points", "/samples", "/samples.csv", "/policies",
-            "/policies/latest"} <= paths
+            "/policies/latest", "/policies/{policy_id}", "/fixed-points/{fixed_point_id}",
+            "/jobs/{job_id}/samples.csv"} <= paths
     assert "PlanRequest" in spec["components"]["schemas"]
     assert client.get("/docs").status_code == 200
