@@ -95,7 +95,7 @@ def test_too_many_requests_in_flight_get_503_at_once():
 
 
 @pytest.mark.parametrize("path,params,name", [
-    ("/samples", {"fixed_xdot": 3.5}, "fixed_xdot"),
+    ("/samples", {"fixed_speed": 3.5}, "fixed_speed"),  # (fixed_xdot, the example, is a filter now)
     ("/jobs", {"state": "running"}, "state"),
     ("/samples.csv", {"jobid": 1}, "jobid"),
     ("/fixed-points", {"limit": 5, "colour": 1}, "colour"),
