@@ -110,6 +110,12 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
             on_progress(Progress(spec.n_total, n_done, n_infeasible, time.perf_counter() - t0))
 
     def stop_tasks():
+        # On our own local cluster ray.shutdown() (below) ends every task: cancelling them first
+        # races with their replies, and Ray 2.60's core worker then aborts the driver ("Tried to
+        # complete task that was not pending"; seen twice in CI on Ctrl-C). A joined cluster's
+        # workers outlive us, so there the tasks are cancelled.
+        if started_ray:
+            return
         for ref in pending:
             ray.cancel(ref, force=True)
 
