@@ -8,6 +8,7 @@ the first 50 of SQLite's, and what differs between the two stores is the databas
 
 from __future__ import annotations
 
+import atexit
 import shutil
 import tempfile
 from pathlib import Path
@@ -49,6 +50,7 @@ def _stock(url: str, folder: Path) -> None:
 
 # The document is read from the app itself (it does not depend on the store behind it).
 _FOLDER = Path(tempfile.mkdtemp(prefix="hopper-schemathesis-"))
+atexit.register(shutil.rmtree, _FOLDER, ignore_errors=True)  # also when only the Postgres cases run
 _SQLITE_URL = f"sqlite:///{_FOLDER / 'h.db'}"
 schema = schemathesis.openapi.from_asgi("/openapi.json", _app_on(_SQLITE_URL, _FOLDER))
 
@@ -56,8 +58,6 @@ schema = schemathesis.openapi.from_asgi("/openapi.json", _app_on(_SQLITE_URL, _F
 @pytest.fixture(scope="module")
 def on_sqlite():
     _stock(_SQLITE_URL, _FOLDER)
-    yield
-    shutil.rmtree(_FOLDER, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
