@@ -92,8 +92,8 @@ def main() -> None:
         db.unlink(missing_ok=True)
         wall = run(db, extra)
         store = Store(f"sqlite:///{db}")
-        job = store.list_jobs(limit=1)[0]
-        rows = list(store.export_rows(job_id=job.id))
+        job = store.jobs.list(limit=1)[0]
+        rows = list(store.samples.export(job_id=job.id))
         store.close()
         results[name] = {"wall": wall, "rows": rows, "bounds": job.parameters["settings"]["bounds"]}
     t0 = time.perf_counter()

@@ -62,7 +62,7 @@ def repeated(name: str, args: list[str], repeat: int, folder: Path) -> dict:
         job_walls.append(out["elapsed"])
         solver.append(sum(fp["solve_time"] for fp in out["fixed_points"]))
     store = Store(f"sqlite:///{db}")
-    rows = list(store.export_rows(job_id=out["job_id"]))
+    rows = list(store.samples.export(job_id=out["job_id"]))
     store.close()
     off = [r for r in rows if (r.level or 0) > 0]
     return {"n": len(rows), "fixed_points": len(out["fixed_points"]), "rows": rows, "off": off,

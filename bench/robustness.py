@@ -43,10 +43,10 @@ def _init(url: str) -> None:
 
 
 def plans_for(planner: str, n: int, max_step_v=None):
-    from service.planning.rrt import PlannerConfig, RRTPlanner
+    from service.planning.rrt import PlannerConfig, build_planner
     from workers.reference_data import PAPER_SCENARIOS
 
-    p = RRTPlanner(_POLICY, config=PlannerConfig(planner=planner, max_step_v=max_step_v))
+    p = build_planner(_POLICY, config=PlannerConfig(planner=planner, max_step_v=max_step_v))
     out = []
     for s, g, _ in PAPER_SCENARIOS:
         for seed in range(n):
@@ -57,12 +57,14 @@ def plans_for(planner: str, n: int, max_step_v=None):
 
 def unit(task):
     """One plan x one condition x one controller: (key, successes, successes after hold, trials, seconds, largest V)."""
+    from service.planning.controllers import make_controller
     from service.planning.execution import Executor, Plant
     from service.planning.rrt import PlannerConfig
 
     key, planner, max_step_v, start, goal, seed, plan, controller, sigma, mf, kf, trials, plant = task
-    ex = Executor(_POLICY, plan, start, goal, controller=controller, plant=Plant(plant, mf, kf), push_sigma=sigma,
-                  planner_config=PlannerConfig(planner=planner, max_step_v=max_step_v))
+    config = PlannerConfig(planner=planner, max_step_v=max_step_v)
+    ex = Executor(make_controller(controller, _POLICY, goal, planner_config=config), plan, start, goal,
+                  plant=Plant(plant, mf, kf), push_sigma=sigma)
     summary, results = ex.run(trials, seed=seed)
     return (key, sum(r.success for r in results), sum(r.success_after_hold for r in results), trials, summary.elapsed_s,
             summary.largest_v, [r.reason for r in results if r.reason])
@@ -147,6 +149,7 @@ def main() -> None:
     print("trials that ended early, by controller and reason: " +
           ", ".join(f"{ctl}/{k}: {n}" for (ctl, k), n in sorted(reasons.items())))
     # the speed of one 50-trial execution, alone on the machine
+    from service.planning.controllers import FeedbackController
     from service.planning.execution import Executor, Plant
 
     speed = {}
@@ -154,7 +157,7 @@ def main() -> None:
     for plant in ("reference", "fast"):
         times = []
         for s, goal, seed, plan in plans:
-            ex = Executor(_POLICY, plan, s, goal, controller="feedback", plant=Plant(plant), push_sigma=0.3)
+            ex = Executor(FeedbackController(_POLICY), plan, s, goal, plant=Plant(plant), push_sigma=0.3)
             t1 = time.perf_counter()
             ex.run(50, seed=seed)
             times.append(time.perf_counter() - t1)

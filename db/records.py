@@ -47,8 +47,17 @@ def _from_orm(cls, obj, **override):
     return cls(**values)
 
 
+class Record:
+    """A row as the store hands it out: from_orm copies the ORM object's fields of the same names
+    (times made UTC-aware); a record whose fields need more says so in its own from_orm."""
+
+    @classmethod
+    def from_orm(cls, obj):
+        return _from_orm(cls, obj)
+
+
 @dataclass(frozen=True)
-class JobRecord:
+class JobRecord(Record):
     id: int
     kind: JobKind
     status: JobStatus
@@ -73,7 +82,7 @@ class JobRecord:
 
 
 @dataclass(frozen=True)
-class FixedPointRecord:
+class FixedPointRecord(Record):
     id: int
     xdot: float
     y: float
@@ -83,16 +92,14 @@ class FixedPointRecord:
     params: dict
     created_at: datetime
 
-    @classmethod
-    def from_orm(cls, obj) -> "FixedPointRecord":
-        return _from_orm(cls, obj)
-
 
 @dataclass(frozen=True)
-class SampleRecord:
-    id: int
-    job_id: int
-    fixed_point_id: int
+class SolvedSample:
+    """The fields of one row of the optimisation table that a solve produces: written here once.
+
+    workers.trajopt.SolveResult extends it, SampleRecord is it with the row's ids, ExportRow and
+    SAMPLE_COLUMNS are derived from it, and a test checks the ORM model and the view against it."""
+
     ic_index: int
     level: float | None
     angle_index: int | None
@@ -105,16 +112,31 @@ class SampleRecord:
     next_y: float | None
     v_k: float
     v_next: float | None
-    step_mcot: float | None  # the cost of this step under this control
+    step_mcot: float | None  # the cost of this step under this control (None unless feasible)
     feasible: bool
     status: str  # a workers.trajopt.SolveStatus value
     message: str
     nit: int
     nfev: int
     solve_time: float
+
+
+#: The columns a solve fills.
+SOLVED_COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(SolvedSample))
+#: The columns of a sample that a Ray task returns per row: the solve's and the worker that ran it.
+SAMPLE_COLUMNS: tuple[str, ...] = SOLVED_COLUMNS + ("worker",)
+
+
+@dataclass(frozen=True)
+class SampleRecord(SolvedSample, Record):
+    """A stored row: the solved fields, its ids, and its fixed point's coordinates so a row reads on its own."""
+
+    id: int
+    job_id: int
+    fixed_point_id: int
     worker: str | None
     created_at: datetime
-    fixed_xdot: float  # the fixed point's coordinates, so a row reads on its own
+    fixed_xdot: float
     fixed_y: float
 
     @classmethod
@@ -123,7 +145,7 @@ class SampleRecord:
 
 
 @dataclass(frozen=True)
-class PolicyRecord:
+class PolicyRecord(Record):
     id: int
     created_at: datetime
     train_job_id: int | None  # the training job that made it
@@ -141,7 +163,7 @@ class PolicyRecord:
 
 
 @dataclass(frozen=True)
-class PlanRecord:
+class PlanRecord(Record):
     id: int
     created_at: datetime
     policy_id: int | None
@@ -151,13 +173,21 @@ class PlanRecord:
     request: dict
     result: dict
 
-    @classmethod
-    def from_orm(cls, obj) -> "PlanRecord":
-        return _from_orm(cls, obj)
+    @property
+    def start(self) -> tuple[float, float] | None:
+        return self.request.get("start")
+
+    @property
+    def goal(self) -> tuple[float, float] | None:
+        return self.request.get("goal")
+
+    @property
+    def planner(self) -> str | None:
+        return self.request.get("planner")
 
 
 @dataclass(frozen=True)
-class ExecutionRecord:
+class ExecutionRecord(Record):
     id: int
     created_at: datetime
     plan_id: int
@@ -169,43 +199,14 @@ class ExecutionRecord:
     summary: dict
     trials: list
 
-    @classmethod
-    def from_orm(cls, obj) -> "ExecutionRecord":
-        return _from_orm(cls, obj)
 
-
-class ExportRow(NamedTuple):
-    """One sample joined with its fixed point: the rows of `hopper db export` and GET /samples.csv."""
-
-    job_id: int
-    fixed_xdot: float
-    fixed_y: float
-    theta_star: float
-    ic_index: int
-    level: float | None
-    angle_index: int | None
-    xdot: float
-    y: float
-    theta: float
-    p_c: float
-    p_r: float
-    next_xdot: float | None
-    next_y: float | None
-    v_k: float
-    v_next: float | None
-    step_mcot: float | None
-    feasible: bool
-    status: str
-    message: str
-    nit: int
-    nfev: int
-    solve_time: float
-    worker: str | None
-
-
+#: One sample joined with its fixed point: the rows of `hopper db export` and GET /samples.csv
+#: (the fixed point first, then SAMPLE_COLUMNS).
+ExportRow = NamedTuple("ExportRow", [("job_id", int), ("fixed_xdot", float), ("fixed_y", float),
+                                     ("theta_star", float)]
+                       + [(f.name, f.type) for f in fields(SolvedSample)] + [("worker", "str | None")])
+ExportRow.__doc__ = "One sample joined with its fixed point (the fixed point's columns, then SAMPLE_COLUMNS)."
 EXPORT_COLUMNS: tuple[str, ...] = ExportRow._fields
-#: The columns of a sample that a solve produces (what a Ray task returns per row).
-SAMPLE_COLUMNS: tuple[str, ...] = EXPORT_COLUMNS[4:]
 
 
 def as_dict(record: Any) -> dict:

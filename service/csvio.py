@@ -38,7 +38,7 @@ def read_numeric_csv(path: str | Path, columns: Sequence[str]) -> np.ndarray:
         raise CsvInputError(f"{path}: cannot read: {exc.strerror or exc}") from None
     if "\x00" in text:
         raise CsvInputError(f"{path}: not a text file (it holds NUL bytes); expected CSV")
-    reader = _checked(csv.reader(io.StringIO(text)), path)
+    reader = _checked(csv.reader(io.StringIO(text), strict=True), path)  # strict: a bad quote is an error
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
@@ -91,6 +91,8 @@ def csv_lines(header: Sequence[str], rows, batch: int = 500):
 
 
 def _fmt(v) -> str:
+    if v is None:  # a missing value (an infeasible row's next state): an empty cell, as NaN
+        return ""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (float, np.floating)):

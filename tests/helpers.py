@@ -24,11 +24,11 @@ def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
     lc = paper_theta_star()
     spec = OptimiseJobSpec(fixed_points=list(fixed_points))  # the paper's controls: theta in [0, 1]
     spec.settings["bounds"]["theta"] = (0.0, 1.0)
-    job_id = store.create_job(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
+    job_id = store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
                               status=JobStatus.COMPLETED).id
     for fp in fixed_points:
         sel = np.where((t["fixed_xdot"] == fp[0]) & (t["fixed_y"] == fp[1]))[0]
-        fid = store.upsert_fixed_point(xdot=fp[0], y=fp[1], theta_star=lc[fp], cycle_mcot=float(t["mcot"][sel[0]]),
+        fid = store.fixed_points.upsert(xdot=fp[0], y=fp[1], theta_star=lc[fp], cycle_mcot=float(t["mcot"][sel[0]]),
                                        params=spec.optimise_settings.params.as_dict())
         rows = []
         for n, i in enumerate(sel):
@@ -41,8 +41,8 @@ def store_paper_table(store, fixed_points=PAPER_FIXED_POINTS) -> int:
                              feasible=bool(t["snopt_exitflag"][i] == 1),
                              status="fixed_point" if lv == 0 else "solved", message="paper", nit=0, nfev=0,
                              solve_time=0.0, worker="paper"))
-        store.upsert_samples(job_id=job_id, fixed_point_id=fid, rows=rows)
-    store.refresh_job_counts(job_id)
+        store.samples.upsert(job_id=job_id, fixed_point_id=fid, rows=rows)
+    store.jobs.refresh_counts(job_id)
     return job_id
 
 

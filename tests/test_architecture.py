@@ -1,9 +1,10 @@
 """The import rules of the README's architecture, checked on the source (an AST walk) and at run time.
 
-db <- workers <- service; inside service: adapters (api, cli) <- usecases <- planning.
+db <- workers <- service; inside service: adapters (api, cli) <- usecases <- figures, planning.
 """
 
 import ast
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -18,15 +19,16 @@ ADAPTER_FORBIDDEN = ("workers.fanout", "workers.train", "workers.trajopt", "work
 RULES = {
     "db": ("workers", "service"),
     "workers": ("service",),
-    "service.planning": ("service.usecases", "service.api", "service.cli"),
+    "service.planning": ("service.usecases", "service.api", "service.cli", "service.figures"),
+    "service.figures": ("service.usecases", "service.api", "service.cli"),
     "service.usecases": ("service.api", "service.cli"),
     "service.api": ADAPTER_FORBIDDEN + ("service.cli",),
     "service.cli": ADAPTER_FORBIDDEN + ("service.api.routes",),
 }
 
 
-def _module(path: Path) -> str:
-    return ".".join(path.relative_to(REPO).with_suffix("").parts).removesuffix(".__init__")
+def _module(path: Path, root: Path) -> str:
+    return ".".join(path.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
 
 
 def _imports(path: Path) -> list[tuple[int, str]]:
@@ -40,16 +42,16 @@ def _imports(path: Path) -> list[tuple[int, str]]:
     return out
 
 
-def _violations() -> list[str]:
+def _violations(root: Path = REPO) -> list[str]:
     bad = []
     for package in ("db", "workers", "service"):
-        for path in sorted((REPO / package).rglob("*.py")):
-            mod = _module(path)
+        for path in sorted((root / package).rglob("*.py")):
+            mod = _module(path, root)
             rule = max((p for p in RULES if mod == p or mod.startswith(p + ".")), key=len, default=None)
             for line, imported in _imports(path):
                 for forbidden in RULES.get(rule, ()):
                     if imported == forbidden or imported.startswith(forbidden + "."):
-                        bad.append(f"{path.relative_to(REPO)}:{line}: {mod} imports {imported} ({rule} must not "
+                        bad.append(f"{path.relative_to(root)}:{line}: {mod} imports {imported} ({rule} must not "
                                    f"import {forbidden})")
     return bad
 
@@ -58,14 +60,16 @@ def test_imports_run_one_way():
     assert _violations() == []
 
 
-def test_the_check_can_fail(tmp_path, monkeypatch):
-    # a planted violation is found: the walk really reads the files
-    fake = REPO / "db" / "_planted_violation.py"
-    fake.write_text("from service.settings import Settings\n")
-    try:
-        assert any("_planted_violation" in v for v in _violations())
-    finally:
-        fake.unlink()
+@pytest.mark.parametrize("where, line", [("db/_planted.py", "from service.settings import Settings"),
+                                         ("service/planning/_planted.py", "from service.figures import plan_figure")])
+def test_the_check_can_fail(tmp_path, where, line):
+    # a violation planted in a copy of the tree is found: the walk really reads the files (and the
+    # checkout is never written to)
+    for package in ("db", "workers", "service"):
+        shutil.copytree(REPO / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    assert _violations(tmp_path) == []
+    (tmp_path / where).write_text(line + "\n")
+    assert any("_planted" in v for v in _violations(tmp_path))
 
 
 RUNTIME = r"""

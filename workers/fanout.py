@@ -93,19 +93,19 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
     row raises JobCancelled. Stored rows stay in both cases."""
     import ray
 
-    job = store.require_job(job_id)
+    job = store.jobs.require(job_id)
     if job.kind != JobKind.OPTIMISE:
         raise JobFailed(f"job {job_id} is a {job.kind.value} job, not an optimisation")
     spec = OptimiseJobSpec.from_dict(job.parameters)
     t0 = time.perf_counter()
-    store.update_job(job_id, status=JobStatus.RUNNING, error=None, n_total=spec.n_total)
+    store.jobs.update(job_id, status=JobStatus.RUNNING, error=None, n_total=spec.n_total)
     started_ray = ensure_ray(ray_address, num_cpus)
     remote_lc = ray.remote(max_retries=3)(limit_cycle_task)
     remote_chunk = ray.remote(max_retries=3)(solve_chunk)
     pending = []
 
     def report():
-        n_done, n_infeasible = store.refresh_job_counts(job_id)
+        n_done, n_infeasible = store.jobs.refresh_counts(job_id)
         if on_progress:
             on_progress(Progress(spec.n_total, n_done, n_infeasible, time.perf_counter() - t0))
 
@@ -127,10 +127,10 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
             raise JobFailed("; ".join(errors))
         fp_ids = {}
         for c in cycles:
-            fp_ids[tuple(c["fixed_point"])] = store.upsert_fixed_point(
+            fp_ids[tuple(c["fixed_point"])] = store.fixed_points.upsert(
                 xdot=c["fixed_point"][0], y=c["fixed_point"][1], theta_star=c["theta_star"], cycle_mcot=c["cycle_mcot"],
                 params=params)
-        done = store.done_keys(job_id=job_id)
+        done = store.samples.done_keys(job_id=job_id)
         settings_ref = ray.put(spec.settings)
         work = []
         for c in cycles:
@@ -152,39 +152,39 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
                 out = ray.get(ref)
                 rows = [{**r, "worker": out["worker"]} for r in out["rows"]]
                 # The upsert retries a lost connection (store.retry_seconds): the rows are in memory till then.
-                store.upsert_samples(job_id=job_id, fixed_point_id=fp_ids[tuple(out["fixed_point"])], rows=rows)
+                store.samples.upsert(job_id=job_id, fixed_point_id=fp_ids[tuple(out["fixed_point"])], rows=rows)
             if ready:
                 report()
-            current = store.get_job(job_id)
+            current = store.jobs.get(job_id)
             if current is None or current.status == JobStatus.CANCELLED:
                 stop_tasks()
-                store.refresh_job_counts(job_id)
+                store.jobs.refresh_counts(job_id)
                 raise JobCancelled(f"job {job_id} was cancelled; its rows are kept (resume it to finish)")
     except KeyboardInterrupt:
         stop_tasks()
-        store.refresh_job_counts(job_id)
-        store.update_job(job_id, status=JobStatus.CANCELLED, error="interrupted (Ctrl-C); resume with --resume")
+        store.jobs.refresh_counts(job_id)
+        store.jobs.update(job_id, status=JobStatus.CANCELLED, error="interrupted (Ctrl-C); resume with --resume")
         raise
     except JobCancelled:
         raise
     except ray.exceptions.TaskCancelledError:
         # Our tasks were cancelled from outside (the job runner stopping): the job is not failed;
         # whoever cancelled them decides its status.
-        store.refresh_job_counts(job_id)
+        store.jobs.refresh_counts(job_id)
         raise
     except JobFailed as exc:
-        store.update_job(job_id, status=JobStatus.FAILED, error=str(exc))
+        store.jobs.update(job_id, status=JobStatus.FAILED, error=str(exc))
         raise
     except Exception as exc:
-        store.update_job(job_id, status=JobStatus.FAILED, error=plain_error(exc))
+        store.jobs.update(job_id, status=JobStatus.FAILED, error=plain_error(exc))
         raise
     finally:
         if started_ray:
             ray.shutdown()
     elapsed = time.perf_counter() - t0
-    n_done, n_infeasible = store.refresh_job_counts(job_id)
+    n_done, n_infeasible = store.jobs.refresh_counts(job_id)
     # Completed only if nobody cancelled it after the last result.
-    store.transition_job(job_id, from_status=[JobStatus.RUNNING], to_status=JobStatus.COMPLETED,
+    store.jobs.transition(job_id, from_status=[JobStatus.RUNNING], to_status=JobStatus.COMPLETED,
                          result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible})
     return OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_infeasible,
-                           fixed_points=store.job_summary(job_id=job_id))
+                           fixed_points=store.samples.job_summary(job_id=job_id))

@@ -13,7 +13,7 @@ from db.store import Store
 def run_stored_job(store: Store, job_id: int, *, on_progress=None, ray_address: str | None = None,
                    num_cpus: int | None = None, log=lambda msg: None):
     """Run job `job_id` to its end; returns the kind's outcome (OptimiseOutcome or TrainOutcome)."""
-    job = store.require_job(job_id)
+    job = store.jobs.require(job_id)
     if job.kind == JobKind.OPTIMISE:
         from workers.fanout import run_optimise_job
 

@@ -8,9 +8,22 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
+from workers.model import OrbitalLyapunov
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
-from workers.trajopt import OptimiseSettings
+from workers.trajopt import Bounds, OptimiseSettings
 from workers.validate import DEFAULT_VALIDATION_POINTS
+
+# A job's defaults and bounds, in one place: the CLI's flags, the REST requests and the specs below
+# all take these (the solver's own defaults unless a job names others).
+DEFAULT_ALPHA = OrbitalLyapunov().alpha
+DEFAULT_THETA_BOUNDS: tuple[float, float] = Bounds().theta
+DEFAULT_MAX_FORCE = Bounds().p_c[1]
+MAX_FORCE_LIMIT = 1e6  # N: the largest bound a job may ask for
+#: A foot angle bound must lie strictly inside (-THETA_LIMIT, THETA_LIMIT) rad (a leg below the horizontal).
+THETA_LIMIT = 1.57
+DEFAULT_GRADIENTS = "exact"
+DEFAULT_CHUNK_SIZE = 35
+MAX_CHUNK_SIZE = 10_000
 
 
 @dataclass
@@ -20,7 +33,7 @@ class OptimiseJobSpec:
     fixed_points: list[tuple[float, float]]
     sampler: dict = field(default_factory=lambda: {"kind": "grid", "levels": PAPER_GRID[0], "angles": PAPER_GRID[1]})
     settings: dict = field(default_factory=lambda: OptimiseSettings().as_dict())
-    chunk_size: int = 35
+    chunk_size: int = DEFAULT_CHUNK_SIZE
 
     def __post_init__(self) -> None:
         self.fixed_points = [(float(a), float(b)) for a, b in self.fixed_points]
@@ -53,7 +66,7 @@ class OptimiseJobSpec:
     @classmethod
     def from_dict(cls, d: dict) -> "OptimiseJobSpec":
         return cls(fixed_points=[tuple(p) for p in d["fixed_points"]], sampler=dict(d["sampler"]),
-                   settings=dict(d["settings"]), chunk_size=int(d.get("chunk_size", 35)))
+                   settings=dict(d["settings"]), chunk_size=int(d.get("chunk_size", DEFAULT_CHUNK_SIZE)))
 
     @property
     def optimise_settings(self) -> OptimiseSettings:
@@ -83,13 +96,10 @@ class OptimiseJobSpec:
 
 
 def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int, int] = PAPER_GRID, levels=None,
-                        random: int | None = None, seed: int = 0, alpha: float = 0.9, max_force: float = 10000.0,
-                        theta_bounds: tuple[float, float] | None = None, gradients: str = "exact",
-                        chunk_size: int = 35) -> OptimiseJobSpec:
+                        random: int | None = None, seed: int = 0, alpha: float = DEFAULT_ALPHA,
+                        max_force: float = DEFAULT_MAX_FORCE, theta_bounds: tuple[float, float] | None = None,
+                        gradients: str = DEFAULT_GRADIENTS, chunk_size: int = DEFAULT_CHUNK_SIZE) -> OptimiseJobSpec:
     """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed)."""
-    from workers.model import OrbitalLyapunov
-    from workers.trajopt import Bounds
-
     fps = [tuple(map(float, p)) for p in fixed_points]
     if paper:
         fps = list(PAPER_FIXED_POINTS) + fps
@@ -101,7 +111,7 @@ def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int
         sampler = {"kind": "grid", "levels": list(map(float, levels)) if levels else int(grid[0]), "angles": int(grid[1])}
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
-    theta = tuple(theta_bounds) if theta_bounds is not None else Bounds().theta
+    theta = tuple(theta_bounds) if theta_bounds is not None else DEFAULT_THETA_BOUNDS
     settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha), gradients=gradients,
                                 bounds=Bounds(theta=theta, p_c=(0.0, max_force), p_r=(0.0, max_force)))
     return OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler, settings=settings.as_dict(),

@@ -117,7 +117,7 @@ def load_policy(store, policy: int | None = None) -> Policy:
     """A policy from the store's `policies` table (bytes and sha256 there): by id, or the newest valid (None)."""
     from db.errors import StoreError
 
-    row = store.get_policy(policy)
+    row = store.policies.get(policy)
     if row is None:
         raise StoreError("no policy in the store yet: run `hopper train`" if policy is None else f"no policy with id {policy}")
     return load_checkpoint(row.checkpoint, row.sha256, policy_id=row.id)

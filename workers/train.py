@@ -47,10 +47,10 @@ def load_training_rows(store: Store, job_ids: list[int] | None = None, params: H
                        include_fixed_points: bool = False) -> TrainingData:
     """The feasible rows of the given optimisation jobs (default: every job made with `params`)."""
     if job_ids:
-        jobs = [store.require_job(j) for j in job_ids]
+        jobs = [store.jobs.require(j) for j in job_ids]
     else:
         key = params_key(params.as_dict())
-        jobs = [j for j in store.list_jobs(kind=JobKind.OPTIMISE, limit=10_000)
+        jobs = [j for j in store.jobs.list(kind=JobKind.OPTIMISE, limit=10_000)
                 if params_key(j.parameters["settings"]["params"]) == key]
     jobs = [j for j in jobs if j.kind == JobKind.OPTIMISE]
     if not jobs:
@@ -64,7 +64,7 @@ def load_training_rows(store: Store, job_ids: list[int] | None = None, params: H
                     p_r=(min(s.bounds.p_r[0] for s in settings), max(s.bounds.p_r[1] for s in settings))) if b else b
     rows = []
     for j in jobs:
-        rows += [r for r in store.export_rows(job_id=j.id, feasible=True)
+        rows += [r for r in store.samples.export(job_id=j.id, feasible=True)
                  if include_fixed_points or r.status != SolveStatus.FIXED_POINT.value]
     if not rows:
         raise StoreError(f"jobs {[j.id for j in jobs]} have no feasible rows")
@@ -228,35 +228,35 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
     meta["validation"] = validation
     blob = to_checkpoint(tensors, meta)
     digest = sha256_hex(blob)
-    pid = store.add_policy(checkpoint=blob, sha256=digest, meta=meta, n_rows=len(data), trained_on=data.job_ids,
+    pid = store.policies.add(checkpoint=blob, sha256=digest, meta=meta, n_rows=len(data), trained_on=data.job_ids,
                            train_job_id=train_job_id)
     folder = Path(checkpoint_dir)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"policy-{pid:04d}.safetensors"
     path.write_bytes(blob)
     path.with_suffix(".sha256").write_text(f"{digest}  {path.name}\n")
-    store.set_policy_path(pid, str(path))
+    store.policies.set_path(pid, str(path))
     return TrainOutcome(policy_id=pid, sha256=digest, path=str(path), n_rows=len(data), job_ids=data.job_ids,
                         train_seconds=train_seconds, loss=meta["loss"], validation=validation)
 
 
 def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOutcome:
     """Run a `train` job recorded in the store (its parameters are a TrainJobSpec)."""
-    job = store.require_job(job_id)
+    job = store.jobs.require(job_id)
     if job.kind != JobKind.TRAIN:
         raise StoreError(f"job {job_id} is a {job.kind.value} job, not a training job")
     spec = TrainJobSpec.from_dict(job.parameters)
-    store.update_job(job_id, status=JobStatus.RUNNING, error=None)
+    store.jobs.update(job_id, status=JobStatus.RUNNING, error=None)
     try:
         out = train_policy(store, job_ids=spec.job_ids or None, config=spec.config,
                            checkpoint_dir=spec.checkpoint_dir, train_job_id=job_id, log=log)
     except KeyboardInterrupt:
-        store.update_job(job_id, status=JobStatus.CANCELLED, error="interrupted")
+        store.jobs.update(job_id, status=JobStatus.CANCELLED, error="interrupted")
         raise
     except Exception as exc:
-        store.update_job(job_id, status=JobStatus.FAILED, error=plain_error(exc))
+        store.jobs.update(job_id, status=JobStatus.FAILED, error=plain_error(exc))
         raise
-    store.update_job(job_id, status=JobStatus.COMPLETED, n_total=1, n_done=1,
+    store.jobs.update(job_id, status=JobStatus.COMPLETED, n_total=1, n_done=1,
                      result={"policy_id": out.policy_id, "sha256": out.sha256, "path": out.path,
                              "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds})
     return out

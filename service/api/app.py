@@ -15,6 +15,7 @@ from db.errors import StoreError
 from service.api.deps import reject_unknown_query
 from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, ReadAccess
 from service.api.routes import executions, health, jobs, plans, policies, table
+from service import __version__
 from service.settings import Settings
 from service.usecases.context import open_context
 from service.usecases.errors import UseCaseError, translate
@@ -47,10 +48,10 @@ def allowed_methods(app: FastAPI, scope) -> list[str]:
 def warm_up() -> None:
     """Load (or, on a fresh checkout, compile) the model's kernels before serving: else the first
     job request (its limit cycles are checked) or plan would wait seconds for numba."""
-    from workers.model import Propagator, apex_map
+    from workers.model import apex_map, make_propagator
 
     apex_map([3.0, 1.5], [0.227, 0.0, 0.0])
-    Propagator().propagate((3.0, 1.5), (0.227, 0.0, 0.0))
+    make_propagator("fast").propagate((3.0, 1.5), (0.227, 0.0, 0.0))
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -72,7 +73,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.runner.shutdown()
         ctx.close()
 
-    app = FastAPI(title="hopper-rrt", version="0.2.0", lifespan=lifespan, dependencies=[Depends(reject_unknown_query)],
+    # operationId = the route function's name (make_plan, list_jobs, ...): stable, and what a client
+    # generated from the document calls its functions (FastAPI's default appends the path and method).
+    app = FastAPI(title="hopper-rrt", version=__version__, lifespan=lifespan, dependencies=[Depends(reject_unknown_query)],
+                  generate_unique_id_function=lambda route: route.name,
                   description="Feedback motion planning of a spring-mass hopper by composing orbital Lyapunov "
                               "functions with RRT (Zamani, Galloway, Bhounsule, ICRA 2019): plan requests, "
                               "optimisation and training jobs, and the optimisation table.")

@@ -27,6 +27,16 @@ _DESCRIPTIONS = {
 ALWAYS = (400, 401, 413, 503)
 
 
-def responses(*codes: int) -> dict[int, dict]:
-    """OpenAPI entries for the error statuses a route can answer (besides ALWAYS)."""
-    return {c: {"model": ErrorBody, "description": _DESCRIPTIONS[c]} for c in sorted({*codes, *ALWAYS})}
+def responses(*codes: int, rules: str = "") -> dict[int, dict]:
+    """OpenAPI entries for the error statuses a route can answer (besides ALWAYS); `rules`: what a
+    request's parameters must satisfy together, which a schema per parameter cannot say (its 422)."""
+    out = {c: {"model": ErrorBody, "description": _DESCRIPTIONS[c]} for c in sorted({*codes, *ALWAYS})}
+    if rules:
+        out[422] = {"model": ErrorBody, "description": f"{_DESCRIPTIONS[422]}; also when {rules}"}
+    return out
+
+
+def file_response(media_type: str) -> dict[int, dict]:
+    """The OpenAPI entry of a 200 that is a file (a figure, an animation, a CSV): binary content, so a
+    generated client returns its bytes."""
+    return {200: {"content": {media_type: {"schema": {"type": "string", "format": "binary"}}}}}

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import click
 
+from service import __version__
 from service.cli import db, jobs, model, plans, policy, serve
 from service.cli.common import HopperGroup
 
 
 @click.group(cls=HopperGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="hopper")
 def cli() -> None:
     """Feedback motion planning of a spring-mass hopper with composed orbital Lyapunov functions."""
 

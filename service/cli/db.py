@@ -5,33 +5,25 @@ from __future__ import annotations
 import click
 
 from db.records import EXPORT_COLUMNS, as_dict
-from service.cli.common import (
-    build,
-    db_option,
-    json_option,
-    open_ctx,
-    output_option,
-    parse_pair,
-    settings_from,
-)
+from service.cli.common import build, db_option, json_option, open_ctx, output_option, parse_pair, settings_from
 from service.cli.render import echo_json, emit_csv
 from service.usecases import database, inspection
 from service.usecases.errors import InvalidRequest
 
 
 def register(cli: click.Group) -> None:
-    @cli.group()
+    @cli.group(short_help='The result store: migrate, inspect, export, check.')
     def db() -> None:
         """The result store: migrate, inspect, export, check."""
 
-    @db.command("upgrade")
+    @db.command("upgrade", short_help='Migrate the database to the newest schema.')
     @db_option
     def db_upgrade(db_url: str | None) -> None:
         """Apply the Alembic migrations (the embedded SQLite database is migrated on first use)."""
         url, revision = database.upgrade(settings_from(database_url=db_url))
         click.echo(f"{url}: at revision {revision}")
 
-    @db.command("stats")
+    @db.command("stats", short_help='Row counts of every table.')
     @db_option
     @json_option
     def db_stats(db_url: str | None, as_json: bool) -> None:
@@ -42,7 +34,7 @@ def register(cli: click.Group) -> None:
         for k, v in as_dict(st).items():
             click.echo(f"{k:>17}: {v}")
 
-    @db.command("export")
+    @db.command("export", short_help='Export the optimisation table as CSV.')
     @db_option
     @click.option("--job", "job_id", type=int, help="only this job's rows")
     @click.option("--fixed-point-id", type=int, help="only this fixed point's rows")
@@ -64,7 +56,7 @@ def register(cli: click.Group) -> None:
                   feasible=True if feasible_only else False if infeasible_only else None)
         emit_csv(output_path, EXPORT_COLUMNS, inspection.export_rows(open_ctx(db_url), q))
 
-    @db.command("check")
+    @db.command("check", short_help='Check that what is stored is consistent and true.')
     @db_option
     @json_option
     def db_check(db_url: str | None, as_json: bool) -> None:

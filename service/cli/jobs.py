@@ -101,7 +101,7 @@ def print_report(report: jobs.JobReport) -> None:
 
 
 def register(cli: click.Group) -> None:
-    @cli.command()
+    @cli.command(short_help='Run the main job: optimal controls per initial condition.')
     @click.option("--paper", is_flag=True, help="the paper's 7 fixed points on the 5x21 grid")
     @click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y",
                   help="a limit cycle's apex (repeatable)")
@@ -111,10 +111,11 @@ def register(cli: click.Group) -> None:
     @click.option("--random", "n_random", type=int, help="N random initial conditions per fixed point instead of the grid")
     @click.option("--seed", type=int, help="seed of --random (default 0)")
     @click.option("--alpha", type=float, help="required decay V_k+1 <= (1-alpha) V_k (default 0.9)")
-    @click.option("--max-force", type=float, help="upper bound on P_c and P_r in N (default 10000)")
-    @click.option("--theta-bounds", metavar="LO,HI", help="foot angle bounds in rad (default -0.5,1)")
+    @click.option("--max-force", type=float, help=f"upper bound on P_c and P_r in N (default {jobs.DEFAULT_MAX_FORCE:g})")
+    @click.option("--theta-bounds", metavar="LO,HI", help="foot angle bounds in rad (default {:g},{:g})".format(
+                      *jobs.DEFAULT_THETA_BOUNDS))
     @click.option("--gradients", type=click.Choice(["exact", "fd"]), help="exact (default) or forward differences")
-    @click.option("--chunk-size", type=int, help="initial conditions per Ray task (default 35)")
+    @click.option("--chunk-size", type=int, help=f"initial conditions per Ray task (default {jobs.DEFAULT_CHUNK_SIZE})")
     @db_option
     @click.option("--workers", type=int, help="CPUs of the private local Ray cluster (default: all)")
     @click.option("--ray-address", help="join this Ray cluster instead of starting one (default: $RAY_ADDRESS)")
@@ -144,14 +145,14 @@ def register(cli: click.Group) -> None:
         if as_json:
             return echo_json({"job_id": job.id, "elapsed": (report.result or {}).get("elapsed"),
                               "fixed_points": report.fixed_points, "paper": report.paper,
-                              "job": jobs.JobView.of(ctx.store.require_job(job.id))})
+                              "job": jobs.JobView.model_validate(jobs.require_job(ctx, job.id))})
         print_report(report)
 
-    @cli.group("jobs")
+    @cli.group("jobs", short_help='Optimisation and training jobs: list, show, cancel, delete.')
     def jobs_group() -> None:
         """Optimisation and training jobs: list, show, cancel, delete."""
 
-    @jobs_group.command("list")
+    @jobs_group.command("list", short_help='List the jobs, newest first.')
     @db_option
     @json_option
     @click.option("--limit", type=int, help="newest N (default 100)")
@@ -166,7 +167,7 @@ def register(cli: click.Group) -> None:
               [(j.id, j.kind.value, j.status.value, f"{j.n_done} / {j.n_total}", j.n_infeasible, when(j.created_at),
                 (j.error or "")[:60]) for j in page.items], justify="left")
 
-    @jobs_group.command("show")
+    @jobs_group.command("show", short_help='Show one job, its progress and its summary.')
     @click.argument("job_id", type=int)
     @db_option
     @json_option
@@ -183,7 +184,7 @@ def register(cli: click.Group) -> None:
         if report.fixed_points:
             print_report(report)
 
-    @jobs_group.command("cancel")
+    @jobs_group.command("cancel", short_help='Cancel a queued or running job; its rows stay.')
     @click.argument("job_id", type=int)
     @db_option
     @json_option
@@ -194,7 +195,7 @@ def register(cli: click.Group) -> None:
             return echo_json(j)
         click.echo(f"job {j.id}: {j.status.value} ({j.n_done} of {j.n_total} rows kept)")
 
-    @jobs_group.command("delete")
+    @jobs_group.command("delete", short_help='Delete a finished or cancelled job and its rows.')
     @click.argument("job_id", type=int)
     @db_option
     @json_option

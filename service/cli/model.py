@@ -14,7 +14,7 @@ SIM_IN = ("xdot", "y", "theta", "p_c", "p_r")
 
 
 def register(cli: click.Group) -> None:
-    @cli.command()
+    @cli.command(short_help='Simulate one apex-to-apex step per row of a CSV file.')
     @click.option("--input", "input_path", required=True, type=click.Path(dir_okay=False),
                   help="CSV with columns xdot,y,theta,p_c,p_r")
     @output_option("--output", "output_path", help="CSV to write (default: stdout)")
@@ -32,7 +32,7 @@ def register(cli: click.Group) -> None:
         header = (*SIM_IN, "next_xdot", "next_y", "mcot", "ok", "reason")
         emit_csv(output_path, header, rows, f": {len(batch)} rows, {int(batch.ok.sum())} ok")
 
-    @cli.command("limit-cycle")
+    @cli.command("limit-cycle", short_help='Find the limit cycle through an apex state.')
     @click.argument("xdot", type=float, required=False)
     @click.argument("y", type=float, required=False)
     @click.option("--paper", is_flag=True, help="the paper's 7 limit cycles, next to the paper's theta*")

@@ -46,7 +46,7 @@ def print_plan(p: plans.PlanOutcome) -> None:
 
 
 def register(cli: click.Group) -> None:
-    @cli.command()
+    @cli.command(short_help='Plan a gait transition without a server.')
     @click.option("--from", "start", required=True, metavar="XDOT,Y", help="start apex state")
     @click.option("--to", "goal", required=True, metavar="XDOT,Y", help="goal apex state")
     @click.option("--seed", type=int, help="seed of the random samples (default 0)")
@@ -73,7 +73,7 @@ def register(cli: click.Group) -> None:
             return echo_json(out.model_dump(mode="json", exclude={"tree", "request"}))
         print_plan(out)
 
-    @cli.command()
+    @cli.command(short_help='Execute a plan on a plant against pushes and model error.')
     @click.option("--plan", "plan_id", type=int, help="a stored plan's id")
     @click.option("--from", "start", metavar="XDOT,Y", help="or plan first: the start apex state")
     @click.option("--to", "goal", metavar="XDOT,Y", help="... and the goal")
@@ -129,7 +129,7 @@ def register(cli: click.Group) -> None:
                 f"{s.largest_v:.3g}" if s.largest_v is not None else "-", f"{s.mean_replans:.2f}",
                 ", ".join(f"{k}: {v}" for k, v in s.failures.items()) or "-")])
 
-    @cli.command("scenarios")
+    @cli.command("scenarios", short_help="Plan the paper's four scenarios of Figs. 6 and 7.")
     @click.option("--seeds", type=int, help="seeds 0..N-1 per scenario (default 10)")
     @click.option("--planner", "planners", type=click.Choice(PLANNER_NAMES), multiple=True,
                   help="planner(s) to run (default both)")

@@ -40,7 +40,7 @@ def print_validation(rows: list[validation.ValidationRow], title: str) -> None:
 
 
 def register(cli: click.Group) -> None:
-    @cli.command()
+    @cli.command(short_help='Fit the policy to the stored optimisation table.')
     @click.option("--job", "job_ids", type=int, multiple=True,
                   help="optimisation job(s) to train on (default: all with the current model)")
     @db_option
@@ -64,7 +64,7 @@ def register(cli: click.Group) -> None:
         print_validation(validation.validation_rows(out.validation),
                          f"policy {out.policy_id}: V(x_k+1) after one step (Fig. 5), % per bin")
 
-    @cli.command()
+    @cli.command(short_help="Validate a policy as the paper's Fig. 5 does.")
     @policy_option
     @db_option
     @click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y",
@@ -86,7 +86,7 @@ def register(cli: click.Group) -> None:
             return echo_json({"policy_id": report.policy_id, "results": report.rows})
         print_validation(report.rows, f"policy {report.policy_id}: V(x_k+1) after one step, % per bin")
 
-    @cli.command()
+    @cli.command(short_help="Predict the policy's control for each row of a CSV file.")
     @policy_option
     @db_option
     @click.option("--input", "input_path", required=True, type=click.Path(dir_okay=False),
@@ -102,15 +102,15 @@ def register(cli: click.Group) -> None:
         rows = ((*data[i], *u[i]) for i in range(len(data)))
         emit_csv(output_path, (*PREDICT_IN, "theta", "p_c", "p_r"), rows, f": {len(data)} rows")
 
-    @cli.group()
+    @cli.group(short_help='Trained policies in the store.')
     def policies() -> None:
         """Trained policies in the store."""
 
-    @policies.command("list")
+    @policies.command("list", short_help='List the trained policies, newest first.')
     @db_option
     @json_option
     def policies_list(db_url, as_json) -> None:
-        rows = inspection.list_policies(open_ctx(db_url))
+        rows = inspection.list_policies(open_ctx(db_url), inspection.PoliciesQuery(limit=1000)).items
         if as_json:
             return echo_json([{"id": r.id, "created_at": r.created_at, "sha256": r.sha256, "n_rows": r.n_rows,
                                "train_job_id": r.train_job_id, "trained_on": r.trained_on, "path": r.path,

@@ -8,7 +8,7 @@ from service.cli.common import db_option, settings_from
 
 
 def register(cli: click.Group) -> None:
-    @cli.command()
+    @cli.command(short_help='Start the REST API under uvicorn.')
     @click.option("--host", default="127.0.0.1", show_default=True)
     @click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True)
     @db_option

@@ -3,12 +3,8 @@
 A trial rolls a plan out on the plant (the accurate reference path by default, its m, k, l0
 scaled by the given factors), adding a seeded push to the apex state before every step:
 delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I), so sigma = 1 is a push to the edge of a region of
-attraction. The controllers:
-
-- feedback: the policy at the measured state, towards the step's fixed point (the paper's method);
-- open-loop: the planned controls, replayed;
-- replan: feedback, and when the measured state has left the region of attraction of the step's
-  fixed point (V > c), a new plan from there to the goal, within a time budget.
+attraction. The executor runs any Controller (controllers.py: feedback, open-loop, replan) on
+any plant.
 
 After the planned steps each controller holds the goal's limit cycle for up to `hold` steps (the
 policy towards the goal; open loop: the cycle's passive control) while V(x; goal) > GOAL_V. A trial
@@ -26,22 +22,17 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, Field
 
+from service.planning.controllers import Controller, StepTarget
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
-from service.planning.rrt import PlannerConfig, RRTPlanner
 from service.planning.space import DEFAULT_BOX, StateValidity
-from service.planning.termination import Termination
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, Propagator, StepStatus
+from workers.model import (DEFAULT_PARAMS, PROPAGATORS, HopperParams, NoLimitCycleError, OrbitalLyapunov,
+                           StatePropagator, StepStatus, find_limit_cycle, make_propagator)
 
-CONTROLLERS = ("feedback", "open-loop", "replan")
-PLANTS = ("reference", "fast")
+PLANTS = tuple(PROPAGATORS)
 #: The reference plant's tolerance: 1e-10 keeps it within ~1e-11 of the 1e-12 reference path (measured)
 #: at half its cost; the plant stands for a robot, model errors of 10 % are what it is for.
-PLANT_RTOL = 1e-10
-#: Replans a trial may make, and each one's time budget.
-MAX_REPLANS = 10
-REPLAN_BUDGET_MS = 200.0
-REPLAN_SLACK = 1e-6
+PLANT_OPTIONS = {"reference": {"rtol": 1e-10}, "fast": {}}
 
 
 @dataclass(frozen=True)
@@ -63,8 +54,8 @@ class Plant:
         return HopperParams(m=p.m * self.mass_factor, g=p.g, l0=p.l0 * self.leg_factor, k=p.k * self.stiffness_factor,
                             eps=p.eps, t_max=p.t_max)
 
-    def propagator(self) -> Propagator:
-        return Propagator(self.params, method=self.method, rtol=PLANT_RTOL if self.method == "reference" else None)
+    def propagator(self) -> StatePropagator:
+        return make_propagator(self.method, self.params, **PLANT_OPTIONS[self.method])
 
 
 class ExecutedStep(BaseModel):
@@ -77,6 +68,7 @@ class ExecutedStep(BaseModel):
     v_before: float = Field(description="V(state; fixed_point)")
     v_next: float | None = Field(None, description="V(next_state; fixed_point)")
     v_goal: float | None = Field(None, description="V(next_state; goal)")
+    decay_met: bool | None = Field(None, description="V(next_state; fixed_point) <= (1 - alpha) V(state; fixed_point)")
 
 
 class Trial(BaseModel):
@@ -89,6 +81,8 @@ class Trial(BaseModel):
     v_goal: float | None = Field(None, description="V(x; goal) at the end of the plan")
     v_goal_after_hold: float | None = None
     largest_v: float | None = Field(None, description="the largest V(next_state; fixed_point) of the trial")
+    end_state: tuple[float, float] | None = Field(None, description="where a push threw the state out of the valid "
+                                                  "states, when one did (the trial ended there)")
     records: list[ExecutedStep]
 
 
@@ -111,104 +105,80 @@ def push_of(rng: np.random.Generator, sigma: float, lyapunov: OrbitalLyapunov) -
 
 
 class Executor:
-    """Runs trials of one plan. `policy` is the plan's (the feedback controllers call it)."""
+    """Runs trials of one plan with a controller on a plant."""
 
-    def __init__(self, policy, plan: PlanResult, start, goal, *, controller: str = "feedback",
-                 plant: Plant = Plant(), push_sigma: float = 0.0, hold: int = 3,
-                 lyapunov: OrbitalLyapunov = OrbitalLyapunov(), replan_budget_ms: float = REPLAN_BUDGET_MS,
-                 planner_config: PlannerConfig | None = None):
-        if controller not in CONTROLLERS:
-            raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-        self.policy = policy
+    def __init__(self, controller: Controller, plan: PlanResult, start, goal, *, plant: Plant = Plant(),
+                 push_sigma: float = 0.0, hold: int = 3, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+        self.controller = controller
         self.plan = plan
         self.start = (float(start[0]), float(start[1]))
         self.goal = (float(goal[0]), float(goal[1]))
-        self.controller = controller
         self.plant = plant
         self.propagator = plant.propagator()
         self.push_sigma = float(push_sigma)
         self.hold = int(hold)
         self.lyapunov = lyapunov
         self.valid = StateValidity(DEFAULT_BOX, plant.params.l0)
-        self.replan_budget_ms = replan_budget_ms
-        # Replan when the measured state has left the funnel the plan composed: V > c scaled by the
-        # planner's roa_scale (the paper's construction, roa_scale 1: the region of attraction). A plan's
-        # states lie on that level exactly, so the plant's 1e-8 from the planner's model must not count.
-        self.replan_v = lyapunov.c * (planner_config or PlannerConfig()).variant.roa_scale * (1 + REPLAN_SLACK)
-        # the replans are made the way the plan was
-        self._planner = RRTPlanner(policy, lyapunov=lyapunov, config=planner_config or PlannerConfig()) \
-            if controller == "replan" else None
-        self._goal_cycle = None
+        self._hold_target = None
 
-    def _goal_control(self) -> tuple[float, float, float]:
-        """The goal cycle's passive control (theta*, 0, 0): what open loop holds it with."""
-        if self._goal_cycle is None:
-            from workers.model import NoLimitCycleError, find_limit_cycle
-
+    def hold_target(self) -> StepTarget:
+        """The goal's cycle and its passive control (theta*, 0, 0): what open loop holds it with."""
+        if self._hold_target is None:
             try:
-                self._goal_cycle = find_limit_cycle(*self.goal).control
+                u = find_limit_cycle(*self.goal).control
             except NoLimitCycleError:
-                self._goal_cycle = tuple(self.plan.steps[-1].control) if self.plan.steps else (0.0, 0.0, 0.0)
-        return self._goal_cycle
-
-    def _control(self, fixed_point, x) -> tuple[float, float, float]:
-        u = self.policy(np.asarray(fixed_point, float), np.asarray(x, float))[0]
-        return (float(u[0]), float(u[1]), float(u[2]))
+                u = tuple(self.plan.steps[-1].control) if self.plan.steps else (0.0, 0.0, 0.0)
+            self._hold_target = StepTarget(self.goal, tuple(u))
+        return self._hold_target
 
     def trial(self, index: int, seed: int) -> Trial:
         rng = np.random.default_rng([seed, index])
         L = self.lyapunov
-        steps = [(s.fixed_point, s.control) for s in self.plan.steps]
+        self.controller.start_trial(rng)
+        targets = [StepTarget(tuple(s.fixed_point), tuple(s.control)) for s in self.plan.steps]
         x = self.start
         records: list[ExecutedStep] = []
-        replans, k, reason = 0, 0, ""
+        k, reason, end_state = 0, "", None
         v_goal_plan = None
 
-        def take(phase: str, fixed_point, u, x_meas, push) -> tuple[float, float] | None:
+        def take(phase: str, target: StepTarget, x_meas, push) -> tuple[float, float] | None:
+            """One step of the controller's from the measured state; None (and the reason) when it fails."""
             nonlocal reason
+            fixed_point = target.fixed_point
+            u = tuple(float(v) for v in self.controller.control(x_meas, target))
             nxt, status = self.propagator.propagate(x_meas, u)
             rec = ExecutedStep(phase=phase, state=x_meas, push=push, fixed_point=tuple(fixed_point), control=u,
                                v_before=L.at(x_meas, fixed_point))
+            records.append(rec)
             if status != StepStatus.OK:
-                reason = f"step {len(records) + 1} failed: {status.reason}"
-                records.append(rec)
+                reason = f"step {len(records)} failed: {status.reason}"
                 return None
             rec.next_state, rec.v_next, rec.v_goal = nxt, L.at(nxt, fixed_point), L.at(nxt, self.goal)
-            records.append(rec)
+            rec.decay_met = bool(L.decay_holds(rec.v_next, rec.v_before))
             return nxt
 
         def pushed(x_now):
-            nonlocal reason
+            nonlocal reason, end_state
             push = push_of(rng, self.push_sigma, L) if self.push_sigma > 0 else (0.0, 0.0)
             x_meas = (x_now[0] + push[0], x_now[1] + push[1])
             if not self.valid(x_meas):
-                reason = f"pushed to {self.valid.explain(x_meas)}"
+                reason, end_state = f"pushed to {self.valid.explain(x_meas)}", x_meas
                 return None, push
             return x_meas, push
 
-        while k < len(steps):
+        while k < len(targets):
             x_meas, push = pushed(x)
             if x_meas is None:
                 break
-            fixed_point, planned = steps[k]
-            if self.controller == "replan" and L.at(x_meas, fixed_point) > self.replan_v and replans < MAX_REPLANS:
-                if L.at(x_meas, self.goal) <= GOAL_V:
-                    x = x_meas
-                    steps = steps[:k]  # pushed into the goal region: nothing left to do
-                    break
-                new = self._planner.plan(x_meas, self.goal, seed=int(rng.integers(1 << 31)), include_tree=False,
-                                         termination=Termination(max_nodes=1000, time_budget_ms=self.replan_budget_ms))
-                replans += 1
-                if new.found and new.steps:
-                    steps = steps[:k] + [(s.fixed_point, s.control) for s in new.steps]
-                    fixed_point = steps[k][0]
-            u = planned if self.controller == "open-loop" else self._control(fixed_point, x_meas)
-            nxt = take("plan", fixed_point, u, x_meas, push)
+            targets = self.controller.revise(x_meas, k, targets)
+            if k >= len(targets):
+                x = x_meas  # the controller has nothing left to do from here
+                break
+            nxt = take("plan", targets[k], x_meas, push)
             if nxt is None:
                 break
             x, k = nxt, k + 1
-        ended = bool(reason)
-        if not ended:
+        if not reason:
             v_goal_plan = L.at(x, self.goal)
             for _ in range(self.hold):
                 if L.at(x, self.goal) <= GOAL_V:
@@ -216,8 +186,7 @@ class Executor:
                 x_meas, push = pushed(x)
                 if x_meas is None:
                     break
-                u = self._goal_control() if self.controller == "open-loop" else self._control(self.goal, x_meas)
-                nxt = take("hold", self.goal, u, x_meas, push)
+                nxt = take("hold", self.hold_target(), x_meas, push)
                 if nxt is None:
                     break
                 x = nxt
@@ -225,8 +194,9 @@ class Executor:
         vs = [r.v_next for r in records if r.v_next is not None]
         return Trial(index=index, success=bool(v_goal_plan is not None and v_goal_plan <= GOAL_V),
                      success_after_hold=bool(v_after is not None and v_after <= GOAL_V), reason=reason,
-                     steps=len(records), replans=replans, v_goal=v_goal_plan, v_goal_after_hold=v_after,
-                     largest_v=max(vs) if vs else None, records=records)
+                     steps=len(records), v_goal=v_goal_plan, v_goal_after_hold=v_after,
+                     largest_v=max(vs) if vs else None, end_state=end_state, records=records,
+                     **self.controller.record())
 
     def run(self, trials: int, seed: int = 0) -> tuple[ExecutionSummary, list[Trial]]:
         t0 = time.perf_counter()
@@ -239,7 +209,7 @@ class Executor:
                 failures[key] = failures.get(key, 0) + 1
         vs = [r.largest_v for r in results if r.largest_v is not None]
         summary = ExecutionSummary(
-            controller=self.controller, trials=trials,
+            controller=self.controller.name, trials=trials,
             success_rate=float(np.mean([r.success for r in results])) if results else math.nan,
             success_after_hold_rate=float(np.mean([r.success_after_hold for r in results])) if results else math.nan,
             median_steps=float(np.median([r.steps for r in results])) if results else math.nan,

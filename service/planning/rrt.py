@@ -1,15 +1,19 @@
 """Algorithm 1 of the paper: an RRT whose edges are one-step transitions between limit cycles.
 
-Each iteration: RANDOM_STATE (a sampler); NEAREST_NEIGHBOR in the tree (Euclidean);
+Each iteration: RANDOM_STATE (a state sampler); NEAREST_NEIGHBOR in the tree (Euclidean);
 NEW_FIXED_POINT = x_near + (d_xdot cos phi, d_y sin phi) towards the sample, so x_near sits on
-the boundary of the new fixed point's region of attraction; SELECT_INPUT (the policy, as a
-control sampler); SIMULATION (a propagator, the fast model). Nodes whose step fails or that
-are not valid states (outside the box, apex height <= l0) are rejected. It stops when a node
-enters the goal region, or when the termination condition says so.
+the boundary of the new fixed point's funnel; SELECT_INPUT (the space's control sampler: the
+policy); SIMULATION (the space's propagator). Nodes whose step fails or that are not valid states
+are rejected. It stops when a node enters the goal region, or when the termination condition says so.
 
-The planners are compositions of those parts (PLANNERS): "rrt" is the algorithm as published;
-"rrt-goal" draws the goal as the sample with probability 0.2 and, from any new node inside the
-goal's region of attraction, tries the step onto the goal's own limit cycle at once.
+The planner is a class over a SpaceInformation (space.py), as OMPL composes one; the named planners
+(PLANNERS) are compositions of it with its parts:
+- "rrt": the algorithm as published (uniform samples, funnels of the whole region of attraction);
+- "rrt-goal": the goal as the sample with probability 0.2, and from any node inside the goal's
+  region of attraction the step onto the goal's own limit cycle (StepOntoGoal);
+- "rrt-robust": rrt-goal composing funnels at half the region (funnel_scale 0.5), nodes 0.9 ellipse
+  units inside the valid states, and every plan finished with the step onto the goal's cycle.
+A planner added later is a class or a composition beside these, not a flag inside them.
 """
 
 from __future__ import annotations
@@ -17,68 +21,35 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Literal, get_args
+from typing import Callable, Literal, get_args
 
 import numpy as np
 
 from service.planning.goal import GOAL_V, GoalRegion
 from service.planning.result import ClosestNode, PlanResult, PlanStep, TreeNode
 from service.planning.sampling import GoalBiasedSampler, PolicyControlSampler, UniformSampler
-from service.planning.space import DEFAULT_BOX, PlanningBox, StateValidity
+from service.planning.space import DEFAULT_BOX, PlanningBox, SpaceInformation, StateValidity
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, Propagator, StepStatus
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
 
-
-@dataclass(frozen=True)
-class PlannerVariant:
-    """What distinguishes the planners: the goal bias of the sampler, the step onto the goal's cycle,
-    and how much margin the composed funnels leave for a push (robust composition):
-
-    roa_scale: each new fixed point is placed so that x_near lies at V = roa_scale (the paper: on the
-      region's boundary, 1), and the goal step is taken from V(x; goal) <= roa_scale only;
-    edge_margin: nodes keep this far (in ellipse units) inside the valid states (box, ground);
-    finish_on_goal: a plan ends with the step onto the goal's own cycle, never on another fixed
-      point's step that happens to land in the goal region."""
-
-    goal_bias: float
-    goal_step: bool
-    roa_scale: float = 1.0
-    edge_margin: float = 0.0
-    finish_on_goal: bool = False
-
-
-PLANNERS: dict[str, PlannerVariant] = {
-    "rrt": PlannerVariant(goal_bias=0.0, goal_step=False),
-    "rrt-goal": PlannerVariant(goal_bias=0.2, goal_step=True),
-    # measured in bench/robustness.py: pushes of sigma = 0.3 at every apex
-    "rrt-robust": PlannerVariant(goal_bias=0.2, goal_step=True, roa_scale=0.5, edge_margin=0.9, finish_on_goal=True),
-}
-DEFAULT_PLANNER = "rrt-goal"
-#: The planner names, for request models and flags.
-PlannerName = Literal["rrt", "rrt-goal", "rrt-robust"]
-assert set(get_args(PlannerName)) == set(PLANNERS)
 #: NEW_FIXED_POINT draws a new sample when the fixed point falls outside the valid states, at
 #: most this many times per iteration (near the box's edge all of them can: then the iteration is rejected).
 MAX_RESAMPLES = 32
 
 
 @dataclass(frozen=True)
-class PlannerConfig:
-    planner: str = DEFAULT_PLANNER
-    box: PlanningBox = DEFAULT_BOX
-    goal_v: float = GOAL_V
-    min_height: float | None = None  # reject apex heights <= this (default l0)
-    max_step_v: float | None = None  # reject an edge whose x_new lands at V(x_new; x_fixed) above this
+class StepOntoGoal:
+    """A goal connection: from a node inside the goal's funnel (V(x; goal) <= roa_scale c), try
+    the policy's step onto the goal's own limit cycle. finish: also end a plan that reached the
+    goal region on another fixed point's step with that step (a plan meant for execution ends on
+    the goal's own cycle)."""
 
-    def __post_init__(self) -> None:
-        if self.planner not in PLANNERS:
-            raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+    roa_scale: float = 1.0
+    finish: bool = False
 
-
-    @property
-    def variant(self) -> PlannerVariant:
-        return PLANNERS[self.planner]
+    def applies(self, v_goal: float, lyapunov: OrbitalLyapunov) -> bool:
+        return v_goal <= self.roa_scale * lyapunov.c
 
 
 class Tree:
@@ -133,51 +104,52 @@ def new_fixed_point(x_near, x_rand, deltas: tuple[float, float]) -> tuple[float,
     return (x_near[0] + deltas[0] * math.cos(phi), x_near[1] + deltas[1] * math.sin(phi))
 
 
-class RRTPlanner:
-    def __init__(self, policy, params: HopperParams = DEFAULT_PARAMS, lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
-                 config: PlannerConfig | None = None, propagator: Propagator | None = None):
-        self.policy = policy
-        self.params = params
-        self.lyapunov = lyapunov
-        self.config = config or PlannerConfig()
-        self.valid = StateValidity(self.config.box, params.l0 if self.config.min_height is None else self.config.min_height)
-        variant = self.config.variant
-        m = variant.edge_margin
-        self.node_valid = StateValidity(self.valid.box.shrunk(m * lyapunov.s1, m * lyapunov.s2),
-                                        self.valid.min_height + m * lyapunov.s2) if m > 0 else self.valid
-        scale = math.sqrt(variant.roa_scale)
-        self.deltas = (lyapunov.deltas[0] * scale, lyapunov.deltas[1] * scale)
-        self.propagator = propagator or Propagator(params)
-        self.controls = PolicyControlSampler(policy)
-        self.uniform = UniformSampler(self.config.box)
+class RRT:
+    """Algorithm 1 over a SpaceInformation. goal_bias: the share of samples that are the goal;
+    funnel_scale: each new fixed point is placed so that x_near lies at V = funnel_scale (the paper: 1,
+    on the region's boundary); goal_connection: a StepOntoGoal, or None (the paper)."""
+
+    def __init__(self, si: SpaceInformation, *, name: str = "rrt", goal_bias: float = 0.0, funnel_scale: float = 1.0,
+                 goal_connection: StepOntoGoal | None = None, goal_v: float = GOAL_V):
+        self.si = si
+        self.name = name
+        self.goal_bias = float(goal_bias)
+        self.funnel_scale = float(funnel_scale)
+        self.goal_connection = goal_connection
+        self.goal_v = goal_v
+        scale = math.sqrt(funnel_scale)
+        self.deltas = (si.lyapunov.deltas[0] * scale, si.lyapunov.deltas[1] * scale)
+        self.uniform = UniformSampler(si.box)
 
     # -- the pieces of Algorithm 1 -------------------------------------------------
     def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator) -> tuple[float, float] | None:
         """NEW_FIXED_POINT towards x_rand; resampled (a bounded number of times) while it is not valid."""
+        valid = self.si.validity
         x_fixed = new_fixed_point(x_near, x_rand, self.deltas)
         for _ in range(MAX_RESAMPLES):
-            if self.valid(x_fixed):
+            if valid(x_fixed):
                 return x_fixed
             x_fixed = new_fixed_point(x_near, self.uniform.sample(rng), self.deltas)
-        return x_fixed if self.valid(x_fixed) else None
-
-    def step(self, x, u) -> tuple[float, float] | None:
-        """SIMULATION: the next apex state, or None when the step fails or lands on an invalid state."""
-        nxt, status = self.propagator.propagate(x, u)
-        if status != StepStatus.OK or not self.node_valid(nxt):
-            return None
-        return nxt
+        return x_fixed if valid(x_fixed) else None
 
     def extend(self, tree: Tree, parent: int, x_fixed) -> int | None:
-        """Add the node the policy's step from `parent` towards x_fixed reaches; None when rejected."""
+        """Add the node the control sampler's step from `parent` towards x_fixed reaches; None when rejected."""
         x = tree.state(parent)
-        u = self.controls.select(x_fixed, x)
-        x_new = self.step(x, u)
-        if x_new is None:
+        u = self.si.controls.select(x_fixed, x)
+        x_new = self.si.step(x, u)
+        if x_new is None or not self.si.edge_valid(x_new, x_fixed):
             return None
-        if self.config.max_step_v is not None and self.lyapunov.at(x_new, x_fixed) > self.config.max_step_v:
-            return None  # the step would leave its own funnel
         return tree.add(x_new, parent, tuple(x_fixed), u)
+
+    def step_onto_goal(self, tree: Tree, node: int, region: GoalRegion) -> int | None:
+        """The goal connection's step from `node` onto the goal's cycle: the new node if it lands in
+        the goal region, else None (a node that missed stays in the tree)."""
+        last = self.extend(tree, node, region.goal)
+        return last if last is not None and region.reached(tree.state(last)) else None
+
+    def _connects(self, tree: Tree, node: int, region: GoalRegion) -> bool:
+        c = self.goal_connection
+        return c is not None and c.applies(region.v(tree.state(node)), self.si.lyapunov)
 
     # -- the loop --------------------------------------------------------------------
     def plan(self, start, goal, *, seed: int = 0, termination: Termination | None = None,
@@ -185,23 +157,24 @@ class RRTPlanner:
         t0 = time.perf_counter()
         term = termination or Termination()
         start, goal = (float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))
-        region = GoalRegion(goal, self.lyapunov, self.config.goal_v)
-        if not self.valid(start):
-            return self._result(PlanStatus.INVALID_START, None, None, region, t0, 0, include_tree)
-        if not self.valid(goal):
-            return self._result(PlanStatus.INVALID_GOAL, None, None, region, t0, 0, include_tree)
-        variant = self.config.variant
-        sampler = GoalBiasedSampler(self.uniform, goal, variant.goal_bias) if variant.goal_bias > 0 else self.uniform
+        region = GoalRegion(goal, self.si.lyapunov, self.goal_v)
+        done = lambda status, tree, node, iterations: self._result(status, tree, node, region, t0, iterations,
+                                                                    include_tree)
+        if not self.si.validity(start):
+            return done(PlanStatus.INVALID_START, None, None, 0)
+        if not self.si.validity(goal):
+            return done(PlanStatus.INVALID_GOAL, None, None, 0)
+        sampler = GoalBiasedSampler(self.uniform, goal, self.goal_bias) if self.goal_bias > 0 else self.uniform
         rng = np.random.default_rng(seed)
         tree = Tree(min(term.max_nodes + 1, 4096))
         tree.add(start, -1)
         if region.reached(start):
-            return self._result(PlanStatus.FOUND, tree, 0, region, t0, 0, include_tree)
+            return done(PlanStatus.FOUND, tree, 0, 0)
         term.start()
-        if variant.goal_step and region.v(start) <= variant.roa_scale * self.lyapunov.c:
-            last = self.extend(tree, 0, goal)  # the start is inside the goal's funnel already
-            if last is not None and region.reached(tree.state(last)):
-                return self._result(PlanStatus.FOUND, tree, last, region, t0, 0, include_tree)
+        if self._connects(tree, 0, region):  # the start is inside the goal's funnel already
+            last = self.step_onto_goal(tree, 0, region)
+            if last is not None:
+                return done(PlanStatus.FOUND, tree, last, 0)
         status, iterations = PlanStatus.NO_PATH, 0
         while iterations < term.max_iterations:
             if term.out_of_time():
@@ -211,32 +184,28 @@ class RRTPlanner:
             x_rand = sampler.sample(rng)
             near = tree.nearest(x_rand)
             x_fixed = self.choose_fixed_point(tree.state(near), x_rand, rng)
-            if x_fixed is None:
-                continue
-            node = self.extend(tree, near, x_fixed)
+            node = self.extend(tree, near, x_fixed) if x_fixed is not None else None
             if node is None:
                 continue
             if region.reached(tree.state(node)):
-                if variant.finish_on_goal and not term.tree_full(tree.size):
-                    last = self.extend(tree, node, goal)  # land on the goal's own cycle
-                    if last is not None and region.reached(tree.state(last)):
-                        node = last  # (else the plan ends where it reached the goal region)
-                return self._result(PlanStatus.FOUND, tree, node, region, t0, iterations, include_tree)
+                if self.goal_connection is not None and self.goal_connection.finish and not term.tree_full(tree.size):
+                    node = self.step_onto_goal(tree, node, region) or node  # land on the goal's own cycle
+                return done(PlanStatus.FOUND, tree, node, iterations)
             if term.tree_full(tree.size):
                 break
-            if variant.goal_step and region.v(tree.state(node)) <= variant.roa_scale * self.lyapunov.c:
-                # inside the goal's region of attraction: try the step onto its limit cycle
-                last = self.extend(tree, node, goal)
-                if last is not None and region.reached(tree.state(last)):
-                    return self._result(PlanStatus.FOUND, tree, last, region, t0, iterations, include_tree)
+            if self._connects(tree, node, region):
+                last = self.step_onto_goal(tree, node, region)
+                if last is not None:
+                    return done(PlanStatus.FOUND, tree, last, iterations)
                 if term.tree_full(tree.size):
                     break
-        return self._result(status, tree, None, region, t0, iterations, include_tree)
+        return done(status, tree, None, iterations)
 
     def _result(self, status: PlanStatus, tree: Tree | None, node: int | None, region: GoalRegion, t0: float,
                 iterations: int, include_tree: bool) -> PlanResult:
         steps: list[PlanStep] = []
         closest = None
+        L = self.si.lyapunov
         if tree is not None:
             if node is None:  # not found: report the node closest to the goal
                 vs = [region.v(tree.state(i)) for i in range(tree.size)]
@@ -247,11 +216,60 @@ class RRTPlanner:
                 for a, b in zip(idx, idx[1:]):
                     fp, nxt = tree.fixed_point[b], tree.state(b)
                     steps.append(PlanStep(state=tree.state(a), fixed_point=fp, control=tree.control[b], next_state=nxt,
-                                          v_next=self.lyapunov.at(nxt, fp), v_goal=region.v(nxt)))
+                                          v_next=L.at(nxt, fp), v_goal=region.v(nxt)))
         return PlanResult(
             found=status == PlanStatus.FOUND, status=status.value, message=status.message, n_steps=len(steps),
             tree_size=tree.size if tree is not None else 0, iterations=iterations,
-            policy_id=getattr(self.policy, "policy_id", None), planner=self.config.planner,
+            policy_id=getattr(self.si.controls, "policy_id", None), planner=self.name,
             elapsed_ms=(time.perf_counter() - t0) * 1e3, steps=steps,
             largest_step_v=max((s.v_next for s in steps), default=None), closest=closest,
             tree=tree.nodes() if include_tree and tree is not None else None)
+
+
+# --------------------------------------------------------------------------- the named planners
+def rrt(si: SpaceInformation, goal_v: float = GOAL_V) -> RRT:
+    return RRT(si, name="rrt", goal_v=goal_v)
+
+
+def rrt_goal(si: SpaceInformation, goal_v: float = GOAL_V) -> RRT:
+    return RRT(si, name="rrt-goal", goal_bias=0.2, goal_connection=StepOntoGoal(), goal_v=goal_v)
+
+
+def rrt_robust(si: SpaceInformation, goal_v: float = GOAL_V) -> RRT:
+    # measured in bench/robustness.py: pushes of sigma = 0.3 at every apex
+    return RRT(si.with_margin(0.9), name="rrt-robust", goal_bias=0.2, funnel_scale=0.5,
+               goal_connection=StepOntoGoal(roa_scale=0.5, finish=True), goal_v=goal_v)
+
+
+PLANNERS: dict[str, Callable[..., RRT]] = {"rrt": rrt, "rrt-goal": rrt_goal, "rrt-robust": rrt_robust}
+DEFAULT_PLANNER = "rrt-goal"
+#: The planner names, for request models and flags.
+PlannerName = Literal["rrt", "rrt-goal", "rrt-robust"]
+assert set(get_args(PlannerName)) == set(PLANNERS)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """What a request chooses of a planner: which composition, and the space's limits."""
+
+    planner: str = DEFAULT_PLANNER
+    box: PlanningBox = DEFAULT_BOX
+    goal_v: float = GOAL_V
+    min_height: float | None = None  # reject apex heights <= this (default l0)
+    max_step_v: float | None = None  # reject an edge whose x_new lands at V(x_new; x_fixed) above this
+
+    def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+
+
+def build_planner(policy, config: PlannerConfig | None = None, *, params: HopperParams = DEFAULT_PARAMS,
+                  lyapunov: OrbitalLyapunov = OrbitalLyapunov(), propagator: StatePropagator | None = None) -> RRT:
+    """The configured planner over its parts: the box and ground, the policy as control sampler, the
+    propagator (default: the fast model of `params`)."""
+    config = config or PlannerConfig()
+    valid = StateValidity(config.box, params.l0 if config.min_height is None else config.min_height)
+    si = SpaceInformation(lyapunov=lyapunov, validity=valid, node_validity=valid,
+                          propagator=propagator or make_propagator("fast", params),
+                          controls=PolicyControlSampler(policy), max_step_v=config.max_step_v)
+    return PLANNERS[config.planner](si, config.goal_v)

@@ -33,10 +33,12 @@ class GoalBiasedSampler:
 
 
 class PolicyControlSampler:
-    """SELECT_INPUT: the policy's control that drives x_near into x_fixed's region of attraction."""
+    """SELECT_INPUT: the policy's control that drives x_near into x_fixed's region of attraction.
+    The one place the policy is called: the planners and the feedback controllers both use it."""
 
     def __init__(self, policy):
         self.policy = policy
+        self.policy_id = getattr(policy, "policy_id", None)
 
     def select(self, x_fixed, x_near) -> tuple[float, float, float]:
         u = self.policy(np.asarray(x_fixed, float), np.asarray(x_near, float))[0]

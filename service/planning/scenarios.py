@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from service.planning.rrt import PLANNERS, PlannerConfig, RRTPlanner
+from service.planning.rrt import PLANNERS, PlannerConfig, build_planner
 from service.planning.termination import Termination
 from service.planning.verify import verify_plan
 from workers.reference_data import PAPER_SCENARIOS
@@ -16,7 +16,7 @@ def run_scenarios(policy, *, planners=tuple(PLANNERS), seeds=range(10), max_node
     out = []
     seeds = list(seeds)
     for name in planners:
-        planner = RRTPlanner(policy, config=PlannerConfig(planner=name))
+        planner = build_planner(policy, config=PlannerConfig(planner=name))
         for start, goal, paper_steps in PAPER_SCENARIOS:
             found, verified, steps, ms = 0, 0, [], []
             for seed in seeds:

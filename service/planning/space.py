@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from workers.model import DEFAULT_PARAMS
+from workers.model import DEFAULT_PARAMS, OrbitalLyapunov, StatePropagator, StepStatus
 
 
 @dataclass(frozen=True)
@@ -48,3 +48,43 @@ class StateValidity:
 
 
 DEFAULT_BOX = PlanningBox()
+
+
+@dataclass(frozen=True)
+class SpaceInformation:
+    """What a planner needs to know of the problem's space, as OMPL's SpaceInformation bundles it:
+    the metric (the orbital Lyapunov function), where fixed points may be placed (`validity`), where
+    a step may land (`node_validity`, possibly with a margin), the propagator that simulates a step,
+    and the control sampler that chooses its control (SELECT_INPUT: the policy). A planner is a class
+    over this bundle; the same bundle serves every planner."""
+
+    lyapunov: OrbitalLyapunov
+    validity: StateValidity
+    node_validity: StateValidity
+    propagator: StatePropagator
+    controls: object  # a ControlSampler: select(x_fixed, x) -> control
+    max_step_v: float | None = None  # reject an edge whose x_new lands at V(x_new; x_fixed) above this
+
+    @property
+    def box(self) -> PlanningBox:
+        return self.validity.box
+
+    def with_margin(self, margin: float) -> "SpaceInformation":
+        """The same space whose nodes keep `margin` ellipse units inside the box and above the ground."""
+        if margin <= 0:
+            return self
+        L = self.lyapunov
+        inner = StateValidity(self.validity.box.shrunk(margin * L.s1, margin * L.s2),
+                              self.validity.min_height + margin * L.s2)
+        return SpaceInformation(L, self.validity, inner, self.propagator, self.controls, self.max_step_v)
+
+    def step(self, x, u) -> tuple[float, float] | None:
+        """SIMULATION: the next apex state, or None when the step fails or lands on an invalid state."""
+        nxt, status = self.propagator.propagate(x, u)
+        if status != StepStatus.OK or not self.node_validity(nxt):
+            return None
+        return nxt
+
+    def edge_valid(self, x_new, x_fixed) -> bool:
+        """The step stays inside its own funnel bound (max_step_v), when one is set."""
+        return self.max_step_v is None or self.lyapunov.at(x_new, x_fixed) <= self.max_step_v

@@ -6,7 +6,7 @@ from pydantic import BaseModel
 
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, Propagator, StepStatus
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, StepStatus, make_propagator
 
 #: Largest drift of the re-simulated apex states from the planned ones that still counts as the
 #: same plan: the fast path's one-step error (~3e-8) compounded over a plan's steps.
@@ -22,10 +22,12 @@ class Verification(BaseModel):
 
 
 def verify_plan(result: PlanResult, start, goal, params: HopperParams = DEFAULT_PARAMS,
-                lyapunov: OrbitalLyapunov = OrbitalLyapunov(), goal_v: float = GOAL_V) -> Verification:
+                lyapunov: OrbitalLyapunov = OrbitalLyapunov(), goal_v: float = GOAL_V,
+                propagator: StatePropagator | None = None) -> Verification:
     """Verified when every step completes, the end lies in the goal region and no apex drifted
-    more than MAX_DEVIATION from the plan."""
-    plant = Propagator(params, method="reference")
+    more than MAX_DEVIATION from the plan. propagator: the model that re-simulates (default: the
+    reference path of `params`)."""
+    plant = propagator or make_propagator("reference", params)
     x = (float(start[0]), float(start[1]))
     deviation = 0.0
     for st in result.steps:

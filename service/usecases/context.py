@@ -24,19 +24,19 @@ class PolicyCache:
         from workers.policy import load_policy
 
         if ref in (None, "latest"):
-            pid = self.store.latest_policy_id()
+            pid = self.store.policies.latest_id()
             if pid is None:
                 raise Unavailable("no policy has been trained yet: run `hopper train` (or POST /jobs/train) first")
         else:
             try:
                 pid = int(ref)
             except (TypeError, ValueError):
-                raise InvalidRequest(f"--policy must be a policy id or 'latest', got {ref!r}") from None
+                raise InvalidRequest(f"a policy is named by its id or 'latest', got {ref!r}") from None
             if pid < 1:
-                raise InvalidRequest(f"--policy must be a policy id (>= 1) or 'latest', got {ref!r}")
+                raise InvalidRequest(f"a policy id is a whole number >= 1, got {ref!r}")
         with self._lock:
             if pid not in self._loaded:
-                if self.store.get_policy(pid, with_checkpoint=False) is None:
+                if self.store.policies.get(pid, with_checkpoint=False) is None:
                     raise NotFound(f"no policy with id {pid}")
                 try:
                     self._loaded = {pid: load_policy(self.store, pid)}  # keep one: policies are small, ids few

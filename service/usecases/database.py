@@ -57,16 +57,16 @@ def check_store(ctx: Context) -> CheckReport:
 
     store = ctx.store
     items = []
-    counts = store.job_counts()
+    counts = store.jobs.counts()
     active = [c for c in counts if c.status.active]
     bad = [f"job {c.job_id}: n_done {c.n_done} / n_infeasible {c.n_infeasible}, rows {c.rows} / infeasible {c.infeasible_rows}"
            for c in counts if c.status.finished and (c.n_done, c.n_infeasible) != (c.rows, c.infeasible_rows)]
     items.append(_item("job counts equal their rows", len(counts) - len(active), bad,
                        f"{len(active)} queued or running jobs not checked" if active else ""))
-    orphans = store.orphan_samples()
-    items.append(_item("no orphan rows", store.count_samples(), [f"{orphans} samples without a job or fixed point"]
+    orphans = store.samples.orphans()
+    items.append(_item("no orphan rows", store.samples.count(), [f"{orphans} samples without a job or fixed point"]
                        if orphans else []))
-    fps = store.fixed_points()
+    fps = store.fixed_points.list()
     bad = []
     for fp in fps:
         params = HopperParams(**fp.params)
@@ -77,10 +77,10 @@ def check_store(ctx: Context) -> CheckReport:
                        f"misses it by {err:.1e}")
     items.append(_item("every fixed point's theta* reproduces its cycle", len(fps), bad))
     bad, n = [], 0
-    for job in store.list_jobs(kind=JobKind.OPTIMISE, limit=1_000_000):
+    for job in store.jobs.list(kind=JobKind.OPTIMISE, limit=1_000_000):
         spec = OptimiseJobSpec.from_dict(job.parameters)
         s = spec.optimise_settings
-        rows = list(store.export_rows(job_id=job.id, feasible=True))
+        rows = list(store.samples.export(job_id=job.id, feasible=True))
         for i in range(0, len(rows), CHUNK):
             part = rows[i:i + CHUNK]
             x = np.array([[r.xdot, r.y] for r in part])
@@ -88,8 +88,9 @@ def check_store(ctx: Context) -> CheckReport:
             xi = np.array([[r.fixed_xdot, r.fixed_y] for r in part])
             b = apex_map(x, u, s.params)
             v_next = np.where(b.ok, s.lyapunov.value(b.next_states, xi), np.inf)
-            bound = s.lyapunov.decay_bound(np.array([r.v_k for r in part]))
-            holds = v_next <= bound * (1 + DECAY_TOLERANCE) + 1e-12
+            v_k = np.array([r.v_k for r in part])
+            holds = s.lyapunov.decay_holds(v_next, v_k, rtol=DECAY_TOLERANCE)
+            bound = s.lyapunov.decay_bound(v_k)
             n += len(part)
             for j in np.flatnonzero(~holds):
                 r = part[j]
@@ -97,7 +98,7 @@ def check_store(ctx: Context) -> CheckReport:
                            f"V_k+1 = {v_next[j]:.3g} > (1 - alpha) V_k = {bound[j]:.3g}")
     items.append(_item("every feasible row re-simulates within its decay bound", n, bad))
     bad, n = [], 0
-    for pid, digest, blob in store.policy_checkpoints():
+    for pid, digest, blob in store.policies.checkpoints():
         n += 1
         if hashlib.sha256(blob).hexdigest() != digest:
             bad.append(f"policy {pid}: its bytes do not match its sha256 {digest[:16]}...")

@@ -6,44 +6,32 @@ from __future__ import annotations
 
 class UseCaseError(Exception):
     """A request that cannot be served; the message is one line that says why and what to do."""
-
-    http_status = 500
-    exit_code = 1
+    http_status, exit_code = 500, 1
 
 
 class InvalidRequest(UseCaseError):
     """Bad input: nothing was created or started."""
-
-    http_status = 422
-    exit_code = 2
+    http_status, exit_code = 422, 2
 
 
 class NotFound(UseCaseError):
     """The request names something that does not exist (an id)."""
-
-    http_status = 404
-    exit_code = 2
+    http_status, exit_code = 404, 2
 
 
 class Conflict(UseCaseError):
     """The request does not fit the current state (deleting a running job, ...)."""
-
-    http_status = 409
-    exit_code = 1
+    http_status, exit_code = 409, 1
 
 
 class Unavailable(UseCaseError):
     """A precondition the user cannot fix in the request: no policy yet, the database down."""
-
-    http_status = 503
-    exit_code = 1
+    http_status, exit_code = 503, 1
 
 
 class WorkFailed(UseCaseError):
     """The work started and failed (a job failed, no limit cycle exists); details are stored."""
-
-    http_status = 500
-    exit_code = 1
+    http_status, exit_code = 500, 1
 
 
 def translate(exc: BaseException) -> UseCaseError | None:

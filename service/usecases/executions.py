@@ -4,22 +4,23 @@ once; stored, so that a run can be inspected and compared later."""
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from db.records import ExecutionRecord
-from service.planning.execution import CONTROLLERS, PLANTS, ExecutionSummary, Executor, Plant, Trial
+from service.planning.controllers import CONTROLLERS, make_controller
+from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
 from service.planning.result import PlanResult
-from service.planning.rrt import PlannerConfig
+from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
-from service.usecases.fields import Finite, Int, Offset, Seed
+from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 ControllerName = Literal["feedback", "open-loop", "replan"]
 PlantName = Literal["reference", "fast"]
-assert CONTROLLERS == ("feedback", "open-loop", "replan") and PLANTS == ("reference", "fast")
+assert set(get_args(ControllerName)) == set(CONTROLLERS) and set(get_args(PlantName)) == set(PLANTS)
 
 
 class ExecutionRequest(BaseModel):
@@ -28,13 +29,13 @@ class ExecutionRequest(BaseModel):
     controller: ControllerName = Field("feedback", description="feedback: the policy at the measured state (the "
                                        "paper's method); open-loop: the planned controls replayed; replan: feedback, "
                                        "and a new plan when the state leaves the funnel")
-    trials: Int = Field(50, ge=1, le=1000, description="seeded trials, each with its own pushes")
+    trials: Whole(ge=1, le=1000) = Field(50, description="seeded trials, each with its own pushes")
     push_sigma: Finite = Field(0.0, ge=0.0, le=2.0, description="push before every step, in ellipse units "
                                "(1: to the edge of a region of attraction)")
     mass_factor: Factor = Field(1.0, description="the plant's mass over the model's")
     stiffness_factor: Factor = Field(1.0, description="the plant's leg stiffness over the model's")
     leg_factor: Annotated[Finite, Field(ge=0.8, le=1.25)] = Field(1.0, description="the plant's leg length over the model's")
-    hold: Int = Field(3, ge=0, le=50, description="steps on the goal's cycle after the plan (while V > 0.1)")
+    hold: Whole(ge=0, le=50) = Field(3, description="steps on the goal's cycle after the plan (while V > 0.1)")
     seed: Seed = 0
     plant: PlantName = Field("reference", description="reference: the accurate path (solve_ivp); fast: the planner's model")
 
@@ -56,16 +57,15 @@ class ExecutionView(BaseModel):
                    trials=[Trial(**t) for t in r.trials] if include_trials else None)
 
 
-class ExecutionsQuery(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class ExecutionsQuery(PageQuery):
+    plan_id: Id | None = None
 
-    plan_id: Annotated[int, Field(ge=1)] | None = None
-    limit: int = Field(100, ge=1, le=1000)
-    offset: Offset = 0
+
+ExecutionsPage = Page[ExecutionView]
 
 
 def _plan(ctx: Context, plan_id: int):
-    rec = ctx.store.get_plan(plan_id)
+    rec = ctx.store.plans.get(plan_id)
     if rec is None:
         raise NotFound(f"no plan with id {plan_id}")
     plan = PlanResult.model_validate(rec.result)
@@ -83,14 +83,14 @@ def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest) -> Execution
     rec, plan = _plan(ctx, plan_id)
     policy = ctx.policies.get(rec.policy_id)
     planned = rec.request or {}
-    executor = Executor(policy, plan, planned["start"], planned["goal"], controller=req.controller,
+    planner_config = PlannerConfig(planner=planned.get("planner", DEFAULT_PLANNER), max_step_v=planned.get("max_step_v"))
+    controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config)
+    executor = Executor(controller, plan, planned["start"], planned["goal"],
                         plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),
-                        push_sigma=req.push_sigma, hold=req.hold,
-                        planner_config=PlannerConfig(planner=planned.get("planner", "rrt-goal"),
-                                                     max_step_v=planned.get("max_step_v")))
+                        push_sigma=req.push_sigma, hold=req.hold)
     with ctx.planning:  # computed like plans, a bounded number at once
         summary, trials = executor.run(req.trials, seed=req.seed)
-    eid = ctx.store.add_execution(plan_id=plan_id, policy_id=policy.policy_id, controller=req.controller,
+    eid = ctx.store.executions.add(plan_id=plan_id, policy_id=policy.policy_id, controller=req.controller,
                                   n_trials=req.trials, success_rate=summary.success_rate,
                                   parameters=req.model_dump(mode="json"), summary=summary.model_dump(mode="json"),
                                   trials=[t.model_dump(mode="json") for t in trials])
@@ -98,22 +98,23 @@ def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest) -> Execution
 
 
 def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = True) -> ExecutionView:
-    r = ctx.store.get_execution(execution_id)
+    r = ctx.store.executions.get(execution_id)
     if r is None:
         raise NotFound(f"no execution with id {execution_id}")
     return ExecutionView.of(r, include_trials=include_trials)
 
 
-def list_executions(ctx: Context, query: ExecutionsQuery = ExecutionsQuery()) -> list[ExecutionView]:
-    if query.plan_id is not None and ctx.store.get_plan(query.plan_id) is None:
+def list_executions(ctx: Context, query: ExecutionsQuery = ExecutionsQuery()) -> ExecutionsPage:
+    if query.plan_id is not None and ctx.store.plans.get(query.plan_id) is None:
         raise NotFound(f"no plan with id {query.plan_id}")
-    return [ExecutionView.of(r, include_trials=False)
-            for r in ctx.store.list_executions(plan_id=query.plan_id, limit=query.limit, offset=query.offset)]
+    items = [ExecutionView.of(r, include_trials=False)
+             for r in ctx.store.executions.list(plan_id=query.plan_id, limit=query.limit, offset=query.offset)]
+    return ExecutionsPage.of(query, items, ctx.store.executions.count(plan_id=query.plan_id))
 
 
 def execution_figure(ctx: Context, execution_id: int) -> bytes:
     """V per step against the funnel bound, the trials' apex states over the plan, V to the goal (PNG)."""
-    from service.planning.execution_figure import execution_figure_png
+    from service.figures.execution_figure import execution_figure_png
 
     ex = get_execution(ctx, execution_id)
     rec, plan = _plan(ctx, ex.plan_id)
@@ -127,7 +128,7 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
 
 def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> bytes:
     """The hopper through one trial of the execution (GIF)."""
-    from service.planning.execution_figure import animation_gif
+    from service.figures.execution_figure import animation_gif
 
     ex = get_execution(ctx, execution_id)
     if not 0 <= trial < len(ex.trials or []):
@@ -136,5 +137,6 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
     plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
                   p.get("leg_factor", 1.0))
     t = ex.trials[trial]
-    return animation_gif(t, plant.params, title=f"execution {ex.id}, trial {trial}: {ex.controller}, "
+    rec, _ = _plan(ctx, ex.plan_id)
+    return animation_gif(t, rec.request["start"], plant.params, title=f"execution {ex.id}, trial {trial}: {ex.controller}, "
                                                  f"{'reached the goal' if t.success else 'did not reach the goal'}")

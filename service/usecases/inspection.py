@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Iterator
+from typing import ClassVar, Iterator
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -11,7 +11,7 @@ from db.records import ExportRow, FixedPointRecord, PolicyRecord, SampleRecord, 
 from db.store import SampleFilter, StoreStats
 from service.usecases.context import Context
 from service.usecases.errors import NotFound
-from service.usecases.fields import Id, Limit, Offset
+from service.usecases.fields import Id, Offset, Page, PageQuery, view_of
 
 
 class FixedPointsQuery(BaseModel):
@@ -29,17 +29,25 @@ class RowsFilter(BaseModel):
 
     fixed_point_id: Id | None = Field(None, description="only this fixed point's rows")
     fixed_xdot: float | None = Field(None, allow_inf_nan=False,
-                                     description="only the fixed point at this apex velocity (m/s; with fixed_y)")
+                                     description="only the fixed point at this apex velocity (m/s; with fixed_y, "
+                                                 "not with fixed_point_id)")
     fixed_y: float | None = Field(None, allow_inf_nan=False,
-                                  description="only the fixed point at this apex height (m; with fixed_xdot)")
+                                  description="only the fixed point at this apex height (m; with fixed_xdot, "
+                                              "not with fixed_point_id)")
     feasible: bool | None = Field(None, description="only feasible (true) or infeasible (false) rows")
     level: float | None = Field(None, ge=0, allow_inf_nan=False,
                                 description="only the initial conditions on this level set of V (0: the centre rows)")
+
+    #: The rule on the parameters together (stated in the OpenAPI document's 422 of every route that takes them).
+    RULE: ClassVar[str] = ("only one of fixed_xdot and fixed_y is given (they name a fixed point together), or "
+                           "they are given beside fixed_point_id (a fixed point is named one way)")
 
     @model_validator(mode="after")
     def _coordinates_together(self):
         if (self.fixed_xdot is None) != (self.fixed_y is None):
             raise ValueError("fixed_xdot and fixed_y name a fixed point together: give both or neither")
+        if self.fixed_xdot is not None and self.fixed_point_id is not None:
+            raise ValueError("name the fixed point by fixed_point_id or by fixed_xdot and fixed_y, not both")
         return self
 
     def where(self, **more) -> SampleFilter:
@@ -53,9 +61,8 @@ class SamplesFilter(RowsFilter):
     job_id: Id | None = Field(None, description="only this job's rows")
 
 
-class SamplesQuery(SamplesFilter):
-    limit: Limit = 100
-    offset: Offset = 0
+class SamplesQuery(SamplesFilter, PageQuery):
+    pass
 
 
 ExportQuery = SamplesFilter
@@ -66,39 +73,28 @@ FixedPointView = FixedPointRecord
 SampleView = SampleRecord
 
 
-class SamplesPage(BaseModel):
-    total: int
-    limit: int
-    offset: int
-    items: list[SampleRecord]
+SamplesPage = Page[SampleRecord]
 
 
-class PolicyView(BaseModel):
-    id: int
-    created_at: datetime
-    sha256: str
-    n_rows: int
-    train_job_id: int | None = Field(description="the training job that made it (none when trained from the CLI)")
-    trained_on: list[int] | None = Field(description="the optimisation jobs whose rows it was fitted to")
-    path: str | None
-    valid: bool
-    meta: dict
-
-    @classmethod
-    def of(cls, r: PolicyRecord) -> "PolicyView":
-        return cls(**{k: v for k, v in as_dict(r).items() if k != "checkpoint"})
+#: A policy as stored, without its checkpoint's bytes.
+PolicyView = view_of(PolicyRecord, "PolicyView", doc="A trained policy: what it was trained on, its checksum, "
+                     "validation and whether it is valid.", exclude=("checkpoint",),
+                     train_job_id=(int | None, Field(description="the training job that made it (none when trained "
+                                                                  "from the CLI)")),
+                     trained_on=(list[int] | None, Field(description="the optimisation jobs whose rows it was "
+                                                                     "fitted to")))
 
 
 StatsView = StoreStats
 
 
 def _require_job(ctx: Context, job_id: int | None) -> None:
-    if job_id is not None and ctx.store.get_job(job_id) is None:
+    if job_id is not None and ctx.store.jobs.get(job_id) is None:
         raise NotFound(f"no job with id {job_id}")
 
 
 def _require_fixed_point(ctx: Context, fixed_point_id: int | None) -> None:
-    if fixed_point_id is not None and ctx.store.get_fixed_point(fixed_point_id) is None:
+    if fixed_point_id is not None and ctx.store.fixed_points.get(fixed_point_id) is None:
         raise NotFound(f"no fixed point with id {fixed_point_id}")
 
 
@@ -107,18 +103,18 @@ def _checked(ctx: Context, f: RowsFilter, job_id: int | None = None) -> SampleFi
     job_id = getattr(f, "job_id", None) if job_id is None else job_id
     _require_job(ctx, job_id)
     _require_fixed_point(ctx, f.fixed_point_id)
-    if f.fixed_xdot is not None and not ctx.store.fixed_points(xdot=f.fixed_xdot, y=f.fixed_y, limit=1):
+    if f.fixed_xdot is not None and not ctx.store.fixed_points.list(xdot=f.fixed_xdot, y=f.fixed_y, limit=1):
         raise NotFound(f"no fixed point at ({f.fixed_xdot:g}, {f.fixed_y:g})")
     return f.where() if isinstance(f, SamplesFilter) else f.where(job_id=job_id)
 
 
 def fixed_points(ctx: Context, query: FixedPointsQuery = FixedPointsQuery()) -> list[FixedPointView]:
     _require_job(ctx, query.job_id)
-    return ctx.store.fixed_points(job_id=query.job_id, limit=query.limit, offset=query.offset)
+    return ctx.store.fixed_points.list(job_id=query.job_id, limit=query.limit, offset=query.offset)
 
 
 def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
-    fp = ctx.store.get_fixed_point(fixed_point_id)
+    fp = ctx.store.fixed_points.get(fixed_point_id)
     if fp is None:
         raise NotFound(f"no fixed point with id {fixed_point_id}")
     return fp
@@ -127,36 +123,44 @@ def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
 def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
     """A page of the optimisation table, each row with its fixed point's coordinates."""
     where = _checked(ctx, query)
-    rows = ctx.store.samples(where, limit=query.limit, offset=query.offset)
-    return SamplesPage(total=ctx.store.count_samples(where), limit=query.limit, offset=query.offset, items=rows)
+    rows = ctx.store.samples.page(where, limit=query.limit, offset=query.offset)
+    return SamplesPage.of(query, rows, ctx.store.samples.count(where))
 
 
 def export_rows(ctx: Context, query: RowsFilter, *, job_id: int | None = None) -> Iterator[ExportRow]:
     """The table joined with its fixed points (db.records.EXPORT_COLUMNS), streamed; checked first.
     `job_id` is the job of a per-job export (GET /jobs/{id}/samples.csv)."""
-    return ctx.store.export_rows(_checked(ctx, query, job_id))
+    return ctx.store.samples.export(_checked(ctx, query, job_id))
 
 
 def stats(ctx: Context) -> StoreStats:
     return ctx.store.stats()
 
 
-def list_policies(ctx: Context, *, limit: int = 100, offset: int = 0) -> list[PolicyView]:
-    return [PolicyView.of(p) for p in ctx.store.list_policies(limit=limit, offset=offset)]
+class PoliciesQuery(PageQuery):
+    pass
+
+
+PoliciesPage = Page[PolicyView]
+
+
+def list_policies(ctx: Context, query: PoliciesQuery = PoliciesQuery()) -> PoliciesPage:
+    items = [PolicyView.model_validate(p) for p in ctx.store.policies.list(limit=query.limit, offset=query.offset)]
+    return PoliciesPage.of(query, items, ctx.store.policies.count())
 
 
 def policy(ctx: Context, policy_id: int) -> PolicyView:
-    p = ctx.store.get_policy(policy_id, with_checkpoint=False)
+    p = ctx.store.policies.get(policy_id, with_checkpoint=False)
     if p is None:
         raise NotFound(f"no policy with id {policy_id}")
-    return PolicyView.of(p)
+    return PolicyView.model_validate(p)
 
 
 def latest_policy(ctx: Context) -> PolicyView:
-    p = ctx.store.get_policy(None, with_checkpoint=False)
+    p = ctx.store.policies.get(None, with_checkpoint=False)
     if p is None:
         raise NotFound("no policy has been trained yet")
-    return PolicyView.of(p)
+    return PolicyView.model_validate(p)
 
 
 class Health(BaseModel):
@@ -169,5 +173,5 @@ class Health(BaseModel):
 
 def health(ctx: Context) -> Health:
     st = ctx.store.stats()
-    return Health(status="ok", database=st.dialect, revision=st.revision, latest_policy_id=ctx.store.latest_policy_id(),
+    return Health(status="ok", database=st.dialect, revision=st.revision, latest_policy_id=ctx.store.policies.latest_id(),
                   jobs_by_status=st.jobs_by_status)

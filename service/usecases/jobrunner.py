@@ -63,19 +63,19 @@ class JobRunner:
         return (datetime.now(timezone.utc) - job.updated_at).total_seconds() > self.settings.stale_job_seconds
 
     def poll(self) -> None:
-        active = self.store.list_jobs(status=(JobStatus.QUEUED, JobStatus.RUNNING), limit=1000)
+        active = self.store.jobs.list(status=(JobStatus.QUEUED, JobStatus.RUNNING), limit=1000)
         active_ids = {j.id for j in active}
         for job in reversed(active):
             if job.id in self._refs:
                 continue
             if job.status == JobStatus.QUEUED:
-                if not self.store.claim_job(job.id):
+                if not self.store.jobs.claim(job.id):
                     continue
             elif not self._stale(job):
                 continue
             ray = self._ray()
             log.info("submitting job %s (%s)", job.id, job.kind.value)
-            self.store.update_job(job.id, status=JobStatus.RUNNING)
+            self.store.jobs.update(job.id, status=JobStatus.RUNNING)
             self._refs[job.id] = self._remote.remote(self.settings.database_url, job.id, self.settings.db_retry_seconds)
         if not self._refs:
             return
@@ -87,9 +87,9 @@ class JobRunner:
                 try:
                     ray.get(ref)
                 except Exception as exc:  # the task itself died; make sure the row says so
-                    job = self.store.get_job(jid)
+                    job = self.store.jobs.get(jid)
                     if job and job.status.active:
-                        self.store.update_job(jid, status=JobStatus.FAILED, error=plain_error(exc))
+                        self.store.jobs.update(jid, status=JobStatus.FAILED, error=plain_error(exc))
             elif jid not in active_ids:
                 # Cancelled (or deleted) while it ran. Its driver sees that in the job's row and stops
                 # its own tasks, counting the rows as it goes; a driver that does not (a training
@@ -98,8 +98,8 @@ class JobRunner:
                 if time.monotonic() - first > CANCEL_GRACE_SECONDS:
                     log.info("stopping cancelled job %s", jid)
                     ray.cancel(ref, force=True, recursive=True)
-                    if self.store.get_job(jid) is not None:
-                        self.store.refresh_job_counts(jid)
+                    if self.store.jobs.get(jid) is not None:
+                        self.store.jobs.refresh_counts(jid)
                     del self._refs[jid]
         for jid in list(self._cancelled_at):
             if jid not in self._refs:
@@ -107,7 +107,8 @@ class JobRunner:
 
     def shutdown(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=10)
+        if self._thread.is_alive():  # (a runner driven by hand, poll by poll, never started one)
+            self._thread.join(timeout=10)
         if self._refs:
             import ray
 
@@ -115,10 +116,10 @@ class JobRunner:
                 ray.cancel(ref, force=True, recursive=True)
             ray.wait(list(self._refs.values()), num_returns=len(self._refs), timeout=10)
             for jid in self._refs:
-                self.store.transition_job(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.QUEUED,
+                self.store.jobs.transition(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.QUEUED,
                                           error=None)  # resumed by the next process
-                if self.store.get_job(jid) is not None:
-                    self.store.refresh_job_counts(jid)
+                if self.store.jobs.get(jid) is not None:
+                    self.store.jobs.refresh_counts(jid)
             self._refs.clear()
         if self._started_ray:
             import ray

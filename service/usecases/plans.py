@@ -9,13 +9,13 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from db.records import PlanRecord
 from service.planning.result import PlanResult, TreeNode
-from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig, PlannerName, RRTPlanner
+from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig, PlannerName, build_planner
 from service.planning.space import StateValidity
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
 from service.usecases.errors import NotFound
-from service.usecases.fields import Finite, Flag, Int, JsonId, Offset, Pair, Seed, state_in
+from service.usecases.fields import Finite, Flag, JsonId, Page, PageQuery, Pair, Seed, Whole, state_in, view_of
 
 #: The longest time budget a request may ask for (ms).
 MAX_TIME_BUDGET_MS = 10_000.0
@@ -30,7 +30,7 @@ class PlanRequest(BaseModel):
     start: Start = Field(examples=[[2.0, 1.3]])
     goal: Goal = Field(examples=[[5.0, 1.3]])
     seed: Seed = 0
-    max_nodes: Int = Field(1000, ge=1, le=10_000, description="N_p: nodes the tree may grow (besides the start)")
+    max_nodes: Whole(ge=1, le=10_000) = Field(1000, description="N_p: nodes the tree may grow (besides the start)")
     planner: PlannerName = Field(DEFAULT_PLANNER, description="rrt: Algorithm 1 as published; rrt-goal: with goal "
                                  "bias and the step onto the goal's cycle; rrt-robust: rrt-goal composing funnels with "
                                  "margin for pushes (for plans that are executed)")
@@ -59,31 +59,17 @@ class PlanOutcome(PlanResult):
     request: dict | None = None
 
 
-class PlanSummary(BaseModel):
-    id: int
-    created_at: datetime
-    policy_id: int | None
-    found: bool
-    status: str
-    n_steps: int
-    start: Pair | None
-    goal: Pair | None
-    planner: str | None
+#: A logged plan in a listing: its record without the request and result, and where it went.
+PlanSummary = view_of(PlanRecord, "PlanSummary", doc="A logged plan: its outcome, start, goal and planner.",
+                      exclude=("request", "result"), start=(Pair | None, None), goal=(Pair | None, None),
+                      planner=(str | None, None))
 
 
-class PlansQuery(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
+class PlansQuery(PageQuery):
     found: bool | None = None
-    limit: int = Field(100, ge=1, le=1000)
-    offset: Offset = 0
 
 
-class PlansPage(BaseModel):
-    total: int
-    limit: int
-    offset: int
-    items: list[PlanSummary]
+PlansPage = Page[PlanSummary]
 
 
 #: The share of a request's time budget planning may use; the rest is for logging and answering.
@@ -100,7 +86,7 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     budget = req.time_budget_ms or ctx.settings.plan_time_budget_ms
     deadline = (received_at or time.perf_counter()) + PLANNING_SHARE * budget / 1000.0
     policy = ctx.policies.get(req.policy_id)
-    planner = RRTPlanner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v))
+    planner = build_planner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v))
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     got_turn = ctx.planning.acquire(timeout=max(deadline - time.perf_counter(), 0.0))
     try:
@@ -111,7 +97,7 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
         request = req.model_dump(mode="json")
         stored = result.model_dump(mode="json")
         stored["verification"] = verification.model_dump(mode="json") if verification else None
-        plan_id = ctx.store.add_plan(request=request, result=stored, policy_id=policy.policy_id)
+        plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id)
     finally:
         if got_turn:
             ctx.planning.release()
@@ -131,7 +117,7 @@ def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:
 
 
 def get_plan(ctx: Context, plan_id: int, *, include_tree: bool = False) -> PlanOutcome:
-    rec = ctx.store.get_plan(plan_id)
+    rec = ctx.store.plans.get(plan_id)
     if rec is None:
         raise NotFound(f"no plan with id {plan_id}")
     return _outcome(rec, include_tree=include_tree)
@@ -142,16 +128,13 @@ def plan_tree(ctx: Context, plan_id: int) -> list[TreeNode]:
 
 
 def list_plans(ctx: Context, query: PlansQuery = PlansQuery()) -> PlansPage:
-    recs = ctx.store.list_plans(limit=query.limit, offset=query.offset, found=query.found)
-    items = [PlanSummary(id=r.id, created_at=r.created_at, policy_id=r.policy_id, found=r.found, status=r.status,
-                         n_steps=r.n_steps, start=r.request.get("start"), goal=r.request.get("goal"),
-                         planner=r.request.get("planner")) for r in recs]
-    return PlansPage(total=ctx.store.count_plans(found=query.found), limit=query.limit, offset=query.offset,
-                     items=items)
+    recs = ctx.store.plans.list(limit=query.limit, offset=query.offset, found=query.found)
+    items = [PlanSummary.model_validate(r) for r in recs]
+    return PlansPage.of(query, items, ctx.store.plans.count(found=query.found))
 
 
 def plan_figure(ctx: Context, plan_id: int) -> bytes:
     """The plan drawn as the paper's Fig. 6/7 (PNG)."""
-    from service.planning.figure import plan_figure_png
+    from service.figures.plan_figure import plan_figure_png
 
     return plan_figure_png(get_plan(ctx, plan_id, include_tree=True))

@@ -53,14 +53,14 @@ def test_0003_keeps_every_value_under_its_new_name_and_goes_back(db_url):
     assert {"n_infeasible"} <= _columns(engine, "jobs") and "n_failed" not in _columns(engine, "jobs")
     assert "cycle_mcot" in _columns(engine, "fixed_points") and "step_mcot" in _columns(engine, "samples")
     assert {"train_job_id", "trained_on"} <= _columns(engine, "policies")
-    job = store.get_job(1)
+    job = store.jobs.get(1)
     assert (job.n_done, job.n_infeasible) == (2, 1)
-    assert store.get_fixed_point(1).cycle_mcot == 0.61
-    rows = store.samples(job_id=1)
+    assert store.fixed_points.get(1).cycle_mcot == 0.61
+    rows = store.samples.page(job_id=1)
     assert [r.step_mcot for r in rows] == [0.7, None] and (rows[0].fixed_xdot, rows[0].fixed_y) == (3.5, 1.3)
-    p = store.get_policy(1, with_checkpoint=True)
+    p = store.policies.get(1, with_checkpoint=True)
     assert (p.train_job_id, p.trained_on, p.checkpoint) == (2, [1], b"\x00\x01")
-    assert store.get_plan(1).policy_id == 1
+    assert store.plans.get(1).policy_id == 1
     with engine.connect() as c:
         centre = c.execute(text("SELECT ic_index, v_k, mcot, status FROM optimisation_table WHERE level = 0")).all()
         failed = c.execute(text("SELECT ic_index, status FROM optimisation_table WHERE NOT feasible")).all()

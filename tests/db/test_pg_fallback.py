@@ -27,15 +27,16 @@ def _nobody_listens() -> str:
 @pytest.mark.skipif(find_binaries() is None, reason="needs initdb/pg_ctl (the fallback under test starts them)")
 def test_no_server_but_binaries_gives_a_throwaway_cluster_removed_afterwards():
     dead = _nobody_listens()
+    before = set(Path("/tmp").glob("hopper-pg-*"))  # a session's own throwaway cluster may be among them
     with postgres_for_tests(dead, explicit=False) as admin:
         assert admin != dead and reachable(admin)
         store = Store(admin.replace("postgresql://", "postgresql+psycopg://", 1))
         store.migrate()
-        job = store.create_job(kind=JobKind.OPTIMISE, parameters={"grid": [1, 1]}, n_total=1)
-        assert store.get_job(job.id).parameters == {"grid": [1, 1]}  # a real round trip
+        job = store.jobs.create(kind=JobKind.OPTIMISE, parameters={"grid": [1, 1]}, n_total=1)
+        assert store.jobs.get(job.id).parameters == {"grid": [1, 1]}  # a real round trip
         store.close()
-        folders = [p for p in Path("/tmp").glob("hopper-pg-*") if (p / "data").exists()]
-        assert folders
+        folders = [p for p in set(Path("/tmp").glob("hopper-pg-*")) - before if (p / "data").exists()]
+        assert len(folders) == 1  # this test's cluster, and only it
     assert not reachable(admin)  # stopped
     assert not any((p / "data").exists() for p in folders)  # and its folder removed
 

@@ -32,9 +32,9 @@ def test_migrations_from_empty(store):
 
 
 def test_view_columns(store):
-    job = store.create_job(kind=JobKind.OPTIMISE, parameters={}, n_total=1)
-    fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0})
-    store.upsert_samples(job_id=job.id, fixed_point_id=fp, rows=[_row(0)])
+    job = store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, n_total=1)
+    fp = store.fixed_points.upsert(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0})
+    store.samples.upsert(job_id=job.id, fixed_point_id=fp, rows=[_row(0)])
     with store.engine.connect() as c:
         res = c.execute(text("SELECT * FROM optimisation_table"))
         assert list(res.keys()) == VIEW_COLUMNS
@@ -43,56 +43,56 @@ def test_view_columns(store):
 
 
 def test_upsert_is_idempotent(store):
-    job = store.create_job(kind=JobKind.OPTIMISE, parameters={"x": 1}, n_total=5).id
-    fp = store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, cycle_mcot=0.67, params={"m": 80.0})
-    assert store.upsert_fixed_point(xdot=3.0, y=1.5, theta_star=0.227, cycle_mcot=0.67, params={"m": 80.0}) == fp
+    job = store.jobs.create(kind=JobKind.OPTIMISE, parameters={"x": 1}, n_total=5).id
+    fp = store.fixed_points.upsert(xdot=3.0, y=1.5, theta_star=0.227, cycle_mcot=0.67, params={"m": 80.0})
+    assert store.fixed_points.upsert(xdot=3.0, y=1.5, theta_star=0.227, cycle_mcot=0.67, params={"m": 80.0}) == fp
     rows = [_row(i) for i in range(5)]
-    store.upsert_samples(job_id=job, fixed_point_id=fp, rows=rows)
-    ids_before = [r.id for r in store.samples(job_id=job)]
-    store.upsert_samples(job_id=job, fixed_point_id=fp, rows=rows)  # a retried task writes the same rows again
-    assert store.count_samples(job_id=job) == 5
-    assert [r.id for r in store.samples(job_id=job)] == ids_before
+    store.samples.upsert(job_id=job, fixed_point_id=fp, rows=rows)
+    ids_before = [r.id for r in store.samples.page(job_id=job)]
+    store.samples.upsert(job_id=job, fixed_point_id=fp, rows=rows)  # a retried task writes the same rows again
+    assert store.samples.count(job_id=job) == 5
+    assert [r.id for r in store.samples.page(job_id=job)] == ids_before
     # a later result for the same key replaces the row's values, still one row
-    store.upsert_samples(job_id=job, fixed_point_id=fp, rows=[_row(2, feasible=False, status="infeasible", step_mcot=None)])
-    assert store.count_samples(job_id=job) == 5
-    assert store.count_samples(job_id=job, feasible=False) == 1
-    assert store.refresh_job_counts(job) == (5, 1)
-    j = store.get_job(job)
+    store.samples.upsert(job_id=job, fixed_point_id=fp, rows=[_row(2, feasible=False, status="infeasible", step_mcot=None)])
+    assert store.samples.count(job_id=job) == 5
+    assert store.samples.count(job_id=job, feasible=False) == 1
+    assert store.jobs.refresh_counts(job) == (5, 1)
+    j = store.jobs.get(job)
     assert (j.n_done, j.n_infeasible) == (5, 1)
 
 
 def test_fixed_points_are_keyed_by_model_parameters(store):
-    a = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0, "k": 32000.0})
-    b = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.17, cycle_mcot=0.8, params={"m": 80.0, "k": 30000.0})
-    assert a != b and len(store.fixed_points()) == 2
+    a = store.fixed_points.upsert(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0, "k": 32000.0})
+    b = store.fixed_points.upsert(xdot=2.0, y=1.3, theta_star=0.17, cycle_mcot=0.8, params={"m": 80.0, "k": 30000.0})
+    assert a != b and len(store.fixed_points.list()) == 2
 
 
 def test_jobs_lifecycle_and_typed_records(store):
-    j = store.create_job(kind=JobKind.OPTIMISE, parameters={"a": [1, 2]}, n_total=3)
+    j = store.jobs.create(kind=JobKind.OPTIMISE, parameters={"a": [1, 2]}, n_total=3)
     assert isinstance(j, JobRecord) and j.status is JobStatus.QUEUED and j.kind is JobKind.OPTIMISE
     assert j.parameters == {"a": [1, 2]} and j.created_at.tzinfo is not None  # UTC, SQLite included
-    assert store.claim_job(j.id) is True
-    assert store.claim_job(j.id) is False  # only one process can take a queued job
-    store.update_job(j.id, status=JobStatus.COMPLETED, result={"ok": 1})
-    j2 = store.get_job(j.id)
+    assert store.jobs.claim(j.id) is True
+    assert store.jobs.claim(j.id) is False  # only one process can take a queued job
+    store.jobs.update(j.id, status=JobStatus.COMPLETED, result={"ok": 1})
+    j2 = store.jobs.get(j.id)
     assert j2.status is JobStatus.COMPLETED and j2.finished_at is not None and j2.result == {"ok": 1}
     with pytest.raises(ValueError, match="is not a valid JobStatus"):
-        store.update_job(j.id, status="done")
-    assert store.get_job(999) is None
+        store.jobs.update(j.id, status="done")
+    assert store.jobs.get(999) is None
     for beyond in (2**31, 2**63, 2**70):  # Postgres ids are 32-bit, SQLite's 64: no overflow, just none
-        assert store.get_job(beyond) is None
+        assert store.jobs.get(beyond) is None
 
 
 def test_transition_and_delete_are_conditional(store):
-    j = store.create_job(kind=JobKind.OPTIMISE, parameters={}, n_total=1).id
-    fp = store.upsert_fixed_point(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0})
-    store.upsert_samples(job_id=j, fixed_point_id=fp, rows=[_row(0), _row(1)])
-    assert not store.transition_job(j, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED)
-    assert store.delete_job(j, statuses=[JobStatus.CANCELLED]) is None  # queued: refused, nothing deleted
-    assert store.count_samples(job_id=j) == 2
-    assert store.transition_job(j, from_status=[JobStatus.QUEUED], to_status=JobStatus.CANCELLED)
-    assert store.delete_job(j, statuses=[JobStatus.CANCELLED]) == 2
-    assert store.get_job(j) is None and store.count_samples(job_id=j) == 0
+    j = store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, n_total=1).id
+    fp = store.fixed_points.upsert(xdot=2.0, y=1.3, theta_star=0.16, cycle_mcot=0.75, params={"m": 80.0})
+    store.samples.upsert(job_id=j, fixed_point_id=fp, rows=[_row(0), _row(1)])
+    assert not store.jobs.transition(j, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED)
+    assert store.jobs.delete(j, statuses=[JobStatus.CANCELLED]) is None  # queued: refused, nothing deleted
+    assert store.samples.count(job_id=j) == 2
+    assert store.jobs.transition(j, from_status=[JobStatus.QUEUED], to_status=JobStatus.CANCELLED)
+    assert store.jobs.delete(j, statuses=[JobStatus.CANCELLED]) == 2
+    assert store.jobs.get(j) is None and store.samples.count(job_id=j) == 0
 
 
 def test_creating_a_store_opens_nothing_and_migration_is_explicit(pg_database):
@@ -125,7 +125,7 @@ def test_bad_urls_are_refused_at_once_without_the_password(url, message):
 
 def test_non_finite_numbers_in_json_columns_are_stored_as_null(store):
     # JSON has no NaN or infinity: Postgres refuses them; both back ends now store null
-    j = store.create_job(kind=JobKind.TRAIN, parameters={"a": float("nan"), "b": [1.0, float("inf")]})
-    store.update_job(j.id, result={"max_v_next": float("inf"), "ok": 1.5})
-    back = store.get_job(j.id)
+    j = store.jobs.create(kind=JobKind.TRAIN, parameters={"a": float("nan"), "b": [1.0, float("inf")]})
+    store.jobs.update(j.id, result={"max_v_next": float("inf"), "ok": 1.5})
+    back = store.jobs.get(j.id)
     assert back.parameters == {"a": None, "b": [1.0, None]} and back.result == {"max_v_next": None, "ok": 1.5}

@@ -21,17 +21,17 @@ SMALL = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "le
 
 def _job(store, **over):
     spec = OptimiseJobSpec(**{**SMALL, **over})
-    return store.create_job(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id, spec
+    return store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id, spec
 
 
 def test_small_job_end_to_end(store, ray_cluster):
     job_id, spec = _job(store)
     seen = []
     summary = run_optimise_job(store, job_id, on_progress=lambda p: seen.append(p.n_done))
-    job = store.get_job(job_id)
+    job = store.jobs.get(job_id)
     assert job.status == JobStatus.COMPLETED and job.n_total == job.n_done == 20 and job.n_infeasible == 0
     assert seen[-1] == 20 and seen == sorted(seen)
-    rows = store.samples(job_id=job_id, limit=10_000)
+    rows = store.samples.page(job_id=job_id, limit=10_000)
     assert len(rows) == 20 and all(r.feasible for r in rows)
     assert all(r.worker and r.worker.count("/") == 2 for r in rows)  # host/node/pid of the Ray worker
     assert {(r.fixed_point_id, r.ic_index) for r in rows} == {(f, i) for f in {r.fixed_point_id for r in rows}
@@ -46,14 +46,14 @@ def test_small_job_end_to_end(store, ray_cluster):
 def test_resume_computes_only_missing_rows(store, ray_cluster):
     job_id, _ = _job(store)
     run_optimise_job(store, job_id)
-    before = {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples(job_id=job_id)}
+    before = {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples.page(job_id=job_id)}
     # lose a few rows, as a killed driver would (plain SQL, as a user with sqlite3/psql would)
     with store.engine.begin() as c:
         c.execute(text("DELETE FROM samples WHERE job_id = :j AND ic_index >= 7"), {"j": job_id})
-    store.update_job(job_id, status=JobStatus.CANCELLED)
+    store.jobs.update(job_id, status=JobStatus.CANCELLED)
     run_optimise_job(store, job_id)
-    after = {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples(job_id=job_id)}
-    assert len(after) == 20 and store.get_job(job_id).status == JobStatus.COMPLETED
+    after = {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples.page(job_id=job_id)}
+    assert len(after) == 20 and store.jobs.get(job_id).status == JobStatus.COMPLETED
     kept = [k for k in before if k[1] < 7]
     assert all(after[k] == before[k] for k in kept)  # untouched: not recomputed
     assert all(after[k] != before[k] for k in before if k[1] >= 7)
@@ -63,7 +63,7 @@ def test_a_fixed_point_without_limit_cycle_fails_the_job(store, ray_cluster):
     job_id, _ = _job(store, fixed_points=[(3.0, 1.5), (-1.0, 1.5)])
     with pytest.raises(JobFailed, match="no limit cycle"):
         run_optimise_job(store, job_id)
-    job = store.get_job(job_id)
+    job = store.jobs.get(job_id)
     assert job.status == JobStatus.FAILED and "no limit cycle" in job.error
 
 
@@ -94,7 +94,7 @@ def _wait_for_rows(url, job_id, at_least, timeout=90.0):
     while time.time() < deadline:
         try:
             s = Store(url)
-            n = s.count_samples(job_id=job_id)
+            n = s.samples.count(job_id=job_id)
             s.close()
             if n >= at_least:
                 return n
@@ -107,36 +107,49 @@ def _wait_for_rows(url, job_id, at_least, timeout=90.0):
 BIG = LONG_JOB
 
 
-@pytest.mark.slow
-def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster):
+def _driver_under_way(store, db_url, ray_cluster, rows: int):
+    """A long job resumed by a `hopper optimise` process, once it has stored `rows` rows."""
     job_id, spec = _job(store, **BIG)
     proc = _hopper("optimise", "--resume", str(job_id), "--db", db_url, "--ray-address", ray_cluster)
-    _wait_for_rows(db_url, job_id, 20)
+    _wait_for_rows(db_url, job_id, rows)
+    return job_id, spec, proc
+
+
+def _interrupted_in_time(store, job_id) -> None:
+    """The job was stopped half done, as the test meant (its rows were waited for, not timed); if it
+    had completed before the stop landed (a faster machine), the case was not reached: skip."""
+    if store.jobs.get(job_id).status == JobStatus.COMPLETED:
+        pytest.skip(f"job {job_id} completed before it could be interrupted")
+
+
+@pytest.mark.slow
+def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster):
+    job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 20)
     proc.kill()  # SIGKILL: no chance to clean up
     proc.wait(timeout=30)
-    stored = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=10_000)}
+    stored = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples.page(job_id=job_id, limit=10_000)}
+    _interrupted_in_time(store, job_id)
     assert 20 <= len(stored) < spec.n_total
-    assert store.get_job(job_id).status == JobStatus.RUNNING  # as it was when killed
+    assert store.jobs.get(job_id).status == JobStatus.RUNNING  # as it was when killed
     run_optimise_job(store, job_id)
-    after = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples(job_id=job_id, limit=10_000)}
-    assert len(after) == spec.n_total == store.count_samples(job_id=job_id)  # no duplicates, nothing missing
+    after = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples.page(job_id=job_id, limit=10_000)}
+    assert len(after) == spec.n_total == store.samples.count(job_id=job_id)  # no duplicates, nothing missing
     assert all(after[k] == v for k, v in stored.items())  # stored rows were not recomputed
-    assert store.get_job(job_id).status == JobStatus.COMPLETED
+    assert store.jobs.get(job_id).status == JobStatus.COMPLETED
     assert_store_checks(store)
 
 
 @pytest.mark.slow
 def test_ctrl_c_cancels_and_keeps_rows(store, db_url, ray_cluster):
-    job_id, spec = _job(store, **BIG)
-    proc = _hopper("optimise", "--resume", str(job_id), "--db", db_url, "--ray-address", ray_cluster)
-    _wait_for_rows(db_url, job_id, 10)
+    job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 10)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
+    _interrupted_in_time(store, job_id)
     assert proc.returncode == 130, err
     assert f"hopper optimise --resume {job_id}" in err
-    job = store.get_job(job_id)
+    job = store.jobs.get(job_id)
     assert job.status == JobStatus.CANCELLED and "interrupted" in job.error
-    n = store.count_samples(job_id=job_id)
+    n = store.samples.count(job_id=job_id)
     assert 10 <= n and job.n_done == n
     assert_store_checks(store)
 
@@ -176,24 +189,25 @@ def test_a_crashed_worker_is_retried_by_ray(store, ray_cluster):
     run_optimise_job(store, job_id)
     t.join()
     assert killed, "no solve_chunk worker was seen running"
-    assert store.count_samples(job_id=job_id) == spec.n_total  # the lost chunk was computed again
-    assert store.get_job(job_id).status == JobStatus.COMPLETED
+    assert store.samples.count(job_id=job_id) == spec.n_total  # the lost chunk was computed again
+    assert store.jobs.get(job_id).status == JobStatus.COMPLETED
     assert_store_checks(store)
 
 
 @pytest.mark.slow
 def test_hopper_jobs_cancel_stops_a_driver_in_another_process(store, db_url, ray_cluster):
-    job_id, spec = _job(store, **BIG)
-    proc = _hopper("optimise", "--resume", str(job_id), "--db", db_url, "--ray-address", ray_cluster)
-    _wait_for_rows(db_url, job_id, 20)
+    job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 20)
     cancel = subprocess.run([os.path.join(os.path.dirname(sys.executable), "hopper"), "jobs", "cancel", str(job_id),
                              "--db", db_url], capture_output=True, text=True, timeout=60)
+    if cancel.returncode != 0:
+        proc.communicate(timeout=60)
+        _interrupted_in_time(store, job_id)
     assert cancel.returncode == 0 and "cancelled" in cancel.stdout, cancel.stderr
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 1 and f"job {job_id} was cancelled; its rows are kept" in err
-    job = store.get_job(job_id)
-    n = store.count_samples(job_id=job_id)
+    job = store.jobs.get(job_id)
+    n = store.samples.count(job_id=job_id)
     assert job.status == JobStatus.CANCELLED and 20 <= n < spec.n_total and job.n_done == n
     assert_store_checks(store)
     run_optimise_job(store, job_id)  # resumable
-    assert store.count_samples(job_id=job_id) == spec.n_total
+    assert store.samples.count(job_id=job_id) == spec.n_total

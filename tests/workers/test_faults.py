@@ -24,24 +24,24 @@ def test_a_postgres_restart_mid_job_loses_and_duplicates_nothing(ray_cluster):
         store = Store(url, retry_seconds=60)
         store.migrate()
         spec = OptimiseJobSpec(**BIG)
-        job = store.create_job(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id
+        job = store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id
         errors = []
         driver = threading.Thread(target=lambda: _run(store, job, errors))
         driver.start()
         watcher = Store(url, retry_seconds=60)
         deadline = time.time() + 60
-        while watcher.count_samples(job_id=job) < 40 and time.time() < deadline:
+        while watcher.samples.count(job_id=job) < 40 and time.time() < deadline:
             time.sleep(0.1)
-        before = watcher.count_samples(job_id=job)
+        before = watcher.samples.count(job_id=job)
         assert 40 <= before < spec.n_total, "the job ended before the restart"
         t0 = time.time()
         pg.restart()  # every connection is cut; the server is down for a moment
         restarted_in = time.time() - t0
         driver.join(timeout=180)
         assert not driver.is_alive() and not errors, errors
-        j = watcher.get_job(job)
+        j = watcher.jobs.get(job)
         assert j.status == JobStatus.COMPLETED and j.n_done == spec.n_total
-        rows = watcher.samples(job_id=job, limit=10_000)
+        rows = watcher.samples.page(job_id=job, limit=10_000)
         keys = {(r.fixed_point_id, r.ic_index) for r in rows}
         assert len(rows) == len(keys) == spec.n_total  # none lost, none twice
         assert restarted_in < 30

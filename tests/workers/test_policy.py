@@ -39,7 +39,7 @@ def test_training_is_deterministic(paper_store):
 
 def test_checkpoint_round_trip_and_refusals(paper_store, tmp_path):
     out = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path)
-    row = paper_store.get_policy(out.policy_id)
+    row = paper_store.policies.get(out.policy_id)
     assert row.sha256 == out.sha256 and row.meta["trained_on"]["n_rows"] == 521  # solved, off the fixed point
     assert row.path == out.path
     from_db = load_policy(paper_store)
@@ -68,8 +68,8 @@ def test_checkpoint_round_trip_and_refusals(paper_store, tmp_path):
 def test_latest_is_the_newest_valid(paper_store, tmp_path):
     a = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path).policy_id
     b = train_policy(paper_store, config=QUICK, checkpoint_dir=tmp_path).policy_id
-    assert paper_store.latest_policy_id() == b
-    paper_store.mark_policy_invalid(b)
+    assert paper_store.policies.latest_id() == b
+    paper_store.policies.mark_invalid(b)
     assert load_policy(paper_store).policy_id == a
 
 
@@ -93,7 +93,7 @@ def test_validation_bins_match_a_hand_computed_case():
     r = validate_controller(ctrl, (3.0, 1.5), grid=(3, 8), steps=0)
     ic_states = np.array([[3.0 + np.sqrt(c) * np.cos(p), 1.5 + 0.3 * np.sqrt(c) * np.sin(p)]
                           for c in (0.0, 0.5, 1.0) for p in np.linspace(0, 2 * np.pi, 8)])
-    b = apex_map(ic_states, np.tile([lc.theta, 0.0, 0.0], (24, 1)))
+    b = apex_map(ic_states, np.tile([lc.theta, 0.0, 0.0], (24, 1)), method="reference")  # not validate's own path
     v = np.where(b.ok, orbital_lyapunov(b.next_states, (3.0, 1.5)), np.inf)
     counts = [int(((v >= lo) & (v < hi)).sum()) for lo, hi in zip(BIN_EDGES, BIN_EDGES[1:])]
     assert r.n == 24 and r.bins == [c / 24 for c in counts] == fig5_bins(v)

@@ -39,7 +39,7 @@ def _optimise(db: str, *extra: str) -> subprocess.CompletedProcess:
 def _workers(db: str) -> set[str]:
     s = Store(db)
     try:
-        return {r.worker.split("/")[1] for r in s.samples(limit=100)}
+        return {r.worker.split("/")[1] for r in s.samples.page(limit=100)}
     finally:
         s.close()
 

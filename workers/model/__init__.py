@@ -3,12 +3,14 @@
 from workers.model.limit_cycle import LimitCycle, NoLimitCycleError, bracket_limit_cycles, find_limit_cycle
 from workers.model.lyapunov import OrbitalLyapunov, grid_initial_conditions, orbital_lyapunov, random_initial_conditions
 from workers.model.params import DEFAULT_PARAMS, HopperParams
-from workers.model.propagator import Propagator
+from workers.model.propagator import (PROPAGATORS, FastPropagator, ReferencePropagator, StatePropagator,
+                                      make_propagator)
 from workers.model.status import StepStatus
 from workers.model.step import StepBatch, apex_map
 
 __all__ = [
-    "DEFAULT_PARAMS", "HopperParams", "LimitCycle", "NoLimitCycleError", "OrbitalLyapunov", "Propagator", "StepBatch",
+    "DEFAULT_PARAMS", "HopperParams", "LimitCycle", "NoLimitCycleError", "OrbitalLyapunov", "PROPAGATORS", "FastPropagator",
+    "ReferencePropagator", "StatePropagator", "StepBatch",
     "StepStatus", "apex_map", "bracket_limit_cycles", "find_limit_cycle", "grid_initial_conditions", "orbital_lyapunov",
-    "random_initial_conditions",
+    "random_initial_conditions", "make_propagator",
 ]

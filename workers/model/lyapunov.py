@@ -6,6 +6,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+#: Absolute slack on the decay condition: V_k+1 this far above the bound still meets it (round-off).
+DECAY_ATOL = 1e-15
+
 
 @dataclass(frozen=True, slots=True)
 class OrbitalLyapunov:
@@ -47,6 +50,12 @@ class OrbitalLyapunov:
     def decay_bound(self, v_k) -> np.ndarray:
         """(1 - alpha) V_k: the largest V_{k+1} the decay condition (paper Eq. 7) allows."""
         return (1.0 - self.alpha) * np.asarray(v_k, dtype=float)
+
+    def decay_holds(self, v_next, v_k, *, rtol: float = 0.0, atol: float = DECAY_ATOL):
+        """Eq. 7 holds: V_{k+1} <= (1 - alpha) V_k, with a relative slack rtol on the bound (the
+        caller's tolerance: the solver's feasibility_tol, the store check's re-simulation error).
+        Batched like decay_bound; NaN (a failed step) never holds."""
+        return np.asarray(v_next, dtype=float) <= self.decay_bound(v_k) * (1.0 + rtol) + atol
 
     def grid(self, fixed_point, levels: int | list[float] = 5, angles: int = 21) -> "InitialConditions":
         return grid_initial_conditions(fixed_point, levels, angles, self.s1, self.s2, self.c)

@@ -1,50 +1,124 @@
-"""One apex-to-apex step behind one method, as OMPL's StatePropagator: the planner and the
-execution plant never see the kernel's output array or a raw status code."""
+"""One apex-to-apex step behind one method, as OMPL's StatePropagator: the planner, the verifier,
+the execution plant and the figures take a StatePropagator and never see the kernel's output
+array, a raw status code or the name of a method.
+
+    FastPropagator       the numba RK4 kernel (µs per step): what plans are made with
+    ReferencePropagator  solve_ivp with events (ms per step): the truth that checks them
+
+`make_propagator(method, params)` is the one place a method's name is turned into one.
+"""
 
 from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
 
 import numpy as np
 
 from workers.model import fast
 from workers.model.params import DEFAULT_PARAMS, HopperParams
 from workers.model.status import StepStatus
+from workers.model.step import PARALLEL_THRESHOLD, StepBatch, params_array
 
-METHODS = ("fast", "reference")
 
+class StatePropagator(ABC):
+    """propagate(x, u) -> (next apex state, StepStatus), the next state None unless the step is OK;
+    batch(states, controls) -> StepBatch for N validated rows at once. After a successful single
+    step, last_mcot and last_distance hold its cost of transport and the ground it covered (m)."""
 
-class Propagator:
-    """propagate(x, u) -> (next apex state, StepStatus); the next state is None unless the step is OK.
+    method: ClassVar[str]
 
-    method "fast" is the numba kernel (µs per step); "reference" the solve_ivp path (ms per step)."""
-
-    def __init__(self, params: HopperParams = DEFAULT_PARAMS, method: str = "fast", dt: float = fast.DEFAULT_DT,
-                 rtol: float | None = None):
-        """rtol: the reference path's tolerance (default its own, 1e-12)."""
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS):
         self.params = params
-        self.method = method
+        self.last_mcot = float("nan")
+        self.last_distance = float("nan")
+
+    @abstractmethod
+    def propagate(self, x, u) -> tuple[tuple[float, float] | None, StepStatus]:
+        ...
+
+    @abstractmethod
+    def batch(self, states: np.ndarray, controls: np.ndarray, *, parallel: bool | None = None) -> StepBatch:
+        ...
+
+
+def _batch_of(out: np.ndarray, status: np.ndarray) -> StepBatch:
+    # Views into one buffer: no copies on the hot path.
+    return StepBatch(next_states=out[:, :2], mcot=out[:, fast.OUT_MCOT], e_spring=out[:, fast.OUT_E_SPRING],
+                     e_pc=out[:, fast.OUT_E_PC], e_pr=out[:, fast.OUT_E_PR], distance=out[:, fast.OUT_DISTANCE],
+                     t_stance=out[:, fast.OUT_T_STANCE], status=status)
+
+
+class FastPropagator(StatePropagator):
+    method = "fast"
+
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS, *, dt: float = fast.DEFAULT_DT):
+        super().__init__(params)
         self.dt = float(dt)
-        self.rtol = rtol
         self._p = params.as_tuple()
         self._out = np.empty(fast.N_OUT)
-        self.last_mcot = float("nan")  # MCOT of the last successful step
 
-    def propagate(self, x, u) -> tuple[tuple[float, float] | None, StepStatus]:
-        if self.method == "fast":
-            m, g, l0, k, eps, t_max = self._p
-            code = fast.step_one(float(x[0]), float(x[1]), float(u[0]), float(u[1]), float(u[2]),
-                                 m, g, l0, k, eps, t_max, self.dt, self._out)
-            status = StepStatus(code)
-            if status != StepStatus.OK:
-                return None, status
-            self.last_mcot = float(self._out[fast.OUT_MCOT])
-            return (float(self._out[fast.OUT_NEXT_XDOT]), float(self._out[fast.OUT_NEXT_Y])), status
-        from workers.model.reference import step_reference
-
-        tol = {} if self.rtol is None else {"rtol": self.rtol, "atol": self.rtol}
-        status, v = step_reference(float(x[0]), float(x[1]), float(u[0]), float(u[1]), float(u[2]), self.params, **tol)
+    def propagate(self, x, u):
+        m, g, l0, k, eps, t_max = self._p
+        status = StepStatus(fast.step_one(float(x[0]), float(x[1]), float(u[0]), float(u[1]), float(u[2]),
+                                          m, g, l0, k, eps, t_max, self.dt, self._out))
         if status != StepStatus.OK:
             return None, status
-        self.last_mcot = float(v["mcot"])
+        self.last_mcot, self.last_distance = float(self._out[fast.OUT_MCOT]), float(self._out[fast.OUT_DISTANCE])
+        return (float(self._out[fast.OUT_NEXT_XDOT]), float(self._out[fast.OUT_NEXT_Y])), status
+
+    def batch(self, states, controls, *, parallel=None):
+        n = states.shape[0]
+        out = np.empty((n, fast.N_OUT))
+        status = np.empty(n, dtype=np.int8)
+        use_threads = (n >= PARALLEL_THRESHOLD) if parallel is None else parallel
+        kernel = fast.step_batch_parallel if use_threads else fast.step_batch
+        kernel(states, controls, params_array(self.params), self.dt, out, status)
+        return _batch_of(out, status)
+
+
+class ReferencePropagator(StatePropagator):
+    method = "reference"
+
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS, *, rtol: float | None = None):
+        """rtol: the tolerance of solve_ivp (rtol = atol; default the reference path's own, 1e-12)."""
+        super().__init__(params)
+        self.rtol = rtol
+        self._tol = {} if rtol is None else {"rtol": rtol, "atol": rtol}
+
+    def _step(self, x, u):
+        from workers.model.reference import step_reference
+
+        return step_reference(float(x[0]), float(x[1]), float(u[0]), float(u[1]), float(u[2]), self.params,
+                              **self._tol)
+
+    def propagate(self, x, u):
+        status, v = self._step(x, u)
+        if status != StepStatus.OK:
+            return None, status
+        self.last_mcot, self.last_distance = float(v["mcot"]), float(v["distance"])
         return (float(v["next_xdot"]), float(v["next_y"])), status
+
+    def batch(self, states, controls, *, parallel=None):
+        n = states.shape[0]
+        out = np.full((n, fast.N_OUT), np.nan)
+        status = np.empty(n, dtype=np.int8)
+        for i in range(n):
+            st, v = self._step(states[i], controls[i])
+            status[i] = st
+            out[i] = (v["next_xdot"], v["next_y"], v["e_spring"], v["e_pc"], v["e_pr"], v["distance"], v["mcot"],
+                      v["t_stance"])
+        return _batch_of(out, status)
+
+
+PROPAGATORS: dict[str, type[StatePropagator]] = {p.method: p for p in (FastPropagator, ReferencePropagator)}
+METHODS = tuple(PROPAGATORS)
+
+
+def make_propagator(method: str = "fast", params: HopperParams = DEFAULT_PARAMS, **options) -> StatePropagator:
+    """The propagator of a method by name (options: dt for fast, rtol for reference)."""
+    try:
+        cls = PROPAGATORS[method]
+    except KeyError:
+        raise ValueError(f"method must be one of {', '.join(repr(m) for m in METHODS)}, got {method!r}") from None
+    return cls(params, **options)

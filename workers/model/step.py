@@ -71,7 +71,8 @@ def validate_inputs(states, controls) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=64)
-def _params_array(params: HopperParams) -> np.ndarray:
+def params_array(params: HopperParams) -> np.ndarray:
+    """The parameters as the kernels take them (cached: read-only, one per parameter set)."""
     a = np.array(params.as_tuple())
     a.setflags(write=False)
     return a
@@ -81,32 +82,11 @@ def apex_map(states, controls, params: HopperParams = DEFAULT_PARAMS, *, method:
              dt: float = fast.DEFAULT_DT, parallel: bool | None = None) -> StepBatch:
     """Map N apex states x_k = (xdot, y) with controls u_k = (theta, P_c, P_r) to x_{k+1}.
 
-    method "fast" (numba RK4, the default) or "reference" (solve_ivp, slow and accurate).
-    ``parallel`` None: threads for large batches; False inside worker processes that
-    already use every core."""
-    x, u = validate_inputs(states, controls)
-    n = x.shape[0]
-    if method == "fast":
-        out = np.empty((n, fast.N_OUT))
-        status = np.empty(n, dtype=np.int8)
-        p = _params_array(params)
-        use_threads = (n >= PARALLEL_THRESHOLD) if parallel is None else parallel
-        kernel = fast.step_batch_parallel if use_threads else fast.step_batch
-        kernel(x, u, p, float(dt), out, status)
-    elif method == "reference":
-        from workers.model.reference import step_reference
+    method "fast" (numba RK4, the default) or "reference" (solve_ivp, slow and accurate): the
+    propagator of that name (workers.model.propagator) steps the batch. ``parallel`` None: threads
+    for large batches; False inside worker processes that already use every core."""
+    from workers.model.propagator import make_propagator
 
-        out = np.full((n, fast.N_OUT), np.nan)
-        status = np.empty(n, dtype=np.int8)
-        for i in range(n):
-            st, v = step_reference(*x[i], *u[i], params)
-            status[i] = st
-            out[i] = (v["next_xdot"], v["next_y"], v["e_spring"], v["e_pc"], v["e_pr"], v["distance"], v["mcot"], v["t_stance"])
-    else:
-        raise ValueError(f"method must be 'fast' or 'reference', got {method!r}")
-    # Views into one buffer: no copies on the hot path.
-    return StepBatch(
-        next_states=out[:, :2], mcot=out[:, fast.OUT_MCOT], e_spring=out[:, fast.OUT_E_SPRING],
-        e_pc=out[:, fast.OUT_E_PC], e_pr=out[:, fast.OUT_E_PR], distance=out[:, fast.OUT_DISTANCE],
-        t_stance=out[:, fast.OUT_T_STANCE], status=status,
-    )
+    x, u = validate_inputs(states, controls)
+    options = {} if dt == fast.DEFAULT_DT else {"dt": dt}  # only the fast path has a step size
+    return make_propagator(method, params, **options).batch(x, u, parallel=parallel)

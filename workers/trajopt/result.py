@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from enum import Enum
 
+from db.records import SolvedSample
+
 
 class SolveStatus(str, Enum):
     SOLVED = "solved"
@@ -31,29 +33,11 @@ _MESSAGES = {
 }
 
 
-@dataclass
-class SolveResult:
-    """One row of the optimisation table, as a task returns it."""
+@dataclass(frozen=True)
+class SolveResult(SolvedSample):
+    """One row of the optimisation table, as a task returns it: the stored fields (db.records.SolvedSample)
+    and how many starts the solver tried."""
 
-    ic_index: int
-    level: float | None
-    angle_index: int | None
-    xdot: float
-    y: float
-    theta: float
-    p_c: float
-    p_r: float
-    next_xdot: float | None
-    next_y: float | None
-    v_k: float
-    v_next: float | None
-    step_mcot: float | None  # the step's cost of transport (None unless feasible)
-    feasible: bool
-    status: str
-    message: str
-    nit: int
-    nfev: int
-    solve_time: float
     starts: int = 1
 
     def as_dict(self) -> dict:

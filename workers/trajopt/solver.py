@@ -114,8 +114,7 @@ def _accept(problem: DecayProblem, u: np.ndarray):
     """(ok, mcot, next state, V_next) when u meets the decay condition (re-simulated), else None."""
     settings = problem.settings
     ok, mcot, nxt, v_next = problem.simulate(u)
-    tol = settings.feasibility_tol
-    if ok[0] and v_next[0] <= settings.lyapunov.decay_bound(problem.v_k) * (1 + tol) + 1e-15:
+    if ok[0] and settings.lyapunov.decay_holds(v_next[0], problem.v_k, rtol=settings.feasibility_tol):
         return ok, mcot, nxt, v_next
     return None
 

@@ -3,7 +3,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response
 
 from service.api.deps import ContextDep
-from service.api.errors import responses
+from service.api.errors import file_response, responses
 from service.api.limits import WRITE_ROUTE
 from service.usecases import executions
 from service.usecases.fields import Id
@@ -18,9 +18,9 @@ def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep)
     return executions.execute_plan(ctx, plan_id, req)
 
 
-@router.get("/executions", response_model=list[executions.ExecutionView], responses=responses(404, 422),
+@router.get("/executions", response_model=executions.ExecutionsPage, responses=responses(404, 422),
             summary="Executions, newest first (without their trials)")
-def list_executions(ctx: ContextDep, query: Annotated[executions.ExecutionsQuery, Query()]) -> list:
+def list_executions(ctx: ContextDep, query: Annotated[executions.ExecutionsQuery, Query()]) -> executions.ExecutionsPage:
     return executions.list_executions(ctx, query)
 
 
@@ -31,14 +31,14 @@ def get_execution(execution_id: Id, ctx: ContextDep, include_trials: bool = True
 
 
 @router.get("/executions/{execution_id:int}/figure.png", response_class=Response,
-            responses={200: {"content": {"image/png": {}}}, **responses(404, 409, 422)},
+            responses={**file_response("image/png"), **responses(404, 409, 422)},
             summary="V per step against the funnel bound, and the trials' apex states over the plan")
 def execution_figure(execution_id: Id, ctx: ContextDep) -> Response:
     return Response(content=executions.execution_figure(ctx, execution_id), media_type="image/png")
 
 
 @router.get("/executions/{execution_id:int}/animation.gif", response_class=Response,
-            responses={200: {"content": {"image/gif": {}}}, **responses(404, 409, 422)},
+            responses={**file_response("image/gif"), **responses(404, 409, 422)},
             summary="The hopper (body, leg, foot) through one trial")
 def execution_animation(execution_id: Id, ctx: ContextDep,
                         trial: Annotated[int, Query(ge=0, le=999)] = 0) -> Response:

@@ -22,16 +22,16 @@ def submit_optimise(req: jobs.OptimiseJobRequest, ctx: ContextDep) -> jobs.JobAc
     return _accepted(jobs.submit_optimise(ctx, req))
 
 
-@router.post("/train", status_code=202, response_model=jobs.JobAccepted, responses=responses(409, 413, 422, 503),
+@router.post("/train", status_code=202, response_model=jobs.JobAccepted, responses=responses(404, 409, 413, 422, 503),
              **WRITE_ROUTE,
              summary="Queue a training job (run on Ray)")
 def submit_train(req: jobs.TrainJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
     return _accepted(jobs.submit_train(ctx, req))
 
 
-@router.get("", response_model=list[jobs.JobView], responses=responses(422), summary="Jobs, newest first")
-def list_jobs(ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> list[jobs.JobView]:
-    return jobs.list_jobs(ctx, query).items
+@router.get("", response_model=jobs.JobsPage, responses=responses(422), summary="Jobs, newest first")
+def list_jobs(ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> jobs.JobsPage:
+    return jobs.list_jobs(ctx, query)
 
 
 @router.get("/{job_id:int}", response_model=jobs.JobReport, responses=responses(404, 422),

@@ -3,7 +3,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Request, Response
 
 from service.api.deps import ContextDep
-from service.api.errors import responses
+from service.api.errors import file_response, responses
 from service.usecases import plans
 from service.usecases.fields import Id
 
@@ -28,6 +28,6 @@ def get_plan(plan_id: Id, ctx: ContextDep, include_tree: bool = False) -> plans.
 
 
 @router.get("/plans/{plan_id:int}/figure.png", summary="The plan drawn like the paper's Fig. 6/7",
-            response_class=Response, responses={200: {"content": {"image/png": {}}}, **responses(404, 422)})
+            response_class=Response, responses={**file_response("image/png"), **responses(404, 422)})
 def plan_figure(plan_id: Id, ctx: ContextDep) -> Response:
     return Response(content=plans.plan_figure(ctx, plan_id), media_type="image/png")

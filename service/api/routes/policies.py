@@ -1,4 +1,6 @@
-from fastapi import APIRouter
+from typing import Annotated
+
+from fastapi import APIRouter, Query
 
 from service.api.deps import ContextDep
 from service.api.errors import responses
@@ -8,9 +10,9 @@ from service.usecases import inspection
 router = APIRouter(prefix="/policies", tags=["policies"])
 
 
-@router.get("", response_model=list[inspection.PolicyView], summary="Trained policies, newest first")
-def list_policies(ctx: ContextDep) -> list[inspection.PolicyView]:
-    return inspection.list_policies(ctx)
+@router.get("", response_model=inspection.PoliciesPage, responses=responses(422), summary="Trained policies, newest first")
+def list_policies(ctx: ContextDep, query: Annotated[inspection.PoliciesQuery, Query()]) -> inspection.PoliciesPage:
+    return inspection.list_policies(ctx, query)
 
 
 @router.get("/{policy_id:int}", response_model=inspection.PolicyView, summary="One trained policy",

@@ -5,7 +5,7 @@ from fastapi.responses import StreamingResponse
 
 from db.records import EXPORT_COLUMNS
 from service.api.deps import ContextDep
-from service.api.errors import responses
+from service.api.errors import file_response, responses
 from service.usecases.fields import Id
 from service.csvio import csv_lines
 from service.usecases import inspection
@@ -25,20 +25,23 @@ def fixed_point(fixed_point_id: Id, ctx: ContextDep) -> inspection.FixedPointVie
     return inspection.fixed_point(ctx, fixed_point_id)
 
 
-@router.get("/samples", response_model=inspection.SamplesPage, responses=responses(404, 422),
+@router.get("/samples", response_model=inspection.SamplesPage,
+            responses=responses(404, 422, rules=inspection.RowsFilter.RULE),
             summary="Rows of the optimisation table, filtered and paginated")
 def samples(ctx: ContextDep, query: Annotated[inspection.SamplesQuery, Query()]) -> inspection.SamplesPage:
     return inspection.samples(ctx, query)
 
 
 @router.get("/samples.csv", summary="The optimisation table joined with its fixed points, as CSV",
-            response_class=StreamingResponse, responses={200: {"content": {"text/csv": {}}}, **responses(404, 422)})
+            response_class=StreamingResponse,
+            responses={**file_response("text/csv"), **responses(404, 422, rules=inspection.RowsFilter.RULE)})
 def samples_csv(ctx: ContextDep, query: Annotated[inspection.ExportQuery, Query()]) -> StreamingResponse:
     return _csv(ctx, query, "samples.csv")
 
 
 @router.get("/jobs/{job_id:int}/samples.csv", summary="One job's rows joined with their fixed points, as CSV",
-            response_class=StreamingResponse, responses={200: {"content": {"text/csv": {}}}, **responses(404, 422)})
+            response_class=StreamingResponse,
+            responses={**file_response("text/csv"), **responses(404, 422, rules=inspection.RowsFilter.RULE)})
 def job_samples_csv(job_id: Id, ctx: ContextDep,
                     query: Annotated[inspection.RowsFilter, Query()]) -> StreamingResponse:
     return _csv(ctx, query, f"job-{job_id}-samples.csv", job_id=job_id)

@@ -11,7 +11,7 @@ import tempfile
 import numpy as np
 
 from service.planning.execution import Trial
-from service.planning.figure import GOAL, PATH, ROA, _pyplot, draw_plan
+from service.figures.plan_figure import GOAL, PATH, ROA, _pyplot, draw_plan
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
@@ -44,10 +44,21 @@ def execution_figure_png(plan: PlanResult, start, goal, trials: list[Trial], tit
     ends = np.array([t.records[-1].next_state for t in trials if t.records and t.records[-1].next_state])
     if len(ends):
         a2.plot(ends[:, 0], ends[:, 1], "x", color=PATH, ms=4, alpha=0.6, zorder=6)
+    thrown = np.array([t.end_state for t in trials if t.end_state is not None])
+    if len(thrown):  # where a push left the valid states: the trial ended there (before any step, for some)
+        a2.plot(thrown[:, 0], thrown[:, 1], "v", color="#b03030", ms=5, zorder=7,
+                label=f"pushed out of the valid states ({len(thrown)} trials)")
+        a2.legend(fontsize=7, loc="best")
     a2.set_title("apex states of every trial over the plan's regions of attraction", fontsize=9)
+    at_start = 0
     for t in trials:
-        v = [lyapunov.at(t.records[0].state, goal)] + [r.v_goal for r in t.records if r.v_goal is not None]
+        v = [lyapunov.at(start, goal)] + [r.v_goal for r in t.records if r.v_goal is not None]
         a3.plot(range(len(v)), v, "-", color="#b03030" if not t.success else ROA, alpha=0.3, lw=0.8)
+        if not t.records:  # ended before its first step (its reason: the push at the start)
+            at_start += 1
+    if at_start:
+        a3.plot([0], [lyapunov.at(start, goal)], "v", color="#b03030", ms=6,
+                label=f"{at_start} trials ended before their first step")
     a3.axhline(GOAL_V, color=GOAL, ls="--", lw=1.2, label=f"goal region V ≤ {GOAL_V:g}")
     a3.set_yscale("log")
     a3.set_xlabel("step (the plan's, then the holding ones)")
@@ -65,8 +76,10 @@ def execution_figure_png(plan: PlanResult, start, goal, trials: list[Trial], tit
     return buf.getvalue()
 
 
-def animation_gif(trial: Trial, params: HopperParams = DEFAULT_PARAMS, fps: float = 20.0, title: str = "") -> bytes:
-    """The hopper (body, leg, foot) through one executed trial, as the authors' video shows it."""
+def animation_gif(trial: Trial, start, params: HopperParams = DEFAULT_PARAMS, fps: float = 20.0,
+                  title: str = "") -> bytes:
+    """The hopper (body, leg, foot) through one executed trial, as the authors' video shows it. A trial
+    that ended before its first step is one still frame at its start apex, with the reason."""
     import matplotlib.animation as animation
 
     from workers.model.trajectory import step_motion
@@ -80,8 +93,9 @@ def animation_gif(trial: Trial, params: HopperParams = DEFAULT_PARAMS, fps: floa
         for i in range(len(motion.t)):
             frames.append((k, motion.body[i], motion.foot_x[i], motion.theta, r))
         x0 = motion.next_apex_x
-    if not frames:
-        raise ValueError("the trial has no step to animate")
+    still = not frames
+    if still:  # no step was taken: the hopper at its apex, the leg at rest, the reason written over it
+        frames.append((-1, (0.0, float(start[1])), np.nan, 0.0, None))
     fig, ax = plt.subplots(figsize=(8, 3.4))
     ax.set_ylim(-0.05, 2.3)
     ax.set_aspect("equal")
@@ -95,8 +109,12 @@ def animation_gif(trial: Trial, params: HopperParams = DEFAULT_PARAMS, fps: floa
     label = ax.text(0.01, 0.95, "", transform=ax.transAxes, fontsize=8, va="top")
     ax.set_title(title, fontsize=9)
     l0 = params.l0
+    trail_x, trail_y = [], []
 
     def draw(i):
+        if i == 0:  # the writer may draw frame 0 more than once
+            trail_x.clear()
+            trail_y.clear()
         k, (bx, by), fx, theta, r = frames[i]
         if np.isfinite(fx):
             leg.set_data([bx, fx], [by, 0.0])
@@ -107,9 +125,14 @@ def animation_gif(trial: Trial, params: HopperParams = DEFAULT_PARAMS, fps: floa
             foot.set_data([ex], [ey])
         body.set_data([bx], [by])
         ax.set_xlim(bx - 2.8, bx + 2.8)  # the camera follows the hopper
-        trail.set_data([f[1][0] for f in frames[:i + 1]], [f[1][1] for f in frames[:i + 1]])
-        label.set_text(f"step {k + 1} ({r.phase}): θ = {r.control[0]:.3f} rad, P_c = {r.control[1]:.0f} N, "
-                       f"P_r = {r.control[2]:.0f} N; pushed by ({r.push[0]:+.2f}, {r.push[1]:+.3f})")
+        trail_x.append(bx)  # drawn incrementally: one point per frame, not the whole trail again
+        trail_y.append(by)
+        trail.set_data(trail_x, trail_y)
+        if r is None:
+            label.set_text(f"ended before its first step: {trial.reason}")
+        else:
+            label.set_text(f"step {k + 1} ({r.phase}): θ = {r.control[0]:.3f} rad, P_c = {r.control[1]:.0f} N, "
+                           f"P_r = {r.control[2]:.0f} N; pushed by ({r.push[0]:+.2f}, {r.push[1]:+.3f})")
         return leg, body, foot, trail, label
 
     anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)

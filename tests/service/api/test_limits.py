@@ -55,7 +55,7 @@ def test_a_body_over_the_limit_is_413(make_client):
 
     r = c.post("/jobs/optimise", content=chunks(), headers={"content-type": "application/json"})
     assert r.status_code == 413
-    assert c.get("/jobs").json() == []  # nothing was created
+    assert c.get("/jobs").json()["total"] == 0  # nothing was created
 
 
 def test_too_many_requests_in_flight_get_503_at_once():

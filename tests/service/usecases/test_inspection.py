@@ -79,7 +79,7 @@ def test_check_passes_on_a_true_store_and_finds_each_kind_of_damage(ctx, trained
     assert failing() == {"every feasible row re-simulates within its decay bound"}
     with ctx.store.engine.begin() as c:
         c.execute(text("DELETE FROM samples WHERE job_id = :j"), {"j": paper_job})
-    ctx.store.refresh_job_counts(paper_job)
+    ctx.store.jobs.refresh_counts(paper_job)
     ours = jobs.submit_optimise(ctx, jobs.OptimiseJobRequest(fixed_points=[(3.0, 1.5)], grid=(3, 5)), run_here=True)
     jobs.run_job(ctx, ours.id)
     report = database.check_store(ctx)
@@ -87,7 +87,7 @@ def test_check_passes_on_a_true_store_and_finds_each_kind_of_damage(ctx, trained
     with ctx.store.engine.begin() as c:
         c.execute(text("UPDATE jobs SET n_done = n_done + 1 WHERE id = :j"), {"j": paper_job})
     assert failing() == {"job counts equal their rows"}
-    ctx.store.refresh_job_counts(paper_job)
+    ctx.store.jobs.refresh_counts(paper_job)
     with ctx.store.engine.begin() as c:
         c.execute(text("UPDATE fixed_points SET theta_star = theta_star + 0.01 WHERE id = "
                        "(SELECT min(id) FROM fixed_points)"))

@@ -22,7 +22,8 @@ def test_execute_store_and_read_back(ctx, plan_id):
     back = executions.get_execution(ctx, ex.id)
     assert back.summary == ex.summary and back.trials == ex.trials  # every step of every trial, stored
     assert executions.get_execution(ctx, ex.id, include_trials=False).trials is None
-    assert [e.id for e in executions.list_executions(ctx, executions.ExecutionsQuery(plan_id=plan_id))] == [ex.id]
+    page = executions.list_executions(ctx, executions.ExecutionsQuery(plan_id=plan_id))
+    assert [e.id for e in page.items] == [ex.id] and page.total == 1
     assert executions.execution_figure(ctx, ex.id)[:8] == b"\x89PNG\r\n\x1a\n"
     assert executions.execution_animation(ctx, ex.id, trial=1)[:6] in (b"GIF89a", b"GIF87a")
     with pytest.raises(NotFound, match="has no trial 9"):
@@ -41,3 +42,16 @@ def test_what_cannot_be_executed(ctx, trained):
     for bad in ({"trials": 1001}, {"push_sigma": -1}, {"mass_factor": 3}, {"controller": "pid"}, {"seed": -1}):
         with pytest.raises(ValidationError):
             executions.ExecutionRequest(**bad)
+
+
+def test_trials_that_ended_before_their_first_step_are_drawn_and_animated(ctx, plan_id):
+    # pushes of 2 ellipse units: about a third of the first pushes leave the box (below y = 1)
+    req = executions.ExecutionRequest(trials=12, push_sigma=2.0, plant="fast", seed=2)
+    ex = executions.execute_plan(ctx, plan_id, req)
+    at_start = [i for i, t in enumerate(ex.trials) if not t.records]
+    assert at_start, "no trial ended before its first step: the case is not reached"
+    t = ex.trials[at_start[0]]
+    assert t.reason.startswith("pushed to") and t.end_state is not None and not t.success
+    assert executions.execution_figure(ctx, ex.id)[:8] == b"\x89PNG\r\n\x1a\n"  # was an IndexError
+    gif = executions.execution_animation(ctx, ex.id, trial=at_start[0])  # was a ValueError
+    assert gif[:6] in (b"GIF89a", b"GIF87a")

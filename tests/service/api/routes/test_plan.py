@@ -3,7 +3,7 @@
 
 import pytest
 
-from tests.api.conftest import PLAN_CONFIG
+from tests.service.api.conftest import PLAN_CONFIG
 from workers.train import train_policy
 
 
@@ -74,7 +74,9 @@ def test_a_newer_policy_is_picked_up_without_restart(client, trained, tmp_path):
     assert newer != first
     assert client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3]}).json()["policy_id"] == newer
     assert client.get("/policies/latest").json()["id"] == newer
-    assert [p["id"] for p in client.get("/policies").json()] == [newer, first]
+    page = client.get("/policies").json()
+    assert [p["id"] for p in page["items"]] == [newer, first] and page["total"] == 2
+    assert client.get("/policies", params={"limit": 1, "offset": 1}).json()["items"][0]["id"] == first
 
 
 def test_executions_over_rest(client, trained):
@@ -90,6 +92,7 @@ def test_executions_over_rest(client, trained):
     gif = client.get(f"/executions/{ex['id']}/animation.gif", params={"trial": 2})
     assert gif.status_code == 200 and gif.headers["content-type"] == "image/gif"
     assert client.get(f"/executions/{ex['id']}/animation.gif", params={"trial": 3}).status_code == 404
-    assert client.get("/executions", params={"plan_id": p["id"]}).json()[0]["id"] == ex["id"]
+    page = client.get("/executions", params={"plan_id": p["id"]}).json()
+    assert page["items"][0]["id"] == ex["id"] and page["total"] == 1
     assert client.post("/plans/999/executions", json={}).status_code == 404
     assert client.post(f"/plans/{p['id']}/executions", json={"trials": 0}).status_code == 422

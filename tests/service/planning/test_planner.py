@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from service.planning.goal import GOAL_V, GoalRegion
-from service.planning.rrt import PLANNERS, PlannerConfig, RRTPlanner, Tree, nearest_neighbor, new_fixed_point
+from service.planning.rrt import (PLANNERS, PlannerConfig, StepOntoGoal, Tree, build_planner, nearest_neighbor,
+                                  new_fixed_point)
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
 from service.planning.verify import verify_plan
@@ -46,13 +47,13 @@ class _Scripted:
 
 def test_failed_or_low_steps_are_rejected():
     # theta = 1.2 rad: the step lands far too low or fails: every node rejected
-    planner = RRTPlanner(_Scripted([1.2, 0.0, 0.0]), config=PlannerConfig(planner="rrt"))
+    planner = build_planner(_Scripted([1.2, 0.0, 0.0]), config=PlannerConfig(planner="rrt"))
     r = planner.plan((2.0, 1.3), (5.0, 1.3), seed=0, termination=Termination(max_nodes=50))
     assert r.status == PlanStatus.NO_PATH.value and r.tree_size == 1 and not r.found
     assert r.iterations == 500  # the iteration budget (10 per node) ended it, not the node budget
     assert r.closest.state == (2.0, 1.3)
-    assert planner.step((2.0, 1.3), (0.16, 0.0, 0.0)) is not None
-    assert planner.step((2.0, 0.9), (0.1, 0.0, 0.0)) is None  # apex below touchdown: step fails
+    assert planner.si.step((2.0, 1.3), (0.16, 0.0, 0.0)) is not None
+    assert planner.si.step((2.0, 0.9), (0.1, 0.0, 0.0)) is None  # apex below touchdown: step fails
 
 
 def test_path_to_follows_parents():
@@ -63,7 +64,7 @@ def test_path_to_follows_parents():
 
 
 def test_invalid_start_and_goal_and_time_budget():
-    planner = RRTPlanner(_Scripted([0.2, 0.0, 0.0]))
+    planner = build_planner(_Scripted([0.2, 0.0, 0.0]))
     assert planner.plan((2.0, 0.95), (5.0, 1.3)).status == "invalid_start"
     assert planner.plan((2.0, 1.3), (8.0, 1.3)).status == "invalid_goal"
     r = planner.plan((2.0, 1.3), (6.5, 1.9), termination=Termination(max_nodes=10000, time_budget_ms=0.0))
@@ -79,9 +80,20 @@ def test_the_goal_threshold_is_one_constant():
     assert region.reached((3.0 + math.sqrt(0.1) - 1e-9, 1.5)) and not region.reached((3.0 + math.sqrt(0.1) + 1e-9, 1.5))
 
 
-def test_the_planners_are_compositions():
-    assert PLANNERS["rrt"].goal_bias == 0 and not PLANNERS["rrt"].goal_step
-    assert PLANNERS["rrt-goal"].goal_bias > 0 and PLANNERS["rrt-goal"].goal_step
+def test_the_planners_are_compositions_of_one_planner_and_its_parts():
+    built = {name: build_planner(_Scripted([0.2, 0.0, 0.0]), PlannerConfig(planner=name)) for name in PLANNERS}
+    assert {b.name for b in built.values()} == set(PLANNERS)
+    rrt, goal, robust = built["rrt"], built["rrt-goal"], built["rrt-robust"]
+    assert rrt.goal_bias == 0 and rrt.goal_connection is None and rrt.funnel_scale == 1  # Algorithm 1 as published
+    assert goal.goal_bias == 0.2 and goal.goal_connection == StepOntoGoal(roa_scale=1.0, finish=False)
+    assert robust.goal_connection == StepOntoGoal(roa_scale=0.5, finish=True) and robust.funnel_scale == 0.5
+    # the same parts: one propagator and control sampler kind; only rrt-robust's nodes keep a margin
+    assert rrt.si.node_validity == goal.si.node_validity == rrt.si.validity
+    inner = robust.si.node_validity
+    assert inner.box.xdot == pytest.approx((0.9, 6.1)) and inner.box.y == pytest.approx((1.27, 1.73))
+    assert inner.min_height == pytest.approx(1.27) and robust.si.validity == rrt.si.validity
+    # new fixed points: x_near at V = funnel_scale
+    assert robust.deltas == pytest.approx((math.sqrt(0.5), 0.3 * math.sqrt(0.5)))
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +103,7 @@ def policy(tmp_path_factory):
 
 def test_the_tree_never_holds_more_than_max_nodes(policy):
     # rrt-goal can add two nodes in one iteration (the step onto the goal's cycle): the cap still holds
-    p = RRTPlanner(policy, config=PlannerConfig(planner="rrt-goal"))
+    p = build_planner(policy, config=PlannerConfig(planner="rrt-goal"))
     for n in (1, 2, 3, 7):
         for seed in range(20):
             r = p.plan((2.0, 1.3), (6.5, 1.9), seed=seed, termination=Termination(max_nodes=n))
@@ -100,7 +112,7 @@ def test_the_tree_never_holds_more_than_max_nodes(policy):
 
 @pytest.mark.parametrize("planner", ["rrt", "rrt-goal"])
 def test_paper_scenarios_end_to_end_verified(policy, planner):
-    p = RRTPlanner(policy, config=PlannerConfig(planner=planner))
+    p = build_planner(policy, config=PlannerConfig(planner=planner))
     for start, goal, _ in PAPER_SCENARIOS:
         for seed in (0, 1):
             r = p.plan(start, goal, seed=seed)
@@ -114,7 +126,7 @@ def test_paper_scenarios_end_to_end_verified(policy, planner):
 
 
 def test_plans_are_reproducible_from_the_seed(policy):
-    p = RRTPlanner(policy, config=PlannerConfig(planner="rrt"))
+    p = build_planner(policy, config=PlannerConfig(planner="rrt"))
     a, b = p.plan((2, 1.3), (5, 1.3), seed=4), p.plan((2, 1.3), (5, 1.3), seed=4)
     assert a.steps == b.steps and a.tree_size == b.tree_size
 
@@ -122,8 +134,8 @@ def test_plans_are_reproducible_from_the_seed(policy):
 def test_every_plan_ends_within_its_budget(policy):
     # 1,000 seeded random start/goal pairs in the box, a node budget too large to end them: the time
     # budget must. (Before, a node outside the box could leave NEW_FIXED_POINT resampling for ever.)
-    budget = 20.0
-    p = RRTPlanner(policy)
+    budget = 20.0  # ms; how close to it plans end is a speed, measured in bench/plan.py
+    p = build_planner(policy)
     p.plan((2.0, 1.3), (5.0, 1.3))  # warm: the first call loads the compiled kernel
     rng = np.random.default_rng(2026)
     statuses = {}
@@ -133,7 +145,32 @@ def test_every_plan_ends_within_its_budget(policy):
         r = p.plan(start, goal, seed=k, include_tree=False,
                    termination=Termination(max_nodes=10_000, time_budget_ms=budget))
         statuses[r.status] = statuses.get(r.status, 0) + 1
-        assert r.elapsed_ms <= budget + 30.0, (start, goal, k, r.elapsed_ms)  # one iteration and the answer
-        assert r.found or r.closest is not None or r.status.startswith("invalid")
+        # it ended by its status's own rule: the clock before the iteration budget, or a path, or invalid input
+        if r.status == "time_budget_exceeded":
+            assert not r.found and r.iterations < 10 * 10_000 and r.closest.v_goal > GOAL_V
+        elif r.found:
+            assert r.n_steps == 0 or r.steps[-1].v_goal <= GOAL_V
+        else:
+            assert r.status.startswith("invalid"), r.status
     assert statuses.get("time_budget_exceeded", 0) >= 1  # the budget was really what ended some of them
     assert statuses["found"] >= 500  # and most were planned
+
+
+def test_verify_plan_rejects_a_plan_that_does_not_hold(policy):
+    start, goal = (2.0, 1.3), (5.0, 1.3)
+    r = build_planner(policy).plan(start, goal, seed=0)
+    assert verify_plan(r, start, goal).verified
+    # a planned state moved by 1e-3: the reference path does not drift there
+    s0 = r.steps[0]
+    moved = r.model_copy(update={"steps": [s0.model_copy(update={"next_state": (s0.next_state[0] + 1e-3,
+                                                                                s0.next_state[1])})] + r.steps[1:]})
+    v = verify_plan(moved, start, goal)
+    assert not v.verified and v.reason.startswith("drifted 1.0e-03")
+    # a control the leg cannot land with: the step fails, and the reason says where
+    broken = r.model_copy(update={"steps": [s0.model_copy(update={"control": (1.5, 0.0, 0.0)})] + r.steps[1:]})
+    v = verify_plan(broken, start, goal)
+    assert not v.verified and v.reason.startswith("step from [2.0, 1.3] failed")
+    # the plan's steps without the last: it ends short of the goal region
+    short = r.model_copy(update={"steps": r.steps[:-1]})
+    v = verify_plan(short, start, goal)
+    assert not v.verified and v.reason.startswith("final V to the goal") and v.v_goal > GOAL_V

@@ -106,12 +106,19 @@ def test_kernel_status_codes_equal_the_enum():
     assert codes == tuple(s.value for s in StepStatus)
 
 
-@pytest.mark.parametrize("method", ["fast", "reference"])
-def test_propagator_returns_state_and_status(method):
-    from workers.model import Propagator
+@pytest.mark.parametrize("method, tol", [("fast", 1e-7), ("reference", 1e-10)])
+def test_propagators_reproduce_the_paper_table(method, tol):
+    # against the paper authors' own rows, not the apex_map the propagators also serve
+    from workers.model import make_propagator
+    from workers.reference_data import load_table
 
-    prop = Propagator(method=method)
-    nxt, status = prop.propagate((2.0, 1.3), (0.1603, 0.0, 0.0))
-    b = apex_map([2.0, 1.3], [0.1603, 0.0, 0.0], method=method)
-    assert status == StepStatus.OK and nxt == tuple(b.next_states[0]) and prop.last_mcot == b.mcot[0]
+    t = load_table("paper_table.csv")
+    prop = make_propagator(method)
+    for i in (30, 250, 500, 734):
+        nxt, status = prop.propagate((t["xdot"][i], t["y"][i]), (t["theta"][i], t["p_c"][i], t["p_r"][i]))
+        assert status == StepStatus.OK
+        assert nxt == pytest.approx((t["next_xdot"][i], t["next_y"][i]), abs=tol)
+        assert prop.last_mcot == pytest.approx(t["mcot"][i], rel=1e-6)
     assert prop.propagate((2.0, 0.9), (0.1, 0.0, 0.0)) == (None, StepStatus.APEX_BELOW_TOUCHDOWN)
+    with pytest.raises(ValueError, match="method must be one of 'fast', 'reference'"):
+        make_propagator("euler")

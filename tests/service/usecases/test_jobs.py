@@ -30,7 +30,7 @@ def test_submit_records_a_queued_job_with_its_spec(ctx):
 def test_bad_jobs_are_refused_before_anything_is_stored(ctx, kw, message):
     with pytest.raises(InvalidRequest, match=message):
         jobs.submit_optimise(ctx, _req(**kw))
-    assert ctx.store.count_jobs() == 0
+    assert ctx.store.jobs.count() == 0
 
 
 @pytest.mark.parametrize("kw,message", [
@@ -53,7 +53,7 @@ def test_the_size_limit_is_a_setting(ctx):
 
 
 def test_train_requests_are_checked(ctx, paper_job):
-    with pytest.raises(InvalidRequest, match="no optimisation job with id 99"):
+    with pytest.raises(NotFound, match="no optimisation job with id 99"):
         jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[99]))
     j = jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[paper_job], epochs=5))
     assert j.kind == JobKind.TRAIN and j.parameters["checkpoint_dir"] == ctx.settings.checkpoint_dir  # both doors
@@ -70,7 +70,7 @@ def test_cancel_resume_delete_lifecycle(ctx):
     assert jobs.delete_job(ctx, j).job_id == j
     with pytest.raises(NotFound):
         jobs.job_report(ctx, j)
-    done = ctx.store.create_job(kind=JobKind.OPTIMISE, parameters={}, status=JobStatus.COMPLETED).id
+    done = ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, status=JobStatus.COMPLETED).id
     with pytest.raises(Conflict, match="completed: nothing to cancel"):
         jobs.cancel_job(ctx, done)
     with pytest.raises(Conflict, match="completed: nothing to resume"):

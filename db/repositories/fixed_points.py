@@ -1,0 +1,59 @@
+"""The fixed_points table: limit cycles, shared between jobs of the same model parameters."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+from sqlalchemy import func, select
+
+from db.models import FixedPoint, Sample, utcnow
+from db.records import FixedPointRecord
+from db.transaction import Repository, valid_id
+
+#: Coordinates and levels given in a filter match stored ones this close (a typed 1.8571428571 finds 13/7).
+COORDINATE_TOLERANCE = 1e-9
+
+
+def params_key(params: dict) -> str:
+    """Canonical text of the model parameters: fixed points are shared between jobs with equal keys."""
+    canonical = json.dumps({k: float(v) for k, v in sorted(params.items())}, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+class FixedPointRepository(Repository):
+    def upsert(self, *, xdot: float, y: float, theta_star: float, cycle_mcot: float, params: dict) -> int:
+        key = params_key(params)
+        stmt = self.tx.insert(FixedPoint).values(xdot=xdot, y=y, theta_star=theta_star, cycle_mcot=cycle_mcot,
+                                                 params_key=key, params=params, created_at=utcnow())
+        stmt = stmt.on_conflict_do_update(index_elements=["xdot", "y", "params_key"],
+                                          set_={"theta_star": theta_star, "cycle_mcot": cycle_mcot})
+
+        def fn(s):
+            s.execute(stmt)
+            return s.scalar(select(FixedPoint.id).where(FixedPoint.xdot == xdot, FixedPoint.y == y,
+                                                        FixedPoint.params_key == key))
+
+        return self.tx.run(fn)
+
+    def list(self, *, job_id: int | None = None, xdot: float | None = None, y: float | None = None,
+             limit: int | None = None, offset: int = 0) -> list[FixedPointRecord]:
+        q = select(FixedPoint).order_by(FixedPoint.xdot, FixedPoint.y, FixedPoint.id).offset(offset)
+        if limit is not None:
+            q = q.limit(limit)
+        if job_id is not None:
+            q = q.where(FixedPoint.id.in_(select(Sample.fixed_point_id).where(Sample.job_id == job_id)))
+        if xdot is not None:
+            q = q.where(func.abs(FixedPoint.xdot - xdot) <= COORDINATE_TOLERANCE)
+        if y is not None:
+            q = q.where(func.abs(FixedPoint.y - y) <= COORDINATE_TOLERANCE)
+        return self.tx.run(lambda s: [FixedPointRecord.from_orm(f) for f in s.scalars(q)])
+
+    def get(self, fixed_point_id: int) -> FixedPointRecord | None:
+        if not valid_id(fixed_point_id):
+            return None
+        return self.tx.run(lambda s: (lambda f: FixedPointRecord.from_orm(f) if f else None)(
+            s.get(FixedPoint, fixed_point_id)))
+
+    def count(self) -> int:
+        return self.tx.run(lambda s: int(s.scalar(select(func.count(FixedPoint.id)))))

@@ -1,0 +1,138 @@
+"""The jobs table: optimisation and training jobs, their status moves and counters."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Sequence
+
+from sqlalchemy import delete, func, select, update
+
+from db.errors import StoreError
+from db.models import Job, Policy, Sample, utcnow
+from db.records import JobKind, JobRecord, JobStatus
+from db.session import dumps_json
+from db.transaction import Repository, valid_id
+
+
+@dataclass(frozen=True)
+class JobCounts:
+    """A job's stored counters beside what its rows say (for `hopper db check`)."""
+
+    job_id: int
+    kind: JobKind
+    status: JobStatus
+    n_total: int
+    n_done: int
+    n_infeasible: int
+    rows: int
+    infeasible_rows: int
+
+
+def _narrowed(q, kind: JobKind | None, status: Sequence[JobStatus] | None):
+    if kind:
+        q = q.where(Job.kind == JobKind(kind).value)
+    if status:
+        q = q.where(Job.status.in_([JobStatus(x).value for x in status]))
+    return q
+
+
+def _status_values(to_status: JobStatus, now, values: dict) -> dict:
+    """A status change also stamps started_at (running) and finished_at (finished; cleared otherwise)."""
+    values = {"status": to_status.value, "updated_at": now, **values}
+    if to_status == JobStatus.RUNNING:
+        values.setdefault("started_at", now)
+    values.setdefault("finished_at", now if to_status.finished else None)
+    return values
+
+
+class JobRepository(Repository):
+    def create(self, *, kind: JobKind, parameters: dict, n_total: int = 0,
+               status: JobStatus = JobStatus.QUEUED) -> JobRecord:
+        parameters = json.loads(dumps_json(parameters))  # the record shows what the JSON column holds
+
+        def fn(s):
+            job = Job(kind=JobKind(kind).value, status=JobStatus(status).value, parameters=parameters,
+                      n_total=n_total, n_done=0, n_infeasible=0)
+            s.add(job)
+            s.flush()
+            return JobRecord.from_orm(job)
+
+        return self.tx.run(fn, retry=False)  # an insert is not idempotent
+
+    def get(self, job_id: int) -> JobRecord | None:
+        if not valid_id(job_id):
+            return None
+        return self.tx.run(lambda s: (lambda j: JobRecord.from_orm(j) if j else None)(s.get(Job, job_id)))
+
+    def require(self, job_id: int) -> JobRecord:
+        job = self.get(job_id)
+        if job is None:
+            raise StoreError(f"no job with id {job_id}")
+        return job
+
+    def list(self, *, kind: JobKind | None = None, status: Sequence[JobStatus] | None = None, limit: int = 100,
+             offset: int = 0) -> list[JobRecord]:
+        q = _narrowed(select(Job).order_by(Job.id.desc()).limit(limit).offset(offset), kind, status)
+        return self.tx.run(lambda s: [JobRecord.from_orm(j) for j in s.scalars(q)])
+
+    def count(self, *, kind: JobKind | None = None, status: Sequence[JobStatus] | None = None) -> int:
+        q = _narrowed(select(func.count(Job.id)), kind, status)
+        return self.tx.run(lambda s: int(s.scalar(q)))
+
+    def update(self, job_id: int, *, status: JobStatus | None = None, **fields) -> None:
+        """Set fields of a job (counters, result, error). A status is set unconditionally here: use
+        transition() where another process may move the job too."""
+        now = utcnow()
+        values = _status_values(JobStatus(status), now, fields) if status is not None else {**fields, "updated_at": now}
+        self.tx.run(lambda s: s.execute(update(Job).where(Job.id == job_id).values(**values)))
+
+    def transition(self, job_id: int, *, from_status: Sequence[JobStatus], to_status: JobStatus, **fields) -> bool:
+        """Move a job to to_status only if it is in one of from_status now (one statement, so two
+        processes cannot both win); False when it was not."""
+        values = _status_values(JobStatus(to_status), utcnow(), fields)
+        stmt = (update(Job).where(Job.id == job_id, Job.status.in_([JobStatus(x).value for x in from_status]))
+                .values(**values))
+        return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
+
+    def claim(self, job_id: int) -> bool:
+        """Move a queued job to running; False when another process got there first."""
+        return self.transition(job_id, from_status=[JobStatus.QUEUED], to_status=JobStatus.RUNNING, error=None)
+
+    def refresh_counts(self, job_id: int) -> tuple[int, int]:
+        """n_done / n_infeasible recounted from the samples themselves (so they stay right under retries)."""
+        def fn(s):
+            done, infeasible = s.execute(
+                select(func.count(Sample.id), func.count(Sample.id).filter(Sample.feasible.is_(False)))
+                .where(Sample.job_id == job_id)).one()
+            s.execute(update(Job).where(Job.id == job_id).values(n_done=done, n_infeasible=infeasible,
+                                                                 updated_at=utcnow()))
+            return int(done), int(infeasible)
+
+        return self.tx.run(fn)
+
+    def delete(self, job_id: int, *, statuses: Sequence[JobStatus]) -> int | None:
+        """Delete a job and its samples in one transaction, if its status is one of `statuses`.
+
+        Returns the number of samples deleted, or None when the job is missing or in another status."""
+        def fn(s):
+            job = s.get(Job, job_id, with_for_update=self.tx.dialect == "postgresql")
+            if job is None or JobStatus(job.status) not in set(map(JobStatus, statuses)):
+                return None
+            n = s.execute(delete(Sample).where(Sample.job_id == job_id)).rowcount
+            s.execute(update(Policy).where(Policy.train_job_id == job_id).values(train_job_id=None))
+            s.execute(delete(Job).where(Job.id == job_id))
+            return int(n)
+
+        return self.tx.run(fn, retry=False)
+
+    def counts(self) -> list[JobCounts]:
+        """Every job's counters beside the counts of its rows."""
+        rows = (select(Sample.job_id, func.count(Sample.id).label("n"),
+                       func.count(Sample.id).filter(Sample.feasible.is_(False)).label("bad"))
+                .group_by(Sample.job_id).subquery())
+        q = (select(Job.id, Job.kind, Job.status, Job.n_total, Job.n_done, Job.n_infeasible,
+                    func.coalesce(rows.c.n, 0), func.coalesce(rows.c.bad, 0))
+             .outerjoin(rows, rows.c.job_id == Job.id).order_by(Job.id))
+        return self.tx.run(lambda s: [JobCounts(int(i), JobKind(k), JobStatus(st), int(t), int(d), int(f), int(n),
+                                                int(b)) for i, k, st, t, d, f, n, b in s.execute(q)])

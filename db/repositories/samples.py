@@ -1,0 +1,131 @@
+"""The samples table: the optimisation table's rows, (job, fixed point, x_k) -> u_k, upserted."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterable, Iterator
+
+from sqlalchemy import func, select
+
+from db.models import FixedPoint, Job, Sample, utcnow
+from db.records import SAMPLE_COLUMNS, ExportRow, SampleRecord
+from db.repositories.fixed_points import COORDINATE_TOLERANCE
+from db.transaction import Repository
+
+#: SQLite caps bound parameters per statement: rows per INSERT.
+UPSERT_BATCH = 400
+
+
+@dataclass(frozen=True)
+class SampleFilter:
+    """Which rows of the optimisation table: every field given narrows them (GET /samples, its CSV,
+    `hopper db export` and the per-job CSV all take this one filter)."""
+
+    job_id: int | None = None
+    fixed_point_id: int | None = None
+    fixed_xdot: float | None = None
+    fixed_y: float | None = None
+    feasible: bool | None = None
+    level: float | None = None
+
+    def narrow(self, q):
+        """The query (which joins FixedPoint) narrowed to the rows the filter names."""
+        if self.job_id is not None:
+            q = q.where(Sample.job_id == self.job_id)
+        if self.fixed_point_id is not None:
+            q = q.where(Sample.fixed_point_id == self.fixed_point_id)
+        if self.fixed_xdot is not None:  # coordinates as typed or as stored: equal to 1e-9
+            q = q.where(func.abs(FixedPoint.xdot - self.fixed_xdot) <= COORDINATE_TOLERANCE)
+        if self.fixed_y is not None:
+            q = q.where(func.abs(FixedPoint.y - self.fixed_y) <= COORDINATE_TOLERANCE)
+        if self.feasible is not None:
+            q = q.where(Sample.feasible.is_(bool(self.feasible)))
+        if self.level is not None:
+            q = q.where(func.abs(Sample.level - self.level) <= COORDINATE_TOLERANCE)
+        return q
+
+
+@dataclass(frozen=True)
+class FixedPointSummary:
+    """One fixed point of one job: initial conditions, feasible ones, mean MCOT of those, solver time."""
+
+    fixed_point_id: int
+    xdot: float
+    y: float
+    theta_star: float
+    n: int
+    n_feasible: int
+    mean_mcot: float | None
+    solve_time: float
+
+
+def _joined(*cols):
+    return select(*cols).join(FixedPoint, FixedPoint.id == Sample.fixed_point_id)
+
+
+class SampleRepository(Repository):
+    def upsert(self, *, job_id: int, fixed_point_id: int, rows: Iterable[dict]) -> int:
+        """Insert or replace rows keyed by (job, fixed point, ic_index); returns how many were written."""
+        now = utcnow()
+        values = [{**{c: r.get(c) for c in SAMPLE_COLUMNS}, "job_id": job_id, "fixed_point_id": fixed_point_id,
+                   "created_at": now} for r in rows]
+        if not values:
+            return 0
+
+        def fn(s):
+            for i in range(0, len(values), UPSERT_BATCH):
+                stmt = self.tx.insert(Sample).values(values[i:i + UPSERT_BATCH])
+                stmt = stmt.on_conflict_do_update(
+                    index_elements=["job_id", "fixed_point_id", "ic_index"],
+                    set_={c: getattr(stmt.excluded, c) for c in SAMPLE_COLUMNS if c != "ic_index"})
+                s.execute(stmt)
+            return len(values)
+
+        return self.tx.run(fn)
+
+    def done_keys(self, *, job_id: int) -> set[tuple[int, int]]:
+        q = select(Sample.fixed_point_id, Sample.ic_index).where(Sample.job_id == job_id)
+        return self.tx.run(lambda s: {(fp, ic) for fp, ic in s.execute(q)})
+
+    def page(self, where: SampleFilter | None = None, *, limit: int = 100, offset: int = 0,
+             **fields) -> list[SampleRecord]:
+        """A page of rows, each with its fixed point's coordinates; `where` or SampleFilter's fields."""
+        q = (where or SampleFilter(**fields)).narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
+        q = q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
+        return self.tx.run(lambda s: [SampleRecord.from_orm(r, fixed_xdot=x, fixed_y=y) for r, x, y in s.execute(q)])
+
+    def count(self, where: SampleFilter | None = None, **fields) -> int:
+        q = (where or SampleFilter(**fields)).narrow(_joined(func.count(Sample.id)))
+        return self.tx.run(lambda s: int(s.scalar(q)))
+
+    def count_feasible(self) -> int:
+        return self.count(feasible=True)
+
+    def export(self, where: SampleFilter | None = None, **fields) -> Iterator[ExportRow]:
+        """Samples joined with their fixed point, in ExportRow order (streamed)."""
+        cols = [Sample.job_id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star] + \
+               [getattr(Sample, c) for c in SAMPLE_COLUMNS]
+        q = (where or SampleFilter(**fields)).narrow(_joined(*cols))
+        q = q.order_by(Sample.job_id, FixedPoint.xdot, FixedPoint.y, Sample.ic_index)
+        with self.tx.session() as s:
+            for row in s.execute(q):
+                yield ExportRow(*row)
+
+    def job_summary(self, *, job_id: int) -> list[FixedPointSummary]:
+        """Per fixed point of the job: initial conditions, feasible share, mean MCOT, solver time."""
+        q = (_joined(FixedPoint.id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star, func.count(Sample.id),
+                     func.count(Sample.id).filter(Sample.feasible.is_(True)),
+                     func.avg(Sample.step_mcot).filter(Sample.feasible.is_(True)), func.sum(Sample.solve_time))
+             .where(Sample.job_id == job_id)
+             .group_by(FixedPoint.id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star)
+             .order_by(FixedPoint.xdot, FixedPoint.y))
+        return self.tx.run(lambda s: [
+            FixedPointSummary(int(i), x, y, th, int(n), int(nf), float(m) if m is not None else None, float(t or 0.0))
+            for i, x, y, th, n, nf, m, t in s.execute(q)])
+
+    def orphans(self) -> int:
+        """Samples whose job or fixed point is missing (impossible with foreign keys on; checked anyway)."""
+        q = (select(func.count(Sample.id)).outerjoin(Job, Job.id == Sample.job_id)
+             .outerjoin(FixedPoint, FixedPoint.id == Sample.fixed_point_id)
+             .where((Job.id.is_(None)) | (FixedPoint.id.is_(None))))
+        return self.tx.run(lambda s: int(s.scalar(q)))

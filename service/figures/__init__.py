@@ -1,0 +1,1 @@
+"""Figures and animations for a person (presentation): drawn from plans and executions, never computing them."""

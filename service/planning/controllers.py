@@ -1,0 +1,141 @@
+"""Controllers of an execution: what the robot does at each apex, given the plan's step.
+
+A Controller is handed the measured apex state and the step's target (the fixed point the plan
+steers towards and the control it planned) and answers with a control; the executor runs any
+controller the same way. `revise` lets a controller change the remaining plan before a step
+(the replanning one does). A new controller is a class beside these, registered in CONTROLLERS.
+
+- FeedbackController: the policy at the measured state, towards the step's fixed point (the paper);
+- OpenLoopController: the planned controls, replayed;
+- ReplanController: feedback, and when the measured state has left the funnel the plan composed
+  (V > c times the planner's funnel scale), a new plan from there to the goal, within a time budget.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from service.planning.goal import GOAL_V
+from service.planning.rrt import PlannerConfig, build_planner
+from service.planning.sampling import PolicyControlSampler
+from service.planning.termination import Termination
+from workers.model import OrbitalLyapunov
+
+#: Replans a trial may make, and each one's time budget.
+MAX_REPLANS = 10
+REPLAN_BUDGET_MS = 200.0
+#: A plan's states lie on its funnels' level exactly: the plant's 1e-8 from the planner's model must
+#: not count as having left one.
+REPLAN_SLACK = 1e-6
+
+
+@dataclass(frozen=True)
+class StepTarget:
+    """One step of the plan as the controller sees it: the limit cycle to steer towards and the
+    planned control (while holding the goal: the goal cycle's passive control)."""
+
+    fixed_point: tuple[float, float]
+    control: tuple[float, float, float]
+
+
+class Controller(ABC):
+    """control(state, target) -> control, per step; what it records per trial in record()."""
+
+    name: ClassVar[str]
+
+    @classmethod
+    def for_plan(cls, policy, goal, *, planner_config: PlannerConfig | None = None,
+                 lyapunov: OrbitalLyapunov = OrbitalLyapunov()) -> "Controller":
+        """The controller for executions of a plan to `goal` made with `policy` and `planner_config`."""
+        return cls()
+
+    def start_trial(self, rng: np.random.Generator) -> None:
+        """A new trial begins; rng is the trial's own stream (the pushes draw from it too)."""
+
+    def revise(self, x, k: int, targets: list[StepTarget]) -> list[StepTarget]:
+        """The plan's targets from step k on, as the controller will follow them from state x;
+        a list ending before k means nothing is left to do."""
+        return targets
+
+    @abstractmethod
+    def control(self, x, target: StepTarget) -> tuple[float, float, float]:
+        ...
+
+    def record(self) -> dict:
+        """What the controller did in the trial, beside its steps (the Trial's fields)."""
+        return {}
+
+
+class FeedbackController(Controller):
+    name = "feedback"
+
+    def __init__(self, policy):
+        self.controls = PolicyControlSampler(policy)
+
+    @classmethod
+    def for_plan(cls, policy, goal, **_):
+        return cls(policy)
+
+    def control(self, x, target):
+        return self.controls.select(target.fixed_point, x)
+
+
+class OpenLoopController(Controller):
+    name = "open-loop"
+
+    def control(self, x, target):
+        return tuple(target.control)
+
+
+class ReplanController(FeedbackController):
+    name = "replan"
+
+    def __init__(self, policy, goal, *, planner_config: PlannerConfig | None = None,
+                 lyapunov: OrbitalLyapunov = OrbitalLyapunov(), budget_ms: float = REPLAN_BUDGET_MS):
+        super().__init__(policy)
+        self.goal = (float(goal[0]), float(goal[1]))
+        self.lyapunov = lyapunov
+        self.budget_ms = budget_ms
+        self.planner = build_planner(policy, planner_config, lyapunov=lyapunov)  # replans made the way the plan was
+        self.replan_v = lyapunov.c * self.planner.funnel_scale * (1 + REPLAN_SLACK)
+        self.replans = 0
+        self._rng: np.random.Generator | None = None
+
+    @classmethod
+    def for_plan(cls, policy, goal, *, planner_config=None, lyapunov=OrbitalLyapunov()):
+        return cls(policy, goal, planner_config=planner_config, lyapunov=lyapunov)
+
+    def start_trial(self, rng):
+        self.replans, self._rng = 0, rng
+
+    def revise(self, x, k, targets):
+        L = self.lyapunov
+        if L.at(x, targets[k].fixed_point) <= self.replan_v or self.replans >= MAX_REPLANS:
+            return targets
+        if L.at(x, self.goal) <= GOAL_V:
+            return targets[:k]  # pushed into the goal region: nothing left to do
+        new = self.planner.plan(x, self.goal, seed=int(self._rng.integers(1 << 31)), include_tree=False,
+                                termination=Termination(max_nodes=1000, time_budget_ms=self.budget_ms))
+        self.replans += 1
+        if new.found and new.steps:
+            return targets[:k] + [StepTarget(tuple(s.fixed_point), tuple(s.control)) for s in new.steps]
+        return targets
+
+    def record(self):
+        return {"replans": self.replans}
+
+
+CONTROLLERS: dict[str, type[Controller]] = {c.name: c for c in (FeedbackController, OpenLoopController,
+                                                                 ReplanController)}
+
+
+def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | None = None,
+                    lyapunov: OrbitalLyapunov = OrbitalLyapunov()) -> Controller:
+    """The controller of that name, for executions of a plan made with planner_config."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+    return CONTROLLERS[name].for_plan(policy, goal, planner_config=planner_config, lyapunov=lyapunov)

@@ -1,0 +1,114 @@
+"""What a job request may say: the optimisation and training requests and the job listing's query.
+Every rule on a request is stated here, in the schema, and checked by the model."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from db.records import JobKind, JobStatus
+from service.usecases.fields import Finite, Flag, JsonId, PageQuery, Pair, Seed, Whole
+from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE,
+                             DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig)
+from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
+
+#: The most fixed points one job may name (each is checked for a limit cycle before it is stored).
+MAX_FIXED_POINTS = 1000
+
+Theta = Annotated[Finite, Field(gt=-THETA_LIMIT, lt=THETA_LIMIT)]
+#: Points along one axis of a fixed grid (the grid's product is bounded too, by MAX_FIXED_POINTS).
+GridCount = Whole(ge=1, le=MAX_FIXED_POINTS)
+
+
+class FixedGrid(BaseModel):
+    """A grid of fixed points: n_xdot velocities in [xdot_lo, xdot_hi] x n_y heights in [y_lo, y_hi]."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    xdot: tuple[Finite, Finite, GridCount] = Field(description="(lo, hi, n): n velocities from lo to hi, lo <= hi")
+    y: tuple[Finite, Finite, GridCount] = Field(description="(lo, hi, n): n heights from lo to hi, lo <= hi")
+
+    @model_validator(mode="after")
+    def _counts(self):
+        for name, (lo, hi, n) in (("xdot", self.xdot), ("y", self.y)):
+            if not 1 <= n <= MAX_FIXED_POINTS:
+                raise ValueError(f"{name}: the number of points must lie in [1, {MAX_FIXED_POINTS}], got {n}")
+            if lo > hi:
+                raise ValueError(f"{name}: lo {lo:g} > hi {hi:g}")
+        if self.xdot[2] * self.y[2] > MAX_FIXED_POINTS:
+            raise ValueError(f"{self.xdot[2]} x {self.y[2]} fixed points: the most a job may have is {MAX_FIXED_POINTS}")
+        return self
+
+    def points(self) -> list[tuple[float, float]]:
+        import numpy as np
+
+        return [(float(a), float(b)) for a in np.linspace(self.xdot[0], self.xdot[1], self.xdot[2])
+                for b in np.linspace(self.y[0], self.y[1], self.y[2])]
+
+
+class OptimiseJobRequest(BaseModel):
+    """The main job: fixed points x initial conditions, each solved for its optimal control."""
+
+    # One object with optional parts (a generated client names it; an anyOf of partial schemas it cannot):
+    # the rule that some fixed point must be named is stated in the description and answered with 422.
+    model_config = ConfigDict(extra="forbid", json_schema_extra={
+        "description": "The main job: fixed points x initial conditions, each solved for its optimal control. At "
+                       "least one of paper (true), fixed_points (non-empty) or fixed_grid must name fixed points, "
+                       "else 422; so must a limit cycle pass through each of them, which only the server can "
+                       "tell (422 naming the point)."})
+
+    paper: Flag = Field(False, description="the paper's 7 fixed points")
+    fixed_points: list[Pair] = Field(default_factory=list, max_length=MAX_FIXED_POINTS,
+                                     description="limit cycles' apex states (xdot m/s, y m)")
+    fixed_grid: FixedGrid | None = Field(None, description="a grid of fixed points, added to fixed_points")
+    grid: tuple[Whole(ge=1), Whole(ge=1)] = Field(PAPER_GRID, description="levels x angles of the ROA grid")
+    levels: list[Finite] | None = Field(None, max_length=1000, description="explicit grid levels in [0, c] (with grid's angles)")
+    random: Whole(ge=1) | None = Field(None, description="random initial conditions per fixed point instead of the grid")
+    seed: Seed = 0
+    alpha: Finite = Field(DEFAULT_ALPHA, ge=0.0, le=1.0, description="required decay V_k+1 <= (1 - alpha) V_k")
+    max_force: Finite = Field(DEFAULT_MAX_FORCE, ge=0.0, le=MAX_FORCE_LIMIT, description="upper bound on P_c and P_r (N)")
+    theta_bounds: tuple[Theta, Theta] = Field(DEFAULT_THETA_BOUNDS, description="foot angle bounds (rad), lo <= hi; "
+                                              "negative: the foot lands behind the mass")
+    gradients: Literal["exact", "fd"] = Field(DEFAULT_GRADIENTS, description="exact: forward sensitivities of the "
+                                              "model; fd: forward differences")
+    chunk_size: Whole(ge=1, le=MAX_CHUNK_SIZE) = Field(DEFAULT_CHUNK_SIZE, description="initial conditions per Ray task")
+
+    @model_validator(mode="after")
+    def _shape(self):
+        if self.theta_bounds[0] > self.theta_bounds[1]:
+            raise ValueError(f"theta_bounds: lo {self.theta_bounds[0]:g} > hi {self.theta_bounds[1]:g}")
+        if self.grid[0] < 1 or self.grid[1] < 1:
+            raise ValueError(f"grid needs at least 1 level and 1 angle, got {self.grid[0]}x{self.grid[1]}")
+        if not (self.paper or self.fixed_points or self.fixed_grid):
+            raise ValueError("give --paper, --fixed-point or --fixed-grid (in JSON: paper, fixed_points or fixed_grid)")
+        return self
+
+    def all_fixed_points(self) -> list[tuple[float, float]]:
+        fps = [(float(a), float(b)) for a, b in self.fixed_points]
+        if self.fixed_grid:
+            fps += self.fixed_grid.points()
+        if self.paper:
+            fps = list(PAPER_FIXED_POINTS) + fps
+        return list(dict.fromkeys(fps))[:MAX_FIXED_POINTS + 1]  # one over the limit is enough to refuse
+
+    def n_per_fixed_point(self) -> int:
+        if self.random is not None:
+            return self.random
+        return (len(self.levels) if self.levels else self.grid[0]) * self.grid[1]
+
+
+class TrainJobRequest(BaseModel):
+    """Fit the policy to the table of the given optimisation jobs (default: every job of the model)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    job_ids: list[JsonId] = Field(default_factory=list, max_length=1000)
+    seed: Seed = 0
+    epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="Adam epochs (then L-BFGS)")
+    ensemble: Whole(ge=1, le=20) = Field(TrainConfig().ensemble, description="networks averaged")
+
+
+class JobsQuery(PageQuery):
+    status: JobStatus | None = None
+    kind: JobKind | None = None
