@@ -42,6 +42,7 @@ bench: venv
 	$(PY) bench/plan.py --db sqlite:///bench/.work/paper.db
 	$(PY) bench/load.py --db sqlite:///bench/.work/paper.db
 	$(PY) bench/robustness.py --db sqlite:///bench/.work/dense.db
+	$(PY) bench/resources.py --db sqlite:///bench/.work/paper.db
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

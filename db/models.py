@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from datetime import datetime, timezone
 
-from sqlalchemy import (JSON, Boolean, DateTime, Float, ForeignKey, Integer, LargeBinary, String, Text,
-                        UniqueConstraint)
+from sqlalchemy import (JSON, Boolean, DateTime, Float, ForeignKey, Index, Integer, LargeBinary, String, Text,
+                        UniqueConstraint, true)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
 
@@ -104,9 +104,10 @@ class Policy(Base):
 
 
 class Plan(Base):
-    """A plan request and its answer, as the service returned it."""
+    """A plan request and its answer, as the service returned it (the tree only when asked for)."""
 
     __tablename__ = "plans"
+    __table_args__ = (Index("ix_plans_anonymous_id", "anonymous", "id"),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
@@ -114,8 +115,15 @@ class Plan(Base):
     found: Mapped[bool] = mapped_column(Boolean)
     status: Mapped[str] = mapped_column(String(32))
     n_steps: Mapped[int] = mapped_column(Integer)
-    request: Mapped[dict] = mapped_column(JSON)
-    result: Mapped[dict] = mapped_column(JSON)
+    # what a listing shows, as columns: it reads neither JSON payload
+    start_xdot: Mapped[float | None] = mapped_column(Float)
+    start_y: Mapped[float | None] = mapped_column(Float)
+    goal_xdot: Mapped[float | None] = mapped_column(Float)
+    goal_y: Mapped[float | None] = mapped_column(Float)
+    planner: Mapped[str | None] = mapped_column(String(32))
+    anonymous: Mapped[bool] = mapped_column(Boolean, default=True, server_default=true())  # made without the token
+    request: Mapped[dict] = mapped_column(JSON, deferred=True)
+    result: Mapped[dict] = mapped_column(JSON, deferred=True)
 
 
 class Execution(Base):
@@ -132,5 +140,5 @@ class Execution(Base):
     success_rate: Mapped[float] = mapped_column(Float)
     parameters: Mapped[dict] = mapped_column(JSON)  # plant, pushes, model error, hold, seed
     summary: Mapped[dict] = mapped_column(JSON)
-    trials: Mapped[list] = mapped_column(JSON)  # per trial: success, steps, replans, states, pushes, controls, V
+    trials: Mapped[list] = mapped_column(JSON, deferred=True)  # per trial: success, steps, replans, states, pushes, controls, V
 

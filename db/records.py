@@ -170,20 +170,26 @@ class PlanRecord(Record):
     found: bool
     status: str
     n_steps: int
-    request: dict
-    result: dict
+    start_xdot: float | None
+    start_y: float | None
+    goal_xdot: float | None
+    goal_y: float | None
+    planner: str | None
+    anonymous: bool  # made without the token: kept up to HOPPER_PLAN_LOG_MAX
+    request: dict | None  # None in listings (they read no JSON payload)
+    result: dict | None
 
     @property
     def start(self) -> tuple[float, float] | None:
-        return self.request.get("start")
+        return None if self.start_xdot is None else (self.start_xdot, self.start_y)
 
     @property
     def goal(self) -> tuple[float, float] | None:
-        return self.request.get("goal")
+        return None if self.goal_xdot is None else (self.goal_xdot, self.goal_y)
 
-    @property
-    def planner(self) -> str | None:
-        return self.request.get("planner")
+    @classmethod
+    def from_orm(cls, obj, *, with_payload: bool = True) -> "PlanRecord":
+        return _from_orm(cls, obj, **({} if with_payload else {"request": None, "result": None}))
 
 
 @dataclass(frozen=True)
@@ -197,7 +203,11 @@ class ExecutionRecord(Record):
     success_rate: float
     parameters: dict
     summary: dict
-    trials: list
+    trials: list | None  # None in listings
+
+    @classmethod
+    def from_orm(cls, obj, *, with_trials: bool = True) -> "ExecutionRecord":
+        return _from_orm(cls, obj, **({} if with_trials else {"trials": None}))
 
 
 #: One sample joined with its fixed point: the rows of `hopper db export` and GET /samples.csv

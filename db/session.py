@@ -31,11 +31,16 @@ def dumps_json(obj) -> str:
     return json.dumps(_finite(obj), allow_nan=False, default=float)
 
 
-def make_engine(url: URL) -> Engine:
+#: How long a request waits for a free pooled connection before it is answered "busy" (503): a pool
+#: held by slow readers must not turn every other request into a 30 s wait and a 500.
+POOL_TIMEOUT_SECONDS = 0.5
+
+
+def make_engine(url: URL, *, pool_timeout: float = POOL_TIMEOUT_SECONDS) -> Engine:
     """An engine for a normalised URL (db.url.normalise_url). Connecting happens on first use."""
     if url.get_backend_name() == "sqlite":
         engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30},
-                               json_serializer=dumps_json)
+                               json_serializer=dumps_json, pool_timeout=pool_timeout)
         in_memory = url.database in (None, "", ":memory:")
 
         @event.listens_for(engine, "connect")
@@ -50,7 +55,8 @@ def make_engine(url: URL) -> Engine:
 
         return engine
     # pre_ping: a connection the server dropped (a restart) is replaced before it is used.
-    return create_engine(url, pool_pre_ping=True, connect_args={"connect_timeout": 5}, json_serializer=dumps_json)
+    return create_engine(url, pool_pre_ping=True, connect_args={"connect_timeout": 5}, json_serializer=dumps_json,
+                         pool_timeout=pool_timeout)
 
 
 def alembic_config(engine: Engine):

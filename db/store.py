@@ -25,7 +25,7 @@ from db.repositories import (ExecutionRepository, FixedPointRepository, FixedPoi
                              PlanRepository, PolicyRepository, SampleFilter, SampleRepository)
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
 from db.session import current_revision, head_revision, make_engine, upgrade
-from db.transaction import MAX_ID, Transactor, first_line
+from db.transaction import MAX_ID, Transactor
 from db.url import DEFAULT_URL, normalise_url
 
 __all__ = ["COORDINATE_TOLERANCE", "MAX_ID", "FixedPointSummary", "JobCounts", "SampleFilter", "Store", "StoreStats",
@@ -82,18 +82,20 @@ class Store:
             upgrade(self.engine)
             return current_revision(self.engine)
         except Exception as exc:
-            raise DatabaseUnavailable(f"cannot migrate the database {self.safe_url}: {first_line(exc)}") from exc
+            raise DatabaseUnavailable(f"cannot migrate {self.tx.where}", self.tx.failure(exc)) from exc
 
     def revision(self) -> str | None:
         try:
             return current_revision(self.engine)
         except Exception as exc:
-            raise DatabaseUnavailable(f"cannot open the database {self.safe_url}: {first_line(exc)}") from exc
+            raise DatabaseUnavailable(f"cannot open {self.tx.where}", self.tx.failure(exc)) from exc
 
-    def require_migrated(self) -> None:
-        """NotMigrated (with the command to run) unless the schema is at the head revision."""
-        if self.revision() != head_revision(self.engine):
-            raise NotMigrated(f"the database {self.safe_url} is not migrated: run `hopper db upgrade --db URL`")
+    def require_migrated(self) -> str:
+        """The head revision; NotMigrated (with the command to run) unless the schema is at it."""
+        head = head_revision(self.engine)
+        if self.revision() != head:
+            raise NotMigrated(f"{self.tx.where} is not migrated: run `hopper db upgrade --db URL`", self.safe_url)
+        return head
 
     # ------------------------------------------------------------------ counts
     def stats(self) -> StoreStats:

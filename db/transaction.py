@@ -13,9 +13,10 @@ from typing import Callable, TypeVar
 from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.engine import URL, Engine
 from sqlalchemy.exc import DBAPIError, InterfaceError, OperationalError
+from sqlalchemy.exc import TimeoutError as PoolTimeout
 from sqlalchemy.orm import Session, sessionmaker
 
-from db.errors import DatabaseUnavailable, StoreError
+from db.errors import DatabaseBusy, DatabaseUnavailable, StoreError
 from db.session import session_scope
 
 T = TypeVar("T")
@@ -42,6 +43,13 @@ def transient(exc: BaseException, dialect: str) -> bool:
     return True
 
 
+def describe(url: URL) -> str:
+    """The database as anyone may be told of it: its kind and host, never the user or a file path."""
+    if url.get_backend_name() == "sqlite":
+        return "the SQLite database"
+    return f"{url.get_backend_name()} at {url.host or 'localhost'}{f':{url.port}' if url.port else ''}"
+
+
 def first_line(exc: BaseException) -> str:
     text = str(getattr(exc, "orig", None) or exc).strip()
     return text.splitlines()[0] if text else exc.__class__.__name__
@@ -56,6 +64,7 @@ class Transactor:
         self.dialect = engine.dialect.name
         self.retry_seconds = float(retry_seconds)
         self.retries = 0  # transient errors retried so far (a lost connection, a locked file)
+        self.where = describe(url)
         self._session = sessionmaker(engine, expire_on_commit=False)
 
     @property
@@ -77,15 +86,22 @@ class Transactor:
             except (StoreError, ValueError):
                 raise
             except Exception as exc:
+                if isinstance(exc, PoolTimeout):  # every connection in use: answer now, do not queue for 30 s
+                    raise DatabaseBusy(f"{self.where} is busy (every connection of the pool is in use); retry",
+                                       self.failure(exc)) from exc
                 if not transient(exc, self.dialect):
                     if isinstance(exc, (OperationalError, InterfaceError)):
-                        raise DatabaseUnavailable(f"cannot use the database {self.safe_url}: {first_line(exc)}") from exc
+                        raise DatabaseUnavailable(f"cannot use {self.where}", self.failure(exc)) from exc
                     raise
                 if time.monotonic() + pause > deadline:
-                    raise DatabaseUnavailable(f"cannot reach the database {self.safe_url}: {first_line(exc)}") from exc
+                    raise DatabaseUnavailable(f"cannot reach {self.where}", self.failure(exc)) from exc
                 self.retries += 1
                 time.sleep(pause)
                 pause = min(2 * pause, 2.0)
+
+    def failure(self, exc: BaseException) -> str:
+        """The operator's detail of a failure: the URL without password and the driver's line."""
+        return f"{self.safe_url}: {first_line(exc)}"
 
     def insert(self, model):
         """The dialect's INSERT (for ON CONFLICT upserts)."""

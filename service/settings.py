@@ -4,10 +4,16 @@ decided here once."""
 
 from __future__ import annotations
 
-from pydantic import AliasChoices, Field, SecretStr
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from typing import Annotated
+
+from pydantic import AliasChoices, Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from db.url import DEFAULT_URL
+
+#: anyio's default worker threads: the API's sync routes run there, so no more may be in flight at once
+#: (else the extra ones would hold a slot while waiting for a thread, and /health behind them).
+MAX_IN_FLIGHT_LIMIT = 40
 
 
 class Settings(BaseSettings):
@@ -34,7 +40,34 @@ class Settings(BaseSettings):
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")
     api_token_reads: bool = Field(False, description="require the token for reads and plans too")
     max_body_bytes: int = Field(1 << 20, ge=1024, description="larger request bodies get 413")
-    max_in_flight: int = Field(64, ge=1, description="requests served at once; more get 503")
+    max_in_flight: int = Field(32, ge=1, le=MAX_IN_FLIGHT_LIMIT,
+                               description="requests served at once; more get 503 (at most the worker threads)")
+    max_json_depth: int = Field(32, ge=2, le=200, description="JSON bodies nested deeper get 422 before parsing")
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(
+        default_factory=lambda: ["localhost", "127.0.0.1", "testserver"],
+        description="Host headers the API answers (comma-separated; '*' for any); others get 400, so no "
+                    "response can carry a Host the client made up (testserver: the in-process test client)")
+    plan_rate_limit: str | None = Field("60/minute", description="plans one client address may ask for without the "
+                                        "token (the limits library's notation, e.g. 60/minute); none: no limit")
+    plan_log_max: int = Field(10_000, ge=0, description="anonymous plans kept in the plan log; the oldest go "
+                                                        "beyond it (plans that were executed are kept)")
+    plan_tree_max_nodes: int = Field(2000, ge=0, description="the most tree nodes a plan stores (with include_tree)")
+    max_exports: int = Field(4, ge=1, description="CSV exports streamed at once; more get 503")
+
+    @field_validator("allowed_hosts", mode="before")
+    @classmethod
+    def _comma_separated(cls, v):
+        return [h.strip() for h in v.split(",") if h.strip()] if isinstance(v, str) else v
+
+    @field_validator("plan_rate_limit")
+    @classmethod
+    def _rate(cls, v):
+        if v is None or v.strip().lower() in ("", "none"):
+            return None
+        from limits import parse
+
+        parse(v)  # ValueError names a malformed limit
+        return v
 
 
 

@@ -115,11 +115,11 @@ def store(db_url):
 @pytest.fixture(scope="session")
 def ray_cluster():
     """One local Ray cluster for the whole session (starting one costs ~4 s); shut down at the end."""
-    import logging
-
     import ray
 
-    # address="local": a private cluster, whatever else runs on the machine
-    ray.init(address="local", num_cpus=2, include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
+    from workers.raycluster import ensure_ray
+
+    # a private cluster (on loopback, with a token), whatever else runs on the machine
+    ensure_ray(num_cpus=2)
     yield ray.get_runtime_context().gcs_address
     ray.shutdown()

@@ -39,3 +39,18 @@ def test_the_api_waits_for_a_migrated_database_and_ray(compose):
     assert env["RAY_ADDRESS"] == "ray-head:6379"
     assert s["ray-worker"]["command"][:2] == ["ray", "start"]
     assert (REPO / "Dockerfile").exists()
+
+
+def test_one_ray_token_reaches_every_node_and_nothing_is_published_beyond_the_host(compose):
+    s = compose["services"]
+    for name in ("ray-head", "ray-worker", "api", "migrate"):
+        env = s[name]["environment"]
+        assert env["RAY_AUTH_MODE"] == "token" and env["RAY_AUTH_TOKEN"].startswith("${RAY_AUTH_TOKEN:?"), name
+    text = (REPO / "docker-compose.yml").read_text()
+    assert "POSTGRES_PASSWORD: hopper" not in text and ":hopper@" not in text  # the password comes from .env
+    for name, svc in s.items():
+        for port in svc.get("ports", []):
+            assert str(port).startswith("127.0.0.1:"), (name, port)
+    example = (REPO / ".env.example").read_text()
+    assert "RAY_AUTH_TOKEN=" in example and "POSTGRES_PASSWORD=" in example
+    assert "name" not in compose  # Debian's docker-compose 1.29 refuses a top-level name

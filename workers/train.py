@@ -257,6 +257,6 @@ def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOu
         store.jobs.update(job_id, status=JobStatus.FAILED, error=plain_error(exc))
         raise
     store.jobs.update(job_id, status=JobStatus.COMPLETED, n_total=1, n_done=1,
-                     result={"policy_id": out.policy_id, "sha256": out.sha256, "path": out.path,
+                     result={"policy_id": out.policy_id, "sha256": out.sha256,  # the file's path: in policies
                              "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds})
     return out

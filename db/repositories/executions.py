@@ -31,7 +31,7 @@ class ExecutionRepository(Repository):
         q = select(Execution).order_by(Execution.id.desc()).limit(limit).offset(offset)
         if plan_id is not None:
             q = q.where(Execution.plan_id == plan_id)
-        return self.tx.run(lambda s: [ExecutionRecord.from_orm(e) for e in s.scalars(q)])
+        return self.tx.run(lambda s: [ExecutionRecord.from_orm(e, with_trials=False) for e in s.scalars(q)])
 
     def count(self, *, plan_id: int | None = None) -> int:
         q = select(func.count(Execution.id))

@@ -2,23 +2,41 @@
 
 from __future__ import annotations
 
-from sqlalchemy import func, select
+from sqlalchemy import delete, func, select
 
-from db.models import Plan
+from db.models import Execution, Plan
 from db.records import PlanRecord
 from db.transaction import Repository, valid_id
 
 
 class PlanRepository(Repository):
-    def add(self, *, request: dict, result: dict, policy_id: int | None) -> int:
+    def add(self, *, request: dict, result: dict, policy_id: int | None, anonymous: bool = False,
+            keep_anonymous: int | None = None) -> int:
+        """Log a plan. An anonymous one (made without the token) also prunes the anonymous log to its
+        newest keep_anonymous plans, in the same transaction; a plan that was executed is kept."""
+        start, goal = request.get("start") or (None, None), request.get("goal") or (None, None)
+
         def fn(s):
             p = Plan(request=request, result=result, policy_id=policy_id, found=bool(result.get("found")),
-                     status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)))
+                     status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)), start_xdot=start[0],
+                     start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
+                     anonymous=anonymous)
             s.add(p)
             s.flush()
+            if anonymous and keep_anonymous is not None:
+                self._prune(s, keep_anonymous)
             return p.id
 
         return self.tx.run(fn, retry=False)
+
+    @staticmethod
+    def _prune(s, keep: int) -> None:
+        # the id of the newest anonymous plan beyond the `keep` newest (the index on (anonymous, id) walks it)
+        cutoff = s.scalar(select(Plan.id).where(Plan.anonymous.is_(True)).order_by(Plan.id.desc())
+                          .offset(keep).limit(1))
+        if cutoff is not None:
+            s.execute(delete(Plan).where(Plan.anonymous.is_(True), Plan.id <= cutoff,
+                                         Plan.id.not_in(select(Execution.plan_id))))
 
     def get(self, plan_id: int) -> PlanRecord | None:
         if not valid_id(plan_id):
@@ -29,7 +47,7 @@ class PlanRepository(Repository):
         q = select(Plan).order_by(Plan.id.desc()).limit(limit).offset(offset)
         if found is not None:
             q = q.where(Plan.found.is_(bool(found)))
-        return self.tx.run(lambda s: [PlanRecord.from_orm(p) for p in s.scalars(q)])
+        return self.tx.run(lambda s: [PlanRecord.from_orm(p, with_payload=False) for p in s.scalars(q)])
 
     def count(self, *, found: bool | None = None) -> int:
         q = select(func.count(Plan.id))

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterable, Iterator
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, tuple_
 
 from db.models import FixedPoint, Job, Sample, utcnow
 from db.records import SAMPLE_COLUMNS, ExportRow, SampleRecord
@@ -14,6 +14,8 @@ from db.transaction import Repository
 
 #: SQLite caps bound parameters per statement: rows per INSERT.
 UPSERT_BATCH = 400
+#: Rows an export reads per transaction: a slow reader of a long export holds no connection between pages.
+EXPORT_PAGE = 5000
 
 
 @dataclass(frozen=True)
@@ -101,15 +103,24 @@ class SampleRepository(Repository):
     def count_feasible(self) -> int:
         return self.count(feasible=True)
 
-    def export(self, where: SampleFilter | None = None, **fields) -> Iterator[ExportRow]:
-        """Samples joined with their fixed point, in ExportRow order (streamed)."""
+    def export(self, where: SampleFilter | None = None, *, page: int = EXPORT_PAGE, **fields) -> Iterator[ExportRow]:
+        """Samples joined with their fixed point, in ExportRow order, streamed a page at a time: each
+        page is one short transaction that continues after the last row's key (keyset paging), so a
+        reader who stops reading holds no connection and the database never holds a cursor open."""
         cols = [Sample.job_id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star] + \
                [getattr(Sample, c) for c in SAMPLE_COLUMNS]
-        q = (where or SampleFilter(**fields)).narrow(_joined(*cols))
-        q = q.order_by(Sample.job_id, FixedPoint.xdot, FixedPoint.y, Sample.ic_index)
-        with self.tx.session() as s:
-            for row in s.execute(q):
+        key = (Sample.job_id, FixedPoint.xdot, FixedPoint.y, Sample.ic_index)  # unique within the table
+        first = (where or SampleFilter(**fields)).narrow(_joined(*cols)).order_by(*key).limit(page)
+        at = (0, 1, 2, 4)  # the key's places in a row: job, the fixed point's xdot and y, ic_index
+        last = None
+        while True:
+            q = first if last is None else first.where(tuple_(*key) > tuple_(*last))
+            rows = self.tx.run(lambda s: s.execute(q).all())
+            for row in rows:
                 yield ExportRow(*row)
+            if len(rows) < page:
+                return
+            last = tuple(rows[-1][i] for i in at)
 
     def job_summary(self, *, job_id: int) -> list[FixedPointSummary]:
         """Per fixed point of the job: initial conditions, feasible share, mean MCOT, solver time."""

@@ -2,24 +2,30 @@
 
 from __future__ import annotations
 
+import logging
 import math
 from contextlib import asynccontextmanager
+
+import anyio
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from db.errors import StoreError
 from service.api.deps import reject_unknown_query
-from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, ReadAccess
+from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
 from service.api.routes import executions, health, jobs, plans, policies, table
 from service import __version__
 from service.settings import Settings
 from service.usecases.context import open_context
 from service.usecases.errors import UseCaseError, translate
 from workers.policy import CheckpointError
+
+log = logging.getLogger("hopper.api")
 
 
 def _clean(v):
@@ -54,6 +60,15 @@ def warm_up() -> None:
     make_propagator("fast").propagate((3.0, 1.5), (0.227, 0.0, 0.0))
 
 
+def _error_response(exc: UseCaseError) -> JSONResponse:
+    """The client's answer names what it may know; the operator's detail (the database's URL, the
+    driver's line) goes to the log. A 503 says when to retry."""
+    if exc.detail:
+        log.warning("%s (%s)", exc, exc.detail)
+    headers = {"Retry-After": "1"} if exc.http_status == 503 else None
+    return JSONResponse(status_code=exc.http_status, content={"detail": str(exc)}, headers=headers)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
 
@@ -62,6 +77,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # The database is migrated before the app serves (alembic upgrade head).
         app.state.context = ctx = open_context(settings, migrate=True)
         warm_up()
+        # the sync routes' worker threads: never fewer than the requests let in at once
+        threads = anyio.to_thread.current_default_thread_limiter()
+        threads.total_tokens = max(threads.total_tokens, settings.max_in_flight)
+        # plans, executions and figures wait for one of these in the event loop, not in a thread
+        app.state.compute_slots = anyio.CapacityLimiter(settings.plan_concurrency)
         app.state.runner = None
         if settings.run_jobs:
             from service.usecases.jobrunner import JobRunner
@@ -81,12 +101,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "functions with RRT (Zamani, Galloway, Bhounsule, ICRA 2019): plan requests, "
                               "optimisation and training jobs, and the optimisation table.")
     app.state.settings = settings
+    app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit)
     app.include_router(health.router)
     for r in (plans.router, executions.router, jobs.router, table.router, policies.router):
         app.include_router(r, dependencies=[ReadAccess])
-    # Outermost first: refuse a burst before reading any body, then cap the body.
+    # The last added is the outermost: an unknown Host is refused first, then a burst (before any
+    # body is read), then a body too large, then one nested too deep.
+    app.add_middleware(JsonDepthLimit, limit=settings.max_json_depth)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
     app.add_middleware(InFlightLimit, limit=settings.max_in_flight)
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.allowed_hosts)
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(_request: Request, exc: RequestValidationError):
@@ -103,7 +127,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.exception_handler(UseCaseError)
     async def _use_case_error(_request: Request, exc: UseCaseError):
-        return JSONResponse(status_code=exc.http_status, content={"detail": str(exc)})
+        return _error_response(exc)
 
     def openapi() -> dict:
         """FastAPI's document, with the bearer requirement as the server enforces it: optional (an empty
@@ -125,8 +149,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.openapi = openapi
 
     async def _lower_layer_error(_request: Request, exc: Exception):
-        known = translate(exc)  # the store down, a refused checkpoint: their use-case kinds
-        return JSONResponse(status_code=known.http_status, content={"detail": str(known)})
+        return _error_response(translate(exc))  # the store down or busy, a refused checkpoint: their kinds
 
     for cls in (StoreError, CheckpointError):
         app.add_exception_handler(cls, _lower_layer_error)

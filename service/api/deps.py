@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+import time
+from typing import Annotated, Callable, TypeVar
 
+import anyio
 from fastapi import Depends, Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel
 
 from service.usecases.context import Context
+from service.usecases.errors import Unavailable
+
+T = TypeVar("T")
+#: How long a figure or an animation waits for a computing slot before it is answered 503 (retry).
+FIGURE_WAIT_SECONDS = 10.0
 
 
 def get_context(request: Request) -> Context:
@@ -16,6 +23,30 @@ def get_context(request: Request) -> Context:
 
 
 ContextDep = Annotated[Context, Depends(get_context)]
+
+
+async def in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None = None,
+                  when_late: Callable[[], T] | None = None) -> T:
+    """fn() in a worker thread once one of the computing slots is free (HOPPER_PLAN_CONCURRENCY: plans,
+    executions and figures share them). A request waits for its turn here, in the event loop, holding
+    no thread: thirty waiting plans do not keep /health or a page of samples from a thread.
+    wait_s: the longest wait; then when_late() (a plan answers time_budget_exceeded), or 503."""
+    slots: anyio.CapacityLimiter = request.app.state.compute_slots
+    with anyio.move_on_after(wait_s if wait_s is not None else float("inf")):
+        await slots.acquire()
+        try:
+            return await anyio.to_thread.run_sync(fn)
+        finally:
+            slots.release()
+    if when_late is not None:
+        return await anyio.to_thread.run_sync(when_late)
+    raise Unavailable(f"busy: every computing slot is taken (HOPPER_PLAN_CONCURRENCY); retry")
+
+
+def seconds_left(request: Request, budget_ms: float) -> float:
+    """What is left of a time budget counted from the request's arrival."""
+    received = getattr(request.state, "received_at", None) or time.perf_counter()
+    return budget_ms / 1000.0 - (time.perf_counter() - received)
 
 
 def _declared_query(route) -> set[str] | None:
@@ -33,7 +64,7 @@ def _declared_query(route) -> set[str] | None:
     return names
 
 
-def reject_unknown_query(request: Request) -> None:
+async def reject_unknown_query(request: Request) -> None:  # async: it must not wait for a worker thread
     """An unknown query parameter is a mistake the client should hear of: 422 naming it, on every route."""
     declared = _declared_query(request.scope.get("route"))
     if declared is None:

@@ -12,13 +12,16 @@ class ErrorBody(BaseModel):
 
 
 _DESCRIPTIONS = {
-    400: "the request cannot be parsed (a body that is not UTF-8 JSON, a malformed Content-Length)",
+    400: "the request cannot be parsed (a body that is not UTF-8 JSON, a malformed Content-Length), or its Host "
+         "is not one of HOPPER_ALLOWED_HOSTS",
     401: "a bearer token is required (HOPPER_API_TOKEN is set)",
     404: "no such id",
     409: "the request does not fit the current state",
-    413: "the request body is too large",
+    413: "the request body is larger than HOPPER_MAX_BODY_BYTES",
     422: "the request is malformed; detail names the fields",
-    503: "not available now (no policy yet, the database down, too many requests in flight)",
+    429: "too many plans from this client without the token (HOPPER_PLAN_RATE_LIMIT); Retry-After says when",
+    503: "not available now (no policy yet, the database down or busy, too many requests in flight or exports "
+         "streaming); Retry-After says when to retry",
 }
 
 

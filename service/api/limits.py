@@ -1,15 +1,20 @@
-"""Guards in front of every route: who may change state, how large a body may be, how much is
-served at once. Each answers with the API's one error shape, {"detail": ...}."""
+"""Guards in front of every route: who may change state, how deep a body may nest, how much is
+served at once, how many plans an anonymous client may ask for, what a path id may be. Each
+answers with the API's one error shape, {"detail": ...}."""
 
 from __future__ import annotations
 
 import json
+import math
+import re
 import secrets
 import time
 from typing import Annotated
 
+import numpy as np
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.convertors import Convertor
 
 from service.settings import Settings
 
@@ -41,8 +46,63 @@ def require_read(request: Request,
         _check(settings, credentials)
 
 
+def authenticated(request: Request, credentials: HTTPAuthorizationCredentials | None) -> bool:
+    """The request carries the server's token (False when none is set: every client is anonymous)."""
+    settings: Settings = request.app.state.settings
+    if settings.api_token is None or credentials is None or credentials.scheme.lower() != "bearer":
+        return False
+    return secrets.compare_digest(credentials.credentials.encode(), settings.api_token.get_secret_value().encode())
+
+
+class PlanRateLimit:
+    """At most HOPPER_PLAN_RATE_LIMIT plans per client address without the token (a moving window,
+    the `limits` library's); beyond it 429 with Retry-After. A request with the token is not counted."""
+
+    def __init__(self, rate: str | None):
+        from limits import parse, storage, strategies
+
+        self.rate = parse(rate) if rate else None
+        self.window = strategies.MovingWindowRateLimiter(storage.MemoryStorage())
+
+    def __call__(self, request: Request,
+                 credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+        if self.rate is None or authenticated(request, credentials):
+            return
+        client = request.client.host if request.client else "unknown"
+        if not self.window.hit(self.rate, "plan", client):
+            reset = self.window.get_window_stats(self.rate, "plan", client).reset_time
+            raise HTTPException(status_code=429, headers={"Retry-After": str(max(1, math.ceil(reset - time.time())))},
+                                detail=f"more than {self.rate} plans from {client} without the token; retry later")
+
+
+def plan_rate_limit(request: Request,
+                    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+    request.app.state.plan_rate_limit(request, credentials)
+
+
+class IdConvertor(Convertor):
+    """A row id in a path: 1 to 10 digits (2^31 - 1 has 10), so a 5000-digit number never reaches
+    int() (Python refuses more than 4300 digits: a 500 before); a longer one matches no route (404),
+    and the Id annotation answers 422 for 10 digits beyond the store's integers."""
+
+    regex = "[0-9]{1,10}"
+
+    def convert(self, value: str) -> int:
+        return int(value)
+
+    def to_string(self, value: int) -> str:
+        return str(int(value))
+
+
+def is_anonymous(request: Request,
+                 credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> bool:
+    return not authenticated(request, credentials)
+
+
+Anonymous = Annotated[bool, Depends(is_anonymous)]
 WriteAccess = Depends(require_write)
 ReadAccess = Depends(require_read)
+PlanRateLimited = Depends(plan_rate_limit)
 
 #: What a route that changes state declares: the token check, and a mark in its OpenAPI operation.
 CHANGES_STATE = "x-changes-state"
@@ -50,16 +110,38 @@ WRITE_ROUTE = {"dependencies": [WriteAccess], "openapi_extra": {CHANGES_STATE: T
 
 
 async def _send_error(send, status: int, detail: str, headers: list | None = None) -> None:
-    body = json.dumps({"detail": detail}).encode()
+    await _send_json(send, status, {"detail": detail}, headers)
+
+
+async def _send_json(send, status: int, content: dict, headers: list | None = None) -> None:
+    body = json.dumps(content).encode()
     await send({"type": "http.response.start", "status": status,
                 "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
                             *(headers or [])]})
     await send({"type": "http.response.body", "body": body})
 
 
+#: The bytes of JSON's nesting, and the strings (inside which a bracket is text).
+_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
+_BRACKETS = re.compile(rb"[\[\]{}]")
+
+
+def json_depth(body: bytes) -> int:
+    """How deep a JSON text nests (0 for a scalar), counted over its bytes: no parser recursion."""
+    brackets = _BRACKETS.findall(_JSON_STRING.sub(b"", body))
+    if not brackets:
+        return 0
+    steps = np.fromiter((1 if b in (b"[", b"{") else -1 for b in brackets), dtype=np.int64, count=len(brackets))
+    return int(np.cumsum(steps).max())
+
+
 class BodyLimit:
     """413 for a request body over `limit` bytes: by its Content-Length at once, or, for a body
-    without one (chunked), by reading it up to the limit before the route sees any of it."""
+    without one (chunked), by reading it up to the limit before the route sees any of it.
+
+    (FastAPI 0.168's max_body_size counts the same bytes, but answers a declared oversize body with
+    text/plain "Content Too Large" from inside Starlette, where no handler of the app can give it
+    the API's {"detail": ...} shape; measured, so this one stays.)"""
 
     def __init__(self, app, limit: int):
         self.app = app
@@ -92,6 +174,39 @@ class BodyLimit:
                 return await _send_error(send, 413, detail)
             if not message.get("more_body", False):
                 break
+
+        async def replay():
+            return messages.pop(0) if messages else await receive()
+
+        await self.app(scope, replay, send)
+
+
+class JsonDepthLimit:
+    """422 for a JSON body nested deeper than `limit`, before anything parses it (a parser, a
+    validator and an error handler each recurse per level: 900 levels gave a RecursionError and
+    thousands of log lines). The body's size is already bounded (BodyLimit, around this) when this
+    reads it."""
+
+    def __init__(self, app, limit: int):
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http" or scope.get("method") not in ("POST", "PUT", "PATCH"):
+            return await self.app(scope, receive, send)
+        messages, body = [], bytearray()
+        while True:
+            message = await receive()  # at most max_body_bytes of it: BodyLimit, around this, counts
+            messages.append(message)
+            if message["type"] != "http.request":
+                break
+            body += message.get("body", b"")
+            if not message.get("more_body", False):
+                break
+        if json_depth(bytes(body)) > self.limit:
+            detail = [{"type": "json_too_deep", "loc": ["body"], "input": None,
+                       "msg": f"the JSON body nests deeper than {self.limit} levels"}]
+            return await _send_json(send, 422, {"detail": detail})
 
         async def replay():
             return messages.pop(0) if messages else await receive()

@@ -140,6 +140,11 @@ def output_option(*names: str, help: str):
     return click.option(*names, type=click.Path(dir_okay=False), callback=check_output, help=help)
 
 
+def _with_detail(exc: UseCaseError) -> str:
+    """The message, and the operator's detail (the database's URL, the driver's line) when there is one."""
+    return f"{exc} ({exc.detail})" if getattr(exc, "detail", "") else str(exc)
+
+
 def handles_errors(fn):
     """Every use-case error, bad flag value or failed write as one line and its exit status; a bug
     as one line too (HOPPER_DEBUG=1 shows its traceback)."""
@@ -148,7 +153,7 @@ def handles_errors(fn):
         try:
             return fn(*args, **kwargs)
         except UseCaseError as exc:
-            fail(str(exc), exc.exit_code)
+            fail(_with_detail(exc), exc.exit_code)
         except OSError as exc:  # an output file that cannot be written, ...
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
             fail(f"{where}{exc.strerror or exc}", 1)
@@ -157,7 +162,7 @@ def handles_errors(fn):
         except Exception as exc:
             known = translate(exc)
             if known is not None:
-                fail(str(known), known.exit_code)
+                fail(_with_detail(known), known.exit_code)
             if os.environ.get("HOPPER_DEBUG"):
                 raise
             fail(f"internal error: {exc.__class__.__name__}: {exc} (HOPPER_DEBUG=1 shows the traceback)", 1)

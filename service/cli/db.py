@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from db.records import EXPORT_COLUMNS, as_dict
+from db.records import EXPORT_COLUMNS
 from service.cli.common import build, db_option, json_option, open_ctx, output_option, parse_pair, settings_from
 from service.cli.render import echo_json, emit_csv
 from service.usecases import database, inspection
@@ -28,10 +28,11 @@ def register(cli: click.Group) -> None:
     @json_option
     def db_stats(db_url: str | None, as_json: bool) -> None:
         """Row counts of every table."""
-        st = inspection.stats(open_ctx(db_url))
+        ctx = open_ctx(db_url)
+        st = inspection.stats(ctx)
         if as_json:
-            return echo_json(st)
-        for k, v in as_dict(st).items():
+            return echo_json({"url": ctx.store.safe_url, **st.model_dump(mode="json")})
+        for k, v in {"url": ctx.store.safe_url, **st.model_dump()}.items():
             click.echo(f"{k:>17}: {v}")
 
     @db.command("export", short_help='Export the optimisation table as CSV.')

@@ -64,7 +64,8 @@ def register(cli: click.Group) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
         req = build(plans.PlanRequest, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
-                    max_step_v=max_step_v, policy_id=policy_ref(policy), verify=not no_verify)
+                    max_step_v=max_step_v, policy_id=policy_ref(policy), verify=not no_verify,
+                    include_tree=bool(plot_path))  # the figure draws the tree: stored only when asked
         ctx = open_ctx(db_url)
         out = plans.make_plan(ctx, req)
         if plot_path:

@@ -113,7 +113,7 @@ def register(cli: click.Group) -> None:
         rows = inspection.list_policies(open_ctx(db_url), inspection.PoliciesQuery(limit=1000)).items
         if as_json:
             return echo_json([{"id": r.id, "created_at": r.created_at, "sha256": r.sha256, "n_rows": r.n_rows,
-                               "train_job_id": r.train_job_id, "trained_on": r.trained_on, "path": r.path,
+                               "train_job_id": r.train_job_id, "trained_on": r.trained_on,
                                "valid": r.valid, "validation": r.meta.get("validation")}
                               for r in rows])
         table(f"policies ({len(rows)})", ("id", "created", "rows", "trained on jobs", "training job",

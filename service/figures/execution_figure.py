@@ -5,8 +5,6 @@ where the trials' apex states went over the plan's regions of attraction, and th
 from __future__ import annotations
 
 import io
-import os
-import tempfile
 
 import numpy as np
 
@@ -76,15 +74,27 @@ def execution_figure_png(plan: PlanResult, start, goal, trials: list[Trial], tit
     return buf.getvalue()
 
 
+#: The trail shows the last this many positions (what a 5.6 m wide view holds at the paper's speeds):
+#: each frame draws a bounded line, so an animation costs time linear in its frames.
+TRAIL_POINTS = 60
+#: The animation's few colours, as a palette (frames drawn in it need no quantising: that was most of the time).
+WHITE, GREY, TRAIL, LEG, BODY, TEXT = range(6)
+PALETTE = [255, 255, 255, 77, 77, 77, 150, 175, 215, 51, 51, 51, 59, 110, 168, 0, 0, 0]
+#: The most frames an animation has (a trial of 30 steps has about 550 at 20 fps): its cost is linear in them.
+MAX_FRAMES = 240
+
+
 def animation_gif(trial: Trial, start, params: HopperParams = DEFAULT_PARAMS, fps: float = 20.0,
                   title: str = "") -> bytes:
     """The hopper (body, leg, foot) through one executed trial, as the authors' video shows it. A trial
-    that ended before its first step is one still frame at its start apex, with the reason."""
-    import matplotlib.animation as animation
+    that ended before its first step is one still frame at its start apex, with the reason.
+
+    Drawn with Pillow straight onto each frame (a few primitives; about a millisecond a frame, where
+    redrawing a matplotlib figure per frame took 65 ms), the trail growing by one point a frame."""
+    from PIL import Image, ImageDraw
 
     from workers.model.trajectory import step_motion
 
-    plt = _pyplot()
     frames, x0 = [], 0.0
     for k, r in enumerate(trial.records):
         motion = step_motion(x0, r.state, r.control, params, fps=fps)
@@ -93,52 +103,47 @@ def animation_gif(trial: Trial, start, params: HopperParams = DEFAULT_PARAMS, fp
         for i in range(len(motion.t)):
             frames.append((k, motion.body[i], motion.foot_x[i], motion.theta, r))
         x0 = motion.next_apex_x
-    still = not frames
-    if still:  # no step was taken: the hopper at its apex, the leg at rest, the reason written over it
+    if len(frames) > MAX_FRAMES:  # a long trial: every k-th frame, shown k times as long (the same real time)
+        k = -(-len(frames) // MAX_FRAMES)
+        frames, fps = frames[::k], fps / k
+    if not frames:  # no step was taken: the hopper at its apex, the leg at rest, the reason written over it
         frames.append((-1, (0.0, float(start[1])), np.nan, 0.0, None))
-    fig, ax = plt.subplots(figsize=(8, 3.4))
-    ax.set_ylim(-0.05, 2.3)
-    ax.set_aspect("equal")
-    ax.axhline(0.0, color="0.3", lw=2)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("height (m)")
-    (leg,) = ax.plot([], [], "-", color="0.2", lw=2.5)
-    (body,) = ax.plot([], [], "o", color="#3b6ea8", ms=14)
-    (foot,) = ax.plot([], [], "^", color="0.2", ms=7)
-    (trail,) = ax.plot([], [], "-", color="#3b6ea8", lw=0.6, alpha=0.5)
-    label = ax.text(0.01, 0.95, "", transform=ax.transAxes, fontsize=8, va="top")
-    ax.set_title(title, fontsize=9)
+    width, height, scale = 640, 280, 100.0  # pixels; pixels per metre
+    ground = height - 24
     l0 = params.l0
-    trail_x, trail_y = [], []
-
-    def draw(i):
-        if i == 0:  # the writer may draw frame 0 more than once
-            trail_x.clear()
-            trail_y.clear()
-        k, (bx, by), fx, theta, r = frames[i]
+    trail: list[tuple[float, float]] = []
+    images = []
+    for k, (bx, by), fx, theta, r in frames:
+        px = lambda x: width / 2 + (x - bx) * scale  # the camera follows the hopper
+        py = lambda y: ground - y * scale
+        img = Image.new("P", (width, height), WHITE)
+        img.putpalette(PALETTE)
+        d = ImageDraw.Draw(img)
+        d.line([(0, ground), (width, ground)], fill=GREY, width=3)
+        for metre in range(int(bx - 4), int(bx + 5)):  # marks on the ground, one a metre: the forward motion
+            d.line([(px(metre), ground), (px(metre), ground + 6)], fill=GREY, width=1)
+            d.text((px(metre) - 4, ground + 8), f"{metre}", fill=GREY)
+        trail.append((bx, by))
+        seen = [(px(x), py(y)) for x, y in trail[-TRAIL_POINTS:]]  # the part the camera still shows
+        if len(seen) > 1:
+            d.line(seen, fill=TRAIL, width=1)
         if np.isfinite(fx):
-            leg.set_data([bx, fx], [by, 0.0])
-            foot.set_data([fx], [0.0])
+            foot = (px(fx), py(0.0))
         else:  # in flight the leg waits at its touchdown angle
-            ex, ey = bx + l0 * np.sin(theta), by - l0 * np.cos(theta)
-            leg.set_data([bx, ex], [by, ey])
-            foot.set_data([ex], [ey])
-        body.set_data([bx], [by])
-        ax.set_xlim(bx - 2.8, bx + 2.8)  # the camera follows the hopper
-        trail_x.append(bx)  # drawn incrementally: one point per frame, not the whole trail again
-        trail_y.append(by)
-        trail.set_data(trail_x, trail_y)
+            foot = (px(bx + l0 * np.sin(theta)), py(by - l0 * np.cos(theta)))
+        body = (px(bx), py(by))
+        d.line([body, foot], fill=LEG, width=4)
+        d.polygon([(foot[0] - 6, foot[1] + 4), (foot[0] + 6, foot[1] + 4), (foot[0], foot[1] - 6)], fill=LEG)
+        radius = 0.12 * scale
+        d.ellipse([body[0] - radius, body[1] - radius, body[0] + radius, body[1] + radius], fill=BODY)
         if r is None:
-            label.set_text(f"ended before its first step: {trial.reason}")
+            label = f"ended before its first step: {trial.reason}"
         else:
-            label.set_text(f"step {k + 1} ({r.phase}): θ = {r.control[0]:.3f} rad, P_c = {r.control[1]:.0f} N, "
-                           f"P_r = {r.control[2]:.0f} N; pushed by ({r.push[0]:+.2f}, {r.push[1]:+.3f})")
-        return leg, body, foot, trail, label
-
-    anim = animation.FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "trial.gif")
-        anim.save(path, writer=animation.PillowWriter(fps=fps), dpi=80)
-        plt.close(fig)
-        with open(path, "rb") as f:
-            return f.read()
+            label = (f"step {k + 1} ({r.phase}): theta = {r.control[0]:.3f} rad, P_c = {r.control[1]:.0f} N, "
+                     f"P_r = {r.control[2]:.0f} N; pushed by ({r.push[0]:+.2f}, {r.push[1]:+.3f})")
+        d.text((8, 8), title, fill=TEXT)
+        d.text((8, 24), label, fill=TEXT)
+        images.append(img)
+    buf = io.BytesIO()
+    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+    return buf.getvalue()

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import threading
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import Callable, Hashable
 
 from db.store import Store
 from service.settings import Settings
@@ -45,15 +47,42 @@ class PolicyCache:
             return self._loaded[pid]
 
 
+class Drawn:
+    """Figures and animations already drawn, by what they show: the rows they are drawn from never
+    change, so each is drawn once (the least recently used go first beyond `size`)."""
+
+    def __init__(self, size: int = 64):
+        self.size = size
+        self._lock = threading.Lock()
+        self._items: OrderedDict[Hashable, bytes] = OrderedDict()
+
+    def get(self, key: Hashable, draw: Callable[[], bytes]) -> bytes:
+        with self._lock:
+            if key in self._items:
+                self._items.move_to_end(key)
+                return self._items[key]
+        data = draw()  # outside the lock: two first requests may both draw; both get the same bytes
+        with self._lock:
+            self._items[key] = data
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+        return data
+
+
 @dataclass
 class Context:
     settings: Settings
     store: Store
     policies: PolicyCache = field(init=False)
     planning: threading.BoundedSemaphore = field(init=False)
+    drawn: Drawn = field(init=False)
+    exports: threading.BoundedSemaphore = field(init=False)
+    revision: str | None = None  # the schema's revision when the context was opened
 
     def __post_init__(self) -> None:
         self.policies = PolicyCache(self.store)
+        self.drawn = Drawn()
+        self.exports = threading.BoundedSemaphore(self.settings.max_exports)
         # Planning holds the GIL: plans computed one or two at a time each run at full speed, where
         # thirty-two at once would all crawl past their budgets.
         self.planning = threading.BoundedSemaphore(self.settings.plan_concurrency)
@@ -70,10 +99,7 @@ def open_context(settings: Settings, *, migrate: bool | None = None) -> Context:
         store = Store(settings.database_url, retry_seconds=settings.db_retry_seconds)
         if migrate is None:
             migrate = store.dialect == "sqlite"
-        if migrate:
-            store.migrate()
-        else:
-            store.require_migrated()
+        revision = store.migrate() if migrate else store.require_migrated()
     except Exception as exc:
         raise (translate(exc) or exc) from None
-    return Context(settings, store)
+    return Context(settings, store, revision=revision)

@@ -5,8 +5,13 @@ from __future__ import annotations
 
 
 class UseCaseError(Exception):
-    """A request that cannot be served; the message is one line that says why and what to do."""
+    """A request that cannot be served; the message is one line that says why and what to do (any
+    client may see it); `detail`, the operator's (the CLI prints it, the API only logs it)."""
     http_status, exit_code = 500, 1
+
+    def __init__(self, message: str = "", detail: str = ""):
+        super().__init__(message)
+        self.detail = detail
 
 
 class InvalidRequest(UseCaseError):
@@ -36,15 +41,13 @@ class WorkFailed(UseCaseError):
 
 def translate(exc: BaseException) -> UseCaseError | None:
     """The use-case error for an exception from the layers below, or None for a bug."""
-    from db.errors import DatabaseUnavailable, InvalidDatabaseURL, StoreError
+    from db.errors import InvalidDatabaseURL, StoreError
     from workers.policy import CheckpointError
 
     if isinstance(exc, UseCaseError):
         return exc
     if isinstance(exc, InvalidDatabaseURL):
         return InvalidRequest(str(exc))
-    if isinstance(exc, (DatabaseUnavailable, CheckpointError)):
-        return Unavailable(str(exc))
-    if isinstance(exc, StoreError):
-        return Unavailable(str(exc))
+    if isinstance(exc, (StoreError, CheckpointError)):  # the database down or busy, a refused checkpoint
+        return Unavailable(str(exc), getattr(exc, "detail", ""))
     return None

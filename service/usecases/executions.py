@@ -123,7 +123,12 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
     title = (f"execution {ex.id} of plan {ex.plan_id}: {ex.controller}, {s.trials} trials, push sigma "
              f"{ex.parameters.get('push_sigma')}, plant {ex.parameters.get('plant')}: success {100 * s.success_rate:.1f} % "
              f"(after holding {100 * s.success_after_hold_rate:.1f} %)")
-    return execution_figure_png(plan, rec.request["start"], rec.request["goal"], ex.trials or [], title=title)
+
+    def draw() -> bytes:
+        with ctx.planning:  # drawn a computing slot at a time, once per execution
+            return execution_figure_png(plan, rec.request["start"], rec.request["goal"], ex.trials or [], title=title)
+
+    return ctx.drawn.get(("execution", ex.id, ex.created_at), draw)
 
 
 def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> bytes:
@@ -138,5 +143,11 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
                   p.get("leg_factor", 1.0))
     t = ex.trials[trial]
     rec, _ = _plan(ctx, ex.plan_id)
-    return animation_gif(t, rec.request["start"], plant.params, title=f"execution {ex.id}, trial {trial}: {ex.controller}, "
-                                                 f"{'reached the goal' if t.success else 'did not reach the goal'}")
+    title = (f"execution {ex.id}, trial {trial}: {ex.controller}, "
+             f"{'reached the goal' if t.success else 'did not reach the goal'}")
+
+    def draw() -> bytes:
+        with ctx.planning:
+            return animation_gif(t, rec.request["start"], plant.params, title=title)
+
+    return ctx.drawn.get(("animation", ex.id, ex.created_at, trial), draw)

@@ -10,7 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from db.records import ExportRow, FixedPointRecord, PolicyRecord, SampleRecord, as_dict
 from db.store import SampleFilter, StoreStats
 from service.usecases.context import Context
-from service.usecases.errors import NotFound
+from service.usecases.errors import NotFound, Unavailable
 from service.usecases.fields import Id, Offset, Page, PageQuery, view_of
 
 
@@ -78,7 +78,7 @@ SamplesPage = Page[SampleRecord]
 
 #: A policy as stored, without its checkpoint's bytes.
 PolicyView = view_of(PolicyRecord, "PolicyView", doc="A trained policy: what it was trained on, its checksum, "
-                     "validation and whether it is valid.", exclude=("checkpoint",),
+                     "validation and whether it is valid.", exclude=("checkpoint", "path"),  # no server path
                      train_job_id=(int | None, Field(description="the training job that made it (none when trained "
                                                                   "from the CLI)")),
                      trained_on=(list[int] | None, Field(description="the optimisation jobs whose rows it was "
@@ -129,12 +129,21 @@ def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
 
 def export_rows(ctx: Context, query: RowsFilter, *, job_id: int | None = None) -> Iterator[ExportRow]:
     """The table joined with its fixed points (db.records.EXPORT_COLUMNS), streamed; checked first.
-    `job_id` is the job of a per-job export (GET /jobs/{id}/samples.csv)."""
-    return ctx.store.samples.export(_checked(ctx, query, job_id))
+    `job_id` is the job of a per-job export (GET /jobs/{id}/samples.csv). At most
+    HOPPER_MAX_EXPORTS stream at once (a slot is held until the stream ends or is dropped); beyond
+    that Unavailable at once, before anything is streamed."""
+    where = _checked(ctx, query, job_id)
+    if not ctx.exports.acquire(blocking=False):
+        raise Unavailable(f"{ctx.settings.max_exports} exports are being streamed already "
+                          "(HOPPER_MAX_EXPORTS); retry")
+    return _released_at_end(ctx.store.samples.export(where), ctx.exports)
 
 
-def stats(ctx: Context) -> StoreStats:
-    return ctx.store.stats()
+def _released_at_end(rows: Iterator[ExportRow], slot) -> Iterator[ExportRow]:
+    try:
+        yield from rows
+    finally:  # also when the reader went away (the generator is closed)
+        slot.release()
 
 
 class PoliciesQuery(PageQuery):
@@ -164,14 +173,24 @@ def latest_policy(ctx: Context) -> PolicyView:
 
 
 class Health(BaseModel):
+    """Liveness, as a probe calls it every few seconds: answered from memory, touching no table."""
+
     status: str
-    database: str
-    revision: str | None
-    latest_policy_id: int | None
-    jobs_by_status: dict[str, int]
+    version: str
+    database: str = Field(description="the store's kind (sqlite, postgresql)")
+    revision: str | None = Field(description="the schema's revision when the service started")
 
 
 def health(ctx: Context) -> Health:
-    st = ctx.store.stats()
-    return Health(status="ok", database=st.dialect, revision=st.revision, latest_policy_id=ctx.store.policies.latest_id(),
-                  jobs_by_status=st.jobs_by_status)
+    from service import __version__
+
+    return Health(status="ok", version=__version__, database=ctx.store.dialect, revision=ctx.revision)
+
+
+#: The store's counts (GET /stats, `hopper db stats`): every table counted, so not for a probe.
+Stats = view_of(StoreStats, "Stats", doc="Row counts of every table, jobs by status, and the latest policy.",
+                exclude=("url",), latest_policy_id=(int | None, None))
+
+
+def stats(ctx: Context) -> Stats:
+    return Stats.model_validate(ctx.store.stats()).model_copy(update={"latest_policy_id": ctx.store.policies.latest_id()})

@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel, Field
+from typing import Annotated
+
+from pydantic import AfterValidator, BaseModel, Field
 
 from db.records import JobKind, JobRecord, JobStatus
 from db.store import FixedPointSummary
 from service.usecases.fields import Page, view_of
 
-#: A job as stored, with its progress (n_done / n_total).
+#: Parameters that name the server's own files: stored with the job, never shown to a client.
+SERVER_ONLY = ("checkpoint_dir",)
+
+
+def _public(parameters: dict) -> dict:
+    return {k: v for k, v in parameters.items() if k not in SERVER_ONLY}
+
+
+#: A job as stored (less SERVER_ONLY), with its progress (n_done / n_total).
 JobView = view_of(JobRecord, "JobView", doc="A job: its parameters, status, counters and outcome.",
+                  parameters=(Annotated[dict, AfterValidator(_public)], ...),
                   n_infeasible=(int, Field(description="rows done but infeasible")),
                   progress=(float, Field(description="n_done / n_total")))
 

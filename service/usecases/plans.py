@@ -40,7 +40,8 @@ class PlanRequest(BaseModel):
     max_step_v: Finite | None = Field(None, gt=0, le=100, description="reject steps that land at "
                                      "V(x_new; x_fixed) above this (default: keep every step, as the paper)")
     policy_id: JsonId | None = Field(None, description="the policy to plan with (default: the latest)")
-    include_tree: Flag = Field(False, description="return the tree (it is stored with every plan)")
+    include_tree: Flag = Field(False, description="return the tree, and store it with the plan (at most "
+                               "HOPPER_PLAN_TREE_MAX_NODES nodes, the first ones grown: a tree itself)")
     verify: Flag = Field(False, description="re-simulate the plan with the accurate reference path")
 
     @field_validator("start", "goal")
@@ -57,12 +58,14 @@ class PlanOutcome(PlanResult):
     created_at: datetime | None = None
     verification: Verification | None = None
     request: dict | None = None
+    tree_truncated: bool = Field(False, description="the stored tree holds only its first "
+                                 "HOPPER_PLAN_TREE_MAX_NODES nodes (the answer to the request itself holds all)")
 
 
 #: A logged plan in a listing: its record without the request and result, and where it went.
 PlanSummary = view_of(PlanRecord, "PlanSummary", doc="A logged plan: its outcome, start, goal and planner.",
-                      exclude=("request", "result"), start=(Pair | None, None), goal=(Pair | None, None),
-                      planner=(str | None, None))
+                      exclude=("request", "result", "start_xdot", "start_y", "goal_xdot", "goal_y"),
+                      start=(Pair | None, None), goal=(Pair | None, None))
 
 
 class PlansQuery(PageQuery):
@@ -76,14 +79,20 @@ PlansPage = Page[PlanSummary]
 PLANNING_SHARE = 0.9
 
 
-def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = None) -> PlanOutcome:
-    """Plan with the policy, verify when asked, log the plan (with its tree); never raises for a
-    plan that was not found: that is a status.
+def time_budget_ms(ctx: Context, req: PlanRequest) -> float:
+    return req.time_budget_ms or ctx.settings.plan_time_budget_ms
+
+
+def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = None,
+              anonymous: bool = False) -> PlanOutcome:
+    """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped);
+    never raises for a plan that was not found: that is a status.
 
     The time budget counts from `received_at` (time.perf_counter() when the request arrived), so a
     request that waited for its turn to plan still answers within it: planning stops at
-    PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node."""
-    budget = req.time_budget_ms or ctx.settings.plan_time_budget_ms
+    PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
+    anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
+    budget = time_budget_ms(ctx, req)
     deadline = (received_at or time.perf_counter()) + PLANNING_SHARE * budget / 1000.0
     policy = ctx.policies.get(req.policy_id)
     planner = build_planner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v))
@@ -91,19 +100,22 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     got_turn = ctx.planning.acquire(timeout=max(deadline - time.perf_counter(), 0.0))
     try:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
-        result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=True,
+        result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=req.include_tree,
                               termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms))
         verification = verify_plan(result, req.start, req.goal) if req.verify and result.found else None
-        request = req.model_dump(mode="json")
-        stored = result.model_dump(mode="json")
-        stored["verification"] = verification.model_dump(mode="json") if verification else None
-        plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id)
     finally:
         if got_turn:
             ctx.planning.release()
+    request = req.model_dump(mode="json")
+    stored = result.model_dump(mode="json", exclude={"tree"})
+    cap = ctx.settings.plan_tree_max_nodes
+    # a prefix of the nodes in the order they were grown is a tree (every parent comes before its children)
+    stored["tree"] = [n.model_dump(mode="json") for n in result.tree[:cap]] if result.tree else None
+    stored["tree_truncated"] = bool(result.tree) and len(result.tree) > cap
+    stored["verification"] = verification.model_dump(mode="json") if verification else None
+    plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id, anonymous=anonymous,
+                                  keep_anonymous=ctx.settings.plan_log_max)
     fields = {k: getattr(result, k) for k in PlanResult.model_fields}
-    if not req.include_tree:
-        fields["tree"] = None
     return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
                                        **fields)
 
@@ -134,7 +146,13 @@ def list_plans(ctx: Context, query: PlansQuery = PlansQuery()) -> PlansPage:
 
 
 def plan_figure(ctx: Context, plan_id: int) -> bytes:
-    """The plan drawn as the paper's Fig. 6/7 (PNG)."""
+    """The plan drawn as the paper's Fig. 6/7 (PNG); drawn once per plan, a computing slot at a time."""
     from service.figures.plan_figure import plan_figure_png
 
-    return plan_figure_png(get_plan(ctx, plan_id, include_tree=True))
+    plan = get_plan(ctx, plan_id, include_tree=True)
+
+    def draw() -> bytes:
+        with ctx.planning:
+            return plan_figure_png(plan)
+
+    return ctx.drawn.get(("plan", plan.id, plan.created_at), draw)

@@ -22,7 +22,7 @@ def _row(i, **over):
 
 
 def test_migrations_from_empty(store):
-    assert current_revision(store.engine) == head_revision(store.engine) == "0003"
+    assert current_revision(store.engine) == head_revision(store.engine) == "0004"
     insp = inspect(store.engine)
     assert {"jobs", "fixed_points", "samples", "policies", "plans", "executions"} <= set(insp.get_table_names())
     assert "optimisation_table" in insp.get_view_names()
@@ -99,16 +99,19 @@ def test_creating_a_store_opens_nothing_and_migration_is_explicit(pg_database):
     s = Store(pg_database)  # no connection, no schema yet
     with pytest.raises(NotMigrated, match="not migrated: run `hopper db upgrade"):
         s.require_migrated()
-    assert s.migrate() == "0003"
+    assert s.migrate() == "0004"
     s.require_migrated()
     s.close()
 
 
 def test_unreachable_server_is_a_clear_error():
     s = Store("postgresql://postgres:secret@127.0.0.1:1/nothing")
-    with pytest.raises(DatabaseUnavailable, match=r"postgresql\+psycopg://postgres:\*\*\*@127.0.0.1:1/nothing") as e:
+    with pytest.raises(DatabaseUnavailable, match=r"^cannot migrate postgresql at 127.0.0.1:1$") as e:
         s.migrate()
-    assert "secret" not in str(e.value)
+    # the message (what a client may see) names the kind and host only; the operator's detail has the URL
+    assert "postgres:" not in str(e.value) and "nothing" not in str(e.value)
+    assert e.value.detail.startswith("postgresql+psycopg://postgres:***@127.0.0.1:1/nothing: ")
+    assert "secret" not in e.value.detail
 
 
 @pytest.mark.parametrize("url,message", [
@@ -129,3 +132,35 @@ def test_non_finite_numbers_in_json_columns_are_stored_as_null(store):
     store.jobs.update(j.id, result={"max_v_next": float("inf"), "ok": 1.5})
     back = store.jobs.get(j.id)
     assert back.parameters == {"a": None, "b": [1.0, None]} and back.result == {"max_v_next": None, "ok": 1.5}
+
+
+def test_an_export_in_small_pages_is_the_same_rows_in_the_same_order(store):
+    from tests.helpers import store_paper_table
+
+    job = store_paper_table(store)
+    whole = list(store.samples.export(job_id=job, page=10_000))
+    paged = list(store.samples.export(job_id=job, page=7))  # 105 pages, each its own transaction
+    assert paged == whole and len(whole) == 735
+    keys = [(r.job_id, r.fixed_xdot, r.fixed_y, r.ic_index) for r in whole]
+    assert keys == sorted(keys) and len(set(keys)) == 735
+    assert list(store.samples.export(job_id=job, feasible=False, page=5)) == [r for r in whole if not r.feasible]
+
+
+def test_a_pool_with_every_connection_taken_answers_busy_at_once(db_url):
+    import time
+
+    from db.errors import DatabaseBusy
+
+    s = Store(db_url)
+    s.migrate()
+    held = [s.engine.connect() for _ in range(s.engine.pool.size() + s.engine.pool._max_overflow)]
+    try:
+        t0 = time.perf_counter()
+        with pytest.raises(DatabaseBusy, match="busy .*every connection of the pool is in use.*retry"):
+            s.jobs.count()
+        assert time.perf_counter() - t0 < 2.0  # the pool's 0.5 s, not its old 30 s
+    finally:
+        for c in held:
+            c.close()
+    assert s.jobs.count() == 0  # and it serves again once they are back
+    s.close()

@@ -126,3 +126,84 @@ def test_job_errors_are_plain_text():
 
     assert plain_error(RayTaskError()) == "Cause: bounds lo 3 > hi 1"
     assert plain_error(RuntimeError("\x1b[31mred\x1b[0m text")) == "RuntimeError: red text"
+
+
+PRIVATE_CLUSTER = r"""
+import json, sys
+import ray
+from workers.raycluster import ensure_ray
+
+ensure_ray(num_cpus=1)
+ray.get(ray.remote(lambda: 1).remote())  # a worker process is up too
+print(json.dumps({"gcs": ray.get_runtime_context().gcs_address}), flush=True)
+sys.stdin.readline()  # hold the cluster until the test is done with it
+ray.shutdown()
+"""
+
+
+def _listening(root: int) -> list[tuple[str, str]]:
+    """(process name, local address) of every listening TCP socket of `root` and its descendants,
+    read from /proc (no psutil here)."""
+    parents = {pid: parent for pid, (_, parent) in _processes().items()}
+    tree, grew = {root}, True
+    while grew:
+        new = {p for p, parent in parents.items() if parent in tree} - tree
+        tree |= new
+        grew = bool(new)
+    owner = {}
+    for pid in tree:
+        try:
+            name = Path(f"/proc/{pid}/comm").read_text().strip()
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
+                if target.startswith("socket:["):
+                    owner[target[8:-1]] = name
+        except OSError:
+            pass
+    out = []
+    for table, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+        for line in Path(table).read_text().splitlines()[1:]:
+            f = line.split()
+            if f[3] == "0A" and f[9] in owner:  # 0A: LISTEN
+                raw = bytes.fromhex(f[1].split(":")[0])
+                ip = socket.inet_ntop(socket.AF_INET if width == 8 else socket.AF_INET6,
+                                      b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4)))
+                out.append((owner[f[9]], ip))
+    return out
+
+
+JOIN = r"""
+import sys, ray
+from workers.raycluster import ensure_ray
+try:
+    ensure_ray(sys.argv[1])  # as `hopper optimise --ray-address` joins
+    print("joined", ray.get(ray.remote(lambda: 41 + 1).remote()))
+except Exception as exc:
+    print("refused", type(exc).__name__)
+"""
+
+
+def test_the_private_cluster_listens_on_loopback_and_wants_its_token(tmp_path):
+    import json
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    head = subprocess.Popen([sys.executable, "-c", PRIVATE_CLUSTER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        info = json.loads(head.stdout.readline())
+        listening = _listening(head.pid)
+        assert {"gcs_server", "raylet"} <= {n for n, _ in listening}, listening  # the servers were seen
+        assert {ip for _, ip in listening} <= {"127.0.0.1", "::ffff:127.0.0.1", "::1"}, listening
+        assert info["gcs"].startswith("127.0.0.1:")
+        # a process of the same user without the token (another home, none in its environment) is refused
+        stranger = {**env, "HOME": str(tmp_path), "RAY_AUTH_MODE": "token"}
+        out = subprocess.run([sys.executable, "-c", JOIN, info["gcs"]], capture_output=True, text=True, env=stranger,
+                             timeout=120)
+        assert out.stdout.startswith("refused"), out.stdout + out.stderr[-2000:]
+        # with the token the cluster generated (~/.ray/auth_token), the same call joins: the check can fail
+        token = (Path.home() / ".ray" / "auth_token").read_text().strip()
+        out = subprocess.run([sys.executable, "-c", JOIN, info["gcs"]], capture_output=True, text=True,
+                             env={**stranger, "RAY_AUTH_TOKEN": token}, timeout=120)
+        assert out.stdout.strip() == "joined 42", out.stdout + out.stderr[-2000:]
+    finally:
+        head.communicate("\n", timeout=60)

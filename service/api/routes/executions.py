@@ -1,8 +1,8 @@
 from typing import Annotated
 
-from fastapi import APIRouter, Query, Response
+from fastapi import APIRouter, Query, Request, Response
 
-from service.api.deps import ContextDep
+from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
 from service.api.limits import WRITE_ROUTE
 from service.usecases import executions
@@ -11,11 +11,12 @@ from service.usecases.fields import Id
 router = APIRouter(tags=["executions"])
 
 
-@router.post("/plans/{plan_id:int}/executions", status_code=201, response_model=executions.ExecutionView,
+@router.post("/plans/{plan_id:id}/executions", status_code=201, response_model=executions.ExecutionView,
              responses=responses(404, 409, 422), **WRITE_ROUTE,
              summary="Execute a stored plan on a plant: seeded trials against pushes and model error")
-def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep) -> executions.ExecutionView:
-    return executions.execute_plan(ctx, plan_id, req)
+async def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep,
+                       request: Request) -> executions.ExecutionView:
+    return await in_turn(request, lambda: executions.execute_plan(ctx, plan_id, req))
 
 
 @router.get("/executions", response_model=executions.ExecutionsPage, responses=responses(404, 422),
@@ -24,22 +25,25 @@ def list_executions(ctx: ContextDep, query: Annotated[executions.ExecutionsQuery
     return executions.list_executions(ctx, query)
 
 
-@router.get("/executions/{execution_id:int}", response_model=executions.ExecutionView, responses=responses(404, 422),
+@router.get("/executions/{execution_id:id}", response_model=executions.ExecutionView, responses=responses(404, 422),
             summary="An execution: its parameters, summary and every trial")
 def get_execution(execution_id: Id, ctx: ContextDep, include_trials: bool = True) -> executions.ExecutionView:
     return executions.get_execution(ctx, execution_id, include_trials=include_trials)
 
 
-@router.get("/executions/{execution_id:int}/figure.png", response_class=Response,
+@router.get("/executions/{execution_id:id}/figure.png", response_class=Response,
             responses={**file_response("image/png"), **responses(404, 409, 422)},
             summary="V per step against the funnel bound, and the trials' apex states over the plan")
-def execution_figure(execution_id: Id, ctx: ContextDep) -> Response:
-    return Response(content=executions.execution_figure(ctx, execution_id), media_type="image/png")
+async def execution_figure(execution_id: Id, ctx: ContextDep, request: Request) -> Response:
+    png = await in_turn(request, lambda: executions.execution_figure(ctx, execution_id), wait_s=FIGURE_WAIT_SECONDS)
+    return Response(content=png, media_type="image/png")
 
 
-@router.get("/executions/{execution_id:int}/animation.gif", response_class=Response,
+@router.get("/executions/{execution_id:id}/animation.gif", response_class=Response,
             responses={**file_response("image/gif"), **responses(404, 409, 422)},
             summary="The hopper (body, leg, foot) through one trial")
-def execution_animation(execution_id: Id, ctx: ContextDep,
-                        trial: Annotated[int, Query(ge=0, le=999)] = 0) -> Response:
-    return Response(content=executions.execution_animation(ctx, execution_id, trial), media_type="image/gif")
+async def execution_animation(execution_id: Id, ctx: ContextDep, request: Request,
+                              trial: Annotated[int, Query(ge=0, le=999)] = 0) -> Response:
+    gif = await in_turn(request, lambda: executions.execution_animation(ctx, execution_id, trial),
+                        wait_s=FIGURE_WAIT_SECONDS)
+    return Response(content=gif, media_type="image/gif")

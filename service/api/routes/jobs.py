@@ -34,27 +34,27 @@ def list_jobs(ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> job
     return jobs.list_jobs(ctx, query)
 
 
-@router.get("/{job_id:int}", response_model=jobs.JobReport, responses=responses(404, 422),
+@router.get("/{job_id:id}", response_model=jobs.JobReport, responses=responses(404, 422),
             summary="One job with its progress and, for an optimisation, its summary per fixed point")
 def get_job(job_id: Id, ctx: ContextDep) -> jobs.JobReport:
     return jobs.job_report(ctx, job_id)
 
 
-@router.post("/{job_id:int}/cancel", response_model=jobs.JobView, responses=responses(404, 409, 422),
+@router.post("/{job_id:id}/cancel", response_model=jobs.JobView, responses=responses(404, 409, 422),
              **WRITE_ROUTE,
              summary="Cancel a queued or running job: its tasks stop, its rows stay, it can be resumed")
 def cancel_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
     return jobs.cancel_job(ctx, job_id)
 
 
-@router.post("/{job_id:int}/resume", status_code=202, response_model=jobs.JobView, responses=responses(404, 409, 422),
+@router.post("/{job_id:id}/resume", status_code=202, response_model=jobs.JobView, responses=responses(404, 409, 422),
              **WRITE_ROUTE,
              summary="Queue a cancelled or failed optimisation job again; stored rows are not recomputed")
 def resume_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
     return jobs.prepare_resume(ctx, job_id, queue=True)
 
 
-@router.delete("/{job_id:int}", response_model=jobs.Deleted, responses=responses(404, 409, 422),
+@router.delete("/{job_id:id}", response_model=jobs.Deleted, responses=responses(404, 409, 422),
                **WRITE_ROUTE,
              summary="Delete a finished or cancelled job and its rows (one transaction)")
 def delete_job(job_id: Id, ctx: ContextDep) -> jobs.Deleted:

@@ -2,18 +2,22 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
 
-from service.api.deps import ContextDep
+from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn, seconds_left
 from service.api.errors import file_response, responses
+from service.api.limits import Anonymous, PlanRateLimited
 from service.usecases import plans
 from service.usecases.fields import Id
 
 router = APIRouter(tags=["plans"])
 
 
-@router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 413, 422, 503),
-             summary="Plan a gait transition with the latest policy (Algorithm 1)")
-def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request) -> plans.PlanOutcome:
-    return plans.make_plan(ctx, req, received_at=getattr(request.state, "received_at", None))
+@router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 413, 422, 429, 503),
+             dependencies=[PlanRateLimited], summary="Plan a gait transition with the latest policy (Algorithm 1)")
+async def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request, anonymous: Anonymous) -> plans.PlanOutcome:
+    received_at = getattr(request.state, "received_at", None)
+    plan = lambda: plans.make_plan(ctx, req, received_at=received_at, anonymous=anonymous)
+    budget = plans.time_budget_ms(ctx, req) * plans.PLANNING_SHARE
+    return await in_turn(request, plan, wait_s=seconds_left(request, budget), when_late=plan)
 
 
 @router.get("/plans", response_model=plans.PlansPage, responses=responses(422), summary="Logged plans, newest first")
@@ -21,13 +25,14 @@ def list_plans(ctx: ContextDep, query: Annotated[plans.PlansQuery, Query()]) -> 
     return plans.list_plans(ctx, query)
 
 
-@router.get("/plans/{plan_id:int}", response_model=plans.PlanOutcome, responses=responses(404, 422),
+@router.get("/plans/{plan_id:id}", response_model=plans.PlanOutcome, responses=responses(404, 422),
             summary="A logged plan")
 def get_plan(plan_id: Id, ctx: ContextDep, include_tree: bool = False) -> plans.PlanOutcome:
     return plans.get_plan(ctx, plan_id, include_tree=include_tree)
 
 
-@router.get("/plans/{plan_id:int}/figure.png", summary="The plan drawn like the paper's Fig. 6/7",
+@router.get("/plans/{plan_id:id}/figure.png", summary="The plan drawn like the paper's Fig. 6/7",
             response_class=Response, responses={**file_response("image/png"), **responses(404, 422)})
-def plan_figure(plan_id: Id, ctx: ContextDep) -> Response:
-    return Response(content=plans.plan_figure(ctx, plan_id), media_type="image/png")
+async def plan_figure(plan_id: Id, ctx: ContextDep, request: Request) -> Response:
+    png = await in_turn(request, lambda: plans.plan_figure(ctx, plan_id), wait_s=FIGURE_WAIT_SECONDS)
+    return Response(content=png, media_type="image/png")

@@ -15,7 +15,7 @@ def list_policies(ctx: ContextDep, query: Annotated[inspection.PoliciesQuery, Qu
     return inspection.list_policies(ctx, query)
 
 
-@router.get("/{policy_id:int}", response_model=inspection.PolicyView, summary="One trained policy",
+@router.get("/{policy_id:id}", response_model=inspection.PolicyView, summary="One trained policy",
             responses=responses(404, 422))
 def get_policy(policy_id: Id, ctx: ContextDep) -> inspection.PolicyView:
     return inspection.policy(ctx, policy_id)

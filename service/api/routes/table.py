@@ -19,7 +19,7 @@ def fixed_points(ctx: ContextDep, query: Annotated[inspection.FixedPointsQuery, 
     return inspection.fixed_points(ctx, query)
 
 
-@router.get("/fixed-points/{fixed_point_id:int}", response_model=inspection.FixedPointView,
+@router.get("/fixed-points/{fixed_point_id:id}", response_model=inspection.FixedPointView,
             responses=responses(404, 422), summary="One limit cycle")
 def fixed_point(fixed_point_id: Id, ctx: ContextDep) -> inspection.FixedPointView:
     return inspection.fixed_point(ctx, fixed_point_id)
@@ -39,7 +39,7 @@ def samples_csv(ctx: ContextDep, query: Annotated[inspection.ExportQuery, Query(
     return _csv(ctx, query, "samples.csv")
 
 
-@router.get("/jobs/{job_id:int}/samples.csv", summary="One job's rows joined with their fixed points, as CSV",
+@router.get("/jobs/{job_id:id}/samples.csv", summary="One job's rows joined with their fixed points, as CSV",
             response_class=StreamingResponse,
             responses={**file_response("text/csv"), **responses(404, 422, rules=inspection.RowsFilter.RULE)})
 def job_samples_csv(job_id: Id, ctx: ContextDep,

@@ -1,3 +1,7 @@
+import threading
+import time
+from contextlib import contextmanager
+
 import pytest
 from fastapi.testclient import TestClient
 
@@ -15,7 +19,9 @@ def make_client(db_url, tmp_path):
     clients = []
 
     def make(**settings):
-        s = Settings(**{"database_url": db_url, "checkpoint_dir": str(tmp_path / "ck"), "run_jobs": False, **settings})
+        # (the plan rate limit has tests of its own: here it would only count the tests' own plans)
+        s = Settings(**{"database_url": db_url, "checkpoint_dir": str(tmp_path / "ck"), "run_jobs": False,
+                        "plan_rate_limit": None, **settings})
         c = TestClient(create_app(s))
         c.__enter__()
         clients.append(c)
@@ -37,3 +43,25 @@ def trained(client, tmp_path):
     store = client.app.state.context.store
     store_paper_table(store)
     return train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")
+
+
+@contextmanager
+def serving(settings: Settings):
+    """The app under uvicorn on a free loopback port (real sockets, real concurrency); yields its base URL."""
+    import uvicorn
+
+    from tests.pgcluster import free_port
+
+    port = free_port()
+    srv = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=srv.run, daemon=True)
+    thread.start()
+    deadline = time.time() + 60
+    while not srv.started and thread.is_alive() and time.time() < deadline:
+        time.sleep(0.05)
+    assert srv.started, "the API did not start"
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        srv.should_exit = True
+        thread.join(timeout=30)

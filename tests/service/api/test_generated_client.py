@@ -16,7 +16,7 @@ import pytest
 from service.api.app import create_app
 from service.settings import Settings
 from tests.helpers import store_paper_table
-from tests.service.api.conftest import PLAN_CONFIG
+from tests.service.api.conftest import PLAN_CONFIG, serving
 
 GENERATOR = shutil.which("openapi-python-client", path=str(Path(sys.executable).parent))
 #: The generator's own options: no formatter run afterwards (ruff is not a dependency here), and the
@@ -47,14 +47,8 @@ def generated(tmp_path_factory):
 
 @pytest.fixture
 def server(db_url, tmp_path):
-    """The app under uvicorn on a free loopback port, with a policy and the paper's table stored."""
-    import threading
-    import time
-
-    import uvicorn
-
+    """The app under uvicorn, with a policy and the paper's table stored."""
     from db.store import Store
-    from tests.pgcluster import free_port
     from workers.train import train_policy
 
     store = Store(db_url)
@@ -63,17 +57,8 @@ def server(db_url, tmp_path):
     train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")
     store.close()
     settings = Settings(database_url=db_url, checkpoint_dir=str(tmp_path / "ck"), run_jobs=False, api_token=TOKEN)
-    port = free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    deadline = time.time() + 60
-    while not srv.started and thread.is_alive() and time.time() < deadline:
-        time.sleep(0.05)
-    assert srv.started, "the API did not start"
-    yield f"http://127.0.0.1:{port}", job_id
-    srv.should_exit = True
-    thread.join(timeout=30)
+    with serving(settings) as base_url:
+        yield base_url, job_id
 
 
 def test_a_generated_client_plans_submits_and_pages(generated, server):

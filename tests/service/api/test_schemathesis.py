@@ -35,7 +35,7 @@ def _app_on(url: str, folder: Path):
     # Executions run at most 5 trials here (the schema allows 1000: one such run on the reference
     # plant takes half a minute, and is refused with 422 naming HOPPER_MAX_EXECUTION_TRIALS).
     return create_app(Settings(database_url=url, checkpoint_dir=str(folder / "ck"), run_jobs=False,
-                               max_execution_trials=5))
+                               max_execution_trials=5, plan_rate_limit="100000/minute"))
 
 
 def _stock(url: str, folder: Path) -> None:

@@ -56,7 +56,9 @@ def test_train_requests_are_checked(ctx, paper_job):
     with pytest.raises(NotFound, match="no optimisation job with id 99"):
         jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[99]))
     j = jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[paper_job], epochs=5))
-    assert j.kind == JobKind.TRAIN and j.parameters["checkpoint_dir"] == ctx.settings.checkpoint_dir  # both doors
+    stored = ctx.store.jobs.get(j.id).parameters
+    assert j.kind == JobKind.TRAIN and stored["checkpoint_dir"] == ctx.settings.checkpoint_dir  # both doors
+    assert "checkpoint_dir" not in j.parameters  # a server path: stored, never shown
 
 
 def test_cancel_resume_delete_lifecycle(ctx):

@@ -23,16 +23,42 @@ def test_requests_are_checked(body, message):
         plans.PlanRequest(**body)
 
 
-def test_plan_logged_with_its_tree_and_read_back(ctx, trained):
+def test_plan_logged_and_read_back_its_tree_stored_only_when_asked(ctx, trained):
     out = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=3, verify=True))
     assert out.found and out.verification.verified and out.tree is None and out.policy_id == trained.policy_id
     back = plans.get_plan(ctx, out.id, include_tree=True)
     assert back.steps == out.steps and back.request["start"] == [2.0, 1.3]
-    assert back.tree is not None and len(back.tree) == out.tree_size  # stored with every plan
-    png = plans.plan_figure(ctx, out.id)
-    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert back.tree is None  # not asked for: not stored
+    asked = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=3, include_tree=True))
+    assert asked.steps == out.steps and len(asked.tree) == asked.tree_size
+    stored = plans.get_plan(ctx, asked.id, include_tree=True)
+    assert stored.tree == asked.tree and not stored.tree_truncated
+    for p in (out.id, asked.id):  # drawn with or without its tree
+        assert plans.plan_figure(ctx, p)[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(NotFound):
         plans.get_plan(ctx, out.id + 100)
+
+
+def test_a_stored_tree_is_capped_and_still_a_tree(ctx, trained):
+    ctx.settings = ctx.settings.model_copy(update={"plan_tree_max_nodes": 5})
+    out = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(6.5, 1.9), seed=0, include_tree=True))
+    assert out.tree_size > 5 and len(out.tree) == out.tree_size  # the answer holds all of it
+    stored = plans.get_plan(ctx, out.id, include_tree=True)
+    assert len(stored.tree) == 5 and stored.tree_truncated
+    assert all(-1 <= n.parent < i for i, n in enumerate(stored.tree))  # every parent among the kept nodes
+
+
+def test_the_anonymous_plan_log_keeps_its_newest_and_every_executed_plan(ctx, trained):
+    from service.usecases import executions
+
+    ctx.settings = ctx.settings.model_copy(update={"plan_log_max": 3})
+    req = lambda s: plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=s, planner="rrt-robust")
+    executed = plans.make_plan(ctx, req(0), anonymous=True).id
+    executions.execute_plan(ctx, executed, executions.ExecutionRequest(trials=1, plant="fast"))
+    operator = plans.make_plan(ctx, req(1)).id  # with the token (or from the CLI): never pruned
+    anonymous = [plans.make_plan(ctx, req(s), anonymous=True).id for s in range(2, 8)]
+    kept = {p.id for p in plans.list_plans(ctx, plans.PlansQuery(limit=100)).items}
+    assert kept == {executed, operator, *anonymous[-3:]}
 
 
 def test_plans_are_paged(ctx, trained):

@@ -6,9 +6,23 @@ import io
 from tests.helpers import store_paper_table
 
 
-def test_health(client):
-    r = client.get("/health")
-    assert r.status_code == 200 and r.json()["status"] == "ok" and r.json()["revision"] == "0003"
+def test_health_reads_no_table_and_stats_count_them(client, monkeypatch):
+    from service import __version__
+
+    store = client.app.state.context.store
+    store_paper_table(store)
+
+    def no_query(*a, **k):
+        raise AssertionError("/health touched the store")
+
+    with monkeypatch.context() as m:
+        m.setattr(store.tx, "run", no_query)
+        r = client.get("/health")
+    assert r.status_code == 200 and r.json() == {"status": "ok", "version": __version__,
+                                                 "database": store.dialect, "revision": "0004"}
+    st = client.get("/stats").json()
+    assert st["samples"] == 735 and st["feasible_samples"] == 668 and st["jobs_by_status"] == {"completed": 1}
+    assert "url" not in st and st["latest_policy_id"] is None
 
 
 def test_samples_are_filtered_and_paginated(client):
