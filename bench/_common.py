@@ -49,15 +49,16 @@ def markdown_table(header, rows) -> str:
 
 
 @contextmanager
-def serving(url: str, hopper: str):
-    """`hopper serve` on a free loopback port, on the store at url (jobs off); yields its base URL."""
+def serving(url: str, hopper: str, workers: int = 1):
+    """`hopper serve --workers N` on a free loopback port, on the store at url (jobs off, no rate limit on
+    anonymous plans: a bench measures the server, not the limiter); yields its base URL."""
     import httpx
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    env = {**os.environ, "HOPPER_RUN_JOBS": "false"}
-    proc = subprocess.Popen([hopper, "serve", "--port", str(port), "--db", url], env=env,
+    env = {**os.environ, "HOPPER_RUN_JOBS": "false", "HOPPER_PLAN_RATE_LIMIT": "none"}
+    proc = subprocess.Popen([hopper, "serve", "--port", str(port), "--workers", str(workers), "--db", url], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     base = f"http://127.0.0.1:{port}"
     try:

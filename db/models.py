@@ -36,6 +36,8 @@ class Job(Base):
     updated_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow, onupdate=utcnow)
     error: Mapped[str | None] = mapped_column(Text)
     result: Mapped[dict | None] = mapped_column(JSON)  # summary written at the end (e.g. policy id)
+    runner: Mapped[str | None] = mapped_column(String(128))  # the process driving it (host/pid)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))  # its driver's last sign of life
 
 
 class FixedPoint(Base):

@@ -71,6 +71,8 @@ class JobRecord(Record):
     updated_at: datetime
     error: str | None
     result: dict | None
+    runner: str | None  # the process driving it
+    heartbeat_at: datetime | None  # when its driver last said it is alive
 
     @property
     def progress(self) -> float:

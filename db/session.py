@@ -49,6 +49,10 @@ def make_engine(url: URL, *, pool_timeout: float = POOL_TIMEOUT_SECONDS) -> Engi
             cur = dbapi_conn.cursor()
             if not in_memory:
                 cur.execute("PRAGMA journal_mode=WAL")
+                # WAL's own recommendation: a commit is durable at the next checkpoint rather than fsynced
+                # each time (never corrupt; a power cut can lose the last commits). Plans are logged one per
+                # request, and an fsync each made the log, not the planner, what bounded the API's throughput.
+                cur.execute("PRAGMA synchronous=NORMAL")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA busy_timeout=30000")
             cur.close()

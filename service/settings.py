@@ -31,7 +31,8 @@ class Settings(BaseSettings):
     max_job_solves: int = Field(1_000_000, ge=1, description="the most optimisations one job may ask for")
     run_jobs: bool = True  # the API hands submitted jobs to Ray from its own process
     job_poll_seconds: float = Field(1.0, gt=0)
-    stale_job_seconds: float = Field(300.0, gt=0)  # a running job with no progress for this long is resumed
+    stale_job_seconds: float = Field(30.0, gt=0, description="a running job whose driver sent no heartbeat for this "
+                                     "long is taken over by a runner (drivers beat every 2 s)")
     # planning
     plan_time_budget_ms: float = Field(2000.0, gt=0, le=10_000, description="a plan request's time budget unless it asks")
     max_execution_trials: int = Field(1000, ge=1, le=1000, description="the most trials one execution may ask for")

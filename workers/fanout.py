@@ -98,7 +98,8 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
         raise JobFailed(f"job {job_id} is a {job.kind.value} job, not an optimisation")
     spec = OptimiseJobSpec.from_dict(job.parameters)
     t0 = time.perf_counter()
-    store.jobs.update(job_id, status=JobStatus.RUNNING, error=None, n_total=spec.n_total)
+    if not store.jobs.start(job_id, n_total=spec.n_total):
+        raise JobCancelled(f"job {job_id} is {store.jobs.require(job_id).status.value}: it was not started")
     started_ray = ensure_ray(ray_address, num_cpus)
     remote_lc = ray.remote(max_retries=3)(limit_cycle_task)
     remote_chunk = ray.remote(max_retries=3)(solve_chunk)
@@ -163,7 +164,7 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
     except KeyboardInterrupt:
         stop_tasks()
         store.jobs.refresh_counts(job_id)
-        store.jobs.update(job_id, status=JobStatus.CANCELLED, error="interrupted (Ctrl-C); resume with --resume")
+        store.jobs.finish(job_id, JobStatus.CANCELLED, error="interrupted (Ctrl-C); resume with --resume")
         raise
     except JobCancelled:
         raise
@@ -173,10 +174,10 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
         store.jobs.refresh_counts(job_id)
         raise
     except JobFailed as exc:
-        store.jobs.update(job_id, status=JobStatus.FAILED, error=str(exc))
+        store.jobs.finish(job_id, JobStatus.FAILED, error=str(exc))
         raise
     except Exception as exc:
-        store.jobs.update(job_id, status=JobStatus.FAILED, error=plain_error(exc))
+        store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
         raise
     finally:
         if started_ray:
@@ -184,7 +185,8 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
     elapsed = time.perf_counter() - t0
     n_done, n_infeasible = store.jobs.refresh_counts(job_id)
     # Completed only if nobody cancelled it after the last result.
-    store.jobs.transition(job_id, from_status=[JobStatus.RUNNING], to_status=JobStatus.COMPLETED,
-                         result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible})
+    if not store.jobs.finish(job_id, JobStatus.COMPLETED,
+                             result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible}):
+        raise JobCancelled(f"job {job_id} was cancelled after its last result; its rows are kept")
     return OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_infeasible,
                            fixed_points=store.samples.job_summary(job_id=job_id))

@@ -246,17 +246,18 @@ def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOu
     if job.kind != JobKind.TRAIN:
         raise StoreError(f"job {job_id} is a {job.kind.value} job, not a training job")
     spec = TrainJobSpec.from_dict(job.parameters)
-    store.jobs.update(job_id, status=JobStatus.RUNNING, error=None)
+    if not store.jobs.start(job_id):
+        raise StoreError(f"job {job_id} is {store.jobs.require(job_id).status.value}: it was not started")
     try:
         out = train_policy(store, job_ids=spec.job_ids or None, config=spec.config,
                            checkpoint_dir=spec.checkpoint_dir, train_job_id=job_id, log=log)
     except KeyboardInterrupt:
-        store.jobs.update(job_id, status=JobStatus.CANCELLED, error="interrupted")
+        store.jobs.finish(job_id, JobStatus.CANCELLED, error="interrupted")
         raise
     except Exception as exc:
-        store.jobs.update(job_id, status=JobStatus.FAILED, error=plain_error(exc))
+        store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
         raise
-    store.jobs.update(job_id, status=JobStatus.COMPLETED, n_total=1, n_done=1,
+    store.jobs.finish(job_id, JobStatus.COMPLETED, n_total=1, n_done=1,
                      result={"policy_id": out.policy_id, "sha256": out.sha256,  # the file's path: in policies
                              "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds})
     return out

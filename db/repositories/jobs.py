@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from datetime import timedelta
 from typing import Sequence
 
-from sqlalchemy import delete, func, select, update
+from sqlalchemy import and_, delete, func, or_, select, update
 
 from db.errors import StoreError
 from db.models import Job, Policy, Sample, utcnow
@@ -95,9 +96,40 @@ class JobRepository(Repository):
                 .values(**values))
         return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
 
-    def claim(self, job_id: int) -> bool:
-        """Move a queued job to running; False when another process got there first."""
-        return self.transition(job_id, from_status=[JobStatus.QUEUED], to_status=JobStatus.RUNNING, error=None)
+    def start(self, job_id: int, **fields) -> bool:
+        """A driver takes the job it was handed (queued, or running: claimed for it, or resumed); False
+        when the job was cancelled (or finished) meanwhile: a cancel that lands between the claim and
+        the driver's start is never overwritten."""
+        return self.transition(job_id, from_status=[JobStatus.QUEUED, JobStatus.RUNNING], to_status=JobStatus.RUNNING,
+                               error=None, heartbeat_at=utcnow(), **fields)
+
+    def finish(self, job_id: int, to_status: JobStatus, **fields) -> bool:
+        """A running job ends (completed, failed, cancelled by its driver); False when it is no longer
+        running (cancelled from outside meanwhile: that status stands)."""
+        return self.transition(job_id, from_status=[JobStatus.RUNNING], to_status=to_status, **fields)
+
+    def claim(self, job_id: int, runner: str | None = None) -> bool:
+        """Move a queued job to running, held by `runner`; False when another process got there first."""
+        return self.transition(job_id, from_status=[JobStatus.QUEUED], to_status=JobStatus.RUNNING, error=None,
+                               runner=runner, heartbeat_at=utcnow())
+
+    def take_over(self, job_id: int, runner: str, *, silent_for: float) -> bool:
+        """Hold a running job whose driver has said nothing (no heartbeat; before heartbeats, no
+        progress) for `silent_for` seconds. One statement that also stamps the new heartbeat, so of
+        two processes that saw the job silent only the first wins."""
+        now = utcnow()
+        before = now - timedelta(seconds=silent_for)
+        silent = or_(Job.heartbeat_at < before, and_(Job.heartbeat_at.is_(None), Job.updated_at < before))
+        stmt = (update(Job).where(Job.id == job_id, Job.status == JobStatus.RUNNING.value, silent)
+                .values(runner=runner, heartbeat_at=now, error=None))
+        return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
+
+    def heartbeat(self, job_id: int, runner: str) -> bool:
+        """The driver of a running job says it is alive; False when the job is no longer running."""
+        # updated_at stays: it is the row's last change of content (progress), which a heartbeat is not
+        stmt = (update(Job).where(Job.id == job_id, Job.status == JobStatus.RUNNING.value)
+                .values(runner=runner, heartbeat_at=utcnow(), updated_at=Job.updated_at))
+        return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
 
     def refresh_counts(self, job_id: int) -> tuple[int, int]:
         """n_done / n_infeasible recounted from the samples themselves (so they stay right under retries)."""

@@ -155,3 +155,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.add_exception_handler(cls, _lower_layer_error)
 
     return app
+
+
+def app_from_environment() -> FastAPI:
+    """The app with the settings of the environment (HOPPER_*): what each uvicorn worker process builds."""
+    return create_app(Settings())

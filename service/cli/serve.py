@@ -1,22 +1,89 @@
-"""`hopper serve`: the REST API under uvicorn."""
+"""`hopper serve`: the REST API under uvicorn; `hopper runner`: the job runner as a process of its own."""
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
+
 import click
 
-from service.cli.common import db_option, settings_from
+from service.cli.common import db_option, open_ctx, settings_from
+
+
+def _serve_one(settings, host: str, port: int) -> None:
+    import uvicorn
+
+    from service.api.app import create_app
+
+    uvicorn.run(create_app(settings), host=host, port=port, log_level="info", timeout_graceful_shutdown=10)
+
+
+def _serve_many(settings, host: str, port: int, workers: int) -> None:
+    """N uvicorn worker processes, each an app without a job runner, and exactly one runner here, in
+    the supervising process. The schema is migrated once, here, before any worker starts."""
+    import uvicorn
+
+    from service.usecases.context import open_context
+    from service.usecases.jobrunner import JobRunner
+
+    ctx = open_context(settings, migrate=True)
+    runner = JobRunner(ctx.store, settings) if settings.run_jobs else None
+    os.environ["HOPPER_DATABASE_URL"] = settings.database_url  # the workers read their settings from here
+    os.environ["HOPPER_RUN_JOBS"] = "false"
+    if runner is not None:
+        runner.start()
+    try:
+        uvicorn.run("service.api.app:app_from_environment", factory=True, workers=workers, host=host, port=port,
+                    log_level="info", timeout_graceful_shutdown=10)
+    finally:
+        if runner is not None:
+            runner.shutdown()  # its running jobs go back to the queue
+        ctx.close()
 
 
 def register(cli: click.Group) -> None:
     @cli.command(short_help='Start the REST API under uvicorn.')
     @click.option("--host", default="127.0.0.1", show_default=True)
     @click.option("--port", type=click.IntRange(0, 65535), default=8000, show_default=True)
+    @click.option("--workers", type=click.IntRange(1, 64), default=None,
+                  help="uvicorn worker processes (default: the number of cores); one job runner in all")
     @db_option
-    def serve(host, port, db_url) -> None:
-        """Start the REST API (FastAPI under uvicorn); OpenAPI docs at /docs."""
-        import uvicorn
+    def serve(host, port, workers, db_url) -> None:
+        """Start the REST API (FastAPI under uvicorn); OpenAPI docs at /docs. With several worker
+        processes the job runner runs once, in the supervising process."""
+        settings = settings_from(database_url=db_url)
+        n = workers or os.cpu_count() or 1
+        if n == 1:
+            _serve_one(settings, host, port)
+        else:
+            _serve_many(settings, host, port, n)
 
-        from service.api.app import create_app
+    @cli.command(short_help="Run queued jobs on Ray: claim, drive, hand back on SIGTERM.")
+    @db_option
+    @click.option("--ray-address", default=None, help="the Ray cluster to drive jobs on (default: $RAY_ADDRESS, "
+                  "else a private local one)")
+    def runner(db_url, ray_address) -> None:
+        """Claim queued jobs from the store (an atomic claim: several runners against one database each
+        run a job once), drive them on Ray, and take over a running job whose driver's heartbeat stopped.
+        SIGTERM or Ctrl-C hands its running jobs back to the queue."""
+        import logging
 
-        uvicorn.run(create_app(settings_from(database_url=db_url)), host=host, port=port, log_level="info",
-                    timeout_graceful_shutdown=10)
+        from service.usecases.jobrunner import JobRunner
+
+        logging.basicConfig(level=logging.WARNING, format="%(message)s")
+        logging.getLogger("hopper.jobs").setLevel(logging.INFO)  # a line per job it takes
+        ctx = open_ctx(db_url, ray_address=ray_address)
+        stop = threading.Event()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda *_: stop.set())
+        job_runner = JobRunner(ctx.store, ctx.settings)
+        job_runner.start()
+        click.echo(f"{job_runner.name}: taking jobs from {ctx.store.safe_url}", err=True)
+        try:
+            while not stop.wait(0.5):
+                pass
+        finally:
+            job_runner.shutdown()
+            ctx.close()
+            click.echo(f"{job_runner.name}: stopped; its running jobs are queued again", err=True)

@@ -5,7 +5,8 @@ A job is queued by a submission; this thread claims it and submits run_stored_jo
 Ray task. A cancelled job's task is cancelled (recursively: its solves stop too). A job
 survives a restart of the process: on a clean shutdown the jobs it had submitted go back to
 `queued`, and a `running` job whose progress stopped for stale_job_seconds (its driver died)
-is taken over and resumed.
+is taken over and resumed. Every status move is a compare-and-set, so several runners (several
+API processes, `hopper runner`s) against one database each run a job once.
 """
 
 from __future__ import annotations
@@ -13,11 +14,11 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from datetime import datetime, timezone
 
 from db.records import JobStatus
 from db.store import Store
 from service.settings import Settings
+from workers.jobs import driver_name
 from workers.raycluster import ensure_ray, plain_error
 
 log = logging.getLogger("hopper.jobs")
@@ -35,6 +36,7 @@ class JobRunner:
         self._thread = threading.Thread(target=self._loop, name="hopper-job-runner", daemon=True)
         self._started_ray = False
         self._remote = None
+        self.name = f"runner {driver_name()}"
 
     def start(self) -> None:
         self._thread.start()
@@ -59,9 +61,6 @@ class JobRunner:
                 log.exception("job runner poll failed")
             self._stop.wait(self.settings.job_poll_seconds)
 
-    def _stale(self, job) -> bool:
-        return (datetime.now(timezone.utc) - job.updated_at).total_seconds() > self.settings.stale_job_seconds
-
     def poll(self) -> None:
         active = self.store.jobs.list(status=(JobStatus.QUEUED, JobStatus.RUNNING), limit=1000)
         active_ids = {j.id for j in active}
@@ -69,13 +68,12 @@ class JobRunner:
             if job.id in self._refs:
                 continue
             if job.status == JobStatus.QUEUED:
-                if not self.store.jobs.claim(job.id):
+                if not self.store.jobs.claim(job.id, self.name):  # of two runners, one wins
                     continue
-            elif not self._stale(job):
-                continue
+            elif not self.store.jobs.take_over(job.id, self.name, silent_for=self.settings.stale_job_seconds):
+                continue  # its driver's heartbeat is fresh (or another runner took it first)
             ray = self._ray()
             log.info("submitting job %s (%s)", job.id, job.kind.value)
-            self.store.jobs.update(job.id, status=JobStatus.RUNNING)
             self._refs[job.id] = self._remote.remote(self.settings.database_url, job.id, self.settings.db_retry_seconds)
         if not self._refs:
             return
@@ -87,9 +85,7 @@ class JobRunner:
                 try:
                     ray.get(ref)
                 except Exception as exc:  # the task itself died; make sure the row says so
-                    job = self.store.jobs.get(jid)
-                    if job and job.status.active:
-                        self.store.jobs.update(jid, status=JobStatus.FAILED, error=plain_error(exc))
+                    self.store.jobs.finish(jid, JobStatus.FAILED, error=plain_error(exc))
             elif jid not in active_ids:
                 # Cancelled (or deleted) while it ran. Its driver sees that in the job's row and stops
                 # its own tasks, counting the rows as it goes; a driver that does not (a training

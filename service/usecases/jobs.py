@@ -133,8 +133,8 @@ def prepare_resume(ctx: Context, job_id: int, *, queue: bool) -> JobView:
         if not ctx.store.jobs.transition(job_id, from_status=[JobStatus.CANCELLED, JobStatus.FAILED],
                                         to_status=JobStatus.QUEUED, error=None):
             raise Conflict(f"job {job_id} is {job.status.value}: only cancelled or failed jobs can be resumed")
-    else:
-        ctx.store.jobs.update(job_id, status=JobStatus.RUNNING, error=None)
+    elif not ctx.store.jobs.transition(job_id, from_status=list(JobStatus), to_status=JobStatus.RUNNING, error=None):
+        raise NotFound(f"no job with id {job_id}")  # deleted meanwhile (the CLI's --resume takes over any job)
     return JobView.model_validate(ctx.store.jobs.require(job_id))
 
 

@@ -22,7 +22,7 @@ def _row(i, **over):
 
 
 def test_migrations_from_empty(store):
-    assert current_revision(store.engine) == head_revision(store.engine) == "0004"
+    assert current_revision(store.engine) == head_revision(store.engine) == "0005"
     insp = inspect(store.engine)
     assert {"jobs", "fixed_points", "samples", "policies", "plans", "executions"} <= set(insp.get_table_names())
     assert "optimisation_table" in insp.get_view_names()
@@ -99,7 +99,7 @@ def test_creating_a_store_opens_nothing_and_migration_is_explicit(pg_database):
     s = Store(pg_database)  # no connection, no schema yet
     with pytest.raises(NotMigrated, match="not migrated: run `hopper db upgrade"):
         s.require_migrated()
-    assert s.migrate() == "0004"
+    assert s.migrate() == "0005"
     s.require_migrated()
     s.close()
 
@@ -164,3 +164,22 @@ def test_a_pool_with_every_connection_taken_answers_busy_at_once(db_url):
             c.close()
     assert s.jobs.count() == 0  # and it serves again once they are back
     s.close()
+
+
+def test_a_page_of_one_jobs_fixed_point_is_read_through_an_index(store):
+    from sqlalchemy import select
+
+    from db.models import FixedPoint, Sample
+    from db.repositories.samples import SampleFilter, _joined
+
+    q = (SampleFilter(job_id=1, fixed_point_id=2).narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
+         .order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(100))
+    sql = str(q.compile(store.engine, compile_kwargs={"literal_binds": True}))
+    with store.engine.connect() as c:
+        if store.dialect == "postgresql":
+            c.exec_driver_sql("SET enable_seqscan = off")  # an empty test table: ask whether an index can serve it
+            plan = "\n".join(r[0] for r in c.exec_driver_sql(f"EXPLAIN {sql}"))
+            assert "Index" in plan and "uq_samples_job_fp_ic" in plan, plan
+        else:
+            plan = "\n".join(str(r[-1]) for r in c.exec_driver_sql(f"EXPLAIN QUERY PLAN {sql}"))
+            assert "USING INDEX" in plan and "TEMP B-TREE" not in plan, plan  # read in index order: no sort

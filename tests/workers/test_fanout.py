@@ -12,7 +12,7 @@ from sqlalchemy import text
 
 from db.records import JobKind, JobStatus
 from db.store import Store
-from workers.fanout import JobFailed, run_optimise_job
+from workers.fanout import JobCancelled, JobFailed, run_optimise_job
 from tests.helpers import LONG_JOB, assert_store_checks
 from workers.jobspec import OptimiseJobSpec
 
@@ -51,6 +51,9 @@ def test_resume_computes_only_missing_rows(store, ray_cluster):
     with store.engine.begin() as c:
         c.execute(text("DELETE FROM samples WHERE job_id = :j AND ic_index >= 7"), {"j": job_id})
     store.jobs.update(job_id, status=JobStatus.CANCELLED)
+    with pytest.raises(JobCancelled, match="is cancelled: it was not started"):
+        run_optimise_job(store, job_id)  # a driver never starts a cancelled job
+    assert store.jobs.transition(job_id, from_status=[JobStatus.CANCELLED], to_status=JobStatus.QUEUED)  # resumed
     run_optimise_job(store, job_id)
     after = {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples.page(job_id=job_id)}
     assert len(after) == 20 and store.jobs.get(job_id).status == JobStatus.COMPLETED
@@ -209,5 +212,36 @@ def test_hopper_jobs_cancel_stops_a_driver_in_another_process(store, db_url, ray
     n = store.samples.count(job_id=job_id)
     assert job.status == JobStatus.CANCELLED and 20 <= n < spec.n_total and job.n_done == n
     assert_store_checks(store)
-    run_optimise_job(store, job_id)  # resumable
+    assert store.jobs.transition(job_id, from_status=[JobStatus.CANCELLED], to_status=JobStatus.QUEUED)  # resumed
+    run_optimise_job(store, job_id)  # and finished
     assert store.samples.count(job_id=job_id) == spec.n_total
+
+
+def test_a_cancel_between_the_claim_and_the_drivers_start_stands(store, ray_cluster):
+    job_id, _ = _job(store)
+    assert store.jobs.claim(job_id, "a runner")  # the runner claimed it ...
+    store.jobs.transition(job_id, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED)  # ... a cancel
+    with pytest.raises(JobCancelled):
+        run_optimise_job(store, job_id)  # ... then its driver starts: it must not overwrite the cancel
+    job = store.jobs.get(job_id)
+    assert job.status == JobStatus.CANCELLED and store.samples.count(job_id=job_id) == 0
+
+
+def test_a_cancel_after_the_last_result_stands(store, ray_cluster, monkeypatch):
+    job_id, spec = _job(store)
+    real = store.jobs.refresh_counts
+    full = []
+
+    def counts_then_cancel(jid):
+        out = real(jid)
+        if out[0] == spec.n_total:
+            full.append(1)
+            if len(full) == 2:  # the driver's final count, after its loop saw the job still running
+                store.jobs.transition(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED)
+        return out
+
+    monkeypatch.setattr(store.jobs, "refresh_counts", counts_then_cancel)
+    with pytest.raises(JobCancelled, match="cancelled after its last result"):
+        run_optimise_job(store, job_id)
+    job = store.jobs.get(job_id)
+    assert job.status == JobStatus.CANCELLED and job.n_done == spec.n_total and job.result is None

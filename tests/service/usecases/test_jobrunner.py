@@ -62,6 +62,13 @@ def _job(store, status=JobStatus.QUEUED):
     return store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, n_total=10, status=status).id
 
 
+def _beat_at(store, job_id, seconds_ago):
+    from sqlalchemy import update
+
+    store.tx.run(lambda s: s.execute(update(Job).where(Job.id == job_id)
+                                     .values(heartbeat_at=utcnow() - timedelta(seconds=seconds_ago))))
+
+
 def _age(store, job_id, seconds):
     """Make a job's last update `seconds` old (as a driver that died would leave it)."""
     from sqlalchemy import update
@@ -74,15 +81,30 @@ def test_a_queued_job_is_claimed_and_submitted_once(store, runner):
     j = _job(store)
     runner.poll()
     runner.poll()
-    assert runner._remote.calls == [j] and store.jobs.get(j).status == JobStatus.RUNNING
-    assert store.jobs.get(j).started_at is not None
+    job = store.jobs.get(j)
+    assert runner._remote.calls == [j] and job.status == JobStatus.RUNNING and job.runner == runner.name
+    assert job.started_at is not None and job.heartbeat_at is not None
 
 
-def test_another_processs_fresh_running_job_is_left_alone_and_a_stale_one_taken_over(store, runner):
-    fresh, stale = _job(store, JobStatus.RUNNING), _job(store, JobStatus.RUNNING)
-    _age(store, stale, 61)
+def test_two_runners_claim_a_job_once(store, db_url):
+    settings = Settings(database_url=db_url, stale_job_seconds=60, run_jobs=False)
+    a, b = Runner(store, settings), Runner(store, settings)
+    jobs = [_job(store) for _ in range(3)]
+    a.poll()
+    b.poll()
+    assert sorted(a._remote.calls) == jobs and b._remote.calls == []
+
+
+def test_a_job_is_taken_over_when_its_heartbeat_stops_not_its_progress(store, runner):
+    beating, silent, legacy = (_job(store, JobStatus.RUNNING) for _ in range(3))
+    for j in (beating, silent, legacy):
+        _age(store, j, 3600)  # no progress for an hour (a long training epoch stores no rows)
+    store.jobs.heartbeat(beating, "another process")  # but its driver says it is alive
+    _beat_at(store, silent, 61)  # this one's driver went silent a minute ago
     runner.poll()
-    assert runner._remote.calls == [stale]  # its heartbeat is the row's update time
+    assert sorted(runner._remote.calls) == [silent, legacy]  # legacy: no heartbeat ever, no progress for an hour
+    assert store.jobs.get(silent).runner == runner.name
+    assert not store.jobs.take_over(silent, "a third", silent_for=60)  # its new heartbeat is fresh: one winner
 
 
 def test_a_task_that_died_marks_its_job_failed_with_the_reason(store, runner):

@@ -77,6 +77,10 @@ def test_cancel_resume_delete_lifecycle(ctx):
         jobs.cancel_job(ctx, done)
     with pytest.raises(Conflict, match="completed: nothing to resume"):
         jobs.prepare_resume(ctx, done, queue=True)
+    running = ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, status=JobStatus.RUNNING).id
+    with pytest.raises(Conflict, match="running: only cancelled or failed jobs can be resumed"):
+        jobs.prepare_resume(ctx, running, queue=True)  # (POST /jobs/{id}/resume: 409)
+    assert ctx.store.jobs.get(running).status == JobStatus.RUNNING
 
 
 def test_listing_pages_and_filters(ctx):

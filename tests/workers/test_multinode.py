@@ -1,0 +1,132 @@
+"""The multi-node path: a Ray head and a second Ray node started here as `ray start --block` processes
+(own ports, the head's own temp dir, no dashboard, one token), a job through `hopper optimise
+--ray-address` into the real Postgres with rows from both nodes; and the second node killed mid-job,
+the job still completing with every row once. Exactly the processes started are stopped afterwards."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from db.records import JobKind, JobStatus
+from db.store import Store
+from tests.helpers import LONG_JOB, assert_store_checks
+from tests.pgcluster import free_port
+from workers.jobspec import OptimiseJobSpec
+
+BIN = Path(sys.executable).parent
+ADDRESS_FILE = Path("/tmp/ray/ray_current_cluster")
+
+
+def _node_ip() -> str:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # the address Ray itself would pick
+        s.connect(("192.0.2.1", 9))  # (no packet is sent: connect on UDP only picks the route)
+        return s.getsockname()[0]
+
+
+def _listening(ip: str, port: int, timeout: float = 60.0) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            socket.create_connection((ip, port), timeout=1).close()
+            return
+        except OSError:
+            time.sleep(0.3)
+    raise AssertionError(f"nothing listens on {ip}:{port}")
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """The process group of one `ray start --block`: SIGTERM (ray stops its node), then SIGKILL."""
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            pass
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+@pytest.fixture
+def two_nodes():
+    saved = ADDRESS_FILE.read_bytes() if ADDRESS_FILE.exists() else None
+    folder = Path(tempfile.mkdtemp(prefix="hopper-ray-"))
+    # a cluster of several nodes: Ray's normal mode (the single-machine switch of a private cluster off),
+    # with a token of its own that every node and driver below is given
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_ADDRESS")}
+    env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(32))
+    ip, port = _node_ip(), free_port()
+    common = ["--num-cpus", "1", "--block", "--disable-usage-stats"]
+    started = []
+    try:
+        head = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--port", str(port), "--include-dashboard=false",
+                                 "--temp-dir", str(folder), *common], env=env, start_new_session=True,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        started.append(head)
+        _listening(ip, port)
+        node = subprocess.Popen([str(BIN / "ray"), "start", "--address", f"{ip}:{port}", *common], env=env,
+                                start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        started.append(node)
+        time.sleep(3)
+        yield f"{ip}:{port}", env, node
+    finally:
+        for p in reversed(started):
+            _stop(p)
+        shutil.rmtree(folder, ignore_errors=True)
+        if saved is None:
+            ADDRESS_FILE.unlink(missing_ok=True)  # a head that was killed leaves its address behind
+        else:
+            ADDRESS_FILE.write_bytes(saved)
+
+
+def _optimise(address, env, db_url, job_id):
+    return subprocess.Popen([str(BIN / "hopper"), "optimise", "--resume", str(job_id), "--db", db_url,
+                             "--ray-address", address], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def _job(store, fields) -> tuple[int, OptimiseJobSpec]:
+    spec = OptimiseJobSpec(**fields)
+    return store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id, spec
+
+
+@pytest.mark.slow
+def test_a_job_on_two_nodes_and_one_node_killed_mid_job(two_nodes, pg_database):
+    address, env, node = two_nodes
+    store = Store(pg_database)
+    store.migrate()
+    try:
+        # a job's chunks land on both nodes (one CPU each)
+        job_id, spec = _job(store, dict(LONG_JOB, fixed_points=LONG_JOB["fixed_points"][:2]))
+        out, err = _optimise(address, env, pg_database, job_id).communicate(timeout=600)
+        assert store.jobs.get(job_id).status == JobStatus.COMPLETED, err[-2000:]
+        rows = store.samples.page(job_id=job_id, limit=100_000)
+        assert len({(r.fixed_point_id, r.ic_index) for r in rows}) == len(rows) == spec.n_total
+        nodes = {r.worker.split("/")[1] for r in rows}
+        assert len(nodes) >= 2, nodes  # rows from two distinct Ray nodes
+        # the second node killed mid-job: its chunks are retried on the head, every row stored once
+        job_id, spec = _job(store, LONG_JOB)
+        driver = _optimise(address, env, pg_database, job_id)
+        deadline = time.time() + 120
+        while store.samples.count(job_id=job_id) < 40 and time.time() < deadline:
+            time.sleep(0.2)
+        os.killpg(node.pid, signal.SIGKILL)  # the node's raylet and its workers, at once
+        out, err = driver.communicate(timeout=900)
+        job = store.jobs.get(job_id)
+        assert job.status == JobStatus.COMPLETED, err[-2000:]
+        assert store.samples.count(job_id=job_id) == spec.n_total == job.n_done
+        assert_store_checks(store)
+    finally:
+        store.close()

@@ -1,0 +1,101 @@
+"""`hopper runner` processes against one Postgres: two runners and two jobs at once run each job once;
+a runner SIGKILLed mid-job has its job taken over by another once the job's heartbeat stops."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from db.records import JobKind, JobStatus
+from db.store import Store
+from tests.helpers import LONG_JOB, assert_store_checks
+from workers.jobspec import OptimiseJobSpec
+
+HOPPER = os.path.join(os.path.dirname(sys.executable), "hopper")
+MEDIUM = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 5, "angles": 40}, chunk_size=5)
+
+
+def _runner(db_url, ray_cluster, **env):
+    return subprocess.Popen([HOPPER, "runner", "--db", db_url, "--ray-address", ray_cluster],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "HOPPER_JOB_POLL_SECONDS": "0.2", **env})
+
+
+def _queued(store, spec_fields) -> tuple[int, OptimiseJobSpec]:
+    spec = OptimiseJobSpec(**spec_fields)
+    return store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total).id, spec
+
+
+def _wait(store, job_ids, until, timeout=240.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        jobs = [store.jobs.get(j) for j in job_ids]
+        if all(until(j) for j in jobs):
+            return jobs
+        time.sleep(0.3)
+    raise AssertionError(f"jobs {job_ids} did not get there in {timeout} s: {[j.status.value for j in jobs]}")
+
+
+def _stop(proc) -> str:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    return err
+
+
+@pytest.fixture
+def pg_store(pg_database):
+    store = Store(pg_database)
+    store.migrate()
+    yield store, pg_database
+    store.close()
+
+
+@pytest.mark.slow
+def test_two_runners_two_jobs_each_run_once(pg_store, ray_cluster):
+    store, url = pg_store
+    jobs = [_queued(store, MEDIUM) for _ in range(2)]
+    ids = [j for j, _ in jobs]
+    runners = [_runner(url, ray_cluster) for _ in range(2)]
+    try:
+        done = _wait(store, ids, lambda j: j.status.finished)
+    finally:
+        logs = [_stop(r) for r in runners]
+    assert all(j.status == JobStatus.COMPLETED for j in done), [(j.id, j.status, j.error) for j in done]
+    taken = [int(m) for log in logs for m in re.findall(r"submitting job (\d+)", log)]
+    assert sorted(taken) == sorted(ids), logs  # each job submitted once, by one of the two
+    for (j, spec) in jobs:
+        assert store.samples.count(job_id=j) == spec.n_total
+    assert_store_checks(store)
+
+
+@pytest.mark.slow
+def test_a_killed_runners_job_is_taken_over_after_its_heartbeat_stops(pg_store, ray_cluster):
+    store, url = pg_store
+    job_id, spec = _queued(store, LONG_JOB)
+    first = _runner(url, ray_cluster)
+    try:
+        _wait(store, [job_id], lambda j: j.n_done >= 20 or j.status.finished)
+    finally:
+        first.kill()  # SIGKILL: no hand-back; its Ray driver task dies with its owner
+        first.communicate(timeout=60)
+    job = store.jobs.get(job_id)
+    if job.status == JobStatus.COMPLETED:
+        pytest.skip("the job completed before its runner could be killed")
+    assert job.status == JobStatus.RUNNING and job.runner and job.heartbeat_at is not None
+    n_at_kill = store.samples.count(job_id=job_id)
+    second = _runner(url, ray_cluster, HOPPER_STALE_JOB_SECONDS="4")
+    try:
+        done = _wait(store, [job_id], lambda j: j.status.finished)[0]
+    finally:
+        log = _stop(second)
+    assert done.status == JobStatus.COMPLETED, done.error
+    assert f"submitting job {job_id}" in log and done.runner != job.runner
+    assert store.samples.count(job_id=job_id) == spec.n_total >= n_at_kill
+    assert_store_checks(store)
