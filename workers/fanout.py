@@ -102,7 +102,8 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
         raise JobCancelled(f"job {job_id} is {store.jobs.require(job_id).status.value}: it was not started")
     started_ray = ensure_ray(ray_address, num_cpus)
     remote_lc = ray.remote(max_retries=3)(limit_cycle_task)
-    remote_chunk = ray.remote(max_retries=3)(solve_chunk)
+    # SPREAD: chunks go round the nodes (the default packs short tasks onto the node the driver sits on)
+    remote_chunk = ray.remote(max_retries=3, scheduling_strategy="SPREAD")(solve_chunk)
     pending = []
 
     def report():

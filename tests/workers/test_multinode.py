@@ -28,6 +28,19 @@ BIN = Path(sys.executable).parent
 ADDRESS_FILE = Path("/tmp/ray/ray_current_cluster")
 
 
+#: Waits until the cluster at argv[1] has two live nodes (a second node on a loaded machine joins late:
+#: a job started before would put every chunk on the head).
+NODES_ALIVE = r"""
+import logging, sys, time
+import ray
+ray.init(address=sys.argv[1], logging_level=logging.ERROR, log_to_driver=False)
+deadline = time.time() + 120
+while len([n for n in ray.nodes() if n["Alive"]]) < 2 and time.time() < deadline:
+    time.sleep(0.5)
+print(len([n for n in ray.nodes() if n["Alive"]]))
+"""
+
+
 def _node_ip() -> str:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # the address Ray itself would pick
         s.connect(("192.0.2.1", 9))  # (no packet is sent: connect on UDP only picks the route)
@@ -79,7 +92,9 @@ def two_nodes():
         node = subprocess.Popen([str(BIN / "ray"), "start", "--address", f"{ip}:{port}", *common], env=env,
                                 start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         started.append(node)
-        time.sleep(3)
+        alive = subprocess.run([sys.executable, "-c", NODES_ALIVE, f"{ip}:{port}"], env=env, capture_output=True,
+                               text=True, timeout=180)
+        assert alive.stdout.strip() == "2", alive.stdout + alive.stderr[-2000:]  # both nodes joined, before a job
         yield f"{ip}:{port}", env, node
     finally:
         for p in reversed(started):
