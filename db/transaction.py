@@ -113,3 +113,9 @@ class Repository:
 
     def __init__(self, tx: Transactor):
         self.tx = tx
+
+    def _by_id(self, model, row_id: int, to_record: Callable):
+        """The row of `model` with this id as a record, or None (also for an id no query may name)."""
+        if not valid_id(row_id):
+            return None
+        return self.tx.run(lambda s: (lambda row: to_record(row) if row is not None else None)(s.get(model, row_id)))

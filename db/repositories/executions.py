@@ -6,7 +6,7 @@ from sqlalchemy import func, select
 
 from db.models import Execution
 from db.records import ExecutionRecord
-from db.transaction import Repository, valid_id
+from db.transaction import Repository
 
 
 class ExecutionRepository(Repository):
@@ -22,10 +22,7 @@ class ExecutionRepository(Repository):
         return self.tx.run(fn, retry=False)
 
     def get(self, execution_id: int) -> ExecutionRecord | None:
-        if not valid_id(execution_id):
-            return None
-        return self.tx.run(lambda s: (lambda e: ExecutionRecord.from_orm(e) if e else None)(
-            s.get(Execution, execution_id)))
+        return self._by_id(Execution, execution_id, ExecutionRecord.from_orm)
 
     def list(self, *, plan_id: int | None = None, limit: int = 100, offset: int = 0) -> list[ExecutionRecord]:
         q = select(Execution).order_by(Execution.id.desc()).limit(limit).offset(offset)

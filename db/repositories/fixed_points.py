@@ -9,7 +9,7 @@ from sqlalchemy import func, select
 
 from db.models import FixedPoint, Sample, utcnow
 from db.records import FixedPointRecord
-from db.transaction import Repository, valid_id
+from db.transaction import Repository
 
 #: Coordinates and levels given in a filter match stored ones this close (a typed 1.8571428571 finds 13/7).
 COORDINATE_TOLERANCE = 1e-9
@@ -50,10 +50,7 @@ class FixedPointRepository(Repository):
         return self.tx.run(lambda s: [FixedPointRecord.from_orm(f) for f in s.scalars(q)])
 
     def get(self, fixed_point_id: int) -> FixedPointRecord | None:
-        if not valid_id(fixed_point_id):
-            return None
-        return self.tx.run(lambda s: (lambda f: FixedPointRecord.from_orm(f) if f else None)(
-            s.get(FixedPoint, fixed_point_id)))
+        return self._by_id(FixedPoint, fixed_point_id, FixedPointRecord.from_orm)
 
     def count(self) -> int:
         return self.tx.run(lambda s: int(s.scalar(select(func.count(FixedPoint.id)))))

@@ -13,7 +13,7 @@ from db.errors import StoreError
 from db.models import Job, Policy, Sample, utcnow
 from db.records import JobKind, JobRecord, JobStatus
 from db.session import dumps_json
-from db.transaction import Repository, valid_id
+from db.transaction import Repository
 
 
 @dataclass(frozen=True)
@@ -62,9 +62,7 @@ class JobRepository(Repository):
         return self.tx.run(fn, retry=False)  # an insert is not idempotent
 
     def get(self, job_id: int) -> JobRecord | None:
-        if not valid_id(job_id):
-            return None
-        return self.tx.run(lambda s: (lambda j: JobRecord.from_orm(j) if j else None)(s.get(Job, job_id)))
+        return self._by_id(Job, job_id, JobRecord.from_orm)
 
     def require(self, job_id: int) -> JobRecord:
         job = self.get(job_id)

@@ -6,7 +6,7 @@ from sqlalchemy import delete, func, select
 
 from db.models import Execution, Plan
 from db.records import PlanRecord
-from db.transaction import Repository, valid_id
+from db.transaction import Repository
 
 
 class PlanRepository(Repository):
@@ -39,9 +39,7 @@ class PlanRepository(Repository):
                                          Plan.id.not_in(select(Execution.plan_id))))
 
     def get(self, plan_id: int) -> PlanRecord | None:
-        if not valid_id(plan_id):
-            return None
-        return self.tx.run(lambda s: (lambda p: PlanRecord.from_orm(p) if p else None)(s.get(Plan, plan_id)))
+        return self._by_id(Plan, plan_id, PlanRecord.from_orm)
 
     def list(self, *, limit: int = 100, offset: int = 0, found: bool | None = None) -> list[PlanRecord]:
         q = select(Plan).order_by(Plan.id.desc()).limit(limit).offset(offset)

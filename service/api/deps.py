@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from typing import Annotated, Callable, TypeVar
 
 import anyio
@@ -40,13 +39,7 @@ async def in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None
             slots.release()
     if when_late is not None:
         return await anyio.to_thread.run_sync(when_late)
-    raise Unavailable(f"busy: every computing slot is taken (HOPPER_PLAN_CONCURRENCY); retry")
-
-
-def seconds_left(request: Request, budget_ms: float) -> float:
-    """What is left of a time budget counted from the request's arrival."""
-    received = getattr(request.state, "received_at", None) or time.perf_counter()
-    return budget_ms / 1000.0 - (time.perf_counter() - received)
+    raise Unavailable("busy: every computing slot is taken (HOPPER_PLAN_CONCURRENCY); retry")
 
 
 def _declared_query(route) -> set[str] | None:

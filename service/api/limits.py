@@ -21,13 +21,16 @@ from service.settings import Settings
 _bearer = HTTPBearer(auto_error=False, description="HOPPER_API_TOKEN, when the server has one set")
 
 
-def _check(settings: Settings, credentials: HTTPAuthorizationCredentials | None) -> None:
-    if settings.api_token is None:
-        return
-    expected = settings.api_token.get_secret_value().encode()
-    given = (credentials.credentials if credentials else "").encode()
+def _has_token(settings: Settings, credentials: HTTPAuthorizationCredentials | None) -> bool:
+    """The request carries the server's token (False when none is set)."""
+    if settings.api_token is None or credentials is None or credentials.scheme.lower() != "bearer":
+        return False
     # compare_digest takes the same time wherever the strings differ
-    if not (credentials and credentials.scheme.lower() == "bearer" and secrets.compare_digest(given, expected)):
+    return secrets.compare_digest(credentials.credentials.encode(), settings.api_token.get_secret_value().encode())
+
+
+def _check(settings: Settings, credentials: HTTPAuthorizationCredentials | None) -> None:
+    if settings.api_token is not None and not _has_token(settings, credentials):
         raise HTTPException(status_code=401, detail="a valid bearer token is required (Authorization: Bearer <token>)",
                             headers={"WWW-Authenticate": 'Bearer realm="hopper-rrt"'})
 
@@ -48,10 +51,7 @@ def require_read(request: Request,
 
 def authenticated(request: Request, credentials: HTTPAuthorizationCredentials | None) -> bool:
     """The request carries the server's token (False when none is set: every client is anonymous)."""
-    settings: Settings = request.app.state.settings
-    if settings.api_token is None or credentials is None or credentials.scheme.lower() != "bearer":
-        return False
-    return secrets.compare_digest(credentials.credentials.encode(), settings.api_token.get_secret_value().encode())
+    return _has_token(request.app.state.settings, credentials)
 
 
 class PlanRateLimit:
@@ -64,8 +64,7 @@ class PlanRateLimit:
         self.rate = parse(rate) if rate else None
         self.window = strategies.MovingWindowRateLimiter(storage.MemoryStorage())
 
-    def __call__(self, request: Request,
-                 credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+    def __call__(self, request: Request, credentials: HTTPAuthorizationCredentials | None) -> None:
         if self.rate is None or authenticated(request, credentials):
             return
         client = request.client.host if request.client else "unknown"
@@ -128,11 +127,35 @@ _BRACKETS = re.compile(rb"[\[\]{}]")
 
 def json_depth(body: bytes) -> int:
     """How deep a JSON text nests (0 for a scalar), counted over its bytes: no parser recursion."""
-    brackets = _BRACKETS.findall(_JSON_STRING.sub(b"", body))
-    if not brackets:
+    brackets = np.frombuffer(b"".join(_BRACKETS.findall(_JSON_STRING.sub(b"", body))), dtype=np.uint8)
+    if not len(brackets):
         return 0
-    steps = np.fromiter((1 if b in (b"[", b"{") else -1 for b in brackets), dtype=np.int64, count=len(brackets))
-    return int(np.cumsum(steps).max())
+    opens = (brackets == ord("[")) | (brackets == ord("{"))
+    return int(np.cumsum(np.where(opens, 1, -1)).max())
+
+
+async def _take_body(receive, limit: int | None = None) -> tuple[list, bytes] | None:
+    """A request's body messages and bytes, read to their end; None once they pass `limit` bytes."""
+    messages, body = [], bytearray()
+    while True:
+        message = await receive()
+        messages.append(message)
+        if message["type"] != "http.request":
+            break
+        body += message.get("body", b"")
+        if limit is not None and len(body) > limit:
+            return None
+        if not message.get("more_body", False):
+            break
+    return messages, bytes(body)
+
+
+def _replaying(messages: list, receive):
+    """A receive() that hands on the messages already read, then the rest."""
+    async def replay():
+        return messages.pop(0) if messages else await receive()
+
+    return replay
 
 
 class BodyLimit:
@@ -163,22 +186,10 @@ class BodyLimit:
         if scope.get("method") in ("GET", "HEAD", "DELETE", "OPTIONS"):
             return await self.app(scope, receive, send)
         # No Content-Length: take in the body (at most limit bytes), then hand it on.
-        messages, size = [], 0
-        while True:
-            message = await receive()
-            messages.append(message)
-            if message["type"] != "http.request":
-                break
-            size += len(message.get("body", b""))
-            if size > self.limit:
-                return await _send_error(send, 413, detail)
-            if not message.get("more_body", False):
-                break
-
-        async def replay():
-            return messages.pop(0) if messages else await receive()
-
-        await self.app(scope, replay, send)
+        taken = await _take_body(receive, self.limit)
+        if taken is None:
+            return await _send_error(send, 413, detail)
+        await self.app(scope, _replaying(taken[0], receive), send)
 
 
 class JsonDepthLimit:
@@ -194,24 +205,12 @@ class JsonDepthLimit:
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or scope.get("method") not in ("POST", "PUT", "PATCH"):
             return await self.app(scope, receive, send)
-        messages, body = [], bytearray()
-        while True:
-            message = await receive()  # at most max_body_bytes of it: BodyLimit, around this, counts
-            messages.append(message)
-            if message["type"] != "http.request":
-                break
-            body += message.get("body", b"")
-            if not message.get("more_body", False):
-                break
-        if json_depth(bytes(body)) > self.limit:
+        messages, body = await _take_body(receive)  # at most max_body_bytes: BodyLimit, around this, counts
+        if json_depth(body) > self.limit:
             detail = [{"type": "json_too_deep", "loc": ["body"], "input": None,
                        "msg": f"the JSON body nests deeper than {self.limit} levels"}]
             return await _send_json(send, 422, {"detail": detail})
-
-        async def replay():
-            return messages.pop(0) if messages else await receive()
-
-        await self.app(scope, replay, send)
+        await self.app(scope, _replaying(messages, receive), send)
 
 
 class InFlightLimit:

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import ClassVar, Iterator
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from db.records import ExportRow, FixedPointRecord, PolicyRecord, SampleRecord, as_dict
+from db.records import ExportRow, FixedPointRecord, PolicyRecord, SampleRecord
 from db.store import SampleFilter, StoreStats
 from service.usecases.context import Context
 from service.usecases.errors import NotFound, Unavailable

@@ -79,8 +79,11 @@ PlansPage = Page[PlanSummary]
 PLANNING_SHARE = 0.9
 
 
-def time_budget_ms(ctx: Context, req: PlanRequest) -> float:
-    return req.time_budget_ms or ctx.settings.plan_time_budget_ms
+def planning_deadline(ctx: Context, req: PlanRequest, received_at: float | None = None) -> float:
+    """When planning must stop (time.perf_counter()): PLANNING_SHARE of the request's time budget after
+    it arrived, the rest kept for logging and answering."""
+    budget_ms = req.time_budget_ms or ctx.settings.plan_time_budget_ms
+    return (received_at or time.perf_counter()) + PLANNING_SHARE * budget_ms / 1000.0
 
 
 def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = None,
@@ -92,8 +95,7 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     request that waited for its turn to plan still answers within it: planning stops at
     PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
-    budget = time_budget_ms(ctx, req)
-    deadline = (received_at or time.perf_counter()) + PLANNING_SHARE * budget / 1000.0
+    deadline = planning_deadline(ctx, req, received_at)
     policy = ctx.policies.get(req.policy_id)
     planner = build_planner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v))
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.

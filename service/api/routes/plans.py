@@ -1,8 +1,9 @@
+import time
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
 
-from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn, seconds_left
+from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
 from service.api.limits import Anonymous, PlanRateLimited
 from service.usecases import plans
@@ -16,8 +17,8 @@ router = APIRouter(tags=["plans"])
 async def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request, anonymous: Anonymous) -> plans.PlanOutcome:
     received_at = getattr(request.state, "received_at", None)
     plan = lambda: plans.make_plan(ctx, req, received_at=received_at, anonymous=anonymous)
-    budget = plans.time_budget_ms(ctx, req) * plans.PLANNING_SHARE
-    return await in_turn(request, plan, wait_s=seconds_left(request, budget), when_late=plan)
+    wait_s = plans.planning_deadline(ctx, req, received_at) - time.perf_counter()
+    return await in_turn(request, plan, wait_s=wait_s, when_late=plan)
 
 
 @router.get("/plans", response_model=plans.PlansPage, responses=responses(422), summary="Logged plans, newest first")
