@@ -24,7 +24,7 @@ class Job(Base):
     __tablename__ = "jobs"
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    kind: Mapped[str] = mapped_column(String(16))  # optimise | train
+    kind: Mapped[str] = mapped_column(String(16))  # a db.records.JobKind value
     status: Mapped[str] = mapped_column(String(16), default="queued")  # a db.records.JobStatus value
     parameters: Mapped[dict] = mapped_column(JSON)
     n_total: Mapped[int] = mapped_column(Integer, default=0)

@@ -12,6 +12,7 @@ from typing import Any, NamedTuple
 class JobKind(str, Enum):
     OPTIMISE = "optimise"
     TRAIN = "train"
+    EXECUTE = "execute"  # an execution too long to hold a request (service.usecases.executions)
 
 
 class JobStatus(str, Enum):

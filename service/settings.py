@@ -36,10 +36,15 @@ class Settings(BaseSettings):
     # planning
     plan_time_budget_ms: float = Field(2000.0, gt=0, le=10_000, description="a plan request's time budget unless it asks")
     max_execution_trials: int = Field(1000, ge=1, le=1000, description="the most trials one execution may ask for")
+    sync_execution_steps: int = Field(2000, ge=0, description="executions of at most this many simulated steps "
+                                      "(trials x (the plan's steps + hold)) are answered in the request; longer ones "
+                                      "run as a job (202)")
     plan_concurrency: int = Field(2, ge=1, description="plans computed at once; more wait their turn (within their budget)")
     # the REST API
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")
     api_token_reads: bool = Field(False, description="require the token for reads and plans too")
+    allow_anonymous: bool = Field(False, description="let `hopper serve` bind a non-loopback address without "
+                                  "HOPPER_API_TOKEN (anyone who reaches it may then submit and delete jobs)")
     max_body_bytes: int = Field(1 << 20, ge=1024, description="larger request bodies get 413")
     max_in_flight: int = Field(32, ge=1, le=MAX_IN_FLIGHT_LIMIT,
                                description="requests served at once; more get 503 (at most the worker threads)")

@@ -129,6 +129,13 @@ class JobRepository(Repository):
                 .values(runner=runner, heartbeat_at=utcnow(), updated_at=Job.updated_at))
         return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
 
+    def progress(self, job_id: int, n_done: int) -> bool:
+        """A running job's driver reports its progress; False when the job is no longer running
+        (cancelled or deleted: the driver stops)."""
+        stmt = (update(Job).where(Job.id == job_id, Job.status == JobStatus.RUNNING.value)
+                .values(n_done=n_done, updated_at=utcnow()))
+        return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
+
     def refresh_counts(self, job_id: int) -> tuple[int, int]:
         """n_done / n_infeasible recounted from the samples themselves (so they stay right under retries)."""
         def fn(s):

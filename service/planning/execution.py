@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from pydantic import BaseModel, Field
@@ -198,9 +199,16 @@ class Executor:
                      largest_v=max(vs) if vs else None, end_state=end_state, records=records,
                      **self.controller.record())
 
-    def run(self, trials: int, seed: int = 0) -> tuple[ExecutionSummary, list[Trial]]:
+    def run(self, trials: int, seed: int = 0, *, on_trial: Callable[[int], None] | None = None
+            ) -> tuple[ExecutionSummary, list[Trial]]:
+        """The trials 0..trials-1 (each seeded by (seed, index): the same trials however they are
+        run). on_trial(n_done) is called after each; an exception it raises stops the run."""
         t0 = time.perf_counter()
-        results = [self.trial(i, seed) for i in range(trials)]
+        results = []
+        for i in range(trials):
+            results.append(self.trial(i, seed))
+            if on_trial is not None:
+                on_trial(i + 1)
         failures: dict[str, int] = {}
         for r in results:
             if r.reason:

@@ -57,11 +57,11 @@ def check_store(ctx: Context) -> CheckReport:
 
     store = ctx.store
     items = []
-    counts = store.jobs.counts()
+    counts = [c for c in store.jobs.counts() if c.kind == JobKind.OPTIMISE]  # only they have rows
     active = [c for c in counts if c.status.active]
     bad = [f"job {c.job_id}: n_done {c.n_done} / n_infeasible {c.n_infeasible}, rows {c.rows} / infeasible {c.infeasible_rows}"
            for c in counts if c.status.finished and (c.n_done, c.n_infeasible) != (c.rows, c.infeasible_rows)]
-    items.append(_item("job counts equal their rows", len(counts) - len(active), bad,
+    items.append(_item("optimisation jobs' counts equal their rows", len(counts) - len(active), bad,
                        f"{len(active)} queued or running jobs not checked" if active else ""))
     orphans = store.samples.orphans()
     items.append(_item("no orphan rows", store.samples.count(), [f"{orphans} samples without a job or fixed point"]

@@ -1,5 +1,11 @@
 """Executions: a stored plan rolled out on a plant, against pushes and model error, many trials at
-once; stored, so that a run can be inspected and compared later."""
+once; stored, so that a run can be inspected and compared later.
+
+A short execution is answered in its request. One of more than settings.sync_execution_steps
+simulated steps (trials x (the plan's steps + hold); 2000 by default, about 2 s on the reference
+plant) is recorded as an `execute` job instead and run by the job runners like any other job:
+progress per trial, cancel, and a runner's restart runs it again from its seed (the same trials).
+"""
 
 from __future__ import annotations
 
@@ -8,7 +14,8 @@ from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from db.records import ExecutionRecord
+from db.records import ExecutionRecord, JobKind, JobStatus
+from db.store import Store
 from service.planning.controllers import CONTROLLERS, make_controller
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
 from service.planning.result import PlanResult
@@ -16,6 +23,7 @@ from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
+from service.usecases.job_views import JobView
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 ControllerName = Literal["feedback", "open-loop", "replan"]
@@ -64,8 +72,8 @@ class ExecutionsQuery(PageQuery):
 ExecutionsPage = Page[ExecutionView]
 
 
-def _plan(ctx: Context, plan_id: int):
-    rec = ctx.store.plans.get(plan_id)
+def _plan(store: Store, plan_id: int):
+    rec = store.plans.get(plan_id)
     if rec is None:
         raise NotFound(f"no plan with id {plan_id}")
     plan = PlanResult.model_validate(rec.result)
@@ -74,27 +82,96 @@ def _plan(ctx: Context, plan_id: int):
     return rec, plan
 
 
-def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest) -> ExecutionView:
-    """Run the trials and store the execution (replans are made the way the plan was)."""
+def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
     limit = ctx.settings.max_execution_trials
     if req.trials > limit:
         raise InvalidRequest(f"the execution asks for {req.trials} trials; the limit is {limit} "
                              "(HOPPER_MAX_EXECUTION_TRIALS)")
-    rec, plan = _plan(ctx, plan_id)
-    policy = ctx.policies.get(rec.policy_id)
+    return _plan(ctx.store, plan_id)
+
+
+def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
+    """The work an execution asks for, in steps simulated (the most: a trial may end sooner)."""
+    return req.trials * (len(plan.steps) + req.hold)
+
+
+def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest, *, on_trial=None) -> int:
+    """Run the trials (replans made the way the plan was) and store the execution; its id."""
     planned = rec.request or {}
     planner_config = PlannerConfig(planner=planned.get("planner", DEFAULT_PLANNER), max_step_v=planned.get("max_step_v"))
     controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config)
     executor = Executor(controller, plan, planned["start"], planned["goal"],
                         plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),
                         push_sigma=req.push_sigma, hold=req.hold)
+    summary, trials = executor.run(req.trials, seed=req.seed, on_trial=on_trial)
+    return store.executions.add(plan_id=rec.id, policy_id=policy.policy_id, controller=req.controller,
+                                n_trials=req.trials, success_rate=summary.success_rate,
+                                parameters=req.model_dump(mode="json"), summary=summary.model_dump(mode="json"),
+                                trials=[t.model_dump(mode="json") for t in trials])
+
+
+def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest) -> ExecutionView:
+    """Run the trials here, now, and store the execution (the CLI's way, and a short request's)."""
+    rec, plan = _checked(ctx, plan_id, req)
+    policy = ctx.policies.get(rec.policy_id)
     with ctx.planning:  # computed like plans, a bounded number at once
-        summary, trials = executor.run(req.trials, seed=req.seed)
-    eid = ctx.store.executions.add(plan_id=plan_id, policy_id=policy.policy_id, controller=req.controller,
-                                  n_trials=req.trials, success_rate=summary.success_rate,
-                                  parameters=req.model_dump(mode="json"), summary=summary.model_dump(mode="json"),
-                                  trials=[t.model_dump(mode="json") for t in trials])
+        eid = _execute(ctx.store, policy, rec, plan, req)
     return get_execution(ctx, eid)
+
+
+def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest) -> ExecutionView | JobView:
+    """The REST API's way: a short execution is run in the request (its ExecutionView); a longer one
+    is queued as an `execute` job for the runners (its JobView: poll GET /jobs/{id}, whose result
+    names the execution when it is done)."""
+    rec, plan = _checked(ctx, plan_id, req)
+    if simulated_steps(plan, req) <= ctx.settings.sync_execution_steps:
+        return execute_plan(ctx, plan_id, req)
+    ctx.policies.get(rec.policy_id)  # a plan whose policy is gone fails now, not in the job
+    job = ctx.store.jobs.create(kind=JobKind.EXECUTE, n_total=req.trials,
+                                parameters={"plan_id": plan_id, "request": req.model_dump(mode="json")})
+    return JobView.model_validate(job)
+
+
+class _Stopped(Exception):
+    pass
+
+
+def run_execution_job(store: Store, job_id: int, *, progress_every_s: float = 1.0) -> None:
+    """Drive an `execute` job to its end (in a runner's Ray task): its progress is the trials done,
+    written at most every progress_every_s; a cancel is seen at the next write and stops it (nothing
+    stored); completed, its result is {"execution_id": id}."""
+    import time
+
+    from workers.jobs import heartbeat
+    from workers.policy import load_policy
+
+    job = store.jobs.require(job_id)
+    if not store.jobs.start(job_id, n_done=0):
+        return  # cancelled (or deleted) before it started
+    try:
+        req = ExecutionRequest.model_validate(job.parameters["request"])
+        rec, plan = _plan(store, job.parameters["plan_id"])
+        policy = load_policy(store, rec.policy_id)
+        last = [time.monotonic()]
+
+        def on_trial(done: int) -> None:
+            if time.monotonic() - last[0] >= progress_every_s:
+                last[0] = time.monotonic()
+                if not store.jobs.progress(job_id, done):
+                    raise _Stopped
+
+        with heartbeat(store, job_id):
+            eid = _execute(store, policy, rec, plan, req, on_trial=on_trial)
+    except _Stopped:
+        return
+    except Exception as exc:
+        from workers.raycluster import plain_error
+
+        store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
+        raise
+    result = {"execution_id": eid}
+    if not store.jobs.finish(job_id, JobStatus.COMPLETED, n_done=req.trials, result=result):
+        store.jobs.update(job_id, result=result)  # cancelled after its last trial: it stays cancelled, nothing lost
 
 
 def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = True) -> ExecutionView:
@@ -117,7 +194,7 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
     from service.figures.execution_figure import execution_figure_png
 
     ex = get_execution(ctx, execution_id)
-    rec, plan = _plan(ctx, ex.plan_id)
+    rec, plan = _plan(ctx.store, ex.plan_id)
     plan = plan.model_copy(update={"tree": None})
     s = ex.summary
     title = (f"execution {ex.id} of plan {ex.plan_id}: {ex.controller}, {s.trials} trials, push sigma "
@@ -142,7 +219,7 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
     plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
                   p.get("leg_factor", 1.0))
     t = ex.trials[trial]
-    rec, _ = _plan(ctx, ex.plan_id)
+    rec, _ = _plan(ctx.store, ex.plan_id)
     title = (f"execution {ex.id}, trial {trial}: {ex.controller}, "
              f"{'reached the goal' if t.success else 'did not reach the goal'}")
 

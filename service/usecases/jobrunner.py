@@ -15,7 +15,7 @@ import logging
 import threading
 import time
 
-from db.records import JobStatus
+from db.records import JobKind, JobStatus
 from db.store import Store
 from service.settings import Settings
 from workers.jobs import driver_name
@@ -94,12 +94,17 @@ class JobRunner:
                 if time.monotonic() - first > CANCEL_GRACE_SECONDS:
                     log.info("stopping cancelled job %s", jid)
                     ray.cancel(ref, force=True, recursive=True)
-                    if self.store.jobs.get(jid) is not None:
-                        self.store.jobs.refresh_counts(jid)
+                    self._recount(jid)
                     del self._refs[jid]
         for jid in list(self._cancelled_at):
             if jid not in self._refs:
                 del self._cancelled_at[jid]
+
+    def _recount(self, job_id: int) -> None:
+        """An optimisation job stopped by force: its counters from its rows (only those jobs have rows)."""
+        job = self.store.jobs.get(job_id)
+        if job is not None and job.kind == JobKind.OPTIMISE:
+            self.store.jobs.refresh_counts(job_id)
 
     def shutdown(self) -> None:
         self._stop.set()
@@ -114,8 +119,7 @@ class JobRunner:
             for jid in self._refs:
                 self.store.jobs.transition(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.QUEUED,
                                           error=None)  # resumed by the next process
-                if self.store.jobs.get(jid) is not None:
-                    self.store.jobs.refresh_counts(jid)
+                self._recount(jid)
             self._refs.clear()
         if self._started_ray:
             import ray

@@ -79,7 +79,10 @@ def run_job(ctx: Context, job_id: int, *, on_progress: Callable | None = None, l
     from workers.fanout import JobCancelled, JobFailed
     from workers.jobs import run_stored_job
 
-    require_job(ctx, job_id)
+    if require_job(ctx, job_id).kind == JobKind.EXECUTE:
+        from service.usecases.executions import run_execution_job
+
+        return run_execution_job(ctx.store, job_id)
     try:
         return run_stored_job(ctx.store, job_id, on_progress=on_progress, ray_address=ctx.settings.ray_address,
                               num_cpus=ctx.settings.ray_num_cpus, log=log)
@@ -104,7 +107,12 @@ def run_stored_job_task(database_url: str, job_id: int, db_retry_seconds: float 
     store = Store(database_url, retry_seconds=db_retry_seconds)
     try:
         try:
-            run_stored_job(store, job_id)
+            if store.jobs.require(job_id).kind == JobKind.EXECUTE:
+                from service.usecases.executions import run_execution_job
+
+                run_execution_job(store, job_id)  # the planning layer's job: workers cannot import it
+            else:
+                run_stored_job(store, job_id)
         except Exception:
             pass  # the job's row holds the error; the runner reads the status
         return store.jobs.require(job_id).status.value

@@ -99,3 +99,35 @@ def test_a_killed_runners_job_is_taken_over_after_its_heartbeat_stops(pg_store, 
     assert f"submitting job {job_id}" in log and done.runner != job.runner
     assert store.samples.count(job_id=job_id) == spec.n_total >= n_at_kill
     assert_store_checks(store)
+
+
+@pytest.mark.slow
+def test_a_runner_runs_an_execution_job_with_progress(pg_store, ray_cluster, tmp_path):
+    from service.settings import Settings
+    from service.usecases import executions, plans
+    from service.usecases.context import Context
+    from tests.helpers import store_paper_table
+    from workers.train import TrainConfig, train_policy
+
+    store, url = pg_store
+    store_paper_table(store)
+    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1,
+                                           validation_points=((3.5, 1.3),)), checkpoint_dir=tmp_path / "ck")
+    ctx = Context(Settings(database_url=url, run_jobs=False, sync_execution_steps=0), store)
+    plan = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
+    req = executions.ExecutionRequest(trials=150, push_sigma=0.3, seed=4)  # reference plant: a few seconds
+    job = executions.request_execution(ctx, plan.id, req)
+    runner = _runner(url, ray_cluster)
+    seen = set()
+    try:
+        deadline = time.time() + 240
+        while time.time() < deadline and not (j := store.jobs.require(job.id)).status.finished:
+            seen.add(j.n_done)
+            time.sleep(0.2)
+    finally:
+        _stop(runner)
+    assert j.status == JobStatus.COMPLETED, (j.status, j.error)
+    assert len(seen - {0, 150}) >= 1, seen  # progress was seen between the first and the last trial
+    ex = executions.get_execution(ctx, j.result["execution_id"])
+    here = executions.execute_plan(ctx, plan.id, req)
+    assert [t.records for t in ex.trials] == [t.records for t in here.trials]

@@ -1,22 +1,30 @@
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
+from fastapi.encoders import jsonable_encoder
+from fastapi.responses import JSONResponse
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
 from service.api.limits import WRITE_ROUTE
 from service.usecases import executions
 from service.usecases.fields import Id
+from service.usecases.job_views import JobView
 
 router = APIRouter(tags=["executions"])
 
 
 @router.post("/plans/{plan_id:id}/executions", status_code=201, response_model=executions.ExecutionView,
-             responses=responses(404, 409, 422), **WRITE_ROUTE,
+             responses={202: {"model": JobView, "description": "A long execution (more than HOPPER_SYNC_EXECUTION_"
+                              "STEPS simulated steps), queued as an `execute` job: poll GET /jobs/{id} (the "
+                              "Location header); its result names the execution"}, **responses(404, 409, 422)},
+             **WRITE_ROUTE,
              summary="Execute a stored plan on a plant: seeded trials against pushes and model error")
-async def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep,
-                       request: Request) -> executions.ExecutionView:
-    return await in_turn(request, lambda: executions.execute_plan(ctx, plan_id, req))
+async def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep, request: Request):
+    out = await in_turn(request, lambda: executions.request_execution(ctx, plan_id, req))
+    if isinstance(out, JobView):
+        return JSONResponse(status_code=202, content=jsonable_encoder(out), headers={"Location": f"/jobs/{out.id}"})
+    return out
 
 
 @router.get("/executions", response_model=executions.ExecutionsPage, responses=responses(404, 422),

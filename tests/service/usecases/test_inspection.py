@@ -86,7 +86,7 @@ def test_check_passes_on_a_true_store_and_finds_each_kind_of_damage(ctx, trained
     assert report.ok and report.items[3].checked == 15 and report.items[4].checked == 1
     with ctx.store.engine.begin() as c:
         c.execute(text("UPDATE jobs SET n_done = n_done + 1 WHERE id = :j"), {"j": paper_job})
-    assert failing() == {"job counts equal their rows"}
+    assert failing() == {"optimisation jobs' counts equal their rows"}
     ctx.store.jobs.refresh_counts(paper_job)
     with ctx.store.engine.begin() as c:
         c.execute(text("UPDATE fixed_points SET theta_star = theta_star + 0.01 WHERE id = "

@@ -96,3 +96,18 @@ def test_executions_over_rest(client, trained):
     assert page["items"][0]["id"] == ex["id"] and page["total"] == 1
     assert client.post("/plans/999/executions", json={}).status_code == 404
     assert client.post(f"/plans/{p['id']}/executions", json={"trials": 0}).status_code == 422
+
+
+def test_a_long_execution_over_rest_is_accepted_as_a_job(make_client, trained):
+    client = make_client(sync_execution_steps=10)
+    p = client.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 1, "planner": "rrt-robust"}).json()
+    short = client.post(f"/plans/{p['id']}/executions", json={"trials": 1, "hold": 0, "plant": "fast"})
+    assert short.status_code == 201 and short.json()["summary"]["trials"] == 1  # at most 10 steps: answered
+    r = client.post(f"/plans/{p['id']}/executions", json={"trials": 4, "plant": "fast"})
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert job["kind"] == "execute" and job["status"] == "queued" and job["n_total"] == 4
+    assert r.headers["location"] == f"/jobs/{job['id']}"
+    assert client.get(r.headers["location"]).json()["parameters"]["plan_id"] == p["id"]
+    assert client.get("/jobs", params={"kind": "execute"}).json()["total"] == 1
+    assert client.post(f"/jobs/{job['id']}/cancel").json()["status"] == "cancelled"
