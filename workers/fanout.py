@@ -105,11 +105,20 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
     # SPREAD: chunks go round the nodes (the default packs short tasks onto the node the driver sits on)
     remote_chunk = ray.remote(max_retries=3, scheduling_strategy="SPREAD")(solve_chunk)
     pending = []
+    counts = {"done": 0, "infeasible": 0}
+    last = {"report": -1e9, "check": time.perf_counter()}
 
-    def report():
-        n_done, n_infeasible = store.jobs.refresh_counts(job_id)
+    def report(force: bool = False):
+        # Counters are kept here and written at most every poll_seconds: a COUNT over the job's
+        # rows after every chunk grows with the table (quadratic in its size); refresh_counts
+        # recounts from the rows themselves at the start and the end.
+        now = time.perf_counter()
+        if not force and now - last["report"] < poll_seconds:
+            return
+        last["report"] = now
+        store.jobs.update(job_id, n_done=counts["done"], n_infeasible=counts["infeasible"])
         if on_progress:
-            on_progress(Progress(spec.n_total, n_done, n_infeasible, time.perf_counter() - t0))
+            on_progress(Progress(spec.n_total, counts["done"], counts["infeasible"], now - t0))
 
     def stop_tasks():
         # On our own local cluster ray.shutdown() (below) ends every task: cancelling them first
@@ -134,34 +143,53 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
                 params=params)
         done = store.samples.done_keys(job_id=job_id)
         settings_ref = ray.put(spec.settings)
-        work = []
-        for c in cycles:
-            fp = tuple(c["fixed_point"])
-            ic = spec.initial_conditions(fp)
-            todo = [i for i in range(len(ic)) if (fp_ids[fp], i) not in done]
-            for start in range(0, len(todo), spec.chunk_size):
-                idx = todo[start:start + spec.chunk_size]
-                work.append((fp, c["theta_star"], idx, ic.states[idx], ic.level[idx], ic.angle_index[idx]))
+
+        def chunks():
+            # generated a fixed point at a time as the queue drains: never the whole job's work at once
+            for c in cycles:
+                fp = tuple(c["fixed_point"])
+                ic = spec.initial_conditions(fp)
+                todo = [i for i in range(len(ic)) if (fp_ids[fp], i) not in done]
+                for start in range(0, len(todo), spec.chunk_size):
+                    idx = todo[start:start + spec.chunk_size]
+                    yield fp, c["theta_star"], idx, ic.states[idx], ic.level[idx], ic.angle_index[idx]
+
         cap = max_in_flight or 4 * int(ray.available_resources().get("CPU", 2) or 2)
-        report()
-        queue = list(reversed(work))
-        while queue or pending:
-            while queue and len(pending) < cap:
-                fp, th, idx, st, lv, an = queue.pop()
+        counts["done"], counts["infeasible"] = store.jobs.refresh_counts(job_id)
+        report(force=True)
+        work = chunks()
+        more = True
+        while more or pending:
+            while more and len(pending) < cap:
+                item = next(work, None)
+                if item is None:
+                    more = False
+                    break
+                fp, th, idx, st, lv, an = item
                 pending.append(remote_chunk.remote(fp, th, settings_ref, idx, st, lv, an))
             ready, pending = ray.wait(pending, num_returns=1, timeout=poll_seconds)
-            for ref in ready:
-                out = ray.get(ref)
-                rows = [{**r, "worker": out["worker"]} for r in out["rows"]]
-                # The upsert retries a lost connection (store.retry_seconds): the rows are in memory till then.
-                store.samples.upsert(job_id=job_id, fixed_point_id=fp_ids[tuple(out["fixed_point"])], rows=rows)
-            if ready:
-                report()
-            current = store.jobs.get(job_id)
-            if current is None or current.status == JobStatus.CANCELLED:
-                stop_tasks()
-                store.jobs.refresh_counts(job_id)
-                raise JobCancelled(f"job {job_id} was cancelled; its rows are kept (resume it to finish)")
+            if ready and pending:  # whatever else has finished too: written in the same round
+                more_ready, pending = ray.wait(pending, num_returns=len(pending), timeout=0)
+                ready += more_ready
+            by_fp: dict[int, list[dict]] = {}
+            for out in ray.get(ready):
+                rows = by_fp.setdefault(fp_ids[tuple(out["fixed_point"])], [])
+                for r in out["rows"]:
+                    r["worker"] = out["worker"]
+                    rows.append(r)
+            # One transaction per round, whatever finished; it retries a lost connection
+            # (store.retry_seconds): the rows are in memory till then.
+            counts["done"] += store.samples.upsert_many(job_id=job_id, rows_by_fixed_point=by_fp)
+            counts["infeasible"] += sum(not r["feasible"] for rows in by_fp.values() for r in rows)
+            report()
+            if time.perf_counter() - last["check"] >= poll_seconds or not (more or pending):
+                last["check"] = time.perf_counter()
+                current = store.jobs.get(job_id)
+                if current is None or current.status == JobStatus.CANCELLED:
+                    stop_tasks()
+                    store.jobs.refresh_counts(job_id)
+                    raise JobCancelled(f"job {job_id} was cancelled; its rows are kept (resume it to finish)")
+        report(force=True)
     except KeyboardInterrupt:
         stop_tasks()
         store.jobs.refresh_counts(job_id)

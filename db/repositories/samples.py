@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterable, Iterator
 
 from sqlalchemy import func, select, tuple_
@@ -12,8 +12,6 @@ from db.records import SAMPLE_COLUMNS, ExportRow, SampleRecord
 from db.repositories.fixed_points import COORDINATE_TOLERANCE
 from db.transaction import Repository
 
-#: SQLite caps bound parameters per statement: rows per INSERT.
-UPSERT_BATCH = 400
 #: Rows an export reads per transaction: a slow reader of a long export holds no connection between pages.
 EXPORT_PAGE = 5000
 
@@ -29,6 +27,16 @@ class SampleFilter:
     fixed_y: float | None = None
     feasible: bool | None = None
     level: float | None = None
+    fixed_point_ids: tuple[int, ...] | None = None  # what resolved() makes of the coordinates
+
+    def coordinates(self):
+        """The fixed points at the filter's coordinates (a query of their ids)."""
+        at = select(FixedPoint.id)
+        if self.fixed_xdot is not None:
+            at = at.where(func.abs(FixedPoint.xdot - self.fixed_xdot) <= COORDINATE_TOLERANCE)
+        if self.fixed_y is not None:
+            at = at.where(func.abs(FixedPoint.y - self.fixed_y) <= COORDINATE_TOLERANCE)
+        return at
 
     def narrow(self, q):
         """The query (which joins FixedPoint) narrowed to the rows the filter names."""
@@ -40,6 +48,8 @@ class SampleFilter:
             q = q.where(func.abs(FixedPoint.xdot - self.fixed_xdot) <= COORDINATE_TOLERANCE)
         if self.fixed_y is not None:
             q = q.where(func.abs(FixedPoint.y - self.fixed_y) <= COORDINATE_TOLERANCE)
+        if self.fixed_point_ids is not None:
+            q = q.where(Sample.fixed_point_id.in_(self.fixed_point_ids))
         if self.feasible is not None:
             q = q.where(Sample.feasible.is_(bool(self.feasible)))
         if self.level is not None:
@@ -66,21 +76,32 @@ def _joined(*cols):
 
 
 class SampleRepository(Repository):
+    def _upsert_statement(self):
+        # One statement, compiled once and run with many parameter sets (executemany: psycopg's
+        # pipelined insertmanyvalues, SQLite's native one): building a VALUES list per chunk cost
+        # the driver more CPU than the database spent storing it.
+        if getattr(self, "_upsert", None) is None:
+            stmt = self.tx.insert(Sample.__table__)  # the table: the ORM's bulk path costs more than it does
+            self._upsert = stmt.on_conflict_do_update(
+                index_elements=["job_id", "fixed_point_id", "ic_index"],
+                set_={c: getattr(stmt.excluded, c) for c in SAMPLE_COLUMNS if c != "ic_index"})
+        return self._upsert
+
     def upsert(self, *, job_id: int, fixed_point_id: int, rows: Iterable[dict]) -> int:
         """Insert or replace rows keyed by (job, fixed point, ic_index); returns how many were written."""
+        return self.upsert_many(job_id=job_id, rows_by_fixed_point={fixed_point_id: rows})
+
+    def upsert_many(self, *, job_id: int, rows_by_fixed_point: dict[int, Iterable[dict]]) -> int:
+        """upsert() for rows of several fixed points at once, in one transaction."""
         now = utcnow()
-        values = [{**{c: r.get(c) for c in SAMPLE_COLUMNS}, "job_id": job_id, "fixed_point_id": fixed_point_id,
-                   "created_at": now} for r in rows]
+        values = [{**{c: r.get(c) for c in SAMPLE_COLUMNS}, "job_id": job_id, "fixed_point_id": fp,
+                   "created_at": now} for fp, rows in rows_by_fixed_point.items() for r in rows]
         if not values:
             return 0
+        stmt = self._upsert_statement()
 
         def fn(s):
-            for i in range(0, len(values), UPSERT_BATCH):
-                stmt = self.tx.insert(Sample).values(values[i:i + UPSERT_BATCH])
-                stmt = stmt.on_conflict_do_update(
-                    index_elements=["job_id", "fixed_point_id", "ic_index"],
-                    set_={c: getattr(stmt.excluded, c) for c in SAMPLE_COLUMNS if c != "ic_index"})
-                s.execute(stmt)
+            s.connection().execute(stmt, values)
             return len(values)
 
         return self.tx.run(fn)
@@ -89,15 +110,46 @@ class SampleRepository(Repository):
         q = select(Sample.fixed_point_id, Sample.ic_index).where(Sample.job_id == job_id)
         return self.tx.run(lambda s: {(fp, ic) for fp, ic in s.execute(q)})
 
+    def page_and_total(self, where: SampleFilter, *, limit: int = 100, offset: int = 0
+                       ) -> tuple[list[SampleRecord], int]:
+        """page() and count() in one transaction (a round trip here costs about 0.5 ms: GET /samples
+        made six of them)."""
+        def fn(s):
+            w = where
+            if w.fixed_xdot is not None or w.fixed_y is not None:
+                w = replace(w, fixed_xdot=None, fixed_y=None,
+                            fixed_point_ids=tuple(int(i) for i in s.scalars(where.coordinates())))
+            q = w.narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
+            q = q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
+            rows = [SampleRecord.from_orm(r, fixed_xdot=x, fixed_y=y) for r, x, y in s.execute(q)]
+            if offset == 0 and len(rows) < limit:
+                return rows, len(rows)  # the whole of it is on this page
+            return rows, int(s.scalar(w.narrow(_joined(func.count(Sample.id)))))
+
+        return self.tx.run(fn)
+
     def page(self, where: SampleFilter | None = None, *, limit: int = 100, offset: int = 0,
              **fields) -> list[SampleRecord]:
         """A page of rows, each with its fixed point's coordinates; `where` or SampleFilter's fields."""
-        q = (where or SampleFilter(**fields)).narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
-        q = q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
+        q = self.page_query(where or SampleFilter(**fields), limit=limit, offset=offset)
         return self.tx.run(lambda s: [SampleRecord.from_orm(r, fixed_xdot=x, fixed_y=y) for r, x, y in s.execute(q)])
 
+    def resolved(self, where: SampleFilter) -> SampleFilter:
+        """The filter with its fixed point coordinates turned into the fixed points' ids (a small query
+        first): the rows are then found by the (job_id, fixed_point_id, ic_index) index, where a filter
+        on the joined coordinates had Postgres walk every row of the job (measured by EXPLAIN)."""
+        if where.fixed_xdot is None and where.fixed_y is None:
+            return where
+        ids = self.tx.run(lambda s: tuple(int(i) for i in s.scalars(where.coordinates())))
+        return replace(where, fixed_xdot=None, fixed_y=None, fixed_point_ids=ids)
+
+    def page_query(self, where: SampleFilter, *, limit: int = 100, offset: int = 0):
+        """The SELECT of page(), in the order of the (job_id, fixed_point_id, ic_index) index."""
+        q = self.resolved(where).narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
+        return q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
+
     def count(self, where: SampleFilter | None = None, **fields) -> int:
-        q = (where or SampleFilter(**fields)).narrow(_joined(func.count(Sample.id)))
+        q = self.resolved(where or SampleFilter(**fields)).narrow(_joined(func.count(Sample.id)))
         return self.tx.run(lambda s: int(s.scalar(q)))
 
     def count_feasible(self) -> int:
@@ -110,7 +162,7 @@ class SampleRepository(Repository):
         cols = [Sample.job_id, FixedPoint.xdot, FixedPoint.y, FixedPoint.theta_star] + \
                [getattr(Sample, c) for c in SAMPLE_COLUMNS]
         key = (Sample.job_id, FixedPoint.xdot, FixedPoint.y, Sample.ic_index)  # unique within the table
-        first = (where or SampleFilter(**fields)).narrow(_joined(*cols)).order_by(*key).limit(page)
+        first = self.resolved(where or SampleFilter(**fields)).narrow(_joined(*cols)).order_by(*key).limit(page)
         at = (0, 1, 2, 4)  # the key's places in a row: job, the fixed point's xdot and y, ic_index
         last = None
         while True:

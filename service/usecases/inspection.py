@@ -121,9 +121,10 @@ def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
 
 def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
     """A page of the optimisation table, each row with its fixed point's coordinates."""
-    where = _checked(ctx, query)
-    rows = ctx.store.samples.page(where, limit=query.limit, offset=query.offset)
-    return SamplesPage.of(query, rows, ctx.store.samples.count(where))
+    rows, total = ctx.store.samples.page_and_total(query.where(), limit=query.limit, offset=query.offset)
+    if total == 0:
+        _checked(ctx, query)  # an empty page: NotFound when the job or fixed point it names does not exist
+    return SamplesPage.of(query, rows, total)
 
 
 def export_rows(ctx: Context, query: RowsFilter, *, job_id: int | None = None) -> Iterator[ExportRow]:

@@ -236,7 +236,7 @@ def test_a_cancel_after_the_last_result_stands(store, ray_cluster, monkeypatch):
         out = real(jid)
         if out[0] == spec.n_total:
             full.append(1)
-            if len(full) == 2:  # the driver's final count, after its loop saw the job still running
+            if len(full) == 1:  # the driver's final count, after its loop saw the job still running
                 store.jobs.transition(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED)
         return out
 
@@ -245,3 +245,14 @@ def test_a_cancel_after_the_last_result_stands(store, ray_cluster, monkeypatch):
         run_optimise_job(store, job_id)
     job = store.jobs.get(job_id)
     assert job.status == JobStatus.CANCELLED and job.n_done == spec.n_total and job.result is None
+
+
+def test_the_driver_counts_rows_as_they_come_and_recounts_only_at_start_and_end(store, ray_cluster, monkeypatch):
+    job_id, spec = _job(store)
+    real, recounts, progress = store.jobs.refresh_counts, [], []
+    monkeypatch.setattr(store.jobs, "refresh_counts", lambda jid: recounts.append(1) or real(jid))
+    outcome = run_optimise_job(store, job_id, max_in_flight=1, poll_seconds=0.0,
+                               on_progress=lambda p: progress.append(p.n_done))
+    # a COUNT over the job's rows per chunk grew with the table; the running count is what the rows say
+    assert len(recounts) == 2 and outcome.n_done == spec.n_total == store.samples.count(job_id=job_id)
+    assert progress[0] == 0 and progress[-1] == spec.n_total and progress == sorted(progress) and len(progress) > 2
