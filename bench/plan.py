@@ -6,7 +6,7 @@ Without --db it builds the paper table (`hopper optimise --paper`) and trains a 
 in a temporary folder. Latency: `hopper serve` on 127.0.0.1 in a subprocess, 100 warm-up
 requests, then --requests sequential requests over the four scenarios (seeds vary), timed by
 the client (keep-alive). Targets (issue 5): every plan found and verified, median steps <= the
-paper's (5, 5, 5, 6); p50 <= 20 ms, p99 <= 100 ms.
+paper's (5, 5, 5, 6); p50 <= 20 ms, p99 <= 100 ms; the server's time beyond planning <= 2 ms at p50.
 """
 
 from __future__ import annotations
@@ -29,7 +29,10 @@ from bench._common import machine, markdown_table, serving  # noqa: E402
 HOPPER = str(Path(sys.executable).parent / "hopper")
 
 
-def latency(url: str, n: int) -> tuple[float, float, float]:
+def latency(url: str, n: int) -> tuple[float, float, float, float, float]:
+    """p50 and p99 of the client's latency, the plans found, and the p50 of the server's time
+    (its Server-Timing header: from the request's arrival to its answer) less the planner's own
+    elapsed_ms: what a plan request costs beyond planning (validation, the log's insert, serialising)."""
     import httpx
 
     from workers.reference_data import PAPER_SCENARIOS
@@ -38,15 +41,18 @@ def latency(url: str, n: int) -> tuple[float, float, float]:
         bodies = [{"start": list(s), "goal": list(g), "seed": k} for k in range(1000) for s, g, _ in PAPER_SCENARIOS]
         for b in bodies[:100]:
             c.post("/plan", json=b).raise_for_status()
-        times, found = [], 0
+        times, found, beyond, server = [], 0, [], []
         for b in bodies[100:100 + n]:
             t0 = time.perf_counter()
             r = c.post("/plan", json=b)
             times.append(time.perf_counter() - t0)
             r.raise_for_status()
             found += r.json()["found"]
+            server.append(float(r.headers["server-timing"].split("dur=")[1]))
+            beyond.append(server[-1] - r.json()["elapsed_ms"])
     t = np.array(times) * 1e3
-    return float(np.percentile(t, 50)), float(np.percentile(t, 99)), found / len(t)
+    return (float(np.percentile(t, 50)), float(np.percentile(t, 99)), found / len(t), float(np.median(server)),
+            float(np.median(beyond)))
 
 
 def main() -> None:
@@ -76,12 +82,13 @@ def main() -> None:
         (r["planner"], "({:g}, {:g}) -> ({:g}, {:g})".format(*r["start"], *r["goal"]), f"{r['found']}/{r['n']}",
          f"{r['verified']}/{r['n']}", f"{r['median_steps']:g} ({r['min_steps']}-{r['max_steps']})"
          if r["median_steps"] is not None else "-", r["paper_steps"], f"{r['median_ms']:.1f}") for r in rows]))
-    p50, p99, found = latency(url, args.requests)
+    p50, p99, found, server, beyond = latency(url, args.requests)
     print(f"\n## POST /plan through uvicorn (127.0.0.1, sequential, keep-alive, {args.requests} requests after "
           f"100 warm-up)\n")
     print(markdown_table(("figure", "measured", "target"), [
         ("p50 latency", f"{p50:.1f} ms", "<= 20 ms"), ("p99 latency", f"{p99:.1f} ms", "<= 100 ms"),
-        ("plans found", f"{100 * found:.1f} %", "")]))
+        ("plans found", f"{100 * found:.1f} %", ""), ("p50 server time (Server-Timing)", f"{server:.2f} ms", ""),
+        ("p50 server time beyond planning (less elapsed_ms)", f"{beyond:.2f} ms", "<= 2 ms")]))
 
 
 if __name__ == "__main__":

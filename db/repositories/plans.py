@@ -2,30 +2,42 @@
 
 from __future__ import annotations
 
-from sqlalchemy import delete, func, select
+from sqlalchemy import delete, func, insert, select
 
-from db.models import Execution, Plan
+from db.models import Execution, Plan, utcnow
 from db.records import PlanRecord
 from db.transaction import Repository
+
+
+_INSERT = insert(Plan.__table__).returning(Plan.__table__.c.id)
+
+
+def prune_every(keep: int) -> int:
+    """How many plans are logged between two prunings of a log that keeps `keep`."""
+    return max(1, min(100, keep // 100))
 
 
 class PlanRepository(Repository):
     def add(self, *, request: dict, result: dict, policy_id: int | None, anonymous: bool = False,
             keep_anonymous: int | None = None) -> int:
         """Log a plan. An anonymous one (made without the token) also prunes the anonymous log to its
-        newest keep_anonymous plans, in the same transaction; a plan that was executed is kept."""
+        newest keep_anonymous plans, in the same transaction; a plan that was executed is kept.
+
+        The pruning walks keep_anonymous index entries, so it runs on one insert in keep_anonymous/100
+        (at most 100): the log holds at most 1 % more than it keeps. (One compiled INSERT ... RETURNING
+        with the values bound: the ORM's unit of work, or a statement built with its values, whose cache
+        key SQLAlchemy computes over the JSON, cost more than the insert: 0.64 ms in all before.)"""
         start, goal = request.get("start") or (None, None), request.get("goal") or (None, None)
+        values = dict(request=request, result=result, policy_id=policy_id, found=bool(result.get("found")),
+                      status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)), start_xdot=start[0],
+                      start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
+                      anonymous=anonymous, created_at=utcnow())
 
         def fn(s):
-            p = Plan(request=request, result=result, policy_id=policy_id, found=bool(result.get("found")),
-                     status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)), start_xdot=start[0],
-                     start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
-                     anonymous=anonymous)
-            s.add(p)
-            s.flush()
-            if anonymous and keep_anonymous is not None:
+            pid = int(s.connection().execute(_INSERT, values).scalar_one())
+            if anonymous and keep_anonymous is not None and pid % prune_every(keep_anonymous) == 0:
                 self._prune(s, keep_anonymous)
-            return p.id
+            return pid
 
         return self.tx.run(fn, retry=False)
 

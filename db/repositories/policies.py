@@ -16,6 +16,9 @@ def _newest_valid(q):
     return q.where(Policy.valid.is_(True)).order_by(Policy.created_at.desc(), Policy.id.desc()).limit(1)
 
 
+_LATEST_ID = _newest_valid(select(Policy.id))
+
+
 class PolicyRepository(Repository):
     def add(self, *, checkpoint: bytes, sha256: str, meta: dict, n_rows: int, trained_on: Sequence[int],
             train_job_id: int | None = None, path: str | None = None) -> int:
@@ -59,7 +62,8 @@ class PolicyRepository(Repository):
                 yield int(row[0]), row[1], bytes(row[2])
 
     def latest_id(self) -> int | None:
-        return self.tx.run(lambda s: s.scalar(_newest_valid(select(Policy.id))))
+        # asked on every plan request: one compiled statement, on the session's connection
+        return self.tx.run(lambda s: s.connection().execute(_LATEST_ID).scalar())
 
     def mark_invalid(self, policy_id: int) -> None:
         self.tx.run(lambda s: s.execute(update(Policy).where(Policy.id == policy_id).values(valid=False)))

@@ -17,7 +17,9 @@ T = TypeVar("T")
 FIGURE_WAIT_SECONDS = 10.0
 
 
-def get_context(request: Request) -> Context:
+# Dependencies are async where they never block: FastAPI runs a plain `def` dependency in a worker
+# thread, and the hops cost a plan request about 3 ms of its 5 ms outside planning (measured).
+async def get_context(request: Request) -> Context:
     return request.app.state.context
 
 

@@ -35,14 +35,14 @@ def _check(settings: Settings, credentials: HTTPAuthorizationCredentials | None)
                             headers={"WWW-Authenticate": 'Bearer realm="hopper-rrt"'})
 
 
-def require_write(request: Request,
-                  credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+async def require_write(request: Request,
+                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
     """Routes that change state (jobs, training, executions) need the token whenever one is set."""
     _check(request.app.state.settings, credentials)
 
 
-def require_read(request: Request,
-                 credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+async def require_read(request: Request,
+                       credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
     """Reads and plans need it only when HOPPER_API_TOKEN_READS=true."""
     settings: Settings = request.app.state.settings
     if settings.api_token_reads:
@@ -74,8 +74,8 @@ class PlanRateLimit:
                                 detail=f"more than {self.rate} plans from {client} without the token; retry later")
 
 
-def plan_rate_limit(request: Request,
-                    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+async def plan_rate_limit(request: Request,
+                          credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
     request.app.state.plan_rate_limit(request, credentials)
 
 
@@ -93,8 +93,8 @@ class IdConvertor(Convertor):
         return str(int(value))
 
 
-def is_anonymous(request: Request,
-                 credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> bool:
+async def is_anonymous(request: Request,
+                       credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> bool:
     return not authenticated(request, credentials)
 
 
@@ -230,7 +230,18 @@ class InFlightLimit:
             return await _send_error(send, 503, f"too many requests in flight (the limit is {self.limit}); retry",
                                      [(b"retry-after", b"1")])
         self.in_flight += 1
+        received_at = scope["state"]["received_at"]
+
+        async def timed(message):
+            # Server-Timing: what the server spent on the request, from here to its answer's first byte
+            # (a client can tell it from the network; bench/plan.py takes the planner's share out of it)
+            if message["type"] == "http.response.start":
+                dur = (time.perf_counter() - received_at) * 1000.0
+                message = {**message, "headers": [*message.get("headers", []),
+                                                  (b"server-timing", f"app;dur={dur:.3f}".encode())]}
+            await send(message)
+
         try:
-            await self.app(scope, receive, send)
+            await self.app(scope, receive, timed)
         finally:
             self.in_flight -= 1
