@@ -140,6 +140,10 @@ class TrainConfig:
     # the average of 3 was measured above every target.
     ensemble: int = 3
     validation_points: tuple[tuple[float, float], ...] = DEFAULT_VALIDATION_POINTS
+    # Full-batch training costs time in proportion to the rows (measured: 1.3 s per Adam epoch on
+    # 269,000 rows, some 2 h for the whole fit); a larger table is fitted on a seeded uniform sample
+    # of this many of its rows (the paper's 588 and a dense 3,577 are used whole).
+    max_rows: int = 12_000
 
     def as_dict(self) -> dict:
         return asdict(self)

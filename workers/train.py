@@ -11,7 +11,7 @@ and in the direction J cannot see).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 
@@ -41,6 +41,13 @@ class TrainingData:
 
     def __len__(self) -> int:
         return len(self.u)
+
+    def sample(self, n: int, seed: int) -> "TrainingData":
+        """n of the rows, drawn uniformly without replacement (seeded); all of them when there are fewer."""
+        if len(self) <= n:
+            return self
+        idx = np.sort(np.random.default_rng(seed).choice(len(self), size=n, replace=False))
+        return replace(self, x_i=self.x_i[idx], x_k=self.x_k[idx], u=self.u[idx], x_next=self.x_next[idx])
 
 
 def load_training_rows(store: Store, job_ids: list[int] | None = None, params: HopperParams = DEFAULT_PARAMS,
@@ -208,12 +215,14 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
                  log=lambda msg: None) -> TrainOutcome:
     """Train, validate, write the checkpoint file and the `policies` row."""
     t0 = time.perf_counter()
-    data = load_training_rows(store, job_ids, include_fixed_points=config.include_fixed_points)
-    log(f"training on {len(data)} feasible rows of jobs {data.job_ids} ({config.epochs} epochs, seed {config.seed})")
+    table = load_training_rows(store, job_ids, include_fixed_points=config.include_fixed_points)
+    data = table.sample(config.max_rows, config.seed)
+    of = f" (a seeded sample of the {len(table)})" if len(data) < len(table) else ""
+    log(f"training on {len(data)} feasible rows{of} of jobs {data.job_ids} ({config.epochs} epochs, seed {config.seed})")
     tensors, meta, history = fit_policy(data, config)
     train_seconds = time.perf_counter() - t0
     meta.update({
-        "trained_on": {"job_ids": data.job_ids, "n_rows": len(data)},
+        "trained_on": {"job_ids": data.job_ids, "n_rows": len(data), "table_rows": len(table)},
         "model_params": data.params.as_dict(),
         "lyapunov": data.lyapunov.as_dict(),
         "config": config.as_dict(),
