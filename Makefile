@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 HOPPER := $(VENV)/bin/hopper
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-fast demo bench clean
+.PHONY: venv test test-fast demo bench deploy-test clean
 
 venv: $(STAMP)
 
@@ -43,6 +43,11 @@ bench: venv
 	$(PY) bench/load.py --db sqlite:///bench/.work/paper.db
 	$(PY) bench/robustness.py --db sqlite:///bench/.work/dense.db
 	$(PY) bench/resources.py --db sqlite:///bench/.work/paper.db
+
+# Not part of `make test` (it takes minutes): the compose stack built from Debian's packages and
+# brought up in Docker here, used through its API, checked and taken down (deploy/deploy-test.sh).
+deploy-test:
+	bash deploy/deploy-test.sh
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

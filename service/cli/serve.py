@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ipaddress
 import os
 import signal
 import threading
@@ -9,6 +10,25 @@ import threading
 import click
 
 from service.cli.common import db_option, open_ctx, settings_from
+from service.usecases.errors import InvalidRequest
+
+
+def is_loopback(host: str) -> bool:
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a name: whatever it resolves to, it is not known to be this host only
+
+
+def check_exposure(settings, host: str) -> None:
+    """A server others can reach must ask for the token before it changes anything, unless told not to."""
+    if settings.api_token is None and not settings.allow_anonymous and not is_loopback(host):
+        raise InvalidRequest(f"refusing to serve on {host} without HOPPER_API_TOKEN: anyone who reaches it could "
+                             "submit, cancel and delete jobs. Set HOPPER_API_TOKEN (`python -c 'import secrets; "
+                             "print(secrets.token_urlsafe(32))'` makes one), or HOPPER_ALLOW_ANONYMOUS=true to "
+                             "serve without one")
 
 
 def _serve_one(settings, host: str, port: int) -> None:
@@ -53,6 +73,7 @@ def register(cli: click.Group) -> None:
         """Start the REST API (FastAPI under uvicorn); OpenAPI docs at /docs. With several worker
         processes the job runner runs once, in the supervising process."""
         settings = settings_from(database_url=db_url)
+        check_exposure(settings, host)
         n = workers or os.cpu_count() or 1
         if n == 1:
             _serve_one(settings, host, port)

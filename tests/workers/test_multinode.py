@@ -7,14 +7,9 @@ from __future__ import annotations
 
 import os
 import secrets
-import shutil
 import signal
-import socket
 import subprocess
-import sys
-import tempfile
 import time
-from pathlib import Path
 
 import pytest
 
@@ -22,88 +17,21 @@ from db.records import JobKind, JobStatus
 from db.store import Store
 from tests.helpers import LONG_JOB, assert_store_checks
 from tests.pgcluster import free_port
+from tests.raynodes import BIN, ray_nodes
 from workers.jobspec import OptimiseJobSpec
-
-BIN = Path(sys.executable).parent
-ADDRESS_FILE = Path("/tmp/ray/ray_current_cluster")
-
-
-#: Waits until the cluster at argv[1] has two live nodes (a second node on a loaded machine joins late:
-#: a job started before would put every chunk on the head).
-NODES_ALIVE = r"""
-import logging, sys, time
-import ray
-ray.init(address=sys.argv[1], logging_level=logging.ERROR, log_to_driver=False)
-deadline = time.time() + 120
-while len([n for n in ray.nodes() if n["Alive"]]) < 2 and time.time() < deadline:
-    time.sleep(0.5)
-print(len([n for n in ray.nodes() if n["Alive"]]))
-"""
-
-
-def _node_ip() -> str:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # the address Ray itself would pick
-        s.connect(("192.0.2.1", 9))  # (no packet is sent: connect on UDP only picks the route)
-        return s.getsockname()[0]
-
-
-def _listening(ip: str, port: int, timeout: float = 60.0) -> None:
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        try:
-            socket.create_connection((ip, port), timeout=1).close()
-            return
-        except OSError:
-            time.sleep(0.3)
-    raise AssertionError(f"nothing listens on {ip}:{port}")
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    """The process group of one `ray start --block`: SIGTERM (ray stops its node), then SIGKILL."""
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            pass
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
 
 
 @pytest.fixture
 def two_nodes():
-    saved = ADDRESS_FILE.read_bytes() if ADDRESS_FILE.exists() else None
-    folder = Path(tempfile.mkdtemp(prefix="hopper-ray-"))
     # a cluster of several nodes: Ray's normal mode (the single-machine switch of a private cluster off),
     # with a token of its own that every node and driver below is given
     env = {k: v for k, v in os.environ.items() if k not in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_ADDRESS")}
     env.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN=secrets.token_hex(32))
-    ip, port = _node_ip(), free_port()
+    port = free_port()
     common = ["--num-cpus", "1", "--block", "--disable-usage-stats"]
-    started = []
-    try:
-        head = subprocess.Popen([str(BIN / "ray"), "start", "--head", "--port", str(port), "--include-dashboard=false",
-                                 "--temp-dir", str(folder), *common], env=env, start_new_session=True,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        started.append(head)
-        _listening(ip, port)
-        node = subprocess.Popen([str(BIN / "ray"), "start", "--address", f"{ip}:{port}", *common], env=env,
-                                start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        started.append(node)
-        alive = subprocess.run([sys.executable, "-c", NODES_ALIVE, f"{ip}:{port}"], env=env, capture_output=True,
-                               text=True, timeout=180)
-        assert alive.stdout.strip() == "2", alive.stdout + alive.stderr[-2000:]  # both nodes joined, before a job
-        yield f"{ip}:{port}", env, node
-    finally:
-        for p in reversed(started):
-            _stop(p)
-        shutil.rmtree(folder, ignore_errors=True)
-        if saved is None:
-            ADDRESS_FILE.unlink(missing_ok=True)  # a head that was killed leaves its address behind
-        else:
-            ADDRESS_FILE.write_bytes(saved)
+    head = ["start", "--head", "--port", str(port), "--include-dashboard=false", *common]
+    with ray_nodes(env, head, [["start", *common]], port) as (address, started):
+        yield address, env, started[1]
 
 
 def _optimise(address, env, db_url, job_id):
