@@ -68,7 +68,9 @@ services:
 
   runner:
     image: ${HOPPER_IMAGE:-hopper-rrt:latest}
-    command: ["hopper", "runner"]
+    shm_size: 1gb
+    # a node of the cluster without CPUs: Ray connects a driver only from one of its nodes
+    command: ["hopper", "runner", "--join-cluster"]
     environment: *hopper-env
     volumes:
       - checkpoints:/data/checkpoints

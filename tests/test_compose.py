@@ -106,7 +106,7 @@ def test_every_service_command_is_a_real_invocation(compose):
 
 def test_jobs_run_on_the_runner_and_the_api_needs_its_token(compose):
     s = compose["services"]
-    assert s["runner"]["command"] == ["hopper", "runner"]
+    assert s["runner"]["command"][:2] == ["hopper", "runner"] and "--join-cluster" in s["runner"]["command"]
     assert s["api"]["environment"]["HOPPER_RUN_JOBS"] == "false"  # one runner service, not one per API process
     assert "--workers" in s["api"]["command"]
     assert s["api"]["environment"]["HOPPER_API_TOKEN"].startswith("${HOPPER_API_TOKEN:?")

@@ -65,7 +65,10 @@ def test_the_compose_services_as_local_processes_make_a_job_a_policy_and_a_plan(
     procs = []
     with ray_nodes(env, head, [worker], ray_port):
         try:
-            runner_cmd, api_cmd = s["runner"]["command"], _argv(s["api"]["command"], **{})
+            # (here the head runs on this machine, which is a node already: no --join-cluster, whose
+            # `ray stop` at exit would stop every Ray process of the machine)
+            runner_cmd = [a for a in s["runner"]["command"] if a != "--join-cluster"]
+            api_cmd = list(s["api"]["command"])
             api_cmd = [a if a not in ("0.0.0.0", "8000") else {"0.0.0.0": "127.0.0.1", "8000": str(api_port)}[a]
                        for a in api_cmd]
             for cmd in (runner_cmd, api_cmd):

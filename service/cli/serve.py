@@ -5,7 +5,9 @@ from __future__ import annotations
 import ipaddress
 import os
 import signal
+import subprocess
 import threading
+import time
 
 import click
 
@@ -62,6 +64,23 @@ def _serve_many(settings, host: str, port: int, workers: int) -> None:
         ctx.close()
 
 
+def _join_cluster(address: str | None) -> None:
+    """`ray start --address ... --num-cpus=0` here: Ray 2.61 connects a driver only from a node of the
+    cluster ("No node info found matching attributes", seen in the compose stack's runner container)."""
+    if not address:
+        raise InvalidRequest("--join-cluster needs the cluster's address (--ray-address or RAY_ADDRESS)")
+    deadline = time.monotonic() + 120  # the head may still be starting
+    while True:
+        r = subprocess.run(["ray", "start", f"--address={address}", "--num-cpus=0", "--disable-usage-stats"],
+                           capture_output=True, text=True)
+        if r.returncode == 0:
+            click.echo(f"joined the Ray cluster at {address} as a node without CPUs", err=True)
+            return
+        if time.monotonic() > deadline:
+            raise InvalidRequest(f"cannot join the Ray cluster at {address}: {(r.stderr or r.stdout).strip()[-500:]}")
+        time.sleep(2)
+
+
 def register(cli: click.Group) -> None:
     @cli.command(short_help='Start the REST API under uvicorn.')
     @click.option("--host", default="127.0.0.1", show_default=True)
@@ -84,7 +103,10 @@ def register(cli: click.Group) -> None:
     @db_option
     @click.option("--ray-address", default=None, help="the Ray cluster to drive jobs on (default: $RAY_ADDRESS, "
                   "else a private local one)")
-    def runner(db_url, ray_address) -> None:
+    @click.option("--join-cluster", is_flag=True, help="first join the cluster as a Ray node without CPUs, and stop "
+                  "this machine's Ray processes at exit (for a container that is not a node: Ray refuses a driver "
+                  "elsewhere)")
+    def runner(db_url, ray_address, join_cluster) -> None:
         """Claim queued jobs from the store (an atomic claim: several runners against one database each
         run a job once), drive them on Ray, and take over a running job whose driver's heartbeat stopped.
         SIGTERM or Ctrl-C hands its running jobs back to the queue."""
@@ -95,6 +117,8 @@ def register(cli: click.Group) -> None:
         logging.basicConfig(level=logging.WARNING, format="%(message)s")
         logging.getLogger("hopper.jobs").setLevel(logging.INFO)  # a line per job it takes
         ctx = open_ctx(db_url, ray_address=ray_address)
+        if join_cluster:
+            _join_cluster(ctx.settings.ray_address)
         stop = threading.Event()
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: stop.set())
@@ -107,4 +131,6 @@ def register(cli: click.Group) -> None:
         finally:
             job_runner.shutdown()
             ctx.close()
+            if join_cluster:
+                subprocess.run(["ray", "stop", "--force"], capture_output=True)
             click.echo(f"{job_runner.name}: stopped; its running jobs are queued again", err=True)
