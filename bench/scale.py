@@ -205,7 +205,7 @@ def main() -> None:
     runs = []
     for size in sizes:
         for cpus in ([1, 2] if size == "27k" else [2]):
-            was = next((r for r in done if (r["size"], r["cpus"]) == (size, cpus)
+            was = next((r for r in done if (r["size"], r.get("cpus")) == (size, cpus)
                         and store.jobs.get(r["job_id"]) is not None), None)
             if was is not None:
                 runs.append(was)

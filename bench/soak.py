@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import os
 import secrets
 import signal
@@ -177,6 +178,7 @@ async def client(base: str, k: int, stop_at: float, out: dict, found: list) -> N
                 if kind == "POST /plan" and ok:
                     body = r.json()
                     out["plan ids"].add(body["id"])
+                    out["plan statuses"][body["status"]] = out["plan statuses"].get(body["status"], 0) + 1
                     if body["found"] and body["steps"]:
                         found.append(body["id"])
             except Exception as exc:  # counted, not raised
@@ -222,7 +224,7 @@ async def memory_sampler(stack: Stack, stop_at: float, t0: float, samples: list)
 
 
 async def soak(base: str, stack: Stack, minutes: float, clients: int) -> dict:
-    out: dict = {"plan ids": set()}
+    out: dict = {"plan ids": set(), "plan statuses": {}}
     found: list[int] = []
     jobs: list[int] = []
     events: list[str] = []
@@ -285,6 +287,7 @@ def main() -> None:
         stack.down()
     out = res["out"]
     plan_ids = out.pop("plan ids")
+    statuses = out.pop("plan statuses")
     from sqlalchemy import text as sql
 
     with store.engine.connect() as c:
@@ -303,9 +306,12 @@ def main() -> None:
     mem_rows = []
     names = sorted({k for _, m in res["memory"] for k in m})
     flat_ok = True
+    (REPO / "bench" / ".work").mkdir(parents=True, exist_ok=True)
+    (REPO / "bench" / ".work" / "soak-memory.json").write_text(json.dumps(res["memory"]))
     for name in names:
         series = [(t, m[name]) for t, m in res["memory"] if name in m]
-        after = [v for t, v in series if t >= WARM_UP_S]
+        # warm-up counted from the process's own first reading (a runner started at half time has its own)
+        after = [v for t, v in series if t >= series[0][0] + WARM_UP_S] if series else []
         if len(after) < 2:
             mem_rows.append([name, f"{series[0][1]:.0f}" if series else "-", "-", "-", "- (not running long enough)"])
             continue
@@ -319,7 +325,8 @@ def main() -> None:
              f"## {args.minutes:g} minutes, {args.clients} clients on loopback, `hopper serve --workers 2` on Postgres, "
              "2 runners on a 2-CPU Ray head, one runner restarted at half time", "",
              markdown_table(["requests", "n", "errors", "p50 ms", "p99 ms", "status codes"], rows), "",
-             f"plans answered {len(plan_ids)}, in the log {logged}, answered but missing {len(missing)} {missing or ''}",
+             f"plans answered {len(plan_ids)} ({', '.join(f'{k}: {v}' for k, v in sorted(statuses.items()))}), "
+             f"in the log {logged}, answered but missing {len(missing)} {missing or ''}",
              f"optimisation jobs submitted {len(res['jobs'])}: "
              f"{sum(j[1] == 'completed' for j in job_rows)} completed with every row once, "
              f"{len(lost_rows)} not {lost_rows[:3] or ''}",
