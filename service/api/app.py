@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from contextlib import asynccontextmanager
+from pathlib import Path
 
 import anyio
 
@@ -69,6 +70,31 @@ def _error_response(exc: UseCaseError) -> JSONResponse:
     return JSONResponse(status_code=exc.http_status, content={"detail": str(exc)}, headers=headers)
 
 
+STATIC = Path(__file__).parent / "static"
+
+
+def _documentation(app: FastAPI) -> None:
+    """/docs (Swagger UI) and /redoc from the copies in service/api/static/: FastAPI's defaults load their
+    scripts from a public CDN, and the page is blank on a machine without internet."""
+    from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
+    from fastapi.staticfiles import StaticFiles
+
+    app.mount("/static", StaticFiles(directory=STATIC), name="static")
+
+    @app.get("/docs", include_in_schema=False)
+    async def swagger_ui():
+        return get_swagger_ui_html(openapi_url=app.openapi_url, title=f"{app.title}: API",
+                                   swagger_js_url="/static/swagger-ui/swagger-ui-bundle.js",
+                                   swagger_css_url="/static/swagger-ui/swagger-ui.css",
+                                   swagger_favicon_url="/static/swagger-ui/favicon-32x32.png")
+
+    @app.get("/redoc", include_in_schema=False)
+    async def redoc():
+        return get_redoc_html(openapi_url=app.openapi_url, title=f"{app.title}: API",
+                              redoc_js_url="/static/redoc/redoc.standalone.js", with_google_fonts=False,
+                              redoc_favicon_url="/static/swagger-ui/favicon-32x32.png")
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
 
@@ -96,12 +122,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # operationId = the route function's name (make_plan, list_jobs, ...): stable, and what a client
     # generated from the document calls its functions (FastAPI's default appends the path and method).
     app = FastAPI(title="hopper-rrt", version=__version__, lifespan=lifespan, dependencies=[Depends(reject_unknown_query)],
+                  docs_url=None, redoc_url=None,  # served below from the package's own copies, not a CDN
                   generate_unique_id_function=lambda route: route.name,
                   description="Feedback motion planning of a spring-mass hopper by composing orbital Lyapunov "
                               "functions with RRT (Zamani, Galloway, Bhounsule, ICRA 2019): plan requests, "
                               "optimisation and training jobs, and the optimisation table.")
     app.state.settings = settings
     app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit)
+    _documentation(app)
     app.include_router(health.router)
     for r in (plans.router, executions.router, jobs.router, table.router, policies.router):
         app.include_router(r, dependencies=[ReadAccess])
