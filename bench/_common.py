@@ -48,6 +48,18 @@ def markdown_table(header, rows) -> str:
     return "\n".join(lines)
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when the bench that started it dies (a bench killed by a signal
+    runs no `finally`, and left its server serving: seen once)."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass  # not Linux: the finally below is all there is
+
+
 @contextmanager
 def serving(url: str, hopper: str, workers: int = 1):
     """`hopper serve --workers N` on a free loopback port, on the store at url (jobs off, no rate limit on
@@ -59,7 +71,7 @@ def serving(url: str, hopper: str, workers: int = 1):
         port = s.getsockname()[1]
     env = {**os.environ, "HOPPER_RUN_JOBS": "false", "HOPPER_PLAN_RATE_LIMIT": "none"}
     proc = subprocess.Popen([hopper, "serve", "--port", str(port), "--workers", str(workers), "--db", url], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.time() + 60
