@@ -48,6 +48,40 @@ def markdown_table(header, rows) -> str:
     return "\n".join(lines)
 
 
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_healthy(base: str, timeout: float = 60.0) -> None:
+    """Until GET /health at base answers 200; SystemExit after timeout."""
+    import httpx
+
+    deadline = time.time() + timeout
+    while True:
+        try:
+            if httpx.get(f"{base}/health").status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        if time.time() > deadline:
+            raise SystemExit("the server did not come up")
+        time.sleep(0.2)
+
+
+def fresh_database(server: str, name: str, hopper: str) -> str:
+    """An empty, migrated Postgres database `name` on server (dropped first if it exists); its URL."""
+    import psycopg
+
+    with psycopg.connect(f"{server}/postgres", autocommit=True) as c:
+        c.execute(f"DROP DATABASE IF EXISTS {name} WITH (FORCE)")
+        c.execute(f"CREATE DATABASE {name}")
+    url = f"{server}/{name}"
+    subprocess.run([hopper, "db", "upgrade", "--db", url], check=True, capture_output=True)
+    return url
+
+
 def _die_with_parent() -> None:
     """In the child before exec: SIGTERM when the bench that started it dies (a bench killed by a signal
     runs no `finally`, and left its server serving: seen once)."""
@@ -64,26 +98,13 @@ def _die_with_parent() -> None:
 def serving(url: str, hopper: str, workers: int = 1):
     """`hopper serve --workers N` on a free loopback port, on the store at url (jobs off, no rate limit on
     anonymous plans: a bench measures the server, not the limiter); yields its base URL."""
-    import httpx
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_port()
     env = {**os.environ, "HOPPER_RUN_JOBS": "false", "HOPPER_PLAN_RATE_LIMIT": "none"}
     proc = subprocess.Popen([hopper, "serve", "--port", str(port), "--workers", str(workers), "--db", url], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.time() + 60
-        while True:
-            try:
-                if httpx.get(f"{base}/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.time() > deadline:
-                raise SystemExit("the server did not come up")
-            time.sleep(0.2)
+        wait_healthy(base)
         yield base
     finally:
         proc.terminate()

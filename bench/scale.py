@@ -35,7 +35,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
-from bench._common import machine, markdown_table, serving  # noqa: E402
+from bench._common import fresh_database, machine, markdown_table, serving  # noqa: E402
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 DB_NAME = "hopper_bench_scale"
@@ -44,17 +44,6 @@ SIZES = {
     "27k": ("1:7:10,1.2:1.8:6", "11x41"),
     "270k": ("1:7:100,1.2:1.8:6", "11x41"),
 }
-
-
-def fresh_database(server: str) -> str:
-    import psycopg
-
-    with psycopg.connect(f"{server}/postgres", autocommit=True) as c:
-        c.execute(f"DROP DATABASE IF EXISTS {DB_NAME} WITH (FORCE)")
-        c.execute(f"CREATE DATABASE {DB_NAME}")
-    url = f"{server}/{DB_NAME}"
-    subprocess.run([HOPPER, "db", "upgrade", "--db", url], check=True, capture_output=True)
-    return url
 
 
 def peak_kib(pid: int) -> int | None:
@@ -199,7 +188,7 @@ def main() -> None:
         url = f"{args.server}/{DB_NAME}"
         done = [json.loads(line) for line in record.read_text().splitlines() if line.strip()]
     else:
-        url, done = fresh_database(args.server), []
+        url, done = fresh_database(args.server, DB_NAME, HOPPER), []
         record.write_text("")
     store = Store(url)
     runs = []

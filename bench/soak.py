@@ -36,17 +36,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
-from bench._common import machine, markdown_table  # noqa: E402
+from bench._common import free_port, fresh_database, machine, markdown_table, wait_healthy  # noqa: E402
 
 BIN = Path(sys.executable).parent
 DB_NAME = "hopper_bench_soak"
 WARM_UP_S = 300.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def rss_mb(pid: int) -> float | None:
@@ -66,17 +60,6 @@ def children(pid: int) -> list[int]:
             return [int(p) for p in f.read().split()]
     except OSError:
         return []
-
-
-def fresh_database(server: str) -> str:
-    import psycopg
-
-    with psycopg.connect(f"{server}/postgres", autocommit=True) as c:
-        c.execute(f"DROP DATABASE IF EXISTS {DB_NAME} WITH (FORCE)")
-        c.execute(f"CREATE DATABASE {DB_NAME}")
-    url = f"{server}/{DB_NAME}"
-    subprocess.run([str(BIN / "hopper"), "db", "upgrade", "--db", url], check=True, capture_output=True)
-    return url
 
 
 class Stack:
@@ -108,9 +91,8 @@ class Stack:
         self.start("ray-head", [str(BIN / "ray"), "start", "--head", "--port", str(port), "--num-cpus", "2",
                                 "--include-dashboard=false", "--disable-usage-stats", "--block",
                                 "--temp-dir", str(self.folder / "ray")])
-        ip = socket.gethostbyname(socket.gethostname())
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.connect(("192.0.2.1", 9))
+            s.connect(("192.0.2.1", 9))  # the address Ray itself picks (connect on UDP sends nothing)
             ip = s.getsockname()[0]
         self.ray_address = f"{ip}:{port}"
         deadline = time.time() + 60
@@ -256,7 +238,7 @@ def main() -> None:
     args = ap.parse_args()
     from db.store import Store
 
-    url = fresh_database(args.server)
+    url = fresh_database(args.server, DB_NAME, str(BIN / "hopper"))
     env = {**os.environ, "HOPPER_DATABASE_URL": url}
     print("the paper table and its policy ...", file=sys.stderr, flush=True)
     subprocess.run([str(BIN / "hopper"), "optimise", "--paper", "--json"], env=env, check=True, capture_output=True)
@@ -267,22 +249,10 @@ def main() -> None:
     stack = Stack(url)
     try:
         base = stack.up()
-        import httpx
-
-        deadline = time.time() + 120
-        while True:
-            try:
-                if httpx.get(f"{base}/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.time() > deadline:
-                raise SystemExit("the server did not come up")
-            time.sleep(0.5)
+        wait_healthy(base, timeout=120)
         print(f"soaking for {args.minutes} min ...", file=sys.stderr, flush=True)
         res = asyncio.run(soak(base, stack, args.minutes, args.clients))
         finished = wait_jobs(store, res["jobs"])
-        mem_end = stack.memory()
     finally:
         stack.down()
     out = res["out"]

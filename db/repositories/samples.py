@@ -75,6 +75,19 @@ def _joined(*cols):
     return select(*cols).join(FixedPoint, FixedPoint.id == Sample.fixed_point_id)
 
 
+def _resolved_in(s, where: SampleFilter) -> SampleFilter:
+    """SampleRepository.resolved() within a session."""
+    if where.fixed_xdot is None and where.fixed_y is None:
+        return where
+    return replace(where, fixed_xdot=None, fixed_y=None,
+                   fixed_point_ids=tuple(int(i) for i in s.scalars(where.coordinates())))
+
+
+def _page_query(where: SampleFilter, limit: int, offset: int):
+    q = where.narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
+    return q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
+
+
 class SampleRepository(Repository):
     def _upsert_statement(self):
         # One statement, compiled once and run with many parameter sets (executemany: psycopg's
@@ -115,13 +128,9 @@ class SampleRepository(Repository):
         """page() and count() in one transaction (a round trip here costs about 0.5 ms: GET /samples
         made six of them)."""
         def fn(s):
-            w = where
-            if w.fixed_xdot is not None or w.fixed_y is not None:
-                w = replace(w, fixed_xdot=None, fixed_y=None,
-                            fixed_point_ids=tuple(int(i) for i in s.scalars(where.coordinates())))
-            q = w.narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
-            q = q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
-            rows = [SampleRecord.from_orm(r, fixed_xdot=x, fixed_y=y) for r, x, y in s.execute(q)]
+            w = _resolved_in(s, where)
+            rows = [SampleRecord.from_orm(r, fixed_xdot=x, fixed_y=y)
+                    for r, x, y in s.execute(_page_query(w, limit, offset))]
             if offset == 0 and len(rows) < limit:
                 return rows, len(rows)  # the whole of it is on this page
             return rows, int(s.scalar(w.narrow(_joined(func.count(Sample.id)))))
@@ -140,13 +149,11 @@ class SampleRepository(Repository):
         on the joined coordinates had Postgres walk every row of the job (measured by EXPLAIN)."""
         if where.fixed_xdot is None and where.fixed_y is None:
             return where
-        ids = self.tx.run(lambda s: tuple(int(i) for i in s.scalars(where.coordinates())))
-        return replace(where, fixed_xdot=None, fixed_y=None, fixed_point_ids=ids)
+        return self.tx.run(lambda s: _resolved_in(s, where))
 
     def page_query(self, where: SampleFilter, *, limit: int = 100, offset: int = 0):
         """The SELECT of page(), in the order of the (job_id, fixed_point_id, ic_index) index."""
-        q = self.resolved(where).narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
-        return q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
+        return _page_query(self.resolved(where), limit, offset)
 
     def count(self, where: SampleFilter | None = None, **fields) -> int:
         q = self.resolved(where or SampleFilter(**fields)).narrow(_joined(func.count(Sample.id)))
