@@ -38,6 +38,7 @@ class Job(Base):
     result: Mapped[dict | None] = mapped_column(JSON)  # summary written at the end (e.g. policy id)
     runner: Mapped[str | None] = mapped_column(String(128))  # the process driving it (host/pid)
     heartbeat_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))  # its driver's last sign of life
+    provenance: Mapped[dict | None] = mapped_column(JSON)  # code version and machine it was submitted with
 
 
 class FixedPoint(Base):
@@ -144,3 +145,33 @@ class Execution(Base):
     summary: Mapped[dict] = mapped_column(JSON)
     trials: Mapped[list] = mapped_column(JSON, deferred=True)  # per trial: success, steps, replans, states, pushes, controls, V
 
+
+
+class Benchmark(Base):
+    """A planner comparison: planners x scenarios x seeds, each run a stored plan (OMPL's Planner Arena)."""
+
+    __tablename__ = "benchmarks"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    policy_id: Mapped[int | None] = mapped_column(ForeignKey("policies.id", ondelete="SET NULL"))
+    parameters: Mapped[dict] = mapped_column(JSON)  # planners, scenarios, seeds, max_nodes, time budget
+    n_runs: Mapped[int] = mapped_column(Integer, default=0)
+
+
+class BenchmarkRun(Base):
+    """One planner on one scenario with one seed: its outcome as columns (a box plot reads no JSON)."""
+
+    __tablename__ = "benchmark_runs"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    benchmark_id: Mapped[int] = mapped_column(ForeignKey("benchmarks.id", ondelete="CASCADE"), index=True)
+    plan_id: Mapped[int | None] = mapped_column(ForeignKey("plans.id", ondelete="SET NULL"))
+    planner: Mapped[str] = mapped_column(String(32))
+    scenario: Mapped[str] = mapped_column(String(64))
+    seed: Mapped[int] = mapped_column(Integer)
+    status: Mapped[str] = mapped_column(String(32))
+    found: Mapped[bool] = mapped_column(Boolean)
+    n_steps: Mapped[int] = mapped_column(Integer)
+    elapsed_ms: Mapped[float] = mapped_column(Float)
+    tree_size: Mapped[int] = mapped_column(Integer)

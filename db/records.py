@@ -74,6 +74,7 @@ class JobRecord(Record):
     result: dict | None
     runner: str | None  # the process driving it
     heartbeat_at: datetime | None  # when its driver last said it is alive
+    provenance: dict | None  # the code version and machine it was submitted with
 
     @property
     def progress(self) -> float:
@@ -227,3 +228,27 @@ def as_dict(record: Any) -> dict:
     if isinstance(record, tuple) and hasattr(record, "_asdict"):
         return record._asdict()
     return {f.name: getattr(record, f.name) for f in fields(record)}
+
+
+@dataclass(frozen=True)
+class BenchmarkRecord(Record):
+    id: int
+    created_at: datetime
+    policy_id: int | None
+    parameters: dict
+    n_runs: int
+
+
+@dataclass(frozen=True)
+class BenchmarkRunRecord(Record):
+    id: int
+    benchmark_id: int
+    plan_id: int | None
+    planner: str
+    scenario: str
+    seed: int
+    status: str
+    found: bool
+    n_steps: int
+    elapsed_ms: float
+    tree_size: int

@@ -11,6 +11,7 @@ explicit step `migrate()`, and `require_migrated()` refuses a database that is b
     store.policies      PolicyRepository
     store.plans         PlanRepository
     store.executions    ExecutionRepository
+    store.benchmarks    BenchmarkRepository
 """
 
 from __future__ import annotations
@@ -21,14 +22,15 @@ from sqlalchemy import func, select
 
 from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
-from db.repositories import (ExecutionRepository, FixedPointRepository, FixedPointSummary, JobCounts, JobRepository,
+from db.repositories import (BenchmarkRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, JobCounts, JobRepository,
                              PlanRepository, PolicyRepository, SampleFilter, SampleRepository)
+from db.repositories.samples import SAMPLE_ORDERS
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
 from db.session import current_revision, head_revision, make_engine, upgrade
 from db.transaction import MAX_ID, Transactor
 from db.url import DEFAULT_URL, normalise_url
 
-__all__ = ["COORDINATE_TOLERANCE", "MAX_ID", "FixedPointSummary", "JobCounts", "SampleFilter", "Store", "StoreStats",
+__all__ = ["COORDINATE_TOLERANCE", "MAX_ID", "SAMPLE_ORDERS", "FixedPointSummary", "JobCounts", "SampleFilter", "Store", "StoreStats",
            "params_key"]
 
 
@@ -62,6 +64,7 @@ class Store:
         self.policies = PolicyRepository(self.tx)
         self.plans = PlanRepository(self.tx)
         self.executions = ExecutionRepository(self.tx)
+        self.benchmarks = BenchmarkRepository(self.tx)
 
     @property
     def safe_url(self) -> str:

@@ -1,5 +1,6 @@
 """One repository per table, each over the store's one transaction helper (db.transaction.Transactor)."""
 
+from db.repositories.benchmarks import BenchmarkRepository
 from db.repositories.executions import ExecutionRepository
 from db.repositories.fixed_points import FixedPointRepository
 from db.repositories.jobs import JobCounts, JobRepository
@@ -7,5 +8,5 @@ from db.repositories.plans import PlanRepository
 from db.repositories.policies import PolicyRepository
 from db.repositories.samples import FixedPointSummary, SampleFilter, SampleRepository
 
-__all__ = ["ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "JobCounts", "JobRepository",
+__all__ = ["BenchmarkRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "JobCounts", "JobRepository",
            "PlanRepository", "PolicyRepository", "SampleFilter", "SampleRepository"]

@@ -49,12 +49,12 @@ def _status_values(to_status: JobStatus, now, values: dict) -> dict:
 
 class JobRepository(Repository):
     def create(self, *, kind: JobKind, parameters: dict, n_total: int = 0,
-               status: JobStatus = JobStatus.QUEUED) -> JobRecord:
+               status: JobStatus = JobStatus.QUEUED, provenance: dict | None = None) -> JobRecord:
         parameters = json.loads(dumps_json(parameters))  # the record shows what the JSON column holds
 
         def fn(s):
             job = Job(kind=JobKind(kind).value, status=JobStatus(status).value, parameters=parameters,
-                      n_total=n_total, n_done=0, n_infeasible=0)
+                      n_total=n_total, n_done=0, n_infeasible=0, provenance=provenance)
             s.add(job)
             s.flush()
             return JobRecord.from_orm(job)

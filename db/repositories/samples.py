@@ -83,9 +83,30 @@ def _resolved_in(s, where: SampleFilter) -> SampleFilter:
                    fixed_point_ids=tuple(int(i) for i in s.scalars(where.coordinates())))
 
 
-def _page_query(where: SampleFilter, limit: int, offset: int):
-    q = where.narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
-    return q.order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(limit).offset(offset)
+#: The orders a page may be read in: the index's (the default), or by a column, rows without a value last
+#: ("mcot": the best rows first). Ties are broken by the id, so paging is stable.
+SAMPLE_ORDERS = ("key", "mcot", "-mcot", "solve_time", "-solve_time", "v_next", "-v_next")
+_ORDER_COLUMNS = {"mcot": Sample.step_mcot, "solve_time": Sample.solve_time, "v_next": Sample.v_next}
+
+
+def _order_by(order: str):
+    if order == "key":
+        return (Sample.job_id, Sample.fixed_point_id, Sample.ic_index)
+    if order not in SAMPLE_ORDERS:
+        raise ValueError(f"unknown order {order!r}; one of {', '.join(SAMPLE_ORDERS)}")
+    col = _ORDER_COLUMNS[order.lstrip("-")]
+    return (col.is_(None), col.desc() if order.startswith("-") else col.asc(), Sample.id)
+
+
+def _page_query(where: SampleFilter, limit: int, offset: int, order: str = "key"):
+    """The page's rows in two steps: the ids of the page first (ordered and offset over narrow rows), then
+    those rows with their fixed points. Sorting whole joined rows to skip 40,000 of them took 275 ms on
+    SQLite (100,000 rows, by MCOT); the ids alone, 64 ms (bench/dashboard.py)."""
+    coords = where.fixed_xdot is not None or where.fixed_y is not None  # (resolved() leaves none)
+    ids = where.narrow(_joined(Sample.id) if coords else select(Sample.id))
+    ids = ids.order_by(*_order_by(order)).limit(limit).offset(offset)
+    q = _joined(Sample, FixedPoint.xdot, FixedPoint.y).where(Sample.id.in_(ids.scalar_subquery()))
+    return q.order_by(*_order_by(order))
 
 
 class SampleRepository(Repository):
@@ -123,14 +144,14 @@ class SampleRepository(Repository):
         q = select(Sample.fixed_point_id, Sample.ic_index).where(Sample.job_id == job_id)
         return self.tx.run(lambda s: {(fp, ic) for fp, ic in s.execute(q)})
 
-    def page_and_total(self, where: SampleFilter, *, limit: int = 100, offset: int = 0
+    def page_and_total(self, where: SampleFilter, *, limit: int = 100, offset: int = 0, order: str = "key"
                        ) -> tuple[list[SampleRecord], int]:
         """page() and count() in one transaction (a round trip here costs about 0.5 ms: GET /samples
         made six of them)."""
         def fn(s):
             w = _resolved_in(s, where)
             rows = [SampleRecord.from_orm(r, fixed_xdot=x, fixed_y=y)
-                    for r, x, y in s.execute(_page_query(w, limit, offset))]
+                    for r, x, y in s.execute(_page_query(w, limit, offset, order))]
             if offset == 0 and len(rows) < limit:
                 return rows, len(rows)  # the whole of it is on this page
             return rows, int(s.scalar(w.narrow(_joined(func.count(Sample.id)))))

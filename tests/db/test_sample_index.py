@@ -55,6 +55,7 @@ def test_rows_of_a_job_and_a_fixed_point_are_found_by_the_index(store):
         assert "fixed_point_id" in access, access  # the index's second column is used, not only job_id
         if store.dialect == "postgresql":
             assert "uq_samples_job_fp_ic" in access, access
-        else:
-            assert access.startswith("SEARCH samples USING INDEX"), access
+        else:  # the page's ids by the index (covering: no row read), then its rows by their ids
+            assert all(step.startswith("SEARCH samples USING") for step in access.split(" | ")), access
+            assert "INDEX sqlite_autoindex_samples_1 (job_id=? AND fixed_point_id=?)" in access, access
         assert [r.fixed_point_id for r in store.samples.page(where, limit=600)] == [fp.id] * 500
