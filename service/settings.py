@@ -39,6 +39,8 @@ class Settings(BaseSettings):
     sync_execution_steps: int = Field(2000, ge=0, description="executions of at most this many simulated steps "
                                       "(trials x (the plan's steps + hold)) are answered in the request; longer ones "
                                       "run as a job (202)")
+    max_benchmark_runs: int = Field(200, ge=1, le=200, description="the most runs (planners x scenarios x seeds) "
+                                    "one benchmark may ask for; it is answered in its request")
     plan_concurrency: int = Field(2, ge=1, description="plans computed at once; more wait their turn (within their budget)")
     # the REST API
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")

@@ -19,7 +19,7 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 from db.errors import StoreError
 from service.api.deps import reject_unknown_query
 from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
-from service.api.routes import executions, health, jobs, plans, policies, table
+from service.api.routes import benchmarks, executions, health, jobs, plans, policies, table
 from service import __version__
 from service.settings import Settings
 from service.usecases.context import open_context
@@ -131,7 +131,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit)
     _documentation(app)
     app.include_router(health.router)
-    for r in (plans.router, executions.router, jobs.router, table.router, policies.router):
+    for r in (plans.router, executions.router, jobs.router, table.router, policies.router, benchmarks.router):
         app.include_router(r, dependencies=[ReadAccess])
     # The last added is the outermost: an unknown Host is refused first, then a burst (before any
     # body is read), then a body too large, then one nested too deep.

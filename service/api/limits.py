@@ -4,6 +4,8 @@ answers with the API's one error shape, {"detail": ...}."""
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import json
 import math
 import re
@@ -29,29 +31,90 @@ def _has_token(settings: Settings, credentials: HTTPAuthorizationCredentials | N
     return secrets.compare_digest(credentials.credentials.encode(), settings.api_token.get_secret_value().encode())
 
 
-def _check(settings: Settings, credentials: HTTPAuthorizationCredentials | None) -> None:
-    if settings.api_token is not None and not _has_token(settings, credentials):
-        raise HTTPException(status_code=401, detail="a valid bearer token is required (Authorization: Bearer <token>)",
-                            headers={"WWW-Authenticate": 'Bearer realm="hopper-rrt"'})
+# --------------------------------------------------------------------------- the pages' session
+#: The dashboard's cookie: a browser cannot add a bearer header to a page it navigates to, so /ui/login
+#: trades the token for this cookie (HttpOnly: no script reads it; SameSite=Strict: no other site sends it).
+SESSION_COOKIE = "hopper_session"
+#: The header a page's script sends with every change of state it makes with the cookie (CSRF defence:
+#: another site's page can neither read the value from the page nor set this header without CORS).
+CSRF_HEADER = "x-csrf-token"
+
+
+def _derived(settings: Settings, purpose: bytes) -> str | None:
+    """A value derived from the token (HMAC-SHA256): the same in every worker process, worthless without
+    the token, and not the token itself (the cookie and the page never hold it)."""
+    if settings.api_token is None:
+        return None
+    return hmac.new(settings.api_token.get_secret_value().encode(), purpose, hashlib.sha256).hexdigest()
+
+
+def session_value(settings: Settings) -> str | None:
+    return _derived(settings, b"hopper-ui-session")
+
+
+def csrf_token(settings: Settings) -> str | None:
+    return _derived(settings, b"hopper-ui-csrf")
+
+
+def has_session(request: Request) -> bool:
+    """The request carries the dashboard's session cookie (False when no token is set)."""
+    want = session_value(request.app.state.settings)
+    got = request.cookies.get(SESSION_COOKIE)
+    return want is not None and got is not None and secrets.compare_digest(got.encode(), want.encode())
+
+
+def _same_site(request: Request) -> bool:
+    """Not sent by another site's page: browsers say so in Sec-Fetch-Site, else the Origin names the host.
+    A client that is not a browser sends neither (and is not a CSRF vector)."""
+    site = request.headers.get("sec-fetch-site")
+    if site is not None:
+        return site in ("same-origin", "none")
+    origin = request.headers.get("origin")
+    if origin is None:
+        return True
+    from urllib.parse import urlsplit
+
+    return urlsplit(origin).netloc == request.headers.get("host")
+
+
+def _check(request: Request, credentials: HTTPAuthorizationCredentials | None, *, changes_state: bool) -> None:
+    settings: Settings = request.app.state.settings
+    if _has_token(settings, credentials):
+        return
+    if changes_state and not _same_site(request):
+        # a state change another site's page made a browser send (a form posted to /jobs/1/cancel, say)
+        raise HTTPException(status_code=403, detail="cross-site request refused (CSRF): send it from this "
+                                                    "server's pages or with the bearer token")
+    if settings.api_token is None:
+        return
+    if has_session(request):
+        want = csrf_token(settings)
+        if not changes_state or secrets.compare_digest(request.headers.get(CSRF_HEADER, "").encode(), want.encode()):
+            return
+        raise HTTPException(status_code=403, detail=f"the page's CSRF token is missing or wrong ({CSRF_HEADER}); "
+                                                    "reload the page")
+    raise HTTPException(status_code=401, detail="a valid bearer token is required (Authorization: Bearer <token>)",
+                        headers={"WWW-Authenticate": 'Bearer realm="hopper-rrt"'})
 
 
 async def require_write(request: Request,
                         credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
-    """Routes that change state (jobs, training, executions) need the token whenever one is set."""
-    _check(request.app.state.settings, credentials)
+    """Routes that change state (jobs, training, executions) need the token whenever one is set (or the
+    dashboard's session cookie with its CSRF header); from another site's page they are refused always."""
+    _check(request, credentials, changes_state=True)
 
 
 async def require_read(request: Request,
                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
     """Reads and plans need it only when HOPPER_API_TOKEN_READS=true."""
-    settings: Settings = request.app.state.settings
-    if settings.api_token_reads:
-        _check(settings, credentials)
+    if request.app.state.settings.api_token_reads:
+        _check(request, credentials, changes_state=False)
 
 
 def authenticated(request: Request, credentials: HTTPAuthorizationCredentials | None) -> bool:
-    """The request carries the server's token (False when none is set: every client is anonymous)."""
-    return _has_token(request.app.state.settings, credentials)
+    """The request carries the server's token, or the dashboard's session (False when none is set:
+    every client is anonymous)."""
+    return _has_token(request.app.state.settings, credentials) or has_session(request)
 
 
 class PlanRateLimit:

@@ -150,3 +150,41 @@ def register(cli: click.Group) -> None:
               [(r.planner, "({:g}, {:g})".format(*r.start), "({:g}, {:g})".format(*r.goal), f"{r.found}/{r.n}",
                 f"{r.verified}/{r.n}", f"{r.median_steps:g} ({r.min_steps}-{r.max_steps})"
                 if r.median_steps is not None else "-", r.paper_steps, f"{r.median_ms:.1f}") for r in rep.rows])
+
+    @cli.command("benchmark", short_help="Compare planners on scenarios over seeds; store every run.")
+    @click.option("--planner", "planners", type=click.Choice(PLANNER_NAMES), multiple=True,
+                  help="planner(s) to compare (default all)")
+    @click.option("--scenario", "scenario_names", multiple=True, metavar="NAME",
+                  help="scenario(s) by name, as `hopper benchmark --list` prints them (default the paper's four)")
+    @click.option("--seeds", type=int, help="seeds 0..N-1 per planner and scenario (default 5)")
+    @click.option("--max-nodes", type=int, help="N_p per run (default 1000)")
+    @click.option("--list", "list_scenarios", is_flag=True, help="print the scenarios' names and stop")
+    @policy_option
+    @db_option
+    @json_option
+    def benchmark_cmd(planners, scenario_names, seeds, max_nodes, list_scenarios, policy, db_url, as_json) -> None:
+        """Planner comparison as OMPL's Planner Arena draws it: every run is a stored plan; the dashboard's
+        benchmark page (/ui/benchmark) draws the box plots."""
+        from rich.progress import Progress
+
+        from service.usecases import benchmarks
+
+        if list_scenarios:
+            for name in benchmarks.SCENARIO_NAMES:
+                click.echo(name)
+            return
+        req = build(benchmarks.BenchmarkRequest, {"policy_id": "--policy", "planners": "--planner",
+                                                  "scenarios": "--scenario", "max_nodes": "--max-nodes"},
+                    planners=list(planners) or None, scenarios=list(scenario_names) or None, seeds=seeds,
+                    max_nodes=max_nodes, policy_id=policy_ref(policy))
+        ctx = open_ctx(db_url)
+        with Progress(transient=True, disable=as_json) as bar:
+            task = bar.add_task("planning", total=req.n_runs())
+            rep = benchmarks.run_benchmark(ctx, req, on_run=lambda _r: bar.advance(task))
+        if as_json:
+            return echo_json(rep)
+        table(f"benchmark {rep.id}: {rep.n_runs} runs, policy {rep.policy_id}",
+              ("planner", "runs", "failures", "by status", "median steps", "median ms", "median tree size"),
+              [(p.planner, p.runs, p.failures, ", ".join(f"{k}: {v}" for k, v in p.by_status.items()),
+                f"{p.median_steps:g}" if p.median_steps is not None else "-", f"{p.median_ms:.1f}",
+                f"{p.median_tree_size:g}") for p in rep.planners])

@@ -20,6 +20,7 @@ from service.planning.controllers import CONTROLLERS, make_controller
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
 from service.planning.result import PlanResult
 from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig
+from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
@@ -29,6 +30,8 @@ Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 ControllerName = Literal["feedback", "open-loop", "replan"]
 PlantName = Literal["reference", "fast"]
 assert set(get_args(ControllerName)) == set(CONTROLLERS) and set(get_args(PlantName)) == set(PLANTS)
+CONTROLLER_NAMES = list(get_args(ControllerName))
+PLANT_NAMES = list(get_args(PlantName))
 
 
 class ExecutionRequest(BaseModel):
@@ -128,7 +131,8 @@ def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest) -> Exec
         return execute_plan(ctx, plan_id, req)
     ctx.policies.get(rec.policy_id)  # a plan whose policy is gone fails now, not in the job
     job = ctx.store.jobs.create(kind=JobKind.EXECUTE, n_total=req.trials,
-                                parameters={"plan_id": plan_id, "request": req.model_dump(mode="json")})
+                                parameters={"plan_id": plan_id, "request": req.model_dump(mode="json")},
+                                provenance=provenance())
     return JobView.model_validate(job)
 
 

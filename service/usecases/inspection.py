@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import ClassVar, Iterator
+from typing import ClassVar, Iterator, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from db.records import ExportRow, FixedPointRecord, PolicyRecord, SampleRecord
-from db.store import SampleFilter, StoreStats
+from db.store import SAMPLE_ORDERS, SampleFilter, StoreStats
 from service.usecases.context import Context
 from service.usecases.errors import NotFound, Unavailable
 from service.usecases.fields import Id, Offset, Page, PageQuery, view_of
@@ -60,8 +60,13 @@ class SamplesFilter(RowsFilter):
     job_id: Id | None = Field(None, description="only this job's rows")
 
 
+SampleOrder = Literal[SAMPLE_ORDERS]
+
+
 class SamplesQuery(SamplesFilter, PageQuery):
-    pass
+    order: SampleOrder = Field("key", description="key: by job, fixed point and initial condition (the index's "
+                               "order); mcot: the lowest cost of transport first (the best rows); -mcot: the "
+                               "highest; solve_time, v_next likewise; rows without the value come last")
 
 
 ExportQuery = SamplesFilter
@@ -121,7 +126,8 @@ def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
 
 def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
     """A page of the optimisation table, each row with its fixed point's coordinates."""
-    rows, total = ctx.store.samples.page_and_total(query.where(), limit=query.limit, offset=query.offset)
+    rows, total = ctx.store.samples.page_and_total(query.where(), limit=query.limit, offset=query.offset,
+                                                    order=query.order)
     if total == 0:
         _checked(ctx, query)  # an empty page: NotFound when the job or fixed point it names does not exist
     return SamplesPage.of(query, rows, total)
@@ -194,3 +200,4 @@ Stats = view_of(StoreStats, "Stats", doc="Row counts of every table, jobs by sta
 
 def stats(ctx: Context) -> Stats:
     return Stats.model_validate(ctx.store.stats()).model_copy(update={"latest_policy_id": ctx.store.policies.latest_id()})
+

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Callable
 
 from db.records import JobKind, JobRecord, JobStatus
+from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound, WorkFailed, translate
 from service.usecases.job_requests import (DEFAULT_CHUNK_SIZE, DEFAULT_MAX_FORCE, DEFAULT_THETA_BOUNDS,
@@ -52,7 +53,7 @@ def submit_optimise(ctx: Context, req: OptimiseJobRequest, *, run_here: bool = F
     spec = build_spec(ctx, req)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
-                                           status=status))
+                                           status=status, provenance=provenance()))
 
 
 def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) -> JobView:
@@ -67,7 +68,8 @@ def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) 
     spec = TrainJobSpec(job_ids=list(req.job_ids), checkpoint_dir=ctx.settings.checkpoint_dir,
                         config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble))
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
-    return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1, status=status))
+    return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1, status=status,
+                                                        provenance=provenance()))
 
 
 # --------------------------------------------------------------------------- running

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from datetime import datetime
+from typing import get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
@@ -158,3 +159,17 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
             return plan_figure_png(plan)
 
     return ctx.drawn.get(("plan", plan.id, plan.created_at), draw)
+
+
+PLANNER_NAMES = list(get_args(PlannerName))
+
+
+def plane() -> dict:
+    """What the pages draw the (xdot, y) plane with: the planning box, the apex height limit, the
+    region-of-attraction ellipse's semi-axes and the goal region's scale."""
+    from service.planning.goal import GOAL_V
+    from workers.model import OrbitalLyapunov
+
+    d1, d2 = OrbitalLyapunov().deltas
+    return {"xdot": list(_VALID.box.xdot), "y": list(_VALID.box.y), "min_height": _VALID.min_height,
+            "d_xdot": float(d1), "d_y": float(d2), "goal_v": GOAL_V}

@@ -35,6 +35,41 @@ def test_state_changing_routes_need_the_token(make_client):
     assert {} in ops["/samples"]["get"]["security"]
 
 
+def test_a_state_change_another_sites_page_makes_a_browser_send_is_refused(make_client):
+    # an open server (no token): a form on evil.example posted to /jobs/1/cancel must not cancel job 1
+    c = make_client()
+    job = c.post("/jobs/optimise", json={"fixed_points": [[3, 1.5]], "grid": [2, 3]}).json()["job_id"]
+    for cross in ({"Origin": "http://evil.example"}, {"Sec-Fetch-Site": "cross-site"}, {"Sec-Fetch-Site": "same-site"},
+                  {"Origin": "null"}):
+        r = c.post(f"/jobs/{job}/cancel", headers=cross)
+        assert r.status_code == 403 and "cross-site" in r.json()["detail"], cross
+    assert c.get(f"/jobs/{job}").json()["status"] == "queued"  # nothing changed
+    # the server's own pages (same origin), and clients that are not browsers (no such headers), may
+    same = {"Origin": "http://testserver", "Sec-Fetch-Site": "same-origin"}
+    assert c.post(f"/jobs/{job}/cancel", headers=same).json()["status"] == "cancelled"
+    assert c.delete(f"/jobs/{job}").status_code == 200
+    # reads are not state changes: another site may link to them
+    assert c.get("/jobs", headers={"Sec-Fetch-Site": "cross-site"}).status_code == 200
+
+
+def test_the_pages_session_cookie_changes_state_only_with_its_csrf_header(make_client):
+    from service.api.limits import csrf_token, session_value
+
+    c = make_client(api_token="s3cret")
+    settings = c.app.state.settings
+    body = {"fixed_points": [[3, 1.5]], "grid": [2, 3]}
+    c.cookies.set("hopper_session", "forged")
+    assert c.post("/jobs/optimise", json=body).status_code == 401
+    c.cookies.set("hopper_session", session_value(settings))
+    r = c.post("/jobs/optimise", json=body)
+    assert r.status_code == 403 and "CSRF" in r.json()["detail"]
+    assert c.post("/jobs/optimise", json=body, headers={"x-csrf-token": "0" * 64}).status_code == 403
+    assert c.post("/jobs/optimise", json=body, headers={"x-csrf-token": csrf_token(settings)}).status_code == 202
+    # the cookie is derived from the token, not the token; another token makes other values
+    assert "s3cret" not in session_value(settings) + csrf_token(settings)
+    assert session_value(make_client(api_token="other").app.state.settings) != session_value(settings)
+
+
 def test_reads_can_need_the_token_too(make_client):
     c = make_client(api_token="s3cret", api_token_reads=True)
     assert c.get("/jobs").status_code == 401 and c.post("/plan", json={}).status_code == 401

@@ -33,9 +33,10 @@ _SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health
 
 def _app_on(url: str, folder: Path):
     # Executions run at most 5 trials here (the schema allows 1000: one such run on the reference
-    # plant takes half a minute, and is refused with 422 naming HOPPER_MAX_EXECUTION_TRIALS).
+    # plant takes half a minute, and is refused with 422 naming HOPPER_MAX_EXECUTION_TRIALS); a
+    # benchmark runs one plan (each run may plan for 10 s), else 422 naming HOPPER_MAX_BENCHMARK_RUNS.
     return create_app(Settings(database_url=url, checkpoint_dir=str(folder / "ck"), run_jobs=False,
-                               max_execution_trials=5, plan_rate_limit="100000/minute"))
+                               max_execution_trials=5, max_benchmark_runs=1, plan_rate_limit="100000/minute"))
 
 
 def _stock(url: str, folder: Path) -> None:
@@ -82,6 +83,7 @@ STATED_ELSEWHERE = {
     "POST /jobs/optimise": "some fixed point must be named, a limit cycle must pass through each, and the job "
                            "must fit HOPPER_MAX_JOB_SOLVES (the body's description)",
     "POST /plans/{plan_id}/executions": "the trials must fit this server's HOPPER_MAX_EXECUTION_TRIALS (5 here)",
+    "POST /benchmarks": "the runs must fit this server's HOPPER_MAX_BENCHMARK_RUNS (1 here; the body's description)",
     "GET /samples": "RowsFilter.RULE, in the 422's description",
     "GET /samples.csv": "RowsFilter.RULE, in the 422's description",
     "GET /jobs/{job_id}/samples.csv": "RowsFilter.RULE, in the 422's description",

@@ -57,6 +57,17 @@ def test_optimise_then_train_over_rest(make_client, ray_cluster):
     assert [x["id"] for x in page["items"]][:2] == [t["id"], job_id] and page["total"] == 2
 
 
+def test_a_job_records_the_code_version_and_machine_it_was_submitted_with(client):
+    import platform
+
+    from service import __version__
+
+    job = client.post("/jobs/optimise", json={"fixed_points": [[3, 1.5]], "grid": [2, 3]}).json()["job_id"]
+    got = client.get(f"/jobs/{job}").json()["provenance"]
+    assert got["version"] == __version__ and got["host"] == platform.node()
+    assert got["python"] == platform.python_version() and (got["commit"] is None or len(got["commit"]) >= 40)
+
+
 def test_bad_job_requests(client):
     assert client.post("/jobs/optimise", json={}).status_code == 422
     r = client.post("/jobs/optimise", json={"fixed_points": [[3, 1.5]], "alpha": 2})

@@ -19,7 +19,7 @@ def test_health_reads_no_table_and_stats_count_them(client, monkeypatch):
         m.setattr(store.tx, "run", no_query)
         r = client.get("/health")
     assert r.status_code == 200 and r.json() == {"status": "ok", "version": __version__,
-                                                 "database": store.dialect, "revision": "0005"}
+                                                 "database": store.dialect, "revision": "0007"}
     st = client.get("/stats").json()
     assert st["samples"] == 735 and st["feasible_samples"] == 668 and st["jobs_by_status"] == {"completed": 1}
     assert "url" not in st and st["latest_policy_id"] is None
@@ -39,6 +39,27 @@ def test_samples_are_filtered_and_paginated(client):
     text = client.get("/samples.csv", params={"job_id": job}).text
     rows = list(csv.DictReader(io.StringIO(text)))
     assert len(rows) == 735 and rows[0]["fixed_xdot"] == "2.0"
+
+
+def test_samples_in_each_order_are_the_whole_table_sorted_pages_that_join_up(client):
+    store_paper_table(client.app.state.context.store)
+    everything = client.get("/samples", params={"limit": 1000}).json()["items"]
+    assert [r["id"] for r in everything] == sorted(r["id"] for r in everything)  # the key order, as stored
+    for order, col in (("mcot", "step_mcot"), ("-mcot", "step_mcot"), ("solve_time", "solve_time"),
+                       ("-v_next", "v_next")):
+        pages = [client.get("/samples", params={"order": order, "limit": 100, "offset": o}).json()["items"]
+                 for o in range(0, 800, 100)]
+        rows = [r for p in pages for r in p]
+        assert len(rows) == 735 and len({r["id"] for r in rows}) == 735  # no row twice, none left out
+        have = [r for r in rows if r[col] is not None]
+        assert rows[:len(have)] == have  # rows without the value come last
+        desc = order.startswith("-")
+        # ties broken by the id: the same total order the independent sort gives
+        assert [r["id"] for r in have] == [r["id"] for r in sorted(have, key=lambda r: ((-r[col] if desc else r[col]), r["id"]))]
+    best = client.get("/samples", params={"order": "mcot", "feasible": True, "limit": 1}).json()["items"][0]
+    assert best["step_mcot"] == min(r["step_mcot"] for r in everything if r["feasible"])
+    r = client.get("/samples", params={"order": "cost"})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "order"]
 
 
 def test_samples_filters_rows_and_routes_of_one_thing(client):

@@ -1,0 +1,151 @@
+"""Planner benchmarks, in the manner of OMPL's Planner Arena: planners x scenarios x seeds, every run
+a stored plan, compared by steps, planning time and tree size, with the outcomes by status."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Callable, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from service.planning.rrt import PLANNERS, PlannerName
+from service.usecases.context import Context
+from service.usecases.errors import InvalidRequest, NotFound
+from service.usecases.fields import Id, Whole
+from workers.reference_data import PAPER_SCENARIOS
+
+
+def scenario_name(start, goal) -> str:
+    return f"({start[0]:g}, {start[1]:g}) -> ({goal[0]:g}, {goal[1]:g})"
+
+
+#: The paper's four scenarios (Fig. 6 and 7), by name.
+SCENARIOS = {scenario_name(s, g): (tuple(s), tuple(g)) for s, g, _steps in PAPER_SCENARIOS}
+SCENARIO_NAMES = list(SCENARIOS)
+ScenarioName = Literal[tuple(SCENARIO_NAMES)]
+#: The most runs one benchmark may ask for (it is answered in its request); a server may allow fewer
+#: (HOPPER_MAX_BENCHMARK_RUNS).
+MAX_RUNS = 200
+
+
+class BenchmarkRequest(BaseModel):
+
+    planners: list[PlannerName] = Field(default_factory=lambda: list(PLANNERS), min_length=1, max_length=10)
+    scenarios: list[ScenarioName] = Field(default_factory=lambda: list(SCENARIO_NAMES), min_length=1, max_length=20,
+                                          description="scenario names (GET /benchmarks/scenarios): the paper's four "
+                                                      "by default")
+    seeds: Whole(ge=1, le=100) = Field(5, description="seeds 0..N-1 per planner and scenario")
+    max_nodes: Whole(ge=1, le=10_000) = 1000
+    time_budget_ms: float = Field(2000.0, gt=0, le=10_000, allow_inf_nan=False, description="per run")
+    policy_id: Id | None = None
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={
+        "description": "Planners x scenarios x seeds. The runs (distinct planners x distinct scenarios x seeds) "
+                       "must fit the server's HOPPER_MAX_BENCHMARK_RUNS (at most 200), else 422."})
+
+    def n_runs(self) -> int:
+        return len(set(self.planners)) * len(set(self.scenarios)) * self.seeds
+
+
+class BenchmarkRun(BaseModel):
+    plan_id: int | None
+    planner: str
+    scenario: str
+    seed: int
+    status: str
+    found: bool
+    n_steps: int
+    elapsed_ms: float
+    tree_size: int
+
+
+class PlannerSummary(BaseModel):
+    """One planner's runs: counts by status, and the distributions a box plot draws."""
+
+    planner: str
+    runs: int
+    failures: int = Field(description="runs that found no plan")
+    by_status: dict[str, int]
+    median_steps: float | None = Field(description="over the runs that found a plan")
+    median_ms: float
+    median_tree_size: float
+
+
+class BenchmarkView(BaseModel):
+    id: int
+    created_at: datetime
+    policy_id: int | None
+    parameters: dict
+    n_runs: int
+
+
+class BenchmarkReport(BenchmarkView):
+    planners: list[PlannerSummary]
+    runs: list[BenchmarkRun]
+
+
+def _median(xs) -> float | None:
+    return float(np.median(xs)) if len(xs) else None
+
+
+def summarise(runs: list[BenchmarkRun]) -> list[PlannerSummary]:
+    out = []
+    for name in dict.fromkeys(r.planner for r in runs):
+        mine = [r for r in runs if r.planner == name]
+        by_status: dict[str, int] = {}
+        for r in mine:
+            by_status[r.status] = by_status.get(r.status, 0) + 1
+        out.append(PlannerSummary(planner=name, runs=len(mine), failures=sum(not r.found for r in mine),
+                                  by_status=by_status, median_steps=_median([r.n_steps for r in mine if r.found]),
+                                  median_ms=_median([r.elapsed_ms for r in mine]),
+                                  median_tree_size=_median([r.tree_size for r in mine])))
+    return out
+
+
+def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[BenchmarkRun], None] | None = None
+                  ) -> BenchmarkReport:
+    """Every (planner, scenario, seed) planned through the plan use case (so each run is a logged plan,
+    reopenable on the plan page), then stored as one benchmark."""
+    from service.usecases.plans import PlanRequest, make_plan
+
+    limit = min(ctx.settings.max_benchmark_runs, MAX_RUNS)
+    if req.n_runs() > limit:
+        raise InvalidRequest(f"{req.n_runs()} runs (planners x scenarios x seeds); the most one benchmark may have "
+                             f"here is {limit} (HOPPER_MAX_BENCHMARK_RUNS)")
+    policy = ctx.policies.get(req.policy_id)  # NotFound before any run when there is no policy
+    runs = []
+    for planner in dict.fromkeys(req.planners):
+        for name in dict.fromkeys(req.scenarios):
+            start, goal = SCENARIOS[name]
+            for seed in range(req.seeds):
+                out = make_plan(ctx, PlanRequest(start=start, goal=goal, seed=seed, planner=planner,
+                                                 max_nodes=req.max_nodes, time_budget_ms=req.time_budget_ms,
+                                                 policy_id=policy.policy_id))
+                run = BenchmarkRun(plan_id=out.id, planner=planner, scenario=name, seed=seed, status=out.status,
+                                   found=out.found, n_steps=out.n_steps, elapsed_ms=out.elapsed_ms,
+                                   tree_size=out.tree_size)
+                runs.append(run)
+                if on_run is not None:
+                    on_run(run)
+    bid = ctx.store.benchmarks.add(parameters=req.model_dump(mode="json"), policy_id=policy.policy_id,
+                                   runs=[r.model_dump() for r in runs])
+    return benchmark_report(ctx, bid)
+
+
+def list_benchmarks(ctx: Context, limit: int = 100, offset: int = 0) -> list[BenchmarkView]:
+    return [BenchmarkView.model_validate(b, from_attributes=True) for b in ctx.store.benchmarks.list(limit=limit,
+                                                                                                   offset=offset)]
+
+
+def benchmark_report(ctx: Context, benchmark_id: int) -> BenchmarkReport:
+    b = ctx.store.benchmarks.get(benchmark_id)
+    if b is None:
+        raise NotFound(f"no benchmark with id {benchmark_id}")
+    runs = [BenchmarkRun.model_validate(r, from_attributes=True) for r in ctx.store.benchmarks.runs(benchmark_id)]
+    return BenchmarkReport(**BenchmarkView.model_validate(b, from_attributes=True).model_dump(),
+                           planners=summarise(runs), runs=runs)
+
+
+__all__ = ["MAX_RUNS", "SCENARIO_NAMES", "BenchmarkReport", "BenchmarkRequest", "BenchmarkView",
+           "benchmark_report", "list_benchmarks", "run_benchmark"]
