@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 HOPPER := $(VENV)/bin/hopper
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-fast demo bench deploy-test clean
+.PHONY: venv test test-fast demo bench deploy-test screenshots clean
 
 venv: $(STAMP)
 
@@ -48,6 +48,10 @@ bench: venv
 # brought up in Docker here, used through its API, checked and taken down (deploy/deploy-test.sh).
 deploy-test:
 	bash deploy/deploy-test.sh
+
+# The README's pictures of the dashboard, written by its browser test (tests/service/ui/test_pages.py).
+screenshots: venv
+	HOPPER_SCREENSHOTS=docs/screenshots $(PY) -m pytest -q tests/service/ui/test_pages.py -k every_page
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

@@ -59,6 +59,11 @@ class PlanRepository(Repository):
             q = q.where(Plan.found.is_(bool(found)))
         return self.tx.run(lambda s: [PlanRecord.from_orm(p, with_payload=False) for p in s.scalars(q)])
 
+    def by_status(self) -> dict[str, int]:
+        """Logged plans counted by outcome (found, no_path, time_budget_exceeded, ...)."""
+        q = select(Plan.status, func.count(Plan.id)).group_by(Plan.status).order_by(func.count(Plan.id).desc())
+        return self.tx.run(lambda s: {st: int(n) for st, n in s.execute(q)})
+
     def count(self, *, found: bool | None = None) -> int:
         q = select(func.count(Plan.id))
         if found is not None:

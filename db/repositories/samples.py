@@ -214,6 +214,12 @@ class SampleRepository(Repository):
             FixedPointSummary(int(i), x, y, th, int(n), int(nf), float(m) if m is not None else None, float(t or 0.0))
             for i, x, y, th, n, nf, m, t in s.execute(q)])
 
+    def outcomes(self, *, job_id: int) -> dict[tuple[str, bool], int]:
+        """The job's rows counted by (solver status, feasible): the breakdown a user reads first."""
+        q = (select(Sample.status, Sample.feasible, func.count(Sample.id)).where(Sample.job_id == job_id)
+             .group_by(Sample.status, Sample.feasible).order_by(func.count(Sample.id).desc()))
+        return self.tx.run(lambda s: {(st, bool(f)): int(n) for st, f, n in s.execute(q)})
+
     def orphans(self) -> int:
         """Samples whose job or fixed point is missing (impossible with foreign keys on; checked anyway)."""
         q = (select(func.count(Sample.id)).outerjoin(Job, Job.id == Sample.job_id)

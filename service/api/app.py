@@ -19,6 +19,7 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 from db.errors import StoreError
 from service.api.deps import reject_unknown_query
 from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
+from service.api import pages
 from service.api.routes import benchmarks, executions, health, jobs, plans, policies, table
 from service import __version__
 from service.settings import Settings
@@ -133,6 +134,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(health.router)
     for r in (plans.router, executions.router, jobs.router, table.router, policies.router, benchmarks.router):
         app.include_router(r, dependencies=[ReadAccess])
+    pages.mount(app)  # the dashboard under /ui
     # The last added is the outermost: an unknown Host is refused first, then a burst (before any
     # body is read), then a body too large, then one nested too deep.
     app.add_middleware(JsonDepthLimit, limit=settings.max_json_depth)

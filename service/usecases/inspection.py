@@ -201,3 +201,55 @@ Stats = view_of(StoreStats, "Stats", doc="Row counts of every table, jobs by sta
 def stats(ctx: Context) -> Stats:
     return Stats.model_validate(ctx.store.stats()).model_copy(update={"latest_policy_id": ctx.store.policies.latest_id()})
 
+
+#: The most rows the dashboard draws for one fixed point of a job (a scatter of more is unreadable anyway).
+MAX_SCATTER_ROWS = 20_000
+
+
+def fixed_point_rows(ctx: Context, job_id: int, fixed_point_id: int) -> tuple[list[SampleView], int]:
+    """A job's rows at one fixed point, in the index's order (at most MAX_SCATTER_ROWS), and how many there are."""
+    where = _checked(ctx, RowsFilter(fixed_point_id=fixed_point_id), job_id)
+    return ctx.store.samples.page_and_total(where, limit=MAX_SCATTER_ROWS)
+
+
+#: The table page's orders, as its select shows them.
+SAMPLE_ORDER_LABELS = {"key": "job, fixed point, initial condition", "mcot": "best rows first (lowest MCOT)",
+                       "-mcot": "highest MCOT first", "solve_time": "fastest solves first",
+                       "-solve_time": "slowest solves first", "v_next": "lowest V after the step first",
+                       "-v_next": "highest V after the step first"}
+assert set(SAMPLE_ORDER_LABELS) == set(SAMPLE_ORDERS)
+
+
+def _fig5_labels() -> tuple[str, ...]:
+    from workers.validate import BIN_LABELS
+
+    return BIN_LABELS
+
+
+FIG5_BIN_LABELS = _fig5_labels()
+
+
+def ellipse_of(report) -> dict:
+    """The semi-axes of the region-of-attraction ellipse V = c of a job's Lyapunov function (its settings'
+    s1, s2, c; the model's defaults for a job without them)."""
+    from workers.jobspec import OptimiseJobSpec
+    from workers.model import OrbitalLyapunov
+
+    try:
+        L = OptimiseJobSpec.from_dict(report.parameters).optimise_settings.lyapunov
+    except (TypeError, ValueError, KeyError):  # not an optimisation job's parameters
+        L = OrbitalLyapunov()
+    d1, d2 = L.deltas
+    return {"d_xdot": float(d1), "d_y": float(d2), "c": float(L.c)}
+
+
+class Outcome(BaseModel):
+    status: str
+    feasible: bool
+    rows: int
+
+
+def job_outcomes(ctx: Context, job_id: int) -> list[Outcome]:
+    """An optimisation job's rows by solver status and feasibility (solved, infeasible, iteration limit, failed)."""
+    _require_job(ctx, job_id)
+    return [Outcome(status=st, feasible=f, rows=n) for (st, f), n in ctx.store.samples.outcomes(job_id=job_id).items()]

@@ -164,6 +164,11 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
 PLANNER_NAMES = list(get_args(PlannerName))
 
 
+def plan_outcomes(ctx: Context) -> dict[str, int]:
+    """Logged plans by outcome: found, no_path, time_budget_exceeded, invalid_start, invalid_goal."""
+    return ctx.store.plans.by_status()
+
+
 def plane() -> dict:
     """What the pages draw the (xdot, y) plane with: the planning box, the apex height limit, the
     region-of-attraction ellipse's semi-axes and the goal region's scale."""

@@ -68,6 +68,13 @@ def test_the_pages_session_cookie_changes_state_only_with_its_csrf_header(make_c
     # the cookie is derived from the token, not the token; another token makes other values
     assert "s3cret" not in session_value(settings) + csrf_token(settings)
     assert session_value(make_client(api_token="other").app.state.settings) != session_value(settings)
+    # logging in: the right token only, from this origin
+    c.cookies.clear()
+    assert c.post("/ui/session", json={"token": "nope"}).status_code == 401
+    assert c.post("/ui/session", json={"token": "s3cret"}, headers={"Origin": "http://evil.example"}).status_code == 403
+    r = c.post("/ui/session", json={"token": "s3cret"})
+    assert r.status_code == 200 and "httponly" in r.headers["set-cookie"].lower()
+    assert "samesite=strict" in r.headers["set-cookie"].lower()
 
 
 def test_reads_can_need_the_token_too(make_client):

@@ -1,0 +1,214 @@
+"""The dashboard under /ui: server-rendered pages (Jinja2) over the same use cases as the REST API.
+
+A page reads through a use case and renders; everything that changes state is done by the page's
+script calling the REST routes themselves (with the session's CSRF header), so a rule lives in
+one place. Nothing a page loads comes from another origin (the Content-Security-Policy says so to
+the browser too): Plotly and the pages' own script and styles are in service/api/static/.
+"""
+
+from __future__ import annotations
+
+import json
+import secrets
+from pathlib import Path
+from typing import Annotated
+from urllib.parse import quote, urlencode
+
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
+from fastapi.security import HTTPAuthorizationCredentials
+from fastapi.templating import Jinja2Templates
+from pydantic import BaseModel, ConfigDict, Field, SecretStr
+
+from db.records import JobKind, JobStatus
+import service.api.routes  # noqa: F401  (registers the {name:id} path convertor first)
+from service.api.deps import ContextDep
+from service.api.limits import (CSRF_HEADER, SESSION_COOKIE, _bearer, _same_site, authenticated, csrf_token,
+                                has_session, session_value)
+from service.usecases import benchmarks, executions, inspection, jobs, plans
+from service.usecases.fields import Id, Offset
+
+TEMPLATES = Jinja2Templates(directory=Path(__file__).parent / "templates")  # autoescape on (.html)
+# JSON shown as text (escaped like any other text); |tojson is for data handed to the page's script
+TEMPLATES.env.filters["pretty"] = lambda v: json.dumps(v, indent=2, sort_keys=True, ensure_ascii=False)
+#: No script, style, image or connection from another origin; no inline script (an injected <script> is inert).
+CSP = ("default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; "
+       "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'self'")
+PAGE_ROWS = 50
+
+
+class _LoginFirst(Exception):
+    def __init__(self, path: str):
+        self.path = path
+
+
+async def page_access(request: Request,
+                      credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+    """With HOPPER_API_TOKEN_READS a page needs the session (or the token): else the login page."""
+    if request.app.state.settings.api_token_reads and not authenticated(request, credentials):
+        raise _LoginFirst(request.url.path + (f"?{request.url.query}" if request.url.query else ""))
+
+
+router = APIRouter(prefix="/ui", include_in_schema=False)
+pages = APIRouter(prefix="/ui", include_in_schema=False, dependencies=[Depends(page_access)])
+
+
+def login_redirect(_request: Request, exc: _LoginFirst) -> RedirectResponse:
+    return RedirectResponse(f"/ui/login?next={quote(exc.path)}", status_code=303)
+
+
+def render(request: Request, template: str, title: str, **values) -> HTMLResponse:
+    settings = request.app.state.settings
+    session = has_session(request)
+    response = TEMPLATES.TemplateResponse(request, template, {
+        "title": title, "token_set": settings.api_token is not None, "logged_in": session,
+        "csrf": csrf_token(settings) if session else "", "csrf_header": CSRF_HEADER,
+        "nav": request.url.path, **values})
+    response.headers["content-security-policy"] = CSP
+    response.headers["x-content-type-options"] = "nosniff"
+    response.headers["cache-control"] = "no-store"
+    return response
+
+
+# --------------------------------------------------------------------------- session
+class Login(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    token: SecretStr = Field(max_length=1000)
+
+
+@router.get("", response_class=HTMLResponse)
+async def home() -> RedirectResponse:
+    return RedirectResponse("/ui/jobs", status_code=307)
+
+
+@router.get("/login", response_class=HTMLResponse)
+def login_page(request: Request, next: Annotated[str, Query(max_length=500)] = "/ui/jobs") -> HTMLResponse:
+    return render(request, "login.html", "Log in", next=next if next.startswith("/ui") else "/ui/jobs")
+
+
+@router.post("/session")
+async def log_in(body: Login, request: Request) -> JSONResponse:
+    """Trade the token for the pages' session cookie (the token itself is never stored by the browser)."""
+    settings = request.app.state.settings
+    if not _same_site(request):
+        raise HTTPException(403, "cross-site request refused (CSRF)")
+    if settings.api_token is None:
+        raise HTTPException(409, "this server has no token (HOPPER_API_TOKEN): nothing to log in to")
+    if not secrets.compare_digest(body.token.get_secret_value().encode(), settings.api_token.get_secret_value().encode()):
+        raise HTTPException(401, "wrong token")
+    response = JSONResponse({"logged_in": True})
+    response.set_cookie(SESSION_COOKIE, session_value(settings), httponly=True, samesite="strict", path="/",
+                        secure=request.url.scheme == "https", max_age=12 * 3600)
+    return response
+
+
+@router.delete("/session")
+async def log_out(request: Request) -> JSONResponse:
+    if not _same_site(request):
+        raise HTTPException(403, "cross-site request refused (CSRF)")
+    response = JSONResponse({"logged_in": False})
+    response.delete_cookie(SESSION_COOKIE, path="/")
+    return response
+
+
+# --------------------------------------------------------------------------- jobs
+@pages.get("/jobs", response_class=HTMLResponse)
+def jobs_page(request: Request, ctx: ContextDep, kind: JobKind | None = None, status: JobStatus | None = None,
+              offset: Offset = 0, fragment: bool = False) -> HTMLResponse:
+    page = jobs.list_jobs(ctx, jobs.JobsQuery(kind=kind, status=status, limit=PAGE_ROWS, offset=offset))
+    return render(request, "jobs_rows.html" if fragment else "jobs.html", "Jobs", page=page, kind=kind,
+                  status=status, kinds=list(JobKind), statuses=list(JobStatus), train_defaults=jobs.TrainJobRequest())
+
+
+@pages.get("/jobs/{job_id:id}", response_class=HTMLResponse)
+def job_page(job_id: Id, request: Request, ctx: ContextDep, fixed_point_id: Id | None = None,
+             fragment: bool = False) -> HTMLResponse:
+    report = jobs.job_report(ctx, job_id)
+    chosen = fixed_point_id or (report.fixed_points[0].fixed_point_id if report.fixed_points else None)
+    rows, total = inspection.fixed_point_rows(ctx, job_id, chosen) if chosen and not fragment else ([], 0)
+    scatter = [{"xdot": r.xdot, "y": r.y, "mcot": r.step_mcot, "feasible": r.feasible, "status": r.status,
+                "theta": r.theta, "p_c": r.p_c, "p_r": r.p_r, "v_next": r.v_next, "id": r.id} for r in rows]
+    chosen_fp = next((f for f in report.fixed_points if f.fixed_point_id == chosen), None)
+    outcomes = inspection.job_outcomes(ctx, job_id) if report.kind == JobKind.OPTIMISE else []
+    return render(request, "job_rows.html" if fragment else "job.html", f"Job {job_id}", job=report, outcomes=outcomes,
+                  chosen=chosen_fp, scatter={"rows": scatter, "total": total, "ellipse": inspection.ellipse_of(report),
+                                             "fixed_point": [chosen_fp.xdot, chosen_fp.y] if chosen_fp else None})
+
+
+# --------------------------------------------------------------------------- the table
+@pages.get("/table", response_class=HTMLResponse)
+def table_page(request: Request, ctx: ContextDep, query: Annotated[inspection.SamplesQuery, Query()]) -> HTMLResponse:
+    page = inspection.samples(ctx, query)
+    filters = {k: str(v).lower() if isinstance(v, bool) else v
+               for k, v in query.model_dump(include=set(inspection.ExportQuery.model_fields)).items() if v is not None}
+    keep = {**filters, "order": query.order, "limit": query.limit}
+    return render(request, "table.html", "Optimisation table", page=page, query=query,
+                  orders=inspection.SAMPLE_ORDER_LABELS, qs=urlencode(keep) + "&", csv_qs=urlencode(filters))
+
+
+# --------------------------------------------------------------------------- policies
+@pages.get("/policies", response_class=HTMLResponse)
+def policies_page(request: Request, ctx: ContextDep, offset: Offset = 0) -> HTMLResponse:
+    page = inspection.list_policies(ctx, inspection.PoliciesQuery(limit=PAGE_ROWS, offset=offset))
+    validation = {p.id: p.meta.get("validation") or [] for p in page.items}
+    return render(request, "policies.html", "Policies", page=page, latest=ctx.store.policies.latest_id(),
+                  bins=inspection.FIG5_BIN_LABELS, page_validation=validation)
+
+
+# --------------------------------------------------------------------------- planning
+@pages.get("/plan", response_class=HTMLResponse)
+def plan_page(request: Request, ctx: ContextDep, plan_id: Id | None = None) -> HTMLResponse:
+    plan = plans.get_plan(ctx, plan_id, include_tree=True).model_dump(mode="json") if plan_id else None
+    return render(request, "plan.html", "Plan", plan=plan, space=plans.plane(), planners=plans.PLANNER_NAMES,
+                  controllers=executions.CONTROLLER_NAMES, plants=executions.PLANT_NAMES)
+
+
+@pages.get("/plans", response_class=HTMLResponse)
+def plans_page(request: Request, ctx: ContextDep, found: bool | None = None, offset: Offset = 0) -> HTMLResponse:
+    page = plans.list_plans(ctx, plans.PlansQuery(found=found, limit=PAGE_ROWS, offset=offset))
+    return render(request, "plans.html", "Plans", page=page, found=found, outcomes=plans.plan_outcomes(ctx))
+
+
+@pages.get("/executions", response_class=HTMLResponse)
+def executions_page(request: Request, ctx: ContextDep, plan_id: Id | None = None, offset: Offset = 0) -> HTMLResponse:
+    page = executions.list_executions(ctx, executions.ExecutionsQuery(plan_id=plan_id, limit=PAGE_ROWS, offset=offset))
+    return render(request, "executions.html", "Executions", page=page, plan_id=plan_id)
+
+
+def _execution_data(ctx, execution_id: int) -> dict:
+    ex = executions.get_execution(ctx, execution_id, include_trials=True)
+    plan = plans.get_plan(ctx, ex.plan_id)
+    return {"execution": ex.model_dump(mode="json"), "plan": plan.model_dump(mode="json")}
+
+
+@pages.get("/executions/{execution_id:id}", response_class=HTMLResponse)
+def execution_page(execution_id: Id, request: Request, ctx: ContextDep) -> HTMLResponse:
+    data = _execution_data(ctx, execution_id)
+    return render(request, "execution.html", f"Execution {execution_id}", runs=[data], space=plans.plane())
+
+
+@pages.get("/compare", response_class=HTMLResponse)
+def compare_page(request: Request, ctx: ContextDep, a: Id, b: Id) -> HTMLResponse:
+    runs = [_execution_data(ctx, a), _execution_data(ctx, b)]
+    return render(request, "execution.html", f"Executions {a} and {b}", runs=runs, space=plans.plane())
+
+
+# --------------------------------------------------------------------------- planner comparison
+@pages.get("/benchmark", response_class=HTMLResponse)
+def benchmark_page(request: Request, ctx: ContextDep, benchmark_id: Id | None = None) -> HTMLResponse:
+    listing = benchmarks.list_benchmarks(ctx)
+    chosen = benchmark_id or (listing[0].id if listing else None)
+    report = benchmarks.benchmark_report(ctx, chosen) if chosen else None
+    return render(request, "benchmark.html", "Planner benchmark", benchmarks=listing,
+                  report=report.model_dump(mode="json") if report else None, scenarios=benchmarks.SCENARIO_NAMES,
+                  planners=plans.PLANNER_NAMES)
+
+
+def mount(app) -> None:
+    """The pages and their login redirect on the app."""
+    app.include_router(router)
+    app.include_router(pages)
+    app.add_exception_handler(_LoginFirst, login_redirect)
+
+
+__all__ = ["CSP", "mount"]
