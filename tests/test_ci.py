@@ -17,3 +17,11 @@ def test_an_unreachable_postgres_is_one_line_saying_what_to_do():
     lines = [ln for ln in out.stdout.splitlines() if "no Postgres server at" in ln]
     assert lines and "install the PostgreSQL server (Debian: apt-get install postgresql)" in lines[0]
     assert "Traceback" not in out.stdout
+
+
+def test_the_ci_script_parses_and_ends_in_make_test():
+    # (a bad edit once left .ci/run unparseable: CI stopped before any test, with exit 2)
+    script = REPO / ".ci" / "run"
+    assert subprocess.run(["bash", "-n", str(script)], capture_output=True).returncode == 0
+    lines = [ln for ln in script.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    assert lines[-1] == "make test" and any("apt-get install" in ln and "chromium" in ln for ln in lines)
