@@ -11,6 +11,7 @@ from db.records import JobKind, JobStatus
 from service.settings import Settings
 from tests.service.api.conftest import serving
 from tests.service.ui.conftest import Watch
+from tests.service.ui.test_pages import PAGES
 
 SCRIPT = "<script>window.__pwned = 1</script>"
 IMG = '<img src="/pwned.png" onerror="window.__pwned = 2">'
@@ -23,11 +24,13 @@ def test_script_in_a_jobs_fields_is_shown_as_text_on_every_page(page, watch, ui)
                             parameters={"fixed_points": [[3.5, 1.3]], "note": SCRIPT + IMG},
                             provenance={"version": SCRIPT, "host": IMG, "python": "3", "platform": SCRIPT})
     store.jobs.finish(job.id, JobStatus.FAILED, error=f"worker said {SCRIPT}{IMG}")
-    for path in ("/ui/jobs", f"/ui/jobs/{job.id}", "/ui/jobs?status=failed"):
+    shows = ("/ui/jobs", f"/ui/jobs/{job.id}", "/ui/jobs?status=failed")
+    for path in shows + tuple(p for p, _ in PAGES if p.startswith("/ui")):
         page.goto(path)
         page.wait_for_load_state("networkidle")
         assert page.evaluate("() => window.__pwned") is None, path
-        assert SCRIPT in page.inner_text("main"), path  # shown, as text
+        if path in shows:
+            assert SCRIPT in page.inner_text("main"), path  # shown, as text
         assert page.locator("main script:not([type='application/json'])").count() == 0
     # what a user types comes back in the server's 422 and is shown as text too
     page.goto("/ui/jobs")
