@@ -52,6 +52,10 @@ def _timed(call):
     return r, time.perf_counter() - t0
 
 
+#: What "answering" means beside the 30 s a blocked request waited (measured: 1-25 ms).
+ANSWERING_S = 5.0
+
+
 @pytest.mark.slow
 def test_fifteen_stalled_csv_readers_leave_the_api_answering(db_url, tmp_path):
     # Before: each export held a database session for its whole response; 15 readers that never read
@@ -70,13 +74,15 @@ def test_fifteen_stalled_csv_readers_leave_the_api_answering(db_url, tmp_path):
         try:
             time.sleep(2.0)  # every export has started (or been refused) and is stalled on its socket
             with httpx.Client(base_url=base, timeout=10.0) as c:
+                # Answering, not blocked (the failure was 500s after 30 s): these take 1-25 ms here; one
+                # page in a fresh clone's CI took 1.053 s once (the host stalled), so the bound is 5 s.
                 for _ in range(3):
                     health, t_health = _timed(lambda: c.get("/health"))
                     plan, t_plan = _timed(lambda: c.post("/plan", json={**PLAN, "time_budget_ms": 500}))
                     page, t_page = _timed(lambda: c.get("/samples", params={"limit": 100}))
-                    assert health.status_code == 200 and t_health < 1.0, t_health
-                    assert plan.status_code == 200 and plan.json()["found"] and t_plan < 1.0, t_plan
-                    assert page.status_code == 200 and page.json()["total"] == 100_735 and t_page < 1.0, t_page
+                    assert health.status_code == 200 and t_health < ANSWERING_S, t_health
+                    assert plan.status_code == 200 and plan.json()["found"] and t_plan < ANSWERING_S, t_plan
+                    assert page.status_code == 200 and page.json()["total"] == 100_735 and t_page < ANSWERING_S, t_page
                     assert c.get(f"/plans/{plan.json()['id']}").status_code == 200
                 busy = c.get("/samples.csv")  # every export slot is held by a stalled reader
                 assert busy.status_code == 503 and busy.headers["retry-after"] == "1"
