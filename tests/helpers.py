@@ -68,3 +68,9 @@ def quick_policy(folder):
     train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=()),
                  checkpoint_dir=folder / "ck")
     return load_policy(store)
+
+
+def physics(trials) -> list[list[dict]]:
+    """Every step of every trial without the controller's own timing (solve_ms): what the same seed
+    must reproduce."""
+    return [[r.model_dump(exclude={"solve_ms"}) for r in t.records] for t in trials]

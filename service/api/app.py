@@ -20,7 +20,7 @@ from db.errors import StoreError
 from service.api.deps import reject_unknown_query
 from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
 from service.api import pages
-from service.api.routes import benchmarks, executions, health, jobs, plans, policies, table
+from service.api.routes import benchmarks, control, executions, health, jobs, plans, policies, table
 from service import __version__
 from service.settings import Settings
 from service.usecases.context import open_context
@@ -132,7 +132,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit)
     _documentation(app)
     app.include_router(health.router)
-    for r in (plans.router, executions.router, jobs.router, table.router, policies.router, benchmarks.router):
+    for r in (plans.router, control.router, executions.router, jobs.router, table.router, policies.router,
+              benchmarks.router):
         app.include_router(r, dependencies=[ReadAccess])
     pages.mount(app)  # the dashboard under /ui
     # The last added is the outermost: an unknown Host is refused first, then a burst (before any

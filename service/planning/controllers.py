@@ -8,7 +8,9 @@ controller the same way. `revise` lets a controller change the remaining plan be
 - FeedbackController: the policy at the measured state, towards the step's fixed point (the paper);
 - OpenLoopController: the planned controls, replayed;
 - ReplanController: feedback, and when the measured state has left the funnel the plan composed
-  (V > c times the planner's funnel scale), a new plan from there to the goal, within a time budget.
+  (V > c times the planner's funnel scale), a new plan from there to the goal, within a time budget;
+- OnlineController: Eqs. 5-7 solved at the measured state (service/planning/online.py), warm-started
+  from the policy's control there; OnlineReplanController: that, and replanning as ReplanController.
 """
 
 from __future__ import annotations
@@ -67,6 +69,10 @@ class Controller(ABC):
 
     def record(self) -> dict:
         """What the controller did in the trial, beside its steps (the Trial's fields)."""
+        return {}
+
+    def step_record(self) -> dict:
+        """What the controller did in the step it just controlled, beside the step (ExecutedStep's fields)."""
         return {}
 
 
@@ -129,8 +135,79 @@ class ReplanController(FeedbackController):
         return {"replans": self.replans}
 
 
+class _Online:
+    """The online solve in place of the policy's control (mixed into a policy controller)."""
+
+    def _start_online(self, lyapunov: OrbitalLyapunov) -> None:
+        from service.planning.online import OnlineSolver
+
+        self.solver = OnlineSolver(lyapunov, theta_hint=lambda fp: self.controls.select(fp, fp)[0])
+        self._last = None
+
+    def control(self, x, target):
+        warm = self.controls.select(target.fixed_point, x)  # the policy's control: the first start
+        self._last = self.solver.solve(x, target.fixed_point, warm=warm)
+        return self._last.control
+
+    def step_record(self):
+        return {} if self._last is None else {"fallback": self._last.fallback, "online_target": self._last.target}
+
+
+class OnlineController(_Online, FeedbackController):
+    name = "online"
+
+    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+        FeedbackController.__init__(self, policy)
+        self._start_online(lyapunov)
+
+    @classmethod
+    def for_plan(cls, policy, goal, *, lyapunov=OrbitalLyapunov(), **_):
+        return cls(policy, lyapunov)
+
+
+class OnlineReplanController(_Online, ReplanController):
+    name = "online-replan"
+
+    def __init__(self, policy, goal, **kw):
+        ReplanController.__init__(self, policy, goal, **kw)
+        self._start_online(self.lyapunov)
+
+
+class AdaptiveOnlineController(OnlineController):
+    """online, each solve on the plant's mass, leg stiffness and leg length as estimated from the trial's
+    transitions so far (online.PlantEstimator); the estimates are recorded per step."""
+
+    name = "online-adaptive"
+
+    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+        from service.planning.online import PlantEstimator
+
+        super().__init__(policy, lyapunov)
+        self.estimator = PlantEstimator(lyapunov=lyapunov)
+        self._pending = None
+
+    def start_trial(self, rng):
+        self.estimator.reset()
+        self._pending = None
+
+    def control(self, x, target):
+        if self._pending is not None:  # the last step's outcome, as measured now
+            self.estimator.observe(*self._pending, x)
+        warm = self.controls.select(target.fixed_point, x)
+        self._last = self.solver.solve(x, target.fixed_point, warm=warm, params=self.estimator.params())
+        self._pending = (x, self._last.control)
+        return self._last.control
+
+    def step_record(self):
+        return {**super().step_record(), "estimate": self.estimator.estimate()}
+
+    def record(self):
+        return {"estimate": self.estimator.estimate()}
+
+
 CONTROLLERS: dict[str, type[Controller]] = {c.name: c for c in (FeedbackController, OpenLoopController,
-                                                                 ReplanController)}
+                                                                 ReplanController, OnlineController,
+                                                                 OnlineReplanController, AdaptiveOnlineController)}
 
 
 def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | None = None,

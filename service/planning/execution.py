@@ -70,6 +70,13 @@ class ExecutedStep(BaseModel):
     v_next: float | None = Field(None, description="V(next_state; fixed_point)")
     v_goal: float | None = Field(None, description="V(next_state; goal)")
     decay_met: bool | None = Field(None, description="V(next_state; fixed_point) <= (1 - alpha) V(state; fixed_point)")
+    solve_ms: float | None = Field(None, description="the controller's time for this step's control (ms)")
+    fallback: bool | None = Field(None, description="online: no control met the decay bound; the one with the "
+                                  "smallest V(next_state) was applied (none for controllers that do not solve)")
+    online_target: str | None = Field(None, description="online: the decay the control met: tight (V_k+1 <= "
+                                      "0.01 V_k), paper (1 - alpha), fallback, fixed point")
+    estimate: dict[str, float] | None = Field(None, description="online-adaptive: the plant's mass, stiffness and leg "
+                                              "factors as estimated when this step's control was chosen")
 
 
 class Trial(BaseModel):
@@ -79,6 +86,8 @@ class Trial(BaseModel):
     reason: str = Field("", description="why the trial ended early, if it did")
     steps: int = Field(description="steps taken, the holding ones included")
     replans: int = 0
+    estimate: dict[str, float] | None = Field(None, description="online-adaptive: the final estimate of the plant's "
+                                              "mass, stiffness and leg factors")
     v_goal: float | None = Field(None, description="V(x; goal) at the end of the plan")
     v_goal_after_hold: float | None = None
     largest_v: float | None = Field(None, description="the largest V(next_state; fixed_point) of the trial")
@@ -97,6 +106,9 @@ class ExecutionSummary(BaseModel):
     mean_replans: float
     failures: dict[str, int] = Field(description="trials that ended early, by reason")
     elapsed_s: float
+    solve_ms_median: float | None = Field(None, description="the controller's time per step (ms), median over steps")
+    solve_ms_p99: float | None = Field(None, description="... its 99th percentile")
+    fallback_steps: int = Field(0, description="steps where no control met the decay bound (online)")
 
 
 def push_of(rng: np.random.Generator, sigma: float, lyapunov: OrbitalLyapunov) -> tuple[float, float]:
@@ -146,10 +158,12 @@ class Executor:
             """One step of the controller's from the measured state; None (and the reason) when it fails."""
             nonlocal reason
             fixed_point = target.fixed_point
+            t0 = time.perf_counter()
             u = tuple(float(v) for v in self.controller.control(x_meas, target))
+            solve_ms = (time.perf_counter() - t0) * 1000.0
             nxt, status = self.propagator.propagate(x_meas, u)
             rec = ExecutedStep(phase=phase, state=x_meas, push=push, fixed_point=tuple(fixed_point), control=u,
-                               v_before=L.at(x_meas, fixed_point))
+                               v_before=L.at(x_meas, fixed_point), solve_ms=solve_ms, **self.controller.step_record())
             records.append(rec)
             if status != StepStatus.OK:
                 reason = f"step {len(records)} failed: {status.reason}"
@@ -216,11 +230,15 @@ class Executor:
                 key = "a step failed" if key.startswith("step") else "pushed out of the valid states"
                 failures[key] = failures.get(key, 0) + 1
         vs = [r.largest_v for r in results if r.largest_v is not None]
+        ms = [s.solve_ms for r in results for s in r.records if s.solve_ms is not None]
         summary = ExecutionSummary(
             controller=self.controller.name, trials=trials,
             success_rate=float(np.mean([r.success for r in results])) if results else math.nan,
             success_after_hold_rate=float(np.mean([r.success_after_hold for r in results])) if results else math.nan,
             median_steps=float(np.median([r.steps for r in results])) if results else math.nan,
             largest_v=max(vs) if vs else None, mean_replans=float(np.mean([r.replans for r in results])) if results
-            else 0.0, failures=failures, elapsed_s=time.perf_counter() - t0)
+            else 0.0, failures=failures, elapsed_s=time.perf_counter() - t0,
+            solve_ms_median=float(np.median(ms)) if ms else None,
+            solve_ms_p99=float(np.percentile(ms, 99)) if ms else None,
+            fallback_steps=sum(bool(s.fallback) for r in results for s in r.records))
         return summary, results

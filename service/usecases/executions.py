@@ -27,7 +27,7 @@ from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
 from service.usecases.job_views import JobView
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
-ControllerName = Literal["feedback", "open-loop", "replan"]
+ControllerName = Literal["feedback", "open-loop", "replan", "online", "online-replan", "online-adaptive"]
 PlantName = Literal["reference", "fast"]
 assert set(get_args(ControllerName)) == set(CONTROLLERS) and set(get_args(PlantName)) == set(PLANTS)
 CONTROLLER_NAMES = list(get_args(ControllerName))
@@ -39,7 +39,11 @@ class ExecutionRequest(BaseModel):
 
     controller: ControllerName = Field("feedback", description="feedback: the policy at the measured state (the "
                                        "paper's method); open-loop: the planned controls replayed; replan: feedback, "
-                                       "and a new plan when the state leaves the funnel")
+                                       "and a new plan when the state leaves the funnel; online: Eqs. 5-7 solved at "
+                                       "every apex (V_k+1 <= 0.01 V_k where feasible, else the paper's bound, else "
+                                       "the smallest V_k+1); online-replan: online, replanning as replan; "
+                                       "online-adaptive: online on the plant's m, k, l0 estimated from the trial's "
+                                       "steps so far")
     trials: Whole(ge=1, le=1000) = Field(50, description="seeded trials, each with its own pushes")
     push_sigma: Finite = Field(0.0, ge=0.0, le=2.0, description="push before every step, in ellipse units "
                                "(1: to the edge of a region of attraction)")

@@ -14,7 +14,7 @@ import pytest
 
 from db.records import JobKind, JobStatus
 from db.store import Store
-from tests.helpers import LONG_JOB, assert_store_checks
+from tests.helpers import LONG_JOB, assert_store_checks, physics
 from workers.jobspec import OptimiseJobSpec
 
 HOPPER = os.path.join(os.path.dirname(sys.executable), "hopper")
@@ -130,4 +130,4 @@ def test_a_runner_runs_an_execution_job_with_progress(pg_store, ray_cluster, tmp
     assert len(seen - {0, 150}) >= 1, seen  # progress was seen between the first and the last trial
     ex = executions.get_execution(ctx, j.result["execution_id"])
     here = executions.execute_plan(ctx, plan.id, req)
-    assert [t.records for t in ex.trials] == [t.records for t in here.trials]
+    assert physics(ex.trials) == physics(here.trials)

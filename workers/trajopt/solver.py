@@ -121,9 +121,10 @@ def _accept(problem: DecayProblem, u: np.ndarray):
 
 def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSettings, *, ic_index: int = 0,
                             level: float | None = None, angle_index: int | None = None,
-                            warm: np.ndarray | None = None) -> SolveResult:
+                            warm: np.ndarray | None = None, search: bool = True) -> SolveResult:
     """Solve Eqs. 5-7 for one initial condition; never raises for a failed solve. warm: a scaled
-    control to try first (the solution of a neighbouring initial condition)."""
+    control to try first (the solution of a neighbouring initial condition). search=False: give up
+    after the starts (the online controller's first, tighter attempt: the search costs ~0.25 s)."""
     t0 = time.perf_counter()
     problem = DecayProblem(x_i, x_k, settings)
     base = dict(ic_index=int(ic_index), level=level, angle_index=angle_index, xdot=float(x_k[0]), y=float(x_k[1]),
@@ -165,6 +166,10 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
             st = SolveStatus.SOLVED
             msg = st.message if n == 1 else f"{st.message} (start {n}, {label}, after {', '.join(tried[:-1])})"
             return result(st, *found, msg, nit, n)
+    if not search:
+        u = settings.bounds.clip(last.x * U_SCALE)
+        return result(SolveStatus.INFEASIBLE, u, problem.simulate(u), f"{SolveStatus.INFEASIBLE.message}; tried "
+                      f"{len(starts)} starts, no search", nit, len(tried))
     # Every start failed: search the bounds coarsely, refine the best controls found, and start
     # SLSQP from them (from the cheapest feasible ones, if any).
     grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)

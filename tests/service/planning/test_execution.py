@@ -106,8 +106,8 @@ def test_replan_when_a_push_leaves_the_funnel(policy, plan):
 
 
 def test_controllers_are_parts_the_executor_runs_alike(policy, plan):
-    assert set(CONTROLLERS) == {"feedback", "open-loop", "replan"}
-    fb, ol, rp = (make_controller(n, policy, GOAL, planner_config=ROBUST) for n in CONTROLLERS)
+    assert set(CONTROLLERS) == {"feedback", "open-loop", "replan", "online", "online-replan", "online-adaptive"}
+    fb, ol, rp = (make_controller(n, policy, GOAL, planner_config=ROBUST) for n in ("feedback", "open-loop", "replan"))
     assert isinstance(fb, FeedbackController) and isinstance(ol, OpenLoopController) and isinstance(rp, ReplanController)
     step = plan.steps[1]
     from service.planning.controllers import StepTarget

@@ -8,6 +8,7 @@ from db.records import JobKind, JobStatus
 from service.usecases import database, executions, jobs, plans
 from service.usecases.errors import Conflict, NotFound
 from service.usecases.job_views import JobView
+from tests.helpers import physics
 
 
 @pytest.fixture
@@ -33,7 +34,7 @@ def test_execute_store_and_read_back(ctx, plan_id):
         executions.execution_animation(ctx, ex.id, trial=9)
     # the same seed gives the same trials
     again = executions.execute_plan(ctx, plan_id, req)
-    assert [t.records for t in again.trials] == [t.records for t in ex.trials]
+    assert physics(again.trials) == physics(ex.trials)
 
 
 def test_what_cannot_be_executed(ctx, trained):
@@ -76,7 +77,7 @@ def test_a_long_execution_is_a_job_whose_trials_are_the_ones_run_in_the_request(
     done = ctx.store.jobs.require(job.id)
     assert done.status == JobStatus.COMPLETED and done.n_done == 6 and done.finished_at is not None
     ex = executions.get_execution(ctx, done.result["execution_id"])
-    assert [t.records for t in ex.trials] == [t.records for t in now.trials]  # the same seeded trials
+    assert physics(ex.trials) == physics(now.trials)  # the same seeded trials
     assert ex.parameters == now.parameters
     counts = database.check_store(ctx).items[0]
     assert counts.ok and counts.checked == 1, counts  # the paper's job; an execute or train job has no rows

@@ -1,0 +1,102 @@
+"""The online controller (issue 17) beside the policy's: success against pushes, the share of trials a
+push throws out of the valid states, and the time of a control per step.
+
+    .venv/bin/python bench/online.py --db URL [--plans 10] [--trials 50] [--sigmas 0,0.3,0.5]
+                                     [--controllers feedback,online] [--processes 2] [--plant reference]
+
+The store at URL holds the policy (bench/policy.py's dense one). The paper's four scenarios x --plans
+rrt-robust plans (seeds 0..plans-1) x --trials seeded trials per sigma and controller, on the plant.
+"Of those kept in" counts only the trials no push threw out of the valid states (below l0 or out of
+the box: no controller can undo that). Targets (issue 17): online >= 99.5 % at sigma 0.3; at 0.5,
+>= 99.5 % of the trials kept in; solve time p99 <= 20 ms per step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from multiprocessing import Pool
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
+
+import numpy as np  # noqa: E402
+
+from bench import robustness  # noqa: E402
+from bench._common import machine, markdown_table  # noqa: E402
+
+
+def unit(task):
+    """One plan x sigma x controller: (key, successes, kept in, their successes, trials, solve ms per step)."""
+    from service.planning.controllers import make_controller
+    from service.planning.execution import Executor, Plant
+    from service.planning.rrt import PlannerConfig
+
+    key, start, goal, seed, plan, controller, (sigma, mf, kf, lf), trials, plant = task
+    ex = Executor(make_controller(controller, robustness._POLICY, goal, planner_config=PlannerConfig(planner="rrt-robust")),
+                  plan, start, goal, plant=Plant(plant, mf, kf, lf), push_sigma=sigma)
+    _, results = ex.run(trials, seed=seed)
+    truth = np.array([mf, kf, lf])
+    errors = [float(np.max(np.abs(np.array(list(r.estimate.values())) - truth))) for r in results if r.estimate]
+    kept = [r for r in results if not r.reason.startswith("pushed")]
+    ms = [s.solve_ms for r in results for s in r.records]
+    fallbacks = sum(bool(s.fallback) for r in results for s in r.records)
+    return key, sum(r.success for r in results), len(kept), sum(r.success for r in kept), trials, ms, fallbacks, errors
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--db", required=True)
+    ap.add_argument("--plans", type=int, default=10)
+    ap.add_argument("--trials", type=int, default=50)
+    ap.add_argument("--sigmas", default="0,0.3,0.5")
+    ap.add_argument("--controllers", default="feedback,online")
+    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--plant", choices=("reference", "fast"), default="reference")
+    ap.add_argument("--model-errors", default="", help="e.g. m1.2,k0.8,l0.95: each a plant with that factor off")
+    ap.add_argument("--model-error-sigma", type=float, default=0.2, help="the pushes beside a model error")
+    args = ap.parse_args()
+    conditions = [(f"sigma {float(s):g}", (float(s), 1.0, 1.0, 1.0)) for s in args.sigmas.split(",") if s]
+    for e in filter(None, args.model_errors.split(",")):
+        f = [1.0, 1.0, 1.0]
+        f["mkl".index(e[0])] = float(e[1:])
+        conditions.append((f"sigma {args.model_error_sigma:g}, {e[0]} x {e[1:]}", (args.model_error_sigma, *f)))
+    controllers = args.controllers.split(",")
+    robustness._init(args.db)
+    t0 = time.perf_counter()
+    plans = [p for p in robustness.plans_for("rrt-robust", args.plans) if p[3].found]
+    tasks = [((c, label), start, goal, seed, plan, c, cond, args.trials, args.plant)
+             for start, goal, seed, plan in plans for label, cond in conditions for c in controllers]
+    agg: dict = {}
+    with Pool(args.processes, initializer=robustness._init, initargs=(args.db,)) as pool:
+        for key, ok, kept, ok_kept, n, ms, fb, errors in pool.imap_unordered(unit, tasks, chunksize=1):
+            a = agg.setdefault(key, [0, 0, 0, 0, [], 0, []])
+            a[0] += ok
+            a[1] += kept
+            a[2] += ok_kept
+            a[3] += n
+            a[4] += ms
+            a[5] += fb
+            a[6] += errors
+    rows = []
+    for label, _ in conditions:
+        for c in controllers:
+            ok, kept, ok_kept, n, ms, fb, errors = agg[(c, label)]
+            q = statistics.quantiles(ms, n=100) if len(ms) > 1 else [ms[0]] * 99
+            rows.append((label, c, f"{100 * ok / n:.1f} %", f"{100 * (n - kept) / n:.1f} %",
+                         f"{100 * ok_kept / kept:.1f} %" if kept else "-", f"{statistics.median(ms):.2f}",
+                         f"{q[98]:.2f}", f"{max(ms):.1f}", fb,
+                         f"{statistics.median(errors):.3f}" if errors else "-"))
+    print(f"machine: {machine()}\n")
+    print(f"## the paper's four scenarios x {args.plans} rrt-robust plans ({len(plans)} found) x {args.trials} trials, "
+          f"{args.plant} plant; {time.perf_counter() - t0:.0f} s on {args.processes} processes\n")
+    print(markdown_table(("pushes / model error", "controller", "success", "thrown out", "success of those kept in",
+                          "control ms p50", "p99", "max", "fallback steps", "estimate error (median, largest factor)"),
+                         rows))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,15 @@
+from fastapi import APIRouter, Request
+
+from service.api.deps import ContextDep, in_turn
+from service.api.errors import responses
+from service.api.limits import PlanRateLimited
+from service.usecases import control as control_usecase
+
+router = APIRouter(tags=["control"])
+
+
+@router.post("/control", response_model=control_usecase.ControlAnswer, responses=responses(404, 413, 422, 429, 503),
+             dependencies=[PlanRateLimited],
+             summary="The control at a measured apex state towards a limit cycle: the policy's, or solved online")
+async def control(req: control_usecase.ControlRequest, ctx: ContextDep, request: Request) -> control_usecase.ControlAnswer:
+    return await in_turn(request, lambda: control_usecase.control(ctx, req), wait_s=5.0)

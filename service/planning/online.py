@@ -1,0 +1,171 @@
+"""The trajectory optimisation solved online, at the measured apex state (the paper's Sec. VII: "too slow
+for online optimisation" at 15 s a solve; here a solve takes milliseconds, and the hopper falls for
+about 0.2 s between apex and touchdown).
+
+At each apex, Eqs. 5-7 at the measured state towards the step's fixed point, with the main job's
+solver (exact gradients), warm-started from the policy's control there, on the nominal model:
+
+1. with the decay target ONLINE_DECAY (V_k+1 <= 0.01 V_k): the paper's own 1 - alpha = 0.1 puts the
+   cheapest control exactly on the bound, so a pushed state with V > 1 before the plan's last step
+   cannot end inside the goal's V <= 0.1 (a probe: 57.5 % at sigma = 0.5 against the policy's 79.6 %;
+   with 0.01, 90.0 %);
+2. where that is infeasible, the paper's bound (1 - alpha);
+3. where that is infeasible too, the control with the smallest V_k+1 the solver's own search finds
+   (`fallback`), never an exception.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, find_limit_cycle
+from workers.model.limit_cycle import NoLimitCycleError
+
+#: The decay the online controller asks for first: V_k+1 <= ONLINE_DECAY * V_k.
+ONLINE_DECAY = 0.01
+
+
+@dataclass(frozen=True)
+class OnlineControl:
+    control: tuple[float, float, float]
+    v_now: float
+    v_next: float | None  # predicted by the nominal (fast) model; None when the step fails there
+    decay_met: bool  # v_next <= (1 - alpha) v_now, the paper's bound
+    target: str  # "tight" (ONLINE_DECAY), "paper" (1 - alpha), "fallback" (smallest V_k+1), "fixed point"
+    solve_ms: float
+
+    @property
+    def fallback(self) -> bool:
+        return self.target == "fallback"
+
+
+class OnlineSolver:
+    """solve(x, fixed_point, warm) -> OnlineControl.
+
+    theta* of a fixed point is one of the solver's starts. Finding it exactly (find_limit_cycle) takes
+    50-100 ms, once per fixed point, which is most of a step's budget on every new step of a plan: a
+    start needs only a close value, and `theta_hint(fixed_point)` (the policy's foot angle at the fixed
+    point itself, trained on the centre rows where it is theta*) gives one in microseconds. The exact
+    value is found only for a state on the fixed point (whose control it is)."""
+
+    def __init__(self, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS,
+                 decay: float = ONLINE_DECAY, theta_hint=None):
+        from workers.trajopt.problem import OptimiseSettings
+
+        self.lyapunov = lyapunov
+        self.paper = OptimiseSettings(lyapunov=lyapunov, params=params)
+        self.tight = replace(self.paper, lyapunov=replace(lyapunov, alpha=1.0 - decay))
+        self._theta_star: dict[tuple[float, float], float] = {}
+        self.theta_hint = theta_hint
+
+    def theta_star(self, fixed_point) -> float:
+        key = (float(fixed_point[0]), float(fixed_point[1]))
+        if key not in self._theta_star:
+            try:
+                self._theta_star[key] = find_limit_cycle(*key, self.paper.params).theta
+            except NoLimitCycleError:
+                self._theta_star[key] = 0.2  # a start only: the solver's other starts do the rest
+        return self._theta_star[key]
+
+    def with_params(self, params: HopperParams) -> tuple:
+        """(tight, paper) settings on another model of the plant (the adaptive controller's estimate)."""
+        if params == self.paper.params:
+            return self.tight, self.paper
+        return replace(self.tight, params=params), replace(self.paper, params=params)
+
+    def solve(self, x, fixed_point, warm=None, params: HopperParams | None = None) -> OnlineControl:
+        from workers.trajopt.problem import U_SCALE, DecayProblem
+        from workers.trajopt.solver import refine, search_controls, solve_initial_condition
+
+        t0 = time.perf_counter()
+        tight, paper = self.with_params(params) if params is not None else (self.tight, self.paper)
+        x, xi = np.asarray(x, float), np.asarray(fixed_point, float)
+        v_now = float(self.lyapunov.value(x, xi))
+        key = (float(xi[0]), float(xi[1]))
+        th = self.theta_star(xi) if v_now == 0.0 or self.theta_hint is None or key in self._theta_star \
+            else float(self.theta_hint(key))
+        z = None if warm is None else np.asarray(warm, float) / U_SCALE
+        for target, settings, search in (("tight", tight, False), ("paper", paper, True)):
+            r = solve_initial_condition(xi, x, th, settings, warm=z, search=search)
+            if r.feasible:
+                return self._answer((r.theta, r.p_c, r.p_r), x, xi, v_now, "fixed point" if r.v_k == 0 else target, t0,
+                                    settings.params)
+        # nothing meets the paper's bound: the smallest V_k+1 of the solver's search, refined
+        problem = DecayProblem(xi, x, paper)
+        grid = search_controls(paper.bounds, float(x[1]), paper.params.l0)
+        if warm is not None:
+            grid = np.vstack([grid, np.asarray(warm, float)[None, :]])
+        ok, _, _, v_next = problem.simulate(grid)
+        ratio = np.where(ok, v_next / max(problem.v_k, 1e-300), np.inf)
+        j = int(np.argmin(ratio))
+        step = np.array([0.02, 0.05, 0.05]) * (paper.bounds.hi - paper.bounds.lo)
+        u, _ = refine(problem, grid[j], step, paper.bounds) if np.isfinite(ratio[j]) else (grid[j], None)
+        return self._answer(tuple(float(v) for v in u), x, xi, v_now, "fallback", t0, paper.params)
+
+    def _answer(self, u, x, xi, v_now, target, t0, params: HopperParams | None = None) -> OnlineControl:
+        _, v_next, met = predict(x, xi, u, self.lyapunov, params or self.paper.params)
+        return OnlineControl(control=(float(u[0]), float(u[1]), float(u[2])), v_now=v_now, v_next=v_next,
+                             decay_met=met, target=target, solve_ms=(time.perf_counter() - t0) * 1000.0)
+
+
+def predict(x, fixed_point, u, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS
+            ) -> tuple[float, float | None, bool]:
+    """(V now, V after the step under the nominal fast model or None when it fails, the paper's decay holds)."""
+    from workers.model import apex_map
+
+    x, xi = np.asarray(x, float), np.asarray(fixed_point, float)
+    v_now = float(lyapunov.value(x, xi))
+    b = apex_map(x[None, :], np.asarray(u, float)[None, :], params, parallel=False)
+    v_next = float(lyapunov.value(b.next_states, xi)[0]) if b.ok[0] else None
+    return v_now, v_next, v_next is not None and bool(lyapunov.decay_holds(v_next, v_now))
+
+
+#: How far the adaptive controller's estimates may move from the nominal model (each factor in [0.7, 1.3]).
+ESTIMATE_BOUND = 0.3
+
+
+class PlantEstimator:
+    """The plant's mass, leg stiffness and leg length (as factors of the nominal model's) fitted by least
+    squares to the apex-to-apex transitions observed so far: (measured state, control) -> the next measured
+    state, residuals in ellipse units. A push lands between one step and the next measurement, so it is in
+    the residual as noise; least squares over the steps averages it out."""
+
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+        self.nominal = params
+        self.scale = np.array([lyapunov.s1, lyapunov.s2])
+        self.reset()
+
+    def reset(self) -> None:
+        self.factors = np.ones(3)
+        self.seen: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def params(self, factors=None) -> HopperParams:
+        fm, fk, fl = self.factors if factors is None else factors
+        p = self.nominal
+        return HopperParams(m=p.m * fm, g=p.g, l0=p.l0 * fl, k=p.k * fk, eps=p.eps, t_max=p.t_max)
+
+    def observe(self, x, u, x_next) -> None:
+        from scipy.optimize import least_squares
+
+        self.seen.append((np.asarray(x, float), np.asarray(u, float), np.asarray(x_next, float)))
+        X = np.array([s[0] for s in self.seen])
+        U = np.array([s[1] for s in self.seen])
+        Y = np.array([s[2] for s in self.seen])
+
+        def residuals(f):
+            from workers.model import apex_map
+
+            b = apex_map(X, U, self.params(f), parallel=False)
+            r = (b.next_states - Y) / self.scale
+            return np.where(b.ok[:, None], r, 10.0).ravel()
+
+        fit = least_squares(residuals, self.factors, bounds=(1 - ESTIMATE_BOUND, 1 + ESTIMATE_BOUND),
+                            diff_step=1e-4, xtol=1e-6, max_nfev=60)
+        self.factors = fit.x
+
+    def estimate(self) -> dict:
+        return {"mass_factor": float(self.factors[0]), "stiffness_factor": float(self.factors[1]),
+                "leg_factor": float(self.factors[2])}
