@@ -91,7 +91,8 @@ def refine(problem: DecayProblem, u: np.ndarray, step: np.ndarray, bounds: Bound
     for _ in range(REFINE_ROUNDS):
         cand = bounds.clip(best_u + offsets * step)
         ok, _, _, v_next = problem.simulate(cand)
-        r = np.where(ok, v_next / problem.v_k, np.inf)
+        # (V_k = 0: the online fallback on a fixed point whose passive step failed; the smallest V_k+1 then)
+        r = np.where(ok, v_next / (problem.v_k if problem.v_k > 0 else 1.0), np.inf)
         j = int(np.argmin(r))
         if r[j] <= best_r:
             best_u, best_r = cand[j], float(r[j])

@@ -107,3 +107,13 @@ def test_online_adaptive_finds_the_plants_parameters_from_the_steps_it_has_seen(
     assert all(r.estimate is not None for r in trial.records)  # recorded per step
     want = {"mass_factor": 1.0, "stiffness_factor": 1.0, "leg_factor": 1.0, **truth}
     assert trial.estimate == pytest.approx(want, abs=0.02), trial.estimate
+
+
+def test_on_a_fixed_point_without_a_cycle_the_fallback_minimises_v_without_dividing_by_zero():
+    import warnings
+
+    # (0, 1.5): standing still has no hopping cycle; V_k = 0 there, so the search's V_k+1 / V_k was 0/0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = OnlineSolver().solve((0.0, 1.5), (0.0, 1.5))
+    assert out.fallback and out.v_now == 0.0 and out.v_next is not None and out.v_next < 1e-3
