@@ -3,16 +3,16 @@ a stored plan, compared by steps, planning time and tree size, with the outcomes
 
 from __future__ import annotations
 
-from datetime import datetime
 from typing import Callable, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from db.records import BenchmarkRecord, BenchmarkRunRecord
 from service.planning.rrt import PLANNERS, PlannerName
 from service.usecases.context import Context
 from service.usecases.errors import InvalidRequest, NotFound
-from service.usecases.fields import Id, Whole
+from service.usecases.fields import Id, Whole, view_of
 from workers.reference_data import PAPER_SCENARIOS
 
 
@@ -48,16 +48,9 @@ class BenchmarkRequest(BaseModel):
         return len(set(self.planners)) * len(set(self.scenarios)) * self.seeds
 
 
-class BenchmarkRun(BaseModel):
-    plan_id: int | None
-    planner: str
-    scenario: str
-    seed: int
-    status: str
-    found: bool
-    n_steps: int
-    elapsed_ms: float
-    tree_size: int
+#: One run as stored, less its row ids; the pages and `hopper benchmark` read these.
+BenchmarkRun = view_of(BenchmarkRunRecord, "BenchmarkRun", doc="One planner on one scenario with one seed: its "
+                       "plan's id and outcome.", exclude=("id", "benchmark_id"))
 
 
 class PlannerSummary(BaseModel):
@@ -72,12 +65,7 @@ class PlannerSummary(BaseModel):
     median_tree_size: float
 
 
-class BenchmarkView(BaseModel):
-    id: int
-    created_at: datetime
-    policy_id: int | None
-    parameters: dict
-    n_runs: int
+BenchmarkView = view_of(BenchmarkRecord, "BenchmarkView", doc="A stored benchmark: its parameters, policy and runs.")
 
 
 class BenchmarkReport(BenchmarkView):
@@ -134,7 +122,7 @@ def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[Benc
 
 
 def list_benchmarks(ctx: Context, limit: int = 100, offset: int = 0) -> list[BenchmarkView]:
-    return [BenchmarkView.model_validate(b, from_attributes=True) for b in ctx.store.benchmarks.list(limit=limit,
+    return [BenchmarkView.model_validate(b) for b in ctx.store.benchmarks.list(limit=limit,
                                                                                                    offset=offset)]
 
 
@@ -142,8 +130,8 @@ def benchmark_report(ctx: Context, benchmark_id: int) -> BenchmarkReport:
     b = ctx.store.benchmarks.get(benchmark_id)
     if b is None:
         raise NotFound(f"no benchmark with id {benchmark_id}")
-    runs = [BenchmarkRun.model_validate(r, from_attributes=True) for r in ctx.store.benchmarks.runs(benchmark_id)]
-    return BenchmarkReport(**BenchmarkView.model_validate(b, from_attributes=True).model_dump(),
+    runs = [BenchmarkRun.model_validate(r) for r in ctx.store.benchmarks.runs(benchmark_id)]
+    return BenchmarkReport(**BenchmarkView.model_validate(b).model_dump(),
                            planners=summarise(runs), runs=runs)
 
 
