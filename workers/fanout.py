@@ -20,6 +20,7 @@ import numpy as np
 
 from db.records import JobKind, JobStatus
 from db.store import FixedPointSummary, Store
+from workers.jobs import INTERRUPTED
 from workers.jobspec import OptimiseJobSpec
 from workers.model import HopperParams, LimitCycle, NoLimitCycleError, find_limit_cycle
 from workers.raycluster import ensure_ray, plain_error
@@ -193,7 +194,7 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
     except KeyboardInterrupt:
         stop_tasks()
         store.jobs.refresh_counts(job_id)
-        store.jobs.finish(job_id, JobStatus.CANCELLED, error="interrupted (Ctrl-C); resume with --resume")
+        store.jobs.finish(job_id, JobStatus.CANCELLED, error=INTERRUPTED)
         raise
     except JobCancelled:
         raise

@@ -16,6 +16,10 @@ from contextlib import contextmanager
 from db.records import JobKind
 from db.store import Store
 
+#: The error of a job whose driver was interrupted (Ctrl-C, or its Ray task cancelled by a runner that is
+#: stopping): the runner that stops hands such a job back (service.usecases.jobrunner).
+INTERRUPTED = "interrupted (Ctrl-C); resume with --resume"
+
 #: How often a driver says its job is alive. A runner takes a job over after HOPPER_STALE_JOB_SECONDS
 #: of silence (30 by default: fifteen missed beats).
 HEARTBEAT_SECONDS = 2.0

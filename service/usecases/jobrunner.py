@@ -18,7 +18,7 @@ import time
 from db.records import JobKind, JobStatus
 from db.store import Store
 from service.settings import Settings
-from workers.jobs import driver_name
+from workers.jobs import INTERRUPTED, driver_name
 from workers.raycluster import ensure_ray, plain_error
 
 log = logging.getLogger("hopper.jobs")
@@ -106,6 +106,16 @@ class JobRunner:
         if job is not None and job.kind == JobKind.OPTIMISE:
             self.store.jobs.refresh_counts(job_id)
 
+    def _hand_back_interrupted(self, job_id: int) -> None:
+        """Cancelling the task can interrupt its driver before the job is handed back; the driver then marks
+        it cancelled as if by Ctrl-C (seen once in CI: the API restart test found it cancelled, not queued).
+        Such a job (this runner submitted it: it is one of its tasks) is queued again; one a user
+        cancelled says so in its error and keeps its status."""
+        job = self.store.jobs.get(job_id)
+        if job is not None and job.status == JobStatus.CANCELLED and job.error == INTERRUPTED:
+            self.store.jobs.transition(job_id, from_status=[JobStatus.CANCELLED], to_status=JobStatus.QUEUED,
+                                       error=None)
+
     def shutdown(self) -> None:
         self._stop.set()
         if self._thread.is_alive():  # (a runner driven by hand, poll by poll, never started one)
@@ -117,8 +127,9 @@ class JobRunner:
                 ray.cancel(ref, force=True, recursive=True)
             ray.wait(list(self._refs.values()), num_returns=len(self._refs), timeout=10)
             for jid in self._refs:
-                self.store.jobs.transition(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.QUEUED,
-                                          error=None)  # resumed by the next process
+                if not self.store.jobs.transition(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.QUEUED,
+                                                 error=None):  # resumed by the next process
+                    self._hand_back_interrupted(jid)
                 self._recount(jid)
             self._refs.clear()
         if self._started_ray:
