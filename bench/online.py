@@ -58,6 +58,7 @@ def main() -> None:
     ap.add_argument("--plant", choices=("reference", "fast"), default="reference")
     ap.add_argument("--model-errors", default="", help="e.g. m1.2,k0.8,l0.95: each a plant with that factor off")
     ap.add_argument("--model-error-sigma", type=float, default=0.2, help="the pushes beside a model error")
+    ap.add_argument("--figure", help="draw success against sigma per controller (PNG) to this path")
     args = ap.parse_args()
     conditions = [(f"sigma {float(s):g}", (float(s), 1.0, 1.0, 1.0)) for s in args.sigmas.split(",") if s]
     for e in filter(None, args.model_errors.split(",")):
@@ -90,12 +91,36 @@ def main() -> None:
                          f"{100 * ok_kept / kept:.1f} %" if kept else "-", f"{statistics.median(ms):.2f}",
                          f"{q[98]:.2f}", f"{max(ms):.1f}", fb,
                          f"{statistics.median(errors):.3f}" if errors else "-"))
+    if args.figure:
+        _figure(args.figure, conditions, controllers, agg)
     print(f"machine: {machine()}\n")
     print(f"## the paper's four scenarios x {args.plans} rrt-robust plans ({len(plans)} found) x {args.trials} trials, "
           f"{args.plant} plant; {time.perf_counter() - t0:.0f} s on {args.processes} processes\n")
     print(markdown_table(("pushes / model error", "controller", "success", "thrown out", "success of those kept in",
                           "control ms p50", "p99", "max", "fallback steps", "estimate error (median, largest factor)"),
                          rows))
+
+
+def _figure(path: str, conditions, controllers, agg) -> None:
+    """Success (all trials, and of those kept in) against sigma, one line per controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sig = [(label, cond[0]) for label, cond in conditions if cond[1:] == (1.0, 1.0, 1.0)]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for c, marker in zip(controllers, "osD^v<>"):
+        xs = [s for _, s in sig]
+        ax.plot(xs, [100 * agg[(c, lb)][0] / agg[(c, lb)][3] for lb, _ in sig], marker=marker, label=f"{c}: all trials")
+        ax.plot(xs, [100 * agg[(c, lb)][2] / max(agg[(c, lb)][1], 1) for lb, _ in sig], marker=marker, ls="--",
+                alpha=0.6, label=f"{c}: kept in the valid states")
+    ax.set_xlabel("push sigma (ellipse units, before every step)")
+    ax.set_ylabel("success at the plan's end (%)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
 
 
 if __name__ == "__main__":
