@@ -25,10 +25,16 @@ _bearer = HTTPBearer(auto_error=False, description="HOPPER_API_TOKEN, when the s
 
 def _has_token(settings: Settings, credentials: HTTPAuthorizationCredentials | None) -> bool:
     """The request carries the server's token (False when none is set)."""
-    if settings.api_token is None or credentials is None or credentials.scheme.lower() != "bearer":
+    if credentials is None or credentials.scheme.lower() != "bearer":
         return False
-    # compare_digest takes the same time wherever the strings differ
-    return secrets.compare_digest(credentials.credentials.encode(), settings.api_token.get_secret_value().encode())
+    return token_matches(settings, credentials.credentials)
+
+
+def token_matches(settings: Settings, token: str) -> bool:
+    """`token` is the server's token (False when none is set); compare_digest takes the same time wherever
+    the strings differ."""
+    return settings.api_token is not None and secrets.compare_digest(token.encode(),
+                                                                     settings.api_token.get_secret_value().encode())
 
 
 # --------------------------------------------------------------------------- the pages' session
@@ -63,7 +69,7 @@ def has_session(request: Request) -> bool:
     return want is not None and got is not None and secrets.compare_digest(got.encode(), want.encode())
 
 
-def _same_site(request: Request) -> bool:
+def same_site(request: Request) -> bool:
     """Not sent by another site's page: browsers say so in Sec-Fetch-Site, else the Origin names the host.
     A client that is not a browser sends neither (and is not a CSRF vector)."""
     site = request.headers.get("sec-fetch-site")
@@ -81,7 +87,7 @@ def _check(request: Request, credentials: HTTPAuthorizationCredentials | None, *
     settings: Settings = request.app.state.settings
     if _has_token(settings, credentials):
         return
-    if changes_state and not _same_site(request):
+    if changes_state and not same_site(request):
         # a state change another site's page made a browser send (a form posted to /jobs/1/cancel, say)
         raise HTTPException(status_code=403, detail="cross-site request refused (CSRF): send it from this "
                                                     "server's pages or with the bearer token")
@@ -95,6 +101,12 @@ def _check(request: Request, credentials: HTTPAuthorizationCredentials | None, *
                                                     "reload the page")
     raise HTTPException(status_code=401, detail="a valid bearer token is required (Authorization: Bearer <token>)",
                         headers={"WWW-Authenticate": 'Bearer realm="hopper-rrt"'})
+
+
+async def require_same_site(request: Request) -> None:
+    """The pages' own session routes (log in, log out): no other site's page may call them."""
+    if not same_site(request):
+        raise HTTPException(status_code=403, detail="cross-site request refused (CSRF)")
 
 
 async def require_write(request: Request,

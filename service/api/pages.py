@@ -9,7 +9,6 @@ the browser too): Plotly and the pages' own script and styles are in service/api
 from __future__ import annotations
 
 import json
-import secrets
 from pathlib import Path
 from typing import Annotated
 from urllib.parse import quote, urlencode
@@ -23,8 +22,8 @@ from pydantic import BaseModel, ConfigDict, Field, SecretStr
 from db.records import JobKind, JobStatus
 import service.api.routes  # noqa: F401  (registers the {name:id} path convertor first)
 from service.api.deps import ContextDep
-from service.api.limits import (CSRF_HEADER, SESSION_COOKIE, _bearer, _same_site, authenticated, csrf_token,
-                                has_session, session_value)
+from service.api.limits import (CSRF_HEADER, SESSION_COOKIE, _bearer, authenticated, csrf_token, has_session,
+                                require_same_site, session_value, token_matches)
 from service.usecases import benchmarks, executions, inspection, jobs, plans
 from service.usecases.fields import Id, Offset
 
@@ -86,15 +85,13 @@ def login_page(request: Request, next: Annotated[str, Query(max_length=500)] = "
     return render(request, "login.html", "Log in", next=next if next.startswith("/ui") else "/ui/jobs")
 
 
-@router.post("/session")
+@router.post("/session", dependencies=[Depends(require_same_site)])
 async def log_in(body: Login, request: Request) -> JSONResponse:
     """Trade the token for the pages' session cookie (the token itself is never stored by the browser)."""
     settings = request.app.state.settings
-    if not _same_site(request):
-        raise HTTPException(403, "cross-site request refused (CSRF)")
     if settings.api_token is None:
         raise HTTPException(409, "this server has no token (HOPPER_API_TOKEN): nothing to log in to")
-    if not secrets.compare_digest(body.token.get_secret_value().encode(), settings.api_token.get_secret_value().encode()):
+    if not token_matches(settings, body.token.get_secret_value()):
         raise HTTPException(401, "wrong token")
     response = JSONResponse({"logged_in": True})
     response.set_cookie(SESSION_COOKIE, session_value(settings), httponly=True, samesite="strict", path="/",
@@ -102,10 +99,8 @@ async def log_in(body: Login, request: Request) -> JSONResponse:
     return response
 
 
-@router.delete("/session")
-async def log_out(request: Request) -> JSONResponse:
-    if not _same_site(request):
-        raise HTTPException(403, "cross-site request refused (CSRF)")
+@router.delete("/session", dependencies=[Depends(require_same_site)])
+async def log_out() -> JSONResponse:
     response = JSONResponse({"logged_in": False})
     response.delete_cookie(SESSION_COOKIE, path="/")
     return response

@@ -8,16 +8,14 @@ import threading
 import time
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from service.planning.space import StateValidity
 from service.usecases.context import Context
-from service.usecases.errors import InvalidRequest
-from service.usecases.fields import JsonId, state_in
+from service.usecases.fields import JsonId
+from service.usecases.plans import apex_state, valid_state
 
-_VALID = StateValidity()
-State = state_in(_VALID.box, _VALID.min_height, "the measured apex state (xdot m/s, y m)")
-FixedPoint = state_in(_VALID.box, _VALID.min_height, "the limit cycle's apex state to steer towards")
+State = apex_state("the measured apex state (xdot m/s, y m)")
+FixedPoint = apex_state("the limit cycle's apex state to steer towards")
 
 
 class ControlRequest(BaseModel):
@@ -29,6 +27,11 @@ class ControlRequest(BaseModel):
                                                 "online: Eqs. 5-7 solved at the state (V_k+1 <= 0.01 V_k where "
                                                 "feasible, else the paper's bound, else the smallest V_k+1)")
     policy_id: JsonId | None = Field(None, description="the policy (default: the latest); online starts from its control")
+
+    @field_validator("state", "fixed_point")
+    @classmethod
+    def _valid_state(cls, v):
+        return valid_state(v)
 
 
 class ControlAnswer(BaseModel):
@@ -47,10 +50,6 @@ _solver = threading.local()  # an OnlineSolver per worker thread: its theta* cac
 
 
 def control(ctx: Context, req: ControlRequest) -> ControlAnswer:
-    for name, x in (("state", req.state), ("fixed_point", req.fixed_point)):
-        why = _VALID.explain(x)
-        if why:
-            raise InvalidRequest(f"{name}: {why}")
     t0 = time.perf_counter()
     policy = ctx.policies.get(req.policy_id)
     from service.planning.sampling import PolicyControlSampler

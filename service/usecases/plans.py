@@ -21,8 +21,23 @@ from service.usecases.fields import Finite, Flag, JsonId, Page, PageQuery, Pair,
 #: The longest time budget a request may ask for (ms).
 MAX_TIME_BUDGET_MS = 10_000.0
 _VALID = StateValidity()
-Start = state_in(_VALID.box, _VALID.min_height, "apex state (xdot m/s, y m) to start from")
-Goal = state_in(_VALID.box, _VALID.min_height, "apex state (xdot m/s, y m) to reach")
+
+
+def apex_state(what: str):
+    """A request field holding a valid planning state (its bounds in the schema); check it with valid_state."""
+    return state_in(_VALID.box, _VALID.min_height, what)
+
+
+def valid_state(v):
+    """A field validator's body: the state, or ValueError saying why it is not a valid planning state."""
+    why = _VALID.explain(v)
+    if why:
+        raise ValueError(why)
+    return v
+
+
+Start = apex_state("apex state (xdot m/s, y m) to start from")
+Goal = apex_state("apex state (xdot m/s, y m) to reach")
 
 
 class PlanRequest(BaseModel):
@@ -48,10 +63,7 @@ class PlanRequest(BaseModel):
     @field_validator("start", "goal")
     @classmethod
     def _valid_state(cls, v):
-        why = _VALID.explain(v)
-        if why:
-            raise ValueError(why)
-        return v
+        return valid_state(v)
 
 
 class PlanOutcome(PlanResult):
