@@ -31,22 +31,40 @@ from bench._common import machine, markdown_table  # noqa: E402
 SIGMAS = (0.0, 0.1, 0.2, 0.3, 0.5)
 MODEL_ERRORS = (("m x 0.9", 0.9, 1.0), ("m x 1.1", 1.1, 1.0), ("k x 0.9", 1.0, 0.9), ("k x 1.1", 1.0, 1.1))
 CONTROLLERS = ("feedback", "open-loop", "replan")
+#: label -> (max_step_v, the conditions it runs, verified funnels)
+PLANNER_LABELS = {"rrt-robust": (None, "all", False), "rrt-goal": (None, "sigma 0.3", False),
+                  "rrt-goal, max_step_v 0.3": (0.3, "sigma 0.3", False),
+                  "rrt-goal, verified funnels": (None, "sigma 0.3", True)}
 _POLICY = None
+_FUNNELS = None  # the policy's verified funnels (workers/funnels.py), when the store holds them
 
 
 def _init(url: str) -> None:
-    global _POLICY
+    global _POLICY, _FUNNELS
     from db.store import Store
+    from service.planning.space import VerifiedFunnels
     from workers.policy import load_policy
 
-    _POLICY = load_policy(Store(url))
+    store = Store(url)
+    _POLICY = load_policy(store)
+    levels = store.funnels.levels(_POLICY.policy_id)
+    _FUNNELS = VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels),
+                               levels=tuple(c for *_, c in levels)) if levels else None
 
 
-def plans_for(planner: str, n: int, max_step_v=None):
-    from service.planning.rrt import PlannerConfig, build_planner
+def _config(planner: str, max_step_v=None, verified: bool = False, margin=None):
+    from service.planning.rrt import PlannerConfig
+
+    if verified and _FUNNELS is None:
+        raise SystemExit("the store holds no verified funnels for its policy: run `hopper validate --funnels` first")
+    return PlannerConfig(planner=planner, max_step_v=max_step_v, funnels=_FUNNELS if verified else None, margin=margin)
+
+
+def plans_for(planner: str, n: int, max_step_v=None, verified: bool = False, margin=None):
+    from service.planning.rrt import build_planner
     from workers.reference_data import PAPER_SCENARIOS
 
-    p = build_planner(_POLICY, config=PlannerConfig(planner=planner, max_step_v=max_step_v))
+    p = build_planner(_POLICY, config=_config(planner, max_step_v, verified, margin))
     out = []
     for s, g, _ in PAPER_SCENARIOS:
         for seed in range(n):
@@ -59,10 +77,8 @@ def unit(task):
     """One plan x one condition x one controller: (key, successes, successes after hold, trials, seconds, largest V)."""
     from service.planning.controllers import make_controller
     from service.planning.execution import Executor, Plant
-    from service.planning.rrt import PlannerConfig
-
-    key, planner, max_step_v, start, goal, seed, plan, controller, sigma, mf, kf, trials, plant = task
-    config = PlannerConfig(planner=planner, max_step_v=max_step_v)
+    key, planner, max_step_v, verified, start, goal, seed, plan, controller, sigma, mf, kf, trials, plant = task
+    config = _config(planner, max_step_v, verified)
     ex = Executor(make_controller(controller, _POLICY, goal, planner_config=config), plan, start, goal,
                   plant=Plant(plant, mf, kf), push_sigma=sigma)
     summary, results = ex.run(trials, seed=seed)
@@ -77,14 +93,21 @@ def main() -> None:
     ap.add_argument("--plans", type=int, default=10)
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--planners", default=",".join(PLANNER_LABELS),
+                    help=f"which of: {'; '.join(PLANNER_LABELS)} (comma-separated; 'verified funnels' needs "
+                         "`hopper validate --funnels` on the store first)")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     args = ap.parse_args()
     _init(args.db)
     t0 = time.perf_counter()
-    planners = {"rrt-robust": (None, "all"), "rrt-goal": (None, "sigma 0.3"), "rrt-goal, max_step_v 0.3": (0.3, "sigma 0.3")}
+    wanted = [w.strip() for w in args.planners.split(",") if w.strip()]
+    labels = {k.replace(",", ""): k for k in PLANNER_LABELS}
+    planners = {labels.get(w.replace(",", ""), w): PLANNER_LABELS[labels.get(w.replace(",", ""), w)] for w in wanted}
+    controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
     tasks, found, funnel, paths = [], {}, {}, {}
-    for label, (msv, scope) in planners.items():
+    for label, (msv, scope, verified) in planners.items():
         name = label.split(",")[0]
-        plans = plans_for(name, args.plans, msv)
+        plans = plans_for(name, args.plans, msv, verified)
         found[label] = (sum(r.found for *_, r in plans), len(plans), statistics.median(r.n_steps for *_, r in plans
                                                                                       if r.found))
         # how far each found plan's own steps leave their fixed point's region: V(x_new; x_fixed)
@@ -98,9 +121,9 @@ def main() -> None:
             if not plan.found:
                 continue
             for cname, sigma, mf, kf in conditions:
-                for controller in CONTROLLERS:
-                    tasks.append(((label, cname, controller), name, msv, s, g, seed, plan, controller, sigma, mf, kf,
-                                  args.trials, args.plant))
+                for controller in controllers:
+                    tasks.append(((label, cname, controller), name, msv, verified, s, g, seed, plan, controller, sigma,
+                                  mf, kf, args.trials, args.plant))
     agg: dict = {}
     with Pool(args.processes, initializer=_init, initargs=(args.db,)) as pool:
         for key, ok, ok_hold, n, secs, vmax, reasons in pool.imap_unordered(unit, tasks, chunksize=2):
@@ -118,29 +141,33 @@ def main() -> None:
     print("largest V(x_new; x_fixed) of each found plan (1 is the edge of the step's own region):\n")
     print(markdown_table(("planner", "median", "largest", "plans above 0.3"),
                          [(k, f"{m:.3f}", f"{x:.3f}", f"{n} of {t}") for k, (m, x, n, t) in funnel.items()]))
-    same = sum(a == b for a, b in zip(paths["rrt-goal"], paths["rrt-goal, max_step_v 0.3"]))
-    print(f"\nrrt-goal plans identical with and without max_step_v 0.3 (same seeds): {same} of {len(paths['rrt-goal'])}\n")
+    if {"rrt-goal", "rrt-goal, max_step_v 0.3"} <= set(paths):
+        same = sum(a == b for a, b in zip(paths["rrt-goal"], paths["rrt-goal, max_step_v 0.3"]))
+        print(f"\nrrt-goal plans identical with and without max_step_v 0.3 (same seeds): {same} of "
+              f"{len(paths['rrt-goal'])}\n")
     conds = [f"sigma {s:g}" for s in SIGMAS] + [n for n, *_ in MODEL_ERRORS]
     for label in planners:
         rows = []
         for c in conds:
             cells = []
-            for controller in CONTROLLERS:
+            for controller in controllers:
                 a = agg.get((label, c, controller))
                 cells.append(f"{100 * a[0] / a[2]:.1f} % ({100 * a[1] / a[2]:.1f} %)" if a else "-")
             if any(x != "-" for x in cells):
                 rows.append((c, *cells))
         print(f"### {label}: success at the plan's end (after the holding steps)\n")
-        print(markdown_table(("pushes / model error", *CONTROLLERS), rows))
+        print(markdown_table(("pushes / model error", *controllers), rows))
         print()
     # the targets
     g = lambda label, c, ctl: 100 * agg[(label, c, ctl)][0] / agg[(label, c, ctl)][2]  # noqa: E731
     main_label = "rrt-robust"
-    checks = [("feedback at sigma 0.3", g(main_label, "sigma 0.3", "feedback"), 97.0),
-              ("replan at sigma 0.3", g(main_label, "sigma 0.3", "replan"), 99.5)] + \
-             [(f"replan, {n}, sigma 0.1", g(main_label, n, "replan"), 99.0) for n, *_ in MODEL_ERRORS]
-    print("targets (rrt-robust plans): " + "; ".join(f"{n} {v:.1f} % (>= {t:g}): {'met' if v >= t else 'NOT met'}"
-                                                  for n, v, t in checks))
+    full = main_label in planners and {"feedback", "replan"} <= set(controllers)
+    if full:
+        checks = [("feedback at sigma 0.3", g(main_label, "sigma 0.3", "feedback"), 97.0),
+                  ("replan at sigma 0.3", g(main_label, "sigma 0.3", "replan"), 99.5)] + \
+                 [(f"replan, {n}, sigma 0.1", g(main_label, n, "replan"), 99.0) for n, *_ in MODEL_ERRORS]
+        print("targets (rrt-robust plans): " + "; ".join(f"{n} {v:.1f} % (>= {t:g}): {'met' if v >= t else 'NOT met'}"
+                                                      for n, v, t in checks))
     reasons: dict = {}
     for (label, c, ctl), a in agg.items():
         for r in a[5]:
@@ -148,6 +175,9 @@ def main() -> None:
             reasons[(ctl, k)] = reasons.get((ctl, k), 0) + 1
     print("trials that ended early, by controller and reason: " +
           ", ".join(f"{ctl}/{k}: {n}" for (ctl, k), n in sorted(reasons.items())))
+    if not full:
+        print(f"\nthe bench {time.perf_counter() - t0:.0f} s on {args.processes} processes")
+        return
     # the speed of one 50-trial execution, alone on the machine
     from service.planning.controllers import FeedbackController
     from service.planning.execution import Executor, Plant

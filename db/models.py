@@ -175,3 +175,36 @@ class BenchmarkRun(Base):
     n_steps: Mapped[int] = mapped_column(Integer)
     elapsed_ms: Mapped[float] = mapped_column(Float)
     tree_size: Mapped[int] = mapped_column(Integer)
+
+
+class Funnel(Base):
+    """A verified region of attraction: the largest level c* <= c of V(x; x_i) inside which a
+    controller (the policy, or the online solve) meets the decay condition for at least `target` of
+    the states with `confidence` (one-sided Clopper-Pearson), from `n` seeded samples simulated on
+    the reference path."""
+
+    __tablename__ = "funnels"
+    __table_args__ = (UniqueConstraint("policy_id", "controller", "fixed_xdot", "fixed_y", name="uq_funnels_point"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    policy_id: Mapped[int] = mapped_column(ForeignKey("policies.id", ondelete="CASCADE"), index=True)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"))
+    controller: Mapped[str] = mapped_column(String(16))  # "policy" or "online"
+    fixed_xdot: Mapped[float] = mapped_column(Float)
+    fixed_y: Mapped[float] = mapped_column(Float)
+    c: Mapped[float] = mapped_column(Float)  # the level sampled
+    c_star: Mapped[float] = mapped_column(Float)  # the verified level (0: none)
+    n: Mapped[int] = mapped_column(Integer)  # states sampled in V <= c
+    n_within: Mapped[int] = mapped_column(Integer)  # of them, inside V <= c_star
+    n_met_within: Mapped[int] = mapped_column(Integer)  # of those, meeting the decay condition
+    lower_bound: Mapped[float] = mapped_column(Float)  # Clopper-Pearson lower bound at c_star
+    share_met: Mapped[float] = mapped_column(Float)  # share meeting the condition over all n
+    share_strict: Mapped[float] = mapped_column(Float)  # share meeting Eq. 7 itself (no floor) over all n
+    v_floor: Mapped[float] = mapped_column(Float)  # below it the condition is V_k+1 <= v_floor (workers/funnels.py)
+    seed: Mapped[int] = mapped_column(Integer)
+    alpha: Mapped[float] = mapped_column(Float)
+    confidence: Mapped[float] = mapped_column(Float)
+    target: Mapped[float] = mapped_column(Float)
+    method: Mapped[str] = mapped_column(String(16))  # the propagator that simulated the step
+    failures: Mapped[list] = mapped_column(JSON)  # [[xdot, y, v_k, v_next or null], ...] of the states that failed

@@ -13,6 +13,7 @@ class JobKind(str, Enum):
     OPTIMISE = "optimise"
     TRAIN = "train"
     EXECUTE = "execute"  # an execution too long to hold a request (service.usecases.executions)
+    FUNNELS = "funnels"  # verified regions of attraction of a policy (workers.funnels)
 
 
 class JobStatus(str, Enum):
@@ -252,3 +253,33 @@ class BenchmarkRunRecord(Record):
     n_steps: int
     elapsed_ms: float
     tree_size: int
+
+
+@dataclass(frozen=True)
+class FunnelRecord(Record):
+    id: int
+    created_at: datetime
+    policy_id: int
+    job_id: int | None
+    controller: str
+    fixed_xdot: float
+    fixed_y: float
+    c: float
+    c_star: float
+    n: int
+    n_within: int
+    n_met_within: int
+    lower_bound: float
+    share_met: float
+    share_strict: float
+    v_floor: float
+    seed: int
+    alpha: float
+    confidence: float
+    target: float
+    method: str
+    failures: list
+
+    @property
+    def fixed_point(self) -> tuple[float, float]:
+        return (self.fixed_xdot, self.fixed_y)

@@ -12,6 +12,7 @@ explicit step `migrate()`, and `require_migrated()` refuses a database that is b
     store.plans         PlanRepository
     store.executions    ExecutionRepository
     store.benchmarks    BenchmarkRepository
+    store.funnels       FunnelRepository       verified regions of attraction
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from sqlalchemy import func, select
 
 from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
-from db.repositories import (BenchmarkRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, JobCounts, JobRepository,
+from db.repositories import (BenchmarkRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
                              PlanRepository, PolicyRepository, SampleFilter, SampleRepository)
 from db.repositories.samples import SAMPLE_ORDERS
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
@@ -65,6 +66,7 @@ class Store:
         self.plans = PlanRepository(self.tx)
         self.executions = ExecutionRepository(self.tx)
         self.benchmarks = BenchmarkRepository(self.tx)
+        self.funnels = FunnelRepository(self.tx)
 
     @property
     def safe_url(self) -> str:

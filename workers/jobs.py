@@ -53,7 +53,7 @@ def heartbeat(store: Store, job_id: int, interval: float = HEARTBEAT_SECONDS):
 
 def run_stored_job(store: Store, job_id: int, *, on_progress=None, ray_address: str | None = None,
                    num_cpus: int | None = None, log=lambda msg: None):
-    """Run job `job_id` to its end; returns the kind's outcome (OptimiseOutcome or TrainOutcome)."""
+    """Run job `job_id` to its end; returns the kind's outcome (OptimiseOutcome, TrainOutcome, FunnelsOutcome)."""
     job = store.jobs.require(job_id)
     with heartbeat(store, job_id):
         if job.kind == JobKind.OPTIMISE:
@@ -61,6 +61,10 @@ def run_stored_job(store: Store, job_id: int, *, on_progress=None, ray_address: 
 
             return run_optimise_job(store, job_id, on_progress=on_progress, ray_address=ray_address,
                                     num_cpus=num_cpus)
+        if job.kind == JobKind.FUNNELS:
+            from workers.funnels import run_funnels_job
+
+            return run_funnels_job(store, job_id, on_progress=on_progress, ray_address=ray_address, num_cpus=num_cpus)
         from workers.train import run_train_job
 
         return run_train_job(store, job_id, log=log)

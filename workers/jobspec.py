@@ -166,11 +166,15 @@ class TrainJobSpec:
     job_ids: list[int] = field(default_factory=list)  # optimisation jobs to train on; empty: all of the model
     config: TrainConfig = field(default_factory=TrainConfig)
     checkpoint_dir: str = "checkpoints"
+    # queue a funnels job (workers.funnels) for the new policy: c* on every fixed point of its table
+    verify_funnels: bool = True
 
     def as_dict(self) -> dict:
-        return {"job_ids": list(self.job_ids), "config": self.config.as_dict(), "checkpoint_dir": self.checkpoint_dir}
+        return {"job_ids": list(self.job_ids), "config": self.config.as_dict(), "checkpoint_dir": self.checkpoint_dir,
+                "verify_funnels": self.verify_funnels}
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainJobSpec":
         return cls(job_ids=[int(j) for j in d.get("job_ids", [])], config=TrainConfig.from_dict(d.get("config", {})),
-                   checkpoint_dir=str(d.get("checkpoint_dir", "checkpoints")))
+                   checkpoint_dir=str(d.get("checkpoint_dir", "checkpoints")),
+                   verify_funnels=bool(d.get("verify_funnels", False)))  # a job from before funnels: none

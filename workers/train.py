@@ -208,6 +208,7 @@ class TrainOutcome:
     train_seconds: float
     loss: dict
     validation: list[dict]
+    funnels_job_id: int | None = None  # the job verifying its funnels, queued when training ends
 
 
 def train_policy(store: Store, *, job_ids: list[int] | None = None, config: TrainConfig = TrainConfig(),
@@ -266,7 +267,15 @@ def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOu
     except Exception as exc:
         store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
         raise
+    if spec.verify_funnels:
+        from dataclasses import replace
+
+        from workers.funnels import submit_funnels_job
+
+        out = replace(out, funnels_job_id=submit_funnels_job(store, out.policy_id, provenance=job.provenance))
+        log(f"queued job {out.funnels_job_id}: the funnels of policy {out.policy_id} (c* per fixed point)")
     store.jobs.finish(job_id, JobStatus.COMPLETED, n_total=1, n_done=1,
                      result={"policy_id": out.policy_id, "sha256": out.sha256,  # the file's path: in policies
-                             "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds})
+                             "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds,
+                             "funnels_job_id": out.funnels_job_id})
     return out

@@ -3,10 +3,11 @@
 from db.repositories.benchmarks import BenchmarkRepository
 from db.repositories.executions import ExecutionRepository
 from db.repositories.fixed_points import FixedPointRepository
+from db.repositories.funnels import FunnelRepository
 from db.repositories.jobs import JobCounts, JobRepository
 from db.repositories.plans import PlanRepository
 from db.repositories.policies import PolicyRepository
 from db.repositories.samples import FixedPointSummary, SampleFilter, SampleRepository
 
-__all__ = ["BenchmarkRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "JobCounts", "JobRepository",
+__all__ = ["BenchmarkRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "FunnelRepository", "JobCounts", "JobRepository",
            "PlanRepository", "PolicyRepository", "SampleFilter", "SampleRepository"]

@@ -24,7 +24,7 @@ import service.api.routes  # noqa: F401  (registers the {name:id} path convertor
 from service.api.deps import ContextDep
 from service.api.limits import (CSRF_HEADER, SESSION_COOKIE, _bearer, authenticated, csrf_token, has_session,
                                 require_same_site, session_value, token_matches)
-from service.usecases import benchmarks, executions, inspection, jobs, plans
+from service.usecases import benchmarks, executions, funnels, inspection, jobs, plans
 from service.usecases.fields import Id, Offset
 
 TEMPLATES = Jinja2Templates(directory=Path(__file__).parent / "templates")  # autoescape on (.html)
@@ -147,7 +147,8 @@ def policies_page(request: Request, ctx: ContextDep, offset: Offset = 0) -> HTML
     page = inspection.list_policies(ctx, inspection.PoliciesQuery(limit=PAGE_ROWS, offset=offset))
     validation = {p.id: p.meta.get("validation") or [] for p in page.items}
     return render(request, "policies.html", "Policies", page=page, latest=ctx.store.policies.latest_id(),
-                  bins=inspection.FIG5_BIN_LABELS, page_validation=validation)
+                  bins=inspection.FIG5_BIN_LABELS, page_validation=validation,
+                  funnels={p.id: funnels.funnel_summary(ctx, p.id) for p in page.items})
 
 
 # --------------------------------------------------------------------------- planning

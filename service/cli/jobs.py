@@ -43,8 +43,9 @@ def parse_fixed_grid(text: str) -> jobs.FixedGrid:
                              + (f": {detail}" if detail else "")) from None
 
 
-def run_with_progress(ctx, job_id: int):
-    """Run the job here with a progress bar on stderr; Ctrl-C cancels it and keeps its rows."""
+def run_with_progress(ctx, job_id: int, *, resume: str | None = None, infeasible: bool = True):
+    """Run the job here with a progress bar on stderr; Ctrl-C cancels it and keeps its rows.
+    resume: the command that finishes it (default `hopper optimise --resume`); infeasible: show that count."""
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -54,7 +55,7 @@ def run_with_progress(ctx, job_id: int):
     )
 
     with Progress(TextColumn("[bold]job {task.fields[job]}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("infeasible {task.fields[failed]}"), TimeElapsedColumn(),
+                  TextColumn("infeasible {task.fields[failed]}" if infeasible else ""), TimeElapsedColumn(),
                   console=console(stderr=True), transient=False) as bar:
         task = bar.add_task("optimise", total=None, job=job_id, failed=0)
 
@@ -66,7 +67,7 @@ def run_with_progress(ctx, job_id: int):
         except KeyboardInterrupt:
             bar.stop()
             click.echo(f"\ninterrupted: job {job_id} cancelled; its stored rows are kept. "
-                       f"Finish it with: hopper optimise --resume {job_id}", err=True)
+                       f"Finish it with: {resume or f'hopper optimise --resume {job_id}'}", err=True)
             sys.exit(130)
         except Conflict:
             bar.stop()
@@ -194,6 +195,16 @@ def register(cli: click.Group) -> None:
         if as_json:
             return echo_json(j)
         click.echo(f"job {j.id}: {j.status.value} ({j.n_done} of {j.n_total} rows kept)")
+
+    @jobs_group.command("resume", short_help='Finish a cancelled or failed optimisation or funnels job here.')
+    @click.argument("job_id", type=int)
+    @db_option
+    def jobs_resume(job_id, db_url) -> None:
+        """Run the job here to its end (a progress bar on stderr); stored results are not recomputed."""
+        ctx = open_ctx(db_url)
+        job = jobs.prepare_resume(ctx, build_id(job_id), queue=False)
+        run_with_progress(ctx, job.id, resume=f"hopper jobs resume {job.id}", infeasible=job.kind == jobs.JobKind.OPTIMISE)
+        click.echo(f"job {job.id}: {jobs.require_job(ctx, job.id).status.value}")
 
     @jobs_group.command("delete", short_help='Delete a finished or cancelled job and its rows.')
     @click.argument("job_id", type=int)

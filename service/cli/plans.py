@@ -54,17 +54,21 @@ def register(cli: click.Group) -> None:
     @click.option("--planner", type=click.Choice(PLANNER_NAMES), help="default rrt-goal; rrt-robust for plans to execute")
     @click.option("--time-budget-ms", type=float, help="planning time budget (default $HOPPER_PLAN_TIME_BUDGET_MS, 2000)")
     @click.option("--max-step-v", type=float, help="reject steps landing above this V of their own fixed point")
+    @click.option("--margin", type=float, help="ellipse units each apex state keeps from the box and the ground "
+                  "(default: rrt-robust 0.9, others 0)")
+    @click.option("--funnels", type=click.Choice(["assumed", "verified"]), help="the funnels composed: assumed "
+                  "V <= c (default, the paper) or verified V <= c* of the policy (`hopper validate --funnels`)")
     @policy_option
     @db_option
     @click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
     @output_option("--plot", "plot_path", help="draw the plan (PNG), like Fig. 6/7")
     @json_option
-    def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, policy, db_url, no_verify, plot_path,
-             as_json) -> None:
+    def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, margin, funnels, policy, db_url,
+             no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
         req = build(plans.PlanRequest, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
-                    max_step_v=max_step_v, policy_id=policy_ref(policy), verify=not no_verify,
+                    max_step_v=max_step_v, margin=margin, funnels=funnels, policy_id=policy_ref(policy), verify=not no_verify,
                     include_tree=bool(plot_path))  # the figure draws the tree: stored only when asked
         ctx = open_ctx(db_url)
         out = plans.make_plan(ctx, req)

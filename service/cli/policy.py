@@ -17,8 +17,9 @@ from service.cli.common import (
 )
 from service.cli.render import echo_json, emit_csv, table, when
 from service.csvio import CsvInputError, read_numeric_csv
-from service.usecases import inspection, jobs, model, validation
+from service.usecases import funnels, inspection, jobs, model, validation
 from service.usecases.errors import InvalidRequest
+from workers.funnels import DEFAULT_FUNNEL_SAMPLES
 from workers.validate import BIN_LABELS
 
 PREDICT_IN = ("fixed_xdot", "fixed_y", "xdot", "y")
@@ -39,6 +40,37 @@ def print_validation(rows: list[validation.ValidationRow], title: str) -> None:
           out)
 
 
+def print_funnels(report: funnels.FunnelsReport) -> None:
+    rows = [(f"({f.fixed_xdot:g}, {f.fixed_y:g})", f"{f.c:g}", f"{f.c_star:.3f}", f.n, f"{f.n_met_within} / {f.n_within}",
+             f"{100 * f.lower_bound:.2f} %", f"{100 * f.share_met:.1f} %", f"{100 * f.share_strict:.1f} %")
+            for f in report.funnels]
+    table(f"policy {report.policy_id}, {report.controller}: verified funnels, c* on {report.verified} of "
+          f"{len(report.funnels)} fixed points", ("fixed point", "c", "c*", "n", "met within c*", "lower bound",
+                                                  "met (all n)", "Eq. 7 strict (all n)"), rows)
+
+
+def validate_funnels(ctx, policy_id, controller, samples, seed, fixed_points, plot_path, as_json) -> None:
+    from service.cli.jobs import run_with_progress
+
+    report = funnels.policy_funnels(ctx, policy_id, controller)
+    if not report.funnels:
+        req = build(jobs.FunnelsJobRequest, {"n": "--samples", "fixed_points": "--fixed-point"},
+                    policy_id=report.policy_id, controller=controller, fixed_points=fixed_points,
+                    **{k: v for k, v in (("n", samples), ("seed", seed)) if v is not None})
+        job = jobs.submit_funnels(ctx, req, run_here=True)
+        click.echo(f"job {job.id}: verifying the funnels of policy {report.policy_id} ({controller}) on "
+                   f"{job.n_total} fixed points", err=True)
+        run_with_progress(ctx, job.id, resume=f"hopper jobs resume {job.id}", infeasible=False)
+        report = funnels.policy_funnels(ctx, report.policy_id, controller)
+    if plot_path:
+        with open(plot_path, "wb") as fh:
+            fh.write(funnels.funnels_figure(ctx, report.policy_id, controller))
+        click.echo(f"wrote {plot_path}", err=True)
+    if as_json:
+        return echo_json(report.model_dump(mode="json"))
+    print_funnels(report)
+
+
 def register(cli: click.Group) -> None:
     @cli.command(short_help='Fit the policy to the stored optimisation table.')
     @click.option("--job", "job_ids", type=int, multiple=True,
@@ -48,14 +80,22 @@ def register(cli: click.Group) -> None:
     @click.option("--epochs", type=int, help="Adam epochs, then L-BFGS (default 1500)")
     @click.option("--ensemble", type=int, help="networks averaged (default 3)")
     @click.option("--checkpoint-dir", help="where checkpoint files go (default: $HOPPER_CHECKPOINT_DIR or ./checkpoints)")
+    @click.option("--funnels/--no-funnels", "verify_funnels", default=True, show_default=True,
+                  help="then verify the new policy's funnels (c* per fixed point of its table: a funnels job, run here)")
     @json_option
-    def train(job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, as_json) -> None:
-        """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it."""
+    def train(job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, verify_funnels, as_json) -> None:
+        """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it; then verify its
+        funnels (`hopper validate --funnels` shows them)."""
+        from service.cli.jobs import run_with_progress
+
         ctx = open_ctx(db_url, checkpoint_dir=checkpoint_dir)
         req = build(jobs.TrainJobRequest, {"job_ids": "--job"}, job_ids=list(job_ids), seed=seed, epochs=epochs,
-                    ensemble=ensemble)
+                    ensemble=ensemble, verify_funnels=verify_funnels)
         job = jobs.submit_train(ctx, req, run_here=True)
         out = jobs.run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
+        if out.funnels_job_id is not None:
+            run_with_progress(ctx, out.funnels_job_id, resume=f"hopper jobs resume {out.funnels_job_id}",
+                              infeasible=False)
         if as_json:
             return echo_json({"job_id": job.id, **out.__dict__})
         click.echo(f"policy {out.policy_id} (sha256 {out.sha256[:12]}...) trained on {out.n_rows} rows of jobs "
@@ -63,6 +103,8 @@ def register(cli: click.Group) -> None:
                    f"(predicting the mean: {out.loss['mse_of_mean']:.2e}); checkpoint {out.path}")
         print_validation(validation.validation_rows(out.validation),
                          f"policy {out.policy_id}: V(x_k+1) after one step (Fig. 5), % per bin")
+        if out.funnels_job_id is not None:
+            print_funnels(funnels.policy_funnels(ctx, out.policy_id))
 
     @cli.command(short_help="Validate a policy as the paper's Fig. 5 does.")
     @policy_option
@@ -71,10 +113,23 @@ def register(cli: click.Group) -> None:
                   help="validation fixed point (repeatable; default (3.5,1.3) (2,1.7) (7,1.3))")
     @click.option("--grid", default="11x41", show_default=True, metavar="LxA")
     @click.option("--steps", type=int, help="further steps on the same fixed point (default 10)")
-    @output_option("--plot", "plot_path", help="write the Fig. 5 histogram (PNG)")
+    @click.option("--funnels", "show_funnels", is_flag=True,
+                  help="the verified levels c* per fixed point instead (computed here by a funnels job when none "
+                       "is stored; --fixed-point limits a new job to those points)")
+    @click.option("--controller", type=click.Choice(["policy", "online"]), default="policy", show_default=True,
+                  help="with --funnels: whose funnels (online: the trajectory optimisation solved at every state)")
+    @click.option("--samples", type=int, help=f"with --funnels: states per fixed point (default {DEFAULT_FUNNEL_SAMPLES})")
+    @click.option("--seed", type=int, help="with --funnels: the samples' seed (default 0)")
+    @output_option("--plot", "plot_path", help="write the Fig. 5 histogram (PNG); with --funnels, the funnels")
     @json_option
-    def validate(policy, db_url, fixed_points, grid, steps, plot_path, as_json) -> None:
-        """One step (and further steps) from the grid of initial conditions with the policy's controls."""
+    def validate(policy, db_url, fixed_points, grid, steps, show_funnels, controller, samples, seed, plot_path,
+                 as_json) -> None:
+        """One step (and further steps) from the grid of initial conditions with the policy's controls.
+
+        With --funnels: the region of attraction verified per fixed point, c* (workers/funnels.py)."""
+        if show_funnels:
+            return validate_funnels(open_ctx(db_url), policy_ref(policy), controller, samples, seed,
+                                    [parse_pair(t, "--fixed-point") for t in fixed_points] or None, plot_path, as_json)
         req = build(validation.ValidateRequest, {"policy_id": "--policy", "fixed_points": "--fixed-point"},
                     policy_id=policy_ref(policy), grid=parse_grid(grid),
                     fixed_points=[parse_pair(t, "--fixed-point") for t in fixed_points] or None, steps=steps)

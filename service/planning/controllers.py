@@ -9,7 +9,7 @@ controller the same way. `revise` lets a controller change the remaining plan be
 - OpenLoopController: the planned controls, replayed;
 - ReplanController: feedback, and when the measured state has left the funnel the plan composed
   (V > c times the planner's funnel scale), a new plan from there to the goal, within a time budget;
-- OnlineController: Eqs. 5-7 solved at the measured state (service/planning/online.py), warm-started
+- OnlineController: Eqs. 5-7 solved at the measured state (workers/online.py), warm-started
   from the policy's control there; OnlineReplanController: that, and replanning as ReplanController.
 """
 
@@ -107,7 +107,9 @@ class ReplanController(FeedbackController):
         self.lyapunov = lyapunov
         self.budget_ms = budget_ms
         self.planner = build_planner(policy, planner_config, lyapunov=lyapunov)  # replans made the way the plan was
-        self.replan_v = lyapunov.c * self.planner.funnel_scale * (1 + REPLAN_SLACK)
+        # the plan's funnels: V <= funnel_scale x the level of the step's fixed point (c, or c* verified)
+        self.replan_scale = self.planner.funnel_scale * (1 + REPLAN_SLACK)
+        self.replan_v = lyapunov.c * self.replan_scale
         self.replans = 0
         self._rng: np.random.Generator | None = None
 
@@ -120,7 +122,8 @@ class ReplanController(FeedbackController):
 
     def revise(self, x, k, targets):
         L = self.lyapunov
-        if L.at(x, targets[k].fixed_point) <= self.replan_v or self.replans >= MAX_REPLANS:
+        fp = targets[k].fixed_point
+        if L.at(x, fp) <= self.replan_scale * self.planner.level(fp) or self.replans >= MAX_REPLANS:
             return targets
         if L.at(x, self.goal) <= GOAL_V:
             return targets[:k]  # pushed into the goal region: nothing left to do
@@ -139,7 +142,7 @@ class _Online:
     """The online solve in place of the policy's control (mixed into a policy controller)."""
 
     def _start_online(self, lyapunov: OrbitalLyapunov) -> None:
-        from service.planning.online import OnlineSolver
+        from workers.online import OnlineSolver
 
         self.solver = OnlineSolver(lyapunov, theta_hint=lambda fp: self.controls.select(fp, fp)[0])
         self._last = None
@@ -180,7 +183,7 @@ class AdaptiveOnlineController(OnlineController):
     name = "online-adaptive"
 
     def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
-        from service.planning.online import PlantEstimator
+        from workers.online import PlantEstimator
 
         super().__init__(policy, lyapunov)
         self.estimator = PlantEstimator(lyapunov=lyapunov)

@@ -12,6 +12,8 @@ class PlanStep(BaseModel):
     next_state: tuple[float, float] = Field(description="x_k+1 under the fast model")
     v_next: float = Field(description="V(next_state; fixed_point)")
     v_goal: float = Field(description="V(next_state; goal)")
+    funnel_level: float | None = Field(None, description="the level of the fixed point's funnel the plan composed: "
+                                       "c = 1 assumed, or c* verified for the policy")
 
 
 class TreeNode(BaseModel):
@@ -37,6 +39,8 @@ class PlanResult(BaseModel):
     iterations: int = Field(0, description="iterations of Algorithm 1's loop")
     policy_id: int | None
     planner: str
+    funnels: str = Field("assumed", description="the funnels composed: assumed (V <= c, the paper) or verified "
+                         "(V <= c* of the policy, workers/funnels.py)")
     elapsed_ms: float
     steps: list[PlanStep]
     largest_step_v: float | None = Field(

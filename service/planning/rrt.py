@@ -28,7 +28,8 @@ import numpy as np
 from service.planning.goal import GOAL_V, GoalRegion
 from service.planning.result import ClosestNode, PlanResult, PlanStep, TreeNode
 from service.planning.sampling import GoalBiasedSampler, PolicyControlSampler, UniformSampler
-from service.planning.space import DEFAULT_BOX, PlanningBox, SpaceInformation, StateValidity
+from service.planning.space import (DEFAULT_BOX, AssumedFunnels, PlanningBox, SpaceInformation, StateValidity,
+                                    VerifiedFunnels)
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
@@ -48,8 +49,9 @@ class StepOntoGoal:
     roa_scale: float = 1.0
     finish: bool = False
 
-    def applies(self, v_goal: float, lyapunov: OrbitalLyapunov) -> bool:
-        return v_goal <= self.roa_scale * lyapunov.c
+    def applies(self, v_goal: float, level: float) -> bool:
+        """level: the goal's funnel (c assumed, or c* verified)."""
+        return v_goal <= self.roa_scale * level
 
 
 class Tree:
@@ -119,24 +121,48 @@ class RRT:
         self.goal_v = goal_v
         scale = math.sqrt(funnel_scale)
         self.deltas = (si.lyapunov.deltas[0] * scale, si.lyapunov.deltas[1] * scale)
+        # (s1, s2): one ellipse unit; verified funnels scale it by sqrt(funnel_scale c*) per fixed point
+        self.base_deltas = (si.lyapunov.s1, si.lyapunov.s2)
+        self.verified = not isinstance(si.funnels, AssumedFunnels)
         self.uniform = UniformSampler(si.box)
 
     # -- the pieces of Algorithm 1 -------------------------------------------------
     def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator) -> tuple[float, float] | None:
         """NEW_FIXED_POINT towards x_rand; resampled (a bounded number of times) while it is not valid."""
         valid = self.si.validity
-        x_fixed = new_fixed_point(x_near, x_rand, self.deltas)
+        place = self.place if self.verified else lambda x, towards: new_fixed_point(x, towards, self.deltas)
+        x_fixed = place(x_near, x_rand)
         for _ in range(MAX_RESAMPLES):
-            if valid(x_fixed):
+            if x_fixed is not None and valid(x_fixed):
                 return x_fixed
-            x_fixed = new_fixed_point(x_near, self.uniform.sample(rng), self.deltas)
-        return x_fixed if valid(x_fixed) else None
+            x_fixed = place(x_near, self.uniform.sample(rng))
+        return x_fixed if x_fixed is not None and valid(x_fixed) else None
 
-    def extend(self, tree: Tree, parent: int, x_fixed) -> int | None:
+    def place(self, x_near, towards) -> tuple[float, float] | None:
+        """NEW_FIXED_POINT on verified funnels: x_near on the boundary of funnel_scale x c* of the new fixed
+        point. c* is looked up where x_near is, then where the point lands, shrinking until the level at the
+        landing point covers x_near; None where no verified funnel is near."""
+        funnels, level = self.si.funnels, self.si.funnels.level(x_near)
+        for _ in range(4):
+            if level <= 0.0:
+                return None
+            scale = math.sqrt(self.funnel_scale * level)
+            x_fixed = new_fixed_point(x_near, towards, (self.base_deltas[0] * scale, self.base_deltas[1] * scale))
+            there = funnels.level(x_fixed)
+            if there >= level * (1.0 - 1e-12):
+                return x_fixed
+            level = there
+        return None
+
+    def level(self, x_fixed) -> float:
+        """The level of x_fixed's funnel: c assumed, or c* verified."""
+        return self.si.funnels.level(x_fixed)
+
+    def extend(self, tree: Tree, parent: int, x_fixed, region: GoalRegion | None = None) -> int | None:
         """Add the node the control sampler's step from `parent` towards x_fixed reaches; None when rejected."""
         x = tree.state(parent)
         u = self.si.controls.select(x_fixed, x)
-        x_new = self.si.step(x, u)
+        x_new = self.si.step(x, u, region.reached if region is not None else None)
         if x_new is None or not self.si.edge_valid(x_new, x_fixed):
             return None
         return tree.add(x_new, parent, tuple(x_fixed), u)
@@ -144,12 +170,12 @@ class RRT:
     def step_onto_goal(self, tree: Tree, node: int, region: GoalRegion) -> int | None:
         """The goal connection's step from `node` onto the goal's cycle: the new node if it lands in
         the goal region, else None (a node that missed stays in the tree)."""
-        last = self.extend(tree, node, region.goal)
+        last = self.extend(tree, node, region.goal, region)
         return last if last is not None and region.reached(tree.state(last)) else None
 
     def _connects(self, tree: Tree, node: int, region: GoalRegion) -> bool:
         c = self.goal_connection
-        return c is not None and c.applies(region.v(tree.state(node)), self.si.lyapunov)
+        return c is not None and c.applies(region.v(tree.state(node)), self.level(region.goal))
 
     # -- the loop --------------------------------------------------------------------
     def plan(self, start, goal, *, seed: int = 0, termination: Termination | None = None,
@@ -184,7 +210,7 @@ class RRT:
             x_rand = sampler.sample(rng)
             near = tree.nearest(x_rand)
             x_fixed = self.choose_fixed_point(tree.state(near), x_rand, rng)
-            node = self.extend(tree, near, x_fixed) if x_fixed is not None else None
+            node = self.extend(tree, near, x_fixed, region) if x_fixed is not None else None
             if node is None:
                 continue
             if region.reached(tree.state(node)):
@@ -216,11 +242,11 @@ class RRT:
                 for a, b in zip(idx, idx[1:]):
                     fp, nxt = tree.fixed_point[b], tree.state(b)
                     steps.append(PlanStep(state=tree.state(a), fixed_point=fp, control=tree.control[b], next_state=nxt,
-                                          v_next=L.at(nxt, fp), v_goal=region.v(nxt)))
+                                          v_next=L.at(nxt, fp), v_goal=region.v(nxt), funnel_level=self.level(fp)))
         return PlanResult(
             found=status == PlanStatus.FOUND, status=status.value, message=status.message, n_steps=len(steps),
             tree_size=tree.size if tree is not None else 0, iterations=iterations,
-            policy_id=getattr(self.si.controls, "policy_id", None), planner=self.name,
+            policy_id=getattr(self.si.controls, "policy_id", None), planner=self.name, funnels=self.si.funnels.name,
             elapsed_ms=(time.perf_counter() - t0) * 1e3, steps=steps,
             largest_step_v=max((s.v_next for s in steps), default=None), closest=closest,
             tree=tree.nodes() if include_tree and tree is not None else None)
@@ -235,9 +261,13 @@ def rrt_goal(si: SpaceInformation, goal_v: float = GOAL_V) -> RRT:
     return RRT(si, name="rrt-goal", goal_bias=0.2, goal_connection=StepOntoGoal(), goal_v=goal_v)
 
 
+#: rrt-robust's nodes keep this many ellipse units inside the valid states (measured at sigma 0.3, bench/robustness.py)
+ROBUST_MARGIN = 0.9
+
+
 def rrt_robust(si: SpaceInformation, goal_v: float = GOAL_V) -> RRT:
     # measured in bench/robustness.py: pushes of sigma = 0.3 at every apex
-    return RRT(si.with_margin(0.9), name="rrt-robust", goal_bias=0.2, funnel_scale=0.5,
+    return RRT(si.with_margin(ROBUST_MARGIN), name="rrt-robust", goal_bias=0.2, funnel_scale=0.5,
                goal_connection=StepOntoGoal(roa_scale=0.5, finish=True), goal_v=goal_v)
 
 
@@ -257,6 +287,10 @@ class PlannerConfig:
     goal_v: float = GOAL_V
     min_height: float | None = None  # reject apex heights <= this (default l0)
     max_step_v: float | None = None  # reject an edge whose x_new lands at V(x_new; x_fixed) above this
+    funnels: VerifiedFunnels | None = None  # the policy's verified levels c*; None: the assumed c
+    # ellipse units every node keeps from the box's edges and the ground (rrt-robust: ROBUST_MARGIN): a push of
+    # sigma at every apex leaves the valid states from a node at margin d with probability about P(N(0,1) > d / sigma)
+    margin: float | None = None
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
@@ -271,5 +305,9 @@ def build_planner(policy, config: PlannerConfig | None = None, *, params: Hopper
     valid = StateValidity(config.box, params.l0 if config.min_height is None else config.min_height)
     si = SpaceInformation(lyapunov=lyapunov, validity=valid, node_validity=valid,
                           propagator=propagator or make_propagator("fast", params),
-                          controls=PolicyControlSampler(policy), max_step_v=config.max_step_v)
-    return PLANNERS[config.planner](si, config.goal_v)
+                          controls=PolicyControlSampler(policy), max_step_v=config.max_step_v,
+                          funnels=config.funnels or AssumedFunnels(lyapunov.c))
+    planner = PLANNERS[config.planner](si, config.goal_v)
+    if config.margin is not None:
+        planner.si = planner.si.with_intermediate_margin(config.margin)
+    return planner

@@ -4,7 +4,7 @@ states a plan may visit."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from workers.model import DEFAULT_PARAMS, OrbitalLyapunov, StatePropagator, StepStatus
 
@@ -51,6 +51,44 @@ DEFAULT_BOX = PlanningBox()
 
 
 @dataclass(frozen=True)
+class AssumedFunnels:
+    """The paper's funnels: every fixed point's region of attraction is V <= c (assumed, not verified)."""
+
+    c: float = 1.0
+    name: str = "assumed"
+
+    def level(self, x_fixed) -> float:
+        return self.c
+
+
+@dataclass(frozen=True)
+class VerifiedFunnels:
+    """Funnels of the levels c* verified for the policy in use (workers/funnels.py) at the fixed points of
+    its table. A fixed point placed between them gets the smallest c* of the table's points within
+    `radius` ellipse units of it (the policy is verified only there: between them it generalises, and the
+    smallest neighbour is the cautious guess), and 0 (no funnel: nothing may be placed) when none is that close."""
+
+    points: tuple[tuple[float, float], ...]
+    levels: tuple[float, ...]
+    lyapunov: OrbitalLyapunov = OrbitalLyapunov()
+    radius: float = 1.0
+    name: str = "verified"
+
+    def __post_init__(self) -> None:
+        if len(self.points) != len(self.levels) or not self.points:
+            raise ValueError("verified funnels need one level per fixed point, and at least one")
+
+    def level(self, x_fixed) -> float:
+        L, r2 = self.lyapunov, self.radius * self.radius
+        best = math.inf
+        for (a, b), c_star in zip(self.points, self.levels):
+            d = ((x_fixed[0] - a) / L.s1) ** 2 + ((x_fixed[1] - b) / L.s2) ** 2
+            if d <= r2 and c_star < best:
+                best = c_star
+        return 0.0 if best == math.inf else best
+
+
+@dataclass(frozen=True)
 class SpaceInformation:
     """What a planner needs to know of the problem's space, as OMPL's SpaceInformation bundles it:
     the metric (the orbital Lyapunov function), where fixed points may be placed (`validity`), where
@@ -64,25 +102,40 @@ class SpaceInformation:
     propagator: StatePropagator
     controls: object  # a ControlSampler: select(x_fixed, x) -> control
     max_step_v: float | None = None  # reject an edge whose x_new lands at V(x_new; x_fixed) above this
+    funnels: AssumedFunnels | VerifiedFunnels = AssumedFunnels()  # each fixed point's region's level
+    # the margin binds the plan's intermediate states only: a step that lands in the goal region needs only `validity`
+    margin_spares_goal: bool = False
 
     @property
     def box(self) -> PlanningBox:
         return self.validity.box
 
     def with_margin(self, margin: float) -> "SpaceInformation":
-        """The same space whose nodes keep `margin` ellipse units inside the box and above the ground."""
+        """The same space whose nodes keep `margin` ellipse units inside the box and above the ground (measured
+        from the fixed points' own validity: a second call replaces the first margin)."""
         if margin <= 0:
-            return self
+            return replace(self, node_validity=self.validity)
+        return self._shrunk(margin)
+
+    def with_intermediate_margin(self, margin: float) -> "SpaceInformation":
+        """with_margin for the plan's intermediate states: the step that reaches the goal region is spared."""
+        return replace(self.with_margin(margin), margin_spares_goal=True)
+
+    def _shrunk(self, margin: float) -> "SpaceInformation":
         L = self.lyapunov
         inner = StateValidity(self.validity.box.shrunk(margin * L.s1, margin * L.s2),
                               self.validity.min_height + margin * L.s2)
-        return SpaceInformation(L, self.validity, inner, self.propagator, self.controls, self.max_step_v)
+        return replace(self, node_validity=inner)
 
-    def step(self, x, u) -> tuple[float, float] | None:
-        """SIMULATION: the next apex state, or None when the step fails or lands on an invalid state."""
+    def step(self, x, u, in_goal=None) -> tuple[float, float] | None:
+        """SIMULATION: the next apex state, or None when the step fails or lands on an invalid state.
+        in_goal(x): whether x is in the goal region (where margin_spares_goal lets it sit inside the margin)."""
         nxt, status = self.propagator.propagate(x, u)
-        if status != StepStatus.OK or not self.node_validity(nxt):
+        if status != StepStatus.OK:
             return None
+        if not self.node_validity(nxt):
+            spared = self.margin_spares_goal and in_goal is not None and self.validity(nxt) and in_goal(nxt)
+            return nxt if spared else None
         return nxt
 
     def edge_valid(self, x_new, x_fixed) -> bool:

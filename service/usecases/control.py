@@ -57,7 +57,7 @@ def control(ctx: Context, req: ControlRequest) -> ControlAnswer:
     controls = PolicyControlSampler(policy)
     u = controls.select(req.fixed_point, req.state)
     if req.method == "online":
-        from service.planning.online import OnlineSolver
+        from workers.online import OnlineSolver
 
         if getattr(_solver, "online", None) is None:
             _solver.online = OnlineSolver()
@@ -66,7 +66,7 @@ def control(ctx: Context, req: ControlRequest) -> ControlAnswer:
         return ControlAnswer(control=list(out.control), v_now=out.v_now, v_next=out.v_next, decay_met=out.decay_met,
                              method="online", target=out.target, policy_id=policy.policy_id,
                              elapsed_ms=(time.perf_counter() - t0) * 1000.0)
-    from service.planning.online import predict
+    from workers.online import predict
 
     v_now, v_next, met = predict(req.state, req.fixed_point, u)
     return ControlAnswer(control=list(u), v_now=v_now, v_next=v_next, decay_met=met, method="policy",

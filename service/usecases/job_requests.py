@@ -11,6 +11,7 @@ from db.records import JobKind, JobStatus
 from service.usecases.fields import Finite, Flag, JsonId, PageQuery, Pair, Seed, Whole
 from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE,
                              DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig)
+from workers.funnels import DEFAULT_FUNNEL_SAMPLES
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
 
 #: The most fixed points one job may name (each is checked for a limit cycle before it is stored).
@@ -107,6 +108,22 @@ class TrainJobRequest(BaseModel):
     seed: Seed = 0
     epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="Adam epochs (then L-BFGS)")
     ensemble: Whole(ge=1, le=20) = Field(TrainConfig().ensemble, description="networks averaged")
+    verify_funnels: bool = Field(True, description="queue a funnels job for the new policy (c* per fixed point)")
+
+
+class FunnelsJobRequest(BaseModel):
+    """Verify a policy's regions of attraction: c* per fixed point (workers/funnels.py)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    policy_id: JsonId | None = Field(None, description="default: the latest valid policy")
+    controller: Literal["policy", "online"] = "policy"
+    fixed_points: list[tuple[Finite, Finite]] | None = Field(
+        None, max_length=MAX_FIXED_POINTS, description="default: every fixed point of the policy's table")
+    n: Whole(ge=300, le=100_000) = Field(DEFAULT_FUNNEL_SAMPLES, description="states sampled per fixed point")
+    seed: Seed = 0
+    c: Annotated[float, Field(gt=0, le=16)] | None = Field(
+        None, description="the level sampled (default: the assumed c = 1; 4 for online)")
 
 
 class JobsQuery(PageQuery):

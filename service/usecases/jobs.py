@@ -16,7 +16,7 @@ from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound, WorkFailed, translate
 from service.usecases.job_requests import (DEFAULT_CHUNK_SIZE, DEFAULT_MAX_FORCE, DEFAULT_THETA_BOUNDS,
                                            MAX_FIXED_POINTS, FixedGrid, JobsQuery, OptimiseJobRequest,
-                                           TrainJobRequest)
+                                           TrainJobRequest, FunnelsJobRequest)
 from service.usecases.job_views import (Deleted, FixedPointReport, JobAccepted, JobReport, JobsPage, JobView,
                                         PaperComparison)
 
@@ -66,10 +66,29 @@ def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) 
     if not req.job_ids and ctx.store.jobs.count(kind=JobKind.OPTIMISE) == 0:
         raise Conflict("no optimisation job to train on: run `hopper optimise` (or POST /jobs/optimise) first")
     spec = TrainJobSpec(job_ids=list(req.job_ids), checkpoint_dir=ctx.settings.checkpoint_dir,
-                        config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble))
+                        config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble),
+                        verify_funnels=req.verify_funnels)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1, status=status,
                                                         provenance=provenance()))
+
+
+def submit_funnels(ctx: Context, req: FunnelsJobRequest, *, run_here: bool = False) -> JobView:
+    """Queue (or start here) the verification of a policy's funnels; the latest valid policy by default."""
+    from workers.funnels import submit_funnels_job
+
+    policy = ctx.store.policies.get(req.policy_id, with_checkpoint=False)
+    if policy is None:
+        raise NotFound(f"no policy with id {req.policy_id}" if req.policy_id is not None else
+                       "no trained policy: run `hopper train` (or POST /jobs/train) first")
+    try:
+        job_id = submit_funnels_job(ctx.store, policy.id, controller=req.controller, fixed_points=req.fixed_points,
+                                    provenance=provenance(), n=req.n, seed=req.seed, c=req.c)
+    except ValueError as exc:
+        raise InvalidRequest(str(exc)) from None
+    if run_here:
+        ctx.store.jobs.update(job_id, status=JobStatus.RUNNING)
+    return JobView.model_validate(ctx.store.jobs.require(job_id))
 
 
 # --------------------------------------------------------------------------- running
@@ -135,8 +154,8 @@ def prepare_resume(ctx: Context, job_id: int, *, queue: bool) -> JobView:
     A job another process is running (and whose progress has not stalled) cannot be resumed by
     the API; the CLI's --resume takes over any job, as a user who killed a driver expects."""
     job = require_job(ctx, job_id)
-    if job.kind != JobKind.OPTIMISE:
-        raise Conflict(f"job {job_id} is a {job.kind.value} job; only optimisation jobs resume")
+    if job.kind not in (JobKind.OPTIMISE, JobKind.FUNNELS):
+        raise Conflict(f"job {job_id} is a {job.kind.value} job; only optimisation and funnels jobs resume")
     if queue:
         if job.status == JobStatus.COMPLETED:
             raise Conflict(f"job {job_id} is completed: nothing to resume")
@@ -201,6 +220,7 @@ def job_report(ctx: Context, job_id: int) -> JobReport:
 
 __all__ = ["DEFAULT_CHUNK_SIZE", "DEFAULT_MAX_FORCE", "DEFAULT_THETA_BOUNDS", "MAX_FIXED_POINTS", "Deleted",
            "FixedGrid", "FixedPointReport", "JobAccepted", "JobReport", "JobView", "JobsPage", "JobsQuery",
-           "OptimiseJobRequest", "PaperComparison", "TrainJobRequest", "build_spec", "cancel_job", "delete_job",
+           "FunnelsJobRequest", "OptimiseJobRequest", "PaperComparison", "TrainJobRequest", "build_spec", "cancel_job",
+           "delete_job",
            "job_report", "list_jobs", "prepare_resume", "require_job", "run_job", "run_stored_job_task",
-           "submit_optimise", "submit_train"]
+           "submit_funnels", "submit_optimise", "submit_train"]

@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import time
 from datetime import datetime
-from typing import get_args
+from typing import Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from db.records import PlanRecord
 from service.planning.result import PlanResult, TreeNode
 from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig, PlannerName, build_planner
-from service.planning.space import StateValidity
+from service.planning.space import StateValidity, VerifiedFunnels
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
-from service.usecases.errors import NotFound
+from service.usecases.errors import Conflict, NotFound
 from service.usecases.fields import Finite, Flag, JsonId, Page, PageQuery, Pair, Seed, Whole, state_in, view_of
 
 #: The longest time budget a request may ask for (ms).
@@ -59,6 +59,13 @@ class PlanRequest(BaseModel):
     include_tree: Flag = Field(False, description="return the tree, and store it with the plan (at most "
                                "HOPPER_PLAN_TREE_MAX_NODES nodes, the first ones grown: a tree itself)")
     verify: Flag = Field(False, description="re-simulate the plan with the accurate reference path")
+    margin: Finite | None = Field(None, ge=0, le=3, description="ellipse units every apex state of the plan keeps "
+                                  "from the box's edges and the ground (default: rrt-robust 0.9, the others 0); "
+                                  "against pushes of sigma, about 2.3 sigma leaves 1 % per step")
+    funnels: Literal["assumed", "verified"] = Field(
+        "assumed", description="assumed: every fixed point's funnel is V <= c = 1 (the paper); verified: V <= c* "
+        "verified for the policy (GET /policies/{id}/funnels), each step's fixed point placed and the goal's "
+        "funnel tested against it")
 
     @field_validator("start", "goal")
     @classmethod
@@ -99,6 +106,15 @@ def planning_deadline(ctx: Context, req: PlanRequest, received_at: float | None 
     return (received_at or time.perf_counter()) + PLANNING_SHARE * budget_ms / 1000.0
 
 
+def verified_funnels(ctx: Context, policy_id: int | None) -> VerifiedFunnels:
+    """The policy's verified funnels, for the planner; Conflict (with what to run) when it has none."""
+    levels = ctx.store.funnels.levels(policy_id) if policy_id is not None else []
+    if not levels:
+        raise Conflict(f"policy {policy_id} has no verified funnels: run `hopper validate --funnels --policy "
+                       f"{policy_id}` (or POST /jobs/funnels), or plan with \"funnels\": \"assumed\"")
+    return VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels), levels=tuple(c for _, _, c in levels))
+
+
 def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = None,
               anonymous: bool = False) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped);
@@ -110,7 +126,9 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
     deadline = planning_deadline(ctx, req, received_at)
     policy = ctx.policies.get(req.policy_id)
-    planner = build_planner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v))
+    funnels = verified_funnels(ctx, policy.policy_id) if req.funnels == "verified" else None
+    planner = build_planner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v,
+                                                         funnels=funnels, margin=req.margin))
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     got_turn = ctx.planning.acquire(timeout=max(deadline - time.perf_counter(), 0.0))
     try:

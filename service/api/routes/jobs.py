@@ -29,6 +29,13 @@ def submit_train(req: jobs.TrainJobRequest, ctx: ContextDep) -> jobs.JobAccepted
     return _accepted(jobs.submit_train(ctx, req))
 
 
+@router.post("/funnels", status_code=202, response_model=jobs.JobAccepted, responses=responses(404, 413, 422, 503),
+             **WRITE_ROUTE,
+             summary="Queue a funnels job: c* per fixed point of a policy, verified on the reference path (Ray)")
+def submit_funnels(req: jobs.FunnelsJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
+    return _accepted(jobs.submit_funnels(ctx, req))
+
+
 @router.get("", response_model=jobs.JobsPage, responses=responses(422), summary="Jobs, newest first")
 def list_jobs(ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> jobs.JobsPage:
     return jobs.list_jobs(ctx, query)
@@ -49,7 +56,7 @@ def cancel_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
 
 @router.post("/{job_id:id}/resume", status_code=202, response_model=jobs.JobView, responses=responses(404, 409, 422),
              **WRITE_ROUTE,
-             summary="Queue a cancelled or failed optimisation job again; stored rows are not recomputed")
+             summary="Queue a cancelled or failed optimisation or funnels job again; stored results are not recomputed")
 def resume_job(job_id: Id, ctx: ContextDep) -> jobs.JobView:
     return jobs.prepare_resume(ctx, job_id, queue=True)
 

@@ -1,11 +1,11 @@
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request, Response
 
-from service.api.deps import ContextDep
-from service.api.errors import responses
+from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
+from service.api.errors import file_response, responses
 from service.usecases.fields import Id
-from service.usecases import inspection
+from service.usecases import funnels, inspection
 
 router = APIRouter(prefix="/policies", tags=["policies"])
 
@@ -25,3 +25,18 @@ def get_policy(policy_id: Id, ctx: ContextDep) -> inspection.PolicyView:
             responses=responses(404))
 def latest_policy(ctx: ContextDep) -> inspection.PolicyView:
     return inspection.latest_policy(ctx)
+
+
+@router.get("/{policy_id:id}/funnels", response_model=funnels.FunnelsReport, responses=responses(404, 422),
+            summary="The policy's verified funnels: c* per fixed point (POST /jobs/funnels computes them)")
+def policy_funnels(policy_id: Id, ctx: ContextDep, controller: funnels.FunnelController = "policy"
+                   ) -> funnels.FunnelsReport:
+    return funnels.policy_funnels(ctx, policy_id, controller)
+
+
+@router.get("/{policy_id:id}/funnels.png", summary="Each fixed point's ellipse with its verified level inside it",
+            response_class=Response, responses={**file_response("image/png"), **responses(404, 422)})
+async def funnels_figure(policy_id: Id, ctx: ContextDep, request: Request,
+                         controller: funnels.FunnelController = "policy") -> Response:
+    png = await in_turn(request, lambda: funnels.funnels_figure(ctx, policy_id, controller), wait_s=FIGURE_WAIT_SECONDS)
+    return Response(content=png, media_type="image/png")

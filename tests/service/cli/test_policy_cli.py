@@ -28,7 +28,8 @@ def run():
 
 
 def test_train_validate_predict(db, run, tmp_path):
-    res = run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck", "--json")
+    res = run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck", "--no-funnels",
+              "--json")
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert out["policy_id"] == 1 and out["n_rows"] == 521 and len(out["validation"]) == 3
@@ -73,7 +74,7 @@ def test_train_without_table(run, tmp_path):
 
 
 def test_execute_plans_first_and_runs_trials(db, run, tmp_path):
-    assert run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck",
+    assert run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck", "--no-funnels",
                "--json").exit_code == 0
     res = run("execute", "--from", "2,1.3", "--to", "5,1.3", "--planner", "rrt-robust", "--trials", 3, "--plant", "fast",
               "--push-sigma", 0.1, "--db", db, "--plot", tmp_path / "e.png", "--animate", tmp_path / "e.gif", "--json")
@@ -84,3 +85,22 @@ def test_execute_plans_first_and_runs_trials(db, run, tmp_path):
     again = run("execute", "--plan", ex["plan_id"], "--trials", 2, "--plant", "fast", "--db", db)
     assert again.exit_code == 0 and "success at the plan's end" in again.stdout
     assert run("execute", "--db", db).exit_code == 2  # neither --plan nor --from/--to
+
+
+def test_validate_funnels_runs_a_funnels_job_once_then_shows_the_stored_levels(db, run, tmp_path, ray_cluster):
+    assert run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck",
+               "--no-funnels").exit_code == 0
+    png = tmp_path / "funnels.png"
+    res = run("validate", "--funnels", "--db", db, "--fixed-point", "2,1.6", "--fixed-point", "4,1.6", "--samples", 300,
+              "--plot", png, "--json")
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    assert out["policy_id"] == 1 and [f["fixed_xdot"] for f in out["funnels"]] == [2.0, 4.0]
+    assert all(f["n"] == 300 and f["method"] == "reference" and 0 <= f["c_star"] <= 1 for f in out["funnels"])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    jobs = json.loads(run("jobs", "list", "--db", db, "--json").stdout)
+    assert jobs[0]["kind"] == "funnels" and jobs[0]["status"] == "completed"
+    # the second time: the stored levels, no new job
+    table = run("validate", "--funnels", "--db", db)
+    assert table.exit_code == 0 and "verified funnels" in table.stdout and "(2, 1.6)" in table.stdout
+    assert len(json.loads(run("jobs", "list", "--db", db, "--json").stdout)) == len(jobs)

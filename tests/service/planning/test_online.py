@@ -1,4 +1,4 @@
-"""The online controller: Eqs. 5-7 solved at every measured apex state (service/planning/online.py).
+"""The online controller: Eqs. 5-7 solved at every measured apex state (workers/online.py).
 The truth here is an independent simulation of the step the control makes (the reference path at
 rtol 1e-12), and the main job's own solver on the same initial condition."""
 
@@ -7,7 +7,7 @@ import pytest
 
 from service.planning.controllers import OnlineController, make_controller
 from service.planning.execution import Executor, Plant
-from service.planning.online import ONLINE_DECAY, OnlineSolver
+from workers.online import ONLINE_DECAY, OnlineSolver
 from service.planning.result import PlanResult
 from service.planning.rrt import PlannerConfig, build_planner
 from tests.helpers import quick_policy
@@ -57,7 +57,7 @@ def test_where_the_tight_decay_cannot_be_met_it_falls_back_to_the_papers_then_to
     assert out.fallback and not out.decay_met and out.v_next is not None
     assert out.v_next < 0.5 * out.v_now  # still the smallest V it found: far below where it started
     # never worse than the policy-free starts: the passive cycle's control from there is no better
-    from service.planning.online import predict
+    from workers.online import predict
 
     _, v_passive, _ = predict((0.3, 1.05), (6.5, 1.9), (solver.theta_star((6.5, 1.9)), 0.0, 0.0))
     assert v_passive is None or out.v_next <= v_passive

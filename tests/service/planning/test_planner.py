@@ -8,6 +8,7 @@ import pytest
 from service.planning.goal import GOAL_V, GoalRegion
 from service.planning.rrt import (PLANNERS, PlannerConfig, StepOntoGoal, Tree, build_planner, nearest_neighbor,
                                   new_fixed_point)
+from service.planning.space import VerifiedFunnels
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
 from service.planning.verify import verify_plan
@@ -174,3 +175,49 @@ def test_verify_plan_rejects_a_plan_that_does_not_hold(policy):
     short = r.model_copy(update={"steps": r.steps[:-1]})
     v = verify_plan(short, start, goal)
     assert not v.verified and v.reason.startswith("final V to the goal") and v.v_goal > GOAL_V
+
+
+def test_verified_funnels_place_each_fixed_point_on_its_own_level(policy):
+    # c* = 0.4 on the left half of the box, 0.2 on the right: every step starts on the boundary of
+    # funnel_scale x the level its fixed point has (or inside it, where the level shrank on landing)
+    L = OrbitalLyapunov()
+    points = tuple((a, b) for a in np.linspace(0, 7, 15) for b in np.linspace(1.0, 2.0, 7))
+    levels = tuple(0.4 if a < 3.5 else 0.2 for a, _ in points)
+    funnels = VerifiedFunnels(points=points, levels=levels)
+    assert funnels.level((1.0, 1.5)) == 0.4 and funnels.level((3.4, 1.5)) == 0.2  # the smallest neighbour
+    assert VerifiedFunnels(points=((3.0, 1.5),), levels=(0.9,)).level((5.0, 1.5)) == 0.0  # none within reach
+    for planner in ("rrt-goal", "rrt-robust"):
+        p = build_planner(policy, config=PlannerConfig(planner=planner, funnels=funnels))
+        scale = p.funnel_scale
+        for seed in range(3):
+            r = p.plan((2.0, 1.3), (5.0, 1.3), seed=seed)
+            assert r.found and r.funnels == "verified"
+            for s in r.steps:
+                assert s.funnel_level == funnels.level(s.fixed_point)
+                if s.fixed_point != (5.0, 1.3):  # the goal connection's step aims at the goal itself
+                    assert L.at(s.state, s.fixed_point) <= scale * s.funnel_level + 1e-9
+    # the assumed funnels: the same plans as before, and they say so
+    plain = build_planner(policy, config=PlannerConfig(planner="rrt-goal")).plan((2.0, 1.3), (5.0, 1.3), seed=0)
+    assert plain.funnels == "assumed" and all(s.funnel_level == 1.0 for s in plain.steps)
+    # nowhere verified: no fixed point can be placed
+    none = build_planner(policy, config=PlannerConfig(planner="rrt-goal", funnels=VerifiedFunnels(
+        points=((3.0, 1.5),), levels=(0.0,))))
+    assert not none.plan((2.0, 1.3), (5.0, 1.3), seed=0, termination=Termination(max_nodes=50)).found
+
+
+def test_a_margin_keeps_every_intermediate_state_away_from_the_ground_and_the_edges(policy):
+    L = OrbitalLyapunov()
+    p = build_planner(policy, config=PlannerConfig(planner="rrt-robust", margin=1.5))
+    found = 0
+    for seed in range(4):
+        r = p.plan((2.0, 1.3), (5.0, 1.3), seed=seed)
+        found += r.found
+        for s in r.steps[:-1]:
+            x = s.next_state
+            if L.at(x, (5.0, 1.3)) > GOAL_V:  # short of the goal region: inside the margin
+                assert x[1] > 1.0 + 1.5 * L.s2 and 1.5 * L.s1 <= x[0] <= 7 - 1.5 * L.s1
+        if r.found:
+            assert L.at(r.steps[-1].next_state, (5.0, 1.3)) <= GOAL_V  # the last may sit inside the margin
+    assert found >= 3
+    # the option replaces rrt-robust's own 0.9, and 0 takes it away
+    assert build_planner(policy, config=PlannerConfig(planner="rrt-robust", margin=0)).si.node_validity.min_height == 1.0

@@ -52,9 +52,16 @@ def test_optimise_then_train_over_rest(make_client, ray_cluster):
     assert r.status_code == 202
     t = _poll(client, r.json()["job_id"])
     assert t["status"] == "completed", t["error"]
-    assert client.get("/policies/latest").json()["id"] == t["result"]["policy_id"]
+    pid = t["result"]["policy_id"]
+    assert client.get("/policies/latest").json()["id"] == pid
+    # the training queued the verification of its funnels, a job of its own, run by the runner too
+    f = _poll(client, t["result"]["funnels_job_id"])
+    assert f["kind"] == "funnels" and f["status"] == "completed", f["error"]
+    funnels = client.get(f"/policies/{pid}/funnels").json()["funnels"]
+    assert [(x["fixed_xdot"], x["fixed_y"]) for x in funnels] == [(3.0, 1.5), (4.0, 1.4)]
+    assert all(x["n"] == 2000 and x["method"] == "reference" and 0 <= x["c_star"] <= 1 for x in funnels)
     page = client.get("/jobs").json()
-    assert [x["id"] for x in page["items"]][:2] == [t["id"], job_id] and page["total"] == 2
+    assert [x["id"] for x in page["items"]][:3] == [f["id"], t["id"], job_id] and page["total"] == 3
 
 
 def test_a_job_records_the_code_version_and_machine_it_was_submitted_with(client):

@@ -1,0 +1,74 @@
+"""Verified funnels of a policy: c* per fixed point (workers/funnels.py), read and drawn."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, Field
+
+from db.records import FunnelRecord
+from service.usecases.context import Context
+from service.usecases.errors import NotFound
+from service.usecases.fields import view_of
+
+FunnelController = Literal["policy", "online"]
+
+FunnelView = view_of(FunnelRecord, "FunnelView", doc="The verified level c* of one fixed point's funnel.",
+                     exclude=("failures",),
+                     n_failures=(int, Field(description="sampled states that failed the condition")))
+
+
+class FunnelsReport(BaseModel):
+    policy_id: int
+    controller: FunnelController
+    funnels: list[FunnelView]
+    verified: int = Field(description="fixed points with c* > 0")
+    message: str = Field("", description="what to run when none is stored")
+
+
+def _views(rows: list[FunnelRecord]) -> list:
+    return [FunnelView.model_validate({**{k: getattr(r, k) for k in FunnelView.model_fields if k != "n_failures"},
+                                       "n_failures": r.n - int(round(r.share_met * r.n))}) for r in rows]
+
+
+def require_policy_id(ctx: Context, policy_id: int | None) -> int:
+    policy = ctx.store.policies.get(policy_id, with_checkpoint=False)
+    if policy is None:
+        raise NotFound(f"no policy with id {policy_id}" if policy_id is not None else "no trained policy")
+    return policy.id
+
+
+def policy_funnels(ctx: Context, policy_id: int | None, controller: FunnelController = "policy") -> FunnelsReport:
+    pid = require_policy_id(ctx, policy_id)
+    rows = ctx.store.funnels.list(pid, controller=controller)
+    message = "" if rows else (f"no funnels verified for policy {pid} ({controller}): run `hopper validate --funnels "
+                               f"--policy {pid}` or POST /jobs/funnels")
+    return FunnelsReport(policy_id=pid, controller=controller, funnels=_views(rows),
+                         verified=sum(r.c_star > 0 for r in rows), message=message)
+
+
+def funnel_summary(ctx: Context, policy_id: int) -> dict | None:
+    """{n, verified, median c*} of a policy's funnels (the policy's own controller), None when none is stored."""
+    import statistics
+
+    levels = [c for *_, c in ctx.store.funnels.levels(policy_id)]
+    if not levels:
+        return None
+    return {"n": len(levels), "verified": sum(c > 0 for c in levels), "median": statistics.median(levels)}
+
+
+def funnels_figure(ctx: Context, policy_id: int | None, controller: FunnelController = "policy") -> bytes:
+    """Each ellipse with its verified level inside it and the failing samples marked (PNG)."""
+    from service.figures.funnel_figure import funnel_figure_png
+
+    pid = require_policy_id(ctx, policy_id)
+    rows = ctx.store.funnels.list(pid, controller=controller)
+    if not rows:
+        raise NotFound(f"no funnels verified for policy {pid} ({controller})")
+    n_ok = sum(r.c_star > 0 for r in rows)
+    r0 = rows[0]
+    title = (f"policy {pid}, {controller}: c* verified on {n_ok} of {len(rows)} fixed points "
+             f"({r0.n} states each in V <= {r0.c:g}, {r0.method} path; >= {100 * r0.target:g} % with "
+             f"{100 * r0.confidence:g} % confidence)")
+    key = ("funnels", pid, controller, max(r.created_at for r in rows))
+    return ctx.drawn.get(key, lambda: funnel_figure_png(rows, title=title))
