@@ -82,6 +82,15 @@ def test_c_star_is_reproducible_and_a_broken_policy_gets_far_less(paper_store):
     assert a.c_star > 0.5 and broken.c_star < 0.1 * a.c_star and broken.share_met < 0.5
 
 
+def test_the_online_solve_verifies_beyond_the_assumed_region(paper_store):
+    from workers.funnels import ONLINE_SAMPLE_LEVEL, online_controller
+
+    _, policy = paper_store
+    r = verify_funnel(online_controller(policy), (4.0, 1.6), name="online", c=ONLINE_SAMPLE_LEVEL, method="fast")
+    assert r.controller == "online" and r.c == 4.0
+    assert 1.0 < r.c_star <= 4.0 and r.lower_bound >= 0.99  # c* exceeds the c = 1 the paper assumes
+
+
 def test_the_job_stores_c_star_per_fixed_point_and_resumes(paper_store, ray_cluster, db_url):
     from db.store import Store
 
