@@ -108,7 +108,7 @@ class TrainJobRequest(BaseModel):
     seed: Seed = 0
     epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="Adam epochs (then L-BFGS)")
     ensemble: Whole(ge=1, le=20) = Field(TrainConfig().ensemble, description="networks averaged")
-    verify_funnels: bool = Field(True, description="queue a funnels job for the new policy (c* per fixed point)")
+    verify_funnels: Flag = Field(True, description="queue a funnels job for the new policy (c* per fixed point)")
 
 
 class FunnelsJobRequest(BaseModel):

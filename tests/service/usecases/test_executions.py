@@ -101,7 +101,7 @@ def test_a_cancelled_execution_job_stops_at_its_next_progress_and_stores_nothing
     after = ctx.store.jobs.require(job.id)
     assert seen == [1, 2] and after.status == JobStatus.CANCELLED and after.n_done == 1  # stopped at once
     assert after.result is None and ctx.store.executions.count(plan_id=plan_id) == 0
-    with pytest.raises(Conflict, match="only optimisation jobs resume"):
+    with pytest.raises(Conflict, match="only optimisation and funnels jobs resume"):
         jobs.prepare_resume(ctx, job.id, queue=True)
     # cancelled before it started: the driver leaves it as it is
     job2 = executions.request_execution(ctx, plan_id, req)

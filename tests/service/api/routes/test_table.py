@@ -19,7 +19,7 @@ def test_health_reads_no_table_and_stats_count_them(client, monkeypatch):
         m.setattr(store.tx, "run", no_query)
         r = client.get("/health")
     assert r.status_code == 200 and r.json() == {"status": "ok", "version": __version__,
-                                                 "database": store.dialect, "revision": "0007"}
+                                                 "database": store.dialect, "revision": "0008"}
     st = client.get("/stats").json()
     assert st["samples"] == 735 and st["feasible_samples"] == 668 and st["jobs_by_status"] == {"completed": 1}
     assert "url" not in st and st["latest_policy_id"] is None
