@@ -35,9 +35,9 @@ def unit(task):
     from service.planning.execution import Executor, Plant
     from service.planning.rrt import PlannerConfig
 
-    key, start, goal, seed, plan, controller, (sigma, mf, kf, lf), trials, plant, margin = task
+    key, start, goal, seed, plan, controller, (sigma, mf, kf, lf), trials, plant, clearance = task
     ex = Executor(make_controller(controller, robustness._POLICY, goal,
-                                  planner_config=PlannerConfig(planner="rrt-robust", margin=margin)),
+                                  planner_config=PlannerConfig(planner="rrt-robust", clearance=clearance)),
                   plan, start, goal, plant=Plant(plant, mf, kf, lf), push_sigma=sigma)
     _, results = ex.run(trials, seed=seed)
     truth = np.array([mf, kf, lf])
@@ -60,7 +60,7 @@ def main() -> None:
     ap.add_argument("--model-errors", default="", help="e.g. m1.2,k0.8,l0.95: each a plant with that factor off")
     ap.add_argument("--model-error-sigma", type=float, default=0.2, help="the pushes beside a model error")
     ap.add_argument("--figure", help="draw success against sigma per controller (PNG) to this path")
-    ap.add_argument("--margin", type=float, help="the plans' margin to the box and the ground, ellipse units "
+    ap.add_argument("--clearance", type=float, help="the plans' clearance from the box and the ground, ellipse units "
                     "(default rrt-robust's 0.9)")
     args = ap.parse_args()
     conditions = [(f"sigma {float(s):g}", (float(s), 1.0, 1.0, 1.0)) for s in args.sigmas.split(",") if s]
@@ -71,8 +71,8 @@ def main() -> None:
     controllers = args.controllers.split(",")
     robustness._init(args.db)
     t0 = time.perf_counter()
-    plans = [p for p in robustness.plans_for("rrt-robust", args.plans, margin=args.margin) if p[3].found]
-    tasks = [((c, label), start, goal, seed, plan, c, cond, args.trials, args.plant, args.margin)
+    plans = [p for p in robustness.plans_for("rrt-robust", args.plans, clearance=args.clearance) if p[3].found]
+    tasks = [((c, label), start, goal, seed, plan, c, cond, args.trials, args.plant, args.clearance)
              for start, goal, seed, plan in plans for label, cond in conditions for c in controllers]
     agg: dict = {}
     with Pool(args.processes, initializer=robustness._init, initargs=(args.db,)) as pool:
@@ -97,7 +97,7 @@ def main() -> None:
     if args.figure:
         _figure(args.figure, conditions, controllers, agg)
     print(f"machine: {machine()}\n")
-    margin = f", margin {args.margin:g}" if args.margin is not None else ""
+    margin = f", clearance {args.clearance:g}" if args.clearance is not None else ""
     print(f"## the paper's four scenarios x {args.plans} rrt-robust plans{margin} ({len(plans)} found) x {args.trials} trials, "
           f"{args.plant} plant; {time.perf_counter() - t0:.0f} s on {args.processes} processes\n")
     print(markdown_table(("pushes / model error", "controller", "success", "thrown out", "success of those kept in",

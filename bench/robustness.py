@@ -52,19 +52,20 @@ def _init(url: str) -> None:
                                levels=tuple(c for *_, c in levels)) if levels else None
 
 
-def _config(planner: str, max_step_v=None, verified: bool = False, margin=None):
+def _config(planner: str, max_step_v=None, verified: bool = False, clearance=None):
     from service.planning.rrt import PlannerConfig
 
     if verified and _FUNNELS is None:
         raise SystemExit("the store holds no verified funnels for its policy: run `hopper validate --funnels` first")
-    return PlannerConfig(planner=planner, max_step_v=max_step_v, funnels=_FUNNELS if verified else None, margin=margin)
+    return PlannerConfig(planner=planner, max_step_v=max_step_v, funnels=_FUNNELS if verified else None,
+                         clearance=clearance)
 
 
-def plans_for(planner: str, n: int, max_step_v=None, verified: bool = False, margin=None):
+def plans_for(planner: str, n: int, max_step_v=None, verified: bool = False, clearance=None):
     from service.planning.rrt import build_planner
     from workers.reference_data import PAPER_SCENARIOS
 
-    p = build_planner(_POLICY, config=_config(planner, max_step_v, verified, margin))
+    p = build_planner(_POLICY, config=_config(planner, max_step_v, verified, clearance))
     out = []
     for s, g, _ in PAPER_SCENARIOS:
         for seed in range(n):

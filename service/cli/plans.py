@@ -27,13 +27,20 @@ PLAN_FLAGS = {"start": "--from", "goal": "--to", "policy_id": "--policy", "time_
 
 def print_plan(p: plans.PlanOutcome) -> None:
     s, g = p.request["start"], p.request["goal"]
-    table(f"plan {p.id}: ({s[0]:g}, {s[1]:g}) -> ({g[0]:g}, {g[1]:g}): {p.status}, {p.n_steps} steps, "
+    energy = f", {p.energy_j / 1000:.2f} kJ over {p.distance_m:.2f} m" if p.energy_j is not None else ""
+    table(f"plan {p.id}: ({s[0]:g}, {s[1]:g}) -> ({g[0]:g}, {g[1]:g}): {p.status}, {p.n_steps} steps{energy}, "
           f"tree {p.tree_size}, {p.elapsed_ms:.1f} ms, policy {p.policy_id}",
-          ("step", "state", "fixed point", "θ", "P_c", "P_r", "next state", "V next", "V goal"),
+          ("step", "state", "fixed point", "θ", "P_c", "P_r", "next state", "V next", "V goal", "MCOT", "energy J"),
           [(i, "({:.3f}, {:.3f})".format(*st.state), "({:.3f}, {:.3f})".format(*st.fixed_point),
             f"{st.control[0]:.4f}", f"{st.control[1]:.0f}", f"{st.control[2]:.0f}",
-            "({:.3f}, {:.3f})".format(*st.next_state), f"{st.v_next:.4f}", f"{st.v_goal:.4f}")
+            "({:.3f}, {:.3f})".format(*st.next_state), f"{st.v_next:.4f}", f"{st.v_goal:.4f}",
+            f"{st.mcot:.3f}" if st.mcot is not None else "-", f"{st.energy_j:.0f}" if st.energy_j is not None else "-")
            for i, st in enumerate(p.steps, 1)])
+    if p.cost_history:
+        first, last = p.cost_history[0], p.cost_history[-1]
+        unit = " J" if p.objective == "energy" else " steps"
+        click.echo(f"sst ({p.objective}): first plan {first.cost:.0f}{unit} at {first.elapsed_ms:.0f} ms, returned "
+                   f"{last.cost:.0f}{unit} found at {last.elapsed_ms:.0f} ms ({len(p.cost_history)} improvements)")
     if p.verification is not None:
         v = p.verification
         click.echo(f"reference re-simulation: {'verified' if v.verified else 'NOT verified'}"
@@ -54,8 +61,11 @@ def register(cli: click.Group) -> None:
     @click.option("--planner", type=click.Choice(PLANNER_NAMES), help="default rrt-goal; rrt-robust for plans to execute")
     @click.option("--time-budget-ms", type=float, help="planning time budget (default $HOPPER_PLAN_TIME_BUDGET_MS, 2000)")
     @click.option("--max-step-v", type=float, help="reject steps landing above this V of their own fixed point")
-    @click.option("--margin", type=float, help="ellipse units each apex state keeps from the box and the ground "
+    @click.option("--clearance", type=float, help="ellipse units each apex state keeps from the box and the ground "
                   "(default: rrt-robust 0.9, others 0)")
+    @click.option("--objective", type=click.Choice(["energy", "steps"]), help="sst: what the plan minimises "
+                  "(default energy)")
+    @click.option("--margin", is_flag=True, help="sst: rrt-robust's funnel rules too, for a plan to execute")
     @click.option("--funnels", type=click.Choice(["assumed", "verified"]), help="the funnels composed: assumed "
                   "V <= c (default, the paper) or verified V <= c* of the policy (`hopper validate --funnels`)")
     @policy_option
@@ -63,12 +73,13 @@ def register(cli: click.Group) -> None:
     @click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
     @output_option("--plot", "plot_path", help="draw the plan (PNG), like Fig. 6/7")
     @json_option
-    def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, margin, funnels, policy, db_url,
-             no_verify, plot_path, as_json) -> None:
+    def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, clearance, objective, margin, funnels,
+             policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
         req = build(plans.PlanRequest, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
-                    max_step_v=max_step_v, margin=margin, funnels=funnels, policy_id=policy_ref(policy), verify=not no_verify,
+                    max_step_v=max_step_v, clearance=clearance, objective=objective,
+                    margin=margin, funnels=funnels, policy_id=policy_ref(policy), verify=not no_verify,
                     include_tree=bool(plot_path))  # the figure draws the tree: stored only when asked
         ctx = open_ctx(db_url)
         out = plans.make_plan(ctx, req)

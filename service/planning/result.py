@@ -14,6 +14,9 @@ class PlanStep(BaseModel):
     v_goal: float = Field(description="V(next_state; goal)")
     funnel_level: float | None = Field(None, description="the level of the fixed point's funnel the plan composed: "
                                        "c = 1 assumed, or c* verified for the policy")
+    mcot: float | None = Field(None, description="the step's mechanical cost of transport (Eq. 8), fast model")
+    distance_m: float | None = Field(None, description="the horizontal distance the step covers (m)")
+    energy_j: float | None = Field(None, description="the step's mechanical energy, MCOT x m g x distance (J)")
 
 
 class TreeNode(BaseModel):
@@ -28,6 +31,13 @@ class ClosestNode(BaseModel):
     v_goal: float
     n_steps: int = Field(description="steps from the start to this node")
     index: int | None = Field(None, description="its index in the tree")
+
+
+class CostPoint(BaseModel):
+    elapsed_ms: float = Field(description="when the plan of this cost was found, since planning began")
+    cost: float = Field(description="its cost in the objective (J for energy, steps for steps)")
+    n_steps: int
+    energy_j: float
 
 
 class PlanResult(BaseModel):
@@ -47,4 +57,9 @@ class PlanResult(BaseModel):
         default=None, description="largest V(next_state; fixed_point) over the steps: above c = 1 a step leaves "
                                   "its own funnel")
     closest: ClosestNode | None = Field(default=None, description="the node nearest the goal, when none reached it")
+    energy_j: float | None = Field(None, description="the plan's mechanical energy, the sum of its steps' (J)")
+    distance_m: float | None = Field(None, description="the horizontal distance the plan covers (m)")
+    objective: str | None = Field(None, description="what an optimising planner (sst) minimised: energy or steps")
+    first_cost: float | None = Field(None, description="sst: the cost of the first plan found")
+    cost_history: list[CostPoint] | None = Field(None, description="sst: each improvement of the best plan, in order")
     tree: list[TreeNode] | None = None

@@ -33,6 +33,7 @@ from service.planning.space import (DEFAULT_BOX, AssumedFunnels, PlanningBox, Sp
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
+from workers.model.equations import step_energy
 
 #: NEW_FIXED_POINT draws a new sample when the fixed point falls outside the valid states, at
 #: most this many times per iteration (near the box's edge all of them can: then the iteration is rejected).
@@ -62,17 +63,29 @@ class Tree:
         self.parent: list[int] = []
         self.fixed_point: list[tuple[float, float] | None] = []
         self.control: list[tuple[float, float, float] | None] = []
+        self.mcot: list[float | None] = []  # of the step from the parent
+        self.distance: list[float | None] = []
         self.size = 0
 
-    def add(self, state, parent: int, fixed_point=None, control=None) -> int:
+    def add(self, state, parent: int, fixed_point=None, control=None, mcot=None, distance=None) -> int:
         if self.size == len(self.states):
             self.states = np.concatenate([self.states, np.empty_like(self.states)])
         self.states[self.size] = state
         self.parent.append(parent)
         self.fixed_point.append(fixed_point)
         self.control.append(control)
+        self.mcot.append(mcot)
+        self.distance.append(distance)
         self.size += 1
         return self.size - 1
+
+    def alive(self, i: int) -> bool:
+        """Whether node i is still in the tree (a planner that prunes, SST, removes nodes)."""
+        return True
+
+    def count(self) -> int:
+        """Nodes in the tree now."""
+        return self.size
 
     def state(self, i: int) -> tuple[float, float]:
         return (float(self.states[i, 0]), float(self.states[i, 1]))
@@ -165,7 +178,8 @@ class RRT:
         x_new = self.si.step(x, u, region.reached if region is not None else None)
         if x_new is None or not self.si.edge_valid(x_new, x_fixed):
             return None
-        return tree.add(x_new, parent, tuple(x_fixed), u)
+        prop = self.si.propagator
+        return tree.add(x_new, parent, tuple(x_fixed), u, prop.last_mcot, prop.last_distance)
 
     def step_onto_goal(self, tree: Tree, node: int, region: GoalRegion) -> int | None:
         """The goal connection's step from `node` onto the goal's cycle: the new node if it lands in
@@ -228,28 +242,38 @@ class RRT:
         return done(status, tree, None, iterations)
 
     def _result(self, status: PlanStatus, tree: Tree | None, node: int | None, region: GoalRegion, t0: float,
-                iterations: int, include_tree: bool) -> PlanResult:
+                iterations: int, include_tree: bool, extra: dict | None = None) -> PlanResult:
         steps: list[PlanStep] = []
         closest = None
-        L = self.si.lyapunov
         if tree is not None:
             if node is None:  # not found: report the node closest to the goal
-                vs = [region.v(tree.state(i)) for i in range(tree.size)]
+                vs = [region.v(tree.state(i)) if tree.alive(i) else math.inf for i in range(tree.size)]
                 c = int(np.argmin(vs))
                 closest = ClosestNode(state=tree.state(c), v_goal=vs[c], n_steps=len(tree.path_to(c)) - 1, index=c)
             else:
-                idx = tree.path_to(node)
-                for a, b in zip(idx, idx[1:]):
-                    fp, nxt = tree.fixed_point[b], tree.state(b)
-                    steps.append(PlanStep(state=tree.state(a), fixed_point=fp, control=tree.control[b], next_state=nxt,
-                                          v_next=L.at(nxt, fp), v_goal=region.v(nxt), funnel_level=self.level(fp)))
+                steps = self.steps_to(tree, node, region)
         return PlanResult(
             found=status == PlanStatus.FOUND, status=status.value, message=status.message, n_steps=len(steps),
-            tree_size=tree.size if tree is not None else 0, iterations=iterations,
+            tree_size=tree.count() if tree is not None else 0, iterations=iterations,
             policy_id=getattr(self.si.controls, "policy_id", None), planner=self.name, funnels=self.si.funnels.name,
             elapsed_ms=(time.perf_counter() - t0) * 1e3, steps=steps,
             largest_step_v=max((s.v_next for s in steps), default=None), closest=closest,
-            tree=tree.nodes() if include_tree and tree is not None else None)
+            energy_j=sum(s.energy_j for s in steps) if status == PlanStatus.FOUND else None,
+            distance_m=sum(s.distance_m for s in steps) if status == PlanStatus.FOUND else None,
+            tree=tree.nodes() if include_tree and tree is not None else None, **(extra or {}))
+
+    def steps_to(self, tree: Tree, node: int, region: GoalRegion) -> list[PlanStep]:
+        """The plan's steps from the start to `node`, each with its MCOT, distance and energy."""
+        L, p = self.si.lyapunov, self.si.propagator.params
+        steps = []
+        idx = tree.path_to(node)
+        for a, b in zip(idx, idx[1:]):
+            fp, nxt = tree.fixed_point[b], tree.state(b)
+            mcot, dist = tree.mcot[b], tree.distance[b]
+            steps.append(PlanStep(state=tree.state(a), fixed_point=fp, control=tree.control[b], next_state=nxt,
+                                  v_next=L.at(nxt, fp), v_goal=region.v(nxt), funnel_level=self.level(fp),
+                                  mcot=mcot, distance_m=dist, energy_j=step_energy(mcot, p.m, p.g, dist)))
+        return steps
 
 
 # --------------------------------------------------------------------------- the named planners
@@ -271,10 +295,18 @@ def rrt_robust(si: SpaceInformation, goal_v: float = GOAL_V) -> RRT:
                goal_connection=StepOntoGoal(roa_scale=0.5, finish=True), goal_v=goal_v)
 
 
-PLANNERS: dict[str, Callable[..., RRT]] = {"rrt": rrt, "rrt-goal": rrt_goal, "rrt-robust": rrt_robust}
+def sst(si: SpaceInformation, goal_v: float = GOAL_V, **options) -> RRT:
+    from service.planning.sst import sst as compose  # sst.py builds on this module's RRT
+
+    return compose(si, goal_v, **options)
+
+
+PLANNERS: dict[str, Callable[..., RRT]] = {"rrt": rrt, "rrt-goal": rrt_goal, "rrt-robust": rrt_robust, "sst": sst}
 DEFAULT_PLANNER = "rrt-goal"
 #: The planner names, for request models and flags.
-PlannerName = Literal["rrt", "rrt-goal", "rrt-robust"]
+PlannerName = Literal["rrt", "rrt-goal", "rrt-robust", "sst"]
+#: Options only SST takes (the others find a first plan and stop).
+SST_OPTIONS = ("objective", "margin")
 assert set(get_args(PlannerName)) == set(PLANNERS)
 
 
@@ -290,11 +322,15 @@ class PlannerConfig:
     funnels: VerifiedFunnels | None = None  # the policy's verified levels c*; None: the assumed c
     # ellipse units every node keeps from the box's edges and the ground (rrt-robust: ROBUST_MARGIN): a push of
     # sigma at every apex leaves the valid states from a node at margin d with probability about P(N(0,1) > d / sigma)
-    margin: float | None = None
+    clearance: float | None = None
+    objective: str | None = None  # sst: energy (default) or steps
+    margin: bool = False  # sst: rrt-robust's funnel rules too (plans meant for execution)
 
     def __post_init__(self) -> None:
         if self.planner not in PLANNERS:
             raise ValueError(f"unknown planner {self.planner!r}; choose one of {', '.join(PLANNERS)}")
+        if self.planner != "sst" and (self.objective is not None or self.margin):
+            raise ValueError("objective and margin are options of the sst planner (rrt-robust has the margin always)")
 
 
 def build_planner(policy, config: PlannerConfig | None = None, *, params: HopperParams = DEFAULT_PARAMS,
@@ -307,7 +343,8 @@ def build_planner(policy, config: PlannerConfig | None = None, *, params: Hopper
                           propagator=propagator or make_propagator("fast", params),
                           controls=PolicyControlSampler(policy), max_step_v=config.max_step_v,
                           funnels=config.funnels or AssumedFunnels(lyapunov.c))
-    planner = PLANNERS[config.planner](si, config.goal_v)
-    if config.margin is not None:
-        planner.si = planner.si.with_intermediate_margin(config.margin)
+    options = {"objective": config.objective or "energy", "margin": config.margin} if config.planner == "sst" else {}
+    planner = PLANNERS[config.planner](si, config.goal_v, **options)
+    if config.clearance is not None:
+        planner.si = planner.si.with_intermediate_margin(config.clearance)
     return planner

@@ -7,6 +7,7 @@ from pydantic import BaseModel
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, StepStatus, make_propagator
+from workers.model.equations import step_energy
 
 #: Largest drift of the re-simulated apex states from the planned ones that still counts as the
 #: same plan: the fast path's one-step error (~3e-8) compounded over a plan's steps.
@@ -19,6 +20,7 @@ class Verification(BaseModel):
     final_state: tuple[float, float] | None = None
     v_goal: float | None = None
     max_deviation: float | None = None
+    energy_j: float | None = None  # the plan's energy re-computed on the re-simulated steps
 
 
 def verify_plan(result: PlanResult, start, goal, params: HopperParams = DEFAULT_PARAMS,
@@ -29,16 +31,19 @@ def verify_plan(result: PlanResult, start, goal, params: HopperParams = DEFAULT_
     reference path of `params`)."""
     plant = propagator or make_propagator("reference", params)
     x = (float(start[0]), float(start[1]))
-    deviation = 0.0
+    deviation = energy = 0.0
+    p = plant.params
     for st in result.steps:
         nxt, status = plant.propagate(x, st.control)
         if status != StepStatus.OK:
             return Verification(verified=False, reason=f"step from {list(x)} failed: {status.reason}")
         deviation = max(deviation, abs(nxt[0] - st.next_state[0]), abs(nxt[1] - st.next_state[1]))
+        energy += step_energy(plant.last_mcot, p.m, p.g, plant.last_distance)
         x = nxt
     v_goal = lyapunov.at(x, goal)
     ok = result.found and v_goal <= goal_v * (1 + 1e-6) and deviation < MAX_DEVIATION
     reason = "" if ok else ("not found" if not result.found else
                             f"final V to the goal {v_goal:.4g}" if v_goal > goal_v * (1 + 1e-6) else
                             f"drifted {deviation:.1e} from the plan")
-    return Verification(verified=bool(ok), reason=reason, final_state=x, v_goal=v_goal, max_deviation=deviation)
+    return Verification(verified=bool(ok), reason=reason, final_state=x, v_goal=v_goal, max_deviation=deviation,
+                        energy_j=energy)

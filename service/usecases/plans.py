@@ -49,7 +49,8 @@ class PlanRequest(BaseModel):
     max_nodes: Whole(ge=1, le=10_000) = Field(1000, description="N_p: nodes the tree may grow (besides the start)")
     planner: PlannerName = Field(DEFAULT_PLANNER, description="rrt: Algorithm 1 as published; rrt-goal: with goal "
                                  "bias and the step onto the goal's cycle; rrt-robust: rrt-goal composing funnels with "
-                                 "margin for pushes (for plans that are executed)")
+                                 "margin for pushes (for plans that are executed); sst: anytime, near-optimal in "
+                                 "`objective`, improving until the time budget")
     time_budget_ms: Finite | None = Field(None, gt=0, le=MAX_TIME_BUDGET_MS,
                                          description="planning time before it answers time_budget_exceeded "
                                                      "(default HOPPER_PLAN_TIME_BUDGET_MS, 2 s)")
@@ -59,9 +60,15 @@ class PlanRequest(BaseModel):
     include_tree: Flag = Field(False, description="return the tree, and store it with the plan (at most "
                                "HOPPER_PLAN_TREE_MAX_NODES nodes, the first ones grown: a tree itself)")
     verify: Flag = Field(False, description="re-simulate the plan with the accurate reference path")
-    margin: Finite | None = Field(None, ge=0, le=3, description="ellipse units every apex state of the plan keeps "
+    clearance: Finite | None = Field(None, ge=0, le=3, description="ellipse units every apex state of the plan keeps "
                                   "from the box's edges and the ground (default: rrt-robust 0.9, the others 0); "
                                   "against pushes of sigma, about 2.3 sigma leaves 1 % per step")
+    objective: Literal["energy", "steps"] | None = Field(None, description="sst only (409 with another planner): "
+                                                        "what the plan minimises, its mechanical energy (the default) "
+                                                        "or its steps")
+    margin: Flag = Field(False, description="sst only (409 with another planner): rrt-robust's funnel rules too "
+                         "(nodes at half the region, 0.9 ellipse units inside the valid states, ending on the goal's "
+                         "cycle), for plans to execute")
     funnels: Literal["assumed", "verified"] = Field(
         "assumed", description="assumed: every fixed point's funnel is V <= c = 1 (the paper); verified: V <= c* "
         "verified for the policy (GET /policies/{id}/funnels), each step's fixed point placed and the goal's "
@@ -124,11 +131,16 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     request that waited for its turn to plan still answers within it: planning stops at
     PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
+    if req.planner != "sst" and (req.objective is not None or req.margin):
+        # a rule between two fields, which the schema cannot state: a conflict with the planner chosen
+        raise Conflict(f"objective and margin are options of the sst planner, not of {req.planner} "
+                       "(rrt-robust has the margin always)")
     deadline = planning_deadline(ctx, req, received_at)
     policy = ctx.policies.get(req.policy_id)
     funnels = verified_funnels(ctx, policy.policy_id) if req.funnels == "verified" else None
     planner = build_planner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v,
-                                                         funnels=funnels, margin=req.margin))
+                                                         funnels=funnels, clearance=req.clearance,
+                                                         objective=req.objective, margin=req.margin))
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     got_turn = ctx.planning.acquire(timeout=max(deadline - time.perf_counter(), 0.0))
     try:

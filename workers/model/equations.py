@@ -56,6 +56,11 @@ def mechanical_cost_of_transport(energy, m, g, distance):
     return energy / (m * g * distance)
 
 
+def step_energy(mcot: float, m: float, g: float, distance: float) -> float:
+    """E = MCOT m g D: a step's mechanical energy (J), the numerator of Eq. 8 recovered from its MCOT."""
+    return mcot * m * g * distance
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def stance_dynamics_jacobian(x, y, vx, vy, push, m, g, l0, k, eps):
     """The derivatives of stance_dynamics that are not 0 or 1, for the forward sensitivities.

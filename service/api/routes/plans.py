@@ -12,7 +12,7 @@ from service.usecases.fields import Id
 router = APIRouter(tags=["plans"])
 
 
-@router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 413, 422, 429, 503),
+@router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 409, 413, 422, 429, 503),
              dependencies=[PlanRateLimited], summary="Plan a gait transition with the latest policy (Algorithm 1)")
 async def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request, anonymous: Anonymous) -> plans.PlanOutcome:
     received_at = getattr(request.state, "received_at", None)

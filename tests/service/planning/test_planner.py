@@ -205,9 +205,9 @@ def test_verified_funnels_place_each_fixed_point_on_its_own_level(policy):
     assert not none.plan((2.0, 1.3), (5.0, 1.3), seed=0, termination=Termination(max_nodes=50)).found
 
 
-def test_a_margin_keeps_every_intermediate_state_away_from_the_ground_and_the_edges(policy):
+def test_a_clearance_keeps_every_intermediate_state_away_from_the_ground_and_the_edges(policy):
     L = OrbitalLyapunov()
-    p = build_planner(policy, config=PlannerConfig(planner="rrt-robust", margin=1.5))
+    p = build_planner(policy, config=PlannerConfig(planner="rrt-robust", clearance=1.5))
     found = 0
     for seed in range(4):
         r = p.plan((2.0, 1.3), (5.0, 1.3), seed=seed)
@@ -220,4 +220,4 @@ def test_a_margin_keeps_every_intermediate_state_away_from_the_ground_and_the_ed
             assert L.at(r.steps[-1].next_state, (5.0, 1.3)) <= GOAL_V  # the last may sit inside the margin
     assert found >= 3
     # the option replaces rrt-robust's own 0.9, and 0 takes it away
-    assert build_planner(policy, config=PlannerConfig(planner="rrt-robust", margin=0)).si.node_validity.min_height == 1.0
+    assert build_planner(policy, config=PlannerConfig(planner="rrt-robust", clearance=0)).si.node_validity.min_height == 1.0
