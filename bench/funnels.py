@@ -53,7 +53,8 @@ def main() -> None:
                   f"({(time.perf_counter() - t0) / len(todo):.1f} s per point on the machine's cores)\n")
         rows = [r for r in store.funnels.list(policy.id, controller=controller) if r.fixed_point in set(points)]
         cs = [r.c_star for r in rows]
-        print(f"### {controller}: c* on {sum(c > 0 for c in cs)} of {len(rows)} fixed points; median {statistics.median(cs):.3f}, "
+        print(f"### {controller}: c* on {sum(c > 0 for c in cs)} of {len(rows)} fixed points; "
+              f"median {statistics.median(cs):.3f}, "
               f"min {min(cs):.3f}, max {max(cs):.3f}; sampled in V <= {rows[0].c:g}, {rows[0].n} states each, "
               f"{rows[0].method} path, floor V_k <= {rows[0].v_floor:g}\n")
         print(markdown_table(("fixed point", "c*", "met within c*", "lower bound", "met (all)", "Eq. 7 strict (all)"),

@@ -34,8 +34,8 @@ def build_store() -> str:
     tmp = Path(tempfile.mkdtemp(prefix="hopper-bench-load-"))
     url = f"sqlite:///{tmp / 'load.db'}"
     subprocess.run([HOPPER, "optimise", "--paper", "--db", url, "--json"], check=True, capture_output=True)
-    subprocess.run([HOPPER, "train", "--db", url, "--checkpoint-dir", str(tmp / "ck"), "--json"], check=True,
-                   capture_output=True)
+    subprocess.run([HOPPER, "train", "--no-funnels", "--db", url, "--checkpoint-dir", str(tmp / "ck"), "--json"],
+                   check=True, capture_output=True)
     return url
 
 

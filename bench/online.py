@@ -98,7 +98,8 @@ def main() -> None:
         _figure(args.figure, conditions, controllers, agg)
     print(f"machine: {machine()}\n")
     margin = f", clearance {args.clearance:g}" if args.clearance is not None else ""
-    print(f"## the paper's four scenarios x {args.plans} rrt-robust plans{margin} ({len(plans)} found) x {args.trials} trials, "
+    print(f"## the paper's four scenarios x {args.plans} rrt-robust plans{margin} ({len(plans)} found) x "
+          f"{args.trials} trials, "
           f"{args.plant} plant; {time.perf_counter() - t0:.0f} s on {args.processes} processes\n")
     print(markdown_table(("pushes / model error", "controller", "success", "thrown out", "success of those kept in",
                           "control ms p50", "p99", "max", "fallback steps", "estimate error (median, largest factor)"),

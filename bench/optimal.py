@@ -36,7 +36,7 @@ PAPER = 4
 #: label -> (planner, objective, margin)
 PLANNERS = {"rrt-goal": ("rrt-goal", None, False), "rrt-robust": ("rrt-robust", None, False),
             "sst (energy)": ("sst", "energy", False), "sst (steps)": ("sst", "steps", False),
-            "sst (energy, margin)": ("sst", "energy", True)}
+            "sst (energy, margin)": ("sst", "energy", True), "sst (steps, margin)": ("sst", "steps", True)}
 OMPL_PLANNERS = ("KPIECE1", "RRT")
 CHECKPOINTS_MS = (100.0, 500.0, 2000.0)
 _POLICY = None
@@ -99,8 +99,7 @@ def ompl_task(task):
     from workers.trajopt import Bounds
 
     name, (start, goal), seed, budget_ms = task
-    ou.setLogLevel(ou.LogLevel.LOG_ERROR)
-    ou.RNG.setSeed(seed + 1) if hasattr(ou, "RNG") else None
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)  # (its seed cannot be set once a process has drawn: runs are not seeded)
     L, prop, B = OrbitalLyapunov(), make_propagator("fast"), Bounds()
     space = ob.RealVectorStateSpace(2)
     b = ob.RealVectorBounds(2)
@@ -247,7 +246,7 @@ def main() -> None:
     # energy re-computed on the reference path
     ours = [r for r in rows if r["found"] and r.get("plan") is not None]
     worst = max(abs(r["energy"] - r["energy_ref"]) / r["energy_ref"] for r in ours)
-    print(f"plan energy (fast model) against the reference path's: largest relative difference {100 * worst:.3f} % "
+    print(f"plan energy (fast model) against the reference path's: largest relative difference {100 * worst:.1e} % "
           f"over {len(ours)} plans (target < 1 %)\n")
     # the targets
     checks = []
@@ -263,13 +262,14 @@ def main() -> None:
         for sc in SCENARIOS[:PAPER]:
             s_sst = med([r["steps"] for r in by[("sst (steps)", sc)] if r["found"]])
             s_kp = med([r["steps"] for r in by[("OMPL KPIECE1", sc)] if r["found"]])
-            checks.append((f"{sc[0]} -> {sc[1]}", f"{s_sst:g}", f"{s_kp:g}", "met" if s_sst <= s_kp + 1.5 else "NOT met"))
+            checks.append((f"{sc[0]} -> {sc[1]}", f"{s_sst:g}", f"{s_kp:g}",
+                           "met" if s_sst <= s_kp + 1.5 else "NOT met"))
         print("### steps: sst (steps) median against OMPL KPIECE1's median + 1.5\n")
         print(markdown_table(("scenario", "sst (steps)", "KPIECE1", ""), checks))
         print()
     # anytime
     table = []
-    for label in ("sst (energy)", "sst (energy, margin)", "sst (steps)"):
+    for label in ("sst (energy)", "sst (energy, margin)", "sst (steps)", "sst (steps, margin)"):
         objective = "steps" if "steps" in label else "energy"
         for t_ms in CHECKPOINTS_MS:
             vals = [cost_at(r["history"], t_ms, objective) for sc in SCENARIOS[:PAPER] for r in by[(label, sc)]]

@@ -59,7 +59,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--db", help="a store with a trained policy (default: build one)")
     ap.add_argument("--requests", type=int, default=1000)
-    args = ap.parse_args()
+    ap.add_argument("--optimal", action="store_true", help="instead: SST against rrt-goal, rrt-robust and OMPL "
+                    "(bench/optimal.py; the options after --optimal are its own)")
+    args, rest = ap.parse_known_args()
+    if args.optimal:
+        from bench import optimal
+
+        sys.argv = [str(Path(optimal.__file__))] + (["--db", args.db] if args.db else []) + rest
+        return optimal.main()
+    if rest:
+        ap.error(f"unrecognized arguments: {' '.join(rest)}")
 
     from db.store import Store
     from service.planning.scenarios import run_scenarios
@@ -70,8 +79,8 @@ def main() -> None:
         tmp = Path(tempfile.mkdtemp(prefix="hopper-bench-plan-"))
         url = f"sqlite:///{tmp / 'plan.db'}"
         subprocess.run([HOPPER, "optimise", "--paper", "--db", url, "--json"], check=True, capture_output=True)
-        subprocess.run([HOPPER, "train", "--db", url, "--checkpoint-dir", str(tmp / "ck"), "--json"], check=True,
-                       capture_output=True)
+        subprocess.run([HOPPER, "train", "--no-funnels", "--db", url, "--checkpoint-dir", str(tmp / "ck"), "--json"],
+                       check=True, capture_output=True)
     pol = load_policy(Store(url))
     rows = run_scenarios(pol)
     print(f"machine: {machine()}\n")

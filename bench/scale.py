@@ -212,10 +212,10 @@ def main() -> None:
         print("training on the largest table, then on the paper's ...", file=sys.stderr, flush=True)
         ck = tempfile.mkdtemp(prefix="hopper-bench-scale-")
         t0 = time.perf_counter()
-        big = run_hopper(["train", "--job", str(largest["job_id"]), "--checkpoint-dir", ck], url)
+        big = run_hopper(["train", "--no-funnels", "--job", str(largest["job_id"]), "--checkpoint-dir", ck], url)
         train_s = time.perf_counter() - t0
         paper_job = run_hopper(["optimise", "--paper"], url)["out"]["job_id"]
-        paper = run_hopper(["train", "--job", str(paper_job), "--checkpoint-dir", ck], url)
+        paper = run_hopper(["train", "--no-funnels", "--job", str(paper_job), "--checkpoint-dir", ck], url)
         trained = {"size": "policies", "scale table": big["out"]["policy_id"], "paper table": paper["out"]["policy_id"],
                    "train_s": train_s, "trained_rows": big["out"]["n_rows"], "peak_mb": big["peak_mb"]}
         with record.open("a") as f:

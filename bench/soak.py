@@ -243,7 +243,7 @@ def main() -> None:
     print("the paper table and its policy ...", file=sys.stderr, flush=True)
     subprocess.run([str(BIN / "hopper"), "optimise", "--paper", "--json"], env=env, check=True, capture_output=True)
     ck = tempfile.mkdtemp(prefix="hopper-soak-ck-")
-    subprocess.run([str(BIN / "hopper"), "train", "--checkpoint-dir", ck, "--json"], env=env, check=True,
+    subprocess.run([str(BIN / "hopper"), "train", "--no-funnels", "--checkpoint-dir", ck, "--json"], env=env, check=True,
                    capture_output=True)
     store = Store(url)
     stack = Stack(url)

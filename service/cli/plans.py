@@ -168,7 +168,7 @@ def register(cli: click.Group) -> None:
 
     @cli.command("benchmark", short_help="Compare planners on scenarios over seeds; store every run.")
     @click.option("--planner", "planners", type=click.Choice(PLANNER_NAMES), multiple=True,
-                  help="planner(s) to compare (default all)")
+                  help="planner(s) to compare (default all but sst, which runs its whole time budget)")
     @click.option("--scenario", "scenario_names", multiple=True, metavar="NAME",
                   help="scenario(s) by name, as `hopper benchmark --list` prints them (default the paper's four)")
     @click.option("--seeds", type=int, help="seeds 0..N-1 per planner and scenario (default 5)")

@@ -38,10 +38,14 @@ from workers.model.equations import step_energy
 
 Objective = Literal["energy", "steps"]
 OBJECTIVES = ("energy", "steps")
-#: Measured defaults (bench/plan.py, the paper's four scenarios and four more, 10 seeds, 2 s): ellipse units.
-SELECTION_RADIUS = 0.4
-PRUNING_RADIUS = 0.2
-MIN_LEVEL = 0.25
+#: Radii in ellipse units, measured (the paper's four scenarios x 4 seeds, 2 s; median energy against
+#: rrt-goal's): selection/pruning 0.4/0.2 gave 0.72-0.81 of it, 0.6/0.1 0.71-0.76, 0.8/0.1 0.69-0.77,
+#: 0.4/0.05 0.70-0.81, 0.2/0.1 0.74-0.78.
+SELECTION_RADIUS = 0.6
+PRUNING_RADIUS = 0.1
+#: The lowest funnel level a step's node is placed at, per objective: energy gains from short steps (0.25),
+#: the fewest steps from the longest (0.9: medians 4, 4, 3, 4 on the paper's scenarios against 4, 4, 3, 5 at 0.25).
+MIN_LEVEL = {"energy": 0.25, "steps": 0.9}
 
 
 class PrunedTree(Tree):
@@ -49,16 +53,20 @@ class PrunedTree(Tree):
 
     def __init__(self, capacity: int = 64):
         super().__init__(capacity)
-        self.cost: list[float] = []
-        self.active: list[bool] = []
+        # arrays, not lists: BEST_NEAR reads them whole every iteration
+        self.cost = np.zeros(len(self.states))
+        self.active = np.zeros(len(self.states), dtype=bool)
         self.removed: list[bool] = []
         self.children: list[int] = []
         self.n_removed = 0
 
     def add(self, state, parent: int, fixed_point=None, control=None, mcot=None, distance=None) -> int:
         i = super().add(state, parent, fixed_point, control, mcot, distance)
-        self.cost.append(0.0)
-        self.active.append(True)
+        if len(self.cost) < len(self.states):
+            grow = len(self.states) - len(self.cost)
+            self.cost = np.concatenate([self.cost, np.zeros(grow)])
+            self.active = np.concatenate([self.active, np.zeros(grow, dtype=bool)])
+        self.cost[i], self.active[i] = 0.0, True
         self.removed.append(False)
         self.children.append(0)
         if parent >= 0:
@@ -85,17 +93,41 @@ class PrunedTree(Tree):
                          control=self.control[i]) for i in keep]
 
 
+class Witnesses:
+    """SST's witness set: points in ellipse units, in an array that grows (a linear scan finds the nearest)."""
+
+    def __init__(self, capacity: int = 256):
+        self.points = np.empty((capacity, 2))
+        self.n = 0
+
+    def add(self, z) -> None:
+        if self.n == len(self.points):
+            self.points = np.concatenate([self.points, np.empty_like(self.points)])
+        self.points[self.n] = z
+        self.n += 1
+
+    def nearest(self, z) -> tuple[int, float]:
+        """(index, squared distance) of the nearest witness; (-1, inf) when there is none."""
+        if self.n == 0:
+            return -1, math.inf
+        d = self.points[:self.n] - z
+        d2 = (d * d).sum(1)
+        k = int(np.argmin(d2))
+        return k, float(d2[k])
+
+
 class SST(RRT):
     """SST over a SpaceInformation, with the goal connection of rrt-goal (StepOntoGoal)."""
 
     def __init__(self, si: SpaceInformation, *, name: str = "sst", objective: Objective = "energy",
                  selection_radius: float = SELECTION_RADIUS, pruning_radius: float = PRUNING_RADIUS,
-                 min_level: float = MIN_LEVEL, goal_bias: float = 0.2, funnel_scale: float = 1.0,
+                 min_level: float | None = None, goal_bias: float = 0.2, funnel_scale: float = 1.0,
                  goal_connection: StepOntoGoal | None = StepOntoGoal(), goal_v: float = GOAL_V):
         super().__init__(si, name=name, goal_bias=goal_bias, funnel_scale=funnel_scale,
                          goal_connection=goal_connection, goal_v=goal_v)
         if objective not in OBJECTIVES:
             raise ValueError(f"unknown objective {objective!r}; choose one of {', '.join(OBJECTIVES)}")
+        min_level = MIN_LEVEL[objective] if min_level is None else min_level
         if not (selection_radius > 0 and pruning_radius >= 0 and 0 < min_level <= 1):
             raise ValueError("selection_radius > 0, pruning_radius >= 0 and min_level in (0, 1] are required")
         self.objective = objective
@@ -128,8 +160,8 @@ class SST(RRT):
         n = tree.size
         z = (tree.states[:n] - np.asarray(x, float)) * self._unit
         d2 = (z * z).sum(1)
-        cost = np.asarray(tree.cost)
-        usable = np.asarray(tree.active) & (cost + self._lower_bound() < bound)
+        cost = tree.cost[:n]
+        usable = tree.active[:n] & (cost + self._lower_bound() < bound)
         if not usable.any():
             return None
         near = usable & (d2 <= self.selection_radius ** 2)
@@ -140,16 +172,13 @@ class SST(RRT):
     def _lower_bound(self) -> float:
         return 1.0 if self.objective == "steps" else 0.0  # one more step at least; energy: none known
 
-    def locally_best(self, tree: PrunedTree, node: int, witnesses: list, reps: list, protected: set) -> bool:
+    def locally_best(self, tree: PrunedTree, node: int, witnesses: "Witnesses", reps: list, protected: set) -> bool:
         """IS_NODE_LOCALLY_BEST, then the pruning: keep `node` if it is its witness's cheapest; the witness's
         previous representative becomes inactive and inactive leaves are removed up the tree."""
-        z = np.asarray(tree.state(node)) * self._unit
-        if witnesses:
-            w = np.asarray(witnesses)
-            d2 = ((w - z) ** 2).sum(1)
-            k = int(np.argmin(d2))
-        if not witnesses or d2[k] > self.pruning_radius ** 2:
-            witnesses.append(z)
+        z = tree.states[node] * self._unit
+        k, d2 = witnesses.nearest(z)
+        if k < 0 or d2 > self.pruning_radius ** 2:
+            witnesses.add(z)
             reps.append(node)
             return True
         rep = reps[k]
@@ -224,7 +253,8 @@ class SST(RRT):
             solution(0)
             return done(PlanStatus.FOUND, tree, 0)
         term.start()
-        witnesses: list = [np.asarray(start) * self._unit]
+        witnesses = Witnesses()
+        witnesses.add(np.asarray(start) * self._unit)
         reps: list = [0]
         if self._connects(tree, 0, region):
             last = onto_goal(0)

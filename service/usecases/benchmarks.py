@@ -31,7 +31,9 @@ MAX_RUNS = 200
 
 class BenchmarkRequest(BaseModel):
 
-    planners: list[PlannerName] = Field(default_factory=lambda: list(PLANNERS), min_length=1, max_length=10)
+    # sst by name only: it improves until its whole time budget, where the others stop at their first plan
+    planners: list[PlannerName] = Field(default_factory=lambda: [p for p in PLANNERS if p != "sst"], min_length=1,
+                                        max_length=10)
     scenarios: list[ScenarioName] = Field(default_factory=lambda: list(SCENARIO_NAMES), min_length=1, max_length=20,
                                           description="scenario names (GET /benchmarks/scenarios): the paper's four "
                                                       "by default")

@@ -20,7 +20,7 @@ def test_no_policy_is_503(client):
     ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 0}, ["body", "max_nodes"], "greater than or equal to 1"),
     ({"start": [2, 1.3], "goal": [5, 1.3], "max_nodes": 10001}, ["body", "max_nodes"], "less than or equal to 10000"),
     ({"start": [2, 1.3], "goal": [5, 1.3], "colour": "red"}, ["body", "colour"], "Extra inputs are not permitted"),
-    ({"start": [2, 1.3], "goal": [5, 1.3], "planner": "a*"}, ["body", "planner"], "'rrt-goal' or 'rrt-robust'"),
+    ({"start": [2, 1.3], "goal": [5, 1.3], "planner": "a*"}, ["body", "planner"], "'rrt-robust' or 'sst'"),
     ({"start": [2], "goal": [5, 1.3]}, ["body", "start"], "Field required"),
 ])
 def test_bad_requests_are_422_with_field_messages(client, body, loc, message):
@@ -111,3 +111,20 @@ def test_a_long_execution_over_rest_is_accepted_as_a_job(make_client, trained):
     assert client.get(r.headers["location"]).json()["parameters"]["plan_id"] == p["id"]
     assert client.get("/jobs", params={"kind": "execute"}).json()["total"] == 1
     assert client.post(f"/jobs/{job['id']}/cancel").json()["status"] == "cancelled"
+
+
+def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained):
+    body = {"start": [2.0, 1.3], "goal": [5.0, 1.3], "planner": "sst", "objective": "steps", "time_budget_ms": 400}
+    r = client.post("/plan", json=body)
+    assert r.status_code == 200, r.text
+    plan = r.json()
+    assert plan["found"] and plan["planner"] == "sst" and plan["objective"] == "steps"
+    history = plan["cost_history"]
+    assert history and plan["first_cost"] == history[0]["cost"] >= history[-1]["cost"] == plan["n_steps"]
+    assert plan["energy_j"] == pytest.approx(sum(s["energy_j"] for s in plan["steps"]), rel=1e-12)
+    assert plan["elapsed_ms"] <= 400  # anytime: it answers within its budget with the best plan so far
+    assert client.get(f"/plans/{plan['id']}").json()["cost_history"] == history  # logged as answered
+    # objective and margin belong to sst; an rrt plan reports its energy too
+    assert client.post("/plan", json={**body, "planner": "rrt-goal"}).status_code == 409
+    rrt = client.post("/plan", json={"start": [2.0, 1.3], "goal": [5.0, 1.3]}).json()
+    assert rrt["energy_j"] > 0 and rrt["cost_history"] is None and all(s["mcot"] > 0 for s in rrt["steps"])
