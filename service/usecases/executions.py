@@ -105,7 +105,10 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
 def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest, *, on_trial=None) -> int:
     """Run the trials (replans made the way the plan was) and store the execution; its id."""
     planned = rec.request or {}
-    planner_config = PlannerConfig(planner=planned.get("planner", DEFAULT_PLANNER), max_step_v=planned.get("max_step_v"))
+    # replans made with the plan's own options (verified funnels apart: a replan composes the assumed ones)
+    planner_config = PlannerConfig(planner=planned.get("planner", DEFAULT_PLANNER), max_step_v=planned.get("max_step_v"),
+                                   clearance=planned.get("clearance"), objective=planned.get("objective"),
+                                   margin=bool(planned.get("margin", False)))
     controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config)
     executor = Executor(controller, plan, planned["start"], planned["goal"],
                         plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),

@@ -124,6 +124,11 @@ def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained):
     assert plan["energy_j"] == pytest.approx(sum(s["energy_j"] for s in plan["steps"]), rel=1e-12)
     assert plan["elapsed_ms"] <= 400  # anytime: it answers within its budget with the best plan so far
     assert client.get(f"/plans/{plan['id']}").json()["cost_history"] == history  # logged as answered
+    # executed through the same routes; replans are made the way the plan was (sst, its objective)
+    ex = client.post(f"/plans/{plan['id']}/executions", json={"controller": "replan", "trials": 2, "push_sigma": 0.1,
+                                                              "plant": "fast"})
+    assert ex.status_code == 201, ex.text
+    assert ex.json()["summary"]["trials"] == 2
     # objective and margin belong to sst; an rrt plan reports its energy too
     assert client.post("/plan", json={**body, "planner": "rrt-goal"}).status_code == 409
     rrt = client.post("/plan", json={"start": [2.0, 1.3], "goal": [5.0, 1.3]}).json()
