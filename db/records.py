@@ -283,3 +283,8 @@ class FunnelRecord(Record):
     @property
     def fixed_point(self) -> tuple[float, float]:
         return (self.fixed_xdot, self.fixed_y)
+
+    @property
+    def n_failures(self) -> int:
+        """Sampled states that failed the condition (the stored failures are capped; this is not)."""
+        return self.n - int(round(self.share_met * self.n))

@@ -268,8 +268,6 @@ def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOu
         store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
         raise
     if spec.verify_funnels:
-        from dataclasses import replace
-
         from workers.funnels import submit_funnels_job
 
         out = replace(out, funnels_job_id=submit_funnels_job(store, out.policy_id, provenance=job.provenance))

@@ -9,9 +9,9 @@ from db.records import FunnelRecord
 from db.repositories.fixed_points import COORDINATE_TOLERANCE
 from db.transaction import Repository
 
-#: The columns a verification result fills (beside policy, job and time).
-FUNNEL_COLUMNS = ("controller", "fixed_xdot", "fixed_y", "c", "c_star", "n", "n_within", "n_met_within",
-                  "lower_bound", "share_met", "share_strict", "v_floor", "seed", "alpha", "confidence", "target", "method", "failures")
+#: The columns a verification result fills: all but the row's id, time, policy and job.
+FUNNEL_COLUMNS = tuple(c.key for c in Funnel.__table__.columns
+                       if c.key not in ("id", "created_at", "policy_id", "job_id"))
 
 
 class FunnelRepository(Repository):

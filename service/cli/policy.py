@@ -15,7 +15,7 @@ from service.cli.common import (
     policy_option,
     policy_ref,
 )
-from service.cli.render import echo_json, emit_csv, table, when
+from service.cli.render import echo_json, emit_csv, table, when, write_bytes
 from service.csvio import CsvInputError, read_numeric_csv
 from service.usecases import funnels, inspection, jobs, model, validation
 from service.usecases.errors import InvalidRequest
@@ -63,9 +63,7 @@ def validate_funnels(ctx, policy_id, controller, samples, seed, fixed_points, pl
         run_with_progress(ctx, job.id, resume=f"hopper jobs resume {job.id}", infeasible=False)
         report = funnels.policy_funnels(ctx, report.policy_id, controller)
     if plot_path:
-        with open(plot_path, "wb") as fh:
-            fh.write(funnels.funnels_figure(ctx, report.policy_id, controller))
-        click.echo(f"wrote {plot_path}", err=True)
+        write_bytes(plot_path, funnels.funnels_figure(ctx, report.policy_id, controller))
     if as_json:
         return echo_json(report.model_dump(mode="json"))
     print_funnels(report)

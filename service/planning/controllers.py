@@ -109,9 +109,13 @@ class ReplanController(FeedbackController):
         self.planner = build_planner(policy, planner_config, lyapunov=lyapunov)  # replans made the way the plan was
         # the plan's funnels: V <= funnel_scale x the level of the step's fixed point (c, or c* verified)
         self.replan_scale = self.planner.funnel_scale * (1 + REPLAN_SLACK)
-        self.replan_v = lyapunov.c * self.replan_scale
         self.replans = 0
         self._rng: np.random.Generator | None = None
+
+    @property
+    def replan_v(self) -> float:
+        """The V beyond which it replans, on the assumed funnels (c x replan_scale)."""
+        return self.lyapunov.c * self.replan_scale
 
     @classmethod
     def for_plan(cls, policy, goal, *, planner_config=None, lyapunov=OrbitalLyapunov()):

@@ -140,10 +140,17 @@ class RRT:
         self.uniform = UniformSampler(si.box)
 
     # -- the pieces of Algorithm 1 -------------------------------------------------
-    def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator) -> tuple[float, float] | None:
-        """NEW_FIXED_POINT towards x_rand; resampled (a bounded number of times) while it is not valid."""
+    def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator, fraction: float | None = None
+                           ) -> tuple[float, float] | None:
+        """NEW_FIXED_POINT towards x_rand; resampled (a bounded number of times) while it is not valid.
+        fraction: x_near at that fraction of funnel_scale (SST draws one per step); None: on the boundary."""
         valid = self.si.validity
-        place = self.place if self.verified else lambda x, towards: new_fixed_point(x, towards, self.deltas)
+        if self.verified:
+            place = lambda x, towards: self.place(x, towards, fraction)  # noqa: E731
+        else:
+            root = 1.0 if fraction is None else math.sqrt(fraction)
+            deltas = self.deltas if fraction is None else (self.deltas[0] * root, self.deltas[1] * root)
+            place = lambda x, towards: new_fixed_point(x, towards, deltas)  # noqa: E731
         x_fixed = place(x_near, x_rand)
         for _ in range(MAX_RESAMPLES):
             if x_fixed is not None and valid(x_fixed):
@@ -151,15 +158,16 @@ class RRT:
             x_fixed = place(x_near, self.uniform.sample(rng))
         return x_fixed if x_fixed is not None and valid(x_fixed) else None
 
-    def place(self, x_near, towards) -> tuple[float, float] | None:
+    def place(self, x_near, towards, fraction: float | None = None) -> tuple[float, float] | None:
         """NEW_FIXED_POINT on verified funnels: x_near on the boundary of funnel_scale x c* of the new fixed
         point. c* is looked up where x_near is, then where the point lands, shrinking until the level at the
         landing point covers x_near; None where no verified funnel is near."""
         funnels, level = self.si.funnels, self.si.funnels.level(x_near)
+        funnel_scale = self.funnel_scale if fraction is None else self.funnel_scale * fraction
         for _ in range(4):
             if level <= 0.0:
                 return None
-            scale = math.sqrt(self.funnel_scale * level)
+            scale = math.sqrt(funnel_scale * level)
             x_fixed = new_fixed_point(x_near, towards, (self.base_deltas[0] * scale, self.base_deltas[1] * scale))
             there = funnels.level(x_fixed)
             if there >= level * (1.0 - 1e-12):

@@ -134,7 +134,6 @@ class SST(RRT):
         self.selection_radius = float(selection_radius)
         self.pruning_radius = float(pruning_radius)
         self.min_level = float(min_level)
-        self._deltas0, self._scale0 = self.deltas, self.funnel_scale
         self._unit = np.array([1.0 / si.lyapunov.s1, 1.0 / si.lyapunov.s2])
 
     # -- the pieces of SST ------------------------------------------------------------
@@ -144,15 +143,9 @@ class SST(RRT):
         p = self.si.propagator.params
         return step_energy(tree.mcot[node], p.m, p.g, tree.distance[node])
 
-    def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator):
+    def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator, fraction: float | None = None):
         """NEW_FIXED_POINT with the node at a random level of the new funnel (SST's random propagation)."""
-        level = rng.uniform(self.min_level, 1.0)
-        self.deltas = (self._deltas0[0] * math.sqrt(level), self._deltas0[1] * math.sqrt(level))
-        self.funnel_scale = self._scale0 * level
-        try:
-            return super().choose_fixed_point(x_near, x_rand, rng)
-        finally:
-            self.deltas, self.funnel_scale = self._deltas0, self._scale0
+        return super().choose_fixed_point(x_near, x_rand, rng, rng.uniform(self.min_level, 1.0))
 
     def best_near(self, tree: PrunedTree, x, bound: float) -> int | None:
         """BEST_NEAR: the cheapest active node within selection_radius of x, else the nearest active one;

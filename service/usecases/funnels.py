@@ -26,11 +26,6 @@ class FunnelsReport(BaseModel):
     message: str = Field("", description="what to run when none is stored")
 
 
-def _views(rows: list[FunnelRecord]) -> list:
-    return [FunnelView.model_validate({**{k: getattr(r, k) for k in FunnelView.model_fields if k != "n_failures"},
-                                       "n_failures": r.n - int(round(r.share_met * r.n))}) for r in rows]
-
-
 def require_policy_id(ctx: Context, policy_id: int | None) -> int:
     policy = ctx.store.policies.get(policy_id, with_checkpoint=False)
     if policy is None:
@@ -43,7 +38,7 @@ def policy_funnels(ctx: Context, policy_id: int | None, controller: FunnelContro
     rows = ctx.store.funnels.list(pid, controller=controller)
     message = "" if rows else (f"no funnels verified for policy {pid} ({controller}): run `hopper validate --funnels "
                                f"--policy {pid}` or POST /jobs/funnels")
-    return FunnelsReport(policy_id=pid, controller=controller, funnels=_views(rows),
+    return FunnelsReport(policy_id=pid, controller=controller, funnels=[FunnelView.model_validate(r) for r in rows],
                          verified=sum(r.c_star > 0 for r in rows), message=message)
 
 

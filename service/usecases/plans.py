@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from datetime import datetime
 from typing import Literal, get_args
 
@@ -131,16 +132,16 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     request that waited for its turn to plan still answers within it: planning stops at
     PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
-    if req.planner != "sst" and (req.objective is not None or req.margin):
-        # a rule between two fields, which the schema cannot state: a conflict with the planner chosen
-        raise Conflict(f"objective and margin are options of the sst planner, not of {req.planner} "
-                       "(rrt-robust has the margin always)")
+    try:
+        config = PlannerConfig(planner=req.planner, max_step_v=req.max_step_v, clearance=req.clearance,
+                               objective=req.objective, margin=req.margin)
+    except ValueError as exc:  # a rule between fields the schema cannot state: a conflict with the planner chosen
+        raise Conflict(str(exc)) from None
     deadline = planning_deadline(ctx, req, received_at)
     policy = ctx.policies.get(req.policy_id)
-    funnels = verified_funnels(ctx, policy.policy_id) if req.funnels == "verified" else None
-    planner = build_planner(policy, config=PlannerConfig(planner=req.planner, max_step_v=req.max_step_v,
-                                                         funnels=funnels, clearance=req.clearance,
-                                                         objective=req.objective, margin=req.margin))
+    if req.funnels == "verified":
+        config = replace(config, funnels=verified_funnels(ctx, policy.policy_id))
+    planner = build_planner(policy, config=config)
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     got_turn = ctx.planning.acquire(timeout=max(deadline - time.perf_counter(), 0.0))
     try:
