@@ -175,7 +175,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--server", default="postgresql://postgres@127.0.0.1:5432")
     ap.add_argument("--sizes", default="1k,27k,270k")
-    ap.add_argument("--out", default=str(REPO / "bench" / "results" / "scale.md"))
+    ap.add_argument("--out", default=str(REPO / "docs" / "results" / "scale.md"))
     ap.add_argument("--resume", action="store_true", help="keep the database and the runs recorded in "
                     "bench/.work/scale-runs.jsonl; run only what is missing (a run takes up to 11 min)")
     args = ap.parse_args()

@@ -234,7 +234,7 @@ def main() -> None:
     ap.add_argument("--server", default="postgresql://postgres@127.0.0.1:5432")
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--clients", type=int, default=16)
-    ap.add_argument("--out", default=str(REPO / "bench" / "results" / "soak.md"))
+    ap.add_argument("--out", default=str(REPO / "docs" / "results" / "soak.md"))
     args = ap.parse_args()
     from db.store import Store
 
