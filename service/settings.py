@@ -23,14 +23,17 @@ class Settings(BaseSettings):
     database_url: str = Field(DEFAULT_URL, description="sqlite:///FILE or postgresql://USER@HOST:PORT/DB")
     db_retry_seconds: float = Field(30.0, ge=0, description="how long a lost database connection is retried")
     # Ray
-    ray_address: str | None = Field(default=None, validation_alias=AliasChoices("RAY_ADDRESS", "HOPPER_RAY_ADDRESS"))
+    ray_address: str | None = Field(default=None, validation_alias=AliasChoices("RAY_ADDRESS", "HOPPER_RAY_ADDRESS"),
+                                    description="the Ray cluster to join (default: a private local one)")
     ray_num_cpus: int | None = Field(None, ge=1, description="CPUs of a private local Ray cluster (default: all)")
     # training
-    checkpoint_dir: str = "checkpoints"
+    checkpoint_dir: str = Field("checkpoints", description="where policy files are written (their bytes go into the "
+                                "store too)")
     # jobs
     max_job_solves: int = Field(1_000_000, ge=1, description="the most optimisations one job may ask for")
-    run_jobs: bool = True  # the API hands submitted jobs to Ray from its own process
-    job_poll_seconds: float = Field(1.0, gt=0)
+    run_jobs: bool = Field(True, description="the API runs a job runner of its own (false: `hopper runner` "
+                           "processes run the jobs)")
+    job_poll_seconds: float = Field(1.0, gt=0, description="how often a runner looks for queued jobs")
     stale_job_seconds: float = Field(30.0, gt=0, description="a running job whose driver sent no heartbeat for this "
                                      "long is taken over by a runner (drivers beat every 2 s)")
     # planning
