@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 HOPPER := $(VENV)/bin/hopper
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-fast demo bench deploy-test screenshots clean
+.PHONY: venv test test-fast demo bench docs deploy-test screenshots clean
 
 venv: $(STAMP)
 
@@ -33,7 +33,7 @@ demo: venv
 	$(HOPPER) execute --from 2,1.3 --to 5,1.3 --push-sigma 0.3 --trials 50
 	$(HOPPER) execute --from 2,1.3 --to 5,1.3 --push-sigma 0.3 --trials 50 --controller open-loop
 
-# Each writes its table to stdout (README.md shows them, bench/results/ keeps the last run).
+# Each writes its table to stdout (docs/results/NAME.md keeps the last run, with notes on it).
 bench: venv
 	$(PY) bench/model.py
 	$(PY) bench/optimise.py --keep bench/.work
@@ -44,14 +44,20 @@ bench: venv
 	$(PY) bench/robustness.py --db sqlite:///bench/.work/dense.db
 	$(PY) bench/resources.py --db sqlite:///bench/.work/paper.db
 
+# The pages written from the code (settings, the CLI's errors: tools/gendocs.py), then the static site in
+# site/, strict: a broken link or anchor fails the build. Open site/index.html; nothing loads from the network.
+docs: venv
+	$(PY) -m tools.gendocs
+	$(VENV)/bin/mkdocs build --strict --quiet
+
 # Not part of `make test` (it takes minutes): the compose stack built from Debian's packages and
 # brought up in Docker here, used through its API, checked and taken down (deploy/deploy-test.sh).
 deploy-test:
 	bash deploy/deploy-test.sh
 
-# The README's pictures of the dashboard, written by its browser test (tests/service/ui/test_pages.py).
+# The pictures of docs/usage/dashboard.md, written by the dashboard's browser test (tests/service/ui/test_pages.py).
 screenshots: venv
 	HOPPER_SCREENSHOTS=docs/screenshots $(PY) -m pytest -q tests/service/ui/test_pages.py -k every_page
 
 clean:
-	rm -rf $(VENV) *.egg-info .pytest_cache
+	rm -rf $(VENV) *.egg-info .pytest_cache site

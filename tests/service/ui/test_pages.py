@@ -62,7 +62,7 @@ def test_every_page_loads_with_no_console_error_and_nothing_from_another_origin(
         page.screenshot(path=tmp_path / f"{n:02d}-{name}.png", full_page=True)
         watch.check()  # per page, so a failure names it
     assert len(list(tmp_path.glob("*.png"))) == len(PAGES) + len(more)
-    if os.environ.get("HOPPER_SCREENSHOTS"):  # `make screenshots`: the README's pictures, from this test
+    if os.environ.get("HOPPER_SCREENSHOTS"):  # `make screenshots`: docs/usage/dashboard.md's pictures, from this test
         import shutil
 
         out = Path(os.environ["HOPPER_SCREENSHOTS"])
