@@ -48,7 +48,7 @@ bench: venv
 # site/, strict: a broken link or anchor fails the build. Open site/index.html; nothing loads from the network.
 docs: venv
 	$(PY) -m tools.gendocs
-	$(VENV)/bin/mkdocs build --strict --quiet
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --quiet
 
 # Not part of `make test` (it takes minutes): the compose stack built from Debian's packages and
 # brought up in Docker here, used through its API, checked and taken down (deploy/deploy-test.sh).

@@ -4,6 +4,7 @@ another host."""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -89,8 +90,9 @@ def test_no_docs_page_names_a_commit(git_checkout):
 
 
 def build(config: Path, site: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}  # Material's banner about its successor, on every build
     return subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-f", str(config), "-d", str(site)],
-                          capture_output=True, text=True, cwd=config.parent)
+                          capture_output=True, text=True, cwd=config.parent, env=env)
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,9 @@ One class, `service/settings.py`, read from the environment; the CLI's flags fil
 `HOPPER_DATABASE_URL`, `--ray-address` `RAY_ADDRESS`, `--workers` `HOPPER_RAY_NUM_CPUS`, `--checkpoint-dir`
 `HOPPER_CHECKPOINT_DIR`). A value the class refuses is one line naming the variable (`error: HOPPER_MAX_JOB_SOLVES:
 Input should be a valid integer`), exit status 2. `.env.example` lists them for a deployment
-([Deploying](deploy.md)).
+([Deploying](deploy.md)). Plans and executions share the `HOPPER_PLAN_CONCURRENCY` slots. A 50-trial execution on the
+reference plant took 1.46 s on a quiet day and 3.58 s on a loaded one ([feedback execution](../results/robustness.md)),
+so the largest (`HOPPER_MAX_EXECUTION_TRIALS`, 1000 trials) takes some 20 times that.
 """
 
 ERRORS_INTRO = """\
