@@ -36,6 +36,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import fresh_database, machine, markdown_table, serving  # noqa: E402
+from tools.results_page import write_output  # noqa: E402
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 DB_NAME = "hopper_bench_scale"
@@ -255,7 +256,8 @@ def main() -> None:
               f"p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms (target <= 20 ms)"]
     text = "\n".join(lines) + "\n"
     print(text)
-    Path(args.out).write_text(text)
+    out = Path(args.out)
+    write_output(out.stem, text, title="Scale", folder=out.parent)  # the notes above its output stay
     store.close()
 
 

@@ -37,6 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import free_port, fresh_database, machine, markdown_table, wait_healthy  # noqa: E402
+from tools.results_page import write_output  # noqa: E402
 
 BIN = Path(sys.executable).parent
 DB_NAME = "hopper_bench_soak"
@@ -311,7 +312,8 @@ def main() -> None:
         lines.append("```\n" + check.stdout[-3000:] + "\n```")
     text = "\n".join(lines) + "\n"
     print(text)
-    Path(args.out).write_text(text)
+    out = Path(args.out)
+    write_output(out.stem, text, title="Soak", folder=out.parent)  # the notes above its output stay
     store.close()
 
 

@@ -16,6 +16,7 @@ import yaml
 
 from tools import gendocs
 from tools.cli_errors import CASES, argv, shown
+from tools.results_page import OUTPUT_HEADING, write_output
 
 REPO = Path(__file__).resolve().parents[1]
 DOCS = REPO / "docs"
@@ -141,3 +142,21 @@ def test_a_broken_link_fails_the_strict_build(tmp_path):
     (tmp_path / "mkdocs.yml").write_text(yaml.safe_dump(config))
     res = build(tmp_path / "mkdocs.yml", tmp_path / "site")
     assert res.returncode != 0 and "missing.md" in res.stderr, res.stderr
+
+
+def test_a_bench_rewrites_its_output_and_keeps_the_notes(tmp_path):
+    page = tmp_path / "plan.md"
+    page.write_text("# Planning\n\nNotes a person wrote.\n\n## The bench's output\n\nold table\n")
+    write_output("plan", "## one run\n\n| a |\n|---|\n| 1 |\n", title="Planning", folder=tmp_path)
+    assert page.read_text() == ("# Planning\n\nNotes a person wrote.\n\n## The bench's output\n\n"
+                                "### one run\n\n| a |\n|---|\n| 1 |\n")
+    write_output("new", "machine: x", title="A new bench", folder=tmp_path)
+    assert (tmp_path / "new.md").read_text() == "# A new bench\n\n## The bench's output\n\nmachine: x\n"
+
+
+def test_every_results_page_ends_with_its_bench_output():
+    # The placeholders (one line, written by their branches) are the only pages without one yet.
+    pages = [p for p in (DOCS / "results").glob("*.md") if p.name != "index.md" and len(p.read_text().splitlines()) > 1]
+    assert len(pages) >= 19
+    for p in pages:
+        assert p.read_text().count(OUTPUT_HEADING) == 1, p.name
