@@ -44,7 +44,7 @@ def test_the_settings_page_names_every_field_with_its_variable_and_default():
         assert f"`HOPPER_{name.upper()}`" in page or f"`{name.upper()}`" in page, name
         assert field.description, f"Settings.{name} has no description for its docs row"
     row = next(line for line in page.splitlines() if line.startswith("| `HOPPER_MAX_JOB_SOLVES`"))
-    assert "`int`" in row and "`1000000`" in row and ">= 1" in row
+    assert "| int |" in row and "| `1000000` |" in row and "| >= 1 |" in row
 
 
 def test_the_errors_page_has_one_row_per_case_in_order():

@@ -59,14 +59,15 @@ def type_name(annotation) -> str:
 
 
 def default_text(field) -> str:
+    """The default as the environment would spell it (`true`, `a,b`), or (none)."""
     value = field.get_default(call_default_factory=True)
     if value is None:
         return "(none)"
     if isinstance(value, list):
-        return ",".join(map(str, value))
-    if isinstance(value, bool):
-        return str(value).lower()
-    return str(value)
+        value = ",".join(map(str, value))
+    elif isinstance(value, bool):
+        value = str(value).lower()
+    return f"`{value}`"
 
 
 def bounds_text(field) -> str:
@@ -86,7 +87,7 @@ def settings_page() -> str:
     rows = ["| variable | type | default | bounds | what it sets |", "|---|---|---|---|---|"]
     for name, field in Settings.model_fields.items():
         names = ", ".join(f"`{n}`" for n in env_names(name, field))
-        rows.append(f"| {names} | `{_cell(type_name(field.annotation))}` | `{_cell(default_text(field))}` | "
+        rows.append(f"| {names} | {_cell(type_name(field.annotation))} | {default_text(field)} | "
                     f"{bounds_text(field)} | {_cell(field.description or '')} |")
     head = GENERATED.format(source="service.settings.Settings")
     return f"{head}\n\n# Settings\n\n{SETTINGS_INTRO}\n" + "\n".join(rows) + "\n"
