@@ -3,6 +3,7 @@ tests/service/cli/test_errors.py runs them; tools/gendocs.py writes their answer
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 BINARY = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\xff\xfe"
@@ -103,5 +104,7 @@ def run(args: tuple[str, ...], folder: Path):
 
 
 def shown(text: str, folder: Path) -> str:
-    """A command line or answer as the docs show it: DIR for the folder, EMPTY.db for its database."""
-    return text.replace(f"sqlite:///{folder / 'h.db'}", "sqlite:///EMPTY.db").replace(str(folder), "DIR")
+    """A command line or answer as the docs show it: DIR for the folder, EMPTY.db for its database, VERSION for
+    the installed pydantic's in the address of its error pages (so that an upgrade does not change the page)."""
+    text = text.replace(f"sqlite:///{folder / 'h.db'}", "sqlite:///EMPTY.db").replace(str(folder), "DIR")
+    return re.sub(r"errors\.pydantic\.dev/[0-9.]+/", "errors.pydantic.dev/VERSION/", text)

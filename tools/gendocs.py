@@ -31,7 +31,7 @@ ERRORS_INTRO = """\
 Every command answers bad input with one line on standard error and exit status 2, a failure of the work with exit
 status 1, never a traceback (an internal error is one line too; `HOPPER_DEBUG=1` shows its traceback). The cases
 below are tools/cli_errors.py's, which tests/service/cli/test_errors.py runs and checks against this page; DIR is a
-temporary folder, EMPTY.db an empty store there. Over REST the same rules give 422, 404, 409 or 503
+temporary folder, EMPTY.db an empty store there, VERSION pydantic's version. Over REST the same rules give 422, 404, 409 or 503
 ([the REST API](rest.md#errors)).
 """
 
