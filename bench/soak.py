@@ -37,6 +37,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import free_port, fresh_database, machine, markdown_table, wait_healthy  # noqa: E402
+from tools.results_page import write_output  # noqa: E402
 
 BIN = Path(sys.executable).parent
 DB_NAME = "hopper_bench_soak"
@@ -234,7 +235,7 @@ def main() -> None:
     ap.add_argument("--server", default="postgresql://postgres@127.0.0.1:5432")
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--clients", type=int, default=16)
-    ap.add_argument("--out", default=str(REPO / "bench" / "results" / "soak.md"))
+    ap.add_argument("--out", default=str(REPO / "docs" / "results" / "soak.md"))
     args = ap.parse_args()
     from db.store import Store
 
@@ -311,7 +312,8 @@ def main() -> None:
         lines.append("```\n" + check.stdout[-3000:] + "\n```")
     text = "\n".join(lines) + "\n"
     print(text)
-    Path(args.out).write_text(text)
+    out = Path(args.out)
+    write_output(out.stem, text, title="Soak", folder=out.parent)  # the notes above its output stay
     store.close()
 
 
