@@ -88,6 +88,21 @@ class PlanOutcome(PlanResult):
     request: dict | None = None
     tree_truncated: bool = Field(False, description="the stored tree holds only its first "
                                  "HOPPER_PLAN_TREE_MAX_NODES nodes (the answer to the request itself holds all)")
+    advice: str | None = Field(None, description="what to know before executing the plan (an sst plan of least "
+                               "energy was not made for pushes), or none")
+
+
+#: Beside an sst plan of least energy: it hops as low as it may, with nothing kept from the edges.
+NOT_FOR_PUSHES = ("made for the least energy, not for pushes: its apexes run as low and as near the box's edges as "
+                  "the funnels allow, so a push can throw the hopper out. To execute it, plan again with "
+                  "\"margin\": true (sst with rrt-robust's funnel rules) or with the rrt-robust planner.")
+
+
+def execution_advice(request: dict) -> str | None:
+    """NOT_FOR_PUSHES for a request that made an sst plan of least energy without the margin; else None."""
+    if request.get("planner") == "sst" and request.get("objective") in (None, "energy") and not request.get("margin"):
+        return NOT_FOR_PUSHES
+    return None
 
 
 #: A logged plan in a listing: its record without the request and result, and where it went.
@@ -163,12 +178,12 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
                                   keep_anonymous=ctx.settings.plan_log_max)
     fields = {k: getattr(result, k) for k in PlanResult.model_fields}
     return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
-                                       **fields)
+                                       advice=execution_advice(request), **fields)
 
 
 def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:
     out = PlanOutcome.model_validate({**rec.result, "id": rec.id, "created_at": rec.created_at,
-                                      "request": rec.request})
+                                      "request": rec.request, "advice": execution_advice(rec.request or {})})
     if not include_tree:
         out.tree = None
     return out
