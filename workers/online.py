@@ -33,7 +33,7 @@ class OnlineControl:
     control: tuple[float, float, float]
     v_now: float
     v_next: float | None  # predicted by the nominal (fast) model; None when the step fails there
-    decay_met: bool  # v_next <= (1 - alpha) v_now, the paper's bound
+    decay_met: bool  # v_next <= (1 - alpha) v_now, the paper's bound (to the solver's feasibility_tol, as it solved)
     target: str  # "tight" (ONLINE_DECAY), "paper" (1 - alpha), "fallback" (smallest V_k+1), "fixed point"
     solve_ms: float
 
@@ -106,21 +106,23 @@ class OnlineSolver:
         return self._answer(tuple(float(v) for v in u), x, xi, v_now, "fallback", t0, paper.params)
 
     def _answer(self, u, x, xi, v_now, target, t0, params: HopperParams | None = None) -> OnlineControl:
-        _, v_next, met = predict(x, xi, u, self.lyapunov, params or self.paper.params)
+        # a solution on the paper's bound meets it to the solver's tolerance, as the table's feasible rows do
+        _, v_next, met = predict(x, xi, u, self.lyapunov, params or self.paper.params, rtol=self.paper.feasibility_tol)
         return OnlineControl(control=(float(u[0]), float(u[1]), float(u[2])), v_now=v_now, v_next=v_next,
                              decay_met=met, target=target, solve_ms=(time.perf_counter() - t0) * 1000.0)
 
 
-def predict(x, fixed_point, u, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS
-            ) -> tuple[float, float | None, bool]:
-    """(V now, V after the step under the nominal fast model or None when it fails, the paper's decay holds)."""
+def predict(x, fixed_point, u, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS,
+            *, rtol: float = 0.0) -> tuple[float, float | None, bool]:
+    """(V now, V after the step under the nominal fast model or None when it fails, the paper's decay holds
+    with a relative slack rtol on its bound)."""
     from workers.model import apex_map
 
     x, xi = np.asarray(x, float), np.asarray(fixed_point, float)
     v_now = float(lyapunov.value(x, xi))
     b = apex_map(x[None, :], np.asarray(u, float)[None, :], params, parallel=False)
     v_next = float(lyapunov.value(b.next_states, xi)[0]) if b.ok[0] else None
-    return v_now, v_next, v_next is not None and bool(lyapunov.decay_holds(v_next, v_now))
+    return v_now, v_next, v_next is not None and bool(lyapunov.decay_holds(v_next, v_now, rtol=rtol))
 
 
 #: How far the adaptive controller's estimates may move from the nominal model (each factor in [0.7, 1.3]).
