@@ -286,6 +286,9 @@ function initPlan() {
     redraw();
     if (p.steps.length) drawControls(p);
     exForm.hidden = !p.found;
+    // an sst plan of least energy was not made for pushes: say so beside it, and offer the margin
+    $("#plan-advice").hidden = !(p.found && p.advice);
+    $("#plan-advice [data-advice]").textContent = p.advice || "";
   };
   if (current) {
     const r = current.request;
@@ -310,16 +313,21 @@ function initPlan() {
     redraw();
   });
   for (const name of ["start_xdot", "start_y", "goal_xdot", "goal_y"]) form.elements[name].addEventListener("change", redraw);
-  form.addEventListener("submit", async (ev) => {
-    ev.preventDefault();
+  const planWith = async (body) => {
     setError(form, "");
     $("#plan-outcome").textContent = "planning…";
-    const r = await api("POST", "/plan", { start: pair("start_xdot", "start_y"), goal: pair("goal_xdot", "goal_y"),
-      planner: form.elements.planner.value, seed: num(form, "seed"), max_nodes: num(form, "max_nodes"), include_tree: true });
+    const r = await api("POST", "/plan", { ...body, include_tree: true });
     if (!r.ok) { $("#plan-outcome").textContent = ""; return setError(form, errorText(r)); }
     showPlan(r.data);
     history.replaceState(null, "", `/ui/plan?plan_id=${r.data.id}`);
+  };
+  form.addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    planWith({ start: pair("start_xdot", "start_y"), goal: pair("goal_xdot", "goal_y"),
+      planner: form.elements.planner.value, seed: num(form, "seed"), max_nodes: num(form, "max_nodes") });
   });
+  // the same request as the plan shown, with rrt-robust's funnel rules (sst's margin)
+  $("#plan-advice [data-plan-with-margin]").addEventListener("click", () => planWith({ ...current.request, margin: true }));
   exForm.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     setError(exForm, "");

@@ -1,0 +1,111 @@
+"""Positive runs of `hopper plan`, `hopper scenarios` and `hopper jobs resume` as a user runs them,
+each checked against truth computed here: the plan's steps re-simulated on the reference path and the
+row it logged, read with plain sqlite3; the scenarios against the paper's list and a plan of each; a
+resumed job's rows against the ones it had before they were lost."""
+
+import json
+import sqlite3
+
+import pytest
+from click.testing import CliRunner
+from sqlalchemy import text
+
+from db.records import JobStatus
+from db.store import Store
+from service.cli import cli
+from service.planning.goal import GOAL_V
+from tests.fitted import add_fitted
+from tests.helpers import store_paper_table
+from workers.model import DEFAULT_PARAMS, OrbitalLyapunov
+from workers.model.reference import step_reference
+from workers.reference_data import PAPER_SCENARIOS
+
+L = OrbitalLyapunov()
+#: the longest budget a plan may have: on a busy machine the default 2 s can end a plan the scenarios find
+UNHURRIED = ("--time-budget-ms", 10_000)
+
+
+@pytest.fixture
+def run():
+    runner = CliRunner()
+    return lambda *args: runner.invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def db(tmp_path_factory):
+    """A SQLite store with the paper's table and the session's fitted policy (shared by this module's plans)."""
+    folder = tmp_path_factory.mktemp("cli")
+    store = Store(f"sqlite:///{folder / 'h.db'}")
+    store.migrate()
+    store_paper_table(store)
+    add_fitted(store)
+    store.close()
+    return folder / "h.db"
+
+
+def test_hopper_plan_plans_verifies_and_logs_the_plan(db, run):
+    res = run("plan", "--from", "2,1.3", "--to", "5,1.3", *UNHURRIED, "--db", f"sqlite:///{db}", "--json")
+    assert res.exit_code == 0, res.output
+    plan = json.loads(res.stdout)
+    assert plan["status"] == "found" and plan["verification"]["verified"], plan["status"]
+    x = (2.0, 1.3)
+    for s in plan["steps"]:  # each step chains from the last and lands where the reference path puts it
+        assert s["state"] == pytest.approx(x, abs=1e-12)
+        status, v = step_reference(*s["state"], *s["control"], DEFAULT_PARAMS)
+        assert status == 0 and (v["next_xdot"], v["next_y"]) == pytest.approx(s["next_state"], abs=1e-5)
+        x = s["next_state"]
+    assert L.at(x, (5.0, 1.3)) <= GOAL_V
+    con = sqlite3.connect(db)
+    found, steps = con.execute("SELECT found, n_steps FROM plans WHERE id = ?", (plan["id"],)).fetchone()
+    assert (found, steps) == (1, plan["n_steps"])
+    shown = run("plan", "--from", "2,1.3", "--to", "5,1.3", *UNHURRIED, "--db", f"sqlite:///{db}")
+    assert shown.exit_code == 0 and f"(2, 1.3) -> (5, 1.3): found, {plan['n_steps']} steps" in shown.stdout
+    assert "reference re-simulation: verified" in shown.stdout
+    assert con.execute("SELECT count(*) FROM plans").fetchone()[0] == 2  # one row per run
+
+
+def test_hopper_scenarios_plans_the_papers_four(db, run):
+    res = run("scenarios", "--seeds", "1", "--planner", "rrt-goal", "--db", f"sqlite:///{db}", "--json")
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout)["scenarios"]
+    assert [(tuple(r["start"]), tuple(r["goal"]), r["paper_steps"]) for r in rows] == \
+        [(tuple(s), tuple(g), n) for s, g, n in PAPER_SCENARIOS]
+    for r in rows:
+        assert r["planner"] == "rrt-goal" and r["n"] == 1 and r["verified"] <= r["found"]
+        # the same scenario planned alone, seed 0: the steps the table reports
+        one = json.loads(run("plan", "--from", "{},{}".format(*r["start"]), "--to", "{},{}".format(*r["goal"]),
+                             "--planner", "rrt-goal", "--seed", 0, *UNHURRIED, "--db", f"sqlite:///{db}", "--json").stdout)
+        assert r["found"] == int(one["found"])
+        assert r["median_steps"] == (one["n_steps"] if one["found"] else None)
+        assert r["verified"] == int(one["found"] and one["verification"]["verified"])
+    assert sum(r["found"] for r in rows) >= 3  # the policy does plan the paper's scenarios
+
+
+def test_hopper_jobs_resume_finishes_a_cancelled_job_without_recomputing_its_rows(tmp_path, run, ray_cluster):
+    url = f"sqlite:///{tmp_path / 'h.db'}"
+    first = json.loads(run("optimise", "--fixed-point", "3,1.5", "--grid", "2x4", "--db", url, "--json").stdout)
+    job_id = first["job_id"]
+    store = Store(url)
+    before = {(r.fixed_point_id, r.ic_index): r for r in store.samples.page(job_id=job_id)}
+    assert len(before) == 8
+    # lose half the rows and cancel, as a Ctrl-C'd driver leaves a job (plain SQL, as a user would)
+    with store.engine.begin() as c:
+        c.execute(text("DELETE FROM samples WHERE job_id = :j AND ic_index >= 4"), {"j": job_id})
+    store.jobs.update(job_id, status=JobStatus.CANCELLED, n_done=4)
+    res = run("jobs", "resume", job_id, "--db", url)
+    assert res.exit_code == 0, res.output
+    assert res.stdout.strip().endswith(f"job {job_id}: completed")
+    after = {(r.fixed_point_id, r.ic_index): r for r in store.samples.page(job_id=job_id)}
+    assert set(after) == set(before) and store.jobs.get(job_id).n_done == 8
+    for key, old in before.items():
+        new = after[key]
+        if key[1] < 4:  # kept: the very row, not recomputed
+            assert (new.id, new.created_at) == (old.id, old.created_at)
+        else:  # recomputed: the same solution of the same problem
+            assert new.created_at > old.created_at
+            assert (new.theta, new.p_c, new.p_r) == pytest.approx((old.theta, old.p_c, old.p_r), rel=1e-6, abs=1e-6)
+    again = run("jobs", "resume", job_id, "--db", url)  # a completed job: resumed, nothing recomputed
+    assert again.exit_code == 0 and again.stdout.strip().endswith(f"job {job_id}: completed")
+    assert {k: (r.id, r.created_at) for k, r in after.items()} == \
+        {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples.page(job_id=job_id)}
+    store.close()
