@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import ipaddress
 import json
 import math
 import re
@@ -13,6 +14,7 @@ import secrets
 import time
 from typing import Annotated
 
+import anyio
 import numpy as np
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
@@ -123,15 +125,35 @@ async def require_read(request: Request,
         _check(request, credentials, changes_state=False)
 
 
+def bearer_of(request: Request) -> HTTPAuthorizationCredentials | None:
+    """The request's Authorization header as the bearer scheme reads it (for code outside a dependency)."""
+    scheme, _, token = request.headers.get("authorization", "").partition(" ")
+    return HTTPAuthorizationCredentials(scheme=scheme, credentials=token.strip()) if token else None
+
+
 def authenticated(request: Request, credentials: HTTPAuthorizationCredentials | None) -> bool:
     """The request carries the server's token, or the dashboard's session (False when none is set:
     every client is anonymous)."""
     return _has_token(request.app.state.settings, credentials) or has_session(request)
 
 
+def is_stranger(request: Request) -> bool:
+    """An anonymous client on another machine of a server that tells clients apart (it has a token, or
+    was told to serve anonymous clients): its plans get the smaller ceiling and the anonymous share
+    of the computing slots. A server without either is reached from this machine only."""
+    settings: Settings = request.app.state.settings
+    if settings.api_token is None and not settings.allow_anonymous:
+        return False
+    client = request.client.host if request.client else None
+    return not is_loopback_address(client) and not authenticated(request, bearer_of(request))
+
+
 class PlanRateLimit:
     """At most HOPPER_PLAN_RATE_LIMIT plans per client address without the token (a moving window,
-    the `limits` library's); beyond it 429 with Retry-After. A request with the token is not counted."""
+    the `limits` library's); beyond it 429 with Retry-After. A request with the token is not counted,
+    nor one from this machine (loopback: a researcher's script against their own `hopper serve`);
+    what is limited is an anonymous client on another machine (HOPPER_ALLOW_ANONYMOUS=true, or reads
+    open on a served address)."""
 
     def __init__(self, rate: str | None):
         from limits import parse, storage, strategies
@@ -140,13 +162,15 @@ class PlanRateLimit:
         self.window = strategies.MovingWindowRateLimiter(storage.MemoryStorage())
 
     def __call__(self, request: Request, credentials: HTTPAuthorizationCredentials | None) -> None:
-        if self.rate is None or authenticated(request, credentials):
-            return
         client = request.client.host if request.client else "unknown"
+        if self.rate is None or is_loopback_address(client) or authenticated(request, credentials):
+            return
         if not self.window.hit(self.rate, "plan", client):
             reset = self.window.get_window_stats(self.rate, "plan", client).reset_time
             raise HTTPException(status_code=429, headers={"Retry-After": str(max(1, math.ceil(reset - time.time())))},
-                                detail=f"more than {self.rate} plans from {client} without the token; retry later")
+                                detail=f"more than {self.rate} plans from {client} without the token; retry later "
+                                       "(HOPPER_PLAN_RATE_LIMIT limits anonymous clients on other machines: send "
+                                       "the bearer token, or run the client on the server's machine)")
 
 
 async def plan_rate_limit(request: Request,
@@ -195,8 +219,11 @@ async def _send_json(send, status: int, content: dict, headers: list | None = No
     await send({"type": "http.response.body", "body": body})
 
 
-#: The bytes of JSON's nesting, and the strings (inside which a bracket is text).
-_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
+#: The bytes of JSON's nesting, and the strings (inside which a bracket is text). Possessive runs
+#: (`*+`, no backtracking) and an unterminated string running to the end keep this one linear pass:
+#: `"(?:[^"\\]|\\.)*"` restarted a scan to the end at every quote of an unterminated string of
+#: escaped quotes (64 KiB held the event loop 18.9 s, quadrupling as the body doubled).
+_JSON_STRING = re.compile(rb'(?s)"[^"\\]*+(?:\\.?[^"\\]*+)*+(?:"|\Z)')
 _BRACKETS = re.compile(rb"[\[\]{}]")
 
 
@@ -209,11 +236,21 @@ def json_depth(body: bytes) -> int:
     return int(np.cumsum(np.where(opens, 1, -1)).max())
 
 
-async def _take_body(receive, limit: int | None = None) -> tuple[list, bytes] | None:
-    """A request's body messages and bytes, read to their end; None once they pass `limit` bytes."""
+class BodyTooSlow(Exception):
+    """The body did not arrive by its deadline."""
+
+
+async def _take_body(receive, limit: int | None = None, deadline: float | None = None) -> tuple[list, bytes] | None:
+    """A request's body messages and bytes, read to their end; None once they pass `limit` bytes.
+    BodyTooSlow when the whole body is not in by `deadline` (time.monotonic()): a client that sends
+    headers and a few bytes, then nothing, would else hold its request open without end."""
     messages, body = [], bytearray()
     while True:
-        message = await receive()
+        left = float("inf") if deadline is None else deadline - time.monotonic()
+        with anyio.move_on_after(left) as wait:
+            message = await receive()
+        if wait.cancelled_caught:
+            raise BodyTooSlow
         messages.append(message)
         if message["type"] != "http.request":
             break
@@ -223,6 +260,16 @@ async def _take_body(receive, limit: int | None = None) -> tuple[list, bytes] | 
         if not message.get("more_body", False):
             break
     return messages, bytes(body)
+
+
+def body_deadline(scope) -> float | None:
+    """When the request's body must be in (set by ClientLimit, the outermost guard, as the request arrives)."""
+    return scope.get("state", {}).get("body_deadline")
+
+
+async def _send_too_slow(send, seconds: float) -> None:
+    await _send_error(send, 408, f"the request body did not arrive within {seconds:g} s "
+                                 "(HOPPER_BODY_TIMEOUT_SECONDS)", [(b"connection", b"close")])
 
 
 def _replaying(messages: list, receive):
@@ -261,7 +308,10 @@ class BodyLimit:
         if scope.get("method") in ("GET", "HEAD", "DELETE", "OPTIONS"):
             return await self.app(scope, receive, send)
         # No Content-Length: take in the body (at most limit bytes), then hand it on.
-        taken = await _take_body(receive, self.limit)
+        try:
+            taken = await _take_body(receive, self.limit, body_deadline(scope))
+        except BodyTooSlow:
+            return await _send_too_slow(send, scope["state"]["body_timeout"])
         if taken is None:
             return await _send_error(send, 413, detail)
         await self.app(scope, _replaying(taken[0], receive), send)
@@ -280,7 +330,10 @@ class JsonDepthLimit:
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or scope.get("method") not in ("POST", "PUT", "PATCH"):
             return await self.app(scope, receive, send)
-        messages, body = await _take_body(receive)  # at most max_body_bytes: BodyLimit, around this, counts
+        try:  # at most max_body_bytes: BodyLimit, around this, counts
+            messages, body = await _take_body(receive, deadline=body_deadline(scope))
+        except BodyTooSlow:
+            return await _send_too_slow(send, scope["state"]["body_timeout"])
         if json_depth(body) > self.limit:
             detail = [{"type": "json_too_deep", "loc": ["body"], "input": None,
                        "msg": f"the JSON body nests deeper than {self.limit} levels"}]
@@ -288,9 +341,64 @@ class JsonDepthLimit:
         await self.app(scope, _replaying(messages, receive), send)
 
 
+def is_loopback_address(host: str | None) -> bool:
+    """A client on this machine (127.0.0.0/8, ::1): a researcher's own script, not a stranger."""
+    if host is None:
+        return False
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # "testclient", a unix socket's path: not known to be this machine
+
+
+class ClientLimit:
+    """The outermost guard after the Host check. It stamps the request's arrival (time budgets and the
+    body's deadline count from here) and caps the requests one client address may hold at once, from
+    their first header to their answer's last byte (a stalled body, a reader that never reads):
+    beyond HOPPER_MAX_PER_CLIENT, 503 at once. Clients on this machine and the token's holders are not
+    capped: the cap keeps one remote address from holding the service, not its owner."""
+
+    def __init__(self, app, settings: Settings):
+        self.app = app
+        self.settings = settings
+        self.held: dict[str, int] = {}  # per client address; the event loop is one thread: no lock needed
+
+    def _exempt(self, scope, host: str | None) -> bool:
+        if is_loopback_address(host):
+            return True
+        auth = next((v for k, v in scope.get("headers", []) if k == b"authorization"), b"").decode("latin-1")
+        scheme, _, token = auth.partition(" ")
+        return scheme.lower() == "bearer" and token_matches(self.settings, token.strip())
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        state = scope.setdefault("state", {})
+        state["received_at"] = time.perf_counter()  # time budgets count from here
+        state["body_timeout"] = self.settings.body_timeout_seconds
+        state["body_deadline"] = time.monotonic() + self.settings.body_timeout_seconds
+        host = scope["client"][0] if scope.get("client") else None
+        cap = self.settings.max_per_client
+        if scope.get("path") == "/health" or self._exempt(scope, host):
+            return await self.app(scope, receive, send)
+        if self.held.get(host, 0) >= cap:
+            return await _send_error(send, 503, f"too many requests at once from {host} (the limit is {cap} per "
+                                                "client address, HOPPER_MAX_PER_CLIENT); retry", [(b"retry-after", b"1")])
+        self.held[host] = self.held.get(host, 0) + 1
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            self.held[host] -= 1
+            if not self.held[host]:
+                del self.held[host]
+
+
 class InFlightLimit:
     """503 (with Retry-After) once `limit` requests are being served: a burst is refused at once
-    instead of queueing without bound. /health is always served (compose healthchecks use it)."""
+    instead of queueing without bound. /health is always served (compose healthchecks use it).
+    A request counts from when its body is in (the guards around this read it, with a deadline) to
+    its answer's first message: 32 clients that send headers and no body, or that never read a
+    large answer, hold no place here."""
 
     def __init__(self, app, limit: int):
         self.app = app
@@ -300,23 +408,30 @@ class InFlightLimit:
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or scope.get("path") == "/health":
             return await self.app(scope, receive, send)
-        scope.setdefault("state", {})["received_at"] = time.perf_counter()  # time budgets count from here
+        received_at = scope.setdefault("state", {}).setdefault("received_at", time.perf_counter())
         if self.in_flight >= self.limit:
             return await _send_error(send, 503, f"too many requests in flight (the limit is {self.limit}); retry",
                                      [(b"retry-after", b"1")])
         self.in_flight += 1
-        received_at = scope["state"]["received_at"]
+        counted = True
+
+        def leave():
+            nonlocal counted
+            if counted:
+                counted = False
+                self.in_flight -= 1
 
         async def timed(message):
-            # Server-Timing: what the server spent on the request, from here to its answer's first byte
-            # (a client can tell it from the network; bench/plan.py takes the planner's share out of it)
+            # Server-Timing: what the server spent on the request, from its arrival to its answer's first
+            # byte (a client can tell it from the network; bench/plan.py takes the planner's share out of it)
             if message["type"] == "http.response.start":
                 dur = (time.perf_counter() - received_at) * 1000.0
                 message = {**message, "headers": [*message.get("headers", []),
                                                   (b"server-timing", f"app;dur={dur:.3f}".encode())]}
+                leave()  # the answer is made; sending it to a slow reader holds no place in flight
             await send(message)
 
         try:
             await self.app(scope, receive, timed)
         finally:
-            self.in_flight -= 1
+            leave()
