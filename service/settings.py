@@ -16,6 +16,29 @@ from db.url import DEFAULT_URL
 MAX_IN_FLIGHT_LIMIT = 40
 
 
+#: How to make a token worth the name (the weak-token refusals quote it).
+MAKE_A_TOKEN = """make one with `python -c "import secrets; print(secrets.token_urlsafe(32))"`"""
+#: The shortest token `hopper serve` accepts: token_urlsafe(16) is 22 characters (128 bits).
+MIN_TOKEN_CHARS = 22
+#: Tokens an example or a tutorial writes: a guesser tries them first.
+PLACEHOLDER_TOKENS = frozenset({"change-me", "changeme", "change_me", "secret", "password", "token", "hopper",
+                                "test", "example", "xxx", "none", "null", "admin"})
+
+
+def weak_token_reason(token: str) -> str | None:
+    """Why `token` is not a secret (empty, short, a placeholder or one character repeated), or None."""
+    t = token.strip()
+    if not t:
+        return "it is empty"
+    if t.lower() in PLACEHOLDER_TOKENS or "change" in t.lower() and "me" in t.lower():
+        return f"{t!r} is a placeholder"
+    if len(set(t)) < 4:
+        return "it repeats a few characters"
+    if len(t) < MIN_TOKEN_CHARS:
+        return f"it has {len(t)} characters, fewer than {MIN_TOKEN_CHARS}"
+    return None
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="HOPPER_", extra="ignore")
 
@@ -41,7 +64,13 @@ class Settings(BaseSettings):
                                       "run as a job (202)")
     max_benchmark_runs: int = Field(200, ge=1, le=200, description="the most runs (planners x scenarios x seeds) "
                                     "one benchmark may ask for; it is answered in its request")
-    plan_concurrency: int = Field(2, ge=1, description="plans computed at once; more wait their turn (within their budget)")
+    plan_concurrency: int = Field(2, ge=1, description="plans computed at once; more wait their turn (within their "
+                                  "budget). Anonymous requests (no token) may hold all but one of them (at least one): "
+                                  "a token holder's request and POST /control find one free")
+    anonymous_time_budget_ms: float = Field(2000.0, gt=0, le=10_000, description="the largest time budget an "
+                                            "anonymous plan gets (a larger one asked for is cut to this)")
+    anonymous_max_nodes: int = Field(2000, ge=1, le=10_000, description="the most tree nodes an anonymous plan may "
+                                     "grow (a larger max_nodes asked for is cut to this)")
     # the REST API
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")
     api_token_reads: bool = Field(False, description="require the token for reads and plans too")
@@ -51,6 +80,16 @@ class Settings(BaseSettings):
     max_in_flight: int = Field(32, ge=1, le=MAX_IN_FLIGHT_LIMIT,
                                description="requests served at once; more get 503 (at most the worker threads)")
     max_json_depth: int = Field(32, ge=2, le=200, description="JSON bodies nested deeper get 422 before parsing")
+    body_timeout_seconds: float = Field(15.0, gt=0, le=600, description="a request's body must be in this long "
+                                        "after the request arrived, else 408 (a client that sends headers and then "
+                                        "stalls holds nothing beyond it)")
+    max_per_client: int = Field(16, ge=1, description="requests one client address may hold at once, from its first "
+                                "header to its answer's last byte; more get 503. Clients on this machine (loopback) "
+                                "and the token's holders are not capped")
+    trusted_proxies: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="addresses (comma-separated) of reverse proxies whose X-Forwarded-For "
+                                          "names the client; from any other address the header is ignored (default: "
+                                          "none, so a client cannot choose the address it is limited as)")
     allowed_hosts: Annotated[list[str], NoDecode] = Field(
         default_factory=lambda: ["localhost", "127.0.0.1", "testserver"],
         description="Host headers the API answers (comma-separated; '*' for any); others get 400, so no "
@@ -62,10 +101,17 @@ class Settings(BaseSettings):
     plan_tree_max_nodes: int = Field(2000, ge=0, description="the most tree nodes a plan stores (with include_tree)")
     max_exports: int = Field(4, ge=1, description="CSV exports streamed at once; more get 503")
 
-    @field_validator("allowed_hosts", mode="before")
+    @field_validator("allowed_hosts", "trusted_proxies", mode="before")
     @classmethod
     def _comma_separated(cls, v):
         return [h.strip() for h in v.split(",") if h.strip()] if isinstance(v, str) else v
+
+    @field_validator("api_token")
+    @classmethod
+    def _not_empty(cls, v):
+        if v is not None and not v.get_secret_value().strip():
+            raise ValueError(f"HOPPER_API_TOKEN is empty: anyone could log in with it. {MAKE_A_TOKEN}, or unset it")
+        return v
 
     @field_validator("plan_rate_limit")
     @classmethod

@@ -17,8 +17,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from db.errors import StoreError
-from service.api.deps import reject_unknown_query
-from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
+from service.api.deps import anonymous_slots, reject_unknown_query
+from service.api.limits import CHANGES_STATE, BodyLimit, ClientLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
 from service.api import pages
 from service.api.routes import benchmarks, control, executions, health, jobs, plans, policies, table
 from service import __version__
@@ -109,6 +109,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         threads.total_tokens = max(threads.total_tokens, settings.max_in_flight)
         # plans, executions and figures wait for one of these in the event loop, not in a thread
         app.state.compute_slots = anyio.CapacityLimiter(settings.plan_concurrency)
+        app.state.anonymous_slots = anyio.CapacityLimiter(anonymous_slots(settings.plan_concurrency))
         app.state.runner = None
         if settings.run_jobs:
             from service.usecases.jobrunner import JobRunner
@@ -136,11 +137,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
               benchmarks.router):
         app.include_router(r, dependencies=[ReadAccess])
     pages.mount(app)  # the dashboard under /ui
-    # The last added is the outermost: an unknown Host is refused first, then a burst (before any
-    # body is read), then a body too large, then one nested too deep.
+    # The last added is the outermost: an unknown Host is refused first, then one remote address holding
+    # too many requests, then a body too large, or too slow, or nested too deep, and only then, with
+    # its body in, a request counts in flight (stalled bodies hold no place there).
+    app.add_middleware(InFlightLimit, limit=settings.max_in_flight)
     app.add_middleware(JsonDepthLimit, limit=settings.max_json_depth)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
-    app.add_middleware(InFlightLimit, limit=settings.max_in_flight)
+    app.add_middleware(ClientLimit, settings=settings)
     app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.allowed_hosts)
 
     @app.exception_handler(RequestValidationError)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Annotated, Callable, TypeVar
 
 import anyio
@@ -9,6 +10,7 @@ from fastapi import Depends, Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel
 
+from service.api.limits import is_stranger
 from service.usecases.context import Context
 from service.usecases.errors import Unavailable
 
@@ -26,19 +28,30 @@ async def get_context(request: Request) -> Context:
 ContextDep = Annotated[Context, Depends(get_context)]
 
 
+def anonymous_slots(plan_concurrency: int) -> int:
+    """The computing slots anonymous requests may hold at once: all but one (at least one), so a token
+    holder's request and a robot's /control always find one that anonymous load cannot take."""
+    return max(1, plan_concurrency - 1)
+
+
 async def in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None = None,
-                  when_late: Callable[[], T] | None = None) -> T:
+                  when_late: Callable[[], T] | None = None, priority: bool = False) -> T:
     """fn() in a worker thread once one of the computing slots is free (HOPPER_PLAN_CONCURRENCY: plans,
     executions and figures share them). A request waits for its turn here, in the event loop, holding
     no thread: thirty waiting plans do not keep /health or a page of samples from a thread.
+    A stranger's request (limits.is_stranger) first takes one of the anonymous share (anonymous_slots);
+    one with the token, from this machine, or a `priority` one (/control), goes straight to the slots.
     wait_s: the longest wait; then when_late() (a plan answers time_budget_exceeded), or 503."""
     slots: anyio.CapacityLimiter = request.app.state.compute_slots
+    share: anyio.CapacityLimiter = request.app.state.anonymous_slots
+    anonymous = not priority and is_stranger(request)
     with anyio.move_on_after(wait_s if wait_s is not None else float("inf")):
-        await slots.acquire()
-        try:
-            return await anyio.to_thread.run_sync(fn)
-        finally:
-            slots.release()
+        async with share if anonymous else contextlib.nullcontext():
+            await slots.acquire()
+            try:
+                return await anyio.to_thread.run_sync(fn)
+            finally:
+                slots.release()
     if when_late is not None:
         return await anyio.to_thread.run_sync(when_late)
     raise Unavailable("busy: every computing slot is taken (HOPPER_PLAN_CONCURRENCY); retry")

@@ -12,6 +12,7 @@ import time
 import click
 
 from service.cli.common import db_option, open_ctx, settings_from
+from service.settings import MAKE_A_TOKEN, weak_token_reason
 from service.usecases.errors import InvalidRequest
 
 
@@ -33,12 +34,31 @@ def check_exposure(settings, host: str) -> None:
                              "serve without one")
 
 
+def check_token(settings) -> None:
+    """A token a guesser tries first, or one too short to be a secret, is refused: the session cookie and
+    the CSRF value are functions of it, so whoever guesses it holds every write."""
+    if settings.api_token is None:
+        return
+    reason = weak_token_reason(settings.api_token.get_secret_value())
+    if reason is not None:
+        raise InvalidRequest(f"refusing HOPPER_API_TOKEN: {reason}; {MAKE_A_TOKEN}")
+
+
+def proxy_options(settings) -> dict:
+    """uvicorn's handling of X-Forwarded-For: believed only from HOPPER_TRUSTED_PROXIES (uvicorn's own
+    default trusts 127.0.0.1, so any local client could name the address it is rate-limited as)."""
+    if not settings.trusted_proxies:
+        return {"proxy_headers": False}
+    return {"proxy_headers": True, "forwarded_allow_ips": ",".join(settings.trusted_proxies)}
+
+
 def _serve_one(settings, host: str, port: int) -> None:
     import uvicorn
 
     from service.api.app import create_app
 
-    uvicorn.run(create_app(settings), host=host, port=port, log_level="info", timeout_graceful_shutdown=10)
+    uvicorn.run(create_app(settings), host=host, port=port, log_level="info", timeout_graceful_shutdown=10,
+                **proxy_options(settings))
 
 
 def _serve_many(settings, host: str, port: int, workers: int) -> None:
@@ -57,7 +77,7 @@ def _serve_many(settings, host: str, port: int, workers: int) -> None:
         runner.start()
     try:
         uvicorn.run("service.api.app:app_from_environment", factory=True, workers=workers, host=host, port=port,
-                    log_level="info", timeout_graceful_shutdown=10)
+                    log_level="info", timeout_graceful_shutdown=10, **proxy_options(settings))
     finally:
         if runner is not None:
             runner.shutdown()  # its running jobs go back to the queue
@@ -92,6 +112,7 @@ def register(cli: click.Group) -> None:
         """Start the REST API (FastAPI under uvicorn); OpenAPI docs at /docs. With several worker
         processes the job runner runs once, in the supervising process."""
         settings = settings_from(database_url=db_url)
+        check_token(settings)
         check_exposure(settings, host)
         n = workers or os.cpu_count() or 1
         if n == 1:

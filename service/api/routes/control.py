@@ -12,4 +12,4 @@ router = APIRouter(tags=["control"])
              dependencies=[PlanRateLimited],
              summary="The control at a measured apex state towards a limit cycle: the policy's, or solved online")
 async def control(req: control_usecase.ControlRequest, ctx: ContextDep, request: Request) -> control_usecase.ControlAnswer:
-    return await in_turn(request, lambda: control_usecase.control(ctx, req), wait_s=5.0)
+    return await in_turn(request, lambda: control_usecase.control(ctx, req), wait_s=5.0, priority=True)  # a robot's next hop: before anonymous load

@@ -5,17 +5,31 @@ from fastapi import APIRouter, Query, Request, Response
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
-from service.api.limits import Anonymous, PlanRateLimited
+from service.api.limits import Anonymous, PlanRateLimited, is_stranger
 from service.usecases import plans
 from service.usecases.fields import Id
 
 router = APIRouter(tags=["plans"])
 
 
+def anonymous_ceiling(req: plans.PlanRequest, settings) -> plans.PlanRequest:
+    """A stranger's plan cut to HOPPER_ANONYMOUS_MAX_NODES and HOPPER_ANONYMOUS_TIME_BUDGET_MS: anonymous load
+    cannot hold a computing slot for the largest budget (what was cut is what is stored and replanned)."""
+    budget = req.time_budget_ms or settings.plan_time_budget_ms
+    cut = {}
+    if req.max_nodes > settings.anonymous_max_nodes:
+        cut["max_nodes"] = settings.anonymous_max_nodes
+    if budget > settings.anonymous_time_budget_ms:
+        cut["time_budget_ms"] = settings.anonymous_time_budget_ms
+    return req.model_copy(update=cut) if cut else req
+
+
 @router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 409, 413, 422, 429, 503),
              dependencies=[PlanRateLimited], summary="Plan a gait transition with the latest policy (Algorithm 1)")
 async def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request, anonymous: Anonymous) -> plans.PlanOutcome:
     received_at = getattr(request.state, "received_at", None)
+    if is_stranger(request):
+        req = anonymous_ceiling(req, ctx.settings)
     plan = lambda: plans.make_plan(ctx, req, received_at=received_at, anonymous=anonymous)
     wait_s = plans.planning_deadline(ctx, req, received_at) - time.perf_counter()
     return await in_turn(request, plan, wait_s=wait_s, when_late=plan)

@@ -1,0 +1,132 @@
+"""Who is limited: an anonymous client on another machine. Its plans are rate-limited, cut to a smaller
+ceiling and given all but one computing slot; a token holder, a robot's /control and a researcher's
+script on the server's own machine are not held back by it."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from types import SimpleNamespace
+
+import anyio
+import pytest
+from fastapi.testclient import TestClient
+from starlette.requests import Request
+
+from service.api.app import create_app
+from service.api.deps import anonymous_slots, in_turn
+from service.api.routes.plans import anonymous_ceiling
+from service.settings import Settings
+from service.usecases.errors import Unavailable
+from service.usecases.plans import PlanRequest
+
+TOKEN = "u7Yq3vN1-kR8sW2xZp4LmT6bH9cJdFeG"
+REMOTE = ("203.0.113.5", 40000)
+LOCAL = ("127.0.0.1", 40000)
+
+
+@pytest.fixture
+def client_at(db_url, tmp_path):
+    clients = []
+
+    def make(address, **settings):
+        s = Settings(**{"database_url": db_url, "checkpoint_dir": str(tmp_path / "ck"), "run_jobs": False, **settings})
+        c = TestClient(create_app(s), client=address)
+        c.__enter__()
+        clients.append(c)
+        return c
+
+    yield make
+    for c in clients:
+        c.__exit__(None, None, None)
+
+
+def test_a_researchers_script_on_the_servers_machine_is_not_rate_limited(client_at):
+    local = client_at(LOCAL, plan_rate_limit="1/minute")
+    # an empty body is refused by validation (422) after the limit's check: what counts is "not 429"
+    assert [local.post("/control", json={}).status_code for _ in range(5)] == [422] * 5
+    ipv6 = client_at(("::1", 40000), plan_rate_limit="1/minute")
+    assert [ipv6.post("/control", json={}).status_code for _ in range(3)] == [422] * 3
+
+
+def test_an_anonymous_client_on_another_machine_is_rate_limited_and_told_how_not_to_be(client_at):
+    remote = client_at(REMOTE, plan_rate_limit="1/minute", api_token=TOKEN)
+    assert remote.post("/control", json={}).status_code == 422
+    r = remote.post("/control", json={})
+    assert r.status_code == 429 and "203.0.113.5" in r.json()["detail"]
+    assert "other machines" in r.json()["detail"] and "token" in r.json()["detail"]
+    assert remote.post("/control", json={}, headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 422
+
+
+def test_a_strangers_plan_is_cut_to_the_anonymous_ceiling_and_no_one_elses_is():
+    s = Settings(database_url="sqlite://", anonymous_max_nodes=2000, anonymous_time_budget_ms=1500)
+    big = PlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3], max_nodes=10_000, time_budget_ms=10_000)
+    cut = anonymous_ceiling(big, s)
+    assert (cut.max_nodes, cut.time_budget_ms) == (2000, 1500)
+    default = anonymous_ceiling(PlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3]), s)  # the 2000 ms default budget
+    assert (default.max_nodes, default.time_budget_ms) == (1000, 1500)
+    small = PlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3], max_nodes=50, time_budget_ms=100)
+    assert anonymous_ceiling(small, s) is small
+
+
+def test_the_ceiling_reaches_the_stored_plan_of_a_stranger_and_not_the_token_holders(client_at, tmp_path):
+    from tests.helpers import store_paper_table
+    from tests.service.api.conftest import PLAN_CONFIG
+    from workers.train import train_policy
+
+    remote = client_at(REMOTE, api_token=TOKEN, plan_rate_limit=None)
+    store = remote.app.state.context.store
+    store_paper_table(store)
+    train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")
+    ask = {"start": [2.0, 1.3], "goal": [5.0, 1.3], "max_nodes": 10_000, "time_budget_ms": 5000}
+    anonymous = remote.post("/plan", json=ask)
+    held = remote.post("/plan", json=ask, headers={"Authorization": f"Bearer {TOKEN}"})
+    assert anonymous.status_code == held.status_code == 200
+    stored = {r.json()["id"]: remote.get(f"/plans/{r.json()['id']}").json()["request"] for r in (anonymous, held)}
+    assert stored[anonymous.json()["id"]]["max_nodes"] == 2000
+    assert stored[anonymous.json()["id"]]["time_budget_ms"] == 2000
+    assert stored[held.json()["id"]]["max_nodes"] == 10_000 and stored[held.json()["id"]]["time_budget_ms"] == 5000
+
+
+def _request(app, address, token: str | None = None) -> Request:
+    headers = [(b"authorization", f"Bearer {token}".encode())] if token else []
+    return Request({"type": "http", "method": "POST", "path": "/plan", "headers": headers, "client": address,
+                    "app": app, "query_string": b""})
+
+
+def test_anonymous_load_leaves_a_slot_to_the_token_and_to_control():
+    """Three strangers' plans that hold their slot until released: one runs, two wait; meanwhile a token
+    holder's plan and a /control call (priority) are each served at once. Before, two strangers held
+    both slots, and the token holder waited until its wait ran out (503)."""
+    assert [anonymous_slots(n) for n in (1, 2, 3, 8)] == [1, 1, 2, 7]
+
+    async def main():
+        app = SimpleNamespace(state=SimpleNamespace(
+            settings=Settings(database_url="sqlite://", api_token=TOKEN),
+            compute_slots=anyio.CapacityLimiter(2), anonymous_slots=anyio.CapacityLimiter(anonymous_slots(2))))
+        release, running = threading.Event(), []
+
+        def hold():
+            running.append(1)
+            release.wait(60)
+            return "stranger"
+
+        strangers = [asyncio.create_task(in_turn(_request(app, REMOTE), hold)) for _ in range(3)]
+        try:
+            for _ in range(1000):
+                if running:
+                    break
+                await asyncio.sleep(0.01)
+            token = await in_turn(_request(app, REMOTE, TOKEN), lambda: "token", wait_s=20)
+            control = await in_turn(_request(app, REMOTE), lambda: "control", wait_s=20, priority=True)
+            local = await in_turn(_request(app, LOCAL), lambda: "local", wait_s=20)
+            held_at_once = len(running)
+            with pytest.raises(Unavailable):  # a fourth stranger waits behind the share, not beside it
+                await in_turn(_request(app, REMOTE), lambda: "never", wait_s=0.2)
+        finally:
+            release.set()
+        return token, control, local, held_at_once, await asyncio.gather(*strangers)
+
+    token, control, local, held_at_once, strangers = asyncio.run(main())
+    assert (token, control, local) == ("token", "control", "local")
+    assert held_at_once == 1 and strangers == ["stranger"] * 3

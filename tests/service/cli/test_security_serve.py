@@ -1,0 +1,98 @@
+"""`hopper serve` as a user runs it: a token that is no secret is refused with the way to make one, and
+X-Forwarded-For is believed only from the proxies the operator names (uvicorn's default believed any
+local client, which could then choose the address it was rate-limited as)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import httpx
+import pytest
+
+from service.cli.serve import check_token, proxy_options
+from service.settings import Settings, weak_token_reason
+from service.usecases.errors import InvalidRequest
+from tests.pgcluster import free_port
+
+HOPPER = str(Path(sys.executable).parent / "hopper")
+MAKE = 'python -c "import secrets; print(secrets.token_urlsafe(32))"'
+
+
+def _env(**extra) -> dict:
+    return {**{k: v for k, v in os.environ.items() if not k.startswith("HOPPER_")}, **extra}
+
+
+@pytest.mark.parametrize("token,why", [("change-me", "placeholder"), ("   ", "empty"), ("", "empty"),
+                                       ("s3cret-but-short", "fewer than 22"), ("a" * 40, "repeats")])
+def test_serve_refuses_a_token_that_is_no_secret_and_says_how_to_make_one(tmp_path, token, why):
+    r = subprocess.run([HOPPER, "serve", "--port", "0", "--db", f"sqlite:///{tmp_path / 'h.db'}"],
+                       env=_env(HOPPER_API_TOKEN=token), capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and why in r.stderr and MAKE in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_made_token_is_accepted():
+    import secrets
+
+    for _ in range(20):
+        token = secrets.token_urlsafe(32)
+        assert weak_token_reason(token) is None
+        check_token(Settings(database_url="sqlite://", api_token=token))
+    with pytest.raises(InvalidRequest, match="placeholder"):
+        check_token(Settings(database_url="sqlite://", api_token="change-me"))
+
+
+def test_forwarded_headers_are_believed_only_from_configured_proxies():
+    assert proxy_options(Settings(database_url="sqlite://")) == {"proxy_headers": False}
+    assert proxy_options(Settings(database_url="sqlite://", trusted_proxies="10.0.0.2, 10.0.0.3")) == {
+        "proxy_headers": True, "forwarded_allow_ips": "10.0.0.2,10.0.0.3"}
+
+
+@contextmanager
+def hopper_serve(tmp_path, **env):
+    port = free_port()
+    server = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--workers", "1",
+                               "--db", f"sqlite:///{tmp_path / 'h.db'}"], env=_env(HOPPER_RUN_JOBS="false", **env),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 90
+        while True:
+            try:
+                if httpx.get(f"{base}/health").status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            assert time.time() < deadline and server.poll() is None, "hopper serve did not start"
+            time.sleep(0.2)
+        yield base
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+
+
+def test_a_local_client_cannot_name_the_address_it_is_limited_as_nor_is_it_limited(tmp_path):
+    """On 4720097 a local client was limited (the third /control was 429) unless it sent X-Forwarded-For,
+    which uvicorn believed from 127.0.0.1: a new address per request, and no limit at all."""
+    with hopper_serve(tmp_path, HOPPER_PLAN_RATE_LIMIT="1/minute") as base, httpx.Client(base_url=base) as c:
+        spoofed = [c.post("/control", json={}, headers={"X-Forwarded-For": "203.0.113.5"}).status_code
+                   for _ in range(3)]
+        plain = [c.post("/control", json={}).status_code for _ in range(3)]
+    assert spoofed == plain == [422] * 3  # the body is refused (422); the limit did not apply (no 429)
+
+
+def test_behind_a_configured_proxy_the_forwarded_client_is_the_one_limited(tmp_path):
+    with hopper_serve(tmp_path, HOPPER_PLAN_RATE_LIMIT="1/minute", HOPPER_TRUSTED_PROXIES="127.0.0.1",
+                      HOPPER_ALLOW_ANONYMOUS="true") as base, httpx.Client(base_url=base) as c:
+        first = [c.post("/control", json={}, headers={"X-Forwarded-For": "203.0.113.5"}).status_code
+                 for _ in range(2)]
+        other = c.post("/control", json={}, headers={"X-Forwarded-For": "203.0.113.6"}).status_code
+    assert first == [422, 429] and other == 422
