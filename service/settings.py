@@ -94,8 +94,14 @@ class Settings(BaseSettings):
         default_factory=lambda: ["localhost", "127.0.0.1", "testserver"],
         description="Host headers the API answers (comma-separated; '*' for any); others get 400, so no "
                     "response can carry a Host the client made up (testserver: the in-process test client)")
-    plan_rate_limit: str | None = Field("60/minute", description="plans one client address may ask for without the "
-                                        "token (the limits library's notation, e.g. 60/minute); none: no limit")
+    plan_rate_limit: str | None = Field("60/minute", description="requests of each computing kind (plans, /control, "
+                                        "figures, executions and benchmarks, CSV exports, /stats, logins) one client "
+                                        "address on another machine may make without the token (the limits library's "
+                                        "notation, e.g. 60/minute); clients on this machine (loopback) are not "
+                                        "limited; none: no limit")
+    failed_auth_limit: str | None = Field("10/minute", description="wrong tokens (a bearer header or a login) one "
+                                          "client address may send, from any machine, before 429 (the limits "
+                                          "library's notation); none: no limit")
     plan_log_max: int = Field(10_000, ge=0, description="anonymous plans kept in the plan log; the oldest go "
                                                         "beyond it (plans that were executed are kept)")
     plan_tree_max_nodes: int = Field(2000, ge=0, description="the most tree nodes a plan stores (with include_tree)")
@@ -113,7 +119,7 @@ class Settings(BaseSettings):
             raise ValueError(f"HOPPER_API_TOKEN is empty: anyone could log in with it. {MAKE_A_TOKEN}, or unset it")
         return v
 
-    @field_validator("plan_rate_limit")
+    @field_validator("plan_rate_limit", "failed_auth_limit")
     @classmethod
     def _rate(cls, v):
         if v is None or v.strip().lower() in ("", "none"):

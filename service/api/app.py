@@ -130,7 +130,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "functions with RRT (Zamani, Galloway, Bhounsule, ICRA 2019): plan requests, "
                               "optimisation and training jobs, and the optimisation table.")
     app.state.settings = settings
-    app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit)
+    app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit, settings.failed_auth_limit)
     _documentation(app)
     app.include_router(health.router)
     for r in (plans.router, control.router, executions.router, jobs.router, table.router, policies.router,

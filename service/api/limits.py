@@ -87,6 +87,8 @@ def same_site(request: Request) -> bool:
 
 def _check(request: Request, credentials: HTTPAuthorizationCredentials | None, *, changes_state: bool) -> None:
     settings: Settings = request.app.state.settings
+    if credentials is not None and settings.api_token is not None:  # a guess is counted (HOPPER_FAILED_AUTH_LIMIT)
+        request.app.state.plan_rate_limit.token_checked(request, _has_token(settings, credentials))
     if _has_token(settings, credentials):
         return
     if changes_state and not same_site(request):
@@ -149,33 +151,57 @@ def is_stranger(request: Request) -> bool:
 
 
 class PlanRateLimit:
-    """At most HOPPER_PLAN_RATE_LIMIT plans per client address without the token (a moving window,
-    the `limits` library's); beyond it 429 with Retry-After. A request with the token is not counted,
-    nor one from this machine (loopback: a researcher's script against their own `hopper serve`);
-    what is limited is an anonymous client on another machine (HOPPER_ALLOW_ANONYMOUS=true, or reads
-    open on a served address)."""
+    """At most HOPPER_PLAN_RATE_LIMIT requests of each computing kind (a bucket: plans, /control,
+    figures, executions, exports, /stats, logins) per client address without the token (a moving
+    window, the `limits` library's); beyond it 429 with Retry-After. A request with the token is not
+    counted, nor one from this machine (loopback: a researcher's script against their own `hopper
+    serve`); what is limited is an anonymous client on another machine (HOPPER_ALLOW_ANONYMOUS=true, or
+    reads open on a served address). Failed token checks (a bearer header or a login that does not match)
+    are counted apart, from every address: HOPPER_FAILED_AUTH_LIMIT."""
 
-    def __init__(self, rate: str | None):
+    def __init__(self, rate: str | None, failed_auth: str | None = None):
         from limits import parse, storage, strategies
 
         self.rate = parse(rate) if rate else None
+        self.failed_auth = parse(failed_auth) if failed_auth else None
         self.window = strategies.MovingWindowRateLimiter(storage.MemoryStorage())
 
-    def __call__(self, request: Request, credentials: HTTPAuthorizationCredentials | None) -> None:
+    def _refuse(self, rate, bucket: str, client: str, detail: str) -> None:
+        reset = self.window.get_window_stats(rate, bucket, client).reset_time
+        raise HTTPException(status_code=429, headers={"Retry-After": str(max(1, math.ceil(reset - time.time())))},
+                            detail=detail)
+
+    def __call__(self, request: Request, credentials: HTTPAuthorizationCredentials | None, bucket: str = "plan") -> None:
         client = request.client.host if request.client else "unknown"
         if self.rate is None or is_loopback_address(client) or authenticated(request, credentials):
             return
-        if not self.window.hit(self.rate, "plan", client):
-            reset = self.window.get_window_stats(self.rate, "plan", client).reset_time
-            raise HTTPException(status_code=429, headers={"Retry-After": str(max(1, math.ceil(reset - time.time())))},
-                                detail=f"more than {self.rate} plans from {client} without the token; retry later "
-                                       "(HOPPER_PLAN_RATE_LIMIT limits anonymous clients on other machines: send "
-                                       "the bearer token, or run the client on the server's machine)")
+        if not self.window.hit(self.rate, bucket, client):
+            self._refuse(self.rate, bucket, client,
+                         f"more than {self.rate} {bucket} requests from {client} without the token; retry later "
+                         "(HOPPER_PLAN_RATE_LIMIT limits anonymous clients on other machines: send the bearer "
+                         "token, or run the client on the server's machine)")
+
+    def token_checked(self, request: Request, matched: bool) -> None:
+        """A token was checked: a wrong one is counted, and once an address sent HOPPER_FAILED_AUTH_LIMIT
+        of them every check from it is 429 until the window moves on, the right token's too (else a
+        guesser would tell the right one by its answer, and guess on at full speed)."""
+        if self.failed_auth is None:
+            return
+        client = request.client.host if request.client else "unknown"
+        if not self.window.test(self.failed_auth, "failed-auth", client):
+            self._refuse(self.failed_auth, "failed-auth", client,
+                         f"more than {self.failed_auth} wrong tokens from {client}; retry later")
+        if not matched:
+            self.window.hit(self.failed_auth, "failed-auth", client)
 
 
-async def plan_rate_limit(request: Request,
-                          credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
-    request.app.state.plan_rate_limit(request, credentials)
+def rate_limited(bucket: str):
+    """The dependency that counts a request in `bucket` (see PlanRateLimit)."""
+    async def limit(request: Request,
+                    credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
+        request.app.state.plan_rate_limit(request, credentials, bucket)
+
+    return Depends(limit)
 
 
 class IdConvertor(Convertor):
@@ -200,11 +226,16 @@ async def is_anonymous(request: Request,
 Anonymous = Annotated[bool, Depends(is_anonymous)]
 WriteAccess = Depends(require_write)
 ReadAccess = Depends(require_read)
-PlanRateLimited = Depends(plan_rate_limit)
+PlanRateLimited = rate_limited("plan")
 
 #: What a route that changes state declares: the token check, and a mark in its OpenAPI operation.
 CHANGES_STATE = "x-changes-state"
 WRITE_ROUTE = {"dependencies": [WriteAccess], "openapi_extra": {CHANGES_STATE: True}}
+
+
+def computing_write_route(bucket: str) -> dict:
+    """WRITE_ROUTE for a route that computes in the request: its requests counted in `bucket` too."""
+    return {**WRITE_ROUTE, "dependencies": [WriteAccess, rate_limited(bucket)]}
 
 
 async def _send_error(send, status: int, detail: str, headers: list | None = None) -> None:

@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, SecretStr
 from db.records import JobKind, JobStatus
 import service.api.routes  # noqa: F401  (registers the {name:id} path convertor first)
 from service.api.deps import ContextDep
-from service.api.limits import (CSRF_HEADER, SESSION_COOKIE, _bearer, authenticated, csrf_token, has_session,
+from service.api.limits import (CSRF_HEADER, rate_limited, SESSION_COOKIE, _bearer, authenticated, csrf_token, has_session,
                                 require_same_site, session_value, token_matches)
 from service.usecases import benchmarks, executions, funnels, inspection, jobs, plans
 from service.usecases.fields import Id, Offset
@@ -85,13 +85,15 @@ def login_page(request: Request, next: Annotated[str, Query(max_length=500)] = "
     return render(request, "login.html", "Log in", next=next if next.startswith("/ui") else "/ui/jobs")
 
 
-@router.post("/session", dependencies=[Depends(require_same_site)])
+@router.post("/session", dependencies=[Depends(require_same_site), rate_limited("login")])
 async def log_in(body: Login, request: Request) -> JSONResponse:
     """Trade the token for the pages' session cookie (the token itself is never stored by the browser)."""
     settings = request.app.state.settings
     if settings.api_token is None:
         raise HTTPException(409, "this server has no token (HOPPER_API_TOKEN): nothing to log in to")
-    if not token_matches(settings, body.token.get_secret_value()):
+    matched = token_matches(settings, body.token.get_secret_value())
+    request.app.state.plan_rate_limit.token_checked(request, matched)  # a guess: HOPPER_FAILED_AUTH_LIMIT
+    if not matched:
         raise HTTPException(401, "wrong token")
     response = JSONResponse({"logged_in": True})
     response.set_cookie(SESSION_COOKIE, session_value(settings), httponly=True, samesite="strict", path="/",

@@ -2,7 +2,7 @@ from fastapi import APIRouter, Request
 
 from service.api.deps import ContextDep, in_turn
 from service.api.errors import responses
-from service.api.limits import WRITE_ROUTE
+from service.api.limits import computing_write_route
 from service.usecases import benchmarks
 from service.usecases.fields import Id
 
@@ -10,7 +10,7 @@ router = APIRouter(prefix="/benchmarks", tags=["benchmarks"])
 
 
 @router.post("", status_code=201, response_model=benchmarks.BenchmarkReport, responses=responses(404, 422, 503),
-             **WRITE_ROUTE,
+             **computing_write_route("benchmark"),
              summary="Run planners x scenarios x seeds (at most 200 runs), store every run as a plan, and compare them")
 async def run_benchmark(req: benchmarks.BenchmarkRequest, ctx: ContextDep, request: Request) -> benchmarks.BenchmarkReport:
     return await in_turn(request, lambda: benchmarks.run_benchmark(ctx, req))

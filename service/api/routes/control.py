@@ -2,14 +2,14 @@ from fastapi import APIRouter, Request
 
 from service.api.deps import ContextDep, in_turn
 from service.api.errors import responses
-from service.api.limits import PlanRateLimited
+from service.api.limits import rate_limited
 from service.usecases import control as control_usecase
 
 router = APIRouter(tags=["control"])
 
 
 @router.post("/control", response_model=control_usecase.ControlAnswer, responses=responses(404, 413, 422, 429, 503),
-             dependencies=[PlanRateLimited],
+             dependencies=[rate_limited("control")],
              summary="The control at a measured apex state towards a limit cycle: the policy's, or solved online")
 async def control(req: control_usecase.ControlRequest, ctx: ContextDep, request: Request) -> control_usecase.ControlAnswer:
     return await in_turn(request, lambda: control_usecase.control(ctx, req), wait_s=5.0, priority=True)  # a robot's next hop: before anonymous load

@@ -6,7 +6,7 @@ from fastapi.responses import JSONResponse
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
-from service.api.limits import WRITE_ROUTE
+from service.api.limits import computing_write_route, rate_limited
 from service.usecases import executions
 from service.usecases.fields import Id
 from service.usecases.job_views import JobView
@@ -18,7 +18,7 @@ router = APIRouter(tags=["executions"])
              responses={202: {"model": JobView, "description": "A long execution (more than HOPPER_SYNC_EXECUTION_"
                               "STEPS simulated steps), queued as an `execute` job: poll GET /jobs/{id} (the "
                               "Location header); its result names the execution"}, **responses(404, 409, 422)},
-             **WRITE_ROUTE,
+             **computing_write_route("execution"),
              summary="Execute a stored plan on a plant: seeded trials against pushes and model error")
 async def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep, request: Request):
     out = await in_turn(request, lambda: executions.request_execution(ctx, plan_id, req))
@@ -39,7 +39,7 @@ def get_execution(execution_id: Id, ctx: ContextDep, include_trials: bool = True
     return executions.get_execution(ctx, execution_id, include_trials=include_trials)
 
 
-@router.get("/executions/{execution_id:id}/figure.png", response_class=Response,
+@router.get("/executions/{execution_id:id}/figure.png", response_class=Response, dependencies=[rate_limited("figure")],
             responses={**file_response("image/png"), **responses(404, 409, 422)},
             summary="V per step against the funnel bound, and the trials' apex states over the plan")
 async def execution_figure(execution_id: Id, ctx: ContextDep, request: Request) -> Response:
@@ -48,6 +48,7 @@ async def execution_figure(execution_id: Id, ctx: ContextDep, request: Request) 
 
 
 @router.get("/executions/{execution_id:id}/animation.gif", response_class=Response,
+            dependencies=[rate_limited("figure")],
             responses={**file_response("image/gif"), **responses(404, 409, 422)},
             summary="The hopper (body, leg, foot) through one trial")
 async def execution_animation(execution_id: Id, ctx: ContextDep, request: Request,

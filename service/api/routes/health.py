@@ -2,6 +2,7 @@ from fastapi import APIRouter
 
 from service.api.deps import ContextDep
 from service.api.errors import responses
+from service.api.limits import ReadAccess, rate_limited
 from service.usecases import inspection
 
 router = APIRouter(tags=["health"])
@@ -12,7 +13,8 @@ async def health(ctx: ContextDep) -> inspection.Health:  # async: it never waits
     return inspection.health(ctx)
 
 
-@router.get("/stats", response_model=inspection.Stats, responses=responses(422),
+@router.get("/stats", response_model=inspection.Stats, responses=responses(401, 422, 429),
+            dependencies=[ReadAccess, rate_limited("stats")],  # every table counted: a read like the others
             summary="Row counts of every table, jobs by status, the latest policy")
 def stats(ctx: ContextDep) -> inspection.Stats:
     return inspection.stats(ctx)

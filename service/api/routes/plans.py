@@ -5,7 +5,7 @@ from fastapi import APIRouter, Query, Request, Response
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
-from service.api.limits import Anonymous, PlanRateLimited, is_stranger
+from service.api.limits import Anonymous, PlanRateLimited, is_stranger, rate_limited
 from service.usecases import plans
 from service.usecases.fields import Id
 
@@ -47,6 +47,7 @@ def get_plan(plan_id: Id, ctx: ContextDep, include_tree: bool = False) -> plans.
 
 
 @router.get("/plans/{plan_id:id}/figure.png", summary="The plan drawn like the paper's Fig. 6/7",
+            dependencies=[rate_limited("figure")],
             response_class=Response, responses={**file_response("image/png"), **responses(404, 422)})
 async def plan_figure(plan_id: Id, ctx: ContextDep, request: Request) -> Response:
     png = await in_turn(request, lambda: plans.plan_figure(ctx, plan_id), wait_s=FIGURE_WAIT_SECONDS)

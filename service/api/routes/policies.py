@@ -4,6 +4,7 @@ from fastapi import APIRouter, Query, Request, Response
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
+from service.api.limits import rate_limited
 from service.usecases.fields import Id
 from service.usecases import funnels, inspection
 
@@ -35,7 +36,8 @@ def policy_funnels(policy_id: Id, ctx: ContextDep, controller: funnels.FunnelCon
 
 
 @router.get("/{policy_id:id}/funnels.png", summary="Each fixed point's ellipse with its verified level inside it",
-            response_class=Response, responses={**file_response("image/png"), **responses(404, 422)})
+            response_class=Response, responses={**file_response("image/png"), **responses(404, 422)},
+            dependencies=[rate_limited("figure")])
 async def funnels_figure(policy_id: Id, ctx: ContextDep, request: Request,
                          controller: funnels.FunnelController = "policy") -> Response:
     png = await in_turn(request, lambda: funnels.funnels_figure(ctx, policy_id, controller), wait_s=FIGURE_WAIT_SECONDS)

@@ -6,6 +6,7 @@ from fastapi.responses import StreamingResponse
 from db.records import EXPORT_COLUMNS
 from service.api.deps import ContextDep
 from service.api.errors import file_response, responses
+from service.api.limits import rate_limited
 from service.usecases.fields import Id
 from service.csvio import csv_lines
 from service.usecases import inspection
@@ -33,14 +34,14 @@ def samples(ctx: ContextDep, query: Annotated[inspection.SamplesQuery, Query()])
 
 
 @router.get("/samples.csv", summary="The optimisation table joined with its fixed points, as CSV",
-            response_class=StreamingResponse,
+            response_class=StreamingResponse, dependencies=[rate_limited("export")],
             responses={**file_response("text/csv"), **responses(404, 422, rules=inspection.RowsFilter.RULE)})
 def samples_csv(ctx: ContextDep, query: Annotated[inspection.ExportQuery, Query()]) -> StreamingResponse:
     return _csv(ctx, query, "samples.csv")
 
 
 @router.get("/jobs/{job_id:id}/samples.csv", summary="One job's rows joined with their fixed points, as CSV",
-            response_class=StreamingResponse,
+            response_class=StreamingResponse, dependencies=[rate_limited("export")],
             responses={**file_response("text/csv"), **responses(404, 422, rules=inspection.RowsFilter.RULE)})
 def job_samples_csv(job_id: Id, ctx: ContextDep,
                     query: Annotated[inspection.RowsFilter, Query()]) -> StreamingResponse:

@@ -130,3 +130,42 @@ def test_anonymous_load_leaves_a_slot_to_the_token_and_to_control():
     token, control, local, held_at_once, strangers = asyncio.run(main())
     assert (token, control, local) == ("token", "control", "local")
     assert held_at_once == 1 and strangers == ["stranger"] * 3
+
+
+def test_every_route_that_computes_is_in_a_bucket_of_its_own(client_at):
+    for path in ("/plans/1/figure.png", "/executions/1/figure.png", "/executions/1/animation.gif",
+                 "/policies/1/funnels.png"):  # the figures share one bucket: a client each
+        c = client_at(REMOTE, plan_rate_limit="1/minute", api_token=TOKEN)
+        first, second = c.get(path), c.get(path)
+        assert first.status_code != 429 and second.status_code == 429, (path, first.status_code, second.status_code)
+    remote = client_at(REMOTE, plan_rate_limit="1/minute", api_token=TOKEN)
+    assert remote.get("/plans/1/figure.png").status_code == 404
+    for path in ("/stats", "/samples.csv"):
+        first, second = remote.get(path), remote.get(path)
+        assert first.status_code != 429 and second.status_code == 429, (path, first.status_code, second.status_code)
+    assert remote.get("/jobs/1/samples.csv").status_code == 429  # the exports' one bucket
+    # each bucket counts apart: /plan still has its one request (the empty body is 422: it was not limited)
+    assert remote.post("/plan", json={}).status_code == 422
+    for path, body in (("/plans/1/executions", {}), ("/benchmarks", {})):
+        auth = {"Authorization": f"Bearer {TOKEN}"}
+        assert remote.post(path, json=body, headers=auth).status_code != 429  # the token is not counted
+
+
+def test_stats_is_closed_when_reads_need_the_token(client_at):
+    closed = client_at(LOCAL, api_token=TOKEN, api_token_reads=True)
+    assert closed.get("/stats").status_code == 401
+    assert closed.get("/stats", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+
+
+def test_token_guesses_are_throttled_per_address_and_a_locked_out_guesser_learns_nothing(client_at):
+    remote = client_at(REMOTE, api_token=TOKEN, failed_auth_limit="5/minute", plan_rate_limit=None)
+    wrong = [remote.post("/jobs/1/cancel", headers={"Authorization": f"Bearer guess{i}"}).status_code
+             for i in range(6)]
+    assert wrong == [401] * 5 + [429]
+    right = remote.post("/jobs/1/cancel", headers={"Authorization": f"Bearer {TOKEN}"})
+    assert right.status_code == 429  # the right token too, from this address, until the window moves on
+    logins = [remote.post("/ui/session", json={"token": TOKEN}).status_code for _ in range(2)]
+    assert logins == [429, 429]
+    other = client_at(("203.0.113.99", 1), api_token=TOKEN, failed_auth_limit="5/minute")
+    assert [other.post("/ui/session", json={"token": f"g{i}"}).status_code for i in range(6)] == [401] * 5 + [429]
+    assert other.post("/jobs/1/cancel", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 429
