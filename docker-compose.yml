@@ -11,15 +11,16 @@
 # (RAY_DASHBOARD_PORT, 8265; it asks for the token). Ray's GCS port stays inside the compose network.
 # No top-level `name:` (Debian's docker-compose 1.29 refuses it): set COMPOSE_PROJECT_NAME instead.
 
+# Each service gets only the secrets it uses: the database's password (in its URL) where the store is
+# opened, the API's token in the API, Ray's token on the cluster's nodes and its driver (the runner).
 x-hopper-env: &hopper-env
-  HOPPER_DATABASE_URL: postgresql+psycopg://hopper:${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD in .env}@postgres:5432/hopper
   HOPPER_CHECKPOINT_DIR: /data/checkpoints
-  HOPPER_API_TOKEN: ${HOPPER_API_TOKEN:?set HOPPER_API_TOKEN in .env}
   HOPPER_ALLOWED_HOSTS: localhost,127.0.0.1,api
   HOPPER_RUN_JOBS: "false"  # the runner service runs the jobs
   RAY_ADDRESS: ray-head:6379
   RAY_AUTH_MODE: token
-  RAY_AUTH_TOKEN: ${RAY_AUTH_TOKEN:?set RAY_AUTH_TOKEN in .env}
+x-database-url: &database-url postgresql+psycopg://hopper:${POSTGRES_PASSWORD:?set POSTGRES_PASSWORD in .env}@postgres:5432/hopper
+x-ray-token: &ray-token ${RAY_AUTH_TOKEN:?set RAY_AUTH_TOKEN in .env}
 
 services:
   postgres:
@@ -40,7 +41,9 @@ services:
     build: .
     image: ${HOPPER_IMAGE:-hopper-rrt:latest}
     command: ["hopper", "db", "upgrade"]
-    environment: *hopper-env
+    environment:
+      <<: *hopper-env
+      HOPPER_DATABASE_URL: *database-url
     depends_on:
       postgres:
         condition: service_healthy
@@ -50,7 +53,9 @@ services:
     image: ${HOPPER_IMAGE:-hopper-rrt:latest}
     # --num-cpus=0: the head schedules and keeps the cluster's state; the workers solve
     command: ["ray", "start", "--head", "--port=6379", "--dashboard-host=0.0.0.0", "--num-cpus=0", "--block"]
-    environment: *hopper-env
+    environment:
+      <<: *hopper-env
+      RAY_AUTH_TOKEN: *ray-token
     ports:
       - "127.0.0.1:${RAY_DASHBOARD_PORT:-8265}:8265"
     shm_size: 1gb
@@ -61,7 +66,9 @@ services:
   ray-worker:
     image: ${HOPPER_IMAGE:-hopper-rrt:latest}
     command: ["ray", "start", "--address=ray-head:6379", "--num-cpus=2", "--block"]
-    environment: *hopper-env
+    environment:
+      <<: *hopper-env
+      RAY_AUTH_TOKEN: *ray-token
     shm_size: 1gb
     depends_on:
       - ray-head
@@ -71,7 +78,10 @@ services:
     shm_size: 1gb
     # a node of the cluster without CPUs: Ray connects a driver only from one of its nodes
     command: ["hopper", "runner", "--join-cluster"]
-    environment: *hopper-env
+    environment:
+      <<: *hopper-env
+      HOPPER_DATABASE_URL: *database-url
+      RAY_AUTH_TOKEN: *ray-token
     volumes:
       - checkpoints:/data/checkpoints
     depends_on:
@@ -84,7 +94,10 @@ services:
   api:
     image: ${HOPPER_IMAGE:-hopper-rrt:latest}
     command: ["hopper", "serve", "--host", "0.0.0.0", "--port", "8000", "--workers", "2"]
-    environment: *hopper-env
+    environment:
+      <<: *hopper-env
+      HOPPER_DATABASE_URL: *database-url
+      HOPPER_API_TOKEN: ${HOPPER_API_TOKEN:?set HOPPER_API_TOKEN in .env}
     ports:
       - "127.0.0.1:${API_PORT:-8000}:8000"
     volumes:

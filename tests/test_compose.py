@@ -50,7 +50,7 @@ def test_the_api_waits_for_a_migrated_database_and_ray(compose):
 
 def test_one_ray_token_reaches_every_node_and_nothing_is_published_beyond_the_host(compose):
     s = compose["services"]
-    for name in ("ray-head", "ray-worker", "api", "migrate", "runner"):
+    for name in ("ray-head", "ray-worker", "runner"):  # the cluster's nodes and its driver (issue 28: only they)
         env = s[name]["environment"]
         assert env["RAY_AUTH_MODE"] == "token" and env["RAY_AUTH_TOKEN"].startswith("${RAY_AUTH_TOKEN:?"), name
     text = (REPO / "docker-compose.yml").read_text()
