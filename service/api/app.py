@@ -84,16 +84,34 @@ def _documentation(app: FastAPI) -> None:
 
     @app.get("/docs", include_in_schema=False)
     async def swagger_ui():
-        return get_swagger_ui_html(openapi_url=app.openapi_url, title=f"{app.title}: API",
-                                   swagger_js_url="/static/swagger-ui/swagger-ui-bundle.js",
-                                   swagger_css_url="/static/swagger-ui/swagger-ui.css",
-                                   swagger_favicon_url="/static/swagger-ui/favicon-32x32.png")
+        return documentation_headers(get_swagger_ui_html(
+            openapi_url=app.openapi_url, title=f"{app.title}: API",
+            swagger_js_url="/static/swagger-ui/swagger-ui-bundle.js", swagger_css_url="/static/swagger-ui/swagger-ui.css",
+            swagger_favicon_url="/static/swagger-ui/favicon-32x32.png"))
 
     @app.get("/redoc", include_in_schema=False)
     async def redoc():
-        return get_redoc_html(openapi_url=app.openapi_url, title=f"{app.title}: API",
-                              redoc_js_url="/static/redoc/redoc.standalone.js", with_google_fonts=False,
-                              redoc_favicon_url="/static/swagger-ui/favicon-32x32.png")
+        return documentation_headers(get_redoc_html(
+            openapi_url=app.openapi_url, title=f"{app.title}: API", redoc_js_url="/static/redoc/redoc.standalone.js",
+            with_google_fonts=False, redoc_favicon_url="/static/swagger-ui/favicon-32x32.png"))
+
+
+def documentation_headers(page):
+    """A Content-Security-Policy for /docs and /redoc: scripts from this server and the page's own inline
+    one (by its hash, so no injected script runs), no framing by another site (clickjacking). Their
+    styles are inline (Swagger UI's and ReDoc's own), and ReDoc runs its search in a blob: worker."""
+    import base64
+    import hashlib
+    import re
+
+    inline = re.findall(rb"<script>(.*?)</script>", page.body, flags=re.S)
+    hashes = " ".join(f"'sha256-{base64.b64encode(hashlib.sha256(s).digest()).decode()}'" for s in inline)
+    page.headers["content-security-policy"] = (
+        f"default-src 'self'; script-src 'self' {hashes}; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
+        "worker-src 'self' blob:; connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'self'")
+    page.headers["x-frame-options"] = "DENY"
+    page.headers["x-content-type-options"] = "nosniff"
+    return page
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -169,3 +169,20 @@ def test_token_guesses_are_throttled_per_address_and_a_locked_out_guesser_learns
     other = client_at(("203.0.113.99", 1), api_token=TOKEN, failed_auth_limit="5/minute")
     assert [other.post("/ui/session", json={"token": f"g{i}"}).status_code for i in range(6)] == [401] * 5 + [429]
     assert other.post("/jobs/1/cancel", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 429
+
+
+def test_the_documentation_pages_send_a_csp_that_allows_only_their_own_script_and_no_framing(client_at):
+    import base64
+    import hashlib
+    import re
+
+    c = client_at(LOCAL)
+    for path in ("/docs", "/redoc"):
+        r = c.get(path)
+        csp = r.headers["content-security-policy"]
+        assert "frame-ancestors 'none'" in csp and r.headers["x-frame-options"] == "DENY", path
+        assert "'unsafe-inline'" not in csp.split("script-src", 1)[1].split(";", 1)[0], path
+        for script in re.findall(r"<script>(.*?)</script>", r.text, flags=re.S):  # each inline one, by its hash
+            digest = base64.b64encode(hashlib.sha256(script.encode()).digest()).decode()
+            assert f"'sha256-{digest}'" in csp, path
+    assert "sha256-" in c.get("/docs").headers["content-security-policy"]  # Swagger UI has its inline start-up
