@@ -91,17 +91,22 @@ def load_checkpoint(data: bytes, expected_sha256: str | None = None, *, policy_i
         raise CheckpointError(f"checkpoint refused: not a readable safetensors file ({len(data)} bytes): {exc}") from None
     if md.get("format") != FORMAT:
         raise CheckpointError(f"checkpoint refused: format {md.get('format')!r}, expected {FORMAT!r}")
-    meta = json.loads(md["meta"])
-    arch = meta["architecture"]
+    try:
+        meta = json.loads(md["meta"])
+        arch, norm, bounds = meta["architecture"], meta["normalisation"], meta["bounds"]
+        n_layers, n_members, activation = int(arch["n_layers"]), int(arch.get("n_members", 1)), arch["activation"]
+        scaling = (np.array(norm["feature_mean"]), np.array(norm["feature_std"]), np.array(norm["s"]),
+                   np.array(bounds["lo"]), np.array(bounds["hi"]))
+    except (KeyError, TypeError, ValueError) as exc:  # a crafted or damaged row: a clear refusal, not a 500
+        raise CheckpointError(f"checkpoint refused: its metadata lacks or garbles {exc}") from None
     try:
         members = [[(tensors[f"members.{m}.layers.{j}.weight"], tensors[f"members.{m}.layers.{j}.bias"])
-                    for j in range(arch["n_layers"])] for m in range(int(arch.get("n_members", 1)))]
+                    for j in range(n_layers)] for m in range(n_members)]
     except KeyError as exc:
         raise CheckpointError(f"checkpoint refused: tensor {exc} missing for the architecture it declares") from None
-    norm = meta["normalisation"]
-    return Policy(members=members, activation=arch["activation"], feature_mean=np.array(norm["feature_mean"]),
-                  feature_std=np.array(norm["feature_std"]), s=np.array(norm["s"]), u_lo=np.array(meta["bounds"]["lo"]),
-                  u_hi=np.array(meta["bounds"]["hi"]), meta=meta, sha256=digest, policy_id=policy_id)
+    feature_mean, feature_std, s, u_lo, u_hi = scaling
+    return Policy(members=members, activation=activation, feature_mean=feature_mean, feature_std=feature_std, s=s,
+                  u_lo=u_lo, u_hi=u_hi, meta=meta, sha256=digest, policy_id=policy_id)
 
 
 def load_checkpoint_file(path: str | Path) -> Policy:
