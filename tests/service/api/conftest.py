@@ -46,14 +46,16 @@ def trained(client, tmp_path):
 
 
 @contextmanager
-def serving(settings: Settings):
-    """The app under uvicorn on a free loopback port (real sockets, real concurrency); yields its base URL."""
+def serving(settings: Settings, **options):
+    """The app under uvicorn on a free loopback port (real sockets, real concurrency); yields its base URL.
+    options: uvicorn's own (e.g. `hopper serve`'s proxy options)."""
     import uvicorn
 
     from tests.pgcluster import free_port
 
     port = free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
+    srv = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning",
+                                        **options))
     thread = threading.Thread(target=srv.run, daemon=True)
     thread.start()
     deadline = time.time() + 60

@@ -43,8 +43,8 @@ def test_the_depths_are_a_parsers_on_valid_json():
 
 def test_an_unterminated_string_of_escaped_quotes_at_the_size_limit_is_one_pass():
     """The attack body: `"\\"\\"\\"...` of 1 MiB. The quadratic expression of 4720097 took 18.9 s at 64 KiB
-    and would take over an hour here; the linear pass takes about 0.15 s (bench/security.py). Run in a
-    process of its own, so a regression is a timeout of this test (60 s: 400 times the measured time),
+    and would take over an hour here; the linear pass took 0.28 s in bench/security.py. Run in a
+    process of its own, so a regression is a timeout of this test (60 s: 200 times the measured time),
     not a suite that hangs: the regex holds the GIL and no thread could stop it."""
     code = ("import sys; from service.api.limits import json_depth; "
             f"body = b'\"' + b'\\\\\"' * ({MIB} // 2 - 2) + b'[[['; "

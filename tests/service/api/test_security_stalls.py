@@ -6,7 +6,6 @@ every other request, a token holder's too, was 503 while /health said 200."""
 from __future__ import annotations
 
 import socket
-import threading
 import time
 from contextlib import contextmanager
 
@@ -14,6 +13,7 @@ import httpx
 
 from service.cli.serve import proxy_options
 from service.settings import Settings
+from tests.service.api.conftest import serving as served
 
 TOKEN = "u7Yq3vN1-kR8sW2xZp4LmT6bH9cJdFeG"
 STALLED_POST = (b"POST /jobs/optimise HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
@@ -23,25 +23,8 @@ STALLED_POST = (b"POST /jobs/optimise HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Typ
 @contextmanager
 def serving(settings: Settings):
     """The app under uvicorn on a free loopback port, with `hopper serve`'s proxy options; yields the port."""
-    import uvicorn
-
-    from service.api.app import create_app
-    from tests.pgcluster import free_port
-
-    port = free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning",
-                                        **proxy_options(settings)))
-    thread = threading.Thread(target=srv.run, daemon=True)
-    thread.start()
-    deadline = time.time() + 60
-    while not srv.started and thread.is_alive() and time.time() < deadline:
-        time.sleep(0.05)
-    assert srv.started, "the API did not start"
-    try:
-        yield port
-    finally:
-        srv.should_exit = True
-        thread.join(timeout=30)
+    with served(settings, **proxy_options(settings)) as base:
+        yield int(base.rsplit(":", 1)[1])
 
 
 def stall(port: int, request: bytes, rcvbuf: int | None = None) -> socket.socket:
