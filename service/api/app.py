@@ -17,8 +17,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from db.errors import StoreError
-from service.api.deps import reject_unknown_query
-from service.api.limits import CHANGES_STATE, BodyLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
+from service.api.deps import anonymous_slots, reject_unknown_query
+from service.api.limits import CHANGES_STATE, BodyLimit, ClientLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
 from service.api import pages
 from service.api.routes import benchmarks, control, executions, health, jobs, plans, policies, table
 from service import __version__
@@ -84,16 +84,34 @@ def _documentation(app: FastAPI) -> None:
 
     @app.get("/docs", include_in_schema=False)
     async def swagger_ui():
-        return get_swagger_ui_html(openapi_url=app.openapi_url, title=f"{app.title}: API",
-                                   swagger_js_url="/static/swagger-ui/swagger-ui-bundle.js",
-                                   swagger_css_url="/static/swagger-ui/swagger-ui.css",
-                                   swagger_favicon_url="/static/swagger-ui/favicon-32x32.png")
+        return documentation_headers(get_swagger_ui_html(
+            openapi_url=app.openapi_url, title=f"{app.title}: API",
+            swagger_js_url="/static/swagger-ui/swagger-ui-bundle.js", swagger_css_url="/static/swagger-ui/swagger-ui.css",
+            swagger_favicon_url="/static/swagger-ui/favicon-32x32.png"))
 
     @app.get("/redoc", include_in_schema=False)
     async def redoc():
-        return get_redoc_html(openapi_url=app.openapi_url, title=f"{app.title}: API",
-                              redoc_js_url="/static/redoc/redoc.standalone.js", with_google_fonts=False,
-                              redoc_favicon_url="/static/swagger-ui/favicon-32x32.png")
+        return documentation_headers(get_redoc_html(
+            openapi_url=app.openapi_url, title=f"{app.title}: API", redoc_js_url="/static/redoc/redoc.standalone.js",
+            with_google_fonts=False, redoc_favicon_url="/static/swagger-ui/favicon-32x32.png"))
+
+
+def documentation_headers(page):
+    """A Content-Security-Policy for /docs and /redoc: scripts from this server and the page's own inline
+    one (by its hash, so no injected script runs), no framing by another site (clickjacking). Their
+    styles are inline (Swagger UI's and ReDoc's own), and ReDoc runs its search in a blob: worker."""
+    import base64
+    import hashlib
+    import re
+
+    inline = re.findall(rb"<script>(.*?)</script>", page.body, flags=re.S)
+    hashes = " ".join(f"'sha256-{base64.b64encode(hashlib.sha256(s).digest()).decode()}'" for s in inline)
+    page.headers["content-security-policy"] = (
+        f"default-src 'self'; script-src 'self' {hashes}; style-src 'self' 'unsafe-inline'; img-src 'self' data:; "
+        "worker-src 'self' blob:; connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'self'")
+    page.headers["x-frame-options"] = "DENY"
+    page.headers["x-content-type-options"] = "nosniff"
+    return page
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -109,6 +127,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         threads.total_tokens = max(threads.total_tokens, settings.max_in_flight)
         # plans, executions and figures wait for one of these in the event loop, not in a thread
         app.state.compute_slots = anyio.CapacityLimiter(settings.plan_concurrency)
+        app.state.anonymous_slots = anyio.CapacityLimiter(anonymous_slots(settings.plan_concurrency))
         app.state.runner = None
         if settings.run_jobs:
             from service.usecases.jobrunner import JobRunner
@@ -129,18 +148,20 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                               "functions with RRT (Zamani, Galloway, Bhounsule, ICRA 2019): plan requests, "
                               "optimisation and training jobs, and the optimisation table.")
     app.state.settings = settings
-    app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit)
+    app.state.plan_rate_limit = PlanRateLimit(settings.plan_rate_limit, settings.failed_auth_limit)
     _documentation(app)
     app.include_router(health.router)
     for r in (plans.router, control.router, executions.router, jobs.router, table.router, policies.router,
               benchmarks.router):
         app.include_router(r, dependencies=[ReadAccess])
     pages.mount(app)  # the dashboard under /ui
-    # The last added is the outermost: an unknown Host is refused first, then a burst (before any
-    # body is read), then a body too large, then one nested too deep.
+    # The last added is the outermost: an unknown Host is refused first, then one remote address holding
+    # too many requests, then a body too large, or too slow, or nested too deep, and only then, with
+    # its body in, a request counts in flight (stalled bodies hold no place there).
+    app.add_middleware(InFlightLimit, limit=settings.max_in_flight)
     app.add_middleware(JsonDepthLimit, limit=settings.max_json_depth)
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
-    app.add_middleware(InFlightLimit, limit=settings.max_in_flight)
+    app.add_middleware(ClientLimit, settings=settings)
     app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.allowed_hosts)
 
     @app.exception_handler(RequestValidationError)
