@@ -4,8 +4,8 @@ push throws out of the valid states, and the time of a control per step.
     .venv/bin/python bench/online.py --db URL [--plans 10] [--trials 50] [--sigmas 0,0.3,0.5]
                                      [--controllers feedback,online] [--processes 2] [--plant reference]
 
-The store at URL holds the policy (bench/policy.py's dense one). The paper's four scenarios x --plans
-rrt-robust plans (seeds 0..plans-1) x --trials seeded trials per sigma and controller, on the plant.
+The store at URL holds the policy (bench/policy.py's dense one). The paper's four scenarios (or --pairs seeded
+random start/goal pairs across the box, --pair-seed) x --plans rrt-robust plans (seeds 0..plans-1) x --trials seeded trials per sigma and controller, on the plant.
 "Of those kept in" counts only the trials no push threw out of the valid states (below l0 or out of
 the box: no controller can undo that). Targets (issue 17): online >= 99.5 % at sigma 0.3; at 0.5,
 >= 99.5 % of the trials kept in; solve time p99 <= 20 ms per step.
@@ -62,6 +62,7 @@ def main() -> None:
     ap.add_argument("--figure", help="draw success against sigma per controller (PNG) to this path")
     ap.add_argument("--clearance", type=float, help="the plans' clearance from the box and the ground, ellipse units "
                     "(default rrt-robust's 0.9)")
+    robustness.add_pair_arguments(ap)
     args = ap.parse_args()
     conditions = [(f"sigma {float(s):g}", (float(s), 1.0, 1.0, 1.0)) for s in args.sigmas.split(",") if s]
     for e in filter(None, args.model_errors.split(",")):
@@ -71,7 +72,9 @@ def main() -> None:
     controllers = args.controllers.split(",")
     robustness._init(args.db)
     t0 = time.perf_counter()
-    plans = [p for p in robustness.plans_for("rrt-robust", args.plans, clearance=args.clearance) if p[3].found]
+    every = robustness.plans_for("rrt-robust", args.plans, clearance=args.clearance,
+                                 pairs=robustness.scenarios(args.pairs, args.pair_seed))
+    plans = [p for p in every if p[3].found]
     tasks = [((c, label), start, goal, seed, plan, c, cond, args.trials, args.plant, args.clearance)
              for start, goal, seed, plan in plans for label, cond in conditions for c in controllers]
     agg: dict = {}
@@ -98,9 +101,10 @@ def main() -> None:
         _figure(args.figure, conditions, controllers, agg)
     print(f"machine: {machine()}\n")
     margin = f", clearance {args.clearance:g}" if args.clearance is not None else ""
-    print(f"## the paper's four scenarios x {args.plans} rrt-robust plans{margin} ({len(plans)} found) x "
-          f"{args.trials} trials, "
+    print(f"## {robustness.describe(args.pairs, args.pair_seed)} x {args.plans} rrt-robust plans{margin} "
+          f"({len(plans)} of {len(every)} found) x {args.trials} trials, "
           f"{args.plant} plant; {time.perf_counter() - t0:.0f} s on {args.processes} processes\n")
+    print(f"{robustness.composition(every)}\n")
     print(markdown_table(("pushes / model error", "controller", "success", "thrown out", "success of those kept in",
                           "control ms p50", "p99", "max", "fallback steps", "estimate error (median, largest factor)"),
                          rows))

@@ -1,10 +1,10 @@
 """Robustness of executed plans: feedback, open loop and replanning against pushes and model error.
 
     .venv/bin/python bench/robustness.py --db URL [--plant reference|fast] [--plans 10] [--trials 50]
-                                          [--processes 2]
+                                          [--processes 2] [--pairs 40 --pair-seed 1] [--sigmas 0,0.3]
 
 The store at URL holds the policy (e.g. the dense table's, from bench/policy.py). For the paper's
-four scenarios, --plans plans each (seeds 0..plans-1) by the robust planner (rrt-robust, the one to
+four scenarios (or --pairs seeded random start/goal pairs across the box), --plans plans each (seeds 0..plans-1) by the robust planner (rrt-robust, the one to
 execute) and by the default rrt-goal, then --trials seeded trials of every plan on the plant:
 pushes sigma in {0, 0.1, 0.2, 0.3, 0.5} (ellipse units, before every step), and at sigma = 0.1 the
 plant's mass or leg stiffness off by 10 %. Targets (issue 11): at sigma = 0.3 feedback >= 97 % and
@@ -61,17 +61,40 @@ def _config(planner: str, max_step_v=None, verified: bool = False, clearance=Non
                          clearance=clearance)
 
 
-def plans_for(planner: str, n: int, max_step_v=None, verified: bool = False, clearance=None):
-    from service.planning.rrt import build_planner
+def scenarios(pairs: int = 0, pair_seed: int = 1) -> list:
+    """The paper's four (start, goal), or `pairs` seeded random ones across the box (scenarios.random_pairs)."""
+    from service.planning.scenarios import random_pairs
     from workers.reference_data import PAPER_SCENARIOS
+
+    return random_pairs(pairs, pair_seed) if pairs else [(s, g) for s, g, _ in PAPER_SCENARIOS]
+
+
+def describe(pairs: int, pair_seed: int) -> str:
+    return f"{pairs} random start/goal pairs (--pair-seed {pair_seed})" if pairs else "the paper's four scenarios"
+
+
+def plans_for(planner: str, n: int, max_step_v=None, verified: bool = False, clearance=None, pairs=None):
+    from service.planning.rrt import build_planner
 
     p = build_planner(_POLICY, config=_config(planner, max_step_v, verified, clearance))
     out = []
-    for s, g, _ in PAPER_SCENARIOS:
+    for s, g in pairs or scenarios():
         for seed in range(n):
             r = p.plan(s, g, seed=seed, include_tree=False)
             out.append((s, g, seed, r))
     return out
+
+
+def composition(plans) -> str:
+    """How the found plans end: the share whose last fixed point lies outside the goal region, and the plans
+    with a step on an extrapolated funnel (outside the policy's training hull)."""
+    from service.planning.goal import GoalRegion
+
+    found = [(g, r) for _, g, _, r in plans if r.found and r.steps]
+    outside = sum(not GoalRegion(g).reached(r.steps[-1].fixed_point) for g, r in found)
+    extrapolated = sum(bool(r.extrapolated_steps) for _, r in found)
+    return (f"last fixed point outside the goal region: {outside} of {len(found)} found plans; "
+            f"plans with a step on an extrapolated funnel: {extrapolated} of {len(found)}")
 
 
 def unit(task):
@@ -87,6 +110,12 @@ def unit(task):
             summary.largest_v, [r.reason for r in results if r.reason])
 
 
+def add_pair_arguments(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--pairs", type=int, default=0, help="seeded random start/goal pairs across the box in place of "
+                    "the paper's four scenarios")
+    ap.add_argument("--pair-seed", type=int, default=1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--db", required=True, help="a store with a trained policy")
@@ -98,25 +127,32 @@ def main() -> None:
                     help=f"which of: {'; '.join(PLANNER_LABELS)} (comma-separated; 'verified funnels' needs "
                          "`hopper validate --funnels` on the store first)")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("--sigmas", help=f"the pushes (default {','.join(map(str, SIGMAS))}); the model errors run only "
+                    "with the default")
+    add_pair_arguments(ap)
     args = ap.parse_args()
     _init(args.db)
+    pairs = scenarios(args.pairs, args.pair_seed)
+    sigmas = tuple(float(x) for x in args.sigmas.split(",")) if args.sigmas else SIGMAS
+    errors = MODEL_ERRORS if not args.sigmas else ()
     t0 = time.perf_counter()
     wanted = [w.strip() for w in args.planners.split(",") if w.strip()]
     labels = {k.replace(",", ""): k for k in PLANNER_LABELS}
     planners = {labels.get(w.replace(",", ""), w): PLANNER_LABELS[labels.get(w.replace(",", ""), w)] for w in wanted}
     controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
-    tasks, found, funnel, paths = [], {}, {}, {}
+    tasks, found, funnel, paths, ends = [], {}, {}, {}, {}
     for label, (msv, scope, verified) in planners.items():
         name = label.split(",")[0]
-        plans = plans_for(name, args.plans, msv, verified)
+        plans = plans_for(name, args.plans, msv, verified, pairs=pairs)
+        ends[label] = composition(plans)
         found[label] = (sum(r.found for *_, r in plans), len(plans), statistics.median(r.n_steps for *_, r in plans
                                                                                       if r.found))
         # how far each found plan's own steps leave their fixed point's region: V(x_new; x_fixed)
         worst = [r.largest_step_v for *_, r in plans if r.found]
         funnel[label] = (statistics.median(worst), max(worst), sum(v > 0.3 for v in worst), len(worst))
         paths[label] = [[(st.state, st.fixed_point, st.control) for st in r.steps] if r.found else None for *_, r in plans]
-        conditions = [(f"sigma {s:g}", s, 1.0, 1.0) for s in SIGMAS] + [(n, 0.1, mf, kf) for n, mf, kf in MODEL_ERRORS]
-        if scope != "all":
+        conditions = [(f"sigma {s:g}", s, 1.0, 1.0) for s in sigmas] + [(n, 0.1, mf, kf) for n, mf, kf in errors]
+        if scope != "all" and not args.sigmas:
             conditions = [c for c in conditions if c[0] == scope]
         for s, g, seed, plan in plans:
             if not plan.found:
@@ -137,8 +173,11 @@ def main() -> None:
             a[5] += reasons
     total_s = time.perf_counter() - t0
     print(f"machine: {machine()}\n")
-    print(f"## the paper's four scenarios x {args.plans} plans x {args.trials} trials, {args.plant} plant "
+    print(f"## {describe(args.pairs, args.pair_seed)} x {args.plans} plans x {args.trials} trials, {args.plant} plant "
           f"(plans found: " + ", ".join(f"{k} {f}/{n}, median {m:g} steps" for k, (f, n, m) in found.items()) + ")\n")
+    for label, text in ends.items():
+        print(f"- {label}: {text}")
+    print()
     print("largest V(x_new; x_fixed) of each found plan (1 is the edge of the step's own region):\n")
     print(markdown_table(("planner", "median", "largest", "plans above 0.3"),
                          [(k, f"{m:.3f}", f"{x:.3f}", f"{n} of {t}") for k, (m, x, n, t) in funnel.items()]))
@@ -146,7 +185,7 @@ def main() -> None:
         same = sum(a == b for a, b in zip(paths["rrt-goal"], paths["rrt-goal, max_step_v 0.3"]))
         print(f"\nrrt-goal plans identical with and without max_step_v 0.3 (same seeds): {same} of "
               f"{len(paths['rrt-goal'])}\n")
-    conds = [f"sigma {s:g}" for s in SIGMAS] + [n for n, *_ in MODEL_ERRORS]
+    conds = [f"sigma {s:g}" for s in sigmas] + [n for n, *_ in errors]
     for label in planners:
         rows = []
         for c in conds:
@@ -162,7 +201,7 @@ def main() -> None:
     # the targets
     g = lambda label, c, ctl: 100 * agg[(label, c, ctl)][0] / agg[(label, c, ctl)][2]  # noqa: E731
     main_label = "rrt-robust"
-    full = main_label in planners and {"feedback", "replan"} <= set(controllers)
+    full = main_label in planners and {"feedback", "replan"} <= set(controllers) and not args.sigmas
     if full:
         checks = [("feedback at sigma 0.3", g(main_label, "sigma 0.3", "feedback"), 97.0),
                   ("replan at sigma 0.3", g(main_label, "sigma 0.3", "replan"), 99.5)] + \

@@ -127,11 +127,32 @@ def predict(x, fixed_point, u, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), pa
 ESTIMATE_BOUND = 0.3
 
 
+#: The estimate is used only where it explains the transitions better than the nominal model beyond what the
+#: pushes' noise explains: an F-test of the two fits at this significance (a fit to a few pushed steps drifts to
+#: the bounds along the ridge where mass and stiffness trade against each other, and steers worse than nominal).
+TRUST_SIGNIFICANCE = 0.01
+
+
+def estimate_supported(ss_nominal: float, ss_fit: float, n_residuals: int, n_factors: int = 3,
+                       significance: float = TRUST_SIGNIFICANCE) -> bool:
+    """The F-test of nested least squares fits: does fitting n_factors reduce the residual sum of squares from
+    ss_nominal to ss_fit by more than noise would, at `significance`? (Never with no degree of freedom left.)"""
+    from scipy.stats import f
+
+    dof = n_residuals - n_factors
+    if dof <= 0 or not ss_nominal > ss_fit:
+        return False
+    if ss_fit <= 0.0:
+        return True
+    return (ss_nominal - ss_fit) / n_factors / (ss_fit / dof) > f.ppf(1.0 - significance, n_factors, dof)
+
+
 class PlantEstimator:
     """The plant's mass, leg stiffness and leg length (as factors of the nominal model's) fitted by least
     squares to the apex-to-apex transitions observed so far: (measured state, control) -> the next measured
     state, residuals in ellipse units. A push lands between one step and the next measurement, so it is in
-    the residual as noise; least squares over the steps averages it out."""
+    the residual as noise; least squares over the steps averages it out. The fit is used only as far as its
+    residuals support it (estimate_supported); otherwise the nominal model, so adapting never steers on noise."""
 
     def __init__(self, params: HopperParams = DEFAULT_PARAMS, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
         self.nominal = params
@@ -139,8 +160,14 @@ class PlantEstimator:
         self.reset()
 
     def reset(self) -> None:
-        self.factors = np.ones(3)
+        self.fitted = np.ones(3)  # the last least squares fit
+        self.supported = False  # whether it is significantly better than the nominal model
         self.seen: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    @property
+    def factors(self) -> np.ndarray:
+        """The factors in use: the fit where supported, else the nominal model's (1, 1, 1)."""
+        return self.fitted if self.supported else np.ones(3)
 
     def params(self, factors=None) -> HopperParams:
         fm, fk, fl = self.factors if factors is None else factors
@@ -162,9 +189,11 @@ class PlantEstimator:
             r = (b.next_states - Y) / self.scale
             return np.where(b.ok[:, None], r, 10.0).ravel()
 
-        fit = least_squares(residuals, self.factors, bounds=(1 - ESTIMATE_BOUND, 1 + ESTIMATE_BOUND),
+        fit = least_squares(residuals, self.fitted, bounds=(1 - ESTIMATE_BOUND, 1 + ESTIMATE_BOUND),
                             diff_step=1e-4, xtol=1e-6, max_nfev=60)
-        self.factors = fit.x
+        self.fitted = fit.x
+        nominal = residuals(np.ones(3))
+        self.supported = estimate_supported(float(nominal @ nominal), 2.0 * float(fit.cost), nominal.size)
 
     def estimate(self) -> dict:
         return {"mass_factor": float(self.factors[0]), "stiffness_factor": float(self.factors[1]),

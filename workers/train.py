@@ -223,7 +223,9 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
     tensors, meta, history = fit_policy(data, config)
     train_seconds = time.perf_counter() - t0
     meta.update({
-        "trained_on": {"job_ids": data.job_ids, "n_rows": len(data), "table_rows": len(table)},
+        # the table's fixed points: where the policy is trained (a planner reports its funnels outside their hull)
+        "trained_on": {"job_ids": data.job_ids, "n_rows": len(data), "table_rows": len(table),
+                       "fixed_points": sorted({(float(a), float(b)) for a, b in table.x_i})},
         "model_params": data.params.as_dict(),
         "lyapunov": data.lyapunov.as_dict(),
         "config": config.as_dict(),

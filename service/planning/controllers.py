@@ -145,16 +145,31 @@ class ReplanController(FeedbackController):
 class _Online:
     """The online solve in place of the policy's control (mixed into a policy controller)."""
 
-    def _start_online(self, lyapunov: OrbitalLyapunov) -> None:
+    def _start_online(self, lyapunov: OrbitalLyapunov, goal=None) -> None:
         from workers.online import OnlineSolver
 
         self.solver = OnlineSolver(lyapunov, theta_hint=lambda fp: self.controls.select(fp, fp)[0])
+        self.lyapunov = lyapunov
+        self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
         self._last = None
 
-    def control(self, x, target):
-        warm = self.controls.select(target.fixed_point, x)  # the policy's control: the first start
-        self._last = self.solver.solve(x, target.fixed_point, warm=warm)
+    def aim(self, x, target: StepTarget) -> tuple[float, float]:
+        """The fixed point the solve steers to: the step's, except on the plan's last funnel (a fixed point inside
+        the goal region) from a state inside the goal's own funnel, where the goal's cycle itself: the plan's
+        fixed point there may be one moved against the policy's miss, and landing on it is not landing on the goal."""
+        fp, L = target.fixed_point, self.lyapunov
+        if self.goal is not None and L.at(fp, self.goal) <= GOAL_V and L.at(x, self.goal) <= L.c:
+            return self.goal
+        return fp
+
+    def _solve(self, x, target: StepTarget, params=None):
+        fp = self.aim(x, target)
+        warm = self.controls.select(fp, x)  # the policy's control: the first start
+        self._last = self.solver.solve(x, fp, warm=warm, params=params)
         return self._last.control
+
+    def control(self, x, target):
+        return self._solve(x, target)
 
     def step_record(self):
         return {} if self._last is None else {"fallback": self._last.fallback, "online_target": self._last.target}
@@ -163,13 +178,13 @@ class _Online:
 class OnlineController(_Online, FeedbackController):
     name = "online"
 
-    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), goal=None):
         FeedbackController.__init__(self, policy)
-        self._start_online(lyapunov)
+        self._start_online(lyapunov, goal)
 
     @classmethod
     def for_plan(cls, policy, goal, *, lyapunov=OrbitalLyapunov(), **_):
-        return cls(policy, lyapunov)
+        return cls(policy, lyapunov, goal)
 
 
 class OnlineReplanController(_Online, ReplanController):
@@ -177,7 +192,7 @@ class OnlineReplanController(_Online, ReplanController):
 
     def __init__(self, policy, goal, **kw):
         ReplanController.__init__(self, policy, goal, **kw)
-        self._start_online(self.lyapunov)
+        self._start_online(self.lyapunov, goal)
 
 
 class AdaptiveOnlineController(OnlineController):
@@ -186,10 +201,10 @@ class AdaptiveOnlineController(OnlineController):
 
     name = "online-adaptive"
 
-    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), goal=None):
         from workers.online import PlantEstimator
 
-        super().__init__(policy, lyapunov)
+        super().__init__(policy, lyapunov, goal)
         self.estimator = PlantEstimator(lyapunov=lyapunov)
         self._pending = None
 
@@ -200,10 +215,9 @@ class AdaptiveOnlineController(OnlineController):
     def control(self, x, target):
         if self._pending is not None:  # the last step's outcome, as measured now
             self.estimator.observe(*self._pending, x)
-        warm = self.controls.select(target.fixed_point, x)
-        self._last = self.solver.solve(x, target.fixed_point, warm=warm, params=self.estimator.params())
-        self._pending = (x, self._last.control)
-        return self._last.control
+        u = self._solve(x, target, params=self.estimator.params())
+        self._pending = (x, u)
+        return u
 
     def step_record(self):
         return {**super().step_record(), "estimate": self.estimator.estimate()}

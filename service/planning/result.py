@@ -59,6 +59,10 @@ class PlanResult(BaseModel):
     closest: ClosestNode | None = Field(default=None, description="the node nearest the goal, when none reached it")
     energy_j: float | None = Field(None, description="the plan's mechanical energy, the sum of its steps' (J)")
     distance_m: float | None = Field(None, description="the horizontal distance the plan covers (m)")
+    extrapolated_steps: int | None = Field(
+        None, description="steps whose fixed point lies outside the hull of the fixed points the policy was trained "
+                          "on and has no verified funnel: the funnel there is extrapolated (None: the policy does not "
+                          "say where it was trained)")
     objective: str | None = Field(None, description="what an optimising planner (sst) minimised: energy or steps")
     first_cost: float | None = Field(None, description="sst: the cost of the first plan found")
     cost_history: list[CostPoint] | None = Field(None, description="sst: each improvement of the best plan, in order")

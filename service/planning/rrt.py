@@ -32,7 +32,7 @@ from service.planning.space import (DEFAULT_BOX, AssumedFunnels, PlanningBox, Sp
                                     VerifiedFunnels)
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, StepStatus, make_propagator
 from workers.model.equations import step_energy
 
 #: NEW_FIXED_POINT draws a new sample when the fixed point falls outside the valid states, at
@@ -40,12 +40,19 @@ from workers.model.equations import step_energy
 MAX_RESAMPLES = 32
 
 
+#: The finishing step's tries: onto the goal's cycle, then onto fixed points inside the goal region moved
+#: against the policy's miss (where it extrapolates, outside its table, it lands off the fixed point it aims at).
+FINISH_TRIES = 4
+#: ... those fixed points stay within this V of the goal: a controller that lands on the fixed point itself
+#: (online) then ends well inside the goal region.
+FINISH_V = 0.5 * GOAL_V
+
+
 @dataclass(frozen=True)
 class StepOntoGoal:
     """A goal connection: from a node inside the goal's funnel (V(x; goal) <= roa_scale c), try
-    the policy's step onto the goal's own limit cycle. finish: also end a plan that reached the
-    goal region on another fixed point's step with that step (a plan meant for execution ends on
-    the goal's own cycle)."""
+    the policy's step onto the goal's own limit cycle. finish: a plan meant for execution ends on
+    the goal's own cycle even where a step whose fixed point lies in the goal region reached it."""
 
     roa_scale: float = 1.0
     finish: bool = False
@@ -111,6 +118,16 @@ def nearest_neighbor(states: np.ndarray, x) -> int:
     d = states[:, 0] - x[0]
     e = states[:, 1] - x[1]
     return int(np.argmin(d * d + e * e))
+
+
+def within_goal(region: GoalRegion, x) -> tuple[float, float]:
+    """x moved towards the goal along the line between them until V(x; goal) <= FINISH_V."""
+    v = region.v(x)
+    if v <= FINISH_V:
+        return (float(x[0]), float(x[1]))
+    r = math.sqrt(FINISH_V / v)
+    g = region.goal
+    return (g[0] + r * (x[0] - g[0]), g[1] + r * (x[1] - g[1]))
 
 
 def new_fixed_point(x_near, x_rand, deltas: tuple[float, float]) -> tuple[float, float]:
@@ -189,11 +206,38 @@ class RRT:
         prop = self.si.propagator
         return tree.add(x_new, parent, tuple(x_fixed), u, prop.last_mcot, prop.last_distance)
 
-    def step_onto_goal(self, tree: Tree, node: int, region: GoalRegion) -> int | None:
-        """The goal connection's step from `node` onto the goal's cycle: the new node if it lands in
-        the goal region, else None (a node that missed stays in the tree)."""
-        last = self.extend(tree, node, region.goal, region)
-        return last if last is not None and region.reached(tree.state(last)) else None
+    def composed(self, tree: Tree, node: int, region: GoalRegion) -> bool:
+        """A plan may end at `node`: it lies in the goal region and the funnel its step entered is the goal's
+        (the fixed point lies in the goal region, or is the goal itself where the connection finishes on the
+        goal's cycle), so a controller that lands on the fixed point rather than where the policy landed ends
+        in the goal region too. A start inside the goal region needs no step."""
+        fp = tree.fixed_point[node]
+        if fp is None:
+            return region.reached(tree.state(node))
+        c = self.goal_connection
+        ends = fp == region.goal if c is not None and c.finish else region.reached(fp)
+        return ends and region.reached(tree.state(node))
+
+    def step_onto_goal(self, tree: Tree, node: int, region: GoalRegion, tries: int = FINISH_TRIES) -> int | None:
+        """The finishing step from `node` (inside the goal's funnel): onto the goal's cycle, and where the
+        policy's step misses the goal region, onto fixed points inside it moved against the miss (FINISH_TRIES
+        in all, at most `tries`). The node of the step that lands in the goal region (only that one is added:
+        it needs be valid, not inside the nodes' margin, as the goal the caller chose may not be), else None."""
+        x, goal, target = tree.state(node), region.goal, region.goal
+        prop = self.si.propagator
+        for _ in range(tries):
+            u = self.si.controls.select(target, x)
+            landed, status = prop.propagate(x, u)
+            if status != StepStatus.OK:
+                return None
+            if region.reached(landed):
+                if not (self.si.validity(landed) and self.si.edge_valid(landed, target)):
+                    return None
+                return tree.add(landed, node, tuple(target), u, prop.last_mcot, prop.last_distance)
+            target = within_goal(region, (target[0] - (landed[0] - goal[0]), target[1] - (landed[1] - goal[1])))
+            if not self.si.validity(target):
+                return None
+        return None
 
     def _connects(self, tree: Tree, node: int, region: GoalRegion) -> bool:
         c = self.goal_connection
@@ -220,7 +264,7 @@ class RRT:
             return done(PlanStatus.FOUND, tree, 0, 0)
         term.start()
         if self._connects(tree, 0, region):  # the start is inside the goal's funnel already
-            last = self.step_onto_goal(tree, 0, region)
+            last = self.step_onto_goal(tree, 0, region, tries=min(FINISH_TRIES, term.max_nodes))
             if last is not None:
                 return done(PlanStatus.FOUND, tree, last, 0)
         status, iterations = PlanStatus.NO_PATH, 0
@@ -235,14 +279,15 @@ class RRT:
             node = self.extend(tree, near, x_fixed, region) if x_fixed is not None else None
             if node is None:
                 continue
-            if region.reached(tree.state(node)):
-                if self.goal_connection is not None and self.goal_connection.finish and not term.tree_full(tree.size):
-                    node = self.step_onto_goal(tree, node, region) or node  # land on the goal's own cycle
+            if self.composed(tree, node, region):
                 return done(PlanStatus.FOUND, tree, node, iterations)
             if term.tree_full(tree.size):
                 break
-            if self._connects(tree, node, region):
-                last = self.step_onto_goal(tree, node, region)
+            # a landing in the goal region on another fixed point's step is not a plan: the controller that
+            # lands on that fixed point ends outside; the finishing step onto the goal's own funnel, or search on
+            if region.reached(tree.state(node)) or self._connects(tree, node, region):
+                room = term.max_nodes + 1 - tree.size
+                last = self.step_onto_goal(tree, node, region, tries=min(FINISH_TRIES, room))
                 if last is not None:
                     return done(PlanStatus.FOUND, tree, last, iterations)
                 if term.tree_full(tree.size):
@@ -268,7 +313,16 @@ class RRT:
             largest_step_v=max((s.v_next for s in steps), default=None), closest=closest,
             energy_j=sum(s.energy_j for s in steps) if status == PlanStatus.FOUND else None,
             distance_m=sum(s.distance_m for s in steps) if status == PlanStatus.FOUND else None,
+            extrapolated_steps=self.extrapolated(steps) if status == PlanStatus.FOUND else None,
             tree=tree.nodes() if include_tree and tree is not None else None, **(extra or {}))
+
+    def extrapolated(self, steps: list[PlanStep]) -> int | None:
+        """How many steps aim at a fixed point outside the policy's training hull whose funnel is not verified."""
+        hull = getattr(self.si.controls, "trained", None)
+        if hull is None:
+            return None
+        return sum(not hull.contains(s.fixed_point) and not (self.verified and self.level(s.fixed_point) > 0)
+                   for s in steps)
 
     def steps_to(self, tree: Tree, node: int, region: GoalRegion) -> list[PlanStep]:
         """The plan's steps from the start to `node`, each with its MCOT, distance and energy."""

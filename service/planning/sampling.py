@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from service.planning.space import PlanningBox
+from service.planning.space import PlanningBox, TrainingHull
 
 
 @dataclass(frozen=True)
@@ -39,6 +39,7 @@ class PolicyControlSampler:
     def __init__(self, policy):
         self.policy = policy
         self.policy_id = getattr(policy, "policy_id", None)
+        self.trained = TrainingHull.of(policy)  # where its table's fixed points lie (None: not known)
 
     def select(self, x_fixed, x_near) -> tuple[float, float, float]:
         u = self.policy(np.asarray(x_fixed, float), np.asarray(x_near, float))[0]

@@ -1,13 +1,33 @@
-"""The paper's four planning scenarios (Fig. 6 and 7), run over seeds and verified."""
+"""The paper's four planning scenarios (Fig. 6 and 7), run over seeds and verified; seeded random ones across the box."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from service.planning.rrt import PLANNERS, PlannerConfig, build_planner
+from service.planning.goal import GoalRegion
+from service.planning.rrt import PLANNERS, ROBUST_MARGIN, PlannerConfig, build_planner
+from service.planning.space import DEFAULT_BOX, PlanningBox
 from service.planning.termination import Termination
 from service.planning.verify import verify_plan
+from workers.model import DEFAULT_PARAMS, OrbitalLyapunov
 from workers.reference_data import PAPER_SCENARIOS
+
+
+def random_pairs(n: int, seed: int = 1, box: PlanningBox = DEFAULT_BOX, margin: float = ROBUST_MARGIN,
+                 lyapunov: OrbitalLyapunov = OrbitalLyapunov()) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """n seeded (start, goal) pairs uniform in the box where rrt-robust's nodes may lie (`margin` ellipse units
+    inside it and above l0: a goal a plan meant for execution can hold), each goal outside the start's funnel
+    (V(start; goal) > c: a plan takes steps). Rounded to mm/s and mm, as a user types them."""
+    s1, s2 = lyapunov.s1, lyapunov.s2
+    lo = (box.xdot[0] + margin * s1, max(box.y[0], DEFAULT_PARAMS.l0) + margin * s2)
+    hi = (box.xdot[1] - margin * s1, box.y[1] - margin * s2)
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        a, b = (tuple(round(float(rng.uniform(lo[i], hi[i])), 3) for i in range(2)) for _ in range(2))
+        if GoalRegion(b, lyapunov).v(a) > lyapunov.c:
+            out.append((a, b))
+    return out
 
 
 def run_scenarios(policy, *, planners=tuple(PLANNERS), seeds=range(10), max_nodes: int = 1000,

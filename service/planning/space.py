@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 from workers.model import DEFAULT_PARAMS, OrbitalLyapunov, StatePropagator, StepStatus
 
@@ -86,6 +87,39 @@ class VerifiedFunnels:
             if d <= r2 and c_star < best:
                 best = c_star
         return 0.0 if best == math.inf else best
+
+
+@dataclass(frozen=True)
+class TrainingHull:
+    """The convex hull of the fixed points a policy was trained on: inside it the policy interpolates its
+    table, outside it extrapolates (its steps land off the fixed point they aim at)."""
+
+    points: tuple[tuple[float, float], ...]
+
+    @classmethod
+    def of(cls, policy) -> "TrainingHull | None":
+        """From the policy's checkpoint (None for one that does not say where it was trained)."""
+        meta = getattr(policy, "meta", None) or {}
+        points = (meta.get("trained_on") or {}).get("fixed_points")
+        return cls(tuple((float(a), float(b)) for a, b in points)) if points else None
+
+    def contains(self, x, tol: float = 1e-9) -> bool:
+        import numpy as np
+        from scipy.spatial import QhullError
+
+        x = np.asarray(x, float)
+        try:
+            return bool(_delaunay(self.points).find_simplex(x, tol=tol) >= 0)
+        except QhullError:  # fewer than 3 points, or all on a line: their bounding box stands for the hull
+            pts = np.asarray(self.points, float)
+            return bool(np.all(pts.min(0) - tol <= x) and np.all(x <= pts.max(0) + tol))
+
+
+@lru_cache(maxsize=8)
+def _delaunay(points: tuple[tuple[float, float], ...]):
+    from scipy.spatial import Delaunay
+
+    return Delaunay(points)
 
 
 @dataclass(frozen=True)

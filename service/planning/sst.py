@@ -231,16 +231,11 @@ class SST(RRT):
             tree.cost[node] = tree.cost[parent] + self.step_cost(tree, node)
 
         def onto_goal(node: int) -> int | None:
-            """The goal connection's step: its node (costed) when it lands in the goal region; a step that
-            missed is taken out again (RRT keeps it; here an uncosted node would look free)."""
-            last = self.extend(tree, node, region.goal, region)
-            if last is None:
-                return None
-            grown(node, last)
-            if region.reached(tree.state(last)):
-                return last
-            tree.remove(last)
-            return None
+            """The finishing step: its node (costed) when it lands in the goal region."""
+            last = self.step_onto_goal(tree, node, region)
+            if last is not None:
+                grown(node, last)
+            return last
 
         if region.reached(start):
             solution(0)
@@ -273,11 +268,10 @@ class SST(RRT):
             if tree.cost[node] >= best["cost"] or not self.locally_best(tree, node, witnesses, reps, protected):
                 tree.remove(node)
                 continue
-            if region.reached(tree.state(node)):
-                if self.goal_connection is not None and self.goal_connection.finish:
-                    node = onto_goal(node) or node  # end on the goal's own cycle where that step lands (as rrt-robust)
+            if self.composed(tree, node, region):
                 solution(node)
-            elif self._connects(tree, node, region):
+            # a landing in the goal region on another fixed point's step is not a plan (rrt.py): the finishing step
+            elif region.reached(tree.state(node)) or self._connects(tree, node, region):
                 last = onto_goal(node)
                 if last is not None:
                     if tree.cost[last] < best["cost"]:
