@@ -148,7 +148,8 @@ def test_every_plan_ends_within_its_budget(policy):
         statuses[r.status] = statuses.get(r.status, 0) + 1
         # it ended by its status's own rule: the clock before the iteration budget, or a path, or invalid input
         if r.status == "time_budget_exceeded":
-            assert not r.found and r.iterations < 10 * 10_000 and r.closest.v_goal > GOAL_V
+            # (the closest node may lie in the goal region: a landing on another funnel's step is not a plan)
+            assert not r.found and r.iterations < 10 * 10_000 and r.closest is not None
         elif r.found:
             assert r.n_steps == 0 or r.steps[-1].v_goal <= GOAL_V
         else:
