@@ -1,0 +1,49 @@
+"""How plans end (issue 27): per planner, over seeded random start/goal pairs across the box, the plans found and
+the share whose last fixed point lies outside the goal region (target: 0), and the plans with a step on an
+extrapolated funnel (outside the policy's training hull).
+
+    .venv/bin/python bench/goal_composition.py --db URL [--pairs 40] [--pair-seed 1] [--budget-ms 2000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
+
+from bench import robustness  # noqa: E402
+from bench._common import machine, markdown_table  # noqa: E402
+
+
+def main() -> None:
+    from service.planning.rrt import PLANNERS
+    from service.planning.termination import Termination
+
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--db", required=True)
+    ap.add_argument("--planners", default=",".join(PLANNERS))
+    ap.add_argument("--budget-ms", type=float, default=2000.0, help="each plan's time budget (sst uses all of it)")
+    robustness.add_pair_arguments(ap)
+    args = ap.parse_args()
+    robustness._init(args.db)
+    pairs = robustness.scenarios(args.pairs or 40, args.pair_seed)
+    from service.planning.rrt import build_planner
+
+    rows = []
+    for name in args.planners.split(","):
+        p = build_planner(robustness._POLICY, config=robustness._config(name))
+        plans = [(s, g, i, p.plan(s, g, seed=i, include_tree=False,
+                                 termination=Termination(max_nodes=1000, time_budget_ms=args.budget_ms)))
+                 for i, (s, g) in enumerate(pairs)]
+        rows.append((name, f"{sum(r.found for *_, r in plans)} of {len(plans)}", robustness.composition(plans)))
+    print(f"machine: {machine()}\n")
+    print(f"## {robustness.describe(len(pairs), args.pair_seed)}, plan seed = the pair's index, "
+          f"max_nodes 1000, budget {args.budget_ms:g} ms\n")
+    print(markdown_table(("planner", "found", "how the found plans end"), rows))
+
+
+if __name__ == "__main__":
+    main()
