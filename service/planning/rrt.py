@@ -4,7 +4,9 @@ Each iteration: RANDOM_STATE (a state sampler); NEAREST_NEIGHBOR in the tree (Eu
 NEW_FIXED_POINT = x_near + (d_xdot cos phi, d_y sin phi) towards the sample, so x_near sits on
 the boundary of the new fixed point's funnel; SELECT_INPUT (the space's control sampler: the
 policy); SIMULATION (the space's propagator). Nodes whose step fails or that are not valid states
-are rejected. It stops when a node enters the goal region, or when the termination condition says so.
+are rejected. It stops when a plan is composed of funnels to the goal (a node in the goal region whose step's
+fixed point lies in it too: a landing there on another fixed point's step only is followed by the finishing
+step onto the goal's cycle, StepOntoGoal, or the search goes on), or when the termination condition says so.
 
 The planner is a class over a SpaceInformation (space.py), as OMPL composes one; the named planners
 (PLANNERS) are compositions of it with its parts:
