@@ -1,15 +1,31 @@
-"""Shared fixtures: the paper's reference tables (shared/reference beside the repo)."""
+"""Shared fixtures: the paper's reference tables (shared/reference beside the repo), the stores, Ray."""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import secrets
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+
+# ---------------------------------------------------------------------- Ray's machine-wide state
+# Every Ray process the tests start (the session's cluster, `ray start` nodes, `hopper` subprocesses)
+# inherits these: a temp dir of the session's own (Ray's sessions, and its "current cluster" address
+# file, RAY_TMPDIR/ray/ray_current_cluster, instead of /tmp/ray's) and a token of its own (instead of
+# the user's ~/.ray/auth_token). Set at import, before anything imports or starts Ray.
+RAY_TEST_DIR = Path(tempfile.mkdtemp(prefix="hopper-ray-"))
+os.environ["RAY_TMPDIR"] = str(RAY_TEST_DIR)
+os.environ["RAY_AUTH_MODE"] = "token"
+os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(32)
+#: The address file a bare `ray.init()` of a test would follow.
+RAY_ADDRESS_FILE = RAY_TEST_DIR / "ray" / "ray_current_cluster"
+#: workers.fanout's test hook (chunks of a fixed point held while this file names it): tests.helpers.ChunkHold
+os.environ["HOPPER_TEST_HOLD_CHUNKS"] = str(RAY_TEST_DIR / "hold-chunks")
 SHARED_REFERENCE = Path(os.environ.get("HOPPER_SHARED_REFERENCE", REPO.parent / "shared" / "reference"))
 
 
@@ -119,7 +135,13 @@ def ray_cluster():
 
     from workers.raycluster import ensure_ray
 
-    # a private cluster (on loopback, with a token), whatever else runs on the machine
+    # a private cluster (on loopback, with the session's token, in its temp dir), whatever else runs here
     ensure_ray(num_cpus=2)
     yield ray.get_runtime_context().gcs_address
     ray.shutdown()
+
+
+def pytest_unconfigure(config):
+    import shutil
+
+    shutil.rmtree(RAY_TEST_DIR, ignore_errors=True)  # the session's Ray temp dir, its clusters all stopped

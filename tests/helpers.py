@@ -74,3 +74,94 @@ def physics(trials) -> list[list[dict]]:
     """Every step of every trial without the controller's own timing (solve_ms): what the same seed
     must reproduce."""
     return [[r.model_dump(exclude={"solve_ms"}) for r in t.records] for t in trials]
+
+
+def store_other_policy(store, policy_id: int) -> int:
+    """A second policy in the store, newer than `policy_id` and answering differently: its weights,
+    with the output layer's bias of every member moved by 0.5 (so "the named policy" is not the
+    latest, and a use case that read the latest would give other controls)."""
+    from safetensors.numpy import load
+
+    from workers.policy import sha256_hex, to_checkpoint
+
+    row = store.policies.get(policy_id)
+    tensors = dict(load(row.checkpoint))
+    n_layers = row.meta["architecture"]["n_layers"]
+    for k in [k for k in tensors if k.endswith(f"layers.{n_layers - 1}.bias")]:
+        tensors[k] = tensors[k] + 0.5
+    blob = to_checkpoint(tensors, row.meta)
+    return store.policies.add(checkpoint=blob, sha256=sha256_hex(blob), meta=row.meta, n_rows=row.n_rows,
+                              trained_on=row.trained_on)
+
+
+def wait_until(condition, what: str, timeout: float = 120.0, every: float = 0.05):
+    """condition()'s first true value, polled until `timeout` s; past it an AssertionError naming `what`
+    (a wait in a test stands for a condition, and never hangs the suite)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while True:
+        out = condition()
+        if out:
+            return out
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what}: not within {timeout} s")
+        time.sleep(every)
+
+
+class Threads:
+    """Threads whose exceptions reach the test: join() re-raises the first one in the main thread."""
+
+    def __init__(self, target, n: int):
+        import threading
+
+        self.errors: list[BaseException] = []
+
+        def run():
+            try:
+                target()
+            except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+                self.errors.append(exc)
+
+        self.threads = [threading.Thread(target=run, daemon=True) for _ in range(n)]
+        for t in self.threads:
+            t.start()
+
+    def join(self, timeout: float = 120.0) -> None:
+        import time
+
+        deadline = time.monotonic() + timeout
+        for t in self.threads:
+            t.join(max(0.0, deadline - time.monotonic()))
+        assert not any(t.is_alive() for t in self.threads), f"threads still running after {timeout} s"
+        if self.errors:
+            raise self.errors[0]
+
+
+class ChunkHold:
+    """workers.fanout's test hook: while held, the Ray tasks solving chunks of `fixed_point` wait
+    before they solve, so a job with that fixed point cannot complete: an interruption (a kill, a
+    Ctrl-C, `hopper jobs cancel`, a node lost) always lands mid-job. Release it in a `finally`."""
+
+    def __init__(self, fixed_point):
+        import os
+        from pathlib import Path
+
+        from workers.fanout import TEST_HOLD_ENV
+
+        self.path = Path(os.environ[TEST_HOLD_ENV])  # set by tests/conftest.py for every Ray process
+        self.fixed_point = fixed_point
+
+    def __enter__(self):
+        import os
+
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(f"{float(self.fixed_point[0])},{float(self.fixed_point[1])}")
+        os.replace(tmp, self.path)  # whole at once: a task never reads half of it
+        return self
+
+    def release(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+    def __exit__(self, *exc) -> None:
+        self.release()

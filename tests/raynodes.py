@@ -1,6 +1,8 @@
 """Ray nodes started here as `ray start --block` processes (the multi-node and compose-stack tests):
-each in a process group of its own, stopped exactly, and the address file a killed head leaves
-behind put back as it was."""
+each in a process group of its own and stopped exactly. Their Ray state (sessions, the "current
+cluster" address file a head writes and a killed head leaves behind) stays in temp dirs of the test
+session (RAY_TMPDIR, set in tests/conftest.py, and the head's --temp-dir): the machine's /tmp/ray
+is never written."""
 
 from __future__ import annotations
 
@@ -16,7 +18,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 BIN = Path(sys.executable).parent
-ADDRESS_FILE = Path("/tmp/ray/ray_current_cluster")
 
 #: Waits until the cluster at argv[1] has argv[2] live nodes (a second node on a loaded machine joins
 #: late: a job started before would put every chunk on the head).
@@ -66,7 +67,7 @@ def stop_group(proc: subprocess.Popen, timeout: float = 20) -> None:
 def ray_nodes(env: dict, head: list[str], workers: list[list[str]], port: int):
     """`ray` + head (its --port is `port`, a temp dir of its own is added), then each of workers (given
     --address); yields (address, [head, *worker processes]) once every node is alive."""
-    saved = ADDRESS_FILE.read_bytes() if ADDRESS_FILE.exists() else None
+    assert os.environ.get("RAY_TMPDIR") and env.get("RAY_TMPDIR") == os.environ["RAY_TMPDIR"]  # (tests/conftest.py)
     folder = Path(tempfile.mkdtemp(prefix="hopper-ray-"))
     ip = node_ip()
     started = []
@@ -86,7 +87,3 @@ def ray_nodes(env: dict, head: list[str], workers: list[list[str]], port: int):
         for p in reversed(started):
             stop_group(p)
         shutil.rmtree(folder, ignore_errors=True)
-        if saved is None:
-            ADDRESS_FILE.unlink(missing_ok=True)  # a head that was killed leaves its address behind
-        else:
-            ADDRESS_FILE.write_bytes(saved)

@@ -147,18 +147,21 @@ def test_an_export_in_small_pages_is_the_same_rows_in_the_same_order(store):
 
 
 def test_a_pool_with_every_connection_taken_answers_busy_at_once(db_url):
-    import time
+    from sqlalchemy.exc import TimeoutError as PoolTimeout
 
     from db.errors import DatabaseBusy
+    from db.session import POOL_TIMEOUT_SECONDS
 
     s = Store(db_url)
     s.migrate()
     held = [s.engine.connect() for _ in range(s.engine.pool.size() + s.engine.pool._max_overflow)]
     try:
-        t0 = time.perf_counter()
-        with pytest.raises(DatabaseBusy, match="busy .*every connection of the pool is in use.*retry"):
+        retries = s.retries
+        with pytest.raises(DatabaseBusy, match="busy .*every connection of the pool is in use.*retry") as busy:
             s.jobs.count()
-        assert time.perf_counter() - t0 < 2.0  # the pool's 0.5 s, not its old 30 s
+        # the pool's own refusal once its timeout (0.5 s, not its old 30 s) ran out, answered without a retry
+        assert isinstance(busy.value.__cause__, PoolTimeout)
+        assert s.engine.pool.timeout() == POOL_TIMEOUT_SECONDS == 0.5 and s.retries == retries
     finally:
         for c in held:
             c.close()
@@ -167,13 +170,10 @@ def test_a_pool_with_every_connection_taken_answers_busy_at_once(db_url):
 
 
 def test_a_page_of_one_jobs_fixed_point_is_read_through_an_index(store):
-    from sqlalchemy import select
+    from db.repositories.samples import SampleFilter
 
-    from db.models import FixedPoint, Sample
-    from db.repositories.samples import SampleFilter, _joined
-
-    q = (SampleFilter(job_id=1, fixed_point_id=2).narrow(_joined(Sample, FixedPoint.xdot, FixedPoint.y))
-         .order_by(Sample.job_id, Sample.fixed_point_id, Sample.ic_index).limit(100))
+    # the query page() issues now (the page's ids first, then their rows), not a copy of it
+    q = store.samples.page_query(SampleFilter(job_id=1, fixed_point_id=2), limit=100)
     sql = str(q.compile(store.engine, compile_kwargs={"literal_binds": True}))
     with store.engine.connect() as c:
         if store.dialect == "postgresql":
@@ -181,5 +181,11 @@ def test_a_page_of_one_jobs_fixed_point_is_read_through_an_index(store):
             plan = "\n".join(r[0] for r in c.exec_driver_sql(f"EXPLAIN {sql}"))
             assert "Index" in plan and "uq_samples_job_fp_ic" in plan, plan
         else:
-            plan = "\n".join(str(r[-1]) for r in c.exec_driver_sql(f"EXPLAIN QUERY PLAN {sql}"))
-            assert "USING INDEX" in plan and "TEMP B-TREE" not in plan, plan  # read in index order: no sort
+            rows = list(c.exec_driver_sql(f"EXPLAIN QUERY PLAN {sql}"))  # (id, parent, -, detail)
+            plan = "\n".join(str(r[-1]) for r in rows)
+            # the page's ids (ordered, offset, limited over the whole job) are read in the index's order, with
+            # no sort; only the page's own 100 rows are sorted after
+            (sub,) = [r[0] for r in rows if str(r[-1]).startswith("LIST SUBQUERY")]
+            inside = [str(r[-1]) for r in rows if r[1] == sub]
+            assert any("INDEX" in d and "(job_id=? AND fixed_point_id=?)" in d for d in inside), plan
+            assert not any("TEMP B-TREE" in d for d in inside), plan

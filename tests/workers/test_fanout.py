@@ -4,7 +4,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -13,7 +12,7 @@ from sqlalchemy import text
 from db.records import JobKind, JobStatus
 from db.store import Store
 from workers.fanout import JobCancelled, JobFailed, run_optimise_job
-from tests.helpers import LONG_JOB, assert_store_checks
+from tests.helpers import LONG_JOB, ChunkHold, Threads, assert_store_checks, wait_until
 from workers.jobspec import OptimiseJobSpec
 
 SMALL = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 2, "angles": 5}, chunk_size=3)
@@ -92,46 +91,40 @@ def _hopper(*args):
     return subprocess.Popen([exe, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _wait_for_rows(url, job_id, at_least, timeout=90.0):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        try:
-            s = Store(url)
-            n = s.samples.count(job_id=job_id)
-            s.close()
-            if n >= at_least:
-                return n
-        except Exception:
-            pass
-        time.sleep(0.2)
-    raise AssertionError(f"no {at_least} rows for job {job_id} within {timeout} s")
+def _rows(url, job_id) -> int:
+    s = Store(url)
+    try:
+        return s.samples.count(job_id=job_id)
+    finally:
+        s.close()
 
 
 BIG = LONG_JOB
+#: Its chunks wait while a test holds them (tests.helpers.ChunkHold): the job cannot complete before
+#: the test has interrupted it, on any machine.
+HELD = LONG_JOB["fixed_points"][-1]
 
 
 def _driver_under_way(store, db_url, ray_cluster, rows: int):
     """A long job resumed by a `hopper optimise` process, once it has stored `rows` rows."""
     job_id, spec = _job(store, **BIG)
     proc = _hopper("optimise", "--resume", str(job_id), "--db", db_url, "--ray-address", ray_cluster)
-    _wait_for_rows(db_url, job_id, rows)
+
+    def stored():
+        assert proc.poll() is None, proc.communicate()[1][-2000:]  # a driver that died says why
+        return _rows(db_url, job_id) >= rows
+
+    wait_until(stored, f"{rows} rows of job {job_id}", timeout=180, every=0.2)
     return job_id, spec, proc
-
-
-def _interrupted_in_time(store, job_id) -> None:
-    """The job was stopped half done, as the test meant (its rows were waited for, not timed); if it
-    had completed before the stop landed (a faster machine), the case was not reached: skip."""
-    if store.jobs.get(job_id).status == JobStatus.COMPLETED:
-        pytest.skip(f"job {job_id} completed before it could be interrupted")
 
 
 @pytest.mark.slow
 def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster):
-    job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 20)
-    proc.kill()  # SIGKILL: no chance to clean up
-    proc.wait(timeout=30)
-    stored = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples.page(job_id=job_id, limit=10_000)}
-    _interrupted_in_time(store, job_id)
+    with ChunkHold(HELD):
+        job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 20)
+        proc.kill()  # SIGKILL: no chance to clean up
+        proc.wait(timeout=30)
+        stored = {(r.fixed_point_id, r.ic_index): r.id for r in store.samples.page(job_id=job_id, limit=10_000)}
     assert 20 <= len(stored) < spec.n_total
     assert store.jobs.get(job_id).status == JobStatus.RUNNING  # as it was when killed
     run_optimise_job(store, job_id)
@@ -144,54 +137,57 @@ def test_killed_driver_loses_only_what_was_in_flight(store, db_url, ray_cluster)
 
 @pytest.mark.slow
 def test_ctrl_c_cancels_and_keeps_rows(store, db_url, ray_cluster):
-    job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 10)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    _interrupted_in_time(store, job_id)
+    with ChunkHold(HELD):
+        job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 10)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert f"hopper optimise --resume {job_id}" in err
     job = store.jobs.get(job_id)
     assert job.status == JobStatus.CANCELLED and "interrupted" in job.error
     n = store.samples.count(job_id=job_id)
-    assert 10 <= n and job.n_done == n
+    assert 10 <= n < spec.n_total and job.n_done == n
     assert_store_checks(store)
 
 
-def _pids_with_title(fragment: str) -> list[int]:
-    """Processes whose title (Ray sets ray::<task name> while a task runs) contains fragment."""
-    out = []
+def _own_pids_with_title(fragment: str) -> list[int]:
+    """This test process's descendants (its Ray cluster's raylet and workers) whose title (Ray sets
+    ray::<task name> while a task runs) contains fragment: never another process of the machine."""
+    parent, title = {}, {}
     for d in os.listdir("/proc"):
         if d.isdigit():
             try:
                 with open(f"/proc/{d}/cmdline", "rb") as f:
-                    if fragment.encode() in f.read():
-                        out.append(int(d))
-            except OSError:
+                    title[int(d)] = f.read()
+                with open(f"/proc/{d}/stat") as f:
+                    parent[int(d)] = int(f.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, ValueError, IndexError):
                 pass
-    return out
+    mine, grew = {os.getpid()}, True
+    while grew:
+        new = {p for p, pp in parent.items() if pp in mine} - mine
+        mine |= new
+        grew = bool(new)
+    return [p for p in mine if fragment.encode() in title.get(p, b"") and p != os.getpid()]
 
 
 @pytest.mark.slow
 def test_a_crashed_worker_is_retried_by_ray(store, ray_cluster):
-    import threading
-
     job_id, spec = _job(store, **BIG)
     killed = []
+    with ChunkHold(HELD) as hold:
+        def kill_one_worker():
+            # a held chunk's worker: it is mid-task until released, so the kill lands in a task
+            pid = wait_until(lambda: next(iter(_own_pids_with_title("ray::solve_chunk")), None),
+                             "a solve_chunk task of this session's cluster", timeout=180, every=0.02)
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+            hold.release()
 
-    def kill_one_worker():
-        deadline = time.time() + 60
-        while time.time() < deadline and not killed:
-            for pid in _pids_with_title("ray::solve_chunk"):
-                os.kill(pid, signal.SIGKILL)  # the worker process dies mid-task
-                killed.append(pid)
-                break
-            time.sleep(0.02)
-
-    t = threading.Thread(target=kill_one_worker)
-    t.start()
-    run_optimise_job(store, job_id)
-    t.join()
-    assert killed, "no solve_chunk worker was seen running"
+        killer = Threads(kill_one_worker, 1)
+        run_optimise_job(store, job_id)
+        killer.join()
+    assert killed
     assert store.samples.count(job_id=job_id) == spec.n_total  # the lost chunk was computed again
     assert store.jobs.get(job_id).status == JobStatus.COMPLETED
     assert_store_checks(store)
@@ -199,14 +195,12 @@ def test_a_crashed_worker_is_retried_by_ray(store, ray_cluster):
 
 @pytest.mark.slow
 def test_hopper_jobs_cancel_stops_a_driver_in_another_process(store, db_url, ray_cluster):
-    job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 20)
-    cancel = subprocess.run([os.path.join(os.path.dirname(sys.executable), "hopper"), "jobs", "cancel", str(job_id),
-                             "--db", db_url], capture_output=True, text=True, timeout=60)
-    if cancel.returncode != 0:
-        proc.communicate(timeout=60)
-        _interrupted_in_time(store, job_id)
-    assert cancel.returncode == 0 and "cancelled" in cancel.stdout, cancel.stderr
-    _, err = proc.communicate(timeout=60)
+    with ChunkHold(HELD):
+        job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 20)
+        cancel = subprocess.run([os.path.join(os.path.dirname(sys.executable), "hopper"), "jobs", "cancel",
+                                 str(job_id), "--db", db_url], capture_output=True, text=True, timeout=60)
+        assert cancel.returncode == 0 and "cancelled" in cancel.stdout, cancel.stderr
+        _, err = proc.communicate(timeout=60)
     assert proc.returncode == 1 and f"job {job_id} was cancelled; its rows are kept" in err
     job = store.jobs.get(job_id)
     n = store.samples.count(job_id=job_id)

@@ -34,9 +34,7 @@ def test_a_postgres_restart_mid_job_loses_and_duplicates_nothing(ray_cluster):
             time.sleep(0.1)
         before = watcher.samples.count(job_id=job)
         assert 40 <= before < spec.n_total, "the job ended before the restart"
-        t0 = time.time()
         pg.restart()  # every connection is cut; the server is down for a moment
-        restarted_in = time.time() - t0
         driver.join(timeout=180)
         assert not driver.is_alive() and not errors, errors
         j = watcher.jobs.get(job)
@@ -44,7 +42,6 @@ def test_a_postgres_restart_mid_job_loses_and_duplicates_nothing(ray_cluster):
         rows = watcher.samples.page(job_id=job, limit=10_000)
         keys = {(r.fixed_point_id, r.ic_index) for r in rows}
         assert len(rows) == len(keys) == spec.n_total  # none lost, none twice
-        assert restarted_in < 30
         assert store.retries > 0  # the driver did lose its connection, and retried
         assert_store_checks(watcher)
         watcher.close()

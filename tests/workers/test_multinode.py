@@ -9,13 +9,12 @@ import os
 import secrets
 import signal
 import subprocess
-import time
 
 import pytest
 
 from db.records import JobKind, JobStatus
 from db.store import Store
-from tests.helpers import LONG_JOB, assert_store_checks
+from tests.helpers import LONG_JOB, ChunkHold, assert_store_checks, wait_until
 from tests.pgcluster import free_port
 from tests.raynodes import BIN, ray_nodes
 from workers.jobspec import OptimiseJobSpec
@@ -61,11 +60,16 @@ def test_a_job_on_two_nodes_and_one_node_killed_mid_job(two_nodes, pg_database):
         assert len(nodes) >= 2, nodes  # rows from two distinct Ray nodes
         # the second node killed mid-job: its chunks are retried on the head, every row stored once
         job_id, spec = _job(store, LONG_JOB)
-        driver = _optimise(address, env, pg_database, job_id)
-        deadline = time.time() + 120
-        while store.samples.count(job_id=job_id) < 40 and time.time() < deadline:
-            time.sleep(0.2)
-        os.killpg(node.pid, signal.SIGKILL)  # the node's raylet and its workers, at once
+        with ChunkHold(LONG_JOB["fixed_points"][-1]):  # the job cannot complete before the node is killed
+            driver = _optimise(address, env, pg_database, job_id)
+            wait_until(lambda: store.samples.count(job_id=job_id) >= 40 or driver.poll() is not None,
+                       f"40 rows of job {job_id}", timeout=300, every=0.2)
+            os.killpg(node.pid, signal.SIGKILL)  # the node's raylet and its workers, at once
+            node.wait(timeout=30)
+            # the node died while the job still ran: its driver is up, the job running and not done
+            assert driver.poll() is None, driver.communicate()[1][-2000:]
+            mid = store.jobs.get(job_id)
+            assert mid.status == JobStatus.RUNNING and store.samples.count(job_id=job_id) < spec.n_total
         out, err = driver.communicate(timeout=900)
         job = store.jobs.get(job_id)
         assert job.status == JobStatus.COMPLETED, err[-2000:]

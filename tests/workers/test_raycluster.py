@@ -2,32 +2,32 @@
 whatever runs on the machine, nor follows a dead cluster's address file. With one, it joins."""
 
 import os
+import secrets
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import pytest
 
 from db.store import Store
+from tests.conftest import RAY_TEST_DIR, RAY_ADDRESS_FILE
 from workers.raycluster import plain_error
 
-ADDRESS_FILE = Path("/tmp/ray/ray_current_cluster")
 HOPPER = os.path.join(os.path.dirname(sys.executable), "hopper")
 RAY = os.path.join(os.path.dirname(sys.executable), "ray")
 
 
 @pytest.fixture
 def address_file():
-    """The machine's Ray address file, restored afterwards."""
-    saved = ADDRESS_FILE.read_bytes() if ADDRESS_FILE.exists() else None
-    yield ADDRESS_FILE
-    if saved is None:
-        ADDRESS_FILE.unlink(missing_ok=True)
-    else:
-        ADDRESS_FILE.write_bytes(saved)
+    """The Ray address file a bare ray.init() of this test session would follow (in the session's own
+    RAY_TMPDIR: tests/conftest.py), removed afterwards."""
+    RAY_ADDRESS_FILE.unlink(missing_ok=True)
+    yield RAY_ADDRESS_FILE
+    RAY_ADDRESS_FILE.unlink(missing_ok=True)
 
 
 def _optimise(db: str, *extra: str) -> subprocess.CompletedProcess:
@@ -179,14 +179,17 @@ try:
     ensure_ray(sys.argv[1])  # as `hopper optimise --ray-address` joins
     print("joined", ray.get(ray.remote(lambda: 41 + 1).remote()))
 except Exception as exc:
-    print("refused", type(exc).__name__)
+    print("refused", type(exc).__name__, str(exc).replace("\n", " "))
 """
 
 
 def test_the_private_cluster_listens_on_loopback_and_wants_its_token(tmp_path):
     import json
 
+    # the cluster's own temp dir and home (its generated token lands in home/.ray/auth_token, not the user's)
+    home = tmp_path / "home"
     env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    env.update(HOME=str(home), RAY_TMPDIR=str(Path(tempfile.mkdtemp(prefix="p-", dir=RAY_TEST_DIR))))
     head = subprocess.Popen([sys.executable, "-c", PRIVATE_CLUSTER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     try:
@@ -196,12 +199,19 @@ def test_the_private_cluster_listens_on_loopback_and_wants_its_token(tmp_path):
         assert {ip for _, ip in listening} <= {"127.0.0.1", "::ffff:127.0.0.1", "::1"}, listening
         assert info["gcs"].startswith("127.0.0.1:")
         # a process of the same user without the token (another home, none in its environment) is refused
-        stranger = {**env, "HOME": str(tmp_path), "RAY_AUTH_MODE": "token"}
+        stranger = {**env, "HOME": str(tmp_path / "stranger"), "RAY_AUTH_MODE": "token"}
         out = subprocess.run([sys.executable, "-c", JOIN, info["gcs"]], capture_output=True, text=True, env=stranger,
                              timeout=120)
-        assert out.stdout.startswith("refused"), out.stdout + out.stderr[-2000:]
-        # with the token the cluster generated (~/.ray/auth_token), the same call joins: the check can fail
-        token = (Path.home() / ".ray" / "auth_token").read_text().strip()
+        # refused for want of the token, not for another failure (a crash, an import error)
+        assert out.stdout.startswith("refused AuthenticationError") and "has no token" in out.stdout, \
+            out.stdout + out.stderr[-2000:]
+        # and one with a token, not the cluster's, is refused by the cluster itself
+        out = subprocess.run([sys.executable, "-c", JOIN, info["gcs"]], capture_output=True, text=True,
+                             env={**stranger, "RAY_AUTH_TOKEN": secrets.token_hex(32)}, timeout=120)
+        assert out.stdout.startswith("refused AuthenticationError") and "InvalidAuthToken" in out.stdout, \
+            out.stdout + out.stderr[-2000:]
+        # with the token the cluster generated (its home's .ray/auth_token), the same call joins: the check can fail
+        token = (home / ".ray" / "auth_token").read_text().strip()
         out = subprocess.run([sys.executable, "-c", JOIN, info["gcs"]], capture_output=True, text=True,
                              env={**stranger, "RAY_AUTH_TOKEN": token}, timeout=120)
         assert out.stdout.strip() == "joined 42", out.stdout + out.stderr[-2000:]

@@ -14,7 +14,7 @@ import pytest
 
 from db.records import JobKind, JobStatus
 from db.store import Store
-from tests.helpers import LONG_JOB, assert_store_checks, physics
+from tests.helpers import LONG_JOB, ChunkHold, assert_store_checks, physics
 from workers.jobspec import OptimiseJobSpec
 
 HOPPER = os.path.join(os.path.dirname(sys.executable), "hopper")
@@ -79,15 +79,14 @@ def test_two_runners_two_jobs_each_run_once(pg_store, ray_cluster):
 def test_a_killed_runners_job_is_taken_over_after_its_heartbeat_stops(pg_store, ray_cluster):
     store, url = pg_store
     job_id, spec = _queued(store, LONG_JOB)
-    first = _runner(url, ray_cluster)
-    try:
-        _wait(store, [job_id], lambda j: j.n_done >= 20 or j.status.finished)
-    finally:
-        first.kill()  # SIGKILL: no hand-back; its Ray driver task dies with its owner
-        first.communicate(timeout=60)
-    job = store.jobs.get(job_id)
-    if job.status == JobStatus.COMPLETED:
-        pytest.skip("the job completed before its runner could be killed")
+    with ChunkHold(LONG_JOB["fixed_points"][-1]):  # the job cannot complete before its runner is killed
+        first = _runner(url, ray_cluster)
+        try:
+            _wait(store, [job_id], lambda j: j.n_done >= 20 or j.status.finished)
+        finally:
+            first.kill()  # SIGKILL: no hand-back; its Ray driver task dies with its owner
+            first.communicate(timeout=60)
+        job = store.jobs.get(job_id)
     assert job.status == JobStatus.RUNNING and job.runner and job.heartbeat_at is not None
     n_at_kill = store.samples.count(job_id=job_id)
     second = _runner(url, ray_cluster, HOPPER_STALE_JOB_SECONDS="4")

@@ -46,14 +46,15 @@ def trained(client, tmp_path):
 
 
 @contextmanager
-def serving(settings: Settings):
-    """The app under uvicorn on a free loopback port (real sockets, real concurrency); yields its base URL."""
+def serving(settings: Settings, app=None):
+    """The app (or create_app(settings)) under uvicorn on a free loopback port (real sockets, real
+    concurrency); yields its base URL. A test that passes its app can watch its state (its slots)."""
     import uvicorn
 
     from tests.pgcluster import free_port
 
     port = free_port()
-    srv = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
+    srv = uvicorn.Server(uvicorn.Config(app or create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=srv.run, daemon=True)
     thread.start()
     deadline = time.time() + 60

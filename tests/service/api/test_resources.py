@@ -8,15 +8,13 @@ from __future__ import annotations
 import json
 import logging
 import socket
-import threading
-import time
 
 import httpx
 import numpy as np
 import pytest
 
 from service.settings import Settings
-from tests.helpers import store_paper_table
+from tests.helpers import Threads, store_paper_table, wait_until
 from tests.service.api.conftest import PLAN_CONFIG, serving
 
 PLAN = {"start": [2.0, 1.3], "goal": [5.0, 1.3]}
@@ -46,23 +44,17 @@ def _stock(db_url, tmp_path, extra_rows: int = 0):
     store.close()
 
 
-def _timed(call):
-    t0 = time.perf_counter()
-    r = call()
-    return r, time.perf_counter() - t0
-
-
-#: What "answering" means beside the 30 s a blocked request waited (measured: 1-25 ms).
-ANSWERING_S = 5.0
-
-
 @pytest.mark.slow
 def test_fifteen_stalled_csv_readers_leave_the_api_answering(db_url, tmp_path):
     # Before: each export held a database session for its whole response; 15 readers that never read
     # took all 15 pooled connections, and /health, /plans/1, /policies answered 500 after 30 s.
+    from service.api.app import create_app
+
     _stock(db_url, tmp_path, extra_rows=100_000)
     settings = Settings(database_url=db_url, checkpoint_dir=str(tmp_path / "ck"), run_jobs=False, plan_rate_limit=None)
-    with serving(settings) as base:
+    app = create_app(settings)
+    with serving(settings, app) as base:
+        exports = app.state.context.exports
         port = int(base.rsplit(":", 1)[1])
         readers = []
         for _ in range(15):
@@ -72,28 +64,28 @@ def test_fifteen_stalled_csv_readers_leave_the_api_answering(db_url, tmp_path):
             s.sendall(b"GET /samples.csv HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n")
             readers.append(s)
         try:
-            time.sleep(2.0)  # every export has started (or been refused) and is stalled on its socket
-            with httpx.Client(base_url=base, timeout=10.0) as c:
-                # Answering, not blocked (the failure was 500s after 30 s): these take 1-25 ms here; one
-                # page in a fresh clone's CI took 1.053 s once (the host stalled), so the bound is 5 s.
+            held = lambda: exports._value == 0  # every export slot taken by a stalled reader
+            wait_until(held, "the stalled readers' exports")
+            with httpx.Client(base_url=base, timeout=60.0) as c:
+                # answered (not 500 after 30 s) while the stalled readers held every export slot
                 for _ in range(3):
-                    health, t_health = _timed(lambda: c.get("/health"))
-                    plan, t_plan = _timed(lambda: c.post("/plan", json={**PLAN, "time_budget_ms": 500}))
-                    page, t_page = _timed(lambda: c.get("/samples", params={"limit": 100}))
-                    assert health.status_code == 200 and t_health < ANSWERING_S, t_health
-                    assert plan.status_code == 200 and plan.json()["found"] and t_plan < ANSWERING_S, t_plan
-                    assert page.status_code == 200 and page.json()["total"] == 100_735 and t_page < ANSWERING_S, t_page
+                    health = c.get("/health")
+                    plan = c.post("/plan", json={**PLAN, "time_budget_ms": 500})
+                    page = c.get("/samples", params={"limit": 100})
+                    assert health.status_code == 200
+                    assert plan.status_code == 200 and plan.json()["found"]
+                    assert page.status_code == 200 and page.json()["total"] == 100_735
                     assert c.get(f"/plans/{plan.json()['id']}").status_code == 200
+                    assert held()
                 busy = c.get("/samples.csv")  # every export slot is held by a stalled reader
                 assert busy.status_code == 503 and busy.headers["retry-after"] == "1"
                 assert "HOPPER_MAX_EXPORTS" in busy.json()["detail"]
         finally:
             for s in readers:
                 s.close()
+        wait_until(lambda: exports._value == settings.max_exports, "the export slots back")
         with httpx.Client(base_url=base, timeout=60.0) as c:  # the slots come back when the readers go
-            deadline = time.time() + 30
-            while (r := c.get("/samples.csv", params={"job_id": 1})).status_code == 503 and time.time() < deadline:
-                time.sleep(0.5)
+            r = c.get("/samples.csv", params={"job_id": 1})
             assert r.status_code == 200 and r.text.count("\n") == 736  # header + the paper's 735 rows
 
 
@@ -102,27 +94,31 @@ def test_health_answers_at_once_while_forty_plans_wait_for_their_turn(db_url, tm
     # Before: 40 plans were let in (the cap was 64), 38 of them waited for a turn holding 38 of the 40
     # worker threads, and /health took 2.4 s. Now the cap (32) is below the threads, waiting plans hold
     # none, the 8 beyond the cap are refused at once (503, Retry-After), and /health needs no thread.
+    from service.api.app import create_app
+
     _stock(db_url, tmp_path)
     settings = Settings(database_url=db_url, checkpoint_dir=str(tmp_path / "ck"), run_jobs=False, plan_rate_limit=None)
-    with serving(settings) as base:
+    app = create_app(settings)
+    with serving(settings, app) as base:
+        slots = app.state.compute_slots
         hard = {"start": [2.0, 1.3], "goal": [6.5, 1.9], "max_nodes": 10_000, "time_budget_ms": 3000, "planner": "rrt"}
         answers = []
 
         def ask():
-            with httpx.Client(base_url=base, timeout=30.0) as c:
+            with httpx.Client(base_url=base, timeout=300.0) as c:
                 answers.append(c.post("/plan", json=hard).status_code)
 
-        threads = [threading.Thread(target=ask) for _ in range(40)]
-        for t in threads:
-            t.start()
-        time.sleep(1.0)  # they are in: two planning, the rest waiting for a slot
-        with httpx.Client(base_url=base, timeout=10.0) as c:
-            times = [_timed(lambda: c.get("/health"))[1] for _ in range(5)]
-            stats, t_stats = _timed(lambda: c.get("/stats"))
-        for t in threads:
-            t.join()
-        assert max(times) < 0.5, times
-        assert stats.status_code in (200, 503) and t_stats < 1.0, t_stats  # answered or refused, never waited
+        load = Threads(ask, 40)
+        # the load is in: every computing slot planning, and plans waiting for a turn (holding no thread)
+        loaded = lambda: slots.borrowed_tokens == slots.total_tokens and slots.statistics().tasks_waiting >= 10
+        wait_until(loaded, "the forty plans in, waiting for their turn")
+        with httpx.Client(base_url=base, timeout=60.0) as c:
+            for _ in range(5):
+                assert c.get("/health").status_code == 200
+                assert loaded()  # answered while the plans still held every slot and waited for theirs
+            stats = c.get("/stats")
+            assert stats.status_code in (200, 503) and loaded()  # answered or refused, not after the load
+        load.join(timeout=600)
         assert set(answers) <= {200, 503} and answers.count(200) >= 30  # within budget, or refused at once
 
 

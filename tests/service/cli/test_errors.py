@@ -93,7 +93,8 @@ def test_bad_input_gets_one_line_and_its_status(files, args, status, phrase):
     assert res.exit_code == status, res.stderr
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in res.output, res.stderr
     assert phrase in lines[0]
-    assert "pw" not in lines[0] or "***" in lines[0]
+    if any(":pw@" in a for a in argv):  # a URL's password is never printed, beside its mask or anywhere
+        assert "pw" not in res.stdout + res.stderr, res.stderr
 
 
 def test_a_bad_setting_in_the_environment_is_named(files, monkeypatch):

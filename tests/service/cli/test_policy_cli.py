@@ -4,6 +4,7 @@ import csv
 import io
 import json
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -48,7 +49,12 @@ def test_train_validate_predict(db, run, tmp_path):
     src.write_text("fixed_xdot,fixed_y,xdot,y\n3,1.5,3.2,1.55\n4,1.4,3.5,1.3\n")
     rows = list(csv.DictReader(io.StringIO(run("predict", "--db", db, "--input", src).stdout)))
     assert [list(r) for r in rows][0] == ["fixed_xdot", "fixed_y", "xdot", "y", "theta", "p_c", "p_r"]
-    assert len(rows) == 2 and all(float(r["p_c"]) >= 0 and float(r["p_r"]) >= 0 for r in rows)
+    # the trained policy's controls (its checkpoint file's), to the digits the CSV prints
+    from workers.policy import load_checkpoint_file
+
+    want = load_checkpoint_file(tmp_path / "ck" / "policy-0001.safetensors")([[3, 1.5], [4, 1.4]], [[3.2, 1.55], [3.5, 1.3]])
+    got = np.array([[float(r[k]) for k in ("theta", "p_c", "p_r")] for r in rows])
+    assert got.shape == (2, 3) and np.allclose(got, want, rtol=1e-9, atol=1e-12), (got, want)
 
 
 @pytest.mark.parametrize("content,message", [

@@ -15,7 +15,7 @@ import httpx
 import pytest
 
 from db.store import Store
-from tests.helpers import store_paper_table
+from tests.helpers import store_paper_table, wait_until
 from tests.pgcluster import free_port
 from workers.train import TrainConfig, train_policy
 
@@ -60,13 +60,15 @@ def test_plans_answered_before_a_sigterm_are_every_one_in_the_log(db_url, tmp_pa
         threads = [threading.Thread(target=plans, args=(k,)) for k in range(4)]
         for t in threads:
             t.start()
-        while len(answered) < 60:
-            time.sleep(0.05)
+        # (a deadline: a server that stops answering fails the test instead of hanging the suite)
+        wait_until(lambda: len(answered) >= 60 or server.poll() is not None, "60 plans answered", timeout=300)
+        assert server.poll() is None, server.stderr.read()[-2000:]
         server.send_signal(signal.SIGTERM)  # while plans are in flight
         server.wait(timeout=60)
         stop.set()
         for t in threads:
             t.join(timeout=30)
+        assert not any(t.is_alive() for t in threads), "a client thread was still waiting 30 s after the server left"
     finally:
         stop.set()
         if server.poll() is None:

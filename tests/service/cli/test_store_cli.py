@@ -60,5 +60,8 @@ def test_optimise_then_inspect(tmp_path, run, ray_cluster):
 ])
 def test_bad_requests(tmp_path, run, args, message):
     res = run(*args, "--db", f"sqlite:///{tmp_path / 'h.db'}")
-    assert res.exit_code in (1, 2)
-    assert message in res.stderr + res.stdout
+    lines = res.stderr.strip().splitlines()
+    # the contract of tests/service/cli/test_errors.py: one line on stderr, nothing on stdout, no traceback
+    assert res.exit_code == 2, res.stderr  # a bad request (1 is for work that failed)
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], res.stderr
+    assert res.stdout == "" and "Traceback" not in res.output

@@ -97,10 +97,18 @@ def test_a_plant_with_other_parameters(policy, plan):
     assert light.records[0].next_state != exact.records[0].next_state
 
 
-def test_replan_when_a_push_leaves_the_funnel(policy, plan):
+def test_replan_when_a_push_leaves_the_funnel(policy, plan, monkeypatch):
+    from service.planning import controllers
+
     summary, trials = _executor(policy, plan, "replan", plant=Plant("fast"), push_sigma=0.5).run(20, seed=3)
     assert summary.mean_replans > 0
-    assert max(t.replans for t in trials) <= 10
+    assert max(t.replans for t in trials) <= controllers.MAX_REPLANS
+    # the cap is reached and holds: below what these trials replanned, no trial replans more than it
+    most = max(t.replans for t in trials)
+    assert most >= 2, [t.replans for t in trials]
+    monkeypatch.setattr(controllers, "MAX_REPLANS", most - 1)
+    capped = _executor(policy, plan, "replan", plant=Plant("fast"), push_sigma=0.5).run(20, seed=3)[1]
+    assert max(t.replans for t in capped) == most - 1
     with pytest.raises(ValueError, match="controller must be one of"):
         make_controller("pid", policy, GOAL)
 

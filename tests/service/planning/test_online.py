@@ -60,7 +60,7 @@ def test_where_the_tight_decay_cannot_be_met_it_falls_back_to_the_papers_then_to
     from workers.online import predict
 
     _, v_passive, _ = predict((0.3, 1.05), (6.5, 1.9), (solver.theta_star((6.5, 1.9)), 0.0, 0.0))
-    assert v_passive is None or out.v_next <= v_passive
+    assert v_passive is not None and out.v_next <= v_passive
     # at the fixed point itself: its own passive control
     at = solver.solve((3.5, 1.3), (3.5, 1.3))
     assert at.target == "fixed point" and at.control == (pytest.approx(solver.theta_star((3.5, 1.3))), 0.0, 0.0)
@@ -86,7 +86,9 @@ def test_online_trials_are_seeded_and_record_the_solve_per_step(policy, plan):
     (s1, t1), (s2, t2) = runs
     assert [[r.control for r in t.records] for t in t1] == [[r.control for r in t.records] for t in t2]
     assert all(r.solve_ms is not None and r.solve_ms > 0 and r.fallback is not None for t in t1 for r in t.records)
-    assert s1.solve_ms_median > 0 and s1.solve_ms_p99 >= s1.solve_ms_median and s1.fallback_steps >= 0
+    assert s1.solve_ms_median > 0 and s1.solve_ms_p99 >= s1.solve_ms_median
+    # the summary counts the steps whose solve fell back, as the records say
+    assert s1.fallback_steps == sum(bool(r.fallback) for t in t1 for r in t.records)
     # the policy's controller records its time too, and no fallback (it does not solve)
     s3, t3 = Executor(make_controller("feedback", policy, GOAL), plan, START, GOAL, plant=Plant("fast")).run(1)
     assert all(r.solve_ms is not None and r.fallback is None for r in t3[0].records)

@@ -1,9 +1,10 @@
 """Inspection, validation and the database check, once, against SQLite and Postgres."""
 
+import numpy as np
 import pytest
 from sqlalchemy import text
 
-from service.usecases import database, inspection, validation
+from service.usecases import database, inspection, model, validation
 from service.usecases.errors import NotFound
 
 
@@ -66,6 +67,20 @@ def test_validation_puts_the_papers_figures_beside_ours(ctx, trained):
                                                                         grid=(3, 8), steps=1))
     assert rep.policy_id == trained.policy_id
     assert rep.rows[0].paper_policy.below_0_3 == 0.980 and rep.rows[1].paper_policy is None
+    # ours: the trained policy's one step from each of the 24 states, simulated on the reference path
+    from workers.model.lyapunov import OrbitalLyapunov
+    from workers.policy import load_checkpoint_file
+    from workers.validate import validation_states
+
+    policy, lyapunov = load_checkpoint_file(trained.path), OrbitalLyapunov()
+    for row, fp in zip(rep.rows, [(7.0, 1.3), (3.0, 1.5)]):
+        x0 = validation_states(fp, (3, 8), lyapunov)
+        xi = np.tile(fp, (len(x0), 1))
+        b = model.simulate(x0, policy(xi, x0), reference=True)
+        v1 = np.where(b.ok, lyapunov.value(b.next_states, np.array(fp)), np.inf)
+        assert row.n == 24 == len(x0) and row.failed_steps == int((~b.ok).sum())
+        assert (row.below_0_1, row.below_0_3) == (np.mean(v1 < 0.1), np.mean(v1 < 0.3))
+        assert row.max_v_next == pytest.approx(float(v1.max()), rel=1e-6)
 
 
 def test_check_passes_on_a_true_store_and_finds_each_kind_of_damage(ctx, trained, paper_job, ray_cluster):

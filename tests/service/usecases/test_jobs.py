@@ -99,6 +99,28 @@ def test_a_paper_job_is_reported_beside_the_paper(ctx, paper_job):
     assert len(r.fixed_points) == 7 and all(f.paper_feasible is not None for f in r.fixed_points)
 
 
+def test_a_table_unlike_the_papers_is_reported_unlike_it(ctx, paper_job, paper_table):
+    from sqlalchemy import select, update
+
+    from db.models import Sample
+
+    # 30 solved rows off the fixed point made infeasible, and 40 others solved 10 % dearer
+    with ctx.store.engine.begin() as c:
+        ids = list(c.scalars(select(Sample.id).where(Sample.job_id == paper_job, Sample.level > 0,
+                                                     Sample.feasible.is_(True)).order_by(Sample.id)))
+        c.execute(update(Sample).where(Sample.id.in_(ids[:30])).values(feasible=False))
+        c.execute(update(Sample).where(Sample.id.in_(ids[30:70])).values(step_mcot=Sample.step_mcot * 1.1))
+    r = jobs.job_report(ctx, paper_job).paper
+    t = paper_table
+    off, solved = t["level"] > 0, t["snopt_exitflag"] == 1
+    assert r.off_fixed_point == int(off.sum()) == 588
+    assert r.paper_feasible_off_fixed_point == pytest.approx((off & solved).sum() / 588, abs=1e-12)
+    assert r.feasible_off_fixed_point == pytest.approx(((off & solved).sum() - 30) / 588, abs=1e-12)
+    assert r.both_solved == int(solved.sum()) - 30
+    assert r.mcot_within_0p5pct == pytest.approx((r.both_solved - 40) / r.both_solved, abs=1e-12)
+    assert r.mcot_ratio_max == pytest.approx(1.1, rel=1e-9) and r.mcot_ratio_median == pytest.approx(1.0, abs=1e-12)
+
+
 def test_run_a_small_job_here(ctx, ray_cluster):
     j = jobs.submit_optimise(ctx, _req(), run_here=True).id
     seen = []

@@ -6,6 +6,7 @@ import pytest
 
 from service.usecases import model
 from service.usecases.errors import InvalidRequest, Unavailable, WorkFailed
+from tests.helpers import store_other_policy
 
 
 def test_simulate_reproduces_the_paper_table(paper_table):
@@ -43,10 +44,17 @@ def test_limit_cycles_match_the_paper(paper_limit_cycles):
 
 
 def test_predict_needs_a_policy_and_uses_the_named_one(ctx, trained):
-    x_i, x_k = np.array([[3.0, 1.5]]), np.array([[3.2, 1.45]])
+    from workers.policy import load_checkpoint_file
+
+    x_i, x_k = np.array([[3.0, 1.5], [5.0, 1.6]]), np.array([[3.2, 1.45], [4.7, 1.7]])
     u, pid = model.predict(ctx, x_i, x_k)
-    assert pid == trained.policy_id and u.shape == (1, 3) and 0 <= u[0, 1] and 0 <= u[0, 2]
-    assert np.array_equal(model.predict(ctx, x_i, x_k, policy=pid)[0], u)
+    # the controls of the trained policy as its checkpoint file computes them (not the store's copy)
+    assert pid == trained.policy_id and np.allclose(u, load_checkpoint_file(trained.path)(x_i, x_k), rtol=0, atol=1e-12)
+    other = store_other_policy(ctx.store, trained.policy_id)  # newer, and answering differently
+    latest, latest_id = model.predict(ctx, x_i, x_k)
+    assert latest_id == other and np.abs(latest - u).max() > 1e-3
+    named, named_id = model.predict(ctx, x_i, x_k, policy=pid)
+    assert named_id == pid and np.array_equal(named, u)
 
 
 def test_predict_without_a_policy_says_how_to_get_one(ctx):

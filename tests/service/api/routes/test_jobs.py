@@ -4,16 +4,14 @@ import time
 
 import pytest
 
-from tests.helpers import LONG_JOB_FIXED_POINTS, LONG_JOB_GRID, LONG_JOB_N
+from tests.helpers import LONG_JOB_FIXED_POINTS, LONG_JOB_GRID, LONG_JOB_N, ChunkHold, Threads, wait_until
 
 LONG = {"fixed_points": LONG_JOB_FIXED_POINTS, "grid": LONG_JOB_GRID, "chunk_size": 5}
 
 
-def _interrupted_in_time(job: dict) -> None:
-    """The job was stopped half done, as the test meant; if it had completed before the stop landed
-    (a faster machine), the case was not reached: skip rather than pass or fail on the clock."""
-    if job["status"] == "completed":
-        pytest.skip(f"job {job['id']} completed before it could be interrupted")
+#: Its chunks wait while a test holds them (tests.helpers.ChunkHold): a long job cannot complete
+#: before the test has stopped or cancelled it, on any machine.
+HELD = LONG_JOB_FIXED_POINTS[-1]
 
 
 def _wait_for_rows(client, job_id, n, timeout=120.0):
@@ -90,18 +88,18 @@ def test_bad_job_requests(client):
 def test_a_running_job_survives_a_restart_of_the_api(make_client, db_url, ray_cluster):
     from db.store import Store
 
-    first = make_client(run_jobs=True, job_poll_seconds=0.2)
-    job_id = first.post("/jobs/optimise", json=LONG).json()["job_id"]
-    _wait_for_rows(first, job_id, 20)
-    first.__exit__(None, None, None)  # the API process stops with the job half done
-    store = Store(db_url)
-    before = store.jobs.get(job_id)
-    n_stored = store.samples.count(job_id=job_id)
-    if before.status.value == "completed":
+    with ChunkHold(HELD):
+        first = make_client(run_jobs=True, job_poll_seconds=0.2)
+        job_id = first.post("/jobs/optimise", json=LONG).json()["job_id"]
+        _wait_for_rows(first, job_id, 20)
+        # the API process stops with the job half done: it hands the job back, it does not wait for it
+        stopping = Threads(lambda: first.__exit__(None, None, None), 1)
+        stopping.join(timeout=120)
+        store = Store(db_url)
+        before = store.jobs.get(job_id)
+        n_stored = store.samples.count(job_id=job_id)
         store.close()
-        _interrupted_in_time({"id": job_id, "status": "completed"})
     assert before.status.value == "queued" and 20 <= n_stored < LONG_JOB_N  # handed back, rows kept
-    store.close()
     second = make_client(run_jobs=True, job_poll_seconds=0.2)
     j = _poll(second, job_id)
     assert j["status"] == "completed" and j["n_done"] == j["n_total"] == LONG_JOB_N
@@ -111,23 +109,16 @@ def test_a_running_job_survives_a_restart_of_the_api(make_client, db_url, ray_cl
 @pytest.mark.slow
 def test_cancel_stops_a_running_job_keeps_its_rows_and_resume_finishes_it(make_client, ray_cluster):
     c = make_client(run_jobs=True, job_poll_seconds=0.2)
-    job_id = c.post("/jobs/optimise", json=LONG).json()["job_id"]
-    _wait_for_rows(c, job_id, 20)
-    r = c.post(f"/jobs/{job_id}/cancel")
-    if r.status_code == 409:
-        _interrupted_in_time(c.get(f"/jobs/{job_id}").json())
-    assert r.status_code == 200 and r.json()["status"] == "cancelled"
-    # its tasks stop: the row count settles, and the runner lets go of the job
-    runner = c.app.state.runner
-    deadline, last, stable_since = time.time() + 30, -1, time.time()
-    while time.time() < deadline:
-        n = c.get("/samples", params={"job_id": job_id}).json()["total"]
-        if n != last:
-            last, stable_since = n, time.time()
-        elif time.time() - stable_since > 3 and job_id not in runner._refs:
-            break
-        time.sleep(0.2)
-    assert job_id not in runner._refs and 20 <= last < LONG_JOB_N
+    with ChunkHold(HELD):
+        job_id = c.post("/jobs/optimise", json=LONG).json()["job_id"]
+        _wait_for_rows(c, job_id, 20)
+        r = c.post(f"/jobs/{job_id}/cancel")
+        assert r.status_code == 200 and r.json()["status"] == "cancelled"
+        # its tasks stop: the runner lets go of the job (its driver task ended: nothing writes rows after)
+        runner = c.app.state.runner
+        wait_until(lambda: job_id not in runner._refs, "the runner letting go of the cancelled job", timeout=60)
+        last = c.get("/samples", params={"job_id": job_id}).json()["total"]
+    assert 20 <= last < LONG_JOB_N
     j = c.get(f"/jobs/{job_id}").json()
     assert j["status"] == "cancelled" and j["n_done"] == last  # counted as it stopped
     assert c.post(f"/jobs/{job_id}/cancel").json()["status"] == "cancelled"  # again: no change

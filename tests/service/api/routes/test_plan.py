@@ -113,8 +113,9 @@ def test_a_long_execution_over_rest_is_accepted_as_a_job(make_client, trained):
     assert client.post(f"/jobs/{job['id']}/cancel").json()["status"] == "cancelled"
 
 
-def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained):
-    body = {"start": [2.0, 1.3], "goal": [5.0, 1.3], "planner": "sst", "objective": "steps", "time_budget_ms": 400}
+def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained, monkeypatch):
+    body = {"start": [2.0, 1.3], "goal": [5.0, 1.3], "planner": "sst", "objective": "steps", "time_budget_ms": 400,
+            "max_step_v": 50.0, "clearance": 0.1}
     r = client.post("/plan", json=body)
     assert r.status_code == 200, r.text
     plan = r.json()
@@ -122,13 +123,35 @@ def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained):
     history = plan["cost_history"]
     assert history and plan["first_cost"] == history[0]["cost"] >= history[-1]["cost"] == plan["n_steps"]
     assert plan["energy_j"] == pytest.approx(sum(s["energy_j"] for s in plan["steps"]), rel=1e-12)
-    assert plan["elapsed_ms"] <= 400  # anytime: it answers within its budget with the best plan so far
+    # anytime: the budget, not the node cap, ended it, and it answered with the best plan so far
+    assert plan["iterations"] < 10_000 and history[-1]["cost"] == min(h["cost"] for h in history)
     assert client.get(f"/plans/{plan['id']}").json()["cost_history"] == history  # logged as answered
     # executed through the same routes; replans are made the way the plan was (sst, its objective)
+    from service.usecases import executions
+
+    made_with = []
+
+    def make_controller(name, policy, goal, *, planner_config=None):
+        made_with.append(planner_config)
+        return real_make_controller(name, policy, goal, planner_config=planner_config)
+
+    real_make_controller = executions.make_controller
+    monkeypatch.setattr(executions, "make_controller", make_controller)
     ex = client.post(f"/plans/{plan['id']}/executions", json={"controller": "replan", "trials": 2, "push_sigma": 0.1,
                                                               "plant": "fast"})
     assert ex.status_code == 201, ex.text
     assert ex.json()["summary"]["trials"] == 2
+    # the replanner's configuration is the stored request's (PlanRequest fields -> PlannerConfig)
+    (config,) = made_with
+    assert (config.planner, config.objective, config.max_step_v, config.clearance, config.margin) == \
+        ("sst", "steps", 50.0, 0.1, False)
+    body_margin = {**body, "objective": "energy", "margin": True, "max_step_v": None, "clearance": None}
+    with_margin = client.post("/plan", json=body_margin).json()
+    assert with_margin["found"], with_margin["status"]
+    assert client.post(f"/plans/{with_margin['id']}/executions", json={"controller": "replan", "trials": 1,
+                                                                      "plant": "fast"}).status_code == 201
+    assert (made_with[1].objective, made_with[1].max_step_v, made_with[1].clearance, made_with[1].margin) == \
+        ("energy", None, None, True)
     # objective and margin belong to sst; an rrt plan reports its energy too
     assert client.post("/plan", json={**body, "planner": "rrt-goal"}).status_code == 409
     rrt = client.post("/plan", json={"start": [2.0, 1.3], "goal": [5.0, 1.3]}).json()

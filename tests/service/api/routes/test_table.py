@@ -6,18 +6,28 @@ import io
 from tests.helpers import store_paper_table
 
 
-def test_health_reads_no_table_and_stats_count_them(client, monkeypatch):
+def test_health_reads_no_table_and_stats_count_them(client):
+    from sqlalchemy import event
+
     from service import __version__
 
     store = client.app.state.context.store
     store_paper_table(store)
 
-    def no_query(*a, **k):
-        raise AssertionError("/health touched the store")
-
-    with monkeypatch.context() as m:
-        m.setattr(store.tx, "run", no_query)
+    # every statement sent to the database and every connection taken from the pool, whichever way
+    touched = []
+    statement = lambda conn, cursor, sql, *a: touched.append(sql)
+    checkout = lambda dbapi_conn, record, proxy: touched.append("pool checkout")
+    event.listen(store.engine, "before_cursor_execute", statement)
+    event.listen(store.engine.pool, "checkout", checkout)
+    try:
         r = client.get("/health")
+        assert touched == [], touched
+        client.get("/stats")  # (the listeners do see a request that reads the store)
+        assert touched
+    finally:
+        event.remove(store.engine, "before_cursor_execute", statement)
+        event.remove(store.engine.pool, "checkout", checkout)
     assert r.status_code == 200 and r.json() == {"status": "ok", "version": __version__,
                                                  "database": store.dialect, "revision": "0008"}
     st = client.get("/stats").json()
@@ -93,10 +103,13 @@ def test_policies_by_id(client, trained):
 
 def test_openapi_is_complete(client):
     spec = client.get("/openapi.json").json()
+    from fastapi.routing import APIRoute
+
     paths = set(spec["paths"])
-    assert {"/plan", "/plans/{plan_id}", "/plans/{plan_id}/figure.png", "/health", "/jobs/optimise", "/jobs/train",
-            "/jobs", "/jobs/{job_id}", "/fixed-points", "/samples", "/samples.csv", "/policies",
-            "/policies/latest", "/policies/{policy_id}", "/fixed-points/{fixed_point_id}",
-            "/jobs/{job_id}/samples.csv"} <= paths
+    # every route the app serves (its API routes, not the dashboard's pages) is documented, and no other
+    served = {r.path for r in client.app.routes if isinstance(r, APIRoute) and r.include_in_schema}
+    assert paths == served
+    assert {"/plan", "/control", "/benchmarks", "/executions", "/jobs/funnels", "/jobs/{job_id}/resume",
+            "/policies/{policy_id}/funnels", "/jobs/{job_id}/samples.csv"} <= paths  # (the routes are found)
     assert "PlanRequest" in spec["components"]["schemas"]
     assert client.get("/docs").status_code == 200
