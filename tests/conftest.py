@@ -29,20 +29,50 @@ os.environ["HOPPER_TEST_HOLD_CHUNKS"] = str(RAY_TEST_DIR / "hold-chunks")
 SHARED_REFERENCE = Path(os.environ.get("HOPPER_SHARED_REFERENCE", REPO.parent / "shared" / "reference"))
 
 
+#: SHA-256 of the paper authors' tables as converted in shared/reference (its README): the independent
+#: truth. The package ships verbatim copies (workers/reference_data/) for machines without shared/;
+#: either way the bytes the tests read are checked against these digests.
+REFERENCE_SHA256 = {
+    "paper_table.csv": "9611b50c032576dd56c73a28630e35274d88a253258704e87045b622358f8049",
+    "paper_limit_cycles.csv": "2bf49a992f590313bcab49f305185460b2dbec8b4528d5d629dd41e9238df6e2",
+    "paper_policy_test_7_1.3.csv": "3394844d143584d72a59cb4487f9706ad36c95afb7c40cdf7c24aed940833765",
+}
+
+
+def sha256_of(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def reference_path(name: str) -> Path:
+    """The reference table the tests read: shared/reference's where it is present, else the package's
+    copy; either way its bytes are the recorded digest's (a changed copy fails, never passes)."""
+    from workers.reference_data import DATA_DIR
+
+    path = SHARED_REFERENCE / name if (SHARED_REFERENCE / name).exists() else DATA_DIR / name
+    assert sha256_of(path) == REFERENCE_SHA256[name], f"{path} is not the authors' table (sha256 differs)"
+    return path
+
+
+def reference_source() -> str:
+    """One line for the test report: which reference the session compares with."""
+    if all((SHARED_REFERENCE / n).exists() for n in REFERENCE_SHA256):
+        return f"reference data: {SHARED_REFERENCE} (sha256 recorded in tests/conftest.py)"
+    return ("reference data: the package's copy, workers/reference_data/ (no shared/reference beside the repo; "
+            "its sha256 checked against tests/conftest.py's)")
+
+
+def pytest_report_header(config):
+    return reference_source()
+
+
 def _load(name: str) -> dict[str, np.ndarray]:
-    from workers.reference_data import DATA_DIR, load_table
+    import csv
 
-    # The independent truth is shared/reference; the package ships a verbatim copy
-    # (checked in tests/model/test_reference_data.py) for machines without shared/.
-    path = SHARED_REFERENCE / name
-    if path.exists():
-        import csv
-
-        with open(path, newline="") as f:
-            rows = list(csv.DictReader(f))
-        return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-    assert (DATA_DIR / name).exists()
-    return load_table(name)
+    with open(reference_path(name), newline="") as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
 @pytest.fixture(scope="session")

@@ -15,7 +15,9 @@ import yaml
 
 from tests.conftest import REPO, SHARED_REFERENCE
 
-SCHEMA = SHARED_REFERENCE.parent / "schemas" / "compose-spec.json"
+#: The Compose Specification's schema, vendored (tests/data/README.md); shared/schemas holds the same bytes.
+SCHEMA = REPO / "tests" / "data" / "compose-spec.json"
+SHARED_SCHEMA = SHARED_REFERENCE.parent / "schemas" / "compose-spec.json"
 
 
 @pytest.fixture(scope="module")
@@ -24,8 +26,8 @@ def compose():
 
 
 def test_compose_file_matches_the_specification(compose):
-    if not SCHEMA.exists():
-        pytest.skip(f"{SCHEMA} not present on this machine")
+    if SHARED_SCHEMA.exists():
+        assert SHARED_SCHEMA.read_bytes() == SCHEMA.read_bytes(), "tests/data/compose-spec.json differs from shared's"
     schema = json.loads(SCHEMA.read_text())
     jsonschema.Draft7Validator(schema).validate(compose)  # raises with the path of the first violation
     # and the validator itself can fail: a misspelt key is refused

@@ -1,16 +1,18 @@
-"""The package's copy of the paper data is byte-identical to shared/reference."""
+"""The package's copy of the paper data is byte-identical to the authors' tables: shared/reference's
+where it is present, and in any clone the SHA-256 digests recorded in tests/conftest.py."""
 
 import pytest
 
-from tests.conftest import SHARED_REFERENCE
+from tests.conftest import REFERENCE_SHA256, SHARED_REFERENCE, reference_source, sha256_of
 from workers.reference_data import DATA_DIR, PAPER_FIXED_POINTS, load_table
 
 
-@pytest.mark.parametrize("name", ["paper_table.csv", "paper_limit_cycles.csv", "paper_policy_test_7_1.3.csv"])
+@pytest.mark.parametrize("name", sorted(REFERENCE_SHA256))
 def test_vendored_copy_is_identical(name):
-    if not (SHARED_REFERENCE / name).exists():
-        pytest.skip(f"{SHARED_REFERENCE} not present on this machine")
-    assert (DATA_DIR / name).read_bytes() == (SHARED_REFERENCE / name).read_bytes()
+    assert sha256_of(DATA_DIR / name) == REFERENCE_SHA256[name]
+    if (SHARED_REFERENCE / name).exists():
+        assert sha256_of(SHARED_REFERENCE / name) == REFERENCE_SHA256[name]
+    print(reference_source())
 
 
 def test_paper_fixed_points_match_the_table():
