@@ -132,29 +132,50 @@ def test_plans_are_reproducible_from_the_seed(policy):
     assert a.steps == b.steps and a.tree_size == b.tree_size
 
 
-def test_every_plan_ends_within_its_budget(policy):
+class TickingClock:
+    """time.perf_counter for service.planning.termination: each reading advances it by one tick, so a
+    time budget is a count of readings (one per iteration), the same on any machine."""
+
+    TICK_S = 1e-4
+
+    def __init__(self):
+        self.t = 0.0
+
+    def perf_counter(self) -> float:
+        self.t += self.TICK_S
+        return self.t
+
+
+def test_every_plan_ends_within_its_budget(policy, monkeypatch):
     # 1,000 seeded random start/goal pairs in the box, a node budget too large to end them: the time
     # budget must. (Before, a node outside the box could leave NEW_FIXED_POINT resampling for ever.)
-    budget = 20.0  # ms; how close to it plans end is a speed, measured in bench/plan.py
+    # The clock ticks once per reading, so the budget is 200 iterations here on any machine; how
+    # close to a real budget plans end is a speed, measured in bench/plan.py.
+    from service.planning import termination
+
+    budget = 20.0  # ms: 200 ticks
     p = build_planner(policy)
-    p.plan((2.0, 1.3), (5.0, 1.3))  # warm: the first call loads the compiled kernel
+    monkeypatch.setattr(termination, "time", TickingClock())
     rng = np.random.default_rng(2026)
-    statuses = {}
+    statuses, ended_by_clock = {}, set()
     for k in range(1000):
         start = (rng.uniform(0, 7), rng.uniform(1.0, 2.0))
         goal = (rng.uniform(0, 7), rng.uniform(1.0, 2.0))
         r = p.plan(start, goal, seed=k, include_tree=False,
                    termination=Termination(max_nodes=10_000, time_budget_ms=budget))
         statuses[r.status] = statuses.get(r.status, 0) + 1
-        # it ended by its status's own rule: the clock before the iteration budget, or a path, or invalid input
+        # it ended by its status's own rule: the clock (after its 200 iterations), or a path, or invalid input
         if r.status == "time_budget_exceeded":
-            assert not r.found and r.iterations < 10 * 10_000 and r.closest.v_goal > GOAL_V
+            assert not r.found and r.closest.v_goal > GOAL_V
+            ended_by_clock.add(r.iterations)
         elif r.found:
-            assert r.n_steps == 0 or r.steps[-1].v_goal <= GOAL_V
+            assert r.n_steps == 0 or r.steps[-1].v_goal <= GOAL_V and r.iterations <= 200
         else:
             assert r.status.startswith("invalid"), r.status
+    # the budget, exactly: 200 ticks after the start (199 where the float sum of ticks rounds past the deadline)
+    assert ended_by_clock and ended_by_clock <= {199, 200}, ended_by_clock
     assert statuses.get("time_budget_exceeded", 0) >= 1  # the budget was really what ended some of them
-    assert statuses["found"] >= 500  # and most were planned
+    assert statuses["found"] >= 500, statuses  # and most were planned
 
 
 def test_verify_plan_rejects_a_plan_that_does_not_hold(policy):

@@ -103,12 +103,26 @@ def test_policies_by_id(client, trained):
 
 def test_openapi_is_complete(client):
     spec = client.get("/openapi.json").json()
+    import importlib
+    import pkgutil
+    import re
+
+    from fastapi import APIRouter
     from fastapi.routing import APIRoute
 
+    import service.api.routes
+
     paths = set(spec["paths"])
-    # every route the app serves (its API routes, not the dashboard's pages) is documented, and no other
-    served = {r.path for r in client.app.routes if isinstance(r, APIRoute) and r.include_in_schema}
-    assert paths == served
+    # every route of every router in service/api/routes/ (the API, not the dashboard's pages) is
+    # documented, and no other: a router left out of the app, or a route hidden, shows here
+    served = set()
+    for m in pkgutil.iter_modules(service.api.routes.__path__):
+        for obj in vars(importlib.import_module(f"service.api.routes.{m.name}")).values():
+            if isinstance(obj, APIRouter) and obj.include_in_schema:
+                # ({job_id:id}: a path convertor, which the document leaves out)
+                served |= {re.sub(r"\{(\w+):\w+\}", r"{\1}", r.path) for r in obj.routes
+                           if isinstance(r, APIRoute) and r.include_in_schema}
+    assert paths == served, (paths - served, served - paths)
     assert {"/plan", "/control", "/benchmarks", "/executions", "/jobs/funnels", "/jobs/{job_id}/resume",
             "/policies/{policy_id}/funnels", "/jobs/{job_id}/samples.csv"} <= paths  # (the routes are found)
     assert "PlanRequest" in spec["components"]["schemas"]
