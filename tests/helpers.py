@@ -9,10 +9,11 @@ from workers.jobspec import OptimiseJobSpec
 from workers.reference_data import PAPER_FIXED_POINTS, paper_theta_star, load_table
 
 
-#: A job that runs for seconds on two workers (about 2 ms per initial condition): long enough to be
-#: killed, cancelled or restarted under while it runs.
+#: The job the interruption tests stop mid-job (a kill, Ctrl-C, a cancel, a restart, a node lost). Its
+#: length does not decide whether the stop lands mid-job: the tests hold its last fixed point's chunks
+#: (ChunkHold below) until they have stopped it; 180 rows of the other three can be stored before that.
 LONG_JOB_FIXED_POINTS = [(2.0, 1.3), (3.0, 1.5), (4.0, 1.4), (5.0, 1.6)]
-LONG_JOB_GRID = (10, 60)
+LONG_JOB_GRID = (4, 15)
 LONG_JOB = dict(fixed_points=LONG_JOB_FIXED_POINTS,
                 sampler={"kind": "grid", "levels": LONG_JOB_GRID[0], "angles": LONG_JOB_GRID[1]}, chunk_size=5)
 LONG_JOB_N = len(LONG_JOB_FIXED_POINTS) * LONG_JOB_GRID[0] * LONG_JOB_GRID[1]

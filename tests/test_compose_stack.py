@@ -104,8 +104,10 @@ def test_the_compose_services_as_local_processes_make_a_job_a_policy_and_a_plan(
                 assert trained["status"] == "completed", trained
                 policy = c.get("/policies/latest").json()
                 assert policy["train_job_id"] == train["job_id"]
-                plan = c.post("/plan", json={"start": [2.0, 1.3], "goal": [4.0, 1.3], "seed": 1}).json()
-                assert plan["policy_id"] == policy["id"] and plan["status"] in ("found", "no_path"), plan
+                # between two of the job's fixed points, with room to grow (the stack's only plan: it must be found)
+                plan = c.post("/plan", json={"start": [2.0, 1.3], "goal": [4.0, 1.3], "seed": 1, "max_nodes": 5000,
+                                             "time_budget_ms": 10000}).json()
+                assert plan["policy_id"] == policy["id"] and plan["status"] == "found", plan
                 stats = c.get("/stats").json()
                 assert stats["plans"] == 1 and stats["policies"] == 1, stats
             check = subprocess.run([str(BIN / "hopper"), "db", "check"], env=env, capture_output=True, text=True,

@@ -14,7 +14,9 @@ from tests.pgcluster import ThrowawayPostgres
 from workers.fanout import run_optimise_job
 from workers.jobspec import OptimiseJobSpec
 
-BIG = LONG_JOB
+#: Rows written all the while the server restarts (2,400 initial conditions, about 2 ms each on two
+#: workers): the driver must lose its connection mid-write, so nothing holds this job.
+BIG = dict(LONG_JOB, sampler={"kind": "grid", "levels": 10, "angles": 60})
 
 
 @pytest.mark.slow
