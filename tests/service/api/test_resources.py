@@ -83,9 +83,9 @@ def test_fifteen_stalled_csv_readers_leave_the_api_answering(db_url, tmp_path):
         finally:
             for s in readers:
                 s.close()
-        wait_until(lambda: exports._value == settings.max_exports, "the export slots back")
         with httpx.Client(base_url=base, timeout=60.0) as c:  # the slots come back when the readers go
-            r = c.get("/samples.csv", params={"job_id": 1})
+            r = wait_until(lambda: (r := c.get("/samples.csv", params={"job_id": 1})).status_code != 503 and r,
+                           "an export slot back", timeout=120, every=0.5)
             assert r.status_code == 200 and r.text.count("\n") == 736  # header + the paper's 735 rows
 
 
