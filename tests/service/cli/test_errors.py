@@ -22,7 +22,8 @@ def test_bad_input_gets_one_line_and_its_status(files, args, status, phrase):
     assert res.exit_code == status, res.stderr
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in res.output, res.stderr
     assert phrase in lines[0]
-    assert "pw" not in lines[0] or "***" in lines[0]
+    if any(":pw@" in a for a in args):  # a URL's password is never printed, beside its mask or anywhere
+        assert "pw" not in res.stdout + res.stderr, res.stderr
     row = error_row(args, res.exit_code, lines[0], files)
     assert row in ERRORS_PAGE.read_text().splitlines(), f"docs/usage/errors.md lacks {row!r}: run `make docs`"
 
