@@ -1,9 +1,9 @@
-"""Run any job recorded in the store, whatever its kind: the one entry point below the use cases.
+"""What every job driver shares: its name, its heartbeat, the error of an interrupted job.
 
 Running a job twice is safe: optimisation rows are upserted and stored rows are skipped. While a
-job runs here, a heartbeat goes into its row every HEARTBEAT_SECONDS (apart from its progress: a
-long training epoch stores no rows), so a runner elsewhere can tell a silent driver from a slow one.
-The solver and the training code are imported only when a job of their kind runs.
+job runs, a heartbeat goes into its row every HEARTBEAT_SECONDS (apart from its progress: a long
+training epoch stores no rows), so a runner elsewhere can tell a silent driver from a slow one.
+Which driver runs which kind: service.usecases.job_drivers.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import socket
 import threading
 from contextlib import contextmanager
 
-from db.records import JobKind
 from db.store import Store
 
 #: The error of a job whose driver was interrupted (Ctrl-C, or its Ray task cancelled by a runner that is
@@ -49,22 +48,3 @@ def heartbeat(store: Store, job_id: int, interval: float = HEARTBEAT_SECONDS):
     finally:
         stop.set()
         thread.join(timeout=interval + 5)
-
-
-def run_stored_job(store: Store, job_id: int, *, on_progress=None, ray_address: str | None = None,
-                   num_cpus: int | None = None, log=lambda msg: None):
-    """Run job `job_id` to its end; returns the kind's outcome (OptimiseOutcome, TrainOutcome, FunnelsOutcome)."""
-    job = store.jobs.require(job_id)
-    with heartbeat(store, job_id):
-        if job.kind == JobKind.OPTIMISE:
-            from workers.fanout import run_optimise_job
-
-            return run_optimise_job(store, job_id, on_progress=on_progress, ray_address=ray_address,
-                                    num_cpus=num_cpus)
-        if job.kind == JobKind.FUNNELS:
-            from workers.funnels import run_funnels_job
-
-            return run_funnels_job(store, job_id, on_progress=on_progress, ray_address=ray_address, num_cpus=num_cpus)
-        from workers.train import run_train_job
-
-        return run_train_job(store, job_id, log=log)

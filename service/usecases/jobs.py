@@ -97,19 +97,16 @@ def run_job(ctx: Context, job_id: int, *, on_progress: Callable | None = None, l
 
     Returns the kind's outcome; WorkFailed when the job failed (its row says why), Conflict
     when it was cancelled meanwhile. KeyboardInterrupt marks it cancelled and propagates."""
+    from service.usecases.job_drivers import RunOptions, UnknownJobKind, run_stored_job
     from workers.fanout import JobCancelled, JobFailed
-    from workers.jobs import run_stored_job
 
-    if require_job(ctx, job_id).kind == JobKind.EXECUTE:
-        from service.usecases.executions import run_execution_job
-
-        return run_execution_job(ctx.store, job_id)
+    require_job(ctx, job_id)
     try:
-        return run_stored_job(ctx.store, job_id, on_progress=on_progress, ray_address=ctx.settings.ray_address,
-                              num_cpus=ctx.settings.ray_num_cpus, log=log)
+        return run_stored_job(ctx.store, job_id, RunOptions(on_progress=on_progress, ray_address=ctx.settings.ray_address,
+                                                            num_cpus=ctx.settings.ray_num_cpus, log=log))
     except JobCancelled as exc:
         raise Conflict(str(exc)) from None
-    except JobFailed as exc:
+    except (JobFailed, UnknownJobKind) as exc:
         raise WorkFailed(f"job {job_id} failed: {exc}") from None
     except KeyboardInterrupt:
         raise
@@ -123,17 +120,12 @@ def run_job(ctx: Context, job_id: int, *, on_progress: Callable | None = None, l
 def run_stored_job_task(database_url: str, job_id: int, db_retry_seconds: float = 30.0) -> str:
     """What the API's job runner hands to Ray: run the stored job in a Ray worker; returns its status."""
     from db.store import Store
-    from workers.jobs import run_stored_job
+    from service.usecases.job_drivers import run_stored_job
 
     store = Store(database_url, retry_seconds=db_retry_seconds)
     try:
         try:
-            if store.jobs.require(job_id).kind == JobKind.EXECUTE:
-                from service.usecases.executions import run_execution_job
-
-                run_execution_job(store, job_id)  # the planning layer's job: workers cannot import it
-            else:
-                run_stored_job(store, job_id)
+            run_stored_job(store, job_id)
         except Exception:
             pass  # the job's row holds the error; the runner reads the status
         return store.jobs.require(job_id).status.value
