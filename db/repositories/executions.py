@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 
-from db.models import Execution
-from db.records import ExecutionRecord
+from db.errors import StoreError
+from db.models import Execution, Job, utcnow
+from db.records import ExecutionRecord, JobStatus
+from db.repositories.jobs import _status_values
 from db.transaction import Repository
 
 
@@ -20,6 +22,35 @@ class ExecutionRepository(Repository):
             return e.id
 
         return self.tx.run(fn, retry=False)
+
+    def add_for_job(self, job_id: int, *, n_done: int, **fields) -> tuple[int, bool]:
+        """Store the execution of `execute` job job_id once: the execution and the job's result naming it
+        go in one transaction, and a job whose result already names an execution stores nothing again
+        (its driver ran again after the insert: a Ray task retry, a runner's take-over, a reconnect). The
+        job completes if it is still running (one cancelled meanwhile stays cancelled, its result kept).
+        Returns (the execution's id, whether this call completed the job)."""
+        def fn(s):
+            # the job's row locked first (Postgres; SQLite writes one transaction at a time): of two
+            # drivers of one job, the second sees the first one's execution
+            job = s.execute(select(Job).where(Job.id == job_id).with_for_update()).scalar_one_or_none()
+            if job is None:
+                raise StoreError(f"no job with id {job_id}")
+            eid = (job.result or {}).get("execution_id")
+            stored = eid is not None and s.get(Execution, eid) is not None
+            if not stored:
+                e = Execution(**fields)
+                s.add(e)
+                s.flush()
+                eid = e.id
+            result = {"execution_id": eid}
+            completed = s.execute(update(Job).where(Job.id == job_id, Job.status == JobStatus.RUNNING.value)
+                                  .values(**_status_values(JobStatus.COMPLETED, utcnow(),
+                                                           {"n_done": n_done, "result": result}))).rowcount == 1
+            if not completed and not stored:
+                s.execute(update(Job).where(Job.id == job_id).values(result=result, updated_at=utcnow()))
+            return eid, completed
+
+        return self.tx.run(fn)  # idempotent by the job's result: a lost connection's retry stores nothing twice
 
     def get(self, execution_id: int) -> ExecutionRecord | None:
         return self._by_id(Execution, execution_id, ExecutionRecord.from_orm)

@@ -223,6 +223,11 @@ class Executor:
             results.append(self.trial(i, seed))
             if on_trial is not None:
                 on_trial(i + 1)
+        return self.summary(results, elapsed_s=time.perf_counter() - t0), results
+
+    def summary(self, results: list[Trial], *, elapsed_s: float) -> ExecutionSummary:
+        """What the trials 0..n-1 (in order, wherever each was run) add up to."""
+        trials = len(results)
         failures: dict[str, int] = {}
         for r in results:
             if r.reason:
@@ -231,14 +236,13 @@ class Executor:
                 failures[key] = failures.get(key, 0) + 1
         vs = [r.largest_v for r in results if r.largest_v is not None]
         ms = [s.solve_ms for r in results for s in r.records if s.solve_ms is not None]
-        summary = ExecutionSummary(
+        return ExecutionSummary(
             controller=self.controller.name, trials=trials,
             success_rate=float(np.mean([r.success for r in results])) if results else math.nan,
             success_after_hold_rate=float(np.mean([r.success_after_hold for r in results])) if results else math.nan,
             median_steps=float(np.median([r.steps for r in results])) if results else math.nan,
             largest_v=max(vs) if vs else None, mean_replans=float(np.mean([r.replans for r in results])) if results
-            else 0.0, failures=failures, elapsed_s=time.perf_counter() - t0,
+            else 0.0, failures=failures, elapsed_s=elapsed_s,
             solve_ms_median=float(np.median(ms)) if ms else None,
             solve_ms_p99=float(np.percentile(ms, 99)) if ms else None,
             fallback_steps=sum(bool(s.fallback) for r in results for s in r.records))
-        return summary, results

@@ -102,22 +102,29 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
     return req.trials * (len(plan.steps) + req.hold)
 
 
-def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest, *, on_trial=None) -> int:
-    """Run the trials (replans made the way the plan was) and store the execution; its id."""
-    planned = rec.request or {}
+def _executor(policy, planned: dict, plan: PlanResult, req: ExecutionRequest) -> Executor:
+    """The plan's executor on the requested plant, its replans made the way the plan was."""
     # replans made with the plan's own options (verified funnels apart: a replan composes the assumed ones)
     planner_config = PlannerConfig(planner=planned.get("planner", DEFAULT_PLANNER), max_step_v=planned.get("max_step_v"),
                                    clearance=planned.get("clearance"), objective=planned.get("objective"),
                                    margin=bool(planned.get("margin", False)))
     controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config)
-    executor = Executor(controller, plan, planned["start"], planned["goal"],
-                        plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),
-                        push_sigma=req.push_sigma, hold=req.hold)
-    summary, trials = executor.run(req.trials, seed=req.seed, on_trial=on_trial)
-    return store.executions.add(plan_id=rec.id, policy_id=policy.policy_id, controller=req.controller,
-                                n_trials=req.trials, success_rate=summary.success_rate,
-                                parameters=req.model_dump(mode="json"), summary=summary.model_dump(mode="json"),
-                                trials=[t.model_dump(mode="json") for t in trials])
+    return Executor(controller, plan, planned["start"], planned["goal"],
+                    plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),
+                    push_sigma=req.push_sigma, hold=req.hold)
+
+
+def _row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: list[Trial]) -> dict:
+    """The executions row of these trials."""
+    return dict(plan_id=rec.id, policy_id=policy.policy_id, controller=req.controller, n_trials=req.trials,
+                success_rate=summary.success_rate, parameters=req.model_dump(mode="json"),
+                summary=summary.model_dump(mode="json"), trials=[t.model_dump(mode="json") for t in trials])
+
+
+def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest) -> int:
+    """Run the trials here and store the execution; its id."""
+    summary, trials = _executor(policy, rec.request or {}, plan, req).run(req.trials, seed=req.seed)
+    return store.executions.add(**_row(rec, policy, req, summary, trials))
 
 
 def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest) -> ExecutionView:
@@ -147,18 +154,22 @@ class _Stopped(Exception):
     pass
 
 
-def run_execution_job(store: Store, job_id: int, *, progress_every_s: float = 1.0) -> None:
-    """Drive an `execute` job to its end (in a runner's Ray task): its progress is the trials done,
-    written at most every progress_every_s; a cancel is seen at the next write and stops it (nothing
-    stored); completed, its result is {"execution_id": id}."""
+def run_execution_job(store: Store, job_id: int, *, fan_out: bool = False, progress_every_s: float = 1.0,
+                      chunk_size: int | None = None) -> None:
+    """Drive an `execute` job to its end (fan_out, as in a runner's Ray task: its trials in chunks over
+    Ray's tasks, trial_fanout; else here, one after another): its progress is the trials done, written at most every progress_every_s; a cancel
+    is seen at the next write and stops it (nothing stored); completed, its result is
+    {"execution_id": id}. The execution is stored once per job, in the transaction that completes
+    the job: a retry of the task after it (Ray's max_retries, a runner's take-over) stores nothing."""
     import time
+    from functools import partial
 
-    from workers.jobs import heartbeat
+    from service.usecases.trial_fanout import run_trials
     from workers.policy import load_policy
 
     job = store.jobs.require(job_id)
     if not store.jobs.start(job_id, n_done=0):
-        return  # cancelled (or deleted) before it started
+        return  # cancelled, deleted or completed (a retried task) before it started
     try:
         req = ExecutionRequest.model_validate(job.parameters["request"])
         rec, plan = _plan(store, job.parameters["plan_id"])
@@ -171,8 +182,9 @@ def run_execution_job(store: Store, job_id: int, *, progress_every_s: float = 1.
                 if not store.jobs.progress(job_id, done):
                     raise _Stopped
 
-        with heartbeat(store, job_id):
-            eid = _execute(store, policy, rec, plan, req, on_trial=on_trial)
+        summary, trials = run_trials(partial(_executor, policy, rec.request or {}, plan, req), req.trials, req.seed,
+                                     fan_out=fan_out, on_trial=on_trial, chunk_size=chunk_size)
+        store.executions.add_for_job(job_id, n_done=req.trials, **_row(rec, policy, req, summary, trials))
     except _Stopped:
         return
     except Exception as exc:
@@ -180,9 +192,6 @@ def run_execution_job(store: Store, job_id: int, *, progress_every_s: float = 1.
 
         store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
         raise
-    result = {"execution_id": eid}
-    if not store.jobs.finish(job_id, JobStatus.COMPLETED, n_done=req.trials, result=result):
-        store.jobs.update(job_id, result=result)  # cancelled after its last trial: it stays cancelled, nothing lost
 
 
 def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = True) -> ExecutionView:

@@ -25,6 +25,7 @@ class RunOptions:
     ray_address: str | None = None
     num_cpus: int | None = None
     log: Callable[[str], None] = lambda msg: None
+    in_ray_task: bool = False  # the driver runs in a Ray task (a runner's): it may fan its work out from there
 
 
 class UnknownJobKind(ValueError):
@@ -52,7 +53,7 @@ def _train(store: Store, job_id: int, o: RunOptions):
 def _execute(store: Store, job_id: int, o: RunOptions):
     from service.usecases.executions import run_execution_job
 
-    return run_execution_job(store, job_id)
+    return run_execution_job(store, job_id, fan_out=o.in_ray_task)
 
 
 #: kind -> driver(store, job_id, options); each driver decodes its own job's parameters (its spec).

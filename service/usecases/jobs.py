@@ -120,12 +120,12 @@ def run_job(ctx: Context, job_id: int, *, on_progress: Callable | None = None, l
 def run_stored_job_task(database_url: str, job_id: int, db_retry_seconds: float = 30.0) -> str:
     """What the API's job runner hands to Ray: run the stored job in a Ray worker; returns its status."""
     from db.store import Store
-    from service.usecases.job_drivers import run_stored_job
+    from service.usecases.job_drivers import RunOptions, run_stored_job
 
     store = Store(database_url, retry_seconds=db_retry_seconds)
     try:
         try:
-            run_stored_job(store, job_id)
+            run_stored_job(store, job_id, RunOptions(in_ray_task=True))
         except Exception:
             pass  # the job's row holds the error; the runner reads the status
         return store.jobs.require(job_id).status.value

@@ -1,0 +1,83 @@
+"""The execute job stores its execution once, however often its driver runs: its execution and the
+job's completion are one transaction, keyed by the job (against SQLite and Postgres, real Ray)."""
+
+import os
+import signal
+
+import pytest
+
+from db.records import JobStatus
+from service.usecases import executions, jobs, plans
+from service.usecases.jobs import run_stored_job_task
+from tests.helpers import physics
+
+
+@pytest.fixture
+def plan_id(ctx, trained):
+    p = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
+    assert p.found
+    return p.id
+
+
+def _queued(ctx, plan_id, **req):
+    ctx.settings.sync_execution_steps = 0  # every execution a job
+    return executions.request_execution(ctx, plan_id, executions.ExecutionRequest(**req))
+
+
+def test_a_driver_run_again_after_the_insert_stores_nothing_twice(ctx, plan_id):
+    job = _queued(ctx, plan_id, trials=3, push_sigma=0.3, plant="fast", seed=4)
+    executions.run_execution_job(ctx.store, job.id)
+    first = ctx.store.jobs.require(job.id)
+    assert first.status == JobStatus.COMPLETED and ctx.store.executions.count(plan_id=plan_id) == 1
+    # the job handed back as running after its insert (a runner's take-over of a driver thought dead,
+    # a task retried by Ray): its driver runs every trial again and stores nothing
+    assert ctx.store.jobs.transition(job.id, from_status=[JobStatus.COMPLETED], to_status=JobStatus.RUNNING)
+    executions.run_execution_job(ctx.store, job.id)
+    again = ctx.store.jobs.require(job.id)
+    assert ctx.store.executions.count(plan_id=plan_id) == 1
+    assert again.result == first.result and again.status == JobStatus.COMPLETED  # the stored one stands
+    # a completed job's task run again (Ray's retry after the task's end) does not even start it
+    assert run_stored_job_task(ctx.settings.database_url, job.id, 0) == "completed"
+    assert ctx.store.executions.count(plan_id=plan_id) == 1
+
+
+def test_an_execution_cancelled_after_its_last_trial_is_stored_once_and_stays_cancelled(ctx, plan_id, monkeypatch):
+    job = _queued(ctx, plan_id, trials=2, plant="fast", seed=1)
+    add = ctx.store.executions.add_for_job
+
+    def cancelled_first(job_id, **fields):
+        jobs.cancel_job(ctx, job_id)
+        return add(job_id, **fields)
+
+    monkeypatch.setattr(ctx.store.executions, "add_for_job", cancelled_first)
+    executions.run_execution_job(ctx.store, job.id)
+    after = ctx.store.jobs.require(job.id)
+    assert after.status == JobStatus.CANCELLED and ctx.store.executions.count(plan_id=plan_id) == 1
+    assert executions.get_execution(ctx, after.result["execution_id"]).summary.trials == 2  # nothing lost
+
+
+def test_a_ray_task_killed_after_the_insert_is_retried_and_the_execution_stored_once(ctx, plan_id, ray_cluster,
+                                                                                     tmp_path):
+    import ray
+
+    job = _queued(ctx, plan_id, trials=5, push_sigma=0.3, plant="fast", seed=2)
+    marker = str(tmp_path / "killed-once")
+    ctx.store.jobs.claim(job.id, "test")  # as the runner does before it submits the task
+
+    def task_killed_after_its_insert(database_url, job_id):
+        status = run_stored_job_task(database_url, job_id, 0)
+        if not os.path.exists(marker):  # the first attempt dies with everything stored: SIGKILL, no cleanup
+            open(marker, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return status
+
+    # the runner's task options (service.usecases.jobrunner), the task's trials fanned out from it
+    remote = ray.remote(num_cpus=0, max_retries=1)(task_killed_after_its_insert)
+    assert ray.get(remote.remote(ctx.settings.database_url, job.id)) == "completed"
+    assert os.path.exists(marker), "the first attempt was not killed: the retry is not reached"
+    done = ctx.store.jobs.require(job.id)
+    assert done.status == JobStatus.COMPLETED and done.n_done == 5
+    assert ctx.store.executions.count(plan_id=plan_id) == 1
+    stored = executions.get_execution(ctx, done.result["execution_id"])
+    here = executions.execute_plan(ctx, plan_id, executions.ExecutionRequest(**job.parameters["request"]))
+    assert physics(stored.trials) == physics(here.trials)  # the fanned-out trials are the ones run here
