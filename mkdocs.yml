@@ -73,6 +73,7 @@ nav:
       - Soak: results/soak.md
       - Feedback execution: results/robustness.md
       - Feedback over verified funnels: results/robustness-funnels.md
+      - The execute job fanned out: results/execution-job.md
       - Dashboard pages: results/dashboard.md
       - Online control: results/online.md
       - "Online control: clearance": results/online-clearance.md
