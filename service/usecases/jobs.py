@@ -22,6 +22,16 @@ from service.usecases.job_views import (Deleted, FixedPointReport, JobAccepted, 
 
 
 # --------------------------------------------------------------------------- submitting
+def check_job_size(ctx: Context, n_fixed_points: int, per_fixed_point: int, what: str) -> None:
+    """InvalidRequest when a job's solves (fixed points x solves per point) exceed HOPPER_MAX_JOB_SOLVES:
+    the same ceiling for every kind of job that fans out over fixed points."""
+    limit = ctx.settings.max_job_solves
+    n_total = n_fixed_points * per_fixed_point
+    if n_total > limit:
+        raise InvalidRequest(f"the job asks for {n_total:,} {what} ({n_fixed_points} fixed points x "
+                             f"{per_fixed_point:,}); the limit is {limit:,} (HOPPER_MAX_JOB_SOLVES)")
+
+
 def build_spec(ctx: Context, req: OptimiseJobRequest):
     """The job's OptimiseJobSpec, after every check; InvalidRequest names what is wrong."""
     from workers.jobspec import build_optimise_spec
@@ -30,11 +40,7 @@ def build_spec(ctx: Context, req: OptimiseJobRequest):
     fps = req.all_fixed_points()
     if len(fps) > MAX_FIXED_POINTS:
         raise InvalidRequest(f"the job names more than {MAX_FIXED_POINTS} fixed points; split it into several jobs")
-    limit = ctx.settings.max_job_solves
-    n_total = len(fps) * req.n_per_fixed_point()
-    if n_total > limit:
-        raise InvalidRequest(f"the job asks for {n_total:,} optimisations ({len(fps)} fixed points x "
-                             f"{req.n_per_fixed_point():,}); the limit is {limit:,} (HOPPER_MAX_JOB_SOLVES)")
+    check_job_size(ctx, len(fps), req.n_per_fixed_point(), "optimisations")
     missing = [b for b in bracket_limit_cycles(fps, DEFAULT_PARAMS) if isinstance(b, str)]
     if missing:
         more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
@@ -75,14 +81,16 @@ def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) 
 
 def submit_funnels(ctx: Context, req: FunnelsJobRequest, *, run_here: bool = False) -> JobView:
     """Queue (or start here) the verification of a policy's funnels; the latest valid policy by default."""
-    from workers.funnels import submit_funnels_job
+    from workers.funnels import policy_fixed_points, submit_funnels_job
 
     policy = ctx.store.policies.get(req.policy_id, with_checkpoint=False)
     if policy is None:
         raise NotFound(f"no policy with id {req.policy_id}" if req.policy_id is not None else
                        "no trained policy: run `hopper train` (or POST /jobs/train) first")
+    fps = req.fixed_points or policy_fixed_points(ctx.store, policy.id)
+    check_job_size(ctx, len(fps), req.n, "simulated states")
     try:
-        job_id = submit_funnels_job(ctx.store, policy.id, controller=req.controller, fixed_points=req.fixed_points,
+        job_id = submit_funnels_job(ctx.store, policy.id, controller=req.controller, fixed_points=fps,
                                     provenance=provenance(), n=req.n, seed=req.seed, c=req.c)
     except ValueError as exc:
         raise InvalidRequest(str(exc)) from None
@@ -220,7 +228,7 @@ def job_report(ctx: Context, job_id: int) -> JobReport:
 
 __all__ = ["DEFAULT_CHUNK_SIZE", "DEFAULT_MAX_FORCE", "DEFAULT_THETA_BOUNDS", "MAX_FIXED_POINTS", "Deleted",
            "FixedGrid", "FixedPointReport", "JobAccepted", "JobReport", "JobView", "JobsPage", "JobsQuery",
-           "FunnelsJobRequest", "OptimiseJobRequest", "PaperComparison", "TrainJobRequest", "build_spec", "cancel_job",
+           "FunnelsJobRequest", "OptimiseJobRequest", "PaperComparison", "TrainJobRequest", "build_spec", "cancel_job", "check_job_size",
            "delete_job",
            "job_report", "list_jobs", "prepare_resume", "require_job", "run_job", "run_stored_job_task",
            "submit_funnels", "submit_optimise", "submit_train"]
