@@ -94,9 +94,9 @@ class Settings(BaseSettings):
                                           "names the client; from any other address the header is ignored (default: "
                                           "none, so a client cannot choose the address it is limited as)")
     allowed_hosts: Annotated[list[str], NoDecode] = Field(
-        default_factory=lambda: ["localhost", "127.0.0.1", "testserver"],
+        default_factory=lambda: ["localhost", "127.0.0.1"],
         description="Host headers the API answers (comma-separated; '*' for any); others get 400, so no "
-                    "response can carry a Host the client made up (testserver: the in-process test client)")
+                    "response can carry a Host the client made up")
     plan_rate_limit: str | None = Field("60/minute", description="requests of each computing kind (plans, /control, "
                                         "figures, executions and benchmarks, CSV exports, /stats, logins) one client "
                                         "address on another machine may make without the token (the limits library's "

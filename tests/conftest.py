@@ -26,6 +26,9 @@ os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(32)
 RAY_ADDRESS_FILE = RAY_TEST_DIR / "ray" / "ray_current_cluster"
 #: workers.fanout's test hook (chunks of a fixed point held while this file names it): tests.helpers.ChunkHold
 os.environ["HOPPER_TEST_HOLD_CHUNKS"] = str(RAY_TEST_DIR / "hold-chunks")
+#: The in-process test client (TestClient, schemathesis) sends Host: testserver, which a served API
+#: does not answer by default; the tests' apps, and the `hopper` subprocesses they start, do.
+os.environ["HOPPER_ALLOWED_HOSTS"] = "localhost,127.0.0.1,testserver"
 SHARED_REFERENCE = Path(os.environ.get("HOPPER_SHARED_REFERENCE", REPO.parent / "shared" / "reference"))
 
 

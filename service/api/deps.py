@@ -10,11 +10,12 @@ from fastapi import Depends, Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel
 
-from service.api.limits import is_stranger
+from service.api.limits import authenticated, bearer_of, is_stranger
 from service.usecases.context import Context
 from service.usecases.errors import Unavailable
 
 T = TypeVar("T")
+V = TypeVar("V", bound=BaseModel)
 #: How long a figure or an animation waits for a computing slot before it is answered 503 (retry).
 FIGURE_WAIT_SECONDS = 10.0
 
@@ -26,6 +27,26 @@ async def get_context(request: Request) -> Context:
 
 
 ContextDep = Annotated[Context, Depends(get_context)]
+
+
+#: The fields of a job's provenance that a reader without the token sees when one is set: the host name,
+#: kernel, Python version and commit tell a stranger which exploits would fit the server.
+PUBLIC_PROVENANCE = ("version",)
+
+
+def for_reader(request: Request, job: V) -> V:
+    """The job (a JobView or JobReport) as this reader may see it: whole with the token, the session, or
+    on a server without a token; else its provenance cut to PUBLIC_PROVENANCE and no runner (which is
+    host/pid, the host name again)."""
+    if request.app.state.settings.api_token is None or authenticated(request, bearer_of(request)):
+        return job
+    shown = {k: v for k, v in job.provenance.items() if k in PUBLIC_PROVENANCE} if job.provenance else job.provenance
+    return job.model_copy(update={"provenance": shown, "runner": None})
+
+
+def page_for_reader(request: Request, page: V) -> V:
+    """A page of jobs, each as for_reader shows it."""
+    return page.model_copy(update={"items": [for_reader(request, j) for j in page.items]})
 
 
 def anonymous_slots(plan_concurrency: int) -> int:

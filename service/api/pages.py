@@ -21,7 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field, SecretStr
 
 from db.records import JobKind, JobStatus
 import service.api.routes  # noqa: F401  (registers the {name:id} path convertor first)
-from service.api.deps import ContextDep
+from service.api.deps import ContextDep, for_reader, page_for_reader
 from service.api.limits import (CSRF_HEADER, rate_limited, SESSION_COOKIE, _bearer, authenticated, csrf_token, has_session,
                                 require_same_site, session_value, token_matches)
 from service.usecases import benchmarks, executions, funnels, inspection, jobs, plans
@@ -113,6 +113,7 @@ async def log_out() -> JSONResponse:
 def jobs_page(request: Request, ctx: ContextDep, kind: JobKind | None = None, status: JobStatus | None = None,
               offset: Offset = 0, fragment: bool = False) -> HTMLResponse:
     page = jobs.list_jobs(ctx, jobs.JobsQuery(kind=kind, status=status, limit=PAGE_ROWS, offset=offset))
+    page = page_for_reader(request, page)
     return render(request, "jobs_rows.html" if fragment else "jobs.html", "Jobs", page=page, kind=kind,
                   status=status, kinds=list(JobKind), statuses=list(JobStatus), train_defaults=jobs.TrainJobRequest())
 
@@ -120,7 +121,7 @@ def jobs_page(request: Request, ctx: ContextDep, kind: JobKind | None = None, st
 @pages.get("/jobs/{job_id:id}", response_class=HTMLResponse)
 def job_page(job_id: Id, request: Request, ctx: ContextDep, fixed_point_id: Id | None = None,
              fragment: bool = False) -> HTMLResponse:
-    report = jobs.job_report(ctx, job_id)
+    report = for_reader(request, jobs.job_report(ctx, job_id))
     chosen = fixed_point_id or (report.fixed_points[0].fixed_point_id if report.fixed_points else None)
     rows, total = inspection.fixed_point_rows(ctx, job_id, chosen) if chosen and not fragment else ([], 0)
     scatter = [{"xdot": r.xdot, "y": r.y, "mcot": r.step_mcot, "feasible": r.feasible, "status": r.status,

@@ -1,8 +1,8 @@
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 
-from service.api.deps import ContextDep
+from service.api.deps import ContextDep, for_reader, page_for_reader
 from service.api.errors import responses
 from service.api.limits import WRITE_ROUTE
 from service.usecases import jobs
@@ -37,14 +37,14 @@ def submit_funnels(req: jobs.FunnelsJobRequest, ctx: ContextDep) -> jobs.JobAcce
 
 
 @router.get("", response_model=jobs.JobsPage, responses=responses(422), summary="Jobs, newest first")
-def list_jobs(ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> jobs.JobsPage:
-    return jobs.list_jobs(ctx, query)
+def list_jobs(request: Request, ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> jobs.JobsPage:
+    return page_for_reader(request, jobs.list_jobs(ctx, query))
 
 
 @router.get("/{job_id:id}", response_model=jobs.JobReport, responses=responses(404, 422),
             summary="One job with its progress and, for an optimisation, its summary per fixed point")
-def get_job(job_id: Id, ctx: ContextDep) -> jobs.JobReport:
-    return jobs.job_report(ctx, job_id)
+def get_job(job_id: Id, request: Request, ctx: ContextDep) -> jobs.JobReport:
+    return for_reader(request, jobs.job_report(ctx, job_id))
 
 
 @router.post("/{job_id:id}/cancel", response_model=jobs.JobView, responses=responses(404, 409, 422),
