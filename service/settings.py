@@ -109,6 +109,9 @@ class Settings(BaseSettings):
                                                         "beyond it (plans that were executed are kept)")
     plan_tree_max_nodes: int = Field(2000, ge=0, description="the most tree nodes a plan stores (with include_tree)")
     max_exports: int = Field(4, ge=1, description="CSV exports streamed at once; more get 503")
+    figure_cache_bytes: int = Field(64 * 2**20, ge=0, description="bytes of drawn figures and animations each "
+                                                                  "API process keeps (the least recently used "
+                                                                  "go first beyond it; 0: none kept)")
 
     @field_validator("allowed_hosts", "trusted_proxies", mode="before")
     @classmethod

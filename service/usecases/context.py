@@ -49,10 +49,13 @@ class PolicyCache:
 
 class Drawn:
     """Figures and animations already drawn, by what they show: the rows they are drawn from never
-    change, so each is drawn once (the least recently used go first beyond `size`)."""
+    change, so each is drawn once. Bounded in bytes, not entries (an animation weighs as much as many
+    figures; a count would let a few large ones hold any amount of memory, or many small ids evict all):
+    the least recently used go first beyond `max_bytes`, and one larger than it is drawn, never kept."""
 
-    def __init__(self, size: int = 64):
-        self.size = size
+    def __init__(self, max_bytes: int = 64 * 2**20):
+        self.max_bytes = max_bytes
+        self.held = 0  # bytes held
         self._lock = threading.Lock()
         self._items: OrderedDict[Hashable, bytes] = OrderedDict()
 
@@ -62,10 +65,15 @@ class Drawn:
                 self._items.move_to_end(key)
                 return self._items[key]
         data = draw()  # outside the lock: two first requests may both draw; both get the same bytes
+        if len(data) > self.max_bytes:
+            return data
         with self._lock:
-            self._items[key] = data
-            while len(self._items) > self.size:
-                self._items.popitem(last=False)
+            if key not in self._items:
+                self._items[key] = data
+                self.held += len(data)
+            while self.held > self.max_bytes:
+                _, dropped = self._items.popitem(last=False)
+                self.held -= len(dropped)
         return data
 
 
@@ -81,7 +89,7 @@ class Context:
 
     def __post_init__(self) -> None:
         self.policies = PolicyCache(self.store)
-        self.drawn = Drawn()
+        self.drawn = Drawn(self.settings.figure_cache_bytes)
         self.exports = threading.BoundedSemaphore(self.settings.max_exports)
         # Planning holds the GIL: plans computed one or two at a time each run at full speed, where
         # thirty-two at once would all crawl past their budgets.
