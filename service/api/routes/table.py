@@ -1,5 +1,6 @@
-from typing import Annotated
+from typing import Annotated, Iterator
 
+import anyio
 from fastapi import APIRouter, Query
 from fastapi.responses import StreamingResponse
 
@@ -48,7 +49,27 @@ def job_samples_csv(job_id: Id, ctx: ContextDep,
     return _csv(ctx, query, f"job-{job_id}-samples.csv", job_id=job_id)
 
 
+class ClosingStreamingResponse(StreamingResponse):
+    """A StreamingResponse that closes its iterator when the response ends, however it ends. Starlette's
+    never does: when the client disconnects mid-stream the iterator is dropped unclosed, and its
+    `finally` (an export's slot released) runs only once the garbage collector finds it (a reference
+    cycle through the cancelled stream's traceback: minutes, or never while nothing else allocates)."""
+
+    def __init__(self, content: Iterator, *, sources: tuple[Iterator, ...] = (), **options):
+        super().__init__(content, **options)
+        self.sources = (content, *sources)  # the generators content reads from, closed after it
+
+    async def __call__(self, scope, receive, send) -> None:
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            with anyio.CancelScope(shield=True):  # the stream may have been cancelled: close it anyway
+                await self.body_iterator.aclose()
+                for source in self.sources:  # in a worker thread: closing ends a page read from the store
+                    await anyio.to_thread.run_sync(source.close)
+
+
 def _csv(ctx, query: inspection.RowsFilter, filename: str, job_id: int | None = None) -> StreamingResponse:
     rows = inspection.export_rows(ctx, query, job_id=job_id)  # checked (404) before the response starts
-    return StreamingResponse(csv_lines(EXPORT_COLUMNS, rows), media_type="text/csv",
-                             headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+    return ClosingStreamingResponse(csv_lines(EXPORT_COLUMNS, rows), sources=(rows,), media_type="text/csv",
+                                    headers={"Content-Disposition": f'attachment; filename="{filename}"'})

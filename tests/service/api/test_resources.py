@@ -20,8 +20,8 @@ from tests.service.api.conftest import PLAN_CONFIG, serving
 PLAN = {"start": [2.0, 1.3], "goal": [5.0, 1.3]}
 
 
-def _stock(db_url, tmp_path, extra_rows: int = 0):
-    """The paper's table and a policy; extra_rows synthetic rows besides (a table of that size)."""
+def _stock(db_url, tmp_path, extra_rows: int = 0, policy: bool = True):
+    """The paper's table and (policy) a policy; extra_rows synthetic rows besides (a table of that size)."""
     from db.records import JobKind, JobStatus
     from db.store import Store
     from workers.train import train_policy
@@ -29,7 +29,8 @@ def _stock(db_url, tmp_path, extra_rows: int = 0):
     store = Store(db_url)
     store.migrate()
     store_paper_table(store)
-    train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")
+    if policy:
+        train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")
     if extra_rows:
         job = store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, n_total=extra_rows, status=JobStatus.COMPLETED)
         fp = store.fixed_points.list()[0].id
