@@ -76,6 +76,11 @@ class Settings(BaseSettings):
                                      "grow (a larger max_nodes asked for is cut to this)")
     # the REST API
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")
+    session_max_age_seconds: int = Field(12 * 3600, ge=60, le=30 * 86400,
+                                         description="how long a dashboard session (the cookie /ui/login "
+                                                     "gives) is valid after its log-in; it is signed with its "
+                                                     "issue time, so an older cookie is refused whatever the "
+                                                     "browser kept")
     api_token_reads: bool = Field(False, description="require the token for reads and plans too")
     allow_anonymous: bool = Field(False, description="let `hopper serve` bind a non-loopback address without "
                                   "HOPPER_API_TOKEN (anyone who reaches it may then submit and delete jobs)")

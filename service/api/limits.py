@@ -56,8 +56,33 @@ def _derived(settings: Settings, purpose: bytes) -> str | None:
     return hmac.new(settings.api_token.get_secret_value().encode(), purpose, hashlib.sha256).hexdigest()
 
 
-def session_value(settings: Settings) -> str | None:
-    return _derived(settings, b"hopper-ui-session")
+def _session_mac(settings: Settings, issued: int, sid: str) -> str:
+    key = _derived(settings, b"hopper-ui-session").encode()
+    return hmac.new(key, f"{issued}.{sid}".encode(), hashlib.sha256).hexdigest()
+
+
+def session_value(settings: Settings, issued: float | None = None) -> str | None:
+    """A new session's cookie: `issued.id.mac`, a random id signed with its issue time (HMAC with a key
+    derived from the token), so that it is worthless after HOPPER_SESSION_MAX_AGE_SECONDS whatever the
+    browser keeps, and no two log-ins share a value. None when no token is set."""
+    if settings.api_token is None:
+        return None
+    issued = int(time.time() if issued is None else issued)
+    sid = secrets.token_urlsafe(16)
+    return f"{issued}.{sid}.{_session_mac(settings, issued, sid)}"
+
+
+def session_valid(settings: Settings, value: str, now: float | None = None) -> bool:
+    """`value` is a session cookie this server signed, issued at most HOPPER_SESSION_MAX_AGE_SECONDS ago
+    (and not in the future: a minute of clock skew between workers is allowed)."""
+    issued, _, rest = value.partition(".")
+    sid, _, mac = rest.partition(".")
+    if settings.api_token is None or not issued.isdigit() or len(issued) > 12 or not sid or not mac:
+        return False
+    if not secrets.compare_digest(mac.encode(), _session_mac(settings, int(issued), sid).encode()):
+        return False
+    age = (time.time() if now is None else now) - int(issued)
+    return -60 <= age <= settings.session_max_age_seconds
 
 
 def csrf_token(settings: Settings) -> str | None:
@@ -66,9 +91,8 @@ def csrf_token(settings: Settings) -> str | None:
 
 def has_session(request: Request) -> bool:
     """The request carries the dashboard's session cookie (False when no token is set)."""
-    want = session_value(request.app.state.settings)
     got = request.cookies.get(SESSION_COOKIE)
-    return want is not None and got is not None and secrets.compare_digest(got.encode(), want.encode())
+    return got is not None and session_valid(request.app.state.settings, got)
 
 
 def same_site(request: Request) -> bool:

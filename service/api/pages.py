@@ -97,7 +97,7 @@ async def log_in(body: Login, request: Request) -> JSONResponse:
         raise HTTPException(401, "wrong token")
     response = JSONResponse({"logged_in": True})
     response.set_cookie(SESSION_COOKIE, session_value(settings), httponly=True, samesite="strict", path="/",
-                        secure=request.url.scheme == "https", max_age=12 * 3600)
+                        secure=request.url.scheme == "https", max_age=settings.session_max_age_seconds)
     return response
 
 
