@@ -76,6 +76,11 @@ class Settings(BaseSettings):
                                      "grow (a larger max_nodes asked for is cut to this)")
     # the REST API
     api_token: SecretStr | None = Field(None, description="bearer token for every route that changes state")
+    session_max_age_seconds: int = Field(12 * 3600, ge=60, le=30 * 86400,
+                                         description="how long a dashboard session (the cookie /ui/login "
+                                                     "gives) is valid after its log-in; it is signed with its "
+                                                     "issue time, so an older cookie is refused whatever the "
+                                                     "browser kept")
     api_token_reads: bool = Field(False, description="require the token for reads and plans too")
     allow_anonymous: bool = Field(False, description="let `hopper serve` bind a non-loopback address without "
                                   "HOPPER_API_TOKEN (anyone who reaches it may then submit and delete jobs)")
@@ -94,9 +99,9 @@ class Settings(BaseSettings):
                                           "names the client; from any other address the header is ignored (default: "
                                           "none, so a client cannot choose the address it is limited as)")
     allowed_hosts: Annotated[list[str], NoDecode] = Field(
-        default_factory=lambda: ["localhost", "127.0.0.1", "testserver"],
+        default_factory=lambda: ["localhost", "127.0.0.1"],
         description="Host headers the API answers (comma-separated; '*' for any); others get 400, so no "
-                    "response can carry a Host the client made up (testserver: the in-process test client)")
+                    "response can carry a Host the client made up")
     plan_rate_limit: str | None = Field("60/minute", description="requests of each computing kind (plans, /control, "
                                         "figures, executions and benchmarks, CSV exports, /stats, logins) one client "
                                         "address on another machine may make without the token (the limits library's "
@@ -109,6 +114,9 @@ class Settings(BaseSettings):
                                                         "beyond it (plans that were executed are kept)")
     plan_tree_max_nodes: int = Field(2000, ge=0, description="the most tree nodes a plan stores (with include_tree)")
     max_exports: int = Field(4, ge=1, description="CSV exports streamed at once; more get 503")
+    figure_cache_bytes: int = Field(64 * 2**20, ge=0, description="bytes of drawn figures and animations each "
+                                                                  "API process keeps (the least recently used "
+                                                                  "go first beyond it; 0: none kept)")
 
     @field_validator("allowed_hosts", "trusted_proxies", mode="before")
     @classmethod
