@@ -60,6 +60,7 @@ nav:
       - The model: design/model.md
       - The store: design/store.md
       - Testing: design/testing.md
+      - "Tests against real parts": design/tests-real-parts.md
       - The parts' API: design/api.md
   - Results:
       - results/index.md

@@ -1,6 +1,6 @@
 """Benchmark of the attacks of issue 28, before (a copy of main's tree, --before DIR) and after (this tree).
 
-    git archive 4720097 | tar -x -C /tmp/main28      # main's tree, for "before"
+    git archive "$(git rev-parse ":/Merge branch .issue-28.")^1" | tar -x -C /tmp/main28      # main's tree, for "before"
     .venv/bin/python bench/security.py --before /tmp/main28 [--db URL] [--seconds 30]
 
 Load: 2 cores shared with other work; quote the ratios.
@@ -45,7 +45,7 @@ from bench._common import free_port, machine, markdown_table, median_time, wait_
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 TOKEN = "bench-security-Zq8Lr3Vx9Kp2Mw7Ny4Tb"
-#: main's (4720097) string pattern of the JSON-depth guard, for "before"
+#: main's string pattern (before the security pass) of the JSON-depth guard, for "before"
 MAIN_JSON_STRING = re.compile(rb'"(?:[^"\\]|\\.)*"')
 HARD = {"start": [2.0, 1.3], "goal": [6.5, 1.9], "max_nodes": 10_000, "time_budget_ms": 10_000, "planner": "rrt"}
 PAPER = {"start": [2.0, 1.3], "goal": [5.0, 1.3], "time_budget_ms": 2000}
@@ -177,7 +177,7 @@ def slot_share(tree: Path, db: str, seconds: float) -> tuple:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--before", type=Path, help="main's tree (git archive 4720097 | tar -x -C DIR)")
+    ap.add_argument("--before", type=Path, help="main's tree before the security pass (git archive \"$(git rev-parse ':/Merge branch .issue-28.')^1\" | tar -x -C DIR)")
     ap.add_argument("--db", help="a store with a trained policy (default: build one)")
     ap.add_argument("--seconds", type=float, default=30.0, help="how long the token holder plans under load")
     args = ap.parse_args()
@@ -198,7 +198,7 @@ def main() -> None:
         store_paper_table(store)  # the paper's 735 rows, and the suite's quick policy on them
         train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp / "ck")
         store.close()
-    trees = ([("before (4720097)", args.before)] if args.before else []) + [("after (this tree)", REPO)]
+    trees = ([("before (main before the security pass)", args.before)] if args.before else []) + [("after (this tree)", REPO)]
     print("\n## 2. 32 stalled request bodies, then 30 GET /plans with the token\n")
     print(markdown_table(("server", "GET /plans", "median latency", "the stalled bodies' answers",
                           "median time to that answer"), [(name, *stalled_bodies(tree, url)) for name, tree in trees]))
