@@ -42,7 +42,8 @@ def test_fanned_out_trials_are_the_trials_of_one_process(ctx, plan_id, ray_clust
     assert ([t.model_dump(exclude={"records"}) for t in fanned.trials]
             == [t.model_dump(exclude={"records"}) for t in here.trials])
     assert fanned.summary.model_dump(exclude=TIMINGS) == here.summary.model_dump(exclude=TIMINGS)
-    assert len({(t.success, t.steps, t.reason) for t in here.trials}) > 1, "every trial alike: the order is not tested"
+    # no two trials alike (each has its own seeded pushes), so a trial stored under another's index would fail above
+    assert len({repr(steps) for steps in physics(here.trials)}) == len(here.trials), "trials alike: order untested"
     # progress as chunks finish: four reports, each more trials, the last all of them
     assert len(seen) == 4 and seen == sorted(set(seen)) and seen[-1] == 10
 
