@@ -214,10 +214,14 @@ def test_verified_funnels_place_each_fixed_point_on_its_own_level(policy):
         for seed in range(3):
             r = p.plan((2.0, 1.3), (5.0, 1.3), seed=seed)
             assert r.found and r.funnels == "verified"
-            for s in r.steps:
+            for i, s in enumerate(r.steps):
                 assert s.funnel_level == funnels.level(s.fixed_point)
-                if s.fixed_point != (5.0, 1.3):  # the goal connection's step aims at the goal itself
-                    assert L.at(s.state, s.fixed_point) <= scale * s.funnel_level + 1e-9
+                placed = L.at(s.state, s.fixed_point) <= scale * s.funnel_level + 1e-9
+                # the last step may be the finishing one (onto the goal, or a fixed point in the goal region moved
+                # against the policy's miss): not placed on a boundary, it starts inside the goal's own funnel
+                finishing = (i == len(r.steps) - 1 and L.at(s.fixed_point, (5.0, 1.3)) <= GOAL_V
+                             and L.at(s.state, (5.0, 1.3)) <= funnels.level((5.0, 1.3)) + 1e-9)
+                assert placed or finishing, (i, s)
     # the assumed funnels: the same plans as before, and they say so
     plain = build_planner(policy, config=PlannerConfig(planner="rrt-goal")).plan((2.0, 1.3), (5.0, 1.3), seed=0)
     assert plain.funnels == "assumed" and all(s.funnel_level == 1.0 for s in plain.steps)

@@ -72,7 +72,10 @@ def test_sst_on_verified_funnels_keeps_every_node_inside_its_funnels_level(polic
     r = sst(policy, funnels=funnels).plan(START, GOAL, seed=0, termination=Termination(max_iterations=2000))
     assert r.found and r.funnels == "verified"
     assert all(s.funnel_level == level for s in r.steps)
-    assert all(L.at(s.state, s.fixed_point) <= level + 1e-9 for s in r.steps)  # each node in the funnel it uses
+    for i, s in enumerate(r.steps):  # each node in the funnel it uses; a finishing last step's in the goal's own
+        inside = L.at(s.state, s.fixed_point) <= level + 1e-9
+        finishing = i == len(r.steps) - 1 and L.at(s.fixed_point, GOAL) <= GOAL_V and L.at(s.state, GOAL) <= level
+        assert inside or finishing, (i, s)
     assert L.at(r.steps[-1].next_state, GOAL) <= GOAL_V
     # every fixed point used has a verified point within the funnels' radius (ellipse units)
     for s in r.steps:
