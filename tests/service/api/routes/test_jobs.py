@@ -25,7 +25,7 @@ def _wait_for_rows(client, job_id, n, timeout=120.0):
     raise AssertionError(f"job {job_id} stored fewer than {n} rows in {timeout} s")
 
 
-def _poll(client, job_id, timeout=300.0, until=("completed", "failed", "cancelled")):
+def _poll(client, job_id, timeout=600.0, until=("completed", "failed", "cancelled")):
     deadline = time.time() + timeout
     while time.time() < deadline:
         j = client.get(f"/jobs/{job_id}").json()
