@@ -166,3 +166,22 @@ class ChunkHold:
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def wait_served(base: str, server, timeout: float = 90.0) -> None:
+    """Until `hopper serve` (the Popen `server`) answers GET /health at base with 200; fails, with its
+    last stderr, when it exits or the deadline passes (so a test never hangs on a server that died)."""
+    import time
+
+    import httpx
+
+    deadline = time.time() + timeout
+    while True:
+        try:
+            if httpx.get(f"{base}/health").status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        if time.time() > deadline or server.poll() is not None:
+            raise AssertionError(f"hopper serve did not start: {server.stderr.read()[-2000:] if server.stderr else ''}")
+        time.sleep(0.2)

@@ -7,7 +7,6 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import pytest
 from service.cli.serve import check_token, proxy_options
 from service.settings import Settings, weak_token_reason
 from service.usecases.errors import InvalidRequest
+from tests.helpers import wait_served
 from tests.pgcluster import free_port
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
@@ -61,15 +61,7 @@ def hopper_serve(tmp_path, **env):
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.time() + 90
-        while True:
-            try:
-                if httpx.get(f"{base}/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert time.time() < deadline and server.poll() is None, "hopper serve did not start"
-            time.sleep(0.2)
+        wait_served(base, server, timeout=90)
         yield base
     finally:
         server.terminate()

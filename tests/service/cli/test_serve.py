@@ -8,14 +8,13 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import httpx
 import pytest
 
 from db.store import Store
-from tests.helpers import store_paper_table, wait_until
+from tests.helpers import store_paper_table, wait_served, wait_until
 from tests.pgcluster import free_port
 from workers.train import TrainConfig, train_policy
 
@@ -36,14 +35,7 @@ def test_plans_answered_before_a_sigterm_are_every_one_in_the_log(db_url, tmp_pa
     base = f"http://127.0.0.1:{port}"
     answered, stop = [], threading.Event()
     try:
-        deadline = time.time() + 60
-        while True:
-            try:
-                if httpx.get(f"{base}/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                assert time.time() < deadline and server.poll() is None, server.stderr.read()[-2000:]
-                time.sleep(0.2)
+        wait_served(base, server, timeout=60)
 
         def plans(k):
             with httpx.Client(base_url=base, timeout=30) as c:
