@@ -97,4 +97,10 @@ def _fmt(v) -> str:
         return "true" if v else "false"
     if isinstance(v, (float, np.floating)):
         return "" if math.isnan(v) else repr(float(v))
-    return str(v)
+    text = str(v)
+    if not isinstance(v, (int, np.integer)) and text.startswith(_FORMULA_STARTS):
+        return "'" + text  # a text cell a spreadsheet would run as a formula is quoted (OWASP's CSV injection)
+    return text
+
+
+_FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")

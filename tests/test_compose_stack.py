@@ -46,8 +46,13 @@ def test_the_compose_services_as_local_processes_make_a_job_a_policy_and_a_plan(
     api_token, ray_token = secrets.token_urlsafe(24), secrets.token_hex(32)
     ray_port, api_port = free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k not in ("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "RAY_ADDRESS")}
-    stack_env = dict(s["api"]["environment"])  # the x-hopper-env block, every hopper service's
-    assert all(s[n]["environment"] == stack_env for n in ("migrate", "ray-head", "ray-worker", "runner"))
+    stack_env = dict(compose["x-hopper-env"])  # the block every hopper service shares, then each one's secrets
+    secrets_of = {"migrate": {"HOPPER_DATABASE_URL"}, "ray-head": {"RAY_AUTH_TOKEN"}, "ray-worker": {"RAY_AUTH_TOKEN"},
+                  "runner": {"HOPPER_DATABASE_URL", "RAY_AUTH_TOKEN"}, "api": {"HOPPER_DATABASE_URL", "HOPPER_API_TOKEN"}}
+    for name, own in secrets_of.items():
+        service_env = s[name]["environment"]
+        assert {k: v for k, v in service_env.items() if k in stack_env} == stack_env, name
+        assert set(service_env) - set(stack_env) == own, name
     stack_env.update(HOPPER_DATABASE_URL=pg_database, RAY_ADDRESS=f"{node_ip()}:{ray_port}", RAY_AUTH_TOKEN=ray_token,
                      HOPPER_API_TOKEN=api_token, HOPPER_CHECKPOINT_DIR=str(REPO / ".pytest_cache" / "stack-ck"),
                      HOPPER_JOB_POLL_SECONDS="0.3")

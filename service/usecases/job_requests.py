@@ -114,7 +114,10 @@ class TrainJobRequest(BaseModel):
 class FunnelsJobRequest(BaseModel):
     """Verify a policy's regions of attraction: c* per fixed point (workers/funnels.py)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", json_schema_extra={
+        "description": "Verify a policy's regions of attraction: c* per fixed point. The job's simulated states "
+                       "(fixed points x n) must fit this server's HOPPER_MAX_JOB_SOLVES, else 422 naming it; so "
+                       "must the policy exist and hold a table (404 or 422)."})
 
     policy_id: JsonId | None = Field(None, description="default: the latest valid policy")
     controller: Literal["policy", "online"] = "policy"

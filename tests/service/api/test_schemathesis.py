@@ -82,6 +82,7 @@ def postgres_app(pg_server, tmp_path_factory):
 STATED_ELSEWHERE = {
     "POST /jobs/optimise": "some fixed point must be named, a limit cycle must pass through each, and the job "
                            "must fit HOPPER_MAX_JOB_SOLVES (the body's description)",
+    "POST /jobs/funnels": "the states (fixed points x n) must fit HOPPER_MAX_JOB_SOLVES (the body's description)",
     "POST /plans/{plan_id}/executions": "the trials must fit this server's HOPPER_MAX_EXECUTION_TRIALS (5 here)",
     "POST /benchmarks": "the runs must fit this server's HOPPER_MAX_BENCHMARK_RUNS (1 here; the body's description)",
     "GET /samples": "RowsFilter.RULE, in the 422's description",

@@ -41,12 +41,28 @@ def test_swagger_ignores_a_url_in_its_query(client):
 
 
 def test_csv_exports_hold_no_text_cell_a_spreadsheet_would_run(client):
-    store_paper_table(client.app.state.context.store)
+    store = client.app.state.context.store
+    job_id = store_paper_table(store)
+    # a text cell that a spreadsheet would run: a solver message and a worker name that start a formula
+    row = store.samples.page(limit=1)[0]
+    store.samples.upsert(job_id=job_id, fixed_point_id=row.fixed_point_id, rows=[{
+        **{k: getattr(row, k) for k in ("ic_index", "level", "angle_index", "xdot", "y", "theta", "p_c", "p_r",
+                                        "next_xdot", "next_y", "v_k", "v_next", "step_mcot", "feasible", "status",
+                                        "nit", "nfev", "solve_time")},
+        "message": '=HYPERLINK("http://example.invalid","x")', "worker": "@SUM(1+1)"}])
     rows = list(csv.reader(io.StringIO(client.get("/samples.csv").text)))
     assert len(rows) == 736
+    header = rows[0]
+    text_columns = {"status", "message", "worker"}
+    assert text_columns <= set(header)
     for row in rows[1:]:
-        for cell in row:
-            assert cell in ("", "true", "false") or np.isfinite(float(cell)), cell  # numbers only: no formula
+        for name, cell in zip(header, row):
+            if name in text_columns:
+                assert not cell.startswith(("=", "+", "-", "@", "\t", "\r")), (name, cell)
+            else:
+                assert cell in ("", "true", "false") or np.isfinite(float(cell)), (name, cell)  # numbers only
+    cells = {c for row in rows[1:] for c in row}
+    assert '\'=HYPERLINK("http://example.invalid","x")' in cells and "'@SUM(1+1)" in cells  # kept, quoted
 
 
 def test_conflicting_length_headers_are_400(db_url, tmp_path):
