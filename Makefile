@@ -16,8 +16,11 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# Two processes (pytest-xdist), a test file each at a time: most of the suite's time is spent waiting on
+# Ray, served APIs and `hopper` subprocesses, so the second process fills it. TEST_WORKERS=0: one process.
+TEST_WORKERS ?= 2
 test: venv
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 test-fast: venv
 	$(PY) -m pytest -m "not slow"

@@ -178,3 +178,38 @@ def pytest_unconfigure(config):
     import shutil
 
     shutil.rmtree(RAY_TEST_DIR, ignore_errors=True)  # the session's Ray temp dir, its clusters all stopped
+
+
+# --------------------------------------------------------------------------- fitting, once per input
+_FITS: dict = {}
+
+
+def _fit_key(data, config) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for a in (data.x_i, data.x_k, data.u, data.x_next):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    h.update(repr((data.bounds, data.lyapunov, data.params, sorted(config.as_dict().items()))).encode())
+    return h.hexdigest()
+
+
+@pytest.fixture(autouse=True)
+def _fit_each_input_once(monkeypatch):
+    """workers.train.fit_policy, called in this process (train_policy, the `trained` fixtures), fits each
+    (rows, config) once per session and hands later callers a copy: fitting is deterministic (torch's
+    deterministic algorithms, seeded members; tests/workers/test_policy.py checks it, calling the real
+    function by its own name), so a copy is the policy the call would fit. It was most of the suite's time."""
+    import copy
+
+    import workers.train as train
+
+    real = train.fit_policy
+
+    def fit_once(data, config):
+        key = _fit_key(data, config)
+        if key not in _FITS:
+            _FITS[key] = real(data, config)
+        return copy.deepcopy(_FITS[key])
+
+    monkeypatch.setattr(train, "fit_policy", fit_once)

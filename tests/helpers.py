@@ -183,5 +183,9 @@ def wait_served(base: str, server, timeout: float = 90.0) -> None:
         except httpx.TransportError:
             pass
         if time.time() > deadline or server.poll() is not None:
-            raise AssertionError(f"hopper serve did not start: {server.stderr.read()[-2000:] if server.stderr else ''}")
+            if server.poll() is None:
+                server.kill()  # first: reading the stderr of a server still running would wait for ever
+                server.wait(timeout=30)
+            raise AssertionError(f"hopper serve did not answer /health within {timeout} s (exit code "
+                                 f"{server.returncode}): {server.stderr.read()[-2000:] if server.stderr else ''}")
         time.sleep(0.2)

@@ -168,13 +168,15 @@ class TrainJobSpec:
     checkpoint_dir: str = "checkpoints"
     # queue a funnels job (workers.funnels) for the new policy: c* on every fixed point of its table
     verify_funnels: bool = True
+    funnel_samples: int | None = None  # states per fixed point of that funnels job (None: its default, 2,000)
 
     def as_dict(self) -> dict:
         return {"job_ids": list(self.job_ids), "config": self.config.as_dict(), "checkpoint_dir": self.checkpoint_dir,
-                "verify_funnels": self.verify_funnels}
+                "verify_funnels": self.verify_funnels, "funnel_samples": self.funnel_samples}
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainJobSpec":
         return cls(job_ids=[int(j) for j in d.get("job_ids", [])], config=TrainConfig.from_dict(d.get("config", {})),
                    checkpoint_dir=str(d.get("checkpoint_dir", "checkpoints")),
-                   verify_funnels=bool(d.get("verify_funnels", False)))  # a job from before funnels: none
+                   verify_funnels=bool(d.get("verify_funnels", False)),  # a job from before funnels: none
+                   funnel_samples=None if d.get("funnel_samples") is None else int(d["funnel_samples"]))

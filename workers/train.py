@@ -272,7 +272,8 @@ def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOu
     if spec.verify_funnels:
         from workers.funnels import submit_funnels_job
 
-        out = replace(out, funnels_job_id=submit_funnels_job(store, out.policy_id, provenance=job.provenance))
+        options = {} if spec.funnel_samples is None else {"n": spec.funnel_samples}
+        out = replace(out, funnels_job_id=submit_funnels_job(store, out.policy_id, provenance=job.provenance, **options))
         log(f"queued job {out.funnels_job_id}: the funnels of policy {out.policy_id} (c* per fixed point)")
     store.jobs.finish(job_id, JobStatus.COMPLETED, n_total=1, n_done=1,
                      result={"policy_id": out.policy_id, "sha256": out.sha256,  # the file's path: in policies

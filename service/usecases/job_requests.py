@@ -109,6 +109,8 @@ class TrainJobRequest(BaseModel):
     epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="Adam epochs (then L-BFGS)")
     ensemble: Whole(ge=1, le=20) = Field(TrainConfig().ensemble, description="networks averaged")
     verify_funnels: Flag = Field(True, description="queue a funnels job for the new policy (c* per fixed point)")
+    funnel_samples: Whole(ge=300, le=100_000) = Field(DEFAULT_FUNNEL_SAMPLES,
+                                                     description="states sampled per fixed point by that funnels job")
 
 
 class FunnelsJobRequest(BaseModel):

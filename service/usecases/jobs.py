@@ -73,7 +73,7 @@ def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) 
         raise Conflict("no optimisation job to train on: run `hopper optimise` (or POST /jobs/optimise) first")
     spec = TrainJobSpec(job_ids=list(req.job_ids), checkpoint_dir=ctx.settings.checkpoint_dir,
                         config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble),
-                        verify_funnels=req.verify_funnels)
+                        verify_funnels=req.verify_funnels, funnel_samples=req.funnel_samples)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1, status=status,
                                                         provenance=provenance()))

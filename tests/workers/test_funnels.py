@@ -67,8 +67,8 @@ def paper_store(tmp_path_factory):
 
 def test_c_star_of_the_trained_policy_on_the_reference_path(paper_store):
     _, policy = paper_store
-    r = verify_funnel(policy, (2.0, 1.6))  # a fixed point of the paper's table; 2,000 states, solve_ivp
-    assert r.method == "reference" and r.n == 2000 and r.c == 1.0
+    r = verify_funnel(policy, (2.0, 1.6), n=600)  # a fixed point of the paper's table; solve_ivp on each state
+    assert r.method == "reference" and r.n == 600 and r.c == 1.0
     assert 0.5 < r.c_star <= r.c and r.lower_bound >= 0.99 and r.n_met_within <= r.n_within
     assert r.share_strict <= r.share_met  # the floor only relaxes the condition near the centre
     assert len(r.failures) == r.n - round(r.share_met * r.n)

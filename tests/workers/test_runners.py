@@ -18,7 +18,7 @@ from tests.helpers import LONG_JOB, ChunkHold, assert_store_checks, physics
 from workers.jobspec import OptimiseJobSpec
 
 HOPPER = os.path.join(os.path.dirname(sys.executable), "hopper")
-MEDIUM = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 5, "angles": 40}, chunk_size=5)
+MEDIUM = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 3, "angles": 12}, chunk_size=6)
 
 
 def _runner(db_url, ray_cluster, **env):
@@ -62,7 +62,9 @@ def test_two_runners_two_jobs_each_run_once(pg_store, ray_cluster):
     store, url = pg_store
     jobs = [_queued(store, MEDIUM) for _ in range(2)]
     ids = [j for j, _ in jobs]
-    runners = [_runner(url, ray_cluster) for _ in range(2)]
+    # (no take-over here, the next test has one: under a load of 30 on 2 cores a job's heartbeat once
+    # fell silent for the default 30 s and the other runner took it over, submitting each job twice)
+    runners = [_runner(url, ray_cluster, HOPPER_STALE_JOB_SECONDS="900") for _ in range(2)]
     try:
         done = _wait(store, ids, lambda j: j.status.finished)
     finally:

@@ -53,5 +53,7 @@ def test_a_disconnected_readers_export_slot_comes_back_without_the_garbage_colle
             wait_until(lambda: slots._value == 0, f"both slots held by stalled readers (round {round_})")
             for s in readers:
                 s.close()
+            # (a deadline against a leak, not a speed: under a load of 20-30 on 2 cores the stream's thread
+            # took over 60 s to see its reader gone)
             wait_until(lambda: slots._value == 2, f"both slots back once the readers went (round {round_})",
-                       timeout=60)
+                       timeout=240)

@@ -61,7 +61,7 @@ def hopper_serve(tmp_path, **env):
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}"
     try:
-        wait_served(base, server, timeout=90)
+        wait_served(base, server, timeout=180)
         yield base
     finally:
         server.terminate()

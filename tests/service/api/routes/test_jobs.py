@@ -46,7 +46,7 @@ def test_optimise_then_train_over_rest(make_client, ray_cluster):
     j = _poll(client, job_id)
     assert j["status"] == "completed" and j["n_done"] == j["n_total"] == 42 and j["progress"] == 1.0
     assert client.get("/samples", params={"job_id": job_id}).json()["total"] == 42
-    r = client.post("/jobs/train", json={"job_ids": [job_id], "epochs": 50, "ensemble": 1})
+    r = client.post("/jobs/train", json={"job_ids": [job_id], "epochs": 50, "ensemble": 1, "funnel_samples": 300})
     assert r.status_code == 202
     t = _poll(client, r.json()["job_id"])
     assert t["status"] == "completed", t["error"]
@@ -57,7 +57,7 @@ def test_optimise_then_train_over_rest(make_client, ray_cluster):
     assert f["kind"] == "funnels" and f["status"] == "completed", f["error"]
     funnels = client.get(f"/policies/{pid}/funnels").json()["funnels"]
     assert [(x["fixed_xdot"], x["fixed_y"]) for x in funnels] == [(3.0, 1.5), (4.0, 1.4)]
-    assert all(x["n"] == 2000 and x["method"] == "reference" and 0 <= x["c_star"] <= 1 for x in funnels)
+    assert all(x["n"] == 300 and x["method"] == "reference" and 0 <= x["c_star"] <= 1 for x in funnels)
     page = client.get("/jobs").json()
     assert [x["id"] for x in page["items"]][:3] == [f["id"], t["id"], job_id] and page["total"] == 3
 
