@@ -1,6 +1,7 @@
 """The import rules of the README's architecture, checked on the source (an AST walk) and at run time.
 
-db <- workers <- service; inside service: adapters (api, cli) <- usecases <- figures, planning.
+db <- workers <- service; inside service: adapters (api, cli) <- usecases <- figures, planning; and no
+import circle inside the packages.
 """
 
 import ast
@@ -70,6 +71,111 @@ def test_the_check_can_fail(tmp_path, where, line):
     assert _violations(tmp_path) == []
     (tmp_path / where).write_text(line + "\n")
     assert any("_planted" in v for v in _violations(tmp_path))
+
+
+def _modules(root: Path) -> dict[str, Path]:
+    return {_module(path, root): path for package in ("db", "workers", "service")
+            for path in sorted((root / package).rglob("*.py"))}
+
+
+def _imported_modules(path: Path, mod: str, modules: dict[str, Path]) -> set[str]:
+    """The modules of the packages `mod` imports, at module level or inside a function alike (both run, and a
+    function's import is a circle waiting for its first call), guarded by TYPE_CHECKING or not (the reader of
+    the code sees the circle either way). `from pkg import sub` imports the module pkg.sub when there is one
+    (as import tools count it: pkg's own __init__ runs first for any of its modules, which is no circle)."""
+    def owner(name: str) -> str | None:  # the longest module prefix of a dotted name
+        while name and name not in modules:
+            name = name.rpartition(".")[0]
+        return name or None
+
+    package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:  # relative: from the package of this module, up level - 1 packages
+                up = package.split(".")[:len(package.split(".")) - (node.level - 1)]
+                base = ".".join(up + ([base] if base else []))
+            names = [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base for a in node.names]
+        else:
+            continue
+        out.update(m for m in map(owner, names) if m is not None and m != mod)
+    return out
+
+
+def _circles(root: Path = REPO) -> list[list[str]]:
+    """Every import circle among the packages' modules: the strongly connected components of more than one
+    module of the import graph (Tarjan's algorithm, iterative), each sorted, in sorted order."""
+    modules = _modules(root)
+    graph = {m: sorted(_imported_modules(p, m, modules)) for m, p in modules.items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found = []
+    for top in graph:
+        if top in index:
+            continue
+        work = [(top, iter(graph[top]))]
+        index[top] = low[top] = len(index)
+        stack.append(top)
+        on_stack.add(top)
+        while work:
+            v, edges = work[-1]
+            w = next(edges, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(graph[w])))
+                elif w in on_stack:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                component = []
+                while True:
+                    w = stack.pop()
+                    on_stack.discard(w)
+                    component.append(w)
+                    if w == v:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return sorted(found)
+
+
+def test_no_import_circle_inside_the_packages():
+    assert _circles() == []
+
+
+PLANTED_CIRCLES = {
+    # a module-level import one way, a function-level one back (the shape rrt.py <-> sst.py had)
+    "function-level": {"service/planning/_planted_a.py": "from service.planning._planted_b import B\nA = 1\n",
+                       "service/planning/_planted_b.py": "B = 2\n\n\ndef late():\n"
+                                                         "    from service.planning._planted_a import A\n    return A\n"},
+    # three modules, `from package import module` and a relative import on the way
+    "three, relative": {"workers/_planted_p.py": "from workers import _planted_q\n",
+                        "workers/_planted_q.py": "from . import _planted_r\n",
+                        "workers/_planted_r.py": "import workers._planted_p\n"},
+}
+
+
+@pytest.mark.parametrize("planted", PLANTED_CIRCLES.values(), ids=PLANTED_CIRCLES)
+def test_the_circle_check_can_fail(tmp_path, planted):
+    # a circle planted in a copy of the tree is found, and only its modules are named
+    for package in ("db", "workers", "service"):
+        shutil.copytree(REPO / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    before = _circles(tmp_path)
+    for where, text in planted.items():
+        (tmp_path / where).write_text(text)
+    new = [c for c in _circles(tmp_path) if c not in before]
+    assert new == [sorted(_module(tmp_path / where, tmp_path) for where in planted)]
 
 
 RUNTIME = r"""
