@@ -19,7 +19,7 @@ from bench._common import machine, markdown_table  # noqa: E402
 
 
 def main() -> None:
-    from service.planning.rrt import PLANNERS
+    from service.planning.planners import PLANNERS
     from service.planning.termination import Termination
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -30,7 +30,7 @@ def main() -> None:
     args = ap.parse_args()
     robustness._init(args.db)
     pairs = robustness.scenarios(args.pairs or 40, args.pair_seed)
-    from service.planning.rrt import build_planner
+    from service.planning.planners import build_planner
 
     rows = []
     for name in args.planners.split(","):

@@ -33,7 +33,7 @@ def unit(task):
     """One plan x sigma x controller: (key, successes, kept in, their successes, trials, solve ms per step)."""
     from service.planning.controllers import make_controller
     from service.planning.execution import Executor, Plant
-    from service.planning.rrt import PlannerConfig
+    from service.planning.planners import PlannerConfig
 
     key, start, goal, seed, plan, controller, (sigma, mf, kf, lf), trials, plant, clearance = task
     ex = Executor(make_controller(controller, robustness._POLICY, goal,

@@ -53,28 +53,28 @@ def _init(url: str) -> None:
 def reference_energy(start, controls) -> tuple[float, float, tuple[float, float] | None]:
     """(energy J, distance m, final state or None) of the controls replayed from start on the reference path."""
     from workers.model import make_propagator
-    from workers.model.equations import step_energy
 
     plant = make_propagator("reference")
     x, energy, dist = tuple(start), 0.0, 0.0
     for u in controls:
-        nxt, status = plant.propagate(x, u)
-        if nxt is None:
+        step = plant.propagate(x, u)
+        if not step.ok:
             return math.nan, math.nan, None
-        energy += step_energy(plant.last_mcot, plant.params.m, plant.params.g, plant.last_distance)
-        dist += plant.last_distance
-        x = nxt
+        energy += step.energy
+        dist += step.distance
+        x = step.next_state
     return energy, dist, x
 
 
 def plan_task(task):
     """One planner of ours on one scenario and seed: its outcome, verified on the reference path."""
-    from service.planning.rrt import PlannerConfig, build_planner
+    from service.planning.planners import PlannerConfig, SSTOptions, build_planner
     from service.planning.termination import Termination
 
     label, (start, goal), seed, budget_ms = task
     planner, objective, margin = PLANNERS[label]
-    p = build_planner(_POLICY, config=PlannerConfig(planner=planner, objective=objective, margin=margin))
+    options = SSTOptions(objective=objective, margin=margin) if planner == "sst" else None
+    p = build_planner(_POLICY, config=PlannerConfig(planner=planner, options=options))
     r = p.plan(start, goal, seed=seed, include_tree=False, termination=Termination(time_budget_ms=budget_ms))
     e_ref, _, end = reference_energy(start, [s.control for s in r.steps]) if r.found else (math.nan, 0, None)
     from workers.model import OrbitalLyapunov
@@ -95,7 +95,7 @@ def ompl_task(task):
     from ompl import control as oc
     from ompl import util as ou
 
-    from workers.model import OrbitalLyapunov, StepStatus, make_propagator
+    from workers.model import OrbitalLyapunov, make_propagator
     from workers.trajopt import Bounds
 
     name, (start, goal), seed, budget_ms = task
@@ -121,8 +121,9 @@ def ompl_task(task):
         return 0.0 <= state[0] * L.s1 <= 7.0 and l0 < state[1] * L.s2 <= 2.0
 
     def propagate(s, control, duration, result):
-        nxt, st = prop.propagate((s[0] * L.s1, s[1] * L.s2), (control[0], control[1], control[2]))
-        result[0], result[1] = ((nxt[0] / L.s1, nxt[1] / L.s2) if st == StepStatus.OK else (-1.0, -1.0))
+        step = prop.propagate((s[0] * L.s1, s[1] * L.s2), (control[0], control[1], control[2]))
+        nxt = step.next_state
+        result[0], result[1] = ((nxt[0] / L.s1, nxt[1] / L.s2) if step.ok else (-1.0, -1.0))
 
     ss.setStateValidityChecker(valid)
     ss.setStatePropagator(propagate)
@@ -217,7 +218,7 @@ def main() -> None:
                     fast, x, steps = make_propagator("fast"), tuple(s), []
                     for u in r["controls"]:
                         steps.append((x, tuple(g), u))
-                        x, _ = fast.propagate(x, u)
+                        x = fast.propagate(x, u).next_state
                     ex_tasks.append((r["label"] + " (open loop)", s, g, r["seed"], steps, 0.3, args.ompl_trials, True))
         executed = pool.map(execute_task, ex_tasks, chunksize=1)
     total_s = time.perf_counter() - t0

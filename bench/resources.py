@@ -35,7 +35,7 @@ def main() -> None:
     from service.figures.plan_figure import plan_figure_png
     from service.planning.controllers import FeedbackController
     from service.planning.execution import Executor, Plant
-    from service.planning.rrt import PlannerConfig, build_planner
+    from service.planning.planners import PlannerConfig, build_planner
     from service.planning.termination import Termination
     from workers.policy import load_policy
 

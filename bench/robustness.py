@@ -53,7 +53,7 @@ def _init(url: str) -> None:
 
 
 def _config(planner: str, max_step_v=None, verified: bool = False, clearance=None):
-    from service.planning.rrt import PlannerConfig
+    from service.planning.planners import PlannerConfig
 
     if verified and _FUNNELS is None:
         raise SystemExit("the store holds no verified funnels for its policy: run `hopper validate --funnels` first")
@@ -74,7 +74,7 @@ def describe(pairs: int, pair_seed: int) -> str:
 
 
 def plans_for(planner: str, n: int, max_step_v=None, verified: bool = False, clearance=None, pairs=None):
-    from service.planning.rrt import build_planner
+    from service.planning.planners import build_planner
 
     p = build_planner(_POLICY, config=_config(planner, max_step_v, verified, clearance))
     out = []

@@ -134,7 +134,7 @@ def insert_rate(store, job_id: int, n: int = 50_000, chunk: int = 35) -> float:
 
 
 def plan_pairs(store, policy_id: int, n: int = 1000, seed: int = 0) -> dict:
-    from service.planning.rrt import PlannerConfig, build_planner
+    from service.planning.planners import PlannerConfig, build_planner
     from service.planning.termination import Termination
     from workers.policy import load_policy
 

@@ -58,17 +58,20 @@ def verified_funnels():
     return VerifiedFunnels(points=points, levels=levels)
 
 
-def config_of(options: dict):
-    from service.planning.rrt import PlannerConfig
+def config_of(fields: dict):
+    """The PlannerConfig of a CONFIGS entry: sst's options in their typed model, the funnels made."""
+    from service.planning.planners import PLANNERS, PlannerConfig
 
-    options = dict(options)
-    if options.pop("funnels", None) == "verified":
-        options["funnels"] = verified_funnels()
-    return PlannerConfig(**options)
+    fields = dict(fields)
+    options = PLANNERS[fields["planner"]].options
+    given = {k: fields.pop(k) for k in list(fields) if k in options.model_fields}
+    if fields.pop("funnels", None) == "verified":
+        fields["funnels"] = verified_funnels()
+    return PlannerConfig(**fields, options=options(**given))
 
 
 def plan_all(policy, *, n_pairs: int, max_nodes: int) -> dict:
-    from service.planning.rrt import build_planner
+    from service.planning.planners import build_planner
     from service.planning.scenarios import random_pairs
     from service.planning.termination import Termination
 

@@ -76,7 +76,7 @@ def register(cli: click.Group) -> None:
     def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, clearance, objective, margin, funnels,
              policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
-        req = build(plans.PlanRequest, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
+        req = build(plans.plan_request, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
                     max_step_v=max_step_v, clearance=clearance, objective=objective,
                     margin=margin, funnels=funnels, policy_id=policy_ref(policy), verify=not no_verify,
@@ -121,7 +121,7 @@ def register(cli: click.Group) -> None:
                     seed=seed, plant=plant)
         ctx = open_ctx(db_url)
         if plan_id is None:
-            preq = build(plans.PlanRequest, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
+            preq = build(plans.plan_request, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
                          planner=planner, seed=plan_seed, policy_id=policy_ref(policy))
             planned = plans.make_plan(ctx, preq)
             if not planned.found:

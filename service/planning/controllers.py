@@ -22,7 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from service.planning.goal import GOAL_V
-from service.planning.rrt import PlannerConfig, build_planner
+from service.planning.planners import PlannerConfig, build_planner
 from service.planning.sampling import PolicyControlSampler
 from service.planning.termination import Termination
 from workers.model import OrbitalLyapunov

@@ -161,7 +161,8 @@ class Executor:
             t0 = time.perf_counter()
             u = tuple(float(v) for v in self.controller.control(x_meas, target))
             solve_ms = (time.perf_counter() - t0) * 1000.0
-            nxt, status = self.propagator.propagate(x_meas, u)
+            step = self.propagator.propagate(x_meas, u)
+            nxt, status = step.next_state, step.status
             rec = ExecutedStep(phase=phase, state=x_meas, push=push, fixed_point=tuple(fixed_point), control=u,
                                v_before=L.at(x_meas, fixed_point), solve_ms=solve_ms, **self.controller.step_record())
             records.append(rec)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from service.planning.goal import GoalRegion
-from service.planning.rrt import PLANNERS, ROBUST_MARGIN, PlannerConfig, build_planner
+from service.planning.planners import PLANNERS, PlannerConfig, build_planner
+from service.planning.rrt import ROBUST_MARGIN
 from service.planning.space import DEFAULT_BOX, PlanningBox
 from service.planning.termination import Termination
 from service.planning.verify import verify_plan

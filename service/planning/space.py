@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
-from workers.model import DEFAULT_PARAMS, OrbitalLyapunov, StatePropagator, StepStatus
+from workers.model import DEFAULT_PARAMS, OrbitalLyapunov, StatePropagator, StepOutcome
 
 
 @dataclass(frozen=True)
@@ -161,16 +161,18 @@ class SpaceInformation:
                               self.validity.min_height + margin * L.s2)
         return replace(self, node_validity=inner)
 
-    def step(self, x, u, in_goal=None) -> tuple[float, float] | None:
-        """SIMULATION: the next apex state, or None when the step fails or lands on an invalid state.
-        in_goal(x): whether x is in the goal region (where margin_spares_goal lets it sit inside the margin)."""
-        nxt, status = self.propagator.propagate(x, u)
-        if status != StepStatus.OK:
+    def step(self, x, u, in_goal=None) -> StepOutcome | None:
+        """SIMULATION: the step (its next apex state, MCOT, distance, energy), or None when it fails or lands on
+        an invalid state. in_goal(x): whether x is in the goal region (where margin_spares_goal lets it sit inside
+        the margin)."""
+        step = self.propagator.propagate(x, u)
+        if not step.ok:
             return None
+        nxt = step.next_state
         if not self.node_validity(nxt):
             spared = self.margin_spares_goal and in_goal is not None and self.validity(nxt) and in_goal(nxt)
-            return nxt if spared else None
-        return nxt
+            return step if spared else None
+        return step
 
     def edge_valid(self, x_new, x_fixed) -> bool:
         """The step stays inside its own funnel bound (max_step_v), when one is set."""

@@ -6,8 +6,7 @@ from pydantic import BaseModel
 
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, StepStatus, make_propagator
-from workers.model.equations import step_energy
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
 
 #: Largest drift of the re-simulated apex states from the planned ones that still counts as the
 #: same plan: the fast path's one-step error (~3e-8) compounded over a plan's steps.
@@ -32,13 +31,13 @@ def verify_plan(result: PlanResult, start, goal, params: HopperParams = DEFAULT_
     plant = propagator or make_propagator("reference", params)
     x = (float(start[0]), float(start[1]))
     deviation = energy = 0.0
-    p = plant.params
     for st in result.steps:
-        nxt, status = plant.propagate(x, st.control)
-        if status != StepStatus.OK:
-            return Verification(verified=False, reason=f"step from {list(x)} failed: {status.reason}")
+        step = plant.propagate(x, st.control)
+        if not step.ok:
+            return Verification(verified=False, reason=f"step from {list(x)} failed: {step.status.reason}")
+        nxt = step.next_state
         deviation = max(deviation, abs(nxt[0] - st.next_state[0]), abs(nxt[1] - st.next_state[1]))
-        energy += step_energy(plant.last_mcot, p.m, p.g, plant.last_distance)
+        energy += step.energy
         x = nxt
     v_goal = lyapunov.at(x, goal)
     ok = result.found and v_goal <= goal_v * (1 + 1e-6) and deviation < MAX_DEVIATION

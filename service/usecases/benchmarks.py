@@ -9,7 +9,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from db.records import BenchmarkRecord, BenchmarkRunRecord
-from service.planning.rrt import PLANNERS, PlannerName
+from service.planning.planners import PLANNERS, PlannerName
 from service.usecases.context import Context
 from service.usecases.errors import InvalidRequest, NotFound
 from service.usecases.fields import Id, Whole, view_of
@@ -97,7 +97,7 @@ def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[Benc
                   ) -> BenchmarkReport:
     """Every (planner, scenario, seed) planned through the plan use case (so each run is a logged plan,
     reopenable on the plan page), then stored as one benchmark."""
-    from service.usecases.plans import PlanRequest, make_plan
+    from service.usecases.plans import make_plan, plan_request
 
     limit = min(ctx.settings.max_benchmark_runs, MAX_RUNS)
     if req.n_runs() > limit:
@@ -109,7 +109,7 @@ def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[Benc
         for name in dict.fromkeys(req.scenarios):
             start, goal = SCENARIOS[name]
             for seed in range(req.seeds):
-                out = make_plan(ctx, PlanRequest(start=start, goal=goal, seed=seed, planner=planner,
+                out = make_plan(ctx, plan_request(start=start, goal=goal, seed=seed, planner=planner,
                                                  max_nodes=req.max_nodes, time_budget_ms=req.time_budget_ms,
                                                  policy_id=policy.policy_id))
                 run = BenchmarkRun(plan_id=out.id, planner=planner, scenario=name, seed=seed, status=out.status,

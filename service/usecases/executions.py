@@ -19,12 +19,12 @@ from db.store import Store
 from service.planning.controllers import CONTROLLERS, make_controller
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
 from service.planning.result import PlanResult
-from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig
 from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
 from service.usecases.job_views import JobView
+from service.usecases.plans import planner_config
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 ControllerName = Literal["feedback", "open-loop", "replan", "online", "online-replan", "online-adaptive"]
@@ -105,10 +105,7 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
 def _executor(policy, planned: dict, plan: PlanResult, req: ExecutionRequest) -> Executor:
     """The plan's executor on the requested plant, its replans made the way the plan was."""
     # replans made with the plan's own options (verified funnels apart: a replan composes the assumed ones)
-    planner_config = PlannerConfig(planner=planned.get("planner", DEFAULT_PLANNER), max_step_v=planned.get("max_step_v"),
-                                   clearance=planned.get("clearance"), objective=planned.get("objective"),
-                                   margin=bool(planned.get("margin", False)))
-    controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config)
+    controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config(planned))
     return Executor(controller, plan, planned["start"], planned["goal"],
                     plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),
                     push_sigma=req.push_sigma, hold=req.hold)

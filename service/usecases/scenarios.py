@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from service.planning.rrt import PlannerName
+from service.planning.planners import PlannerName
 from service.usecases.context import Context
 from service.usecases.fields import Id
 

@@ -11,30 +11,39 @@ array, a raw status code or the name of a method.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from functools import lru_cache
 from typing import ClassVar
 
 import numpy as np
 
 from workers.model import fast
+from workers.model.outcomes import StepBatch, StepOutcome
 from workers.model.params import DEFAULT_PARAMS, HopperParams
 from workers.model.status import StepStatus
-from workers.model.step import PARALLEL_THRESHOLD, StepBatch, params_array
+
+#: Batches at least this large use the multi-threaded kernel (when allowed).
+PARALLEL_THRESHOLD = 512
+
+
+@lru_cache(maxsize=64)
+def params_array(params: HopperParams) -> np.ndarray:
+    """The parameters as the kernels take them (cached: read-only, one per parameter set)."""
+    a = np.array(params.as_tuple())
+    a.setflags(write=False)
+    return a
 
 
 class StatePropagator(ABC):
-    """propagate(x, u) -> (next apex state, StepStatus), the next state None unless the step is OK;
-    batch(states, controls) -> StepBatch for N validated rows at once. After a successful single
-    step, last_mcot and last_distance hold its cost of transport and the ground it covered (m)."""
+    """propagate(x, u) -> StepOutcome (the next apex state, None unless the step is OK, its status, MCOT,
+    distance and energy); batch(states, controls) -> StepBatch for N validated rows at once."""
 
     method: ClassVar[str]
 
     def __init__(self, params: HopperParams = DEFAULT_PARAMS):
         self.params = params
-        self.last_mcot = float("nan")
-        self.last_distance = float("nan")
 
     @abstractmethod
-    def propagate(self, x, u) -> tuple[tuple[float, float] | None, StepStatus]:
+    def propagate(self, x, u) -> StepOutcome:
         ...
 
     @abstractmethod
@@ -63,9 +72,10 @@ class FastPropagator(StatePropagator):
         status = StepStatus(fast.step_one(float(x[0]), float(x[1]), float(u[0]), float(u[1]), float(u[2]),
                                           m, g, l0, k, eps, t_max, self.dt, self._out))
         if status != StepStatus.OK:
-            return None, status
-        self.last_mcot, self.last_distance = float(self._out[fast.OUT_MCOT]), float(self._out[fast.OUT_DISTANCE])
-        return (float(self._out[fast.OUT_NEXT_XDOT]), float(self._out[fast.OUT_NEXT_Y])), status
+            return StepOutcome(None, status)
+        out = self._out
+        return StepOutcome.done((float(out[fast.OUT_NEXT_XDOT]), float(out[fast.OUT_NEXT_Y])), float(out[fast.OUT_MCOT]),
+                                float(out[fast.OUT_DISTANCE]), self.params)
 
     def batch(self, states, controls, *, parallel=None):
         n = states.shape[0]
@@ -95,9 +105,9 @@ class ReferencePropagator(StatePropagator):
     def propagate(self, x, u):
         status, v = self._step(x, u)
         if status != StepStatus.OK:
-            return None, status
-        self.last_mcot, self.last_distance = float(v["mcot"]), float(v["distance"])
-        return (float(v["next_xdot"]), float(v["next_y"])), status
+            return StepOutcome(None, status)
+        return StepOutcome.done((float(v["next_xdot"]), float(v["next_y"])), float(v["mcot"]), float(v["distance"]),
+                                self.params)
 
     def batch(self, states, controls, *, parallel=None):
         n = states.shape[0]

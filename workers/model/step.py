@@ -8,42 +8,15 @@ the row.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
 from workers.model import fast
+from workers.model.outcomes import StepBatch
 from workers.model.params import DEFAULT_PARAMS, HopperParams
-from workers.model.status import StepStatus
+from workers.model.propagator import make_propagator
 
-#: Batches at least this large use the multi-threaded kernel (when allowed).
-PARALLEL_THRESHOLD = 512
-
-
-@dataclass(frozen=True)
-class StepBatch:
-    """Result of N steps. Failed rows hold NaN in every numeric field and a non-zero status."""
-
-    next_states: np.ndarray  # (N, 2): next apex (xdot, y)
-    mcot: np.ndarray  # (N,)
-    e_spring: np.ndarray
-    e_pc: np.ndarray
-    e_pr: np.ndarray
-    distance: np.ndarray
-    t_stance: np.ndarray
-    status: np.ndarray  # (N,) int8 StepStatus codes
-
-    @property
-    def ok(self) -> np.ndarray:
-        return self.status == StepStatus.OK
-
-    def reasons(self) -> list[str]:
-        return [StepStatus(int(s)).reason for s in self.status]
-
-    def __len__(self) -> int:
-        return len(self.status)
-
+__all__ = ["StepBatch", "apex_map", "validate_inputs"]
 
 def _as_batch(name: str, a, width: int) -> np.ndarray:
     # Cheap checks first: this runs on every call, including the planner's single steps.
@@ -70,14 +43,6 @@ def validate_inputs(states, controls) -> tuple[np.ndarray, np.ndarray]:
     return x, u
 
 
-@lru_cache(maxsize=64)
-def params_array(params: HopperParams) -> np.ndarray:
-    """The parameters as the kernels take them (cached: read-only, one per parameter set)."""
-    a = np.array(params.as_tuple())
-    a.setflags(write=False)
-    return a
-
-
 def apex_map(states, controls, params: HopperParams = DEFAULT_PARAMS, *, method: str = "fast",
              dt: float = fast.DEFAULT_DT, parallel: bool | None = None) -> StepBatch:
     """Map N apex states x_k = (xdot, y) with controls u_k = (theta, P_c, P_r) to x_{k+1}.
@@ -85,8 +50,6 @@ def apex_map(states, controls, params: HopperParams = DEFAULT_PARAMS, *, method:
     method "fast" (numba RK4, the default) or "reference" (solve_ivp, slow and accurate): the
     propagator of that name (workers.model.propagator) steps the batch. ``parallel`` None: threads
     for large batches; False inside worker processes that already use every core."""
-    from workers.model.propagator import make_propagator
-
     x, u = validate_inputs(states, controls)
     options = {} if dt == fast.DEFAULT_DT else {"dt": dt}  # only the fast path has a step size
     return make_propagator(method, params, **options).batch(x, u, parallel=parallel)

@@ -12,7 +12,7 @@ from service.usecases.fields import Id
 router = APIRouter(tags=["plans"])
 
 
-def anonymous_ceiling(req: plans.PlanRequest, settings) -> plans.PlanRequest:
+def anonymous_ceiling(req: plans.PlanFields, settings) -> plans.PlanFields:
     """A stranger's plan cut to HOPPER_ANONYMOUS_MAX_NODES and HOPPER_ANONYMOUS_TIME_BUDGET_MS: anonymous load
     cannot hold a computing slot for the largest budget (what was cut is what is stored and replanned)."""
     budget = req.time_budget_ms or settings.plan_time_budget_ms
@@ -26,7 +26,9 @@ def anonymous_ceiling(req: plans.PlanRequest, settings) -> plans.PlanRequest:
 
 @router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 409, 413, 422, 429, 503),
              dependencies=[PlanRateLimited], summary="Plan a gait transition with the latest policy (Algorithm 1)")
-async def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request, anonymous: Anonymous) -> plans.PlanOutcome:
+async def make_plan(body: plans.PlanRequest, ctx: ContextDep, request: Request,
+                    anonymous: Anonymous) -> plans.PlanOutcome:
+    req = body.root
     received_at = getattr(request.state, "received_at", None)
     if is_stranger(request):
         req = anonymous_ceiling(req, ctx.settings)

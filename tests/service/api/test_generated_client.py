@@ -69,7 +69,7 @@ def test_a_generated_client_plans_submits_and_pages(generated, server):
     submit = importlib.import_module("hopper_rrt_client.api.jobs.submit_optimise")
     samples = importlib.import_module("hopper_rrt_client.api.table.samples")
     with generated.AuthenticatedClient(base_url=base_url, token=TOKEN) as client:
-        plan = plans.sync(client=client, body=models.PlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3], seed=0))
+        plan = plans.sync(client=client, body=models.RRTPlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3], seed=0))
         assert isinstance(plan, models.PlanOutcome) and plan.found and plan.n_steps == len(plan.steps) > 0
         png = figure.sync_detailed(plan_id=plan.id, client=client)
         assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"

@@ -131,8 +131,9 @@ def test_the_document_states_bounds_in_json_schema_words():
 
     walk(doc, "")
     assert found == []
-    body = doc["components"]["schemas"]["PlanRequest"]["properties"]
-    assert body["policy_id"]["anyOf"][0]["minimum"] == 1 and body["seed"]["maximum"] == 2**53 - 1
+    for member in ("RRTPlanRequest", "SSTPlanRequest"):  # the plan body: a union on `planner` of these
+        body = doc["components"]["schemas"][member]["properties"]
+        assert body["policy_id"]["anyOf"][0]["minimum"] == 1 and body["seed"]["maximum"] == 2**53 - 1
     assert [op.get("operationId") for p in doc["paths"].values() for op in p.values()].count(None) == 0
 
 

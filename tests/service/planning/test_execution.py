@@ -6,7 +6,7 @@ import pytest
 from service.planning.controllers import (CONTROLLERS, FeedbackController, OpenLoopController, ReplanController,
                                           make_controller)
 from service.planning.execution import Executor, Plant, push_of
-from service.planning.rrt import PlannerConfig, build_planner
+from service.planning.planners import PlannerConfig, build_planner
 from tests.helpers import quick_policy
 from workers.model import DEFAULT_PARAMS, OrbitalLyapunov
 from workers.model.reference import step_reference

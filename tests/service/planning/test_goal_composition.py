@@ -13,14 +13,15 @@ import pytest
 
 from service.planning.controllers import CONTROLLERS, make_controller
 from service.planning.execution import Executor, Plant
-from service.planning.goal import GOAL_V, GoalRegion
-from service.planning.rrt import FINISH_V, PLANNERS, RRT, PlannerConfig, StepOntoGoal, build_planner
+from service.planning.goal import FINISH_V, GOAL_V, GoalRegion, StepOntoGoal
+from service.planning.planners import PLANNERS, PlannerConfig, build_planner
+from service.planning.rrt import RRT
 from service.planning.scenarios import random_pairs
 from service.planning.space import (AssumedFunnels, PlanningBox, SpaceInformation, StateValidity, TrainingHull,
                                     VerifiedFunnels)
 from service.planning.termination import Termination
 from tests.helpers import quick_policy
-from workers.model import DEFAULT_PARAMS, OrbitalLyapunov, StatePropagator, StepStatus
+from workers.model import DEFAULT_PARAMS, OrbitalLyapunov, StatePropagator, StepOutcome
 from workers.reference_data import PAPER_FIXED_POINTS
 
 L = OrbitalLyapunov()
@@ -36,8 +37,7 @@ class MissingPlant(StatePropagator):
         self.bias = bias
 
     def propagate(self, x, u):
-        self.last_mcot, self.last_distance = 0.1, 1.0
-        return (u[0] + self.bias[0], u[1] + self.bias[1]), StepStatus.OK
+        return StepOutcome.done((u[0] + self.bias[0], u[1] + self.bias[1]), 0.1, 1.0, self.params)
 
     def batch(self, states, controls, *, parallel=None):
         raise NotImplementedError
@@ -210,10 +210,10 @@ def test_the_estimator_falls_back_to_the_nominal_model_on_noise_and_adapts_to_a_
         x = x0 + rng.normal(0, 0.1, 2) * (L.s1, L.s2)
         for _ in range(5):
             u = solver.solve(x, fp).control
-            nxt, status = nominal.propagate(tuple(x), u)
+            nxt = nominal.propagate(tuple(x), u).next_state
             push = rng.normal(0, 0.2, 2) * (L.s1, L.s2)
             noisy.observe(x, u, np.asarray(nxt) + push)
-            heavy_next, _ = heavy.propagate(tuple(x), u)
+            heavy_next = heavy.propagate(tuple(x), u).next_state
             exact.observe(x, u, heavy_next)
             x = np.asarray(nxt) + push
         fell_back += not noisy.supported and tuple(noisy.factors) == (1.0, 1.0, 1.0)

@@ -9,7 +9,7 @@ from service.planning.controllers import OnlineController, make_controller
 from service.planning.execution import Executor, Plant
 from workers.online import ONLINE_DECAY, OnlineSolver
 from service.planning.result import PlanResult
-from service.planning.rrt import PlannerConfig, build_planner
+from service.planning.planners import PlannerConfig, build_planner
 from tests.helpers import quick_policy
 from workers.model import DEFAULT_PARAMS, OrbitalLyapunov
 from workers.model.reference import step_reference

@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from service.planning.goal import GOAL_V, GoalRegion
-from service.planning.rrt import (PLANNERS, PlannerConfig, StepOntoGoal, Tree, build_planner, nearest_neighbor,
-                                  new_fixed_point)
+from service.planning.goal import GOAL_V, GoalRegion, StepOntoGoal
+from service.planning.planners import PLANNERS, PlannerConfig, build_planner
+from service.planning.placement import new_fixed_point
+from service.planning.tree import Tree, nearest_neighbor
 from service.planning.space import VerifiedFunnels
 from service.planning.status import PlanStatus
 from service.planning.termination import Termination
@@ -94,7 +95,7 @@ def test_the_planners_are_compositions_of_one_planner_and_its_parts():
     assert inner.box.xdot == pytest.approx((0.9, 6.1)) and inner.box.y == pytest.approx((1.27, 1.73))
     assert inner.min_height == pytest.approx(1.27) and robust.si.validity == rrt.si.validity
     # new fixed points: x_near at V = funnel_scale
-    assert robust.deltas == pytest.approx((math.sqrt(0.5), 0.3 * math.sqrt(0.5)))
+    assert robust.placement.deltas == pytest.approx((math.sqrt(0.5), 0.3 * math.sqrt(0.5)))
 
 
 @pytest.fixture(scope="module")

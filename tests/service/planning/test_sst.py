@@ -6,7 +6,7 @@ import math
 import pytest
 
 from service.planning.goal import GOAL_V
-from service.planning.rrt import PlannerConfig, build_planner
+from service.planning.planners import PlannerConfig, SSTOptions, build_planner
 from service.planning.termination import Termination
 from service.planning.verify import verify_plan
 from tests.helpers import quick_policy
@@ -22,7 +22,7 @@ def policy(tmp_path_factory):
 
 
 def sst(policy, **options):
-    return build_planner(policy, config=PlannerConfig(planner="sst", **options))
+    return build_planner(policy, config=PlannerConfig(planner="sst", options=SSTOptions(**options)))
 
 
 def test_a_start_in_the_goal_region_is_the_empty_plan(policy):
@@ -79,7 +79,7 @@ def test_the_margin_makes_plans_meant_for_execution(policy):
     r = sst(policy, margin=True).plan((2.0, 1.3), (5.0, 1.3), seed=0, termination=Termination(max_iterations=2000))
     assert r.found and L.at(r.steps[-1].next_state, (5.0, 1.3)) <= GOAL_V
     assert all(L.at(s.state, s.fixed_point) <= 0.5 + 1e-9 for s in r.steps[:-1])  # nodes inside half the region
-    with pytest.raises(ValueError, match="options of the sst planner"):
-        PlannerConfig(planner="rrt-goal", objective="steps")
-    with pytest.raises(ValueError, match="unknown objective"):
+    with pytest.raises(ValueError, match="SSTOptions are not the options of the rrt-goal planner"):
+        PlannerConfig(planner="rrt-goal", options=SSTOptions(objective="steps"))
+    with pytest.raises(ValueError, match="Input should be 'energy' or 'steps'"):
         sst(policy, objective="time")

@@ -13,7 +13,7 @@ from service.planning import controllers
 from service.planning.controllers import Controller, ReplanController, StepTarget, make_controller
 from service.planning.execution import Executor, Plant
 from service.planning.goal import GOAL_V
-from service.planning.rrt import PlannerConfig, build_planner
+from service.planning.planners import PlannerConfig, SSTOptions, build_planner
 from service.planning.space import VerifiedFunnels
 from service.planning.termination import Termination
 from tests.fitted import fitted_policy
@@ -38,7 +38,7 @@ def plan(policy):
 
 
 def sst(policy, **options):
-    return build_planner(policy, config=PlannerConfig(planner="sst", **options))
+    return build_planner(policy, config=PlannerConfig(planner="sst", options=SSTOptions(**options)))
 
 
 # --------------------------------------------------------------------------- SST

@@ -1,5 +1,7 @@
 """Physical invariants and failure reasons of the apex-to-apex map."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -115,10 +117,14 @@ def test_propagators_reproduce_the_paper_table(method, tol):
     t = load_table("paper_table.csv")
     prop = make_propagator(method)
     for i in (30, 250, 500, 734):
-        nxt, status = prop.propagate((t["xdot"][i], t["y"][i]), (t["theta"][i], t["p_c"][i], t["p_r"][i]))
-        assert status == StepStatus.OK
-        assert nxt == pytest.approx((t["next_xdot"][i], t["next_y"][i]), abs=tol)
-        assert prop.last_mcot == pytest.approx(t["mcot"][i], rel=1e-6)
-    assert prop.propagate((2.0, 0.9), (0.1, 0.0, 0.0)) == (None, StepStatus.APEX_BELOW_TOUCHDOWN)
+        step = prop.propagate((t["xdot"][i], t["y"][i]), (t["theta"][i], t["p_c"][i], t["p_r"][i]))
+        assert step.status == StepStatus.OK
+        assert step.next_state == pytest.approx((t["next_xdot"][i], t["next_y"][i]), abs=tol)
+        assert step.mcot == pytest.approx(t["mcot"][i], rel=1e-6)
+        # Eq. 8 read backwards: the energy is MCOT x m g x distance, with the table's MCOT
+        p = prop.params
+        assert step.energy == pytest.approx(t["mcot"][i] * p.m * p.g * step.distance, rel=1e-6) and step.distance > 0
+    failed = prop.propagate((2.0, 0.9), (0.1, 0.0, 0.0))
+    assert failed.next_state is None and failed.status == StepStatus.APEX_BELOW_TOUCHDOWN and math.isnan(failed.energy)
     with pytest.raises(ValueError, match="method must be one of 'fast', 'reference'"):
         make_propagator("euler")

@@ -143,16 +143,20 @@ def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained, m
     assert ex.json()["summary"]["trials"] == 2
     # the replanner's configuration is the stored request's (PlanRequest fields -> PlannerConfig)
     (config,) = made_with
-    assert (config.planner, config.objective, config.max_step_v, config.clearance, config.margin) == \
+    assert (config.planner, config.options.objective, config.max_step_v, config.clearance, config.options.margin) == \
         ("sst", "steps", 50.0, 0.1, False)
     body_margin = {**body, "objective": "energy", "margin": True, "max_step_v": None, "clearance": None}
     with_margin = client.post("/plan", json=body_margin).json()
     assert with_margin["found"], with_margin["status"]
     assert client.post(f"/plans/{with_margin['id']}/executions", json={"controller": "replan", "trials": 1,
                                                                       "plant": "fast"}).status_code == 201
-    assert (made_with[1].objective, made_with[1].max_step_v, made_with[1].clearance, made_with[1].margin) == \
+    assert (made_with[1].options.objective, made_with[1].max_step_v, made_with[1].clearance,
+            made_with[1].options.margin) == \
         ("energy", None, None, True)
-    # objective and margin belong to sst; an rrt plan reports its energy too
-    assert client.post("/plan", json={**body, "planner": "rrt-goal"}).status_code == 409
+    # objective and margin belong to sst (a 422 the schema states: rrt-goal's request takes neither); an rrt plan
+    # reports its energy too
+    wrong = client.post("/plan", json={**body, "planner": "rrt-goal"})
+    assert wrong.status_code == 422 and {e["loc"][1] for e in wrong.json()["detail"]} == {"objective"}
+    assert "an option of the sst planner" in wrong.json()["detail"][0]["msg"]
     rrt = client.post("/plan", json={"start": [2.0, 1.3], "goal": [5.0, 1.3]}).json()
     assert rrt["energy_j"] > 0 and rrt["cost_history"] is None and all(s["mcot"] > 0 for s in rrt["steps"])
