@@ -61,7 +61,7 @@ def main() -> None:
     store_paper_table(ctx.store)
     train_policy(ctx.store, config=QUICK_POLICY, checkpoint_dir=work / "ck")
     start, goal, _ = PAPER_SCENARIOS[0]
-    plan = plans.make_plan(ctx, plans.PlanRequest(start=start, goal=goal, seed=0, planner="rrt-robust"))
+    plan = plans.make_plan(ctx, plans.plan_request(start=start, goal=goal, seed=0, planner="rrt-robust"))
     assert plan.found, plan.status
     req = executions.ExecutionRequest(trials=args.trials, push_sigma=0.3, plant="reference", seed=0)
 

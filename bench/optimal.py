@@ -28,6 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import machine, markdown_table  # noqa: E402
+from bench.optimal_report import cost_at  # noqa: E402
 
 #: The paper's four scenarios, then four across the box (long, back, mostly in height, from the slow corner).
 SCENARIOS = (((2.0, 1.3), (5.0, 1.3)), ((5.0, 1.3), (2.0, 1.3)), ((2.0, 1.3), (4.0, 1.6)), ((5.0, 1.3), (2.0, 1.6)),
@@ -167,14 +168,6 @@ def execute_task(task):
     return label, (start, goal), sum(r.success for r in results), len(results)
 
 
-def cost_at(history, t_ms: float, objective: str):
-    best = None
-    for elapsed, cost, energy, n in history:
-        if elapsed <= t_ms:
-            best = energy if objective == "energy" else n
-    return best
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--db", required=True, help="a store with a trained policy")
@@ -295,42 +288,10 @@ def main() -> None:
     print(markdown_table(("planner", "success at the plan's end", "trials"),
                          [(k, f"{100 * a[0] / a[1]:.1f} %", a[1]) for k, a in agg.items()]))
     if args.figure:
-        _figure(args.figure, by, labels, args.budget_ms)
+        from bench.optimal_report import anytime_figure
+
+        anytime_figure(args.figure, by, labels, args.budget_ms, SCENARIOS[:PAPER])
         print(f"\nwrote {args.figure}")
-
-
-def _figure(path: str, by, labels, budget_ms: float) -> None:
-    """Cost against time per planner (energy), as OMPL's Planner Arena draws it: the median over the paper's
-    scenarios' plans of the best energy found by each time, normalised by rrt-goal's on the same scenario."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    times = np.geomspace(10, budget_ms, 60)
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for label in labels:
-        if "steps" in label:
-            continue
-        curves = []
-        for sc in SCENARIOS[:PAPER]:
-            ref = statistics.median([r["energy"] for r in by[("rrt-goal", sc)] if r["found"]])
-            for r in by[(label, sc)]:
-                hist = r["history"] or ([(r["elapsed_ms"], r["energy"], r["energy"], r["steps"])] if r["found"] else [])
-                curves.append([next((e for t_, _, e, _ in reversed(hist) if t_ <= t), np.nan) / ref for t in times])
-        arr = np.array(curves, dtype=float)
-        with np.errstate(all="ignore"):
-            ax.plot(times, np.nanmedian(arr, axis=0), label=label)
-    ax.set_xscale("log")
-    ax.set_xlabel("planning time (ms)")
-    ax.set_ylabel("plan energy / rrt-goal's median (median over plans)")
-    ax.axhline(0.8, color="0.6", ls=":", lw=0.8)
-    ax.legend(fontsize=7)
-    ax.set_title("anytime: the best plan's energy against planning time, the paper's four scenarios", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
 from service.usecases.job_views import JobView
-from service.usecases.plans import planner_config
+from service.usecases.plan_requests import planner_config
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 ControllerName = Literal["feedback", "open-loop", "replan", "online", "online-replan", "online-adaptive"]

@@ -5,144 +5,23 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 from datetime import datetime
-from typing import Annotated, Literal, get_args
+from typing import get_args
 
-from pydantic import BaseModel, ConfigDict, Field, RootModel, field_validator, model_validator
+from pydantic import Field
 
 from db.records import PlanRecord
+from service.planning.planners import PlannerName, build_planner
 from service.planning.result import PlanResult
-from service.planning.objective import ObjectiveName
-from service.planning.planners import (DEFAULT_PLANNER, PLANNERS, NoOptions, PlannerConfig, PlannerName, SSTOptions,
-                                       build_planner, planners_taking)
-from service.planning.space import StateValidity, VerifiedFunnels
+from service.planning.space import VerifiedFunnels
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, NotFound
-from service.usecases.fields import Finite, Flag, JsonId, Page, PageQuery, Pair, Seed, Whole, state_in, view_of
-
-#: The longest time budget a request may ask for (ms).
-MAX_TIME_BUDGET_MS = 10_000.0
-_VALID = StateValidity()
-
-
-def apex_state(what: str):
-    """A request field holding a valid planning state (its bounds in the schema); check it with valid_state."""
-    return state_in(_VALID.box, _VALID.min_height, what)
-
-
-def valid_state(v):
-    """A field validator's body: the state, or ValueError saying why it is not a valid planning state."""
-    why = _VALID.explain(v)
-    if why:
-        raise ValueError(why)
-    return v
-
-
-Start = apex_state("apex state (xdot m/s, y m) to start from")
-Goal = apex_state("apex state (xdot m/s, y m) to reach")
-
-
-class PlanFields(BaseModel):
-    """What every plan request holds; RRTPlanRequest and SSTPlanRequest add the options of their planners."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    start: Start = Field(examples=[[2.0, 1.3]])
-    goal: Goal = Field(examples=[[5.0, 1.3]])
-    seed: Seed = 0
-    max_nodes: Whole(ge=1, le=10_000) = Field(1000, description="N_p: nodes the tree may grow (besides the start)")
-    planner: PlannerName = Field(DEFAULT_PLANNER, description="; ".join(f"{n}: {s.summary}" for n, s in PLANNERS.items()))
-    time_budget_ms: Finite | None = Field(None, gt=0, le=MAX_TIME_BUDGET_MS,
-                                         description="planning time before it answers time_budget_exceeded "
-                                                     "(default HOPPER_PLAN_TIME_BUDGET_MS, 2 s)")
-    max_step_v: Finite | None = Field(None, gt=0, le=100, description="reject steps that land at "
-                                     "V(x_new; x_fixed) above this (default: keep every step, as the paper)")
-    policy_id: JsonId | None = Field(None, description="the policy to plan with (default: the latest)")
-    include_tree: Flag = Field(False, description="return the tree, and store it with the plan (at most "
-                               "HOPPER_PLAN_TREE_MAX_NODES nodes, the first ones grown: a tree itself)")
-    verify: Flag = Field(False, description="re-simulate the plan with the accurate reference path")
-    clearance: Finite | None = Field(None, ge=0, le=3, description="ellipse units every apex state of the plan keeps "
-                                  "from the box's edges and the ground (default: rrt-robust 0.9, the others 0); "
-                                  "against pushes of sigma, about 2.3 sigma leaves 1 % per step")
-    # sst's options, declared here so that every request lists its fields in one order (the stored request's)
-    objective: None = None
-    margin: bool = False
-    funnels: Literal["assumed", "verified"] = Field(
-        "assumed", description="assumed: every fixed point's funnel is V <= c = 1 (the paper); verified: V <= c* "
-        "verified for the policy (GET /policies/{id}/funnels), each step's fixed point placed and the goal's "
-        "funnel tested against it")
-
-    @field_validator("start", "goal")
-    @classmethod
-    def _valid_state(cls, v):
-        return valid_state(v)
-
-
-_SST_ONLY = "sst's option: with this planner only null (or absent), as requests before the planners' own options sent"
-
-
-class RRTPlanRequest(PlanFields):
-    """A plan with a planner of the rrt family, which takes no options of its own (its name is its composition)."""
-
-    planner: Literal[planners_taking(NoOptions)] = Field(  # type: ignore[valid-type]
-        DEFAULT_PLANNER, description=PlanFields.model_fields["planner"].description + " (absent: rrt-goal)")
-    objective: None = Field(None, description=_SST_ONLY)
-    margin: Literal[False] = Field(False, description=_SST_ONLY.replace("only null (or absent)", "only false"))
-
-    @field_validator("objective", "margin", mode="before")
-    @classmethod
-    def _sst_only(cls, v, info):
-        if v is not None and v is not False:
-            raise ValueError(f"{info.field_name} is an option of the sst planner (rrt-robust has the margin always)")
-        return v
-
-
-class SSTPlanRequest(PlanFields):
-    """A plan with sst, and its options (SSTOptions)."""
-
-    planner: Literal[planners_taking(SSTOptions)]  # type: ignore[valid-type]
-    objective: ObjectiveName | None = Field(None, description=SSTOptions.model_fields["objective"].description +
-                                            " (default energy)")
-    margin: Flag = Field(False, description=SSTOptions.model_fields["margin"].description)
-
-
-#: The model of each planner's requests.
-PLAN_REQUESTS: dict[str, type[PlanFields]] = {**{n: RRTPlanRequest for n in planners_taking(NoOptions)},
-                                              **{n: SSTPlanRequest for n in planners_taking(SSTOptions)}}
-assert set(PLAN_REQUESTS) == set(PLANNERS), "every planner's options have a request model"
-
-
-class PlanRequest(RootModel[Annotated[RRTPlanRequest | SSTPlanRequest, Field(discriminator="planner")]]):
-    """A plan request body: a union on `planner` (without one: rrt-goal), so that an option of another planner is
-    a 422 the schema states. Its root is the request of the planner named."""
-
-    @model_validator(mode="wrap")
-    @classmethod
-    def _of_planner(cls, body, handler):
-        # the request of the planner named (none: the default), checked by its own model: an error names the
-        # field itself, as before the union (not the union's tag); an unknown planner is PlanFields' error
-        if isinstance(body, dict):
-            return cls.model_construct(PLAN_REQUESTS.get(body.get("planner", DEFAULT_PLANNER),
-                                                         PlanFields).model_validate(body))
-        return handler(body)
-
-
-def plan_request(**fields) -> RRTPlanRequest | SSTPlanRequest:
-    """A plan request from its fields, checked as a body is: the model of the planner named (rrt-goal's
-    without one), so that an error names the field itself."""
-    return PlanRequest.model_validate(fields).root
-
-
-def planner_config(request: dict) -> PlannerConfig:
-    """The planner configuration of a plan request (its fields, or a stored request's dict): the planner,
-    its options (those given; the rest their defaults) and the space's limits."""
-    name = request.get("planner", DEFAULT_PLANNER)
-    options = PLANNERS[name].options
-    given = {k: request[k] for k in options.model_fields if request.get(k) is not None}
-    return PlannerConfig(planner=name, max_step_v=request.get("max_step_v"), clearance=request.get("clearance"),
-                         options=options(**given))
-
+from service.usecases.fields import Page, PageQuery, Pair, view_of
+# the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
+from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, PlanFields, PlanRequest,  # noqa: F401
+                                            RRTPlanRequest, SSTPlanRequest, apex_state, plan_request, planner_config,
+                                            valid_state)
 
 class PlanOutcome(PlanResult):
     id: int
@@ -201,7 +80,7 @@ def verified_funnels(ctx: Context, policy_id: int | None) -> VerifiedFunnels:
     return VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels), levels=tuple(c for _, _, c in levels))
 
 
-def make_plan(ctx: Context, req: PlanFields, *, received_at: float | None = None,
+def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float | None = None,
               anonymous: bool = False) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped);
     never raises for a plan that was not found: that is a status.
@@ -210,6 +89,7 @@ def make_plan(ctx: Context, req: PlanFields, *, received_at: float | None = None
     request that waited for its turn to plan still answers within it: planning stops at
     PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
+    req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
     config = planner_config(req.model_dump())
     deadline = planning_deadline(ctx, req, received_at)
     policy = ctx.policies.get(req.policy_id)

@@ -113,7 +113,7 @@ def test_a_runner_runs_an_execution_job_with_progress(pg_store, ray_cluster, tmp
     train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1,
                                            validation_points=((3.5, 1.3),)), checkpoint_dir=tmp_path / "ck")
     ctx = Context(Settings(database_url=url, run_jobs=False, sync_execution_steps=0), store)
-    plan = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
+    plan = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
     req = executions.ExecutionRequest(trials=150, push_sigma=0.3, seed=4)  # reference plant: a few seconds
     job = executions.request_execution(ctx, plan.id, req)
     runner = _runner(url, ray_cluster)

@@ -18,7 +18,7 @@ from service.api.deps import anonymous_slots, in_turn
 from service.api.routes.plans import anonymous_ceiling
 from service.settings import Settings
 from service.usecases.errors import Unavailable
-from service.usecases.plans import PlanRequest
+from service.usecases.plans import plan_request
 
 TOKEN = "u7Yq3vN1-kR8sW2xZp4LmT6bH9cJdFeG"
 REMOTE = ("203.0.113.5", 40000)
@@ -60,12 +60,12 @@ def test_an_anonymous_client_on_another_machine_is_rate_limited_and_told_how_not
 
 def test_a_strangers_plan_is_cut_to_the_anonymous_ceiling_and_no_one_elses_is():
     s = Settings(database_url="sqlite://", anonymous_max_nodes=2000, anonymous_time_budget_ms=1500)
-    big = PlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3], max_nodes=10_000, time_budget_ms=10_000)
+    big = plan_request(start=[2.0, 1.3], goal=[5.0, 1.3], max_nodes=10_000, time_budget_ms=10_000)
     cut = anonymous_ceiling(big, s)
     assert (cut.max_nodes, cut.time_budget_ms) == (2000, 1500)
-    default = anonymous_ceiling(PlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3]), s)  # the 2000 ms default budget
+    default = anonymous_ceiling(plan_request(start=[2.0, 1.3], goal=[5.0, 1.3]), s)  # the 2000 ms default budget
     assert (default.max_nodes, default.time_budget_ms) == (1000, 1500)
-    small = PlanRequest(start=[2.0, 1.3], goal=[5.0, 1.3], max_nodes=50, time_budget_ms=100)
+    small = plan_request(start=[2.0, 1.3], goal=[5.0, 1.3], max_nodes=50, time_budget_ms=100)
     assert anonymous_ceiling(small, s) is small
 
 

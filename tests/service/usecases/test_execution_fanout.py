@@ -14,7 +14,7 @@ TIMINGS = {"elapsed_s", "solve_ms_median", "solve_ms_p99"}
 
 @pytest.fixture
 def plan_id(ctx, trained):
-    p = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
+    p = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
     assert p.found
     return p.id
 

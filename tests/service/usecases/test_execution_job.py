@@ -14,7 +14,7 @@ from tests.helpers import physics
 
 @pytest.fixture
 def plan_id(ctx, trained):
-    p = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
+    p = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
     assert p.found
     return p.id
 

@@ -13,7 +13,7 @@ from tests.helpers import physics
 
 @pytest.fixture
 def plan_id(ctx, trained):
-    p = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
+    p = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
     assert p.found
     return p.id
 
@@ -40,7 +40,7 @@ def test_execute_store_and_read_back(ctx, plan_id):
 def test_what_cannot_be_executed(ctx, trained):
     with pytest.raises(NotFound, match="no plan with id 99"):
         executions.execute_plan(ctx, 99, executions.ExecutionRequest())
-    failed = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(6.5, 1.9), max_nodes=1, planner="rrt"))
+    failed = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(6.5, 1.9), max_nodes=1, planner="rrt"))
     with pytest.raises(Conflict, match="has no steps to execute"):
         executions.execute_plan(ctx, failed.id, executions.ExecutionRequest())
     for bad in ({"trials": 1001}, {"push_sigma": -1}, {"mass_factor": 3}, {"controller": "pid"}, {"seed": -1}):

@@ -11,7 +11,7 @@ from workers.policy import load_policy
 
 def test_the_issues_plan_ends_in_the_goal_region_and_online_reaches_it_in_every_trial(ctx, trained):
     start, goal = (3.0, 1.6), (5.5, 1.25)
-    p = plans.make_plan(ctx, plans.PlanRequest(start=start, goal=goal, seed=300, planner="rrt-robust"))
+    p = plans.make_plan(ctx, plans.plan_request(start=start, goal=goal, seed=300, planner="rrt-robust"))
     assert p.found
     region = GoalRegion(goal)
     assert region.reached(p.steps[-1].fixed_point) and region.reached(p.steps[-1].next_state)

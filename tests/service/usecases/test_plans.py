@@ -9,7 +9,7 @@ from service.usecases.errors import NotFound, Unavailable
 
 def test_no_policy_is_unavailable(ctx):
     with pytest.raises(Unavailable, match="no policy has been trained yet"):
-        plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3)))
+        plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3)))
 
 
 @pytest.mark.parametrize("body,message", [
@@ -24,12 +24,12 @@ def test_requests_are_checked(body, message):
 
 
 def test_plan_logged_and_read_back_its_tree_stored_only_when_asked(ctx, trained):
-    out = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=3, verify=True))
+    out = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=3, verify=True))
     assert out.found and out.verification.verified and out.tree is None and out.policy_id == trained.policy_id
     back = plans.get_plan(ctx, out.id, include_tree=True)
     assert back.steps == out.steps and back.request["start"] == [2.0, 1.3]
     assert back.tree is None  # not asked for: not stored
-    asked = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=3, include_tree=True))
+    asked = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=3, include_tree=True))
     assert asked.steps == out.steps and len(asked.tree) == asked.tree_size
     stored = plans.get_plan(ctx, asked.id, include_tree=True)
     assert stored.tree == asked.tree and not stored.tree_truncated
@@ -41,7 +41,7 @@ def test_plan_logged_and_read_back_its_tree_stored_only_when_asked(ctx, trained)
 
 def test_a_stored_tree_is_capped_and_still_a_tree(ctx, trained):
     ctx.settings = ctx.settings.model_copy(update={"plan_tree_max_nodes": 5})
-    out = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(6.5, 1.9), seed=0, include_tree=True))
+    out = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(6.5, 1.9), seed=0, include_tree=True))
     assert out.tree_size > 5 and len(out.tree) == out.tree_size  # the answer holds all of it
     stored = plans.get_plan(ctx, out.id, include_tree=True)
     assert len(stored.tree) == 5 and stored.tree_truncated
@@ -52,7 +52,7 @@ def test_the_anonymous_plan_log_keeps_its_newest_and_every_executed_plan(ctx, tr
     from service.usecases import executions
 
     ctx.settings = ctx.settings.model_copy(update={"plan_log_max": 3})
-    req = lambda s: plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=s, planner="rrt-robust")
+    req = lambda s: plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=s, planner="rrt-robust")
     executed = plans.make_plan(ctx, req(0), anonymous=True).id
     executions.execute_plan(ctx, executed, executions.ExecutionRequest(trials=1, plant="fast"))
     operator = plans.make_plan(ctx, req(1)).id  # with the token (or from the CLI): never pruned
@@ -62,8 +62,8 @@ def test_the_anonymous_plan_log_keeps_its_newest_and_every_executed_plan(ctx, tr
 
 
 def test_plans_are_paged(ctx, trained):
-    ids = [plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=s)).id for s in range(3)]
-    failed = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(6.5, 1.9), max_nodes=1, planner="rrt"))
+    ids = [plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=s)).id for s in range(3)]
+    failed = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(6.5, 1.9), max_nodes=1, planner="rrt"))
     assert not failed.found and failed.closest is not None
     page = plans.list_plans(ctx, plans.PlansQuery(limit=2, offset=1))
     assert page.total == 4 and [p.id for p in page.items] == [ids[2], ids[1]]

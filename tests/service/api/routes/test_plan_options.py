@@ -78,3 +78,27 @@ def test_an_sst_plan_of_least_energy_says_it_was_not_made_for_pushes(client, tra
     # the margin's plan keeps what the advice promises: its nodes inside half their region
     margin = client.post("/plan", json={**REQ, **short, "planner": "sst", "margin": True}).json()
     assert margin["found"] and all(L.at(s["state"], s["fixed_point"]) <= 0.5 + 1e-9 for s in margin["steps"][:-1])
+
+
+def test_each_planners_options_are_its_own_stated_in_the_document_and_old_bodies_still_read(client):
+    from service.planning.planners import PLANNERS
+
+    # the body is a union on `planner`: every registered planner is mapped to the request of its options
+    doc = client.get("/openapi.json").json()
+    body = doc["components"]["schemas"]["PlanRequest"]
+    mapping = body["discriminator"]["mapping"]
+    assert body["discriminator"]["propertyName"] == "planner" and set(mapping) == set(PLANNERS)
+    assert mapping["sst"].endswith("/SSTPlanRequest") and mapping["rrt-robust"].endswith("/RRTPlanRequest")
+    rrt = doc["components"]["schemas"]["RRTPlanRequest"]["properties"]
+    assert rrt["objective"]["type"] == "null" and rrt["margin"]["const"] is False  # the schema says: none of sst's
+    # bodies as clients sent them before the union (no policy is trained here: 503 is a body that was read)
+    for old in ({}, {"planner": "rrt", "objective": None, "margin": False}, {"planner": "rrt-robust", "margin": False},
+                {"planner": "sst", "objective": "steps", "margin": True}, {"planner": "sst", "objective": None}):
+        r = client.post("/plan", json={**REQ, **old})
+        assert r.status_code == 503, (old, r.text)
+    # an option of another planner is a 422 naming its field (it was a 409)
+    for wrong, field in (({"planner": "rrt-goal", "objective": "energy"}, "objective"),
+                         ({"planner": "rrt-robust", "margin": True}, "margin"), ({"objective": "steps"}, "objective"),
+                         ({"planner": "sst", "objective": "time"}, "objective")):
+        r = client.post("/plan", json={**REQ, **wrong})
+        assert r.status_code == 422 and [e["loc"] for e in r.json()["detail"]] == [["body", field]], (wrong, r.text)
