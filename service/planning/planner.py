@@ -49,15 +49,15 @@ class PlanData:
 class Planner(ABC):
     """A planner over a SpaceInformation. goal_bias: the share of samples that are the goal; funnel_scale:
     each new fixed point is placed so that x_near lies at V = funnel_scale (the paper: 1, on the region's
-    boundary); goal_connection: a StepOntoGoal, or None (the paper). anytime: the loop goes on after the
-    first plan (SST), or answers with it (RRT)."""
+    boundary); goal_connection: a StepOntoGoal, or None (the paper); name: as results show it (default the
+    class's, lower case). anytime: the loop goes on after the first plan (SST), or answers with it (RRT)."""
 
     anytime: bool = False
 
-    def __init__(self, si: SpaceInformation, *, name: str, goal_bias: float = 0.0, funnel_scale: float = 1.0,
-                 goal_connection: StepOntoGoal | None = None, goal_v: float = GOAL_V):
+    def __init__(self, si: SpaceInformation, *, name: str | None = None, goal_bias: float = 0.0,
+                 funnel_scale: float = 1.0, goal_connection: StepOntoGoal | None = None, goal_v: float = GOAL_V):
         self.si = si
-        self.name = name
+        self.name = type(self).__name__.lower() if name is None else name  # RRT: "rrt", as the paper's
         self.goal_bias = float(goal_bias)
         self.funnel_scale = float(funnel_scale)
         self.goal_connection = goal_connection

@@ -37,8 +37,8 @@ def plan(policy):
     return r
 
 
-def sst(policy, **options):
-    return build_planner(policy, config=PlannerConfig(planner="sst", options=SSTOptions(**options)))
+def sst(policy, funnels=None, **options):
+    return build_planner(policy, config=PlannerConfig(planner="sst", funnels=funnels, options=SSTOptions(**options)))
 
 
 # --------------------------------------------------------------------------- SST
