@@ -116,7 +116,8 @@ class PlanRequest(RootModel[Annotated[RRTPlanRequest | SSTPlanRequest, Field(dis
         # the request of the planner named (none: the default), checked by its own model: an error names the
         # field itself, as before the union (not the union's tag); an unknown planner is PlanFields' error
         if isinstance(body, dict):
-            body = PLAN_REQUESTS.get(body.get("planner", DEFAULT_PLANNER), PlanFields).model_validate(body)
+            name = body.get("planner", DEFAULT_PLANNER)
+            body = PLAN_REQUESTS.get(name if isinstance(name, str) else "", PlanFields).model_validate(body)
         return handler(body)
 
 

@@ -99,6 +99,6 @@ def test_each_planners_options_are_its_own_stated_in_the_document_and_old_bodies
     # an option of another planner is a 422 naming its field (it was a 409)
     for wrong, field in (({"planner": "rrt-goal", "objective": "energy"}, "objective"),
                          ({"planner": "rrt-robust", "margin": True}, "margin"), ({"objective": "steps"}, "objective"),
-                         ({"planner": "sst", "objective": "time"}, "objective")):
+                         ({"planner": "sst", "objective": "time"}, "objective"), ({"planner": ["sst"]}, "planner")):
         r = client.post("/plan", json={**REQ, **wrong})
         assert r.status_code == 422 and [e["loc"] for e in r.json()["detail"]] == [["body", field]], (wrong, r.text)
