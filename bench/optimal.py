@@ -28,6 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
 
 from bench._common import machine, markdown_table  # noqa: E402
+from bench.optimal_report import cost_at  # noqa: E402
 
 #: The paper's four scenarios, then four across the box (long, back, mostly in height, from the slow corner).
 SCENARIOS = (((2.0, 1.3), (5.0, 1.3)), ((5.0, 1.3), (2.0, 1.3)), ((2.0, 1.3), (4.0, 1.6)), ((5.0, 1.3), (2.0, 1.6)),
@@ -53,28 +54,28 @@ def _init(url: str) -> None:
 def reference_energy(start, controls) -> tuple[float, float, tuple[float, float] | None]:
     """(energy J, distance m, final state or None) of the controls replayed from start on the reference path."""
     from workers.model import make_propagator
-    from workers.model.equations import step_energy
 
     plant = make_propagator("reference")
     x, energy, dist = tuple(start), 0.0, 0.0
     for u in controls:
-        nxt, status = plant.propagate(x, u)
-        if nxt is None:
+        step = plant.propagate(x, u)
+        if not step.ok:
             return math.nan, math.nan, None
-        energy += step_energy(plant.last_mcot, plant.params.m, plant.params.g, plant.last_distance)
-        dist += plant.last_distance
-        x = nxt
+        energy += step.energy
+        dist += step.distance
+        x = step.next_state
     return energy, dist, x
 
 
 def plan_task(task):
     """One planner of ours on one scenario and seed: its outcome, verified on the reference path."""
-    from service.planning.rrt import PlannerConfig, build_planner
+    from service.planning.planners import PlannerConfig, SSTOptions, build_planner
     from service.planning.termination import Termination
 
     label, (start, goal), seed, budget_ms = task
     planner, objective, margin = PLANNERS[label]
-    p = build_planner(_POLICY, config=PlannerConfig(planner=planner, objective=objective, margin=margin))
+    options = SSTOptions(objective=objective, margin=margin) if planner == "sst" else None
+    p = build_planner(_POLICY, config=PlannerConfig(planner=planner, options=options))
     r = p.plan(start, goal, seed=seed, include_tree=False, termination=Termination(time_budget_ms=budget_ms))
     e_ref, _, end = reference_energy(start, [s.control for s in r.steps]) if r.found else (math.nan, 0, None)
     from workers.model import OrbitalLyapunov
@@ -95,7 +96,7 @@ def ompl_task(task):
     from ompl import control as oc
     from ompl import util as ou
 
-    from workers.model import OrbitalLyapunov, StepStatus, make_propagator
+    from workers.model import OrbitalLyapunov, make_propagator
     from workers.trajopt import Bounds
 
     name, (start, goal), seed, budget_ms = task
@@ -121,8 +122,9 @@ def ompl_task(task):
         return 0.0 <= state[0] * L.s1 <= 7.0 and l0 < state[1] * L.s2 <= 2.0
 
     def propagate(s, control, duration, result):
-        nxt, st = prop.propagate((s[0] * L.s1, s[1] * L.s2), (control[0], control[1], control[2]))
-        result[0], result[1] = ((nxt[0] / L.s1, nxt[1] / L.s2) if st == StepStatus.OK else (-1.0, -1.0))
+        step = prop.propagate((s[0] * L.s1, s[1] * L.s2), (control[0], control[1], control[2]))
+        nxt = step.next_state
+        result[0], result[1] = ((nxt[0] / L.s1, nxt[1] / L.s2) if step.ok else (-1.0, -1.0))
 
     ss.setStateValidityChecker(valid)
     ss.setStatePropagator(propagate)
@@ -164,14 +166,6 @@ def execute_task(task):
     _, results = Executor(controller, plan, start, goal, plant=Plant("reference"), push_sigma=sigma).run(trials,
                                                                                                        seed=seed)
     return label, (start, goal), sum(r.success for r in results), len(results)
-
-
-def cost_at(history, t_ms: float, objective: str):
-    best = None
-    for elapsed, cost, energy, n in history:
-        if elapsed <= t_ms:
-            best = energy if objective == "energy" else n
-    return best
 
 
 def main() -> None:
@@ -217,7 +211,7 @@ def main() -> None:
                     fast, x, steps = make_propagator("fast"), tuple(s), []
                     for u in r["controls"]:
                         steps.append((x, tuple(g), u))
-                        x, _ = fast.propagate(x, u)
+                        x = fast.propagate(x, u).next_state
                     ex_tasks.append((r["label"] + " (open loop)", s, g, r["seed"], steps, 0.3, args.ompl_trials, True))
         executed = pool.map(execute_task, ex_tasks, chunksize=1)
     total_s = time.perf_counter() - t0
@@ -294,42 +288,10 @@ def main() -> None:
     print(markdown_table(("planner", "success at the plan's end", "trials"),
                          [(k, f"{100 * a[0] / a[1]:.1f} %", a[1]) for k, a in agg.items()]))
     if args.figure:
-        _figure(args.figure, by, labels, args.budget_ms)
+        from bench.optimal_report import anytime_figure
+
+        anytime_figure(args.figure, by, labels, args.budget_ms, SCENARIOS[:PAPER])
         print(f"\nwrote {args.figure}")
-
-
-def _figure(path: str, by, labels, budget_ms: float) -> None:
-    """Cost against time per planner (energy), as OMPL's Planner Arena draws it: the median over the paper's
-    scenarios' plans of the best energy found by each time, normalised by rrt-goal's on the same scenario."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    times = np.geomspace(10, budget_ms, 60)
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for label in labels:
-        if "steps" in label:
-            continue
-        curves = []
-        for sc in SCENARIOS[:PAPER]:
-            ref = statistics.median([r["energy"] for r in by[("rrt-goal", sc)] if r["found"]])
-            for r in by[(label, sc)]:
-                hist = r["history"] or ([(r["elapsed_ms"], r["energy"], r["energy"], r["steps"])] if r["found"] else [])
-                curves.append([next((e for t_, _, e, _ in reversed(hist) if t_ <= t), np.nan) / ref for t in times])
-        arr = np.array(curves, dtype=float)
-        with np.errstate(all="ignore"):
-            ax.plot(times, np.nanmedian(arr, axis=0), label=label)
-    ax.set_xscale("log")
-    ax.set_xlabel("planning time (ms)")
-    ax.set_ylabel("plan energy / rrt-goal's median (median over plans)")
-    ax.axhline(0.8, color="0.6", ls=":", lw=0.8)
-    ax.legend(fontsize=7)
-    ax.set_title("anytime: the best plan's energy against planning time, the paper's four scenarios", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 if __name__ == "__main__":

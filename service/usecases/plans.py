@@ -5,81 +5,23 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 from datetime import datetime
-from typing import Literal, get_args
+from typing import get_args
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field
 
 from db.records import PlanRecord
-from service.planning.result import PlanResult, TreeNode
-from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig, PlannerName, build_planner
-from service.planning.space import StateValidity, VerifiedFunnels
+from service.planning.planners import PlannerName, build_planner
+from service.planning.result import PlanResult
+from service.planning.space import VerifiedFunnels
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, NotFound
-from service.usecases.fields import Finite, Flag, JsonId, Page, PageQuery, Pair, Seed, Whole, state_in, view_of
-
-#: The longest time budget a request may ask for (ms).
-MAX_TIME_BUDGET_MS = 10_000.0
-_VALID = StateValidity()
-
-
-def apex_state(what: str):
-    """A request field holding a valid planning state (its bounds in the schema); check it with valid_state."""
-    return state_in(_VALID.box, _VALID.min_height, what)
-
-
-def valid_state(v):
-    """A field validator's body: the state, or ValueError saying why it is not a valid planning state."""
-    why = _VALID.explain(v)
-    if why:
-        raise ValueError(why)
-    return v
-
-
-Start = apex_state("apex state (xdot m/s, y m) to start from")
-Goal = apex_state("apex state (xdot m/s, y m) to reach")
-
-
-class PlanRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-    start: Start = Field(examples=[[2.0, 1.3]])
-    goal: Goal = Field(examples=[[5.0, 1.3]])
-    seed: Seed = 0
-    max_nodes: Whole(ge=1, le=10_000) = Field(1000, description="N_p: nodes the tree may grow (besides the start)")
-    planner: PlannerName = Field(DEFAULT_PLANNER, description="rrt: Algorithm 1 as published; rrt-goal: with goal "
-                                 "bias and the step onto the goal's cycle; rrt-robust: rrt-goal composing funnels with "
-                                 "margin for pushes (for plans that are executed); sst: anytime, near-optimal in "
-                                 "`objective`, improving until the time budget")
-    time_budget_ms: Finite | None = Field(None, gt=0, le=MAX_TIME_BUDGET_MS,
-                                         description="planning time before it answers time_budget_exceeded "
-                                                     "(default HOPPER_PLAN_TIME_BUDGET_MS, 2 s)")
-    max_step_v: Finite | None = Field(None, gt=0, le=100, description="reject steps that land at "
-                                     "V(x_new; x_fixed) above this (default: keep every step, as the paper)")
-    policy_id: JsonId | None = Field(None, description="the policy to plan with (default: the latest)")
-    include_tree: Flag = Field(False, description="return the tree, and store it with the plan (at most "
-                               "HOPPER_PLAN_TREE_MAX_NODES nodes, the first ones grown: a tree itself)")
-    verify: Flag = Field(False, description="re-simulate the plan with the accurate reference path")
-    clearance: Finite | None = Field(None, ge=0, le=3, description="ellipse units every apex state of the plan keeps "
-                                  "from the box's edges and the ground (default: rrt-robust 0.9, the others 0); "
-                                  "against pushes of sigma, about 2.3 sigma leaves 1 % per step")
-    objective: Literal["energy", "steps"] | None = Field(None, description="sst only (409 with another planner): "
-                                                        "what the plan minimises, its mechanical energy (the default) "
-                                                        "or its steps")
-    margin: Flag = Field(False, description="sst only (409 with another planner): rrt-robust's funnel rules too "
-                         "(nodes at half the region, 0.9 ellipse units inside the valid states, ending on the goal's "
-                         "cycle), for plans to execute")
-    funnels: Literal["assumed", "verified"] = Field(
-        "assumed", description="assumed: every fixed point's funnel is V <= c = 1 (the paper); verified: V <= c* "
-        "verified for the policy (GET /policies/{id}/funnels), each step's fixed point placed and the goal's "
-        "funnel tested against it")
-
-    @field_validator("start", "goal")
-    @classmethod
-    def _valid_state(cls, v):
-        return valid_state(v)
-
+from service.usecases.fields import Page, PageQuery, Pair, view_of
+# the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
+from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, PlanFields, PlanRequest,  # noqa: F401
+                                            RRTPlanRequest, SSTPlanRequest, apex_state, plan_request, planner_config,
+                                            valid_state)
 
 class PlanOutcome(PlanResult):
     id: int
@@ -122,7 +64,7 @@ PlansPage = Page[PlanSummary]
 PLANNING_SHARE = 0.9
 
 
-def planning_deadline(ctx: Context, req: PlanRequest, received_at: float | None = None) -> float:
+def planning_deadline(ctx: Context, req: PlanFields, received_at: float | None = None) -> float:
     """When planning must stop (time.perf_counter()): PLANNING_SHARE of the request's time budget after
     it arrived, the rest kept for logging and answering."""
     budget_ms = req.time_budget_ms or ctx.settings.plan_time_budget_ms
@@ -138,7 +80,7 @@ def verified_funnels(ctx: Context, policy_id: int | None) -> VerifiedFunnels:
     return VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels), levels=tuple(c for _, _, c in levels))
 
 
-def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = None,
+def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float | None = None,
               anonymous: bool = False) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped);
     never raises for a plan that was not found: that is a status.
@@ -147,11 +89,8 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     request that waited for its turn to plan still answers within it: planning stops at
     PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
-    try:
-        config = PlannerConfig(planner=req.planner, max_step_v=req.max_step_v, clearance=req.clearance,
-                               objective=req.objective, margin=req.margin)
-    except ValueError as exc:  # a rule between fields the schema cannot state: a conflict with the planner chosen
-        raise Conflict(str(exc)) from None
+    req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
+    config = planner_config(req.model_dump())
     deadline = planning_deadline(ctx, req, received_at)
     policy = ctx.policies.get(req.policy_id)
     if req.funnels == "verified":
@@ -194,10 +133,6 @@ def get_plan(ctx: Context, plan_id: int, *, include_tree: bool = False) -> PlanO
     if rec is None:
         raise NotFound(f"no plan with id {plan_id}")
     return _outcome(rec, include_tree=include_tree)
-
-
-def plan_tree(ctx: Context, plan_id: int) -> list[TreeNode]:
-    return get_plan(ctx, plan_id, include_tree=True).tree or []
 
 
 def list_plans(ctx: Context, query: PlansQuery = PlansQuery()) -> PlansPage:
