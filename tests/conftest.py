@@ -24,7 +24,7 @@ os.environ["RAY_AUTH_MODE"] = "token"
 os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(32)
 #: The address file a bare `ray.init()` of a test would follow.
 RAY_ADDRESS_FILE = RAY_TEST_DIR / "ray" / "ray_current_cluster"
-#: workers.fanout's test hook (chunks of a fixed point held while this file names it): tests.helpers.ChunkHold
+#: workers.testhold's hook (the tasks of a fixed point or trial held while this file names it): tests.helpers.ChunkHold
 os.environ["HOPPER_TEST_HOLD_CHUNKS"] = str(RAY_TEST_DIR / "hold-chunks")
 #: The in-process test client (TestClient, schemathesis) sends Host: testserver, which a served API
 #: does not answer by default; the tests' apps, and the `hopper` subprocesses they start, do.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from db.records import JobKind, JobStatus
@@ -140,29 +142,42 @@ class Threads:
 
 
 class ChunkHold:
-    """workers.fanout's test hook: while held, the Ray tasks solving chunks of `fixed_point` wait
-    before they solve, so a job with that fixed point cannot complete: an interruption (a kill, a
+    """workers.testhold's hook: while held, the Ray tasks of `fixed_point` (an optimisation job's chunks
+    of it, a funnels job's task of it), or the chunk of an execution's trials holding trial index
+    `trial`, wait before they work, so a job with them cannot complete: an interruption (a kill, a
     Ctrl-C, `hopper jobs cancel`, a node lost) always lands mid-job. Release it in a `finally`."""
 
-    def __init__(self, fixed_point):
+    def __init__(self, fixed_point=None, *, trial: int | None = None):
         import os
-        from pathlib import Path
 
-        from workers.fanout import TEST_HOLD_ENV
+        from workers.testhold import TEST_HOLD_ENV, fixed_point_key, trial_key
 
+        assert (fixed_point is None) != (trial is None), "hold a fixed point or a trial, one of them"
         self.path = Path(os.environ[TEST_HOLD_ENV])  # set by tests/conftest.py for every Ray process
-        self.fixed_point = fixed_point
+        self.key = fixed_point_key(fixed_point) if trial is None else trial_key(trial)
 
     def __enter__(self):
         import os
 
+        from workers.testhold import entered_path
+
+        Path(entered_path(str(self.path))).unlink(missing_ok=True)  # (one of an earlier hold's tasks)
         tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(f"{float(self.fixed_point[0])},{float(self.fixed_point[1])}")
+        tmp.write_text(self.key)
         os.replace(tmp, self.path)  # whole at once: a task never reads half of it
         return self
 
+    def wait_entered(self, timeout: float = 120.0) -> None:
+        """Until a task of the held key has started waiting (so its job got that far)."""
+        from workers.testhold import entered_path
+
+        wait_until(lambda: Path(entered_path(str(self.path))).exists(), f"a task held on {self.key}", timeout=timeout)
+
     def release(self) -> None:
+        from workers.testhold import entered_path
+
         self.path.unlink(missing_ok=True)
+        Path(entered_path(str(self.path))).unlink(missing_ok=True)
 
     def __exit__(self, *exc) -> None:
         self.release()

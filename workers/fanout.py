@@ -24,6 +24,7 @@ from workers.jobs import INTERRUPTED
 from workers.jobspec import OptimiseJobSpec
 from workers.model import HopperParams, LimitCycle, NoLimitCycleError, find_limit_cycle
 from workers.raycluster import ensure_ray, plain_error
+from workers.testhold import fixed_point_key, held_for_tests
 from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
 
@@ -52,30 +53,9 @@ def limit_cycle_task(fixed_point, params: dict) -> dict:
     return {"fixed_point": tuple(fixed_point), "theta_star": lc.theta, "cycle_mcot": lc.mcot}
 
 
-#: A hook for tests only: while the file this variable names exists and holds "xdot,y", chunks of that
-#: fixed point wait (at most HOLD_LIMIT_S) before solving, so a test that interrupts a job (a kill, a
-#: Ctrl-C, a cancel, a node lost) always lands mid-job. Unset in every real deployment.
-TEST_HOLD_ENV = "HOPPER_TEST_HOLD_CHUNKS"
-HOLD_LIMIT_S = 600.0
-
-
-def _held_for_tests(fixed_point) -> None:
-    path = os.environ.get(TEST_HOLD_ENV)
-    deadline = time.monotonic() + HOLD_LIMIT_S
-    while path and time.monotonic() < deadline:
-        try:
-            with open(path) as f:
-                held = tuple(float(v) for v in f.read().split(","))
-        except (OSError, ValueError):
-            return  # released (the file is gone)
-        if held != (float(fixed_point[0]), float(fixed_point[1])):
-            return
-        time.sleep(0.05)
-
-
 def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, states, levels, angles) -> dict:
     """Solve a chunk of initial conditions of one fixed point; returns the rows, never writes."""
-    _held_for_tests(fixed_point)
+    held_for_tests(fixed_point_key(fixed_point))  # a test-only hook (workers/testhold.py)
     s = OptimiseSettings.from_dict(settings)
     rows = solve_initial_conditions(fixed_point, theta_star, np.asarray(states), s, ic_indices, levels, angles)
     return {"fixed_point": tuple(fixed_point), "worker": worker_name(), "rows": [r.as_dict() for r in rows]}

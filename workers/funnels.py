@@ -241,7 +241,9 @@ def submit_funnels_job(store: Store, policy_id: int, *, controller: str = "polic
 def funnel_task(checkpoint: bytes, sha256: str, policy_id: int, fixed_point, spec: dict) -> dict:
     """Verify one fixed point's funnel; returns the result, never writes."""
     from workers.policy import load_checkpoint
+    from workers.testhold import fixed_point_key, held_for_tests
 
+    held_for_tests(fixed_point_key(fixed_point))  # a test-only hook (workers/testhold.py)
     s = FunnelsJobSpec.from_dict(spec)
     policy = load_checkpoint(checkpoint, sha256, policy_id=policy_id)
     lyap = OrbitalLyapunov(**policy.meta["lyapunov"]) if "lyapunov" in policy.meta else OrbitalLyapunov()

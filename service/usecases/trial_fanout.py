@@ -21,6 +21,9 @@ CHUNKS_PER_CPU = 4
 
 def trial_chunk(build: Callable[[], Executor], start: int, stop: int, seed: int) -> list[Trial]:
     """The trials start..stop-1 on an executor of their own (a Ray task's body)."""
+    from workers.testhold import held_for_tests, trial_key
+
+    held_for_tests(*(trial_key(i) for i in range(start, stop)))  # a test-only hook (workers/testhold.py)
     executor = build()
     return [executor.trial(i, seed) for i in range(start, stop)]
 
