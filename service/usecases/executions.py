@@ -157,10 +157,12 @@ class _Stopped(Exception):
 def run_execution_job(store: Store, job_id: int, *, fan_out: bool = False, progress_every_s: float = 1.0,
                       chunk_size: int | None = None) -> None:
     """Drive an `execute` job to its end (fan_out, as in a runner's Ray task: its trials in chunks over
-    Ray's tasks, trial_fanout; else here, one after another): its progress is the trials done, written at most every progress_every_s; a cancel
-    is seen at the next write and stops it (nothing stored); completed, its result is
-    {"execution_id": id}. The execution is stored once per job, in the transaction that completes
-    the job: a retry of the task after it (Ray's max_retries, a runner's take-over) stores nothing."""
+    Ray's tasks, trial_fanout; else here, one after another): its progress is the trials done, written
+    when the first trials finish and then at most every progress_every_s; a cancel is seen at the next
+    write and stops it (nothing stored); completed, its result is {"execution_id": id}. The execution
+    is stored once per job, in the transaction that completes the job: a retry of the task after it
+    (Ray's max_retries, a runner's take-over) stores nothing."""
+    import math
     import time
     from functools import partial
 
@@ -174,7 +176,7 @@ def run_execution_job(store: Store, job_id: int, *, fan_out: bool = False, progr
         req = ExecutionRequest.model_validate(job.parameters["request"])
         rec, plan = _plan(store, job.parameters["plan_id"])
         policy = load_policy(store, rec.policy_id)
-        last = [time.monotonic()]
+        last = [-math.inf]  # the first finished trials are reported at once: a short job shows progress too
 
         def on_trial(done: int) -> None:
             if time.monotonic() - last[0] >= progress_every_s:

@@ -14,7 +14,7 @@ import pytest
 
 from db.records import JobKind, JobStatus
 from db.store import Store
-from tests.helpers import LONG_JOB, ChunkHold, assert_store_checks, physics
+from tests.helpers import LONG_JOB, ChunkHold, assert_store_checks, physics, wait_until
 from workers.jobspec import OptimiseJobSpec
 
 HOPPER = os.path.join(os.path.dirname(sys.executable), "hopper")
@@ -100,33 +100,38 @@ def test_a_killed_runners_job_is_taken_over_after_its_heartbeat_stops(pg_store, 
     assert_store_checks(store)
 
 
+def _between(job, n_total: int):
+    """The job, once it has finished or shows progress strictly between none and all; else None."""
+    return job if job.status.finished or 0 < job.n_done < n_total else None
+
+
 @pytest.mark.slow
-def test_a_runner_runs_an_execution_job_with_progress(pg_store, ray_cluster, tmp_path):
+def test_a_runner_runs_an_execution_job_with_progress(pg_store, ray_cluster):
     from service.settings import Settings
     from service.usecases import executions, plans
     from service.usecases.context import Context
+    from tests.fitted import add_fitted
     from tests.helpers import store_paper_table
-    from workers.train import TrainConfig, train_policy
 
     store, url = pg_store
     store_paper_table(store)
-    train_policy(store, config=TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1,
-                                           validation_points=((3.5, 1.3),)), checkpoint_dir=tmp_path / "ck")
+    add_fitted(store)  # the session's fitted policy: a good one, not fitted again here
     ctx = Context(Settings(database_url=url, run_jobs=False, sync_execution_steps=0), store)
     plan = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust"))
     req = executions.ExecutionRequest(trials=150, push_sigma=0.3, seed=4)  # reference plant: a few seconds
     job = executions.request_execution(ctx, plan.id, req)
     runner = _runner(url, ray_cluster)
-    seen = set()
     try:
-        deadline = time.time() + 240
-        while time.time() < deadline and not (j := store.jobs.require(job.id)).status.finished:
-            seen.add(j.n_done)
-            time.sleep(0.2)
+        # the chunk holding the last trial waits (tests.helpers.ChunkHold): the job cannot complete before
+        # the test has seen its progress between the first and the last trial, however fast the machine
+        with ChunkHold(trial=req.trials - 1):
+            mid = wait_until(lambda: _between(store.jobs.require(job.id), req.trials),
+                             "the execution job's progress between its first and last trial", timeout=240)
+        j = _wait(store, [job.id], lambda j: j.status.finished)[0]
     finally:
         _stop(runner)
-    assert j.status == JobStatus.COMPLETED, (j.status, j.error)
-    assert len(seen - {0, 150}) >= 1, seen  # progress was seen between the first and the last trial
+    assert mid.status == JobStatus.RUNNING and 0 < mid.n_done < req.trials, (mid.status, mid.n_done, mid.error)
+    assert j.status == JobStatus.COMPLETED and j.n_done == req.trials, (j.status, j.error)
     ex = executions.get_execution(ctx, j.result["execution_id"])
     here = executions.execute_plan(ctx, plan.id, req)
     assert physics(ex.trials) == physics(here.trials)
