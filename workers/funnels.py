@@ -264,6 +264,20 @@ class FunnelsOutcome:
     results: list[dict]
 
 
+def _store_result(store: Store, policy_id: int, job_id: int, result: dict) -> None:
+    """Upsert one fixed point's result; a policy deleted while the job ran is said as such (the row's
+    foreign key refuses it), not as the store's integrity error."""
+    from workers.fanout import JobFailed
+
+    try:
+        store.funnels.upsert(policy_id=policy_id, job_id=job_id, result=result)
+    except Exception:
+        if store.policies.get(policy_id, with_checkpoint=False) is None:
+            raise JobFailed(f"policy {policy_id} was deleted while the job ran (its funnels went with it); "
+                            f"submit a funnels job for another policy") from None
+        raise
+
+
 def run_funnels_job(store: Store, job_id: int, *, ray_address: str | None = None, num_cpus: int | None = None,
                     on_progress=None, poll_seconds: float = 1.0) -> FunnelsOutcome:
     """Run (or resume) a funnels job: every fixed point not yet stored for (policy, controller)."""
@@ -296,7 +310,7 @@ def run_funnels_job(store: Store, job_id: int, *, ray_address: str | None = None
         while pending:
             ready, pending = ray.wait(pending, num_returns=1, timeout=poll_seconds)
             for out in ray.get(ready):
-                store.funnels.upsert(policy_id=spec.policy_id, job_id=job_id, result=out)
+                _store_result(store, spec.policy_id, job_id, out)
                 n_done += 1
             if ready:
                 store.jobs.update(job_id, n_done=n_done)
@@ -317,6 +331,9 @@ def run_funnels_job(store: Store, job_id: int, *, ray_address: str | None = None
         raise
     except Exception as exc:
         store.jobs.finish(job_id, JobStatus.FAILED, error=str(exc) if isinstance(exc, JobFailed) else plain_error(exc))
+        if not started_ray:  # (a cluster of this driver's own goes down with its tasks below)
+            for ref in pending:
+                ray.cancel(ref, force=True)
         raise
     finally:
         if started_ray:

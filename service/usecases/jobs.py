@@ -156,6 +156,10 @@ def prepare_resume(ctx: Context, job_id: int, *, queue: bool) -> JobView:
     job = require_job(ctx, job_id)
     if job.kind not in (JobKind.OPTIMISE, JobKind.FUNNELS):
         raise Conflict(f"job {job_id} is a {job.kind.value} job; only optimisation and funnels jobs resume")
+    if job.kind == JobKind.FUNNELS:
+        pid = job.parameters.get("policy_id")
+        if ctx.store.policies.get(pid, with_checkpoint=False) is None:
+            raise Conflict(f"job {job_id} verifies policy {pid}, which no longer exists: nothing to resume")
     if queue:
         if job.status == JobStatus.COMPLETED:
             raise Conflict(f"job {job_id} is completed: nothing to resume")
