@@ -20,6 +20,9 @@ from workers.model.reference import step_reference
 L = OrbitalLyapunov()
 A, B = (2.0, 1.3), (3.0, 1.5)  # two of the paper's fixed points
 FINISHED = ("completed", "failed", "cancelled")
+#: For the two tests whose jobs take seconds of reference-path steps: what a job computes does not
+#: depend on the store, so one of them is enough (the cancel and deleted-policy tests run on both).
+ONE_STORE = pytest.mark.parametrize("db_url", ["sqlite"], indirect=True)
 
 
 def _job(client, job_id, until=FINISHED, timeout=600.0) -> dict:
@@ -120,6 +123,7 @@ def test_a_funnels_job_on_a_deleted_policy_fails_saying_so_and_loses_nothing_els
 
 
 @pytest.mark.slow
+@ONE_STORE
 def test_a_funnels_job_with_the_online_controller_stores_the_online_solves_funnel(runner_client):
     c, pid = runner_client
     r = c.post("/jobs/funnels", json={"policy_id": pid, "controller": "online", "fixed_points": [A], "n": 300,
@@ -151,6 +155,7 @@ def _level(rows, fixed_point) -> float:
 
 
 @pytest.mark.slow
+@ONE_STORE
 def test_a_plan_on_the_c_star_a_funnels_job_computed_stays_in_those_funnels(runner_client):
     c, pid = runner_client
     # sampled in V <= 0.1: the fitted policy misses Eq. 7's decay just above the floor V = 0.1 (its
