@@ -183,5 +183,8 @@ def wait_served(base: str, server, timeout: float = 90.0) -> None:
         except httpx.TransportError:
             pass
         if time.time() > deadline or server.poll() is not None:
+            if server.poll() is None:  # its stderr ends only when it does: reading a live server's would hang
+                server.kill()
+                server.wait(timeout=30)
             raise AssertionError(f"hopper serve did not start: {server.stderr.read()[-2000:] if server.stderr else ''}")
         time.sleep(0.2)

@@ -61,6 +61,13 @@ def _serve_one(settings, host: str, port: int) -> None:
                 **proxy_options(settings))
 
 
+#: How long uvicorn's supervisor waits for a worker process to answer its ping before it kills and replaces
+#: it. Its default, 5 s, is shorter than a worker's start on a busy machine (importing torch, loading the
+#: model's kernels hold the interpreter): on 2 cores at a load of 8, 4 starting workers were killed in
+#: turn ("Child process ... died") and the service took minutes to answer.
+WORKER_PING_SECONDS = 60
+
+
 def _serve_many(settings, host: str, port: int, workers: int) -> None:
     """N uvicorn worker processes, each an app without a job runner, and exactly one runner here, in
     the supervising process. The schema is migrated once, here, before any worker starts."""
@@ -77,7 +84,8 @@ def _serve_many(settings, host: str, port: int, workers: int) -> None:
         runner.start()
     try:
         uvicorn.run("service.api.app:app_from_environment", factory=True, workers=workers, host=host, port=port,
-                    log_level="info", timeout_graceful_shutdown=10, **proxy_options(settings))
+                    log_level="info", timeout_graceful_shutdown=10, timeout_worker_healthcheck=WORKER_PING_SECONDS,
+                    **proxy_options(settings))
     finally:
         if runner is not None:
             runner.shutdown()  # its running jobs go back to the queue
