@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from datetime import datetime, timezone
 
-from sqlalchemy import (JSON, Boolean, DateTime, Float, ForeignKey, Index, Integer, LargeBinary, String, Text,
+from sqlalchemy import (JSON, BigInteger, Boolean, DateTime, Float, ForeignKey, Index, Integer, LargeBinary, String, Text,
                         UniqueConstraint, true)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
@@ -125,6 +125,7 @@ class Plan(Base):
     goal_y: Mapped[float | None] = mapped_column(Float)
     planner: Mapped[str | None] = mapped_column(String(32))
     anonymous: Mapped[bool] = mapped_column(Boolean, default=True, server_default=true())  # made without the token
+    payload_bytes: Mapped[int] = mapped_column(Integer, default=0, server_default="0")  # request + result as stored
     request: Mapped[dict] = mapped_column(JSON, deferred=True)
     result: Mapped[dict] = mapped_column(JSON, deferred=True)
 
@@ -208,3 +209,25 @@ class Funnel(Base):
     target: Mapped[float] = mapped_column(Float)
     method: Mapped[str] = mapped_column(String(16))  # the propagator that simulated the step
     failures: Mapped[list] = mapped_column(JSON)  # [[xdot, y, v_k, v_next or null], ...] of the states that failed
+
+
+class RateCount(Base):
+    """Requests of one kind (a bucket) from one client address in one fixed window of a rate limit: the
+    count every API worker process increments, so that a limit holds for the whole service."""
+
+    __tablename__ = "rate_counts"
+
+    bucket: Mapped[str] = mapped_column(String(32), primary_key=True)
+    client: Mapped[str] = mapped_column(String(64), primary_key=True)
+    window_start: Mapped[int] = mapped_column(BigInteger, primary_key=True)  # Unix seconds
+    expires_at: Mapped[int] = mapped_column(BigInteger, index=True)  # no longer read after this (Unix seconds)
+    count: Mapped[int] = mapped_column(Integer)
+
+
+class RevokedSession(Base):
+    """A dashboard session logged out before its maximum age: refused until it would have expired anyway."""
+
+    __tablename__ = "revoked_sessions"
+
+    sid: Mapped[str] = mapped_column(String(64), primary_key=True)
+    expires_at: Mapped[int] = mapped_column(BigInteger, index=True)  # the session's own end (Unix seconds)

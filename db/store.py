@@ -13,6 +13,8 @@ explicit step `migrate()`, and `require_migrated()` refuses a database that is b
     store.executions    ExecutionRepository
     store.benchmarks    BenchmarkRepository
     store.funnels       FunnelRepository       verified regions of attraction
+    store.rate_counts   RateCountRepository    rate limits, counted once for every API process
+    store.revoked_sessions  RevokedSessionRepository  dashboard sessions logged out
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from sqlalchemy import func, select
 from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
 from db.repositories import (BenchmarkRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
-                             PlanRepository, PolicyRepository, SampleFilter, SampleRepository)
+                             PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, SampleFilter,
+                             SampleRepository)
 from db.repositories.samples import SAMPLE_ORDERS
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
 from db.session import current_revision, head_revision, make_engine, upgrade
@@ -67,6 +70,8 @@ class Store:
         self.executions = ExecutionRepository(self.tx)
         self.benchmarks = BenchmarkRepository(self.tx)
         self.funnels = FunnelRepository(self.tx)
+        self.rate_counts = RateCountRepository(self.tx)
+        self.revoked_sessions = RevokedSessionRepository(self.tx)
 
     @property
     def safe_url(self) -> str:

@@ -7,7 +7,10 @@ from db.repositories.funnels import FunnelRepository
 from db.repositories.jobs import JobCounts, JobRepository
 from db.repositories.plans import PlanRepository
 from db.repositories.policies import PolicyRepository
+from db.repositories.rate_counts import RateCountRepository
 from db.repositories.samples import FixedPointSummary, SampleFilter, SampleRepository
+from db.repositories.sessions import RevokedSessionRepository
 
 __all__ = ["BenchmarkRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "FunnelRepository", "JobCounts", "JobRepository",
-           "PlanRepository", "PolicyRepository", "SampleFilter", "SampleRepository"]
+           "PlanRepository", "PolicyRepository", "RateCountRepository", "RevokedSessionRepository", "SampleFilter",
+           "SampleRepository"]

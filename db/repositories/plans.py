@@ -5,6 +5,7 @@ from __future__ import annotations
 from sqlalchemy import delete, func, insert, select
 
 from db.models import Execution, Plan, utcnow
+from db.session import dumps_json
 from db.records import PlanRecord
 from db.transaction import Repository
 
@@ -17,26 +18,37 @@ def prune_every(keep: int) -> int:
     return max(1, min(100, keep // 100))
 
 
+def payload_bytes(request: dict, result: dict) -> int:
+    """What a plan weighs in the log: its request and result as the JSON columns store them (UTF-8)."""
+    return len(dumps_json(request).encode()) + len(dumps_json(result).encode())
+
+
 class PlanRepository(Repository):
     def add(self, *, request: dict, result: dict, policy_id: int | None, anonymous: bool = False,
-            keep_anonymous: int | None = None) -> int:
+            keep_anonymous: int | None = None, keep_anonymous_bytes: int | None = None) -> int:
         """Log a plan. An anonymous one (made without the token) also prunes the anonymous log to its
-        newest keep_anonymous plans, in the same transaction; a plan that was executed is kept.
+        newest keep_anonymous plans and to its newest plans that weigh keep_anonymous_bytes in all, in
+        the same transaction; a plan that was executed is kept (and not weighed).
 
-        The pruning walks keep_anonymous index entries, so it runs on one insert in keep_anonymous/100
-        (at most 100): the log holds at most 1 % more than it keeps. (One compiled INSERT ... RETURNING
+        The pruning walks the anonymous log, so it runs on one insert in keep_anonymous/100 (at most
+        100): the log holds at most 1 % more than it keeps, and at most that many plans beyond its bytes
+        (100 stored trees of 0.37 MB: 37 MB). (One compiled INSERT ... RETURNING
         with the values bound: the ORM's unit of work, or a statement built with its values, whose cache
         key SQLAlchemy computes over the JSON, cost more than the insert: 0.64 ms in all before.)"""
         start, goal = request.get("start") or (None, None), request.get("goal") or (None, None)
         values = dict(request=request, result=result, policy_id=policy_id, found=bool(result.get("found")),
                       status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)), start_xdot=start[0],
                       start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
-                      anonymous=anonymous, created_at=utcnow())
+                      anonymous=anonymous, created_at=utcnow(), payload_bytes=payload_bytes(request, result))
+        every = prune_every(keep_anonymous if keep_anonymous is not None else 10_000)
 
         def fn(s):
             pid = int(s.connection().execute(_INSERT, values).scalar_one())
-            if anonymous and keep_anonymous is not None and pid % prune_every(keep_anonymous) == 0:
-                self._prune(s, keep_anonymous)
+            if anonymous and pid % every == 0:
+                if keep_anonymous is not None:
+                    self._prune(s, keep_anonymous)
+                if keep_anonymous_bytes is not None:
+                    self._prune_bytes(s, keep_anonymous_bytes)
             return pid
 
         return self.tx.run(fn, retry=False)
@@ -49,6 +61,23 @@ class PlanRepository(Repository):
         if cutoff is not None:
             s.execute(delete(Plan).where(Plan.anonymous.is_(True), Plan.id <= cutoff,
                                          Plan.id.not_in(select(Execution.plan_id))))
+
+    @staticmethod
+    def _prune_bytes(s, budget: int) -> None:
+        # the newest prunable plan (anonymous, never executed) beyond the newest that weigh `budget` in all:
+        # a running sum of payload_bytes from the newest down
+        prunable = (select(Plan.id, func.sum(Plan.payload_bytes).over(order_by=Plan.id.desc()).label("held"))
+                    .where(Plan.anonymous.is_(True), Plan.id.not_in(select(Execution.plan_id))).subquery())
+        cutoff = s.scalar(select(func.max(prunable.c.id)).where(prunable.c.held > budget))
+        if cutoff is not None:
+            s.execute(delete(Plan).where(Plan.anonymous.is_(True), Plan.id <= cutoff,
+                                         Plan.id.not_in(select(Execution.plan_id))))
+
+    def anonymous_bytes(self) -> int:
+        """What the anonymous plans that may be pruned (never executed) weigh in all."""
+        q = select(func.coalesce(func.sum(Plan.payload_bytes), 0)).where(Plan.anonymous.is_(True),
+                                                                          Plan.id.not_in(select(Execution.plan_id)))
+        return self.tx.run(lambda s: int(s.scalar(q)))
 
     def get(self, plan_id: int) -> PlanRecord | None:
         return self._by_id(Plan, plan_id, PlanRecord.from_orm)
