@@ -18,7 +18,8 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from db.errors import StoreError
 from service.api.deps import anonymous_slots, reject_unknown_query
-from service.api.limits import CHANGES_STATE, BodyLimit, ClientLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit, ReadAccess
+from service.api.limits import (CHANGES_STATE, BodyLimit, ClientLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit,
+                                ReadAccess, load_session)
 from service.api import pages
 from service.api.routes import benchmarks, control, executions, health, jobs, plans, policies, table
 from service import __version__
@@ -141,7 +142,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     # operationId = the route function's name (make_plan, list_jobs, ...): stable, and what a client
     # generated from the document calls its functions (FastAPI's default appends the path and method).
-    app = FastAPI(title="hopper-rrt", version=__version__, lifespan=lifespan, dependencies=[Depends(reject_unknown_query)],
+    app = FastAPI(title="hopper-rrt", version=__version__, lifespan=lifespan, dependencies=[Depends(load_session), Depends(reject_unknown_query)],
                   docs_url=None, redoc_url=None,  # served below from the package's own copies, not a CDN
                   generate_unique_id_function=lambda route: route.name,
                   description="Feedback motion planning of a spring-mass hopper by composing orbital Lyapunov "

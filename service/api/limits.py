@@ -72,17 +72,58 @@ def session_value(settings: Settings, issued: float | None = None) -> str | None
     return f"{issued}.{sid}.{_session_mac(settings, issued, sid)}"
 
 
-def session_valid(settings: Settings, value: str, now: float | None = None) -> bool:
-    """`value` is a session cookie this server signed, issued at most HOPPER_SESSION_MAX_AGE_SECONDS ago
-    (and not in the future: a minute of clock skew between workers is allowed)."""
+#: Clock skew between worker processes (or machines) a session's issue time may show.
+SESSION_SKEW_SECONDS = 60
+
+
+def signed_session(settings: Settings, value: str | None, now: float | None = None) -> tuple[str, int] | None:
+    """(id, expiry in Unix seconds) of `value` when it is a session cookie this server signed, issued at
+    most HOPPER_SESSION_MAX_AGE_SECONDS ago (and not in the future, beyond the skew allowed); else None.
+    Whether it was logged out is the store's to say (session_revoked)."""
+    if settings.api_token is None or not value:
+        return None
     issued, _, rest = value.partition(".")
     sid, _, mac = rest.partition(".")
-    if settings.api_token is None or not issued.isdigit() or len(issued) > 12 or not sid or not mac:
-        return False
+    if not issued.isdigit() or len(issued) > 12 or not sid or not mac:
+        return None
     if not secrets.compare_digest(mac.encode(), _session_mac(settings, int(issued), sid).encode()):
-        return False
+        return None
     age = (time.time() if now is None else now) - int(issued)
-    return -60 <= age <= settings.session_max_age_seconds
+    if not -SESSION_SKEW_SECONDS <= age <= settings.session_max_age_seconds:
+        return None
+    return sid, int(issued) + settings.session_max_age_seconds
+
+
+def session_valid(settings: Settings, value: str, now: float | None = None) -> bool:
+    """`value` is a session cookie this server signed, within its maximum age (revocation aside)."""
+    return signed_session(settings, value, now) is not None
+
+
+def _session_live(request: Request) -> bool:
+    """The request's cookie is a signed session within its age that was not logged out (reads the store)."""
+    signed = signed_session(request.app.state.settings, request.cookies.get(SESSION_COOKIE))
+    return signed is not None and not request.app.state.context.store.revoked_sessions.is_revoked(signed[0])
+
+
+async def load_session(request: Request) -> None:
+    """Every route's first dependency: whether the request's session is live, decided once per request
+    and kept in request.state for has_session; the store is read in a worker thread (the event loop never
+    waits for it), and only for a cookie whose signature holds."""
+    settings = request.app.state.settings
+    if signed_session(settings, request.cookies.get(SESSION_COOKIE)) is None:
+        request.state.session = False
+    else:
+        request.state.session = await anyio.to_thread.run_sync(lambda: _session_live(request))
+
+
+async def revoke_session(request: Request) -> None:
+    """Log-out: the request's session id is refused by every worker process until it would have expired."""
+    signed = signed_session(request.app.state.settings, request.cookies.get(SESSION_COOKIE))
+    if signed is not None:
+        sid, expires_at = signed
+        store = request.app.state.context.store
+        await anyio.to_thread.run_sync(lambda: store.revoked_sessions.revoke(sid, expires_at=expires_at))
+    request.state.session = False
 
 
 def csrf_token(settings: Settings) -> str | None:
@@ -90,9 +131,10 @@ def csrf_token(settings: Settings) -> str | None:
 
 
 def has_session(request: Request) -> bool:
-    """The request carries the dashboard's session cookie (False when no token is set)."""
-    got = request.cookies.get(SESSION_COOKIE)
-    return got is not None and session_valid(request.app.state.settings, got)
+    """The request carries a live dashboard session cookie (False when no token is set): as load_session
+    found it, or (outside a route) read now."""
+    known = getattr(request.state, "session", None)
+    return known if known is not None else _session_live(request)
 
 
 def same_site(request: Request) -> bool:
@@ -109,10 +151,10 @@ def same_site(request: Request) -> bool:
     return urlsplit(origin).netloc == request.headers.get("host")
 
 
-def _check(request: Request, credentials: HTTPAuthorizationCredentials | None, *, changes_state: bool) -> None:
+async def _check(request: Request, credentials: HTTPAuthorizationCredentials | None, *, changes_state: bool) -> None:
     settings: Settings = request.app.state.settings
     if credentials is not None and settings.api_token is not None:  # a guess is counted (HOPPER_FAILED_AUTH_LIMIT)
-        request.app.state.plan_rate_limit.token_checked(request, _has_token(settings, credentials))
+        await request.app.state.plan_rate_limit.token_checked(request, _has_token(settings, credentials))
     if _has_token(settings, credentials):
         return
     if changes_state and not same_site(request):
@@ -141,14 +183,14 @@ async def require_write(request: Request,
                         credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
     """Routes that change state (jobs, training, executions) need the token whenever one is set (or the
     dashboard's session cookie with its CSRF header); from another site's page they are refused always."""
-    _check(request, credentials, changes_state=True)
+    await _check(request, credentials, changes_state=True)
 
 
 async def require_read(request: Request,
                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
     """Reads and plans need it only when HOPPER_API_TOKEN_READS=true."""
     if request.app.state.settings.api_token_reads:
-        _check(request, credentials, changes_state=False)
+        await _check(request, credentials, changes_state=False)
 
 
 def bearer_of(request: Request) -> HTTPAuthorizationCredentials | None:
@@ -176,54 +218,66 @@ def is_stranger(request: Request) -> bool:
 
 class PlanRateLimit:
     """At most HOPPER_PLAN_RATE_LIMIT requests of each computing kind (a bucket: plans, /control,
-    figures, executions, exports, /stats, logins) per client address without the token (a moving
-    window, the `limits` library's); beyond it 429 with Retry-After. A request with the token is not
-    counted, nor one from this machine (loopback: a researcher's script against their own `hopper
-    serve`); what is limited is an anonymous client on another machine (HOPPER_ALLOW_ANONYMOUS=true, or
-    reads open on a served address). Failed token checks (a bearer header or a login that does not match)
-    are counted apart, from every address: HOPPER_FAILED_AUTH_LIMIT."""
+    figures, executions, exports, /stats, logins) per client address without the token; beyond it 429
+    with Retry-After. The counts are kept in the store (db/repositories/rate_counts.py: a sliding window
+    over fixed windows, one atomic increment a request), so every worker process of `hopper serve
+    --workers N` counts against the same limit (counted per process, 2 workers let 6 plans through a
+    3-per-minute limit). A request with the token is not counted, nor one from this machine (loopback: a
+    researcher's script against their own `hopper serve`); what is limited is an anonymous client on
+    another machine (HOPPER_ALLOW_ANONYMOUS=true, or reads open on a served address). Failed token
+    checks (a bearer header or a login that does not match) are counted apart, from every address:
+    HOPPER_FAILED_AUTH_LIMIT."""
 
     def __init__(self, rate: str | None, failed_auth: str | None = None):
-        from limits import parse, storage, strategies
+        from limits import parse
 
         self.rate = parse(rate) if rate else None
         self.failed_auth = parse(failed_auth) if failed_auth else None
-        self.window = strategies.MovingWindowRateLimiter(storage.MemoryStorage())
 
-    def _refuse(self, rate, bucket: str, client: str, detail: str) -> None:
-        reset = self.window.get_window_stats(rate, bucket, client).reset_time
-        raise HTTPException(status_code=429, headers={"Retry-After": str(max(1, math.ceil(reset - time.time())))},
+    @staticmethod
+    async def _count(request: Request, rate, bucket: str, client: str, *, only_look: bool = False):
+        """The store's verdict on one more request (counted unless only_look), from a worker thread: the
+        event loop never waits for the database."""
+        counts = request.app.state.context.store.rate_counts
+        call = counts.peek if only_look else counts.hit
+        return await anyio.to_thread.run_sync(
+            lambda: call(bucket, client, amount=rate.amount, period=rate.get_expiry()))
+
+    @staticmethod
+    def _refuse(verdict, detail: str) -> None:
+        raise HTTPException(status_code=429, headers={"Retry-After": str(max(1, math.ceil(verdict.retry_after)))},
                             detail=detail)
 
-    def __call__(self, request: Request, credentials: HTTPAuthorizationCredentials | None, bucket: str = "plan") -> None:
+    async def __call__(self, request: Request, credentials: HTTPAuthorizationCredentials | None,
+                       bucket: str = "plan") -> None:
         client = request.client.host if request.client else "unknown"
         if self.rate is None or is_loopback_address(client) or authenticated(request, credentials):
             return
-        if not self.window.hit(self.rate, bucket, client):
-            self._refuse(self.rate, bucket, client,
-                         f"more than {self.rate} {bucket} requests from {client} without the token; retry later "
-                         "(HOPPER_PLAN_RATE_LIMIT limits anonymous clients on other machines: send the bearer "
-                         "token, or run the client on the server's machine)")
+        verdict = await self._count(request, self.rate, bucket, client)
+        if not verdict.allowed:
+            self._refuse(verdict, f"more than {self.rate} {bucket} requests from {client} without the token; retry "
+                                  "later (HOPPER_PLAN_RATE_LIMIT limits anonymous clients on other machines: send the "
+                                  "bearer token, or run the client on the server's machine)")
 
-    def token_checked(self, request: Request, matched: bool) -> None:
+    async def token_checked(self, request: Request, matched: bool) -> None:
         """A token was checked: a wrong one is counted, and once an address sent HOPPER_FAILED_AUTH_LIMIT
         of them every check from it is 429 until the window moves on, the right token's too (else a
         guesser would tell the right one by its answer, and guess on at full speed)."""
         if self.failed_auth is None:
             return
         client = request.client.host if request.client else "unknown"
-        if not self.window.test(self.failed_auth, "failed-auth", client):
-            self._refuse(self.failed_auth, "failed-auth", client,
-                         f"more than {self.failed_auth} wrong tokens from {client}; retry later")
+        verdict = await self._count(request, self.failed_auth, "failed-auth", client, only_look=True)
+        if not verdict.allowed:
+            self._refuse(verdict, f"more than {self.failed_auth} wrong tokens from {client}; retry later")
         if not matched:
-            self.window.hit(self.failed_auth, "failed-auth", client)
+            await self._count(request, self.failed_auth, "failed-auth", client)
 
 
 def rate_limited(bucket: str):
     """The dependency that counts a request in `bucket` (see PlanRateLimit)."""
     async def limit(request: Request,
                     credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
-        request.app.state.plan_rate_limit(request, credentials, bucket)
+        await request.app.state.plan_rate_limit(request, credentials, bucket)
 
     return Depends(limit)
 

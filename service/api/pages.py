@@ -23,7 +23,7 @@ from db.records import JobKind, JobStatus
 import service.api.routes  # noqa: F401  (registers the {name:id} path convertor first)
 from service.api.deps import ContextDep, for_reader, page_for_reader
 from service.api.limits import (CSRF_HEADER, rate_limited, SESSION_COOKIE, _bearer, authenticated, csrf_token, has_session,
-                                require_same_site, session_value, token_matches)
+                                require_same_site, revoke_session, session_value, token_matches)
 from service.usecases import benchmarks, executions, funnels, inspection, jobs, plans
 from service.usecases.fields import Id, Offset
 
@@ -92,7 +92,7 @@ async def log_in(body: Login, request: Request) -> JSONResponse:
     if settings.api_token is None:
         raise HTTPException(409, "this server has no token (HOPPER_API_TOKEN): nothing to log in to")
     matched = token_matches(settings, body.token.get_secret_value())
-    request.app.state.plan_rate_limit.token_checked(request, matched)  # a guess: HOPPER_FAILED_AUTH_LIMIT
+    await request.app.state.plan_rate_limit.token_checked(request, matched)  # a guess: HOPPER_FAILED_AUTH_LIMIT
     if not matched:
         raise HTTPException(401, "wrong token")
     response = JSONResponse({"logged_in": True})
@@ -102,7 +102,9 @@ async def log_in(body: Login, request: Request) -> JSONResponse:
 
 
 @router.delete("/session", dependencies=[Depends(require_same_site)])
-async def log_out() -> JSONResponse:
+async def log_out(request: Request) -> JSONResponse:
+    """Forget the session: the browser's cookie is deleted and its id revoked, so a copy of it is refused too."""
+    await revoke_session(request)
     response = JSONResponse({"logged_in": False})
     response.delete_cookie(SESSION_COOKIE, path="/")
     return response

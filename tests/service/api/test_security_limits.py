@@ -133,9 +133,9 @@ def test_anonymous_load_leaves_a_slot_to_the_token_and_to_control():
 
 
 def test_every_route_that_computes_is_in_a_bucket_of_its_own(client_at):
-    for path in ("/plans/1/figure.png", "/executions/1/figure.png", "/executions/1/animation.gif",
-                 "/policies/1/funnels.png"):  # the figures share one bucket: a client each
-        c = client_at(REMOTE, plan_rate_limit="1/minute", api_token=TOKEN)
+    for k, path in enumerate(("/plans/1/figure.png", "/executions/1/figure.png", "/executions/1/animation.gif",
+                              "/policies/1/funnels.png")):  # the figures share one bucket: a client address each
+        c = client_at((f"203.0.113.{100 + k}", 40000), plan_rate_limit="1/minute", api_token=TOKEN)
         first, second = c.get(path), c.get(path)
         assert first.status_code != 429 and second.status_code == 429, (path, first.status_code, second.status_code)
     remote = client_at(REMOTE, plan_rate_limit="1/minute", api_token=TOKEN)

@@ -48,3 +48,40 @@ def test_a_session_cannot_be_made_without_the_token_or_moved_in_time(make_client
     assert _writes(c, session_value(other)) == 401
     for junk in ("", "..", "1.a.", "99999999999999999999.a.b", f"{issued}.{sid}"):
         assert not session_valid(settings, junk)
+
+
+def test_a_cookie_saved_before_log_out_is_refused_after_it_by_every_process(make_client):
+    """On 4720097 log-out only asked the browser to drop the cookie: a copy of it (saved, stolen) still
+    wrote. Now its id is revoked in the store, so this app and another on the same store (a second
+    worker process) refuse it; a new log-in works, and the revocation is dropped once the session
+    would have expired anyway."""
+    c = make_client(api_token=TOKEN)
+    other = make_client(api_token=TOKEN)  # another worker process of the same service: the same store
+    assert c.post("/ui/session", json={"token": TOKEN}).status_code == 200
+    saved = c.cookies[SESSION_COOKIE]
+    assert _writes(c, saved) == 202 and _writes(other, saved) == 202
+    c.cookies.set(SESSION_COOKIE, saved)
+    out = c.delete("/ui/session")
+    assert out.status_code == 200 and out.json() == {"logged_in": False}
+    assert _writes(c, saved) == 401 and _writes(other, saved) == 401
+    c.cookies.clear()
+    assert c.post("/ui/session", json={"token": TOKEN}).status_code == 200
+    assert _writes(c, c.cookies[SESSION_COOKIE]) == 202  # a new session is not the revoked one
+    revoked = c.app.state.context.store.revoked_sessions
+    issued, sid, _mac = saved.split(".")
+    assert revoked.is_revoked(sid) and revoked.count() == 1
+    expires = int(issued) + c.app.state.settings.session_max_age_seconds
+    revoked.revoke("another", expires_at=expires + 3600, now=expires + 1)  # a later log-out prunes it
+    assert not revoked.is_revoked(sid) and revoked.count() == 1
+
+
+def test_a_logged_out_session_sees_the_pages_as_logged_out(make_client):
+    c = make_client(api_token=TOKEN, api_token_reads=True)
+    c.post("/ui/session", json={"token": TOKEN})
+    saved = c.cookies[SESSION_COOKIE]
+    assert c.get("/ui/jobs", follow_redirects=False).status_code == 200
+    c.delete("/ui/session")
+    c.cookies.set(SESSION_COOKIE, saved)
+    r = c.get("/ui/jobs", follow_redirects=False)
+    assert r.status_code == 303 and r.headers["location"].startswith("/ui/login")
+    assert c.get("/stats").status_code == 401

@@ -88,3 +88,55 @@ def test_behind_a_configured_proxy_the_forwarded_client_is_the_one_limited(tmp_p
                  for _ in range(2)]
         other = c.post("/control", json={}, headers={"X-Forwarded-For": "203.0.113.6"}).status_code
     assert first == [422, 429] and other == 422
+
+
+@contextmanager
+def served_with_a_policy(db_url, tmp_path, workers: int, **env):
+    """`hopper serve --workers N` on db_url, which holds the paper's table and a policy trained on it."""
+    from db.store import Store
+    from tests.helpers import store_paper_table
+    from workers.train import TrainConfig, train_policy
+
+    store = Store(db_url)
+    store.migrate()
+    store_paper_table(store)
+    train_policy(store, config=TrainConfig(epochs=300, lbfgs_iterations=200, ensemble=1,
+                                           validation_points=((3.5, 1.3),)), checkpoint_dir=tmp_path / "ck")
+    store.close()
+    port = free_port()
+    server = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--workers", str(workers), "--db", db_url],
+                              env=_env(HOPPER_RUN_JOBS="false", **env), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        wait_served(base, server, timeout=120)
+        yield base
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+
+
+@pytest.mark.slow
+def test_two_worker_processes_let_exactly_the_limit_of_plans_through(db_url, tmp_path):
+    """A stranger (behind the configured proxy) sends 12 plans at once, each on a connection of its own so
+    that both worker processes take some. On 4720097 each process counted its own window: 6 of 12
+    passed a 3-per-minute limit. Counted in the store, 3 pass and 9 are 429."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with served_with_a_policy(db_url, tmp_path, workers=2, HOPPER_PLAN_RATE_LIMIT="3/minute",
+                              HOPPER_TRUSTED_PROXIES="127.0.0.1", HOPPER_ALLOW_ANONYMOUS="true") as base:
+        def plan(seed: int) -> int:
+            with httpx.Client(base_url=base, timeout=60) as c:  # a connection of its own
+                return c.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": seed},
+                              headers={"X-Forwarded-For": "203.0.113.5", "Connection": "close"}).status_code
+
+        with ThreadPoolExecutor(12) as pool:
+            codes = list(pool.map(plan, range(12)))
+        # a request from this machine itself is not limited at all
+        with httpx.Client(base_url=base, timeout=60) as c:
+            local = c.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 99}).status_code
+    assert sorted(codes) == [200] * 3 + [429] * 9, codes
+    assert local == 200
