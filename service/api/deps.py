@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import threading
 from typing import Annotated, Callable, TypeVar
 
 import anyio
@@ -55,8 +56,42 @@ def anonymous_slots(plan_concurrency: int) -> int:
     return max(1, plan_concurrency - 1)
 
 
+#: How often a request that computes with a `stop` looks whether its client is still connected.
+DISCONNECT_POLL_SECONDS = 0.25
+
+
+async def _watch_client(request: Request, stop: threading.Event) -> None:
+    """Set `stop` once the client has disconnected (uvicorn says so to a receive() after the body)."""
+    while not stop.is_set():
+        if await request.is_disconnected():
+            stop.set()
+            return
+        await anyio.sleep(DISCONNECT_POLL_SECONDS)
+
+
 async def in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None = None,
-                  when_late: Callable[[], T] | None = None, priority: bool = False) -> T:
+                  when_late: Callable[[], T] | None = None, priority: bool = False,
+                  stop: threading.Event | None = None) -> T:
+    """_in_turn, and, when `stop` is given, the client watched meanwhile: once it has gone, `stop` is set
+    for fn (a loop that checks it ends, and frees its slot) instead of computing an answer no one reads."""
+    if stop is None:
+        return await _in_turn(request, fn, wait_s=wait_s, when_late=when_late, priority=priority)
+    result, error = None, None
+    async with anyio.create_task_group() as watching:
+        watching.start_soon(_watch_client, request, stop)
+        try:
+            result = await _in_turn(request, fn, wait_s=wait_s, when_late=when_late, priority=priority)
+        except Exception as exc:  # raised past the group, not in it (where anyio would wrap it in a group)
+            error = exc
+        finally:
+            watching.cancel_scope.cancel()
+    if error is not None:
+        raise error
+    return result
+
+
+async def _in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None = None,
+                   when_late: Callable[[], T] | None = None, priority: bool = False) -> T:
     """fn() in a worker thread once one of the computing slots is free (HOPPER_PLAN_CONCURRENCY: plans,
     executions and figures share them). A request waits for its turn here, in the event loop, holding
     no thread: thirty waiting plans do not keep /health or a page of samples from a thread.

@@ -3,6 +3,7 @@ planner stops at whichever comes first, and says which."""
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -20,6 +21,8 @@ class Termination:
     max_nodes: int = 1000
     max_iterations: int | None = None
     time_budget_ms: float | None = None
+    #: set by the caller to end the run now (the REST API: the client disconnected)
+    stop: threading.Event | None = None
     _deadline: float | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -36,6 +39,9 @@ class Termination:
         self._deadline = None if self.time_budget_ms is None else time.perf_counter() + self.time_budget_ms / 1000.0
 
     def out_of_time(self) -> bool:
+        """The budget is spent, or the caller ended it (stop)."""
+        if self.stop is not None and self.stop.is_set():
+            return True
         return self._deadline is not None and time.perf_counter() > self._deadline
 
     def tree_full(self, tree_size: int) -> bool:

@@ -3,6 +3,7 @@ a stored plan, compared by steps, planning time and tree size, with the outcomes
 
 from __future__ import annotations
 
+import threading
 from typing import Callable, Literal
 
 import numpy as np
@@ -11,7 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from db.records import BenchmarkRecord, BenchmarkRunRecord
 from service.planning.rrt import PLANNERS, PlannerName
 from service.usecases.context import Context
-from service.usecases.errors import InvalidRequest, NotFound
+from service.usecases.errors import Abandoned, InvalidRequest, NotFound
 from service.usecases.fields import Id, Whole, view_of
 from workers.reference_data import PAPER_SCENARIOS
 
@@ -93,10 +94,13 @@ def summarise(runs: list[BenchmarkRun]) -> list[PlannerSummary]:
     return out
 
 
-def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[BenchmarkRun], None] | None = None
-                  ) -> BenchmarkReport:
+def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[BenchmarkRun], None] | None = None,
+                  stop: threading.Event | None = None) -> BenchmarkReport:
     """Every (planner, scenario, seed) planned through the plan use case (so each run is a logged plan,
-    reopenable on the plan page), then stored as one benchmark."""
+    reopenable on the plan page), then stored as one benchmark.
+
+    stop: once set (the client went away), the run under way ends at once and Abandoned is raised: no
+    benchmark is stored, and its computing slot is free (a gone client's benchmark held both for 18 s)."""
     from service.usecases.plans import PlanRequest, make_plan
 
     limit = min(ctx.settings.max_benchmark_runs, MAX_RUNS)
@@ -109,12 +113,16 @@ def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[Benc
         for name in dict.fromkeys(req.scenarios):
             start, goal = SCENARIOS[name]
             for seed in range(req.seeds):
+                if stop is not None and stop.is_set():
+                    raise Abandoned(f"the client went away after {len(runs)} of {req.n_runs()} runs: stopped")
                 out = make_plan(ctx, PlanRequest(start=start, goal=goal, seed=seed, planner=planner,
                                                  max_nodes=req.max_nodes, time_budget_ms=req.time_budget_ms,
-                                                 policy_id=policy.policy_id))
+                                                 policy_id=policy.policy_id), stop=stop)
                 run = BenchmarkRun(plan_id=out.id, planner=planner, scenario=name, seed=seed, status=out.status,
                                    found=out.found, n_steps=out.n_steps, elapsed_ms=out.elapsed_ms,
                                    tree_size=out.tree_size)
+                if stop is not None and stop.is_set():  # the run was cut short: not a run of the benchmark
+                    raise Abandoned(f"the client went away after {len(runs)} of {req.n_runs()} runs: stopped")
                 runs.append(run)
                 if on_run is not None:
                     on_run(run)

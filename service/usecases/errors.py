@@ -34,6 +34,13 @@ class Unavailable(UseCaseError):
     http_status, exit_code = 503, 1
 
 
+class Abandoned(UseCaseError):
+    """The client went away before its answer: the work it asked for was stopped (nothing is stored of a
+    benchmark or an execution; a plan is logged as far as it got). 499 is nginx's "client closed request":
+    no one reads it."""
+    http_status, exit_code = 499, 1
+
+
 class WorkFailed(UseCaseError):
     """The work started and failed (a job failed, no limit cycle exists); details are stored."""
     http_status, exit_code = 500, 1

@@ -9,6 +9,7 @@ progress per trial, cancel, and a runner's restart runs it again from its seed (
 
 from __future__ import annotations
 
+import threading
 from datetime import datetime
 from typing import Annotated, Literal, get_args
 
@@ -22,7 +23,7 @@ from service.planning.result import PlanResult
 from service.planning.rrt import DEFAULT_PLANNER, PlannerConfig
 from service.provenance import provenance
 from service.usecases.context import Context
-from service.usecases.errors import Conflict, InvalidRequest, NotFound
+from service.usecases.errors import Abandoned, Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
 from service.usecases.job_views import JobView
 
@@ -121,28 +122,37 @@ def _row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: 
                 summary=summary.model_dump(mode="json"), trials=[t.model_dump(mode="json") for t in trials])
 
 
-def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest) -> int:
-    """Run the trials here and store the execution; its id."""
-    summary, trials = _executor(policy, rec.request or {}, plan, req).run(req.trials, seed=req.seed)
+def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest,
+             stop: threading.Event | None = None) -> int:
+    """Run the trials here and store the execution; its id. Abandoned (nothing stored) when `stop` is set
+    between two trials."""
+    def on_trial(done: int) -> None:
+        if stop is not None and stop.is_set():
+            raise Abandoned(f"the client went away after {done} of {req.trials} trials: stopped")
+
+    summary, trials = _executor(policy, rec.request or {}, plan, req).run(req.trials, seed=req.seed, on_trial=on_trial)
     return store.executions.add(**_row(rec, policy, req, summary, trials))
 
 
-def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest) -> ExecutionView:
-    """Run the trials here, now, and store the execution (the CLI's way, and a short request's)."""
+def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest, *,
+                 stop: threading.Event | None = None) -> ExecutionView:
+    """Run the trials here, now, and store the execution (the CLI's way, and a short request's).
+    stop: once set (the client went away), the trials stop after the one under way (Abandoned)."""
     rec, plan = _checked(ctx, plan_id, req)
     policy = ctx.policies.get(rec.policy_id)
     with ctx.planning:  # computed like plans, a bounded number at once
-        eid = _execute(ctx.store, policy, rec, plan, req)
+        eid = _execute(ctx.store, policy, rec, plan, req, stop)
     return get_execution(ctx, eid)
 
 
-def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest) -> ExecutionView | JobView:
+def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest, *,
+                      stop: threading.Event | None = None) -> ExecutionView | JobView:
     """The REST API's way: a short execution is run in the request (its ExecutionView); a longer one
     is queued as an `execute` job for the runners (its JobView: poll GET /jobs/{id}, whose result
     names the execution when it is done)."""
     rec, plan = _checked(ctx, plan_id, req)
     if simulated_steps(plan, req) <= ctx.settings.sync_execution_steps:
-        return execute_plan(ctx, plan_id, req)
+        return execute_plan(ctx, plan_id, req, stop=stop)
     ctx.policies.get(rec.policy_id)  # a plan whose policy is gone fails now, not in the job
     job = ctx.store.jobs.create(kind=JobKind.EXECUTE, n_total=req.trials,
                                 parameters={"plan_id": plan_id, "request": req.model_dump(mode="json")},

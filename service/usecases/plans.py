@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import replace
 from datetime import datetime
@@ -139,14 +140,15 @@ def verified_funnels(ctx: Context, policy_id: int | None) -> VerifiedFunnels:
 
 
 def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = None,
-              anonymous: bool = False) -> PlanOutcome:
+              anonymous: bool = False, stop: threading.Event | None = None) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped);
     never raises for a plan that was not found: that is a status.
 
     The time budget counts from `received_at` (time.perf_counter() when the request arrived), so a
     request that waited for its turn to plan still answers within it: planning stops at
     PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
-    anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those."""
+    anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those.
+    stop: once set (the client went away), planning ends as if its budget were spent."""
     try:
         config = PlannerConfig(planner=req.planner, max_step_v=req.max_step_v, clearance=req.clearance,
                                objective=req.objective, margin=req.margin)
@@ -162,7 +164,7 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     try:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
         result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=req.include_tree,
-                              termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms))
+                              termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms, stop=stop))
         verification = verify_plan(result, req.start, req.goal) if req.verify and result.found else None
     finally:
         if got_turn:

@@ -1,3 +1,5 @@
+import threading
+
 from fastapi import APIRouter, Request
 
 from service.api.deps import ContextDep, in_turn
@@ -13,7 +15,8 @@ router = APIRouter(prefix="/benchmarks", tags=["benchmarks"])
              **computing_write_route("benchmark"),
              summary="Run planners x scenarios x seeds (at most 200 runs), store every run as a plan, and compare them")
 async def run_benchmark(req: benchmarks.BenchmarkRequest, ctx: ContextDep, request: Request) -> benchmarks.BenchmarkReport:
-    return await in_turn(request, lambda: benchmarks.run_benchmark(ctx, req))
+    stop = threading.Event()  # set when the client disconnects: the runs stop, the slot is freed
+    return await in_turn(request, lambda: benchmarks.run_benchmark(ctx, req, stop=stop), stop=stop)
 
 
 @router.get("", response_model=list[benchmarks.BenchmarkView], summary="Stored benchmarks, newest first")

@@ -1,3 +1,4 @@
+import threading
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
@@ -21,7 +22,8 @@ router = APIRouter(tags=["executions"])
              **computing_write_route("execution"),
              summary="Execute a stored plan on a plant: seeded trials against pushes and model error")
 async def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep, request: Request):
-    out = await in_turn(request, lambda: executions.request_execution(ctx, plan_id, req))
+    stop = threading.Event()  # set when the client disconnects: the trials stop, the slot is freed
+    out = await in_turn(request, lambda: executions.request_execution(ctx, plan_id, req, stop=stop), stop=stop)
     if isinstance(out, JobView):
         return JSONResponse(status_code=202, content=jsonable_encoder(out), headers={"Location": f"/jobs/{out.id}"})
     return out

@@ -1,3 +1,4 @@
+import threading
 import time
 from typing import Annotated
 
@@ -30,9 +31,10 @@ async def make_plan(req: plans.PlanRequest, ctx: ContextDep, request: Request, a
     received_at = getattr(request.state, "received_at", None)
     if is_stranger(request):
         req = anonymous_ceiling(req, ctx.settings)
-    plan = lambda: plans.make_plan(ctx, req, received_at=received_at, anonymous=anonymous)
+    stop = threading.Event()  # set when the client disconnects: planning ends as if its budget were spent
+    plan = lambda: plans.make_plan(ctx, req, received_at=received_at, anonymous=anonymous, stop=stop)
     wait_s = plans.planning_deadline(ctx, req, received_at) - time.perf_counter()
-    return await in_turn(request, plan, wait_s=wait_s, when_late=plan)
+    return await in_turn(request, plan, wait_s=wait_s, when_late=plan, stop=stop)
 
 
 @router.get("/plans", response_model=plans.PlansPage, responses=responses(422), summary="Logged plans, newest first")
