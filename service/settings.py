@@ -112,6 +112,10 @@ class Settings(BaseSettings):
                                           "library's notation); none: no limit")
     plan_log_max: int = Field(10_000, ge=0, description="anonymous plans kept in the plan log; the oldest go "
                                                         "beyond it (plans that were executed are kept)")
+    plan_log_max_bytes: int = Field(256 * 2**20, ge=0, description="bytes the anonymous plans of the plan log may "
+                                    "weigh in all (their requests and answers as stored, trees included); the "
+                                    "oldest go beyond it, whatever HOPPER_PLAN_LOG_MAX allows (plans that were "
+                                    "executed are kept and not weighed)")
     plan_tree_max_nodes: int = Field(2000, ge=0, description="the most tree nodes a plan stores (with include_tree)")
     max_exports: int = Field(4, ge=1, description="CSV exports streamed at once; more get 503")
     figure_cache_bytes: int = Field(64 * 2**20, ge=0, description="bytes of drawn figures and animations each "

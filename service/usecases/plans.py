@@ -177,7 +177,8 @@ def make_plan(ctx: Context, req: PlanRequest, *, received_at: float | None = Non
     stored["tree_truncated"] = bool(result.tree) and len(result.tree) > cap
     stored["verification"] = verification.model_dump(mode="json") if verification else None
     plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id, anonymous=anonymous,
-                                  keep_anonymous=ctx.settings.plan_log_max)
+                                  keep_anonymous=ctx.settings.plan_log_max,
+                                  keep_anonymous_bytes=ctx.settings.plan_log_max_bytes)
     fields = {k: getattr(result, k) for k in PlanResult.model_fields}
     return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
                                        advice=execution_advice(request), **fields)

@@ -61,6 +61,34 @@ def test_the_anonymous_plan_log_keeps_its_newest_and_every_executed_plan(ctx, tr
     assert kept == {executed, operator, *anonymous[-3:]}
 
 
+def test_the_anonymous_plan_log_is_bounded_in_bytes_newest_first(ctx, trained):
+    """HOPPER_PLAN_LOG_MAX_BYTES: anonymous plans with their trees are pruned by weight, oldest first,
+    whatever the count allows; a plan made with the token is not weighed, nor pruned."""
+    from sqlalchemy import text
+
+    req = lambda s: plans.PlanRequest(start=(2, 1.3), goal=(6.5, 1.9), seed=s, include_tree=True)
+    ctx.settings = ctx.settings.model_copy(update={"plan_log_max": 100})  # pruned on every plan, by count never
+    operator = plans.make_plan(ctx, req(0)).id
+    anonymous = [plans.make_plan(ctx, req(s), anonymous=True).id for s in range(1, 8)]
+    with ctx.store.engine.connect() as c:
+        weight = dict(c.execute(text("SELECT id, payload_bytes FROM plans")).all())
+    assert min(weight[i] for i in anonymous) > 10_000  # stored trees
+    budget = sum(weight[i] for i in anonymous[-3:]) + weight[anonymous[-4]] // 2  # the newest 3 and a half
+    ctx.settings = ctx.settings.model_copy(update={"plan_log_max_bytes": budget})
+    last = plans.make_plan(ctx, req(8), anonymous=True).id
+    with ctx.store.engine.connect() as c:
+        weight[last] = c.execute(text("SELECT payload_bytes FROM plans WHERE id = :i"), {"i": last}).scalar_one()
+    expected, held = [], 0
+    for i in reversed(anonymous + [last]):  # newest first, while they fit
+        if held + weight[i] > budget:
+            break
+        held += weight[i]
+        expected.append(i)
+    kept = {p.id for p in plans.list_plans(ctx, plans.PlansQuery(limit=100)).items}
+    assert kept == {operator, *expected} and 2 <= len(expected) <= 4
+    assert ctx.store.plans.anonymous_bytes() == held <= budget
+
+
 def test_plans_are_paged(ctx, trained):
     ids = [plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(5, 1.3), seed=s)).id for s in range(3)]
     failed = plans.make_plan(ctx, plans.PlanRequest(start=(2, 1.3), goal=(6.5, 1.9), max_nodes=1, planner="rrt"))
