@@ -140,7 +140,9 @@ def test_anonymous_plans_are_rate_limited_per_client_and_the_token_is_not(make_c
     c = make_client(api_token="tok", plan_rate_limit="3/minute")
     assert [c.post("/plan", json=PLAN).status_code for _ in range(3)] == [200] * 3
     r = c.post("/plan", json=PLAN)
-    assert r.status_code == 429 and 1 <= int(r.headers["retry-after"]) <= 60 and "3 per 1 minute" in r.json()["detail"]
+    # the window slides: once this minute's window ends, its 3 plans must weigh down to 2 (20 s more) before
+    # a place is free, so Retry-After is at most 60 + 20 s (it is the time the limit will let the next in)
+    assert r.status_code == 429 and 1 <= int(r.headers["retry-after"]) <= 80 and "3 per 1 minute" in r.json()["detail"]
     assert c.post("/plan", json=PLAN, headers={"Authorization": "Bearer tok"}).status_code == 200
     assert c.get("/openapi.json").json()["paths"]["/plan"]["post"]["responses"]["429"]
 
