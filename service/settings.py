@@ -67,6 +67,8 @@ class Settings(BaseSettings):
                                       "run as a job (202)")
     max_benchmark_runs: int = Field(200, ge=1, le=200, description="the most runs (planners x scenarios x seeds) "
                                     "one benchmark may ask for; it is answered in its request")
+    max_benchmark_seconds: float = Field(120.0, gt=0, description="the most planning time one benchmark may ask for "
+                                         "(runs x time_budget_ms): it holds a computing slot for as long")
     plan_concurrency: int = Field(2, ge=1, description="plans computed at once; more wait their turn (within their "
                                   "budget). Anonymous requests (no token) may hold all but one of them (at least one): "
                                   "a token holder's request and POST /control find one free")

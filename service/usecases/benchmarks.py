@@ -45,7 +45,8 @@ class BenchmarkRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={
         "description": "Planners x scenarios x seeds. The runs (distinct planners x distinct scenarios x seeds) "
-                       "must fit the server's HOPPER_MAX_BENCHMARK_RUNS (at most 200), else 422."})
+                       "must fit the server's HOPPER_MAX_BENCHMARK_RUNS (at most 200), and runs x time_budget_ms its "
+                       "HOPPER_MAX_BENCHMARK_SECONDS (120 s by default), else 422."})
 
     def n_runs(self) -> int:
         return len(set(self.planners)) * len(set(self.scenarios)) * self.seeds
@@ -107,6 +108,11 @@ def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[Benc
     if req.n_runs() > limit:
         raise InvalidRequest(f"{req.n_runs()} runs (planners x scenarios x seeds); the most one benchmark may have "
                              f"here is {limit} (HOPPER_MAX_BENCHMARK_RUNS)")
+    asked_s = req.n_runs() * req.time_budget_ms / 1000
+    if asked_s > ctx.settings.max_benchmark_seconds:  # a request holds its computing slot for all of it
+        raise InvalidRequest(f"{req.n_runs()} runs of up to {req.time_budget_ms:g} ms each may plan for {asked_s:g} s; "
+                             f"the most one benchmark may here is {ctx.settings.max_benchmark_seconds:g} s "
+                             f"(HOPPER_MAX_BENCHMARK_SECONDS): fewer runs or a smaller time_budget_ms")
     policy = ctx.policies.get(req.policy_id)  # NotFound before any run when there is no policy
     runs = []
     for planner in dict.fromkeys(req.planners):

@@ -35,7 +35,8 @@ def _send_and_leave(base: str, path: str, body: dict) -> socket.socket:
 
 @pytest.mark.slow
 def test_a_benchmark_whose_client_disconnected_frees_its_slot(db_url, tmp_path):
-    settings = Settings(database_url=db_url, checkpoint_dir=str(tmp_path / "ck"), run_jobs=False, plan_rate_limit=None)
+    settings = Settings(database_url=db_url, checkpoint_dir=str(tmp_path / "ck"), run_jobs=False, plan_rate_limit=None,
+                        max_benchmark_seconds=2000)  # (allowed here: what is tested is the client going)
     app = create_app(settings)
     with serving(settings, app) as base:
         store = app.state.context.store

@@ -35,6 +35,13 @@ def test_a_benchmark_beyond_the_servers_limit_or_without_a_policy_is_refused(mak
     c = make_client(max_benchmark_runs=4)
     r = c.post("/benchmarks", json={"planners": ["rrt", "rrt-goal"], "scenarios": [SCENARIO], "seeds": 3})
     assert r.status_code == 422 and "HOPPER_MAX_BENCHMARK_RUNS" in r.json()["detail"]
+    # runs x budget is the time the request holds a computing slot: bounded too (4 x 10 s > 30 s; 3 x 10 s fits)
+    c = make_client(max_benchmark_seconds=30)
+    r = c.post("/benchmarks", json={"planners": ["rrt", "rrt-goal"], "scenarios": [SCENARIO], "seeds": 2,
+                                    "time_budget_ms": 10_000})
+    assert r.status_code == 422 and "HOPPER_MAX_BENCHMARK_SECONDS" in r.json()["detail"] and "40 s" in r.json()["detail"]
+    r = c.post("/benchmarks", json={"planners": ["rrt"], "scenarios": [SCENARIO], "seeds": 3, "time_budget_ms": 10_000})
+    assert r.status_code == 503  # within both limits: refused only for want of a policy
     r = c.post("/benchmarks", json={"planners": ["rrt"], "scenarios": ["(9, 9) -> (1, 1)"]})
     assert r.status_code == 422
     r = c.post("/benchmarks", json={"planners": ["rrt"], "scenarios": [SCENARIO], "seeds": 1})
