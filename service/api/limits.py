@@ -188,9 +188,25 @@ async def require_write(request: Request,
 
 async def require_read(request: Request,
                        credentials: Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)] = None) -> None:
-    """Reads and plans need it only when HOPPER_API_TOKEN_READS=true."""
-    if request.app.state.settings.api_token_reads:
+    """Reads and plans need it only when HOPPER_API_TOKEN_READS=true. A token sent where none is needed
+    is checked all the same: a wrong one is 401 and counted (HOPPER_FAILED_AUTH_LIMIT), not served as an
+    anonymous client's request without a word (its plans cut to the stranger's ceiling, its guesses free)."""
+    settings: Settings = request.app.state.settings
+    if settings.api_token_reads:
         await _check(request, credentials, changes_state=False)
+    elif credentials is not None and settings.api_token is not None and not _changes_state(request):
+        matched = _has_token(settings, credentials)
+        await request.app.state.plan_rate_limit.token_checked(request, matched)
+        if not matched:
+            raise HTTPException(status_code=401, headers={"WWW-Authenticate": 'Bearer realm="hopper-rrt"'},
+                                detail="the bearer token sent is not this server's (HOPPER_API_TOKEN): send the "
+                                       "right one, or none to be served as an anonymous client")
+
+
+def _changes_state(request: Request) -> bool:
+    """The route is a write (require_write checks its token, and counts it once)."""
+    route = request.scope.get("route")
+    return bool((getattr(route, "openapi_extra", None) or {}).get(CHANGES_STATE))
 
 
 def bearer_of(request: Request) -> HTTPAuthorizationCredentials | None:
@@ -254,6 +270,9 @@ class PlanRateLimit:
         if self.rate is None or is_loopback_address(client) or authenticated(request, credentials):
             return
         verdict = await self._count(request, self.rate, bucket, client)
+        if not verdict.allowed and bucket == "login":  # the token is what a log-in sends: no advice to send it
+            self._refuse(verdict, f"more than {self.rate} log-in attempts from {client}; retry later "
+                                  "(HOPPER_PLAN_RATE_LIMIT: or use the bearer token, which is not limited)")
         if not verdict.allowed:
             self._refuse(verdict, f"more than {self.rate} {bucket} requests from {client} without the token; retry "
                                   "later (HOPPER_PLAN_RATE_LIMIT limits anonymous clients on other machines: send the "

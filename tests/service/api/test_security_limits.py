@@ -171,6 +171,25 @@ def test_token_guesses_are_throttled_per_address_and_a_locked_out_guesser_learns
     assert other.post("/jobs/1/cancel", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 429
 
 
+def test_a_wrong_token_on_a_read_or_a_plan_is_refused_and_counted_not_served_as_anonymous(client_at):
+    # reads and plans are open (no HOPPER_API_TOKEN_READS): no token is served as a stranger, a wrong one is told
+    remote = client_at(REMOTE, api_token=TOKEN, failed_auth_limit="5/minute", plan_rate_limit=None)
+    plan = {"start": [2, 1.3], "goal": [5, 1.3], "seed": 1}
+    assert remote.get("/jobs").status_code == 200  # no token: an anonymous read
+    r = remote.post("/plan", json=plan, headers={"Authorization": "Bearer wrong0"})
+    assert r.status_code == 401 and "not this server's" in r.json()["detail"] and "WWW-Authenticate" in r.headers
+    codes = [remote.get("/jobs", headers={"Authorization": f"Bearer wrong{i}"}).status_code for i in range(1, 5)]
+    assert codes == [401] * 4
+    # five wrong tokens from this address: the right one is 429 too until the window moves on
+    assert remote.get("/jobs", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 429
+    other = client_at(("203.0.113.77", 1), api_token=TOKEN, failed_auth_limit="5/minute")
+    assert other.get("/jobs", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+    # a write with a wrong token is counted once, not by the read check as well
+    third = client_at(("203.0.113.78", 1), api_token=TOKEN, failed_auth_limit="2/minute")
+    assert third.post("/jobs/1/cancel", headers={"Authorization": "Bearer g1"}).status_code == 401
+    assert third.post("/jobs/1/cancel", headers={"Authorization": "Bearer g2"}).status_code == 401
+
+
 def test_the_documentation_pages_send_a_csp_that_allows_only_their_own_script_and_no_framing(client_at):
     import base64
     import hashlib
