@@ -54,11 +54,13 @@ def test_forwarded_headers_are_believed_only_from_configured_proxies():
 
 
 @contextmanager
-def hopper_serve(tmp_path, **env):
+def hopper_serve(tmp_path, *, db_url: str | None = None, workers: int = 1, **env):
+    """`hopper serve --workers N` on db_url (a fresh SQLite store in tmp_path by default), until the block ends."""
     port = free_port()
-    server = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--workers", "1",
-                               "--db", f"sqlite:///{tmp_path / 'h.db'}"], env=_env(HOPPER_RUN_JOBS="false", **env),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    server = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--workers", str(workers),
+                               "--db", db_url or f"sqlite:///{tmp_path / 'h.db'}"],
+                              env=_env(HOPPER_RUN_JOBS="false", **env), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.PIPE, text=True)
     base = f"http://127.0.0.1:{port}"
     try:
         wait_served(base, server, timeout=180)
@@ -103,20 +105,8 @@ def served_with_a_policy(db_url, tmp_path, workers: int, **env):
     train_policy(store, config=TrainConfig(epochs=300, lbfgs_iterations=200, ensemble=1,
                                            validation_points=((3.5, 1.3),)), checkpoint_dir=tmp_path / "ck")
     store.close()
-    port = free_port()
-    server = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--workers", str(workers), "--db", db_url],
-                              env=_env(HOPPER_RUN_JOBS="false", **env), stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        wait_served(base, server, timeout=120)
+    with hopper_serve(tmp_path, db_url=db_url, workers=workers, **env) as base:
         yield base
-    finally:
-        server.terminate()
-        try:
-            server.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            server.kill()
 
 
 @pytest.mark.slow
