@@ -129,32 +129,38 @@ def predict(x, fixed_point, u, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), pa
 ESTIMATE_BOUND = 0.3
 
 
-#: The estimate is used only where it explains the transitions better than the nominal model beyond what the
-#: pushes' noise explains: an F-test of the two fits at this significance (a fit to a few pushed steps drifts to
-#: the bounds along the ridge where mass and stiffness trade against each other, and steers worse than nominal).
-TRUST_SIGNIFICANCE = 0.01
+#: The models of the plant the estimator weighs, as the factors each one fits (0 mass, 1 leg stiffness, 2 leg
+#: length): the nominal model and one factor off. A fit of all three to a few pushed steps drifts to the bounds
+#: along the ridge where mass, stiffness and leg length trade against each other and steers worse than the
+#: nominal model (measured: it cost 2-3 % of the trials at k x 0.8 and l x 0.95); one factor is identified from
+#: a step or two.
+MODELS: tuple[tuple[int, ...], ...] = ((), (0,), (1,), (2,))
 
 
-def estimate_supported(ss_nominal: float, ss_fit: float, n_residuals: int, n_factors: int = 3,
-                       significance: float = TRUST_SIGNIFICANCE) -> bool:
-    """The F-test of nested least squares fits: does fitting n_factors reduce the residual sum of squares from
-    ss_nominal to ss_fit by more than noise would, at `significance`? (Never with no degree of freedom left.)"""
-    from scipy.stats import f
+def information_criterion(ss: float, n_residuals: int, n_factors: int) -> float:
+    """Schwarz's Bayesian information criterion of a least-squares fit with n_factors free factors whose
+    n_residuals residuals have the sum of squares ss (their noise variance unknown): lower is better supported."""
+    n = n_residuals
+    return n * float(np.log(max(ss, 1e-300) / n)) + n_factors * float(np.log(n))
 
-    dof = n_residuals - n_factors
-    if dof <= 0 or not ss_nominal > ss_fit:
-        return False
-    if ss_fit <= 0.0:
-        return True
-    return (ss_nominal - ss_fit) / n_factors / (ss_fit / dof) > f.ppf(1.0 - significance, n_factors, dof)
+
+def model_average(scored) -> tuple[np.ndarray, tuple[int, ...]]:
+    """(the factors averaged over the models with the weights exp(-BIC / 2), the best supported model) of
+    scored = [(BIC, model, its fitted factors), ...]."""
+    lowest = min(s[0] for s in scored)
+    w = np.array([np.exp(-(s[0] - lowest) / 2.0) for s in scored])
+    factors = (w[:, None] * np.array([s[2] for s in scored])).sum(axis=0) / w.sum()
+    return factors, min(scored, key=lambda s: s[0])[1]
 
 
 class PlantEstimator:
     """The plant's mass, leg stiffness and leg length (as factors of the nominal model's) fitted by least
     squares to the apex-to-apex transitions observed so far: (measured state, control) -> the next measured
     state, residuals in ellipse units. A push lands between one step and the next measurement, so it is in
-    the residual as noise; least squares over the steps averages it out. The fit is used only as far as its
-    residuals support it (estimate_supported); otherwise the nominal model, so adapting never steers on noise."""
+    the residual as noise. Each of MODELS is fitted, and the factors used are their average weighted by how
+    well the residuals support each (exp(-BIC / 2), information_criterion: Bayesian model averaging): the
+    nominal model's while no fit explains the steps better than the pushes' noise would, a fitted model's as
+    the evidence for it grows, so adapting does not steer on noise."""
 
     def __init__(self, params: HopperParams = DEFAULT_PARAMS, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
         self.nominal = params
@@ -162,14 +168,14 @@ class PlantEstimator:
         self.reset()
 
     def reset(self) -> None:
-        self.fitted = np.ones(3)  # the last least squares fit
-        self.supported = False  # whether it is significantly better than the nominal model
+        self.factors = np.ones(3)  # those in use: the models' weighted average
+        self.model: tuple[int, ...] = ()  # the best supported model's factors; () is the nominal model
         self.seen: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
     @property
-    def factors(self) -> np.ndarray:
-        """The factors in use: the fit where supported, else the nominal model's (1, 1, 1)."""
-        return self.fitted if self.supported else np.ones(3)
+    def supported(self) -> bool:
+        """Whether a fitted model is better supported than the nominal one."""
+        return bool(self.model)
 
     def params(self, factors=None) -> HopperParams:
         fm, fk, fl = self.factors if factors is None else factors
@@ -191,11 +197,22 @@ class PlantEstimator:
             r = (b.next_states - Y) / self.scale
             return np.where(b.ok[:, None], r, 10.0).ravel()
 
-        fit = least_squares(residuals, self.fitted, bounds=(1 - ESTIMATE_BOUND, 1 + ESTIMATE_BOUND),
-                            diff_step=1e-4, xtol=1e-6, max_nfev=60)
-        self.fitted = fit.x
         nominal = residuals(np.ones(3))
-        self.supported = estimate_supported(float(nominal @ nominal), 2.0 * float(fit.cost), nominal.size)
+        scored = [(information_criterion(float(nominal @ nominal), nominal.size, 0), (), np.ones(3))]
+        for model in MODELS[1:]:
+            if len(self.seen) < len(model):
+                continue  # a transition (two residuals) per factor at least
+            idx = list(model)
+
+            def fitted(z, idx=idx):
+                f = np.ones(3)
+                f[idx] = z
+                return f
+
+            fit = least_squares(lambda z: residuals(fitted(z)), np.ones(len(model)),
+                                bounds=(1 - ESTIMATE_BOUND, 1 + ESTIMATE_BOUND), diff_step=1e-4, xtol=1e-6, max_nfev=60)
+            scored.append((information_criterion(2.0 * float(fit.cost), nominal.size, len(model)), model, fitted(fit.x)))
+        self.factors, self.model = model_average(scored)
 
     def estimate(self) -> dict:
         return {"mass_factor": float(self.factors[0]), "stiffness_factor": float(self.factors[1]),
