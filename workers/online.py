@@ -129,12 +129,13 @@ def predict(x, fixed_point, u, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), pa
 ESTIMATE_BOUND = 0.3
 
 
-#: The models of the plant the estimator weighs, as the factors each one fits (0 mass, 1 leg stiffness, 2 leg
-#: length): the nominal model and one factor off. A fit of all three to a few pushed steps drifts to the bounds
-#: along the ridge where mass, stiffness and leg length trade against each other and steers worse than the
-#: nominal model (measured: it cost 2-3 % of the trials at k x 0.8 and l x 0.95); one factor is identified from
-#: a step or two.
-MODELS: tuple[tuple[int, ...], ...] = ((), (0,), (1,), (2,))
+#: The models of the plant the estimator weighs, as the factors each one fits (0 mass, 1 leg stiffness; 2, the
+#: leg length, is not fitted): the nominal model and one factor off. Measured on 40 random pairs (issue 27): a fit
+#: of all three factors to a few pushed steps drifts to the bounds along the ridge where they trade against each
+#: other (2-3 % of the trials lost at k x 0.8 and l x 0.95 against not adapting); a leg-length fit to a step or two
+#: of pushes is the costliest error (the touchdown moves: 5 % too long a leg landed a step at V = 3.7 from 1.0),
+#: 89 % at sigma 0.5 with it, 96 % without, while the online law alone meets l x 0.95 in every trial.
+MODELS: tuple[tuple[int, ...], ...] = ((), (0,), (1,))
 
 
 def information_criterion(ss: float, n_residuals: int, n_factors: int) -> float:
@@ -154,8 +155,8 @@ def model_average(scored) -> tuple[np.ndarray, tuple[int, ...]]:
 
 
 class PlantEstimator:
-    """The plant's mass, leg stiffness and leg length (as factors of the nominal model's) fitted by least
-    squares to the apex-to-apex transitions observed so far: (measured state, control) -> the next measured
+    """The plant's mass and leg stiffness (as factors of the nominal model's; its leg length stays nominal,
+    see MODELS) fitted by least squares to the apex-to-apex transitions observed so far: (measured state, control) -> the next measured
     state, residuals in ellipse units. A push lands between one step and the next measurement, so it is in
     the residual as noise. Each of MODELS is fitted, and the factors used are their average weighted by how
     well the residuals support each (exp(-BIC / 2), information_criterion: Bayesian model averaging): the
@@ -200,8 +201,6 @@ class PlantEstimator:
         nominal = residuals(np.ones(3))
         scored = [(information_criterion(float(nominal @ nominal), nominal.size, 0), (), np.ones(3))]
         for model in MODELS[1:]:
-            if len(self.seen) < len(model):
-                continue  # a transition (two residuals) per factor at least
             idx = list(model)
 
             def fitted(z, idx=idx):

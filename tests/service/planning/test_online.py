@@ -99,7 +99,7 @@ def test_online_trials_are_seeded_and_record_the_solve_per_step(policy, plan):
     assert all(r.online_target is not None for t in t4 for r in t.records)
 
 
-@pytest.mark.parametrize("truth", [dict(mass_factor=1.2), dict(stiffness_factor=0.8), dict(leg_factor=0.95)])
+@pytest.mark.parametrize("truth", [dict(mass_factor=1.2), dict(stiffness_factor=0.8)])
 def test_online_adaptive_finds_the_plants_parameters_from_the_steps_it_has_seen(policy, plan, truth):
     # no pushes: the transitions are exact, and the fast plant is the model family the estimator fits
     ex = Executor(make_controller("online-adaptive", policy, GOAL), plan, START, GOAL, plant=Plant("fast", **truth),
@@ -109,6 +109,16 @@ def test_online_adaptive_finds_the_plants_parameters_from_the_steps_it_has_seen(
     assert all(r.estimate is not None for r in trial.records)  # recorded per step
     want = {"mass_factor": 1.0, "stiffness_factor": 1.0, "leg_factor": 1.0, **truth}
     assert trial.estimate == pytest.approx(want, abs=0.02), trial.estimate
+
+
+def test_online_adaptive_leaves_the_leg_length_nominal_and_still_reaches_the_goal(policy, plan):
+    # the leg length is not among the models it fits (workers/online.py, MODELS: a leg fitted to pushed steps
+    # cost more trials than it saved); a shorter leg is met by the online law itself
+    ex = Executor(make_controller("online-adaptive", policy, GOAL), plan, START, GOAL,
+                  plant=Plant("fast", leg_factor=0.95), hold=0)
+    summary, trials = ex.run(1)
+    assert summary.success_rate == 1.0
+    assert all(r.estimate["leg_factor"] == 1.0 for r in trials[0].records)
 
 
 def test_on_a_fixed_point_without_a_cycle_the_fallback_minimises_v_without_dividing_by_zero():
