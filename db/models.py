@@ -145,6 +145,10 @@ class Execution(Base):
     parameters: Mapped[dict] = mapped_column(JSON)  # plant, pushes, model error, hold, seed
     summary: Mapped[dict] = mapped_column(JSON)
     trials: Mapped[list] = mapped_column(JSON, deferred=True)  # per trial: success, steps, replans, states, pushes, controls, V
+    # the execute job that stored it (None: run in a request): one execution per job (migration 0010)
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL", name="fk_executions_job_id"))
+
+    __table_args__ = (UniqueConstraint("job_id", name="uq_executions_job_id"),)
 
 
 

@@ -209,6 +209,7 @@ class ExecutionRecord(Record):
     parameters: dict
     summary: dict
     trials: list | None  # None in listings
+    job_id: int | None = None  # the execute job that stored it; None: run in a request
 
     @classmethod
     def from_orm(cls, obj, *, with_trials: bool = True) -> "ExecutionRecord":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from sqlalchemy import func, select, update
+from sqlalchemy.dialects import postgresql, sqlite
 
 from db.errors import StoreError
 from db.models import Execution, Job, utcnow
@@ -24,33 +25,31 @@ class ExecutionRepository(Repository):
         return self.tx.run(fn, retry=False)
 
     def add_for_job(self, job_id: int, *, n_done: int, **fields) -> tuple[int, bool]:
-        """Store the execution of `execute` job job_id once: the execution and the job's result naming it
-        go in one transaction, and a job whose result already names an execution stores nothing again
-        (its driver ran again after the insert: a Ray task retry, a runner's take-over, a reconnect). The
-        job completes if it is still running (one cancelled meanwhile stays cancelled, its result kept).
-        Returns (the execution's id, whether this call completed the job)."""
+        """Store the execution of `execute` job job_id once: keyed by the job's id (executions.job_id, unique:
+        migration 0010), inserted or, when the job already has one, ignored (its driver ran again after the
+        insert: a Ray task retry, a runner's take-over, a reconnect). The job's result names the execution,
+        in the same transaction; the job completes if it is still running (one cancelled meanwhile stays
+        cancelled, its result kept). Returns (the execution's id, whether this call completed the job)."""
+        insert = postgresql.insert if self.tx.dialect == "postgresql" else sqlite.insert
+
         def fn(s):
             # the job's row locked first (Postgres; SQLite writes one transaction at a time): of two
-            # drivers of one job, the second sees the first one's execution
+            # drivers of one job, the second waits for the first one's execution
             job = s.execute(select(Job).where(Job.id == job_id).with_for_update()).scalar_one_or_none()
             if job is None:
                 raise StoreError(f"no job with id {job_id}")
-            eid = (job.result or {}).get("execution_id")
-            stored = eid is not None and s.get(Execution, eid) is not None
-            if not stored:
-                e = Execution(**fields)
-                s.add(e)
-                s.flush()
-                eid = e.id
+            s.execute(insert(Execution).values(job_id=job_id, created_at=utcnow(), **fields)
+                      .on_conflict_do_nothing(index_elements=[Execution.job_id]))
+            eid = s.scalar(select(Execution.id).where(Execution.job_id == job_id))
             result = {"execution_id": eid}
             completed = s.execute(update(Job).where(Job.id == job_id, Job.status == JobStatus.RUNNING.value)
                                   .values(**_status_values(JobStatus.COMPLETED, utcnow(),
                                                            {"n_done": n_done, "result": result}))).rowcount == 1
-            if not completed and not stored:
+            if not completed and job.result != result:
                 s.execute(update(Job).where(Job.id == job_id).values(result=result, updated_at=utcnow()))
             return eid, completed
 
-        return self.tx.run(fn)  # idempotent by the job's result: a lost connection's retry stores nothing twice
+        return self.tx.run(fn)  # keyed by the job: a lost connection's retry stores nothing twice
 
     def get(self, execution_id: int) -> ExecutionRecord | None:
         return self._by_id(Execution, execution_id, ExecutionRecord.from_orm)
