@@ -24,9 +24,9 @@ from bench._common import machine, markdown_table
 
 
 def _drive(database_url: str, job_id: int, fan_out: bool) -> None:
-    """The runner's Ray task body for an execute job (service.usecases.jobs.run_stored_job_task), fan-out chosen."""
+    """The runner's Ray task body for an execute job (service.runner.drivers.run_stored_job_task), fan-out chosen."""
     from db.store import Store
-    from service.usecases.executions import run_execution_job
+    from service.runner.execute import run_execution_job
 
     store = Store(database_url)
     try:
@@ -47,7 +47,7 @@ def main() -> None:
     from service.settings import Settings
     from service.usecases import executions, plans
     from service.usecases.context import open_context
-    from service.usecases.trial_fanout import chunk_size_for
+    from service.runner.trial_fanout import chunk_size_for
     from tests.helpers import physics, store_paper_table
     from tests.service.usecases.conftest import QUICK_POLICY
     from workers.raycluster import ensure_ray

@@ -34,7 +34,8 @@ def main() -> None:
     args = ap.parse_args()
 
     from db.store import Store
-    from workers.funnels import policy_fixed_points, run_funnels_job, submit_funnels_job
+    from workers.funnels import policy_fixed_points, submit_funnels_job
+    from workers.funnels_job import run_funnels_job
 
     store = Store(args.db)
     policy = store.policies.get(with_checkpoint=False)

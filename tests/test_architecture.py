@@ -1,7 +1,8 @@
 """The import rules of the README's architecture, checked on the source (an AST walk) and at run time.
 
-db <- workers <- service; inside service: adapters (api, cli) <- usecases <- figures, planning; and no
-import circle inside the packages.
+db <- workers <- service; inside service: adapters (api, cli) and the runner <- usecases <- figures, planning;
+the use cases record jobs but never run them (no fan-out, driver or runner module); and no import circle
+inside the packages.
 """
 
 import ast
@@ -17,12 +18,15 @@ from tests.conftest import REPO
 #: What the front doors must reach only through a use case.
 ADAPTER_FORBIDDEN = ("workers.fanout", "workers.train", "workers.trajopt", "workers.jobs", "workers.raycluster",
                      "db.store", "db.session", "db.models", "service.planning")
+#: What runs jobs: the fan-outs, the drivers (their skeleton, workers.jobs), training, the runner package.
+JOB_RUNNING = ("workers.fanout", "workers.funnels_job", "workers.train", "workers.jobs", "service.runner")
 RULES = {
     "db": ("workers", "service"),
     "workers": ("service",),
-    "service.planning": ("service.usecases", "service.api", "service.cli", "service.figures"),
-    "service.figures": ("service.usecases", "service.api", "service.cli"),
-    "service.usecases": ("service.api", "service.cli"),
+    "service.planning": ("service.usecases", "service.api", "service.cli", "service.figures", "service.runner"),
+    "service.figures": ("service.usecases", "service.api", "service.cli", "service.runner"),
+    "service.usecases": ("service.api", "service.cli") + JOB_RUNNING,
+    "service.runner": ("service.api", "service.cli"),
     "service.api": ADAPTER_FORBIDDEN + ("service.cli",),
     "service.cli": ADAPTER_FORBIDDEN + ("service.api.routes",),
 }
@@ -62,7 +66,10 @@ def test_imports_run_one_way():
 
 
 @pytest.mark.parametrize("where, line", [("db/_planted.py", "from service.settings import Settings"),
-                                         ("service/planning/_planted.py", "from service.figures import plan_figure")])
+                                         ("service/planning/_planted.py", "from service.figures import plan_figure"),
+                                         ("service/usecases/_planted.py", "from workers.fanout import OptimiseDriver"),
+                                         ("service/usecases/_planted.py", "import service.runner.jobrunner"),
+                                         ("service/runner/_planted.py", "from service.api.app import create_app")])
 def test_the_check_can_fail(tmp_path, where, line):
     # a violation planted in a copy of the tree is found: the walk really reads the files (and the
     # checkout is never written to)

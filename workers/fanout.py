@@ -18,12 +18,11 @@ from typing import Callable
 
 import numpy as np
 
-from db.records import JobKind, JobStatus
+from db.records import JobKind
 from db.store import FixedPointSummary, Store
-from workers.jobs import INTERRUPTED
+from workers.jobs import Done, JobCancelled, JobFailed, Progress, RayDriver
 from workers.jobspec import OptimiseJobSpec
 from workers.model import HopperParams, LimitCycle, NoLimitCycleError, find_limit_cycle
-from workers.raycluster import ensure_ray, plain_error
 from workers.testhold import fixed_point_key, held_for_tests
 from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
@@ -63,14 +62,6 @@ def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, stat
 
 # --------------------------------------------------------------------------- driver
 @dataclass(frozen=True)
-class Progress:
-    n_total: int
-    n_done: int
-    n_infeasible: int
-    elapsed: float
-
-
-@dataclass(frozen=True)
 class OptimiseOutcome:
     job_id: int
     elapsed: float
@@ -79,61 +70,53 @@ class OptimiseOutcome:
     fixed_points: list[FixedPointSummary]
 
 
-class JobFailed(RuntimeError):
-    """The job cannot complete (no limit cycle, a broken task); the job row says why."""
+class OptimiseDriver(RayDriver):
+    """The optimisation job's driver: every missing row computed on Ray and stored (workers/jobs.py runs it:
+    start, heartbeat, Ctrl-C, cancel, failure, finish). Stored rows stay whatever stops it."""
 
+    kind = JobKind.OPTIMISE
+    noun = "an optimisation"
 
-class JobCancelled(RuntimeError):
-    """The job was cancelled while it ran; its rows are kept and it can be resumed."""
+    def __init__(self, store: Store, job_id: int, *, ray_address: str | None = None, num_cpus: int | None = None,
+                 on_progress: Callable[[Progress], None] | None = None, max_in_flight: int | None = None,
+                 poll_seconds: float = 1.0):
+        super().__init__(store, job_id, ray_address=ray_address, num_cpus=num_cpus)
+        self.on_progress, self.max_in_flight, self.poll_seconds = on_progress, max_in_flight, poll_seconds
+        self.t0 = time.perf_counter()
 
+    def decode(self, job) -> OptimiseJobSpec:
+        return OptimiseJobSpec.from_dict(job.parameters)
 
-def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = None, num_cpus: int | None = None,
-                     on_progress: Callable[[Progress], None] | None = None, max_in_flight: int | None = None,
-                     poll_seconds: float = 1.0) -> OptimiseOutcome:
-    """Run (or resume) the optimisation job: every missing row is computed and stored.
+    def start_fields(self) -> dict:
+        return {"n_total": self.spec.n_total}
 
-    KeyboardInterrupt marks the job cancelled and re-raises; a cancellation seen in the job's
-    row raises JobCancelled. Stored rows stay in both cases."""
-    import ray
+    def recount(self) -> None:
+        self.store.jobs.refresh_counts(self.job_id)
 
-    job = store.jobs.require(job_id)
-    if job.kind != JobKind.OPTIMISE:
-        raise JobFailed(f"job {job_id} is a {job.kind.value} job, not an optimisation")
-    spec = OptimiseJobSpec.from_dict(job.parameters)
-    t0 = time.perf_counter()
-    if not store.jobs.start(job_id, n_total=spec.n_total):
-        raise JobCancelled(f"job {job_id} is {store.jobs.require(job_id).status.value}: it was not started")
-    started_ray = ensure_ray(ray_address, num_cpus)
-    remote_lc = ray.remote(max_retries=3)(limit_cycle_task)
-    # SPREAD: chunks go round the nodes (the default packs short tasks onto the node the driver sits on)
-    remote_chunk = ray.remote(max_retries=3, scheduling_strategy="SPREAD")(solve_chunk)
-    pending = []
-    counts = {"done": 0, "infeasible": 0}
-    last = {"report": -1e9, "check": time.perf_counter()}
+    def work(self) -> Done:
+        import ray
 
-    def report(force: bool = False):
-        # Counters are kept here and written at most every poll_seconds: a COUNT over the job's
-        # rows after every chunk grows with the table (quadratic in its size); refresh_counts
-        # recounts from the rows themselves at the start and the end.
-        now = time.perf_counter()
-        if not force and now - last["report"] < poll_seconds:
-            return
-        last["report"] = now
-        store.jobs.update(job_id, n_done=counts["done"], n_infeasible=counts["infeasible"])
-        if on_progress:
-            on_progress(Progress(spec.n_total, counts["done"], counts["infeasible"], now - t0))
+        store, job_id, spec, poll_seconds = self.store, self.job_id, self.spec, self.poll_seconds
+        t0 = self.t0
+        self.start_ray()
+        remote_lc = ray.remote(max_retries=3)(limit_cycle_task)
+        # SPREAD: chunks go round the nodes (the default packs short tasks onto the node the driver sits on)
+        remote_chunk = ray.remote(max_retries=3, scheduling_strategy="SPREAD")(solve_chunk)
+        counts = {"done": 0, "infeasible": 0}
+        last = {"report": -1e9, "check": time.perf_counter()}
 
-    def stop_tasks():
-        # On our own local cluster ray.shutdown() (below) ends every task: cancelling them first
-        # races with their replies, and Ray 2.60's core worker then aborts the driver ("Tried to
-        # complete task that was not pending"; seen twice in CI on Ctrl-C). A joined cluster's
-        # workers outlive us, so there the tasks are cancelled.
-        if started_ray:
-            return
-        for ref in pending:
-            ray.cancel(ref, force=True)
+        def report(force: bool = False):
+            # Counters are kept here and written at most every poll_seconds: a COUNT over the job's
+            # rows after every chunk grows with the table (quadratic in its size); refresh_counts
+            # recounts from the rows themselves at the start and the end.
+            now = time.perf_counter()
+            if not force and now - last["report"] < poll_seconds:
+                return
+            last["report"] = now
+            store.jobs.update(job_id, n_done=counts["done"], n_infeasible=counts["infeasible"])
+            if self.on_progress:
+                self.on_progress(Progress(spec.n_total, counts["done"], counts["infeasible"], now - t0))
 
-    try:
         params = spec.settings["params"]
         cycles = ray.get([remote_lc.remote(fp, params) for fp in spec.fixed_points])
         errors = [c["error"] for c in cycles if "error" in c]
@@ -157,22 +140,22 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
                     idx = todo[start:start + spec.chunk_size]
                     yield fp, c["theta_star"], idx, ic.states[idx], ic.level[idx], ic.angle_index[idx]
 
-        cap = max_in_flight or 4 * int(ray.available_resources().get("CPU", 2) or 2)
+        cap = self.max_in_flight or 4 * int(ray.available_resources().get("CPU", 2) or 2)
         counts["done"], counts["infeasible"] = store.jobs.refresh_counts(job_id)
         report(force=True)
         work = chunks()
         more = True
-        while more or pending:
-            while more and len(pending) < cap:
+        while more or self.pending:
+            while more and len(self.pending) < cap:
                 item = next(work, None)
                 if item is None:
                     more = False
                     break
                 fp, th, idx, st, lv, an = item
-                pending.append(remote_chunk.remote(fp, th, settings_ref, idx, st, lv, an))
-            ready, pending = ray.wait(pending, num_returns=1, timeout=poll_seconds)
-            if ready and pending:  # whatever else has finished too: written in the same round
-                more_ready, pending = ray.wait(pending, num_returns=len(pending), timeout=0)
+                self.pending.append(remote_chunk.remote(fp, th, settings_ref, idx, st, lv, an))
+            ready, self.pending = ray.wait(self.pending, num_returns=1, timeout=poll_seconds)
+            if ready and self.pending:  # whatever else has finished too: written in the same round
+                more_ready, self.pending = ray.wait(self.pending, num_returns=len(self.pending), timeout=0)
                 ready += more_ready
             by_fp: dict[int, list[dict]] = {}
             for out in ray.get(ready):
@@ -185,40 +168,20 @@ def run_optimise_job(store: Store, job_id: int, *, ray_address: str | None = Non
             counts["done"] += store.samples.upsert_many(job_id=job_id, rows_by_fixed_point=by_fp)
             counts["infeasible"] += sum(not r["feasible"] for rows in by_fp.values() for r in rows)
             report()
-            if time.perf_counter() - last["check"] >= poll_seconds or not (more or pending):
+            if time.perf_counter() - last["check"] >= poll_seconds or not (more or self.pending):
                 last["check"] = time.perf_counter()
-                current = store.jobs.get(job_id)
-                if current is None or current.status == JobStatus.CANCELLED:
-                    stop_tasks()
-                    store.jobs.refresh_counts(job_id)
+                if self.cancelled():
                     raise JobCancelled(f"job {job_id} was cancelled; its rows are kept (resume it to finish)")
         report(force=True)
-    except KeyboardInterrupt:
-        stop_tasks()
-        store.jobs.refresh_counts(job_id)
-        store.jobs.finish(job_id, JobStatus.CANCELLED, error=INTERRUPTED)
-        raise
-    except JobCancelled:
-        raise
-    except ray.exceptions.TaskCancelledError:
-        # Our tasks were cancelled from outside (the job runner stopping): the job is not failed;
-        # whoever cancelled them decides its status.
-        store.jobs.refresh_counts(job_id)
-        raise
-    except JobFailed as exc:
-        store.jobs.finish(job_id, JobStatus.FAILED, error=str(exc))
-        raise
-    except Exception as exc:
-        store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
-        raise
-    finally:
-        if started_ray:
-            ray.shutdown()
-    elapsed = time.perf_counter() - t0
-    n_done, n_infeasible = store.jobs.refresh_counts(job_id)
-    # Completed only if nobody cancelled it after the last result.
-    if not store.jobs.finish(job_id, JobStatus.COMPLETED,
-                             result={"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible}):
-        raise JobCancelled(f"job {job_id} was cancelled after its last result; its rows are kept")
-    return OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_infeasible,
-                           fixed_points=store.samples.job_summary(job_id=job_id))
+        elapsed = time.perf_counter() - t0
+        n_done, n_infeasible = store.jobs.refresh_counts(job_id)
+        outcome = OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_infeasible,
+                                  fixed_points=store.samples.job_summary(job_id=job_id))
+        return Done(outcome, {"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible})
+
+
+def run_optimise_job(store: Store, job_id: int, **options) -> OptimiseOutcome:
+    """Run (or resume) the optimisation job: every missing row is computed and stored (OptimiseDriver's
+    options). KeyboardInterrupt marks the job cancelled and re-raises; a cancellation seen in the job's
+    row raises JobCancelled. Stored rows stay in both cases."""
+    return OptimiseDriver(store, job_id, **options).run()

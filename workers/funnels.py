@@ -18,8 +18,9 @@ policy), while Eq. 7 asks 0.1 V_k of it, so every nested set V <= L, which all h
 the paper's "until V < 0.1"): a plan ends as soon as it is inside it, so inside it only staying matters.
 `share_strict` reports Eq. 7 without the floor beside it.
 
-The job (run_funnels_job) fans the fixed points out on Ray, one task each; the driver writes each
-result as it comes (an upsert per point), so a resumed job does only the points not yet stored.
+The job's spec and its submission are here; its driver (workers/funnels_job.py) fans the fixed points out
+on Ray, one task each, and writes each result as it comes (an upsert per point), so a resumed job does
+only the points not yet stored.
 """
 
 from __future__ import annotations
@@ -30,11 +31,9 @@ from typing import Callable
 
 import numpy as np
 
-from db.records import JobKind, JobStatus
+from db.records import JobKind
 from db.store import Store
-from workers.jobs import INTERRUPTED
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
-from workers.raycluster import ensure_ray, plain_error
 
 FUNNEL_CONTROLLERS = ("policy", "online")
 DEFAULT_FUNNEL_SAMPLES = 2000
@@ -236,114 +235,3 @@ def submit_funnels_job(store: Store, policy_id: int, *, controller: str = "polic
     job = store.jobs.create(kind=JobKind.FUNNELS, parameters=spec.as_dict(), n_total=len(spec.fixed_points),
                             provenance=provenance)
     return job.id
-
-
-def funnel_task(checkpoint: bytes, sha256: str, policy_id: int, fixed_point, spec: dict) -> dict:
-    """Verify one fixed point's funnel; returns the result, never writes."""
-    from workers.policy import load_checkpoint
-    from workers.testhold import fixed_point_key, held_for_tests
-
-    held_for_tests(fixed_point_key(fixed_point))  # a test-only hook (workers/testhold.py)
-    s = FunnelsJobSpec.from_dict(spec)
-    policy = load_checkpoint(checkpoint, sha256, policy_id=policy_id)
-    lyap = OrbitalLyapunov(**policy.meta["lyapunov"]) if "lyapunov" in policy.meta else OrbitalLyapunov()
-    params = HopperParams(**policy.meta["model_params"]) if "model_params" in policy.meta else DEFAULT_PARAMS
-    controller = (online_controller(policy, lyap, params) if s.controller == "online"
-                  else lambda x_i, x_k: policy(x_i, x_k))
-    r = verify_funnel(controller, fixed_point, name=s.controller, c=s.level, n=s.n, seed=s.seed,
-                      confidence=s.confidence, target=s.target, lyapunov=lyap, params=params, method=s.method,
-                      v_floor=s.v_floor)
-    return r.as_dict()
-
-
-@dataclass(frozen=True)
-class FunnelsOutcome:
-    job_id: int
-    policy_id: int
-    elapsed: float
-    results: list[dict]
-
-
-def _store_result(store: Store, policy_id: int, job_id: int, result: dict) -> None:
-    """Upsert one fixed point's result; a policy deleted while the job ran is said as such (the row's
-    foreign key refuses it), not as the store's integrity error."""
-    from workers.fanout import JobFailed
-
-    try:
-        store.funnels.upsert(policy_id=policy_id, job_id=job_id, result=result)
-    except Exception:
-        if store.policies.get(policy_id, with_checkpoint=False) is None:
-            raise JobFailed(f"policy {policy_id} was deleted while the job ran (its funnels went with it); "
-                            f"submit a funnels job for another policy") from None
-        raise
-
-
-def run_funnels_job(store: Store, job_id: int, *, ray_address: str | None = None, num_cpus: int | None = None,
-                    on_progress=None, poll_seconds: float = 1.0) -> FunnelsOutcome:
-    """Run (or resume) a funnels job: every fixed point not yet stored for (policy, controller)."""
-    import ray
-
-    from workers.fanout import JobCancelled, JobFailed, Progress
-
-    job = store.jobs.require(job_id)
-    if job.kind != JobKind.FUNNELS:
-        raise JobFailed(f"job {job_id} is a {job.kind.value} job, not a funnels job")
-    spec = FunnelsJobSpec.from_dict(job.parameters)
-    t0 = time.perf_counter()
-    if not store.jobs.start(job_id, n_total=len(spec.fixed_points)):
-        raise JobCancelled(f"job {job_id} is {store.jobs.require(job_id).status.value}: it was not started")
-    started_ray = False
-    pending: list = []
-    try:
-        policy = store.policies.get(spec.policy_id, with_checkpoint=True)
-        if policy is None:
-            raise JobFailed(f"policy {spec.policy_id} does not exist (deleted since the job was queued?)")
-        done = store.funnels.done_points(spec.policy_id, spec.controller)
-        todo = [fp for fp in spec.fixed_points if fp not in done]
-        n_done = len(spec.fixed_points) - len(todo)
-        store.jobs.update(job_id, n_done=n_done)
-        if todo:
-            started_ray = ensure_ray(ray_address, num_cpus)
-            task = ray.remote(max_retries=3, scheduling_strategy="SPREAD")(funnel_task)
-            blob = ray.put(policy.checkpoint)
-            pending = [task.remote(blob, policy.sha256, policy.id, fp, spec.as_dict()) for fp in todo]
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1, timeout=poll_seconds)
-            for out in ray.get(ready):
-                _store_result(store, spec.policy_id, job_id, out)
-                n_done += 1
-            if ready:
-                store.jobs.update(job_id, n_done=n_done)
-                if on_progress:
-                    on_progress(Progress(len(spec.fixed_points), n_done, 0, time.perf_counter() - t0))
-            current = store.jobs.get(job_id)
-            if current is None or current.status == JobStatus.CANCELLED:
-                if not started_ray:
-                    for ref in pending:
-                        ray.cancel(ref, force=True)
-                raise JobCancelled(f"job {job_id} was cancelled; its funnels are kept (resume it to finish)")
-    except KeyboardInterrupt:
-        store.jobs.finish(job_id, JobStatus.CANCELLED, error=INTERRUPTED)
-        raise
-    except JobCancelled:
-        raise
-    except ray.exceptions.TaskCancelledError:
-        raise
-    except Exception as exc:
-        store.jobs.finish(job_id, JobStatus.FAILED, error=str(exc) if isinstance(exc, JobFailed) else plain_error(exc))
-        if not started_ray:  # (a cluster of this driver's own goes down with its tasks below)
-            for ref in pending:
-                ray.cancel(ref, force=True)
-        raise
-    finally:
-        if started_ray:
-            ray.shutdown()
-    elapsed = time.perf_counter() - t0
-    rows = store.funnels.list(spec.policy_id, controller=spec.controller)
-    summary = [{"fixed_point": [r.fixed_xdot, r.fixed_y], "c": r.c, "c_star": r.c_star, "lower_bound": r.lower_bound}
-               for r in rows]
-    if not store.jobs.finish(job_id, JobStatus.COMPLETED, n_done=len(spec.fixed_points),
-                             result={"policy_id": spec.policy_id, "controller": spec.controller, "elapsed": elapsed,
-                                     "funnels": summary}):
-        raise JobCancelled(f"job {job_id} was cancelled after its last result; its funnels are kept")
-    return FunnelsOutcome(job_id=job_id, policy_id=spec.policy_id, elapsed=elapsed, results=summary)

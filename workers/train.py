@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from db.errors import StoreError
-from db.records import JobKind, JobStatus
+from db.records import JobKind
 from db.store import Store, params_key
 from workers.jobspec import TrainConfig, TrainJobSpec
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
-from workers.raycluster import plain_error
+from workers.jobs import Done, JobDriver
 from workers.policy import load_checkpoint, sha256_hex, to_checkpoint
 from workers.trajopt import Bounds, OptimiseSettings, SolveStatus
 from workers.validate import policy_controller, validate_controller
@@ -208,7 +208,7 @@ class TrainOutcome:
     train_seconds: float
     loss: dict
     validation: list[dict]
-    funnels_job_id: int | None = None  # the job verifying its funnels, queued when training ends
+    funnels_job_id: int | None = None  # the job verifying its funnels, queued when training ends (runner rule)
 
 
 def train_policy(store: Store, *, job_ids: list[int] | None = None, config: TrainConfig = TrainConfig(),
@@ -252,31 +252,31 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
                         train_seconds=train_seconds, loss=meta["loss"], validation=validation)
 
 
-def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOutcome:
-    """Run a `train` job recorded in the store (its parameters are a TrainJobSpec)."""
-    job = store.jobs.require(job_id)
-    if job.kind != JobKind.TRAIN:
-        raise StoreError(f"job {job_id} is a {job.kind.value} job, not a training job")
-    spec = TrainJobSpec.from_dict(job.parameters)
-    if not store.jobs.start(job_id):
-        raise StoreError(f"job {job_id} is {store.jobs.require(job_id).status.value}: it was not started")
-    try:
-        out = train_policy(store, job_ids=spec.job_ids or None, config=spec.config,
-                           checkpoint_dir=spec.checkpoint_dir, train_job_id=job_id, log=log)
-    except KeyboardInterrupt:
-        store.jobs.finish(job_id, JobStatus.CANCELLED, error="interrupted")
-        raise
-    except Exception as exc:
-        store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
-        raise
-    if spec.verify_funnels:
-        from workers.funnels import submit_funnels_job
+class TrainDriver(JobDriver):
+    """A `train` job recorded in the store (its parameters are a TrainJobSpec); start, Ctrl-C, failure and
+    finish: workers/jobs.py. What follows a training (its funnels job) is the runner's rule."""
 
-        options = {} if spec.funnel_samples is None else {"n": spec.funnel_samples}
-        out = replace(out, funnels_job_id=submit_funnels_job(store, out.policy_id, provenance=job.provenance, **options))
-        log(f"queued job {out.funnels_job_id}: the funnels of policy {out.policy_id} (c* per fixed point)")
-    store.jobs.finish(job_id, JobStatus.COMPLETED, n_total=1, n_done=1,
-                     result={"policy_id": out.policy_id, "sha256": out.sha256,  # the file's path: in policies
-                             "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds,
-                             "funnels_job_id": out.funnels_job_id})
-    return out
+    kind = JobKind.TRAIN
+    noun = "a training job"
+    interrupted = "interrupted"  # a training job does not resume: it is trained again
+    kept = "its policy is kept"
+
+    def __init__(self, store: Store, job_id: int, *, log=lambda msg: None):
+        super().__init__(store, job_id)
+        self.log = log
+
+    def decode(self, job) -> TrainJobSpec:
+        return TrainJobSpec.from_dict(job.parameters)
+
+    def work(self) -> Done:
+        spec = self.spec
+        out = train_policy(self.store, job_ids=spec.job_ids or None, config=spec.config,
+                           checkpoint_dir=spec.checkpoint_dir, train_job_id=self.job_id, log=self.log)
+        return Done(out, {"policy_id": out.policy_id, "sha256": out.sha256,  # the file's path: in policies
+                          "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds,
+                          "funnels_job_id": out.funnels_job_id}, {"n_total": 1, "n_done": 1})
+
+
+def run_train_job(store: Store, job_id: int, *, log=lambda msg: None) -> TrainOutcome:
+    """Run a `train` job recorded in the store (no funnels job follows: that is the runner's rule)."""
+    return TrainDriver(store, job_id, log=log).run()

@@ -131,7 +131,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.anonymous_slots = anyio.CapacityLimiter(anonymous_slots(settings.plan_concurrency))
         app.state.runner = None
         if settings.run_jobs:
-            from service.usecases.jobrunner import JobRunner
+            from service.runner.jobrunner import JobRunner
 
             app.state.runner = JobRunner(ctx.store, settings)
             app.state.runner.start()

@@ -54,6 +54,8 @@ def run_with_progress(ctx, job_id: int, *, resume: str | None = None, infeasible
         TimeElapsedColumn,
     )
 
+    from service.runner.drivers import run_job
+
     with Progress(TextColumn("[bold]job {task.fields[job]}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("infeasible {task.fields[failed]}" if infeasible else ""), TimeElapsedColumn(),
                   console=console(stderr=True), transient=False) as bar:
@@ -63,7 +65,7 @@ def run_with_progress(ctx, job_id: int, *, resume: str | None = None, infeasible
             bar.update(task, total=p.n_total, completed=p.n_done, failed=p.n_infeasible)
 
         try:
-            return jobs.run_job(ctx, job_id, on_progress=on_progress)
+            return run_job(ctx, job_id, on_progress=on_progress)
         except KeyboardInterrupt:
             bar.stop()
             click.echo(f"\ninterrupted: job {job_id} cancelled; its stored rows are kept. "

@@ -86,12 +86,13 @@ def register(cli: click.Group) -> None:
         """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it; then verify its
         funnels (`hopper validate --funnels` shows them)."""
         from service.cli.jobs import run_with_progress
+        from service.runner.drivers import run_job
 
         ctx = open_ctx(db_url, checkpoint_dir=checkpoint_dir)
         req = build(jobs.TrainJobRequest, {"job_ids": "--job"}, job_ids=list(job_ids), seed=seed, epochs=epochs,
                     ensemble=ensemble, verify_funnels=verify_funnels, funnel_samples=funnel_samples)
         job = jobs.submit_train(ctx, req, run_here=True)
-        out = jobs.run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
+        out = run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
         if out.funnels_job_id is not None:
             run_with_progress(ctx, out.funnels_job_id, resume=f"hopper jobs resume {out.funnels_job_id}",
                               infeasible=False)

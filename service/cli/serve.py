@@ -74,7 +74,7 @@ def _serve_many(settings, host: str, port: int, workers: int) -> None:
     import uvicorn
 
     from service.usecases.context import open_context
-    from service.usecases.jobrunner import JobRunner
+    from service.runner.jobrunner import JobRunner
 
     ctx = open_context(settings, migrate=True)
     runner = JobRunner(ctx.store, settings) if settings.run_jobs else None
@@ -141,7 +141,7 @@ def register(cli: click.Group) -> None:
         SIGTERM or Ctrl-C hands its running jobs back to the queue."""
         import logging
 
-        from service.usecases.jobrunner import JobRunner
+        from service.runner.jobrunner import JobRunner
 
         logging.basicConfig(level=logging.WARNING, format="%(message)s")
         logging.getLogger("hopper.jobs").setLevel(logging.INFO)  # a line per job it takes

@@ -4,7 +4,8 @@ once; stored, so that a run can be inspected and compared later.
 A short execution is answered in its request. One of more than settings.sync_execution_steps
 simulated steps (trials x (the plan's steps + hold); 2000 by default, about 2 s on the reference
 plant) is recorded as an `execute` job instead and run by the job runners like any other job:
-progress per trial, cancel, and a runner's restart runs it again from its seed (the same trials).
+progress per trial, cancel, and a runner's restart runs it again from its seed (the same trials). Its
+driver is the runner's (service/runner/execute.py), built from stored_plan, executor_for and execution_row.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from db.records import ExecutionRecord, JobKind, JobStatus
+from db.records import ExecutionRecord, JobKind
 from db.store import Store
 from service.planning.controllers import CONTROLLERS, make_controller
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
@@ -80,7 +81,7 @@ class ExecutionsQuery(PageQuery):
 ExecutionsPage = Page[ExecutionView]
 
 
-def _plan(store: Store, plan_id: int):
+def stored_plan(store: Store, plan_id: int):
     rec = store.plans.get(plan_id)
     if rec is None:
         raise NotFound(f"no plan with id {plan_id}")
@@ -95,7 +96,7 @@ def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
     if req.trials > limit:
         raise InvalidRequest(f"the execution asks for {req.trials} trials; the limit is {limit} "
                              "(HOPPER_MAX_EXECUTION_TRIALS)")
-    return _plan(ctx.store, plan_id)
+    return stored_plan(ctx.store, plan_id)
 
 
 def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
@@ -103,7 +104,7 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
     return req.trials * (len(plan.steps) + req.hold)
 
 
-def _executor(policy, planned: dict, plan: PlanResult, req: ExecutionRequest) -> Executor:
+def executor_for(policy, planned: dict, plan: PlanResult, req: ExecutionRequest) -> Executor:
     """The plan's executor on the requested plant, its replans made the way the plan was."""
     # replans made with the plan's own options (verified funnels apart: a replan composes the assumed ones)
     controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config(planned))
@@ -112,7 +113,7 @@ def _executor(policy, planned: dict, plan: PlanResult, req: ExecutionRequest) ->
                     push_sigma=req.push_sigma, hold=req.hold)
 
 
-def _row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: list[Trial]) -> dict:
+def execution_row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: list[Trial]) -> dict:
     """The executions row of these trials."""
     return dict(plan_id=rec.id, policy_id=policy.policy_id, controller=req.controller, n_trials=req.trials,
                 success_rate=summary.success_rate, parameters=req.model_dump(mode="json"),
@@ -127,8 +128,8 @@ def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest,
         if stop is not None and stop.is_set():
             raise Abandoned(f"the client went away after {done} of {req.trials} trials: stopped")
 
-    summary, trials = _executor(policy, rec.request or {}, plan, req).run(req.trials, seed=req.seed, on_trial=on_trial)
-    return store.executions.add(**_row(rec, policy, req, summary, trials))
+    summary, trials = executor_for(policy, rec.request or {}, plan, req).run(req.trials, seed=req.seed, on_trial=on_trial)
+    return store.executions.add(**execution_row(rec, policy, req, summary, trials))
 
 
 def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest, *,
@@ -157,52 +158,6 @@ def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest, *,
     return JobView.model_validate(job)
 
 
-class _Stopped(Exception):
-    pass
-
-
-def run_execution_job(store: Store, job_id: int, *, fan_out: bool = False, progress_every_s: float = 1.0,
-                      chunk_size: int | None = None) -> None:
-    """Drive an `execute` job to its end (fan_out, as in a runner's Ray task: its trials in chunks over
-    Ray's tasks, trial_fanout; else here, one after another): its progress is the trials done, written
-    when the first trials finish and then at most every progress_every_s; a cancel is seen at the next
-    write and stops it (nothing stored); completed, its result is {"execution_id": id}. The execution
-    is stored once per job, in the transaction that completes the job: a retry of the task after it
-    (Ray's max_retries, a runner's take-over) stores nothing."""
-    import math
-    import time
-    from functools import partial
-
-    from service.usecases.trial_fanout import run_trials
-    from workers.policy import load_policy
-
-    job = store.jobs.require(job_id)
-    if not store.jobs.start(job_id, n_done=0):
-        return  # cancelled, deleted or completed (a retried task) before it started
-    try:
-        req = ExecutionRequest.model_validate(job.parameters["request"])
-        rec, plan = _plan(store, job.parameters["plan_id"])
-        policy = load_policy(store, rec.policy_id)
-        last = [-math.inf]  # the first finished trials are reported at once: a short job shows progress too
-
-        def on_trial(done: int) -> None:
-            if time.monotonic() - last[0] >= progress_every_s:
-                last[0] = time.monotonic()
-                if not store.jobs.progress(job_id, done):
-                    raise _Stopped
-
-        summary, trials = run_trials(partial(_executor, policy, rec.request or {}, plan, req), req.trials, req.seed,
-                                     fan_out=fan_out, on_trial=on_trial, chunk_size=chunk_size)
-        store.executions.add_for_job(job_id, n_done=req.trials, **_row(rec, policy, req, summary, trials))
-    except _Stopped:
-        return
-    except Exception as exc:
-        from workers.raycluster import plain_error
-
-        store.jobs.finish(job_id, JobStatus.FAILED, error=plain_error(exc))
-        raise
-
-
 def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = True) -> ExecutionView:
     r = ctx.store.executions.get(execution_id)
     if r is None:
@@ -223,7 +178,7 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
     from service.figures.execution_figure import execution_figure_png
 
     ex = get_execution(ctx, execution_id)
-    rec, plan = _plan(ctx.store, ex.plan_id)
+    rec, plan = stored_plan(ctx.store, ex.plan_id)
     plan = plan.model_copy(update={"tree": None})
     s = ex.summary
     title = (f"execution {ex.id} of plan {ex.plan_id}: {ex.controller}, {s.trials} trials, push sigma "
@@ -248,7 +203,7 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
     plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
                   p.get("leg_factor", 1.0))
     t = ex.trials[trial]
-    rec, _ = _plan(ctx.store, ex.plan_id)
+    rec, _ = stored_plan(ctx.store, ex.plan_id)
     title = (f"execution {ex.id}, trial {trial}: {ex.controller}, "
              f"{'reached the goal' if t.success else 'did not reach the goal'}")
 

@@ -1,4 +1,4 @@
-"""Optimisation and training jobs: submit, run, resume, cancel, delete, inspect (the flows).
+"""Jobs: submit, resume, cancel, delete, inspect (the flows); running them is the runner's (service/runner/).
 
 Every rule on a job request is checked here or in its model (job_requests.py), before anything is
 stored or started, and is the same for the CLI, the REST API and the pages: the job's size against
@@ -8,12 +8,10 @@ flows answer is in job_views.py.
 
 from __future__ import annotations
 
-from typing import Callable
-
 from db.records import JobKind, JobRecord, JobStatus
 from service.provenance import provenance
 from service.usecases.context import Context
-from service.usecases.errors import Conflict, InvalidRequest, NotFound, WorkFailed, translate
+from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.job_requests import (DEFAULT_CHUNK_SIZE, DEFAULT_MAX_FORCE, DEFAULT_THETA_BOUNDS,
                                            MAX_FIXED_POINTS, FixedGrid, JobsQuery, OptimiseJobRequest,
                                            TrainJobRequest, FunnelsJobRequest)
@@ -55,7 +53,7 @@ def build_spec(ctx: Context, req: OptimiseJobRequest):
 
 def submit_optimise(ctx: Context, req: OptimiseJobRequest, *, run_here: bool = False) -> JobView:
     """Record an optimisation job. Queued for the API's job runner, or (run_here) already
-    running, owned by the caller, who runs it next with run_job()."""
+    running, owned by the caller, who runs it next with service.runner.drivers.run_job()."""
     spec = build_spec(ctx, req)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
@@ -99,48 +97,7 @@ def submit_funnels(ctx: Context, req: FunnelsJobRequest, *, run_here: bool = Fal
     return JobView.model_validate(ctx.store.jobs.require(job_id))
 
 
-# --------------------------------------------------------------------------- running
-def run_job(ctx: Context, job_id: int, *, on_progress: Callable | None = None, log=lambda msg: None):
-    """Run a stored job here, to its end (the CLI's way; the API hands it to Ray instead).
-
-    Returns the kind's outcome; WorkFailed when the job failed (its row says why), Conflict
-    when it was cancelled meanwhile. KeyboardInterrupt marks it cancelled and propagates."""
-    from service.usecases.job_drivers import RunOptions, UnknownJobKind, run_stored_job
-    from workers.fanout import JobCancelled, JobFailed
-
-    require_job(ctx, job_id)
-    try:
-        return run_stored_job(ctx.store, job_id, RunOptions(on_progress=on_progress, ray_address=ctx.settings.ray_address,
-                                                            num_cpus=ctx.settings.ray_num_cpus, log=log))
-    except JobCancelled as exc:
-        raise Conflict(str(exc)) from None
-    except (JobFailed, UnknownJobKind) as exc:
-        raise WorkFailed(f"job {job_id} failed: {exc}") from None
-    except KeyboardInterrupt:
-        raise
-    except Exception as exc:
-        known = translate(exc)
-        if known is None:
-            raise
-        raise WorkFailed(f"job {job_id} failed: {known}") from None
-
-
-def run_stored_job_task(database_url: str, job_id: int, db_retry_seconds: float = 30.0) -> str:
-    """What the API's job runner hands to Ray: run the stored job in a Ray worker; returns its status."""
-    from db.store import Store
-    from service.usecases.job_drivers import RunOptions, run_stored_job
-
-    store = Store(database_url, retry_seconds=db_retry_seconds)
-    try:
-        try:
-            run_stored_job(store, job_id, RunOptions(in_ray_task=True))
-        except Exception:
-            pass  # the job's row holds the error; the runner reads the status
-        return store.jobs.require(job_id).status.value
-    finally:
-        store.close()
-
-
+# --------------------------------------------------------------------------- the job's row
 def require_job(ctx: Context, job_id: int) -> JobRecord:
     job = ctx.store.jobs.get(job_id)
     if job is None:
@@ -226,5 +183,5 @@ __all__ = ["DEFAULT_CHUNK_SIZE", "DEFAULT_MAX_FORCE", "DEFAULT_THETA_BOUNDS", "M
            "FixedGrid", "FixedPointReport", "JobAccepted", "JobReport", "JobView", "JobsPage", "JobsQuery",
            "FunnelsJobRequest", "OptimiseJobRequest", "PaperComparison", "TrainJobRequest", "build_spec", "cancel_job", "check_job_size",
            "delete_job",
-           "job_report", "list_jobs", "prepare_resume", "require_job", "run_job", "run_stored_job_task",
+           "job_report", "list_jobs", "prepare_resume", "require_job",
            "submit_funnels", "submit_optimise", "submit_train"]

@@ -7,7 +7,8 @@ from scipy.stats import binom
 from db.records import JobKind, JobStatus
 from tests.helpers import store_paper_table
 from workers.funnels import (FunnelsJobSpec, clopper_pearson_lower, funnel_condition, funnel_samples,
-                             run_funnels_job, submit_funnels_job, verified_level, verify_funnel)
+                             submit_funnels_job, verified_level, verify_funnel)
+from workers.funnels_job import run_funnels_job
 from workers.model import OrbitalLyapunov
 from workers.train import TrainConfig, train_policy
 

@@ -2,10 +2,10 @@
 
 import pytest
 from pydantic import ValidationError
-from sqlalchemy import text
 
 from db.records import JobKind, JobStatus
-from service.usecases import database, executions, jobs, plans
+from service.runner.drivers import run_job
+from service.usecases import database, executions, plans
 from service.usecases.errors import Conflict, NotFound
 from service.usecases.job_views import JobView
 from tests.helpers import physics
@@ -73,7 +73,7 @@ def test_a_long_execution_is_a_job_whose_trials_are_the_ones_run_in_the_request(
     job = executions.request_execution(ctx, plan_id, req)
     assert isinstance(job, JobView) and job.kind == JobKind.EXECUTE and job.status == JobStatus.QUEUED
     assert job.n_total == 6 and ctx.store.executions.count(plan_id=plan_id) == 1  # nothing run yet
-    jobs.run_job(ctx, job.id)
+    run_job(ctx, job.id)
     done = ctx.store.jobs.require(job.id)
     assert done.status == JobStatus.COMPLETED and done.n_done == 6 and done.finished_at is not None
     ex = executions.get_execution(ctx, done.result["execution_id"])
@@ -81,41 +81,3 @@ def test_a_long_execution_is_a_job_whose_trials_are_the_ones_run_in_the_request(
     assert ex.parameters == now.parameters
     counts = database.check_store(ctx).items[0]
     assert counts.ok and counts.checked == 1, counts  # the paper's job; an execute or train job has no rows
-
-
-def test_a_cancelled_execution_job_stops_at_its_next_progress_and_stores_nothing(ctx, plan_id, monkeypatch):
-    req = executions.ExecutionRequest(trials=20, plant="fast", seed=1)
-    ctx.settings.sync_execution_steps = 0
-    job = executions.request_execution(ctx, plan_id, req)
-    progress = ctx.store.jobs.progress
-    seen = []
-
-    def cancelled_after_the_first(job_id, n_done):
-        seen.append(n_done)
-        if len(seen) == 2:
-            jobs.cancel_job(ctx, job_id)
-        return progress(job_id, n_done)
-
-    monkeypatch.setattr(ctx.store.jobs, "progress", cancelled_after_the_first)
-    executions.run_execution_job(ctx.store, job.id, progress_every_s=0.0)
-    after = ctx.store.jobs.require(job.id)
-    assert seen == [1, 2] and after.status == JobStatus.CANCELLED and after.n_done == 1  # stopped at once
-    assert after.result is None and ctx.store.executions.count(plan_id=plan_id) == 0
-    with pytest.raises(Conflict, match="only optimisation and funnels jobs resume"):
-        jobs.prepare_resume(ctx, job.id, queue=True)
-    # cancelled before it started: the driver leaves it as it is
-    job2 = executions.request_execution(ctx, plan_id, req)
-    jobs.cancel_job(ctx, job2.id)
-    executions.run_execution_job(ctx.store, job2.id)
-    assert ctx.store.jobs.require(job2.id).status == JobStatus.CANCELLED and ctx.store.jobs.require(job2.id).n_done == 0
-
-
-def test_an_execution_job_whose_plan_was_deleted_fails_with_the_reason(ctx, plan_id):
-    ctx.settings.sync_execution_steps = 0
-    job = executions.request_execution(ctx, plan_id, executions.ExecutionRequest(trials=2, plant="fast"))
-    with ctx.store.engine.begin() as c:
-        c.execute(text("DELETE FROM plans WHERE id = :p"), {"p": plan_id})
-    with pytest.raises(NotFound):
-        executions.run_execution_job(ctx.store, job.id)
-    failed = ctx.store.jobs.require(job.id)
-    assert failed.status == JobStatus.FAILED and f"no plan with id {plan_id}" in failed.error

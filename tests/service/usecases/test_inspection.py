@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from sqlalchemy import text
 
+from service.runner.drivers import run_job
 from service.usecases import database, inspection, model, validation
 from service.usecases.errors import NotFound
 
@@ -96,7 +97,7 @@ def test_check_passes_on_a_true_store_and_finds_each_kind_of_damage(ctx, trained
         c.execute(text("DELETE FROM samples WHERE job_id = :j"), {"j": paper_job})
     ctx.store.jobs.refresh_counts(paper_job)
     ours = jobs.submit_optimise(ctx, jobs.OptimiseJobRequest(fixed_points=[(3.0, 1.5)], grid=(3, 5)), run_here=True)
-    jobs.run_job(ctx, ours.id)
+    run_job(ctx, ours.id)
     report = database.check_store(ctx)
     assert report.ok and report.items[3].checked == 15 and report.items[4].checked == 1
     with ctx.store.engine.begin() as c:

@@ -3,6 +3,7 @@
 import pytest
 
 from db.records import JobKind, JobStatus
+from service.runner.drivers import run_job
 from service.usecases import jobs
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 
@@ -124,7 +125,7 @@ def test_a_table_unlike_the_papers_is_reported_unlike_it(ctx, paper_job, paper_t
 def test_run_a_small_job_here(ctx, ray_cluster):
     j = jobs.submit_optimise(ctx, _req(), run_here=True).id
     seen = []
-    out = jobs.run_job(ctx, j, on_progress=lambda p: seen.append(p.n_done))
+    out = run_job(ctx, j, on_progress=lambda p: seen.append(p.n_done))
     assert out.n_done == 6 and seen[-1] == 6
     r = jobs.job_report(ctx, j)
     assert r.status == JobStatus.COMPLETED and r.paper is None and r.fixed_points[0].n_feasible == 6

@@ -10,8 +10,8 @@ import pytest
 from db.models import Job, utcnow
 from db.records import JobKind, JobStatus
 from service.settings import Settings
-from service.usecases import jobrunner
-from service.usecases.jobrunner import JobRunner
+from service.runner import jobrunner
+from service.runner.jobrunner import JobRunner
 
 
 class FakeRay:

@@ -13,7 +13,7 @@ import ray
 
 from db.records import JobKind, JobStatus
 from service.settings import Settings
-from service.usecases.jobrunner import JobRunner
+from service.runner.jobrunner import JobRunner
 from tests.helpers import LONG_JOB, assert_store_checks
 from workers.jobs import INTERRUPTED
 from workers.jobspec import OptimiseJobSpec

@@ -47,7 +47,7 @@ class JobRunner:
         if not ray.is_initialized():
             self._started_ray = ensure_ray(self.settings.ray_address, self.settings.ray_num_cpus)
         if self._remote is None:
-            from service.usecases.jobs import run_stored_job_task
+            from service.runner.drivers import run_stored_job_task
 
             # The driver task waits on its own sub-tasks most of the time: it takes no CPU slot.
             self._remote = ray.remote(num_cpus=0, max_retries=1)(run_stored_job_task)

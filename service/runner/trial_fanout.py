@@ -2,7 +2,7 @@
 
 Each trial is seeded by (seed, index) and starts its controller afresh (Executor.trial), so a trial
 is the same wherever it runs: the chunks' trials, put back in index order, are the trials of one
-process (tests/service/usecases/test_execution_fanout.py compares them value for value). A chunk is
+process (tests/service/runner/test_execution_fanout.py compares them value for value). A chunk is
 pure (it stores nothing), so Ray may retry it freely.
 """
 

@@ -5,6 +5,7 @@ Postgres)."""
 import pytest
 
 from db.records import JobStatus
+from service.runner.execute import run_execution_job
 from service.usecases import executions, plans
 from tests.helpers import physics
 
@@ -33,7 +34,7 @@ def test_fanned_out_trials_are_the_trials_of_one_process(ctx, plan_id, ray_clust
 
     monkeypatch.setattr(ctx.store.jobs, "progress", recorded)
     # chunks of 3, 3, 3 and 1 trials, four Ray tasks on two CPUs
-    executions.run_execution_job(ctx.store, job.id, fan_out=True, progress_every_s=0.0, chunk_size=3)
+    run_execution_job(ctx.store, job.id, fan_out=True, progress_every_s=0.0, chunk_size=3)
     done = ctx.store.jobs.require(job.id)
     assert done.status == JobStatus.COMPLETED and done.n_done == 10
     fanned = executions.get_execution(ctx, done.result["execution_id"])
@@ -55,7 +56,7 @@ def test_fanning_out_without_ray_is_a_clear_error(ctx, plan_id, monkeypatch):
     ctx.settings.sync_execution_steps = 0
     job = executions.request_execution(ctx, plan_id, executions.ExecutionRequest(trials=2, plant="fast"))
     with pytest.raises(RuntimeError, match="fanning trials out needs Ray"):
-        executions.run_execution_job(ctx.store, job.id, fan_out=True)
+        run_execution_job(ctx.store, job.id, fan_out=True)
     failed = ctx.store.jobs.require(job.id)
     assert failed.status == JobStatus.FAILED and "needs Ray" in failed.error
     assert ctx.store.executions.count(plan_id=plan_id) == 0
