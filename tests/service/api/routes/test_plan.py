@@ -3,6 +3,8 @@
 
 import pytest
 
+from service.planning.termination import ITERATIONS_PER_NODE
+from service.usecases.plan_requests import MAX_TIME_BUDGET_MS
 from tests.service.api.conftest import PLAN_CONFIG
 from workers.train import train_policy
 
@@ -114,8 +116,11 @@ def test_a_long_execution_over_rest_is_accepted_as_a_job(make_client, trained):
 
 
 def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained, monkeypatch):
-    body = {"start": [2.0, 1.3], "goal": [5.0, 1.3], "planner": "sst", "objective": "steps", "time_budget_ms": 400,
-            "max_step_v": 50.0, "clearance": 0.1}
+    # Ended by its node cap, not the clock: 100 nodes (about 0.2 s here) under the largest time budget, so a
+    # loaded machine plans the same tree. Seed 1 improves on its first plan twice (steps 7, 5, 4). That a time
+    # budget ends an anytime run with its best plan is test_planner.py's (a clock that ticks per reading).
+    body = {"start": [2.0, 1.3], "goal": [5.0, 1.3], "planner": "sst", "objective": "steps", "seed": 1,
+            "max_nodes": 100, "time_budget_ms": MAX_TIME_BUDGET_MS, "max_step_v": 50.0, "clearance": 0.1}
     r = client.post("/plan", json=body)
     assert r.status_code == 200, r.text
     plan = r.json()
@@ -123,8 +128,10 @@ def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained, m
     history = plan["cost_history"]
     assert history and plan["first_cost"] == history[0]["cost"] >= history[-1]["cost"] == plan["n_steps"]
     assert plan["energy_j"] == pytest.approx(sum(s["energy_j"] for s in plan["steps"]), rel=1e-12)
-    # anytime: the budget, not the node cap, ended it, and it answered with the best plan so far
-    assert plan["iterations"] < 10_000 and history[-1]["cost"] == min(h["cost"] for h in history)
+    # anytime: the node cap ended it (not the iteration cap, not the clock), after plans better than its first,
+    # and it answered with the best plan so far
+    assert plan["tree_size"] == body["max_nodes"] + 1 and plan["iterations"] < ITERATIONS_PER_NODE * body["max_nodes"]
+    assert len(history) > 1 and history[-1]["cost"] == min(h["cost"] for h in history) < plan["first_cost"]
     assert client.get(f"/plans/{plan['id']}").json()["cost_history"] == history  # logged as answered
     # executed through the same routes; replans are made the way the plan was (sst, its objective)
     from service.usecases import executions
