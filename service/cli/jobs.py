@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import faulthandler
+import os
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 
 import click
 
@@ -43,6 +48,52 @@ def parse_fixed_grid(text: str) -> jobs.FixedGrid:
                              + (f": {detail}" if detail else "")) from None
 
 
+#: After Ctrl-C the driver has this long to mark its job cancelled and leave Ray (alone: under a second; at
+#: load 13 on 2 cores: 2-4 s); then it exits 130 anyway, printing every thread's stack, so a Ctrl-C always ends it.
+INTERRUPT_EXIT_SECONDS = 20.0
+
+
+def _exit_now(message: str) -> None:
+    """Exit 130 at once (no interpreter teardown, which has nothing left to do for the job): stderr says why."""
+    try:
+        sys.stdout.flush()
+        sys.stderr.write(f"\n{message}\n")
+        sys.stderr.flush()
+    finally:
+        os._exit(130)
+
+
+@contextmanager
+def bounded_interrupt(job_id: int, seconds: float = INTERRUPT_EXIT_SECONDS):
+    """Ctrl-C raises KeyboardInterrupt as usual (the driver marks the job cancelled, keeps its rows and leaves
+    Ray) and starts a clock: a process still there `seconds` later prints every thread's stack and exits 130.
+    A second Ctrl-C exits at once. Outside the main thread (no signals there) it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def too_long():
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        _exit_now(f"interrupted: job {job_id}'s clean-up took over {seconds:g} s (stacks above); exiting now. "
+                  f"If `hopper jobs show {job_id}` still says running, `hopper jobs cancel {job_id}` marks it.")
+
+    timer = threading.Timer(seconds, too_long)
+    timer.daemon = True
+
+    def on_sigint(signum, frame):
+        if timer.is_alive():
+            _exit_now(f"interrupted twice: exiting now; job {job_id} may still say running "
+                      f"(`hopper jobs cancel {job_id}` marks it)")
+        timer.start()
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run_with_progress(ctx, job_id: int, *, resume: str | None = None, infeasible: bool = True):
     """Run the job here with a progress bar on stderr; Ctrl-C cancels it and keeps its rows.
     resume: the command that finishes it (default `hopper optimise --resume`); infeasible: show that count."""
@@ -63,12 +114,13 @@ def run_with_progress(ctx, job_id: int, *, resume: str | None = None, infeasible
             bar.update(task, total=p.n_total, completed=p.n_done, failed=p.n_infeasible)
 
         try:
-            return jobs.run_job(ctx, job_id, on_progress=on_progress)
+            with bounded_interrupt(job_id):
+                return jobs.run_job(ctx, job_id, on_progress=on_progress)
         except KeyboardInterrupt:
             bar.stop()
-            click.echo(f"\ninterrupted: job {job_id} cancelled; its stored rows are kept. "
-                       f"Finish it with: {resume or f'hopper optimise --resume {job_id}'}", err=True)
-            sys.exit(130)
+            # the job row is marked and Ray left: nothing of the job is left to the interpreter's teardown
+            _exit_now(f"interrupted: job {job_id} cancelled; its stored rows are kept. "
+                      f"Finish it with: {resume or f'hopper optimise --resume {job_id}'}")
         except Conflict:
             bar.stop()
             raise

@@ -11,6 +11,7 @@ from sqlalchemy import text
 
 from db.records import JobKind, JobStatus
 from db.store import Store
+from service.cli.jobs import INTERRUPT_EXIT_SECONDS
 from workers.fanout import JobCancelled, JobFailed, run_optimise_job
 from tests.helpers import LONG_JOB, ChunkHold, Threads, assert_store_checks, wait_until
 from workers.jobspec import OptimiseJobSpec
@@ -140,16 +141,42 @@ def test_ctrl_c_cancels_and_keeps_rows(store, db_url, ray_cluster):
     with ChunkHold(HELD):
         job_id, spec, proc = _driver_under_way(store, db_url, ray_cluster, 10)
         proc.send_signal(signal.SIGINT)
-        # (a deadline against a hang: alone it exits in seconds; in two full-suite runs at load 5-10 it had not
-        # exited after 60 s, cause not found yet)
-        _, err = proc.communicate(timeout=300)
-    assert proc.returncode == 130, err
+        # the driver's own bound on its clean-up (then it exits anyway, printing its stacks), and a margin
+        _, err = proc.communicate(timeout=INTERRUPT_EXIT_SECONDS + 30)
+    assert proc.returncode == 130 and "clean-up took over" not in err, err
     assert f"hopper optimise --resume {job_id}" in err
     job = store.jobs.get(job_id)
     assert job.status == JobStatus.CANCELLED and "interrupted" in job.error
     n = store.samples.count(job_id=job_id)
     assert 10 <= n < spec.n_total and job.n_done == n
     assert_store_checks(store)
+
+
+HANGING_CLEAN_UP = """
+import os, signal, sys, time
+from service.cli.jobs import bounded_interrupt
+with bounded_interrupt(7, seconds=1.0):
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(30)
+    except KeyboardInterrupt:
+        print("cleaning up", file=sys.stderr, flush=True)
+        if sys.argv[1] == "twice":
+            os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(120)  # a clean-up that never ends
+"""
+
+
+@pytest.mark.parametrize("how", ["once", "twice"])
+def test_a_ctrl_c_whose_clean_up_hangs_still_exits(how):
+    # once: the bound (1 s here) ends it and says where it hung; twice: the second Ctrl-C ends it at once
+    proc = subprocess.run([sys.executable, "-c", HANGING_CLEAN_UP, how], capture_output=True, text=True,
+                          timeout=60, cwd=os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
+    assert proc.returncode == 130 and "cleaning up" in proc.stderr, proc.stderr
+    if how == "once":
+        assert "job 7's clean-up took over 1 s" in proc.stderr and "most recent call first" in proc.stderr
+    else:
+        assert "interrupted twice: exiting now" in proc.stderr and "took over" not in proc.stderr
 
 
 def _own_pids_with_title(fragment: str) -> list[int]:
