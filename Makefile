@@ -18,9 +18,11 @@ $(STAMP): pyproject.toml
 
 # Two processes (pytest-xdist), a test file each at a time: most of the suite's time is spent waiting on
 # Ray, served APIs and `hopper` subprocesses, so the second process fills it. TEST_WORKERS=0: one process.
+# Files in the order tests/conftest.py gives (the end-to-end ones first); xdist's default would sort them by
+# their number of tests, which put one-test files of minutes (the compose stack) at the end.
 TEST_WORKERS ?= 2
 test: venv
-	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 test-fast: venv
 	$(PY) -m pytest -m "not slow"

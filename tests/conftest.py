@@ -99,6 +99,15 @@ def pytest_configure(config):
         compile_kernels()
 
 
+def pytest_collection_modifyitems(config, items):
+    """The files with end-to-end tests (marked slow: Ray jobs, servers, browsers) first, each file's tests in
+    their order: xdist (--dist loadfile) hands files out in this order as its processes come free, so the long
+    files start early and the many short ones fill the end, instead of a long file collected last (tests/workers/)
+    running alone while the other process idles."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)  # stable: files stay whole and in order within each group
+
+
 def _load(name: str) -> dict[str, np.ndarray]:
     import csv
 

@@ -65,6 +65,7 @@ def paper_store(tmp_path_factory):
     return store, load_policy(store)
 
 
+@pytest.mark.slow  # paper_store: the default configuration's fit (89 s here)
 def test_c_star_of_the_trained_policy_on_the_reference_path(paper_store):
     _, policy = paper_store
     r = verify_funnel(policy, (2.0, 1.6), n=600)  # a fixed point of the paper's table; solve_ivp on each state
@@ -74,6 +75,7 @@ def test_c_star_of_the_trained_policy_on_the_reference_path(paper_store):
     assert len(r.failures) == r.n - round(r.share_met * r.n)
 
 
+@pytest.mark.slow  # paper_store: the default configuration's fit (89 s here)
 def test_c_star_is_reproducible_and_a_broken_policy_gets_far_less(paper_store):
     _, policy = paper_store
     a = verify_funnel(policy, (4.0, 1.6), method="fast")
@@ -82,6 +84,7 @@ def test_c_star_is_reproducible_and_a_broken_policy_gets_far_less(paper_store):
     assert a.c_star > 0.5 and broken.c_star < 0.1 * a.c_star and broken.share_met < 0.5
 
 
+@pytest.mark.slow  # paper_store: the default configuration's fit (89 s here)
 def test_the_online_solve_verifies_beyond_the_assumed_region(paper_store):
     from workers.funnels import ONLINE_SAMPLE_LEVEL, online_controller
 
@@ -91,6 +94,7 @@ def test_the_online_solve_verifies_beyond_the_assumed_region(paper_store):
     assert 1.0 < r.c_star <= 4.0 and r.lower_bound >= 0.99  # c* exceeds the c = 1 the paper assumes
 
 
+@pytest.mark.slow  # paper_store: the default configuration's fit (89 s here)
 def test_the_job_stores_c_star_per_fixed_point_and_resumes(paper_store, ray_cluster, db_url):
     from db.store import Store
 
