@@ -237,14 +237,18 @@ def _fit_each_input_once(monkeypatch):
     """workers.train.fit_policy, called in this process (train_policy, the `trained` fixtures), fits each
     (rows, config) once per session and hands later callers a copy: fitting is deterministic (torch's
     deterministic algorithms, seeded members; tests/workers/test_policy.py checks it, calling the real
-    function by its own name), so a copy is the policy the call would fit. It was most of the suite's time."""
+    function by its own name), so a copy is the policy the call would fit. It was most of the suite's time.
+    The validation points are train_policy's, after the fit: the fit is called without them, so configurations
+    that differ only there (tests.helpers.quick_policy and the API's PLAN_CONFIG) share one fit by construction."""
     import copy
+    import dataclasses
 
     import workers.train as train
 
     real = train.fit_policy
 
     def fit_once(data, config):
+        config = dataclasses.replace(config, validation_points=())
         key = _fit_key(data, config)
         if key not in _FITS:
             _FITS[key] = real(data, config)
