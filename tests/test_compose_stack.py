@@ -104,7 +104,10 @@ def test_the_compose_services_as_local_processes_make_a_job_a_policy_and_a_plan(
                 workers = {r["worker"].split("/")[1] for r in
                            c.get("/samples", params={"job_id": job["job_id"], "limit": 100}).json()["items"]}
                 assert len(workers) == 1  # the worker node solved; the head has no CPUs to give
-                train = c.post("/jobs/train", json={"epochs": 200, "ensemble": 1}, headers=auth).json()
+                # (no funnels job after it: it would run beside the plan below, which would compose its c* or not
+                # depending on which ended first; the REST funnels chain is tests/service/api/routes/test_funnels_jobs.py's)
+                train = c.post("/jobs/train", json={"epochs": 200, "ensemble": 1, "verify_funnels": False},
+                               headers=auth).json()
                 trained = _wait(lambda: finished(train["job_id"]), "the training job")
                 assert trained["status"] == "completed", trained
                 policy = c.get("/policies/latest").json()
