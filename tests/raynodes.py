@@ -85,5 +85,7 @@ def ray_nodes(env: dict, head: list[str], workers: list[list[str]], port: int):
         yield f"{ip}:{port}", started
     finally:
         for p in reversed(started):
-            stop_group(p)
+            # (a head's `ray start --block` had not exited 20 s after SIGTERM in any run timed: its group is
+            # SIGKILLed after the wait either way, and nothing is asserted about how it stops)
+            stop_group(p, timeout=5)
         shutil.rmtree(folder, ignore_errors=True)
