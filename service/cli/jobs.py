@@ -90,6 +90,7 @@ def bounded_interrupt(job_id: int, seconds: float = INTERRUPT_EXIT_SECONDS):
     previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         yield
+        timer.cancel()  # the work ended of itself (an interrupt it handled): nothing left to bound
     finally:
         signal.signal(signal.SIGINT, previous)
 
