@@ -6,14 +6,13 @@ import subprocess
 import sys
 
 import pytest
-
 from sqlalchemy import text
 
 from db.records import JobKind, JobStatus
 from db.store import Store
 from service.cli.jobs import INTERRUPT_EXIT_SECONDS
-from workers.fanout import JobCancelled, JobFailed, run_optimise_job
 from tests.helpers import LONG_JOB, ChunkHold, Threads, assert_store_checks, wait_until
+from workers.fanout import JobCancelled, JobFailed, run_optimise_job
 from workers.jobspec import OptimiseJobSpec
 
 SMALL = dict(fixed_points=[(3.0, 1.5), (4.0, 1.4)], sampler={"kind": "grid", "levels": 2, "angles": 5}, chunk_size=3)
