@@ -70,6 +70,44 @@ def pytest_report_header(config):
     return reference_source()
 
 
+def compile_kernels() -> None:
+    """Every numba kernel the suite runs, compiled (or loaded) once: they are cache=True, so a fresh
+    checkout's first run writes them to __pycache__ and every later process (the xdist workers, their
+    Ray workers, the `hopper` subprocesses) loads them instead of compiling its own copy at the same time
+    (about 22 s of CPU each; loading them: 0.5 s)."""
+    from workers.fanout import limit_cycle_task
+    from workers.jobspec import OptimiseJobSpec
+    from workers.model import make_propagator
+    from workers.trajopt import OptimiseSettings, solve_initial_conditions
+
+    spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5)], sampler={"kind": "grid", "levels": 2, "angles": 2})
+    cycle = limit_cycle_task((3.0, 1.5), spec.settings["params"])  # the limit cycle's scan and its steps
+    ic = spec.initial_conditions((3.0, 1.5))
+    for gradients in ("exact", "fd"):  # the problem's compiled evaluation, with and without sensitivities
+        settings = OptimiseSettings.from_dict({**spec.settings, "gradients": gradients})
+        pick = [0, len(ic) - 1]  # the fixed point itself and one off it
+        solve_initial_conditions((3.0, 1.5), cycle["theta_star"], ic.states[pick], settings, pick, ic.level[pick],
+                                 ic.angle_index[pick])
+    fast = make_propagator("fast")
+    states, controls = np.tile([3.0, 1.5], (4, 1)), np.tile([0.227, 0.0, 0.0], (4, 1))
+    fast.batch(states, controls, parallel=False)
+    fast.batch(states, controls, parallel=True)
+
+
+def pytest_configure(config):
+    if not hasattr(config, "workerinput"):  # once, in the process that starts the xdist workers (or the only one)
+        compile_kernels()
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files with end-to-end tests (marked slow: Ray jobs, servers, browsers) first, each file's tests in
+    their order: xdist (--dist loadfile) hands files out in this order as its processes come free, so the long
+    files start early and the many short ones fill the end, instead of a long file collected last (tests/workers/)
+    running alone while the other process idles."""
+    slow = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow)  # stable: files stay whole and in order within each group
+
+
 def _load(name: str) -> dict[str, np.ndarray]:
     import csv
 
@@ -199,14 +237,18 @@ def _fit_each_input_once(monkeypatch):
     """workers.train.fit_policy, called in this process (train_policy, the `trained` fixtures), fits each
     (rows, config) once per session and hands later callers a copy: fitting is deterministic (torch's
     deterministic algorithms, seeded members; tests/workers/test_policy.py checks it, calling the real
-    function by its own name), so a copy is the policy the call would fit. It was most of the suite's time."""
+    function by its own name), so a copy is the policy the call would fit. It was most of the suite's time.
+    The validation points are train_policy's, after the fit: the fit is called without them, so configurations
+    that differ only there (tests.helpers.quick_policy and the API's PLAN_CONFIG) share one fit by construction."""
     import copy
+    import dataclasses
 
     import workers.train as train
 
     real = train.fit_policy
 
     def fit_once(data, config):
+        config = dataclasses.replace(config, validation_points=())
         key = _fit_key(data, config)
         if key not in _FITS:
             _FITS[key] = real(data, config)
