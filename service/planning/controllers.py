@@ -196,7 +196,7 @@ class OnlineReplanController(_Online, ReplanController):
 
 
 class AdaptiveOnlineController(OnlineController):
-    """online, each solve on the plant's mass, leg stiffness and leg length as estimated from the trial's
+    """online, each solve on the plant's mass and leg stiffness as estimated from the trial's
     transitions so far (online.PlantEstimator); the estimates are recorded per step."""
 
     name = "online-adaptive"

@@ -44,7 +44,7 @@ class ExecutionRequest(BaseModel):
                                        "and a new plan when the state leaves the funnel; online: Eqs. 5-7 solved at "
                                        "every apex (V_k+1 <= 0.01 V_k where feasible, else the paper's bound, else "
                                        "the smallest V_k+1); online-replan: online, replanning as replan; "
-                                       "online-adaptive: online on the plant's m, k, l0 estimated from the trial's "
+                                       "online-adaptive: online on the plant's m and k estimated from the trial's "
                                        "steps so far")
     trials: Whole(ge=1, le=1000) = Field(50, description="seeded trials, each with its own pushes")
     push_sigma: Finite = Field(0.0, ge=0.0, le=2.0, description="push before every step, in ellipse units "
