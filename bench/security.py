@@ -57,7 +57,7 @@ def attack_body(n: int) -> bytes:
 
 
 def freeze_times() -> list[tuple]:
-    from service.api.limits import json_depth
+    from service.api.body_limits import json_depth
 
     sizes = [2 << 10, 4 << 10, 8 << 10]
     before = []

@@ -1,6 +1,6 @@
 """The revoked_sessions table: dashboard sessions logged out before their maximum age.
 
-A session cookie is signed (service/api/limits.py), so any worker process can check it without the
+A session cookie is signed (service/api/sessions.py), so any worker process can check it without the
 store; what only the store can tell every process is that its holder logged out. A revoked id is kept
 until the session would have expired anyway, then dropped (a revocation's first write prunes)."""
 

@@ -18,8 +18,11 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from db.errors import StoreError
 from service.api.deps import anonymous_slots, reject_unknown_query
-from service.api.limits import (CHANGES_STATE, BodyLimit, ClientLimit, InFlightLimit, JsonDepthLimit, PlanRateLimit,
-                                ReadAccess, load_session)
+from service.api.access import CHANGES_STATE, ReadAccess
+from service.api.body_limits import BodyLimit, JsonDepthLimit
+from service.api.client_limits import ClientLimit, InFlightLimit
+from service.api.rate_limits import PlanRateLimit
+from service.api.sessions import load_session
 from service.api import pages
 from service.api.routes import benchmarks, control, executions, health, jobs, plans, policies, table
 from service import __version__

@@ -11,7 +11,7 @@ from fastapi import Depends, Request
 from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel
 
-from service.api.limits import authenticated, bearer_of, is_stranger
+from service.api.access import authenticated, bearer_of, is_stranger
 from service.usecases.context import Context
 from service.usecases.errors import Unavailable
 
@@ -95,7 +95,7 @@ async def _in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | Non
     """fn() in a worker thread once one of the computing slots is free (HOPPER_PLAN_CONCURRENCY: plans,
     executions and figures share them). A request waits for its turn here, in the event loop, holding
     no thread: thirty waiting plans do not keep /health or a page of samples from a thread.
-    A stranger's request (limits.is_stranger) first takes one of the anonymous share (anonymous_slots);
+    A stranger's request (access.is_stranger) first takes one of the anonymous share (anonymous_slots);
     one with the token, from this machine, or a `priority` one (/control), goes straight to the slots.
     wait_s: the longest wait; then when_late() (a plan answers time_budget_exceeded), or 503."""
     slots: anyio.CapacityLimiter = request.app.state.compute_slots

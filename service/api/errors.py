@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 from pydantic import BaseModel
@@ -43,3 +44,16 @@ def file_response(media_type: str) -> dict[int, dict]:
     """The OpenAPI entry of a 200 that is a file (a figure, an animation, a CSV): binary content, so a
     generated client returns its bytes."""
     return {200: {"content": {media_type: {"schema": {"type": "string", "format": "binary"}}}}}
+
+
+async def send_error(send, status: int, detail: str, headers: list | None = None) -> None:
+    """{"detail": detail} answered straight from a middleware (ASGI), before any route or handler."""
+    await send_json(send, status, {"detail": detail}, headers)
+
+
+async def send_json(send, status: int, content: dict, headers: list | None = None) -> None:
+    body = json.dumps(content).encode()
+    await send({"type": "http.response.start", "status": status,
+                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                            *(headers or [])]})
+    await send({"type": "http.response.body", "body": body})

@@ -22,8 +22,9 @@ from pydantic import BaseModel, ConfigDict, Field, SecretStr
 from db.records import JobKind, JobStatus
 import service.api.routes  # noqa: F401  (registers the {name:id} path convertor first)
 from service.api.deps import ContextDep, for_reader, page_for_reader
-from service.api.limits import (CSRF_HEADER, rate_limited, SESSION_COOKIE, _bearer, authenticated, csrf_token, has_session,
-                                require_same_site, revoke_session, session_value, token_matches)
+from service.api.access import _bearer, authenticated, require_same_site, token_matches
+from service.api.rate_limits import rate_limited
+from service.api.sessions import CSRF_HEADER, SESSION_COOKIE, csrf_token, has_session, revoke_session, session_value
 from service.usecases import benchmarks, executions, funnels, inspection, jobs, plans
 from service.usecases.fields import Id, Offset
 

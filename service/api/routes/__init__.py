@@ -2,6 +2,6 @@
 
 from starlette.convertors import register_url_convertor
 
-from service.api.limits import IdConvertor
+from service.api.convertors import IdConvertor
 
 register_url_convertor("id", IdConvertor())  # {job_id:id}: a row id of at most 10 digits, before any route is made

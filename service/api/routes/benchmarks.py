@@ -4,7 +4,7 @@ from fastapi import APIRouter, Request
 
 from service.api.deps import ContextDep, in_turn
 from service.api.errors import responses
-from service.api.limits import computing_write_route
+from service.api.rate_limits import computing_write_route
 from service.usecases import benchmarks
 from service.usecases.fields import Id
 

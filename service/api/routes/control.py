@@ -2,7 +2,7 @@ from fastapi import APIRouter, Request
 
 from service.api.deps import ContextDep, in_turn
 from service.api.errors import responses
-from service.api.limits import rate_limited
+from service.api.rate_limits import rate_limited
 from service.usecases import control as control_usecase
 
 router = APIRouter(tags=["control"])

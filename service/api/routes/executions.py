@@ -7,7 +7,7 @@ from fastapi.responses import JSONResponse
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
-from service.api.limits import computing_write_route, rate_limited
+from service.api.rate_limits import computing_write_route, rate_limited
 from service.usecases import executions
 from service.usecases.fields import Id
 from service.usecases.job_views import JobView

@@ -2,7 +2,8 @@ from fastapi import APIRouter
 
 from service.api.deps import ContextDep
 from service.api.errors import responses
-from service.api.limits import ReadAccess, rate_limited
+from service.api.access import ReadAccess
+from service.api.rate_limits import rate_limited
 from service.usecases import inspection
 
 router = APIRouter(tags=["health"])

@@ -4,7 +4,7 @@ from fastapi import APIRouter, Query, Request
 
 from service.api.deps import ContextDep, for_reader, page_for_reader
 from service.api.errors import responses
-from service.api.limits import WRITE_ROUTE
+from service.api.access import WRITE_ROUTE
 from service.usecases import jobs
 from service.usecases.fields import Id
 

@@ -6,7 +6,8 @@ from fastapi import APIRouter, Query, Request, Response
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
-from service.api.limits import Anonymous, PlanRateLimited, is_stranger, rate_limited
+from service.api.access import Anonymous, is_stranger
+from service.api.rate_limits import PlanRateLimited, rate_limited
 from service.usecases import plans
 from service.usecases.fields import Id
 

@@ -4,7 +4,7 @@ from fastapi import APIRouter, Query, Request, Response
 
 from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
 from service.api.errors import file_response, responses
-from service.api.limits import rate_limited
+from service.api.rate_limits import rate_limited
 from service.usecases.fields import Id
 from service.usecases import funnels, inspection
 

@@ -7,7 +7,7 @@ from fastapi.responses import StreamingResponse
 from db.records import EXPORT_COLUMNS
 from service.api.deps import ContextDep
 from service.api.errors import file_response, responses
-from service.api.limits import rate_limited
+from service.api.rate_limits import rate_limited
 from service.usecases.fields import Id
 from service.csvio import csv_lines
 from service.usecases import inspection

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from service.api.limits import InFlightLimit
+from service.api.client_limits import InFlightLimit
 
 
 def test_without_a_token_everything_is_open(client):
@@ -53,7 +53,7 @@ def test_a_state_change_another_sites_page_makes_a_browser_send_is_refused(make_
 
 
 def test_the_pages_session_cookie_changes_state_only_with_its_csrf_header(make_client):
-    from service.api.limits import csrf_token, session_value
+    from service.api.sessions import csrf_token, session_value
 
     c = make_client(api_token="s3cret")
     settings = c.app.state.settings

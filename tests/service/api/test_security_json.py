@@ -8,7 +8,7 @@ import random
 import subprocess
 import sys
 
-from service.api.limits import json_depth
+from service.api.body_limits import json_depth
 
 MIB = 1 << 20
 
@@ -46,7 +46,7 @@ def test_an_unterminated_string_of_escaped_quotes_at_the_size_limit_is_one_pass(
     and would take over an hour here; the linear pass took 0.28 s in bench/security.py. Run in a
     process of its own, so a regression is a timeout of this test (60 s: 200 times the measured time),
     not a suite that hangs: the regex holds the GIL and no thread could stop it."""
-    code = ("import sys; from service.api.limits import json_depth; "
+    code = ("import sys; from service.api.body_limits import json_depth; "
             f"body = b'\"' + b'\\\\\"' * ({MIB} // 2 - 2) + b'[[['; "
             "assert len(body) == " f"{MIB}; print(json_depth(body))")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

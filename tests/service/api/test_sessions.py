@@ -3,14 +3,14 @@ function of the token, valid for ever and after log-out)."""
 
 import time
 
-from service.api.limits import SESSION_COOKIE, session_valid, session_value
+from service.api.sessions import SESSION_COOKIE, session_valid, session_value
 
 TOKEN = "u7Yq3vN1-kR8sW2xZp4LmT6bH9cJdFeG"
 WRITE = {"fixed_points": [[3, 1.5]], "grid": [2, 3]}
 
 
 def _writes(c, cookie: str) -> int:
-    from service.api.limits import csrf_token
+    from service.api.sessions import csrf_token
 
     c.cookies.clear()
     c.cookies.set(SESSION_COOKIE, cookie)
