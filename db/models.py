@@ -231,3 +231,16 @@ class RevokedSession(Base):
 
     sid: Mapped[str] = mapped_column(String(64), primary_key=True)
     expires_at: Mapped[int] = mapped_column(BigInteger, index=True)  # the session's own end (Unix seconds)
+
+
+class ClientHold(Base):
+    """One of the places a client address may hold at once (HOPPER_MAX_PER_CLIENT), taken by an API
+    worker process for a request from its first header to its answer's last byte. The process renews
+    its places' lease while it serves them; a crashed one's places expire with it."""
+
+    __tablename__ = "client_holds"
+
+    client: Mapped[str] = mapped_column(String(64), primary_key=True)
+    slot: Mapped[int] = mapped_column(Integer, primary_key=True)  # 0 .. HOPPER_MAX_PER_CLIENT - 1
+    holder: Mapped[str] = mapped_column(String(64), index=True)  # the process (host/pid/random)
+    expires_at: Mapped[float] = mapped_column(Float, index=True)  # free after this unless renewed (Unix seconds)

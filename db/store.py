@@ -15,6 +15,7 @@ explicit step `migrate()`, and `require_migrated()` refuses a database that is b
     store.funnels       FunnelRepository       verified regions of attraction
     store.rate_counts   RateCountRepository    rate limits, counted once for every API process
     store.revoked_sessions  RevokedSessionRepository  dashboard sessions logged out
+    store.client_holds  ClientHoldRepository   the requests a client address holds, for every API process
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from sqlalchemy import func, select
 
 from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
-from db.repositories import (BenchmarkRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
+from db.repositories import (BenchmarkRepository, ClientHoldRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
                              PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, SampleFilter,
                              SampleRepository)
 from db.repositories.samples import SAMPLE_ORDERS
@@ -72,6 +73,7 @@ class Store:
         self.funnels = FunnelRepository(self.tx)
         self.rate_counts = RateCountRepository(self.tx)
         self.revoked_sessions = RevokedSessionRepository(self.tx)
+        self.client_holds = ClientHoldRepository(self.tx)
 
     @property
     def safe_url(self) -> str:

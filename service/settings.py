@@ -94,7 +94,8 @@ class Settings(BaseSettings):
                                         "after the request arrived, else 408 (a client that sends headers and then "
                                         "stalls holds nothing beyond it)")
     max_per_client: int = Field(16, ge=1, description="requests one client address may hold at once, from its first "
-                                "header to its answer's last byte; more get 503. Clients on this machine (loopback) "
+                                "header to its answer's last byte, counted in the store for every worker process "
+                                "together; more get 503. Clients on this machine (loopback) "
                                 "and the token's holders are not capped")
     trusted_proxies: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="addresses (comma-separated) of reverse proxies whose X-Forwarded-For "

@@ -1,6 +1,7 @@
 """One repository per table, each over the store's one transaction helper (db.transaction.Transactor)."""
 
 from db.repositories.benchmarks import BenchmarkRepository
+from db.repositories.client_holds import ClientHoldRepository
 from db.repositories.executions import ExecutionRepository
 from db.repositories.fixed_points import FixedPointRepository
 from db.repositories.funnels import FunnelRepository
@@ -11,6 +12,6 @@ from db.repositories.rate_counts import RateCountRepository
 from db.repositories.samples import FixedPointSummary, SampleFilter, SampleRepository
 from db.repositories.sessions import RevokedSessionRepository
 
-__all__ = ["BenchmarkRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "FunnelRepository", "JobCounts", "JobRepository",
+__all__ = ["BenchmarkRepository", "ClientHoldRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "FunnelRepository", "JobCounts", "JobRepository",
            "PlanRepository", "PolicyRepository", "RateCountRepository", "RevokedSessionRepository", "SampleFilter",
            "SampleRepository"]

@@ -20,7 +20,7 @@ from db.errors import StoreError
 from service.api.deps import anonymous_slots, reject_unknown_query
 from service.api.access import CHANGES_STATE, ReadAccess
 from service.api.body_limits import BodyLimit, JsonDepthLimit
-from service.api.client_limits import ClientLimit, InFlightLimit
+from service.api.client_limits import ClientHolds, ClientLimit, InFlightLimit
 from service.api.rate_limits import PlanRateLimit
 from service.api.sessions import load_session
 from service.api import pages
@@ -132,6 +132,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # plans, executions and figures wait for one of these in the event loop, not in a thread
         app.state.compute_slots = anyio.CapacityLimiter(settings.plan_concurrency)
         app.state.anonymous_slots = anyio.CapacityLimiter(anonymous_slots(settings.plan_concurrency))
+        # the requests each client address holds, counted in the store with every other worker process
+        app.state.client_holds = holds = ClientHolds(ctx.store)
+        holds.start()
         app.state.runner = None
         if settings.run_jobs:
             from service.usecases.jobrunner import JobRunner
@@ -141,6 +144,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         if app.state.runner is not None:
             app.state.runner.shutdown()
+        holds.stop()
         ctx.close()
 
     # operationId = the route function's name (make_plan, list_jobs, ...): stable, and what a client

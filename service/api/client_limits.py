@@ -1,26 +1,92 @@
 """Caps on what is held at once: the requests one client address may hold (from its first header to
-its answer's last byte), and the requests being served (from their body in to their answer's start)."""
+its answer's last byte), counted in the store for every worker process, and the requests being served
+(from their body in to their answer's start), per process."""
 
 from __future__ import annotations
 
+import logging
+import os
+import secrets
+import socket
+import threading
 import time
 
+import anyio
+
+from db.errors import StoreError
+from db.store import Store
 from service.api.access import is_loopback_address, token_matches
 from service.api.errors import send_error
 from service.settings import Settings
+from service.usecases.errors import translate
+
+log = logging.getLogger("hopper.api")
+
+#: How long a client's place is held without its process renewing it (a crashed worker's places are
+#: free after this), and how often a process renews the places it holds.
+HOLD_LEASE_SECONDS = 30.0
+HOLD_RENEW_SECONDS = 10.0
+
+
+class ClientHolds:
+    """This process's places in the store's client_holds (db/repositories/client_holds.py): taken and
+    given back per request from a worker thread (the event loop never waits for the database), their
+    lease renewed by a thread of their own every HOLD_RENEW_SECONDS while the app runs."""
+
+    def __init__(self, store: Store, *, lease: float = HOLD_LEASE_SECONDS, renew_every: float = HOLD_RENEW_SECONDS):
+        self.store, self.lease, self.renew_every = store, lease, renew_every
+        self.holder = f"{socket.gethostname()[:32]}/{os.getpid()}/{secrets.token_hex(4)}"
+        self._stop = threading.Event()
+        self._unreleased: list[tuple[str, int]] = []  # places a release could not give back (the database down)
+        self._thread = threading.Thread(target=self._renew, name="client-holds", daemon=True)
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+        try:
+            self.store.client_holds.release_all(self.holder)
+        except StoreError:
+            pass  # the database is down: the places expire with their lease
+
+    def _renew(self) -> None:
+        while not self._stop.wait(self.renew_every):
+            try:
+                while self._unreleased:  # given back first: else they would be renewed with the rest
+                    client, slot = self._unreleased[0]
+                    self.store.client_holds.release(client, slot, holder=self.holder)
+                    self._unreleased.pop(0)
+                self.store.client_holds.renew(self.holder, lease=self.lease)
+            except StoreError:
+                pass  # tried again at the next round; until the lease ends the places are held
+
+    async def take(self, client: str, cap: int) -> int | None:
+        return await anyio.to_thread.run_sync(
+            lambda: self.store.client_holds.take(client, cap=cap, holder=self.holder, lease=self.lease))
+
+    async def release(self, client: str, slot: int) -> None:
+        with anyio.CancelScope(shield=True):  # given back even when the request was cancelled (a client gone)
+            try:
+                await anyio.to_thread.run_sync(
+                    lambda: self.store.client_holds.release(client, slot, holder=self.holder))
+            except StoreError:
+                self._unreleased.append((client, slot))  # the renewing thread gives it back once it can
 
 
 class ClientLimit:
     """The outermost guard after the Host check. It stamps the request's arrival (time budgets and the
     body's deadline count from here) and caps the requests one client address may hold at once, from
     their first header to their answer's last byte (a stalled body, a reader that never reads):
-    beyond HOPPER_MAX_PER_CLIENT, 503 at once. Clients on this machine and the token's holders are not
-    capped: the cap keeps one remote address from holding the service, not its owner."""
+    beyond HOPPER_MAX_PER_CLIENT, 503 at once. The places are counted in the store (ClientHolds), so the
+    cap holds for every worker process of `hopper serve --workers N` together (counted per process, it
+    was N times the setting). Clients on this machine and the token's holders are not capped: the cap
+    keeps one remote address from holding the service, not its owner."""
 
     def __init__(self, app, settings: Settings):
         self.app = app
         self.settings = settings
-        self.held: dict[str, int] = {}  # per client address; the event loop is one thread: no lock needed
 
     def _exempt(self, scope, host: str | None) -> bool:
         if is_loopback_address(host):
@@ -36,20 +102,26 @@ class ClientLimit:
         state["received_at"] = time.perf_counter()  # time budgets count from here
         state["body_timeout"] = self.settings.body_timeout_seconds
         state["body_deadline"] = time.monotonic() + self.settings.body_timeout_seconds
-        host = scope["client"][0] if scope.get("client") else None
+        host = scope["client"][0] if scope.get("client") else "unknown"
         cap = self.settings.max_per_client
         if scope.get("path") == "/health" or self._exempt(scope, host):
             return await self.app(scope, receive, send)
-        if self.held.get(host, 0) >= cap:
+        holds: ClientHolds = scope["app"].state.client_holds
+        try:
+            slot = await holds.take(host, cap)
+        except StoreError as exc:  # the database down or busy: the app's own answer to that (its handler is inside)
+            err = translate(exc)
+            if err.detail:
+                log.warning("%s (%s)", err, err.detail)
+            return await send_error(send, err.http_status, str(err), [(b"retry-after", b"1")])
+        if slot is None:
             return await send_error(send, 503, f"too many requests at once from {host} (the limit is {cap} per "
-                                                "client address, HOPPER_MAX_PER_CLIENT); retry", [(b"retry-after", b"1")])
-        self.held[host] = self.held.get(host, 0) + 1
+                                                "client address for the whole service, HOPPER_MAX_PER_CLIENT); "
+                                                "retry", [(b"retry-after", b"1")])
         try:
             await self.app(scope, receive, send)
         finally:
-            self.held[host] -= 1
-            if not self.held[host]:
-                del self.held[host]
+            await holds.release(host, slot)
 
 
 class InFlightLimit:

@@ -130,3 +130,36 @@ def test_two_worker_processes_let_exactly_the_limit_of_plans_through(db_url, tmp
             local = c.post("/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 99}).status_code
     assert sorted(codes) == [200] * 3 + [429] * 9, codes
     assert local == 200
+
+
+@pytest.mark.slow
+def test_two_worker_processes_let_one_address_hold_exactly_its_cap(db_url, tmp_path):
+    """A stranger (behind the configured proxy) opens 8 stalled POSTs, each on a connection of its own so
+    that both worker processes take some, with HOPPER_MAX_PER_CLIENT=4. Counted per process (before),
+    each process let 4 in: up to 8 held. Counted in the store, 4 are held and 4 are refused 503 at once;
+    once the 4 go, the address is served again (its places given back)."""
+    from urllib.parse import urlsplit
+
+    from tests.helpers import wait_until
+    from tests.service.api.test_security_stalls import STALLED_POST, stall, status_line
+
+    attacker = {"X-Forwarded-For": "203.0.113.7"}
+    with hopper_serve(tmp_path, db_url=db_url, workers=2, HOPPER_MAX_PER_CLIENT="4", HOPPER_BODY_TIMEOUT_SECONDS="120",
+                      HOPPER_TRUSTED_PROXIES="127.0.0.1") as base:
+        port = urlsplit(base).port
+        stalled = [stall(port, STALLED_POST % b"X-Forwarded-For: 203.0.113.7\r\n") for _ in range(8)]
+        try:
+            answers = [status_line(s, timeout=3.0) for s in stalled]
+            with httpx.Client(base_url=base, timeout=30) as c:
+                other = c.get("/plans", headers={"X-Forwarded-For": "203.0.113.8"}).status_code
+        finally:
+            for s in stalled:
+                s.close()
+        refused = [a for a in answers if a == b"HTTP/1.1 503 Service Unavailable"]
+        assert len(refused) == 4 and answers.count(b"(no answer)") == 4, answers
+        assert other == 200
+        with httpx.Client(base_url=base, timeout=30) as c:
+            # (a deadline against a leaked place, not a speed: each process gives its places back as the bodies fail)
+            wait_until(lambda: all(c.get("/plans", headers={**attacker, "Connection": "close"}).status_code == 200
+                                   for _ in range(6)), "the address served again once its stalled bodies went",
+                       timeout=60)
