@@ -65,6 +65,10 @@ class Settings(BaseSettings):
     sync_execution_steps: int = Field(2000, ge=0, description="executions of at most this many simulated steps "
                                       "(trials x (the plan's steps + hold)) are answered in the request; longer ones "
                                       "run as a job (202)")
+    sync_execution_seconds: float = Field(30.0, gt=0, description="an execution answered in its request that is "
+                                          "still running after this long is stopped after the trial under way and "
+                                          "run as a job instead (202; the same seed, the same trials): steps are not "
+                                          "time (2,000 steps of online-replan took 92 s)")
     max_benchmark_runs: int = Field(200, ge=1, le=200, description="the most runs (planners x scenarios x seeds) "
                                     "one benchmark may ask for; it is answered in its request")
     max_benchmark_seconds: float = Field(120.0, gt=0, description="the most planning time one benchmark may ask for "

@@ -5,11 +5,15 @@ A short execution is answered in its request. One of more than settings.sync_exe
 simulated steps (trials x (the plan's steps + hold); 2000 by default, about 2 s on the reference
 plant) is recorded as an `execute` job instead and run by the job runners like any other job:
 progress per trial, cancel, and a runner's restart runs it again from its seed (the same trials).
+Steps are not time (2,000 steps of `online-replan` took 92 s: each apex solves Eqs. 5-7, each replan
+plans), so an execution answered in its request is also bounded by settings.sync_execution_seconds:
+one still running then is stopped after the trial under way and queued as the same job.
 """
 
 from __future__ import annotations
 
 import threading
+import time
 from datetime import datetime
 from typing import Annotated, Literal, get_args
 
@@ -119,26 +123,40 @@ def _row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: 
                 summary=summary.model_dump(mode="json"), trials=[t.model_dump(mode="json") for t in trials])
 
 
+#: The clock an execution in the request is timed by (a test hands in one that ticks).
+_clock = time.monotonic
+
+
+class _PastDeadline(Exception):
+    """An execution in the request ran past settings.sync_execution_seconds (it is queued as a job instead)."""
+
+
 def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest,
-             stop: threading.Event | None = None) -> int:
+             stop: threading.Event | None = None, seconds: float | None = None) -> int:
     """Run the trials here and store the execution; its id. Abandoned (nothing stored) when `stop` is set
-    between two trials."""
+    between two trials; _PastDeadline (nothing stored) when a trial ends more than `seconds` after the first
+    began."""
+    started = _clock()
+
     def on_trial(done: int) -> None:
         if stop is not None and stop.is_set():
             raise Abandoned(f"the client went away after {done} of {req.trials} trials: stopped")
+        if seconds is not None and done < req.trials and _clock() - started > seconds:
+            raise _PastDeadline
 
     summary, trials = _executor(policy, rec.request or {}, plan, req).run(req.trials, seed=req.seed, on_trial=on_trial)
     return store.executions.add(**_row(rec, policy, req, summary, trials))
 
 
 def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest, *,
-                 stop: threading.Event | None = None) -> ExecutionView:
+                 stop: threading.Event | None = None, seconds: float | None = None) -> ExecutionView:
     """Run the trials here, now, and store the execution (the CLI's way, and a short request's).
-    stop: once set (the client went away), the trials stop after the one under way (Abandoned)."""
+    stop: once set (the client went away), the trials stop after the one under way (Abandoned).
+    seconds: the trials stop after the one that ends past it (_PastDeadline); none for the CLI."""
     rec, plan = _checked(ctx, plan_id, req)
     policy = ctx.policies.get(rec.policy_id)
     with ctx.planning:  # computed like plans, a bounded number at once
-        eid = _execute(ctx.store, policy, rec, plan, req, stop)
+        eid = _execute(ctx.store, policy, rec, plan, req, stop, seconds)
     return get_execution(ctx, eid)
 
 
@@ -146,10 +164,15 @@ def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest, *,
                       stop: threading.Event | None = None) -> ExecutionView | JobView:
     """The REST API's way: a short execution is run in the request (its ExecutionView); a longer one
     is queued as an `execute` job for the runners (its JobView: poll GET /jobs/{id}, whose result
-    names the execution when it is done)."""
+    names the execution when it is done). Longer is more than HOPPER_SYNC_EXECUTION_STEPS simulated
+    steps, known before it runs, or still running after HOPPER_SYNC_EXECUTION_SECONDS: then its trials
+    stop after the one under way, nothing is stored, and the job runs them again from their seed."""
     rec, plan = _checked(ctx, plan_id, req)
     if simulated_steps(plan, req) <= ctx.settings.sync_execution_steps:
-        return execute_plan(ctx, plan_id, req, stop=stop)
+        try:
+            return execute_plan(ctx, plan_id, req, stop=stop, seconds=ctx.settings.sync_execution_seconds)
+        except _PastDeadline:
+            pass
     ctx.policies.get(rec.policy_id)  # a plan whose policy is gone fails now, not in the job
     job = ctx.store.jobs.create(kind=JobKind.EXECUTE, n_total=req.trials,
                                 parameters={"plan_id": plan_id, "request": req.model_dump(mode="json")},

@@ -17,8 +17,9 @@ router = APIRouter(tags=["executions"])
 
 @router.post("/plans/{plan_id:id}/executions", status_code=201, response_model=executions.ExecutionView,
              responses={202: {"model": JobView, "description": "A long execution (more than HOPPER_SYNC_EXECUTION_"
-                              "STEPS simulated steps), queued as an `execute` job: poll GET /jobs/{id} (the "
-                              "Location header); its result names the execution"}, **responses(404, 409, 422)},
+                              "STEPS simulated steps, or still running after HOPPER_SYNC_EXECUTION_SECONDS), "
+                              "queued as an `execute` job: poll GET /jobs/{id} (the Location header); its result "
+                              "names the execution"}, **responses(404, 409, 422)},
              **computing_write_route("execution"),
              summary="Execute a stored plan on a plant: seeded trials against pushes and model error")
 async def execute_plan(plan_id: Id, req: executions.ExecutionRequest, ctx: ContextDep, request: Request):

@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import json
 import socket
+import time
 from urllib.parse import urlsplit
 
 import httpx
 import pytest
 
+from db.records import JobKind
 from service.api.app import create_app
 from service.settings import Settings
 from service.usecases.benchmarks import SCENARIO_NAMES
@@ -54,3 +56,29 @@ def test_a_benchmark_whose_client_disconnected_frees_its_slot(db_url, tmp_path):
         plan = httpx.post(f"{base}/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 1}, timeout=60)
         assert plan.status_code == 200 and store.plans.count() == runs + 1  # and no run was started since
 
+
+
+@pytest.mark.slow
+def test_an_execution_in_the_request_whose_client_disconnected_frees_its_slot(db_url, tmp_path):
+    """POST /plans/{id}/executions answered in the request: 1,000 online-replan trials on the reference plant
+    (thousands of steps at tens of ms each: minutes), its client gone once they are under way. The slot is
+    free once the trial under way ends; nothing is stored, and no job is queued in its place."""
+    settings = Settings(database_url=db_url, checkpoint_dir=str(tmp_path / "ck"), run_jobs=False, plan_rate_limit=None,
+                        sync_execution_steps=1_000_000, sync_execution_seconds=2000)  # all of it in the request
+    app = create_app(settings)
+    with serving(settings, app) as base:
+        store = app.state.context.store
+        store_paper_table(store)
+        train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")
+        plan = httpx.post(f"{base}/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 1,
+                                                "planner": "rrt-robust"}, timeout=60).json()
+        assert plan["found"], plan
+        slots = app.state.compute_slots
+        sock = _send_and_leave(base, f"/plans/{plan['id']}/executions",
+                               {"controller": "online-replan", "trials": 1000, "push_sigma": 0.3})
+        wait_until(lambda: slots.borrowed_tokens == 1, "the execution under way")
+        time.sleep(1.0)  # its first trials under way (what is tested is a stop mid-execution)
+        sock.close()  # the client has gone
+        # (a deadline far below the trials' minutes, not a speed: the slot is free once the trial under way ends)
+        wait_until(lambda: slots.borrowed_tokens == 0, "the gone client's slot freed", timeout=120)
+        assert store.executions.count() == 0 and store.jobs.count(kind=JobKind.EXECUTE) == 0

@@ -83,6 +83,32 @@ def test_a_long_execution_is_a_job_whose_trials_are_the_ones_run_in_the_request(
     assert counts.ok and counts.checked == 1, counts  # the paper's job; an execute or train job has no rows
 
 
+def test_an_execution_still_running_after_its_seconds_is_the_same_job_instead(ctx, plan_id, monkeypatch):
+    """Steps are not time (2,000 steps of online-replan took 92 s): an execution answered in the request
+    that runs past HOPPER_SYNC_EXECUTION_SECONDS stops after the trial under way, stores nothing, and is
+    queued as the job a longer one would be, whose trials are the ones the request would have run. On a
+    clock that ticks 10 s a reading, a 25 s bound stops it after its third trial."""
+    import itertools
+
+    req = executions.ExecutionRequest(trials=6, push_sigma=0.3, plant="fast", seed=3)
+    assert executions.simulated_steps(plans.get_plan(ctx, plan_id), req) <= ctx.settings.sync_execution_steps
+    ctx.settings.sync_execution_seconds = 25
+    ticks = itertools.count(0, 10)
+    monkeypatch.setattr(executions, "_clock", lambda: next(ticks))
+    job = executions.request_execution(ctx, plan_id, req)
+    assert isinstance(job, JobView) and job.kind == JobKind.EXECUTE and job.status == JobStatus.QUEUED
+    assert job.n_total == 6 and next(ticks) == 40  # started at 0; trials 1-3 read 10, 20, 30 (past 25): stopped
+    assert ctx.store.executions.count(plan_id=plan_id) == 0  # nothing stored of the part run
+    assert ctx.store.jobs.require(job.id).parameters == {"plan_id": plan_id, "request": req.model_dump(mode="json")}
+    in_time = executions.execute_plan(ctx, plan_id, req)  # the CLI's way: no bound
+    jobs.run_job(ctx, job.id)
+    done = ctx.store.jobs.require(job.id)
+    assert done.status == JobStatus.COMPLETED
+    assert physics(executions.get_execution(ctx, done.result["execution_id"]).trials) == physics(in_time.trials)
+    ctx.settings.sync_execution_seconds = 10_000  # within its seconds: answered in the request
+    assert isinstance(executions.request_execution(ctx, plan_id, req), executions.ExecutionView)
+
+
 def test_a_cancelled_execution_job_stops_at_its_next_progress_and_stores_nothing(ctx, plan_id, monkeypatch):
     req = executions.ExecutionRequest(trials=20, plant="fast", seed=1)
     ctx.settings.sync_execution_steps = 0
