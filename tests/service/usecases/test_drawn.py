@@ -13,7 +13,7 @@ def _counting(drawn: Drawn, size: int):
 
 
 def test_seventy_small_figures_stay_drawn_once():
-    get, calls = _counting(Drawn(max_bytes=100 * 1000), 1000)
+    get, calls = _counting(Drawn(), 1000)  # the default bound (64 MiB): on 4720097, 64 entries
     for _ in range(2):
         for plan_id in range(70):
             assert len(get(("plan", plan_id))) == 1000
