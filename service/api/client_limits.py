@@ -14,7 +14,6 @@ import time
 import anyio
 
 from db.errors import StoreError
-from db.store import Store
 from service.api.access import is_loopback_address, token_matches
 from service.api.errors import send_error
 from service.settings import Settings
@@ -31,9 +30,10 @@ HOLD_RENEW_SECONDS = 10.0
 class ClientHolds:
     """This process's places in the store's client_holds (db/repositories/client_holds.py): taken and
     given back per request from a worker thread (the event loop never waits for the database), their
-    lease renewed by a thread of their own every HOLD_RENEW_SECONDS while the app runs."""
+    lease renewed by a thread of their own every HOLD_RENEW_SECONDS while the app runs. `store`: the app's
+    context's store (service.api reaches the store through the context, never db.store)."""
 
-    def __init__(self, store: Store, *, lease: float = HOLD_LEASE_SECONDS, renew_every: float = HOLD_RENEW_SECONDS):
+    def __init__(self, store, *, lease: float = HOLD_LEASE_SECONDS, renew_every: float = HOLD_RENEW_SECONDS):
         self.store, self.lease, self.renew_every = store, lease, renew_every
         self.holder = f"{socket.gethostname()[:32]}/{os.getpid()}/{secrets.token_hex(4)}"
         self._stop = threading.Event()
