@@ -2,9 +2,7 @@
 client's places up to its cap, taken atomically by every API worker process, under a lease that the
 holder renews and that frees a crashed holder's places."""
 
-import threading
-
-from db.store import Store
+from tests.db.racing import race_two_engines
 
 T0 = 1_800_000_000.0
 
@@ -35,22 +33,6 @@ def test_a_crashed_holders_places_are_free_once_their_lease_ends_and_a_live_one_
 
 def test_two_processes_taking_at_once_get_exactly_the_cap(db_url):
     """Two engines (as two worker processes have) and eight threads race for 4 places of one address."""
-    stores = [Store(db_url, retry_seconds=30) for _ in range(2)]
-    for s in stores:
-        s.migrate()
-    taken, go = [], threading.Barrier(8)
-
-    def client(k):
-        go.wait()
-        for _ in range(3):
-            taken.append(stores[k % 2].client_holds.take("203.0.113.5", cap=4, holder=f"p{k % 2}", lease=60))
-
-    threads = [threading.Thread(target=client, args=(k,)) for k in range(8)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=120)
-    assert not any(t.is_alive() for t in threads)
+    taken = race_two_engines(db_url, lambda store, k: store.client_holds.take("203.0.113.5", cap=4, holder=f"p{k % 2}",
+                                                                               lease=60), calls=3)
     assert len(taken) == 24 and sorted(s for s in taken if s is not None) == [0, 1, 2, 3]
-    for s in stores:
-        s.close()

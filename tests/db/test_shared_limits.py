@@ -4,7 +4,6 @@ dropped), revoked dashboard sessions (kept until they would have expired), and t
 bounded in bytes."""
 
 import json
-import threading
 
 import pytest
 from alembic import command
@@ -13,6 +12,7 @@ from sqlalchemy import inspect, text
 from db.repositories.plans import payload_bytes, prune_every
 from db.repositories.rate_counts import sliding_count, wait_for_place
 from db.store import Store
+from tests.db.racing import race_two_engines
 
 T0 = 1_800_000_000  # a window start of 60 s (divisible by 60)
 
@@ -50,25 +50,9 @@ def test_a_burst_across_a_window_boundary_gets_no_second_amount(store):
 
 def test_two_processes_hitting_at_once_let_exactly_the_amount_through(db_url):
     """Two engines (as two worker processes have) and eight threads race for 3 places."""
-    stores = [Store(db_url, retry_seconds=30) for _ in range(2)]
-    for s in stores:
-        s.migrate()
-    allowed, go = [], threading.Barrier(8)
-
-    def client(k):
-        go.wait()
-        for _ in range(5):
-            allowed.append(stores[k % 2].rate_counts.hit("plan", "203.0.113.5", amount=3, period=3600).allowed)
-
-    threads = [threading.Thread(target=client, args=(k,)) for k in range(8)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=120)
-    assert not any(t.is_alive() for t in threads)
+    allowed = race_two_engines(db_url, lambda store, k: store.rate_counts.hit("plan", "203.0.113.5", amount=3,
+                                                                            period=3600).allowed, calls=5)
     assert len(allowed) == 40 and allowed.count(True) == 3
-    for s in stores:
-        s.close()
 
 
 def test_windows_no_longer_read_are_dropped(store):
