@@ -1,8 +1,8 @@
 """The import rules of the README's architecture, checked on the source (an AST walk) and at run time.
 
 db <- workers <- service; inside service: adapters (api, cli) and the runner <- usecases <- figures, planning;
-the use cases record jobs but never run them (no fan-out, driver or runner module); and no import circle
-inside the packages.
+the use cases record jobs but never run them (no fan-out, driver or runner module); no import circle
+inside the packages; and no module over 300 lines.
 """
 
 import ast
@@ -183,6 +183,37 @@ def test_the_circle_check_can_fail(tmp_path, planted):
         (tmp_path / where).write_text(text)
     new = [c for c in _circles(tmp_path) if c not in before]
     assert new == [sorted(_module(tmp_path / where, tmp_path) for where in planted)]
+
+
+#: A module holds one part: at most this many lines (issue 30), outside the migrations and the numba kernel (the
+#: model's equations compiled into one unit, split only at numba's cost).
+MAX_MODULE_LINES = 300
+LONG_ALLOWED = ("workers/model/fast.py",)
+
+
+def _long_modules(root: Path = REPO) -> list[str]:
+    found = []
+    for package in ("db", "workers", "service"):
+        for path in sorted((root / package).rglob("*.py")):
+            rel = path.relative_to(root).as_posix()
+            if "/migrations/" in rel or rel in LONG_ALLOWED:
+                continue
+            n = len(path.read_text().splitlines())
+            if n > MAX_MODULE_LINES:
+                found.append(f"{rel}: {n} lines")
+    return found
+
+
+def test_no_module_over_300_lines():
+    assert _long_modules() == []
+
+
+def test_the_length_check_can_fail(tmp_path):
+    for package in ("db", "workers", "service"):
+        shutil.copytree(REPO / package, tmp_path / package, ignore=shutil.ignore_patterns("__pycache__"))
+    (tmp_path / "service" / "planning" / "_planted_long.py").write_text("x = 1\n" * 301)
+    (tmp_path / "db" / "migrations" / "_planted_long.py").write_text("x = 1\n" * 301)  # migrations are spared
+    assert _long_modules(tmp_path) == ["service/planning/_planted_long.py: 301 lines"]
 
 
 RUNTIME = r"""
