@@ -257,11 +257,10 @@ class BenchmarkRunRecord(Record):
 
 
 @dataclass(frozen=True)
-class FunnelRecord(Record):
-    id: int
-    created_at: datetime
-    policy_id: int
-    job_id: int | None
+class FunnelLevel:
+    """One fixed point's verified level c* and the evidence for it: what a funnels job computes
+    (workers/funnels.py, FunnelResult) and the store keeps (FunnelRecord), declared once."""
+
     controller: str
     fixed_xdot: float
     fixed_y: float
@@ -279,7 +278,7 @@ class FunnelRecord(Record):
     confidence: float
     target: float
     method: str
-    failures: list
+    failures: list  # [xdot, y, v_k, v_next or None], the first MAX_FAILURES_KEPT
 
     @property
     def fixed_point(self) -> tuple[float, float]:
@@ -289,3 +288,11 @@ class FunnelRecord(Record):
     def n_failures(self) -> int:
         """Sampled states that failed the condition (the stored failures are capped; this is not)."""
         return self.n - int(round(self.share_met * self.n))
+
+
+@dataclass(frozen=True)
+class FunnelRecord(FunnelLevel, Record):
+    id: int
+    created_at: datetime
+    policy_id: int
+    job_id: int | None

@@ -26,12 +26,12 @@ only the points not yet stored.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Callable
 
 import numpy as np
 
-from db.records import JobKind
+from db.records import FunnelLevel, JobKind
 from db.store import Store
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
 
@@ -86,31 +86,11 @@ def verified_level(v_k: np.ndarray, met: np.ndarray, *, confidence: float = DEFA
     return float(v_sorted[i]), int(n_in[i]), int(k_in[i]), float(bound[i])
 
 
-@dataclass
-class FunnelResult:
-    controller: str
-    fixed_xdot: float
-    fixed_y: float
-    c: float
-    c_star: float
-    n: int
-    n_within: int
-    n_met_within: int
-    lower_bound: float
-    share_met: float
-    share_strict: float
-    v_floor: float
-    seed: int
-    alpha: float
-    confidence: float
-    target: float
-    method: str
-    failures: list = field(default_factory=list)  # [xdot, y, v_k, v_next or None]
-    seconds: float = 0.0
+@dataclass(frozen=True)
+class FunnelResult(FunnelLevel):
+    """A funnel verified here, with the time it took (not stored)."""
 
-    @property
-    def fixed_point(self) -> tuple[float, float]:
-        return (self.fixed_xdot, self.fixed_y)
+    seconds: float = 0.0
 
     def as_dict(self) -> dict:
         return asdict(self)
