@@ -46,10 +46,15 @@ def print_plan(p: plans.PlanOutcome) -> None:
         click.echo(f"reference re-simulation: {'verified' if v.verified else 'NOT verified'}"
                    + (f" (final V to the goal {v.v_goal:.4f}, largest deviation {v.max_deviation:.1e})"
                       if v.v_goal is not None else f" ({v.reason})"))
+    if p.extrapolated_steps:
+        click.echo(f"{p.extrapolated_steps} of {p.n_steps} steps on a fixed point outside the policy's training "
+                   "hull without a verified funnel: the funnel there is extrapolated")
     if not p.found and p.closest:
         c = p.closest
         click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}) at V = {c.v_goal:.3f} "
                    f"from the goal, {c.n_steps} steps")
+    if p.advice:
+        click.echo(f"advice: {p.advice}")
 
 
 def register(cli: click.Group) -> None:
@@ -125,7 +130,8 @@ def register(cli: click.Group) -> None:
                          planner=planner, seed=plan_seed, policy_id=policy_ref(policy))
             planned = plans.make_plan(ctx, preq)
             if not planned.found:
-                raise WorkFailed(f"plan {planned.id} found no path ({planned.status}): nothing to execute")
+                raise WorkFailed(f"plan {planned.id} found no path ({planned.status}): nothing to execute"
+                                 + (f"; {planned.advice}" if planned.advice else ""))
             plan_id = planned.id
             click.echo(f"plan {plan_id}: {planned.n_steps} steps ({planned.planner})", err=True)
         ex = executions.execute_plan(ctx, plan_id, req)

@@ -32,13 +32,30 @@ class PlanOutcome(PlanResult):
     tree_truncated: bool = Field(False, description="the stored tree holds only its first "
                                  "HOPPER_PLAN_TREE_MAX_NODES nodes (the answer to the request itself holds all)")
     advice: str | None = Field(None, description="what to know before executing the plan (an sst plan of least "
-                               "energy was not made for pushes), or none")
+                               "energy was not made for pushes) or of a plan not found (its start or goal lies "
+                               "within the planner's margin), or none")
 
 
 #: Beside an sst plan of least energy: it hops as low as it may, with nothing kept from the edges.
 NOT_FOR_PUSHES = ("made for the least energy, not for pushes: its apexes run as low and as near the box's edges as "
                   "the funnels allow, so a push can throw the hopper out. To execute it, plan again with "
                   "\"margin\": true (sst with rrt-robust's funnel rules) or with the rrt-robust planner.")
+
+
+def margin_advice(si, found: bool, start, goal) -> str | None:
+    """Why a planner that keeps a margin from the box's edges and the ground found nothing, when the start
+    (or the goal, where the margin binds the last step too) lies inside that margin: none of its steps may
+    land there, so the tree cannot leave such a start nor reach such a goal. None otherwise."""
+    if found:
+        return None
+    where = [name for name, x, binds in (("start", start, True), ("goal", goal, not si.margin_spares_goal))
+             if binds and si.validity(x) and not si.node_validity(x)]
+    if not where:
+        return None
+    return (f"the {' and the '.join(where)} lie{'s' if len(where) == 1 else ''} within the margin this planner keeps "
+            "from the box's edges and the ground (rrt-robust's, sst's with \"margin\", or the \"clearance\" asked "
+            "for), where none of its steps may land: plan with a smaller \"clearance\" (0 keeps none; the CLI's "
+            "--clearance) or with rrt-goal")
 
 
 def execution_advice(request: dict) -> str | None:
@@ -115,17 +132,19 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float
     stored["tree"] = [n.model_dump(mode="json") for n in result.tree[:cap]] if result.tree else None
     stored["tree_truncated"] = bool(result.tree) and len(result.tree) > cap
     stored["verification"] = verification.model_dump(mode="json") if verification else None
+    stored["advice"] = margin_advice(planner.si, result.found, req.start, req.goal)
     plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id, anonymous=anonymous,
                                   keep_anonymous=ctx.settings.plan_log_max,
                                   keep_anonymous_bytes=ctx.settings.plan_log_max_bytes)
     fields = {k: getattr(result, k) for k in PlanResult.model_fields}
     return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
-                                       advice=execution_advice(request), **fields)
+                                       advice=stored["advice"] or execution_advice(request), **fields)
 
 
 def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:
     out = PlanOutcome.model_validate({**rec.result, "id": rec.id, "created_at": rec.created_at,
-                                      "request": rec.request, "advice": execution_advice(rec.request or {})})
+                                      "request": rec.request,
+                                      "advice": rec.result.get("advice") or execution_advice(rec.request or {})})
     if not include_tree:
         out.tree = None
     return out

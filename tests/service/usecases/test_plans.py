@@ -97,3 +97,20 @@ def test_plans_are_paged(ctx, trained):
     assert page.total == 4 and [p.id for p in page.items] == [ids[2], ids[1]]
     assert plans.list_plans(ctx, plans.PlansQuery(found=False)).total == 1
     assert plans.plan_figure(ctx, failed.id)[:4] == b"\x89PNG"  # a failed plan is drawn too
+
+
+def test_a_plan_not_found_from_inside_the_margin_says_so_and_keeps_saying_it(ctx, trained):
+    # (6.9, 1.5) lies 0.1 m/s from the box's edge, inside rrt-robust's margin: none of its steps may land there
+    near_edge = plans.plan_request(start=(6.9, 1.5), goal=(5.0, 1.5), planner="rrt-robust", max_nodes=50)
+    out = plans.make_plan(ctx, near_edge)
+    assert not out.found and out.advice is not None
+    assert "the start lies within the margin" in out.advice and '"clearance"' in out.advice
+    assert plans.get_plan(ctx, out.id).advice == out.advice  # stored with the plan, read back
+    # the same start without a margin: no such advice (found or not, nothing about a margin)
+    free = plans.make_plan(ctx, plans.plan_request(start=(6.9, 1.5), goal=(5.0, 1.5), planner="rrt-goal",
+                                                   max_nodes=50))
+    assert free.advice is None or "margin" not in free.advice
+    # a start well inside the box: none either
+    inside = plans.make_plan(ctx, plans.plan_request(start=(3.0, 1.5), goal=(5.0, 1.5), planner="rrt-robust",
+                                                     max_nodes=50))
+    assert inside.advice is None or "margin" not in inside.advice
