@@ -70,32 +70,10 @@ def pytest_report_header(config):
     return reference_source()
 
 
-def compile_kernels() -> None:
-    """Every numba kernel the suite runs, compiled (or loaded) once: they are cache=True, so a fresh
-    checkout's first run writes them to __pycache__ and every later process (the xdist workers, their
-    Ray workers, the `hopper` subprocesses) loads them instead of compiling its own copy at the same time
-    (about 22 s of CPU each; loading them: 0.5 s)."""
-    from workers.fanout import limit_cycle_task
-    from workers.jobspec import OptimiseJobSpec
-    from workers.model import make_propagator
-    from workers.trajopt import OptimiseSettings, solve_initial_conditions
-
-    spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5)], sampler={"kind": "grid", "levels": 2, "angles": 2})
-    cycle = limit_cycle_task((3.0, 1.5), spec.settings["params"])  # the limit cycle's scan and its steps
-    ic = spec.initial_conditions((3.0, 1.5))
-    for gradients in ("exact", "fd"):  # the problem's compiled evaluation, with and without sensitivities
-        settings = OptimiseSettings.from_dict({**spec.settings, "gradients": gradients})
-        pick = [0, len(ic) - 1]  # the fixed point itself and one off it
-        solve_initial_conditions((3.0, 1.5), cycle["theta_star"], ic.states[pick], settings, pick, ic.level[pick],
-                                 ic.angle_index[pick])
-    fast = make_propagator("fast")
-    states, controls = np.tile([3.0, 1.5], (4, 1)), np.tile([0.227, 0.0, 0.0], (4, 1))
-    fast.batch(states, controls, parallel=False)
-    fast.batch(states, controls, parallel=True)
-
-
 def pytest_configure(config):
     if not hasattr(config, "workerinput"):  # once, in the process that starts the xdist workers (or the only one)
+        from workers.kernels import compile_kernels
+
         compile_kernels()
 
 

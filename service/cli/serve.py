@@ -92,6 +92,16 @@ def _serve_many(settings, host: str, port: int, workers: int) -> None:
         ctx.close()
 
 
+def compile_kernels_aside() -> subprocess.Popen:
+    """The model's numba kernels compiled in a process of their own while the server starts (workers/kernels.py):
+    on a fresh checkout the first online execution compiled them inside its request (67 s at a 3 s limit, found
+    by a new user's trial), and the API's own process never loads the solver. Loaded from the cache: 2-3 s."""
+    import sys
+
+    return subprocess.Popen([sys.executable, "-m", "workers.kernels"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
 def _join_cluster(address: str | None) -> None:
     """`ray start --address ... --num-cpus=0` here: Ray 2.61 connects a driver only from a node of the
     cluster ("No node info found matching attributes", seen in the compose stack's runner container)."""
@@ -123,6 +133,7 @@ def register(cli: click.Group) -> None:
         check_token(settings)
         check_exposure(settings, host)
         n = workers or os.cpu_count() or 1
+        compile_kernels_aside()
         if n == 1:
             _serve_one(settings, host, port)
         else:

@@ -1,0 +1,37 @@
+"""The model's numba kernels compiled (or loaded) once, ahead of the work that needs them.
+
+They are cache=True: a fresh checkout's first run writes them to __pycache__ beside the sources, and every
+later process loads them (about 0.5 s) instead of compiling its own copy (about 22 s of CPU; over 60 s on a
+loaded machine). `hopper serve` runs this in a process of its own at start (`python -m workers.kernels`), so
+that the API's first online control or execution does not compile while its client waits, and the API's own
+process never loads the solver; the test suite runs it before its workers start."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def compile_kernels() -> None:
+    """Every kernel: the limit cycle's scan and steps, the trajectory optimisation's evaluation with exact and
+    finite-difference gradients, and the fast propagator's batches, serial and parallel."""
+    from workers.fanout import limit_cycle_task
+    from workers.jobspec import OptimiseJobSpec
+    from workers.model import make_propagator
+    from workers.trajopt import OptimiseSettings, solve_initial_conditions
+
+    spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5)], sampler={"kind": "grid", "levels": 2, "angles": 2})
+    cycle = limit_cycle_task((3.0, 1.5), spec.settings["params"])
+    ic = spec.initial_conditions((3.0, 1.5))
+    for gradients in ("exact", "fd"):
+        settings = OptimiseSettings.from_dict({**spec.settings, "gradients": gradients})
+        pick = [0, len(ic) - 1]  # the fixed point itself and one off it
+        solve_initial_conditions((3.0, 1.5), cycle["theta_star"], ic.states[pick], settings, pick, ic.level[pick],
+                                 ic.angle_index[pick])
+    fast = make_propagator("fast")
+    states, controls = np.tile([3.0, 1.5], (4, 1)), np.tile([0.227, 0.0, 0.0], (4, 1))
+    fast.batch(states, controls, parallel=False)
+    fast.batch(states, controls, parallel=True)
+
+
+if __name__ == "__main__":
+    compile_kernels()
