@@ -92,7 +92,8 @@ class Settings(BaseSettings):
                                   "HOPPER_API_TOKEN (anyone who reaches it may then submit and delete jobs)")
     max_body_bytes: int = Field(1 << 20, ge=1024, description="larger request bodies get 413")
     max_in_flight: int = Field(32, ge=1, le=MAX_IN_FLIGHT_LIMIT,
-                               description="requests served at once; more get 503 (at most the worker threads)")
+                               description="requests served at once by each worker process of hopper serve; more "
+                                           "get 503 (at most the worker threads)")
     max_json_depth: int = Field(32, ge=2, le=200, description="JSON bodies nested deeper get 422 before parsing")
     body_timeout_seconds: float = Field(15.0, gt=0, le=600, description="a request's body must be in this long "
                                         "after the request arrived, else 408 (a client that sends headers and then "

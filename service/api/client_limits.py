@@ -141,7 +141,8 @@ class InFlightLimit:
             return await self.app(scope, receive, send)
         received_at = scope.setdefault("state", {}).setdefault("received_at", time.perf_counter())
         if self.in_flight >= self.limit:
-            return await send_error(send, 503, f"too many requests in flight (the limit is {self.limit}); retry",
+            return await send_error(send, 503, f"too many requests in flight in this worker process (HOPPER_MAX_IN_FLIGHT: "
+                                     f"{self.limit} per process); retry",
                                      [(b"retry-after", b"1")])
         self.in_flight += 1
         counted = True
