@@ -31,7 +31,8 @@ def print_plan(p: plans.PlanOutcome) -> None:
     table(f"plan {p.id}: ({s[0]:g}, {s[1]:g}) -> ({g[0]:g}, {g[1]:g}): {p.status}, {p.n_steps} steps{energy}, "
           f"tree {p.tree_size}, {p.elapsed_ms:.1f} ms, policy {p.policy_id}",
           ("step", "state", "fixed point", "θ", "P_c", "P_r", "next state", "V next", "V goal", "MCOT", "energy J"),
-          [(i, "({:.3f}, {:.3f})".format(*st.state), "({:.3f}, {:.3f})".format(*st.fixed_point),
+          [(i, "({:.3f}, {:.3f})".format(*st.state),
+            "({:.3f}, {:.3f})".format(*st.fixed_point) + ("*" if st.extrapolated else ""),
             f"{st.control[0]:.4f}", f"{st.control[1]:.0f}", f"{st.control[2]:.0f}",
             "({:.3f}, {:.3f})".format(*st.next_state), f"{st.v_next:.4f}", f"{st.v_goal:.4f}",
             f"{st.mcot:.3f}" if st.mcot is not None else "-", f"{st.energy_j:.0f}" if st.energy_j is not None else "-")
@@ -47,8 +48,8 @@ def print_plan(p: plans.PlanOutcome) -> None:
                    + (f" (final V to the goal {v.v_goal:.4f}, largest deviation {v.max_deviation:.1e})"
                       if v.v_goal is not None else f" ({v.reason})"))
     if p.extrapolated_steps:
-        click.echo(f"{p.extrapolated_steps} of {p.n_steps} steps on a fixed point outside the policy's training "
-                   "hull without a verified funnel: the funnel there is extrapolated")
+        click.echo(f"{p.extrapolated_steps} of {p.n_steps} steps (fixed point marked *) outside the policy's "
+                   "training hull without a verified funnel: the funnel there is extrapolated")
     if not p.found and p.closest:
         c = p.closest
         click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}) at V = {c.v_goal:.3f} "

@@ -200,13 +200,18 @@ class Planner(ABC):
             tree=tree.nodes() if data.include_tree and tree is not None else None, **self.extra(data))
 
     def extrapolated(self, steps: list[PlanStep]) -> int | None:
-        """How many steps aim at a fixed point outside the policy's training hull whose funnel is not verified."""
+        """How many steps aim at an extrapolated funnel (is_extrapolated); None where the policy does not say."""
+        if getattr(self.si.controls, "trained", None) is None:
+            return None
+        return sum(bool(s.extrapolated) for s in steps)
+
+    def is_extrapolated(self, fixed_point) -> bool | None:
+        """Whether a fixed point lies outside the policy's training hull with no verified funnel (None: the policy
+        records no hull)."""
         hull = getattr(self.si.controls, "trained", None)
         if hull is None:
             return None
-        verified = self.placement.verified
-        return sum(not hull.contains(s.fixed_point) and not (verified and self.level(s.fixed_point) > 0)
-                   for s in steps)
+        return not hull.contains(fixed_point) and not (self.placement.verified and self.level(fixed_point) > 0)
 
     def steps_to(self, tree: Tree, node: int, region: GoalRegion) -> list[PlanStep]:
         """The plan's steps from the start to `node`, each with its MCOT, distance and energy."""
@@ -217,5 +222,6 @@ class Planner(ABC):
             fp, nxt, step = tree.fixed_point[b], tree.state(b), tree.outcome[b]
             steps.append(PlanStep(state=tree.state(a), fixed_point=fp, control=tree.control[b], next_state=nxt,
                                   v_next=L.at(nxt, fp), v_goal=region.v(nxt), funnel_level=self.level(fp),
-                                  mcot=step.mcot, distance_m=step.distance, energy_j=step.energy))
+                                  mcot=step.mcot, distance_m=step.distance, energy_j=step.energy,
+                                  extrapolated=self.is_extrapolated(fp)))
         return steps

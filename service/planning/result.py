@@ -17,6 +17,9 @@ class PlanStep(BaseModel):
     mcot: float | None = Field(None, description="the step's mechanical cost of transport (Eq. 8), fast model")
     distance_m: float | None = Field(None, description="the horizontal distance the step covers (m)")
     energy_j: float | None = Field(None, description="the step's mechanical energy, MCOT x m g x distance (J)")
+    extrapolated: bool | None = Field(None, description="the fixed point lies outside the convex hull of those the "
+                                      "policy was trained on and its funnel is not verified: the funnel there is "
+                                      "extrapolated (None: the policy does not record where it was trained)")
 
 
 class TreeNode(BaseModel):

@@ -134,8 +134,11 @@ def test_a_plan_counts_its_steps_on_extrapolated_funnels(policy, funnels):
     assert outside  # the goal (5.5, 1.25) lies beyond the paper's fixed points
     if funnels == "assumed":
         assert r.extrapolated_steps == len(outside)
+        flagged = [not hull.contains(s.fixed_point) for s in r.steps]
     else:  # beyond the hull but within a unit of a verified funnel: verified, not extrapolated
         assert r.extrapolated_steps == sum(_verified().level(s.fixed_point) == 0.0 for s in outside)
+        flagged = [not hull.contains(s.fixed_point) and _verified().level(s.fixed_point) == 0.0 for s in r.steps]
+    assert [s.extrapolated for s in r.steps] == flagged  # each step says whether it is one of them
 
 
 @pytest.mark.parametrize("start,goal,seed", ISSUE_SCENARIOS)
