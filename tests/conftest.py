@@ -86,6 +86,30 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: item.path not in slow)  # stable: files stay whole and in order within each group
 
 
+#: The tests that reported an outcome (in the process that prints the summary: xdist forwards its workers' reports).
+_REPORTED: set[str] = set()
+
+
+def pytest_runtest_logreport(report):
+    if report.when == "call" or report.outcome != "passed":  # a call, or a setup that failed or skipped
+        _REPORTED.add(report.nodeid)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """A run that ends with tests that never reported fails: a full CI run once printed "819 passed" and exit 0 with
+    885 collected (a KeyboardInterrupt inside an xdist worker; its cause not found)."""
+    config = session.config
+    selected = config.option.keyword or config.option.markexpr or getattr(config.option, "lf", False)
+    if hasattr(config, "workerinput") or config.option.collectonly or exitstatus != 0 or selected:
+        return
+    missing = session.testscollected - len(_REPORTED)
+    if missing > 0:
+        session.config.get_terminal_writer().line(
+            f"{missing} of the {session.testscollected} tests collected reported no outcome: the run stopped early",
+            red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
 def _load(name: str) -> dict[str, np.ndarray]:
     import csv
 
