@@ -86,8 +86,10 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: item.path not in slow)  # stable: files stay whole and in order within each group
 
 
-#: The tests that reported an outcome (in the process that prints the summary: xdist forwards its workers' reports).
+#: The tests that reported an outcome (in the process that prints the summary: xdist forwards its workers' reports),
+#: and the node ids xdist's workers collected.
 _REPORTED: set[str] = set()
+_COLLECTED: set[str] = set()
 
 
 def pytest_runtest_logreport(report):
@@ -95,18 +97,27 @@ def pytest_runtest_logreport(report):
         _REPORTED.add(report.nodeid)
 
 
+def pytest_xdist_node_collection_finished(node, ids):
+    _COLLECTED.update(ids)
+
+
 def pytest_sessionfinish(session, exitstatus):
     """A run that ends with tests that never reported fails: a full CI run once printed "819 passed" and exit 0 with
-    885 collected (a KeyboardInterrupt inside an xdist worker; its cause not found)."""
+    885 collected. Under xdist, items that share a node id (schemathesis' operations of one test: 34 per store) are
+    one work unit to its scheduler, which runs one of them: counted by id, and said."""
     config = session.config
     selected = config.option.keyword or config.option.markexpr or getattr(config.option, "lf", False)
     if hasattr(config, "workerinput") or config.option.collectonly or exitstatus != 0 or selected:
         return
-    missing = session.testscollected - len(_REPORTED)
+    write = config.get_terminal_writer().line
+    expected = len(_COLLECTED) if _COLLECTED else session.testscollected
+    if _COLLECTED and session.testscollected > expected:
+        write(f"{session.testscollected - expected} collected items share a node id with another (schemathesis' "
+              "operations): xdist ran one of each; run tests/service/api/test_schemathesis.py without -n for all",
+              yellow=True)
+    missing = expected - len(_REPORTED & _COLLECTED if _COLLECTED else _REPORTED)
     if missing > 0:
-        session.config.get_terminal_writer().line(
-            f"{missing} of the {session.testscollected} tests collected reported no outcome: the run stopped early",
-            red=True)
+        write(f"{missing} of the {expected} tests collected reported no outcome: the run stopped early", red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
