@@ -82,6 +82,15 @@ def pytest_collection_modifyitems(config, items):
     their order: xdist (--dist loadfile) hands files out in this order as its processes come free, so the long
     files start early and the many short ones fill the end, instead of a long file collected last (tests/workers/)
     running alone while the other process idles."""
+    for item in items:  # schemathesis names each operation's item but gives it its test's node id: xdist would run one
+        if getattr(item, "operation_label", None) and not item.nodeid.endswith("]"):
+            item._id = item.parent.id.child(item.name)  # pytest 9 builds it from originalname, the bare function
+    seen: dict[str, int] = {}
+    for item in items:
+        seen[item.nodeid] = seen.get(item.nodeid, 0) + 1
+    shared = sorted(n for n, k in seen.items() if k > 1)
+    if shared:  # xdist schedules by node id: items sharing one would run once, and the run would look complete
+        raise pytest.UsageError(f"{len(shared)} node ids are shared by several collected items, e.g. {shared[0]}")
     slow = {item.path for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: item.path not in slow)  # stable: files stay whole and in order within each group
 

@@ -13,7 +13,7 @@ from db.records import BenchmarkRecord, BenchmarkRunRecord
 from service.planning.planners import PLANNERS, PlannerName
 from service.usecases.context import Context
 from service.usecases.errors import Abandoned, InvalidRequest, NotFound
-from service.usecases.fields import Id, Whole, view_of
+from service.usecases.fields import JsonId, Number, Whole, view_of
 from workers.reference_data import PAPER_SCENARIOS
 
 
@@ -40,8 +40,8 @@ class BenchmarkRequest(BaseModel):
                                                       "by default")
     seeds: Whole(ge=1, le=100) = Field(5, description="seeds 0..N-1 per planner and scenario")
     max_nodes: Whole(ge=1, le=10_000) = 1000
-    time_budget_ms: float = Field(2000.0, gt=0, le=10_000, allow_inf_nan=False, description="per run")
-    policy_id: Id | None = None
+    time_budget_ms: Number(gt=0, le=10_000) = Field(2000.0, description="per run")
+    policy_id: JsonId | None = None
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={
         "description": "Planners x scenarios x seeds. The runs (distinct planners x distinct scenarios x seeds) "

@@ -22,6 +22,11 @@ T = TypeVar("T")
 Finite = Annotated[float, Strict(), Field(allow_inf_nan=False)]
 
 
+def Number(**bounds) -> type:
+    """A number in a request body with its bounds (gt, le, ...): a JSON number only, as Finite."""
+    return Annotated[float, Strict(), Field(allow_inf_nan=False, **bounds)]
+
+
 def _whole_number(v):
     if isinstance(v, (bool, str, bytes)):
         raise ValueError("must be a whole number")

@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from db.records import JobKind, JobStatus
-from service.usecases.fields import Finite, Flag, JsonId, PageQuery, Pair, Seed, Whole
+from service.usecases.fields import Finite, Flag, JsonId, Number, PageQuery, Pair, Seed, Whole
 from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE,
                              DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig)
 from workers.funnels import DEFAULT_FUNNEL_SAMPLES
@@ -127,7 +127,7 @@ class FunnelsJobRequest(BaseModel):
         None, max_length=MAX_FIXED_POINTS, description="default: every fixed point of the policy's table")
     n: Whole(ge=300, le=100_000) = Field(DEFAULT_FUNNEL_SAMPLES, description="states sampled per fixed point")
     seed: Seed = 0
-    c: Annotated[float, Field(gt=0, le=16)] | None = Field(
+    c: Number(gt=0, le=16) | None = Field(
         None, description="the level sampled (default: the assumed c = 1; 4 for online)")
 
 
