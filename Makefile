@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 HOPPER := $(VENV)/bin/hopper
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-fast demo bench docs deploy-test screenshots clean
+.PHONY: venv test test-fast fuzz demo bench docs deploy-test screenshots clean
 
 venv: $(STAMP)
 
@@ -26,6 +26,11 @@ test: venv
 
 test-fast: venv
 	$(PY) -m pytest -m "not slow"
+
+# Schemathesis with every operation's full count (200 examples on SQLite, 50 on Postgres; make test runs fewer).
+fuzz: venv
+	HOPPER_FUZZ_FULL=1 $(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile tests/service/api/test_schemathesis.py \
+		tests/service/api/test_schemathesis_postgres.py
 
 # The whole pipeline on the embedded defaults (local Ray, sqlite:///hopper.db): limit cycles, the
 # main job, training + Fig. 5 validation, the paper's planning scenarios, and a plan executed

@@ -112,21 +112,17 @@ def pytest_xdist_node_collection_finished(node, ids):
 
 def pytest_sessionfinish(session, exitstatus):
     """A run that ends with tests that never reported fails: a full CI run once printed "819 passed" and exit 0 with
-    885 collected. Under xdist, items that share a node id (schemathesis' operations of one test: 34 per store) are
-    one work unit to its scheduler, which runs one of them: counted by id, and said."""
+    885 collected. Counted by node id (unique: pytest_collection_modifyitems refuses a shared one), as xdist's
+    workers collected them."""
     config = session.config
     selected = config.option.keyword or config.option.markexpr or getattr(config.option, "lf", False)
     if hasattr(config, "workerinput") or config.option.collectonly or exitstatus != 0 or selected:
         return
-    write = config.get_terminal_writer().line
     expected = len(_COLLECTED) if _COLLECTED else session.testscollected
-    if _COLLECTED and session.testscollected > expected:
-        write(f"{session.testscollected - expected} collected items share a node id with another (schemathesis' "
-              "operations): xdist ran one of each; run tests/service/api/test_schemathesis.py without -n for all",
-              yellow=True)
     missing = expected - len(_REPORTED & _COLLECTED if _COLLECTED else _REPORTED)
     if missing > 0:
-        write(f"{missing} of the {expected} tests collected reported no outcome: the run stopped early", red=True)
+        config.get_terminal_writer().line(
+            f"{missing} of the {expected} tests collected reported no outcome: the run stopped early", red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 

@@ -63,13 +63,14 @@ def submit_optimise(ctx: Context, req: OptimiseJobRequest, *, run_here: bool = F
 def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) -> JobView:
     from workers.jobspec import TrainConfig, TrainJobSpec
 
-    for j in req.job_ids:
+    job_ids = list(dict.fromkeys(req.job_ids))  # a job named twice is one table (and one lookup: 1000 took > 10 s)
+    for j in job_ids:
         job = ctx.store.jobs.get(j)
         if job is None or job.kind != JobKind.OPTIMISE:
             raise NotFound(f"no optimisation job with id {j}")
-    if not req.job_ids and ctx.store.jobs.count(kind=JobKind.OPTIMISE) == 0:
+    if not job_ids and ctx.store.jobs.count(kind=JobKind.OPTIMISE) == 0:
         raise Conflict("no optimisation job to train on: run `hopper optimise` (or POST /jobs/optimise) first")
-    spec = TrainJobSpec(job_ids=list(req.job_ids), checkpoint_dir=ctx.settings.checkpoint_dir,
+    spec = TrainJobSpec(job_ids=job_ids, checkpoint_dir=ctx.settings.checkpoint_dir,
                         config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble),
                         verify_funnels=req.verify_funnels, funnel_samples=req.funnel_samples)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED

@@ -60,6 +60,9 @@ def test_train_requests_are_checked(ctx, paper_job):
     stored = ctx.store.jobs.get(j.id).parameters
     assert j.kind == JobKind.TRAIN and stored["checkpoint_dir"] == ctx.settings.checkpoint_dir  # both doors
     assert "checkpoint_dir" not in j.parameters  # a server path: stored, never shown
+    # a job named many times is one table: stored once (the fuzzer's 1000 x [1] held a request past 10 s)
+    j = jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[paper_job] * 1000, epochs=5))
+    assert ctx.store.jobs.get(j.id).parameters["job_ids"] == [paper_job]
 
 
 def test_cancel_resume_delete_lifecycle(ctx):
