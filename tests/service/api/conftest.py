@@ -14,22 +14,32 @@ from workers.train import TrainConfig, train_policy
 PLAN_CONFIG = TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validation_points=((3.5, 1.3),))
 
 
-@pytest.fixture
-def make_client(db_url, tmp_path):
+@contextmanager
+def clients_on(db_url, tmp_path, **defaults):
+    """make(address=None, **settings) -> a started TestClient of an app on db_url (from `address`, a (host, port)
+    pair, when given); every client made is stopped when the block ends."""
     clients = []
 
-    def make(**settings):
-        # (the plan rate limit has tests of its own: here it would only count the tests' own plans)
+    def make(address=None, **settings):
         s = Settings(**{"database_url": db_url, "checkpoint_dir": str(tmp_path / "ck"), "run_jobs": False,
-                        "plan_rate_limit": None, **settings})
-        c = TestClient(create_app(s))
+                        **defaults, **settings})
+        c = TestClient(create_app(s), **({"client": address} if address else {}))
         c.__enter__()
         clients.append(c)
         return c
 
-    yield make
-    for c in clients:
-        c.__exit__(None, None, None)
+    try:
+        yield make
+    finally:
+        for c in clients:
+            c.__exit__(None, None, None)
+
+
+@pytest.fixture
+def make_client(db_url, tmp_path):
+    # (the plan rate limit has tests of its own: here it would only count the tests' own plans)
+    with clients_on(db_url, tmp_path, plan_rate_limit=None) as make:
+        yield make
 
 
 @pytest.fixture

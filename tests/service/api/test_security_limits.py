@@ -10,15 +10,14 @@ from types import SimpleNamespace
 
 import anyio
 import pytest
-from fastapi.testclient import TestClient
 from starlette.requests import Request
 
-from service.api.app import create_app
 from service.api.deps import anonymous_slots, in_turn
 from service.api.routes.plans import anonymous_ceiling
 from service.settings import Settings
 from service.usecases.errors import Unavailable
 from service.usecases.plans import plan_request
+from tests.service.api.conftest import clients_on
 
 TOKEN = "u7Yq3vN1-kR8sW2xZp4LmT6bH9cJdFeG"
 REMOTE = ("203.0.113.5", 40000)
@@ -27,18 +26,8 @@ LOCAL = ("127.0.0.1", 40000)
 
 @pytest.fixture
 def client_at(db_url, tmp_path):
-    clients = []
-
-    def make(address, **settings):
-        s = Settings(**{"database_url": db_url, "checkpoint_dir": str(tmp_path / "ck"), "run_jobs": False, **settings})
-        c = TestClient(create_app(s), client=address)
-        c.__enter__()
-        clients.append(c)
-        return c
-
-    yield make
-    for c in clients:
-        c.__exit__(None, None, None)
+    with clients_on(db_url, tmp_path) as make:  # the server's own rate limit: these tests are of it
+        yield make
 
 
 def test_a_researchers_script_on_the_servers_machine_is_not_rate_limited(client_at):
