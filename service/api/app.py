@@ -17,7 +17,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from db.errors import StoreError
-from service.api.deps import anonymous_slots, reject_unknown_query
+from service.api.deps import reject_unknown_query
 from service.api.access import CHANGES_STATE, ReadAccess
 from service.api.body_limits import BodyLimit, JsonDepthLimit
 from service.api.client_limits import ClientHolds, ClientLimit, InFlightLimit
@@ -129,9 +129,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # the sync routes' worker threads: never fewer than the requests let in at once
         threads = anyio.to_thread.current_default_thread_limiter()
         threads.total_tokens = max(threads.total_tokens, settings.max_in_flight)
-        # plans, executions and figures wait for one of these in the event loop, not in a thread
-        app.state.compute_slots = anyio.CapacityLimiter(settings.plan_concurrency)
-        app.state.anonymous_slots = anyio.CapacityLimiter(anonymous_slots(settings.plan_concurrency))
         # the requests each client address holds, counted in the store with every other worker process
         app.state.client_holds = holds = ClientHolds(ctx.store)
         holds.start()

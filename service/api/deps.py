@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import threading
 from typing import Annotated, Callable, TypeVar
 
@@ -13,12 +12,10 @@ from pydantic import BaseModel
 
 from service.api.access import authenticated, bearer_of, is_stranger
 from service.usecases.context import Context
-from service.usecases.errors import Unavailable
+from service.usecases.gate import ComputeGate, Turn
 
 T = TypeVar("T")
 V = TypeVar("V", bound=BaseModel)
-#: How long a figure or an animation waits for a computing slot before it is answered 503 (retry).
-FIGURE_WAIT_SECONDS = 10.0
 
 
 # Dependencies are async where they never block: FastAPI runs a plain `def` dependency in a worker
@@ -50,12 +47,6 @@ def page_for_reader(request: Request, page: V) -> V:
     return page.model_copy(update={"items": [for_reader(request, j) for j in page.items]})
 
 
-def anonymous_slots(plan_concurrency: int) -> int:
-    """The computing slots anonymous requests may hold at once: all but one (at least one), so a token
-    holder's request and a robot's /control always find one that anonymous load cannot take."""
-    return max(1, plan_concurrency - 1)
-
-
 #: How often a request that computes with a `stop` looks whether its client is still connected.
 DISCONNECT_POLL_SECONDS = 0.25
 
@@ -69,18 +60,22 @@ async def _watch_client(request: Request, stop: threading.Event) -> None:
         await anyio.sleep(DISCONNECT_POLL_SECONDS)
 
 
-async def in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None = None,
-                  when_late: Callable[[], T] | None = None, priority: bool = False,
-                  stop: threading.Event | None = None) -> T:
-    """_in_turn, and, when `stop` is given, the client watched meanwhile: once it has gone, `stop` is set
-    for fn (a loop that checks it ends, and frees its slot) instead of computing an answer no one reads."""
+async def in_turn(request: Request, turn: Turn[T] | Callable[[], T], *, stop: threading.Event | None = None) -> T:
+    """The turn's work run through the context's compute gate (ComputeGate.run: it waits for a computing
+    slot in the event loop, holding no thread; a stranger's request, access.is_stranger, first takes one of
+    the anonymous share). A bare callable waits as long as it takes. When `stop` is given the client is
+    watched meanwhile: once it has gone, `stop` is set for the work (a loop that checks it ends, and frees
+    its slot) instead of computing an answer no one reads."""
+    turn = turn if isinstance(turn, Turn) else Turn(turn)
+    gate: ComputeGate = request.app.state.context.gate
+    run = lambda: gate.run(turn, stranger=is_stranger(request))
     if stop is None:
-        return await _in_turn(request, fn, wait_s=wait_s, when_late=when_late, priority=priority)
+        return await run()
     result, error = None, None
     async with anyio.create_task_group() as watching:
         watching.start_soon(_watch_client, request, stop)
         try:
-            result = await _in_turn(request, fn, wait_s=wait_s, when_late=when_late, priority=priority)
+            result = await run()
         except Exception as exc:  # raised past the group, not in it (where anyio would wrap it in a group)
             error = exc
         finally:
@@ -88,29 +83,6 @@ async def in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None
     if error is not None:
         raise error
     return result
-
-
-async def _in_turn(request: Request, fn: Callable[[], T], *, wait_s: float | None = None,
-                   when_late: Callable[[], T] | None = None, priority: bool = False) -> T:
-    """fn() in a worker thread once one of the computing slots is free (HOPPER_PLAN_CONCURRENCY: plans,
-    executions and figures share them). A request waits for its turn here, in the event loop, holding
-    no thread: thirty waiting plans do not keep /health or a page of samples from a thread.
-    A stranger's request (access.is_stranger) first takes one of the anonymous share (anonymous_slots);
-    one with the token, from this machine, or a `priority` one (/control), goes straight to the slots.
-    wait_s: the longest wait; then when_late() (a plan answers time_budget_exceeded), or 503."""
-    slots: anyio.CapacityLimiter = request.app.state.compute_slots
-    share: anyio.CapacityLimiter = request.app.state.anonymous_slots
-    anonymous = not priority and is_stranger(request)
-    with anyio.move_on_after(wait_s if wait_s is not None else float("inf")):
-        async with share if anonymous else contextlib.nullcontext():
-            await slots.acquire()
-            try:
-                return await anyio.to_thread.run_sync(fn)
-            finally:
-                slots.release()
-    if when_late is not None:
-        return await anyio.to_thread.run_sync(when_late)
-    raise Unavailable("busy: every computing slot is taken (HOPPER_PLAN_CONCURRENCY); retry")
 
 
 def _declared_query(route) -> set[str] | None:

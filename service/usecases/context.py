@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Callable, Hashable
@@ -10,6 +11,7 @@ from typing import Callable, Hashable
 from db.store import Store
 from service.settings import Settings
 from service.usecases.errors import InvalidRequest, NotFound, Unavailable, translate
+from service.usecases.gate import PLANNING_SHARE, ComputeGate
 
 
 class PolicyCache:
@@ -82,7 +84,7 @@ class Context:
     settings: Settings
     store: Store
     policies: PolicyCache = field(init=False)
-    planning: threading.BoundedSemaphore = field(init=False)
+    gate: ComputeGate = field(init=False)  # the computing slots (HOPPER_PLAN_CONCURRENCY), for every caller
     drawn: Drawn = field(init=False)
     exports: threading.BoundedSemaphore = field(init=False)
     revision: str | None = None  # the schema's revision when the context was opened
@@ -91,9 +93,14 @@ class Context:
         self.policies = PolicyCache(self.store)
         self.drawn = Drawn(self.settings.figure_cache_bytes)
         self.exports = threading.BoundedSemaphore(self.settings.max_exports)
-        # Planning holds the GIL: plans computed one or two at a time each run at full speed, where
-        # thirty-two at once would all crawl past their budgets.
-        self.planning = threading.BoundedSemaphore(self.settings.plan_concurrency)
+        self.gate = ComputeGate(self.settings.plan_concurrency)
+
+    def plan_deadline(self, time_budget_ms: float | None, received_at: float | None = None) -> float:
+        """When planning must stop (time.perf_counter()): PLANNING_SHARE of the time budget
+        (HOPPER_PLAN_TIME_BUDGET_MS when none is asked for) after the request arrived (now when it is
+        not known); the rest is kept for logging and answering."""
+        budget_ms = time_budget_ms or self.settings.plan_time_budget_ms
+        return (received_at or time.perf_counter()) + PLANNING_SHARE * budget_ms / 1000.0
 
     def close(self) -> None:
         self.store.close()

@@ -156,7 +156,7 @@ def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest, *,
     seconds: the trials stop after the one that ends past it (_PastDeadline); none for the CLI."""
     rec, plan = _checked(ctx, plan_id, req)
     policy = ctx.policies.get(rec.policy_id)
-    with ctx.planning:  # computed like plans, a bounded number at once
+    with ctx.gate.turn():  # computed like plans, a bounded number at once
         eid = _execute(ctx.store, policy, rec, plan, req, stop, seconds)
     return get_execution(ctx, eid)
 
@@ -209,7 +209,7 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
              f"(after holding {100 * s.success_after_hold_rate:.1f} %)")
 
     def draw() -> bytes:
-        with ctx.planning:  # drawn a computing slot at a time, once per execution
+        with ctx.gate.turn():  # drawn a computing slot at a time, once per execution
             return execution_figure_png(plan, rec.request["start"], rec.request["goal"], ex.trials or [], title=title)
 
     return ctx.drawn.get(("execution", ex.id, ex.created_at), draw)
@@ -231,7 +231,7 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
              f"{'reached the goal' if t.success else 'did not reach the goal'}")
 
     def draw() -> bytes:
-        with ctx.planning:
+        with ctx.gate.turn():
             return animation_gif(t, rec.request["start"], plant.params, title=title)
 
     return ctx.drawn.get(("animation", ex.id, ex.created_at, trial), draw)

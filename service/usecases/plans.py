@@ -19,6 +19,7 @@ from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, NotFound
 from service.usecases.fields import Page, PageQuery, Pair, view_of
+from service.usecases.gate import Turn
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
 from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, PlanFields, PlanRequest,  # noqa: F401
                                             RRTPlanRequest, SSTPlanRequest, apex_state, plan_request, planner_config,
@@ -78,17 +79,6 @@ class PlansQuery(PageQuery):
 PlansPage = Page[PlanSummary]
 
 
-#: The share of a request's time budget planning may use; the rest is for logging and answering.
-PLANNING_SHARE = 0.9
-
-
-def planning_deadline(ctx: Context, req: PlanFields, received_at: float | None = None) -> float:
-    """When planning must stop (time.perf_counter()): PLANNING_SHARE of the request's time budget after
-    it arrived, the rest kept for logging and answering."""
-    budget_ms = req.time_budget_ms or ctx.settings.plan_time_budget_ms
-    return (received_at or time.perf_counter()) + PLANNING_SHARE * budget_ms / 1000.0
-
-
 def verified_funnels(ctx: Context, policy_id: int | None) -> VerifiedFunnels:
     """The policy's verified funnels, for the planner; Conflict (with what to run) when it has none."""
     levels = ctx.store.funnels.levels(policy_id) if policy_id is not None else []
@@ -98,33 +88,40 @@ def verified_funnels(ctx: Context, policy_id: int | None) -> VerifiedFunnels:
     return VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels), levels=tuple(c for _, _, c in levels))
 
 
-def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float | None = None,
+def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float | None = None,
+             anonymous: bool = False, stop: threading.Event | None = None) -> Turn[PlanOutcome]:
+    """A plan request as the API runs it: make_plan in its turn, waiting for a computing slot until its
+    planning deadline (counted from `received_at`), and when none came by then, make_plan all the same (with
+    no time left: time_budget_exceeded at the start, logged like any plan)."""
+    req = req.root if isinstance(req, PlanRequest) else req
+    deadline = ctx.plan_deadline(req.time_budget_ms, received_at)
+    plan = lambda: make_plan(ctx, req, deadline=deadline, anonymous=anonymous, stop=stop)
+    return Turn(plan, until=deadline, when_late=plan)
+
+
+def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | None = None,
               anonymous: bool = False, stop: threading.Event | None = None) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped);
     never raises for a plan that was not found: that is a status.
 
-    The time budget counts from `received_at` (time.perf_counter() when the request arrived), so a
-    request that waited for its turn to plan still answers within it: planning stops at
-    PLANNING_SHARE of the budget, with status time_budget_exceeded and the closest node.
+    deadline: when planning stops (time.perf_counter(); ctx.plan_deadline from now when not given), so a
+    request that waited for its turn to plan still answers within its budget: planning stops then, with
+    status time_budget_exceeded and the closest node.
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those.
     stop: once set (the client went away), planning ends as if its budget were spent."""
     req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
     config = planner_config(req.model_dump())
-    deadline = planning_deadline(ctx, req, received_at)
+    deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
     policy = ctx.policies.get(req.policy_id)
     if req.funnels == "verified":
         config = replace(config, funnels=verified_funnels(ctx, policy.policy_id))
     planner = build_planner(policy, config=config)
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
-    got_turn = ctx.planning.acquire(timeout=max(deadline - time.perf_counter(), 0.0))
-    try:
+    with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
         result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=req.include_tree,
                               termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms, stop=stop))
         verification = verify_plan(result, req.start, req.goal) if req.verify and result.found else None
-    finally:
-        if got_turn:
-            ctx.planning.release()
     request = req.model_dump(mode="json")
     stored = result.model_dump(mode="json", exclude={"tree"})
     cap = ctx.settings.plan_tree_max_nodes
@@ -170,7 +167,7 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
     plan = get_plan(ctx, plan_id, include_tree=True)
 
     def draw() -> bytes:
-        with ctx.planning:
+        with ctx.gate.turn():
             return plan_figure_png(plan)
 
     return ctx.drawn.get(("plan", plan.id, plan.created_at), draw)

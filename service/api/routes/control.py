@@ -4,6 +4,7 @@ from service.api.deps import ContextDep, in_turn
 from service.api.errors import responses
 from service.api.rate_limits import rate_limited
 from service.usecases import control as control_usecase
+from service.usecases.gate import Turn
 
 router = APIRouter(tags=["control"])
 
@@ -12,4 +13,4 @@ router = APIRouter(tags=["control"])
              dependencies=[rate_limited("control")],
              summary="The control at a measured apex state towards a limit cycle: the policy's, or solved online")
 async def control(req: control_usecase.ControlRequest, ctx: ContextDep, request: Request) -> control_usecase.ControlAnswer:
-    return await in_turn(request, lambda: control_usecase.control(ctx, req), wait_s=5.0, priority=True)  # a robot's next hop: before anonymous load
+    return await in_turn(request, Turn.control(lambda: control_usecase.control(ctx, req)))  # before anonymous load

@@ -5,11 +5,12 @@ from fastapi import APIRouter, Query, Request, Response
 from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse
 
-from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
+from service.api.deps import ContextDep, in_turn
 from service.api.errors import file_response, responses
 from service.api.rate_limits import computing_write_route, rate_limited
 from service.usecases import executions
 from service.usecases.fields import Id
+from service.usecases.gate import Turn
 from service.usecases.job_views import JobView
 
 router = APIRouter(tags=["executions"])
@@ -46,7 +47,7 @@ def get_execution(execution_id: Id, ctx: ContextDep, include_trials: bool = True
             responses={**file_response("image/png"), **responses(404, 409, 422)},
             summary="V per step against the funnel bound, and the trials' apex states over the plan")
 async def execution_figure(execution_id: Id, ctx: ContextDep, request: Request) -> Response:
-    png = await in_turn(request, lambda: executions.execution_figure(ctx, execution_id), wait_s=FIGURE_WAIT_SECONDS)
+    png = await in_turn(request, Turn.figure(lambda: executions.execution_figure(ctx, execution_id)))
     return Response(content=png, media_type="image/png")
 
 
@@ -56,6 +57,5 @@ async def execution_figure(execution_id: Id, ctx: ContextDep, request: Request) 
             summary="The hopper (body, leg, foot) through one trial")
 async def execution_animation(execution_id: Id, ctx: ContextDep, request: Request,
                               trial: Annotated[int, Query(ge=0, le=999)] = 0) -> Response:
-    gif = await in_turn(request, lambda: executions.execution_animation(ctx, execution_id, trial),
-                        wait_s=FIGURE_WAIT_SECONDS)
+    gif = await in_turn(request, Turn.figure(lambda: executions.execution_animation(ctx, execution_id, trial)))
     return Response(content=gif, media_type="image/gif")

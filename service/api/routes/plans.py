@@ -1,15 +1,15 @@
 import threading
-import time
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
 
-from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
+from service.api.deps import ContextDep, in_turn
 from service.api.errors import file_response, responses
 from service.api.access import Anonymous, is_stranger
 from service.api.rate_limits import PlanRateLimited, rate_limited
 from service.usecases import plans
 from service.usecases.fields import Id
+from service.usecases.gate import Turn
 
 router = APIRouter(tags=["plans"])
 
@@ -35,9 +35,8 @@ async def make_plan(body: plans.PlanRequest, ctx: ContextDep, request: Request,
     if is_stranger(request):
         req = anonymous_ceiling(req, ctx.settings)
     stop = threading.Event()  # set when the client disconnects: planning ends as if its budget were spent
-    plan = lambda: plans.make_plan(ctx, req, received_at=received_at, anonymous=anonymous, stop=stop)
-    wait_s = plans.planning_deadline(ctx, req, received_at) - time.perf_counter()
-    return await in_turn(request, plan, wait_s=wait_s, when_late=plan, stop=stop)
+    return await in_turn(request, plans.planning(ctx, req, received_at=received_at, anonymous=anonymous, stop=stop),
+                         stop=stop)
 
 
 @router.get("/plans", response_model=plans.PlansPage, responses=responses(422), summary="Logged plans, newest first")
@@ -55,5 +54,5 @@ def get_plan(plan_id: Id, ctx: ContextDep, include_tree: bool = False) -> plans.
             dependencies=[rate_limited("figure")],
             response_class=Response, responses={**file_response("image/png"), **responses(404, 422)})
 async def plan_figure(plan_id: Id, ctx: ContextDep, request: Request) -> Response:
-    png = await in_turn(request, lambda: plans.plan_figure(ctx, plan_id), wait_s=FIGURE_WAIT_SECONDS)
+    png = await in_turn(request, Turn.figure(lambda: plans.plan_figure(ctx, plan_id)))
     return Response(content=png, media_type="image/png")

@@ -2,11 +2,12 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Request, Response
 
-from service.api.deps import FIGURE_WAIT_SECONDS, ContextDep, in_turn
+from service.api.deps import ContextDep, in_turn
 from service.api.errors import file_response, responses
 from service.api.rate_limits import rate_limited
 from service.usecases.fields import Id
 from service.usecases import funnels, inspection
+from service.usecases.gate import Turn
 
 router = APIRouter(prefix="/policies", tags=["policies"])
 
@@ -40,5 +41,5 @@ def policy_funnels(policy_id: Id, ctx: ContextDep, controller: funnels.FunnelCon
             dependencies=[rate_limited("figure")])
 async def funnels_figure(policy_id: Id, ctx: ContextDep, request: Request,
                          controller: funnels.FunnelController = "policy") -> Response:
-    png = await in_turn(request, lambda: funnels.funnels_figure(ctx, policy_id, controller), wait_s=FIGURE_WAIT_SECONDS)
+    png = await in_turn(request, Turn.figure(lambda: funnels.funnels_figure(ctx, policy_id, controller)))
     return Response(content=png, media_type="image/png")

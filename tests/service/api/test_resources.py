@@ -101,7 +101,7 @@ def test_health_answers_at_once_while_forty_plans_wait_for_their_turn(db_url, tm
     settings = Settings(database_url=db_url, checkpoint_dir=str(tmp_path / "ck"), run_jobs=False, plan_rate_limit=None)
     app = create_app(settings)
     with serving(settings, app) as base:
-        slots = app.state.compute_slots
+        slots = app.state.context.gate.slots
         hard = {"start": [2.0, 1.3], "goal": [6.5, 1.9], "max_nodes": 10_000, "time_budget_ms": 3000, "planner": "rrt"}
         answers = []
 
@@ -111,7 +111,7 @@ def test_health_answers_at_once_while_forty_plans_wait_for_their_turn(db_url, tm
 
         load = Threads(ask, 40)
         # the load is in: every computing slot planning, and plans waiting for a turn (holding no thread)
-        loaded = lambda: slots.borrowed_tokens == slots.total_tokens and slots.statistics().tasks_waiting >= 10
+        loaded = lambda: slots.held == slots.total and slots.waiting >= 10
         wait_until(loaded, "the forty plans in, waiting for their turn")
         with httpx.Client(base_url=base, timeout=60.0) as c:
             for _ in range(5):

@@ -44,12 +44,12 @@ def test_a_benchmark_whose_client_disconnected_frees_its_slot(db_url, tmp_path):
         store = app.state.context.store
         store_paper_table(store)
         train_policy(store, config=PLAN_CONFIG, checkpoint_dir=tmp_path / "ck")
-        slots = app.state.compute_slots
+        slots = app.state.context.gate.slots
         sock = _send_and_leave(base, "/benchmarks", LONG_BENCHMARK)
-        wait_until(lambda: slots.borrowed_tokens == 1 and store.plans.count() >= 1, "the benchmark's first run done")
+        wait_until(lambda: slots.held == 1 and store.plans.count() >= 1, "the benchmark's first run done")
         sock.close()  # the client has gone
         # (a deadline far below the benchmark's 2,000 s, not a speed: the slot is free once its run under way ends)
-        wait_until(lambda: slots.borrowed_tokens == 0, "the gone client's slot freed", timeout=120)
+        wait_until(lambda: slots.held == 0, "the gone client's slot freed", timeout=120)
         assert store.benchmarks.list() == []  # nothing stored of a benchmark no one will read
         assert store.plans.count() < 200  # its runs stopped
         runs = store.plans.count()
@@ -73,12 +73,12 @@ def test_an_execution_in_the_request_whose_client_disconnected_frees_its_slot(db
         plan = httpx.post(f"{base}/plan", json={"start": [2, 1.3], "goal": [5, 1.3], "seed": 1,
                                                 "planner": "rrt-robust"}, timeout=60).json()
         assert plan["found"], plan
-        slots = app.state.compute_slots
+        slots = app.state.context.gate.slots
         sock = _send_and_leave(base, f"/plans/{plan['id']}/executions",
                                {"controller": "online-replan", "trials": 1000, "push_sigma": 0.3})
-        wait_until(lambda: slots.borrowed_tokens == 1, "the execution under way")
+        wait_until(lambda: slots.held == 1, "the execution under way")
         time.sleep(1.0)  # its first trials under way (what is tested is a stop mid-execution)
         sock.close()  # the client has gone
         # (a deadline far below the trials' minutes, not a speed: the slot is free once the trial under way ends)
-        wait_until(lambda: slots.borrowed_tokens == 0, "the gone client's slot freed", timeout=120)
+        wait_until(lambda: slots.held == 0, "the gone client's slot freed", timeout=120)
         assert store.executions.count() == 0 and store.jobs.count(kind=JobKind.EXECUTE) == 0

@@ -6,18 +6,19 @@ from __future__ import annotations
 
 import asyncio
 import threading
+import time
 from types import SimpleNamespace
 
-import anyio
 import pytest
 from fastapi.testclient import TestClient
 from starlette.requests import Request
 
 from service.api.app import create_app
-from service.api.deps import anonymous_slots, in_turn
+from service.api.deps import in_turn
 from service.api.routes.plans import anonymous_ceiling
 from service.settings import Settings
 from service.usecases.errors import Unavailable
+from service.usecases.gate import ComputeGate, Turn, anonymous_slots
 from service.usecases.plans import plan_request
 
 TOKEN = "u7Yq3vN1-kR8sW2xZp4LmT6bH9cJdFeG"
@@ -94,6 +95,11 @@ def _request(app, address, token: str | None = None) -> Request:
                     "app": app, "query_string": b""})
 
 
+def within(seconds: float, work, priority: bool = False) -> Turn:
+    """A turn that waits at most `seconds` for its slot."""
+    return Turn(work, until=time.perf_counter() + seconds, priority=priority)
+
+
 def test_anonymous_load_leaves_a_slot_to_the_token_and_to_control():
     """Three strangers' plans that hold their slot until released: one runs, two wait; meanwhile a token
     holder's plan and a /control call (priority) are each served at once. Before, two strangers held
@@ -102,8 +108,7 @@ def test_anonymous_load_leaves_a_slot_to_the_token_and_to_control():
 
     async def main():
         app = SimpleNamespace(state=SimpleNamespace(
-            settings=Settings(database_url="sqlite://", api_token=TOKEN),
-            compute_slots=anyio.CapacityLimiter(2), anonymous_slots=anyio.CapacityLimiter(anonymous_slots(2))))
+            settings=Settings(database_url="sqlite://", api_token=TOKEN), context=SimpleNamespace(gate=ComputeGate(2))))
         release, running = threading.Event(), []
 
         def hold():
@@ -117,12 +122,12 @@ def test_anonymous_load_leaves_a_slot_to_the_token_and_to_control():
                 if running:
                     break
                 await asyncio.sleep(0.01)
-            token = await in_turn(_request(app, REMOTE, TOKEN), lambda: "token", wait_s=20)
-            control = await in_turn(_request(app, REMOTE), lambda: "control", wait_s=20, priority=True)
-            local = await in_turn(_request(app, LOCAL), lambda: "local", wait_s=20)
+            token = await in_turn(_request(app, REMOTE, TOKEN), within(20, lambda: "token"))
+            control = await in_turn(_request(app, REMOTE), within(20, lambda: "control", priority=True))
+            local = await in_turn(_request(app, LOCAL), within(20, lambda: "local"))
             held_at_once = len(running)
             with pytest.raises(Unavailable):  # a fourth stranger waits behind the share, not beside it
-                await in_turn(_request(app, REMOTE), lambda: "never", wait_s=0.2)
+                await in_turn(_request(app, REMOTE), within(0.2, lambda: "never"))
         finally:
             release.set()
         return token, control, local, held_at_once, await asyncio.gather(*strangers)
