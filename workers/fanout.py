@@ -52,11 +52,11 @@ def limit_cycle_task(fixed_point, params: dict) -> dict:
     return {"fixed_point": tuple(fixed_point), "theta_star": lc.theta, "cycle_mcot": lc.mcot}
 
 
-def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, states, levels, angles) -> dict:
+def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, states, ic_levels, angles) -> dict:
     """Solve a chunk of initial conditions of one fixed point; returns the rows, never writes."""
     held_for_tests(fixed_point_key(fixed_point))  # a test-only hook (workers/testhold.py)
     s = OptimiseSettings.from_dict(settings)
-    rows = solve_initial_conditions(fixed_point, theta_star, np.asarray(states), s, ic_indices, levels, angles)
+    rows = solve_initial_conditions(fixed_point, theta_star, np.asarray(states), s, ic_indices, ic_levels, angles)
     return {"fixed_point": tuple(fixed_point), "worker": worker_name(), "rows": [r.as_dict() for r in rows]}
 
 
@@ -138,7 +138,7 @@ class OptimiseDriver(RayDriver):
                 todo = [i for i in range(len(ic)) if (fp_ids[fp], i) not in done]
                 for start in range(0, len(todo), spec.chunk_size):
                     idx = todo[start:start + spec.chunk_size]
-                    yield fp, c["theta_star"], idx, ic.states[idx], ic.level[idx], ic.angle_index[idx]
+                    yield fp, c["theta_star"], idx, ic.states[idx], ic.ic_level[idx], ic.angle_index[idx]
 
         cap = self.max_in_flight or 4 * int(ray.available_resources().get("CPU", 2) or 2)
         counts["done"], counts["infeasible"] = store.jobs.refresh_counts(job_id)

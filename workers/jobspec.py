@@ -9,7 +9,9 @@ import math
 from dataclasses import asdict, dataclass, field
 
 from workers.model import OrbitalLyapunov
+from workers.model.lyapunov import InitialConditions
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
+from workers.sampler import GridSampler, Sampler, evenly_spaced_levels, read_sampler
 from workers.trajopt import Bounds, OptimiseSettings
 from workers.validate import DEFAULT_VALIDATION_POINTS
 
@@ -28,10 +30,11 @@ MAX_CHUNK_SIZE = 10_000
 
 @dataclass
 class OptimiseJobSpec:
-    """What an optimisation job computes; stored as the job's parameters."""
+    """What an optimisation job computes; stored as the job's parameters. `sampler` may be given as its stored
+    form (a dict, old or new: workers/sampler.read_sampler); it is typed from then on."""
 
     fixed_points: list[tuple[float, float]]
-    sampler: dict = field(default_factory=lambda: {"kind": "grid", "levels": PAPER_GRID[0], "angles": PAPER_GRID[1]})
+    sampler: Sampler | dict | None = None  # None: the paper's grid
     settings: dict = field(default_factory=lambda: OptimiseSettings().as_dict())
     chunk_size: int = DEFAULT_CHUNK_SIZE
 
@@ -42,26 +45,16 @@ class OptimiseJobSpec:
         for xd, y in self.fixed_points:
             if not (math.isfinite(xd) and math.isfinite(y)):
                 raise ValueError(f"fixed point ({xd}, {y}) is not finite")
-        kind = self.sampler.get("kind")
-        if kind == "grid":
-            levels = self.sampler.get("levels", 0)
-            if isinstance(levels, (list, tuple)):
-                c = self.optimise_settings.lyapunov.c
-                if not levels or any(not (0.0 <= float(v) <= c) for v in levels):
-                    raise ValueError(f"grid levels must lie in [0, c = {c}], got {levels}")
-            elif int(levels) < 1:
-                raise ValueError("a grid needs levels >= 1 and angles >= 1")
-            if int(self.sampler.get("angles", 0)) < 1:
-                raise ValueError("a grid needs levels >= 1 and angles >= 1")
-        elif kind == "random":
-            if int(self.sampler.get("n", 0)) < 1:
-                raise ValueError("random sampling needs n >= 1")
-        else:
-            raise ValueError(f"unknown sampler {kind!r} (grid or random)")
-        OptimiseSettings.from_dict(self.settings)  # validates alpha, bounds, model parameters
+        c = self.optimise_settings.lyapunov.c  # validates alpha, bounds, model parameters
+        if self.sampler is None:
+            self.sampler = GridSampler(evenly_spaced_levels(PAPER_GRID[0], c), PAPER_GRID[1])
+        elif isinstance(self.sampler, dict):
+            self.sampler = read_sampler(self.sampler, c)
+        self.sampler.check(c)
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        return {"fixed_points": [list(p) for p in self.fixed_points], "sampler": self.sampler.as_dict(),
+                "settings": self.settings, "chunk_size": self.chunk_size}
 
     @classmethod
     def from_dict(cls, d: dict) -> "OptimiseJobSpec":
@@ -72,31 +65,16 @@ class OptimiseJobSpec:
     def optimise_settings(self) -> OptimiseSettings:
         return OptimiseSettings.from_dict(self.settings)
 
-    def initial_conditions(self, fixed_point):
-        lyap = self.optimise_settings.lyapunov
-        if self.sampler["kind"] == "grid":
-            levels = self.sampler["levels"]
-            return lyap.grid(fixed_point, list(levels) if isinstance(levels, (list, tuple)) else int(levels),
-                             int(self.sampler["angles"]))
-        # One stream per fixed point, from the job's seed and the point's place in the job,
-        # so that a resumed job draws the very same samples.
+    def initial_conditions(self, fixed_point) -> InitialConditions:
         index = self.fixed_points.index(tuple(fixed_point))
-        return lyap.random(fixed_point, int(self.sampler["n"]), seed=[int(self.sampler.get("seed", 0)), index])
-
-    def n_per_fixed_point(self) -> int:
-        s = self.sampler
-        if s["kind"] == "grid":
-            n_levels = len(s["levels"]) if isinstance(s["levels"], (list, tuple)) else int(s["levels"])
-            return n_levels * int(s["angles"])
-        return int(s["n"])
+        return self.sampler.initial_conditions(self.optimise_settings.lyapunov, fixed_point, index)
 
     @property
     def n_total(self) -> int:
-        return len(self.fixed_points) * self.n_per_fixed_point()
+        return len(self.fixed_points) * self.sampler.count
 
 
-def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int, int] = PAPER_GRID, levels=None,
-                        random: int | None = None, seed: int = 0, alpha: float = DEFAULT_ALPHA,
+def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(), alpha: float = DEFAULT_ALPHA,
                         max_force: float = DEFAULT_MAX_FORCE, theta_bounds: tuple[float, float] | None = None,
                         gradients: str = DEFAULT_GRADIENTS, chunk_size: int = DEFAULT_CHUNK_SIZE) -> OptimiseJobSpec:
     """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed)."""
@@ -105,10 +83,6 @@ def build_optimise_spec(*, paper: bool = False, fixed_points=(), grid: tuple[int
         fps = list(PAPER_FIXED_POINTS) + fps
     if not fps:
         raise ValueError("give the paper's fixed points or at least one fixed point")
-    if random is not None:
-        sampler = {"kind": "random", "n": int(random), "seed": int(seed)}
-    else:
-        sampler = {"kind": "grid", "levels": list(map(float, levels)) if levels else int(grid[0]), "angles": int(grid[1])}
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
     theta = tuple(theta_bounds) if theta_bounds is not None else DEFAULT_THETA_BOUNDS

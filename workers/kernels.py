@@ -16,16 +16,17 @@ def compile_kernels() -> None:
     finite-difference gradients, and the fast propagator's batches, serial and parallel."""
     from workers.fanout import limit_cycle_task
     from workers.jobspec import OptimiseJobSpec
+    from workers.sampler import GridSampler
     from workers.model import make_propagator
     from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
-    spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5)], sampler={"kind": "grid", "levels": 2, "angles": 2})
+    spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5)], sampler=GridSampler(level_values=(0.0, 1.0), angles=2))
     cycle = limit_cycle_task((3.0, 1.5), spec.settings["params"])
     ic = spec.initial_conditions((3.0, 1.5))
     for gradients in ("exact", "fd"):
         settings = OptimiseSettings.from_dict({**spec.settings, "gradients": gradients})
         pick = [0, len(ic) - 1]  # the fixed point itself and one off it
-        solve_initial_conditions((3.0, 1.5), cycle["theta_star"], ic.states[pick], settings, pick, ic.level[pick],
+        solve_initial_conditions((3.0, 1.5), cycle["theta_star"], ic.states[pick], settings, pick, ic.ic_level[pick],
                                  ic.angle_index[pick])
     fast = make_propagator("fast")
     states, controls = np.tile([3.0, 1.5], (4, 1)), np.tile([0.227, 0.0, 0.0], (4, 1))

@@ -47,7 +47,7 @@ class ValidationResult:
 
 def validation_states(fixed_point, grid=(11, 41), lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
                       params: HopperParams = DEFAULT_PARAMS) -> np.ndarray:
-    ic = lyapunov.grid(fixed_point, *grid)
+    ic = lyapunov.evenly_spaced_grid(fixed_point, *grid)
     return ic.states[ic.states[:, 1] > params.l0 + 1e-9]
 
 

@@ -13,6 +13,7 @@ from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENT
                              DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig)
 from workers.funnels import DEFAULT_FUNNEL_SAMPLES
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
+from workers.sampler import Sampler, requested_sampler
 
 #: The most fixed points one job may name (each is checked for a limit cycle before it is stored).
 MAX_FIXED_POINTS = 1000
@@ -93,10 +94,10 @@ class OptimiseJobRequest(BaseModel):
             fps = list(PAPER_FIXED_POINTS) + fps
         return list(dict.fromkeys(fps))[:MAX_FIXED_POINTS + 1]  # one over the limit is enough to refuse
 
-    def n_per_fixed_point(self) -> int:
-        if self.random is not None:
-            return self.random
-        return (len(self.levels) if self.levels else self.grid[0]) * self.grid[1]
+    def sampler(self) -> Sampler:
+        """The initial conditions it asks for per fixed point: `random` states, else the grid (`levels` its
+        explicit level values, else grid[0] of them evenly spaced, x grid[1] angles)."""
+        return requested_sampler(grid=self.grid, levels=self.levels, random=self.random, seed=self.seed)
 
 
 class TrainJobRequest(BaseModel):

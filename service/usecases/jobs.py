@@ -38,14 +38,14 @@ def build_spec(ctx: Context, req: OptimiseJobRequest):
     fps = req.all_fixed_points()
     if len(fps) > MAX_FIXED_POINTS:
         raise InvalidRequest(f"the job names more than {MAX_FIXED_POINTS} fixed points; split it into several jobs")
-    check_job_size(ctx, len(fps), req.n_per_fixed_point(), "optimisations")
+    sampler = req.sampler()
+    check_job_size(ctx, len(fps), sampler.count, "optimisations")
     missing = [b for b in bracket_limit_cycles(fps, DEFAULT_PARAMS) if isinstance(b, str)]
     if missing:
         more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
         raise InvalidRequest("; ".join(missing[:3]) + more)
     try:
-        return build_optimise_spec(fixed_points=fps, grid=req.grid, levels=req.levels, random=req.random,
-                                   seed=req.seed, alpha=req.alpha, max_force=req.max_force,
+        return build_optimise_spec(fixed_points=fps, sampler=sampler, alpha=req.alpha, max_force=req.max_force,
                                    theta_bounds=req.theta_bounds, gradients=req.gradients, chunk_size=req.chunk_size)
     except ValueError as exc:
         raise InvalidRequest(str(exc)) from None

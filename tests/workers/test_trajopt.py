@@ -69,7 +69,7 @@ def test_an_apex_below_the_leg_length_is_solved(gradients):
 
 
 def test_exact_and_fd_gradients_find_the_same_optimum(cycle_3_15):
-    ic = OrbitalLyapunov().grid((3.0, 1.5), 3, 7)
+    ic = OrbitalLyapunov().evenly_spaced_grid((3.0, 1.5), 3, 7)
     a = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, OptimiseSettings(gradients="exact"))
     b = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, OptimiseSettings(gradients="fd"))
     for x, y in zip(a, b):
@@ -79,7 +79,7 @@ def test_exact_and_fd_gradients_find_the_same_optimum(cycle_3_15):
 
 
 def test_warm_starts_reach_the_cold_optimum_in_fewer_iterations(cycle_3_15):
-    ic = OrbitalLyapunov().grid((3.0, 1.5), 4, 11)
+    ic = OrbitalLyapunov().evenly_spaced_grid((3.0, 1.5), 4, 11)
     warm = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, SETTINGS)
     cold = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states, SETTINGS, warm_start=False)
     for w, c in zip(warm, cold):
@@ -103,8 +103,8 @@ def test_every_status_has_a_message():
 
 
 def test_chunk_keeps_indices_and_grid_labels(cycle_3_15):
-    ic = OrbitalLyapunov().grid((3.0, 1.5), 2, 3)
-    out = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states[3:], SETTINGS, [3, 4, 5], ic.level[3:],
+    ic = OrbitalLyapunov().evenly_spaced_grid((3.0, 1.5), 2, 3)
+    out = solve_initial_conditions((3.0, 1.5), cycle_3_15.theta, ic.states[3:], SETTINGS, [3, 4, 5], ic.ic_level[3:],
                                    ic.angle_index[3:])
     assert [r.ic_index for r in out] == [3, 4, 5]
     assert [r.level for r in out] == [1.0, 1.0, 1.0] and [r.angle_index for r in out] == [0, 1, 2]

@@ -57,8 +57,13 @@ class OrbitalLyapunov:
         Batched like decay_bound; NaN (a failed step) never holds."""
         return np.asarray(v_next, dtype=float) <= self.decay_bound(v_k) * (1.0 + rtol) + atol
 
-    def grid(self, fixed_point, levels: int | list[float] = 5, angles: int = 21) -> "InitialConditions":
-        return grid_initial_conditions(fixed_point, levels, angles, self.s1, self.s2, self.c)
+    def grid(self, fixed_point, level_values, angles: int = 21) -> "InitialConditions":
+        """The grid of these level values (V on the ellipse, in [0, c]) x angles."""
+        return grid_initial_conditions(fixed_point, level_values, angles, self.s1, self.s2)
+
+    def evenly_spaced_grid(self, fixed_point, n_levels: int = 5, angles: int = 21) -> "InitialConditions":
+        """The paper's grid: n_levels level values linspace(0, c, n_levels) x angles."""
+        return self.grid(fixed_point, evenly_spaced_levels(n_levels, self.c), angles)
 
     def random(self, fixed_point, n: int, seed: int | list[int]) -> "InitialConditions":
         return random_initial_conditions(fixed_point, n, seed, self.s1, self.s2, self.c)
@@ -73,19 +78,25 @@ def orbital_lyapunov(x, x_i, s1: float = 1.0, s2: float = 0.3) -> np.ndarray:
 @dataclass(frozen=True)
 class InitialConditions:
     states: np.ndarray  # (N, 2)
-    level: np.ndarray  # (N,) level c of the grid, NaN for random samples
+    ic_level: np.ndarray  # (N,) the level value V of each initial condition's ellipse on the grid, NaN for random ones
     angle_index: np.ndarray  # (N,) int, -1 for random samples
 
     def __len__(self) -> int:
         return len(self.states)
 
 
-def grid_initial_conditions(fixed_point, levels: int | list[float] = 5, angles: int = 21, s1: float = 1.0,
-                            s2: float = 0.3, c: float = 1.0) -> InitialConditions:
-    """The paper's grid: levels linspace(0, c, L) x angles linspace(0, 2 pi, A), endpoint included,
-    x = x_i + (s1 sqrt(level) cos(phi), s2 sqrt(level) sin(phi)); level-major order as in the table.
-    ``levels`` may also be an explicit list of level values in [0, c]."""
-    level_values = np.linspace(0.0, c, levels) if np.isscalar(levels) else np.asarray(levels, dtype=float)
+def evenly_spaced_levels(n: int, c: float) -> tuple[float, ...]:
+    """n level values linspace(0, c, n), endpoints included: the paper's grid's (5 on c = 1)."""
+    if int(n) < 1:
+        raise ValueError("a grid needs levels >= 1 and angles >= 1")
+    return tuple(np.linspace(0.0, c, int(n)).tolist())
+
+
+def grid_initial_conditions(fixed_point, level_values, angles: int = 21, s1: float = 1.0,
+                            s2: float = 0.3) -> InitialConditions:
+    """The grid: level values (the paper's: linspace(0, 1, 5)) x angles linspace(0, 2 pi, A), endpoint
+    included, x = x_i + (s1 sqrt(level) cos(phi), s2 sqrt(level) sin(phi)); level-major order as in the table."""
+    level_values = np.asarray(level_values, dtype=float)
     if len(level_values) < 1 or angles < 1:
         raise ValueError("the grid needs at least one level and one angle")
     lv = np.repeat(level_values, angles)
@@ -94,7 +105,7 @@ def grid_initial_conditions(fixed_point, levels: int | list[float] = 5, angles: 
     r = np.sqrt(lv)
     xi = np.asarray(fixed_point, dtype=float)
     states = np.c_[xi[0] + s1 * r * np.cos(phi), xi[1] + s2 * r * np.sin(phi)]
-    return InitialConditions(states, lv, ai)
+    return InitialConditions(states, ic_level=lv, angle_index=ai)
 
 
 def random_initial_conditions(fixed_point, n: int, seed: int | list[int], s1: float = 1.0, s2: float = 0.3,

@@ -6,13 +6,16 @@ from __future__ import annotations
 import numpy as np
 
 from workers.reference_data import PAPER_ALPHA, PAPER_FIXED_POINTS, PAPER_GRID, load_table
+from workers.model.lyapunov import evenly_spaced_levels
+from workers.sampler import GridSampler
 
 
 def is_paper_grid(spec) -> bool:
     """True when an optimisation job (an OptimiseJobSpec) covers the paper's grid: its 7 fixed
-    points, 5 x 21 initial conditions each, alpha 0.9; only then does a row-by-row comparison mean anything."""
-    levels, angles = PAPER_GRID
-    return (spec.sampler == {"kind": "grid", "levels": levels, "angles": angles}
+    points, 5 x 21 initial conditions each (the level values linspace(0, 1, 5), however the job gave them), alpha
+    0.9; only then does a row-by-row comparison mean anything."""
+    n_levels, angles = PAPER_GRID
+    return (isinstance(spec.sampler, GridSampler) and spec.sampler.same_grid(evenly_spaced_levels(n_levels, 1.0), angles)
             and set(map(tuple, spec.fixed_points)) >= set(PAPER_FIXED_POINTS)
             and abs(spec.settings["lyapunov"]["alpha"] - PAPER_ALPHA) < 1e-12)
 

@@ -219,7 +219,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
 
 
 def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, settings: OptimiseSettings,
-                             ic_indices=None, levels=None, angle_indices=None, warm_start: bool = True) -> list[SolveResult]:
+                             ic_indices=None, ic_levels=None, angle_indices=None, warm_start: bool = True) -> list[SolveResult]:
     """Solve a chunk of initial conditions of one fixed point (what one Ray task does), each warm
     started from the solution of the nearest one already solved (in the ellipse's own units)."""
     n = len(states)
@@ -229,7 +229,7 @@ def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, setting
     solved_x, solved_z = [], []
     out = []
     for j in range(n):
-        lv = None if levels is None or levels[j] is None or np.isnan(levels[j]) else float(levels[j])
+        lv = None if ic_levels is None or ic_levels[j] is None or np.isnan(ic_levels[j]) else float(ic_levels[j])
         ai = None if angle_indices is None or angle_indices[j] is None or angle_indices[j] < 0 else int(angle_indices[j])
         warm = None
         if warm_start and solved_x:

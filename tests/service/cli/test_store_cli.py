@@ -29,7 +29,7 @@ def test_optimise_then_inspect(tmp_path, run, ray_cluster):
     lst = json.loads(run("jobs", "list", "--db", db, "--json").stdout)
     assert {"id", "status", "n_total", "n_done"} <= set(lst[0]) and lst[0]["id"] == job_id
     show = json.loads(run("jobs", "show", job_id, "--db", db, "--json").stdout)
-    assert show["parameters"]["sampler"] == {"kind": "grid", "levels": 2, "angles": 4}
+    assert show["parameters"]["sampler"] == {"kind": "grid", "level_values": [0.0, 1.0], "angles": 4}  # 2 levels on [0, c]
 
     exp = run("db", "export", "--job", job_id, "--db", db)
     rows = list(csv.DictReader(io.StringIO(exp.stdout)))

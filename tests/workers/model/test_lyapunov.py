@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from workers.model import OrbitalLyapunov, grid_initial_conditions, random_initial_conditions
+from workers.model.lyapunov import evenly_spaced_levels
 
 
 def test_grid_reproduces_the_tables_initial_conditions(paper_table):
@@ -9,10 +10,10 @@ def test_grid_reproduces_the_tables_initial_conditions(paper_table):
     fps = list(dict.fromkeys(zip(t["fixed_xdot"], t["fixed_y"])))
     assert len(fps) == 7
     for i, fp in enumerate(fps):
-        ic = grid_initial_conditions(fp, 5, 21)
+        ic = grid_initial_conditions(fp, evenly_spaced_levels(5, 1.0), 21)
         rows = slice(105 * i, 105 * (i + 1))
         assert len(ic) == 105
-        np.testing.assert_array_equal(ic.level, t["level"][rows])
+        np.testing.assert_array_equal(ic.ic_level, t["level"][rows])
         np.testing.assert_array_equal(ic.angle_index, t["angle_index"][rows])
         # The authors' s2 was 0.3 * (1 + 5e-11) (an S rounded to 8 decimals): their y is off by <= 1.5e-11.
         np.testing.assert_allclose(ic.states[:, 0], t["xdot"][rows], rtol=0, atol=1e-14)
@@ -20,7 +21,7 @@ def test_grid_reproduces_the_tables_initial_conditions(paper_table):
 
 
 def test_paper_test_grid_has_451_points(paper_policy_test):
-    ic = grid_initial_conditions((7.0, 1.3), 11, 41)
+    ic = grid_initial_conditions((7.0, 1.3), evenly_spaced_levels(11, 1.0), 41)
     assert len(ic) == 451
     keep = ic.states[:, 1] > 1.0 + 1e-12
     assert keep.sum() == 450 == len(paper_policy_test["xdot"])
@@ -35,8 +36,8 @@ def test_lyapunov_value_and_decay():
     assert L.value([2.0, 1.3], [2.0, 1.3]) == 0.0
     assert L.decay_bound(0.5) == pytest.approx(0.05)
     # the grid lies on the level sets it names
-    ic = L.grid((4.0, 1.4))
-    np.testing.assert_allclose(L.value(ic.states, (4.0, 1.4)), ic.level, atol=1e-12)
+    ic = L.evenly_spaced_grid((4.0, 1.4))
+    np.testing.assert_allclose(L.value(ic.states, (4.0, 1.4)), ic.ic_level, atol=1e-12)
 
 
 def test_random_samples_are_seeded_and_inside_the_ellipse():
