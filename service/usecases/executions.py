@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import threading
 import time
-from datetime import datetime
+from dataclasses import replace
 from typing import Annotated, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -28,7 +28,7 @@ from service.planning.result import PlanResult
 from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Abandoned, Conflict, InvalidRequest, NotFound
-from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole
+from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole, view_of
 from service.usecases.job_views import JobView
 from service.usecases.plan_requests import planner_config
 
@@ -61,21 +61,16 @@ class ExecutionRequest(BaseModel):
     plant: PlantName = Field("reference", description="reference: the accurate path (solve_ivp); fast: the planner's model")
 
 
-class ExecutionView(BaseModel):
-    id: int
-    created_at: datetime
-    plan_id: int
-    policy_id: int | None
-    controller: str
-    parameters: dict
-    summary: ExecutionSummary
-    trials: list[Trial] | None = Field(None, description="every trial's steps (states, pushes, controls, V)")
+#: An execution: its record without the row's own counts (in its summary) and its job, the summary and trials typed.
+ExecutionView = view_of(ExecutionRecord, "ExecutionView", doc="An execution of a plan: its controller, parameters, "
+                        "summary and (unless left out) every trial.", exclude=("n_trials", "success_rate", "job_id"),
+                        summary=(ExecutionSummary, ...),
+                        trials=(list[Trial] | None, Field(None, description="every trial's steps (states, pushes, "
+                                                                              "controls, V)")))
 
-    @classmethod
-    def of(cls, r: ExecutionRecord, *, include_trials: bool) -> "ExecutionView":
-        return cls(id=r.id, created_at=r.created_at, plan_id=r.plan_id, policy_id=r.policy_id, controller=r.controller,
-                   parameters=r.parameters, summary=ExecutionSummary(**r.summary),
-                   trials=[Trial(**t) for t in r.trials] if include_trials else None)
+
+def _view(r: ExecutionRecord, *, include_trials: bool):
+    return ExecutionView.model_validate(r if include_trials else replace(r, trials=None))
 
 
 class ExecutionsQuery(PageQuery):
@@ -185,13 +180,13 @@ def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = Tru
     r = ctx.store.executions.get(execution_id)
     if r is None:
         raise NotFound(f"no execution with id {execution_id}")
-    return ExecutionView.of(r, include_trials=include_trials)
+    return _view(r, include_trials=include_trials)
 
 
 def list_executions(ctx: Context, query: ExecutionsQuery = ExecutionsQuery()) -> ExecutionsPage:
     if query.plan_id is not None and ctx.store.plans.get(query.plan_id) is None:
         raise NotFound(f"no plan with id {query.plan_id}")
-    items = [ExecutionView.of(r, include_trials=False)
+    items = [_view(r, include_trials=False)
              for r in ctx.store.executions.list(plan_id=query.plan_id, limit=query.limit, offset=query.offset)]
     return ExecutionsPage.of(query, items, ctx.store.executions.count(plan_id=query.plan_id))
 
