@@ -19,7 +19,7 @@ from functools import partial
 from db.records import JobKind
 from db.store import Store
 from service.runner.trial_fanout import run_trials
-from service.usecases.executions import ExecutionRequest, execution_row, executor_for, stored_plan
+from service.usecases.executions import ExecutionRequest, execution_row, executor_for, replanning_config, stored_plan
 from workers.jobs import Done, JobCancelled, JobDriver
 
 
@@ -55,7 +55,9 @@ class ExecuteDriver(JobDriver):
                     raise JobCancelled(f"job {self.job_id} was cancelled after {done} of {req.trials} trials: "
                                        "nothing is stored")
 
-        summary, trials = run_trials(partial(executor_for, policy, rec.request or {}, plan, req), req.trials, req.seed,
+        config = replanning_config(self.store, rec)  # before the trials: the replans' planner, as the plan's
+        build = partial(executor_for, policy, config, rec.request or {}, plan, req)
+        summary, trials = run_trials(build, req.trials, req.seed,
                                      fan_out=self.fan_out, on_trial=on_trial, chunk_size=self.chunk_size)
         self.row = execution_row(rec, policy, req, summary, trials)
         return Done(None, {}, {"n_done": req.trials})

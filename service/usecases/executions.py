@@ -24,13 +24,14 @@ from db.records import ExecutionRecord, JobKind
 from db.store import Store
 from service.planning.controllers import CONTROLLERS, make_controller
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
+from service.planning.planners import PlannerConfig
 from service.planning.result import PlanResult
 from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Abandoned, Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole, view_of
 from service.usecases.job_views import JobView
-from service.usecases.plan_requests import planner_config
+from service.usecases.plan_requests import plan_configuration
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 ControllerName = Literal["feedback", "open-loop", "replan", "online", "online-replan", "online-adaptive"]
@@ -90,12 +91,21 @@ def stored_plan(store: Store, plan_id: int):
     return rec, plan
 
 
+def replanning_config(store: Store, rec) -> PlannerConfig:
+    """The planner configuration a stored plan was made with (its request, and the verified funnels stored with
+    it), which the replans of its executions reuse; Conflict when it cannot be had (module plan_requests)."""
+    return plan_configuration(store, rec.request or {}, rec.policy_id, plan_id=rec.id,
+                              stored_funnels=(rec.result or {}).get("verified_funnels"))
+
+
 def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
+    """The plan, its result and its planner configuration, once the request is within the limits."""
     limit = ctx.settings.max_execution_trials
     if req.trials > limit:
         raise InvalidRequest(f"the execution asks for {req.trials} trials; the limit is {limit} "
                              "(HOPPER_MAX_EXECUTION_TRIALS)")
-    return stored_plan(ctx.store, plan_id)
+    rec, plan = stored_plan(ctx.store, plan_id)
+    return rec, plan, replanning_config(ctx.store, rec)
 
 
 def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
@@ -103,10 +113,10 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
     return req.trials * (len(plan.steps) + req.hold)
 
 
-def executor_for(policy, planned: dict, plan: PlanResult, req: ExecutionRequest) -> Executor:
-    """The plan's executor on the requested plant, its replans made the way the plan was."""
-    # replans made with the plan's own options (verified funnels apart: a replan composes the assumed ones)
-    controller = make_controller(req.controller, policy, planned["goal"], planner_config=planner_config(planned))
+def executor_for(policy, config: PlannerConfig, planned: dict, plan: PlanResult, req: ExecutionRequest) -> Executor:
+    """The plan's executor on the requested plant, its replans made the way the plan was (`config`:
+    replanning_config)."""
+    controller = make_controller(req.controller, policy, planned["goal"], planner_config=config)
     return Executor(controller, plan, planned["start"], planned["goal"],
                     plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),
                     push_sigma=req.push_sigma, hold=req.hold)
@@ -127,7 +137,7 @@ class _PastDeadline(Exception):
     """An execution in the request ran past settings.sync_execution_seconds (it is queued as a job instead)."""
 
 
-def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest,
+def _execute(store: Store, policy, rec, plan: PlanResult, config: PlannerConfig, req: ExecutionRequest,
              stop: threading.Event | None = None, seconds: float | None = None) -> int:
     """Run the trials here and store the execution; its id. Abandoned (nothing stored) when `stop` is set
     between two trials; _PastDeadline (nothing stored) when a trial ends more than `seconds` after the first
@@ -140,7 +150,8 @@ def _execute(store: Store, policy, rec, plan: PlanResult, req: ExecutionRequest,
         if seconds is not None and done < req.trials and _clock() - started > seconds:
             raise _PastDeadline
 
-    summary, trials = executor_for(policy, rec.request or {}, plan, req).run(req.trials, seed=req.seed, on_trial=on_trial)
+    summary, trials = executor_for(policy, config, rec.request or {}, plan, req).run(req.trials, seed=req.seed,
+                                                                                    on_trial=on_trial)
     return store.executions.add(**execution_row(rec, policy, req, summary, trials))
 
 
@@ -149,10 +160,10 @@ def execute_plan(ctx: Context, plan_id: int, req: ExecutionRequest, *,
     """Run the trials here, now, and store the execution (the CLI's way, and a short request's).
     stop: once set (the client went away), the trials stop after the one under way (Abandoned).
     seconds: the trials stop after the one that ends past it (_PastDeadline); none for the CLI."""
-    rec, plan = _checked(ctx, plan_id, req)
+    rec, plan, config = _checked(ctx, plan_id, req)
     policy = ctx.policies.get(rec.policy_id)
     with ctx.gate.turn():  # computed like plans, a bounded number at once
-        eid = _execute(ctx.store, policy, rec, plan, req, stop, seconds)
+        eid = _execute(ctx.store, policy, rec, plan, config, req, stop, seconds)
     return get_execution(ctx, eid)
 
 
@@ -163,7 +174,7 @@ def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest, *,
     names the execution when it is done). Longer is more than HOPPER_SYNC_EXECUTION_STEPS simulated
     steps, known before it runs, or still running after HOPPER_SYNC_EXECUTION_SECONDS: then its trials
     stop after the one under way, nothing is stored, and the job runs them again from their seed."""
-    rec, plan = _checked(ctx, plan_id, req)
+    rec, plan, _ = _checked(ctx, plan_id, req)  # a plan whose replans cannot be made as it was is refused now
     if simulated_steps(plan, req) <= ctx.settings.sync_execution_steps:
         try:
             return execute_plan(ctx, plan_id, req, stop=stop, seconds=ctx.settings.sync_execution_seconds)

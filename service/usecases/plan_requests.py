@@ -1,9 +1,11 @@
 """What a plan request may hold: the fields every planner takes (PlanFields) and the request of each planner's
 options (RRTPlanRequest, SSTPlanRequest), the union on `planner` a body is read as (PlanRequest), and the one
-mapping from a request to its planner's configuration (planner_config)."""
+mapping from a request to its planner's configuration (plan_configuration, over planner_config), for a plan and
+for the replans of its executions alike."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, RootModel, field_validator, model_validator
@@ -11,7 +13,8 @@ from pydantic import BaseModel, ConfigDict, Field, RootModel, field_validator, m
 from service.planning.objective import ObjectiveName
 from service.planning.planners import (DEFAULT_PLANNER, PLANNERS, NoOptions, PlannerConfig, PlannerName, SSTOptions,
                                        planners_taking)
-from service.planning.space import StateValidity
+from service.planning.space import StateValidity, VerifiedFunnels
+from service.usecases.errors import Conflict
 from service.usecases.fields import Finite, Flag, JsonId, Seed, Whole, state_in
 
 #: The longest time budget a request may ask for (ms).
@@ -135,3 +138,35 @@ def planner_config(request: dict) -> PlannerConfig:
     given = {k: request[k] for k in options.model_fields if request.get(k) is not None}
     return PlannerConfig(planner=name, max_step_v=request.get("max_step_v"), clearance=request.get("clearance"),
                          options=options(**given))
+
+
+def verified_funnels(store, policy_id: int | None, *, why: str | None = None) -> VerifiedFunnels:
+    """The policy's verified funnels in the store; Conflict (with what to run) when it has none, `why` before it."""
+    levels = store.funnels.levels(policy_id) if policy_id is not None else []
+    if not levels:
+        raise Conflict(f"{why + ': ' if why else ''}policy {policy_id} has no verified funnels: run `hopper validate "
+                       f"--funnels --policy {policy_id}` (or POST /jobs/funnels), or plan with \"funnels\": \"assumed\"")
+    return VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels), levels=tuple(c for _, _, c in levels))
+
+
+def funnels_record(funnels: VerifiedFunnels | None) -> dict | None:
+    """The verified funnels a plan was made on, as stored with it (None: it planned on the assumed ones)."""
+    return None if funnels is None else {"points": [list(p) for p in funnels.points], "levels": list(funnels.levels)}
+
+
+def plan_configuration(store, request: dict, policy_id: int | None, *, stored_funnels: dict | None = None,
+                       plan_id: int | None = None) -> PlannerConfig:
+    """The planner configuration of a plan request (its fields, or a stored plan's request): planner_config and,
+    for "funnels": "verified", the funnels it plans on: those stored with the plan (`stored_funnels`, from
+    funnels_record) when given, else the policy's in the store (a plan made before they were stored with it:
+    Conflict, naming the plan, when the policy has none now)."""
+    config = planner_config(request)
+    if request.get("funnels") != "verified":
+        return config
+    if stored_funnels is not None:
+        funnels = VerifiedFunnels(points=tuple(tuple(p) for p in stored_funnels["points"]),
+                                  levels=tuple(stored_funnels["levels"]))
+    else:
+        why = None if plan_id is None else f"plan {plan_id} was made on verified funnels, which its replans compose"
+        funnels = verified_funnels(store, policy_id, why=why)
+    return replace(config, funnels=funnels)

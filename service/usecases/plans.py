@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import replace
 from datetime import datetime
 from typing import get_args
 
@@ -13,17 +12,16 @@ from pydantic import Field
 from db.records import PlanRecord
 from service.planning.planners import PlannerName, build_planner
 from service.planning.result import PlanResult
-from service.planning.space import VerifiedFunnels
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
-from service.usecases.errors import Conflict, NotFound
+from service.usecases.errors import NotFound
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
 from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, PlanFields, PlanRequest,  # noqa: F401
-                                            RRTPlanRequest, SSTPlanRequest, apex_state, plan_request, planner_config,
-                                            valid_state)
+                                            RRTPlanRequest, SSTPlanRequest, apex_state, funnels_record,
+                                            plan_configuration, plan_request, planner_config, valid_state)
 
 class PlanOutcome(PlanResult):
     id: int
@@ -79,15 +77,6 @@ class PlansQuery(PageQuery):
 PlansPage = Page[PlanSummary]
 
 
-def verified_funnels(ctx: Context, policy_id: int | None) -> VerifiedFunnels:
-    """The policy's verified funnels, for the planner; Conflict (with what to run) when it has none."""
-    levels = ctx.store.funnels.levels(policy_id) if policy_id is not None else []
-    if not levels:
-        raise Conflict(f"policy {policy_id} has no verified funnels: run `hopper validate --funnels --policy "
-                       f"{policy_id}` (or POST /jobs/funnels), or plan with \"funnels\": \"assumed\"")
-    return VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels), levels=tuple(c for _, _, c in levels))
-
-
 def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float | None = None,
              anonymous: bool = False, stop: threading.Event | None = None) -> Turn[PlanOutcome]:
     """A plan request as the API runs it: make_plan in its turn, waiting for a computing slot until its
@@ -101,8 +90,9 @@ def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float 
 
 def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | None = None,
               anonymous: bool = False, stop: threading.Event | None = None) -> PlanOutcome:
-    """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped);
-    never raises for a plan that was not found: that is a status.
+    """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped, and the
+    verified funnels it planned on, which its executions' replans compose); never raises for a plan that was
+    not found: that is a status.
 
     deadline: when planning stops (time.perf_counter(); ctx.plan_deadline from now when not given), so a
     request that waited for its turn to plan still answers within its budget: planning stops then, with
@@ -110,11 +100,9 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those.
     stop: once set (the client went away), planning ends as if its budget were spent."""
     req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
-    config = planner_config(req.model_dump())
     deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
     policy = ctx.policies.get(req.policy_id)
-    if req.funnels == "verified":
-        config = replace(config, funnels=verified_funnels(ctx, policy.policy_id))
+    config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id)
     planner = build_planner(policy, config=config)
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     with ctx.gate.turn(until=deadline) as got_turn:
@@ -130,6 +118,8 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     stored["tree_truncated"] = bool(result.tree) and len(result.tree) > cap
     stored["verification"] = verification.model_dump(mode="json") if verification else None
     stored["advice"] = margin_advice(planner.si, result.found, req.start, req.goal)
+    if config.funnels is not None:  # what its executions' replans compose, whatever the store holds later
+        stored["verified_funnels"] = funnels_record(config.funnels)
     plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id, anonymous=anonymous,
                                   keep_anonymous=ctx.settings.plan_log_max,
                                   keep_anonymous_bytes=ctx.settings.plan_log_max_bytes)

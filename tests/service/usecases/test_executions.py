@@ -108,3 +108,53 @@ def test_an_execution_still_running_after_its_seconds_is_the_same_job_instead(ct
     ctx.settings.sync_execution_seconds = 10_000  # within its seconds: answered in the request
     assert isinstance(executions.request_execution(ctx, plan_id, req), executions.ExecutionView)
 
+
+
+def _verified_funnels_of(store, policy_id: int, level: float = 0.8) -> list[tuple[float, float, float]]:
+    """Funnels of a real verification (fast path, 200 states, a constant control) on a grid across the box, their
+    level set to `level`; what the store holds of them."""
+    import numpy as np
+
+    from workers.funnels import verify_funnel
+
+    control = lambda x_i, x_k: np.tile([0.3, 0.0, 0.0], (len(x_k), 1))
+    for a in np.linspace(1, 6, 6):
+        for b in np.linspace(1.1, 1.9, 3):
+            r = verify_funnel(control, (float(a), float(b)), n=200, method="fast").as_dict()
+            store.funnels.upsert(policy_id=policy_id, job_id=None, result={**r, "c_star": level})
+    return store.funnels.levels(policy_id)
+
+
+def test_a_stored_plans_request_maps_to_the_planner_configuration_its_replans_reuse(ctx, trained):
+    pid = trained.policy_id
+    held = _verified_funnels_of(ctx.store, pid)
+    made = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="sst",
+                                                   objective="steps", margin=True, max_step_v=0.8, clearance=0.3,
+                                                   funnels="verified", max_nodes=200))
+    ctx.store.funnels.delete(pid, "policy")  # after the plan: its replans compose the funnels it was made on
+    rec = ctx.store.plans.get(made.id)
+    config = executions.replanning_config(ctx.store, rec)
+    assert (config.planner, config.options.objective, config.options.margin) == ("sst", "steps", True)
+    assert (config.max_step_v, config.clearance) == (0.8, 0.3)
+    assert config.funnels.points == tuple((a, b) for a, b, _ in held) and config.funnels.levels == (0.8,) * 18
+    assumed = ctx.store.plans.get(plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=1,
+                                                                          max_nodes=50)).id)
+    default = executions.replanning_config(ctx.store, assumed)
+    assert (default.planner, default.funnels, default.max_step_v, default.clearance) == ("rrt-goal", None, None, None)
+    # a plan stored before its funnels were kept with it: refused, saying why, once the policy has none
+    old = ctx.store.plans.add(request=rec.request, policy_id=pid,
+                              result={k: v for k, v in rec.result.items() if k != "verified_funnels"})
+    with pytest.raises(Conflict, match=f"plan {old} was made on verified funnels.*policy {pid} has no verified"):
+        executions.execute_plan(ctx, old, executions.ExecutionRequest(trials=1, plant="fast", controller="replan"))
+
+
+def test_replans_of_a_plan_on_verified_funnels_compose_them(ctx, trained):
+    _verified_funnels_of(ctx.store, trained.policy_id)
+    made = plans.make_plan(ctx, plans.plan_request(start=(2, 1.3), goal=(5, 1.3), seed=1, planner="rrt-robust",
+                                                   funnels="verified"))
+    assert made.found
+    rec, plan = executions.stored_plan(ctx.store, made.id)
+    config = executions.replanning_config(ctx.store, rec)
+    req = executions.ExecutionRequest(trials=1, plant="fast", controller="replan")
+    executor = executions.executor_for(ctx.policies.get(rec.policy_id), config, rec.request, plan, req)
+    assert executor.controller.planner.si.funnels == config.funnels  # before: the assumed funnels
