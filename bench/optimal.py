@@ -154,7 +154,8 @@ def ompl_task(task):
 
 def execute_task(task):
     """One plan executed under pushes: (label, scenario, successes, trials)."""
-    from service.planning.controllers import FeedbackController, OpenLoopController
+    from service.planning.controllers import Controller
+    from workers.control_laws import PolicyLaw
     from service.planning.execution import Executor, Plant
     from service.planning.result import PlanResult, PlanStep
 
@@ -162,7 +163,7 @@ def execute_task(task):
     plan = PlanResult(found=True, status="found", message="", n_steps=len(steps), tree_size=0, policy_id=None,
                       planner=label, elapsed_ms=0.0, steps=[PlanStep(state=s, fixed_point=fp, control=u, next_state=s,
                                                                      v_next=0.0, v_goal=0.0) for s, fp, u in steps])
-    controller = OpenLoopController() if open_loop else FeedbackController(_POLICY)
+    controller = Controller() if open_loop else Controller(PolicyLaw(_POLICY))
     _, results = Executor(controller, plan, start, goal, plant=Plant("reference"), push_sigma=sigma).run(trials,
                                                                                                        seed=seed)
     return label, (start, goal), sum(r.success for r in results), len(results)

@@ -33,7 +33,8 @@ def main() -> None:
     from db.store import Store
     from service.figures.execution_figure import animation_gif
     from service.figures.plan_figure import plan_figure_png
-    from service.planning.controllers import FeedbackController
+    from service.planning.controllers import Controller
+    from workers.control_laws import PolicyLaw
     from service.planning.execution import Executor, Plant
     from service.planning.planners import PlannerConfig, build_planner
     from service.planning.termination import Termination
@@ -41,7 +42,7 @@ def main() -> None:
 
     policy = load_policy(Store(args.db))
     plan = build_planner(policy, PlannerConfig(planner="rrt-robust")).plan((2.0, 1.3), (5.0, 1.3), seed=1)
-    trial = Executor(FeedbackController(policy), plan, (2.0, 1.3), (5.0, 1.3), plant=Plant("fast"),
+    trial = Executor(Controller(PolicyLaw(policy)), plan, (2.0, 1.3), (5.0, 1.3), plant=Plant("fast"),
                      push_sigma=0.1).run(1)[1][0]
     rows = []
     for name, t in (("first steps", trial.model_copy(update={"records": trial.records[:3]})), ("whole trial", trial)):

@@ -219,7 +219,8 @@ def main() -> None:
         print(f"\nthe bench {time.perf_counter() - t0:.0f} s on {args.processes} processes")
         return
     # the speed of one 50-trial execution, alone on the machine
-    from service.planning.controllers import FeedbackController
+    from service.planning.controllers import Controller
+    from workers.control_laws import PolicyLaw
     from service.planning.execution import Executor, Plant
 
     speed = {}
@@ -227,7 +228,7 @@ def main() -> None:
     for plant in ("reference", "fast"):
         times = []
         for s, goal, seed, plan in plans:
-            ex = Executor(FeedbackController(_POLICY), plan, s, goal, plant=Plant(plant), push_sigma=0.3)
+            ex = Executor(Controller(PolicyLaw(_POLICY)), plan, s, goal, plant=Plant(plant), push_sigma=0.3)
             t1 = time.perf_counter()
             ex.run(50, seed=seed)
             times.append(time.perf_counter() - t1)

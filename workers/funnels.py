@@ -33,9 +33,11 @@ import numpy as np
 
 from db.records import FunnelLevel, JobKind
 from db.store import Store
+from workers.control_laws import FUNNEL_LAWS, LAWS
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
 
-FUNNEL_CONTROLLERS = ("policy", "online")
+#: The control laws (workers/control_laws.py) a funnel is verified for: those that do not learn from a trial.
+FUNNEL_CONTROLLERS = FUNNEL_LAWS
 DEFAULT_FUNNEL_SAMPLES = 2000
 DEFAULT_CONFIDENCE = 0.95
 DEFAULT_TARGET = 0.99
@@ -47,7 +49,7 @@ DEFAULT_V_FLOOR = 0.1
 #: Failing states kept with a result, for the figure (the first this many, in sample order).
 MAX_FAILURES_KEPT = 2000
 
-Controller = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x_i (N,2), x_k (N,2)) -> u (N,3)
+Controller = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x_i (N,2), x_k (N,2)) -> u (N,3): a law's batch
 
 
 def clopper_pearson_lower(k, n, confidence: float = DEFAULT_CONFIDENCE) -> np.ndarray:
@@ -132,21 +134,6 @@ def verify_funnel(controller: Controller, fixed_point, *, name: str = "policy", 
                         target=float(target), method=method, failures=failures, seconds=time.perf_counter() - t0)
 
 
-def online_controller(policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS
-                      ) -> Controller:
-    """The online solve (workers.online) as a batch controller: one solve per state, warm-started from the
-    policy's control there, as the online controller of executions does."""
-    from workers.online import OnlineSolver
-
-    solver = OnlineSolver(lyapunov, params, theta_hint=lambda fp: float(policy(np.array([fp]), np.array([fp]))[0, 0]))
-
-    def control(x_i: np.ndarray, x_k: np.ndarray) -> np.ndarray:
-        warm = policy(x_i, x_k)
-        return np.array([solver.solve(x_k[j], x_i[j], warm=warm[j]).control for j in range(len(x_k))])
-
-    return control
-
-
 # --------------------------------------------------------------------------- the job
 @dataclass
 class FunnelsJobSpec:
@@ -182,7 +169,7 @@ class FunnelsJobSpec:
 
     @property
     def level(self) -> float | None:
-        return ONLINE_SAMPLE_LEVEL if self.c is None and self.controller == "online" else self.c
+        return ONLINE_SAMPLE_LEVEL if self.c is None and LAWS[self.controller].solves else self.c
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 from db.records import JobKind
 from db.store import Store
-from workers.funnels import FunnelsJobSpec, online_controller, verify_funnel
+from workers.control_laws import make_law
+from workers.funnels import FunnelsJobSpec, verify_funnel
 from workers.jobs import Done, JobCancelled, JobFailed, Progress, RayDriver
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
 
@@ -25,9 +26,8 @@ def funnel_task(checkpoint: bytes, sha256: str, policy_id: int, fixed_point, spe
     policy = load_checkpoint(checkpoint, sha256, policy_id=policy_id)
     lyap = OrbitalLyapunov(**policy.meta["lyapunov"]) if "lyapunov" in policy.meta else OrbitalLyapunov()
     params = HopperParams(**policy.meta["model_params"]) if "model_params" in policy.meta else DEFAULT_PARAMS
-    controller = (online_controller(policy, lyap, params) if s.controller == "online"
-                  else lambda x_i, x_k: policy(x_i, x_k))
-    r = verify_funnel(controller, fixed_point, name=s.controller, c=s.level, n=s.n, seed=s.seed,
+    law = make_law(s.controller, policy, lyap, params)
+    r = verify_funnel(law.batch, fixed_point, name=s.controller, c=s.level, n=s.n, seed=s.seed,
                       confidence=s.confidence, target=s.target, lyapunov=lyap, params=params, method=s.method,
                       v_floor=s.v_floor)
     return r.as_dict()

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from enum import StrEnum
 
 import numpy as np
 
@@ -28,18 +29,44 @@ from workers.model.limit_cycle import NoLimitCycleError
 ONLINE_DECAY = 0.01
 
 
+class OnlineOutcome(StrEnum):
+    """Which decay an online control met (str-valued: stored and answered as its value)."""
+
+    TIGHT = "tight"
+    PAPER = "paper"
+    FALLBACK = "fallback"
+    FIXED_POINT = "fixed point"
+
+    @property
+    def message(self) -> str:
+        return OUTCOME_MESSAGES[self]
+
+
+OUTCOME_MESSAGES = {
+    OnlineOutcome.TIGHT: f"V_k+1 <= {ONLINE_DECAY:g} V_k, the online target, met",
+    OnlineOutcome.PAPER: f"V_k+1 <= {ONLINE_DECAY:g} V_k infeasible; the paper's bound V_k+1 <= (1 - alpha) V_k met",
+    OnlineOutcome.FALLBACK: "neither bound feasible: the control with the smallest V_k+1 the search found",
+    OnlineOutcome.FIXED_POINT: "the state is on the fixed point: its cycle's own control",
+}
+
+
+def outcomes_described() -> str:
+    """Each outcome's value and message, for the API's descriptions."""
+    return "; ".join(f"{o.value}: {o.message}" for o in OnlineOutcome)
+
+
 @dataclass(frozen=True)
 class OnlineControl:
     control: tuple[float, float, float]
     v_now: float
     v_next: float | None  # predicted by the nominal (fast) model; None when the step fails there
     decay_met: bool  # v_next <= (1 - alpha) v_now, the paper's bound (to the solver's feasibility_tol, as it solved)
-    target: str  # "tight" (ONLINE_DECAY), "paper" (1 - alpha), "fallback" (smallest V_k+1), "fixed point"
+    target: OnlineOutcome
     solve_ms: float
 
     @property
     def fallback(self) -> bool:
-        return self.target == "fallback"
+        return self.target is OnlineOutcome.FALLBACK
 
 
 class OnlineSolver:
@@ -88,11 +115,11 @@ class OnlineSolver:
         th = self.theta_star(xi) if v_now == 0.0 or self.theta_hint is None or key in self._theta_star \
             else float(self.theta_hint(key))
         z = None if warm is None else np.asarray(warm, float) / U_SCALE
-        for target, settings, search in (("tight", tight, False), ("paper", paper, True)):
+        for target, settings, search in ((OnlineOutcome.TIGHT, tight, False), (OnlineOutcome.PAPER, paper, True)):
             r = solve_initial_condition(xi, x, th, settings, warm=z, search=search)
             if r.feasible:
-                return self._answer((r.theta, r.p_c, r.p_r), x, xi, v_now, "fixed point" if r.v_k == 0 else target, t0,
-                                    settings.params)
+                outcome = OnlineOutcome.FIXED_POINT if r.v_k == 0 else target
+                return self._answer((r.theta, r.p_c, r.p_r), x, xi, v_now, outcome, t0, settings.params)
         # nothing meets the paper's bound: the smallest V_k+1 of the solver's search, refined
         problem = DecayProblem(xi, x, paper)
         grid = search_controls(paper.bounds, float(x[1]), paper.params.l0)
@@ -103,7 +130,7 @@ class OnlineSolver:
         j = int(np.argmin(ratio))
         step = np.array([0.02, 0.05, 0.05]) * (paper.bounds.hi - paper.bounds.lo)
         u, _ = refine(problem, grid[j], step, paper.bounds) if np.isfinite(ratio[j]) else (grid[j], None)
-        return self._answer(tuple(float(v) for v in u), x, xi, v_now, "fallback", t0, paper.params)
+        return self._answer(tuple(float(v) for v in u), x, xi, v_now, OnlineOutcome.FALLBACK, t0, paper.params)
 
     def _answer(self, u, x, xi, v_now, target, t0, params: HopperParams | None = None) -> OnlineControl:
         # a solution on the paper's bound meets it to the solver's tolerance, as the table's feasible rows do

@@ -102,7 +102,8 @@ def register(cli: click.Group) -> None:
     @click.option("--planner", type=click.Choice(PLANNER_NAMES), default="rrt-robust", show_default=True,
                   help="when planning first: plans to execute leave margin for pushes")
     @click.option("--plan-seed", type=int, help="when planning first (default 0)")
-    @click.option("--controller", type=click.Choice(executions.CONTROLLER_NAMES), help="default feedback")
+    @click.option("--controller", type=click.Choice(executions.ACCEPTED_CONTROLLER_NAMES),
+                  help="default policy (feedback: its old name)")
     @click.option("--trials", type=int, help="seeded trials (default 50, at most 1000)")
     @click.option("--push-sigma", type=float, help="push before every step, in ellipse units (default 0)")
     @click.option("--mass-factor", type=float, help="the plant's mass over the model's (default 1)")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import get_args
+
 import click
 
 from service.cli.common import (
@@ -116,7 +118,8 @@ def register(cli: click.Group) -> None:
     @click.option("--funnels", "show_funnels", is_flag=True,
                   help="the verified levels c* per fixed point instead (computed here by a funnels job when none "
                        "is stored; --fixed-point limits a new job to those points)")
-    @click.option("--controller", type=click.Choice(["policy", "online"]), default="policy", show_default=True,
+    @click.option("--controller", type=click.Choice(get_args(funnels.FunnelController)), default="policy",
+                  show_default=True,
                   help="with --funnels: whose funnels (online: the trajectory optimisation solved at every state)")
     @click.option("--samples", type=int, help=f"with --funnels: states per fixed point (default {DEFAULT_FUNNEL_SAMPLES})")
     @click.option("--seed", type=int, help="with --funnels: the samples' seed (default 0)")

@@ -1,30 +1,30 @@
 """Controllers of an execution: what the robot does at each apex, given the plan's step.
 
-A Controller is handed the measured apex state and the step's target (the fixed point the plan
-steers towards and the control it planned) and answers with a control; the executor runs any
-controller the same way. `revise` lets a controller change the remaining plan before a step
-(the replanning one does). A new controller is a class beside these, registered in CONTROLLERS.
+A Controller is a control law (workers/control_laws.py: policy, online, online-adaptive; none: the plan's
+controls replayed) and how it follows the plan (Follow: as made; Replan: a new plan from where a push left the
+plan's funnel). It is handed the measured apex state and the step's target (the fixed point the plan steers
+towards and the control it planned) and answers with a control; the executor runs any controller the same
+way. `revise` lets the following change the remaining plan before a step. CONTROLLERS names each composition:
 
-- FeedbackController: the policy at the measured state, towards the step's fixed point (the paper);
-- OpenLoopController: the planned controls, replayed;
-- ReplanController: feedback, and when the measured state has left the funnel the plan composed
-  (V > c times the planner's funnel scale), a new plan from there to the goal, within a time budget;
-- OnlineController: Eqs. 5-7 solved at the measured state (workers/online.py), warm-started
-  from the policy's control there; OnlineReplanController: that, and replanning as ReplanController.
+- policy (the old name `feedback` still accepted): the policy at the measured state, towards the step's
+  fixed point (the paper);
+- open-loop: the planned controls, replayed;
+- replan: the policy, and when the measured state has left the funnel the plan composed (V > c times the
+  planner's funnel scale), a new plan from there to the goal, within a time budget;
+- online: Eqs. 5-7 solved at the measured state (workers/online.py), warm-started from the policy's control
+  there; online-replan: that, replanning as replan; online-adaptive: online on the plant's estimated m and k.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
 
 from service.planning.goal import GOAL_V
 from service.planning.planners import PlannerConfig, build_planner
-from service.planning.sampling import PolicyControlSampler
 from service.planning.termination import Termination
+from workers.control_laws import ControlLaw, make_law
 from workers.model import OrbitalLyapunov
 
 #: Replans a trial may make, and each one's time budget.
@@ -44,16 +44,8 @@ class StepTarget:
     control: tuple[float, float, float]
 
 
-class Controller(ABC):
-    """control(state, target) -> control, per step; what it records per trial in record()."""
-
-    name: ClassVar[str]
-
-    @classmethod
-    def for_plan(cls, policy, goal, *, planner_config: PlannerConfig | None = None,
-                 lyapunov: OrbitalLyapunov = OrbitalLyapunov()) -> "Controller":
-        """The controller for executions of a plan to `goal` made with `policy` and `planner_config`."""
-        return cls()
+class Follow:
+    """The plan followed as it was made."""
 
     def start_trial(self, rng: np.random.Generator) -> None:
         """A new trial begins; rng is the trial's own stream (the pushes draw from it too)."""
@@ -63,46 +55,16 @@ class Controller(ABC):
         a list ending before k means nothing is left to do."""
         return targets
 
-    @abstractmethod
-    def control(self, x, target: StepTarget) -> tuple[float, float, float]:
-        ...
-
     def record(self) -> dict:
-        """What the controller did in the trial, beside its steps (the Trial's fields)."""
-        return {}
-
-    def step_record(self) -> dict:
-        """What the controller did in the step it just controlled, beside the step (ExecutedStep's fields)."""
         return {}
 
 
-class FeedbackController(Controller):
-    name = "feedback"
-
-    def __init__(self, policy):
-        self.controls = PolicyControlSampler(policy)
-
-    @classmethod
-    def for_plan(cls, policy, goal, **_):
-        return cls(policy)
-
-    def control(self, x, target):
-        return self.controls.select(target.fixed_point, x)
-
-
-class OpenLoopController(Controller):
-    name = "open-loop"
-
-    def control(self, x, target):
-        return tuple(target.control)
-
-
-class ReplanController(FeedbackController):
-    name = "replan"
+class Replan(Follow):
+    """A new plan from the measured state to the goal when it has left the step's funnel (at most MAX_REPLANS
+    a trial), made the way the plan was."""
 
     def __init__(self, policy, goal, *, planner_config: PlannerConfig | None = None,
                  lyapunov: OrbitalLyapunov = OrbitalLyapunov(), budget_ms: float = REPLAN_BUDGET_MS):
-        super().__init__(policy)
         self.goal = (float(goal[0]), float(goal[1]))
         self.lyapunov = lyapunov
         self.budget_ms = budget_ms
@@ -116,10 +78,6 @@ class ReplanController(FeedbackController):
     def replan_v(self) -> float:
         """The V beyond which it replans, on the assumed funnels (c x replan_scale)."""
         return self.lyapunov.c * self.replan_scale
-
-    @classmethod
-    def for_plan(cls, policy, goal, *, planner_config=None, lyapunov=OrbitalLyapunov()):
-        return cls(policy, goal, planner_config=planner_config, lyapunov=lyapunov)
 
     def start_trial(self, rng):
         self.replans, self._rng = 0, rng
@@ -142,98 +100,73 @@ class ReplanController(FeedbackController):
         return {"replans": self.replans}
 
 
-class _Online:
-    """The online solve in place of the policy's control (mixed into a policy controller)."""
+class Controller:
+    """control(state, target) -> control, per step, from its law (none: the planned control, open loop);
+    revise from how it follows the plan; what both record per step and per trial."""
 
-    def _start_online(self, lyapunov: OrbitalLyapunov, goal=None) -> None:
-        from workers.online import OnlineSolver
+    name = "open-loop"
 
-        self.solver = OnlineSolver(lyapunov, theta_hint=lambda fp: self.controls.select(fp, fp)[0])
-        self.lyapunov = lyapunov
+    def __init__(self, law: ControlLaw | None = None, following: Follow | None = None, *, name: str | None = None,
+                 goal=None, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+        self.law, self.following = law, following or Follow()
+        self.name = name or (self.name if law is None else law.name)
         self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
-        self._last = None
+        self.lyapunov = lyapunov
+
+    def start_trial(self, rng: np.random.Generator) -> None:
+        """A new trial begins; rng is the trial's own stream (the pushes draw from it too)."""
+        if self.law is not None:
+            self.law.start_trial()
+        self.following.start_trial(rng)
+
+    def revise(self, x, k: int, targets: list[StepTarget]) -> list[StepTarget]:
+        return self.following.revise(x, k, targets)
 
     def aim(self, x, target: StepTarget) -> tuple[float, float]:
-        """The fixed point the solve steers to: the step's, except on the plan's last funnel (a fixed point inside
-        the goal region) from a state inside the goal's own funnel, where the goal's cycle itself: the plan's
-        fixed point there may be one moved against the policy's miss, and landing on it is not landing on the goal."""
+        """The fixed point the law steers to: the step's, except for a law that solves on the model on the plan's
+        last funnel (a fixed point inside the goal region) from a state inside the goal's own funnel, where the
+        goal's cycle itself: the plan's fixed point there may be one moved against the policy's miss, and landing
+        on it is not landing on the goal."""
         fp, L = target.fixed_point, self.lyapunov
-        if self.goal is not None and L.at(fp, self.goal) <= GOAL_V and L.at(x, self.goal) <= L.c:
+        if self.law.solves and self.goal is not None and L.at(fp, self.goal) <= GOAL_V and L.at(x, self.goal) <= L.c:
             return self.goal
         return fp
 
-    def _solve(self, x, target: StepTarget, params=None):
-        fp = self.aim(x, target)
-        warm = self.controls.select(fp, x)  # the policy's control: the first start
-        self._last = self.solver.solve(x, fp, warm=warm, params=params)
-        return self._last.control
+    def control(self, x, target: StepTarget) -> tuple[float, float, float]:
+        if self.law is None:
+            return tuple(target.control)
+        return self.law.control(x, self.aim(x, target))
 
-    def control(self, x, target):
-        return self._solve(x, target)
+    def record(self) -> dict:
+        """What the controller did in the trial, beside its steps (the Trial's fields)."""
+        return {**self.following.record(), **({} if self.law is None else self.law.record())}
 
-    def step_record(self):
-        return {} if self._last is None else {"fallback": self._last.fallback, "online_target": self._last.target}
-
-
-class OnlineController(_Online, FeedbackController):
-    name = "online"
-
-    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), goal=None):
-        FeedbackController.__init__(self, policy)
-        self._start_online(lyapunov, goal)
-
-    @classmethod
-    def for_plan(cls, policy, goal, *, lyapunov=OrbitalLyapunov(), **_):
-        return cls(policy, lyapunov, goal)
+    def step_record(self) -> dict:
+        """What the controller did in the step it just controlled, beside the step (ExecutedStep's fields)."""
+        return {} if self.law is None else self.law.step_record()
 
 
-class OnlineReplanController(_Online, ReplanController):
-    name = "online-replan"
-
-    def __init__(self, policy, goal, **kw):
-        ReplanController.__init__(self, policy, goal, **kw)
-        self._start_online(self.lyapunov, goal)
-
-
-class AdaptiveOnlineController(OnlineController):
-    """online, each solve on the plant's mass and leg stiffness as estimated from the trial's
-    transitions so far (online.PlantEstimator); the estimates are recorded per step."""
-
-    name = "online-adaptive"
-
-    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), goal=None):
-        from workers.online import PlantEstimator
-
-        super().__init__(policy, lyapunov, goal)
-        self.estimator = PlantEstimator(lyapunov=lyapunov)
-        self._pending = None
-
-    def start_trial(self, rng):
-        self.estimator.reset()
-        self._pending = None
-
-    def control(self, x, target):
-        if self._pending is not None:  # the last step's outcome, as measured now
-            self.estimator.observe(*self._pending, x)
-        u = self._solve(x, target, params=self.estimator.params())
-        self._pending = (x, u)
-        return u
-
-    def step_record(self):
-        return {**super().step_record(), "estimate": self.estimator.estimate()}
-
-    def record(self):
-        return {"estimate": self.estimator.estimate()}
+#: Each controller: (its law, None for the planned controls; whether it replans).
+CONTROLLERS: dict[str, tuple[str | None, bool]] = {
+    "policy": ("policy", False), "open-loop": (None, False), "replan": ("policy", True),
+    "online": ("online", False), "online-replan": ("online", True), "online-adaptive": ("online-adaptive", False)}
+#: Names published before the one vocabulary, still accepted.
+CONTROLLER_ALIASES = {"feedback": "policy"}
 
 
-CONTROLLERS: dict[str, type[Controller]] = {c.name: c for c in (FeedbackController, OpenLoopController,
-                                                                 ReplanController, OnlineController,
-                                                                 OnlineReplanController, AdaptiveOnlineController)}
+def controller_name(name: str) -> str:
+    """The controller's name in the one vocabulary (an old name's new one)."""
+    name = CONTROLLER_ALIASES.get(name, name)
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
+    return name
 
 
 def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | None = None,
                     lyapunov: OrbitalLyapunov = OrbitalLyapunov()) -> Controller:
-    """The controller of that name, for executions of a plan made with planner_config."""
-    if name not in CONTROLLERS:
-        raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {name!r}")
-    return CONTROLLERS[name].for_plan(policy, goal, planner_config=planner_config, lyapunov=lyapunov)
+    """The controller of that name, for executions of a plan to `goal` made with planner_config."""
+    name = controller_name(name)
+    law_name, replans = CONTROLLERS[name]
+    following = Replan(policy, goal, planner_config=planner_config, lyapunov=lyapunov) if replans else Follow()
+    law = None if law_name is None else make_law(law_name, policy, lyapunov)
+    return Controller(law, following, name=name, goal=goal, lyapunov=lyapunov)

@@ -3,8 +3,8 @@
 A trial rolls a plan out on the plant (the accurate reference path by default, its m, k, l0
 scaled by the given factors), adding a seeded push to the apex state before every step:
 delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I), so sigma = 1 is a push to the edge of a region of
-attraction. The executor runs any Controller (controllers.py: feedback, open-loop, replan) on
-any plant.
+attraction. The executor runs any Controller (controllers.py: a control law and how it follows the
+plan) on any plant.
 
 After the planned steps each controller holds the goal's limit cycle for up to `hold` steps (the
 policy towards the goal; open loop: the cycle's passive control) while V(x; goal) > GOAL_V. A trial
@@ -29,6 +29,7 @@ from service.planning.result import PlanResult
 from service.planning.space import DEFAULT_BOX, StateValidity
 from workers.model import (DEFAULT_PARAMS, PROPAGATORS, HopperParams, NoLimitCycleError, OrbitalLyapunov,
                            StatePropagator, StepStatus, find_limit_cycle, make_propagator)
+from workers.online import OnlineOutcome, outcomes_described
 
 PLANTS = tuple(PROPAGATORS)
 #: The reference plant's tolerance: 1e-10 keeps it within ~1e-11 of the 1e-12 reference path (measured)
@@ -73,8 +74,8 @@ class ExecutedStep(BaseModel):
     solve_ms: float | None = Field(None, description="the controller's time for this step's control (ms)")
     fallback: bool | None = Field(None, description="online: no control met the decay bound; the one with the "
                                   "smallest V(next_state) was applied (none for controllers that do not solve)")
-    online_target: str | None = Field(None, description="online: the decay the control met: tight (V_k+1 <= "
-                                      "0.01 V_k), paper (1 - alpha), fallback, fixed point")
+    online_target: OnlineOutcome | None = Field(None, description=f"online: the decay the control met "
+                                                f"({outcomes_described()})")
     estimate: dict[str, float] | None = Field(None, description="online-adaptive: the plant's mass, stiffness and leg "
                                               "factors as estimated when this step's control was chosen")
 

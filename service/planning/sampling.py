@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from service.planning.space import PlanningBox, TrainingHull
+from workers.control_laws import policy_control
 
 
 @dataclass(frozen=True)
@@ -33,8 +34,8 @@ class GoalBiasedSampler:
 
 
 class PolicyControlSampler:
-    """SELECT_INPUT: the policy's control that drives x_near into x_fixed's region of attraction.
-    The one place the policy is called: the planners and the feedback controllers both use it."""
+    """SELECT_INPUT: the policy's control that drives x_near into x_fixed's region of attraction: the policy
+    law's (workers/control_laws.py, which the controllers use too)."""
 
     def __init__(self, policy):
         self.policy = policy
@@ -42,5 +43,4 @@ class PolicyControlSampler:
         self.trained = TrainingHull.of(policy)  # where its table's fixed points lie (None: not known)
 
     def select(self, x_fixed, x_near) -> tuple[float, float, float]:
-        u = self.policy(np.asarray(x_fixed, float), np.asarray(x_near, float))[0]
-        return (float(u[0]), float(u[1]), float(u[2]))
+        return policy_control(self.policy, x_fixed, x_near)

@@ -1,18 +1,19 @@
 """POST /control: the call a robot's apex controller makes. Given the measured apex state and the limit
-cycle to steer towards, the control from the policy or solved online (Eqs. 5-7 at that state), with V
-now, V after the step as the nominal model predicts it, and whether the paper's decay bound holds."""
+cycle to steer towards, a control law's control (workers/control_laws.py: the policy's, or Eqs. 5-7 solved
+online at that state), with V now, V after the step as the nominal model predicts it, and whether the
+paper's decay bound holds."""
 
 from __future__ import annotations
 
 import threading
 import time
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from service.usecases.context import Context
-from service.usecases.fields import JsonId
+from service.usecases.fields import JsonId, OneStepLaw
 from service.usecases.plans import apex_state, valid_state
+from workers.online import OnlineOutcome, outcomes_described
 
 State = apex_state("the measured apex state (xdot m/s, y m)")
 FixedPoint = apex_state("the limit cycle's apex state to steer towards")
@@ -23,9 +24,10 @@ class ControlRequest(BaseModel):
 
     state: State = Field(examples=[[3.2, 1.35]])
     fixed_point: FixedPoint = Field(examples=[[3.5, 1.3]])
-    method: Literal["policy", "online"] = Field("policy", description="policy: the trained policy's control; "
-                                                "online: Eqs. 5-7 solved at the state (V_k+1 <= 0.01 V_k where "
-                                                "feasible, else the paper's bound, else the smallest V_k+1)")
+    method: OneStepLaw = Field("policy", description="the control law (named as an execution's controller and a "
+                               "funnels job's): policy: the trained policy's control; online: Eqs. 5-7 solved at the "
+                               "state (V_k+1 <= 0.01 V_k where feasible, else the paper's bound, else the smallest "
+                               "V_k+1)")
     policy_id: JsonId | None = Field(None, description="the policy (default: the latest); online starts from its control")
 
     @field_validator("state", "fixed_point")
@@ -41,28 +43,38 @@ class ControlAnswer(BaseModel):
     v_next: float | None = Field(description="V after the step under the nominal model; none when the step fails")
     decay_met: bool = Field(description="v_next <= (1 - alpha) v_now (the paper's Eq. 7)")
     method: str
-    target: str | None = Field(None, description="online: the decay met: tight, paper, fallback or fixed point")
+    target: OnlineOutcome | None = Field(None, description=f"online: the decay met ({outcomes_described()})")
     policy_id: int | None
     elapsed_ms: float = Field(description="the time the control took, in the server")
 
 
-_solver = threading.local()  # an OnlineSolver per worker thread: its theta* cache is not shared across threads
+#: An online solver per policy (by its checkpoint's sha256), its theta* hint that policy's; the theta* it finds
+#: exactly are kept across requests. The last few policies asked for.
+_solvers: dict = {}
+_solvers_lock = threading.Lock()
+MAX_SOLVERS = 4
+
+
+def online_solver_for(policy):
+    from workers.control_laws import online_solver
+
+    key = policy.sha256 or id(policy)
+    with _solvers_lock:
+        if key not in _solvers:
+            while len(_solvers) >= MAX_SOLVERS:
+                _solvers.pop(next(iter(_solvers)))
+            _solvers[key] = online_solver(policy)
+        return _solvers[key]
 
 
 def control(ctx: Context, req: ControlRequest) -> ControlAnswer:
+    from workers.control_laws import policy_control
+
     t0 = time.perf_counter()
     policy = ctx.policies.get(req.policy_id)
-    from service.planning.sampling import PolicyControlSampler
-
-    controls = PolicyControlSampler(policy)
-    u = controls.select(req.fixed_point, req.state)
+    u = policy_control(policy, req.fixed_point, req.state)
     if req.method == "online":
-        from workers.online import OnlineSolver
-
-        if getattr(_solver, "online", None) is None:
-            _solver.online = OnlineSolver()
-        _solver.online.theta_hint = lambda fp: controls.select(fp, fp)[0]  # this request's policy
-        out = _solver.online.solve(req.state, req.fixed_point, warm=u)
+        out = online_solver_for(policy).solve(req.state, req.fixed_point, warm=u)
         return ControlAnswer(control=list(out.control), v_now=out.v_now, v_next=out.v_next, decay_met=out.decay_met,
                              method="online", target=out.target, policy_id=policy.policy_id,
                              elapsed_ms=(time.perf_counter() - t0) * 1000.0)

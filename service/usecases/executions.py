@@ -18,11 +18,11 @@ import time
 from datetime import datetime
 from typing import Annotated, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from db.records import ExecutionRecord, JobKind
 from db.store import Store
-from service.planning.controllers import CONTROLLERS, make_controller
+from service.planning.controllers import CONTROLLER_ALIASES, CONTROLLERS, controller_name, make_controller
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
 from service.planning.result import PlanResult
 from service.provenance import provenance
@@ -33,21 +33,26 @@ from service.usecases.job_views import JobView
 from service.usecases.plan_requests import planner_config
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
-ControllerName = Literal["feedback", "open-loop", "replan", "online", "online-replan", "online-adaptive"]
+#: The controllers' names, and after them the old ones still accepted (CONTROLLER_ALIASES: read as the new one).
+ControllerName = Literal["policy", "open-loop", "replan", "online", "online-replan", "online-adaptive", "feedback"]
 PlantName = Literal["reference", "fast"]
-assert set(get_args(ControllerName)) == set(CONTROLLERS) and set(get_args(PlantName)) == set(PLANTS)
-CONTROLLER_NAMES = list(get_args(ControllerName))
+assert set(get_args(ControllerName)) == set(CONTROLLERS) | set(CONTROLLER_ALIASES)
+assert set(get_args(PlantName)) == set(PLANTS)
+CONTROLLER_NAMES = list(CONTROLLERS)  # what the dashboard offers
+ACCEPTED_CONTROLLER_NAMES = list(get_args(ControllerName))  # what a request (and the CLI) takes
 PLANT_NAMES = list(get_args(PlantName))
 
 
 class ExecutionRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    controller: ControllerName = Field("feedback", description="feedback: the policy at the measured state (the "
-                                       "paper's method); open-loop: the planned controls replayed; replan: feedback, "
-                                       "and a new plan when the state leaves the funnel; online: Eqs. 5-7 solved at "
-                                       "every apex (V_k+1 <= 0.01 V_k where feasible, else the paper's bound, else "
-                                       "the smallest V_k+1); online-replan: online, replanning as replan; "
+    controller: ControllerName = Field("policy", description="a control law (named as POST /control's method and a "
+                                       "funnels job's controller) and how it follows the plan. policy: the policy at "
+                                       "the measured state (the paper's method); feedback: policy's old name, still "
+                                       "accepted and stored as policy; open-loop: the planned controls replayed; "
+                                       "replan: policy, and a new plan when the state leaves the funnel; online: Eqs. "
+                                       "5-7 solved at every apex (V_k+1 <= 0.01 V_k where feasible, else the paper's "
+                                       "bound, else the smallest V_k+1); online-replan: online, replanning as replan; "
                                        "online-adaptive: online on the plant's m and k estimated from the trial's "
                                        "steps so far")
     trials: Whole(ge=1, le=1000) = Field(50, description="seeded trials, each with its own pushes")
@@ -59,6 +64,11 @@ class ExecutionRequest(BaseModel):
     hold: Whole(ge=0, le=50) = Field(3, description="steps on the goal's cycle after the plan (while V > 0.1)")
     seed: Seed = 0
     plant: PlantName = Field("reference", description="reference: the accurate path (solve_ivp); fast: the planner's model")
+
+    @field_validator("controller")
+    @classmethod
+    def _one_vocabulary(cls, v):
+        return controller_name(v)  # an old name read as its new one (stored jobs' parameters too)
 
 
 class ExecutionView(BaseModel):

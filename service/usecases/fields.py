@@ -48,6 +48,9 @@ JsonId = Whole(ge=1, le=MAX_ID, description="a row id")
 #: (at most 2^53 - 1: the largest integer every JSON client and schema tool holds exactly).
 MAX_SEED = 2**53 - 1
 Seed = Whole(ge=0, le=MAX_SEED, description="seed of the random numbers (>= 0)")
+#: A control law answered at one state without a trial's history (workers/control_laws.py FUNNEL_LAWS): the names
+#: POST /control's `method` and a funnels job's `controller` take, as an execution's `controller` does.
+OneStepLaw = typing.Literal["policy", "online"]
 
 #: A row id in a path or query: positive, and small enough for every back end (SQLite integers are 64-bit).
 Id = Annotated[int, Field(ge=1, le=MAX_ID, description="a row id")]

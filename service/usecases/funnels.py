@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import get_args
 
 from pydantic import BaseModel, Field
 
 from db.records import FunnelRecord
 from service.usecases.context import Context
 from service.usecases.errors import NotFound
-from service.usecases.fields import view_of
+from service.usecases.fields import OneStepLaw, view_of
+from workers.control_laws import FUNNEL_LAWS
 
-FunnelController = Literal["policy", "online"]
+#: The control law a funnel was verified for (as POST /control's method and an execution's controller name it).
+FunnelController = OneStepLaw
+assert set(get_args(FunnelController)) == set(FUNNEL_LAWS)
+CONTROLLER_DESCRIPTION = ("the control law the funnels were verified for, named as POST /control's method and an "
+                          "execution's controller: policy or online")
 
 FunnelView = view_of(FunnelRecord, "FunnelView", doc="The verified level c* of one fixed point's funnel.",
                      exclude=("failures",),
@@ -20,7 +25,7 @@ FunnelView = view_of(FunnelRecord, "FunnelView", doc="The verified level c* of o
 
 class FunnelsReport(BaseModel):
     policy_id: int
-    controller: FunnelController
+    controller: FunnelController = Field(description=CONTROLLER_DESCRIPTION)
     funnels: list[FunnelView]
     verified: int = Field(description="fixed points with c* > 0")
     message: str = Field("", description="what to run when none is stored")

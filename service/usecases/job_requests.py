@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from db.records import JobKind, JobStatus
-from service.usecases.fields import Finite, Flag, JsonId, PageQuery, Pair, Seed, Whole
+from service.usecases.fields import Finite, Flag, JsonId, OneStepLaw, PageQuery, Pair, Seed, Whole
 from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE,
                              DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig)
 from workers.funnels import DEFAULT_FUNNEL_SAMPLES
@@ -122,7 +122,8 @@ class FunnelsJobRequest(BaseModel):
                        "must the policy exist and hold a table (404 or 422)."})
 
     policy_id: JsonId | None = Field(None, description="default: the latest valid policy")
-    controller: Literal["policy", "online"] = "policy"
+    controller: OneStepLaw = Field("policy", description="the control law verified (named as POST /control's method "
+                                   "and an execution's controller): policy, or online (Eqs. 5-7 solved per state)")
     fixed_points: list[tuple[Finite, Finite]] | None = Field(
         None, max_length=MAX_FIXED_POINTS, description="default: every fixed point of the policy's table")
     n: Whole(ge=300, le=100_000) = Field(DEFAULT_FUNNEL_SAMPLES, description="states sampled per fixed point")

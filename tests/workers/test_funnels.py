@@ -87,10 +87,11 @@ def test_c_star_is_reproducible_and_a_broken_policy_gets_far_less(paper_store):
 
 @pytest.mark.slow  # paper_store: the default configuration's fit (89 s here)
 def test_the_online_solve_verifies_beyond_the_assumed_region(paper_store):
-    from workers.funnels import ONLINE_SAMPLE_LEVEL, online_controller
+    from workers.control_laws import OnlineLaw
+    from workers.funnels import ONLINE_SAMPLE_LEVEL
 
     _, policy = paper_store
-    r = verify_funnel(online_controller(policy), (4.0, 1.6), name="online", c=ONLINE_SAMPLE_LEVEL, method="fast")
+    r = verify_funnel(OnlineLaw(policy).batch, (4.0, 1.6), name="online", c=ONLINE_SAMPLE_LEVEL, method="fast")
     assert r.controller == "online" and r.c == 4.0
     assert 1.0 < r.c_star <= 4.0 and r.lower_bound >= 0.99  # c* exceeds the c = 1 the paper assumes
 

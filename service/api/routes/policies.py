@@ -9,6 +9,7 @@ from service.usecases.fields import Id
 from service.usecases import funnels, inspection
 
 router = APIRouter(prefix="/policies", tags=["policies"])
+Law = Annotated[funnels.FunnelController, Query(description=funnels.CONTROLLER_DESCRIPTION)]
 
 
 @router.get("", response_model=inspection.PoliciesPage, responses=responses(422), summary="Trained policies, newest first")
@@ -30,8 +31,7 @@ def latest_policy(ctx: ContextDep) -> inspection.PolicyView:
 
 @router.get("/{policy_id:id}/funnels", response_model=funnels.FunnelsReport, responses=responses(404, 422),
             summary="The policy's verified funnels: c* per fixed point (POST /jobs/funnels computes them)")
-def policy_funnels(policy_id: Id, ctx: ContextDep, controller: funnels.FunnelController = "policy"
-                   ) -> funnels.FunnelsReport:
+def policy_funnels(policy_id: Id, ctx: ContextDep, controller: Law = "policy") -> funnels.FunnelsReport:
     return funnels.policy_funnels(ctx, policy_id, controller)
 
 
@@ -39,6 +39,6 @@ def policy_funnels(policy_id: Id, ctx: ContextDep, controller: funnels.FunnelCon
             response_class=Response, responses={**file_response("image/png"), **responses(404, 422)},
             dependencies=[rate_limited("figure")])
 async def funnels_figure(policy_id: Id, ctx: ContextDep, request: Request,
-                         controller: funnels.FunnelController = "policy") -> Response:
+                         controller: Law = "policy") -> Response:
     png = await in_turn(request, lambda: funnels.funnels_figure(ctx, policy_id, controller), wait_s=FIGURE_WAIT_SECONDS)
     return Response(content=png, media_type="image/png")

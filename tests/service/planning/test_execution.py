@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from service.planning.controllers import (CONTROLLERS, FeedbackController, OpenLoopController, ReplanController,
-                                          make_controller)
+from service.planning.controllers import CONTROLLERS, Controller, Follow, Replan, make_controller
 from service.planning.execution import Executor, Plant, push_of
 from service.planning.planners import PlannerConfig, build_planner
 from tests.helpers import quick_policy
@@ -28,7 +27,7 @@ def plan(policy):
     return r
 
 
-def _executor(policy, plan, controller="feedback", **kw):
+def _executor(policy, plan, controller="policy", **kw):
     return Executor(make_controller(controller, policy, GOAL, planner_config=ROBUST), plan, START, GOAL, **kw)
 
 
@@ -43,7 +42,7 @@ def _reference_path(x, controls):
     return np.array(out)
 
 
-@pytest.mark.parametrize("controller", ["feedback", "open-loop", "replan"])
+@pytest.mark.parametrize("controller", ["policy", "open-loop", "replan"])
 def test_without_pushes_or_model_error_an_execution_reproduces_the_plan(policy, plan, controller):
     summary, trials = _executor(policy, plan, controller, plant=Plant("reference")).run(2, seed=0)
     assert summary.success_rate == 1.0 and summary.mean_replans == 0 and summary.controller == controller
@@ -114,9 +113,18 @@ def test_replan_when_a_push_leaves_the_funnel(policy, plan, monkeypatch):
 
 
 def test_controllers_are_parts_the_executor_runs_alike(policy, plan):
-    assert set(CONTROLLERS) == {"feedback", "open-loop", "replan", "online", "online-replan", "online-adaptive"}
-    fb, ol, rp = (make_controller(n, policy, GOAL, planner_config=ROBUST) for n in ("feedback", "open-loop", "replan"))
-    assert isinstance(fb, FeedbackController) and isinstance(ol, OpenLoopController) and isinstance(rp, ReplanController)
+    from workers.control_laws import AdaptiveOnlineLaw, OnlineLaw, PolicyLaw
+
+    assert set(CONTROLLERS) == {"policy", "open-loop", "replan", "online", "online-replan", "online-adaptive"}
+    fb, ol, rp, on, orp, ad = (make_controller(n, policy, GOAL, planner_config=ROBUST) for n in CONTROLLERS)
+    # each a law (none: open loop) and how it follows the plan
+    assert [type(c.law) for c in (fb, ol, rp, on, orp, ad)] == [PolicyLaw, type(None), PolicyLaw, OnlineLaw, OnlineLaw,
+                                                               AdaptiveOnlineLaw]
+    assert [type(c.following) for c in (fb, ol, rp, on, orp, ad)] == [Follow, Follow, Replan, Follow, Replan, Follow]
+    assert [c.name for c in (fb, ol, rp, on, orp, ad)] == list(CONTROLLERS)
+    # the old name of the policy's controller is the same controller
+    old = make_controller("feedback", policy, GOAL)
+    assert old.name == "policy" and type(old.law) is PolicyLaw and type(old.following) is Follow
     step = plan.steps[1]
     from service.planning.controllers import StepTarget
 
@@ -124,9 +132,9 @@ def test_controllers_are_parts_the_executor_runs_alike(policy, plan):
     assert ol.control(step.state, target) == tuple(step.control)  # replayed
     u = policy(np.asarray(step.fixed_point), np.asarray(step.state))[0]
     assert fb.control(step.state, target) == pytest.approx(tuple(u), abs=0)  # the policy, at the measured state
-    assert rp.replan_v == pytest.approx(0.5)  # the funnel rrt-robust composed: half the region
+    assert rp.following.replan_v == pytest.approx(0.5)  # the funnel rrt-robust composed: half the region
 
-    class Passive(OpenLoopController):
+    class Passive(Controller):
         """A controller added beside the others: the executor runs it without knowing its name."""
 
         name = "passive"

@@ -2,7 +2,8 @@
 endings (time budget, max_nodes, the branch-and-bound exit) and SST on verified funnels; an execution's
 summary recomputed from its trials' steps (success after the hold, largest V, median steps); a trial
 that ends on a failed step (the reference path fails it too); the replanning controller's "pushed into
-the goal region" branch and its cap MAX_REPLANS; the online solver's middle tier, the paper's bound."""
+the goal region" branch and its cap MAX_REPLANS (the online solver's middle tier, the paper's bound:
+tests/workers/test_online.py)."""
 
 import math
 
@@ -10,7 +11,7 @@ import numpy as np
 import pytest
 
 from service.planning import controllers
-from service.planning.controllers import Controller, ReplanController, StepTarget, make_controller
+from service.planning.controllers import Controller, Replan, StepTarget, make_controller
 from service.planning.execution import Executor, Plant
 from service.planning.goal import GOAL_V
 from service.planning.planners import PlannerConfig, SSTOptions, build_planner
@@ -85,7 +86,7 @@ def test_sst_on_verified_funnels_keeps_every_node_inside_its_funnels_level(polic
 # --------------------------------------------------------------------------- executions
 def test_an_executions_summary_is_what_its_trials_steps_say(policy, plan):
     # a lighter robot than the model: the plan ends off the goal, and the hold (the policy towards it) brings it in
-    ex = Executor(make_controller("feedback", policy, GOAL), plan, START, GOAL, plant=Plant("fast", mass_factor=0.9),
+    ex = Executor(make_controller("policy", policy, GOAL), plan, START, GOAL, plant=Plant("fast", mass_factor=0.9),
                   push_sigma=0.1, hold=3)
     summary, trials = ex.run(6, seed=0)
     after_hold = []
@@ -137,13 +138,13 @@ def test_a_replanning_trial_pushed_into_the_goal_region_stops_there(policy, plan
     (t,) = Executor(replan, plan, at_goal, GOAL, plant=Plant("fast")).run(1, seed=0)[1]
     assert t.success and t.success_after_hold and t.steps == 0 and t.replans == 0
     assert t.v_goal == pytest.approx(L.at(at_goal, GOAL))
-    # the feedback controller, which does not revise, takes the plan's first step from there
-    (f,) = Executor(make_controller("feedback", policy, GOAL), plan, at_goal, GOAL, plant=Plant("fast")).run(1)[1]
+    # the policy's controller, which does not revise, takes the plan's first step from there
+    (f,) = Executor(make_controller("policy", policy, GOAL), plan, at_goal, GOAL, plant=Plant("fast")).run(1)[1]
     assert f.steps > 0
 
 
 def test_a_trial_replans_at_most_max_replans_times(policy, plan, monkeypatch):
-    c = ReplanController(policy, GOAL, planner_config=ROBUST, budget_ms=1.0)
+    c = Replan(policy, GOAL, planner_config=ROBUST, budget_ms=1.0)
     c.start_trial(np.random.default_rng(0))
     calls = []
     real = c.planner.plan
@@ -154,21 +155,3 @@ def test_a_trial_replans_at_most_max_replans_times(policy, plan, monkeypatch):
     for _ in range(controllers.MAX_REPLANS + 5):
         c.revise(away, 0, targets)
     assert len(calls) == controllers.MAX_REPLANS == c.replans == c.record()["replans"]
-
-
-# --------------------------------------------------------------------------- the online solver
-def test_where_only_the_papers_decay_can_be_met_the_online_solver_meets_that():
-    from workers.online import ONLINE_DECAY, OnlineSolver
-
-    # four ellipse units out along xdot (V = 16): no step gets to 0.01 V of that, one gets to 0.1 V
-    solver, fp = OnlineSolver(), (3.0, 1.5)
-    x = (fp[0] + 4 * L.s1, fp[1])
-    out = solver.solve(x, fp)
-    assert out.target == "paper" and out.decay_met and not out.fallback
-    status, v = step_reference(*x, *out.control, DEFAULT_PARAMS)
-    assert status == 0
-    v_ref = L.at((v["next_xdot"], v["next_y"]), fp)
-    # the paper's bound on the reference path (to the fast model's error), and not the tight one
-    assert v_ref <= (1 - L.alpha) * out.v_now * (1 + 1e-4) + 1e-9
-    assert v_ref > ONLINE_DECAY * out.v_now
-

@@ -37,6 +37,25 @@ def test_execute_store_and_read_back(ctx, plan_id):
     assert physics(again.trials) == physics(ex.trials)
 
 
+def test_the_old_name_feedback_is_the_policys_controller_stored_under_its_new_name(ctx, plan_id):
+    kw = dict(trials=3, push_sigma=0.2, plant="fast", seed=4)
+    old = executions.execute_plan(ctx, plan_id, executions.ExecutionRequest(controller="feedback", **kw))
+    new = executions.execute_plan(ctx, plan_id, executions.ExecutionRequest(controller="policy", **kw))
+    assert old.controller == new.controller == old.summary.controller == "policy"
+    assert old.parameters == new.parameters and old.parameters["controller"] == "policy"
+    assert physics(old.trials) == physics(new.trials)
+    assert executions.ExecutionRequest().controller == "policy"
+    # an execute job queued before the rename, its parameters naming the old one, runs as the policy's
+    req = executions.ExecutionRequest(controller="policy", **kw).model_dump(mode="json")
+    job = ctx.store.jobs.create(kind=JobKind.EXECUTE, n_total=3,
+                                parameters={"plan_id": plan_id, "request": {**req, "controller": "feedback"}})
+    run_job(ctx, job.id)
+    done = ctx.store.jobs.require(job.id)
+    assert done.status == JobStatus.COMPLETED, done.message
+    stored = executions.get_execution(ctx, done.result["execution_id"])
+    assert stored.controller == "policy" and physics(stored.trials) == physics(new.trials)
+
+
 def test_what_cannot_be_executed(ctx, trained):
     with pytest.raises(NotFound, match="no plan with id 99"):
         executions.execute_plan(ctx, 99, executions.ExecutionRequest())

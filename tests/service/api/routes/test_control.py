@@ -44,3 +44,21 @@ def test_bad_control_requests(client, trained, make_client):
         assert r.status_code == 422 and where in str(r.json()["detail"]), body
     empty = make_client(database_url=f"sqlite:///{client.app.state.settings.checkpoint_dir}/none.db")
     assert empty.post("/control", json={"state": X, "fixed_point": FP}).status_code == 503  # no policy yet
+
+
+def test_the_schema_names_the_online_outcomes_and_one_vocabulary_for_the_laws(client):
+    from workers.online import OnlineOutcome
+
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    target = schemas["ControlAnswer"]["properties"]["target"]
+    outcome = schemas[target["anyOf"][0]["$ref"].split("/")[-1]]
+    assert outcome["enum"] == ["tight", "paper", "fallback", "fixed point"]
+    assert all(o.message in target["description"] for o in OnlineOutcome)  # each outcome's meaning, stated
+    # the laws by one name: /control's method is a funnels job's controller and an execution's, whose old name
+    # for the policy's is said to be taken still
+    method = schemas["ControlRequest"]["properties"]["method"]
+    assert method["enum"] == ["policy", "online"]
+    assert schemas["FunnelsJobRequest"]["properties"]["controller"]["enum"] == method["enum"]
+    controller = schemas["ExecutionRequest"]["properties"]["controller"]
+    assert {"policy", "online", "feedback"} <= set(controller["enum"]) and controller["default"] == "policy"
+    assert "feedback: policy's old name, still accepted" in controller["description"]

@@ -13,7 +13,8 @@ import pytest
 from service.planning.goal import GOAL_V
 from tests.fitted import add_fitted, fitted_policy
 from tests.helpers import ChunkHold, store_paper_table, wait_until
-from workers.funnels import online_controller, submit_funnels_job, verify_funnel
+from workers.control_laws import OnlineLaw
+from workers.funnels import submit_funnels_job, verify_funnel
 from workers.model import DEFAULT_PARAMS, OrbitalLyapunov
 from workers.model.reference import step_reference
 
@@ -136,7 +137,7 @@ def test_a_funnels_job_with_the_online_controller_stores_the_online_solves_funne
     assert f["method"] == "reference" and f["n"] == 300
     # what the online solve verifies there directly: the same seeded states, solves and steps (the
     # policy itself, at these states, meets the condition on fewer: a job that used it would differ)
-    direct = verify_funnel(online_controller(fitted_policy()), A, name="online", c=0.5, n=300)
+    direct = verify_funnel(OnlineLaw(fitted_policy()).batch, A, name="online", c=0.5, n=300)
     assert ((f["c_star"], f["n_within"], f["n_met_within"], f["share_met"])
             == (direct.c_star, direct.n_within, direct.n_met_within, direct.share_met))
     assert f["c_star"] > 0

@@ -1,0 +1,143 @@
+"""Control laws: the control at a measured apex state that steers the hopper towards a fixed point.
+
+A law knows the policy and the model, nothing of plans: an execution's controller (service/planning/
+controllers.py) is a law and the way it follows the plan; the funnels job verifies a law's one-step funnels
+(workers/funnels.py); POST /control answers a law's control. One name per law, in all three (LAWS):
+
+- policy: the trained policy's control (the paper's method);
+- online: Eqs. 5-7 solved at the state (workers/online.py), started from the policy's control there;
+- online-adaptive: online, each solve on the plant's mass and leg stiffness as estimated from the trial's
+  transitions so far (online.PlantEstimator); the estimates are recorded per step.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import numpy as np
+
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
+
+
+def policy_control(policy, fixed_point, x) -> tuple[float, float, float]:
+    """The policy's control at one state x towards fixed_point."""
+    u = policy(np.asarray(fixed_point, float), np.asarray(x, float))[0]
+    return (float(u[0]), float(u[1]), float(u[2]))
+
+
+def online_solver(policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
+    """The online solver whose theta* hint is the policy's foot angle at the fixed point itself
+    (OnlineSolver's docstring says why a hint)."""
+    from workers.online import OnlineSolver
+
+    return OnlineSolver(lyapunov, params, theta_hint=lambda fp: policy_control(policy, fp, fp)[0])
+
+
+class ControlLaw(ABC):
+    """control(x, fixed_point) -> u for one state; batch(x_i, x_k) -> (N, 3) for many, one step each."""
+
+    name: ClassVar[str]
+    #: Whether the law solves on the model: steering to a fixed point moved against the policy's miss
+    #: (a plan's last funnel) is then not steering to the goal (controllers.py, aim).
+    solves: ClassVar[bool] = False
+    #: Whether the law learns from a trial's steps (it then has no one-step funnel of its own).
+    learns: ClassVar[bool] = False
+
+    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
+        self.policy, self.lyapunov, self.params = policy, lyapunov, params
+
+    def start_trial(self) -> None:
+        """A new trial begins."""
+
+    @abstractmethod
+    def control(self, x, fixed_point) -> tuple[float, float, float]:
+        ...
+
+    def batch(self, x_i: np.ndarray, x_k: np.ndarray) -> np.ndarray:
+        return np.array([self.control(x_k[j], x_i[j]) for j in range(len(x_k))])
+
+    def step_record(self) -> dict:
+        """What the law did for the control it just answered (ExecutedStep's fields)."""
+        return {}
+
+    def record(self) -> dict:
+        """What the law did in the trial (Trial's fields)."""
+        return {}
+
+
+class PolicyLaw(ControlLaw):
+    name = "policy"
+
+    def control(self, x, fixed_point):
+        return policy_control(self.policy, fixed_point, x)
+
+    def batch(self, x_i, x_k):
+        return self.policy(x_i, x_k)
+
+
+class OnlineLaw(ControlLaw):
+    name = "online"
+    solves = True
+
+    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
+        super().__init__(policy, lyapunov, params)
+        self.solver = online_solver(policy, lyapunov, params)
+        self.last = None  # the last solve's OnlineControl
+
+    def solve(self, x, fixed_point, warm=None, params: HopperParams | None = None):
+        """The OnlineControl at x, started from `warm` (default: the policy's control there)."""
+        warm = policy_control(self.policy, fixed_point, x) if warm is None else warm
+        self.last = self.solver.solve(x, fixed_point, warm=warm, params=params)
+        return self.last
+
+    def control(self, x, fixed_point):
+        return self.solve(x, fixed_point).control
+
+    def batch(self, x_i, x_k):
+        warm = self.policy(x_i, x_k)  # the policy's controls as one batch, as its funnel samples them
+        return np.array([self.solve(x_k[j], x_i[j], warm=warm[j]).control for j in range(len(x_k))])
+
+    def step_record(self):
+        return {} if self.last is None else {"fallback": self.last.fallback, "online_target": self.last.target}
+
+
+class AdaptiveOnlineLaw(OnlineLaw):
+    name = "online-adaptive"
+    learns = True
+
+    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
+        from workers.online import PlantEstimator
+
+        super().__init__(policy, lyapunov, params)
+        self.estimator = PlantEstimator(params, lyapunov=lyapunov)
+        self._pending = None
+
+    def start_trial(self):
+        self.estimator.reset()
+        self._pending = None
+
+    def control(self, x, fixed_point):
+        if self._pending is not None:  # the last step's outcome, as measured now
+            self.estimator.observe(*self._pending, x)
+        u = self.solve(x, fixed_point, params=self.estimator.params()).control
+        self._pending = (x, u)
+        return u
+
+    def step_record(self):
+        return {**super().step_record(), "estimate": self.estimator.estimate()}
+
+    def record(self):
+        return {"estimate": self.estimator.estimate()}
+
+
+LAWS: dict[str, type[ControlLaw]] = {law.name: law for law in (PolicyLaw, OnlineLaw, AdaptiveOnlineLaw)}
+#: The laws a one-step funnel verifies (the funnels job's `controller`).
+FUNNEL_LAWS = tuple(name for name, law in LAWS.items() if not law.learns)
+
+
+def make_law(name: str, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
+             params: HopperParams = DEFAULT_PARAMS) -> ControlLaw:
+    if name not in LAWS:
+        raise ValueError(f"control law must be one of {', '.join(LAWS)}, got {name!r}")
+    return LAWS[name](policy, lyapunov, params)
