@@ -176,4 +176,4 @@ def test_replans_of_a_plan_on_verified_funnels_compose_them(ctx, trained):
     config = executions.replanning_config(ctx.store, rec)
     req = executions.ExecutionRequest(trials=1, plant="fast", controller="replan")
     executor = executions.executor_for(ctx.policies.get(rec.policy_id), config, rec.request, plan, req)
-    assert executor.controller.planner.si.funnels == config.funnels  # before: the assumed funnels
+    assert executor.controller.following.planner.si.funnels == config.funnels  # before: the assumed funnels
