@@ -77,12 +77,27 @@ class PlansQuery(PageQuery):
 PlansPage = Page[PlanSummary]
 
 
+def anonymous_ceiling(req: PlanFields, settings) -> PlanFields:
+    """A stranger's plan cut to HOPPER_ANONYMOUS_MAX_NODES and HOPPER_ANONYMOUS_TIME_BUDGET_MS: anonymous load
+    cannot hold a computing slot for the largest budget (what was cut is what is stored and replanned)."""
+    budget = req.time_budget_ms or settings.plan_time_budget_ms
+    cut = {}
+    if req.max_nodes > settings.anonymous_max_nodes:
+        cut["max_nodes"] = settings.anonymous_max_nodes
+    if budget > settings.anonymous_time_budget_ms:
+        cut["time_budget_ms"] = settings.anonymous_time_budget_ms
+    return req.model_copy(update=cut) if cut else req
+
+
 def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float | None = None,
-             anonymous: bool = False, stop: threading.Event | None = None) -> Turn[PlanOutcome]:
+             anonymous: bool = False, stranger: bool = False, stop: threading.Event | None = None) -> Turn[PlanOutcome]:
     """A plan request as the API runs it: make_plan in its turn, waiting for a computing slot until its
     planning deadline (counted from `received_at`), and when none came by then, make_plan all the same (with
-    no time left: time_budget_exceeded at the start, logged like any plan)."""
+    no time left: time_budget_exceeded at the start, logged like any plan). A stranger's (access.is_stranger)
+    is cut to the anonymous ceiling first."""
     req = req.root if isinstance(req, PlanRequest) else req
+    if stranger:
+        req = anonymous_ceiling(req, ctx.settings)
     deadline = ctx.plan_deadline(req.time_budget_ms, received_at)
     plan = lambda: make_plan(ctx, req, deadline=deadline, anonymous=anonymous, stop=stop)
     return Turn(plan, until=deadline, when_late=plan)

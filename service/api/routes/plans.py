@@ -14,29 +14,15 @@ from service.usecases.gate import Turn
 router = APIRouter(tags=["plans"])
 
 
-def anonymous_ceiling(req: plans.PlanFields, settings) -> plans.PlanFields:
-    """A stranger's plan cut to HOPPER_ANONYMOUS_MAX_NODES and HOPPER_ANONYMOUS_TIME_BUDGET_MS: anonymous load
-    cannot hold a computing slot for the largest budget (what was cut is what is stored and replanned)."""
-    budget = req.time_budget_ms or settings.plan_time_budget_ms
-    cut = {}
-    if req.max_nodes > settings.anonymous_max_nodes:
-        cut["max_nodes"] = settings.anonymous_max_nodes
-    if budget > settings.anonymous_time_budget_ms:
-        cut["time_budget_ms"] = settings.anonymous_time_budget_ms
-    return req.model_copy(update=cut) if cut else req
-
-
 @router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 409, 413, 422, 429, 503),
              dependencies=[PlanRateLimited], summary="Plan a gait transition with the latest policy (Algorithm 1)")
 async def make_plan(body: plans.PlanRequest, ctx: ContextDep, request: Request,
                     anonymous: Anonymous) -> plans.PlanOutcome:
-    req = body.root
     received_at = getattr(request.state, "received_at", None)
-    if is_stranger(request):
-        req = anonymous_ceiling(req, ctx.settings)
     stop = threading.Event()  # set when the client disconnects: planning ends as if its budget were spent
-    return await in_turn(request, plans.planning(ctx, req, received_at=received_at, anonymous=anonymous, stop=stop),
-                         stop=stop)
+    turn = plans.planning(ctx, body, received_at=received_at, anonymous=anonymous, stranger=is_stranger(request),
+                          stop=stop)
+    return await in_turn(request, turn, stop=stop)
 
 
 @router.get("/plans", response_model=plans.PlansPage, responses=responses(422), summary="Logged plans, newest first")

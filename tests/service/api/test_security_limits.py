@@ -15,11 +15,10 @@ from starlette.requests import Request
 
 from service.api.app import create_app
 from service.api.deps import in_turn
-from service.api.routes.plans import anonymous_ceiling
 from service.settings import Settings
 from service.usecases.errors import Unavailable
 from service.usecases.gate import ComputeGate, Turn, anonymous_slots
-from service.usecases.plans import plan_request
+from service.usecases.plans import anonymous_ceiling, plan_request
 
 TOKEN = "u7Yq3vN1-kR8sW2xZp4LmT6bH9cJdFeG"
 REMOTE = ("203.0.113.5", 40000)
