@@ -142,16 +142,17 @@ def planner_config(request: dict) -> PlannerConfig:
 
 def verified_funnels(store, policy_id: int | None, *, why: str | None = None) -> VerifiedFunnels:
     """The policy's verified funnels in the store; Conflict (with what to run) when it has none, `why` before it."""
-    levels = store.funnels.levels(policy_id) if policy_id is not None else []
-    if not levels:
+    rows = store.funnels.levels(policy_id) if policy_id is not None else []  # (xdot, y, c*)
+    if not rows:
         raise Conflict(f"{why + ': ' if why else ''}policy {policy_id} has no verified funnels: run `hopper validate "
                        f"--funnels --policy {policy_id}` (or POST /jobs/funnels), or plan with \"funnels\": \"assumed\"")
-    return VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels), levels=tuple(c for _, _, c in levels))
+    return VerifiedFunnels(points=tuple((a, b) for a, b, _ in rows), levels=tuple(c_star for *_, c_star in rows))
 
 
 def funnels_record(funnels: VerifiedFunnels | None) -> dict | None:
-    """The verified funnels a plan was made on, as stored with it (None: it planned on the assumed ones)."""
-    return None if funnels is None else {"points": [list(p) for p in funnels.points], "levels": list(funnels.levels)}
+    """The verified funnels a plan was made on, as stored with it: each fixed point and its c* (None: it planned on
+    the assumed ones)."""
+    return None if funnels is None else {"points": [list(p) for p in funnels.points], "c_star": list(funnels.levels)}
 
 
 def plan_configuration(store, request: dict, policy_id: int | None, *, stored_funnels: dict | None = None,
@@ -165,7 +166,7 @@ def plan_configuration(store, request: dict, policy_id: int | None, *, stored_fu
         return config
     if stored_funnels is not None:
         funnels = VerifiedFunnels(points=tuple(tuple(p) for p in stored_funnels["points"]),
-                                  levels=tuple(stored_funnels["levels"]))
+                                  levels=tuple(stored_funnels["c_star"]))
     else:
         why = None if plan_id is None else f"plan {plan_id} was made on verified funnels, which its replans compose"
         funnels = verified_funnels(store, policy_id, why=why)

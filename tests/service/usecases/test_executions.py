@@ -133,6 +133,7 @@ def test_a_stored_plans_request_maps_to_the_planner_configuration_its_replans_re
                                                    funnels="verified", max_nodes=200))
     ctx.store.funnels.delete(pid, "policy")  # after the plan: its replans compose the funnels it was made on
     rec = ctx.store.plans.get(made.id)
+    assert rec.result["verified_funnels"]["c_star"] == [0.8] * 18  # stored with the plan, each point's c*
     config = executions.replanning_config(ctx.store, rec)
     assert (config.planner, config.options.objective, config.options.margin) == ("sst", "steps", True)
     assert (config.max_step_v, config.clearance) == (0.8, 0.3)
