@@ -45,14 +45,14 @@ demo: venv
 
 # Each writes its table to stdout (docs/results/NAME.md keeps the last run, with notes on it).
 bench: venv
-	$(PY) bench/model.py
-	$(PY) bench/optimise.py --keep bench/.work
-	$(PY) bench/coverage.py
-	$(PY) bench/policy.py --paper-db sqlite:///bench/.work/paper.db --dense-db sqlite:///bench/.work/dense.db
-	$(PY) bench/plan.py --db sqlite:///bench/.work/paper.db
-	$(PY) bench/load.py --db sqlite:///bench/.work/paper.db
-	$(PY) bench/robustness.py --db sqlite:///bench/.work/dense.db
-	$(PY) bench/resources.py --db sqlite:///bench/.work/paper.db
+	$(PY) -m bench.model
+	$(PY) -m bench.optimise --keep bench/.work
+	$(PY) -m bench.coverage
+	$(PY) -m bench.policy --paper-db sqlite:///bench/.work/paper.db --dense-db sqlite:///bench/.work/dense.db
+	$(PY) -m bench.plan --db sqlite:///bench/.work/paper.db
+	$(PY) -m bench.load --db sqlite:///bench/.work/paper.db
+	$(PY) -m bench.robustness --db sqlite:///bench/.work/dense.db
+	$(PY) -m bench.resources --db sqlite:///bench/.work/paper.db
 
 # The pages written from the code (settings, the CLI's errors: tools/gendocs.py), then the static site in
 # site/, strict: a broken link or anchor fails the build. Open site/index.html; nothing loads from the network.

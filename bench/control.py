@@ -1,6 +1,6 @@
 """POST /control through `hopper serve` (issue 17: p50 <= 5 ms for `online`), sequential, keep-alive.
 
-    .venv/bin/python bench/control.py --db URL [--n 300]
+    .venv/bin/python -m bench.control --db URL [--n 300]
 
 States drawn uniformly in the ellipse V <= 1 of the paper's seven fixed points (seeded), each asked with
 method policy and online; the time is the client's, request sent to answer read.
@@ -10,15 +10,12 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from pathlib import Path
 
+from bench._common import machine, markdown_table, serving
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table, serving  # noqa: E402
-
 HOPPER = str(REPO / ".venv" / "bin" / "hopper")
 
 

@@ -1,7 +1,7 @@
 """Coverage of the main job over the whole planning box: is every initial condition that has a
 feasible control found feasible?
 
-    .venv/bin/python bench/coverage.py [--keep DIR] [--search-all] [--processes 2]
+    .venv/bin/python -m bench.coverage [--keep DIR] [--search-all] [--processes 2]
 
 1. `hopper optimise --fixed-grid 1:7:7,1.2:1.8:5` (35 fixed points over xdot in [1, 7], y in
    [1.2, 1.8], the 5 x 21 grid each) with the default foot-angle bounds (-0.5, 1) rad, and again
@@ -27,11 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table  # noqa: E402
+from bench._common import machine, markdown_table
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 BOX = "1:7:7,1.2:1.8:5"

@@ -1,7 +1,7 @@
 """The dashboard's pages on a 100,000-row optimisation table (issue 16: every page of the table browser
 answers in <= 200 ms): the whole HTML page as a browser gets it from `hopper serve`, sequential requests.
 
-    .venv/bin/python bench/dashboard.py [--rows 100000] [--postgres postgresql://postgres@127.0.0.1:5432]
+    .venv/bin/python -m bench.dashboard [--rows 100000] [--postgres postgresql://postgres@127.0.0.1:5432]
 
 The table is made up (100 fixed points x 1000 initial conditions, about 10 % infeasible, costs drawn at
 random): what is measured is paging, filtering and sorting, not the solver. Each page is fetched 9
@@ -17,11 +17,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench._common import fresh_database, machine, markdown_table, serving
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import fresh_database, machine, markdown_table, serving  # noqa: E402
-
 HOPPER = str(REPO / ".venv" / "bin" / "hopper")
 
 

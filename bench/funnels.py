@@ -1,6 +1,6 @@
 """Verified funnels of a store's policy: c* per fixed point, for the policy and the online solve.
 
-    .venv/bin/python bench/funnels.py --db URL [--controllers policy,online] [--online-points 8]
+    .venv/bin/python -m bench.funnels --db URL [--controllers policy,online] [--online-points 8]
                                       [--figure docs/figures/funnels.png]
 
 Runs a funnels job (workers/funnels.py: 2,000 seeded states per fixed point, one step on the reference
@@ -14,14 +14,10 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table  # noqa: E402
+from bench._common import machine, markdown_table
 
 
 def main() -> None:

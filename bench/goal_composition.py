@@ -2,20 +2,15 @@
 the share whose last fixed point lies outside the goal region (target: 0), and the plans with a step on an
 extrapolated funnel (outside the policy's training hull).
 
-    .venv/bin/python bench/goal_composition.py --db URL [--pairs 40] [--pair-seed 1] [--budget-ms 2000]
+    .venv/bin/python -m bench.goal_composition --db URL [--pairs 40] [--pair-seed 1] [--budget-ms 2000]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench import robustness  # noqa: E402
-from bench._common import machine, markdown_table  # noqa: E402
+from bench import robustness
+from bench._common import machine, markdown_table
 
 
 def main() -> None:

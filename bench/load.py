@@ -1,7 +1,7 @@
 """Load on the REST API: concurrent clients on loopback for a while, seeded random plan requests in the
 planning box and pages of GET /samples.
 
-    .venv/bin/python bench/load.py [--db URL] [--clients 32] [--seconds 30] [--seed 0]
+    .venv/bin/python -m bench.load [--db URL] [--clients 32] [--seconds 30] [--seed 0]
 
 `hopper serve --workers N` runs in a subprocess, once with 1 and once with 2 uvicorn workers (on the
 embedded SQLite file; without --db the paper table is built and a policy trained first); the clients
@@ -21,11 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table, serving  # noqa: E402
+from bench._common import machine, markdown_table, serving
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 

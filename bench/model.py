@@ -1,6 +1,6 @@
 """Benchmark of the apex-to-apex map: time per trajectory and accuracy of the fast path.
 
-    .venv/bin/python bench/model.py [--check N]
+    .venv/bin/python -m bench.model [--check N]
 
 Targets (issue 2): <= 5 us per trajectory amortised at N = 4096, <= 20 us for one call,
 largest deviation of the fast path from the reference <= 1e-7 over 4096 random cases.
@@ -9,18 +9,12 @@ largest deviation of the fast path from the reference <= 1e-7 over 4096 random c
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table, median_time  # noqa: E402
-from workers.model import apex_map  # noqa: E402
+from bench._common import machine, markdown_table, median_time
+from workers.model import apex_map
 
 
 def random_cases(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,7 @@
 """The online controller (issue 17) beside the policy's: success against pushes, the share of trials a
 push throws out of the valid states, and the time of a control per step.
 
-    .venv/bin/python bench/online.py --db URL [--plans 10] [--trials 50] [--sigmas 0,0.3,0.5]
+    .venv/bin/python -m bench.online --db URL [--plans 10] [--trials 50] [--sigmas 0,0.3,0.5]
                                      [--controllers feedback,online] [--processes 2] [--plant reference]
 
 The store at URL holds the policy (bench/policy.py's dense one). The paper's four scenarios (or --pairs seeded
@@ -15,18 +15,13 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from multiprocessing import Pool
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from bench import robustness  # noqa: E402
-from bench._common import machine, markdown_table  # noqa: E402
+from bench import robustness
+from bench._common import machine, markdown_table
 
 
 def unit(task):

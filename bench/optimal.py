@@ -1,9 +1,9 @@
 """Optimal plans: SST beside rrt-goal, rrt-robust and OMPL's own control planners (issue 18).
 
-    .venv/bin/python bench/optimal.py --db sqlite:///bench/.work/dense.db [--seeds 10] [--budget-ms 2000]
+    .venv/bin/python -m bench.optimal --db sqlite:///bench/.work/dense.db [--seeds 10] [--budget-ms 2000]
                                       [--trials 50] [--processes 2] [--figure docs/figures/anytime.png]
 
-(`bench/plan.py --optimal ...` runs the same.) The paper's four scenarios and four more across the box,
+(`python -m bench.plan --optimal ...` runs the same.) The paper's four scenarios and four more across the box,
 --seeds seeds each. Per plan: steps, energy (Sigma MCOT m g distance) and the energy re-computed on the
 reference path (every plan re-simulated there). The OMPL peer (pip `ompl`, an optional bench dependency:
 `pip install ompl==2.0.1`): control::KPIECE1 and control::RRT over the project's fast propagator, one apex
@@ -19,16 +19,11 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
-import sys
 import time
 from multiprocessing import Pool
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table  # noqa: E402
-from bench.optimal_report import cost_at  # noqa: E402
+from bench._common import machine, markdown_table
+from bench.optimal_report import cost_at
 
 #: The paper's four scenarios, then four across the box (long, back, mostly in height, from the slow corner).
 SCENARIOS = (((2.0, 1.3), (5.0, 1.3)), ((5.0, 1.3), (2.0, 1.3)), ((2.0, 1.3), (4.0, 1.6)), ((5.0, 1.3), (2.0, 1.6)),

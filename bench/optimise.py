@@ -1,7 +1,7 @@
 """Benchmark of the main job: the paper grid beside the paper's figures (exact and finite-difference
 gradients side by side), the paper's force structure at two force bounds, and a dense run.
 
-    .venv/bin/python bench/optimise.py [--repeat 3] [--keep DIR]
+    .venv/bin/python -m bench.optimise [--repeat 3] [--keep DIR]
 
 Each run is `hopper optimise ...` as a user types it, timed from process start to exit (Ray start,
 limit cycles, solves, database writes), on a fresh SQLite file. Targets (issues 3 and 10): paper grid
@@ -23,11 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table  # noqa: E402
+from bench._common import machine, markdown_table
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 DENSE = "1:7:8,1.2:1.8:5"  # 8 velocities x 5 heights = 40 fixed points

@@ -1,6 +1,6 @@
 """Benchmark of planning: the paper's four scenarios per planner (verified), and POST /plan latency through uvicorn.
 
-    .venv/bin/python bench/plan.py [--db URL] [--requests 1000]
+    .venv/bin/python -m bench.plan [--db URL] [--requests 1000]
 
 Without --db it builds the paper table (`hopper optimise --paper`) and trains a policy on it
 in a temporary folder. Latency: `hopper serve` on 127.0.0.1 in a subprocess, 100 warm-up
@@ -20,11 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table, serving  # noqa: E402
+from bench._common import machine, markdown_table, serving
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 

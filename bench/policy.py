@@ -1,6 +1,6 @@
 """Benchmark of the training job: both training setups, validation tables, training and inference times.
 
-    .venv/bin/python bench/policy.py [--paper-db URL] [--dense-db URL]
+    .venv/bin/python -m bench.policy [--paper-db URL] [--dense-db URL]
 
 Without the --*-db options it first builds the tables with `hopper optimise` (as in
 bench/optimise.py) into a temporary folder. Targets (issue 4): paper table -> (3.5, 1.3) and
@@ -21,12 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table, median_time  # noqa: E402
-from bench.optimise import DENSE_ARGS  # noqa: E402
+from bench._common import machine, markdown_table, median_time
+from bench.optimise import DENSE_ARGS
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
 PAPER_7_13 = {"below_0_1": 0.676, "below_0_3": 0.980}

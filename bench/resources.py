@@ -1,7 +1,7 @@
 """What an anonymous read or plan costs the server (issue 20): drawing an animation and a large plan's
 figure, and the bytes a plan stores with and without its tree.
 
-    .venv/bin/python bench/resources.py --db URL   (a store with a trained policy)
+    .venv/bin/python -m bench.resources --db URL   (a store with a trained policy)
 
 Animation: one trial of a fast-plant execution of an rrt-robust plan, the GIF of 41 frames (its first
 steps) and of the whole trial (target: the 41-frame GIF <= 1 s; it took 4.6 s when the trail was
@@ -13,13 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table, median_time  # noqa: E402
+from bench._common import machine, markdown_table, median_time
 
 
 def main() -> None:

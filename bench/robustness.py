@@ -1,6 +1,6 @@
 """Robustness of executed plans: feedback, open loop and replanning against pushes and model error.
 
-    .venv/bin/python bench/robustness.py --db URL [--plant reference|fast] [--plans 10] [--trials 50]
+    .venv/bin/python -m bench.robustness --db URL [--plant reference|fast] [--plans 10] [--trials 50]
                                           [--processes 2] [--pairs 40 --pair-seed 1] [--sigmas 0,0.3]
 
 The store at URL holds the policy (e.g. the dense table's, from bench/policy.py). For the paper's
@@ -16,17 +16,10 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import time
 from multiprocessing import Pool
-from pathlib import Path
 
-
-REPO = Path(__file__).resolve().parents[1]
-# bench/coverage.py would shadow the `coverage` package numba imports: the repository, not bench/, on the path.
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import machine, markdown_table  # noqa: E402
+from bench._common import machine, markdown_table
 
 SIGMAS = (0.0, 0.1, 0.2, 0.3, 0.5)
 MODEL_ERRORS = (("m x 0.9", 0.9, 1.0), ("m x 1.1", 1.1, 1.0), ("k x 0.9", 1.0, 0.9), ("k x 1.1", 1.0, 1.1))

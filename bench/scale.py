@@ -1,7 +1,7 @@
 """Cost as the work grows: whole-box optimisation tables into Postgres, a policy trained on the
 largest, the planner on it beside the paper-table policy, and GET /samples on the large table.
 
-    .venv/bin/python bench/scale.py [--server postgresql://postgres@127.0.0.1:5432] [--sizes 1k,27k,270k]
+    .venv/bin/python -m bench.scale [--server postgresql://postgres@127.0.0.1:5432] [--sizes 1k,27k,270k]
 
 Each size is one `hopper optimise` process (the driver, with a private local Ray cluster of its
 own) into a fresh database `hopper_bench_scale` on the server; the driver's peak memory is its
@@ -32,12 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bench._common import fresh_database, machine, markdown_table, serving
+from tools.results_page import write_output
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import fresh_database, machine, markdown_table, serving  # noqa: E402
-from tools.results_page import write_output  # noqa: E402
-
 HOPPER = str(Path(sys.executable).parent / "hopper")
 DB_NAME = "hopper_bench_scale"
 SIZES = {

@@ -1,7 +1,7 @@
 """Benchmark of the attacks of issue 28, before (a copy of main's tree, --before DIR) and after (this tree).
 
     git archive "$(git rev-parse ":/Merge branch .issue-28.")^1" | tar -x -C /tmp/main28      # main's tree, for "before"
-    .venv/bin/python bench/security.py --before /tmp/main28 [--db URL] [--seconds 30]
+    .venv/bin/python -m bench.security --before /tmp/main28 [--db URL] [--seconds 30]
 
 Load: 2 cores shared with other work; quote the ratios.
 
@@ -38,11 +38,9 @@ from pathlib import Path
 
 import numpy as np
 
+from bench._common import free_port, machine, markdown_table, median_time, wait_healthy
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import free_port, machine, markdown_table, median_time, wait_healthy  # noqa: E402
-
 HOPPER = str(Path(sys.executable).parent / "hopper")
 TOKEN = "bench-security-Zq8Lr3Vx9Kp2Mw7Ny4Tb"
 #: main's string pattern (before the security pass) of the JSON-depth guard, for "before"

@@ -1,7 +1,7 @@
 """A soak: mixed load on the REST API for a long while, on Postgres, while jobs run and a runner is
 restarted; nothing may fail, nothing may be lost, and no process may grow.
 
-    .venv/bin/python bench/soak.py [--server postgresql://postgres@127.0.0.1:5432] [--minutes 30] [--clients 16]
+    .venv/bin/python -m bench.soak [--server postgresql://postgres@127.0.0.1:5432] [--minutes 30] [--clients 16]
 
 What runs: a fresh database `hopper_bench_soak` with the paper table and its policy; a Ray head
 (`ray start --head`, 2 CPUs, a token of its own); two `hopper runner`s joined to it; `hopper serve
@@ -33,12 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bench._common import free_port, fresh_database, machine, markdown_table, wait_healthy
+from tools.results_page import write_output
+
 REPO = Path(__file__).resolve().parents[1]
-sys.path[:] = [str(REPO)] + [p for p in sys.path if Path(p or ".").resolve() != REPO / "bench"]
-
-from bench._common import free_port, fresh_database, machine, markdown_table, wait_healthy  # noqa: E402
-from tools.results_page import write_output  # noqa: E402
-
 BIN = Path(sys.executable).parent
 DB_NAME = "hopper_bench_soak"
 WARM_UP_S = 300.0
