@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import argparse
 
-from bench import robustness
-from bench._common import machine, markdown_table
+from bench._common import (add_pair_arguments, composition, describe, machine, markdown_table, open_store,
+                           planner_config, policy, scenarios)
 
 
 def main() -> None:
@@ -21,21 +21,21 @@ def main() -> None:
     ap.add_argument("--db", required=True)
     ap.add_argument("--planners", default=",".join(PLANNERS))
     ap.add_argument("--budget-ms", type=float, default=2000.0, help="each plan's time budget (sst uses all of it)")
-    robustness.add_pair_arguments(ap)
+    add_pair_arguments(ap)
     args = ap.parse_args()
-    robustness._init(args.db)
-    pairs = robustness.scenarios(args.pairs or 40, args.pair_seed)
+    open_store(args.db)
+    pairs = scenarios(args.pairs or 40, args.pair_seed)
     from service.planning.planners import build_planner
 
     rows = []
     for name in args.planners.split(","):
-        p = build_planner(robustness._POLICY, config=robustness._config(name))
+        p = build_planner(policy(), config=planner_config(name))
         plans = [(s, g, i, p.plan(s, g, seed=i, include_tree=False,
                                  termination=Termination(max_nodes=1000, time_budget_ms=args.budget_ms)))
                  for i, (s, g) in enumerate(pairs)]
-        rows.append((name, f"{sum(r.found for *_, r in plans)} of {len(plans)}", robustness.composition(plans)))
+        rows.append((name, f"{sum(r.found for *_, r in plans)} of {len(plans)}", composition(plans)))
     print(f"machine: {machine()}\n")
-    print(f"## {robustness.describe(len(pairs), args.pair_seed)}, plan seed = the pair's index, "
+    print(f"## {describe(len(pairs), args.pair_seed)}, plan seed = the pair's index, "
           f"max_nodes 1000, budget {args.budget_ms:g} ms\n")
     print(markdown_table(("planner", "found", "how the found plans end"), rows))
 

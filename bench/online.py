@@ -20,8 +20,8 @@ from multiprocessing import Pool
 
 import numpy as np
 
-from bench import robustness
-from bench._common import machine, markdown_table
+from bench._common import (add_pair_arguments, composition, describe, machine, markdown_table, open_store,
+                           plans_for, policy, scenarios)
 
 
 def unit(task):
@@ -31,7 +31,7 @@ def unit(task):
     from service.planning.planners import PlannerConfig
 
     key, start, goal, seed, plan, controller, (sigma, mf, kf, lf), trials, plant, clearance = task
-    ex = Executor(make_controller(controller, robustness._POLICY, goal,
+    ex = Executor(make_controller(controller, policy(), goal,
                                   planner_config=PlannerConfig(planner="rrt-robust", clearance=clearance)),
                   plan, start, goal, plant=Plant(plant, mf, kf, lf), push_sigma=sigma)
     _, results = ex.run(trials, seed=seed)
@@ -57,7 +57,7 @@ def main() -> None:
     ap.add_argument("--figure", help="draw success against sigma per controller (PNG) to this path")
     ap.add_argument("--clearance", type=float, help="the plans' clearance from the box and the ground, ellipse units "
                     "(default rrt-robust's 0.9)")
-    robustness.add_pair_arguments(ap)
+    add_pair_arguments(ap)
     args = ap.parse_args()
     conditions = [(f"sigma {float(s):g}", (float(s), 1.0, 1.0, 1.0)) for s in args.sigmas.split(",") if s]
     for e in filter(None, args.model_errors.split(",")):
@@ -65,15 +65,15 @@ def main() -> None:
         f["mkl".index(e[0])] = float(e[1:])
         conditions.append((f"sigma {args.model_error_sigma:g}, {e[0]} x {e[1:]}", (args.model_error_sigma, *f)))
     controllers = args.controllers.split(",")
-    robustness._init(args.db)
+    open_store(args.db)
     t0 = time.perf_counter()
-    every = robustness.plans_for("rrt-robust", args.plans, clearance=args.clearance,
-                                 pairs=robustness.scenarios(args.pairs, args.pair_seed))
+    every = plans_for("rrt-robust", args.plans, clearance=args.clearance,
+                      pairs=scenarios(args.pairs, args.pair_seed))
     plans = [p for p in every if p[3].found]
     tasks = [((c, label), start, goal, seed, plan, c, cond, args.trials, args.plant, args.clearance)
              for start, goal, seed, plan in plans for label, cond in conditions for c in controllers]
     agg: dict = {}
-    with Pool(args.processes, initializer=robustness._init, initargs=(args.db,)) as pool:
+    with Pool(args.processes, initializer=open_store, initargs=(args.db,)) as pool:
         for key, ok, kept, ok_kept, n, ms, fb, errors in pool.imap_unordered(unit, tasks, chunksize=1):
             a = agg.setdefault(key, [0, 0, 0, 0, [], 0, []])
             a[0] += ok
@@ -96,10 +96,10 @@ def main() -> None:
         _figure(args.figure, conditions, controllers, agg)
     print(f"machine: {machine()}\n")
     margin = f", clearance {args.clearance:g}" if args.clearance is not None else ""
-    print(f"## {robustness.describe(args.pairs, args.pair_seed)} x {args.plans} rrt-robust plans{margin} "
+    print(f"## {describe(args.pairs, args.pair_seed)} x {args.plans} rrt-robust plans{margin} "
           f"({len(plans)} of {len(every)} found) x {args.trials} trials, "
           f"{args.plant} plant; {time.perf_counter() - t0:.0f} s on {args.processes} processes\n")
-    print(f"{robustness.composition(every)}\n")
+    print(f"{composition(every)}\n")
     print(markdown_table(("pushes / model error", "controller", "success", "thrown out", "success of those kept in",
                           "control ms p50", "p99", "max", "fallback steps", "estimate error (median, largest factor)"),
                          rows))

@@ -22,7 +22,7 @@ import statistics
 import time
 from multiprocessing import Pool
 
-from bench._common import machine, markdown_table
+from bench._common import machine, markdown_table, open_store, policy
 from bench.optimal_report import cost_at
 
 #: The paper's four scenarios, then four across the box (long, back, mostly in height, from the slow corner).
@@ -35,15 +35,6 @@ PLANNERS = {"rrt-goal": ("rrt-goal", None, False), "rrt-robust": ("rrt-robust", 
             "sst (energy, margin)": ("sst", "energy", True), "sst (steps, margin)": ("sst", "steps", True)}
 OMPL_PLANNERS = ("KPIECE1", "RRT")
 CHECKPOINTS_MS = (100.0, 500.0, 2000.0)
-_POLICY = None
-
-
-def _init(url: str) -> None:
-    global _POLICY
-    from db.store import Store
-    from workers.policy import load_policy
-
-    _POLICY = load_policy(Store(url))
 
 
 def reference_energy(start, controls) -> tuple[float, float, tuple[float, float] | None]:
@@ -70,7 +61,8 @@ def plan_task(task):
     label, (start, goal), seed, budget_ms = task
     planner, objective, margin = PLANNERS[label]
     options = SSTOptions(objective=objective, margin=margin) if planner == "sst" else None
-    p = build_planner(_POLICY, config=PlannerConfig(planner=planner, options=options))
+    # the planner itself, not the plan use case: this bench times the planner alone (no store, no gate)
+    p = build_planner(policy(), config=PlannerConfig(planner=planner, options=options))
     r = p.plan(start, goal, seed=seed, include_tree=False, termination=Termination(time_budget_ms=budget_ms))
     e_ref, _, end = reference_energy(start, [s.control for s in r.steps]) if r.found else (math.nan, 0, None)
     from workers.model import OrbitalLyapunov
@@ -149,18 +141,17 @@ def ompl_task(task):
 
 def execute_task(task):
     """One plan executed under pushes: (label, scenario, successes, trials)."""
-    from service.planning.controllers import Controller
-    from workers.control_laws import PolicyLaw
-    from service.planning.execution import Executor, Plant
+    from service.planning.planners import PlannerConfig
     from service.planning.result import PlanResult, PlanStep
+    from service.usecases.executions import ExecutionRequest, executor_for
 
     label, start, goal, seed, steps, sigma, trials, open_loop = task
     plan = PlanResult(found=True, status="found", message="", n_steps=len(steps), tree_size=0, policy_id=None,
                       planner=label, elapsed_ms=0.0, steps=[PlanStep(state=s, fixed_point=fp, control=u, next_state=s,
                                                                      v_next=0.0, v_goal=0.0) for s, fp, u in steps])
-    controller = Controller() if open_loop else Controller(PolicyLaw(_POLICY))
-    _, results = Executor(controller, plan, start, goal, plant=Plant("reference"), push_sigma=sigma).run(trials,
-                                                                                                       seed=seed)
+    req = ExecutionRequest(controller="open-loop" if open_loop else "policy", plant="reference", push_sigma=sigma)
+    _, results = executor_for(policy(), PlannerConfig(), {"start": start, "goal": goal}, plan, req).run(trials,
+                                                                                                     seed=seed)
     return label, (start, goal), sum(r.success for r in results), len(results)
 
 
@@ -184,7 +175,7 @@ def main() -> None:
         except ImportError:
             ompl_ok = False
             print("ompl is not installed (pip install ompl==2.0.1): the OMPL rows are left out\n")
-    with Pool(args.processes, initializer=_init, initargs=(args.db,)) as pool:
+    with Pool(args.processes, initializer=open_store, initargs=(args.db,)) as pool:
         rows = pool.map(plan_task, tasks, chunksize=1)
         if ompl_ok:
             rows += pool.map(ompl_task, [(n, sc, seed, args.budget_ms) for n in OMPL_PLANNERS for sc in SCENARIOS

@@ -28,17 +28,18 @@ def main() -> None:
     from db.store import Store
     from service.figures.execution_figure import animation_gif
     from service.figures.plan_figure import plan_figure_png
-    from service.planning.controllers import Controller
-    from workers.control_laws import PolicyLaw
-    from service.planning.execution import Executor, Plant
     from service.planning.planners import PlannerConfig, build_planner
     from service.planning.termination import Termination
+    from service.usecases.executions import ExecutionRequest, executor_for
     from workers.policy import load_policy
 
     policy = load_policy(Store(args.db))
-    plan = build_planner(policy, PlannerConfig(planner="rrt-robust")).plan((2.0, 1.3), (5.0, 1.3), seed=1)
-    trial = Executor(Controller(PolicyLaw(policy)), plan, (2.0, 1.3), (5.0, 1.3), plant=Plant("fast"),
-                     push_sigma=0.1).run(1)[1][0]
+    # the planner itself, not the plan use case: these plans are drawn, not added to the store's plan log, and the
+    # 10,000-node one grows all its nodes, not what a request's time budget allows
+    config = PlannerConfig(planner="rrt-robust")
+    plan = build_planner(policy, config).plan((2.0, 1.3), (5.0, 1.3), seed=1)
+    req = ExecutionRequest(controller="policy", plant="fast", push_sigma=0.1)
+    trial = executor_for(policy, config, {"start": (2.0, 1.3), "goal": (5.0, 1.3)}, plan, req).run(1)[1][0]
     rows = []
     for name, t in (("first steps", trial.model_copy(update={"records": trial.records[:3]})), ("whole trial", trial)):
         gif = animation_gif(t, (2.0, 1.3))

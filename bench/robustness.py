@@ -19,7 +19,8 @@ import statistics
 import time
 from multiprocessing import Pool
 
-from bench._common import machine, markdown_table
+from bench._common import (add_pair_arguments, composition, describe, machine, markdown_table, open_store,
+                           planner_config, plans_for, policy, scenarios)
 
 SIGMAS = (0.0, 0.1, 0.2, 0.3, 0.5)
 MODEL_ERRORS = (("m x 0.9", 0.9, 1.0), ("m x 1.1", 1.1, 1.0), ("k x 0.9", 1.0, 0.9), ("k x 1.1", 1.0, 1.1))
@@ -28,66 +29,6 @@ CONTROLLERS = ("feedback", "open-loop", "replan")
 PLANNER_LABELS = {"rrt-robust": (None, "all", False), "rrt-goal": (None, "sigma 0.3", False),
                   "rrt-goal, max_step_v 0.3": (0.3, "sigma 0.3", False),
                   "rrt-goal, verified funnels": (None, "sigma 0.3", True)}
-_POLICY = None
-_FUNNELS = None  # the policy's verified funnels (workers/funnels.py), when the store holds them
-
-
-def _init(url: str) -> None:
-    global _POLICY, _FUNNELS
-    from db.store import Store
-    from service.planning.space import VerifiedFunnels
-    from workers.policy import load_policy
-
-    store = Store(url)
-    _POLICY = load_policy(store)
-    levels = store.funnels.levels(_POLICY.policy_id)
-    _FUNNELS = VerifiedFunnels(points=tuple((a, b) for a, b, _ in levels),
-                               levels=tuple(c for *_, c in levels)) if levels else None
-
-
-def _config(planner: str, max_step_v=None, verified: bool = False, clearance=None):
-    from service.planning.planners import PlannerConfig
-
-    if verified and _FUNNELS is None:
-        raise SystemExit("the store holds no verified funnels for its policy: run `hopper validate --funnels` first")
-    return PlannerConfig(planner=planner, max_step_v=max_step_v, funnels=_FUNNELS if verified else None,
-                         clearance=clearance)
-
-
-def scenarios(pairs: int = 0, pair_seed: int = 1) -> list:
-    """The paper's four (start, goal), or `pairs` seeded random ones across the box (scenarios.random_pairs)."""
-    from service.planning.scenarios import random_pairs
-    from workers.reference_data import PAPER_SCENARIOS
-
-    return random_pairs(pairs, pair_seed) if pairs else [(s, g) for s, g, _ in PAPER_SCENARIOS]
-
-
-def describe(pairs: int, pair_seed: int) -> str:
-    return f"{pairs} random start/goal pairs (--pair-seed {pair_seed})" if pairs else "the paper's four scenarios"
-
-
-def plans_for(planner: str, n: int, max_step_v=None, verified: bool = False, clearance=None, pairs=None):
-    from service.planning.planners import build_planner
-
-    p = build_planner(_POLICY, config=_config(planner, max_step_v, verified, clearance))
-    out = []
-    for s, g in pairs or scenarios():
-        for seed in range(n):
-            r = p.plan(s, g, seed=seed, include_tree=False)
-            out.append((s, g, seed, r))
-    return out
-
-
-def composition(plans) -> str:
-    """How the found plans end: the share whose last fixed point lies outside the goal region, and the plans
-    with a step on an extrapolated funnel (outside the policy's training hull)."""
-    from service.planning.goal import GoalRegion
-
-    found = [(g, r) for _, g, _, r in plans if r.found and r.steps]
-    outside = sum(not GoalRegion(g).reached(r.steps[-1].fixed_point) for g, r in found)
-    extrapolated = sum(bool(r.extrapolated_steps) for _, r in found)
-    return (f"last fixed point outside the goal region: {outside} of {len(found)} found plans; "
-            f"plans with a step on an extrapolated funnel: {extrapolated} of {len(found)}")
 
 
 def unit(task):
@@ -95,18 +36,12 @@ def unit(task):
     from service.planning.controllers import make_controller
     from service.planning.execution import Executor, Plant
     key, planner, max_step_v, verified, start, goal, seed, plan, controller, sigma, mf, kf, trials, plant = task
-    config = _config(planner, max_step_v, verified)
-    ex = Executor(make_controller(controller, _POLICY, goal, planner_config=config), plan, start, goal,
+    config = planner_config(planner, max_step_v, verified)
+    ex = Executor(make_controller(controller, policy(), goal, planner_config=config), plan, start, goal,
                   plant=Plant(plant, mf, kf), push_sigma=sigma)
     summary, results = ex.run(trials, seed=seed)
     return (key, sum(r.success for r in results), sum(r.success_after_hold for r in results), trials, summary.elapsed_s,
             summary.largest_v, [r.reason for r in results if r.reason])
-
-
-def add_pair_arguments(ap: argparse.ArgumentParser) -> None:
-    ap.add_argument("--pairs", type=int, default=0, help="seeded random start/goal pairs across the box in place of "
-                    "the paper's four scenarios")
-    ap.add_argument("--pair-seed", type=int, default=1)
 
 
 def main() -> None:
@@ -124,7 +59,7 @@ def main() -> None:
                     "with the default")
     add_pair_arguments(ap)
     args = ap.parse_args()
-    _init(args.db)
+    open_store(args.db)
     pairs = scenarios(args.pairs, args.pair_seed)
     sigmas = tuple(float(x) for x in args.sigmas.split(",")) if args.sigmas else SIGMAS
     errors = MODEL_ERRORS if not args.sigmas else ()
@@ -155,7 +90,7 @@ def main() -> None:
                     tasks.append(((label, cname, controller), name, msv, verified, s, g, seed, plan, controller, sigma,
                                   mf, kf, args.trials, args.plant))
     agg: dict = {}
-    with Pool(args.processes, initializer=_init, initargs=(args.db,)) as pool:
+    with Pool(args.processes, initializer=open_store, initargs=(args.db,)) as pool:
         for key, ok, ok_hold, n, secs, vmax, reasons in pool.imap_unordered(unit, tasks, chunksize=2):
             a = agg.setdefault(key, [0, 0, 0, [], 0.0, []])
             a[0] += ok
@@ -221,7 +156,7 @@ def main() -> None:
     for plant in ("reference", "fast"):
         times = []
         for s, goal, seed, plan in plans:
-            ex = Executor(Controller(PolicyLaw(_POLICY)), plan, s, goal, plant=Plant(plant), push_sigma=0.3)
+            ex = Executor(Controller(PolicyLaw(policy())), plan, s, goal, plant=Plant(plant), push_sigma=0.3)
             t1 = time.perf_counter()
             ex.run(50, seed=seed)
             times.append(time.perf_counter() - t1)
