@@ -9,6 +9,7 @@ import statistics
 import subprocess
 import time
 from contextlib import contextmanager
+from pathlib import Path
 
 
 def machine() -> str:
@@ -48,26 +49,19 @@ def markdown_table(header, rows) -> str:
     return "\n".join(lines)
 
 
+def publish(text: str, out: str, title: str) -> None:
+    """Print a bench's output and write it into its results page `out` (the notes above the output stay)."""
+    from tools.results_page import write_output
+
+    print(text)
+    page = Path(out)
+    write_output(page.stem, text, title=title, folder=page.parent)
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
-def wait_healthy(base: str, timeout: float = 60.0) -> None:
-    """Until GET /health at base answers 200; SystemExit after timeout."""
-    import httpx
-
-    deadline = time.time() + timeout
-    while True:
-        try:
-            if httpx.get(f"{base}/health").status_code == 200:
-                return
-        except httpx.TransportError:
-            pass
-        if time.time() > deadline:
-            raise SystemExit("the server did not come up")
-        time.sleep(0.2)
 
 
 def fresh_database(server: str, name: str, hopper: str) -> str:
@@ -91,24 +85,20 @@ def _die_with_parent() -> None:
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except OSError:
-        pass  # not Linux: the finally below is all there is
+        pass  # not Linux: the end of the served block is all there is
 
 
 @contextmanager
 def serving(url: str, hopper: str, workers: int = 1):
     """`hopper serve --workers N` on a free loopback port, on the store at url (jobs off, no rate limit on
     anonymous plans: a bench measures the server, not the limiter); yields its base URL."""
+    from tests.helpers import served
+
     port = free_port()
     env = {**os.environ, "HOPPER_RUN_JOBS": "false", "HOPPER_PLAN_RATE_LIMIT": "none"}
-    proc = subprocess.Popen([hopper, "serve", "--port", str(port), "--workers", str(workers), "--db", url], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        wait_healthy(base)
+    with served([hopper, "serve", "--port", str(port), "--workers", str(workers), "--db", url], port, timeout=60,
+                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent) as base:
         yield base
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
 
 
 # The fixtures the planning benches share, loaded once per process (the initializer of a bench's Pool).

@@ -32,8 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench._common import fresh_database, machine, markdown_table, serving
-from tools.results_page import write_output
+from bench._common import fresh_database, machine, markdown_table, publish, serving
 
 REPO = Path(__file__).resolve().parents[1]
 HOPPER = str(Path(sys.executable).parent / "hopper")
@@ -252,10 +251,7 @@ def main() -> None:
               f"## GET /samples?job_id&fixed_xdot&fixed_y&limit=100 on the {largest['rows']:,}-row table "
               f"(`hopper serve`, 300 sequential requests after 30)", "",
               f"p50 {lat['p50']:.1f} ms, p99 {lat['p99']:.1f} ms (target <= 20 ms)"]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    out = Path(args.out)
-    write_output(out.stem, text, title="Scale", folder=out.parent)  # the notes above its output stay
+    publish("\n".join(lines) + "\n", args.out, "Scale")
     store.close()
 
 

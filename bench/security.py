@@ -38,7 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench._common import free_port, machine, markdown_table, median_time, wait_healthy
+from bench._common import free_port, machine, markdown_table, median_time
+from tests.helpers import served
 
 REPO = Path(__file__).resolve().parents[1]
 HOPPER = str(Path(sys.executable).parent / "hopper")
@@ -80,20 +81,11 @@ def server(tree: Path, db: str, **env):
          "HOPPER_DATABASE_URL": db, "HOPPER_RUN_JOBS": "false", "HOPPER_API_TOKEN": TOKEN,
          "HOPPER_PLAN_RATE_LIMIT": "none", "HOPPER_PLAN_CONCURRENCY": "2", "HOPPER_TRUSTED_PROXIES": "127.0.0.1",
          **env}
-    p = subprocess.Popen([sys.executable, "-m", "uvicorn", "service.api.app:app_from_environment", "--factory",
-                          "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning",
-                          "--proxy-headers", "--forwarded-allow-ips", "127.0.0.1"], env=e, cwd=str(tree),
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        wait_healthy(base, timeout=120)
+    argv = [sys.executable, "-m", "uvicorn", "service.api.app:app_from_environment", "--factory", "--host", "127.0.0.1",
+            "--port", str(port), "--log-level", "warning", "--proxy-headers", "--forwarded-allow-ips", "127.0.0.1"]
+    with served(argv, port, timeout=120, env=e, cwd=str(tree), stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL) as base:
         yield base, port
-    finally:
-        p.terminate()
-        try:
-            p.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            p.kill()
 
 
 def stalled_bodies(tree: Path, db: str) -> tuple:

@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from bench._common import free_port, fresh_database, machine, markdown_table, wait_healthy
-from tools.results_page import write_output
+from bench._common import free_port, fresh_database, machine, markdown_table, publish
+from tests.helpers import wait_served
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -248,7 +248,7 @@ def main() -> None:
     stack = Stack(url)
     try:
         base = stack.up()
-        wait_healthy(base, timeout=120)
+        wait_served(base, stack.procs["api"], timeout=120)
         print(f"soaking for {args.minutes} min ...", file=sys.stderr, flush=True)
         res = asyncio.run(soak(base, stack, args.minutes, args.clients))
         finished = wait_jobs(store, res["jobs"])
@@ -308,10 +308,7 @@ def main() -> None:
              f"memory flat within 10 %: {'met' if flat_ok else 'NOT met'}"]
     if check.returncode:
         lines.append("```\n" + check.stdout[-3000:] + "\n```")
-    text = "\n".join(lines) + "\n"
-    print(text)
-    out = Path(args.out)
-    write_output(out.stem, text, title="Soak", folder=out.parent)  # the notes above its output stay
+    publish("\n".join(lines) + "\n", args.out, "Soak")
     store.close()
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -204,3 +206,20 @@ def wait_served(base: str, server, timeout: float = 90.0) -> None:
             raise AssertionError(f"hopper serve did not answer /health within {timeout} s (exit code "
                                  f"{server.returncode}): {server.stderr.read()[-2000:] if server.stderr else ''}")
         time.sleep(0.2)
+
+
+@contextmanager
+def served(argv: list[str], port: int, *, timeout: float = 90.0, **popen):
+    """The server `argv` (subprocess.Popen with the keywords `popen`) answering on the loopback port, until the
+    block ends (terminated, killed if it will not stop); yields its base URL. wait_served's deadline."""
+    server = subprocess.Popen(argv, **popen)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        wait_served(base, server, timeout=timeout)
+        yield base
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()

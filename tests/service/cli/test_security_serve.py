@@ -16,7 +16,7 @@ import pytest
 from service.cli.serve import check_token, proxy_options
 from service.settings import Settings, weak_token_reason
 from service.usecases.errors import InvalidRequest
-from tests.helpers import wait_served
+from tests.helpers import served
 from tests.pgcluster import free_port
 
 HOPPER = str(Path(sys.executable).parent / "hopper")
@@ -57,20 +57,11 @@ def test_forwarded_headers_are_believed_only_from_configured_proxies():
 def hopper_serve(tmp_path, *, db_url: str | None = None, workers: int = 1, **env):
     """`hopper serve --workers N` on db_url (a fresh SQLite store in tmp_path by default), until the block ends."""
     port = free_port()
-    server = subprocess.Popen([HOPPER, "serve", "--port", str(port), "--workers", str(workers),
-                               "--db", db_url or f"sqlite:///{tmp_path / 'h.db'}"],
-                              env=_env(HOPPER_RUN_JOBS="false", **env), stdout=subprocess.DEVNULL,
-                              stderr=subprocess.PIPE, text=True)
-    base = f"http://127.0.0.1:{port}"
-    try:
-        wait_served(base, server, timeout=180)
+    with served([HOPPER, "serve", "--port", str(port), "--workers", str(workers),
+                 "--db", db_url or f"sqlite:///{tmp_path / 'h.db'}"], port, timeout=180,
+                env=_env(HOPPER_RUN_JOBS="false", **env), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                text=True) as base:
         yield base
-    finally:
-        server.terminate()
-        try:
-            server.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            server.kill()
 
 
 def test_a_local_client_cannot_name_the_address_it_is_limited_as_nor_is_it_limited(tmp_path):
