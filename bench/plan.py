@@ -66,9 +66,10 @@ def main() -> None:
     if rest:
         ap.error(f"unrecognized arguments: {' '.join(rest)}")
 
-    from db.store import Store
-    from service.planning.scenarios import run_scenarios
-    from workers.policy import load_policy
+    from service.planning.planners import PLANNERS
+    from service.settings import Settings
+    from service.usecases.context import open_context
+    from service.usecases.scenarios import ScenariosRequest, run_paper_scenarios
 
     url = args.db
     if url is None:
@@ -77,8 +78,10 @@ def main() -> None:
         subprocess.run([HOPPER, "optimise", "--paper", "--db", url, "--json"], check=True, capture_output=True)
         subprocess.run([HOPPER, "train", "--no-funnels", "--db", url, "--checkpoint-dir", str(tmp / "ck"), "--json"],
                        check=True, capture_output=True)
-    pol = load_policy(Store(url))
-    rows = run_scenarios(pol)
+    ctx = open_context(Settings(database_url=url))
+    pol = ctx.policies.get(None)
+    rows = [r.model_dump() for r in run_paper_scenarios(ctx, ScenariosRequest(planners=list(PLANNERS))).rows]
+    ctx.close()
     print(f"machine: {machine()}\n")
     print(f"## the paper's scenarios, seeds 0-9, N_p = 1000, policy {pol.policy_id} "
           f"(trained on {pol.meta['trained_on']['n_rows']} rows of jobs {pol.meta['trained_on']['job_ids']})\n")
