@@ -62,3 +62,12 @@ def test_streamed_lines_equal_the_written_file_with_nan_and_none_as_empty_cells(
     assert "".join(chunks) == buf.getvalue() and len(chunks) == 3  # 500, 500 and the rest
     lines = buf.getvalue().splitlines()
     assert lines[0] == "n,third,even,gap" and lines[1] == "0,0.0,true," and lines[5] == "4,1.3333333333333333,true,"
+
+
+@pytest.mark.parametrize("lead", ["=", "+", "-", "@", "\t", "\r"])
+def test_a_text_cell_a_spreadsheet_would_run_as_a_formula_is_quoted(lead):
+    # OWASP's CSV injection list: each of these leads makes a spreadsheet evaluate the cell
+    buf = io.StringIO()
+    write_csv(buf, ["name", "n", "x"], [(lead + "SUM(A1)", -3, -1.5)])
+    row = buf.getvalue().removeprefix("name,n,x\n")
+    assert row == f"'{lead}SUM(A1),-3,-1.5\n", f"a cell led by {lead!r} is not quoted: {row!r}"  # numbers stay numbers

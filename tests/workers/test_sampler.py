@@ -75,3 +75,21 @@ def test_the_paper_grid_is_recognised_by_value_however_its_levels_are_given():
     assert not is_paper_grid(paper(requested_sampler(grid=(5, 21), levels=[0.0, 0.25, 0.5, 0.75, 0.9])))
     assert not is_paper_grid(paper(requested_sampler(grid=(5, 20))))
     assert not is_paper_grid(paper(requested_sampler(grid=(5, 21), random=105)))
+
+
+def test_random_samples_are_drawn_afresh_for_each_fixed_point_and_again_the_same_on_resume():
+    points = [(3.0, 1.5), (2.0, 1.6), (4.0, 1.4)]
+    spec = OptimiseJobSpec(fixed_points=points, sampler={"kind": "random", "n": 8, "seed": 3})
+
+    def offsets(s, fp):  # in the ellipse's own coordinates ((x - x_i) / s1, (y - y_i) / s2), s1 = 1, s2 = 0.3
+        return (s.initial_conditions(fp).states - np.asarray(fp)) / (1.0, 0.3)
+
+    drawn = [offsets(spec, fp) for fp in points]
+    for d in drawn:
+        assert d.shape == (8, 2) and (np.sum(d ** 2, axis=1) <= 1.0 + 1e-12).all()  # inside V <= c = 1
+    for i in range(len(points)):
+        for j in range(i):
+            assert not np.allclose(drawn[i], drawn[j]), f"fixed points {j} and {i} drew the same offsets"
+    resumed = OptimiseJobSpec.from_dict(json.loads(json.dumps(spec.as_dict())))  # as the store gives it back
+    for fp, d in zip(points, drawn):
+        np.testing.assert_array_equal(offsets(resumed, fp), d)
