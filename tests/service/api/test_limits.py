@@ -3,6 +3,7 @@ answers to a careless or hostile client."""
 
 import asyncio
 import json
+import re
 
 import pytest
 
@@ -77,6 +78,26 @@ def test_the_pages_session_cookie_changes_state_only_with_its_csrf_header(make_c
     assert "samesite=strict" in r.headers["set-cookie"].lower()
 
 
+#: The writes open to a client without the token (reads-level, HOPPER_API_TOKEN_READS): a plan and a robot's
+#: control compute and log, but change nothing of anyone else's.
+OPEN_WRITES = {("post", "/plan"), ("post", "/control")}
+
+
+def test_every_state_changing_operation_of_the_document_needs_the_token(make_client):
+    # derived from the app's own document: a write route added later is covered without touching this test
+    c = make_client(api_token="s3cret")
+    operations = {(m, path) for path, item in c.get("/openapi.json").json()["paths"].items()
+                  for m in item if m in ("post", "put", "patch", "delete")}
+    assert OPEN_WRITES <= operations and len(operations - OPEN_WRITES) >= 8  # the jobs', executions', benchmarks'
+    open_server = make_client()  # no token set: another site's page is refused all the same (CSRF)
+    for method, path in sorted(operations - OPEN_WRITES):
+        url = re.sub(r"\{[^}]+\}", "1", path)
+        r = c.request(method, url, json={})
+        assert r.status_code == 401, f"{method.upper()} {path} without the token: {r.status_code} {r.text[:200]}"
+        r = open_server.request(method, url, json={}, headers={"Sec-Fetch-Site": "cross-site"})
+        assert r.status_code == 403 and "CSRF" in r.json()["detail"], f"{method.upper()} {path}: {r.status_code}"
+
+
 def test_reads_can_need_the_token_too(make_client):
     c = make_client(api_token="s3cret", api_token_reads=True)
     assert c.get("/jobs").status_code == 401 and c.post("/plan", json={}).status_code == 401
@@ -98,6 +119,18 @@ def test_a_body_over_the_limit_is_413(make_client):
     r = c.post("/jobs/optimise", content=chunks(), headers={"content-type": "application/json"})
     assert r.status_code == 413
     assert c.get("/jobs").json()["total"] == 0  # nothing was created
+
+
+@pytest.mark.parametrize("chunked", [False, True])
+def test_a_body_of_exactly_the_limit_is_taken_and_one_byte_more_is_413(make_client, chunked):
+    c = make_client(max_body_bytes=4096)
+    body = json.dumps({"fixed_points": [[3, 1.5]], "grid": [2, 3]})
+    for size, status in ((4096, 202), (4097, 413)):
+        padded = (body + " " * (size - len(body))).encode()  # trailing blanks: still the same JSON
+        assert len(padded) == size
+        content = iter([padded[:2000], padded[2000:]]) if chunked else padded  # no Content-Length when chunked
+        r = c.post("/jobs/optimise", content=content, headers={"content-type": "application/json"})
+        assert r.status_code == status, f"a body of {size} bytes (limit 4096) got {r.status_code}: {r.text[:200]}"
 
 
 def test_too_many_requests_in_flight_get_503_at_once():

@@ -87,6 +87,14 @@ def test_cancel_resume_delete_lifecycle(ctx):
     assert ctx.store.jobs.get(running).status == JobStatus.RUNNING
 
 
+@pytest.mark.parametrize("status", [JobStatus.QUEUED, JobStatus.RUNNING])
+def test_a_job_that_may_still_write_rows_is_not_deleted(ctx, status):
+    j = ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, status=status).id
+    with pytest.raises(Conflict, match=f"{status.value}: cancel it before deleting it"):
+        jobs.delete_job(ctx, j)
+    assert ctx.store.jobs.get(j).status == status  # still there, untouched
+
+
 def test_listing_pages_and_filters(ctx):
     ids = [jobs.submit_optimise(ctx, _req()).id for _ in range(3)]
     jobs.cancel_job(ctx, ids[0])
