@@ -83,3 +83,24 @@ def test_the_margin_makes_plans_meant_for_execution(policy):
         PlannerConfig(planner="rrt-goal", options=SSTOptions(objective="steps"))
     with pytest.raises(ValueError, match="Input should be 'energy' or 'steps'"):
         sst(policy, objective="time")
+
+
+def test_best_near_picks_the_cheapest_active_node_within_the_radius_else_the_nearest(policy):
+    from service.planning.tree import PrunedTree
+
+    planner = sst(policy)
+    x, r = (3.0, 1.5), planner.selection_radius
+    tree = PrunedTree()
+    # (offset in units of the radius along xdot (s1 = 1), cost, active); x itself is no node
+    for dx, cost, active in ((1.5, 0.0, True), (0.2, 5.0, True), (0.5, 2.0, True), (0.9, 9.0, True),
+                             (0.1, 1.0, False)):
+        i = tree.add((x[0] + dx * r * L.s1, x[1]), parent=-1 if tree.size == 0 else 0)
+        tree.cost[i], tree.active[i] = cost, active
+    picked = planner.best_near(tree, x, bound=math.inf)
+    assert picked == 2, f"BEST_NEAR picked node {picked} (cost {tree.cost[picked]}), not the cheapest within the radius"
+    # a bound of 2: no node within the radius can beat it (cost + its least step >= 2); the nearest that can
+    assert planner.best_near(tree, x, bound=2.0 + planner.objective.lower_bound()) == 0
+    far = (x[0] - 3 * r * L.s1, x[1])  # none within the radius: the nearest active node (the inactive one is nearer)
+    assert planner.best_near(tree, far, bound=math.inf) == 1
+    tree.active[:] = False
+    assert planner.best_near(tree, x, bound=math.inf) is None

@@ -167,3 +167,17 @@ def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained, m
     assert "an option of the sst planner" in wrong.json()["detail"][0]["msg"]
     rrt = client.post("/plan", json={"start": [2.0, 1.3], "goal": [5.0, 1.3]}).json()
     assert rrt["energy_j"] > 0 and rrt["cost_history"] is None and all(s["mcot"] > 0 for s in rrt["steps"])
+
+
+def test_the_plan_log_lists_each_plans_start_and_goal_as_requested(client):
+    store = client.app.state.context.store
+    asked = {store.plans.add(request={"start": [2.0, 1.3], "goal": [5.0, 1.4], "planner": "rrt-goal"},
+                             result={"found": True, "status": "found", "n_steps": 3}, policy_id=None):
+             ((2.0, 1.3), (5.0, 1.4)),
+             store.plans.add(request={"start": [3.5, 1.2], "goal": [0.5, 1.6], "planner": "sst"},
+                             result={"found": False, "status": "no_path"}, policy_id=None):
+             ((3.5, 1.2), (0.5, 1.6))}
+    stored = {p.id: (p.start, p.goal) for p in store.plans.list()}
+    assert stored == asked, f"the store lists (start, goal) {stored}, not the requested {asked}"  # x != y everywhere
+    listed = {p["id"]: (tuple(p["start"]), tuple(p["goal"])) for p in client.get("/plans").json()["items"]}
+    assert listed == asked, f"GET /plans lists (start, goal) {listed}, not the requested {asked}"
