@@ -3,6 +3,7 @@
 import csv
 import io
 import json
+import sqlite3
 
 import numpy as np
 import pytest
@@ -90,6 +91,16 @@ def test_execute_plans_first_and_runs_trials(db, run, tmp_path):
     assert (tmp_path / "e.gif").read_bytes()[:3] == b"GIF"
     again = run("execute", "--plan", ex["plan_id"], "--trials", 2, "--plant", "fast", "--db", db)
     assert again.exit_code == 0 and "success at the plan's end" in again.stdout
+    con = sqlite3.connect(db.removeprefix("sqlite:///"))
+    shown_id, rate, trials = con.execute("SELECT id, success_rate, trials FROM executions ORDER BY id DESC LIMIT 1"
+                                         ).fetchone()
+    trials = json.loads(trials)
+    assert rate == sum(t["success"] for t in trials) / len(trials) > 0  # (0 % would read the same either way)
+    hold_rate = sum(t["success_after_hold"] for t in trials) / len(trials)
+    assert f"execution {shown_id} of plan" in again.stdout
+    row = next(line for line in again.stdout.splitlines() if line.count("%") >= 2)  # the table's one row
+    assert [c.strip() for c in row.split("│")[1:3]] == [f"{100 * rate:.1f} %", f"{100 * hold_rate:.1f} %"], \
+        again.stdout  # the stored rates, in percent
     assert run("execute", "--db", db).exit_code == 2  # neither --plan nor --from/--to
 
 

@@ -178,3 +178,17 @@ def test_replans_of_a_plan_on_verified_funnels_compose_them(ctx, trained):
     req = executions.ExecutionRequest(trials=1, plant="fast", controller="replan")
     executor = executions.executor_for(ctx.policies.get(rec.policy_id), config, rec.request, plan, req)
     assert executor.controller.following.planner.si.funnels == config.funnels  # before: the assumed funnels
+
+
+def test_the_plant_carries_the_requested_mass_stiffness_and_leg_factors(ctx, plan_id):
+    from workers.model import DEFAULT_PARAMS
+
+    rec, plan = executions.stored_plan(ctx.store, plan_id)
+    req = executions.ExecutionRequest(trials=1, plant="fast", mass_factor=1.1, stiffness_factor=0.8, leg_factor=1.05)
+    executor = executions.executor_for(ctx.policies.get(rec.policy_id), executions.replanning_config(ctx.store, rec),
+                                       rec.request, plan, req)
+    p = DEFAULT_PARAMS
+    want = (p.m * 1.1, p.k * 0.8, p.l0 * 1.05, p.g, p.eps, p.t_max)  # each factor on its own parameter
+    for params in (executor.plant.params, executor.propagator.params):
+        got = (params.m, params.k, params.l0, params.g, params.eps, params.t_max)
+        assert got == want, f"the plant's (m, k, l0, g, eps, t_max) are {got}, not the model's x (1.1, 0.8, 1.05): {want}"
