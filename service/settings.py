@@ -100,7 +100,7 @@ class Settings(BaseSettings):
                                         "stalls holds nothing beyond it)")
     max_per_client: int = Field(16, ge=1, description="requests one client address may hold at once, from its first "
                                 "header to its answer's last byte, counted in the store for every worker process "
-                                "together; more get 503. Clients on this machine (loopback) "
+                                "together; more get 503. Clients on this machine (loopback, or its own addresses) "
                                 "and the token's holders are not capped")
     trusted_proxies: Annotated[list[str], NoDecode] = Field(
         default_factory=list, description="addresses (comma-separated) of reverse proxies whose X-Forwarded-For "
@@ -113,8 +113,8 @@ class Settings(BaseSettings):
     plan_rate_limit: str | None = Field("60/minute", description="requests of each computing kind (plans, /control, "
                                         "figures, executions and benchmarks, CSV exports, /stats, logins) one client "
                                         "address on another machine may make without the token (the limits library's "
-                                        "notation, e.g. 60/minute); clients on this machine (loopback) are not "
-                                        "limited; none: no limit")
+                                        "notation, e.g. 60/minute); clients on this machine (loopback, or its own "
+                                        "addresses) are not limited; none: no limit")
     failed_auth_limit: str | None = Field("10/minute", description="wrong tokens (a bearer header or a login) one "
                                           "client address may send, from any machine, before 429 (the limits "
                                           "library's notation); none: no limit")

@@ -4,8 +4,10 @@ the API's one error shape, {"detail": ...}."""
 
 from __future__ import annotations
 
+import functools
 import ipaddress
 import secrets
+import socket
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request
@@ -123,7 +125,7 @@ def is_stranger(request: Request) -> bool:
     if settings.api_token is None and not settings.allow_anonymous:
         return False
     client = request.client.host if request.client else None
-    return not is_loopback_address(client) and not authenticated(request, bearer_of(request))
+    return not is_this_machine(request.scope, client) and not authenticated(request, bearer_of(request))
 
 
 async def is_anonymous(request: Request,
@@ -140,11 +142,40 @@ CHANGES_STATE = "x-changes-state"
 WRITE_ROUTE = {"dependencies": [WriteAccess], "openapi_extra": {CHANGES_STATE: True}}
 
 
-def is_loopback_address(host: str | None) -> bool:
-    """A client on this machine (127.0.0.0/8, ::1): a researcher's own script, not a stranger."""
-    if host is None:
-        return False
+def _ip(host: str | None):
+    """host as an address (an IPv4-mapped IPv6 one as its IPv4 address); None if it is not one."""
     try:
-        return ipaddress.ip_address(host).is_loopback
+        ip = ipaddress.ip_address((host or "").split("%")[0])
     except ValueError:
-        return False  # "testclient", a unix socket's path: not known to be this machine
+        return None
+    return ip.ipv4_mapped if ip.version == 6 and ip.ipv4_mapped else ip
+
+
+@functools.cache
+def machine_addresses() -> frozenset:
+    """This machine's own (non-loopback) addresses, found once: those its host name resolves to, and the
+    ones it sends from towards other networks (a UDP socket's connect() picks the route's source address
+    and sends nothing). The host name often resolves to 127.0.1.1 only, hence the second."""
+    found = set()
+    try:
+        found.update(info[4][0] for info in socket.getaddrinfo(socket.gethostname(), None))
+    except OSError:
+        pass
+    for family, somewhere in ((socket.AF_INET, "192.0.2.1"), (socket.AF_INET6, "2001:db8::1")):  # documentation nets
+        try:
+            with socket.socket(family, socket.SOCK_DGRAM) as s:
+                s.connect((somewhere, 9))
+                found.add(s.getsockname()[0])
+        except OSError:
+            pass  # no route of that family
+    return frozenset(ip for ip in map(_ip, found) if ip is not None and not ip.is_loopback and not ip.is_unspecified)
+
+
+def is_this_machine(scope, host: str | None) -> bool:
+    """A client on this machine: loopback, one of machine_addresses(), or the very address its connection
+    reached (scope["server"]: a client on this machine that dials the LAN address sends from it)."""
+    ip = _ip(host)
+    if ip is None:
+        return False
+    server = _ip((scope.get("server") or (None,))[0])
+    return ip.is_loopback or ip in machine_addresses() or (server is not None and ip == server)

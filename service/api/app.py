@@ -18,7 +18,7 @@ from starlette.middleware.trustedhost import TrustedHostMiddleware
 
 from db.errors import StoreError
 from service.api.deps import reject_unknown_query
-from service.api.access import CHANGES_STATE, ReadAccess
+from service.api.access import CHANGES_STATE, ReadAccess, machine_addresses
 from service.api.body_limits import BodyLimit, JsonDepthLimit
 from service.api.client_limits import ClientHolds, ClientLimit, InFlightLimit
 from service.api.rate_limits import PlanRateLimit
@@ -126,6 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # The database is migrated before the app serves (alembic upgrade head).
         app.state.context = ctx = open_context(settings, migrate=True)
         warm_up()
+        machine_addresses()  # found once, now: a client from one of them is on this machine (not rate-limited)
         # the sync routes' worker threads: never fewer than the requests let in at once
         threads = anyio.to_thread.current_default_thread_limiter()
         threads.total_tokens = max(threads.total_tokens, settings.max_in_flight)

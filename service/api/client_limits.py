@@ -14,7 +14,7 @@ import time
 import anyio
 
 from db.errors import StoreError
-from service.api.access import is_loopback_address, token_matches
+from service.api.access import is_this_machine, token_matches
 from service.api.errors import send_error
 from service.settings import Settings
 from service.usecases.errors import translate
@@ -89,7 +89,7 @@ class ClientLimit:
         self.settings = settings
 
     def _exempt(self, scope, host: str | None) -> bool:
-        if is_loopback_address(host):
+        if is_this_machine(scope, host):
             return True
         auth = next((v for k, v in scope.get("headers", []) if k == b"authorization"), b"").decode("latin-1")
         scheme, _, token = auth.partition(" ")

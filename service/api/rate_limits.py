@@ -10,7 +10,7 @@ import anyio
 from fastapi import Depends, HTTPException, Request
 from fastapi.security import HTTPAuthorizationCredentials
 
-from service.api.access import WRITE_ROUTE, WriteAccess, _bearer, authenticated, is_loopback_address
+from service.api.access import WRITE_ROUTE, WriteAccess, _bearer, authenticated, is_this_machine
 
 
 class PlanRateLimit:
@@ -19,8 +19,8 @@ class PlanRateLimit:
     with Retry-After. The counts are kept in the store (db/repositories/rate_counts.py: a sliding window
     over fixed windows, one atomic increment a request), so every worker process of `hopper serve
     --workers N` counts against the same limit (counted per process, 2 workers let 6 plans through a
-    3-per-minute limit). A request with the token is not counted, nor one from this machine (loopback: a
-    researcher's script against their own `hopper serve`); what is limited is an anonymous client on
+    3-per-minute limit). A request with the token is not counted, nor one from this machine (loopback, or
+    one of the machine's own addresses: a researcher's script against their own `hopper serve`); what is limited is an anonymous client on
     another machine (HOPPER_ALLOW_ANONYMOUS=true, or reads open on a served address). Failed token
     checks (a bearer header or a login that does not match) are counted apart, from every address:
     HOPPER_FAILED_AUTH_LIMIT."""
@@ -48,7 +48,7 @@ class PlanRateLimit:
     async def __call__(self, request: Request, credentials: HTTPAuthorizationCredentials | None,
                        bucket: str = "plan") -> None:
         client = request.client.host if request.client else "unknown"
-        if self.rate is None or is_loopback_address(client) or authenticated(request, credentials):
+        if self.rate is None or is_this_machine(request.scope, client) or authenticated(request, credentials):
             return
         verdict = await self._count(request, self.rate, bucket, client)
         if not verdict.allowed and bucket == "login":  # the token is what a log-in sends: no advice to send it
@@ -57,7 +57,7 @@ class PlanRateLimit:
         if not verdict.allowed:
             self._refuse(verdict, f"more than {self.rate} {bucket} requests from {client} without the token; retry "
                                   "later (HOPPER_PLAN_RATE_LIMIT limits anonymous clients on other machines: send the "
-                                  "bearer token, or run the client on the server's machine)")
+                                  "bearer token, or run the client on the server's machine: loopback, or one of its own addresses)")
 
     async def token_checked(self, request: Request, matched: bool) -> None:
         """A token was checked: a wrong one is counted, and once an address sent HOPPER_FAILED_AUTH_LIMIT

@@ -16,14 +16,16 @@ PLAN_CONFIG = TrainConfig(epochs=400, lbfgs_iterations=300, ensemble=1, validati
 
 @contextmanager
 def clients_on(db_url, tmp_path, **defaults):
-    """make(address=None, **settings) -> a started TestClient of an app on db_url (from `address`, a (host, port)
-    pair, when given); every client made is stopped when the block ends."""
+    """make(address=None, base_url=None, **settings) -> a started TestClient of an app on db_url (from `address`,
+    a (host, port) pair, when given; to the server at base_url, when given); every client made is stopped when the
+    block ends."""
     clients = []
 
-    def make(address=None, **settings):
+    def make(address=None, base_url=None, **settings):
         s = Settings(**{"database_url": db_url, "checkpoint_dir": str(tmp_path / "ck"), "run_jobs": False,
                         **defaults, **settings})
-        c = TestClient(create_app(s), **({"client": address} if address else {}))
+        c = TestClient(create_app(s), **({"client": address} if address else {}),
+                       **({"base_url": base_url} if base_url else {}))
         c.__enter__()
         clients.append(c)
         return c

@@ -5,6 +5,8 @@ script on the server's own machine are not held back by it."""
 from __future__ import annotations
 
 import asyncio
+import ipaddress
+import socket
 import threading
 import time
 from types import SimpleNamespace
@@ -12,6 +14,7 @@ from types import SimpleNamespace
 import pytest
 from starlette.requests import Request
 
+from service.api.access import is_this_machine, machine_addresses
 from service.api.deps import in_turn
 from service.settings import Settings
 from service.usecases.errors import Unavailable
@@ -38,12 +41,37 @@ def test_a_researchers_script_on_the_servers_machine_is_not_rate_limited(client_
     assert [ipv6.post("/control", json={}).status_code for _ in range(3)] == [422] * 3
 
 
+def test_a_script_that_reaches_the_server_through_the_machines_own_lan_address_is_not_rate_limited(client_at):
+    # `hopper serve --host 192.0.2.9` and a script on that machine dialing 192.0.2.9: it sends from 192.0.2.9
+    lan = {"base_url": "http://192.0.2.9:8000", "allowed_hosts": ["192.0.2.9"], "plan_rate_limit": "1/minute",
+           "api_token": TOKEN}
+    same = client_at(("192.0.2.9", 40000), **lan)
+    assert [same.post("/control", json={}).status_code for _ in range(4)] == [422] * 4
+    stranger = client_at(("192.0.2.10", 40000), **lan)  # a neighbour on the LAN is a stranger
+    assert [stranger.post("/control", json={}).status_code for _ in range(2)] == [422, 429]
+
+
+def test_the_machines_own_addresses_are_its_and_count_as_local(client_at):
+    ours = machine_addresses()
+    for ip in ours:  # truth: only an address of this machine can be bound
+        with socket.socket(socket.AF_INET6 if ip.version == 6 else socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind((str(ip), 0))
+    named = {i[4][0] for i in socket.getaddrinfo(socket.gethostname(), None)}
+    assert {str(ip) for ip in ours} >= {a for a in named if not ipaddress.ip_address(a).is_loopback}
+    assert is_this_machine({}, "127.0.0.1") and is_this_machine({}, "::1") and not is_this_machine({}, "203.0.113.5")
+    assert not is_this_machine({}, "testclient") and not is_this_machine({}, None)
+    for ip in ours:  # (on a machine with a LAN address) a client from it is not limited
+        c = client_at((str(ip), 40000), plan_rate_limit="1/minute", api_token=TOKEN)
+        assert [c.post("/control", json={}).status_code for _ in range(3)] == [422] * 3, ip
+
+
 def test_an_anonymous_client_on_another_machine_is_rate_limited_and_told_how_not_to_be(client_at):
     remote = client_at(REMOTE, plan_rate_limit="1/minute", api_token=TOKEN)
     assert remote.post("/control", json={}).status_code == 422
     r = remote.post("/control", json={})
     assert r.status_code == 429 and "203.0.113.5" in r.json()["detail"]
     assert "other machines" in r.json()["detail"] and "token" in r.json()["detail"]
+    assert "server's machine: loopback, or one of its own addresses" in r.json()["detail"]  # what is exempt
     assert remote.post("/control", json={}, headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 422
 
 
