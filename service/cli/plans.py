@@ -152,6 +152,8 @@ def register(cli: click.Group) -> None:
               [(f"{100 * s.success_rate:.1f} %", f"{100 * s.success_after_hold_rate:.1f} %", f"{s.median_steps:g}",
                 f"{s.largest_v:.3g}" if s.largest_v is not None else "-", f"{s.mean_replans:.2f}",
                 ", ".join(f"{k}: {v}" for k, v in s.failures.items()) or "-")])
+        if ex.advice:
+            click.echo(f"advice: {ex.advice}")
 
     @cli.command("scenarios", short_help="Plan the paper's four scenarios of Figs. 6 and 7.")
     @click.option("--seeds", type=int, help="seeds 0..N-1 per scenario (default 10)")

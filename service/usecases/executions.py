@@ -32,6 +32,7 @@ from service.usecases.errors import Abandoned, Conflict, InvalidRequest, NotFoun
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole, view_of
 from service.usecases.job_views import JobView
 from service.usecases.plan_requests import plan_configuration
+from service.usecases.plans import execution_advice
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 #: The controllers' names, and after them the old ones still accepted (CONTROLLER_ALIASES: read as the new one).
@@ -77,11 +78,29 @@ ExecutionView = view_of(ExecutionRecord, "ExecutionView", doc="An execution of a
                         "summary and (unless left out) every trial.", exclude=("n_trials", "success_rate", "job_id"),
                         summary=(ExecutionSummary, ...),
                         trials=(list[Trial] | None, Field(None, description="every trial's steps (states, pushes, "
-                                                                              "controls, V)")))
+                                                                              "controls, V)")),
+                        advice=(str | None, Field(None, description="what to know of an execution under pushes of "
+                                                                    "a plan not made for them (the plan's advice), "
+                                                                    "or none")))
 
 
-def _view(r: ExecutionRecord, *, include_trials: bool):
-    return ExecutionView.model_validate(r if include_trials else replace(r, trials=None))
+def pushed_advice(plan_request: dict, parameters: dict) -> str | None:
+    """The plan's advice against pushes (an sst plan of least energy without the margin), for an execution
+    that pushes it (push_sigma > 0); else None."""
+    return execution_advice(plan_request) if parameters.get("push_sigma") else None
+
+
+def _view(store: Store, r: ExecutionRecord, *, include_trials: bool, plan_requests: dict | None = None):
+    """The execution's view; plan_requests: plan id -> its request, read from the store when not there (and
+    only for an execution under pushes: no other has advice)."""
+    view = ExecutionView.model_validate(r if include_trials else replace(r, trials=None))
+    if r.parameters.get("push_sigma"):
+        plan_requests = {} if plan_requests is None else plan_requests
+        if r.plan_id not in plan_requests:
+            plan = store.plans.get(r.plan_id)
+            plan_requests[r.plan_id] = (plan.request if plan is not None else None) or {}
+        view.advice = pushed_advice(plan_requests[r.plan_id], r.parameters)
+    return view
 
 
 class ExecutionsQuery(PageQuery):
@@ -201,13 +220,14 @@ def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = Tru
     r = ctx.store.executions.get(execution_id)
     if r is None:
         raise NotFound(f"no execution with id {execution_id}")
-    return _view(r, include_trials=include_trials)
+    return _view(ctx.store, r, include_trials=include_trials)
 
 
 def list_executions(ctx: Context, query: ExecutionsQuery = ExecutionsQuery()) -> ExecutionsPage:
     if query.plan_id is not None and ctx.store.plans.get(query.plan_id) is None:
         raise NotFound(f"no plan with id {query.plan_id}")
-    items = [_view(r, include_trials=False)
+    requests: dict = {}  # each plan read once
+    items = [_view(ctx.store, r, include_trials=False, plan_requests=requests)
              for r in ctx.store.executions.list(plan_id=query.plan_id, limit=query.limit, offset=query.offset)]
     return ExecutionsPage.of(query, items, ctx.store.executions.count(plan_id=query.plan_id))
 

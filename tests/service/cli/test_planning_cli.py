@@ -14,6 +14,7 @@ from db.records import JobStatus
 from db.store import Store
 from service.cli import cli
 from service.planning.goal import GOAL_V
+from service.usecases.plans import NOT_FOR_PUSHES
 from tests.fitted import add_fitted
 from tests.helpers import store_paper_table
 from workers.model import DEFAULT_PARAMS, OrbitalLyapunov
@@ -109,3 +110,32 @@ def test_hopper_jobs_resume_finishes_a_cancelled_job_without_recomputing_its_row
     assert {k: (r.id, r.created_at) for k, r in after.items()} == \
         {(r.fixed_point_id, r.ic_index): (r.id, r.created_at) for r in store.samples.page(job_id=job_id)}
     store.close()
+
+
+def test_hopper_plan_stores_the_planner_options_it_was_given(db, run):
+    from service.usecases.plan_requests import planner_config
+
+    res = run("plan", "--from", "2,1.3", "--to", "5,1.3", "--planner", "sst", "--objective", "steps", "--margin",
+              "--max-step-v", 0.7, "--clearance", 0.25, "--max-nodes", 50, "--no-verify", "--db", f"sqlite:///{db}",
+              "--json")
+    assert res.exit_code == 0, res.output
+    plan_id = json.loads(res.stdout)["id"]
+    stored = json.loads(sqlite3.connect(db).execute("SELECT request FROM plans WHERE id = ?", (plan_id,)).fetchone()[0])
+    given = {"planner": "sst", "objective": "steps", "margin": True, "max_step_v": 0.7, "clearance": 0.25}
+    assert {k: stored.get(k) for k in given} == given, stored
+    config = planner_config(stored)  # what the plan's replans are made with
+    assert (config.planner, config.options.objective, config.options.margin, config.max_step_v, config.clearance) == \
+        ("sst", "steps", True, 0.7, 0.25)
+
+
+def test_hopper_execute_under_pushes_of_an_sst_plan_of_least_energy_gives_its_advice(db, run):
+    url = f"sqlite:///{db}"
+    res = run("plan", "--from", "2,1.3", "--to", "5,1.3", "--planner", "sst", "--max-nodes", 300, *UNHURRIED,
+              "--no-verify", "--db", url, "--json")
+    plan = json.loads(res.stdout)
+    assert plan["found"], plan["status"]
+    pushed = run("execute", "--plan", plan["id"], "--trials", 1, "--hold", 0, "--plant", "fast", "--push-sigma", 0.1,
+                 "--db", url)
+    assert pushed.exit_code == 0 and f"advice: {NOT_FOR_PUSHES}" in pushed.stdout, pushed.output
+    still = run("execute", "--plan", plan["id"], "--trials", 1, "--hold", 0, "--plant", "fast", "--db", url)
+    assert still.exit_code == 0 and "advice:" not in still.stdout  # no pushes: nothing to say

@@ -102,3 +102,17 @@ def test_each_planners_options_are_its_own_stated_in_the_document_and_old_bodies
                          ({"planner": "sst", "objective": "time"}, "objective"), ({"planner": ["sst"]}, "planner")):
         r = client.post("/plan", json={**REQ, **wrong})
         assert r.status_code == 422 and [e["loc"] for e in r.json()["detail"]] == [["body", field]], (wrong, r.text)
+
+
+def test_an_execution_under_pushes_of_an_sst_plan_of_least_energy_carries_the_plans_advice(client, trained):
+    short = {"max_nodes": 300, "time_budget_ms": 3000}
+    energy = client.post("/plan", json={**REQ, **short, "planner": "sst"}).json()
+    margin = client.post("/plan", json={**REQ, **short, "planner": "sst", "margin": True}).json()
+    assert energy["found"] and margin["found"]
+    run = {"trials": 1, "plant": "fast", "hold": 0}
+    for plan, push_sigma, advice in ((energy, 0.1, NOT_FOR_PUSHES), (energy, 0.0, None), (margin, 0.1, None)):
+        ex = client.post(f"/plans/{plan['id']}/executions", json={**run, "push_sigma": push_sigma}).json()
+        assert ex["advice"] == advice, (plan["request"], push_sigma)
+        assert client.get(f"/executions/{ex['id']}").json()["advice"] == advice  # read back, the same
+    listed = client.get("/executions", params={"plan_id": energy["id"]}).json()["items"]
+    assert sorted((e["parameters"]["push_sigma"], e["advice"]) for e in listed) == [(0.0, None), (0.1, NOT_FOR_PUSHES)]
