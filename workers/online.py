@@ -105,6 +105,34 @@ class OnlineSolver:
         u, _ = refine(problem, grid[j], step, paper.bounds) if np.isfinite(ratio[j]) else (grid[j], None)
         return self._answer(tuple(float(v) for v in u), x, xi, v_now, "fallback", t0, paper.params)
 
+    def hedge(self, x, fixed_point, u, models) -> tuple[float, float, float]:
+        """The control from u that minimises the expected V_k+1 over models = [(weight, HopperParams), ...]
+        (the landing averaged over the models' predictions, not predicted on their averaged parameters);
+        u itself where that is no better."""
+        from scipy.optimize import minimize
+
+        from workers.trajopt.problem import U_SCALE, DecayProblem
+
+        x, xi = np.asarray(x, float), np.asarray(fixed_point, float)
+        if float(self.lyapunov.value(x, xi)) == 0.0:
+            return tuple(u)
+        weights = np.array([w for w, _ in models])
+        problems = [DecayProblem(xi, x, replace(self.paper, params=p)) for _, p in models]
+        bound = 1.0 - self.paper.lyapunov.alpha
+
+        def expected_v(z):
+            parts = [pb.evaluate(z) for pb in problems]  # c = (1 - alpha) - V_k+1 / V_k
+            v = np.array([(bound - c) for _, _, c, _ in parts])
+            g = -np.array([cg for _, _, _, cg in parts])
+            return float(weights @ v), weights @ g
+
+        z0 = np.asarray(u, float) / U_SCALE
+        r = minimize(expected_v, z0, jac=True, method="SLSQP", bounds=self.paper.bounds.scaled(),
+                     options={"maxiter": 50, "ftol": 1e-12})
+        if r.fun < expected_v(z0)[0]:
+            return tuple(float(v) for v in self.paper.bounds.clip(r.x * U_SCALE))
+        return tuple(u)
+
     def _answer(self, u, x, xi, v_now, target, t0, params: HopperParams | None = None) -> OnlineControl:
         # a solution on the paper's bound meets it to the solver's tolerance, as the table's feasible rows do
         _, v_next, met = predict(x, xi, u, self.lyapunov, params or self.paper.params, rtol=self.paper.feasibility_tol)
@@ -145,12 +173,18 @@ def information_criterion(ss: float, n_residuals: int, n_factors: int) -> float:
     return n * float(np.log(max(ss, 1e-300) / n)) + n_factors * float(np.log(n))
 
 
+def model_weights(scored) -> np.ndarray:
+    """The models' posterior weights exp(-BIC / 2), normalised, of scored = [(BIC, model, its factors), ...]."""
+    lowest = min(s[0] for s in scored)
+    w = np.array([np.exp(-(s[0] - lowest) / 2.0) for s in scored])
+    return w / w.sum()
+
+
 def model_average(scored) -> tuple[np.ndarray, tuple[int, ...]]:
     """(the factors averaged over the models with the weights exp(-BIC / 2), the best supported model) of
     scored = [(BIC, model, its fitted factors), ...]."""
-    lowest = min(s[0] for s in scored)
-    w = np.array([np.exp(-(s[0] - lowest) / 2.0) for s in scored])
-    factors = (w[:, None] * np.array([s[2] for s in scored])).sum(axis=0) / w.sum()
+    w = model_weights(scored)
+    factors = (w[:, None] * np.array([s[2] for s in scored])).sum(axis=0)
     return factors, min(scored, key=lambda s: s[0])[1]
 
 
@@ -172,6 +206,7 @@ class PlantEstimator:
         self.factors = np.ones(3)  # those in use: the models' weighted average
         self.model: tuple[int, ...] = ()  # the best supported model's factors; () is the nominal model
         self.seen: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.posterior: list[tuple[float, np.ndarray]] = [(1.0, np.ones(3))]  # (weight, factors) of each model
 
     @property
     def supported(self) -> bool:
@@ -212,6 +247,7 @@ class PlantEstimator:
                                 bounds=(1 - ESTIMATE_BOUND, 1 + ESTIMATE_BOUND), diff_step=1e-4, xtol=1e-6, max_nfev=60)
             scored.append((information_criterion(2.0 * float(fit.cost), nominal.size, len(model)), model, fitted(fit.x)))
         self.factors, self.model = model_average(scored)
+        self.posterior = [(float(w), s[2]) for w, s in zip(model_weights(scored), scored)]
 
     def estimate(self) -> dict:
         return {"mass_factor": float(self.factors[0]), "stiffness_factor": float(self.factors[1]),

@@ -33,6 +33,8 @@ REPLAN_BUDGET_MS = 200.0
 #: A plan's states lie on its funnels' level exactly: the plant's 1e-8 from the planner's model must
 #: not count as having left one.
 REPLAN_SLACK = 1e-6
+#: online-adaptive hedges its control over the plant's models whose posterior weight is at least this.
+HEDGE_WEIGHT = 0.01
 
 
 @dataclass(frozen=True)
@@ -216,6 +218,9 @@ class AdaptiveOnlineController(OnlineController):
         if self._pending is not None:  # the last step's outcome, as measured now
             self.estimator.observe(*self._pending, x)
         u = self._solve(x, target, params=self.estimator.params())
+        models = [(w, self.estimator.params(f)) for w, f in self.estimator.posterior if w >= HEDGE_WEIGHT]
+        if len(models) > 1:
+            u = self.solver.hedge(x, self.aim(x, target), u, models)
         self._pending = (x, u)
         return u
 
