@@ -127,6 +127,7 @@ class OnlineSolver:
             return float(weights @ v), weights @ g
 
         z0 = np.asarray(u, float) / U_SCALE
+        # SLSQP (bounds only): 2-9 ms a hedge over three models here, L-BFGS-B 40-190 ms (its setulb, 2 ms a call)
         r = minimize(expected_v, z0, jac=True, method="SLSQP", bounds=self.paper.bounds.scaled(),
                      options={"maxiter": 50, "ftol": 1e-12})
         if r.fun < expected_v(z0)[0]:
@@ -195,7 +196,10 @@ class PlantEstimator:
     the residual as noise. Each of MODELS is fitted, and the factors used are their average weighted by how
     well the residuals support each (exp(-BIC / 2), information_criterion: Bayesian model averaging): the
     nominal model's while no fit explains the steps better than the pushes' noise would, a fitted model's as
-    the evidence for it grows, so adapting does not steer on noise."""
+    the evidence for it grows, so adapting does not steer on noise. `posterior` keeps each model's weight and
+    factors: the controller hedges over their predictions (OnlineSolver.hedge), since the mass and stiffness
+    fits explain a heavier plant about equally and their averaged factors are neither (measured at m x 1.2:
+    mass 1.05, stiffness 0.94)."""
 
     def __init__(self, params: HopperParams = DEFAULT_PARAMS, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
         self.nominal = params

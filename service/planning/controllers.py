@@ -199,7 +199,8 @@ class OnlineReplanController(_Online, ReplanController):
 
 class AdaptiveOnlineController(OnlineController):
     """online, each solve on the plant's mass and leg stiffness as estimated from the trial's
-    transitions so far (online.PlantEstimator); the estimates are recorded per step."""
+    transitions so far (online.PlantEstimator), its control then hedged over the estimator's models: the one
+    that minimises V_k+1 expected over their posterior (OnlineSolver.hedge); the estimates are recorded per step."""
 
     name = "online-adaptive"
 

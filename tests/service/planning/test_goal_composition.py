@@ -234,6 +234,28 @@ def test_the_estimator_stays_near_the_nominal_model_on_noise_and_adapts_to_a_rea
     assert sorted(drift)[2] < 0.1, drift
 
 
+def test_a_control_hedged_over_two_supported_models_lands_in_the_goal_region_under_either():
+    from workers.model import HopperParams, make_propagator
+    from workers.online import OnlineSolver, model_weights
+
+    p = DEFAULT_PARAMS
+    heavy = HopperParams(m=p.m * 1.2, g=p.g, l0=p.l0, k=p.k)
+    goal, x = (5.5, 1.25), (4.792, 1.23)  # inside the goal's funnel: the plan's last step
+    truth = [make_propagator("reference", q) for q in (p, heavy)]
+
+    def landing(u):  # V about the goal after the step, on the reference plant of each model
+        return [L.at(t.propagate(x, u).next_state, goal) for t in truth]
+
+    solver = OnlineSolver()
+    u_nominal, u_heavy = solver.solve(x, goal).control, solver.solve(x, goal, params=heavy).control
+    # a solve on one model misses the goal region under the other (measured: V = 0.143 and 0.128)
+    assert landing(u_nominal)[1] > GOAL_V and landing(u_heavy)[0] > GOAL_V
+    weights = model_weights([(5.0, (), None), (5.0, (0,), None)])  # equal evidence
+    assert weights == pytest.approx([0.5, 0.5])
+    hedged = solver.hedge(x, goal, u_nominal, list(zip(weights, (p, heavy))))
+    assert max(landing(hedged)) <= GOAL_V, landing(hedged)  # measured: 0.035 and 0.040
+
+
 @pytest.mark.slow
 def test_adapting_never_loses_against_not_adapting_on_the_issues_scenario(policy):
     # the issue's: --from 5.8,1.7 --to 2.2,1.25 --plan-seed 300 --mass-factor 1.2 --push-sigma 0.2 --trials 20
