@@ -185,7 +185,7 @@ def model_average(scored) -> tuple[np.ndarray, tuple[int, ...]]:
     """(the factors averaged over the models with the weights exp(-BIC / 2), the best supported model) of
     scored = [(BIC, model, its fitted factors), ...]."""
     w = model_weights(scored)
-    factors = (w[:, None] * np.array([s[2] for s in scored])).sum(axis=0)
+    factors = (w[:, None] * np.array([s[2] for s in scored])).sum(axis=0) / w.sum()  # an unfitted factor stays 1.0
     return factors, min(scored, key=lambda s: s[0])[1]
 
 
