@@ -102,7 +102,15 @@ class OnlineLaw(ControlLaw):
         return {} if self.last is None else {"fallback": self.last.fallback, "online_target": self.last.target}
 
 
+#: online-adaptive hedges its control over the plant's models whose posterior weight is at least this.
+HEDGE_WEIGHT = 0.01
+
+
 class AdaptiveOnlineLaw(OnlineLaw):
+    """online, each solve on the plant's mass and leg stiffness as estimated from the trial's transitions so far
+    (online.PlantEstimator), its control then hedged over the estimator's models: the one that minimises V_k+1
+    expected over their posterior (OnlineSolver.hedge); the estimates are recorded per step."""
+
     name = "online-adaptive"
     learns = True
 
@@ -121,6 +129,9 @@ class AdaptiveOnlineLaw(OnlineLaw):
         if self._pending is not None:  # the last step's outcome, as measured now
             self.estimator.observe(*self._pending, x)
         u = self.solve(x, fixed_point, params=self.estimator.params()).control
+        models = [(w, self.estimator.params(f)) for w, f in self.estimator.posterior if w >= HEDGE_WEIGHT]
+        if len(models) > 1:  # two explanations of the steps so far: the control best for both, not for their average
+            u = self.solver.hedge(x, fixed_point, u, models)
         self._pending = (x, u)
         return u
 
