@@ -7,7 +7,7 @@ controllers.py) is a law and the way it follows the plan; the funnels job verifi
 - policy: the trained policy's control (the paper's method);
 - online: Eqs. 5-7 solved at the state (workers/online.py), started from the policy's control there;
 - online-adaptive: online, each solve on the plant's mass and leg stiffness as estimated from the trial's
-  transitions so far (online.PlantEstimator); the estimates are recorded per step.
+  transitions so far (model.estimation.PlantEstimator); the estimates are recorded per step.
 """
 
 from __future__ import annotations
@@ -108,14 +108,14 @@ HEDGE_WEIGHT = 0.01
 
 class AdaptiveOnlineLaw(OnlineLaw):
     """online, each solve on the plant's mass and leg stiffness as estimated from the trial's transitions so far
-    (online.PlantEstimator), its control then hedged over the estimator's models: the one that minimises V_k+1
+    (model.estimation.PlantEstimator), its control then hedged over the estimator's models: the one that minimises V_k+1
     expected over their posterior (OnlineSolver.hedge); the estimates are recorded per step."""
 
     name = "online-adaptive"
     learns = True
 
     def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
-        from workers.online import PlantEstimator
+        from workers.model.estimation import PlantEstimator
 
         super().__init__(policy, lyapunov, params)
         self.estimator = PlantEstimator(params, lyapunov=lyapunov)

@@ -74,7 +74,7 @@ def test_online_adaptive_finds_the_plants_parameters_from_the_steps_it_has_seen(
 
 
 def test_online_adaptive_leaves_the_leg_length_nominal_and_still_reaches_the_goal(policy, plan):
-    # the leg length is not among the models it fits (workers/online.py, MODELS: a leg fitted to pushed steps
+    # the leg length is not among the models it fits (workers/model/estimation.py, MODELS: a leg fitted to pushed steps
     # cost more trials than it saved); a shorter leg is met by the online law itself
     ex = Executor(make_controller("online-adaptive", policy, GOAL), plan, START, GOAL,
                   plant=Plant("fast", leg_factor=0.95), hold=0)
