@@ -2,7 +2,7 @@
 test_schemathesis_postgres.py: Postgres; two files, so that the suite's two processes can take one each): the
 document read from the app, the app on each store, its stock, and the checks.
 
-Examples per operation: in `make test` SQLite gets 100, Postgres 30, and POST /plan (each case plans) 50 and 20; `make fuzz` (HOPPER_FUZZ_FULL=1) runs 200 and 50 on every operation. The cases are
+Examples per operation: in `make test` SQLite gets 60, Postgres 12, and POST /plan (each case plans) 20 and 6; `make fuzz` (HOPPER_FUZZ_FULL=1) runs 200 and 50 on every operation. The cases are
 derandomized, so Postgres sees the first of SQLite's, and what differs between the two stores is the database's
 own limits (integer range, text, NaN), which the first examples already reach (ids beyond 32 and 64 bits among them)."""
 
@@ -24,11 +24,12 @@ from service.api.app import create_app
 from service.settings import Settings
 
 FULL = os.environ.get("HOPPER_FUZZ_FULL", "") not in ("", "0")
-SQLITE_EXAMPLES = 200 if FULL else 100
-POSTGRES_EXAMPLES = 50 if FULL else 30
+SQLITE_EXAMPLES = 200 if FULL else 60
+POSTGRES_EXAMPLES = 50 if FULL else 12
 #: POST /plan plans each case (up to its time budget, 250 ms here): the most expensive operation (272 s of the
-#: 916 s of a full run here, both stores, before the budget was cut), so fewer of its cases in `make test`.
-PLAN_EXAMPLES = {"sqlite": 200 if FULL else 50, "postgres": 50 if FULL else 20}
+#: 916 s of a full run here, both stores, before the budget was cut; 95 s and 89 s in CI at 50 and 20 cases), so
+#: fewer of its cases in `make test`. The counts keep the fresh clone's CI within its 25 minutes (24.4 with 100/30).
+PLAN_EXAMPLES = {"sqlite": 200 if FULL else 20, "postgres": 50 if FULL else 6}
 PLAN = dict(method="POST", path="/plan")
 _SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck),
                  phases=[Phase.explicit, Phase.generate])

@@ -15,6 +15,26 @@ from service.usecases.errors import Unavailable
 from service.usecases.gate import PLANNING_SHARE, ComputeGate, Turn
 
 
+def run(awaitable):
+    """asyncio.run in a thread of its own: in the suite's process another test's event loop may be running in the
+    main thread (Playwright's sync API leaves one there), where asyncio.run refuses to start."""
+    out = {}
+
+    def target():
+        try:
+            out["value"] = asyncio.run(awaitable)
+        except BaseException as e:  # handed to the test's thread
+            out["error"] = e
+
+    t = threading.Thread(target=target)
+    t.start()
+    t.join(timeout=120)
+    assert not t.is_alive(), "the event loop's work did not end within 120 s"
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
+
+
 def test_a_thread_and_the_event_loop_share_one_count_of_slots():
     gate = ComputeGate(1)
     held, release = threading.Event(), threading.Event()
@@ -37,7 +57,7 @@ def test_a_thread_and_the_event_loop_share_one_count_of_slots():
         release.set()
         return late, await gate.run(Turn(lambda: "ran", until=time.perf_counter() + 30))
 
-    assert asyncio.run(main()) == ("late", "ran")
+    assert run(main()) == ("late", "ran")
     t.join(30)
     assert (gate.slots.held, gate.slots.waiting) == (0, 0)
 
@@ -49,7 +69,7 @@ def test_work_run_in_its_turn_takes_no_second_slot():
         with gate.turn(until=time.perf_counter()) as got:
             return got, gate.slots.held
 
-    assert asyncio.run(gate.run(Turn(plan))) == (True, 1)
+    assert run(gate.run(Turn(plan))) == (True, 1)
     assert gate.slots.held == 0
 
 
@@ -65,7 +85,7 @@ def test_a_wait_that_runs_out_leaves_the_queue_and_takes_no_slot():
         gate.slots.release()  # handed to the waiting task, which runs and gives it back
         return await waiting
 
-    assert asyncio.run(main()) == "ran"
+    assert run(main()) == "ran"
     assert (gate.slots.held, gate.slots.waiting) == (0, 0)
 
 
@@ -80,7 +100,7 @@ def test_a_stranger_waits_behind_the_anonymous_share_and_a_priority_turn_does_no
         return (await gate.run(Turn(quick, until=time.perf_counter() + 5, priority=True), stranger=True),
                 await gate.run(Turn(quick, until=time.perf_counter() + 5)))
 
-    assert asyncio.run(main()) == ("ran", "ran")
+    assert run(main()) == ("ran", "ran")
     assert (gate.slots.held, gate.share.held) == (0, 1)
 
 
