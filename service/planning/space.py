@@ -20,6 +20,10 @@ class PlanningBox:
     def contains(self, x) -> bool:
         return self.xdot[0] <= x[0] <= self.xdot[1] and self.y[0] <= x[1] <= self.y[1]
 
+    @classmethod
+    def for_robot(cls, robot) -> "PlanningBox":
+        return cls(tuple(robot.xdot_range), tuple(robot.y_range))
+
     def shrunk(self, dx: float, dy: float) -> "PlanningBox":
         """The box with dx, dy taken off each side."""
         return PlanningBox((self.xdot[0] + dx, self.xdot[1] - dx), (self.y[0] + dy, self.y[1] - dy))
@@ -32,6 +36,11 @@ class StateValidity:
 
     box: PlanningBox = PlanningBox()
     min_height: float = DEFAULT_PARAMS.l0
+
+    @classmethod
+    def for_robot(cls, robot) -> "StateValidity":
+        """The robot's box, above its leg length."""
+        return cls(PlanningBox.for_robot(robot), robot.params.l0)
 
     def __call__(self, x) -> bool:
         return math.isfinite(x[0]) and math.isfinite(x[1]) and self.box.contains(x) and x[1] > self.min_height

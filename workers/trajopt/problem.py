@@ -65,6 +65,11 @@ class Bounds:
         if not (-math.pi / 2 < self.theta[0] and self.theta[1] < math.pi / 2):
             raise ValueError(f"theta bounds must lie inside (-pi/2, pi/2), got {self.theta}")
 
+    @classmethod
+    def for_robot(cls, robot) -> "Bounds":
+        """The actuator limits of `robot` (workers.model.robot.Robot)."""
+        return cls(theta=tuple(robot.theta), p_c=(0.0, robot.p_c_max), p_r=(0.0, robot.p_r_max))
+
     @property
     def lo(self) -> np.ndarray:
         return np.array([self.theta[0], self.p_c[0], self.p_r[0]])
@@ -99,6 +104,13 @@ class OptimiseSettings:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def for_robot(cls, robot, *, alpha: float | None = None, bounds: "Bounds | None" = None, **options) -> "OptimiseSettings":
+        """The settings of `robot` (workers.model.robot.Robot): its model, ROA axes and actuator limits (or `bounds`)."""
+        lyapunov = robot.lyapunov() if alpha is None else robot.lyapunov(alpha=alpha)
+        return cls(lyapunov=lyapunov, bounds=bounds if bounds is not None else Bounds.for_robot(robot),
+                   params=robot.params, **options)
 
     @classmethod
     def from_dict(cls, d: dict) -> "OptimiseSettings":
