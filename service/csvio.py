@@ -69,25 +69,30 @@ def read_numeric_csv(path: str | Path, columns: Sequence[str]) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
+def _row_text(row) -> str:
+    """One CSV line ending in "\n". The writer's terminator is "\r\n" only so that it quotes a cell holding a
+    CR as well as one holding a LF (Python 3.11's csv quotes only the terminator's characters); the line's own
+    end is then "\n" as before."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\r\n").writerow(row)
+    return buf.getvalue()[:-2] + "\n"
+
+
 def write_csv(stream, header: Sequence[str], rows) -> None:
-    w = csv.writer(stream, lineterminator="\n")
-    w.writerow(header)
+    stream.write(_row_text(header))
     for row in rows:
-        w.writerow([_fmt(v) for v in row])
+        stream.write(_row_text([_fmt(v) for v in row]))
 
 
 def csv_lines(header: Sequence[str], rows, batch: int = 500):
     """The same CSV as write_csv, as chunks of text (for a streamed response)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
+    lines = [_row_text(header)]
     for i, row in enumerate(rows, 1):
-        w.writerow([_fmt(v) for v in row])
+        lines.append(_row_text([_fmt(v) for v in row]))
         if i % batch == 0:
-            yield buf.getvalue()
-            buf.seek(0)
-            buf.truncate()
-    yield buf.getvalue()
+            yield "".join(lines)
+            lines = []
+    yield "".join(lines)
 
 
 def _fmt(v) -> str:

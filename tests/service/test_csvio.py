@@ -1,5 +1,6 @@
 """The CSV files of the command line, read and written directly (not only through the CLI)."""
 
+import csv
 import io
 import math
 
@@ -70,4 +71,17 @@ def test_a_text_cell_a_spreadsheet_would_run_as_a_formula_is_quoted(lead):
     buf = io.StringIO()
     write_csv(buf, ["name", "n", "x"], [(lead + "SUM(A1)", -3, -1.5)])
     row = buf.getvalue().removeprefix("name,n,x\n")
-    assert row == f"'{lead}SUM(A1),-3,-1.5\n", f"a cell led by {lead!r} is not quoted: {row!r}"  # numbers stay numbers
+    cell = f"'{lead}SUM(A1)" if lead != "\r" else f'"\'{lead}SUM(A1)"'  # a CR is also CSV-quoted (next test)
+    assert row == f"{cell},-3,-1.5\n", f"a cell led by {lead!r} is not quoted: {row!r}"  # numbers stay numbers
+
+
+@pytest.mark.parametrize("text", ["a\rb", "a\nb", "a\r\nb", "end\r", "x,\"y\"\r"])
+def test_a_text_cell_holding_a_line_break_reads_back_as_one_cell_of_one_row(text):
+    # Python 3.11's csv quotes only the terminator's characters: with "\n" a CR went out bare, and a reader
+    # cut the row there
+    rows = [("first", 1), (text, 2), ("last", 3)]
+    buf = io.StringIO()
+    write_csv(buf, ["name", "n"], rows)
+    assert "".join(csv_lines(["name", "n"], rows)) == buf.getvalue()
+    back = list(csv.reader(io.StringIO(buf.getvalue(), newline="")))
+    assert back == [["name", "n"], ["first", "1"], [text, "2"], ["last", "3"]]
