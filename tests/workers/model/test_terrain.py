@@ -1,12 +1,14 @@
-"""The terrain: validation naming what is wrong, the queries, the presets and the seeded generator."""
+"""The terrain (workers/model/terrain.py): validation naming what is wrong, the queries; its courses
+(workers/model/terrain_courses.py): the presets and the seeded generator."""
 
 import math
 
 import numpy as np
 import pytest
 
-from workers.model.terrain import (FLAT_HALF_WIDTH, KINDS, MAX_SEGMENTS, PRESETS, RUN_OUT, RUN_UP_START, Terrain,
-                                   TerrainError, flat, generate, mix, rough, stairs, stepping_stones)
+from workers.model.terrain import FLAT_HALF_WIDTH, MAX_SEGMENTS, Terrain, TerrainError, flat
+from workers.model.terrain_courses import (KINDS, PRESETS, RUN_OUT, RUN_UP_START, generate, mix, rough, stairs,
+                                           stepping_stones)
 
 BAD = [
     # (segments, the field named, words the message must hold)
