@@ -58,6 +58,7 @@ nav:
   - Design:
       - Architecture: design/architecture.md
       - The model: design/model.md
+      - The model on terrain: design/terrain.md
       - The store: design/store.md
       - Testing: design/testing.md
       - "Tests against real parts": design/tests-real-parts.md
