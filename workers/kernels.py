@@ -13,11 +13,14 @@ import numpy as np
 
 def compile_kernels() -> None:
     """Every kernel: the limit cycle's scan and steps, the trajectory optimisation's evaluation with exact and
-    finite-difference gradients, and the fast propagator's batches, serial and parallel."""
+    finite-difference gradients, the fast propagator's batches, serial and parallel, and the descent on a
+    terrain, one and batched."""
     from workers.fanout import limit_cycle_task
     from workers.jobspec import OptimiseJobSpec
     from workers.sampler import GridSampler
     from workers.model import make_propagator
+    from workers.model.descent import descend, descend_batch
+    from workers.model.terrain import flat
     from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
     spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5)], sampler=GridSampler(level_values=(0.0, 1.0), angles=2))
@@ -32,6 +35,8 @@ def compile_kernels() -> None:
     states, controls = np.tile([3.0, 1.5], (4, 1)), np.tile([0.227, 0.0, 0.0], (4, 1))
     fast.batch(states, controls, parallel=False)
     fast.batch(states, controls, parallel=True)
+    descend(flat(), (0.0, 3.0, 1.5), 0.227)
+    descend_batch(flat(), np.c_[np.zeros(4), states], controls[:, 0])
 
 
 if __name__ == "__main__":
