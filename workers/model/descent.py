@@ -11,8 +11,8 @@ there is nothing, however deep. The toe's height falls monotonically, so the fir
 cell (segment or gap) in the order the toe crosses them, each in closed form:
 
 - TOUCHDOWN: the first moment the toe reaches the top of the segment under it, at the time
-  t = sqrt(2 (y_toe(0) - h) / g) (fall_time) if the toe is still over that segment then; x in the segment's
-  closed interval (a toe on a corner has landed). The foothold is (x_toe(t), h), the relative apex height
+  t = sqrt(2 ((Y - h) - l0 cos theta) / g) (fall_time: the flat model's fall from the apex height Y - h) if
+  the toe is still over that segment then, x in its closed interval (a toe on a corner has landed). The foothold is (x_toe(t), h), the relative apex height
   (the flat model's y) is Y - h.
 - TRIPPED: the toe reaches the vertical face of a segment before its top: crossing into segment j at its
   near end (x_start_j moving forward, x_end_j moving backward) with y_toe < h_j. Only a higher segment has
@@ -234,8 +234,11 @@ def _check_state(state) -> tuple[float, float, float]:
 def descend(terrain: Terrain, state, theta: float, params: HopperParams = DEFAULT_PARAMS) -> DescentOutcome:
     """The descent of the apex state (X, xdot, Y) with the leg at theta over the terrain."""
     X, xdot, Y = _check_state(state)
+    theta = float(theta)
+    if not math.isfinite(theta):
+        raise ValueError(f"theta must be finite, got {theta}")
     out = np.empty(N_OUT)
-    code = descend_one(X, xdot, Y, float(theta), params.l0, params.g, terrain.starts, terrain.ends, terrain.heights,
+    code = descend_one(X, xdot, Y, theta, params.l0, params.g, terrain.starts, terrain.ends, terrain.heights,
                        out)
     return DescentOutcome(DescentStatus(code), float(out[OUT_X]), float(out[OUT_H]), float(out[OUT_T]),
                           int(out[OUT_SEGMENT]), float(out[OUT_REL_Y]))

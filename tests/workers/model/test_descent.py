@@ -165,5 +165,7 @@ def test_a_toe_exactly_on_a_corner_has_landed():
 def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="finite"):
         descend(flat(), (0.0, math.nan, 1.3), 0.1)
+    with pytest.raises(ValueError, match="theta must be finite"):
+        descend(flat(), (0.0, 1.0, 1.3), math.inf)
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
         descend_batch(flat(), np.zeros((4, 2)), np.zeros(4))

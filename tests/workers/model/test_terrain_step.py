@@ -90,12 +90,14 @@ def test_a_step_up_is_the_flat_step_from_y_minus_delta_shifted_by_delta():
     tp = TerrainPropagator(ref_flat, terrain)
     rng = np.random.default_rng(13)
     states, controls = _cases(rng, 8, y=(1.1 + delta, 1.9 + delta))
-    for x, u in zip(states, controls):
+    batch = tp.batch(states, controls)
+    for r, (x, u) in enumerate(zip(states, controls)):
         got = tp.propagate(x, u)
         flat_step = ref_flat.propagate((x[1], x[2] - delta), u)
-        assert got.ok == flat_step.ok
+        assert got.ok == flat_step.ok == batch.ok[r]
         if not flat_step.ok:
             continue
+        assert batch.next_states[r].tolist() == list(got.next_state) and batch.mcot[r] == got.mcot
         assert got.next_state == pytest.approx((x[0] + flat_step.distance, flat_step.next_state[0],
                                                 delta + flat_step.next_state[1]), rel=1e-14, abs=1e-14)
         assert got.mcot == flat_step.mcot and got.distance == flat_step.distance
