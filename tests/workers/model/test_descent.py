@@ -118,8 +118,16 @@ def test_on_flat_ground_the_toe_lands_where_the_flat_model_puts_the_foot(xdot, t
     assert d.x == pytest.approx(X + xdot * t_fall + L0 * math.sin(theta), rel=1e-14)
 
 
-def _toe0(X, theta):
-    return X + L0 * math.sin(theta), -L0 * math.cos(theta)
+def test_the_leg_and_gravity_are_the_robots():
+    from workers.model.robot import SMALL
+
+    p = SMALL.params
+    X, xdot, Y, theta = 0.3, 1.5, 0.7, 0.4
+    d = descend(flat(), (X, xdot, Y), theta, p)
+    t_fall = math.sqrt(2.0 * (Y - p.l0 * math.cos(theta)) / p.g)
+    assert p.l0 != L0 and d.ok and d.time == pytest.approx(t_fall, rel=1e-14)
+    assert d.x == pytest.approx(X + xdot * t_fall + p.l0 * math.sin(theta), rel=1e-14)
+    assert descend_batch(flat(), [(X, xdot, Y)], [theta], p)[0] == d
 
 
 def test_examples_of_each_outcome():
