@@ -9,6 +9,8 @@ from sqlalchemy import (JSON, BigInteger, Boolean, DateTime, Float, ForeignKey, 
                         UniqueConstraint, true)
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
+from db import PAPER_ROBOT_ID
+
 
 def utcnow() -> datetime:
     return datetime.now(timezone.utc)
@@ -16,6 +18,42 @@ def utcnow() -> datetime:
 
 class Base(DeclarativeBase):
     pass
+
+
+def robot_column(table: str) -> Mapped[int]:
+    """A row's robot (migration 0012): every row stored before it is the paper's, and so is one
+    written without a robot (the server default, as the migration filled it)."""
+    return mapped_column(ForeignKey("robots.id", name=f"fk_{table}_robot_id"), index=True,
+                         default=PAPER_ROBOT_ID, server_default=str(PAPER_ROBOT_ID))
+
+
+class Robot(Base):
+    """A hopper as data: its model (HopperParams), actuator limits, assumed ROA semi-axes and planning
+    box (workers/model/robot.Robot is its validated form; db imports nothing of workers)."""
+
+    __tablename__ = "robots"
+    __table_args__ = (UniqueConstraint("name", name="uq_robots_name"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(40))
+    m: Mapped[float] = mapped_column(Float)  # kg
+    g: Mapped[float] = mapped_column(Float)  # m/s^2
+    l0: Mapped[float] = mapped_column(Float)  # m, leg length
+    k: Mapped[float] = mapped_column(Float)  # N/m, leg spring
+    eps: Mapped[float] = mapped_column(Float)  # smoothing of |x| in the energy integrand
+    t_max: Mapped[float] = mapped_column(Float)  # s, the stance time limit
+    theta_min: Mapped[float] = mapped_column(Float)  # rad, foot-angle bounds
+    theta_max: Mapped[float] = mapped_column(Float)
+    p_c_max: Mapped[float] = mapped_column(Float)  # N, the largest compression force
+    p_r_max: Mapped[float] = mapped_column(Float)  # N, the largest restitution force
+    s1: Mapped[float] = mapped_column(Float)  # m/s, ROA semi-axis in speed
+    s2: Mapped[float] = mapped_column(Float)  # m, ROA semi-axis in apex height
+    xdot_min: Mapped[float] = mapped_column(Float)  # the planning box (m/s, m)
+    xdot_max: Mapped[float] = mapped_column(Float)
+    y_min: Mapped[float] = mapped_column(Float)
+    y_max: Mapped[float] = mapped_column(Float)
+    description: Mapped[str] = mapped_column(Text, default="")
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
 class Job(Base):
@@ -39,13 +77,15 @@ class Job(Base):
     runner: Mapped[str | None] = mapped_column(String(128))  # the process driving it (host/pid)
     heartbeat_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))  # its driver's last sign of life
     provenance: Mapped[dict | None] = mapped_column(JSON)  # code version and machine it was submitted with
+    robot_id: Mapped[int] = robot_column("jobs")
 
 
 class FixedPoint(Base):
-    """A limit cycle: apex fixed point, theta* and MCOT, for one set of model parameters."""
+    """A limit cycle: apex fixed point, theta* and MCOT, for one set of model parameters, of one robot."""
 
     __tablename__ = "fixed_points"
-    __table_args__ = (UniqueConstraint("xdot", "y", "params_key", name="uq_fixed_points_state_params"),)
+    # a robot's own limit cycles: two robots of one model (other bounds, another box) do not share rows
+    __table_args__ = (UniqueConstraint("robot_id", "xdot", "y", "params_key", name="uq_fixed_points_robot_state_params"),)
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     xdot: Mapped[float] = mapped_column(Float)
@@ -55,6 +95,7 @@ class FixedPoint(Base):
     params_key: Mapped[str] = mapped_column(String(64))  # canonical JSON of the model parameters
     params: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    robot_id: Mapped[int] = robot_column("fixed_points")
 
 
 class Sample(Base):
@@ -104,6 +145,7 @@ class Policy(Base):
     meta: Mapped[dict] = mapped_column(JSON)  # architecture, normalisation, training config, validation
     checkpoint: Mapped[bytes] = mapped_column(LargeBinary)
     valid: Mapped[bool] = mapped_column(Boolean, default=True)
+    robot_id: Mapped[int] = robot_column("policies")
 
 
 class Plan(Base):
@@ -128,6 +170,7 @@ class Plan(Base):
     payload_bytes: Mapped[int] = mapped_column(Integer, default=0, server_default="0")  # request + result as stored
     request: Mapped[dict] = mapped_column(JSON, deferred=True)
     result: Mapped[dict] = mapped_column(JSON, deferred=True)
+    robot_id: Mapped[int] = robot_column("plans")
 
 
 class Execution(Base):
@@ -147,6 +190,7 @@ class Execution(Base):
     trials: Mapped[list] = mapped_column(JSON, deferred=True)  # per trial: success, steps, replans, states, pushes, controls, V
     # the execute job that stored it (None: run in a request): one execution per job (migration 0010)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL", name="fk_executions_job_id"))
+    robot_id: Mapped[int] = robot_column("executions")
 
     __table_args__ = (UniqueConstraint("job_id", name="uq_executions_job_id"),)
 
@@ -162,6 +206,7 @@ class Benchmark(Base):
     policy_id: Mapped[int | None] = mapped_column(ForeignKey("policies.id", ondelete="SET NULL"))
     parameters: Mapped[dict] = mapped_column(JSON)  # planners, scenarios, seeds, max_nodes, time budget
     n_runs: Mapped[int] = mapped_column(Integer, default=0)
+    robot_id: Mapped[int] = robot_column("benchmarks")
 
 
 class BenchmarkRun(Base):
@@ -213,6 +258,7 @@ class Funnel(Base):
     target: Mapped[float] = mapped_column(Float)
     method: Mapped[str] = mapped_column(String(16))  # the propagator that simulated the step
     failures: Mapped[list] = mapped_column(JSON)  # [[xdot, y, v_k, v_next or null], ...] of the states that failed
+    robot_id: Mapped[int] = robot_column("funnels")
 
 
 class RateCount(Base):

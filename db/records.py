@@ -8,6 +8,8 @@ from datetime import datetime, timezone
 from enum import Enum
 from typing import Any, NamedTuple
 
+from db import PAPER_ROBOT_ID
+
 
 class JobKind(str, Enum):
     OPTIMISE = "optimise"
@@ -58,6 +60,50 @@ class Record:
         return _from_orm(cls, obj)
 
 
+ROBOT_NUMBERS = ("m", "g", "l0", "k", "eps", "t_max", "theta_min", "theta_max", "p_c_max", "p_r_max", "s1", "s2",
+                 "xdot_min", "xdot_max", "y_min", "y_max")
+#: The longest name a robot may have (robots.name is String(40)).
+ROBOT_NAME_MAX = 40
+#: The model's fields of a robot's spec ("params"), as workers.model.params.HopperParams names them.
+ROBOT_PARAMS = ("m", "g", "l0", "k", "eps", "t_max")
+
+
+def robot_columns(spec: dict) -> dict:
+    """A robot's spec (workers.model.robot.Robot.as_dict's form) as the robots table's columns. It checks
+    the shape only (a missing field is a KeyError, a non-number a ValueError): what is physical is the
+    service's to decide, with workers' Robot."""
+    params, theta, xdot, y = spec["params"], spec["theta"], spec["xdot_range"], spec["y_range"]
+    values = {n: params[n] for n in ROBOT_PARAMS}
+    values.update(theta_min=theta[0], theta_max=theta[1], p_c_max=spec["p_c_max"], p_r_max=spec["p_r_max"],
+                  s1=spec["s1"], s2=spec["s2"], xdot_min=xdot[0], xdot_max=xdot[1], y_min=y[0], y_max=y[1])
+    for n, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"robot field {n} must be a number, got {v!r}")
+    name = spec["name"]
+    if not isinstance(name, str) or not 0 < len(name) <= ROBOT_NAME_MAX:
+        raise ValueError(f"a robot's name must be text of 1 to {ROBOT_NAME_MAX} characters, got {name!r}")
+    return {"name": name, **{n: float(v) for n, v in values.items()},
+            "description": str(spec.get("description") or "")}
+
+
+@dataclass(frozen=True)
+class RobotRecord(Record):
+    """A stored robot: `spec` is in workers.model.robot.Robot.from_dict's form (db imports no workers)."""
+
+    id: int
+    name: str
+    created_at: datetime
+    spec: dict
+
+    @classmethod
+    def from_orm(cls, obj) -> "RobotRecord":
+        spec = {"name": obj.name, "params": {n: getattr(obj, n) for n in ROBOT_PARAMS},
+                "theta": [obj.theta_min, obj.theta_max], "p_c_max": obj.p_c_max, "p_r_max": obj.p_r_max,
+                "s1": obj.s1, "s2": obj.s2, "xdot_range": [obj.xdot_min, obj.xdot_max],
+                "y_range": [obj.y_min, obj.y_max], "description": obj.description}
+        return cls(id=obj.id, name=obj.name, created_at=aware(obj.created_at), spec=spec)
+
+
 @dataclass(frozen=True)
 class JobRecord(Record):
     id: int
@@ -76,6 +122,7 @@ class JobRecord(Record):
     runner: str | None  # the process driving it
     heartbeat_at: datetime | None  # when its driver last said it is alive
     provenance: dict | None  # the code version and machine it was submitted with
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @property
     def progress(self) -> float:
@@ -96,6 +143,7 @@ class FixedPointRecord(Record):
     params_key: str
     params: dict
     created_at: datetime
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
 
 @dataclass(frozen=True)
@@ -161,6 +209,7 @@ class PolicyRecord(Record):
     meta: dict
     valid: bool
     checkpoint: bytes | None = None  # only when asked for (it is the largest column)
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @classmethod
     def from_orm(cls, obj, *, with_checkpoint: bool) -> "PolicyRecord":
@@ -183,6 +232,7 @@ class PlanRecord(Record):
     anonymous: bool  # made without the token: kept up to HOPPER_PLAN_LOG_MAX
     request: dict | None  # None in listings (they read no JSON payload)
     result: dict | None
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @property
     def start(self) -> tuple[float, float] | None:
@@ -210,6 +260,7 @@ class ExecutionRecord(Record):
     summary: dict
     trials: list | None  # None in listings
     job_id: int | None = None  # the execute job that stored it; None: run in a request
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @classmethod
     def from_orm(cls, obj, *, with_trials: bool = True) -> "ExecutionRecord":
@@ -239,6 +290,7 @@ class BenchmarkRecord(Record):
     policy_id: int | None
     parameters: dict
     n_runs: int
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
 
 @dataclass(frozen=True)
@@ -296,3 +348,4 @@ class FunnelRecord(FunnelLevel, Record):
     created_at: datetime
     policy_id: int
     job_id: int | None
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)

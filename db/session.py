@@ -72,14 +72,48 @@ def alembic_config(engine: Engine):
     return cfg
 
 
+@contextmanager
+def _migrating(engine: Engine):
+    """A connection in one transaction for Alembic. On SQLite, foreign keys are off while it runs (a
+    REFERENCES column with a default cannot be added with them on, and a table rebuild would cascade its
+    DROP to the rows pointing at it) and checked before the commit; on again before the connection goes
+    back to the pool. (PRAGMA foreign_keys is a no-op inside a transaction: it is set before the first.)"""
+    with engine.connect() as conn:
+        sqlite = conn.dialect.name == "sqlite"
+        if sqlite:
+            conn.exec_driver_sql("PRAGMA foreign_keys=OFF")
+            conn.commit()
+        try:
+            with conn.begin():
+                yield conn
+                if sqlite:
+                    broken = conn.exec_driver_sql("PRAGMA foreign_key_check").all()
+                    if broken:
+                        raise RuntimeError(f"the migration left rows whose foreign keys point nowhere: {broken[:5]}")
+        finally:
+            if sqlite:
+                conn.exec_driver_sql("PRAGMA foreign_keys=ON")
+                conn.commit()
+
+
 def upgrade(engine: Engine, revision: str = "head") -> None:
     """Apply the Alembic migrations up to `revision` (idempotent)."""
     from alembic import command
 
     cfg = alembic_config(engine)
-    with engine.begin() as conn:
+    with _migrating(engine) as conn:
         cfg.attributes["connection"] = conn
         command.upgrade(cfg, revision)
+
+
+def downgrade(engine: Engine, revision: str) -> None:
+    """Undo the Alembic migrations down to `revision` (for tests and an operator's way back)."""
+    from alembic import command
+
+    cfg = alembic_config(engine)
+    with _migrating(engine) as conn:
+        cfg.attributes["connection"] = conn
+        command.downgrade(cfg, revision)
 
 
 def current_revision(engine: Engine) -> str | None:

@@ -5,6 +5,7 @@ so a retried task never makes a duplicate row, and a write retried after a lost 
 (the server restarted) cannot either. Creating the store opens nothing: migrating is the
 explicit step `migrate()`, and `require_migrated()` refuses a database that is behind.
 
+    store.robots        RobotRepository        hoppers as data; every row below belongs to one (robot_id)
     store.jobs          JobRepository          (db/repositories/jobs.py)
     store.fixed_points  FixedPointRepository
     store.samples       SampleRepository       the optimisation table
@@ -24,10 +25,11 @@ from dataclasses import dataclass
 
 from sqlalchemy import func, select
 
+from db import PAPER_ROBOT_ID
 from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
 from db.repositories import (BenchmarkRepository, ClientHoldRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
-                             PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, SampleFilter,
+                             PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, RobotCounts, RobotRepository, SampleFilter,
                              SampleRepository)
 from db.repositories.samples import SAMPLE_ORDERS
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
@@ -35,8 +37,8 @@ from db.session import current_revision, head_revision, make_engine, upgrade
 from db.transaction import MAX_ID, Transactor
 from db.url import DEFAULT_URL, normalise_url
 
-__all__ = ["COORDINATE_TOLERANCE", "MAX_ID", "SAMPLE_ORDERS", "FixedPointSummary", "JobCounts", "SampleFilter", "Store", "StoreStats",
-           "params_key"]
+__all__ = ["COORDINATE_TOLERANCE", "MAX_ID", "PAPER_ROBOT_ID", "SAMPLE_ORDERS", "FixedPointSummary", "JobCounts",
+           "RobotCounts", "SampleFilter", "Store", "StoreStats", "params_key"]
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,7 @@ class Store:
         self.engine = make_engine(self.url)
         self.dialect = self.engine.dialect.name
         self.tx = Transactor(self.engine, self.url, retry_seconds=retry_seconds)
+        self.robots = RobotRepository(self.tx)
         self.jobs = JobRepository(self.tx)
         self.fixed_points = FixedPointRepository(self.tx)
         self.samples = SampleRepository(self.tx)

@@ -9,9 +9,10 @@ from db.repositories.jobs import JobCounts, JobRepository
 from db.repositories.plans import PlanRepository
 from db.repositories.policies import PolicyRepository
 from db.repositories.rate_counts import RateCountRepository
+from db.repositories.robots import RobotCounts, RobotRepository
 from db.repositories.samples import FixedPointSummary, SampleFilter, SampleRepository
 from db.repositories.sessions import RevokedSessionRepository
 
 __all__ = ["BenchmarkRepository", "ClientHoldRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "FunnelRepository", "JobCounts", "JobRepository",
-           "PlanRepository", "PolicyRepository", "RateCountRepository", "RevokedSessionRepository", "SampleFilter",
+           "PlanRepository", "PolicyRepository", "RateCountRepository", "RevokedSessionRepository", "RobotCounts", "RobotRepository", "SampleFilter",
            "SampleRepository"]

@@ -6,18 +6,30 @@ from sqlalchemy import func, select, update
 from sqlalchemy.dialects import postgresql, sqlite
 
 from db.errors import StoreError
-from db.models import Execution, Job, utcnow
+from db.models import Execution, Job, Plan, utcnow
 from db.records import ExecutionRecord, JobStatus
 from db.repositories.jobs import _status_values
 from db.transaction import Repository
 
 
+def _plans_robot(s, plan_id: int, robot_id: int | None) -> int:
+    """The robot of an execution of plan_id: the plan's. A robot_id given must be it (rows of two robots never mix)."""
+    of_plan = s.scalar(select(Plan.robot_id).where(Plan.id == plan_id))
+    if of_plan is None:
+        raise StoreError(f"no plan with id {plan_id}")
+    if robot_id is not None and robot_id != of_plan:
+        raise StoreError(f"plan {plan_id} is robot {of_plan}'s, not robot {robot_id}'s")
+    return int(of_plan)
+
+
 class ExecutionRepository(Repository):
     def add(self, *, plan_id: int, policy_id: int | None, controller: str, n_trials: int, success_rate: float,
-            parameters: dict, summary: dict, trials: list) -> int:
+            parameters: dict, summary: dict, trials: list, robot_id: int | None = None) -> int:
+        """Store an execution of plan_id; its robot is the plan's (robot_id, when given, must be it)."""
         def fn(s):
             e = Execution(plan_id=plan_id, policy_id=policy_id, controller=controller, n_trials=n_trials,
-                          success_rate=success_rate, parameters=parameters, summary=summary, trials=trials)
+                          success_rate=success_rate, parameters=parameters, summary=summary, trials=trials,
+                          robot_id=_plans_robot(s, plan_id, robot_id))
             s.add(e)
             s.flush()
             return e.id
@@ -38,6 +50,7 @@ class ExecutionRepository(Repository):
             job = s.execute(select(Job).where(Job.id == job_id).with_for_update()).scalar_one_or_none()
             if job is None:
                 raise StoreError(f"no job with id {job_id}")
+            fields["robot_id"] = _plans_robot(s, fields["plan_id"], fields.get("robot_id"))
             s.execute(insert(Execution).values(job_id=job_id, created_at=utcnow(), **fields)
                       .on_conflict_do_nothing(index_elements=[Execution.job_id]))
             eid = s.scalar(select(Execution.id).where(Execution.job_id == job_id))
@@ -54,14 +67,19 @@ class ExecutionRepository(Repository):
     def get(self, execution_id: int) -> ExecutionRecord | None:
         return self._by_id(Execution, execution_id, ExecutionRecord.from_orm)
 
-    def list(self, *, plan_id: int | None = None, limit: int = 100, offset: int = 0) -> list[ExecutionRecord]:
+    def list(self, *, plan_id: int | None = None, limit: int = 100, offset: int = 0,
+             robot_id: int | None = None) -> list[ExecutionRecord]:
         q = select(Execution).order_by(Execution.id.desc()).limit(limit).offset(offset)
+        if robot_id is not None:
+            q = q.where(Execution.robot_id == robot_id)
         if plan_id is not None:
             q = q.where(Execution.plan_id == plan_id)
         return self.tx.run(lambda s: [ExecutionRecord.from_orm(e, with_trials=False) for e in s.scalars(q)])
 
-    def count(self, *, plan_id: int | None = None) -> int:
+    def count(self, *, plan_id: int | None = None, robot_id: int | None = None) -> int:
         q = select(func.count(Execution.id))
+        if robot_id is not None:
+            q = q.where(Execution.robot_id == robot_id)
         if plan_id is not None:
             q = q.where(Execution.plan_id == plan_id)
         return self.tx.run(lambda s: int(s.scalar(q)))

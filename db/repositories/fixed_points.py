@@ -7,6 +7,7 @@ import json
 
 from sqlalchemy import func, select
 
+from db import PAPER_ROBOT_ID
 from db.models import FixedPoint, Sample, utcnow
 from db.records import FixedPointRecord
 from db.transaction import Repository
@@ -22,25 +23,30 @@ def params_key(params: dict) -> str:
 
 
 class FixedPointRepository(Repository):
-    def upsert(self, *, xdot: float, y: float, theta_star: float, cycle_mcot: float, params: dict) -> int:
+    def upsert(self, *, xdot: float, y: float, theta_star: float, cycle_mcot: float, params: dict,
+               robot_id: int = PAPER_ROBOT_ID) -> int:
+        """The robot's limit cycle at (xdot, y) for these model parameters: inserted, or updated in place."""
         key = params_key(params)
         stmt = self.tx.insert(FixedPoint).values(xdot=xdot, y=y, theta_star=theta_star, cycle_mcot=cycle_mcot,
-                                                 params_key=key, params=params, created_at=utcnow())
-        stmt = stmt.on_conflict_do_update(index_elements=["xdot", "y", "params_key"],
+                                                 params_key=key, params=params, created_at=utcnow(),
+                                                 robot_id=robot_id)
+        stmt = stmt.on_conflict_do_update(index_elements=["robot_id", "xdot", "y", "params_key"],
                                           set_={"theta_star": theta_star, "cycle_mcot": cycle_mcot})
 
         def fn(s):
             s.execute(stmt)
-            return s.scalar(select(FixedPoint.id).where(FixedPoint.xdot == xdot, FixedPoint.y == y,
-                                                        FixedPoint.params_key == key))
+            return s.scalar(select(FixedPoint.id).where(FixedPoint.robot_id == robot_id, FixedPoint.xdot == xdot,
+                                                        FixedPoint.y == y, FixedPoint.params_key == key))
 
         return self.tx.run(fn)
 
     def list(self, *, job_id: int | None = None, xdot: float | None = None, y: float | None = None,
-             limit: int | None = None, offset: int = 0) -> list[FixedPointRecord]:
+             limit: int | None = None, offset: int = 0, robot_id: int | None = None) -> list[FixedPointRecord]:
         q = select(FixedPoint).order_by(FixedPoint.xdot, FixedPoint.y, FixedPoint.id).offset(offset)
         if limit is not None:
             q = q.limit(limit)
+        if robot_id is not None:
+            q = q.where(FixedPoint.robot_id == robot_id)
         if job_id is not None:
             q = q.where(FixedPoint.id.in_(select(Sample.fixed_point_id).where(Sample.job_id == job_id)))
         if xdot is not None:
@@ -52,5 +58,8 @@ class FixedPointRepository(Repository):
     def get(self, fixed_point_id: int) -> FixedPointRecord | None:
         return self._by_id(FixedPoint, fixed_point_id, FixedPointRecord.from_orm)
 
-    def count(self) -> int:
-        return self.tx.run(lambda s: int(s.scalar(select(func.count(FixedPoint.id)))))
+    def count(self, *, robot_id: int | None = None) -> int:
+        q = select(func.count(FixedPoint.id))
+        if robot_id is not None:
+            q = q.where(FixedPoint.robot_id == robot_id)
+        return self.tx.run(lambda s: int(s.scalar(q)))

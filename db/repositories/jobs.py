@@ -9,6 +9,7 @@ from typing import Sequence
 
 from sqlalchemy import and_, delete, func, or_, select, update
 
+from db import PAPER_ROBOT_ID
 from db.errors import StoreError
 from db.models import Job, Policy, Sample, utcnow
 from db.records import JobKind, JobRecord, JobStatus
@@ -30,7 +31,9 @@ class JobCounts:
     infeasible_rows: int
 
 
-def _narrowed(q, kind: JobKind | None, status: Sequence[JobStatus] | None):
+def _narrowed(q, kind: JobKind | None, status: Sequence[JobStatus] | None, robot_id: int | None = None):
+    if robot_id is not None:
+        q = q.where(Job.robot_id == robot_id)
     if kind:
         q = q.where(Job.kind == JobKind(kind).value)
     if status:
@@ -49,12 +52,13 @@ def _status_values(to_status: JobStatus, now, values: dict) -> dict:
 
 class JobRepository(Repository):
     def create(self, *, kind: JobKind, parameters: dict, n_total: int = 0,
-               status: JobStatus = JobStatus.QUEUED, provenance: dict | None = None) -> JobRecord:
+               status: JobStatus = JobStatus.QUEUED, provenance: dict | None = None,
+               robot_id: int = PAPER_ROBOT_ID) -> JobRecord:
         parameters = json.loads(dumps_json(parameters))  # the record shows what the JSON column holds
 
         def fn(s):
             job = Job(kind=JobKind(kind).value, status=JobStatus(status).value, parameters=parameters,
-                      n_total=n_total, n_done=0, n_infeasible=0, provenance=provenance)
+                      n_total=n_total, n_done=0, n_infeasible=0, provenance=provenance, robot_id=robot_id)
             s.add(job)
             s.flush()
             return JobRecord.from_orm(job)
@@ -71,12 +75,13 @@ class JobRepository(Repository):
         return job
 
     def list(self, *, kind: JobKind | None = None, status: Sequence[JobStatus] | None = None, limit: int = 100,
-             offset: int = 0) -> list[JobRecord]:
-        q = _narrowed(select(Job).order_by(Job.id.desc()).limit(limit).offset(offset), kind, status)
+             offset: int = 0, robot_id: int | None = None) -> list[JobRecord]:
+        q = _narrowed(select(Job).order_by(Job.id.desc()).limit(limit).offset(offset), kind, status, robot_id)
         return self.tx.run(lambda s: [JobRecord.from_orm(j) for j in s.scalars(q)])
 
-    def count(self, *, kind: JobKind | None = None, status: Sequence[JobStatus] | None = None) -> int:
-        q = _narrowed(select(func.count(Job.id)), kind, status)
+    def count(self, *, kind: JobKind | None = None, status: Sequence[JobStatus] | None = None,
+              robot_id: int | None = None) -> int:
+        q = _narrowed(select(func.count(Job.id)), kind, status, robot_id)
         return self.tx.run(lambda s: int(s.scalar(q)))
 
     def update(self, job_id: int, *, status: JobStatus | None = None, **fields) -> None:

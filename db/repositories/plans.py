@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from sqlalchemy import delete, func, insert, select
 
+from db import PAPER_ROBOT_ID
 from db.models import Execution, Plan, utcnow
 from db.session import dumps_json
 from db.records import PlanRecord
@@ -25,7 +26,8 @@ def payload_bytes(request: dict, result: dict) -> int:
 
 class PlanRepository(Repository):
     def add(self, *, request: dict, result: dict, policy_id: int | None, anonymous: bool = False,
-            keep_anonymous: int | None = None, keep_anonymous_bytes: int | None = None) -> int:
+            keep_anonymous: int | None = None, keep_anonymous_bytes: int | None = None,
+            robot_id: int = PAPER_ROBOT_ID) -> int:
         """Log a plan. An anonymous one (made without the token) also prunes the anonymous log to its
         newest keep_anonymous plans and to its newest plans that weigh keep_anonymous_bytes in all, in
         the same transaction; a plan that was executed is kept (and not weighed).
@@ -39,7 +41,8 @@ class PlanRepository(Repository):
         values = dict(request=request, result=result, policy_id=policy_id, found=bool(result.get("found")),
                       status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)), start_xdot=start[0],
                       start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
-                      anonymous=anonymous, created_at=utcnow(), payload_bytes=payload_bytes(request, result))
+                      anonymous=anonymous, created_at=utcnow(), payload_bytes=payload_bytes(request, result),
+                      robot_id=robot_id)
         every = prune_every(keep_anonymous if keep_anonymous is not None else 10_000)
 
         def fn(s):
@@ -82,19 +85,26 @@ class PlanRepository(Repository):
     def get(self, plan_id: int) -> PlanRecord | None:
         return self._by_id(Plan, plan_id, PlanRecord.from_orm)
 
-    def list(self, *, limit: int = 100, offset: int = 0, found: bool | None = None) -> list[PlanRecord]:
+    def list(self, *, limit: int = 100, offset: int = 0, found: bool | None = None,
+             robot_id: int | None = None) -> list[PlanRecord]:
         q = select(Plan).order_by(Plan.id.desc()).limit(limit).offset(offset)
+        if robot_id is not None:
+            q = q.where(Plan.robot_id == robot_id)
         if found is not None:
             q = q.where(Plan.found.is_(bool(found)))
         return self.tx.run(lambda s: [PlanRecord.from_orm(p, with_payload=False) for p in s.scalars(q)])
 
-    def by_status(self) -> dict[str, int]:
+    def by_status(self, *, robot_id: int | None = None) -> dict[str, int]:
         """Logged plans counted by outcome (found, no_path, time_budget_exceeded, ...)."""
         q = select(Plan.status, func.count(Plan.id)).group_by(Plan.status).order_by(func.count(Plan.id).desc())
+        if robot_id is not None:
+            q = q.where(Plan.robot_id == robot_id)
         return self.tx.run(lambda s: {st: int(n) for st, n in s.execute(q)})
 
-    def count(self, *, found: bool | None = None) -> int:
+    def count(self, *, found: bool | None = None, robot_id: int | None = None) -> int:
         q = select(func.count(Plan.id))
+        if robot_id is not None:
+            q = q.where(Plan.robot_id == robot_id)
         if found is not None:
             q = q.where(Plan.found.is_(bool(found)))
         return self.tx.run(lambda s: int(s.scalar(q)))

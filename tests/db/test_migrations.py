@@ -3,18 +3,10 @@ name, policies.trained_on is filled from meta, the view gains its columns; and b
 
 import json
 
-from alembic import command
 from sqlalchemy import inspect, text
 
-from db.session import alembic_config, current_revision, upgrade
+from db.session import current_revision, downgrade, upgrade
 from db.store import Store
-
-
-def _downgrade(engine, revision: str) -> None:
-    cfg = alembic_config(engine)
-    with engine.begin() as conn:
-        cfg.attributes["connection"] = conn
-        command.downgrade(cfg, revision)
 
 
 def _columns(engine, table: str) -> set[str]:
@@ -49,7 +41,7 @@ def test_0003_keeps_every_value_under_its_new_name_and_goes_back(db_url):
     upgrade(engine, "0002")
     _rows_under_0002(engine)
 
-    assert store.migrate() == "0011"
+    assert store.migrate() == "0012"
     assert {"n_infeasible"} <= _columns(engine, "jobs") and "n_failed" not in _columns(engine, "jobs")
     assert "cycle_mcot" in _columns(engine, "fixed_points") and "step_mcot" in _columns(engine, "samples")
     assert {"train_job_id", "trained_on"} <= _columns(engine, "policies")
@@ -66,7 +58,7 @@ def test_0003_keeps_every_value_under_its_new_name_and_goes_back(db_url):
         failed = c.execute(text("SELECT ic_index, status FROM optimisation_table WHERE NOT feasible")).all()
     assert [tuple(r) for r in centre] == [(0, 0.0, 0.7, "solved")] and [tuple(r) for r in failed] == [(1, "infeasible")]
 
-    _downgrade(engine, "0002")
+    downgrade(engine, "0002")
     assert current_revision(engine) == "0002"
     assert "n_failed" in _columns(engine, "jobs") and "trained_on" not in _columns(engine, "policies")
     with engine.connect() as c:
@@ -88,11 +80,11 @@ def test_0004_fills_the_plan_log_columns_from_each_request_and_goes_back(db_url)
         c.execute(text("INSERT INTO plans (id, created_at, policy_id, found, status, n_steps, request, result) "
                        "VALUES (1, :t, NULL, :f, 'found', 3, :r, '{}')"),
                   {"t": "2026-12-14 10:00:00", "f": True, "r": json.dumps(request)})
-    assert store.migrate() == "0011"
+    assert store.migrate() == "0012"
     p = store.plans.get(1)
     assert (p.start, p.goal, p.planner, p.anonymous) == ((2.0, 1.3), (5.0, 1.3), "rrt-robust", True)
     assert p.request == request and store.plans.list()[0].request is None  # a listing reads no JSON
-    _downgrade(engine, "0003")
+    downgrade(engine, "0003")
     assert "anonymous" not in _columns(engine, "plans") and "start_xdot" not in _columns(engine, "plans")
     with engine.connect() as c:
         stored = c.execute(text("SELECT request FROM plans")).scalar()
@@ -109,7 +101,7 @@ def test_0006_and_0007_keep_a_0005_job_and_add_provenance_and_benchmarks_then_go
                        "updated_at) VALUES ('optimise', 'completed', '{}', 2, 2, 0, :t, :t)"),
                   {"t": "2026-12-15 10:00:00"})
         old = c.execute(text("SELECT id FROM jobs")).scalar()
-    assert store.migrate() == "0011"
+    assert store.migrate() == "0012"
     assert store.jobs.get(old).provenance is None  # a job from before 0006: nothing recorded, nothing made up
     j = store.jobs.create(kind="optimise", parameters={}, provenance={"version": "9.9", "host": "h"})
     assert store.jobs.get(j.id).provenance == {"version": "9.9", "host": "h"}
@@ -117,7 +109,7 @@ def test_0006_and_0007_keep_a_0005_job_and_add_provenance_and_benchmarks_then_go
         dict(plan_id=None, planner="rrt", scenario="s", seed=0, status="no_path", found=False, n_steps=0,
              elapsed_ms=1.5, tree_size=10)])
     assert [(r.planner, r.found, r.tree_size) for r in store.benchmarks.runs(bid)] == [("rrt", False, 10)]
-    _downgrade(engine, "0005")
+    downgrade(engine, "0005")
     assert "provenance" not in _columns(engine, "jobs")
     assert not {"benchmarks", "benchmark_runs"} & set(inspect(engine).get_table_names())
     with engine.connect() as c:

@@ -6,7 +6,6 @@ bounded in bytes."""
 import json
 
 import pytest
-from alembic import command
 from sqlalchemy import inspect, text
 
 from db.repositories.plans import payload_bytes, prune_every
@@ -115,7 +114,7 @@ def test_the_anonymous_log_is_bounded_in_bytes_newest_first(store):
 
 
 def test_0009_weighs_the_plans_already_logged_and_goes_back(db_url):
-    from db.session import alembic_config, current_revision, upgrade
+    from db.session import current_revision, downgrade, upgrade
 
     store = Store(db_url)
     upgrade(store.engine, "0008")
@@ -125,17 +124,14 @@ def test_0009_weighs_the_plans_already_logged_and_goes_back(db_url):
                        "VALUES (1, :t, :f, 'found', 3, :r, :res, :a)"),
                   {"t": "2026-12-16 10:00:00", "f": True, "a": True, "r": json.dumps(REQUEST),
                    "res": json.dumps(result)})
-    assert store.migrate() == "0011"
+    assert store.migrate() == "0012"
     stored = store.plans.get(1)
     with store.engine.connect() as c:
         weighed = c.execute(text("SELECT payload_bytes FROM plans WHERE id = 1")).scalar_one()
     # what the database holds of the two texts (Postgres' json keeps them as written)
     assert weighed == len(json.dumps(REQUEST)) + len(json.dumps(result))
     assert stored.result == result
-    cfg = alembic_config(store.engine)
-    with store.engine.begin() as conn:
-        cfg.attributes["connection"] = conn
-        command.downgrade(cfg, "0008")
+    downgrade(store.engine, "0008")
     assert current_revision(store.engine) == "0008"
     assert "rate_counts" not in inspect(store.engine).get_table_names()
     store.close()
