@@ -4,11 +4,13 @@ touches an ORM object or a session, and a status is an enum rather than a string
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from datetime import datetime, timezone
+from datetime import datetime
 from enum import Enum
 from typing import Any, NamedTuple
 
 from db import PAPER_ROBOT_ID
+from db.record_base import Record, _from_orm, aware  # noqa: F401 (aware: the records' times, for the repositories)
+from db.robot_spec import ROBOT_NAME_MAX, RobotRecord, robot_columns  # noqa: F401 (records of the robots table)
 
 
 class JobKind(str, Enum):
@@ -33,75 +35,6 @@ class JobStatus(str, Enum):
     @property
     def finished(self) -> bool:
         return not self.active
-
-
-def aware(value: datetime | None) -> datetime | None:
-    """SQLite hands back naive datetimes for DateTime(timezone=True); every time here is UTC."""
-    if value is not None and value.tzinfo is None:
-        return value.replace(tzinfo=timezone.utc)
-    return value
-
-
-def _from_orm(cls, obj, **override):
-    values = {f.name: getattr(obj, f.name) for f in fields(cls) if f.name not in override}
-    values.update(override)
-    for k, v in values.items():
-        if isinstance(v, datetime):
-            values[k] = aware(v)
-    return cls(**values)
-
-
-class Record:
-    """A row as the store hands it out: from_orm copies the ORM object's fields of the same names
-    (times made UTC-aware); a record whose fields need more says so in its own from_orm."""
-
-    @classmethod
-    def from_orm(cls, obj):
-        return _from_orm(cls, obj)
-
-
-ROBOT_NUMBERS = ("m", "g", "l0", "k", "eps", "t_max", "theta_min", "theta_max", "p_c_max", "p_r_max", "s1", "s2",
-                 "xdot_min", "xdot_max", "y_min", "y_max")
-#: The longest name a robot may have (robots.name is String(40)).
-ROBOT_NAME_MAX = 40
-#: The model's fields of a robot's spec ("params"), as workers.model.params.HopperParams names them.
-ROBOT_PARAMS = ("m", "g", "l0", "k", "eps", "t_max")
-
-
-def robot_columns(spec: dict) -> dict:
-    """A robot's spec (workers.model.robot.Robot.as_dict's form) as the robots table's columns. It checks
-    the shape only (a missing field is a KeyError, a non-number a ValueError): what is physical is the
-    service's to decide, with workers' Robot."""
-    params, theta, xdot, y = spec["params"], spec["theta"], spec["xdot_range"], spec["y_range"]
-    values = {n: params[n] for n in ROBOT_PARAMS}
-    values.update(theta_min=theta[0], theta_max=theta[1], p_c_max=spec["p_c_max"], p_r_max=spec["p_r_max"],
-                  s1=spec["s1"], s2=spec["s2"], xdot_min=xdot[0], xdot_max=xdot[1], y_min=y[0], y_max=y[1])
-    for n, v in values.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"robot field {n} must be a number, got {v!r}")
-    name = spec["name"]
-    if not isinstance(name, str) or not 0 < len(name) <= ROBOT_NAME_MAX:
-        raise ValueError(f"a robot's name must be text of 1 to {ROBOT_NAME_MAX} characters, got {name!r}")
-    return {"name": name, **{n: float(v) for n, v in values.items()},
-            "description": str(spec.get("description") or "")}
-
-
-@dataclass(frozen=True)
-class RobotRecord(Record):
-    """A stored robot: `spec` is in workers.model.robot.Robot.from_dict's form (db imports no workers)."""
-
-    id: int
-    name: str
-    created_at: datetime
-    spec: dict
-
-    @classmethod
-    def from_orm(cls, obj) -> "RobotRecord":
-        spec = {"name": obj.name, "params": {n: getattr(obj, n) for n in ROBOT_PARAMS},
-                "theta": [obj.theta_min, obj.theta_max], "p_c_max": obj.p_c_max, "p_r_max": obj.p_r_max,
-                "s1": obj.s1, "s2": obj.s2, "xdot_range": [obj.xdot_min, obj.xdot_max],
-                "y_range": [obj.y_min, obj.y_max], "description": obj.description}
-        return cls(id=obj.id, name=obj.name, created_at=aware(obj.created_at), spec=spec)
 
 
 @dataclass(frozen=True)

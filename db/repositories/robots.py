@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from sqlalchemy import delete, func, select, update
 from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import aliased
 
 from db.errors import AlreadyExists, InUse
 from db.models import Benchmark, Execution, FixedPoint, Funnel, Job, Plan, Policy, Robot, Sample
@@ -142,3 +143,33 @@ class RobotRepository(Repository):
                     for rid, name in s.execute(select(Robot.id, Robot.name).order_by(Robot.id))]
 
         return self.tx.run(fn)
+
+    def mixed(self, limit: int = 10) -> list[str]:
+        """Rows that point at a row of another robot (an execution and its plan, a funnel and its policy,
+        a sample's fixed point and its job, ...): none in a true store. The first `limit` of each kind."""
+        def fn(s):
+            found = []
+            for child, column, parent, what, of in _LINKS:
+                p = aliased(parent)
+                q = (select(child.id, child.robot_id, p.id, p.robot_id).join(p, p.id == getattr(child, column))
+                     .where(child.robot_id != p.robot_id).order_by(child.id).limit(limit))
+                found += [f"{what} {c} (robot {rc}) {of} {pid} (robot {rp})" for c, rc, pid, rp in s.execute(q)]
+            q = (select(Job.id, Job.robot_id, FixedPoint.robot_id, func.count(Sample.id))
+                 .join(Job, Job.id == Sample.job_id).join(FixedPoint, FixedPoint.id == Sample.fixed_point_id)
+                 .where(Job.robot_id != FixedPoint.robot_id).group_by(Job.id, Job.robot_id, FixedPoint.robot_id)
+                 .order_by(Job.id).limit(limit))
+            found += [f"job {j} (robot {rj}): {n} samples of fixed points of robot {rf}" for j, rj, rf, n in s.execute(q)]
+            return found
+
+        return self.tx.run(fn)
+
+
+#: Links between rows of robot-owned tables: (child, its column, parent, the child's noun, the link's words).
+_LINKS = [(Plan, "policy_id", Policy, "plan", "uses policy"),
+          (Execution, "plan_id", Plan, "execution", "of plan"),
+          (Execution, "policy_id", Policy, "execution", "uses policy"),
+          (Execution, "job_id", Job, "execution", "stored by job"),
+          (Funnel, "policy_id", Policy, "funnel", "of policy"),
+          (Funnel, "job_id", Job, "funnel", "stored by job"),
+          (Benchmark, "policy_id", Policy, "benchmark", "uses policy"),
+          (Policy, "train_job_id", Job, "policy", "trained by job")]

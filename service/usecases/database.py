@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+from dataclasses import asdict
 
 import numpy as np
 from pydantic import BaseModel, Field
@@ -41,6 +42,7 @@ class CheckReport(BaseModel):
     url: str
     ok: bool
     items: list[CheckItem]
+    robots: list[dict] = Field(default_factory=list, description="each robot's rows per table (db RobotCounts)")
 
 
 def _item(name: str, checked: int, failures: list[str], note: str = "") -> CheckItem:
@@ -51,7 +53,8 @@ def _item(name: str, checked: int, failures: list[str], note: str = "") -> Check
 def check_store(ctx: Context) -> CheckReport:
     """Every job's counters equal its rows; no orphan rows; every fixed point's theta* reproduces its
     cycle; every row stored as feasible re-simulates (fast path) with V_k+1 <= (1 - alpha) V_k; every
-    policy's bytes match their sha256."""
+    policy's bytes match their sha256; rows of a robot point only at rows of that robot (each robot's
+    rows per table in the report's `robots` and that item's note)."""
     from workers.jobspec import OptimiseJobSpec
     from workers.model import HopperParams, apex_map
 
@@ -103,4 +106,11 @@ def check_store(ctx: Context) -> CheckReport:
         if hashlib.sha256(blob).hexdigest() != digest:
             bad.append(f"policy {pid}: its bytes do not match its sha256 {digest[:16]}...")
     items.append(_item("every policy's bytes match their sha256", n, bad))
-    return CheckReport(url=store.safe_url, ok=all(i.ok for i in items), items=items)
+    per_robot = [asdict(c) for c in store.robots.counts()]
+    rows = sum(c[t] for c in per_robot for t in ("jobs", "samples", "fixed_points", "policies", "plans", "executions",
+                                                   "funnels", "benchmarks"))
+    items.append(_item("rows of a robot point only at rows of that robot", rows, store.robots.mixed(),
+                       "; ".join(f"{c['name']}: {c['jobs']} jobs, {c['samples']} samples, {c['fixed_points']} fixed "
+                                 f"points, {c['policies']} policies, {c['plans']} plans, {c['executions']} executions, "
+                                 f"{c['funnels']} funnels, {c['benchmarks']} benchmarks" for c in per_robot)))
+    return CheckReport(url=store.safe_url, ok=all(i.ok for i in items), items=items, robots=per_robot)
