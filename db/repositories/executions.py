@@ -41,7 +41,8 @@ class ExecutionRepository(Repository):
         migration 0010), inserted or, when the job already has one, ignored (its driver ran again after the
         insert: a Ray task retry, a runner's take-over, a reconnect). The job's result names the execution,
         in the same transaction; the job completes if it is still running (one cancelled meanwhile stays
-        cancelled, its result kept). Returns (the execution's id, whether this call completed the job)."""
+        cancelled, its result kept). Its robot is the plan's, which must be the job's (StoreError otherwise).
+        Returns (the execution's id, whether this call completed the job)."""
         insert = postgresql.insert if self.tx.dialect == "postgresql" else sqlite.insert
 
         def fn(s):
@@ -50,7 +51,7 @@ class ExecutionRepository(Repository):
             job = s.execute(select(Job).where(Job.id == job_id).with_for_update()).scalar_one_or_none()
             if job is None:
                 raise StoreError(f"no job with id {job_id}")
-            fields["robot_id"] = _plans_robot(s, fields["plan_id"], fields.get("robot_id"))
+            fields["robot_id"] = _plans_robot(s, fields["plan_id"], fields.get("robot_id", job.robot_id))
             s.execute(insert(Execution).values(job_id=job_id, created_at=utcnow(), **fields)
                       .on_conflict_do_nothing(index_elements=[Execution.job_id]))
             eid = s.scalar(select(Execution.id).where(Execution.job_id == job_id))

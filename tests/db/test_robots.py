@@ -198,6 +198,12 @@ def test_an_execute_job_stores_its_execution_as_its_plans_robot(store):
     eid, completed = store.executions.add_for_job(job, n_done=1, plan_id=plan, policy_id=None, controller="feedback",
                                                   n_trials=1, success_rate=1.0, parameters={}, summary={}, trials=[])
     assert completed and store.executions.get(eid).robot_id == small
+    paper_job = store.jobs.create(kind=JobKind.EXECUTE, parameters={}).id  # the paper's job, small's plan
+    assert store.jobs.claim(paper_job)
+    with pytest.raises(StoreError, match=f"plan {plan} is robot {small}'s, not robot 1's"):
+        store.executions.add_for_job(paper_job, n_done=1, plan_id=plan, policy_id=None, controller="feedback",
+                                     n_trials=1, success_rate=1.0, parameters={}, summary={}, trials=[])
+    assert store.executions.count() == 1 and store.jobs.get(paper_job).result is None
     assert store.executions.list(robot_id=PAPER_ROBOT_ID) == []
 
 
