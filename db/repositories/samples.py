@@ -28,6 +28,7 @@ class SampleFilter:
     feasible: bool | None = None
     level: float | None = None
     fixed_point_ids: tuple[int, ...] | None = None  # what resolved() makes of the coordinates
+    robot_id: int | None = None  # the rows of this robot's jobs
 
     def coordinates(self):
         """The fixed points at the filter's coordinates (a query of their ids)."""
@@ -42,6 +43,8 @@ class SampleFilter:
         """The query (which joins FixedPoint) narrowed to the rows the filter names."""
         if self.job_id is not None:
             q = q.where(Sample.job_id == self.job_id)
+        if self.robot_id is not None:  # a sample is its job's robot's
+            q = q.where(Sample.job_id.in_(select(Job.id).where(Job.robot_id == self.robot_id)))
         if self.fixed_point_id is not None:
             q = q.where(Sample.fixed_point_id == self.fixed_point_id)
         if self.fixed_xdot is not None:  # coordinates as typed or as stored: equal to 1e-9

@@ -172,6 +172,9 @@ def test_rows_of_two_robots_never_mix(store):
         assert [p.id for p in store.plans.list(robot_id=rid)] == [ids["plan"]]
         assert [e.id for e in store.executions.list(robot_id=rid)] == [ids["execution"]]
         assert [f.id for f in store.fixed_points.list(robot_id=rid)] == [ids["fixed_point"]]
+        assert {r.job_id for r in store.samples.page(robot_id=rid)} == {ids["job"]}
+        assert store.samples.count(robot_id=rid) == (3 if rid == PAPER_ROBOT_ID else 2)
+        assert {r.job_id for r in store.samples.export(robot_id=rid, fixed_xdot=3.0)} == {ids["job"]}
         assert [b.id for b in store.benchmarks.list(robot_id=rid)] == [ids["benchmark"]]
         assert store.executions.get(ids["execution"]).robot_id == rid  # the plan's robot
         assert [f.robot_id for f in store.funnels.list(ids["policy"])] == [rid]  # the policy's robot
