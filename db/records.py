@@ -4,9 +4,13 @@ touches an ORM object or a session, and a status is an enum rather than a string
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from datetime import datetime, timezone
+from datetime import datetime
 from enum import Enum
 from typing import Any, NamedTuple
+
+from db import PAPER_ROBOT_ID
+from db.record_base import Record, _from_orm, aware  # noqa: F401 (aware: the records' times, for the repositories)
+from db.robot_spec import ROBOT_NAME_MAX, RobotRecord, robot_columns  # noqa: F401 (records of the robots table)
 
 
 class JobKind(str, Enum):
@@ -33,31 +37,6 @@ class JobStatus(str, Enum):
         return not self.active
 
 
-def aware(value: datetime | None) -> datetime | None:
-    """SQLite hands back naive datetimes for DateTime(timezone=True); every time here is UTC."""
-    if value is not None and value.tzinfo is None:
-        return value.replace(tzinfo=timezone.utc)
-    return value
-
-
-def _from_orm(cls, obj, **override):
-    values = {f.name: getattr(obj, f.name) for f in fields(cls) if f.name not in override}
-    values.update(override)
-    for k, v in values.items():
-        if isinstance(v, datetime):
-            values[k] = aware(v)
-    return cls(**values)
-
-
-class Record:
-    """A row as the store hands it out: from_orm copies the ORM object's fields of the same names
-    (times made UTC-aware); a record whose fields need more says so in its own from_orm."""
-
-    @classmethod
-    def from_orm(cls, obj):
-        return _from_orm(cls, obj)
-
-
 @dataclass(frozen=True)
 class JobRecord(Record):
     id: int
@@ -76,6 +55,7 @@ class JobRecord(Record):
     runner: str | None  # the process driving it
     heartbeat_at: datetime | None  # when its driver last said it is alive
     provenance: dict | None  # the code version and machine it was submitted with
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @property
     def progress(self) -> float:
@@ -96,6 +76,7 @@ class FixedPointRecord(Record):
     params_key: str
     params: dict
     created_at: datetime
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
 
 @dataclass(frozen=True)
@@ -161,6 +142,7 @@ class PolicyRecord(Record):
     meta: dict
     valid: bool
     checkpoint: bytes | None = None  # only when asked for (it is the largest column)
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @classmethod
     def from_orm(cls, obj, *, with_checkpoint: bool) -> "PolicyRecord":
@@ -183,6 +165,7 @@ class PlanRecord(Record):
     anonymous: bool  # made without the token: kept up to HOPPER_PLAN_LOG_MAX
     request: dict | None  # None in listings (they read no JSON payload)
     result: dict | None
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @property
     def start(self) -> tuple[float, float] | None:
@@ -210,6 +193,7 @@ class ExecutionRecord(Record):
     summary: dict
     trials: list | None  # None in listings
     job_id: int | None = None  # the execute job that stored it; None: run in a request
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
     @classmethod
     def from_orm(cls, obj, *, with_trials: bool = True) -> "ExecutionRecord":
@@ -239,6 +223,7 @@ class BenchmarkRecord(Record):
     policy_id: int | None
     parameters: dict
     n_runs: int
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
 
 
 @dataclass(frozen=True)
@@ -296,3 +281,4 @@ class FunnelRecord(FunnelLevel, Record):
     created_at: datetime
     policy_id: int
     job_id: int | None
+    robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
