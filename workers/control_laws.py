@@ -17,7 +17,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
+from workers.model import HopperParams, OrbitalLyapunov
+from workers.model.robot import PAPER, Robot
 
 
 def policy_control(policy, fixed_point, x) -> tuple[float, float, float]:
@@ -26,12 +27,27 @@ def policy_control(policy, fixed_point, x) -> tuple[float, float, float]:
     return (float(u[0]), float(u[1]), float(u[2]))
 
 
-def online_solver(policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
+def online_solver(policy, lyapunov: OrbitalLyapunov | None = None, params: HopperParams | None = None, *,
+                  robot: Robot = PAPER):
     """The online solver whose theta* hint is the policy's foot angle at the fixed point itself
-    (OnlineSolver's docstring says why a hint)."""
+    (OnlineSolver's docstring says why a hint); its solves keep the robot's actuator limits, and its lyapunov
+    function and params default to the robot's. policy None: the hint is the middle of the fast path's bracket
+    of theta* (limit_cycle.bracket_limit_cycles, a millisecond), not the exact root (50-100 ms)."""
     from workers.online import OnlineSolver
 
-    return OnlineSolver(lyapunov, params, theta_hint=lambda fp: policy_control(policy, fp, fp)[0])
+    hint = (lambda fp: policy_control(policy, fp, fp)[0]) if policy is not None else None
+    solver = OnlineSolver(lyapunov, params, theta_hint=hint, robot=robot)
+    if policy is None:
+        solver.theta_hint = lambda fp: bracketed_theta(fp, solver.paper.params)
+    return solver
+
+
+def bracketed_theta(fixed_point, params: HopperParams) -> float:
+    """The middle of the fast scan's bracket of theta* at fixed_point (a start for the solver: 0.2 without one)."""
+    from workers.model.limit_cycle import bracket_limit_cycles
+
+    b = bracket_limit_cycles([fixed_point], params)[0]
+    return 0.2 if isinstance(b, str) else 0.5 * (b[0] + b[1])
 
 
 class ControlLaw(ABC):
@@ -44,8 +60,13 @@ class ControlLaw(ABC):
     #: Whether the law learns from a trial's steps (it then has no one-step funnel of its own).
     learns: ClassVar[bool] = False
 
-    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
-        self.policy, self.lyapunov, self.params = policy, lyapunov, params
+    def __init__(self, policy, lyapunov: OrbitalLyapunov | None = None, params: HopperParams | None = None, *,
+                 robot: Robot = PAPER):
+        """lyapunov, params: default the robot's (the paper's: OrbitalLyapunov(), DEFAULT_PARAMS)."""
+        self.robot = robot
+        self.policy = policy
+        self.lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+        self.params = robot.params if params is None else params
 
     def start_trial(self) -> None:
         """A new trial begins."""
@@ -80,14 +101,17 @@ class OnlineLaw(ControlLaw):
     name = "online"
     solves = True
 
-    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
-        super().__init__(policy, lyapunov, params)
-        self.solver = online_solver(policy, lyapunov, params)
+    def __init__(self, policy, lyapunov: OrbitalLyapunov | None = None, params: HopperParams | None = None, *,
+                 robot: Robot = PAPER):
+        super().__init__(policy, lyapunov, params, robot=robot)
+        self.solver = online_solver(policy, self.lyapunov, self.params, robot=robot)
         self.last = None  # the last solve's OnlineControl
 
     def solve(self, x, fixed_point, warm=None, params: HopperParams | None = None):
-        """The OnlineControl at x, started from `warm` (default: the policy's control there)."""
-        warm = policy_control(self.policy, fixed_point, x) if warm is None else warm
+        """The OnlineControl at x, started from `warm` (default: the policy's control there; none without a
+        policy: the solver's own starts)."""
+        if warm is None and self.policy is not None:
+            warm = policy_control(self.policy, fixed_point, x)
         self.last = self.solver.solve(x, fixed_point, warm=warm, params=params)
         return self.last
 
@@ -95,7 +119,8 @@ class OnlineLaw(ControlLaw):
         return self.solve(x, fixed_point).control
 
     def batch(self, x_i, x_k):
-        warm = self.policy(x_i, x_k)  # the policy's controls as one batch, as its funnel samples them
+        # the policy's controls as one batch, as its funnel samples them
+        warm = self.policy(x_i, x_k) if self.policy is not None else [None] * len(x_k)
         return np.array([self.solve(x_k[j], x_i[j], warm=warm[j]).control for j in range(len(x_k))])
 
     def step_record(self):
@@ -114,11 +139,12 @@ class AdaptiveOnlineLaw(OnlineLaw):
     name = "online-adaptive"
     learns = True
 
-    def __init__(self, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS):
+    def __init__(self, policy, lyapunov: OrbitalLyapunov | None = None, params: HopperParams | None = None, *,
+                 robot: Robot = PAPER):
         from workers.model.estimation import PlantEstimator
 
-        super().__init__(policy, lyapunov, params)
-        self.estimator = PlantEstimator(params, lyapunov=lyapunov)
+        super().__init__(policy, lyapunov, params, robot=robot)
+        self.estimator = PlantEstimator(self.params, lyapunov=self.lyapunov)
         self._pending = None
 
     def start_trial(self):
@@ -147,8 +173,9 @@ LAWS: dict[str, type[ControlLaw]] = {law.name: law for law in (PolicyLaw, Online
 FUNNEL_LAWS = tuple(name for name, law in LAWS.items() if not law.learns)
 
 
-def make_law(name: str, policy, lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
-             params: HopperParams = DEFAULT_PARAMS) -> ControlLaw:
+def make_law(name: str, policy, lyapunov: OrbitalLyapunov | None = None, params: HopperParams | None = None, *,
+             robot: Robot = PAPER) -> ControlLaw:
+    """The law of that name for `robot` (its lyapunov function, params and actuator limits unless given)."""
     if name not in LAWS:
         raise ValueError(f"control law must be one of {', '.join(LAWS)}, got {name!r}")
-    return LAWS[name](policy, lyapunov, params)
+    return LAWS[name](policy, lyapunov, params, robot=robot)

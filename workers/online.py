@@ -78,12 +78,19 @@ class OnlineSolver:
     point itself, trained on the centre rows where it is theta*) gives one in microseconds. The exact
     value is found only for a state on the fixed point (whose control it is)."""
 
-    def __init__(self, lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS,
-                 decay: float = ONLINE_DECAY, theta_hint=None):
-        from workers.trajopt.problem import OptimiseSettings
+    def __init__(self, lyapunov: OrbitalLyapunov | None = None, params: HopperParams | None = None,
+                 decay: float = ONLINE_DECAY, theta_hint=None, *, robot=None):
+        """robot (workers.model.robot.Robot, default the paper's): the actuator limits the solves keep, and the
+        lyapunov function and params where those are not given."""
+        from workers.model.robot import PAPER
+        from workers.trajopt.problem import Bounds, OptimiseSettings
 
+        robot = PAPER if robot is None else robot
+        lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+        params = robot.params if params is None else params
+        self.robot = robot
         self.lyapunov = lyapunov
-        self.paper = OptimiseSettings(lyapunov=lyapunov, params=params)
+        self.paper = OptimiseSettings(lyapunov=lyapunov, params=params, bounds=Bounds.for_robot(robot))
         self.tight = replace(self.paper, lyapunov=replace(lyapunov, alpha=1.0 - decay))
         self._theta_star: dict[tuple[float, float], float] = {}
         self.theta_hint = theta_hint
@@ -104,7 +111,7 @@ class OnlineSolver:
         return replace(self.tight, params=params), replace(self.paper, params=params)
 
     def solve(self, x, fixed_point, warm=None, params: HopperParams | None = None) -> OnlineControl:
-        from workers.trajopt.problem import U_SCALE, DecayProblem
+        from workers.trajopt.problem import DecayProblem
         from workers.trajopt.solver import refine, search_controls, solve_initial_condition
 
         t0 = time.perf_counter()
@@ -114,7 +121,7 @@ class OnlineSolver:
         key = (float(xi[0]), float(xi[1]))
         th = self.theta_star(xi) if v_now == 0.0 or self.theta_hint is None or key in self._theta_star \
             else float(self.theta_hint(key))
-        z = None if warm is None else np.asarray(warm, float) / U_SCALE
+        z = None if warm is None else np.asarray(warm, float) / paper.u_scale
         for target, settings, search in ((OnlineOutcome.TIGHT, tight, False), (OnlineOutcome.PAPER, paper, True)):
             r = solve_initial_condition(xi, x, th, settings, warm=z, search=search)
             if r.feasible:
@@ -138,7 +145,7 @@ class OnlineSolver:
         u itself where that is no better."""
         from scipy.optimize import minimize
 
-        from workers.trajopt.problem import U_SCALE, DecayProblem
+        from workers.trajopt.problem import DecayProblem
 
         x, xi = np.asarray(x, float), np.asarray(fixed_point, float)
         if float(self.lyapunov.value(x, xi)) == 0.0:
@@ -153,12 +160,13 @@ class OnlineSolver:
             g = -np.array([cg for _, _, _, cg in parts])
             return float(weights @ v), weights @ g
 
-        z0 = np.asarray(u, float) / U_SCALE
+        scale = self.paper.u_scale
+        z0 = np.asarray(u, float) / scale
         # SLSQP (bounds only): 2-9 ms a hedge over three models here, L-BFGS-B 40-190 ms (its setulb, 2 ms a call)
-        r = minimize(expected_v, z0, jac=True, method="SLSQP", bounds=self.paper.bounds.scaled(),
+        r = minimize(expected_v, z0, jac=True, method="SLSQP", bounds=self.paper.bounds.scaled(scale),
                      options={"maxiter": 50, "ftol": 1e-12})
         if r.fun < expected_v(z0)[0]:
-            return tuple(float(v) for v in self.paper.bounds.clip(r.x * U_SCALE))
+            return tuple(float(v) for v in self.paper.bounds.clip(r.x * scale))
         return tuple(u)
 
     def _answer(self, u, x, xi, v_now, target, t0, params: HopperParams | None = None) -> OnlineControl:

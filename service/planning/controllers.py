@@ -26,6 +26,7 @@ from service.planning.planners import PlannerConfig, build_planner
 from service.planning.termination import Termination
 from workers.control_laws import ControlLaw, make_law
 from workers.model import OrbitalLyapunov
+from workers.model.robot import PAPER, Robot
 
 #: Replans a trial may make, and each one's time budget.
 MAX_REPLANS = 10
@@ -64,11 +65,13 @@ class Replan(Follow):
     a trial), made the way the plan was."""
 
     def __init__(self, policy, goal, *, planner_config: PlannerConfig | None = None,
-                 lyapunov: OrbitalLyapunov = OrbitalLyapunov(), budget_ms: float = REPLAN_BUDGET_MS):
+                 lyapunov: OrbitalLyapunov | None = None, budget_ms: float = REPLAN_BUDGET_MS, robot: Robot = PAPER,
+                 controls=None):
         self.goal = (float(goal[0]), float(goal[1]))
-        self.lyapunov = lyapunov
+        self.lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
         self.budget_ms = budget_ms
-        self.planner = build_planner(policy, planner_config, lyapunov=lyapunov)  # replans made the way the plan was
+        # replans made the way the plan was, for the same robot (controls: the plan's sampler, when not a policy)
+        self.planner = build_planner(policy, planner_config, lyapunov=self.lyapunov, robot=robot, controls=controls)
         # the plan's funnels: V <= funnel_scale x the level of the step's fixed point (c, or c* verified)
         self.replan_scale = self.planner.funnel_scale * (1 + REPLAN_SLACK)
         self.replans = 0
@@ -107,10 +110,13 @@ class Controller:
     name = "open-loop"
 
     def __init__(self, law: ControlLaw | None = None, following: Follow | None = None, *, name: str | None = None,
-                 goal=None, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+                 goal=None, lyapunov: OrbitalLyapunov | None = None):
+        """lyapunov: default the law's (its robot's), the paper's without a law."""
         self.law, self.following = law, following or Follow()
         self.name = name or (self.name if law is None else law.name)
         self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
+        if lyapunov is None:
+            lyapunov = law.lyapunov if law is not None else PAPER.lyapunov()
         self.lyapunov = lyapunov
 
     def start_trial(self, rng: np.random.Generator) -> None:
@@ -163,10 +169,13 @@ def controller_name(name: str) -> str:
 
 
 def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | None = None,
-                    lyapunov: OrbitalLyapunov = OrbitalLyapunov()) -> Controller:
-    """The controller of that name, for executions of a plan to `goal` made with planner_config."""
+                    lyapunov: OrbitalLyapunov | None = None, robot: Robot = PAPER) -> Controller:
+    """The controller of that name, for executions of a plan to `goal` made with planner_config for `robot`
+    (its lyapunov function unless given, its model and actuator limits, its planning box for replans)."""
     name = controller_name(name)
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
     law_name, replans = CONTROLLERS[name]
-    following = Replan(policy, goal, planner_config=planner_config, lyapunov=lyapunov) if replans else Follow()
-    law = None if law_name is None else make_law(law_name, policy, lyapunov)
+    following = Replan(policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot) if replans \
+        else Follow()
+    law = None if law_name is None else make_law(law_name, policy, lyapunov, robot=robot)
     return Controller(law, following, name=name, goal=goal, lyapunov=lyapunov)

@@ -1,9 +1,9 @@
 """Executing a plan on a plant: the paper's feedback at work, against pushes and model error.
 
-A trial rolls a plan out on the plant (the accurate reference path by default, its m, k, l0
+A trial rolls a plan out on the plant (the accurate reference path by default, the robot's m, k, l0
 scaled by the given factors), adding a seeded push to the apex state before every step:
-delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I), so sigma = 1 is a push to the edge of a region of
-attraction. The executor runs any Controller (controllers.py: a control law and how it follows the
+delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I) with the robot's own ellipse axes s1 (m/s) and s2 (m), so
+sigma = 1 is a push to the edge of a region of attraction of any robot. The executor runs any Controller (controllers.py: a control law and how it follows the
 plan) on any plant.
 
 After the planned steps each controller holds the goal's limit cycle for up to `hold` steps (the
@@ -26,9 +26,10 @@ from pydantic import BaseModel, Field
 from service.planning.controllers import Controller, StepTarget
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
-from service.planning.space import DEFAULT_BOX, StateValidity
-from workers.model import (DEFAULT_PARAMS, PROPAGATORS, HopperParams, NoLimitCycleError, OrbitalLyapunov,
-                           StatePropagator, StepStatus, find_limit_cycle, make_propagator)
+from service.planning.space import PlanningBox, StateValidity
+from workers.model import (PROPAGATORS, HopperParams, NoLimitCycleError, OrbitalLyapunov, StatePropagator,
+                           StepStatus, find_limit_cycle, make_propagator)
+from workers.model.robot import PAPER, Robot
 from workers.online import OnlineOutcome, outcomes_described
 
 PLANTS = tuple(PROPAGATORS)
@@ -39,12 +40,15 @@ PLANT_OPTIONS = {"reference": {"rtol": 1e-10}, "fast": {}}
 
 @dataclass(frozen=True)
 class Plant:
-    """The robot a plan runs on: a model of it, possibly not the one the plan was made with."""
+    """The robot a plan runs on: a model of it (the robot's params scaled by the model-error factors), possibly not
+    the one the plan was made with. Its integrator keeps the nominal robot's units (the fast path's step, the
+    reference path's absolute tolerances) whatever the factors."""
 
     method: str = "reference"
     mass_factor: float = 1.0
     stiffness_factor: float = 1.0
     leg_factor: float = 1.0
+    robot: Robot = PAPER
 
     def __post_init__(self) -> None:
         if self.method not in PLANTS:
@@ -52,12 +56,13 @@ class Plant:
 
     @property
     def params(self) -> HopperParams:
-        p = DEFAULT_PARAMS
+        p = self.robot.params
         return HopperParams(m=p.m * self.mass_factor, g=p.g, l0=p.l0 * self.leg_factor, k=p.k * self.stiffness_factor,
                             eps=p.eps, t_max=p.t_max)
 
     def propagator(self) -> StatePropagator:
-        return make_propagator(self.method, self.params, **PLANT_OPTIONS[self.method])
+        units = {"dt": self.robot.dt} if self.method == "fast" else {"units": self.robot.params}
+        return make_propagator(self.method, self.params, **PLANT_OPTIONS[self.method], **units)
 
 
 class ExecutedStep(BaseModel):
@@ -113,16 +118,20 @@ class ExecutionSummary(BaseModel):
 
 
 def push_of(rng: np.random.Generator, sigma: float, lyapunov: OrbitalLyapunov) -> tuple[float, float]:
-    """delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I): sigma in ellipse units."""
+    """delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I): sigma in ellipse units (the robot's: its lyapunov's s1, s2)."""
     xi = rng.standard_normal(2)
     return (sigma * lyapunov.s1 * float(xi[0]), sigma * lyapunov.s2 * float(xi[1]))
 
 
 class Executor:
-    """Runs trials of one plan with a controller on a plant."""
+    """Runs trials of one plan with a controller on a plant. The robot is the plant's (default the paper's): its
+    ellipse (lyapunov, unless given) sets the pushes' units, its box the valid states, its model the hold's cycle."""
 
     def __init__(self, controller: Controller, plan: PlanResult, start, goal, *, plant: Plant = Plant(),
-                 push_sigma: float = 0.0, hold: int = 3, lyapunov: OrbitalLyapunov = OrbitalLyapunov()):
+                 push_sigma: float = 0.0, hold: int = 3, lyapunov: OrbitalLyapunov | None = None):
+        robot = plant.robot
+        lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+        self.robot = robot
         self.controller = controller
         self.plan = plan
         self.start = (float(start[0]), float(start[1]))
@@ -132,14 +141,14 @@ class Executor:
         self.push_sigma = float(push_sigma)
         self.hold = int(hold)
         self.lyapunov = lyapunov
-        self.valid = StateValidity(DEFAULT_BOX, plant.params.l0)
+        self.valid = StateValidity(PlanningBox.for_robot(robot), plant.params.l0)
         self._hold_target = None
 
     def hold_target(self) -> StepTarget:
         """The goal's cycle and its passive control (theta*, 0, 0): what open loop holds it with."""
         if self._hold_target is None:
             try:
-                u = find_limit_cycle(*self.goal).control
+                u = find_limit_cycle(*self.goal, self.robot.params).control
             except NoLimitCycleError:
                 u = tuple(self.plan.steps[-1].control) if self.plan.steps else (0.0, 0.0, 0.0)
             self._hold_target = StepTarget(self.goal, tuple(u))

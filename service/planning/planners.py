@@ -16,10 +16,11 @@ from service.planning.objective import DEFAULT_OBJECTIVE, OBJECTIVES, ObjectiveN
 from service.planning.planner import Planner
 from service.planning.rrt import ROBUST_MARGIN, rrt, rrt_goal, rrt_robust
 from service.planning.sampling import PolicyControlSampler
-from service.planning.space import (DEFAULT_BOX, AssumedFunnels, PlanningBox, SpaceInformation, StateValidity,
+from service.planning.space import (AssumedFunnels, PlanningBox, SpaceInformation, StateValidity,
                                     VerifiedFunnels)
 from service.planning.sst import sst
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
+from workers.model import HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
+from workers.model.robot import PAPER, Robot
 
 
 class NoOptions(BaseModel):
@@ -74,9 +75,9 @@ class PlannerConfig:
     limits."""
 
     planner: str = DEFAULT_PLANNER
-    box: PlanningBox = DEFAULT_BOX
+    box: PlanningBox | None = None  # None: the robot's planning box (the paper's: DEFAULT_BOX)
     goal_v: float = GOAL_V
-    min_height: float | None = None  # reject apex heights <= this (default l0)
+    min_height: float | None = None  # reject apex heights <= this (default the robot's l0)
     max_step_v: float | None = None  # reject an edge whose x_new lands at V(x_new; x_fixed) above this
     funnels: VerifiedFunnels | None = None  # the policy's verified levels c*; None: the assumed c
     # ellipse units every node keeps from the box's edges and the ground (rrt-robust: ROBUST_MARGIN): a push of
@@ -95,26 +96,34 @@ class PlannerConfig:
                              f"({spec.options.__name__})")
 
 
-def space_of(policy, config: PlannerConfig, *, params: HopperParams = DEFAULT_PARAMS,
-             lyapunov: OrbitalLyapunov = OrbitalLyapunov(), propagator: StatePropagator | None = None
-             ) -> SpaceInformation:
-    """The space the configured planner searches: the box and ground, the policy as control sampler, the
-    propagator (default: the fast model of `params`), and the margin its nodes keep (the clearance asked for,
-    which spares the step into the goal region, else the planner's own)."""
-    valid = StateValidity(config.box, params.l0 if config.min_height is None else config.min_height)
+def space_of(policy, config: PlannerConfig, *, params: HopperParams | None = None,
+             lyapunov: OrbitalLyapunov | None = None, propagator: StatePropagator | None = None,
+             robot: Robot = PAPER, controls=None) -> SpaceInformation:
+    """The space the configured planner searches for `robot` (default the paper's hopper): its box (unless the
+    config sets one) and ground (its leg length), its orbital Lyapunov function (robot.lyapunov(), unless given),
+    the policy as control sampler (or `controls`, a ControlSampler: e.g. LawControlSampler, which needs no
+    policy), the propagator (default: the fast model of `params`, default the robot's, at the robot's step), and
+    the margin its nodes keep in the robot's ellipse units (the clearance asked for, which spares the step into
+    the goal region, else the planner's own)."""
+    params = robot.params if params is None else params
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+    box = PlanningBox.for_robot(robot) if config.box is None else config.box
+    valid = StateValidity(box, params.l0 if config.min_height is None else config.min_height)
     si = SpaceInformation(lyapunov=lyapunov, validity=valid, node_validity=valid,
-                          propagator=propagator or make_propagator("fast", params),
-                          controls=PolicyControlSampler(policy), max_step_v=config.max_step_v,
-                          funnels=config.funnels or AssumedFunnels(lyapunov.c))
+                          propagator=propagator or make_propagator("fast", params, dt=robot.dt),
+                          controls=controls if controls is not None else PolicyControlSampler(policy),
+                          max_step_v=config.max_step_v, funnels=config.funnels or AssumedFunnels(lyapunov.c))
     if config.clearance is not None:
         return si.with_intermediate_margin(config.clearance)
     margin = PLANNERS[config.planner].margin(config.options)
     return si.with_margin(margin) if margin else si
 
 
-def build_planner(policy, config: PlannerConfig | None = None, *, params: HopperParams = DEFAULT_PARAMS,
-                  lyapunov: OrbitalLyapunov = OrbitalLyapunov(), propagator: StatePropagator | None = None) -> Planner:
-    """The configured planner over its space (space_of)."""
+def build_planner(policy, config: PlannerConfig | None = None, *, params: HopperParams | None = None,
+                  lyapunov: OrbitalLyapunov | None = None, propagator: StatePropagator | None = None,
+                  robot: Robot = PAPER, controls=None) -> Planner:
+    """The configured planner over its space (space_of) for `robot` (default the paper's hopper)."""
     config = config or PlannerConfig()
-    si = space_of(policy, config, params=params, lyapunov=lyapunov, propagator=propagator)
+    si = space_of(policy, config, params=params, lyapunov=lyapunov, propagator=propagator, robot=robot,
+                  controls=controls)
     return PLANNERS[config.planner].make(si, config.goal_v, config.options)

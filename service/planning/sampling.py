@@ -44,3 +44,25 @@ class PolicyControlSampler:
 
     def select(self, x_fixed, x_near) -> tuple[float, float, float]:
         return policy_control(self.policy, x_fixed, x_near)
+
+
+class LawControlSampler:
+    """SELECT_INPUT from a control law (workers/control_laws.py) instead of a policy: the online law solves
+    Eqs. 5-7 at x_near towards x_fixed, so a robot with no trained policy yet can be planned for."""
+
+    def __init__(self, law):
+        self.law = law
+        self.policy_id = None
+        self.trained = None  # no table: nowhere the sampler extrapolates
+
+    def select(self, x_fixed, x_near) -> tuple[float, float, float]:
+        u = self.law.control(x_near, x_fixed)
+        return (float(u[0]), float(u[1]), float(u[2]))
+
+
+def online_control_sampler(robot=None) -> LawControlSampler:
+    """The online law (no policy: its starts are the solver's own) on `robot` (default the paper's hopper)."""
+    from workers.control_laws import make_law
+    from workers.model.robot import PAPER
+
+    return LawControlSampler(make_law("online", None, robot=PAPER if robot is None else robot))

@@ -19,6 +19,7 @@ import numpy as np
 from workers.model import fast
 from workers.model.outcomes import StepBatch, StepOutcome
 from workers.model.params import DEFAULT_PARAMS, HopperParams
+from workers.model.robot import robot_dt
 from workers.model.status import StepStatus
 
 #: Batches at least this large use the multi-threaded kernel (when allowed).
@@ -61,9 +62,10 @@ def _batch_of(out: np.ndarray, status: np.ndarray) -> StepBatch:
 class FastPropagator(StatePropagator):
     method = "fast"
 
-    def __init__(self, params: HopperParams = DEFAULT_PARAMS, *, dt: float = fast.DEFAULT_DT):
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS, *, dt: float | None = None):
+        """dt: the RK4 step (default the paper's DEFAULT_DT in the time unit of `params`: robot_dt)."""
         super().__init__(params)
-        self.dt = float(dt)
+        self.dt = float(robot_dt(params, fast.DEFAULT_DT) if dt is None else dt)
         self._p = params.as_tuple()
         self._out = np.empty(fast.N_OUT)
 
@@ -90,11 +92,16 @@ class FastPropagator(StatePropagator):
 class ReferencePropagator(StatePropagator):
     method = "reference"
 
-    def __init__(self, params: HopperParams = DEFAULT_PARAMS, *, rtol: float | None = None):
-        """rtol: the tolerance of solve_ivp (rtol = atol; default the reference path's own, 1e-12)."""
+    def __init__(self, params: HopperParams = DEFAULT_PARAMS, *, rtol: float | None = None,
+                 units: HopperParams | None = None):
+        """rtol: the tolerance of solve_ivp (rtol, and atol = rtol in the paper's units, applied in the units of
+        `units`, default `params`: reference.state_atol; default the reference path's own, 1e-12). units: the
+        nominal robot's params for a plant with model error, so its tolerances stay the robot's."""
         super().__init__(params)
         self.rtol = rtol
         self._tol = {} if rtol is None else {"rtol": rtol, "atol": rtol}
+        if units is not None:
+            self._tol["units"] = units
 
     def _step(self, x, u):
         from workers.model.reference import step_reference

@@ -30,7 +30,21 @@ _rise = rise_to_apex.py_func
 _mcot = mechanical_cost_of_transport.py_func
 
 RTOL = 1e-12
+#: Absolute tolerance in the paper's units (m, m/s, J); another robot's is the same in its own units (state_atol).
 ATOL = 1e-12
+_PAPER = HopperParams()
+
+
+def state_atol(units: HopperParams, atol: float = ATOL):
+    """atol (in the paper's units) for each component of the stance state (x, y, vx, vy, e_spring, e_push) of a
+    robot with the parameters `units`: scaled by its length, speed and energy units over the paper's, so a
+    dynamically similar robot is integrated to the same relative accuracy. The scalar atol itself for the paper."""
+    length = units.l0 / _PAPER.l0
+    speed = math.sqrt((units.g * units.l0) / (_PAPER.g * _PAPER.l0))
+    energy = (units.m * units.g * units.l0) / (_PAPER.m * _PAPER.g * _PAPER.l0)
+    if length == 1.0 and speed == 1.0 and energy == 1.0:
+        return atol
+    return np.array([atol * length, atol * length, atol * speed, atol * speed, atol * energy, atol * energy])
 
 
 def _event(fun, direction: float):
@@ -40,12 +54,15 @@ def _event(fun, direction: float):
 
 
 def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
-                   params: HopperParams, rtol: float = RTOL, atol: float = ATOL) -> tuple[StepStatus, dict]:
-    """One step from the apex (xdot, y) with control (theta, p_c, p_r).
+                   params: HopperParams, rtol: float = RTOL, atol: float = ATOL,
+                   units: HopperParams | None = None) -> tuple[StepStatus, dict]:
+    """One step from the apex (xdot, y) with control (theta, p_c, p_r). atol is in the paper's units, applied in
+    those of `units` (default `params`: a model-error plant passes its nominal robot's, whose units it keeps).
 
     Returns (status, values) where values has next_xdot, next_y, e_spring, e_pc, e_pr,
     distance, mcot, t_stance (NaN unless status is OK)."""
     m, g, l0, k, eps, t_max = params.as_tuple()
+    atol = state_atol(params if units is None else units, atol)
     nan = dict.fromkeys(("next_xdot", "next_y", "e_spring", "e_pc", "e_pr", "distance", "mcot", "t_stance"), math.nan)
     if not (y > l0 * math.cos(theta)):
         return StepStatus.APEX_BELOW_TOUCHDOWN, nan

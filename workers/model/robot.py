@@ -108,7 +108,7 @@ class Robot:
     @property
     def force_unit(self) -> float:
         """The solver's scale of P_c and P_r (N): z = u / (1 rad, force_unit, force_unit). 1000 N for the paper."""
-        return FORCE_UNIT_WEIGHTS * self.params.m * self.params.g
+        return force_unit(self.params)
 
     @property
     def dt(self) -> float:
@@ -170,6 +170,11 @@ class Robot:
                      p_r_max=self.p_r_max * u.force, s1=self.s1 * u.speed, s2=self.s2 * u.length,
                      xdot_range=(self.xdot_range[0] * u.speed, self.xdot_range[1] * u.speed),
                      y_range=(self.y_range[0] * u.length, self.y_range[1] * u.length), description=description)
+
+
+def force_unit(params: HopperParams) -> float:
+    """FORCE_UNIT_WEIGHTS body weights (N): exactly 1000.0 for the paper's 80 kg at g = 10."""
+    return FORCE_UNIT_WEIGHTS * params.m * params.g
 
 
 def robot_dt(params: HopperParams, base_dt: float) -> float:

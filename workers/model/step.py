@@ -15,6 +15,7 @@ from workers.model import fast
 from workers.model.outcomes import StepBatch
 from workers.model.params import DEFAULT_PARAMS, HopperParams
 from workers.model.propagator import make_propagator
+from workers.model.robot import robot_dt
 
 __all__ = ["StepBatch", "apex_map", "validate_inputs"]
 
@@ -44,12 +45,13 @@ def validate_inputs(states, controls) -> tuple[np.ndarray, np.ndarray]:
 
 
 def apex_map(states, controls, params: HopperParams = DEFAULT_PARAMS, *, method: str = "fast",
-             dt: float = fast.DEFAULT_DT, parallel: bool | None = None) -> StepBatch:
+             dt: float | None = None, parallel: bool | None = None) -> StepBatch:
     """Map N apex states x_k = (xdot, y) with controls u_k = (theta, P_c, P_r) to x_{k+1}.
 
     method "fast" (numba RK4, the default) or "reference" (solve_ivp, slow and accurate): the
     propagator of that name (workers.model.propagator) steps the batch. ``parallel`` None: threads
-    for large batches; False inside worker processes that already use every core."""
+    for large batches; False inside worker processes that already use every core. dt: the fast path's RK4 step
+    (default the paper's DEFAULT_DT in the time unit of `params`, workers.model.robot.robot_dt)."""
     x, u = validate_inputs(states, controls)
-    options = {} if dt == fast.DEFAULT_DT else {"dt": dt}  # only the fast path has a step size
+    options = {} if dt is None or dt == robot_dt(params, fast.DEFAULT_DT) else {"dt": dt}  # only fast has a step
     return make_propagator(method, params, **options).batch(x, u, parallel=parallel)

@@ -5,7 +5,9 @@
                 V(x_{k+1}; x_i) <= (1 - alpha) V(x_k; x_i)      (Eq. 7: the decay of the orbital Lyapunov function)
                 u_lo <= u <= u_hi
 
-The decision variable is scaled, z = u / (1 rad, 1 kN, 1 kN), so that all three are O(1). One
+The decision variable is scaled, z = u / (1 rad, F, F), so that all three are O(1), with F the robot's force
+unit 1.25 m g (1 kN for the paper's hopper: workers.model.robot.force_unit), so that a dynamically similar
+robot solves the same problem in the same numbers. One
 compiled call evaluates the objective, the constraint and both gradients: exact (forward
 sensitivities of the fast model, one trajectory) or by forward differences (four trajectories).
 """
@@ -20,9 +22,17 @@ from numba import njit
 
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
 from workers.model import fast
+from workers.model.robot import force_unit, robot_dt
 
-#: u = z * U_SCALE
-U_SCALE = np.array([1.0, 1000.0, 1000.0])
+
+def u_scale(params: HopperParams) -> np.ndarray:
+    """u = z * u_scale(params): (1 rad, F, F) with F the robot's force unit (1000 N for the paper)."""
+    f = force_unit(params)
+    return np.array([1.0, f, f])
+
+
+#: The paper's u_scale (1 rad, 1 kN, 1 kN).
+U_SCALE = u_scale(DEFAULT_PARAMS)
 #: objective and constraint assigned where the step fails or does not move forward
 PENALTY = 10.0
 GRADIENTS = ("exact", "fd")
@@ -78,8 +88,9 @@ class Bounds:
     def hi(self) -> np.ndarray:
         return np.array([self.theta[1], self.p_c[1], self.p_r[1]])
 
-    def scaled(self) -> list[tuple[float, float]]:
-        return [(lo / s, hi / s) for (lo, hi), s in zip((self.theta, self.p_c, self.p_r), U_SCALE)]
+    def scaled(self, scale=U_SCALE) -> list[tuple[float, float]]:
+        """The bounds on z = u / scale (the settings' u_scale; default the paper's)."""
+        return [(lo / s, hi / s) for (lo, hi), s in zip((self.theta, self.p_c, self.p_r), scale)]
 
     def clip(self, u: np.ndarray) -> np.ndarray:
         return np.clip(u, self.lo, self.hi)
@@ -104,6 +115,16 @@ class OptimiseSettings:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @property
+    def u_scale(self) -> np.ndarray:
+        """u = z * u_scale: the scaling of the decision variable in the model's force unit."""
+        return u_scale(self.params)
+
+    @property
+    def dt(self) -> float:
+        """The fast path's RK4 step for the model: the paper's DEFAULT_DT in its time unit."""
+        return robot_dt(self.params, fast.DEFAULT_DT)
 
     @classmethod
     def for_robot(cls, robot, *, alpha: float | None = None, bounds: "Bounds | None" = None, **options) -> "OptimiseSettings":
@@ -137,10 +158,10 @@ def _terms(xk0, xk1, xi0, xi1, th, pc, pr, s1, s2, v_k, alpha, p, dt, out):
 
 @njit(cache=True, error_model="numpy")
 def evaluate_problem(xk0, xk1, xi0, xi1, z0, z1, z2, s1, s2, v_k, alpha, p, dt, exact, fd_step, res, out, grad,
-                     phi_h, gz):
+                     phi_h, gz, f_unit):
     """Objective, constraint and their gradients in the scaled control z, into res:
-    [f, df/dz (3), c, dc/dz (3), ok, V_next]."""
-    u0, u1, u2 = z0, z1 * 1000.0, z2 * 1000.0  # U_SCALE
+    [f, df/dz (3), c, dc/dz (3), ok, V_next]. f_unit: the force unit (u_scale[1] = u_scale[2])."""
+    u0, u1, u2 = z0, z1 * f_unit, z2 * f_unit  # u_scale
     if exact:
         status = fast.step_one_with_gradient(xk0, xk1, u0, u1, u2, p[0], p[1], p[2], p[3], p[4], p[5], dt, out, grad,
                                              phi_h, gz)
@@ -151,7 +172,7 @@ def evaluate_problem(xk0, xk1, xi0, xi1, z0, z1, z2, s1, s2, v_k, alpha, p, dt, 
         res[0] = mcot_objective(out[fast.OUT_MCOT], ok)
         res[4] = decay_constraint(v_next, v_k, alpha, ok)
         for c in range(3):
-            scale = 1.0 if c == 0 else 1000.0
+            scale = 1.0 if c == 0 else f_unit
             if ok:
                 dv = 2.0 * a / s1 * grad[fast.GRAD_NEXT_XDOT, c] + 2.0 * b / s2 * grad[fast.GRAD_NEXT_Y, c]
                 res[1 + c] = grad[fast.GRAD_MCOT, c] * scale
@@ -165,8 +186,8 @@ def evaluate_problem(xk0, xk1, xi0, xi1, z0, z1, z2, s1, s2, v_k, alpha, p, dt, 
         res[4] = con
         for c in range(3):
             du0 = fd_step if c == 0 else 0.0
-            du1 = fd_step * 1000.0 if c == 1 else 0.0
-            du2 = fd_step * 1000.0 if c == 2 else 0.0
+            du1 = fd_step * f_unit if c == 1 else 0.0
+            du2 = fd_step * f_unit if c == 2 else 0.0
             fh, ch, _, _ = _terms(xk0, xk1, xi0, xi1, u0 + du0, u1 + du1, u2 + du2, s1, s2, v_k, alpha, p, dt, out)
             res[1 + c] = (fh - f) / fd_step
             res[5 + c] = (ch - con) / fd_step
@@ -187,6 +208,9 @@ class DecayProblem:
         self.settings = settings
         self.v_k = float(settings.lyapunov.value(self.x_k, self.x_i))
         self._p = np.array(settings.params.as_tuple())
+        self.u_scale = settings.u_scale
+        self._f_unit = float(self.u_scale[1])
+        self._dt = settings.dt
         self._exact = settings.gradients == "exact"
         self._res = np.empty(10)
         self._out = np.empty(fast.N_OUT)
@@ -201,8 +225,9 @@ class DecayProblem:
         if key != self._key:
             L = self.settings.lyapunov
             evaluate_problem(self.x_k[0], self.x_k[1], self.x_i[0], self.x_i[1], float(z[0]), float(z[1]), float(z[2]),
-                             L.s1, L.s2, self.v_k, L.alpha, self._p, fast.DEFAULT_DT, self._exact,
-                             self.settings.fd_step, self._res, self._out, self._grad, self._phi_h, self._gz)
+                             L.s1, L.s2, self.v_k, L.alpha, self._p, self._dt, self._exact,
+                             self.settings.fd_step, self._res, self._out, self._grad, self._phi_h, self._gz,
+                             self._f_unit)
             self.nfev += 1 if self._exact else 4
             r = self._res
             self._key, self._value = key, (r[0], r[1:4].copy(), r[4], r[5:8].copy())
@@ -222,7 +247,7 @@ class DecayProblem:
         """(ok, mcot, next states, V_next) for the controls u (rows), one batched call."""
         s = self.settings
         u = np.atleast_2d(u)
-        b = apex_map(np.tile(self.x_k, (len(u), 1)), u, s.params, parallel=False)
+        b = apex_map(np.tile(self.x_k, (len(u), 1)), u, s.params, dt=self._dt, parallel=False)
         ok = b.ok & (b.distance > 0.0)
         v_next = s.lyapunov.value(b.next_states, self.x_i)
         self.nfev += len(u)

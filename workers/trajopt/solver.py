@@ -46,9 +46,12 @@ def touchdown_angle(y_k: float, l0: float) -> float:
     return math.acos(min(y_k / l0, 1.0))
 
 
-def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None) -> list[tuple[str, np.ndarray]]:
-    """(label, z) starts in scaled units (rad, kN, kN), best first."""
-    lo, hi = bounds.lo / U_SCALE, bounds.hi / U_SCALE
+def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None,
+                    scale: np.ndarray = U_SCALE) -> list[tuple[str, np.ndarray]]:
+    """(label, z) starts in scaled units (rad, and the robot's force unit `scale`[1]: kN for the paper), best
+    first. The forces of the starts are so many force units (2: a fifth of the paper's bound), the angles are
+    relative to the touchdown angle of y_k / l0: both the same numbers for a dynamically similar robot."""
+    lo, hi = bounds.lo / scale, bounds.hi / scale
     td = touchdown_angle(float(x_k[1]), l0) + TOUCHDOWN_MARGIN
     t = theta_star
     raw: list[tuple[str, tuple]] = []
@@ -102,7 +105,7 @@ def refine(problem: DecayProblem, u: np.ndarray, step: np.ndarray, bounds: Bound
 
 def _slsqp(problem: DecayProblem, z0: np.ndarray):
     s = problem.settings
-    bounds = s.bounds.scaled()
+    bounds = s.bounds.scaled(problem.u_scale)
     z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -145,7 +148,8 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         u = np.array([theta_star, 0.0, 0.0])
         return result(SolveStatus.FIXED_POINT, u, problem.simulate(u), SolveStatus.FIXED_POINT.message, 0, 0)
     nit, last, tried = 0, None, []
-    starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm)
+    scale = problem.u_scale
+    starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale)
 
     def attempt(label: str, z0: np.ndarray):
         nonlocal nit, last
@@ -155,7 +159,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         tried.append(label)
         f, _, c, _ = problem.evaluate(r.x)
         if c >= -settings.feasibility_tol and not is_penalty(f):
-            u = settings.bounds.clip(r.x * U_SCALE)
+            u = settings.bounds.clip(r.x * scale)
             sim = _accept(problem, u)
             if sim is not None:
                 return u, sim
@@ -168,7 +172,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
             msg = st.message if n == 1 else f"{st.message} (start {n}, {label}, after {', '.join(tried[:-1])})"
             return result(st, *found, msg, nit, n)
     if not search:
-        u = settings.bounds.clip(last.x * U_SCALE)
+        u = settings.bounds.clip(last.x * scale)
         return result(SolveStatus.INFEASIBLE, u, problem.simulate(u), f"{SolveStatus.INFEASIBLE.message}; tried "
                       f"{len(starts)} starts, no search", nit, len(tried))
     # Every start failed: search the bounds coarsely, refine the best controls found, and start
@@ -191,7 +195,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     search_note = (f"a search over {len(grid)} controls, refined around the best (best V_k+1/V_k {best_ratio:.3g}, "
                    f"{n_feasible} feasible)")
     for j in candidates:
-        found = attempt("search", grid[j] / U_SCALE)
+        found = attempt("search", grid[j] / scale)
         if found:
             st = SolveStatus.SOLVED
             return result(st, *found, f"{st.message} (from {search_note}, after {len(starts)} starts)", nit,
@@ -212,7 +216,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         st = SolveStatus.INFEASIBLE
     else:
         st = SolveStatus.FAILED
-    u = settings.bounds.clip(last.x * U_SCALE)
+    u = settings.bounds.clip(last.x * scale)
     labels = ", ".join(dict.fromkeys(tried))
     msg = f"{st.message}; tried {len(starts)} starts ({labels}) and {search_note}; SLSQP: {last.get('message', '-')}"
     return result(st, u, problem.simulate(u), msg, nit, len(tried))
@@ -227,6 +231,7 @@ def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, setting
     L = settings.lyapunov
     scale = np.array([L.s1, L.s2])
     solved_x, solved_z = [], []
+    u_scale = settings.u_scale
     out = []
     for j in range(n):
         lv = None if ic_levels is None or ic_levels[j] is None or np.isnan(ic_levels[j]) else float(ic_levels[j])
@@ -239,6 +244,6 @@ def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, setting
                                     angle_index=ai, warm=warm)
         if r.feasible and r.status == SolveStatus.SOLVED.value:
             solved_x.append(states[j])
-            solved_z.append(np.array([r.theta, r.p_c, r.p_r]) / U_SCALE)
+            solved_z.append(np.array([r.theta, r.p_c, r.p_r]) / u_scale)
         out.append(r)
     return out
