@@ -35,16 +35,43 @@ ATOL = 1e-12
 _PAPER = HopperParams()
 
 
-def state_atol(units: HopperParams, atol: float = ATOL):
-    """atol (in the paper's units) for each component of the stance state (x, y, vx, vy, e_spring, e_push) of a
-    robot with the parameters `units`: scaled by its length, speed and energy units over the paper's, so a
-    dynamically similar robot is integrated to the same relative accuracy. The scalar atol itself for the paper."""
+def state_units(units: HopperParams) -> tuple[float, np.ndarray] | None:
+    """(time, (length, length, speed, speed, energy, energy)): the units of a robot with the parameters `units` over
+    the paper's, for the stance state (x, y, vx, vy, e_spring, e_push); None for the paper's own."""
     length = units.l0 / _PAPER.l0
-    speed = math.sqrt((units.g * units.l0) / (_PAPER.g * _PAPER.l0))
+    time = math.sqrt((units.l0 / units.g) / (_PAPER.l0 / _PAPER.g))
     energy = (units.m * units.g * units.l0) / (_PAPER.m * _PAPER.g * _PAPER.l0)
-    if length == 1.0 and speed == 1.0 and energy == 1.0:
-        return atol
-    return np.array([atol * length, atol * length, atol * speed, atol * speed, atol * energy, atol * energy])
+    if length == 1.0 and time == 1.0 and energy == 1.0:
+        return None
+    speed = length / time
+    return time, np.array([length, length, speed, speed, energy, energy])
+
+
+def state_atol(units: HopperParams, atol: float = ATOL):
+    """atol (in the paper's units) for each component of the stance state of a robot with the parameters `units`,
+    so a dynamically similar robot is integrated to the same relative accuracy. The scalar atol for the paper."""
+    su = state_units(units)
+    return atol if su is None else atol * su[1]
+
+
+def covariant_first_step(rhs, t0: float, y0: np.ndarray, t_bound: float, rtol: float, atol: float,
+                         su: tuple[float, np.ndarray]) -> float | None:
+    """The first step solve_ivp (DOP853) would take on this segment in the paper's units, in the robot's time:
+    scipy's own choice of a first step is not invariant under a change of units (it takes a power of a rate),
+    and measured on a passive step of a robot 2.3 times the paper's, it alone moved the energy by 1e-8 relative
+    (to 2e-12 with it). None when scipy's helper is not there (the automatic choice then)."""
+    try:
+        from scipy.integrate._ivp.common import select_initial_step
+    except ImportError:  # pragma: no cover - a scipy that moved its helper
+        return None
+    time, scale = su
+
+    def fun(tp, yp):
+        return np.asarray(rhs(tp * time, yp * scale)) * (time / scale)
+
+    yp = y0 / scale
+    h = select_initial_step(fun, t0 / time, yp, t_bound / time, np.inf, fun(t0 / time, yp), 1.0, 7, rtol, atol)
+    return float(h) * time
 
 
 def _event(fun, direction: float):
@@ -62,7 +89,8 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
     Returns (status, values) where values has next_xdot, next_y, e_spring, e_pc, e_pr,
     distance, mcot, t_stance (NaN unless status is OK)."""
     m, g, l0, k, eps, t_max = params.as_tuple()
-    atol = state_atol(params if units is None else units, atol)
+    su = state_units(params if units is None else units)
+    atol_paper, atol = atol, (atol if su is None else atol * su[1])
     nan = dict.fromkeys(("next_xdot", "next_y", "e_spring", "e_pc", "e_pr", "distance", "mcot", "t_stance"), math.nan)
     if not (y > l0 * math.cos(theta)):
         return StepStatus.APEX_BELOW_TOUCHDOWN, nan
@@ -84,8 +112,11 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
         main = _event((lambda _t, z: z[3]) if phase == 0 else (lambda _t, z: math.hypot(z[0], z[1]) - l0), 1.0)
         split = _event(lambda _t, z: _ldot(z[0], z[1], z[2], z[3]), ldot_direction)
         ground = _event(lambda _t, z: z[1], -1.0)
+        first = {} if su is None else {"first_step": covariant_first_step(rhs, t, s, t_max, rtol, atol_paper, su)}
+        if first.get("first_step") is None:
+            first = {}
         sol = solve_ivp(rhs, (t, t_max), s, method="DOP853", rtol=rtol, atol=atol,
-                        events=(main, split, ground))
+                        events=(main, split, ground), **first)
         if sol.status == -1:  # integration failure: treat as no completion of the phase
             return (StepStatus.NO_MIDSTANCE if phase == 0 else StepStatus.NO_TAKEOFF), nan
         hits = [(ev[0], i) for i, ev in enumerate(sol.t_events) if len(ev)]

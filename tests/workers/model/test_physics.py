@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from workers.model import HopperParams, StepStatus, apex_map
+from workers.model.robot import PAPER, SMALL, similarity
 
 P = HopperParams()
 
@@ -36,19 +37,25 @@ def test_pushing_adds_and_braking_removes_energy():
     assert e1[1] < e0[1]  # P_c acts while the leg shortens: negative work
 
 
-def test_fast_path_agrees_with_reference():
+@pytest.mark.parametrize("robot", [PAPER, PAPER.scaled(2.3, 7.0, "big"), SMALL], ids=lambda r: r.name)
+def test_fast_path_agrees_with_reference(robot):
+    # the paper's states and controls in the robot's units (issue 31: the accuracy is the same in its own units)
+    units = similarity(PAPER, robot)
     rng = np.random.default_rng(11)
     n = 60
-    x = np.c_[rng.uniform(1.0, 7.0, n), rng.uniform(1.1, 1.9, n)]
-    u = np.c_[rng.uniform(0.1, 0.45, n), rng.uniform(0, 1500, n), rng.uniform(0, 1500, n)]
-    f, r = apex_map(x, u), apex_map(x, u, method="reference")
+    x = np.c_[rng.uniform(1.0, 7.0, n), rng.uniform(1.1, 1.9, n)] * [units.speed, units.length]
+    u = np.c_[rng.uniform(0.1, 0.45, n), rng.uniform(0, 1500, n), rng.uniform(0, 1500, n)] * [1.0, units.force,
+                                                                                                units.force]
+    p = robot.params
+    f, r = apex_map(x, u, p), apex_map(x, u, p, method="reference")
     np.testing.assert_array_equal(f.status, r.status)
     ok = r.ok
     assert ok.sum() > 40
-    assert np.abs(f.next_states[ok] - r.next_states[ok]).max() < 1e-7
+    err = np.abs(f.next_states[ok] - r.next_states[ok]) / [units.speed, units.length]
+    assert err.max() < 1e-7
     assert np.abs(f.mcot[ok] / r.mcot[ok] - 1).max() < 1e-5
     # the threaded kernel gives the very same numbers
-    t = apex_map(x, u, parallel=True)
+    t = apex_map(x, u, p, parallel=True)
     np.testing.assert_array_equal(t.next_states, f.next_states)
 
 
