@@ -108,7 +108,7 @@ class OnlineSolver:
         """(tight, paper) settings on another model of the plant (the adaptive controller's estimate)."""
         if params == self.paper.params:
             return self.tight, self.paper
-        return replace(self.tight, params=params), replace(self.paper, params=params)
+        return self.tight.on_model(params), self.paper.on_model(params)
 
     def solve(self, x, fixed_point, warm=None, params: HopperParams | None = None) -> OnlineControl:
         from workers.trajopt.problem import DecayProblem
@@ -151,7 +151,7 @@ class OnlineSolver:
         if float(self.lyapunov.value(x, xi)) == 0.0:
             return tuple(u)
         weights = np.array([w for w, _ in models])
-        problems = [DecayProblem(xi, x, replace(self.paper, params=p)) for _, p in models]
+        problems = [DecayProblem(xi, x, self.paper.on_model(p)) for _, p in models]
         bound = 1.0 - self.paper.lyapunov.alpha
 
         def expected_v(z):

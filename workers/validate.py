@@ -48,7 +48,7 @@ class ValidationResult:
 def validation_states(fixed_point, grid=(11, 41), lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
                       params: HopperParams = DEFAULT_PARAMS) -> np.ndarray:
     ic = lyapunov.evenly_spaced_grid(fixed_point, *grid)
-    return ic.states[ic.states[:, 1] > params.l0 + 1e-9]
+    return ic.states[ic.states[:, 1] > params.l0 * (1.0 + 1e-9)]  # relative: any leg
 
 
 def fig5_bins(v_next: np.ndarray) -> list[float]:

@@ -12,11 +12,13 @@ from service.planning.execution import Trial
 from service.figures.plan_figure import GOAL, PATH, ROA, _pyplot, draw_plan
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
+from workers.model import HopperParams, OrbitalLyapunov
+from workers.model.robot import PAPER, Robot
 
 
 def execution_figure_png(plan: PlanResult, start, goal, trials: list[Trial], title: str = "",
-                         lyapunov: OrbitalLyapunov = OrbitalLyapunov(), dpi: int = 100) -> bytes:
+                         lyapunov: OrbitalLyapunov | None = None, dpi: int = 100, *, robot: Robot = PAPER) -> bytes:
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
     plt = _pyplot()
     fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(16, 4.8), gridspec_kw={"width_ratios": [1, 1.5, 1]})
     bound = 1.0 - lyapunov.alpha
@@ -35,7 +37,7 @@ def execution_figure_png(plan: PlanResult, start, goal, trials: list[Trial], tit
     a1.set_title("decay per step (blue: trials that succeeded, red: the others)", fontsize=9)
     a1.legend(fontsize=7, loc="upper left")
     a1.grid(alpha=0.25, which="both")
-    draw_plan(a2, plan, start, goal, lyapunov)
+    draw_plan(a2, plan, start, goal, lyapunov, robot=robot)
     pts = np.array([r.state for t in trials for r in t.records])
     if len(pts):
         a2.plot(pts[:, 0], pts[:, 1], ".", color="#d08a2a", ms=2.5, alpha=0.5, zorder=6, label="trials' apex states")
@@ -84,13 +86,15 @@ PALETTE = [255, 255, 255, 77, 77, 77, 150, 175, 215, 51, 51, 51, 59, 110, 168, 0
 MAX_FRAMES = 240
 
 
-def animation_gif(trial: Trial, start, params: HopperParams = DEFAULT_PARAMS, fps: float = 20.0,
-                  title: str = "") -> bytes:
+def animation_gif(trial: Trial, start, params: HopperParams | None = None, fps: float = 20.0,
+                  title: str = "", *, robot: Robot = PAPER) -> bytes:
     """The hopper (body, leg, foot) through one executed trial, as the authors' video shows it. A trial
     that ended before its first step is one still frame at its start apex, with the reason.
 
     Drawn with Pillow straight onto each frame (a few primitives; about a millisecond a frame, where
-    redrawing a matplotlib figure per frame took 65 ms), the trail growing by one point a frame."""
+    redrawing a matplotlib figure per frame took 65 ms), the trail growing by one point a frame. params: the
+    model the trial is drawn with (default the robot's)."""
+    params = robot.params if params is None else params
     from PIL import Image, ImageDraw
 
     from workers.model.trajectory import step_motion

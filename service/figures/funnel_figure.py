@@ -8,14 +8,18 @@ import io
 import numpy as np
 
 from db.records import FunnelRecord
-from service.planning.space import DEFAULT_BOX
+from service.planning.space import PlanningBox
 from workers.model import OrbitalLyapunov
+from workers.model.robot import PAPER, Robot
 
 ASSUMED, VERIFIED, FAILED, CENTRE = "0.45", "#3b6ea8", "#b03030", "black"
 
 
-def funnel_figure_png(funnels: list[FunnelRecord], *, title: str, lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
-                      box=DEFAULT_BOX) -> bytes:
+def funnel_figure_png(funnels: list[FunnelRecord], *, title: str, lyapunov: OrbitalLyapunov | None = None,
+                      box: PlanningBox | None = None, robot: Robot = PAPER) -> bytes:
+    """The robot's ellipses (lyapunov), box and leg length (the line below which no apex is valid) unless given."""
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+    box = PlanningBox.for_robot(robot) if box is None else box
     import matplotlib
 
     matplotlib.use("Agg")
@@ -37,7 +41,7 @@ def funnel_figure_png(funnels: list[FunnelRecord], *, title: str, lyapunov: Orbi
         if f.failures:
             bad = np.array([(r[0], r[1]) for r in f.failures])
             ax.plot(bad[:, 0], bad[:, 1], "x", color=FAILED, ms=2.5, mew=0.6, zorder=3)
-    ax.axhline(DEFAULT_BOX.y[0], color="0.8", lw=0.6)
+    ax.axhline(robot.params.l0, color="0.8", lw=0.6)
     ax.set_xlim(box.xdot[0] - 1.2 * s1, box.xdot[1] + 1.2 * s1)
     ax.set_ylim(box.y[0] - 1.2 * s2, box.y[1] + 1.2 * s2)
     ax.set_xlabel("apex velocity xdot (m/s)")

@@ -10,7 +10,8 @@ import numpy as np
 
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
-from service.planning.space import DEFAULT_BOX
+from service.planning.space import PlanningBox
+from workers.model.robot import PAPER, Robot
 from workers.model import OrbitalLyapunov
 
 TREE, ROA, PATH, START, GOAL = "0.72", "#3b6ea8", "black", "#2a8a2a", "#b03030"
@@ -25,9 +26,11 @@ def _pyplot():
     return plt
 
 
-def draw_plan(ax, plan: PlanResult, start, goal, lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
-              box=DEFAULT_BOX) -> None:
-    """The plan in the (xdot, y) plane of apex states, on `ax`."""
+def draw_plan(ax, plan: PlanResult, start, goal, lyapunov: OrbitalLyapunov | None = None,
+              box: PlanningBox | None = None, *, robot: Robot = PAPER) -> None:
+    """The plan in the (xdot, y) plane of apex states, on `ax`: the robot's ellipses (lyapunov) and box unless given."""
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+    box = PlanningBox.for_robot(robot) if box is None else box
     from matplotlib.lines import Line2D
     from matplotlib.patches import Ellipse
 
@@ -87,14 +90,14 @@ def draw_plan(ax, plan: PlanResult, start, goal, lyapunov: OrbitalLyapunov = Orb
     ax.grid(alpha=0.25)
 
 
-def plan_figure_png(plan: PlanResult, start=None, goal=None, dpi: int = 110) -> bytes:
-    """The plan (left) and its controls per step (right), as PNG bytes."""
+def plan_figure_png(plan: PlanResult, start=None, goal=None, dpi: int = 110, *, robot: Robot = PAPER) -> bytes:
+    """The plan (left) and its controls per step (right), as PNG bytes; for `robot` (its ellipses and box)."""
     plt = _pyplot()
     request = getattr(plan, "request", None) or {}
     start = start or request.get("start") or (plan.steps[0].state if plan.steps else (0.0, 0.0))
     goal = goal or request.get("goal") or (0.0, 0.0)
     fig, (ax, axu) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [1.7, 1]})
-    draw_plan(ax, plan, start, goal)
+    draw_plan(ax, plan, start, goal, robot=robot)
     ax.set_title(f"plan {getattr(plan, 'id', '')}: ({start[0]:g}, {start[1]:g}) → ({goal[0]:g}, {goal[1]:g}), "
                  f"{plan.status}, {plan.n_steps} steps ({plan.planner}, policy {plan.policy_id})", fontsize=9)
     k = np.arange(1, len(plan.steps) + 1)

@@ -15,9 +15,11 @@ from service.planning.space import AssumedFunnels, SpaceInformation
 MAX_RESAMPLES = 32
 
 
-def new_fixed_point(x_near, x_rand, deltas: tuple[float, float]) -> tuple[float, float]:
-    """x_near + (d_xdot cos phi, d_y sin phi), phi = atan2(y_rand - y_near, xdot_rand - xdot_near)."""
-    phi = math.atan2(x_rand[1] - x_near[1], x_rand[0] - x_near[0])
+def new_fixed_point(x_near, x_rand, deltas: tuple[float, float], to_paper: tuple[float, float] = (1.0, 1.0)
+                    ) -> tuple[float, float]:
+    """x_near + (d_xdot cos phi, d_y sin phi), phi = atan2(y_rand - y_near, xdot_rand - xdot_near) (the paper's; for
+    another robot the differences mapped onto the paper's hopper by `to_paper`: SpaceInformation.to_paper)."""
+    phi = math.atan2((x_rand[1] - x_near[1]) * to_paper[1], (x_rand[0] - x_near[0]) * to_paper[0])
     return (x_near[0] + deltas[0] * math.cos(phi), x_near[1] + deltas[1] * math.sin(phi))
 
 
@@ -45,7 +47,7 @@ class FunnelPlacement:
         else:
             root = 1.0 if fraction is None else math.sqrt(fraction)
             deltas = self.deltas if fraction is None else (self.deltas[0] * root, self.deltas[1] * root)
-            place = lambda x, towards: new_fixed_point(x, towards, deltas)  # noqa: E731
+            place = lambda x, towards: new_fixed_point(x, towards, deltas, self.si.to_paper)  # noqa: E731
         x_fixed = place(x_near, x_rand)
         for _ in range(MAX_RESAMPLES):
             if x_fixed is not None and valid(x_fixed):
@@ -63,7 +65,8 @@ class FunnelPlacement:
             if level <= 0.0:
                 return None
             scale = math.sqrt(funnel_scale * level)
-            x_fixed = new_fixed_point(x_near, towards, (self.base_deltas[0] * scale, self.base_deltas[1] * scale))
+            x_fixed = new_fixed_point(x_near, towards, (self.base_deltas[0] * scale, self.base_deltas[1] * scale),
+                                      self.si.to_paper)
             there = funnels.level(x_fixed)
             if there >= level * (1.0 - 1e-12):
                 return x_fixed

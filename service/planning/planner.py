@@ -69,7 +69,7 @@ class Planner(ABC):
         return PlanData(**fields)
 
     def new_tree(self, capacity: int) -> Tree:
-        return Tree(capacity)
+        return Tree(capacity, self.si.to_paper)
 
     def found(self, data: PlanData, node: int) -> None:
         """A plan ends at `node`."""

@@ -20,7 +20,7 @@ from service.planning.space import (AssumedFunnels, PlanningBox, SpaceInformatio
                                     VerifiedFunnels)
 from service.planning.sst import sst
 from workers.model import HopperParams, OrbitalLyapunov, StatePropagator, make_propagator
-from workers.model.robot import PAPER, Robot
+from workers.model.robot import PAPER, Robot, map_state
 
 
 class NoOptions(BaseModel):
@@ -112,7 +112,8 @@ def space_of(policy, config: PlannerConfig, *, params: HopperParams | None = Non
     si = SpaceInformation(lyapunov=lyapunov, validity=valid, node_validity=valid,
                           propagator=propagator or make_propagator("fast", params, dt=robot.dt),
                           controls=controls if controls is not None else PolicyControlSampler(policy),
-                          max_step_v=config.max_step_v, funnels=config.funnels or AssumedFunnels(lyapunov.c))
+                          max_step_v=config.max_step_v, funnels=config.funnels or AssumedFunnels(lyapunov.c),
+                          to_paper=map_state((1.0, 1.0), robot, PAPER))
     if config.clearance is not None:
         return si.with_intermediate_margin(config.clearance)
     margin = PLANNERS[config.planner].margin(config.options)

@@ -148,6 +148,10 @@ class SpaceInformation:
     funnels: AssumedFunnels | VerifiedFunnels = AssumedFunnels()  # each fixed point's region's level
     # the margin binds the plan's intermediate states only: a step that lands in the goal region needs only `validity`
     margin_spares_goal: bool = False
+    # (speed, length) factors mapping the robot's apex states onto the paper's hopper (robot.map_state): the paper's
+    # rules that measure (xdot, y) in plain units (NEAREST_NEIGHBOR, NEW_FIXED_POINT's direction) measure a
+    # robot's mapped, so a dynamically similar robot grows the same tree. (1.0, 1.0) for the paper.
+    to_paper: tuple[float, float] = (1.0, 1.0)
 
     @property
     def box(self) -> PlanningBox:

@@ -105,7 +105,7 @@ class SST(Planner):
         return data
 
     def new_tree(self, capacity: int) -> PrunedTree:
-        return PrunedTree(capacity)
+        return PrunedTree(capacity, self.si.to_paper)
 
     def found(self, data: SSTData, node: int) -> None:
         """A plan ends at `node`: the best one when it is cheaper than the best yet."""

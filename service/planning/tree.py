@@ -9,17 +9,20 @@ from service.planning.result import TreeNode
 from workers.model import StepOutcome
 
 
-def nearest_neighbor(states: np.ndarray, x) -> int:
-    """NEAREST_NEIGHBOR: index of the row of `states` closest to x (Euclidean in (xdot, y), as the paper)."""
-    d = states[:, 0] - x[0]
-    e = states[:, 1] - x[1]
+def nearest_neighbor(states: np.ndarray, x, to_paper: tuple[float, float] = (1.0, 1.0)) -> int:
+    """NEAREST_NEIGHBOR: index of the row of `states` closest to x (Euclidean in (xdot, y), as the paper; for
+    another robot in its states mapped onto the paper's hopper, `to_paper` = (speed, length) factors, so that a
+    dynamically similar robot finds the same neighbour)."""
+    d = (states[:, 0] - x[0]) * to_paper[0]
+    e = (states[:, 1] - x[1]) * to_paper[1]
     return int(np.argmin(d * d + e * e))
 
 
 class Tree:
     """Nodes in insertion order (node 0 is the start); grows as needed, so it cannot overflow."""
 
-    def __init__(self, capacity: int = 64):
+    def __init__(self, capacity: int = 64, to_paper: tuple[float, float] = (1.0, 1.0)):
+        self.to_paper = to_paper  # the metric of nearest(): SpaceInformation.to_paper
         self.states = np.empty((max(capacity, 1), 2))
         self.parent: list[int] = []
         self.fixed_point: list[tuple[float, float] | None] = []
@@ -50,7 +53,7 @@ class Tree:
         return (float(self.states[i, 0]), float(self.states[i, 1]))
 
     def nearest(self, x) -> int:
-        return nearest_neighbor(self.states[:self.size], x)
+        return nearest_neighbor(self.states[:self.size], x, self.to_paper)
 
     def path_to(self, node: int) -> list[int]:
         """Node indices from the start to `node`, following parents back."""
@@ -68,8 +71,8 @@ class Tree:
 class PrunedTree(Tree):
     """A tree whose nodes carry a cost and can be made inactive and removed (SST's pruning)."""
 
-    def __init__(self, capacity: int = 64):
-        super().__init__(capacity)
+    def __init__(self, capacity: int = 64, to_paper: tuple[float, float] = (1.0, 1.0)):
+        super().__init__(capacity, to_paper)
         # arrays, not lists: BEST_NEAR reads them whole every iteration
         self.cost = np.zeros(len(self.states))
         self.active = np.zeros(len(self.states), dtype=bool)

@@ -15,7 +15,7 @@ sensitivities of the fast model, one trajectory) or by forward differences (four
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -108,23 +108,33 @@ class OptimiseSettings:
     maxiter: int = 200
     ftol: float = 1e-10
     feasibility_tol: float = 1e-9  # slack allowed on the scaled decay constraint
+    # the nominal robot's params whose force and time units the solver uses, when `params` is a model of the plant
+    # with errors (the online-adaptive law's estimate): its scaling and step stay the robot's. None: params' own.
+    units: HopperParams | None = None
 
     def __post_init__(self) -> None:
         if self.gradients not in GRADIENTS:
             raise ValueError(f"gradients must be one of {GRADIENTS}, got {self.gradients!r}")
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        if self.units is None:  # the stored form of a job's settings, as before robots
+            del d["units"]
+        return d
+
+    def on_model(self, params: HopperParams) -> "OptimiseSettings":
+        """These settings on another model of the same robot (its units kept)."""
+        return replace(self, params=params, units=self.units or self.params)
 
     @property
     def u_scale(self) -> np.ndarray:
-        """u = z * u_scale: the scaling of the decision variable in the model's force unit."""
-        return u_scale(self.params)
+        """u = z * u_scale: the scaling of the decision variable in the robot's force unit."""
+        return u_scale(self.units or self.params)
 
     @property
     def dt(self) -> float:
-        """The fast path's RK4 step for the model: the paper's DEFAULT_DT in its time unit."""
-        return robot_dt(self.params, fast.DEFAULT_DT)
+        """The fast path's RK4 step for the robot: the paper's DEFAULT_DT in its time unit."""
+        return robot_dt(self.units or self.params, fast.DEFAULT_DT)
 
     @classmethod
     def for_robot(cls, robot, *, alpha: float | None = None, bounds: "Bounds | None" = None, **options) -> "OptimiseSettings":
@@ -140,6 +150,7 @@ class OptimiseSettings:
             lyapunov=OrbitalLyapunov(**d.get("lyapunov", {})),
             bounds=Bounds(**{k: tuple(v) for k, v in b.items()}),
             params=HopperParams(**d.get("params", {})),
+            units=HopperParams(**d["units"]) if d.get("units") else None,
             **{k: d[k] for k in ("gradients", "fd_step", "maxiter", "ftol", "feasibility_tol") if k in d},
         )
 

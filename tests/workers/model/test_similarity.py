@@ -8,12 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from workers.fanout import solve_chunk
 from workers.model import find_limit_cycle
 from workers.model.reference import step_reference
 from workers.model.robot import PAPER, SMALL, Units, map_state
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
-from workers.trajopt import OptimiseSettings
+from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
 LAM, MU = 2.3, 7.0
 BIG = PAPER.scaled(LAM, MU, "big")
@@ -53,16 +52,19 @@ def test_a_robot_that_is_not_similar_has_other_cycles():
 
 
 def _table(robot, fixed_point):
-    """The paper's 5 x 21 grid of a fixed point of `robot` through the job's solve path (fanout.solve_chunk)."""
-    settings = OptimiseSettings.for_robot(robot)
+    """The paper's 5 x 21 grid of a fixed point of `robot` through the job's solve path: what fanout.solve_chunk
+    does in a Ray task (settings through their stored form, one chunk, warm starts), without the Ray runtime."""
+    settings = OptimiseSettings.from_dict(OptimiseSettings.for_robot(robot).as_dict())
     theta_star = find_limit_cycle(*fixed_point, robot.params).theta
     ic = settings.lyapunov.evenly_spaced_grid(fixed_point, *PAPER_GRID)
-    out = solve_chunk(fixed_point, theta_star, settings.as_dict(), list(range(len(ic))), ic.states.tolist(),
-                      ic.ic_level.tolist(), ic.angle_index.tolist())
-    return ic.states, out["rows"]
+    rows = solve_initial_conditions(fixed_point, theta_star, ic.states, settings, list(range(len(ic))), ic.ic_level,
+                                    ic.angle_index)
+    return ic.states, [r.as_dict() for r in rows]
 
 
-@pytest.mark.parametrize("fixed_point", [PAPER_FIXED_POINTS[0], PAPER_FIXED_POINTS[2], PAPER_FIXED_POINTS[6]])
+# (5.0, 1.4) among them: with the paper's 1 kN as the image's force unit its MCOT differs by 4e-6 and its foot
+# angles by 2e-4 rad (measured), so the test fails when the solver's scaling does not follow the robot.
+@pytest.mark.parametrize("fixed_point", [PAPER_FIXED_POINTS[0], PAPER_FIXED_POINTS[2], PAPER_FIXED_POINTS[5]])
 def test_the_table_agrees_row_by_row(fixed_point):
     xa, rows_a = _table(PAPER, fixed_point)
     xb, rows_b = _table(BIG, UNITS.state(fixed_point))
