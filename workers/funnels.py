@@ -34,7 +34,8 @@ import numpy as np
 from db.records import FunnelLevel, JobKind
 from db.store import Store
 from workers.control_laws import FUNNEL_LAWS, LAWS
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
+from workers.model import HopperParams, OrbitalLyapunov, apex_map
+from workers.model.robot import PAPER, Robot
 
 #: The control laws (workers/control_laws.py) a funnel is verified for: those that do not learn from a trial.
 FUNNEL_CONTROLLERS = FUNNEL_LAWS
@@ -107,11 +108,14 @@ def funnel_samples(fixed_point, c: float, n: int, seed: int, lyapunov: OrbitalLy
 
 def verify_funnel(controller: Controller, fixed_point, *, name: str = "policy", c: float | None = None,
                   n: int = DEFAULT_FUNNEL_SAMPLES, seed: int = 0, confidence: float = DEFAULT_CONFIDENCE,
-                  target: float = DEFAULT_TARGET, lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
-                  params: HopperParams = DEFAULT_PARAMS, method: str = "reference",
-                  v_floor: float = DEFAULT_V_FLOOR) -> FunnelResult:
-    """c* of `controller` on `fixed_point` (module docstring). c defaults to the assumed level lyapunov.c."""
+                  target: float = DEFAULT_TARGET, lyapunov: OrbitalLyapunov | None = None,
+                  params: HopperParams | None = None, method: str = "reference",
+                  v_floor: float = DEFAULT_V_FLOOR, robot: Robot = PAPER) -> FunnelResult:
+    """c* of `controller` on `fixed_point` (module docstring). c defaults to the assumed level lyapunov.c;
+    lyapunov and params to the robot's (the paper's hopper by default); the steps at the robot's own step size."""
     t0 = time.perf_counter()
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+    params = robot.params if params is None else params
     c = float(lyapunov.c if c is None else c)
     if n < 1 or not c > 0:
         raise ValueError(f"a funnel needs n >= 1 samples and a level c > 0 (got n = {n}, c = {c})")

@@ -14,7 +14,8 @@ from typing import Callable
 
 import numpy as np
 
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
+from workers.model import HopperParams, OrbitalLyapunov, apex_map
+from workers.model.robot import PAPER, Robot
 
 BIN_EDGES = (0.0, 0.1, 0.2, 0.3, 0.5, 1.0, np.inf)
 BIN_LABELS = ("[0, 0.1)", "[0.1, 0.2)", "[0.2, 0.3)", "[0.3, 0.5)", "[0.5, 1)", ">= 1")
@@ -45,8 +46,11 @@ class ValidationResult:
         return asdict(self)
 
 
-def validation_states(fixed_point, grid=(11, 41), lyapunov: OrbitalLyapunov = OrbitalLyapunov(),
-                      params: HopperParams = DEFAULT_PARAMS) -> np.ndarray:
+def validation_states(fixed_point, grid=(11, 41), lyapunov: OrbitalLyapunov | None = None,
+                      params: HopperParams | None = None, *, robot: Robot = PAPER) -> np.ndarray:
+    """The Fig. 5 grid around fixed_point in the robot's ellipse, above its leg length."""
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+    params = robot.params if params is None else params
     ic = lyapunov.evenly_spaced_grid(fixed_point, *grid)
     return ic.states[ic.states[:, 1] > params.l0 * (1.0 + 1e-9)]  # relative: any leg
 
@@ -57,8 +61,11 @@ def fig5_bins(v_next: np.ndarray) -> list[float]:
 
 
 def validate_controller(controller: Controller, fixed_point, *, grid=(11, 41), steps: int = 10,
-                        lyapunov: OrbitalLyapunov = OrbitalLyapunov(), params: HopperParams = DEFAULT_PARAMS,
-                        states: np.ndarray | None = None) -> ValidationResult:
+                        lyapunov: OrbitalLyapunov | None = None, params: HopperParams | None = None,
+                        states: np.ndarray | None = None, robot: Robot = PAPER) -> ValidationResult:
+    """lyapunov and params: default the robot's (the paper's hopper)."""
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+    params = robot.params if params is None else params
     x_i = np.asarray(fixed_point, dtype=float)
     x0 = validation_states(fixed_point, grid, lyapunov, params) if states is None else np.asarray(states, float)
     xi = np.tile(x_i, (len(x0), 1))
