@@ -87,15 +87,26 @@ class Planner(ABC):
         """What this planner adds to its result."""
         return {}
 
+    # the space's shape (a terrain planner's state gains X: service/planning/terrain_planner.py)
+    def planning_state(self, start) -> tuple:
+        """The tree's state of a request's start: (xdot, y)."""
+        return (float(start[0]), float(start[1]))
+
+    def goal_region(self, goal) -> GoalRegion:
+        return GoalRegion(goal, self.si.lyapunov, self.goal_v)
+
+    def state_sampler(self, goal) -> UniformSampler | GoalBiasedSampler:
+        """RANDOM_STATE: uniform in the box, the goal itself with probability goal_bias."""
+        uniform = self.placement.uniform
+        return GoalBiasedSampler(uniform, goal, self.goal_bias) if self.goal_bias > 0 else uniform
+
     # -- the loop --------------------------------------------------------------------------
     def plan(self, start, goal, *, seed: int = 0, termination: Termination | None = None,
              include_tree: bool = True) -> PlanResult:
-        start, goal = (float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))
-        uniform = self.placement.uniform
-        data = self.create_data(start=start, goal=goal, region=GoalRegion(goal, self.si.lyapunov, self.goal_v),
+        start, goal = self.planning_state(start), (float(goal[0]), float(goal[1]))
+        data = self.create_data(start=start, goal=goal, region=self.goal_region(goal),
                                 term=termination or Termination(), include_tree=include_tree,
-                                sampler=GoalBiasedSampler(uniform, goal, self.goal_bias) if self.goal_bias > 0
-                                else uniform, rng=np.random.default_rng(seed))
+                                sampler=self.state_sampler(goal), rng=np.random.default_rng(seed))
         if not self.si.validity(start):
             return self.result(data, PlanStatus.INVALID_START)
         if not self.si.validity(goal):

@@ -45,8 +45,8 @@ class Witnesses:
     """SST's witness set: points in ellipse units, in an array that grows (a linear scan finds the nearest),
     each with its representative node (None once removed)."""
 
-    def __init__(self, capacity: int = 256):
-        self.points = np.empty((capacity, 2))
+    def __init__(self, capacity: int = 256, dim: int = 2):
+        self.points = np.empty((capacity, dim))  # dim 3 on a terrain: (xdot, y, X) in ellipse units
         self.reps: list[int | None] = []
         self.n = 0
 

@@ -1,0 +1,39 @@
+"""A terrain plan's controls re-simulated from its start on the reference path's TerrainPropagator."""
+
+from __future__ import annotations
+
+from service.planning.goal import GOAL_V
+from service.planning.verify import MAX_DEVIATION, Verification
+from workers.model import make_propagator
+from workers.model.robot import PAPER, Robot
+from workers.model.terrain import Terrain
+from workers.model.terrain_step import TerrainPropagator
+
+
+def verify_terrain_plan(result, start, goal, terrain: Terrain, *, goal_x: float | None = None, robot: Robot = PAPER,
+                        goal_v: float = GOAL_V, propagator: TerrainPropagator | None = None) -> Verification:
+    """Verified when every step touches down and completes on the reference path, lands within MAX_DEVIATION of
+    the plan (the foothold and the next apex), and the end is the goal gait (relative to its last foothold)
+    beyond goal_x."""
+    plant = propagator or TerrainPropagator(make_propagator("reference", robot.params), terrain)
+    lyapunov = robot.lyapunov()
+    x = tuple(float(v) for v in start)
+    rel = (x[1], x[2] - float(terrain.height_at(x[0])))
+    deviation = energy = 0.0
+    for st in result.steps:
+        out = plant.propagate(x, st.control)
+        if not out.ok:
+            return Verification(verified=False, reason=f"step from {list(x)} failed: {out.kind}: {out.reason}")
+        dev = max([abs(a - b) for a, b in zip(out.next_state, st.next_state)] +
+                  [abs(a - b) for a, b in zip(out.foothold, st.foothold)])
+        deviation = max(deviation, dev)
+        energy += out.energy
+        x, rel = out.next_state, out.step.next_state
+    v_goal = lyapunov.at(rel, goal)
+    beyond = goal_x is None or x[0] >= goal_x
+    ok = result.found and beyond and v_goal <= goal_v * (1 + 1e-6) and deviation < MAX_DEVIATION
+    reason = "" if ok else ("not found" if not result.found else f"ends at X = {x[0]:.4g} < goal_x" if not beyond else
+                            f"final V to the goal {v_goal:.4g}" if v_goal > goal_v * (1 + 1e-6) else
+                            f"drifted {deviation:.1e} from the plan")
+    return Verification(verified=bool(ok), reason=reason, final_state=rel, v_goal=v_goal, max_deviation=deviation,
+                        energy_j=energy)
