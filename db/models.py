@@ -171,6 +171,7 @@ class Plan(Base):
     request: Mapped[dict] = mapped_column(JSON, deferred=True)
     result: Mapped[dict] = mapped_column(JSON, deferred=True)
     robot_id: Mapped[int] = robot_column("plans")
+    terrain_id: Mapped[int | None] = mapped_column(ForeignKey("terrains.id", name="fk_plans_terrain_id"), index=True)
 
 
 class Execution(Base):
@@ -191,9 +192,9 @@ class Execution(Base):
     # the execute job that stored it (None: run in a request): one execution per job (migration 0010)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL", name="fk_executions_job_id"))
     robot_id: Mapped[int] = robot_column("executions")
+    terrain_id: Mapped[int | None] = mapped_column(ForeignKey("terrains.id", name="fk_executions_terrain_id"), index=True)
 
     __table_args__ = (UniqueConstraint("job_id", name="uq_executions_job_id"),)
-
 
 
 class Benchmark(Base):
@@ -294,3 +295,6 @@ class ClientHold(Base):
     slot: Mapped[int] = mapped_column(Integer, primary_key=True)  # 0 .. HOPPER_MAX_PER_CLIENT - 1
     holder: Mapped[str] = mapped_column(String(64), index=True)  # the process (host/pid/random)
     expires_at: Mapped[float] = mapped_column(Float, index=True)  # free after this unless renewed (Unix seconds)
+
+
+from db.terrain_models import Terrain  # noqa: E402,F401 (plans.terrain_id, executions.terrain_id: NULL is flat)

@@ -11,6 +11,7 @@ from typing import Any, NamedTuple
 from db import PAPER_ROBOT_ID
 from db.record_base import Record, _from_orm, aware  # noqa: F401 (aware: the records' times, for the repositories)
 from db.robot_spec import ROBOT_NAME_MAX, RobotRecord, robot_columns  # noqa: F401 (records of the robots table)
+from db.terrain_spec import TerrainRecord, segments_key  # noqa: F401 (records of the terrains table)
 
 
 class JobKind(str, Enum):
@@ -166,6 +167,7 @@ class PlanRecord(Record):
     request: dict | None  # None in listings (they read no JSON payload)
     result: dict | None
     robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
+    terrain_id: int | None = None  # the terrain it was planned on; None: flat (migration 0013)
 
     @property
     def start(self) -> tuple[float, float] | None:
@@ -194,6 +196,7 @@ class ExecutionRecord(Record):
     trials: list | None  # None in listings
     job_id: int | None = None  # the execute job that stored it; None: run in a request
     robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
+    terrain_id: int | None = None  # the terrain it ran on (its plan's); None: flat (migration 0013)
 
     @classmethod
     def from_orm(cls, obj, *, with_trials: bool = True) -> "ExecutionRecord":

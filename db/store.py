@@ -6,6 +6,7 @@ so a retried task never makes a duplicate row, and a write retried after a lost 
 explicit step `migrate()`, and `require_migrated()` refuses a database that is behind.
 
     store.robots        RobotRepository        hoppers as data; every row below belongs to one (robot_id)
+    store.terrains      TerrainRepository      the ground plans and executions ran on (terrain_id; NULL flat)
     store.jobs          JobRepository          (db/repositories/jobs.py)
     store.fixed_points  FixedPointRepository
     store.samples       SampleRepository       the optimisation table
@@ -30,7 +31,7 @@ from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
 from db.repositories import (BenchmarkRepository, ClientHoldRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
                              PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, RobotCounts, RobotRepository, SampleFilter,
-                             SampleRepository)
+                             SampleRepository, TerrainRepository)
 from db.repositories.samples import SAMPLE_ORDERS
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
 from db.session import current_revision, head_revision, make_engine, upgrade
@@ -66,6 +67,7 @@ class Store:
         self.dialect = self.engine.dialect.name
         self.tx = Transactor(self.engine, self.url, retry_seconds=retry_seconds)
         self.robots = RobotRepository(self.tx)
+        self.terrains = TerrainRepository(self.tx)
         self.jobs = JobRepository(self.tx)
         self.fixed_points = FixedPointRepository(self.tx)
         self.samples = SampleRepository(self.tx)

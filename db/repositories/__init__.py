@@ -12,7 +12,8 @@ from db.repositories.rate_counts import RateCountRepository
 from db.repositories.robots import RobotCounts, RobotRepository
 from db.repositories.samples import FixedPointSummary, SampleFilter, SampleRepository
 from db.repositories.sessions import RevokedSessionRepository
+from db.repositories.terrains import TerrainRepository
 
 __all__ = ["BenchmarkRepository", "ClientHoldRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "FunnelRepository", "JobCounts", "JobRepository",
            "PlanRepository", "PolicyRepository", "RateCountRepository", "RevokedSessionRepository", "RobotCounts", "RobotRepository", "SampleFilter",
-           "SampleRepository"]
+           "SampleRepository", "TerrainRepository"]

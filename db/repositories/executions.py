@@ -22,14 +22,20 @@ def _plans_robot(s, plan_id: int, robot_id: int | None) -> int:
     return int(of_plan)
 
 
+def _plans_terrain(s, plan_id: int) -> int | None:
+    """The terrain an execution of plan_id runs on: the plan's (None: flat)."""
+    return s.scalar(select(Plan.terrain_id).where(Plan.id == plan_id))
+
+
 class ExecutionRepository(Repository):
     def add(self, *, plan_id: int, policy_id: int | None, controller: str, n_trials: int, success_rate: float,
             parameters: dict, summary: dict, trials: list, robot_id: int | None = None) -> int:
-        """Store an execution of plan_id; its robot is the plan's (robot_id, when given, must be it)."""
+        """Store an execution of plan_id; its robot is the plan's (robot_id, when given, must be it), and so is its
+        terrain (None: flat)."""
         def fn(s):
             e = Execution(plan_id=plan_id, policy_id=policy_id, controller=controller, n_trials=n_trials,
                           success_rate=success_rate, parameters=parameters, summary=summary, trials=trials,
-                          robot_id=_plans_robot(s, plan_id, robot_id))
+                          robot_id=_plans_robot(s, plan_id, robot_id), terrain_id=_plans_terrain(s, plan_id))
             s.add(e)
             s.flush()
             return e.id
@@ -52,6 +58,7 @@ class ExecutionRepository(Repository):
             if job is None:
                 raise StoreError(f"no job with id {job_id}")
             fields["robot_id"] = _plans_robot(s, fields["plan_id"], fields.get("robot_id", job.robot_id))
+            fields["terrain_id"] = _plans_terrain(s, fields["plan_id"])
             s.execute(insert(Execution).values(job_id=job_id, created_at=utcnow(), **fields)
                       .on_conflict_do_nothing(index_elements=[Execution.job_id]))
             eid = s.scalar(select(Execution.id).where(Execution.job_id == job_id))

@@ -27,7 +27,7 @@ def payload_bytes(request: dict, result: dict) -> int:
 class PlanRepository(Repository):
     def add(self, *, request: dict, result: dict, policy_id: int | None, anonymous: bool = False,
             keep_anonymous: int | None = None, keep_anonymous_bytes: int | None = None,
-            robot_id: int = PAPER_ROBOT_ID) -> int:
+            robot_id: int = PAPER_ROBOT_ID, terrain_id: int | None = None) -> int:
         """Log a plan. An anonymous one (made without the token) also prunes the anonymous log to its
         newest keep_anonymous plans and to its newest plans that weigh keep_anonymous_bytes in all, in
         the same transaction; a plan that was executed is kept (and not weighed).
@@ -37,12 +37,13 @@ class PlanRepository(Repository):
         (100 stored trees of 0.37 MB: 37 MB). (One compiled INSERT ... RETURNING
         with the values bound: the ORM's unit of work, or a statement built with its values, whose cache
         key SQLAlchemy computes over the JSON, cost more than the insert: 0.64 ms in all before.)"""
-        start, goal = request.get("start") or (None, None), request.get("goal") or (None, None)
+        # the listing's (xdot, y): a terrain plan's start is (X, xdot, Y), its last two numbers
+        start, goal = (request.get("start") or (None, None))[-2:], request.get("goal") or (None, None)
         values = dict(request=request, result=result, policy_id=policy_id, found=bool(result.get("found")),
                       status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)), start_xdot=start[0],
                       start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
                       anonymous=anonymous, created_at=utcnow(), payload_bytes=payload_bytes(request, result),
-                      robot_id=robot_id)
+                      robot_id=robot_id, terrain_id=terrain_id)
         every = prune_every(keep_anonymous if keep_anonymous is not None else 10_000)
 
         def fn(s):

@@ -1,0 +1,84 @@
+"""The terrains table: the ground plans and executions ran on. Segments come validated (workers/model/terrain
+checks them before a use case stores them; db imports nothing of workers). A named terrain is one row per name; a
+terrain sent inline (no name) is one row per segments (their key), found again when it is sent again."""
+
+from __future__ import annotations
+
+from sqlalchemy import func, select
+from sqlalchemy.exc import IntegrityError
+
+from db.errors import AlreadyExists
+from db.models import Execution, Plan, Terrain
+from db.records import TerrainRecord
+from db.terrain_spec import canonical_segments, segments_key
+from db.transaction import Repository
+
+
+def _name_taken(exc: IntegrityError) -> bool:
+    text = str(exc.orig)
+    return "uq_terrains_name" in text or "terrains.name" in text
+
+
+class TerrainRepository(Repository):
+    def add(self, segments, *, name: str | None = None, kind: str | None = None, options: dict | None = None,
+            description: str = "") -> TerrainRecord:
+        """Store a terrain; AlreadyExists when its name is taken (the unique name decides: of two processes adding
+        one name only one succeeds)."""
+        segs = canonical_segments(segments)
+        values = dict(name=name, key=segments_key(segs), n_segments=len(segs), segments=segs, kind=kind,
+                      options=options, description=description)
+
+        def fn(s):
+            row = Terrain(**values)
+            s.add(row)
+            s.flush()
+            return TerrainRecord.from_orm(row)
+
+        try:
+            return self.tx.run(fn, retry=False)  # an insert is not idempotent
+        except IntegrityError as exc:
+            if name is not None and _name_taken(exc):
+                raise AlreadyExists("terrain", name) from exc
+            raise
+
+    def inline(self, segments, *, description: str = "") -> TerrainRecord:
+        """The unnamed terrain of these segments: the one stored before, else a new row."""
+        key = segments_key(segments)
+        q = select(Terrain).where(Terrain.key == key, Terrain.name.is_(None)).order_by(Terrain.id).limit(1)
+        found = self.tx.run(lambda s: (lambda r: TerrainRecord.from_orm(r) if r else None)(s.scalars(q).first()))
+        return found if found is not None else self.add(segments, description=description)
+
+    def named(self, name: str, segments, *, kind: str | None = None, options: dict | None = None,
+              description: str = "") -> TerrainRecord:
+        """The terrain called `name`: the one stored, else these segments stored under it (a preset on its first
+        use; two processes storing one preset at once both get the one row)."""
+        found = self.get(name)
+        if found is not None:
+            return found
+        try:
+            return self.add(segments, name=name, kind=kind, options=options, description=description)
+        except AlreadyExists:
+            return self.get(name)
+
+    def get(self, name: str) -> TerrainRecord | None:
+        q = select(Terrain).where(Terrain.name == name)
+        return self.tx.run(lambda s: (lambda r: TerrainRecord.from_orm(r) if r else None)(s.scalars(q).first()))
+
+    def get_id(self, terrain_id: int) -> TerrainRecord | None:
+        return self._by_id(Terrain, terrain_id, TerrainRecord.from_orm)
+
+    def list(self, *, limit: int = 100, offset: int = 0) -> list[TerrainRecord]:
+        q = select(Terrain).order_by(Terrain.id).limit(limit).offset(offset)
+        return self.tx.run(lambda s: [TerrainRecord.from_orm(t) for t in s.scalars(q)])
+
+    def count(self) -> int:
+        return self.tx.run(lambda s: int(s.scalar(select(func.count(Terrain.id)))))
+
+    def usage(self, terrain_id: int) -> dict[str, int]:
+        """Plans and executions that ran on it (the tables without any left out)."""
+        def fn(s):
+            counts = {t: int(s.scalar(select(func.count()).select_from(m).where(m.terrain_id == terrain_id)))
+                      for t, m in (("plans", Plan), ("executions", Execution))}
+            return {t: n for t, n in counts.items() if n}
+
+        return self.tx.run(fn)

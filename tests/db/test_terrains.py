@@ -1,0 +1,68 @@
+"""Terrains in the store (issue 32, migration 0013), against SQLite and Postgres: the terrain `flat` is id 1
+(workers/model/terrain.flat()'s segments), presets are stored by name once, an inline terrain once per segments,
+and a plan and its executions name the terrain they ran on (NULL: flat ground, as every row before)."""
+
+import pytest
+from sqlalchemy import text
+
+from db.errors import AlreadyExists
+from db.session import downgrade, upgrade
+from db.store import Store
+from db.terrain_spec import segments_key
+from workers.model import terrain_courses
+from workers.model.terrain import flat
+
+
+def test_the_migration_holds_flat(store):
+    rec = store.terrains.get("flat")
+    assert rec.id == 1 and rec.segments == [list(s) for s in flat().segments] and rec.n_segments == 1
+    assert rec.key == segments_key(flat().segments) and store.terrains.get_id(1) == rec
+    # the migration's own copy of the key's rule is the module's
+    assert segments_key([[0, 1, 2]]) == segments_key([[0.0, 1.0, 2.0]]) != segments_key([[0.0, 1.0, 2.5]])
+
+
+def test_presets_by_name_and_inline_terrains_by_segments(store):
+    stairs = terrain_courses.PRESETS["stairs"]
+    a = store.terrains.named("stairs", stairs.segments, kind="stairs", options={"seed": 0})
+    b = store.terrains.named("stairs", [[0, 1, 0]])  # stored once: the name finds the row
+    assert a == b and a.segments == [list(s) for s in stairs.segments] and a.options == {"seed": 0}
+    segs = [[0.0, 2.0, 0.0], [2.0, 4.0, 0.1]]
+    c = store.terrains.inline(segs)
+    assert store.terrains.inline([[0, 2, 0], [2, 4, 0.1]]) == c and c.name is None
+    assert store.terrains.inline([[0.0, 2.0, 0.0], [2.0, 4.0, 0.2]]).id != c.id
+    with pytest.raises(AlreadyExists):
+        store.terrains.add(segs, name="stairs")
+    assert [t.name for t in store.terrains.list()] == ["flat", "stairs", None, None] and store.terrains.count() == 4
+
+
+def test_a_plan_and_its_execution_name_their_terrain(store):
+    t = store.terrains.inline([[-5.0, 20.0, 0.0]])
+    request = {"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": t.id}
+    pid = store.plans.add(request=request, result={"found": True, "status": "found", "n_steps": 2}, policy_id=None,
+                          terrain_id=t.id)
+    flat_pid = store.plans.add(request={"start": [2.0, 1.3], "goal": [5.0, 1.3]}, result={"found": False},
+                               policy_id=None)
+    rec = store.plans.get(pid)
+    assert rec.terrain_id == t.id and rec.start == (2.0, 1.3)  # the listing's (xdot, Y) of (X, xdot, Y)
+    assert store.plans.get(flat_pid).terrain_id is None
+    eid = store.executions.add(plan_id=pid, policy_id=None, controller="feedback", n_trials=1, success_rate=1.0,
+                               parameters={}, summary={}, trials=[])
+    assert store.executions.get(eid).terrain_id == t.id  # the plan's
+    assert store.terrains.usage(t.id) == {"plans": 1, "executions": 1} and store.terrains.usage(1) == {}
+
+
+def test_0013_goes_back_and_up(db_url):
+    store = Store(db_url)
+    upgrade(store.engine, "0012")
+    with store.engine.begin() as c:
+        c.execute(text("INSERT INTO plans (id, created_at, found, status, n_steps, request, result) "
+                       "VALUES (1, '2026-12-17 10:00:00', false, 'no_path', 0, '{}', '{}')"))
+    assert store.migrate() == "0013"
+    assert store.plans.get(1).terrain_id is None and store.terrains.get("flat").id == 1
+    downgrade(store.engine, "0012")
+    with store.engine.connect() as c:
+        cols = {r[1] for r in c.execute(text("PRAGMA table_info(plans)"))} if store.dialect == "sqlite" else \
+            {r[0] for r in c.execute(text("SELECT column_name FROM information_schema.columns WHERE table_name = 'plans' "
+                                          "AND table_schema = current_schema()"))}
+    assert "terrain_id" not in cols and "robot_id" in cols
+    assert store.migrate() == "0013" and store.plans.get(1) is not None
