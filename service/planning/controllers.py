@@ -171,11 +171,16 @@ def controller_name(name: str) -> str:
 def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | None = None,
                     lyapunov: OrbitalLyapunov | None = None, robot: Robot = PAPER) -> Controller:
     """The controller of that name, for executions of a plan to `goal` made with planner_config for `robot`
-    (its lyapunov function unless given, its model and actuator limits, its planning box for replans)."""
+    (its lyapunov function unless given, its model and actuator limits, its planning box for replans). policy None
+    (a robot with no policy yet): the online laws solve from their own starts, and replans choose each step's
+    control with the online law."""
+    from service.planning.sampling import online_control_sampler
+
     name = controller_name(name)
     lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
     law_name, replans = CONTROLLERS[name]
-    following = Replan(policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot) if replans \
-        else Follow()
+    controls = online_control_sampler(robot) if policy is None and replans else None
+    following = Replan(policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot,
+                       controls=controls) if replans else Follow()
     law = None if law_name is None else make_law(law_name, policy, lyapunov, robot=robot)
     return Controller(law, following, name=name, goal=goal, lyapunov=lyapunov)

@@ -72,6 +72,28 @@ def test_a_similar_robots_plan_is_the_papers_mapped(robot, scenario):
             assert b.mcot == pytest.approx(a.mcot, rel=1e-6)
 
 
+@pytest.mark.parametrize("planner", ["rrt", "rrt-robust"])
+def test_every_rrt_plans_the_same_for_a_similar_robot(planner):
+    units = similarity(PAPER, BIG)
+    _, _, paper = _plan(PAPER, 3, 1, planner)
+    start, goal, mine = _plan(BIG, 3, 1, planner)
+    assert paper.found and mine.found and mine.n_steps == paper.n_steps
+    assert verify_plan(mine, start, goal, robot=BIG).verified
+    # the energy of a step is mu lam times the paper's (16.1: a 560 kg hopper on a 2.3 m leg), its MCOT the same
+    assert mine.energy_j == pytest.approx(paper.energy_j * units.energy, rel=1e-6)
+
+
+def test_online_replanning_needs_no_policy():
+    # pushes of sigma = 1 leave the plan's funnels: the replans are planned with the online law, in the small
+    # robot's box (the reasons name it)
+    start, goal, plan = _plan(SMALL, 0, SEEDS[0], "rrt-robust")
+    ex = Executor(make_controller("online-replan", None, goal, robot=SMALL), plan, start, goal,
+                  plant=Plant("fast", robot=SMALL), push_sigma=1.0, hold=0)
+    _, trials = ex.run(4, seed=1)
+    assert sum(t.replans for t in trials) > 0
+    assert all("y in [0.5, 1]" in t.reason for t in trials if t.reason.startswith("pushed"))
+
+
 def test_a_plan_for_a_robot_fails_verification_on_another():
     # the check has teeth: the small robot's plan re-simulated on the paper's hopper goes nowhere near its goal
     start, goal, plan = _plan(SMALL, 0, SEEDS[0])
