@@ -3,21 +3,14 @@ Alembic migrations in db/migrations; tests check that the two agree."""
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import datetime
 
 from sqlalchemy import (JSON, BigInteger, Boolean, DateTime, Float, ForeignKey, Index, Integer, LargeBinary, String, Text,
                         UniqueConstraint, true)
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy.orm import Mapped, mapped_column
 
 from db import PAPER_ROBOT_ID
-
-
-def utcnow() -> datetime:
-    return datetime.now(timezone.utc)
-
-
-class Base(DeclarativeBase):
-    pass
+from db.model_base import Base, utcnow  # noqa: F401 (the repositories' clock, as before)
 
 
 def robot_column(table: str) -> Mapped[int]:

@@ -1,0 +1,191 @@
+"""Terrains (issue 32): the ground a plan runs on, by id, by a preset's name or inline; stored, so a plan and its
+executions name it (plans.terrain_id; NULL is flat ground). One place decides what a terrain reference means and
+what is wrong with one (a 422 naming the segment and the rule: workers/model/terrain.TerrainError), and what a start
+on it must satisfy (above the ground under it, the goal position ahead of it).
+
+Presets (workers.model.terrain_courses.PRESETS) are stored under their names on first use; `flat` is stored by the
+migration (id 1). A terrain sent inline is stored once per segments (db: its key), when the plan that uses it is.
+"""
+
+from __future__ import annotations
+
+import math
+from datetime import datetime
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
+
+from service.usecases.context import Context
+from service.usecases.errors import Conflict, InvalidRequest, NotFound
+from service.usecases.fields import Finite, JsonId, Page, PageQuery, Whole
+from workers.model import terrain_courses
+from workers.model.terrain import MAX_SEGMENTS, Terrain, TerrainError
+
+TerrainName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9_-]{0,59}$")]
+SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights relative to the start's ground; x not "
+                        f"covered is a gap. 422 naming the segment when one is reversed, empty, not finite or overlaps "
+                        f"another, or when there are none or more than MAX_SEGMENTS = {MAX_SEGMENTS}")
+
+
+def terrain_of(segments, *, name: str = "", description: str = "", where: str = "terrain") -> Terrain:
+    """The Terrain of raw segments; InvalidRequest naming the part and the rule when they are not one."""
+    try:
+        return Terrain.from_segments(segments, name=name, description=description)
+    except TerrainError as exc:
+        raise InvalidRequest(f"{where}.{exc.field}: {exc.message}") from None
+
+
+class InlineTerrain(BaseModel):
+    """A terrain sent in a request: its segments (checked by workers.model.terrain.Terrain)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    segments: list[Any] = Field(description=SEGMENTS_DESCRIPTION, examples=[[[-2.0, 2.0, 0.0], [2.0, 20.0, 0.1]]])
+    description: Annotated[str, StringConstraints(max_length=2000)] | None = None
+
+    @model_validator(mode="after")
+    def _a_terrain(self):
+        try:
+            Terrain.from_segments(self.segments)
+        except TerrainError as exc:
+            raise ValueError(f"{exc.field}: {exc.message}") from None
+        return self
+
+
+#: What a request's "terrain" may be: a stored terrain's id, a preset's or a stored terrain's name, or the segments.
+TerrainRef = JsonId | TerrainName | InlineTerrain
+TERRAIN_FIELD = Field(None, description="the ground to plan on: a stored terrain's id (GET /terrains), a preset's "
+                      f"name ({', '.join(terrain_courses.PRESETS)}) or a stored one's, or {{\"segments\": [...]}}; "
+                      "absent: flat ground, the plan as without terrains (start [xdot, y])")
+
+
+class GeneratedTerrain(BaseModel):
+    """A seeded course of workers.model.terrain_courses.generate: its kind and options."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    kind: str = Field(description=f"one of flat, {', '.join(terrain_courses.KINDS)}")
+    seed: Whole(ge=0, le=2**31 - 1) = 0
+    options: dict[str, Finite | str | int] = Field(default_factory=dict, description="the kind's options "
+                                                   "(step_height, tread, direction, stone, gap, sigma, length, ...)")
+
+
+class TerrainRequest(BaseModel):
+    """A terrain to store: its segments, or a generated course; a name (unique) or none."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: TerrainName | None = Field(None, description="1-60 lower-case letters, digits, '-' or '_' (not a preset's)")
+    segments: list[Any] | None = Field(None, description=SEGMENTS_DESCRIPTION)
+    generate: GeneratedTerrain | None = None
+    description: Annotated[str, StringConstraints(max_length=2000)] | None = None
+
+
+class TerrainView(BaseModel):
+    id: int
+    name: str | None
+    created_at: datetime | None = None
+    n_segments: int
+    x_range: tuple[float, float]
+    height_range: tuple[float, float]
+    gaps: int = Field(description="gaps between segments")
+    kind: str | None = None
+    options: dict | None = None
+    description: str = ""
+    segments: list[list[float]] | None = Field(None, description="the segments (GET /terrains/{id}; not in listings)")
+    usage: dict[str, int] | None = Field(None, description="plans and executions that ran on it (GET /terrains/{id})")
+
+
+TerrainsPage = Page[TerrainView]
+
+
+def _view(rec, *, full: bool = False) -> TerrainView:
+    t = Terrain.from_segments(rec.segments)
+    heights = t.heights
+    return TerrainView(id=rec.id, name=rec.name, created_at=rec.created_at, n_segments=rec.n_segments,
+                       x_range=t.x_range, height_range=(float(heights.min()), float(heights.max())),
+                       gaps=len(t.gaps()), kind=rec.kind, options=rec.options, description=rec.description,
+                       segments=rec.segments if full else None)
+
+
+def resolve_terrain(ctx: Context, ref) -> tuple[Terrain, object]:
+    """The Terrain a request names, and how to store it: a callable returning its row (called when the plan is
+    stored: nothing is stored for a request refused). NotFound for an unknown id or name."""
+    store = ctx.store
+    if isinstance(ref, InlineTerrain) or isinstance(ref, dict):
+        body = ref if isinstance(ref, InlineTerrain) else InlineTerrain.model_validate(ref)
+        t = terrain_of(body.segments, description=body.description or "")
+        return t, lambda: store.terrains.inline(t.segments, description=t.description)
+    if isinstance(ref, int) and not isinstance(ref, bool):
+        rec = store.terrains.get_id(ref)
+        if rec is None:
+            raise NotFound(f"no terrain with id {ref} (GET /terrains lists them)")
+        return terrain_of(rec.segments, name=rec.name or ""), lambda: rec
+    preset = terrain_courses.PRESETS.get(ref)
+    if preset is not None:
+        return preset, lambda: store.terrains.named(ref, preset.segments, description=preset.description)
+    rec = store.terrains.get(ref)
+    if rec is None:
+        raise NotFound(f"no terrain named {ref!r}; the presets: {', '.join(terrain_courses.PRESETS)} (or a stored "
+                       "terrain's id or name: GET /terrains)")
+    return terrain_of(rec.segments, name=rec.name or ""), lambda: rec
+
+
+def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: float) -> None:
+    """InvalidRequest naming the field when the start (X, xdot, Y) lies over a gap or its body is not above the
+    ground under it by more than the leg length l0 (the toe would be in the ground at any angle), or when the goal
+    position lies behind it."""
+    if len(start) != 3:
+        raise InvalidRequest(f"start: on a terrain the start is [X, xdot, Y] (3 numbers), got {len(start)}")
+    X, _, Y = (float(v) for v in start)
+    if not all(math.isfinite(float(v)) for v in start):
+        raise InvalidRequest(f"start: {list(start)} is not finite")
+    h = float(terrain.height_at(X))
+    if not math.isfinite(h):
+        raise InvalidRequest(f"start: X = {X:g} m lies over a gap: there is no ground under the body")
+    if not Y - h > l0:
+        raise InvalidRequest(f"start: the body at Y = {Y:g} m is {Y - h:g} m above the ground under it (height "
+                             f"{h:g} m at X = {X:g}), not above the leg length l0 = {l0:g} m")
+    if goal_x is not None and goal_x < X:
+        raise InvalidRequest(f"goal_x: {goal_x:g} m lies behind the start's X = {X:g} m")
+
+
+def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
+    """Store a terrain (its segments, or a generated course); InvalidRequest naming what is wrong, Conflict for a
+    taken or a preset's name. One insert: nothing half-stored."""
+    from db.errors import AlreadyExists
+
+    if (req.segments is None) == (req.generate is None):
+        raise InvalidRequest("segments: give the segments or generate (one of them)")
+    kind = options = None
+    if req.generate is not None:
+        g = req.generate
+        try:
+            t = terrain_courses.generate(g.kind, seed=g.seed, **g.options)
+        except TerrainError as exc:
+            raise InvalidRequest(f"generate.{exc.field}: {exc.message}") from None
+        kind, options = g.kind, {"seed": g.seed, **g.options}
+    else:
+        t = terrain_of(req.segments, where="terrain")
+    if req.name in terrain_courses.PRESETS:
+        raise Conflict(f"{req.name!r} is a preset's name (its segments are the preset's): choose another name")
+    try:
+        rec = ctx.store.terrains.add(t.segments, name=req.name, kind=kind, options=options,
+                                     description=req.description or t.description)
+    except AlreadyExists:
+        raise Conflict(f"a terrain named {req.name!r} exists already (GET /terrains)") from None
+    return _view(rec, full=True)
+
+
+def list_terrains(ctx: Context, query: PageQuery = PageQuery()) -> TerrainsPage:
+    recs = ctx.store.terrains.list(limit=query.limit, offset=query.offset)
+    return TerrainsPage.of(query, [_view(r) for r in recs], ctx.store.terrains.count())
+
+
+def show_terrain(ctx: Context, terrain_id: int) -> TerrainView:
+    rec = ctx.store.terrains.get_id(terrain_id)
+    if rec is None:
+        raise NotFound(f"no terrain with id {terrain_id} (GET /terrains lists them)")
+    view = _view(rec, full=True)
+    view.usage = ctx.store.terrains.usage(rec.id)
+    return view
