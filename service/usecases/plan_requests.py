@@ -8,14 +8,15 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, RootModel, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, RootModel, WithJsonSchema, field_validator, model_validator
 
 from service.planning.objective import ObjectiveName
 from service.planning.planners import (DEFAULT_PLANNER, PLANNERS, NoOptions, PlannerConfig, PlannerName, SSTOptions,
                                        planners_taking)
 from service.planning.space import StateValidity, VerifiedFunnels
 from service.usecases.errors import Conflict
-from service.usecases.fields import Finite, Flag, JsonId, Seed, Whole, state_in
+from service.usecases.fields import Finite, Flag, JsonId, Pair, Seed, Whole, state_in
+from service.usecases.terrains import TERRAIN_FIELD, TerrainRef
 
 #: The longest time budget a request may ask for (ms).
 MAX_TIME_BUDGET_MS = 10_000.0
@@ -35,7 +36,24 @@ def valid_state(v):
     return v
 
 
-Start = apex_state("apex state (xdot m/s, y m) to start from")
+#: An apex state on a terrain: (X m, xdot m/s, Y m).
+Triple = tuple[Finite, Finite, Finite]
+TERRAIN_START = {"type": "array", "minItems": 3, "maxItems": 3, "description": "with \"terrain\": the apex (X m, "
+                 "xdot m/s, Y m), Y above the datum; its (xdot, Y - h(X)) inside the planning box, above the leg length "
+                 "over the ground under X", "items": {"type": "number"}}
+#: What a plan request's 422 also answers for a terrain (its schema cannot say: the ground is the terrain's).
+TERRAIN_RULE = ("with \"terrain\": start is [X, xdot, Y] over ground, more than the leg length above the ground under "
+                "X, its relative state (xdot, Y - h) in the planning box; goal_x not behind X; the segments a terrain")
+
+
+def or_terrain_start(flat):
+    """A start field: the flat [xdot, y] (`flat`, with its schema) or, with a terrain, [X, xdot, Y]."""
+    schema = flat.__metadata__[-1].json_schema
+    return Annotated[Pair | Triple, WithJsonSchema({"anyOf": [schema, TERRAIN_START], "description": schema.get(
+        "description", "")})]
+
+
+Start = or_terrain_start(apex_state("apex state (xdot m/s, y m) to start from"))
 Goal = apex_state("apex state (xdot m/s, y m) to reach")
 
 
@@ -68,11 +86,27 @@ class PlanFields(BaseModel):
         "assumed", description="assumed: every fixed point's funnel is V <= c = 1 (the paper); verified: V <= c* "
         "verified for the policy (GET /policies/{id}/funnels), each step's fixed point placed and the goal's "
         "funnel tested against it")
+    terrain: TerrainRef | None = TERRAIN_FIELD
+    goal_x: Finite | None = Field(None, description="with \"terrain\": the goal gait is reached at X >= goal_x (m), "
+                                  "not behind the start's X; absent: anywhere")
 
     @field_validator("start", "goal")
     @classmethod
     def _valid_state(cls, v):
+        if len(v) == 3:  # [X, xdot, Y]: checked against its terrain (terrains.check_terrain_start)
+            return v
         return valid_state(v)
+
+    @model_validator(mode="after")
+    def _start_fits_terrain(self):
+        if self.terrain is None:
+            if len(self.start) == 3:
+                raise ValueError("start: [X, xdot, Y] is a start on a terrain: give \"terrain\", or start [xdot, y]")
+            if self.goal_x is not None:
+                raise ValueError("goal_x: a goal position needs a terrain (\"terrain\")")
+        elif len(self.start) != 3:
+            raise ValueError("start: on a terrain the start is [X, xdot, Y] (3 numbers)")
+        return self
 
 
 _SST_ONLY = "sst's option: with this planner only null (or absent), as requests before the planners' own options sent"

@@ -9,17 +9,20 @@ from typing import get_args
 
 from pydantic import Field
 
+from db import PAPER_ROBOT_ID
 from db.records import PlanRecord
 from service.planning.planners import PlannerName, build_planner
 from service.planning.result import PlanResult
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
+from workers.model.robot import PAPER
 from service.usecases.context import Context
-from service.usecases.errors import NotFound
+from service.usecases.errors import Conflict, NotFound
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
+from service.usecases.terrain_plans import TerrainPlanOutcome, is_terrain_plan, make_terrain_plan, terrain_outcome
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
-from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, PlanFields, PlanRequest,  # noqa: F401
+from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, TERRAIN_RULE, PlanFields, PlanRequest,  # noqa: F401
                                             RRTPlanRequest, SSTPlanRequest, apex_state, funnels_record,
                                             plan_configuration, plan_request, planner_config, valid_state)
 
@@ -104,7 +107,7 @@ def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float 
 
 
 def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | None = None,
-              anonymous: bool = False, stop: threading.Event | None = None) -> PlanOutcome:
+              anonymous: bool = False, stop: threading.Event | None = None) -> PlanOutcome | TerrainPlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped, and the
     verified funnels it planned on, which its executions' replans compose); never raises for a plan that was
     not found: that is a status.
@@ -118,6 +121,10 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
     policy = ctx.policies.get(req.policy_id)
     config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id)
+    if req.terrain is not None:  # from [X, xdot, Y] over the ground to the gait beyond goal_x (terrain_plans.py)
+        return make_terrain_plan(ctx, req, config, policy, robot=PAPER, robot_id=PAPER_ROBOT_ID, deadline=deadline,
+                                 anonymous=anonymous, stop=stop, funnels_record=funnels_record,
+                                 margin_advice=margin_advice)
     planner = build_planner(policy, config=config)
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     with ctx.gate.turn(until=deadline) as got_turn:
@@ -143,7 +150,9 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
                                        advice=stored["advice"] or execution_advice(request), **fields)
 
 
-def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:
+def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome | TerrainPlanOutcome:
+    if is_terrain_plan(rec):
+        return terrain_outcome(rec, include_tree=include_tree)
     out = PlanOutcome.model_validate({**rec.result, "id": rec.id, "created_at": rec.created_at,
                                       "request": rec.request,
                                       "advice": rec.result.get("advice") or execution_advice(rec.request or {})})
@@ -152,7 +161,7 @@ def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:
     return out
 
 
-def get_plan(ctx: Context, plan_id: int, *, include_tree: bool = False) -> PlanOutcome:
+def get_plan(ctx: Context, plan_id: int, *, include_tree: bool = False) -> PlanOutcome | TerrainPlanOutcome:
     rec = ctx.store.plans.get(plan_id)
     if rec is None:
         raise NotFound(f"no plan with id {plan_id}")
@@ -170,6 +179,9 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
     from service.figures.plan_figure import plan_figure_png
 
     plan = get_plan(ctx, plan_id, include_tree=True)
+    if isinstance(plan, TerrainPlanOutcome):
+        raise Conflict(f"plan {plan_id} was made on a terrain: its figure (X against height, the footholds) is not "
+                       "drawn here; GET /plans/{id} holds every apex and foothold")
 
     def draw() -> bytes:
         with ctx.gate.turn():

@@ -13,7 +13,8 @@ import math
 from datetime import datetime
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, StringConstraints, model_validator
+from pydantic import (BaseModel, ConfigDict, Field, StringConstraints, TypeAdapter, ValidationError, WrapValidator,
+                      model_validator)
 
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
@@ -52,8 +53,28 @@ class InlineTerrain(BaseModel):
         return self
 
 
+def _one_terrain(v, handler):
+    """A terrain reference checked as the one kind its JSON type says (an error names that kind's rule only)."""
+    if isinstance(v, InlineTerrain):
+        return v
+    if isinstance(v, dict):
+        kind = InlineTerrain
+    elif isinstance(v, str):
+        kind = TerrainName
+    elif isinstance(v, (int, float)) and not isinstance(v, bool):
+        kind = JsonId
+    else:
+        raise ValueError(f"must be a terrain's id, a name or {{\"segments\": [...]}}, got {v!r}")
+    try:
+        return TypeAdapter(kind).validate_python(v)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        where = ".".join(str(p) for p in e["loc"])
+        raise ValueError(f"{where + ': ' if where else ''}{e['msg'].removeprefix('Value error, ')}") from None
+
+
 #: What a request's "terrain" may be: a stored terrain's id, a preset's or a stored terrain's name, or the segments.
-TerrainRef = JsonId | TerrainName | InlineTerrain
+TerrainRef = Annotated[JsonId | TerrainName | InlineTerrain, WrapValidator(_one_terrain)]
 TERRAIN_FIELD = Field(None, description="the ground to plan on: a stored terrain's id (GET /terrains), a preset's "
                       f"name ({', '.join(terrain_courses.PRESETS)}) or a stored one's, or {{\"segments\": [...]}}; "
                       "absent: flat ground, the plan as without terrains (start [xdot, y])")

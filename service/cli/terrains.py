@@ -1,0 +1,154 @@
+"""`hopper terrains list|show|add`, and what `hopper plan --terrain` reads and prints (a terrain reference, the
+start [X, xdot, Y], the footholds per step)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+
+import click
+
+from service.cli.common import build, db_option, json_option, open_ctx
+from service.cli.render import echo_json, table, when
+from service.usecases import terrains
+from service.usecases.errors import InvalidRequest
+from workers.model import terrain_courses
+
+
+def _json_file(path: str, flag: str):
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except OSError as exc:
+        raise InvalidRequest(f"{flag}: cannot read {path}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise InvalidRequest(f"{flag}: {path} is not JSON: {exc}") from None
+
+
+def terrain_ref(text: str | None, flag: str = "--terrain"):
+    """A terrain reference from the flag: a stored terrain's id (digits), a file of JSON ({"segments": [...]}, or
+    the list of segments alone), else a name (a preset's or a stored terrain's)."""
+    if text is None:
+        return None
+    if text.isdigit():
+        return int(text)
+    if text.endswith(".json") or "/" in text:
+        body = _json_file(text, flag)
+        if isinstance(body, list):
+            body = {"segments": body}
+        if not isinstance(body, dict):
+            raise InvalidRequest(f"{flag}: {text} must hold {{\"segments\": [...]}} or a list of segments")
+        return {k: v for k, v in body.items() if k in ("segments", "description")}
+    return text
+
+
+def parse_apex(text: str, flag: str) -> tuple[float, float, float]:
+    """X,XDOT,Y: a start on a terrain."""
+    try:
+        values = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise InvalidRequest(f"{flag} must be three numbers X,XDOT,Y on a terrain, got {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidRequest(f"{flag} must be finite, got {text!r}")
+    return values
+
+
+def print_terrain_plan(p) -> None:
+    """A terrain plan's steps: each apex [X, xdot, Y], the control, the foothold [x, h] and the next apex."""
+    s, g = p.request["start"], p.request["goal"]
+    where = f" beyond X = {p.goal_x:g}" if p.goal_x is not None else ""
+    energy = f", {p.energy_j / 1000:.2f} kJ over {p.distance_m:.2f} m" if p.energy_j is not None else ""
+    table(f"plan {p.id} on terrain {p.terrain_id}{' ' + p.terrain if p.terrain else ''}: ({s[0]:g}, {s[1]:g}, "
+          f"{s[2]:g}) -> ({g[0]:g}, {g[1]:g}){where}: {p.status}, {p.n_steps} steps{energy}, tree {p.tree_size}, "
+          f"{p.elapsed_ms:.1f} ms",
+          ("step", "apex X, xdot, Y", "θ", "P_c", "P_r", "foothold x, h", "next apex", "relative next", "V next",
+           "V goal"),
+          [(i, "({:.3f}, {:.3f}, {:.3f})".format(*st.state), f"{st.control[0]:.4f}", f"{st.control[1]:.0f}",
+            f"{st.control[2]:.0f}", "({:.3f}, {:.3f})".format(*st.foothold),
+            "({:.3f}, {:.3f}, {:.3f})".format(*st.next_state), "({:.3f}, {:.3f})".format(*st.next_relative),
+            f"{st.v_next:.4f}", f"{st.v_goal:.4f}") for i, st in enumerate(p.steps, 1)])
+    if p.verification is not None:
+        v = p.verification
+        click.echo(f"reference re-simulation on the terrain: {'verified' if v.verified else 'NOT verified'}"
+                   + (f" (largest deviation {v.max_deviation:.1e})" if v.verified else f" ({v.reason})"))
+    if not p.found and p.closest:
+        c = p.closest
+        click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}, {c.state[2]:.3f}) at "
+                   f"V = {c.v_goal:.3f} from the goal gait, {c.n_steps} steps")
+    if p.advice:
+        click.echo(f"advice: {p.advice}")
+
+
+def _print_terrain(t: terrains.TerrainView) -> None:
+    rows = [("id", t.id), ("name", t.name or "-"), ("segments", t.n_segments),
+            ("x range", "[{:g}, {:g}] m".format(*t.x_range)), ("heights", "[{:g}, {:g}] m".format(*t.height_range)),
+            ("gaps", t.gaps), ("generated", f"{t.kind} {t.options}" if t.kind else "-"), ("created", when(t.created_at)),
+            ("description", t.description or "-")]
+    if t.usage is not None:
+        rows.append(("used by", ", ".join(f"{n} {k}" for k, n in t.usage.items()) or "nothing yet"))
+    table(f"terrain {t.id}", ("", ""), rows, justify="left")
+
+
+def _option_value(text: str):
+    """A course option from KEY=VALUE: a whole number, a number, else the text (direction=up)."""
+    if re.fullmatch(r"[-+]?[0-9]+", text):
+        return int(text)
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def register(cli: click.Group) -> None:
+    @cli.group("terrains", short_help="The terrains plans run on: list, show, add.")
+    def terrains_group() -> None:
+        """The ground plans and executions run on: flat, the presets used so far, those sent or added."""
+
+    @terrains_group.command("list", short_help="List the stored terrains.")
+    @db_option
+    @json_option
+    def terrains_list(db_url, as_json) -> None:
+        page = terrains.list_terrains(open_ctx(db_url))
+        if as_json:
+            return echo_json(page)
+        table(f"terrains ({page.total}; presets: {', '.join(terrain_courses.PRESETS)})",
+              ("id", "name", "segments", "x range", "heights", "gaps", "description"),
+              [(t.id, t.name or "-", t.n_segments, "[{:g}, {:g}]".format(*t.x_range),
+                "[{:g}, {:g}]".format(*t.height_range), t.gaps, (t.description or "")[:50]) for t in page.items])
+
+    @terrains_group.command("show", short_help="One terrain, and what ran on it.")
+    @click.argument("terrain_id", type=int)
+    @db_option
+    @json_option
+    def terrains_show(terrain_id, db_url, as_json) -> None:
+        t = terrains.show_terrain(open_ctx(db_url), terrain_id)
+        return echo_json(t) if as_json else _print_terrain(t)
+
+    @terrains_group.command("add", short_help="Store a terrain: a file of segments or a generated course.")
+    @click.option("--file", "path", metavar="FILE.json", help="{\"segments\": [[x_start, x_end, height], ...]}")
+    @click.option("--generate", "kind", metavar="KIND", help=f"a course: {', '.join(terrain_courses.KINDS)}")
+    @click.option("--seed", type=int, help="the course's seed (default 0)")
+    @click.option("--option", "options", multiple=True, metavar="KEY=VALUE", help="the course's options, e.g. gap=0.2")
+    @click.option("--name", help="a unique name (default none)")
+    @click.option("--description", help="what it is")
+    @db_option
+    @json_option
+    def terrains_add(path, kind, seed, options, name, description, db_url, as_json) -> None:
+        segments = None
+        if path is not None:
+            body = _json_file(path, "--file")
+            segments = body.get("segments") if isinstance(body, dict) else body
+        opts = {}
+        for o in options:
+            key, sep, value = o.partition("=")
+            if not sep:
+                raise InvalidRequest(f"--option must be KEY=VALUE, got {o!r}")
+            opts[key] = _option_value(value)
+        generate = None if kind is None else {"kind": kind, "seed": seed or 0, "options": opts}
+        req = build(terrains.TerrainRequest, {"segments": "--file", "generate": "--generate", "name": "--name"},
+                    name=name, segments=segments, generate=generate, description=description)
+        t = terrains.add_terrain(open_ctx(db_url), req)
+        return echo_json(t) if as_json else _print_terrain(t)
