@@ -17,9 +17,11 @@ from service.cli.common import (
     policy_ref,
 )
 from service.cli.render import echo_json, table, write_bytes
+from service.cli.terrains import parse_apex, print_terrain_plan, terrain_ref
 from service.usecases.errors import InvalidRequest, WorkFailed
 from service.usecases import executions, plans, scenarios
 from service.usecases.plans import PlannerName
+from workers.model import terrain_courses
 
 PLANNER_NAMES = list(get_args(PlannerName))
 PLAN_FLAGS = {"start": "--from", "goal": "--to", "policy_id": "--policy", "time_budget_ms": "--time-budget-ms"}
@@ -74,15 +76,23 @@ def register(cli: click.Group) -> None:
     @click.option("--margin", is_flag=True, help="sst: rrt-robust's funnel rules too, for a plan to execute")
     @click.option("--funnels", type=click.Choice(["assumed", "verified"]), help="the funnels composed: assumed "
                   "V <= c (default, the paper) or verified V <= c* of the policy (`hopper validate --funnels`)")
+    @click.option("--terrain", metavar="NAME|FILE.json|ID", help="plan on a terrain: a preset's name "
+                  f"({', '.join(terrain_courses.PRESETS)}), a file of {{\"segments\": [...]}} or a stored terrain's id; "
+                  "--from is then X,XDOT,Y and the footholds are printed per step")
+    @click.option("--goal-x", type=float, help="with --terrain: the goal gait is reached at X >= this (m)")
     @policy_option
     @db_option
     @click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
     @output_option("--plot", "plot_path", help="draw the plan (PNG), like Fig. 6/7")
     @json_option
     def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, clearance, objective, margin, funnels,
-             policy, db_url, no_verify, plot_path, as_json) -> None:
+             terrain, goal_x, policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
-        req = build(plans.plan_request, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
+        if terrain is not None and plot_path:
+            raise InvalidRequest("--plot: a plan on a terrain is not drawn here (its steps print every foothold)")
+        first = parse_apex(start, "--from") if terrain is not None else parse_pair(start, "--from")
+        req = build(plans.plan_request, {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x"},
+                    terrain=terrain_ref(terrain), goal_x=goal_x, start=first, goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
                     max_step_v=max_step_v, clearance=clearance, objective=objective,
                     margin=margin, funnels=funnels, policy_id=policy_ref(policy), verify=not no_verify,
@@ -93,7 +103,7 @@ def register(cli: click.Group) -> None:
             write_bytes(plot_path, plans.plan_figure(ctx, out.id))
         if as_json:
             return echo_json(out.model_dump(mode="json", exclude={"tree", "request"}))
-        print_plan(out)
+        print_terrain_plan(out) if terrain is not None else print_plan(out)
 
     @cli.command(short_help='Execute a plan on a plant against pushes and model error.')
     @click.option("--plan", "plan_id", type=int, help="a stored plan's id")

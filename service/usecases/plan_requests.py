@@ -8,7 +8,8 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, RootModel, WithJsonSchema, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, RootModel, Tag, WithJsonSchema, field_validator,
+                      model_validator)
 
 from service.planning.objective import ObjectiveName
 from service.planning.planners import (DEFAULT_PLANNER, PLANNERS, NoOptions, PlannerConfig, PlannerName, SSTOptions,
@@ -46,11 +47,16 @@ TERRAIN_RULE = ("with \"terrain\": start is [X, xdot, Y] over ground, more than 
                 "X, its relative state (xdot, Y - h) in the planning box; goal_x not behind X; the segments a terrain")
 
 
+def _start_kind(v) -> str:
+    return "terrain" if isinstance(v, (list, tuple)) and len(v) == 3 else "flat"
+
+
 def or_terrain_start(flat):
-    """A start field: the flat [xdot, y] (`flat`, with its schema) or, with a terrain, [X, xdot, Y]."""
+    """A start field: the flat [xdot, y] (`flat`, with its schema) or, with a terrain, [X, xdot, Y]; read as the one
+    its length says (an error is that one's: a NaN in [xdot, y] is not also a missing third number)."""
     schema = flat.__metadata__[-1].json_schema
-    return Annotated[Pair | Triple, WithJsonSchema({"anyOf": [schema, TERRAIN_START], "description": schema.get(
-        "description", "")})]
+    return Annotated[Annotated[Pair, Tag("flat")] | Annotated[Triple, Tag("terrain")], Discriminator(_start_kind),
+                     WithJsonSchema({"anyOf": [schema, TERRAIN_START], "description": schema.get("description", "")})]
 
 
 Start = or_terrain_start(apex_state("apex state (xdot m/s, y m) to start from"))

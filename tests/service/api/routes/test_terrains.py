@@ -1,0 +1,62 @@
+"""POST /plan on a terrain and the /terrains resource through the app (issue 32): the answer's steps carry apex,
+foothold and next apex; every mistake is a 422 naming it with nothing stored; writing a terrain takes the token."""
+
+import pytest
+
+from service.usecases.plan_requests import TERRAIN_RULE
+
+TOKEN = "s3cret"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+
+
+def test_a_plan_on_a_terrain_and_back(client, trained):
+    body = {"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": "stones", "goal_x": 4.0, "verify": True}
+    r = client.post("/plan", json=body)
+    assert r.status_code == 200, r.text
+    plan = r.json()
+    assert plan["found"] and plan["verification"]["verified"] and plan["terrain"] == "stones"
+    step = plan["steps"][0]
+    assert step["state"] == [0.0, 2.0, 1.3] and len(step["foothold"]) == 2 and len(step["next_state"]) == 3
+    got = client.get(f"/plans/{plan['id']}").json()
+    assert got["steps"] == plan["steps"] and got["terrain_id"] == plan["terrain_id"]
+    t = client.get(f"/terrains/{plan['terrain_id']}").json()
+    assert t["name"] == "stones" and t["usage"] == {"plans": 1} and t["gaps"] > 0
+    assert [x["name"] for x in client.get("/terrains").json()["items"]] == ["flat", "stones"]
+    assert client.get(f"/plans/{plan['id']}/figure.png").status_code == 409
+    assert TERRAIN_RULE in str(client.get("/openapi.json").json()["paths"]["/plan"]["post"]["responses"]["422"])
+
+
+@pytest.mark.parametrize("extra,phrase", [
+    ({"terrain": {"segments": [[0, 2, 0], [1, 3, 0]]}}, "segments[1]: overlaps segments[0]"),
+    ({"terrain": {"segments": [[0, 2, 0], [4, 3, 0]]}}, "segments[1]: is reversed"),
+    ({"terrain": {"segments": [[1, 1, 0]]}}, "segments[0]: is empty"),
+    ({"terrain": {"segments": [[0, 1, 0]] * 4097}}, "more than MAX_SEGMENTS"),
+    ({"terrain": "stairs", "start": [0.0, 2.0, 0.9]}, "not above the leg length"),
+    ({"terrain": "stairs", "goal_x": -3.0}, "goal_x: -3 m lies behind"),
+    ({"terrain": "stones", "start": [2.7, 2.0, 1.3]}, "lies over a gap"),
+    ({"terrain": None, "goal_x": 2.0, "start": [2.0, 1.3]}, "goal_x: a goal position needs a terrain"),
+])
+def test_bad_terrain_requests_are_422_naming_it(client, trained, extra, phrase):
+    body = {"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], **extra}
+    r = client.post("/plan", json=body)
+    assert r.status_code == 422 and phrase in str(r.json()["detail"]), r.text
+    store = client.app.state.context.store
+    assert store.plans.count() == 0 and store.terrains.count() == 1  # flat, the migration's: nothing stored
+
+
+def test_non_finite_segments_are_422(client):
+    r = client.post("/plan", content='{"start": [0, 2, 1.3], "goal": [3, 1.3], "terrain": {"segments": [[0, '
+                    'Infinity, 0]]}}', headers={"content-type": "application/json"})
+    assert r.status_code == 422 and "x_end is not finite" in str(r.json()["detail"])
+
+
+def test_writing_a_terrain_takes_the_token(make_client):
+    c = make_client(api_token=TOKEN)
+    body = {"name": "two-steps", "segments": [[-2, 1, 0], [1, 2, 0.1], [2, 9, 0.2]]}
+    assert c.post("/terrains", json=body).status_code == 401
+    r = c.post("/terrains", json=body, headers=AUTH)
+    assert r.status_code == 201 and r.json()["n_segments"] == 3 and r.json()["height_range"] == [0.0, 0.2]
+    assert c.post("/terrains", json=body, headers=AUTH).status_code == 409
+    bad = c.post("/terrains", json={"segments": [[0, 2, 0], [1, 3, 0]]}, headers=AUTH)
+    assert bad.status_code == 422 and "overlaps" in bad.json()["detail"]
+    assert c.get("/terrains/999").status_code == 404

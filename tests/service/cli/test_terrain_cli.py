@@ -1,0 +1,73 @@
+"""`hopper plan --terrain` and `hopper terrains`: a plan on a preset prints its footholds per step, each on the
+terrain's ground where the reference path puts it; a terrain from a file; the mistakes named by their flag."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from db.store import Store
+from service.cli import cli
+from tests.fitted import add_fitted
+from tests.helpers import store_paper_table
+from workers.model import make_propagator, terrain_courses
+from workers.model.terrain_step import TerrainPropagator
+
+
+@pytest.fixture
+def run():
+    runner = CliRunner()
+    return lambda *args: runner.invoke(cli, [str(a) for a in args], catch_exceptions=False)
+
+
+@pytest.fixture(scope="module")
+def db(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("terrain-cli")
+    store = Store(f"sqlite:///{folder / 'h.db'}")
+    store.migrate()
+    store_paper_table(store)
+    add_fitted(store)
+    store.close()
+    return f"sqlite:///{folder / 'h.db'}"
+
+
+def test_plan_on_stairs_prints_footholds_that_are_on_the_ground(db, run):
+    res = run("plan", "--terrain", "stairs", "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "5", "--db", db,
+              "--json")
+    assert res.exit_code == 0, res.output
+    plan = json.loads(res.stdout)
+    assert plan["found"] and plan["verification"]["verified"] and plan["goal_x"] == 5.0
+    stairs = terrain_courses.PRESETS["stairs"]
+    ref = TerrainPropagator(make_propagator("reference"), stairs)
+    for s in plan["steps"]:
+        out = ref.propagate(s["state"], s["control"])
+        assert out.foothold == pytest.approx(s["foothold"], abs=1e-6) and stairs.height_at(s["foothold"][0]) == \
+            s["foothold"][1]
+    table = run("plan", "--terrain", "stairs", "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "5", "--db", db)
+    assert table.exit_code == 0 and "foothold x, h" in table.output and "verified" in table.output
+    first = plan["steps"][0]["foothold"]
+    assert f"({first[0]:.3f}, {first[1]:.3f})" in table.output
+    listed = run("terrains", "list", "--db", db, "--json")
+    assert [t["name"] for t in json.loads(listed.stdout)["items"]] == ["flat", "stairs"]
+
+
+def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
+    path = tmp_path / "step.json"
+    path.write_text(json.dumps({"segments": [[-3, 1.0, 0.0], [1.0, 30, 0.1]]}))
+    res = run("plan", "--terrain", path, "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "3", "--db", db, "--json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["found"], res.output
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps([[0, 2, 0], [1, 3, 0]]))
+    for args, phrase in [(("--terrain", bad, "--from", "0,2,1.3"), "overlaps segments[0]"),
+                         (("--terrain", "stairs", "--from", "2,1.3"), "--from must be three numbers X,XDOT,Y"),
+                         (("--terrain", "stairs", "--from", "0,2,1.3", "--goal-x", "-1"), "goal_x: -1 m lies behind"),
+                         (("--terrain", "nowhere", "--from", "0,2,1.3"), "no terrain named 'nowhere'"),
+                         (("--from", "2,1.3", "--goal-x", "3"), "goal_x: a goal position needs a terrain")]:
+        out = run("plan", *args, "--to", "3,1.3", "--db", db)
+        assert out.exit_code == 2 and phrase in out.output and "Traceback" not in out.output, (args, out.output)
+    added = run("terrains", "add", "--generate", "stones", "--option", "gap=0.2", "--seed", "4", "--name", "s4",
+                "--db", db, "--json")
+    t = json.loads(added.stdout)
+    assert added.exit_code == 0 and t["kind"] == "stones" and t["options"] == {"seed": 4, "gap": 0.2}
+    shown = run("terrains", "show", t["id"], "--db", db)
+    assert shown.exit_code == 0 and "s4" in shown.output
