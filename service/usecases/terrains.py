@@ -23,9 +23,17 @@ from workers.model import terrain_courses
 from workers.model.terrain import MAX_SEGMENTS, Terrain, TerrainError
 
 TerrainName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9_-]{0,59}$")]
+#: The schema of the segments (what a JSON Schema can say of them; Terrain says the rest, naming the segment).
+SEGMENTS_SCHEMA = {"type": "array", "minItems": 1, "items": {"type": "array", "minItems": 3, "maxItems": 3,
+                                                            "items": {"type": "number"}}}
 SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights relative to the start's ground; x not "
                         f"covered is a gap. 422 naming the segment when one is reversed, empty, not finite or overlaps "
                         f"another, or when there are none or more than MAX_SEGMENTS = {MAX_SEGMENTS}")
+
+
+#: What a terrain's 422 also answers (no JSON schema of the segments can say it).
+RULE = ("each segment's x_end lies after its x_start, every number is finite, no two segments overlap, at most "
+        f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's (409)")
 
 
 def terrain_of(segments, *, name: str = "", description: str = "", where: str = "terrain") -> Terrain:
@@ -41,7 +49,8 @@ class InlineTerrain(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    segments: list[Any] = Field(description=SEGMENTS_DESCRIPTION, examples=[[[-2.0, 2.0, 0.0], [2.0, 20.0, 0.1]]])
+    segments: list[Any] = Field(description=SEGMENTS_DESCRIPTION, examples=[[[-2.0, 2.0, 0.0], [2.0, 20.0, 0.1]]],
+                                json_schema_extra=SEGMENTS_SCHEMA)
     description: Annotated[str, StringConstraints(max_length=2000)] | None = None
 
     @model_validator(mode="after")
@@ -97,7 +106,7 @@ class TerrainRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     name: TerrainName | None = Field(None, description="1-60 lower-case letters, digits, '-' or '_' (not a preset's)")
-    segments: list[Any] | None = Field(None, description=SEGMENTS_DESCRIPTION)
+    segments: list[Any] | None = Field(None, description=SEGMENTS_DESCRIPTION, examples=[[[-2.0, 2.0, 0.0]]])
     generate: GeneratedTerrain | None = None
     description: Annotated[str, StringConstraints(max_length=2000)] | None = None
 
@@ -107,8 +116,8 @@ class TerrainView(BaseModel):
     name: str | None
     created_at: datetime | None = None
     n_segments: int
-    x_range: tuple[float, float]
-    height_range: tuple[float, float]
+    x_range: list[float] = Field(description="[first x_start, last x_end] (m)")
+    height_range: list[float] = Field(description="[lowest, highest] segment height (m)")
     gaps: int = Field(description="gaps between segments")
     kind: str | None = None
     options: dict | None = None
@@ -124,7 +133,7 @@ def _view(rec, *, full: bool = False) -> TerrainView:
     t = Terrain.from_segments(rec.segments)
     heights = t.heights
     return TerrainView(id=rec.id, name=rec.name, created_at=rec.created_at, n_segments=rec.n_segments,
-                       x_range=t.x_range, height_range=(float(heights.min()), float(heights.max())),
+                       x_range=list(t.x_range), height_range=[float(heights.min()), float(heights.max())],
                        gaps=len(t.gaps()), kind=rec.kind, options=rec.options, description=rec.description,
                        segments=rec.segments if full else None)
 

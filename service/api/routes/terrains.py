@@ -23,7 +23,8 @@ def get_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainView:
     return terrains.show_terrain(ctx, terrain_id)
 
 
-@router.post("", status_code=201, response_model=terrains.TerrainView, responses=responses(409, 413, 422, 503),
+@router.post("", status_code=201, response_model=terrains.TerrainView,
+             responses=responses(409, 413, 422, 503, rules=terrains.RULE),
              **WRITE_ROUTE, summary="Store a terrain: its segments or a generated course, named or not")
 def add_terrain(req: terrains.TerrainRequest, ctx: ContextDep) -> terrains.TerrainView:
     return terrains.add_terrain(ctx, req)

@@ -96,6 +96,10 @@ STATED_ELSEWHERE = {
     "GET /samples": "RowsFilter.RULE, in the 422's description",
     "GET /samples.csv": "RowsFilter.RULE, in the 422's description",
     "GET /jobs/{job_id}/samples.csv": "RowsFilter.RULE, in the 422's description",
+    "POST /plan": "with a terrain, the start must lie over its ground, above it by more than the leg, and the segments "
+                  "form a terrain (plan_requests.TERRAIN_RULE, in the 422's description)",
+    "POST /terrains": "the segments must form a terrain: ordered ends, finite, not overlapping (terrains.RULE, in the "
+                      "422's description)",
 }
 schema.config.generation.update(modes=[GenerationMode.POSITIVE, GenerationMode.NEGATIVE])
 

@@ -87,7 +87,7 @@ def test_terrains_added_listed_and_shown(ctx):
     assert gen.kind == "stones" and gen.options == {"seed": 3, "gap": 0.2} and gen.gaps > 0
     assert gen.segments == [list(s) for s in terrain_courses.generate("stones", seed=3, gap=0.2).segments]
     plain = terrains.add_terrain(ctx, terrains.TerrainRequest(segments=[[0, 1, 0], [1, 2, 0.1]]))
-    assert plain.name is None and plain.height_range == (0.0, 0.1)
+    assert plain.name is None and plain.height_range == [0.0, 0.1]
     with pytest.raises(Conflict, match="exists already"):
         terrains.add_terrain(ctx, terrains.TerrainRequest(name="my-stones", segments=[[0, 1, 0]]))
     with pytest.raises(Conflict, match="a preset's name"):
