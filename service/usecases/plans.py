@@ -20,7 +20,8 @@ from service.usecases.context import Context
 from service.usecases.errors import Conflict, NotFound
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
-from service.usecases.terrain_plans import TerrainPlanOutcome, is_terrain_plan, make_terrain_plan, terrain_outcome
+from service.usecases.terrain_plans import (TerrainPlanOutcome, checked_terrain, is_terrain_plan, make_terrain_plan,
+                                           terrain_outcome)
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
 from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, TERRAIN_RULE, PlanFields, PlanRequest,  # noqa: F401
                                             RRTPlanRequest, SSTPlanRequest, apex_state, funnels_record,
@@ -119,11 +120,13 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     stop: once set (the client went away), planning ends as if its budget were spent."""
     req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
     deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
+    # from [X, xdot, Y] over the ground to the gait beyond goal_x (terrain_plans.py): the terrain checked first
+    on_terrain = checked_terrain(ctx, req, PAPER) if req.terrain is not None else None
     policy = ctx.policies.get(req.policy_id)
     config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id)
-    if req.terrain is not None:  # from [X, xdot, Y] over the ground to the gait beyond goal_x (terrain_plans.py)
-        return make_terrain_plan(ctx, req, config, policy, robot=PAPER, robot_id=PAPER_ROBOT_ID, deadline=deadline,
-                                 anonymous=anonymous, stop=stop, funnels_record=funnels_record,
+    if on_terrain is not None:
+        return make_terrain_plan(ctx, req, config, policy, on_terrain, robot=PAPER, robot_id=PAPER_ROBOT_ID,
+                                 deadline=deadline, anonymous=anonymous, stop=stop, funnels_record=funnels_record,
                                  margin_advice=margin_advice)
     planner = build_planner(policy, config=config)
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.

@@ -46,14 +46,21 @@ def relative_start_state(terrain, start, robot: Robot) -> tuple[float, float]:
     return rel
 
 
-def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, *, robot: Robot, robot_id: int,
-                      deadline: float, anonymous: bool = False, stop: threading.Event | None = None,
-                      funnels_record=None, margin_advice=None) -> TerrainPlanOutcome:
-    """plans.make_plan's flow on the request's terrain: refuse what is wrong (nothing stored), plan, verify when
-    asked (the reference path's TerrainPropagator), store the terrain (once) and the plan naming it."""
+def checked_terrain(ctx: Context, req, robot: Robot):
+    """The request's terrain, how to store it and the start's relative state, once every check passed
+    (InvalidRequest or NotFound naming what is wrong otherwise; nothing stored). Before the policy is looked up: a
+    request wrong in itself is refused as such."""
     terrain, store_terrain = resolve_terrain(ctx, req.terrain)
     check_terrain_start(terrain, req.start, req.goal_x, l0=robot.params.l0)
-    rel = relative_start_state(terrain, req.start, robot)
+    return terrain, store_terrain, relative_start_state(terrain, req.start, robot)
+
+
+def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked, *, robot: Robot, robot_id: int,
+                      deadline: float, anonymous: bool = False, stop: threading.Event | None = None,
+                      funnels_record=None, margin_advice=None) -> TerrainPlanOutcome:
+    """plans.make_plan's flow on the request's terrain (`checked`: checked_terrain's): plan, verify when asked (the
+    reference path's TerrainPropagator), store the terrain (once) and the plan naming it."""
+    terrain, store_terrain, rel = checked
     planner = build_terrain_planner(policy, config, terrain, goal_x=req.goal_x, robot=robot)
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
@@ -95,4 +102,4 @@ def is_terrain_plan(rec) -> bool:
     return rec.terrain_id is not None or (rec.request or {}).get("terrain") is not None
 
 
-__all__ = ["TerrainPlanOutcome", "make_terrain_plan", "relative_start", "terrain_outcome", "is_terrain_plan"]
+__all__ = ["TerrainPlanOutcome", "checked_terrain", "make_terrain_plan", "relative_start", "terrain_outcome", "is_terrain_plan"]

@@ -33,7 +33,8 @@ def _term(planner):
 
 @pytest.mark.parametrize("planner", ["rrt", "rrt-goal", "rrt-robust", "sst"])
 def test_flat_terrain_without_goal_x_is_the_flat_plan(planner):
-    term = lambda: Termination(max_nodes=200, max_iterations=150)  # noqa: E731 (no clock: the same iterations)
+    # no clock: the same iterations (sst solves more per iteration: fewer of them)
+    term = lambda: Termination(max_nodes=200, max_iterations=60 if planner == "sst" else 150)  # noqa: E731
     cfg = PlannerConfig(planner=planner)
     a = build_planner(None, cfg, controls=CONTROLS).plan((2.0, 1.3), (5.0, 1.3), seed=1, termination=term())
     b = build_terrain_planner(None, cfg, flat(), controls=CONTROLS).plan((0.0, 2.0, 1.3), (5.0, 1.3), seed=1,

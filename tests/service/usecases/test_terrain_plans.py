@@ -63,7 +63,8 @@ def test_bad_segments_are_refused_naming_them(terrain, message):
     ({"start": (0.0, 2.0, 1.3), "terrain": 999}, NotFound, "no terrain with id 999"),
     ({"start": (0.0, 2.0, 1.3), "terrain": "moon"}, NotFound, "no terrain named 'moon'"),
 ])
-def test_bad_starts_and_terrains_store_nothing(ctx, trained, fields, error, message):
+def test_bad_starts_and_terrains_store_nothing(ctx, fields, error, message):
+    # refused for what the request holds, before a policy is looked up (there is none here)
     stones = terrain_courses.PRESETS["stones"]
     assert stones.is_ground(0.0) and not stones.is_ground(2.7)  # the case's premise
     with pytest.raises(error, match=message):

@@ -36,7 +36,7 @@ def test_a_plan_on_a_terrain_and_back(client, trained):
     ({"terrain": "stones", "start": [2.7, 2.0, 1.3]}, "lies over a gap"),
     ({"terrain": None, "goal_x": 2.0, "start": [2.0, 1.3]}, "goal_x: a goal position needs a terrain"),
 ])
-def test_bad_terrain_requests_are_422_naming_it(client, trained, extra, phrase):
+def test_bad_terrain_requests_are_422_naming_it(client, extra, phrase):  # (no policy: refused before one is needed)
     body = {"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], **extra}
     r = client.post("/plan", json=body)
     assert r.status_code == 422 and phrase in str(r.json()["detail"]), r.text
