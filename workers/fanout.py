@@ -126,7 +126,7 @@ class OptimiseDriver(RayDriver):
         for c in cycles:
             fp_ids[tuple(c["fixed_point"])] = store.fixed_points.upsert(
                 xdot=c["fixed_point"][0], y=c["fixed_point"][1], theta_star=c["theta_star"], cycle_mcot=c["cycle_mcot"],
-                params=params)
+                params=params, robot_id=self.job.robot_id)  # the job's robot: its cycles are that machine's
         done = store.samples.done_keys(job_id=job_id)
         settings_ref = ray.put(spec.settings)
 

@@ -199,6 +199,9 @@ def submit_funnels_job(store: Store, policy_id: int, *, controller: str = "polic
     spec = FunnelsJobSpec(policy_id=policy_id, controller=controller,
                           fixed_points=list(fixed_points) if fixed_points else policy_fixed_points(store, policy_id),
                           **options)
+    policy = store.policies.get(policy_id, with_checkpoint=False)
+    if policy is None:
+        raise ValueError(f"policy {policy_id} does not exist")
     job = store.jobs.create(kind=JobKind.FUNNELS, parameters=spec.as_dict(), n_total=len(spec.fixed_points),
-                            provenance=provenance)
+                            provenance=provenance, robot_id=policy.robot_id)  # the policy's robot (issue 31)
     return job.id

@@ -41,11 +41,11 @@ class FunnelsOutcome:
     results: list[dict]
 
 
-def _store_result(store: Store, policy_id: int, job_id: int, result: dict) -> None:
+def _store_result(store: Store, policy_id: int, job_id: int, result: dict, robot_id: int) -> None:
     """Upsert one fixed point's result; a policy deleted while the job ran is said as such (the row's
     foreign key refuses it), not as the store's integrity error."""
     try:
-        store.funnels.upsert(policy_id=policy_id, job_id=job_id, result=result)
+        store.funnels.upsert(policy_id=policy_id, job_id=job_id, result=result, robot_id=robot_id)
     except Exception:
         if store.policies.get(policy_id, with_checkpoint=False) is None:
             raise JobFailed(f"policy {policy_id} was deleted while the job ran (its funnels went with it); "
@@ -91,7 +91,7 @@ class FunnelsDriver(RayDriver):
         while self.pending:
             ready, self.pending = ray.wait(self.pending, num_returns=1, timeout=self.poll_seconds)
             for out in ray.get(ready):
-                _store_result(store, spec.policy_id, job_id, out)
+                _store_result(store, spec.policy_id, job_id, out, policy.robot_id)  # the policy's robot's funnels
                 n_done += 1
             if ready:
                 store.jobs.update(job_id, n_done=n_done)

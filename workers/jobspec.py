@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field
 
 from workers.model import OrbitalLyapunov
 from workers.model.lyapunov import InitialConditions
+from workers.model.robot import PAPER, Robot, map_state
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
 from workers.sampler import GridSampler, Sampler, evenly_spaced_levels, read_sampler
 from workers.trajopt import Bounds, OptimiseSettings
@@ -74,20 +75,46 @@ class OptimiseJobSpec:
         return len(self.fixed_points) * self.sampler.count
 
 
+def stored_robot(store, robot_id: int) -> Robot:
+    """The robot of a row id in the store (db.records.RobotRecord's spec); the paper's hopper for PAPER_ROBOT_ID."""
+    from db import PAPER_ROBOT_ID
+
+    if robot_id == PAPER_ROBOT_ID:
+        return PAPER
+    rec = store.robots.get_id(robot_id)
+    if rec is None:
+        raise ValueError(f"no robot with id {robot_id}")
+    return Robot.from_dict(rec.spec)
+
+
+def default_fixed_points(robot: Robot = PAPER) -> list[tuple[float, float]]:
+    """The paper's 7 fixed points on `robot`: themselves on the paper's hopper, else mapped at the same Froude
+    number and relative height (workers.model.robot.map_state)."""
+    if robot == PAPER:
+        return list(PAPER_FIXED_POINTS)
+    return [map_state(x, PAPER, robot) for x in PAPER_FIXED_POINTS]
+
+
 def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(), alpha: float = DEFAULT_ALPHA,
-                        max_force: float = DEFAULT_MAX_FORCE, theta_bounds: tuple[float, float] | None = None,
-                        gradients: str = DEFAULT_GRADIENTS, chunk_size: int = DEFAULT_CHUNK_SIZE) -> OptimiseJobSpec:
-    """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed)."""
+                        max_force: float | None = None, theta_bounds: tuple[float, float] | None = None,
+                        gradients: str = DEFAULT_GRADIENTS, chunk_size: int = DEFAULT_CHUNK_SIZE,
+                        robot: Robot = PAPER) -> OptimiseJobSpec:
+    """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed), for `robot`:
+    its model, ROA axes and actuator limits (max_force and theta_bounds, when given, replace its limits); `paper`: the
+    paper's fixed points (default_fixed_points: mapped onto another robot). For the paper's hopper the settings are
+    those stored before robots existed, digit for digit."""
     fps = [tuple(map(float, p)) for p in fixed_points]
     if paper:
-        fps = list(PAPER_FIXED_POINTS) + fps
+        fps = default_fixed_points(robot) + fps
     if not fps:
         raise ValueError("give the paper's fixed points or at least one fixed point")
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
-    theta = tuple(theta_bounds) if theta_bounds is not None else DEFAULT_THETA_BOUNDS
-    settings = OptimiseSettings(lyapunov=OrbitalLyapunov(alpha=alpha), gradients=gradients,
-                                bounds=Bounds(theta=theta, p_c=(0.0, max_force), p_r=(0.0, max_force)))
+    theta = tuple(theta_bounds) if theta_bounds is not None else tuple(robot.theta)
+    p_c = (0.0, robot.p_c_max if max_force is None else max_force)
+    p_r = (0.0, robot.p_r_max if max_force is None else max_force)
+    settings = OptimiseSettings.for_robot(robot, alpha=alpha, bounds=Bounds(theta=theta, p_c=p_c, p_r=p_r),
+                                          gradients=gradients)
     return OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler, settings=settings.as_dict(),
                            chunk_size=chunk_size)
 

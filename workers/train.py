@@ -18,14 +18,16 @@ from pathlib import Path
 import numpy as np
 
 from db.errors import StoreError
+from db import PAPER_ROBOT_ID
 from db.records import JobKind
 from db.store import Store, params_key
-from workers.jobspec import TrainConfig, TrainJobSpec
+from workers.jobspec import TrainConfig, TrainJobSpec, stored_robot
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
+from workers.model.robot import PAPER, Robot, map_state
 from workers.jobs import Done, JobDriver
 from workers.policy import load_checkpoint, sha256_hex, to_checkpoint
 from workers.trajopt import Bounds, OptimiseSettings, SolveStatus
-from workers.validate import policy_controller, validate_controller
+from workers.validate import DEFAULT_VALIDATION_POINTS, policy_controller, validate_controller
 
 
 @dataclass
@@ -51,13 +53,17 @@ class TrainingData:
 
 
 def load_training_rows(store: Store, job_ids: list[int] | None = None, params: HopperParams = DEFAULT_PARAMS,
-                       include_fixed_points: bool = False) -> TrainingData:
-    """The feasible rows of the given optimisation jobs (default: every job made with `params`)."""
+                       include_fixed_points: bool = False, robot_id: int = PAPER_ROBOT_ID) -> TrainingData:
+    """The feasible rows of the given optimisation jobs of the robot `robot_id` (default: every job of that robot
+    made with `params`); a job of another robot is refused (a policy is one machine's)."""
     if job_ids:
         jobs = [store.jobs.require(j) for j in job_ids]
+        others = [j.id for j in jobs if j.robot_id != robot_id]
+        if others:
+            raise StoreError(f"jobs {others} belong to another robot than the training's (robot id {robot_id})")
     else:
         key = params_key(params.as_dict())
-        jobs = [j for j in store.jobs.list(kind=JobKind.OPTIMISE, limit=10_000)
+        jobs = [j for j in store.jobs.list(kind=JobKind.OPTIMISE, limit=10_000, robot_id=robot_id)
                 if params_key(j.parameters["settings"]["params"]) == key]
     jobs = [j for j in jobs if j.kind == JobKind.OPTIMISE]
     if not jobs:
@@ -211,12 +217,21 @@ class TrainOutcome:
     funnels_job_id: int | None = None  # the job verifying its funnels, queued when training ends (runner rule)
 
 
+def validation_points_for(config: TrainConfig, robot: Robot) -> tuple[tuple[float, float], ...]:
+    """Where a policy is validated: the config's points; its defaults (the paper's) mapped onto another robot."""
+    if robot == PAPER or tuple(config.validation_points) != tuple(DEFAULT_VALIDATION_POINTS):
+        return tuple(config.validation_points)
+    return tuple(map_state(x, PAPER, robot) for x in config.validation_points)
+
+
 def train_policy(store: Store, *, job_ids: list[int] | None = None, config: TrainConfig = TrainConfig(),
                  checkpoint_dir: str | Path = "checkpoints", train_job_id: int | None = None,
-                 log=lambda msg: None) -> TrainOutcome:
-    """Train, validate, write the checkpoint file and the `policies` row."""
+                 log=lambda msg: None, robot_id: int = PAPER_ROBOT_ID) -> TrainOutcome:
+    """Train on the robot's rows, validate, write the checkpoint file and the `policies` row (the robot's)."""
     t0 = time.perf_counter()
-    table = load_training_rows(store, job_ids, include_fixed_points=config.include_fixed_points)
+    robot = stored_robot(store, robot_id)
+    table = load_training_rows(store, job_ids, params=robot.params, include_fixed_points=config.include_fixed_points,
+                               robot_id=robot_id)
     data = table.sample(config.max_rows, config.seed)
     of = f" (a seeded sample of the {len(table)})" if len(data) < len(table) else ""
     log(f"training on {len(data)} feasible rows{of} of jobs {data.job_ids} ({config.epochs} epochs, seed {config.seed})")
@@ -236,12 +251,12 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
     })
     policy = load_checkpoint(to_checkpoint(tensors, meta))
     validation = [validate_controller(policy_controller(policy), fp, lyapunov=data.lyapunov, params=data.params)
-                  .as_dict() for fp in config.validation_points]
+                  .as_dict() for fp in validation_points_for(config, robot)]
     meta["validation"] = validation
     blob = to_checkpoint(tensors, meta)
     digest = sha256_hex(blob)
     pid = store.policies.add(checkpoint=blob, sha256=digest, meta=meta, n_rows=len(data), trained_on=data.job_ids,
-                           train_job_id=train_job_id)
+                           train_job_id=train_job_id, robot_id=robot_id)
     folder = Path(checkpoint_dir)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"policy-{pid:04d}.safetensors"
@@ -271,7 +286,8 @@ class TrainDriver(JobDriver):
     def work(self) -> Done:
         spec = self.spec
         out = train_policy(self.store, job_ids=spec.job_ids or None, config=spec.config,
-                           checkpoint_dir=spec.checkpoint_dir, train_job_id=self.job_id, log=self.log)
+                           checkpoint_dir=spec.checkpoint_dir, train_job_id=self.job_id, log=self.log,
+                           robot_id=self.job.robot_id)  # the job's robot: its rows only, its policy
         return Done(out, {"policy_id": out.policy_id, "sha256": out.sha256,  # the file's path: in policies
                           "n_rows": out.n_rows, "job_ids": out.job_ids, "train_seconds": out.train_seconds,
                           "funnels_job_id": out.funnels_job_id}, {"n_total": 1, "n_done": 1})

@@ -24,7 +24,7 @@ from service.api.client_limits import ClientHolds, ClientLimit, InFlightLimit
 from service.api.rate_limits import PlanRateLimit
 from service.api.sessions import load_session
 from service.api import pages
-from service.api.routes import benchmarks, control, executions, health, jobs, plans, policies, table
+from service.api.routes import benchmarks, control, executions, health, jobs, plans, policies, robots, table
 from service import __version__
 from service.settings import Settings
 from service.usecases.context import open_context
@@ -158,7 +158,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _documentation(app)
     app.include_router(health.router)
     for r in (plans.router, control.router, executions.router, jobs.router, table.router, policies.router,
-              benchmarks.router):
+              benchmarks.router, robots.router):
         app.include_router(r, dependencies=[ReadAccess])
     pages.mount(app)  # the dashboard under /ui
     # The last added is the outermost: an unknown Host is refused first, then one remote address holding

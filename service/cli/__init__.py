@@ -9,7 +9,7 @@ from __future__ import annotations
 import click
 
 from service import __version__
-from service.cli import db, jobs, model, plans, policy, serve
+from service.cli import db, jobs, model, plans, policy, robots, serve
 from service.cli.common import HopperGroup
 
 
@@ -19,7 +19,7 @@ def cli() -> None:
     """Feedback motion planning of a spring-mass hopper with composed orbital Lyapunov functions."""
 
 
-for _topic in (model, db, jobs, policy, plans, serve):
+for _topic in (model, db, jobs, policy, plans, robots, serve):
     _topic.register(cli)
 
 

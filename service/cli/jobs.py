@@ -21,6 +21,8 @@ from service.cli.common import (
     parse_pair,
 )
 from service.cli.render import console, echo_json, table, when
+from service.cli.robots import robot_filter_option, robot_option
+from service.usecases.robots import robot_names
 from service.usecases import jobs
 from service.usecases.errors import Conflict, InvalidRequest
 
@@ -158,7 +160,9 @@ def print_report(report: jobs.JobReport) -> None:
 
 def register(cli: click.Group) -> None:
     @cli.command(short_help='Run the main job: optimal controls per initial condition.')
-    @click.option("--paper", is_flag=True, help="the paper's 7 fixed points on the 5x21 grid")
+    @robot_option
+    @click.option("--paper", is_flag=True, help="the paper's 7 fixed points on the 5x21 grid (on another robot: mapped "
+                  "onto it)")
     @click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y",
                   help="a limit cycle's apex (repeatable)")
     @click.option("--fixed-grid", metavar="X0:X1:NX,Y0:Y1:NY", help="a grid of fixed points, e.g. 1:7:8,1.2:1.8:5")
@@ -167,9 +171,10 @@ def register(cli: click.Group) -> None:
     @click.option("--random", "n_random", type=int, help="N random initial conditions per fixed point instead of the grid")
     @click.option("--seed", type=int, help="seed of --random (default 0)")
     @click.option("--alpha", type=float, help="required decay V_k+1 <= (1-alpha) V_k (default 0.9)")
-    @click.option("--max-force", type=float, help=f"upper bound on P_c and P_r in N (default {jobs.DEFAULT_MAX_FORCE:g})")
-    @click.option("--theta-bounds", metavar="LO,HI", help="foot angle bounds in rad (default {:g},{:g})".format(
-                      *jobs.DEFAULT_THETA_BOUNDS))
+    @click.option("--max-force", type=float, help="upper bound on P_c and P_r in N (default: the robot's, "
+                  f"{jobs.DEFAULT_MAX_FORCE:g} for paper)")
+    @click.option("--theta-bounds", metavar="LO,HI", help="foot angle bounds in rad (default: the robot's, {:g},{:g} "
+                  "for paper)".format(*jobs.DEFAULT_THETA_BOUNDS))
     @click.option("--gradients", type=click.Choice(["exact", "fd"]), help="exact (default) or forward differences")
     @click.option("--chunk-size", type=int, help=f"initial conditions per Ray task (default {jobs.DEFAULT_CHUNK_SIZE})")
     @db_option
@@ -177,14 +182,14 @@ def register(cli: click.Group) -> None:
     @click.option("--ray-address", help="join this Ray cluster instead of starting one (default: $RAY_ADDRESS)")
     @click.option("--resume", "resume_id", type=int, metavar="JOB_ID", help="finish this job without recomputing stored rows")
     @json_option
-    def optimise(paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, theta_bounds,
+    def optimise(robot, paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, theta_bounds,
                  gradients, chunk_size, db_url, workers, ray_address, resume_id, as_json) -> None:
         """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store."""
         ctx = open_ctx(db_url, ray_num_cpus=workers, ray_address=ray_address)
         if resume_id is not None:
             job = jobs.prepare_resume(ctx, resume_id, queue=False)
         else:
-            req = build(jobs.OptimiseJobRequest, OPTIMISE_FLAGS, paper=paper,
+            req = build(jobs.OptimiseJobRequest, OPTIMISE_FLAGS, robot=robot, paper=paper,
                         fixed_points=[parse_pair(t, "--fixed-point") for t in fixed_points],
                         fixed_grid=parse_fixed_grid(fixed_grid) if fixed_grid else None,
                         grid=parse_grid(grid) if grid else None,
@@ -213,14 +218,18 @@ def register(cli: click.Group) -> None:
     @json_option
     @click.option("--limit", type=int, help="newest N (default 100)")
     @click.option("--status", type=click.Choice([s.value for s in jobs.JobStatus]), help="only jobs in this status")
-    def jobs_list(db_url, as_json, limit, status) -> None:
+    @robot_filter_option
+    def jobs_list(db_url, as_json, limit, status, robot) -> None:
         """The newest jobs first."""
-        page = jobs.list_jobs(open_ctx(db_url), build(jobs.JobsQuery, limit=limit, status=status))
+        ctx = open_ctx(db_url)
+        page = jobs.list_jobs(ctx, build(jobs.JobsQuery, limit=limit, status=status, robot=robot))
+        names = robot_names(ctx)
         if as_json:
             return echo_json(page.items)
         table(f"jobs ({len(page.items)} of {page.total})",
-              ("id", "kind", "status", "done / total", "infeasible", "created", "error"),
-              [(j.id, j.kind.value, j.status.value, f"{j.n_done} / {j.n_total}", j.n_infeasible, when(j.created_at),
+              ("id", "robot", "kind", "status", "done / total", "infeasible", "created", "error"),
+              [(j.id, names.get(j.robot_id, j.robot_id), j.kind.value, j.status.value, f"{j.n_done} / {j.n_total}",
+                j.n_infeasible, when(j.created_at),
                 (j.error or "")[:60]) for j in page.items], justify="left")
 
     @jobs_group.command("show", short_help='Show one job, its progress and its summary.')

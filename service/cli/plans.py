@@ -17,6 +17,7 @@ from service.cli.common import (
     policy_ref,
 )
 from service.cli.render import echo_json, table, write_bytes
+from service.cli.robots import robot_option
 from service.usecases.errors import InvalidRequest, WorkFailed
 from service.usecases import executions, plans, scenarios
 from service.usecases.plans import PlannerName
@@ -60,6 +61,7 @@ def print_plan(p: plans.PlanOutcome) -> None:
 
 def register(cli: click.Group) -> None:
     @cli.command(short_help='Plan a gait transition without a server.')
+    @robot_option
     @click.option("--from", "start", required=True, metavar="XDOT,Y", help="start apex state")
     @click.option("--to", "goal", required=True, metavar="XDOT,Y", help="goal apex state")
     @click.option("--seed", type=int, help="seed of the random samples (default 0)")
@@ -79,11 +81,11 @@ def register(cli: click.Group) -> None:
     @click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
     @output_option("--plot", "plot_path", help="draw the plan (PNG), like Fig. 6/7")
     @json_option
-    def plan(start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, clearance, objective, margin, funnels,
+    def plan(robot, start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, clearance, objective, margin, funnels,
              policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
-        req = build(plans.plan_request, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
-                    seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
+        req = build(plans.plan_request, PLAN_FLAGS, robot=robot, start=parse_pair(start, "--from"),
+                    goal=parse_pair(goal, "--to"), seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
                     max_step_v=max_step_v, clearance=clearance, objective=objective,
                     margin=margin, funnels=funnels, policy_id=policy_ref(policy), verify=not no_verify,
                     include_tree=bool(plot_path))  # the figure draws the tree: stored only when asked
@@ -96,6 +98,8 @@ def register(cli: click.Group) -> None:
         print_plan(out)
 
     @cli.command(short_help='Execute a plan on a plant against pushes and model error.')
+    @click.option("--robot", default=None, metavar="NAME", help="the robot (default: the plan's; when planning first, "
+                  "paper)")
     @click.option("--plan", "plan_id", type=int, help="a stored plan's id")
     @click.option("--from", "start", metavar="XDOT,Y", help="or plan first: the start apex state")
     @click.option("--to", "goal", metavar="XDOT,Y", help="... and the goal")
@@ -118,17 +122,18 @@ def register(cli: click.Group) -> None:
     @output_option("--animate", "gif_path", help="animate one trial of the hopper (GIF)")
     @click.option("--trial", "trial_index", type=int, default=0, show_default=True, help="the trial --animate shows")
     @json_option
-    def execute(plan_id, start, goal, planner, plan_seed, controller, trials, push_sigma, mass_factor, stiffness_factor,
+    def execute(robot, plan_id, start, goal, planner, plan_seed, controller, trials, push_sigma, mass_factor, stiffness_factor,
                 leg_factor, hold, seed, plant, policy, db_url, plot_path, gif_path, trial_index, as_json) -> None:
         """Execute a plan on a plant, against pushes and model error: the policy closes the loop at every apex."""
         if (plan_id is None) == (start is None or goal is None):
             raise InvalidRequest("give --plan ID, or --from X,Y --to X,Y to plan first")
-        req = build(executions.ExecutionRequest, controller=controller, trials=trials, push_sigma=push_sigma,
+        req = build(executions.ExecutionRequest, robot=robot, controller=controller, trials=trials, push_sigma=push_sigma,
                     mass_factor=mass_factor, stiffness_factor=stiffness_factor, leg_factor=leg_factor, hold=hold,
                     seed=seed, plant=plant)
         ctx = open_ctx(db_url)
         if plan_id is None:
-            preq = build(plans.plan_request, PLAN_FLAGS, start=parse_pair(start, "--from"), goal=parse_pair(goal, "--to"),
+            preq = build(plans.plan_request, PLAN_FLAGS, robot=robot, start=parse_pair(start, "--from"),
+                         goal=parse_pair(goal, "--to"),
                          planner=planner, seed=plan_seed, policy_id=policy_ref(policy))
             planned = plans.make_plan(ctx, preq)
             if not planned.found:
@@ -156,15 +161,16 @@ def register(cli: click.Group) -> None:
             click.echo(f"advice: {ex.advice}")
 
     @cli.command("scenarios", short_help="Plan the paper's four scenarios of Figs. 6 and 7.")
+    @robot_option
     @click.option("--seeds", type=int, help="seeds 0..N-1 per scenario (default 10)")
     @click.option("--planner", "planners", type=click.Choice(PLANNER_NAMES), multiple=True,
                   help="planner(s) to run (default both)")
     @policy_option
     @db_option
     @json_option
-    def scenarios_cmd(seeds, planners, policy, db_url, as_json) -> None:
+    def scenarios_cmd(robot, seeds, planners, policy, db_url, as_json) -> None:
         """The paper's four planning scenarios (Fig. 6, 7): found, verified, steps next to the paper's."""
-        req = build(scenarios.ScenariosRequest, {"policy_id": "--policy", "planners": "--planner"}, seeds=seeds,
+        req = build(scenarios.ScenariosRequest, {"policy_id": "--policy", "planners": "--planner"}, robot=robot, seeds=seeds,
                     planners=list(planners) or None, policy_id=policy_ref(policy))
         rep = scenarios.run_paper_scenarios(open_ctx(db_url), req)
         if as_json:
@@ -177,6 +183,7 @@ def register(cli: click.Group) -> None:
                 if r.median_steps is not None else "-", r.paper_steps, f"{r.median_ms:.1f}") for r in rep.rows])
 
     @cli.command("benchmark", short_help="Compare planners on scenarios over seeds; store every run.")
+    @robot_option
     @click.option("--planner", "planners", type=click.Choice(PLANNER_NAMES), multiple=True,
                   help="planner(s) to compare (default all but sst, which runs its whole time budget)")
     @click.option("--scenario", "scenario_names", multiple=True, metavar="NAME",
@@ -187,7 +194,7 @@ def register(cli: click.Group) -> None:
     @policy_option
     @db_option
     @json_option
-    def benchmark_cmd(planners, scenario_names, seeds, max_nodes, list_scenarios, policy, db_url, as_json) -> None:
+    def benchmark_cmd(robot, planners, scenario_names, seeds, max_nodes, list_scenarios, policy, db_url, as_json) -> None:
         """Planner comparison as OMPL's Planner Arena draws it: every run is a stored plan; the dashboard's
         benchmark page (/ui/benchmark) draws the box plots."""
         from rich.progress import Progress
@@ -200,7 +207,7 @@ def register(cli: click.Group) -> None:
             return
         req = build(benchmarks.BenchmarkRequest, {"policy_id": "--policy", "planners": "--planner",
                                                   "scenarios": "--scenario", "max_nodes": "--max-nodes"},
-                    planners=list(planners) or None, scenarios=list(scenario_names) or None, seeds=seeds,
+                    robot=robot, planners=list(planners) or None, scenarios=list(scenario_names) or None, seeds=seeds,
                     max_nodes=max_nodes, policy_id=policy_ref(policy))
         ctx = open_ctx(db_url)
         with Progress(transient=True, disable=as_json) as bar:

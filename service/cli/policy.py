@@ -18,6 +18,8 @@ from service.cli.common import (
     policy_ref,
 )
 from service.cli.render import echo_json, emit_csv, table, when, write_bytes
+from service.cli.robots import robot_filter_option, robot_option
+from service.usecases.robots import robot_names
 from service.csvio import CsvInputError, read_numeric_csv
 from service.usecases import funnels, inspection, jobs, model, validation
 from service.usecases.errors import InvalidRequest
@@ -51,13 +53,13 @@ def print_funnels(report: funnels.FunnelsReport) -> None:
                                                   "met (all n)", "Eq. 7 strict (all n)"), rows)
 
 
-def validate_funnels(ctx, policy_id, controller, samples, seed, fixed_points, plot_path, as_json) -> None:
+def validate_funnels(ctx, robot, policy_id, controller, samples, seed, fixed_points, plot_path, as_json) -> None:
     from service.cli.jobs import run_with_progress
 
     report = funnels.policy_funnels(ctx, policy_id, controller)
     if not report.funnels:
         req = build(jobs.FunnelsJobRequest, {"n": "--samples", "fixed_points": "--fixed-point"},
-                    policy_id=report.policy_id, controller=controller, fixed_points=fixed_points,
+                    robot=robot, policy_id=report.policy_id, controller=controller, fixed_points=fixed_points,
                     **{k: v for k, v in (("n", samples), ("seed", seed)) if v is not None})
         job = jobs.submit_funnels(ctx, req, run_here=True)
         click.echo(f"job {job.id}: verifying the funnels of policy {report.policy_id} ({controller}) on "
@@ -73,8 +75,9 @@ def validate_funnels(ctx, policy_id, controller, samples, seed, fixed_points, pl
 
 def register(cli: click.Group) -> None:
     @cli.command(short_help='Fit the policy to the stored optimisation table.')
+    @robot_option
     @click.option("--job", "job_ids", type=int, multiple=True,
-                  help="optimisation job(s) to train on (default: all with the current model)")
+                  help="optimisation job(s) of the robot to train on (default: all of the robot's)")
     @db_option
     @click.option("--seed", type=int, help="seed of the first network (default 0)")
     @click.option("--epochs", type=int, help="Adam epochs, then L-BFGS (default 1500)")
@@ -84,14 +87,14 @@ def register(cli: click.Group) -> None:
                   help="then verify the new policy's funnels (c* per fixed point of its table: a funnels job, run here)")
     @click.option("--funnel-samples", type=int, help="states sampled per fixed point by that verification (default 2000)")
     @json_option
-    def train(job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, verify_funnels, funnel_samples, as_json) -> None:
+    def train(robot, job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, verify_funnels, funnel_samples, as_json) -> None:
         """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it; then verify its
         funnels (`hopper validate --funnels` shows them)."""
         from service.cli.jobs import run_with_progress
         from service.runner.drivers import run_job
 
         ctx = open_ctx(db_url, checkpoint_dir=checkpoint_dir)
-        req = build(jobs.TrainJobRequest, {"job_ids": "--job"}, job_ids=list(job_ids), seed=seed, epochs=epochs,
+        req = build(jobs.TrainJobRequest, {"job_ids": "--job"}, robot=robot, job_ids=list(job_ids), seed=seed, epochs=epochs,
                     ensemble=ensemble, verify_funnels=verify_funnels, funnel_samples=funnel_samples)
         job = jobs.submit_train(ctx, req, run_here=True)
         out = run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
@@ -109,6 +112,7 @@ def register(cli: click.Group) -> None:
             print_funnels(funnels.policy_funnels(ctx, out.policy_id))
 
     @cli.command(short_help="Validate a policy as the paper's Fig. 5 does.")
+    @robot_option
     @policy_option
     @db_option
     @click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y",
@@ -125,13 +129,13 @@ def register(cli: click.Group) -> None:
     @click.option("--seed", type=int, help="with --funnels: the samples' seed (default 0)")
     @output_option("--plot", "plot_path", help="write the Fig. 5 histogram (PNG); with --funnels, the funnels")
     @json_option
-    def validate(policy, db_url, fixed_points, grid, steps, show_funnels, controller, samples, seed, plot_path,
+    def validate(robot, policy, db_url, fixed_points, grid, steps, show_funnels, controller, samples, seed, plot_path,
                  as_json) -> None:
         """One step (and further steps) from the grid of initial conditions with the policy's controls.
 
         With --funnels: the region of attraction verified per fixed point, c* (workers/funnels.py)."""
         if show_funnels:
-            return validate_funnels(open_ctx(db_url), policy_ref(policy), controller, samples, seed,
+            return validate_funnels(open_ctx(db_url), robot, policy_ref(policy), controller, samples, seed,
                                     [parse_pair(t, "--fixed-point") for t in fixed_points] or None, plot_path, as_json)
         req = build(validation.ValidateRequest, {"policy_id": "--policy", "fixed_points": "--fixed-point"},
                     policy_id=policy_ref(policy), grid=parse_grid(grid),
@@ -167,15 +171,18 @@ def register(cli: click.Group) -> None:
     @policies.command("list", short_help='List the trained policies, newest first.')
     @db_option
     @json_option
-    def policies_list(db_url, as_json) -> None:
-        rows = inspection.list_policies(open_ctx(db_url), inspection.PoliciesQuery(limit=1000)).items
+    @robot_filter_option
+    def policies_list(db_url, as_json, robot) -> None:
+        ctx = open_ctx(db_url)
+        rows = inspection.list_policies(ctx, build(inspection.PoliciesQuery, limit=1000, robot=robot)).items
+        names = robot_names(ctx)
         if as_json:
-            return echo_json([{"id": r.id, "created_at": r.created_at, "sha256": r.sha256, "n_rows": r.n_rows,
+            return echo_json([{"id": r.id, "robot": names.get(r.robot_id, r.robot_id), "created_at": r.created_at, "sha256": r.sha256, "n_rows": r.n_rows,
                                "train_job_id": r.train_job_id, "trained_on": r.trained_on,
                                "valid": r.valid, "validation": r.meta.get("validation")}
                               for r in rows])
-        table(f"policies ({len(rows)})", ("id", "created", "rows", "trained on jobs", "training job",
+        table(f"policies ({len(rows)})", ("id", "robot", "created", "rows", "trained on jobs", "training job",
                                           "< 0.1 per validation point", "sha256", "valid"),
-              [(r.id, when(r.created_at), r.n_rows, ", ".join(map(str, r.trained_on or [])) or "-", r.train_job_id or "-",
+              [(r.id, names.get(r.robot_id, r.robot_id), when(r.created_at), r.n_rows, ", ".join(map(str, r.trained_on or [])) or "-", r.train_job_id or "-",
                 " ".join(f"{100 * v['below_0_1']:.0f}%" for v in r.meta.get("validation", [])), r.sha256[:12], r.valid)
                for r in rows], justify="left")

@@ -14,6 +14,8 @@ from service.planning.planners import PLANNERS, PlannerName
 from service.usecases.context import Context
 from service.usecases.errors import Abandoned, InvalidRequest, NotFound
 from service.usecases.fields import JsonId, Number, Whole, view_of
+from service.usecases.robots import ROBOT_FIELD, RobotName, require_robot, robot_id_of
+from workers.model.robot import PAPER, Robot, map_state
 from workers.reference_data import PAPER_SCENARIOS
 
 
@@ -25,6 +27,14 @@ def scenario_name(start, goal) -> str:
 SCENARIOS = {scenario_name(s, g): (tuple(s), tuple(g)) for s, g, _steps in PAPER_SCENARIOS}
 SCENARIO_NAMES = list(SCENARIOS)
 ScenarioName = Literal[tuple(SCENARIO_NAMES)]
+def scenario_on(name: str, robot: Robot = PAPER) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The scenario's start and goal on `robot`: the paper's states, mapped onto another robot (map_state)."""
+    start, goal = SCENARIOS[name]
+    if robot == PAPER:
+        return start, goal
+    return map_state(start, PAPER, robot), map_state(goal, PAPER, robot)
+
+
 #: The most runs one benchmark may ask for (it is answered in its request); a server may allow fewer
 #: (HOPPER_MAX_BENCHMARK_RUNS).
 MAX_RUNS = 200
@@ -33,11 +43,13 @@ MAX_RUNS = 200
 class BenchmarkRequest(BaseModel):
 
     # sst by name only: it improves until its whole time budget, where the others stop at their first plan
+    robot: RobotName = ROBOT_FIELD
     planners: list[PlannerName] = Field(default_factory=lambda: [p for p in PLANNERS if p != "sst"], min_length=1,
                                         max_length=10)
     scenarios: list[ScenarioName] = Field(default_factory=lambda: list(SCENARIO_NAMES), min_length=1, max_length=20,
                                           description="scenario names (GET /benchmarks/scenarios): the paper's four "
-                                                      "by default")
+                                                      "by default (on another robot, mapped onto it at the same Froude "
+                                                      "number and relative height)")
     seeds: Whole(ge=1, le=100) = Field(5, description="seeds 0..N-1 per planner and scenario")
     max_nodes: Whole(ge=1, le=10_000) = 1000
     time_budget_ms: Number(gt=0, le=10_000) = Field(2000.0, description="per run")
@@ -113,15 +125,17 @@ def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[Benc
         raise InvalidRequest(f"{req.n_runs()} runs of up to {req.time_budget_ms:g} ms each may plan for {asked_s:g} s; "
                              f"the most one benchmark may here is {ctx.settings.max_benchmark_seconds:g} s "
                              f"(HOPPER_MAX_BENCHMARK_SECONDS): fewer runs or a smaller time_budget_ms")
-    policy = ctx.policies.get(req.policy_id)  # NotFound before any run when there is no policy
+    robot_id, robot = require_robot(ctx, req.robot)
+    # NotFound before any run when there is no policy; another robot's: Conflict
+    policy = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)
     runs = []
     for planner in dict.fromkeys(req.planners):
         for name in dict.fromkeys(req.scenarios):
-            start, goal = SCENARIOS[name]
+            start, goal = scenario_on(name, robot)
             for seed in range(req.seeds):
                 if stop is not None and stop.is_set():
                     raise Abandoned(f"the client went away after {len(runs)} of {req.n_runs()} runs: stopped")
-                out = make_plan(ctx, plan_request(start=start, goal=goal, seed=seed, planner=planner,
+                out = make_plan(ctx, plan_request(robot=robot.name, start=start, goal=goal, seed=seed, planner=planner,
                                                  max_nodes=req.max_nodes, time_budget_ms=req.time_budget_ms,
                                                  policy_id=policy.policy_id), stop=stop)
                 run = BenchmarkRun(plan_id=out.id, planner=planner, scenario=name, seed=seed, status=out.status,
@@ -133,13 +147,14 @@ def run_benchmark(ctx: Context, req: BenchmarkRequest, *, on_run: Callable[[Benc
                 if on_run is not None:
                     on_run(run)
     bid = ctx.store.benchmarks.add(parameters=req.model_dump(mode="json"), policy_id=policy.policy_id,
-                                   runs=[r.model_dump() for r in runs])
+                                   runs=[r.model_dump() for r in runs], robot_id=robot_id)
     return benchmark_report(ctx, bid)
 
 
-def list_benchmarks(ctx: Context, limit: int = 100, offset: int = 0) -> list[BenchmarkView]:
-    return [BenchmarkView.model_validate(b) for b in ctx.store.benchmarks.list(limit=limit,
-                                                                                                   offset=offset)]
+def list_benchmarks(ctx: Context, limit: int = 100, offset: int = 0, robot: str | None = None) -> list[BenchmarkView]:
+    robot_id = robot_id_of(ctx, robot)
+    return [BenchmarkView.model_validate(b) for b in ctx.store.benchmarks.list(limit=limit, offset=offset,
+                                                                               robot_id=robot_id)]
 
 
 def benchmark_report(ctx: Context, benchmark_id: int) -> BenchmarkReport:

@@ -10,7 +10,7 @@ from typing import Callable, Hashable
 
 from db.store import Store
 from service.settings import Settings
-from service.usecases.errors import InvalidRequest, NotFound, Unavailable, translate
+from service.usecases.errors import Conflict, InvalidRequest, NotFound, Unavailable, translate
 from service.usecases.gate import PLANNING_SHARE, ComputeGate
 
 
@@ -22,15 +22,22 @@ class PolicyCache:
         self.store = store
         self._lock = threading.Lock()
         self._loaded: dict[int, object] = {}
+        self._robots: dict[int, int] = {}  # policy id -> its robot's id
 
-    def get(self, ref: int | str | None = "latest"):
-        """The policy with id `ref`, or the newest valid one for "latest"/None."""
+    def get(self, ref: int | str | None = "latest", *, robot_id: int | None = None, robot_name: str | None = None):
+        """The policy with id `ref`, or the newest valid one for "latest"/None (of the robot `robot_id` when
+        given: `robot_name` names it in the messages). A policy id of another robot than `robot_id` is a
+        Conflict: its controls are another machine's."""
         from workers.policy import load_policy
 
         if ref in (None, "latest"):
-            pid = self.store.policies.latest_id()
+            pid = (self.store.policies.latest_id() if robot_id is None else
+                   self.store.policies.latest_id(robot_id=robot_id))
             if pid is None:
-                raise Unavailable("no policy has been trained yet: run `hopper train` (or POST /jobs/train) first")
+                of = f" for the robot {robot_name!r}" if robot_name else ""
+                flag = f" --robot {robot_name}" if robot_name else ""
+                raise Unavailable(f"no policy has been trained{of} yet: run `hopper train{flag}` (or POST /jobs/train)"
+                                  " first")
         else:
             try:
                 pid = int(ref)
@@ -40,13 +47,26 @@ class PolicyCache:
                 raise InvalidRequest(f"a policy id is a whole number >= 1, got {ref!r}")
         with self._lock:
             if pid not in self._loaded:
-                if self.store.policies.get(pid, with_checkpoint=False) is None:
+                rec = self.store.policies.get(pid, with_checkpoint=False)
+                if rec is None:
                     raise NotFound(f"no policy with id {pid}")
                 try:
                     self._loaded = {pid: load_policy(self.store, pid)}  # keep one: policies are small, ids few
                 except Exception as exc:
                     raise (translate(exc) or exc) from None
-            return self._loaded[pid]
+                self._robots[pid] = rec.robot_id
+            policy, owner = self._loaded[pid], self._robots[pid]
+        if robot_id is not None and owner != robot_id:
+            names = {r.id: r.name for r in self.store.robots.list()}
+            theirs, ours = names.get(owner, owner), robot_name or names.get(robot_id, robot_id)
+            raise Conflict(f"policy {pid} belongs to the robot {theirs!r}, not {ours!r}: name a policy of {ours!r} "
+                           f"(GET /policies?robot={ours}) or the policy's own robot ({theirs!r})")
+        return policy
+
+    def robot_id(self, policy_id: int) -> int:
+        """The robot a loaded policy belongs to."""
+        with self._lock:
+            return self._robots[policy_id]
 
 
 class Drawn:

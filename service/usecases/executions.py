@@ -33,6 +33,8 @@ from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole, vi
 from service.usecases.job_views import JobView
 from service.usecases.plan_requests import plan_configuration
 from service.usecases.plans import execution_advice
+from service.usecases.robots import RobotName, require_robot, robot_id_of
+from workers.model.robot import Robot
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 #: The controllers' names, and after them the old ones still accepted (CONTROLLER_ALIASES: read as the new one).
@@ -48,6 +50,8 @@ PLANT_NAMES = list(get_args(PlantName))
 class ExecutionRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
+    robot: RobotName | None = Field(None, description="the plan's robot (default: it); another robot is a 409 (a plan "
+                                                      "is executed on the machine it was made for)")
     controller: ControllerName = Field("policy", description="a control law (named as POST /control's method and a "
                                        "funnels job's controller) and how it follows the plan. policy: the policy at "
                                        "the measured state (the paper's method); feedback: policy's old name, still "
@@ -104,6 +108,7 @@ def _view(store: Store, r: ExecutionRecord, *, include_trials: bool, plan_reques
 
 
 class ExecutionsQuery(PageQuery):
+    robot: RobotName | None = Field(None, description="only this robot's executions (default: every robot's)")
     plan_id: Id | None = None
 
 
@@ -120,11 +125,18 @@ def stored_plan(store: Store, plan_id: int):
     return rec, plan
 
 
+def plan_robot(store: Store, rec) -> "Robot":
+    """The robot a stored plan was made for."""
+    from workers.jobspec import stored_robot
+
+    return stored_robot(store, rec.robot_id)
+
+
 def replanning_config(store: Store, rec) -> PlannerConfig:
-    """The planner configuration a stored plan was made with (its request, and the verified funnels stored with
-    it), which the replans of its executions reuse; Conflict when it cannot be had (module plan_requests)."""
+    """The planner configuration a stored plan was made with (its request, its robot's box, and the verified funnels
+    stored with it), which the replans of its executions reuse; Conflict when it cannot be had (module plan_requests)."""
     return plan_configuration(store, rec.request or {}, rec.policy_id, plan_id=rec.id,
-                              stored_funnels=(rec.result or {}).get("verified_funnels"))
+                              stored_funnels=(rec.result or {}).get("verified_funnels"), robot=plan_robot(store, rec))
 
 
 def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
@@ -134,6 +146,12 @@ def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
         raise InvalidRequest(f"the execution asks for {req.trials} trials; the limit is {limit} "
                              "(HOPPER_MAX_EXECUTION_TRIALS)")
     rec, plan = stored_plan(ctx.store, plan_id)
+    if req.robot is not None:
+        robot_id, robot = require_robot(ctx, req.robot)
+        if robot_id != rec.robot_id:
+            raise Conflict(f"plan {plan_id} was made for the robot {plan_robot(ctx.store, rec).name!r}, not "
+                           f"{robot.name!r}: a plan is executed on its own robot (leave robot out, or plan for "
+                           f"{robot.name!r})")
     return rec, plan, replanning_config(ctx.store, rec)
 
 
@@ -153,7 +171,8 @@ def executor_for(policy, config: PlannerConfig, planned: dict, plan: PlanResult,
 
 def execution_row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: list[Trial]) -> dict:
     """The executions row of these trials."""
-    return dict(plan_id=rec.id, policy_id=policy.policy_id, controller=req.controller, n_trials=req.trials,
+    return dict(plan_id=rec.id, robot_id=rec.robot_id, policy_id=policy.policy_id, controller=req.controller,
+                n_trials=req.trials,
                 success_rate=summary.success_rate, parameters=req.model_dump(mode="json"),
                 summary=summary.model_dump(mode="json"), trials=[t.model_dump(mode="json") for t in trials])
 
@@ -212,7 +231,7 @@ def request_execution(ctx: Context, plan_id: int, req: ExecutionRequest, *,
     ctx.policies.get(rec.policy_id)  # a plan whose policy is gone fails now, not in the job
     job = ctx.store.jobs.create(kind=JobKind.EXECUTE, n_total=req.trials,
                                 parameters={"plan_id": plan_id, "request": req.model_dump(mode="json")},
-                                provenance=provenance())
+                                provenance=provenance(), robot_id=rec.robot_id)
     return JobView.model_validate(job)
 
 
@@ -226,10 +245,12 @@ def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = Tru
 def list_executions(ctx: Context, query: ExecutionsQuery = ExecutionsQuery()) -> ExecutionsPage:
     if query.plan_id is not None and ctx.store.plans.get(query.plan_id) is None:
         raise NotFound(f"no plan with id {query.plan_id}")
+    robot_id = robot_id_of(ctx, query.robot)
     requests: dict = {}  # each plan read once
     items = [_view(ctx.store, r, include_trials=False, plan_requests=requests)
-             for r in ctx.store.executions.list(plan_id=query.plan_id, limit=query.limit, offset=query.offset)]
-    return ExecutionsPage.of(query, items, ctx.store.executions.count(plan_id=query.plan_id))
+             for r in ctx.store.executions.list(plan_id=query.plan_id, limit=query.limit, offset=query.offset,
+                                                robot_id=robot_id)]
+    return ExecutionsPage.of(query, items, ctx.store.executions.count(plan_id=query.plan_id, robot_id=robot_id))
 
 
 def execution_figure(ctx: Context, execution_id: int) -> bytes:

@@ -11,11 +11,13 @@ from db.store import SAMPLE_ORDERS, SampleFilter, StoreStats
 from service.usecases.context import Context
 from service.usecases.errors import NotFound, Unavailable
 from service.usecases.fields import Id, Offset, Page, PageQuery, view_of
+from service.usecases.robots import RobotName, robot_id_of
 
 
 class FixedPointsQuery(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
+    robot: RobotName | None = Field(None, description="only this robot's fixed points (default: every robot's)")
     job_id: Id | None = Field(None, description="only the fixed points of this job")
     limit: int = Field(1000, ge=1, le=10_000)
     offset: Offset = 0
@@ -114,7 +116,8 @@ def _checked(ctx: Context, f: RowsFilter, job_id: int | None = None) -> SampleFi
 
 def fixed_points(ctx: Context, query: FixedPointsQuery = FixedPointsQuery()) -> list[FixedPointView]:
     _require_job(ctx, query.job_id)
-    return ctx.store.fixed_points.list(job_id=query.job_id, limit=query.limit, offset=query.offset)
+    return ctx.store.fixed_points.list(job_id=query.job_id, limit=query.limit, offset=query.offset,
+                                       robot_id=robot_id_of(ctx, query.robot))
 
 
 def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
@@ -153,15 +156,17 @@ def _released_at_end(rows: Iterator[ExportRow], slot) -> Iterator[ExportRow]:
 
 
 class PoliciesQuery(PageQuery):
-    pass
+    robot: RobotName | None = Field(None, description="only this robot's policies (default: every robot's)")
 
 
 PoliciesPage = Page[PolicyView]
 
 
 def list_policies(ctx: Context, query: PoliciesQuery = PoliciesQuery()) -> PoliciesPage:
-    items = [PolicyView.model_validate(p) for p in ctx.store.policies.list(limit=query.limit, offset=query.offset)]
-    return PoliciesPage.of(query, items, ctx.store.policies.count())
+    robot_id = robot_id_of(ctx, query.robot)
+    items = [PolicyView.model_validate(p) for p in ctx.store.policies.list(limit=query.limit, offset=query.offset,
+                                                                           robot_id=robot_id)]
+    return PoliciesPage.of(query, items, ctx.store.policies.count(robot_id=robot_id))
 
 
 def policy(ctx: Context, policy_id: int) -> PolicyView:

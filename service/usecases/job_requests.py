@@ -9,10 +9,13 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from db.records import JobKind, JobStatus
 from service.usecases.fields import Finite, Flag, JsonId, Number, OneStepLaw, PageQuery, Pair, Seed, Whole
+from service.usecases.robots import ROBOT_FIELD, RobotName
 from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE,
-                             DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig)
+                             DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig,
+                             default_fixed_points)
+from workers.model.robot import PAPER, Robot
 from workers.funnels import DEFAULT_FUNNEL_SAMPLES
-from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
+from workers.reference_data import PAPER_GRID
 from workers.sampler import Sampler, requested_sampler
 
 #: The most fixed points one job may name (each is checked for a limit cycle before it is stored).
@@ -60,7 +63,9 @@ class OptimiseJobRequest(BaseModel):
                        "else 422; so must a limit cycle pass through each of them, which only the server can "
                        "tell (422 naming the point)."})
 
-    paper: Flag = Field(False, description="the paper's 7 fixed points")
+    robot: RobotName = ROBOT_FIELD
+    paper: Flag = Field(False, description="the paper's 7 fixed points (on another robot: mapped onto it at the same "
+                                           "Froude number and relative height)")
     fixed_points: list[Pair] = Field(default_factory=list, max_length=MAX_FIXED_POINTS,
                                      description="limit cycles' apex states (xdot m/s, y m)")
     fixed_grid: FixedGrid | None = Field(None, description="a grid of fixed points, added to fixed_points")
@@ -69,16 +74,18 @@ class OptimiseJobRequest(BaseModel):
     random: Whole(ge=1) | None = Field(None, description="random initial conditions per fixed point instead of the grid")
     seed: Seed = 0
     alpha: Finite = Field(DEFAULT_ALPHA, ge=0.0, le=1.0, description="required decay V_k+1 <= (1 - alpha) V_k")
-    max_force: Finite = Field(DEFAULT_MAX_FORCE, ge=0.0, le=MAX_FORCE_LIMIT, description="upper bound on P_c and P_r (N)")
-    theta_bounds: tuple[Theta, Theta] = Field(DEFAULT_THETA_BOUNDS, description="foot angle bounds (rad), lo <= hi; "
-                                              "negative: the foot lands behind the mass")
+    max_force: Finite | None = Field(None, ge=0.0, le=MAX_FORCE_LIMIT, description="upper bound on P_c and P_r (N; "
+                                     f"default: the robot's p_c_max and p_r_max, {DEFAULT_MAX_FORCE:g} for the paper's)")
+    theta_bounds: tuple[Theta, Theta] | None = Field(None, description="foot angle bounds (rad), lo <= hi; negative: "
+                                                     "the foot lands behind the mass (default: the robot's, "
+                                                     "{:g},{:g} for the paper's)".format(*DEFAULT_THETA_BOUNDS))
     gradients: Literal["exact", "fd"] = Field(DEFAULT_GRADIENTS, description="exact: forward sensitivities of the "
                                               "model; fd: forward differences")
     chunk_size: Whole(ge=1, le=MAX_CHUNK_SIZE) = Field(DEFAULT_CHUNK_SIZE, description="initial conditions per Ray task")
 
     @model_validator(mode="after")
     def _shape(self):
-        if self.theta_bounds[0] > self.theta_bounds[1]:
+        if self.theta_bounds is not None and self.theta_bounds[0] > self.theta_bounds[1]:
             raise ValueError(f"theta_bounds: lo {self.theta_bounds[0]:g} > hi {self.theta_bounds[1]:g}")
         if self.grid[0] < 1 or self.grid[1] < 1:
             raise ValueError(f"grid needs at least 1 level and 1 angle, got {self.grid[0]}x{self.grid[1]}")
@@ -86,12 +93,12 @@ class OptimiseJobRequest(BaseModel):
             raise ValueError("give --paper, --fixed-point or --fixed-grid (in JSON: paper, fixed_points or fixed_grid)")
         return self
 
-    def all_fixed_points(self) -> list[tuple[float, float]]:
+    def all_fixed_points(self, robot: Robot = PAPER) -> list[tuple[float, float]]:
         fps = [(float(a), float(b)) for a, b in self.fixed_points]
         if self.fixed_grid:
             fps += self.fixed_grid.points()
         if self.paper:
-            fps = list(PAPER_FIXED_POINTS) + fps
+            fps = default_fixed_points(robot) + fps
         return list(dict.fromkeys(fps))[:MAX_FIXED_POINTS + 1]  # one over the limit is enough to refuse
 
     def sampler(self) -> Sampler:
@@ -105,7 +112,9 @@ class TrainJobRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    job_ids: list[JsonId] = Field(default_factory=list, max_length=1000)
+    robot: RobotName = ROBOT_FIELD
+    job_ids: list[JsonId] = Field(default_factory=list, max_length=1000, description="optimisation jobs of the robot "
+                                  "(default: every one of the robot's made with its model); another robot's is a 409")
     seed: Seed = 0
     epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="Adam epochs (then L-BFGS)")
     ensemble: Whole(ge=1, le=20) = Field(TrainConfig().ensemble, description="networks averaged")
@@ -122,7 +131,9 @@ class FunnelsJobRequest(BaseModel):
                        "(fixed points x n) must fit this server's HOPPER_MAX_JOB_SOLVES, else 422 naming it; so "
                        "must the policy exist and hold a table (404 or 422)."})
 
-    policy_id: JsonId | None = Field(None, description="default: the latest valid policy")
+    robot: RobotName = ROBOT_FIELD
+    policy_id: JsonId | None = Field(None, description="default: the robot's latest valid policy; another robot's is "
+                                                       "a 409")
     controller: OneStepLaw = Field("policy", description="the control law verified (named as POST /control's method "
                                    "and an execution's controller): policy, or online (Eqs. 5-7 solved per state)")
     fixed_points: list[tuple[Finite, Finite]] | None = Field(
@@ -134,5 +145,6 @@ class FunnelsJobRequest(BaseModel):
 
 
 class JobsQuery(PageQuery):
+    robot: RobotName | None = Field(None, description="only this robot's jobs (default: every robot's)")
     status: JobStatus | None = None
     kind: JobKind | None = None

@@ -8,6 +8,7 @@ flows answer is in job_views.py.
 
 from __future__ import annotations
 
+from db import PAPER_ROBOT_ID
 from db.records import JobKind, JobRecord, JobStatus
 from service.provenance import provenance
 from service.usecases.context import Context
@@ -15,6 +16,8 @@ from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.job_requests import (DEFAULT_CHUNK_SIZE, DEFAULT_MAX_FORCE, DEFAULT_THETA_BOUNDS,
                                            MAX_FIXED_POINTS, FixedGrid, JobsQuery, OptimiseJobRequest,
                                            TrainJobRequest, FunnelsJobRequest)
+from service.usecases.robots import require_robot, robot_id_of
+from workers.model.robot import DEFAULT_ROBOT, PAPER, Robot
 from service.usecases.job_views import (Deleted, FixedPointReport, JobAccepted, JobReport, JobsPage, JobView,
                                         PaperComparison)
 
@@ -30,23 +33,25 @@ def check_job_size(ctx: Context, n_fixed_points: int, per_fixed_point: int, what
                              f"{per_fixed_point:,}); the limit is {limit:,} (HOPPER_MAX_JOB_SOLVES)")
 
 
-def build_spec(ctx: Context, req: OptimiseJobRequest):
-    """The job's OptimiseJobSpec, after every check; InvalidRequest names what is wrong."""
+def build_spec(ctx: Context, req: OptimiseJobRequest, robot: Robot = PAPER):
+    """The job's OptimiseJobSpec for `robot` (the request's, resolved), after every check; InvalidRequest names what
+    is wrong."""
     from workers.jobspec import build_optimise_spec
-    from workers.model import DEFAULT_PARAMS, bracket_limit_cycles
+    from workers.model import bracket_limit_cycles
 
-    fps = req.all_fixed_points()
+    fps = req.all_fixed_points(robot)
     if len(fps) > MAX_FIXED_POINTS:
         raise InvalidRequest(f"the job names more than {MAX_FIXED_POINTS} fixed points; split it into several jobs")
     sampler = req.sampler()
     check_job_size(ctx, len(fps), sampler.count, "optimisations")
-    missing = [b for b in bracket_limit_cycles(fps, DEFAULT_PARAMS) if isinstance(b, str)]
+    missing = [b for b in bracket_limit_cycles(fps, robot.params) if isinstance(b, str)]
     if missing:
         more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
         raise InvalidRequest("; ".join(missing[:3]) + more)
     try:
         return build_optimise_spec(fixed_points=fps, sampler=sampler, alpha=req.alpha, max_force=req.max_force,
-                                   theta_bounds=req.theta_bounds, gradients=req.gradients, chunk_size=req.chunk_size)
+                                   theta_bounds=req.theta_bounds, gradients=req.gradients, chunk_size=req.chunk_size,
+                                   robot=robot)
     except ValueError as exc:
         raise InvalidRequest(str(exc)) from None
 
@@ -54,38 +59,50 @@ def build_spec(ctx: Context, req: OptimiseJobRequest):
 def submit_optimise(ctx: Context, req: OptimiseJobRequest, *, run_here: bool = False) -> JobView:
     """Record an optimisation job. Queued for the API's job runner, or (run_here) already
     running, owned by the caller, who runs it next with service.runner.drivers.run_job()."""
-    spec = build_spec(ctx, req)
+    robot_id, robot = require_robot(ctx, req.robot)
+    spec = build_spec(ctx, req, robot)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
-                                           status=status, provenance=provenance()))
+                                           status=status, provenance=provenance(), robot_id=robot_id))
 
 
 def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) -> JobView:
     from workers.jobspec import TrainConfig, TrainJobSpec
 
+    robot_id, robot = require_robot(ctx, req.robot)
     job_ids = list(dict.fromkeys(req.job_ids))  # a job named twice is one table (and one lookup: 1000 took > 10 s)
     for j in job_ids:
         job = ctx.store.jobs.get(j)
         if job is None or job.kind != JobKind.OPTIMISE:
             raise NotFound(f"no optimisation job with id {j}")
-    if not job_ids and ctx.store.jobs.count(kind=JobKind.OPTIMISE) == 0:
-        raise Conflict("no optimisation job to train on: run `hopper optimise` (or POST /jobs/optimise) first")
+        if job.robot_id != robot_id:
+            raise Conflict(f"optimisation job {j} belongs to another robot than {robot.name!r}: a policy is trained on "
+                           f"one robot's rows (name that robot, or jobs of {robot.name!r}: GET /jobs?robot={robot.name})")
+    if not job_ids and ctx.store.jobs.count(kind=JobKind.OPTIMISE, robot_id=robot_id) == 0:
+        flag = "" if robot.name == DEFAULT_ROBOT else f" --robot {robot.name}"
+        raise Conflict(f"no optimisation job of the robot {robot.name!r} to train on: run `hopper optimise{flag}` (or "
+                       "POST /jobs/optimise) first")
     spec = TrainJobSpec(job_ids=job_ids, checkpoint_dir=ctx.settings.checkpoint_dir,
                         config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble),
                         verify_funnels=req.verify_funnels, funnel_samples=req.funnel_samples)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1, status=status,
-                                                        provenance=provenance()))
+                                                        provenance=provenance(), robot_id=robot_id))
 
 
 def submit_funnels(ctx: Context, req: FunnelsJobRequest, *, run_here: bool = False) -> JobView:
     """Queue (or start here) the verification of a policy's funnels; the latest valid policy by default."""
     from workers.funnels import policy_fixed_points, submit_funnels_job
 
-    policy = ctx.store.policies.get(req.policy_id, with_checkpoint=False)
+    robot_id, robot = require_robot(ctx, req.robot)
+    pid = req.policy_id if req.policy_id is not None else ctx.store.policies.latest_id(robot_id=robot_id)
+    policy = ctx.store.policies.get(pid, with_checkpoint=False) if pid is not None else None
     if policy is None:
+        flag = "" if robot.name == DEFAULT_ROBOT else f" --robot {robot.name}"
         raise NotFound(f"no policy with id {req.policy_id}" if req.policy_id is not None else
-                       "no trained policy: run `hopper train` (or POST /jobs/train) first")
+                       f"no trained policy of the robot {robot.name!r}: run `hopper train{flag}` (or POST /jobs/train) "
+                       "first")
+    ctx.policies.get(policy.id, robot_id=robot_id, robot_name=robot.name)  # another robot's policy: Conflict
     fps = req.fixed_points or policy_fixed_points(ctx.store, policy.id)
     check_job_size(ctx, len(fps), req.n, "simulated states")
     try:
@@ -152,8 +169,10 @@ def delete_job(ctx: Context, job_id: int) -> Deleted:
 # --------------------------------------------------------------------------- inspecting
 def list_jobs(ctx: Context, query: JobsQuery = JobsQuery()) -> JobsPage:
     status = [query.status] if query.status else None
-    items = ctx.store.jobs.list(kind=query.kind, status=status, limit=query.limit, offset=query.offset)
-    return JobsPage.of(query, [JobView.model_validate(j) for j in items], ctx.store.jobs.count(kind=query.kind, status=status))
+    robot_id = robot_id_of(ctx, query.robot)
+    items = ctx.store.jobs.list(kind=query.kind, status=status, limit=query.limit, offset=query.offset, robot_id=robot_id)
+    return JobsPage.of(query, [JobView.model_validate(j) for j in items],
+                       ctx.store.jobs.count(kind=query.kind, status=status, robot_id=robot_id))
 
 
 def job_report(ctx: Context, job_id: int) -> JobReport:
@@ -169,7 +188,7 @@ def job_report(ctx: Context, job_id: int) -> JobReport:
         return JobReport(**view)
     summary = ctx.store.samples.job_summary(job_id=job_id)
     comparison = None
-    if summary and is_paper_grid(OptimiseJobSpec.from_dict(job.parameters)):
+    if summary and job.robot_id == PAPER_ROBOT_ID and is_paper_grid(OptimiseJobSpec.from_dict(job.parameters)):
         comparison = compare_with_paper(ctx.store.samples.export(job_id=job_id))
     per_fp = (comparison or {}).get("per_fixed_point", {})
     paper_of = lambda s: {k: per_fp.get((s.xdot, s.y), {}).get(k) for k in ("paper_feasible", "paper_mean_mcot")}

@@ -8,14 +8,16 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, RootModel, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, RootModel, WithJsonSchema, field_validator, model_validator
 
 from service.planning.objective import ObjectiveName
 from service.planning.planners import (DEFAULT_PLANNER, PLANNERS, NoOptions, PlannerConfig, PlannerName, SSTOptions,
                                        planners_taking)
-from service.planning.space import StateValidity, VerifiedFunnels
+from service.planning.space import PlanningBox, StateValidity, VerifiedFunnels
 from service.usecases.errors import Conflict
-from service.usecases.fields import Finite, Flag, JsonId, Seed, Whole, state_in
+from service.usecases.fields import Finite, Flag, JsonId, Pair, Seed, Whole, state_in
+from service.usecases.robots import ROBOT_FIELD, RobotName
+from workers.model.robot import DEFAULT_ROBOT, PAPER, PRESETS, Robot
 
 #: The longest time budget a request may ask for (ms).
 MAX_TIME_BUDGET_MS = 10_000.0
@@ -27,16 +29,28 @@ def apex_state(what: str):
     return state_in(_VALID.box, _VALID.min_height, what)
 
 
-def valid_state(v):
-    """A field validator's body: the state, or ValueError saying why it is not a valid planning state."""
-    why = _VALID.explain(v)
+def valid_state(v, robot: Robot = PAPER):
+    """A field validator's body: the state, or ValueError saying why it is not a valid planning state of `robot`."""
+    why = (_VALID if robot == PAPER else StateValidity.for_robot(robot)).explain(v)
     if why:
         raise ValueError(why)
     return v
 
 
-Start = apex_state("apex state (xdot m/s, y m) to start from")
-Goal = apex_state("apex state (xdot m/s, y m) to reach")
+def robot_state(what: str):
+    """A request field holding an apex state of the request's robot: inside its planning box, above its leg length
+    (GET /robots/{name}: xdot_range, y_range, params.l0), which no schema of the field alone can state."""
+    schema = {"type": "array", "minItems": 2, "maxItems": 2, "description": f"{what}, inside the robot's planning box "
+              "(xdot_range x y_range) and above its leg length l0 (the paper's: [0, 7] m/s x (1, 2] m)",
+              "prefixItems": [{"type": "number", "description": "apex velocity (m/s)"},
+                              {"type": "number", "description": "apex height (m)"}]}
+    return Annotated[Pair, WithJsonSchema(schema)]
+
+
+Start = robot_state("apex state (xdot m/s, y m) to start from")
+Goal = robot_state("apex state (xdot m/s, y m) to reach")
+#: What a plan request's 422 also answers (its schema cannot say: the box is the robot's).
+STATE_RULE = "start or goal lies outside the robot's planning box or not above its leg length"
 
 
 class PlanFields(BaseModel):
@@ -44,6 +58,7 @@ class PlanFields(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
+    robot: RobotName = ROBOT_FIELD
     start: Start = Field(examples=[[2.0, 1.3]])
     goal: Goal = Field(examples=[[5.0, 1.3]])
     seed: Seed = 0
@@ -71,8 +86,11 @@ class PlanFields(BaseModel):
 
     @field_validator("start", "goal")
     @classmethod
-    def _valid_state(cls, v):
-        return valid_state(v)
+    def _valid_state(cls, v, info):
+        # a preset's box is known here (its name is its numbers: service.usecases.robots); another robot's state is
+        # checked against the stored robot by the use case (plans.check_states)
+        robot = PRESETS.get(info.data.get("robot", DEFAULT_ROBOT))
+        return v if robot is None else valid_state(v, robot)
 
 
 _SST_ONLY = "sst's option: with this planner only null (or absent), as requests before the planners' own options sent"
@@ -130,14 +148,14 @@ def plan_request(**fields) -> RRTPlanRequest | SSTPlanRequest:
     return PlanRequest.model_validate(fields).root
 
 
-def planner_config(request: dict) -> PlannerConfig:
+def planner_config(request: dict, robot: Robot = PAPER) -> PlannerConfig:
     """The planner configuration of a plan request (its fields, or a stored request's dict): the planner,
-    its options (those given; the rest their defaults) and the space's limits."""
+    its options (those given; the rest their defaults) and the space's limits (the robot's planning box)."""
     name = request.get("planner", DEFAULT_PLANNER)
     options = PLANNERS[name].options
     given = {k: request[k] for k in options.model_fields if request.get(k) is not None}
-    return PlannerConfig(planner=name, max_step_v=request.get("max_step_v"), clearance=request.get("clearance"),
-                         options=options(**given))
+    return PlannerConfig(planner=name, box=PlanningBox.for_robot(robot), max_step_v=request.get("max_step_v"),
+                         clearance=request.get("clearance"), options=options(**given))
 
 
 def verified_funnels(store, policy_id: int | None, *, why: str | None = None) -> VerifiedFunnels:
@@ -156,12 +174,12 @@ def funnels_record(funnels: VerifiedFunnels | None) -> dict | None:
 
 
 def plan_configuration(store, request: dict, policy_id: int | None, *, stored_funnels: dict | None = None,
-                       plan_id: int | None = None) -> PlannerConfig:
+                       plan_id: int | None = None, robot: Robot = PAPER) -> PlannerConfig:
     """The planner configuration of a plan request (its fields, or a stored plan's request): planner_config and,
     for "funnels": "verified", the funnels it plans on: those stored with the plan (`stored_funnels`, from
     funnels_record) when given, else the policy's in the store (a plan made before they were stored with it:
     Conflict, naming the plan, when the policy has none now)."""
-    config = planner_config(request)
+    config = planner_config(request, robot)
     if request.get("funnels") != "verified":
         return config
     if stored_funnels is not None:

@@ -15,11 +15,14 @@ from service.planning.result import PlanResult
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
-from service.usecases.errors import NotFound
+from service.planning.space import StateValidity
+from service.usecases.errors import InvalidRequest, NotFound
+from service.usecases.robots import RobotName, require_robot, robot_id_of
+from workers.model.robot import PRESETS, Robot
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
-from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, PlanFields, PlanRequest,  # noqa: F401
+from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, STATE_RULE, PlanFields, PlanRequest,  # noqa: F401
                                             RRTPlanRequest, SSTPlanRequest, apex_state, funnels_record,
                                             plan_configuration, plan_request, planner_config, valid_state)
 
@@ -71,6 +74,7 @@ PlanSummary = view_of(PlanRecord, "PlanSummary", doc="A logged plan: its outcome
 
 
 class PlansQuery(PageQuery):
+    robot: RobotName | None = Field(None, description="only this robot's plans (default: every robot's)")
     found: bool | None = None
 
 
@@ -103,6 +107,17 @@ def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float 
     return Turn(plan, until=deadline, when_late=plan)
 
 
+def check_states(req: PlanFields, robot: Robot) -> None:
+    """InvalidRequest naming the field when the start or the goal is not a valid planning state of a stored robot
+    (a preset's are checked by the request model itself)."""
+    if robot.name in PRESETS:
+        return
+    for name in ("start", "goal"):
+        why = StateValidity.for_robot(robot).explain(getattr(req, name))
+        if why:
+            raise InvalidRequest(f"{name}: {why}")
+
+
 def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | None = None,
               anonymous: bool = False, stop: threading.Event | None = None) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped, and the
@@ -116,15 +131,18 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     stop: once set (the client went away), planning ends as if its budget were spent."""
     req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
     deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
-    policy = ctx.policies.get(req.policy_id)
-    config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id)
-    planner = build_planner(policy, config=config)
+    robot_id, robot = require_robot(ctx, req.robot)
+    check_states(req, robot)
+    policy = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)  # the robot's latest
+    config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id, robot=robot)
+    planner = build_planner(policy, config=config, params=robot.params, lyapunov=robot.lyapunov())
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
         result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=req.include_tree,
                               termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms, stop=stop))
-        verification = verify_plan(result, req.start, req.goal) if req.verify and result.found else None
+        verification = (verify_plan(result, req.start, req.goal, params=robot.params, lyapunov=robot.lyapunov())
+                        if req.verify and result.found else None)
     request = req.model_dump(mode="json")
     stored = result.model_dump(mode="json", exclude={"tree"})
     cap = ctx.settings.plan_tree_max_nodes
@@ -137,7 +155,7 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
         stored["verified_funnels"] = funnels_record(config.funnels)
     plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id, anonymous=anonymous,
                                   keep_anonymous=ctx.settings.plan_log_max,
-                                  keep_anonymous_bytes=ctx.settings.plan_log_max_bytes)
+                                  keep_anonymous_bytes=ctx.settings.plan_log_max_bytes, robot_id=robot_id)
     fields = {k: getattr(result, k) for k in PlanResult.model_fields}
     return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
                                        advice=stored["advice"] or execution_advice(request), **fields)
@@ -160,9 +178,10 @@ def get_plan(ctx: Context, plan_id: int, *, include_tree: bool = False) -> PlanO
 
 
 def list_plans(ctx: Context, query: PlansQuery = PlansQuery()) -> PlansPage:
-    recs = ctx.store.plans.list(limit=query.limit, offset=query.offset, found=query.found)
+    robot_id = robot_id_of(ctx, query.robot)
+    recs = ctx.store.plans.list(limit=query.limit, offset=query.offset, found=query.found, robot_id=robot_id)
     items = [PlanSummary.model_validate(r) for r in recs]
-    return PlansPage.of(query, items, ctx.store.plans.count(found=query.found))
+    return PlansPage.of(query, items, ctx.store.plans.count(found=query.found, robot_id=robot_id))
 
 
 def plan_figure(ctx: Context, plan_id: int) -> bytes:

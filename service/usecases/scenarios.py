@@ -7,11 +7,14 @@ from pydantic import BaseModel, ConfigDict, Field
 from service.planning.planners import PlannerName
 from service.usecases.context import Context
 from service.usecases.fields import Id
+from service.usecases.robots import ROBOT_FIELD, RobotName, require_robot
+from workers.model.robot import PAPER
 
 
 class ScenariosRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
+    robot: RobotName = ROBOT_FIELD
     seeds: int = Field(10, ge=1, le=1000, description="seeds 0..N-1 per scenario")
     planners: list[PlannerName] = Field(default_factory=lambda: ["rrt", "rrt-goal"], min_length=1)
     policy_id: Id | None = None
@@ -40,6 +43,9 @@ class ScenariosReport(BaseModel):
 def run_paper_scenarios(ctx: Context, req: ScenariosRequest) -> ScenariosReport:
     from service.planning.scenarios import run_scenarios
 
-    pol = ctx.policies.get(req.policy_id)
-    rows = run_scenarios(pol, planners=tuple(dict.fromkeys(req.planners)), seeds=range(req.seeds))
+    robot_id, robot = require_robot(ctx, req.robot)
+    pol = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)
+    # the paper's scenarios mapped onto the robot (the planning side's robot=); the paper's as they were
+    on_robot = {} if robot == PAPER else {"robot": robot}
+    rows = run_scenarios(pol, planners=tuple(dict.fromkeys(req.planners)), seeds=range(req.seeds), **on_robot)
     return ScenariosReport(policy_id=pol.policy_id, seeds=req.seeds, rows=[ScenarioRow(**r) for r in rows])

@@ -1,12 +1,14 @@
 import threading
+from typing import Annotated
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Query, Request
 
 from service.api.deps import ContextDep, in_turn
 from service.api.errors import responses
 from service.api.rate_limits import computing_write_route
 from service.usecases import benchmarks
 from service.usecases.fields import Id
+from service.usecases.robots import RobotName
 
 router = APIRouter(prefix="/benchmarks", tags=["benchmarks"])
 
@@ -19,9 +21,11 @@ async def run_benchmark(req: benchmarks.BenchmarkRequest, ctx: ContextDep, reque
     return await in_turn(request, lambda: benchmarks.run_benchmark(ctx, req, stop=stop), stop=stop)
 
 
-@router.get("", response_model=list[benchmarks.BenchmarkView], summary="Stored benchmarks, newest first")
-def list_benchmarks(ctx: ContextDep) -> list[benchmarks.BenchmarkView]:
-    return benchmarks.list_benchmarks(ctx)
+@router.get("", response_model=list[benchmarks.BenchmarkView], responses=responses(404, 422),
+            summary="Stored benchmarks, newest first")
+def list_benchmarks(ctx: ContextDep, robot: Annotated[RobotName | None, Query(
+        description="only this robot's benchmarks (default: every robot's)")] = None) -> list[benchmarks.BenchmarkView]:
+    return benchmarks.list_benchmarks(ctx, robot=robot)
 
 
 @router.get("/scenarios", response_model=list[str], summary="The scenarios a benchmark may name")

@@ -15,7 +15,7 @@ def _accepted(j: jobs.JobView) -> jobs.JobAccepted:
     return jobs.JobAccepted(job_id=j.id, status=j.status, kind=j.kind, n_total=j.n_total)
 
 
-@router.post("/optimise", status_code=202, response_model=jobs.JobAccepted, responses=responses(409, 413, 422, 503),
+@router.post("/optimise", status_code=202, response_model=jobs.JobAccepted, responses=responses(404, 409, 413, 422, 503),
              **WRITE_ROUTE,
              summary="Queue an optimisation job (run on Ray; poll GET /jobs/{id})")
 def submit_optimise(req: jobs.OptimiseJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
@@ -29,14 +29,14 @@ def submit_train(req: jobs.TrainJobRequest, ctx: ContextDep) -> jobs.JobAccepted
     return _accepted(jobs.submit_train(ctx, req))
 
 
-@router.post("/funnels", status_code=202, response_model=jobs.JobAccepted, responses=responses(404, 413, 422, 503),
+@router.post("/funnels", status_code=202, response_model=jobs.JobAccepted, responses=responses(404, 409, 413, 422, 503),
              **WRITE_ROUTE,
              summary="Queue a funnels job: c* per fixed point of a policy, verified on the reference path (Ray)")
 def submit_funnels(req: jobs.FunnelsJobRequest, ctx: ContextDep) -> jobs.JobAccepted:
     return _accepted(jobs.submit_funnels(ctx, req))
 
 
-@router.get("", response_model=jobs.JobsPage, responses=responses(422), summary="Jobs, newest first")
+@router.get("", response_model=jobs.JobsPage, responses=responses(404, 422), summary="Jobs, newest first")
 def list_jobs(request: Request, ctx: ContextDep, query: Annotated[jobs.JobsQuery, Query()]) -> jobs.JobsPage:
     return page_for_reader(request, jobs.list_jobs(ctx, query))
 

@@ -14,7 +14,8 @@ from service.usecases.gate import Turn
 router = APIRouter(tags=["plans"])
 
 
-@router.post("/plan", response_model=plans.PlanOutcome, responses=responses(404, 409, 413, 422, 429, 503),
+@router.post("/plan", response_model=plans.PlanOutcome,
+             responses=responses(404, 409, 413, 422, 429, 503, rules=plans.STATE_RULE),
              dependencies=[PlanRateLimited], summary="Plan a gait transition with the latest policy (Algorithm 1)")
 async def make_plan(body: plans.PlanRequest, ctx: ContextDep, request: Request,
                     anonymous: Anonymous) -> plans.PlanOutcome:
@@ -25,7 +26,7 @@ async def make_plan(body: plans.PlanRequest, ctx: ContextDep, request: Request,
     return await in_turn(request, turn, stop=stop)
 
 
-@router.get("/plans", response_model=plans.PlansPage, responses=responses(422), summary="Logged plans, newest first")
+@router.get("/plans", response_model=plans.PlansPage, responses=responses(404, 422), summary="Logged plans, newest first")
 def list_plans(ctx: ContextDep, query: Annotated[plans.PlansQuery, Query()]) -> plans.PlansPage:
     return plans.list_plans(ctx, query)
 

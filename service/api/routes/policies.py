@@ -13,7 +13,8 @@ router = APIRouter(prefix="/policies", tags=["policies"])
 Law = Annotated[funnels.FunnelController, Query(description=funnels.CONTROLLER_DESCRIPTION)]
 
 
-@router.get("", response_model=inspection.PoliciesPage, responses=responses(422), summary="Trained policies, newest first")
+@router.get("", response_model=inspection.PoliciesPage, responses=responses(404, 422),
+            summary="Trained policies, newest first")
 def list_policies(ctx: ContextDep, query: Annotated[inspection.PoliciesQuery, Query()]) -> inspection.PoliciesPage:
     return inspection.list_policies(ctx, query)
 
