@@ -34,9 +34,9 @@ class PolicyCache:
             pid = (self.store.policies.latest_id() if robot_id is None else
                    self.store.policies.latest_id(robot_id=robot_id))
             if pid is None:
-                of = f" for the robot {robot_name!r}" if robot_name else ""
-                flag = f" --robot {robot_name}" if robot_name else ""
-                raise Unavailable(f"no policy has been trained{of} yet: run `hopper train{flag}` (or POST /jobs/train)"
+                other = robot_name not in (None, "paper")  # the paper's: the message as before robots
+                of, flag = (f" for the robot {robot_name!r}", f" --robot {robot_name}") if other else ("", "")
+                raise Unavailable(f"no policy has been trained yet{of}: run `hopper train{flag}` (or POST /jobs/train)"
                                   " first")
         else:
             try:

@@ -34,7 +34,7 @@ from service.usecases.job_views import JobView
 from service.usecases.plan_requests import plan_configuration
 from service.usecases.plans import execution_advice
 from service.usecases.robots import RobotName, require_robot, robot_id_of
-from workers.model.robot import Robot
+from workers.model.robot import PAPER, Robot
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 #: The controllers' names, and after them the old ones still accepted (CONTROLLER_ALIASES: read as the new one).
@@ -125,7 +125,7 @@ def stored_plan(store: Store, plan_id: int):
     return rec, plan
 
 
-def plan_robot(store: Store, rec) -> "Robot":
+def plan_robot(store: Store, rec) -> Robot:
     """The robot a stored plan was made for."""
     from workers.jobspec import stored_robot
 
@@ -133,10 +133,10 @@ def plan_robot(store: Store, rec) -> "Robot":
 
 
 def replanning_config(store: Store, rec) -> PlannerConfig:
-    """The planner configuration a stored plan was made with (its request, its robot's box, and the verified funnels
-    stored with it), which the replans of its executions reuse; Conflict when it cannot be had (module plan_requests)."""
+    """The planner configuration a stored plan was made with (its request, and the verified funnels stored with
+    it), which the replans of its executions reuse; Conflict when it cannot be had (module plan_requests)."""
     return plan_configuration(store, rec.request or {}, rec.policy_id, plan_id=rec.id,
-                              stored_funnels=(rec.result or {}).get("verified_funnels"), robot=plan_robot(store, rec))
+                              stored_funnels=(rec.result or {}).get("verified_funnels"))
 
 
 def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
@@ -160,12 +160,13 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
     return req.trials * (len(plan.steps) + req.hold)
 
 
-def executor_for(policy, config: PlannerConfig, planned: dict, plan: PlanResult, req: ExecutionRequest) -> Executor:
-    """The plan's executor on the requested plant, its replans made the way the plan was (`config`:
-    replanning_config)."""
-    controller = make_controller(req.controller, policy, planned["goal"], planner_config=config)
+def executor_for(policy, config: PlannerConfig, planned: dict, plan: PlanResult, req: ExecutionRequest,
+                 robot: Robot = PAPER) -> Executor:
+    """The plan's executor on the requested plant of the plan's `robot` (its model scaled by the request's factors,
+    its box, its ellipse: the pushes' units), its replans made the way the plan was (`config`: replanning_config)."""
+    controller = make_controller(req.controller, policy, planned["goal"], planner_config=config, robot=robot)
     return Executor(controller, plan, planned["start"], planned["goal"],
-                    plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor),
+                    plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor, robot=robot),
                     push_sigma=req.push_sigma, hold=req.hold)
 
 
@@ -198,8 +199,8 @@ def _execute(store: Store, policy, rec, plan: PlanResult, config: PlannerConfig,
         if seconds is not None and done < req.trials and _clock() - started > seconds:
             raise _PastDeadline
 
-    summary, trials = executor_for(policy, config, rec.request or {}, plan, req).run(req.trials, seed=req.seed,
-                                                                                    on_trial=on_trial)
+    summary, trials = executor_for(policy, config, rec.request or {}, plan, req, plan_robot(store, rec)).run(
+        req.trials, seed=req.seed, on_trial=on_trial)
     return store.executions.add(**execution_row(rec, policy, req, summary, trials))
 
 
@@ -280,10 +281,10 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
     if not 0 <= trial < len(ex.trials or []):
         raise NotFound(f"execution {execution_id} has no trial {trial} (it has {len(ex.trials or [])})")
     p = ex.parameters
-    plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
-                  p.get("leg_factor", 1.0))
-    t = ex.trials[trial]
     rec, _ = stored_plan(ctx.store, ex.plan_id)
+    plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
+                  p.get("leg_factor", 1.0), robot=plan_robot(ctx.store, rec))
+    t = ex.trials[trial]
     title = (f"execution {ex.id}, trial {trial}: {ex.controller}, "
              f"{'reached the goal' if t.success else 'did not reach the goal'}")
 

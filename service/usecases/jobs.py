@@ -79,9 +79,9 @@ def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) 
             raise Conflict(f"optimisation job {j} belongs to another robot than {robot.name!r}: a policy is trained on "
                            f"one robot's rows (name that robot, or jobs of {robot.name!r}: GET /jobs?robot={robot.name})")
     if not job_ids and ctx.store.jobs.count(kind=JobKind.OPTIMISE, robot_id=robot_id) == 0:
-        flag = "" if robot.name == DEFAULT_ROBOT else f" --robot {robot.name}"
-        raise Conflict(f"no optimisation job of the robot {robot.name!r} to train on: run `hopper optimise{flag}` (or "
-                       "POST /jobs/optimise) first")
+        of, flag = ("", "") if robot.name == DEFAULT_ROBOT else (f" for the robot {robot.name!r}", f" --robot {robot.name}")
+        raise Conflict(f"no optimisation job to train on{of}: run `hopper optimise{flag}` (or POST /jobs/optimise) "
+                       "first")
     spec = TrainJobSpec(job_ids=job_ids, checkpoint_dir=ctx.settings.checkpoint_dir,
                         config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble),
                         verify_funnels=req.verify_funnels, funnel_samples=req.funnel_samples)
@@ -98,10 +98,9 @@ def submit_funnels(ctx: Context, req: FunnelsJobRequest, *, run_here: bool = Fal
     pid = req.policy_id if req.policy_id is not None else ctx.store.policies.latest_id(robot_id=robot_id)
     policy = ctx.store.policies.get(pid, with_checkpoint=False) if pid is not None else None
     if policy is None:
-        flag = "" if robot.name == DEFAULT_ROBOT else f" --robot {robot.name}"
+        of, flag = ("", "") if robot.name == DEFAULT_ROBOT else (f" of the robot {robot.name!r}", f" --robot {robot.name}")
         raise NotFound(f"no policy with id {req.policy_id}" if req.policy_id is not None else
-                       f"no trained policy of the robot {robot.name!r}: run `hopper train{flag}` (or POST /jobs/train) "
-                       "first")
+                       f"no trained policy{of}: run `hopper train{flag}` (or POST /jobs/train) first")
     ctx.policies.get(policy.id, robot_id=robot_id, robot_name=robot.name)  # another robot's policy: Conflict
     fps = req.fixed_points or policy_fixed_points(ctx.store, policy.id)
     check_job_size(ctx, len(fps), req.n, "simulated states")

@@ -13,7 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, RootModel, WithJsonSchema, fi
 from service.planning.objective import ObjectiveName
 from service.planning.planners import (DEFAULT_PLANNER, PLANNERS, NoOptions, PlannerConfig, PlannerName, SSTOptions,
                                        planners_taking)
-from service.planning.space import PlanningBox, StateValidity, VerifiedFunnels
+from service.planning.space import StateValidity, VerifiedFunnels
 from service.usecases.errors import Conflict
 from service.usecases.fields import Finite, Flag, JsonId, Pair, Seed, Whole, state_in
 from service.usecases.robots import ROBOT_FIELD, RobotName
@@ -148,14 +148,15 @@ def plan_request(**fields) -> RRTPlanRequest | SSTPlanRequest:
     return PlanRequest.model_validate(fields).root
 
 
-def planner_config(request: dict, robot: Robot = PAPER) -> PlannerConfig:
+def planner_config(request: dict) -> PlannerConfig:
     """The planner configuration of a plan request (its fields, or a stored request's dict): the planner,
-    its options (those given; the rest their defaults) and the space's limits (the robot's planning box)."""
+    its options (those given; the rest their defaults) and the space's limits (the box: the robot's, which the
+    planner is built for)."""
     name = request.get("planner", DEFAULT_PLANNER)
     options = PLANNERS[name].options
     given = {k: request[k] for k in options.model_fields if request.get(k) is not None}
-    return PlannerConfig(planner=name, box=PlanningBox.for_robot(robot), max_step_v=request.get("max_step_v"),
-                         clearance=request.get("clearance"), options=options(**given))
+    return PlannerConfig(planner=name, max_step_v=request.get("max_step_v"), clearance=request.get("clearance"),
+                         options=options(**given))
 
 
 def verified_funnels(store, policy_id: int | None, *, why: str | None = None) -> VerifiedFunnels:
@@ -174,12 +175,12 @@ def funnels_record(funnels: VerifiedFunnels | None) -> dict | None:
 
 
 def plan_configuration(store, request: dict, policy_id: int | None, *, stored_funnels: dict | None = None,
-                       plan_id: int | None = None, robot: Robot = PAPER) -> PlannerConfig:
+                       plan_id: int | None = None) -> PlannerConfig:
     """The planner configuration of a plan request (its fields, or a stored plan's request): planner_config and,
     for "funnels": "verified", the funnels it plans on: those stored with the plan (`stored_funnels`, from
     funnels_record) when given, else the policy's in the store (a plan made before they were stored with it:
     Conflict, naming the plan, when the policy has none now)."""
-    config = planner_config(request, robot)
+    config = planner_config(request)
     if request.get("funnels") != "verified":
         return config
     if stored_funnels is not None:

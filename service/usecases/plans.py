@@ -134,15 +134,14 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     robot_id, robot = require_robot(ctx, req.robot)
     check_states(req, robot)
     policy = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)  # the robot's latest
-    config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id, robot=robot)
-    planner = build_planner(policy, config=config, params=robot.params, lyapunov=robot.lyapunov())
+    config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id)
+    planner = build_planner(policy, config=config, robot=robot)  # its box, ground, ellipse, model and step
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
         result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=req.include_tree,
                               termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms, stop=stop))
-        verification = (verify_plan(result, req.start, req.goal, params=robot.params, lyapunov=robot.lyapunov())
-                        if req.verify and result.found else None)
+        verification = verify_plan(result, req.start, req.goal, robot=robot) if req.verify and result.found else None
     request = req.model_dump(mode="json")
     stored = result.model_dump(mode="json", exclude={"tree"})
     cap = ctx.settings.plan_tree_max_nodes

@@ -8,7 +8,6 @@ from service.planning.planners import PlannerName
 from service.usecases.context import Context
 from service.usecases.fields import Id
 from service.usecases.robots import ROBOT_FIELD, RobotName, require_robot
-from workers.model.robot import PAPER
 
 
 class ScenariosRequest(BaseModel):
@@ -45,7 +44,6 @@ def run_paper_scenarios(ctx: Context, req: ScenariosRequest) -> ScenariosReport:
 
     robot_id, robot = require_robot(ctx, req.robot)
     pol = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)
-    # the paper's scenarios mapped onto the robot (the planning side's robot=); the paper's as they were
-    on_robot = {} if robot == PAPER else {"robot": robot}
-    rows = run_scenarios(pol, planners=tuple(dict.fromkeys(req.planners)), seeds=range(req.seeds), **on_robot)
+    # the paper's scenarios mapped onto the robot (service.planning.scenarios.scenarios_for)
+    rows = run_scenarios(pol, planners=tuple(dict.fromkeys(req.planners)), seeds=range(req.seeds), robot=robot)
     return ScenariosReport(policy_id=pol.policy_id, seeds=req.seeds, rows=[ScenarioRow(**r) for r in rows])

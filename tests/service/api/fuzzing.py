@@ -93,6 +93,10 @@ STATED_ELSEWHERE = {
     "POST /jobs/funnels": "the states (fixed points x n) must fit HOPPER_MAX_JOB_SOLVES (the body's description)",
     "POST /plans/{plan_id}/executions": "the trials must fit this server's HOPPER_MAX_EXECUTION_TRIALS (5 here)",
     "POST /benchmarks": "the runs must fit this server's HOPPER_MAX_BENCHMARK_RUNS (1 here; the body's description)",
+    "POST /plan": "start and goal must lie in the robot's planning box (plan_requests.STATE_RULE, in the 422's "
+                  "description): the box is the robot's, which no schema of the field alone can state",
+    "POST /robots": "a robot's ranges must not be reversed, its lowest apex height not below its leg length, its name "
+                    "not taken (service.usecases.robots.RULES, the body's description)",
     "GET /samples": "RowsFilter.RULE, in the 422's description",
     "GET /samples.csv": "RowsFilter.RULE, in the 422's description",
     "GET /jobs/{job_id}/samples.csv": "RowsFilter.RULE, in the 422's description",

@@ -138,9 +138,9 @@ def test_an_optimal_plan_over_rest_says_what_it_cost_and_when(client, trained, m
 
     made_with = []
 
-    def make_controller(name, policy, goal, *, planner_config=None):
+    def make_controller(name, policy, goal, *, planner_config=None, **robot):
         made_with.append(planner_config)
-        return real_make_controller(name, policy, goal, planner_config=planner_config)
+        return real_make_controller(name, policy, goal, planner_config=planner_config, **robot)
 
     real_make_controller = executions.make_controller
     monkeypatch.setattr(executions, "make_controller", make_controller)
