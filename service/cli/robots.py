@@ -18,6 +18,11 @@ ROBOT_FLAGS = {"name": "--name", "theta": "--theta", "p_c_max": "--p-c-max", "p_
                "scale_from": "--scale-from", "lam": "--lam", "mu": "--mu", "params": "--m/--g/--l0/--k/--eps/--t-max"}
 
 
+#: The flag of each field a robot's check may name (params.m: --m, ...).
+FIELD_FLAGS = {**{k: v for k, v in ROBOT_FLAGS.items() if k != "params"},
+               **{f"params.{k}": f"--{k.replace('_', '-')}" for k in ("m", "g", "l0", "k", "eps", "t_max")}}
+
+
 def robot_option(f):
     """--robot NAME on every command that computes or reads rows that belong to a robot."""
     return click.option("--robot", default=robots.DEFAULT_ROBOT, show_default=True, metavar="NAME",
@@ -125,7 +130,12 @@ def register(cli: click.Group) -> None:
         if params:
             body["params"] = params
         req = build(robots.RobotRequest, ROBOT_FLAGS, **body)
-        r = robots.add_robot(open_ctx(db_url), req)
+        try:
+            r = robots.add_robot(open_ctx(db_url), req)
+        except InvalidRequest as exc:  # "y_range: ..." said by the flag that set it ("--y (y_range): ...")
+            field, _, rest = str(exc).partition(": ")
+            flag = FIELD_FLAGS.get(field)
+            raise InvalidRequest(f"{flag} ({field}): {rest}" if flag and rest else str(exc)) from None
         if as_json:
             return echo_json(r)
         click.echo(f"robot {r.name} added (id {r.id})")

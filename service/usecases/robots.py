@@ -176,13 +176,13 @@ def add_robot(ctx: Context, req: RobotRequest) -> RobotView:
     from db.errors import AlreadyExists
 
     robot = requested_robot(ctx, req)
-    preset = PRESETS.get(robot.name)
-    if preset is not None and preset != robot:
-        raise Conflict(f"name: {robot.name!r} is a preset's name; add the preset ({{\"preset\": \"{robot.name}\"}}, "
-                       f"`hopper robots add --preset {robot.name}`) or choose another name")
     if ctx.store.robots.get(robot.name) is not None:
         raise Conflict(f"a robot named {robot.name!r} exists already (GET /robots/{robot.name}); robots are not "
                        "changed: add one under a new name")
+    preset = PRESETS.get(robot.name)
+    if preset is not None and preset != robot:
+        raise Conflict(f"{robot.name!r} is a preset's name; add the preset ({{\"preset\": \"{robot.name}\"}}, "
+                       f"`hopper robots add --preset {robot.name}`) or choose another name")
     try:
         rec = ctx.store.robots.add(robot.as_dict())
     except AlreadyExists:  # added by another request meanwhile
