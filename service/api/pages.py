@@ -25,8 +25,11 @@ from service.api.deps import ContextDep, for_reader, page_for_reader
 from service.api.access import _bearer, authenticated, require_same_site, token_matches
 from service.api.rate_limits import rate_limited
 from service.api.sessions import CSRF_HEADER, SESSION_COOKIE, csrf_token, has_session, revoke_session, session_value
-from service.usecases import benchmarks, executions, funnels, inspection, jobs, plans
+from service.usecases import benchmarks, executions, funnels, inspection, jobs, plans, robots
 from service.usecases.fields import Id, Offset
+
+#: A page's ?robot= filter: a stored robot's name (404 otherwise), or none for every robot's rows.
+RobotFilter = Annotated[robots.RobotName | None, Query()]
 
 TEMPLATES = Jinja2Templates(directory=Path(__file__).parent / "templates")  # autoescape on (.html)
 # JSON shown as text (escaped like any other text); |tojson is for data handed to the page's script
@@ -60,10 +63,12 @@ def login_redirect(_request: Request, exc: _LoginFirst) -> RedirectResponse:
 def render(request: Request, template: str, title: str, **values) -> HTMLResponse:
     settings = request.app.state.settings
     session = has_session(request)
+    # every page shows a row's robot by name and offers the stored robots in its filters and forms
+    robot_names = robots.robot_names(request.app.state.context)
     response = TEMPLATES.TemplateResponse(request, template, {
         "title": title, "token_set": settings.api_token is not None, "logged_in": session,
         "csrf": csrf_token(settings) if session else "", "csrf_header": CSRF_HEADER,
-        "nav": request.url.path, **values})
+        "nav": request.url.path, "robot_names": robot_names, "robot": None, **values})
     response.headers["content-security-policy"] = CSP
     response.headers["x-content-type-options"] = "nosniff"
     response.headers["cache-control"] = "no-store"
@@ -114,10 +119,10 @@ async def log_out(request: Request) -> JSONResponse:
 # --------------------------------------------------------------------------- jobs
 @pages.get("/jobs", response_class=HTMLResponse)
 def jobs_page(request: Request, ctx: ContextDep, kind: JobKind | None = None, status: JobStatus | None = None,
-              offset: Offset = 0, fragment: bool = False) -> HTMLResponse:
-    page = jobs.list_jobs(ctx, jobs.JobsQuery(kind=kind, status=status, limit=PAGE_ROWS, offset=offset))
+              robot: RobotFilter = None, offset: Offset = 0, fragment: bool = False) -> HTMLResponse:
+    page = jobs.list_jobs(ctx, jobs.JobsQuery(kind=kind, status=status, robot=robot, limit=PAGE_ROWS, offset=offset))
     page = page_for_reader(request, page)
-    return render(request, "jobs_rows.html" if fragment else "jobs.html", "Jobs", page=page, kind=kind,
+    return render(request, "jobs_rows.html" if fragment else "jobs.html", "Jobs", page=page, kind=kind, robot=robot,
                   status=status, kinds=list(JobKind), statuses=list(JobStatus), train_defaults=jobs.TrainJobRequest())
 
 
@@ -149,32 +154,42 @@ def table_page(request: Request, ctx: ContextDep, query: Annotated[inspection.Sa
 
 # --------------------------------------------------------------------------- policies
 @pages.get("/policies", response_class=HTMLResponse)
-def policies_page(request: Request, ctx: ContextDep, offset: Offset = 0) -> HTMLResponse:
-    page = inspection.list_policies(ctx, inspection.PoliciesQuery(limit=PAGE_ROWS, offset=offset))
+def policies_page(request: Request, ctx: ContextDep, robot: RobotFilter = None, offset: Offset = 0) -> HTMLResponse:
+    page = inspection.list_policies(ctx, inspection.PoliciesQuery(robot=robot, limit=PAGE_ROWS, offset=offset))
     validation = {p.id: p.meta.get("validation") or [] for p in page.items}
-    return render(request, "policies.html", "Policies", page=page, latest=ctx.store.policies.latest_id(),
+    latest = {rid: ctx.store.policies.latest_id(robot_id=rid) for rid in robots.robot_names(ctx)}  # per robot
+    return render(request, "policies.html", "Policies", page=page, latest=latest, robot=robot,
                   bins=inspection.FIG5_BIN_LABELS, page_validation=validation,
                   funnels={p.id: funnels.funnel_summary(ctx, p.id) for p in page.items})
 
 
 # --------------------------------------------------------------------------- planning
 @pages.get("/plan", response_class=HTMLResponse)
-def plan_page(request: Request, ctx: ContextDep, plan_id: Id | None = None) -> HTMLResponse:
+def plan_page(request: Request, ctx: ContextDep, plan_id: Id | None = None, robot: RobotFilter = None) -> HTMLResponse:
     plan = plans.get_plan(ctx, plan_id, include_tree=True).model_dump(mode="json") if plan_id else None
-    return render(request, "plan.html", "Plan", plan=plan, space=plans.plane(), planners=plans.PLANNER_NAMES,
-                  controllers=executions.CONTROLLER_NAMES, plants=executions.PLANT_NAMES)
+    if plan is not None:  # a stored plan is shown on its own robot's plane
+        robot = robots.robot_names(ctx).get(ctx.store.plans.get(plan_id).robot_id, robot)
+    _, chosen = robots.require_robot(ctx, robot)
+    start, goal = benchmarks.scenario_on(benchmarks.SCENARIO_NAMES[0], chosen)  # the paper's first, on the robot
+    return render(request, "plan.html", "Plan", plan=plan, space=plans.plane(chosen), planners=plans.PLANNER_NAMES,
+                  controllers=executions.CONTROLLER_NAMES, plants=executions.PLANT_NAMES, robot=chosen.name,
+                  start=start, goal=goal)
 
 
 @pages.get("/plans", response_class=HTMLResponse)
-def plans_page(request: Request, ctx: ContextDep, found: bool | None = None, offset: Offset = 0) -> HTMLResponse:
-    page = plans.list_plans(ctx, plans.PlansQuery(found=found, limit=PAGE_ROWS, offset=offset))
-    return render(request, "plans.html", "Plans", page=page, found=found, outcomes=plans.plan_outcomes(ctx))
+def plans_page(request: Request, ctx: ContextDep, found: bool | None = None, robot: RobotFilter = None,
+               offset: Offset = 0) -> HTMLResponse:
+    page = plans.list_plans(ctx, plans.PlansQuery(found=found, robot=robot, limit=PAGE_ROWS, offset=offset))
+    return render(request, "plans.html", "Plans", page=page, found=found, robot=robot,
+                  outcomes=plans.plan_outcomes(ctx, robot))
 
 
 @pages.get("/executions", response_class=HTMLResponse)
-def executions_page(request: Request, ctx: ContextDep, plan_id: Id | None = None, offset: Offset = 0) -> HTMLResponse:
-    page = executions.list_executions(ctx, executions.ExecutionsQuery(plan_id=plan_id, limit=PAGE_ROWS, offset=offset))
-    return render(request, "executions.html", "Executions", page=page, plan_id=plan_id)
+def executions_page(request: Request, ctx: ContextDep, plan_id: Id | None = None, robot: RobotFilter = None,
+                    offset: Offset = 0) -> HTMLResponse:
+    page = executions.list_executions(ctx, executions.ExecutionsQuery(plan_id=plan_id, robot=robot, limit=PAGE_ROWS,
+                                                                      offset=offset))
+    return render(request, "executions.html", "Executions", page=page, plan_id=plan_id, robot=robot)
 
 
 def _execution_data(ctx, execution_id: int) -> dict:
@@ -183,27 +198,34 @@ def _execution_data(ctx, execution_id: int) -> dict:
     return {"execution": ex.model_dump(mode="json"), "plan": plan.model_dump(mode="json")}
 
 
+def _space_of_execution(ctx, data: dict) -> dict:
+    """The plane an execution is drawn on: its robot's."""
+    return plans.plane(robots.robot_by_id(ctx, data["execution"]["robot_id"]))
+
+
 @pages.get("/executions/{execution_id:id}", response_class=HTMLResponse)
 def execution_page(execution_id: Id, request: Request, ctx: ContextDep) -> HTMLResponse:
     data = _execution_data(ctx, execution_id)
-    return render(request, "execution.html", f"Execution {execution_id}", runs=[data], space=plans.plane())
+    return render(request, "execution.html", f"Execution {execution_id}", runs=[data],
+                  space=_space_of_execution(ctx, data))
 
 
 @pages.get("/compare", response_class=HTMLResponse)
 def compare_page(request: Request, ctx: ContextDep, a: Id, b: Id) -> HTMLResponse:
     runs = [_execution_data(ctx, a), _execution_data(ctx, b)]
-    return render(request, "execution.html", f"Executions {a} and {b}", runs=runs, space=plans.plane())
+    return render(request, "execution.html", f"Executions {a} and {b}", runs=runs, space=_space_of_execution(ctx, runs[0]))
 
 
 # --------------------------------------------------------------------------- planner comparison
 @pages.get("/benchmark", response_class=HTMLResponse)
-def benchmark_page(request: Request, ctx: ContextDep, benchmark_id: Id | None = None) -> HTMLResponse:
-    listing = benchmarks.list_benchmarks(ctx)
+def benchmark_page(request: Request, ctx: ContextDep, benchmark_id: Id | None = None,
+                   robot: RobotFilter = None) -> HTMLResponse:
+    listing = benchmarks.list_benchmarks(ctx, robot=robot)
     chosen = benchmark_id or (listing[0].id if listing else None)
     report = benchmarks.benchmark_report(ctx, chosen) if chosen else None
     return render(request, "benchmark.html", "Planner benchmark", benchmarks=listing,
                   report=report.model_dump(mode="json") if report else None, scenarios=benchmarks.SCENARIO_NAMES,
-                  planners=plans.PLANNER_NAMES)
+                  planners=plans.PLANNER_NAMES, robot=robot)
 
 
 def mount(app) -> None:

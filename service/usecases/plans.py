@@ -18,7 +18,7 @@ from service.usecases.context import Context
 from service.planning.space import StateValidity
 from service.usecases.errors import InvalidRequest, NotFound
 from service.usecases.robots import RobotName, require_robot, robot_id_of
-from workers.model.robot import PRESETS, Robot
+from workers.model.robot import PAPER, PRESETS, Robot
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
@@ -199,17 +199,18 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
 PLANNER_NAMES = list(get_args(PlannerName))
 
 
-def plan_outcomes(ctx: Context) -> dict[str, int]:
-    """Logged plans by outcome: found, no_path, time_budget_exceeded, invalid_start, invalid_goal."""
-    return ctx.store.plans.by_status()
+def plan_outcomes(ctx: Context, robot: str | None = None) -> dict[str, int]:
+    """Logged plans (of the robot, when named) by outcome: found, no_path, time_budget_exceeded, invalid_start,
+    invalid_goal."""
+    return ctx.store.plans.by_status(robot_id=robot_id_of(ctx, robot))
 
 
-def plane() -> dict:
-    """What the pages draw the (xdot, y) plane with: the planning box, the apex height limit, the
-    region-of-attraction ellipse's semi-axes and the goal region's scale."""
+def plane(robot: Robot = PAPER) -> dict:
+    """What the pages draw the (xdot, y) plane of `robot` with: its planning box, its apex height limit (its leg
+    length), its region-of-attraction ellipse's semi-axes and the goal region's scale."""
     from service.planning.goal import GOAL_V
-    from workers.model import OrbitalLyapunov
 
-    d1, d2 = OrbitalLyapunov().deltas
-    return {"xdot": list(_VALID.box.xdot), "y": list(_VALID.box.y), "min_height": _VALID.min_height,
+    valid = StateValidity.for_robot(robot)
+    d1, d2 = robot.lyapunov().deltas
+    return {"robot": robot.name, "xdot": list(valid.box.xdot), "y": list(valid.box.y), "min_height": valid.min_height,
             "d_xdot": float(d1), "d_y": float(d2), "goal_v": GOAL_V}

@@ -138,7 +138,8 @@ function initJobs() {
     ev.preventDefault();
     const points = opt.elements.fixed_points.value.split(/\n|;/).map((l) => l.trim()).filter(Boolean)
       .map((l) => l.split(/[\s,]+/).filter(Boolean).map(Number));
-    const body = { paper: opt.elements.paper.checked, fixed_points: points, alpha: num(opt, "alpha"), seed: num(opt, "seed") };
+    const body = { robot: opt.elements.robot.value, paper: opt.elements.paper.checked, fixed_points: points,
+                   alpha: num(opt, "alpha"), seed: num(opt, "seed") };
     const random = num(opt, "random");
     if (random !== undefined) body.random = random; else body.grid = [num(opt, "levels"), num(opt, "angles")];
     const r = await api("POST", "/jobs/optimise", body);
@@ -149,7 +150,7 @@ function initJobs() {
   train.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     const ids = train.elements.job_ids.value.split(/[\s,]+/).filter(Boolean).map(Number);
-    const r = await api("POST", "/jobs/train", { job_ids: ids, epochs: num(train, "epochs"),
+    const r = await api("POST", "/jobs/train", { robot: train.elements.robot.value, job_ids: ids, epochs: num(train, "epochs"),
                                                   ensemble: num(train, "ensemble"), seed: num(train, "seed") });
     setError(train, r.ok ? "" : errorText(r));
     if (r.ok) { train.querySelector("[data-error]").textContent = `job ${r.data.job_id} ${r.data.status}`; refreshRegion(); }
@@ -323,7 +324,7 @@ function initPlan() {
   };
   form.addEventListener("submit", (ev) => {
     ev.preventDefault();
-    planWith({ start: pair("start_xdot", "start_y"), goal: pair("goal_xdot", "goal_y"),
+    planWith({ robot: form.elements.robot.value, start: pair("start_xdot", "start_y"), goal: pair("goal_xdot", "goal_y"),
       planner: form.elements.planner.value, seed: num(form, "seed"), max_nodes: num(form, "max_nodes") });
   });
   // the same request as the plan shown, with rrt-robust's funnel rules (sst's margin)
@@ -380,7 +381,8 @@ function initBenchmark() {
     ev.preventDefault();
     const planners = $$("input[name=planners]:checked", form).map((c) => c.value);
     setError(form, "running…");
-    const r = await api("POST", "/benchmarks", { planners, seeds: num(form, "seeds"), max_nodes: num(form, "max_nodes") });
+    const r = await api("POST", "/benchmarks", { robot: form.elements.robot.value, planners, seeds: num(form, "seeds"),
+                                                 max_nodes: num(form, "max_nodes") });
     if (!r.ok) return setError(form, errorText(r));
     window.location.href = `/ui/benchmark?benchmark_id=${r.data.id}`;
   });
