@@ -116,7 +116,8 @@ def register(cli: click.Group) -> None:
     @policy_option
     @db_option
     @click.option("--fixed-point", "fixed_points", multiple=True, metavar="XDOT,Y",
-                  help="validation fixed point (repeatable; default (3.5,1.3) (2,1.7) (7,1.3))")
+                  help="validation fixed point (repeatable; default (3.5,1.3) (2,1.7) (7,1.3), mapped onto another "
+                       "robot)")
     @click.option("--grid", default="11x41", show_default=True, metavar="LxA")
     @click.option("--steps", type=int, help="further steps on the same fixed point (default 10)")
     @click.option("--funnels", "show_funnels", is_flag=True,
@@ -138,7 +139,7 @@ def register(cli: click.Group) -> None:
             return validate_funnels(open_ctx(db_url), robot, policy_ref(policy), controller, samples, seed,
                                     [parse_pair(t, "--fixed-point") for t in fixed_points] or None, plot_path, as_json)
         req = build(validation.ValidateRequest, {"policy_id": "--policy", "fixed_points": "--fixed-point"},
-                    policy_id=policy_ref(policy), grid=parse_grid(grid),
+                    robot=robot, policy_id=policy_ref(policy), grid=parse_grid(grid),
                     fixed_points=[parse_pair(t, "--fixed-point") for t in fixed_points] or None, steps=steps)
         report, results = validation.validate_policy(open_ctx(db_url), req)
         if plot_path:
@@ -149,18 +150,19 @@ def register(cli: click.Group) -> None:
         print_validation(report.rows, f"policy {report.policy_id}: V(x_k+1) after one step, % per bin")
 
     @cli.command(short_help="Predict the policy's control for each row of a CSV file.")
+    @robot_option
     @policy_option
     @db_option
     @click.option("--input", "input_path", required=True, type=click.Path(dir_okay=False),
                   help="CSV: fixed_xdot,fixed_y,xdot,y")
     @output_option("--output", "output_path", help="CSV to write (default: stdout)")
-    def predict(policy, db_url, input_path, output_path) -> None:
+    def predict(robot, policy, db_url, input_path, output_path) -> None:
         """The policy's control (theta, p_c, p_r) for each row of a CSV file."""
         try:
             data = read_numeric_csv(input_path, PREDICT_IN)
         except CsvInputError as exc:
             raise InvalidRequest(str(exc)) from None
-        u, _ = model.predict(open_ctx(db_url), data[:, :2], data[:, 2:], policy=policy_ref(policy))
+        u, _ = model.predict(open_ctx(db_url), data[:, :2], data[:, 2:], policy=policy_ref(policy), robot=robot)
         rows = ((*data[i], *u[i]) for i in range(len(data)))
         emit_csv(output_path, (*PREDICT_IN, "theta", "p_c", "p_r"), rows, f": {len(data)} rows")
 

@@ -7,6 +7,8 @@ from pydantic import BaseModel
 
 from service.usecases.context import Context
 from service.usecases.errors import InvalidRequest, WorkFailed
+from service.usecases.robots import require_robot
+from workers.model.robot import PAPER, Robot
 
 
 class LimitCycleView(BaseModel):
@@ -22,21 +24,24 @@ class PaperLimitCycle(LimitCycleView):
     difference: float
 
 
-def simulate(states: np.ndarray, controls: np.ndarray, *, reference: bool = False):
-    """One apex-to-apex step per row (a workers.model.StepBatch; failed rows carry their reason)."""
+def simulate(states: np.ndarray, controls: np.ndarray, *, reference: bool = False, robot: Robot = PAPER):
+    """One apex-to-apex step per row of `robot` (a workers.model.StepBatch; failed rows carry their reason); the fast
+    path at the robot's own step."""
     from workers.model import apex_map
 
+    units = {} if robot == PAPER or reference else {"dt": robot.dt}
     try:
-        return apex_map(states, controls, method="reference" if reference else "fast")
+        return apex_map(states, controls, robot.params, method="reference" if reference else "fast", **units)
     except ValueError as exc:
         raise InvalidRequest(str(exc)) from None
 
 
-def limit_cycle(xdot: float, y: float) -> LimitCycleView:
+def limit_cycle(xdot: float, y: float, robot: Robot = PAPER) -> LimitCycleView:
+    """The limit cycle of `robot` through (xdot, y): theta* with no actuation."""
     from workers.model import NoLimitCycleError, find_limit_cycle
 
     try:
-        lc = find_limit_cycle(xdot, y)
+        lc = find_limit_cycle(xdot, y, robot.params)
     except NoLimitCycleError as exc:
         raise WorkFailed(str(exc)) from None
     except ValueError as exc:
@@ -51,7 +56,10 @@ def paper_limit_cycles() -> list[PaperLimitCycle]:
     return [PaperLimitCycle(**r) for r in compare_limit_cycles()]
 
 
-def predict(ctx: Context, fixed_points: np.ndarray, states: np.ndarray, *, policy: int | str | None = "latest"):
-    """The policy's controls (N, 3) for fixed points x_i and states x_k (N, 2 each); and its id."""
-    pol = ctx.policies.get(policy)
+def predict(ctx: Context, fixed_points: np.ndarray, states: np.ndarray, *, policy: int | str | None = "latest",
+            robot: str | None = None):
+    """The policy's controls (N, 3) for fixed points x_i and states x_k (N, 2 each); and its id. The latest policy
+    of `robot` (the paper's by default); a policy of another robot than a named one is a Conflict."""
+    robot_id, chosen = require_robot(ctx, robot)
+    pol = ctx.policies.get(policy, robot_id=robot_id, robot_name=chosen.name)
     return pol(fixed_points, states), pol.policy_id

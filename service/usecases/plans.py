@@ -107,12 +107,12 @@ def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float 
     return Turn(plan, until=deadline, when_late=plan)
 
 
-def check_states(req: PlanFields, robot: Robot) -> None:
-    """InvalidRequest naming the field when the start or the goal is not a valid planning state of a stored robot
-    (a preset's are checked by the request model itself)."""
+def check_states(req, robot: Robot, fields: tuple[str, ...] = ("start", "goal")) -> None:
+    """InvalidRequest naming the field when a state of the request (its start and goal) is not a valid planning state
+    of a stored robot (a preset's are checked by the request model itself)."""
     if robot.name in PRESETS:
         return
-    for name in ("start", "goal"):
+    for name in fields:
         why = StateValidity.for_robot(robot).explain(getattr(req, name))
         if why:
             raise InvalidRequest(f"{name}: {why}")

@@ -6,15 +6,18 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from service.usecases.context import Context
 from service.usecases.fields import Id, Pair
+from service.usecases.robots import ROBOT_FIELD, RobotName, require_robot
+from workers.model.robot import PAPER, map_state
 from workers.validate import DEFAULT_VALIDATION_POINTS
 
 
 class ValidateRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    policy_id: Id | None = Field(None, description="default: the latest policy")
-    fixed_points: list[Pair] = Field(default_factory=lambda: list(DEFAULT_VALIDATION_POINTS), min_length=1,
-                                     max_length=100)
+    robot: RobotName = ROBOT_FIELD
+    policy_id: Id | None = Field(None, description="default: the robot's latest policy; another robot's is a 409")
+    fixed_points: list[Pair] | None = Field(None, min_length=1, max_length=100, description="default: the paper's "
+                                            "(3.5, 1.3), (2, 1.7), (7, 1.3), mapped onto another robot")
     grid: tuple[int, int] = Field((11, 41), description="levels x angles")
     steps: int = Field(10, ge=0, le=1000, description="further steps on the same fixed point")
 
@@ -51,14 +54,15 @@ class ValidationReport(BaseModel):
     rows: list[ValidationRow]
 
 
-def validation_rows(results) -> list[ValidationRow]:
-    """workers.validate.ValidationResult(s) with the paper's figures beside them where it has some."""
+def validation_rows(results, *, beside_paper: bool = True) -> list[ValidationRow]:
+    """workers.validate.ValidationResult(s) with the paper's figures beside them where it has some (for the paper's
+    hopper: `beside_paper`)."""
     from workers.reference_data import PAPER_POLICY_FIG5
 
     out = []
     for r in results:
         d = r if isinstance(r, dict) else r.as_dict()
-        paper = PAPER_POLICY_FIG5.get(tuple(d["fixed_point"]))
+        paper = PAPER_POLICY_FIG5.get(tuple(d["fixed_point"])) if beside_paper else None
         out.append(ValidationRow(**d, paper_policy=PaperFigures(**paper) if paper else None))
     return out
 
@@ -67,10 +71,13 @@ def validate_policy(ctx: Context, req: ValidateRequest) -> tuple[ValidationRepor
     """Fig. 5 for the policy on each fixed point; also returns the raw results (for the plot)."""
     from workers.validate import policy_controller, validate_controller
 
-    pol = ctx.policies.get(req.policy_id)
-    results = [validate_controller(policy_controller(pol), fp, grid=req.grid, steps=req.steps)
-               for fp in req.fixed_points]
-    return ValidationReport(policy_id=pol.policy_id, rows=validation_rows(results)), results
+    robot_id, robot = require_robot(ctx, req.robot)
+    pol = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)
+    points = req.fixed_points or [map_state(x, PAPER, robot) if robot != PAPER else x for x in DEFAULT_VALIDATION_POINTS]
+    results = [validate_controller(policy_controller(pol), fp, grid=req.grid, steps=req.steps,
+                                   lyapunov=robot.lyapunov(), params=robot.params) for fp in points]
+    rows = validation_rows(results) if robot == PAPER else validation_rows(results, beside_paper=False)
+    return ValidationReport(policy_id=pol.policy_id, rows=rows), results
 
 
 def validation_figure(report_results, path, *, policy_id, grid) -> None:

@@ -9,7 +9,8 @@ from service.usecases.gate import Turn
 router = APIRouter(tags=["control"])
 
 
-@router.post("/control", response_model=control_usecase.ControlAnswer, responses=responses(404, 413, 422, 429, 503),
+@router.post("/control", response_model=control_usecase.ControlAnswer,
+             responses=responses(404, 409, 413, 422, 429, 503, rules=control_usecase.STATE_RULE),
              dependencies=[rate_limited("control")],
              summary="The control at a measured apex state towards a limit cycle: the policy's, or solved online")
 async def control(req: control_usecase.ControlRequest, ctx: ContextDep, request: Request) -> control_usecase.ControlAnswer:

@@ -95,6 +95,8 @@ STATED_ELSEWHERE = {
     "POST /benchmarks": "the runs must fit this server's HOPPER_MAX_BENCHMARK_RUNS (1 here; the body's description)",
     "POST /plan": "start and goal must lie in the robot's planning box (plan_requests.STATE_RULE, in the 422's "
                   "description): the box is the robot's, which no schema of the field alone can state",
+    "POST /control": "state and fixed_point must lie in the robot's planning box (control.STATE_RULE, in the 422's "
+                     "description)",
     "POST /robots": "a robot's ranges must not be reversed, its lowest apex height not below its leg length, its name "
                     "not taken (service.usecases.robots.RULES, the body's description)",
     "GET /samples": "RowsFilter.RULE, in the 422's description",

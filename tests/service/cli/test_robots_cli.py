@@ -61,3 +61,14 @@ def test_mistakes_are_one_line_with_their_exit_status(run, tmp_path):
     assert res.exit_code == 2 and "no robot named 'ghost'" in res.stderr
     names = [r["name"] for r in json.loads(run("robots", "list", "--json").stdout)]
     assert names == ["paper", "small"]  # nothing half-stored
+
+
+def test_the_model_commands_take_the_robot(run):
+    # the limit cycle through the image of (3, 1.5) on small is the paper's: the same foot angle (dynamic similarity)
+    paper = json.loads(run("limit-cycle", "3", "1.5", "--json").stdout)
+    assert run("robots", "add", "--preset", "small").exit_code == 0
+    x, y = 3 * math.sqrt(0.5), 0.75
+    small = json.loads(run("limit-cycle", x, y, "--robot", "small", "--json").stdout)
+    assert abs(small["theta_star"] - paper["theta_star"]) < 1e-8 and abs(small["mcot"] - paper["mcot"]) < 1e-8
+    res = run("limit-cycle", "3", "1.5", "--robot", "ghost")
+    assert res.exit_code == 2 and "no robot named 'ghost'" in res.stderr

@@ -10,7 +10,7 @@ import pytest
 
 from db.records import JobKind, JobStatus
 from service.runner.drivers import run_job
-from service.usecases import executions, inspection, jobs, plans, robots
+from service.usecases import control, executions, inspection, jobs, plans, robots, validation
 from service.usecases.errors import Conflict
 from tests.helpers import store_paper_table
 from tests.service.usecases.conftest import QUICK_POLICY
@@ -108,6 +108,7 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     theirs = {(f.xdot, f.y): f.theta_star for f in paper_fps}
     assert mine[two["small_fp"]] == pytest.approx(theirs[(3.5, 1.3)], abs=1e-8)
 
+    small_fp_of_table = map_state((3.5, 1.3), PAPER, SMALL)
     # the policies: small's trained on small's rows only
     small_policy = ctx.store.policies.get(two["small_policy"], with_checkpoint=False)
     assert small_policy.robot_id == small_id and small_policy.trained_on == [two["small_table"]]
@@ -147,6 +148,22 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
         executions.execute_plan(ctx, small_plan.id, req.model_copy(update={"robot": "paper"}))
     by = lambda name: [e.id for e in executions.list_executions(ctx, executions.ExecutionsQuery(robot=name)).items]
     assert by("small") == [small_ex.id] and by("paper") == [paper_ex.id]
+
+    # the control at a state of small's, from small's policy in small's units; Fig. 5 on small's mapped points
+    c = control.control(ctx, control.ControlRequest(robot="small", state=map_state((3.2, 1.35), PAPER, SMALL),
+                                                    fixed_point=small_fp_of_table))
+    # V in small's ellipse units is the paper's: (0.3 / 1)^2 + (0.05 / 0.3)^2 (its axes scale with the robot)
+    assert c.policy_id == two["small_policy"] and c.v_now == pytest.approx(0.09 + (0.05 / 0.3) ** 2, rel=1e-9)
+    assert c.v_next is not None and c.v_next < c.v_now
+    assert 0 < c.control[1] <= SMALL.p_c_max and 0 <= c.control[2] <= SMALL.p_r_max
+    with pytest.raises(Conflict, match="belongs to the robot 'paper', not 'small'"):
+        control.control(ctx, control.ControlRequest(robot="small", state=small_start, fixed_point=small_fp_of_table,
+                                                    policy_id=two["paper_policy"]))
+    report, _ = validation.validate_policy(ctx, validation.ValidateRequest(robot="small", grid=(3, 9), steps=0))
+    assert report.policy_id == two["small_policy"]
+    assert [r.fixed_point for r in report.rows] == [map_state(p, PAPER, SMALL) for p in ((3.5, 1.3), (2.0, 1.7),
+                                                                                         (7.0, 1.3))]
+    assert all(r.paper_policy is None for r in report.rows) and report.rows[0].below_0_3 > 0.5
 
     # the store counts rows per robot: everything of small's, nothing of the paper's under it
     usage = ctx.store.robots.usage(small_id)
