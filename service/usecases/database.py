@@ -48,6 +48,24 @@ def _item(name: str, checked: int, failures: list[str], note: str = "") -> Check
                      note=note)
 
 
+def robot_items(store) -> list[CheckItem]:
+    """Everything computed belongs to one robot: a policy is trained on its own robot's jobs only (a table of two
+    machines would fit neither); and the rows per robot, said in the note."""
+    bad = []
+    policies = store.policies.list(limit=1_000_000)
+    for p in policies:
+        for j in p.trained_on or []:
+            job = store.jobs.get(j)
+            if job is not None and job.robot_id != p.robot_id:
+                bad.append(f"policy {p.id} (robot id {p.robot_id}) was trained on job {j} of robot id {job.robot_id}")
+    counts = store.robots.counts()
+    tables = ("jobs", "samples", "fixed_points", "policies", "plans", "executions", "funnels", "benchmarks")
+    note = "; ".join(f"{c.name}: " + ", ".join(f"{getattr(c, t)} {t}" for t in tables if getattr(c, t)) or f"{c.name}: none"
+                     for c in counts)
+    return [_item("every policy was trained on its own robot's jobs", len(policies), bad),
+            _item("rows per robot", len(counts), [], note)]
+
+
 def check_store(ctx: Context) -> CheckReport:
     """Every job's counters equal its rows; no orphan rows; every fixed point's theta* reproduces its
     cycle; every row stored as feasible re-simulates (fast path) with V_k+1 <= (1 - alpha) V_k; every
@@ -103,4 +121,5 @@ def check_store(ctx: Context) -> CheckReport:
         if hashlib.sha256(blob).hexdigest() != digest:
             bad.append(f"policy {pid}: its bytes do not match its sha256 {digest[:16]}...")
     items.append(_item("every policy's bytes match their sha256", n, bad))
+    items.extend(robot_items(store))
     return CheckReport(url=store.safe_url, ok=all(i.ok for i in items), items=items)

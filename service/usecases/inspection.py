@@ -199,12 +199,17 @@ def health(ctx: Context) -> Health:
 
 
 #: The store's counts (GET /stats, `hopper db stats`): every table counted, so not for a probe.
-Stats = view_of(StoreStats, "Stats", doc="Row counts of every table, jobs by status, and the latest policy.",
-                exclude=("url",), latest_policy_id=(int | None, None))
+Stats = view_of(StoreStats, "Stats", doc="Row counts of every table, jobs by status, the latest policy, and the rows "
+                "per robot.", exclude=("url",), latest_policy_id=(int | None, None),
+                robots=(dict[str, dict[str, int]], Field(default_factory=dict, description="robot name -> rows per "
+                                                                                           "table that belong to it")))
 
 
 def stats(ctx: Context) -> Stats:
-    return Stats.model_validate(ctx.store.stats()).model_copy(update={"latest_policy_id": ctx.store.policies.latest_id()})
+    per_robot = {c.name: {k: v for k, v in vars(c).items() if k not in ("robot_id", "name")}
+                 for c in ctx.store.robots.counts()}
+    return Stats.model_validate(ctx.store.stats()).model_copy(update={"latest_policy_id": ctx.store.policies.latest_id(),
+                                                                      "robots": per_robot})
 
 
 #: The most rows the dashboard draws for one fixed point of a job (a scatter of more is unreadable anyway).

@@ -10,7 +10,7 @@ import pytest
 
 from db.records import JobKind, JobStatus
 from service.runner.drivers import run_job
-from service.usecases import control, executions, inspection, jobs, plans, robots, validation
+from service.usecases import control, database, executions, inspection, jobs, plans, robots, validation
 from service.usecases.errors import Conflict
 from tests.helpers import store_paper_table
 from tests.service.usecases.conftest import QUICK_POLICY
@@ -169,3 +169,15 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     usage = ctx.store.robots.usage(small_id)
     assert usage == {"jobs": 3, "fixed_points": 8, "policies": 1, "plans": 1, "executions": 1}
     assert robots.show_robot(ctx, "small").usage == usage
+    # `hopper db check` on both: small's cycles reproduce on its own model, each policy was trained on its own robot's
+    # jobs, the rows per robot are said. (The authors' rows at V_k = 0 land at V = 1e-6 on our model, above their
+    # bound 0, the paper's and their image on small alike: that item fails the same number of rows for each.)
+    report = database.check_store(ctx)
+    resim = "every feasible row re-simulates within its decay bound"
+    assert all(i.ok for i in report.items if i.name != resim), [i for i in report.items if not i.ok]
+    failed = next(i for i in report.items if i.name == resim)
+    assert failed.n_failed % 2 == 0 and {f.split(",")[0] for f in failed.failures} <= {
+        f"job {two['paper_table']}", f"job {two['small_table']}"}
+    per_robot = next(i for i in report.items if i.name == "rows per robot")
+    assert "small: 3 jobs, " in per_robot.note and "1 executions" in per_robot.note
+    assert inspection.stats(ctx).robots["small"]["policies"] == 1
