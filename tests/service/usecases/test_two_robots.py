@@ -92,8 +92,9 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     assert small_job.parameters["settings"]["lyapunov"]["s2"] == SMALL.s2
     assert jobs.job_report(ctx, two["paper_opt"]).robot_id == 1
     listed = lambda name: {j.id for j in jobs.list_jobs(ctx, jobs.JobsQuery(robot=name)).items}
-    assert listed("small") == {two["small_opt"], two["small_table"], ctx.store.policies.get(
-        two["small_policy"], with_checkpoint=False).train_job_id}
+    small_jobs = {two["small_opt"], two["small_table"], ctx.store.policies.get(two["small_policy"],
+                                                                               with_checkpoint=False).train_job_id}
+    assert listed("small") == small_jobs
     assert listed("paper") == {two["paper_opt"], two["paper_table"]}
     assert listed(None) == listed("small") | listed("paper")
     # the limit cycles: small's at its own (mapped) apex states, found on its own model
@@ -119,6 +120,17 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
         two["paper_policy"]]
     with pytest.raises(Conflict, match="belongs to another robot"):  # another robot's job to train on
         jobs.submit_train(ctx, jobs.TrainJobRequest(robot="small", job_ids=[two["paper_table"]]))
+
+    # a funnels job for small's policy is small's, its funnels too; another robot's policy is a 409
+    fj = jobs.submit_funnels(ctx, jobs.FunnelsJobRequest(robot="small", fixed_points=[small_fp_of_table], n=300),
+                             run_here=True)
+    assert fj.robot_id == small_id and fj.parameters["policy_id"] == two["small_policy"]
+    run_job(ctx, fj.id)
+    (funnel,) = ctx.store.funnels.list(two["small_policy"])
+    assert funnel.robot_id == small_id and (funnel.fixed_xdot, funnel.fixed_y) == small_fp_of_table
+    assert funnel.n == 300 and funnel.method == "reference"
+    with pytest.raises(Conflict, match="belongs to the robot 'small', not 'paper'"):
+        jobs.submit_funnels(ctx, jobs.FunnelsJobRequest(policy_id=two["small_policy"]))
 
     # plans: each robot's latest policy; the other's policy is a 409
     small_start, small_goal = map_state(START, PAPER, SMALL), map_state(GOAL, PAPER, SMALL)
@@ -167,7 +179,7 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
 
     # the store counts rows per robot: everything of small's, nothing of the paper's under it
     usage = ctx.store.robots.usage(small_id)
-    assert usage == {"jobs": 3, "fixed_points": 8, "policies": 1, "plans": 1, "executions": 1}
+    assert usage == {"jobs": 4, "fixed_points": 8, "policies": 1, "plans": 1, "executions": 1, "funnels": 1}
     assert robots.show_robot(ctx, "small").usage == usage
     # `hopper db check` on both: small's cycles reproduce on its own model, each policy was trained on its own robot's
     # jobs, the rows per robot are said. (The authors' rows at V_k = 0 land at V = 1e-6 on our model, above their
@@ -179,5 +191,5 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     assert failed.n_failed % 2 == 0 and {f.split(",")[0] for f in failed.failures} <= {
         f"job {two['paper_table']}", f"job {two['small_table']}"}
     per_robot = next(i for i in report.items if i.name == "rows per robot")
-    assert "small: 3 jobs, " in per_robot.note and "1 executions" in per_robot.note
+    assert "small: 4 jobs, " in per_robot.note and "1 executions" in per_robot.note
     assert inspection.stats(ctx).robots["small"]["policies"] == 1
