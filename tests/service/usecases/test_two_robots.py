@@ -190,6 +190,6 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     failed = next(i for i in report.items if i.name == resim)
     assert failed.n_failed % 2 == 0 and {f.split(",")[0] for f in failed.failures} <= {
         f"job {two['paper_table']}", f"job {two['small_table']}"}
-    per_robot = next(i for i in report.items if i.name == "rows per robot")
+    per_robot = next(i for i in report.items if i.name == "rows of a robot point only at rows of that robot")
     assert "small: 4 jobs, " in per_robot.note and "1 executions" in per_robot.note
     assert inspection.stats(ctx).robots["small"]["policies"] == 1
