@@ -13,11 +13,16 @@ from db.store import Store
 from workers.control_laws import make_law
 from workers.funnels import FunnelsJobSpec, verify_funnel
 from workers.jobs import Done, JobCancelled, JobFailed, Progress, RayDriver
+from workers.jobspec import stored_robot
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
 
 
-def funnel_task(checkpoint: bytes, sha256: str, policy_id: int, fixed_point, spec: dict) -> dict:
-    """Verify one fixed point's funnel; returns the result, never writes."""
+def funnel_task(checkpoint: bytes, sha256: str, policy_id: int, fixed_point, spec: dict,
+                robot: dict | None = None) -> dict:
+    """Verify one fixed point's funnel for the policy's robot (its Robot.as_dict; the paper's when None: a job queued
+    before robots); returns the result, never writes."""
+    from workers.model.robot import PAPER, Robot
+
     from workers.policy import load_checkpoint
     from workers.testhold import fixed_point_key, held_for_tests
 
@@ -26,10 +31,11 @@ def funnel_task(checkpoint: bytes, sha256: str, policy_id: int, fixed_point, spe
     policy = load_checkpoint(checkpoint, sha256, policy_id=policy_id)
     lyap = OrbitalLyapunov(**policy.meta["lyapunov"]) if "lyapunov" in policy.meta else OrbitalLyapunov()
     params = HopperParams(**policy.meta["model_params"]) if "model_params" in policy.meta else DEFAULT_PARAMS
-    law = make_law(s.controller, policy, lyap, params)
+    machine = PAPER if robot is None else Robot.from_dict(robot)  # its actuator limits (the online law's) and step
+    law = make_law(s.controller, policy, lyap, params, robot=machine)
     r = verify_funnel(law.batch, fixed_point, name=s.controller, c=s.level, n=s.n, seed=s.seed,
                       confidence=s.confidence, target=s.target, lyapunov=lyap, params=params, method=s.method,
-                      v_floor=s.v_floor)
+                      v_floor=s.v_floor, robot=machine)
     return r.as_dict()
 
 
@@ -87,7 +93,8 @@ class FunnelsDriver(RayDriver):
             self.start_ray()
             task = ray.remote(max_retries=3, scheduling_strategy="SPREAD")(funnel_task)
             blob = ray.put(policy.checkpoint)
-            self.pending = [task.remote(blob, policy.sha256, policy.id, fp, spec.as_dict()) for fp in todo]
+            robot = stored_robot(store, policy.robot_id).as_dict()
+            self.pending = [task.remote(blob, policy.sha256, policy.id, fp, spec.as_dict(), robot) for fp in todo]
         while self.pending:
             ready, self.pending = ray.wait(self.pending, num_returns=1, timeout=self.poll_seconds)
             for out in ray.get(ready):

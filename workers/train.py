@@ -250,7 +250,8 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
         "created_at": datetime.now(timezone.utc).isoformat(),
     })
     policy = load_checkpoint(to_checkpoint(tensors, meta))
-    validation = [validate_controller(policy_controller(policy), fp, lyapunov=data.lyapunov, params=data.params)
+    validation = [validate_controller(policy_controller(policy), fp, lyapunov=data.lyapunov, params=data.params,
+                                      robot=robot)
                   .as_dict() for fp in validation_points_for(config, robot)]
     meta["validation"] = validation
     blob = to_checkpoint(tensors, meta)

@@ -56,7 +56,7 @@ def print_funnels(report: funnels.FunnelsReport) -> None:
 def validate_funnels(ctx, robot, policy_id, controller, samples, seed, fixed_points, plot_path, as_json) -> None:
     from service.cli.jobs import run_with_progress
 
-    report = funnels.policy_funnels(ctx, policy_id, controller)
+    report = funnels.policy_funnels(ctx, policy_id, controller, robot=robot)
     if not report.funnels:
         req = build(jobs.FunnelsJobRequest, {"n": "--samples", "fixed_points": "--fixed-point"},
                     robot=robot, policy_id=report.policy_id, controller=controller, fixed_points=fixed_points,

@@ -260,6 +260,7 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
 
     ex = get_execution(ctx, execution_id)
     rec, plan = stored_plan(ctx.store, ex.plan_id)
+    robot = plan_robot(ctx.store, rec)
     plan = plan.model_copy(update={"tree": None})
     s = ex.summary
     title = (f"execution {ex.id} of plan {ex.plan_id}: {ex.controller}, {s.trials} trials, push sigma "
@@ -268,7 +269,8 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
 
     def draw() -> bytes:
         with ctx.gate.turn():  # drawn a computing slot at a time, once per execution
-            return execution_figure_png(plan, rec.request["start"], rec.request["goal"], ex.trials or [], title=title)
+            return execution_figure_png(plan, rec.request["start"], rec.request["goal"], ex.trials or [], title=title,
+                                        robot=robot)
 
     return ctx.drawn.get(("execution", ex.id, ex.created_at), draw)
 
@@ -290,6 +292,6 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
 
     def draw() -> bytes:
         with ctx.gate.turn():
-            return animation_gif(t, rec.request["start"], plant.params, title=title)
+            return animation_gif(t, rec.request["start"], plant.params, title=title, robot=plant.robot)
 
     return ctx.drawn.get(("animation", ex.id, ex.created_at, trial), draw)

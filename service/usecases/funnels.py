@@ -10,6 +10,7 @@ from db.records import FunnelRecord
 from service.usecases.context import Context
 from service.usecases.errors import NotFound
 from service.usecases.fields import OneStepLaw, view_of
+from service.usecases.robots import require_robot, robot_by_id
 from workers.control_laws import FUNNEL_LAWS
 
 #: The control law a funnel was verified for (as POST /control's method and an execution's controller name it).
@@ -31,15 +32,21 @@ class FunnelsReport(BaseModel):
     message: str = Field("", description="what to run when none is stored")
 
 
-def require_policy_id(ctx: Context, policy_id: int | None) -> int:
+def require_policy_id(ctx: Context, policy_id: int | None, robot: str | None = None) -> int:
+    """The policy's id (None: the latest, of `robot` when named); NotFound when there is none."""
+    if policy_id is None and robot is not None:
+        policy_id = ctx.store.policies.latest_id(robot_id=require_robot(ctx, robot)[0])
+        if policy_id is None:
+            raise NotFound(f"no trained policy of the robot {robot!r}")
     policy = ctx.store.policies.get(policy_id, with_checkpoint=False)
     if policy is None:
         raise NotFound(f"no policy with id {policy_id}" if policy_id is not None else "no trained policy")
     return policy.id
 
 
-def policy_funnels(ctx: Context, policy_id: int | None, controller: FunnelController = "policy") -> FunnelsReport:
-    pid = require_policy_id(ctx, policy_id)
+def policy_funnels(ctx: Context, policy_id: int | None, controller: FunnelController = "policy", *,
+                   robot: str | None = None) -> FunnelsReport:
+    pid = require_policy_id(ctx, policy_id, robot)
     rows = ctx.store.funnels.list(pid, controller=controller)
     message = "" if rows else (f"no funnels verified for policy {pid} ({controller}): run `hopper validate --funnels "
                                f"--policy {pid}` or POST /jobs/funnels")
@@ -71,4 +78,5 @@ def funnels_figure(ctx: Context, policy_id: int | None, controller: FunnelContro
              f"({r0.n} states each in V <= {r0.c:g}, {r0.method} path; >= {100 * r0.target:g} % with "
              f"{100 * r0.confidence:g} % confidence)")
     key = ("funnels", pid, controller, max(r.created_at for r in rows))
-    return ctx.drawn.get(key, lambda: funnel_figure_png(rows, title=title))
+    robot = robot_by_id(ctx, r0.robot_id)  # its ellipse and box
+    return ctx.drawn.get(key, lambda: funnel_figure_png(rows, title=title, robot=robot))

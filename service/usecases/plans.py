@@ -17,7 +17,7 @@ from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
 from service.planning.space import StateValidity
 from service.usecases.errors import InvalidRequest, NotFound
-from service.usecases.robots import RobotName, require_robot, robot_id_of
+from service.usecases.robots import RobotName, require_robot, robot_by_id, robot_id_of
 from workers.model.robot import PAPER, PRESETS, Robot
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
@@ -28,6 +28,7 @@ from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, STATE_RU
 
 class PlanOutcome(PlanResult):
     id: int
+    robot_id: int | None = Field(None, description="the robot the plan was made for (GET /robots)")
     created_at: datetime | None = None
     verification: Verification | None = None
     request: dict | None = None
@@ -156,12 +157,12 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
                                   keep_anonymous=ctx.settings.plan_log_max,
                                   keep_anonymous_bytes=ctx.settings.plan_log_max_bytes, robot_id=robot_id)
     fields = {k: getattr(result, k) for k in PlanResult.model_fields}
-    return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
+    return PlanOutcome.model_construct(id=plan_id, robot_id=robot_id, created_at=None, verification=verification, request=request,
                                        advice=stored["advice"] or execution_advice(request), **fields)
 
 
 def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:
-    out = PlanOutcome.model_validate({**rec.result, "id": rec.id, "created_at": rec.created_at,
+    out = PlanOutcome.model_validate({**rec.result, "id": rec.id, "robot_id": rec.robot_id, "created_at": rec.created_at,
                                       "request": rec.request,
                                       "advice": rec.result.get("advice") or execution_advice(rec.request or {})})
     if not include_tree:
@@ -188,10 +189,11 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
     from service.figures.plan_figure import plan_figure_png
 
     plan = get_plan(ctx, plan_id, include_tree=True)
+    robot = robot_by_id(ctx, plan.robot_id)  # its box, ellipse and ground
 
     def draw() -> bytes:
         with ctx.gate.turn():
-            return plan_figure_png(plan)
+            return plan_figure_png(plan, robot=robot)
 
     return ctx.drawn.get(("plan", plan.id, plan.created_at), draw)
 

@@ -74,8 +74,8 @@ def validate_policy(ctx: Context, req: ValidateRequest) -> tuple[ValidationRepor
     robot_id, robot = require_robot(ctx, req.robot)
     pol = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)
     points = req.fixed_points or [map_state(x, PAPER, robot) if robot != PAPER else x for x in DEFAULT_VALIDATION_POINTS]
-    results = [validate_controller(policy_controller(pol), fp, grid=req.grid, steps=req.steps,
-                                   lyapunov=robot.lyapunov(), params=robot.params) for fp in points]
+    results = [validate_controller(policy_controller(pol), fp, grid=req.grid, steps=req.steps, robot=robot)
+               for fp in points]
     rows = validation_rows(results) if robot == PAPER else validation_rows(results, beside_paper=False)
     return ValidationReport(policy_id=pol.policy_id, rows=rows), results
 

@@ -158,6 +158,9 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     assert small_ex.robot_id == small_id and paper_ex.robot_id == 1
     with pytest.raises(Conflict, match="was made for the robot 'small', not 'paper'"):
         executions.execute_plan(ctx, small_plan.id, req.model_copy(update={"robot": "paper"}))
+    assert small_plan.robot_id == small_id and plans.get_plan(ctx, small_plan.id).robot_id == small_id
+    png = b"\x89PNG\r\n\x1a\n"  # drawn on small's own plane
+    assert plans.plan_figure(ctx, small_plan.id)[:8] == png and executions.execution_figure(ctx, small_ex.id)[:8] == png
     by = lambda name: [e.id for e in executions.list_executions(ctx, executions.ExecutionsQuery(robot=name)).items]
     assert by("small") == [small_ex.id] and by("paper") == [paper_ex.id]
 
