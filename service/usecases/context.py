@@ -56,12 +56,19 @@ class PolicyCache:
                     raise (translate(exc) or exc) from None
                 self._robots[pid] = rec.robot_id
             policy, owner = self._loaded[pid], self._robots[pid]
-        if robot_id is not None and owner != robot_id:
-            names = {r.id: r.name for r in self.store.robots.list()}
-            theirs, ours = names.get(owner, owner), robot_name or names.get(robot_id, robot_id)
-            raise Conflict(f"policy {pid} belongs to the robot {theirs!r}, not {ours!r}: name a policy of {ours!r} "
-                           f"(GET /policies?robot={ours}) or the policy's own robot ({theirs!r})")
+        if robot_id is not None:
+            self.check_robot(pid, owner, robot_id, robot_name)
         return policy
+
+    def check_robot(self, policy_id: int, owner: int, robot_id: int, robot_name: str | None = None) -> None:
+        """Conflict when the policy (of the robot `owner`) is asked for on another robot: its controls are another
+        machine's."""
+        if owner == robot_id:
+            return
+        names = {r.id: r.name for r in self.store.robots.list()}
+        theirs, ours = names.get(owner, owner), robot_name or names.get(robot_id, robot_id)
+        raise Conflict(f"policy {policy_id} belongs to the robot {theirs!r}, not {ours!r}: name a policy of {ours!r} "
+                       f"(GET /policies?robot={ours}) or the policy's own robot ({theirs!r})")
 
     def robot_id(self, policy_id: int) -> int:
         """The robot a loaded policy belongs to."""

@@ -101,7 +101,7 @@ def submit_funnels(ctx: Context, req: FunnelsJobRequest, *, run_here: bool = Fal
         of, flag = ("", "") if robot.name == DEFAULT_ROBOT else (f" of the robot {robot.name!r}", f" --robot {robot.name}")
         raise NotFound(f"no policy with id {req.policy_id}" if req.policy_id is not None else
                        f"no trained policy{of}: run `hopper train{flag}` (or POST /jobs/train) first")
-    ctx.policies.get(policy.id, robot_id=robot_id, robot_name=robot.name)  # another robot's policy: Conflict
+    ctx.policies.check_robot(policy.id, policy.robot_id, robot_id, robot.name)  # another robot's policy: Conflict
     fps = req.fixed_points or policy_fixed_points(ctx.store, policy.id)
     check_job_size(ctx, len(fps), req.n, "simulated states")
     try:
