@@ -50,6 +50,19 @@ def _item(name: str, checked: int, failures: list[str], note: str = "") -> Check
                      note=note)
 
 
+def robot_items(store) -> list[CheckItem]:
+    """Everything computed belongs to one robot: a policy is trained on its own robot's jobs only (a table of two
+    machines would fit neither; `trained_on` is a list of job ids, which no foreign key checks)."""
+    bad = []
+    policies = store.policies.list(limit=1_000_000)
+    for p in policies:
+        for j in p.trained_on or []:
+            job = store.jobs.get(j)
+            if job is not None and job.robot_id != p.robot_id:
+                bad.append(f"policy {p.id} (robot id {p.robot_id}) was trained on job {j} of robot id {job.robot_id}")
+    return [_item("every policy was trained on its own robot's jobs", len(policies), bad)]
+
+
 def check_store(ctx: Context) -> CheckReport:
     """Every job's counters equal its rows; no orphan rows; every fixed point's theta* reproduces its
     cycle; every row stored as feasible re-simulates (fast path) with V_k+1 <= (1 - alpha) V_k; every
@@ -113,4 +126,5 @@ def check_store(ctx: Context) -> CheckReport:
                        "; ".join(f"{c['name']}: {c['jobs']} jobs, {c['samples']} samples, {c['fixed_points']} fixed "
                                  f"points, {c['policies']} policies, {c['plans']} plans, {c['executions']} executions, "
                                  f"{c['funnels']} funnels, {c['benchmarks']} benchmarks" for c in per_robot)))
+    items.extend(robot_items(store))
     return CheckReport(url=store.safe_url, ok=all(i.ok for i in items), items=items, robots=per_robot)
