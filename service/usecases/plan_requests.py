@@ -17,7 +17,9 @@ from service.planning.planners import (DEFAULT_PLANNER, PLANNERS, NoOptions, Pla
 from service.planning.space import StateValidity, VerifiedFunnels
 from service.usecases.errors import Conflict
 from service.usecases.fields import Finite, Flag, JsonId, Pair, Seed, Whole, state_in
+from service.usecases.robots import ROBOT_FIELD, RobotName
 from service.usecases.terrains import TERRAIN_FIELD, TerrainRef
+from workers.model.robot import DEFAULT_ROBOT, PAPER, PRESETS, Robot
 
 #: The longest time budget a request may ask for (ms).
 MAX_TIME_BUDGET_MS = 10_000.0
@@ -29,9 +31,9 @@ def apex_state(what: str):
     return state_in(_VALID.box, _VALID.min_height, what)
 
 
-def valid_state(v):
-    """A field validator's body: the state, or ValueError saying why it is not a valid planning state."""
-    why = _VALID.explain(v)
+def valid_state(v, robot: Robot = PAPER):
+    """A field validator's body: the state, or ValueError saying why it is not a valid planning state of `robot`."""
+    why = (_VALID if robot == PAPER else StateValidity.for_robot(robot)).explain(v)
     if why:
         raise ValueError(why)
     return v
@@ -59,8 +61,20 @@ def or_terrain_start(flat):
                      WithJsonSchema({"anyOf": [schema, TERRAIN_START], "description": schema.get("description", "")})]
 
 
-Start = or_terrain_start(apex_state("apex state (xdot m/s, y m) to start from"))
-Goal = apex_state("apex state (xdot m/s, y m) to reach")
+def robot_state(what: str):
+    """A request field holding an apex state of the request's robot: inside its planning box, above its leg length
+    (GET /robots/{name}: xdot_range, y_range, params.l0), which no schema of the field alone can state."""
+    schema = {"type": "array", "minItems": 2, "maxItems": 2, "description": f"{what}, inside the robot's planning box "
+              "(xdot_range x y_range) and above its leg length l0 (the paper's: [0, 7] m/s x (1, 2] m)",
+              "prefixItems": [{"type": "number", "description": "apex velocity (m/s)"},
+                              {"type": "number", "description": "apex height (m)"}]}
+    return Annotated[Pair, WithJsonSchema(schema)]
+
+
+Start = or_terrain_start(robot_state("apex state (xdot m/s, y m) to start from"))
+Goal = robot_state("apex state (xdot m/s, y m) to reach")
+#: What a plan request's 422 also answers (its schema cannot say: the box is the robot's).
+STATE_RULE = "start or goal lies outside the robot's planning box or not above its leg length"
 
 
 class PlanFields(BaseModel):
@@ -68,6 +82,7 @@ class PlanFields(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
+    robot: RobotName = ROBOT_FIELD
     start: Start = Field(examples=[[2.0, 1.3]])
     goal: Goal = Field(examples=[[5.0, 1.3]])
     seed: Seed = 0
@@ -98,10 +113,13 @@ class PlanFields(BaseModel):
 
     @field_validator("start", "goal")
     @classmethod
-    def _valid_state(cls, v):
+    def _valid_state(cls, v, info):
         if len(v) == 3:  # [X, xdot, Y]: checked against its terrain (terrains.check_terrain_start)
             return v
-        return valid_state(v)
+        # a preset's box is known here (its name is its numbers: service.usecases.robots); another robot's state is
+        # checked against the stored robot by the use case (plans.check_states)
+        robot = PRESETS.get(info.data.get("robot", DEFAULT_ROBOT))
+        return v if robot is None else valid_state(v, robot)
 
     @model_validator(mode="after")
     def _start_fits_terrain(self):
@@ -172,7 +190,8 @@ def plan_request(**fields) -> RRTPlanRequest | SSTPlanRequest:
 
 def planner_config(request: dict) -> PlannerConfig:
     """The planner configuration of a plan request (its fields, or a stored request's dict): the planner,
-    its options (those given; the rest their defaults) and the space's limits."""
+    its options (those given; the rest their defaults) and the space's limits (the box: the robot's, which the
+    planner is built for)."""
     name = request.get("planner", DEFAULT_PLANNER)
     options = PLANNERS[name].options
     given = {k: request[k] for k in options.model_fields if request.get(k) is not None}

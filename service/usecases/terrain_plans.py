@@ -28,6 +28,7 @@ class TerrainPlanOutcome(TerrainPlanResult):
     """A plan on a terrain as the service answers and stores it (PlanOutcome's fields, the terrain's steps)."""
 
     id: int
+    robot_id: int | None = Field(None, description="the robot the plan was made for (GET /robots)")
     created_at: object = None
     verification: Verification | None = None
     request: dict | None = None
@@ -84,14 +85,14 @@ def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked,
                                   keep_anonymous_bytes=ctx.settings.plan_log_max_bytes, robot_id=robot_id,
                                   terrain_id=terrain_id)
     fields = {k: getattr(result, k) for k in TerrainPlanResult.model_fields}
-    return TerrainPlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
+    return TerrainPlanOutcome.model_construct(id=plan_id, robot_id=robot_id, created_at=None, verification=verification, request=request,
                                               advice=stored["advice"], terrain_id=terrain_id,
                                               tree_truncated=stored["tree_truncated"], **fields)
 
 
 def terrain_outcome(rec, *, include_tree: bool) -> TerrainPlanOutcome:
     """A stored terrain plan read back."""
-    out = TerrainPlanOutcome.model_validate({**rec.result, "id": rec.id, "created_at": rec.created_at,
+    out = TerrainPlanOutcome.model_validate({**rec.result, "id": rec.id, "robot_id": rec.robot_id, "created_at": rec.created_at,
                                              "request": rec.request, "terrain_id": rec.terrain_id})
     if not include_tree:
         out.tree = None

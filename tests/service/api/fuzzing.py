@@ -93,11 +93,16 @@ STATED_ELSEWHERE = {
     "POST /jobs/funnels": "the states (fixed points x n) must fit HOPPER_MAX_JOB_SOLVES (the body's description)",
     "POST /plans/{plan_id}/executions": "the trials must fit this server's HOPPER_MAX_EXECUTION_TRIALS (5 here)",
     "POST /benchmarks": "the runs must fit this server's HOPPER_MAX_BENCHMARK_RUNS (1 here; the body's description)",
+    "POST /plan": "start and goal must lie in the robot's planning box (plan_requests.STATE_RULE, in the 422's "
+                  "description): the box is the robot's, which no schema of the field alone can state; with a "
+                  "terrain, the start over its ground and the segments a terrain (plan_requests.TERRAIN_RULE)",
+    "POST /control": "state and fixed_point must lie in the robot's planning box (control.STATE_RULE, in the 422's "
+                     "description)",
+    "POST /robots": "a robot's ranges must not be reversed, its lowest apex height not below its leg length, its name "
+                    "not taken (service.usecases.robots.RULES, the body's description)",
     "GET /samples": "RowsFilter.RULE, in the 422's description",
     "GET /samples.csv": "RowsFilter.RULE, in the 422's description",
     "GET /jobs/{job_id}/samples.csv": "RowsFilter.RULE, in the 422's description",
-    "POST /plan": "with a terrain, the start must lie over its ground, above it by more than the leg, and the segments "
-                  "form a terrain (plan_requests.TERRAIN_RULE, in the 422's description)",
     "POST /terrains": "the segments must form a terrain: ordered ends, finite, not overlapping (terrains.RULE, in the "
                       "422's description)",
 }
