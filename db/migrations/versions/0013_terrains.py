@@ -73,6 +73,11 @@ def upgrade() -> None:
 def downgrade() -> None:
     conn = op.get_bind()
     for table in TABLES:
+        if conn.dialect.name == "sqlite":
+            # a downgrade that a revision below refused (0012's check) rolls back after this one's table rebuilds:
+            # SQLite keeps the rebuild's temporary table (created before its transaction began), which the next
+            # attempt would collide with
+            op.execute(f"DROP TABLE IF EXISTS _alembic_tmp_{table}")
         with op.batch_alter_table(table) as batch:
             batch.drop_index(f"ix_{table}_terrain_id")
             if conn.dialect.name != "sqlite":  # (SQLite reflects no name of an inline one)
