@@ -2,8 +2,11 @@
 that the assumed regions V <= c are not guaranteed: actuator limits, the fit's error).
 
 For a fixed point x_i: n states uniform (by area) in the ellipse V(x; x_i) <= c, seeded; the
-controller's control at each; one step simulated on the reference path (solve_ivp, not the fast
-model the policy was trained against); the condition `funnel_condition` checked there. The verified
+controller's control at each; one step simulated as the reference path (solve_ivp, not the fast
+model the policy was trained against) would; the condition `funnel_condition` checked there. By default
+(method "hybrid", workers/funnel_steps.py) every state is stepped on the fast path and the reference path
+re-simulates exactly the states whose outcome the fast path's measured error could change, so every outcome,
+and with them c*, is the all-reference verification's (method "reference", still selectable). The verified
 level c* is the largest level L <= c such that, of the samples with V <= L, the one-sided
 Clopper-Pearson lower bound (at `confidence`) on the share meeting the condition is at least `target`.
 Samples uniform in V <= c are uniform in every V <= L, so each level's bound is a bound on that level's
@@ -34,7 +37,8 @@ import numpy as np
 from db.records import FunnelLevel, JobKind
 from db.store import Store
 from workers.control_laws import FUNNEL_LAWS, LAWS
-from workers.model import HopperParams, OrbitalLyapunov, apex_map
+from workers.funnel_steps import DEFAULT_FUNNEL_METHOD, FUNNEL_METHODS, funnel_step
+from workers.model import HopperParams, OrbitalLyapunov
 from workers.model.robot import PAPER, Robot
 
 #: The control laws (workers/control_laws.py) a funnel is verified for: those that do not learn from a trial.
@@ -91,9 +95,10 @@ def verified_level(v_k: np.ndarray, met: np.ndarray, *, confidence: float = DEFA
 
 @dataclass(frozen=True)
 class FunnelResult(FunnelLevel):
-    """A funnel verified here, with the time it took (not stored)."""
+    """A funnel verified here, with the time it took and the states stepped on the reference path (not stored)."""
 
     seconds: float = 0.0
+    n_reference: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -109,10 +114,11 @@ def funnel_samples(fixed_point, c: float, n: int, seed: int, lyapunov: OrbitalLy
 def verify_funnel(controller: Controller, fixed_point, *, name: str = "policy", c: float | None = None,
                   n: int = DEFAULT_FUNNEL_SAMPLES, seed: int = 0, confidence: float = DEFAULT_CONFIDENCE,
                   target: float = DEFAULT_TARGET, lyapunov: OrbitalLyapunov | None = None,
-                  params: HopperParams | None = None, method: str = "reference",
+                  params: HopperParams | None = None, method: str = DEFAULT_FUNNEL_METHOD,
                   v_floor: float = DEFAULT_V_FLOOR, robot: Robot = PAPER) -> FunnelResult:
     """c* of `controller` on `fixed_point` (module docstring). c defaults to the assumed level lyapunov.c;
-    lyapunov and params to the robot's (the paper's hopper by default); the steps at the robot's own step size."""
+    lyapunov and params to the robot's (the paper's hopper by default); the steps at the robot's own step size.
+    method: the path the states are stepped on (workers/funnel_steps.py: hybrid, reference or fast)."""
     t0 = time.perf_counter()
     lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
     params = robot.params if params is None else params
@@ -123,8 +129,9 @@ def verify_funnel(controller: Controller, fixed_point, *, name: str = "policy", 
     x = funnel_samples(x_i, c, n, seed, lyapunov)
     xi = np.tile(x_i, (len(x), 1))
     v_k = lyapunov.value(x, x_i)
-    step = apex_map(x, np.asarray(controller(xi, x), dtype=float), params, method=method, parallel=False)
-    v_next = np.where(step.ok, lyapunov.value(step.next_states, x_i), np.nan)
+    step = funnel_step(x, np.asarray(controller(xi, x), dtype=float), x_i, v_k, lyapunov, params, method=method,
+                       v_floor=v_floor)
+    v_next = step.v_next
     met = step.ok & funnel_condition(v_k, v_next, lyapunov, v_floor)
     strict = step.ok & lyapunov.decay_holds(v_next, v_k)
     c_star, n_within, n_met, bound = verified_level(v_k, met, confidence=confidence, target=target)
@@ -135,7 +142,8 @@ def verify_funnel(controller: Controller, fixed_point, *, name: str = "policy", 
                         n_within=n_within, n_met_within=n_met, lower_bound=bound, share_met=float(met.mean()),
                         share_strict=float(strict.mean()), v_floor=float(v_floor),
                         seed=int(seed), alpha=float(lyapunov.alpha), confidence=float(confidence),
-                        target=float(target), method=method, failures=failures, seconds=time.perf_counter() - t0)
+                        target=float(target), method=method, failures=failures, seconds=time.perf_counter() - t0,
+                        n_reference=step.n_reference)
 
 
 # --------------------------------------------------------------------------- the job
@@ -151,7 +159,7 @@ class FunnelsJobSpec:
     c: float | None = None  # default: the assumed c for the policy, ONLINE_SAMPLE_LEVEL for online
     confidence: float = DEFAULT_CONFIDENCE
     target: float = DEFAULT_TARGET
-    method: str = "reference"
+    method: str = DEFAULT_FUNNEL_METHOD
     v_floor: float = DEFAULT_V_FLOOR
 
     def __post_init__(self) -> None:
@@ -168,8 +176,8 @@ class FunnelsJobSpec:
             raise ValueError(f"the sampled level c must be > 0 (got {self.c})")
         if not (0 < self.confidence < 1 and 0 < self.target < 1):
             raise ValueError("confidence and target lie in (0, 1)")
-        if self.method not in ("reference", "fast"):
-            raise ValueError(f"unknown propagator {self.method!r} (reference or fast)")
+        if self.method not in FUNNEL_METHODS:
+            raise ValueError(f"unknown funnel method {self.method!r} (one of {', '.join(FUNNEL_METHODS)})")
 
     @property
     def level(self) -> float | None:

@@ -69,7 +69,7 @@ def paper_store(tmp_path_factory):
 @pytest.mark.slow  # paper_store: the default configuration's fit (89 s here)
 def test_c_star_of_the_trained_policy_on_the_reference_path(paper_store):
     _, policy = paper_store
-    r = verify_funnel(policy, (2.0, 1.6), n=600)  # a fixed point of the paper's table; solve_ivp on each state
+    r = verify_funnel(policy, (2.0, 1.6), n=600, method="reference")  # a point of the paper's table; solve_ivp on each
     assert r.method == "reference" and r.n == 600 and r.c == 1.0
     assert 0.5 < r.c_star <= r.c and r.lower_bound >= 0.99 and r.n_met_within <= r.n_within
     assert r.share_strict <= r.share_met  # the floor only relaxes the condition near the centre
@@ -137,7 +137,9 @@ def store_policy(store, pid):
 @pytest.mark.parametrize("change,message", [
     (dict(n=299), "n >= 300"), (dict(controller="magic"), "unknown funnel controller"),
     (dict(fixed_points=[]), "at least one fixed point"), (dict(c=0.0), "must be > 0"),
+    (dict(method="rk45"), "unknown funnel method 'rk45' \\(one of hybrid, reference, fast\\)"),
 ])
 def test_a_malformed_job_says_why(change, message):
+    assert FunnelsJobSpec(policy_id=1, fixed_points=[(2.0, 1.6)]).method == "hybrid"  # the default
     with pytest.raises(ValueError, match=message):
         FunnelsJobSpec(**{"policy_id": 1, "fixed_points": [(2.0, 1.6)], **change})
