@@ -37,7 +37,7 @@ import numpy as np
 from db.records import FunnelLevel, JobKind
 from db.store import Store
 from workers.control_laws import FUNNEL_LAWS, LAWS
-from workers.funnel_steps import DEFAULT_FUNNEL_METHOD, FUNNEL_METHODS, funnel_step
+from workers.funnel_steps import DEFAULT_FUNNEL_METHOD, FUNNEL_METHODS, FunnelStep, funnel_step
 from workers.model import HopperParams, OrbitalLyapunov
 from workers.model.robot import PAPER, Robot
 
@@ -127,10 +127,17 @@ def verify_funnel(controller: Controller, fixed_point, *, name: str = "policy", 
         raise ValueError(f"a funnel needs n >= 1 samples and a level c > 0 (got n = {n}, c = {c})")
     x_i = np.asarray(fixed_point, dtype=float)
     x = funnel_samples(x_i, c, n, seed, lyapunov)
-    xi = np.tile(x_i, (len(x), 1))
     v_k = lyapunov.value(x, x_i)
-    step = funnel_step(x, np.asarray(controller(xi, x), dtype=float), x_i, v_k, lyapunov, params, method=method,
-                       v_floor=v_floor)
+    u = np.asarray(controller(np.tile(x_i, (len(x), 1)), x), dtype=float)
+    step = funnel_step(x, u, x_i, v_k, lyapunov, params, method=method, v_floor=v_floor)
+    return funnel_level(step, x, x_i, v_k, lyapunov, name=name, c=c, seed=seed, confidence=confidence, target=target,
+                        method=method, v_floor=v_floor, seconds=time.perf_counter() - t0)
+
+
+def funnel_level(step: FunnelStep, x, x_i, v_k, lyapunov: OrbitalLyapunov, *, name: str, c: float, seed: int,
+                 confidence: float, target: float, method: str, v_floor: float, seconds: float = 0.0) -> FunnelResult:
+    """The result of a funnel's stepped states x (V_k about x_i, the step's V_k+1): the condition, c* and
+    the evidence (verify_funnel's second half)."""
     v_next = step.v_next
     met = step.ok & funnel_condition(v_k, v_next, lyapunov, v_floor)
     strict = step.ok & lyapunov.decay_holds(v_next, v_k)
@@ -138,11 +145,11 @@ def verify_funnel(controller: Controller, fixed_point, *, name: str = "policy", 
     bad = np.where(~met)[0][:MAX_FAILURES_KEPT]
     failures = [[float(x[j, 0]), float(x[j, 1]), float(v_k[j]), None if np.isnan(v_next[j]) else float(v_next[j])]
                 for j in bad]
-    return FunnelResult(controller=name, fixed_xdot=float(x_i[0]), fixed_y=float(x_i[1]), c=c, c_star=c_star, n=n,
-                        n_within=n_within, n_met_within=n_met, lower_bound=bound, share_met=float(met.mean()),
-                        share_strict=float(strict.mean()), v_floor=float(v_floor),
+    return FunnelResult(controller=name, fixed_xdot=float(x_i[0]), fixed_y=float(x_i[1]), c=float(c), c_star=c_star,
+                        n=len(x), n_within=n_within, n_met_within=n_met, lower_bound=bound,
+                        share_met=float(met.mean()), share_strict=float(strict.mean()), v_floor=float(v_floor),
                         seed=int(seed), alpha=float(lyapunov.alpha), confidence=float(confidence),
-                        target=float(target), method=method, failures=failures, seconds=time.perf_counter() - t0,
+                        target=float(target), method=method, failures=failures, seconds=seconds,
                         n_reference=step.n_reference)
 
 
