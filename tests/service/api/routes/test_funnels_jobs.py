@@ -4,8 +4,9 @@ and a plan composed of the c* such a job computed ("funnels": "verified" on a re
 the test).
 
 Small jobs: two of the paper's fixed points, 300 states each (the fewest a funnel takes). The jobs the
-REST API queues verify on the reference path (its only one); the cancel and deleted-policy tests, where
-the result does not matter, queue theirs in the store on the fast path (workers.funnels.submit_funnels_job)."""
+REST API queues verify on the default path (hybrid: the fast path, the reference path where it decides, so every
+outcome is the reference path's); the cancel and deleted-policy tests, where the result does not matter, queue
+theirs in the store on the fast path (workers.funnels.submit_funnels_job)."""
 
 import numpy as np
 import pytest
@@ -134,7 +135,7 @@ def test_a_funnels_job_with_the_online_controller_stores_the_online_solves_funne
     assert j["status"] == "completed" and j["parameters"]["controller"] == "online", j["error"]
     (f,) = c.get(f"/policies/{pid}/funnels", params={"controller": "online"}).json()["funnels"]
     assert f["controller"] == "online" and (f["fixed_xdot"], f["fixed_y"]) == A and f["c"] == 0.5
-    assert f["method"] == "reference" and f["n"] == 300
+    assert f["method"] == "hybrid" and f["n"] == 300
     # what the online solve verifies there directly: the same seeded states, solves and steps (the
     # policy itself, at these states, meets the condition on fewer: a job that used it would differ)
     direct = verify_funnel(OnlineLaw(fitted_policy()).batch, A, name="online", c=0.5, n=300)
@@ -167,7 +168,7 @@ def test_a_plan_on_the_c_star_a_funnels_job_computed_stays_in_those_funnels(runn
     assert j["status"] == "completed", j["error"]
     rows = c.get(f"/policies/{pid}/funnels").json()["funnels"]
     assert [(f["fixed_xdot"], f["fixed_y"]) for f in rows] == [A, B]
-    assert all(0 < f["c_star"] <= 0.1 and f["lower_bound"] >= 0.99 and f["method"] == "reference" for f in rows)
+    assert all(0 < f["c_star"] <= 0.1 and f["lower_bound"] >= 0.99 and f["method"] == "hybrid" for f in rows)
 
     start, goal = A, B
     plan = c.post("/plan", json={"start": list(start), "goal": list(goal), "funnels": "verified",
