@@ -113,7 +113,7 @@ def test_validate_funnels_runs_a_funnels_job_once_then_shows_the_stored_levels(d
     assert res.exit_code == 0, res.output
     out = json.loads(res.stdout)
     assert out["policy_id"] == 1 and [f["fixed_xdot"] for f in out["funnels"]] == [2.0, 4.0]
-    assert all(f["n"] == 300 and f["method"] == "reference" and 0 <= f["c_star"] <= 1 for f in out["funnels"])
+    assert all(f["n"] == 300 and f["method"] == "hybrid" and 0 <= f["c_star"] <= 1 for f in out["funnels"])
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     jobs = json.loads(run("jobs", "list", "--db", db, "--json").stdout)
     assert jobs[0]["kind"] == "funnels" and jobs[0]["status"] == "completed"

@@ -57,7 +57,7 @@ def test_optimise_then_train_over_rest(make_client, ray_cluster):
     assert f["kind"] == "funnels" and f["status"] == "completed", f["error"]
     funnels = client.get(f"/policies/{pid}/funnels").json()["funnels"]
     assert [(x["fixed_xdot"], x["fixed_y"]) for x in funnels] == [(3.0, 1.5), (4.0, 1.4)]
-    assert all(x["n"] == 300 and x["method"] == "reference" and 0 <= x["c_star"] <= 1 for x in funnels)
+    assert all(x["n"] == 300 and x["method"] == "hybrid" and 0 <= x["c_star"] <= 1 for x in funnels)
     page = client.get("/jobs").json()
     assert [x["id"] for x in page["items"]][:3] == [f["id"], t["id"], job_id] and page["total"] == 3
 
