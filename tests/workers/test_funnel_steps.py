@@ -35,9 +35,10 @@ def funnel_cases(robot, n_per_point: int, seed: int, c: float = 1.0):
     return x, x_i, u, lyap
 
 
-@pytest.mark.parametrize("robot", [PAPER, SMALL], ids=lambda r: r.name)
-def test_the_fast_paths_error_is_within_its_bound_on_funnel_states(robot):
-    x, x_i, u, lyap = funnel_cases(robot, 80, seed=3)
+@pytest.mark.parametrize("robot,c", [(PAPER, 1.0), (SMALL, 1.0), (PAPER, 4.0)], ids=["paper", "small", "paper-V4"])
+def test_the_fast_paths_error_is_within_its_bound_on_funnel_states(robot, c):
+    # V <= 4: where the online controller's funnels are sampled
+    x, x_i, u, lyap = funnel_cases(robot, 80, seed=3, c=c)
     p = robot.params
     fast, ref = apex_map(x, u, p, parallel=False), apex_map(x, u, p, method="reference", parallel=False)
     # the same statuses, failures of several kinds among them (the hybrid re-simulates every fast failure)

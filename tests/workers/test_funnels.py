@@ -74,6 +74,12 @@ def test_c_star_of_the_trained_policy_on_the_reference_path(paper_store):
     assert 0.5 < r.c_star <= r.c and r.lower_bound >= 0.99 and r.n_met_within <= r.n_within
     assert r.share_strict <= r.share_met  # the floor only relaxes the condition near the centre
     assert len(r.failures) == r.n - round(r.share_met * r.n)
+    # the default, hybrid path: the same verification from the fast steps and a few reference ones
+    h = verify_funnel(policy, (2.0, 1.6), n=600)
+    assert h.method == "hybrid" and h.n_reference < 60
+    assert (h.c_star, h.n_within, h.n_met_within, h.share_met, h.share_strict) == (
+        r.c_star, r.n_within, r.n_met_within, r.share_met, r.share_strict)
+    assert [f[:3] for f in h.failures] == [f[:3] for f in r.failures]
 
 
 @pytest.mark.slow  # paper_store: the default configuration's fit (89 s here)
