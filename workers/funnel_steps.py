@@ -33,7 +33,9 @@ not on the other, which the fast step's output cannot show (it keeps no lowest h
 of funnel states on both paths, HIT_GROUND ones among them, and find the statuses equal.
 
 A state the reference path re-simulates carries the reference's V_k+1; the others the fast one (within the
-bound of the reference's): the failing states kept with a result differ from the all-reference run's only there.
+bound of the reference's): the failing states kept with a result differ from the all-reference run's only in
+those values (and, for a state above every threshold whose reference step would fail, in a number kept where
+the reference keeps none), never in which states fail.
 """
 
 from __future__ import annotations
