@@ -1,0 +1,158 @@
+"""The two-step nonlinear MPC baseline on a terrain (Rutschmann, Satzinger, Byl and Byl, "Nonlinear model
+predictive control for rough-terrain robot hopping": two steps of horizon were enough on rough terrain).
+
+At each apex (X, xdot, Y), over the pair of controls (u_1, u_2):
+
+    minimise  V(x_2; x_goal)          x_2 the second apex relative to the ground under it (its foothold's h)
+    subject to  both footholds admissible (workers/footholds.py: on ground, a margin from every edge)
+
+on the fast model of the law's params on the terrain, within a time budget per decision: random shooting
+(u_1 over the admissible angles here, u_2 over the admissible angles at each u_1's next apex, forces drawn
+over their bounds, denser near 0), then local refinement of the best pair (Gaussian moves, shrinking) until
+the budget is spent. At least one round runs whatever the budget. u_1 is applied; the search restarts at the
+next apex (its random stream seeded once per trial: the same trial draws the same candidates, though how
+many fit in the budget depends on the machine).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from workers.footholds import IV_HI, IV_LO
+from workers.model import HopperParams, OrbitalLyapunov
+from workers.model.robot import PAPER, Robot
+from workers.model.terrain import Terrain
+from workers.terrain_control import FootholdMode, TerrainLaw
+
+#: The budget per decision (ms) when none is given: the foothold-aware law's median target.
+DEFAULT_BUDGET_MS = 2.0
+#: Random shooting: first controls, and second controls per first.
+FIRST = 24
+SECOND = 6
+#: Local refinement: pairs per round, the first round's spread (rad; share of the force bounds), its shrinking.
+REFINE = 32
+SPREAD = (0.05, 0.05)
+SHRINK = 0.7
+
+
+@dataclass(frozen=True)
+class NmpcControl:
+    control: tuple[float, float, float]
+    v2: float  # the predicted V at the second apex (inf when no pair landed twice)
+    rounds: int
+    evaluated: int  # pairs simulated
+    solve_ms: float
+
+
+def sample_angles(rng: np.random.Generator, iv: np.ndarray, n: int) -> np.ndarray:
+    """n angles uniform over the union of the interval rows (by width)."""
+    w = iv[:, IV_HI] - iv[:, IV_LO]
+    p = w / w.sum() if w.sum() > 0 else np.full(len(w), 1.0 / len(w))
+    j = rng.choice(len(iv), size=n, p=p)
+    return iv[j, IV_LO] + rng.random(n) * w[j]
+
+
+class NmpcLaw(TerrainLaw):
+    name = "nmpc"
+
+    def __init__(self, terrain: Terrain, policy=None, lyapunov: OrbitalLyapunov | None = None,
+                 params: HopperParams | None = None, *, robot: Robot = PAPER, margin: float | None = None,
+                 budget_ms: float = DEFAULT_BUDGET_MS, seed: int = 0):
+        super().__init__(terrain, policy, lyapunov, params, robot=robot, margin=margin)
+        self.budget_ms = float(budget_ms)
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.last: NmpcControl | None = None
+
+    def start_trial(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def forces(self, n: int) -> np.ndarray:
+        """(n, 2) forces over the bounds, denser near 0 (a quarter exactly 0)."""
+        f = self.rng.random((n, 2)) ** 3 * self.bounds_hi
+        f[self.rng.random((n, 2)) < 0.25] = 0.0
+        return f
+
+    def _second_apex(self, s1: np.ndarray, u2: np.ndarray, fixed_point) -> np.ndarray:
+        """V at the second apex, relative to its foothold, for first next states s1 and second controls u2
+        (rows paired); inf where the second step fails or its foothold is not admissible."""
+        b = self.model.batch(s1, u2, parallel=False)
+        v = np.full(len(u2), np.inf)
+        # the admissible predicate row by row (a refined angle may have left its interval)
+        ok = np.array([r for r in np.flatnonzero(b.ok) if self.footholds.admissible(s1[r], u2[r, 0]) >= 0],
+                      dtype=np.int64)
+        if ok.size:
+            rel = np.c_[b.next_states[ok, 1], b.next_states[ok, 2] - b.descent.height[ok]]
+            v[ok] = self.lyapunov.value(rel, np.asarray(fixed_point, float))
+        return v
+
+    def _shoot(self, state, iv, fixed_point):
+        """One round of random shooting: (u1 (n, 3), u2 (n, 3), V2 (n,)) of the pairs tried."""
+        u1 = np.c_[sample_angles(self.rng, iv, FIRST), self.forces(FIRST)]
+        b1 = self.model.batch(np.tile(state, (FIRST, 1)), u1, parallel=False)
+        ok = np.flatnonzero(b1.ok)
+        if not ok.size:
+            return u1, np.zeros((FIRST, 3)), np.full(FIRST, np.inf)
+        res, counts = self.footholds.intervals_batch(b1.next_states[ok])
+        pairs1, pairs2, s1 = [], [], []
+        for r, i in enumerate(ok):
+            if counts[r] == 0:
+                continue
+            th = sample_angles(self.rng, res[r, :counts[r]], SECOND)
+            pairs1.append(np.tile(u1[i], (SECOND, 1)))
+            pairs2.append(np.c_[th, self.forces(SECOND)])
+            s1.append(np.tile(b1.next_states[i], (SECOND, 1)))
+        if not pairs1:
+            return u1, np.zeros((FIRST, 3)), np.full(FIRST, np.inf)
+        p1, p2, s = np.vstack(pairs1), np.vstack(pairs2), np.vstack(s1)
+        return p1, p2, self._second_apex(s, p2, fixed_point)
+
+    def _refine(self, state, best1, best2, spread, fixed_point):
+        """REFINE pairs moved about the best pair (angles by spread[0] rad, forces by spread[1] of the bounds)."""
+        lo, hi = np.array([self.robot.theta[0], 0.0, 0.0]), np.array([self.robot.theta[1], *self.bounds_hi])
+        scale = np.array([spread[0], spread[1] * self.bounds_hi[0], spread[1] * self.bounds_hi[1]])
+        u1 = np.clip(best1 + self.rng.standard_normal((REFINE, 3)) * scale, lo, hi)
+        u2 = np.clip(best2 + self.rng.standard_normal((REFINE, 3)) * scale, lo, hi)
+        b1 = self.model.batch(np.tile(state, (REFINE, 1)), u1, parallel=False)
+        v = np.full(REFINE, np.inf)
+        ok = np.array([bool(b1.ok[r]) and self.footholds.admissible(state, u1[r, 0]) >= 0 for r in range(REFINE)])
+        if ok.any():
+            v[ok] = self._second_apex(b1.next_states[ok], u2[ok], fixed_point)
+        return u1, u2, v
+
+    def control_at(self, state, fixed_point) -> tuple[float, float, float]:
+        t0 = time.perf_counter()
+        state = np.array([float(v) for v in state])
+        iv = self.footholds.intervals(state)
+        if not len(iv):  # nowhere to land: the passive control at the reference angle, as good as any
+            u = (0.2, 0.0, 0.0)
+            self.last = NmpcControl(u, math.inf, 0, 0, (time.perf_counter() - t0) * 1000.0)
+            return u
+        budget = self.budget_ms / 1000.0
+        best1, best2, best_v = None, None, math.inf
+        rounds = evaluated = 0
+        spread = SPREAD
+        while True:
+            if best1 is None or not math.isfinite(best_v):
+                u1, u2, v = self._shoot(state, iv, fixed_point)
+            else:
+                u1, u2, v = self._refine(state, best1, best2, spread, fixed_point)
+                spread = (spread[0] * SHRINK, spread[1] * SHRINK)
+            rounds += 1
+            evaluated += len(v)
+            j = int(np.argmin(v))
+            if best1 is None or v[j] < best_v:
+                best1, best2, best_v = u1[j], u2[j], float(v[j])
+            if time.perf_counter() - t0 >= budget:
+                break
+        u = tuple(float(c) for c in best1)
+        self.last = NmpcControl(u, best_v, rounds, evaluated, (time.perf_counter() - t0) * 1000.0)
+        return u
+
+    def step_record(self):
+        return {} if self.last is None else {"law_mode": FootholdMode.SOLVED if math.isfinite(self.last.v2)
+                                             else FootholdMode.NO_FOOTHOLD}

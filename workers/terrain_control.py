@@ -1,0 +1,256 @@
+"""Control laws on a terrain: the control at a measured apex (X, xdot, Y) that steers the hopper towards a gait
+(a fixed point (xdot, y) relative to the ground under it) and puts its next foot on ground.
+
+- online-foothold (`FootholdLaw`): the online solve (Eqs. 5-7 at the measured state, workers/online.py) over
+  the admissible touchdown angles (workers/footholds.py: the next foothold on ground, `margin` from every
+  edge, the descent not tripping), one interval at a time, each at its own relative apex height Y - h; and a
+  one-step preview (the receding-horizon idea of Zamani and Bhounsule, DSCC 2020) where the chosen step would
+  leave no admissible foothold for the step after it: among candidate controls over the admissible angles, the
+  one with the smallest V at the next apex whose next state has admissible footholds.
+- nmpc (workers/nmpc.py): the two-step nonlinear MPC baseline.
+
+Both predict with the fast model of the law's params on the terrain (workers/model/terrain_step.py).
+TERRAIN_LAWS names them; `make_terrain_law` builds one for a terrain.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from typing import ClassVar
+
+import numpy as np
+
+from workers.control_laws import ControlLaw, online_solver, policy_control
+from workers.footholds import IV_HEIGHT, IV_HI, IV_LO, Footholds, total_width
+from workers.model import HopperParams, OrbitalLyapunov, make_propagator
+from workers.model.robot import PAPER, Robot
+from workers.model.terrain import Terrain
+from workers.model.terrain_step import TerrainPropagator
+from workers.online import OnlineControl, OnlineOutcome
+
+#: The foothold's margin from every edge, in leg lengths (0.02 m for the paper's hopper).
+MARGIN_L0 = 0.02
+#: V at or below which the hopper is on its gait: the cycle's passive control, unless its foothold is not admissible.
+V_SETTLED = 1e-3
+#: Admissible intervals the law solves over before it settles for the best answer so far.
+MAX_SOLVES = 3
+#: SLSQP's iterations per start of a solve over an interval (a feasible one converges in fewer; an infeasible one
+#: would spend the solver's 200).
+CONSTRAINED_MAXITER = 30
+#: A next state is a feasible start for the step after when its admissible angles span at least this (rad).
+PREVIEW_WIDTH = 0.02
+#: The preview's candidates: angles per admissible interval, and the actuator forces as shares of their bounds.
+PREVIEW_ANGLES = 5
+PREVIEW_FORCES = (0.0, 0.05, 0.3)
+
+
+class FootholdMode:
+    """How the foothold-aware law chose (str values, recorded per step)."""
+
+    SOLVED = "solved"  # the online solve over an admissible interval, its next state feasible
+    PREVIEW = "preview"  # the one-step preview's candidate
+    NO_FOOTHOLD = "no foothold"  # no admissible angle at all: the flat online control, unconstrained
+
+
+@dataclass(frozen=True)
+class FootholdControl:
+    control: tuple[float, float, float]
+    mode: str
+    online: OnlineControl | None  # the solve the control came from (None for a preview candidate)
+    foothold_height: float  # h of the segment the control lands on (nominal model); NaN without a foothold
+    next_width: float  # the admissible angles (rad) at the predicted next apex
+    solves: int
+    solve_ms: float
+
+
+class TerrainLaw(ControlLaw):
+    """A law that sees the terrain: control_at(state (X, xdot, Y), fixed_point) -> u. Its prediction model is
+    the fast path of its params on the terrain; footholds keep `margin` (m, default MARGIN_L0 leg lengths)."""
+
+    terrain_aware: ClassVar[bool] = True
+    solves = True
+
+    def __init__(self, terrain: Terrain, policy=None, lyapunov: OrbitalLyapunov | None = None,
+                 params: HopperParams | None = None, *, robot: Robot = PAPER, margin: float | None = None):
+        super().__init__(policy, lyapunov, params, robot=robot)
+        self.terrain = terrain
+        self.margin = MARGIN_L0 * robot.params.l0 if margin is None else float(margin)
+        self.footholds = Footholds(terrain, self.margin, tuple(robot.theta), self.params)
+        self.model = TerrainPropagator(make_propagator("fast", self.params, dt=robot.dt), terrain)
+        self.bounds_hi = np.array([robot.p_c_max, robot.p_r_max])
+
+    def control(self, x, fixed_point):
+        raise TypeError(f"{self.name} needs the apex (X, xdot, Y) on its terrain: call control_at")
+
+    def relative(self, state, h: float) -> tuple[float, float]:
+        return (float(state[1]), float(state[2]) - h)
+
+    def next_width(self, states: np.ndarray) -> np.ndarray:
+        """The admissible angles' measure (rad) at each state (NaN rows: 0)."""
+        ok = np.isfinite(states).all(axis=1)
+        w = np.zeros(len(states))
+        if ok.any():
+            res, counts = self.footholds.intervals_batch(states[ok])
+            w[ok] = [total_width(res[r, :counts[r]]) for r in range(len(counts))]
+        return w
+
+
+class FootholdLaw(TerrainLaw):
+    name = "online-foothold"
+
+    def __init__(self, terrain: Terrain, policy=None, lyapunov=None, params=None, *, robot: Robot = PAPER,
+                 margin: float | None = None):
+        super().__init__(terrain, policy, lyapunov, params, robot=robot, margin=margin)
+        self.solver = online_solver(policy, self.lyapunov, self.params, robot=robot)
+        self.last: FootholdControl | None = None
+
+    def start_trial(self) -> None:
+        self._previous = None
+
+    def _warm(self, x, fixed_point):
+        """The policy's control at x; without a policy the last control applied (a steady gait's next is alike)."""
+        if self.policy is not None:
+            return policy_control(self.policy, fixed_point, x)
+        return getattr(self, "_previous", None)
+
+    def _settled(self, x, fixed_point) -> OnlineControl | None:
+        """On the gait already (V <= V_SETTLED): its cycle's own control (theta*, 0, 0), no solve. The decay
+        problem at a V of 1e-20 is all rounding, and its solves take the longest (every start, then the search)."""
+        t0 = time.perf_counter()
+        v = float(self.lyapunov.value(np.asarray(x, float), np.asarray(fixed_point, float)))
+        if v > V_SETTLED:
+            return None
+        u = (self.solver.theta_star(fixed_point), 0.0, 0.0)
+        return self.solver._answer(u, np.asarray(x, float), np.asarray(fixed_point, float), v,
+                                   OnlineOutcome.FIXED_POINT, t0)
+
+    def _reference_height(self, state, iv, theta: float) -> float:
+        """h of the interval holding theta (or the nearest one): the relative apex height to solve at first."""
+        dist = np.maximum(iv[:, IV_LO] - theta, 0.0) + np.maximum(theta - iv[:, IV_HI], 0.0)
+        return float(iv[int(np.argmin(dist)), IV_HEIGHT])
+
+    def constrained(self, state, fixed_point, iv, warm) -> OnlineControl | None:
+        """Eqs. 5-7 with theta inside the interval row iv, at the apex height relative to its segment: SLSQP from
+        the warm control moved into the interval and from the interval's middle, for the tight decay, then the
+        paper's (not the solver's every start and search: the preview stands in for them); None when neither
+        is met."""
+        from workers.trajopt.problem import DecayProblem, is_penalty
+        from workers.trajopt.solver import _accept, _slsqp
+
+        t0 = time.perf_counter()
+        x = np.array(self.relative(state, float(iv[IV_HEIGHT])))
+        xi = np.asarray(fixed_point, float)
+        lo, hi = float(iv[IV_LO]), float(iv[IV_HI])
+        v_now = float(self.lyapunov.value(x, xi))
+        forces = (0.0, 0.0) if warm is None else (warm[1], warm[2])
+        starts = [(min(max(warm[0], lo), hi), *forces)] if warm is not None else []
+        starts.append((0.5 * (lo + hi), *forces))
+        for target, base in ((OnlineOutcome.TIGHT, self.solver.tight), (OnlineOutcome.PAPER, self.solver.paper)):
+            settings = replace(base, bounds=replace(base.bounds, theta=(lo, hi)), maxiter=CONSTRAINED_MAXITER)
+            problem = DecayProblem(xi, x, settings)
+            if problem.v_k == 0.0:
+                return None  # on the fixed point: its own control is the unconstrained solve's
+            for u0 in starts:
+                res = _slsqp(problem, np.asarray(u0) / settings.u_scale)
+                f, _, c, _ = problem.evaluate(res.x)
+                if c >= -settings.feasibility_tol and not is_penalty(f):
+                    u = settings.bounds.clip(res.x * settings.u_scale)
+                    if _accept(problem, u) is not None:
+                        return self.solver._answer(tuple(u), x, xi, v_now, target, t0, settings.params)
+        return None
+
+    def control_at(self, state, fixed_point) -> tuple[float, float, float]:
+        t0 = time.perf_counter()
+        state = tuple(float(v) for v in state)
+        iv = self.footholds.intervals(state)
+        if not len(iv):  # nowhere to land: the flat control on the ground under the body, if any
+            h = self.terrain.height_at(state[0])
+            r = self.solver.solve(self.relative(state, 0.0 if math.isnan(h) else h), fixed_point)
+            return self._done(r.control, FootholdMode.NO_FOOTHOLD, r, math.nan, 0.0, 1, t0)
+        # 1. the flat online solve at the height of the ground the reference angle lands on: usually admissible
+        previous = getattr(self, "_previous", None)
+        hint = self.solver.theta_hint
+        ref = previous[0] if previous is not None else \
+            float(hint((float(fixed_point[0]), float(fixed_point[1])))) if hint is not None else 0.2
+        h0 = self._reference_height(state, iv, ref)
+        x0 = self.relative(state, h0)
+        tried: list[tuple[OnlineControl, float]] = []
+        r = self._settled(x0, fixed_point)
+        if r is None:
+            r = self.solver.solve(x0, fixed_point, warm=self._warm(x0, fixed_point))
+        seg = self.footholds.admissible(state, r.control[0])
+        if seg >= 0 and self.terrain.heights[seg] == h0:
+            tried.append((r, h0))
+        else:
+            # 2. over the admissible intervals nearest its angle, each at its own relative height
+            th = r.control[0]
+            dist = np.maximum(iv[:, IV_LO] - th, 0.0) + np.maximum(th - iv[:, IV_HI], 0.0)
+            for j in np.argsort(dist, kind="stable")[:MAX_SOLVES]:
+                c = self.constrained(state, fixed_point, iv[j], r.control)
+                if c is not None and self.footholds.admissible(state, c.control[0]) >= 0:
+                    tried.append((c, float(iv[j, IV_HEIGHT])))
+                    if c.target is OnlineOutcome.TIGHT:
+                        break
+        if tried:
+            r, h = min(tried, key=lambda t: (t[0].target is OnlineOutcome.FALLBACK, t[0].target is OnlineOutcome.PAPER,
+                                             math.inf if t[0].v_next is None else t[0].v_next))
+            nxt = self.model.propagate(state, r.control).next_state
+            width = self.next_width(np.array([nxt if nxt is not None else (math.nan,) * 3]))[0]
+            if width >= PREVIEW_WIDTH:
+                return self._done(r.control, FootholdMode.SOLVED, r, h, width, len(tried), t0)
+        return self._preview(state, fixed_point, iv, [c.control for c, _ in tried], t0, 1 + len(tried))
+
+    def preview_candidates(self, iv: np.ndarray) -> np.ndarray:
+        """Controls over the admissible intervals: PREVIEW_ANGLES angles inside each, times PREVIEW_FORCES."""
+        f = np.array(PREVIEW_FORCES)
+        forces = np.array(np.meshgrid(f * self.bounds_hi[0], f * self.bounds_hi[1], indexing="ij")).reshape(2, -1).T
+        rows = []
+        for lo, hi, *_ in iv:
+            pad = 0.02 * (hi - lo)
+            for th in np.linspace(lo + pad, hi - pad, PREVIEW_ANGLES):
+                rows.append(np.c_[np.full(len(forces), th), forces])
+        return np.vstack(rows)
+
+    def _preview(self, state, fixed_point, iv, solved, t0, solves) -> tuple[float, float, float]:
+        cand = self.preview_candidates(iv)
+        if solved:
+            cand = np.vstack([np.array(solved), cand])
+        b = self.model.batch(np.tile(state, (len(cand), 1)), cand, parallel=False)
+        width = self.next_width(b.next_states)
+        rel = np.c_[b.next_states[:, 1], b.next_states[:, 2] - b.descent.height]
+        v = np.where(b.ok, self.lyapunov.value(np.nan_to_num(rel), np.asarray(fixed_point, float)), np.inf)
+        feasible = b.ok & (width >= PREVIEW_WIDTH)
+        # the smallest V among feasible next states; with none, the widest footing for the step after
+        j = int(np.argmin(np.where(feasible, v, np.inf))) if feasible.any() else int(np.argmax(np.where(b.ok, width, -1)))
+        u = tuple(float(c) for c in cand[j])
+        return self._done(u, FootholdMode.PREVIEW, None, float(b.descent.height[j]), float(width[j]), solves, t0)
+
+    def _done(self, u, mode, online, h, width, solves, t0):
+        self._previous = tuple(float(c) for c in u)
+        self.last = FootholdControl(tuple(float(c) for c in u), mode, online, h, width, solves,
+                                    (time.perf_counter() - t0) * 1000.0)
+        return self.last.control
+
+    def step_record(self):
+        if self.last is None:
+            return {}
+        o = self.last.online
+        return {"fallback": None if o is None else o.fallback, "online_target": None if o is None else o.target,
+                "law_mode": self.last.mode}
+
+
+def make_terrain_law(name: str, terrain: Terrain, policy=None, lyapunov: OrbitalLyapunov | None = None,
+                     params: HopperParams | None = None, *, robot: Robot = PAPER, **options) -> TerrainLaw:
+    """The terrain law of that name (TERRAIN_LAWS) on `terrain` for `robot`."""
+    from workers.nmpc import NmpcLaw
+
+    laws = {FootholdLaw.name: FootholdLaw, NmpcLaw.name: NmpcLaw}
+    if name not in laws:
+        raise ValueError(f"terrain control law must be one of {', '.join(laws)}, got {name!r}")
+    return laws[name](terrain, policy, lyapunov, params, robot=robot, **options)
+
+
+#: The laws that see the terrain, by name (make_terrain_law).
+TERRAIN_LAWS = ("online-foothold", "nmpc")
