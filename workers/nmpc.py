@@ -3,8 +3,9 @@ predictive control for rough-terrain robot hopping": two steps of horizon were e
 
 At each apex (X, xdot, Y), over the pair of controls (u_1, u_2):
 
-    minimise  V(x_2; x_goal)          x_2 the second apex relative to the ground under it (its foothold's h)
-    subject to  both footholds admissible (workers/footholds.py: on ground, a margin from every edge)
+    minimise  V(x_2; x_goal) + STAGE_WEIGHT V(x_1; x_goal)    x_j the j-th apex relative to its foothold's h
+    subject to  both footholds admissible (workers/footholds.py: on ground, a margin from every edge),
+                x_1 in the robot's box above l0 (the valid states)
 
 on the fast model of the law's params on the terrain, within a time budget per decision: random shooting
 (u_1 over the admissible angles here, u_2 over the admissible angles at each u_1's next apex, forces drawn
@@ -30,6 +31,8 @@ from workers.terrain_control import FootholdMode, TerrainLaw
 
 #: The budget per decision (ms) when none is given: the foothold-aware law's median target.
 DEFAULT_BUDGET_MS = 2.0
+#: The weight of the first apex's V beside the second's (a stage cost: without it the first apex goes anywhere).
+STAGE_WEIGHT = 0.1
 #: Random shooting: first controls, and second controls per first.
 FIRST = 24
 SECOND = 6
@@ -77,6 +80,14 @@ class NmpcLaw(TerrainLaw):
         f[self.rng.random((n, 2)) < 0.25] = 0.0
         return f
 
+    def _first_apex(self, s1: np.ndarray, h1: np.ndarray, fixed_point) -> np.ndarray:
+        """STAGE_WEIGHT V at the first apex relative to its foothold; inf outside the valid states."""
+        rel = np.c_[s1[:, 1], s1[:, 2] - h1]
+        (x_lo, x_hi), (y_lo, y_hi) = self.robot.xdot_range, self.robot.y_range
+        valid = (rel[:, 0] >= x_lo) & (rel[:, 0] <= x_hi) & (rel[:, 1] >= y_lo) & (rel[:, 1] <= y_hi) & \
+            (rel[:, 1] > self.params.l0)
+        return np.where(valid, STAGE_WEIGHT * self.lyapunov.value(rel, np.asarray(fixed_point, float)), np.inf)
+
     def _second_apex(self, s1: np.ndarray, u2: np.ndarray, fixed_point) -> np.ndarray:
         """V at the second apex, relative to its foothold, for first next states s1 and second controls u2
         (rows paired); inf where the second step fails or its foothold is not admissible."""
@@ -109,7 +120,8 @@ class NmpcLaw(TerrainLaw):
         if not pairs1:
             return u1, np.zeros((FIRST, 3)), np.full(FIRST, np.inf)
         p1, p2, s = np.vstack(pairs1), np.vstack(pairs2), np.vstack(s1)
-        return p1, p2, self._second_apex(s, p2, fixed_point)
+        h1 = np.repeat(b1.descent.height[[i for r, i in enumerate(ok) if counts[r] > 0]], SECOND)
+        return p1, p2, self._second_apex(s, p2, fixed_point) + self._first_apex(s, h1, fixed_point)
 
     def _refine(self, state, best1, best2, spread, fixed_point):
         """REFINE pairs moved about the best pair (angles by spread[0] rad, forces by spread[1] of the bounds)."""
@@ -121,7 +133,8 @@ class NmpcLaw(TerrainLaw):
         v = np.full(REFINE, np.inf)
         ok = np.array([bool(b1.ok[r]) and self.footholds.admissible(state, u1[r, 0]) >= 0 for r in range(REFINE)])
         if ok.any():
-            v[ok] = self._second_apex(b1.next_states[ok], u2[ok], fixed_point)
+            s1 = b1.next_states[ok]
+            v[ok] = self._second_apex(s1, u2[ok], fixed_point) + self._first_apex(s1, b1.descent.height[ok], fixed_point)
         return u1, u2, v
 
     def control_at(self, state, fixed_point) -> tuple[float, float, float]:

@@ -143,6 +143,13 @@ class Controller:
             return tuple(target.control)
         return self.law.control(x, self.aim(x, target))
 
+    def control_on(self, apex, x, target: StepTarget) -> tuple[float, float, float]:
+        """On a terrain: a law that sees it (workers/terrain_control.py) gets the apex (X, xdot, Y); any other the
+        flat model's state x relative to the ground it last stood on (terrain-blind)."""
+        if self.law is not None and getattr(self.law, "terrain_aware", False):
+            return self.law.control_at(apex, self.aim(x, target))
+        return self.control(x, target)
+
     def record(self) -> dict:
         """What the controller did in the trial, beside its steps (the Trial's fields)."""
         return {**self.following.record(), **({} if self.law is None else self.law.record())}
@@ -179,3 +186,20 @@ def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | 
         else Follow()
     law = None if law_name is None else make_law(law_name, policy, lyapunov, robot=robot)
     return Controller(law, following, name=name, goal=goal, lyapunov=lyapunov)
+
+
+#: The controllers that see the terrain (their laws: workers/terrain_control.TERRAIN_LAWS), for a plant on one.
+TERRAIN_CONTROLLERS = ("online-foothold", "nmpc")
+
+
+def make_terrain_controller(name: str, policy, goal, terrain, *, planner_config: PlannerConfig | None = None,
+                            lyapunov: OrbitalLyapunov | None = None, robot: Robot = PAPER, **law_options) -> Controller:
+    """A controller for executions on `terrain`: one of TERRAIN_CONTROLLERS (the plan followed as made, its law
+    built on the terrain with law_options: margin, budget_ms, ...), or any of CONTROLLERS, terrain-blind."""
+    if name not in TERRAIN_CONTROLLERS:
+        return make_controller(name, policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot)
+    from workers.terrain_control import make_terrain_law
+
+    lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
+    law = make_terrain_law(name, terrain, policy, lyapunov, robot=robot, **law_options)
+    return Controller(law, Follow(), name=name, goal=goal, lyapunov=lyapunov)

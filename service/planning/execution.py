@@ -30,6 +30,7 @@ from service.planning.space import PlanningBox, StateValidity
 from workers.model import (PROPAGATORS, HopperParams, NoLimitCycleError, OrbitalLyapunov, StatePropagator,
                            StepStatus, find_limit_cycle, make_propagator)
 from workers.model.robot import PAPER, Robot
+from workers.model.terrain import Terrain
 from workers.online import OnlineOutcome, outcomes_described
 
 PLANTS = tuple(PROPAGATORS)
@@ -49,6 +50,8 @@ class Plant:
     stiffness_factor: float = 1.0
     leg_factor: float = 1.0
     robot: Robot = PAPER
+    #: The ground it runs on (workers.model.terrain.Terrain); None: flat ground, the flat model's state (xdot, y).
+    terrain: Terrain | None = None
 
     def __post_init__(self) -> None:
         if self.method not in PLANTS:
@@ -63,6 +66,14 @@ class Plant:
     def propagator(self) -> StatePropagator:
         units = {"dt": self.robot.dt} if self.method == "fast" else {"units": self.robot.params}
         return make_propagator(self.method, self.params, **PLANT_OPTIONS[self.method], **units)
+
+    def terrain_propagator(self):
+        """The plant's step on its terrain (workers.model.terrain_step.TerrainPropagator over propagator())."""
+        from workers.model.terrain_step import TerrainPropagator
+
+        if self.terrain is None:
+            raise ValueError("the plant has no terrain")
+        return TerrainPropagator(self.propagator(), self.terrain)
 
 
 class ExecutedStep(BaseModel):
@@ -128,12 +139,24 @@ class Executor:
     ellipse (lyapunov, unless given) sets the pushes' units, its box the valid states, its model the hold's cycle."""
 
     def __init__(self, controller: Controller, plan: PlanResult, start, goal, *, plant: Plant = Plant(),
-                 push_sigma: float = 0.0, hold: int = 3, lyapunov: OrbitalLyapunov | None = None):
+                 push_sigma: float = 0.0, hold: int = 3, lyapunov: OrbitalLyapunov | None = None,
+                 goal_x: float | None = None):
+        """On a plant with a terrain (service/planning/terrain_execution.py): start is the apex (X, xdot, Y), and
+        goal_x, when given, the position beyond which the goal gait must be reached."""
         robot = plant.robot
         lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
         self.robot = robot
         self.controller = controller
         self.plan = plan
+        self.terrain_plant = None if plant.terrain is None else plant.terrain_propagator()
+        if self.terrain_plant is not None:
+            if len(start) != 3:
+                raise ValueError(f"on a terrain the start is the apex (X, xdot, Y), got {tuple(start)!r}")
+            self.start3 = tuple(float(v) for v in start)
+            start = (self.start3[1], self.start3[2] - float(plant.terrain.height_at(self.start3[0])))
+        elif goal_x is not None:
+            raise ValueError("a goal position goal_x needs a plant on a terrain")
+        self.goal_x = None if goal_x is None else float(goal_x)
         self.start = (float(start[0]), float(start[1]))
         self.goal = (float(goal[0]), float(goal[1]))
         self.plant = plant
@@ -155,6 +178,10 @@ class Executor:
         return self._hold_target
 
     def trial(self, index: int, seed: int) -> Trial:
+        if self.terrain_plant is not None:
+            from service.planning.terrain_execution import terrain_trial
+
+            return terrain_trial(self, index, seed)
         rng = np.random.default_rng([seed, index])
         L = self.lyapunov
         self.controller.start_trial(rng)
@@ -241,7 +268,9 @@ class Executor:
         trials = len(results)
         failures: dict[str, int] = {}
         for r in results:
-            if r.reason:
+            if getattr(r, "failure", None):  # on a terrain: tripped, missed, ...
+                failures[r.failure] = failures.get(r.failure, 0) + 1
+            elif r.reason:
                 key = r.reason.split(": ", 1)[0] if r.reason.startswith("step") else r.reason.split(" (")[0]
                 key = "a step failed" if key.startswith("step") else "pushed out of the valid states"
                 failures[key] = failures.get(key, 0) + 1
