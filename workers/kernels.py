@@ -14,7 +14,7 @@ import numpy as np
 def compile_kernels() -> None:
     """Every kernel: the limit cycle's scan and steps, the trajectory optimisation's evaluation with exact and
     finite-difference gradients, the fast propagator's batches, serial and parallel, and the descent on a
-    terrain, one and batched."""
+    terrain, one and batched, and the admissible touchdown angles on it."""
     from workers.fanout import limit_cycle_task
     from workers.jobspec import OptimiseJobSpec
     from workers.sampler import GridSampler
@@ -37,6 +37,12 @@ def compile_kernels() -> None:
     fast.batch(states, controls, parallel=True)
     descend(flat(), (0.0, 3.0, 1.5), 0.227)
     descend_batch(flat(), np.c_[np.zeros(4), states], controls[:, 0])
+    from workers.footholds import Footholds  # the admissible touchdown angles, one and batched
+
+    footholds = Footholds(flat(), 0.02, (-0.5, 1.0))
+    footholds.intervals((0.0, 3.0, 1.5))
+    footholds.intervals_batch(np.c_[np.zeros(4), states])
+    footholds.admissible((0.0, 3.0, 1.5), 0.227)
 
 
 if __name__ == "__main__":

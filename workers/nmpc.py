@@ -45,6 +45,7 @@ SHRINK = 0.7
 @dataclass(frozen=True)
 class NmpcControl:
     control: tuple[float, float, float]
+    second: tuple[float, float, float] | None  # the planned second control (None when nothing landed)
     v2: float  # the predicted V at the second apex (inf when no pair landed twice)
     rounds: int
     evaluated: int  # pairs simulated
@@ -143,7 +144,7 @@ class NmpcLaw(TerrainLaw):
         iv = self.footholds.intervals(state)
         if not len(iv):  # nowhere to land: the passive control at the reference angle, as good as any
             u = (0.2, 0.0, 0.0)
-            self.last = NmpcControl(u, math.inf, 0, 0, (time.perf_counter() - t0) * 1000.0)
+            self.last = NmpcControl(u, None, math.inf, 0, 0, (time.perf_counter() - t0) * 1000.0)
             return u
         budget = self.budget_ms / 1000.0
         best1, best2, best_v = None, None, math.inf
@@ -163,7 +164,8 @@ class NmpcLaw(TerrainLaw):
             if time.perf_counter() - t0 >= budget:
                 break
         u = tuple(float(c) for c in best1)
-        self.last = NmpcControl(u, best_v, rounds, evaluated, (time.perf_counter() - t0) * 1000.0)
+        second = tuple(float(c) for c in best2) if math.isfinite(best_v) else None
+        self.last = NmpcControl(u, second, best_v, rounds, evaluated, (time.perf_counter() - t0) * 1000.0)
         return u
 
     def step_record(self):

@@ -1,0 +1,125 @@
+"""Executions on a terrain plant: on flat ground the flat executor's trials number for number; a trip or a miss ends
+a trial with the descent's reason; success is the goal gait beyond the goal position."""
+
+import math
+
+import numpy as np
+import pytest
+
+from service.planning.controllers import make_controller, make_terrain_controller
+from service.planning.execution import Executor, Plant
+from service.planning.result import PlanResult, PlanStep
+from workers.control_laws import make_law
+from workers.model import terrain_courses as tc
+from workers.model.terrain import Terrain, flat
+from workers.model.terrain_step import make_terrain_propagator
+
+START, GOAL = (2.0, 1.3), (3.0, 1.3)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    """Two steps towards (2.5, 1.3) then (3, 1.3), each the online law's control on the fast model."""
+    from workers.model import make_propagator
+
+    law, fast, x, steps = make_law("online", None), make_propagator("fast"), START, []
+    for fp in ((2.5, 1.3), GOAL):
+        u = law.control(x, fp)
+        nxt = fast.propagate(x, u).next_state
+        steps.append(PlanStep(state=x, fixed_point=fp, control=u, next_state=nxt, v_next=law.lyapunov.at(nxt, fp),
+                              v_goal=law.lyapunov.at(nxt, GOAL)))
+        x = nxt
+    return PlanResult(found=True, status="found", message="", n_steps=2, tree_size=3, policy_id=None, planner="test",
+                      elapsed_ms=0.0, steps=steps)
+
+
+def _empty():
+    return PlanResult(found=True, status="found", message="", n_steps=0, tree_size=1, policy_id=None, planner="none",
+                      elapsed_ms=0.0, steps=[])
+
+
+COMPARED = ("success", "success_after_hold", "reason", "steps", "v_goal", "v_goal_after_hold", "largest_v", "end_state")
+STEP_FIELDS = ("phase", "state", "push", "fixed_point", "control", "next_state", "v_before", "v_next", "v_goal",
+               "decay_met", "fallback", "online_target")
+
+
+@pytest.mark.parametrize("controller,plant,sigma", [("open-loop", "fast", 0.3), ("online", "fast", 0.3),
+                                                    ("open-loop", "reference", 0.0), ("policy-free online", "fast", 2.0)])
+def test_on_flat_ground_an_execution_is_the_flat_executors(plan, controller, plant, sigma):
+    name = "online" if controller.startswith("policy-free") else controller
+    flat_ex = Executor(make_controller(name, None, GOAL), plan, START, GOAL, plant=Plant(plant), push_sigma=sigma)
+    on_flat = Executor(make_terrain_controller(name, None, GOAL, flat()), plan, (-1.5, *START), GOAL,
+                       plant=Plant(plant, terrain=flat()), push_sigma=sigma)
+    a, ta = flat_ex.run(4, seed=3)
+    b, tb = on_flat.run(4, seed=3)
+    assert a.success_rate == b.success_rate and a.failures == b.failures
+    for x, y in zip(ta, tb):
+        assert [getattr(x, f) for f in COMPARED] == [getattr(y, f) for f in COMPARED]
+        assert len(x.records) == len(y.records)
+        for r, s in zip(x.records, y.records):
+            assert [getattr(r, f) for f in STEP_FIELDS] == [getattr(s, f) for f in STEP_FIELDS]
+            assert s.apex[0] >= -1.5 and s.apex[1:] == (r.state[0], r.state[1])  # X forward, Y the flat y on 0
+    if sigma == 2.0:  # pushes out of the valid states end both alike
+        assert any(t.reason.startswith("pushed") for t in tb)
+
+
+def _toe_lands_at(u, state=(0.0, *START)):
+    return make_terrain_propagator(flat(), "fast").propagate(state, u).foothold[0]
+
+
+def test_a_trip_or_a_miss_ends_a_trial_with_the_descents_reason(plan):
+    u = plan.steps[0].control
+    x_f = _toe_lands_at(u)
+    riser = Terrain(((-2.0, x_f - 0.05, 0.0), (x_f - 0.05, 30.0, 0.15)))  # its toe is ~6 cm up 5 cm before x_f
+    hole = Terrain(((-2.0, x_f - 0.3, 0.0), (x_f + 0.3, 30.0, 0.0)))
+    for terrain, kind in ((riser, "tripped"), (hole, "missed")):
+        ex = Executor(make_terrain_controller("open-loop", None, GOAL, terrain), plan, (0.0, *START), GOAL,
+                      plant=Plant("fast", terrain=terrain))
+        summary, trials = ex.run(2, seed=0)
+        assert summary.success_rate == 0.0 and summary.failures == {kind: 2}
+        t = trials[0]
+        assert t.failure == kind and t.steps == 1 and t.reason == f"step 1 failed: {kind}: " + t.reason.split(": ", 2)[2]
+        assert t.records[0].foothold is None and t.records[0].next_state is None and t.end_x == 0.0
+
+
+def test_success_is_the_goal_gait_beyond_the_goal_position_on_a_course():
+    terrain = tc.stairs(step_height=0.1, seed=2)
+    ex = Executor(make_terrain_controller("online-foothold", None, GOAL, terrain), _empty(), (0.0, *START), GOAL,
+                  plant=Plant("fast", terrain=terrain), goal_x=9.0)
+    summary, trials = ex.run(2, seed=0)
+    assert summary.success_rate == 1.0
+    law = ex.controller.law
+    for t in trials:
+        last = t.records[-1]
+        assert last.next_apex[0] >= 9.0 and last.v_goal <= 0.1 and t.end_x == last.next_apex[0]
+        assert all(r.phase == "hold" and r.fixed_point == GOAL for r in t.records)
+        # every foothold on ground, the margin from its segment's ends where the height changes
+        for r in t.records:
+            seg = terrain.segment_index(r.foothold[0])
+            assert seg >= 0 and terrain.heights[seg] == r.foothold[1]
+            assert law.footholds.admissible(r.apex, r.control[0]) == seg
+        # the relative state is the apex minus the last foothold's height
+        for r0, r1 in zip(t.records, t.records[1:]):
+            assert r1.state == pytest.approx((r1.apex[1], r1.apex[2] - r0.foothold[1]), abs=1e-12)
+        assert t.energy == pytest.approx(sum(r.energy for r in t.records)) and t.energy > 0
+    # the same course with the goal beyond what the steps allow: the step limit, with its reason
+    from service.planning import terrain_execution
+
+    old, terrain_execution.MAX_STEPS = terrain_execution.MAX_STEPS, 3
+    try:
+        t = ex.trial(0, 0)
+    finally:
+        terrain_execution.MAX_STEPS = old
+    assert not t.success and t.failure == "step limit" and t.steps == 3
+
+
+def test_a_start_over_a_gap_or_a_flat_start_on_a_terrain_is_refused_clearly(plan):
+    terrain = Terrain(((-2.0, 0.0, 0.0), (0.5, 5.0, 0.0)))
+    ex = Executor(make_terrain_controller("open-loop", None, GOAL, terrain), plan, (0.2, *START), GOAL,
+                  plant=Plant("fast", terrain=terrain))
+    t = ex.trial(0, 0)
+    assert t.failure == "start over a gap" and t.steps == 0 and not t.success
+    with pytest.raises(ValueError, match="X, xdot, Y"):
+        Executor(make_controller("open-loop", None, GOAL), plan, START, GOAL, plant=Plant("fast", terrain=terrain))
+    with pytest.raises(ValueError, match="goal_x"):
+        Executor(make_controller("open-loop", None, GOAL), plan, START, GOAL, plant=Plant("fast"), goal_x=3.0)

@@ -1,0 +1,103 @@
+"""The laws on a terrain: their controls land the toe on ground with the margin, checked on the plant's own
+descent and against the segments here (not workers.footholds)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from workers.model import terrain_courses as tc
+from workers.model.descent import DescentStatus
+from workers.model.terrain import Terrain
+from workers.model.terrain_step import make_terrain_propagator
+from workers.nmpc import NmpcLaw
+from workers.terrain_control import PREVIEW_WIDTH, FootholdLaw, FootholdMode, make_terrain_law
+
+GOAL = (2.0, 1.3)
+
+
+def edge_distance(terrain: Terrain, x: float, segment: int) -> float:
+    """The foothold's distance to the nearer edge of its segment (an end no touching segment continues at the
+    same height)."""
+    a, b, h = terrain.segments[segment]
+    d = math.inf
+    if not any(e == a and abs(hh - h) < 1e-9 for _, e, hh in terrain.segments):
+        d = min(d, x - a)
+    if not any(s == b and abs(hh - h) < 1e-9 for s, _, hh in terrain.segments):
+        d = min(d, b - x)
+    return d
+
+
+def assert_lands_with_margin(terrain, outcome, margin):
+    assert outcome.descent.status == DescentStatus.TOUCHDOWN, outcome.reason
+    assert edge_distance(terrain, outcome.descent.x, outcome.descent.segment) >= margin - 1e-9
+
+
+COURSES = [("stairs 0.1", tc.stairs(step_height=0.1, seed=2)), ("stones 0.3", tc.stepping_stones(gap=0.3, seed=1)),
+           ("rough 0.05", tc.rough(sigma=0.05, seed=3))]
+
+
+@pytest.mark.parametrize("name,terrain", COURSES, ids=[c[0] for c in COURSES])
+def test_the_foothold_aware_control_lands_on_ground_with_the_margin(name, terrain):
+    law = FootholdLaw(terrain)
+    plant = make_terrain_propagator(terrain, "fast")
+    rng = np.random.default_rng(0)
+    s, modes = (0.0, 2.0, 1.3), []
+    law.start_trial()
+    while s[0] < 14.0:
+        s = (s[0], s[1] + 0.2 * rng.standard_normal(), s[2] + 0.2 * 0.3 * rng.standard_normal())  # pushes of 0.2
+        u = law.control_at(s, GOAL)
+        out = plant.propagate(s, u)
+        assert_lands_with_margin(terrain, out, law.margin)
+        modes.append(law.last.mode)
+        assert law.last.mode != FootholdMode.NO_FOOTHOLD
+        assert out.ok, out.reason
+        assert law.last.next_width >= PREVIEW_WIDTH or law.last.mode == FootholdMode.PREVIEW
+        s = out.next_state
+    assert modes.count(FootholdMode.SOLVED) >= len(modes) // 2
+
+
+def test_the_terrain_blind_online_law_trips_where_the_foothold_aware_one_does_not():
+    """The control the flat law picks at the relative state trips on the riser the aware one steps onto."""
+    from workers.control_laws import make_law
+
+    from workers.model.terrain import flat
+
+    s = (0.0, 2.0, 1.3)
+    u = make_law("online", None).control((s[1], s[2]), GOAL)
+    x_f = make_terrain_propagator(flat(), "fast").propagate(s, u).foothold[0]
+    # a riser 0.15 m high 5 cm before where the flat law's toe lands: its toe is about 6 cm up there
+    terrain = Terrain(((-2.0, x_f - 0.05, 0.0), (x_f - 0.05, 5.0, 0.15)))
+    plant = make_terrain_propagator(terrain, "fast")
+    blind = plant.propagate(s, u)
+    aware = FootholdLaw(terrain)
+    assert blind.kind == "tripped"
+    assert_lands_with_margin(terrain, plant.propagate(s, aware.control_at(s, GOAL)), aware.margin)
+
+
+@pytest.mark.parametrize("name,terrain,state", [("stones 0.5", tc.stepping_stones(gap=0.5, seed=2), (2.2, 2.0, 1.3)),
+                                                ("stairs 0.15", tc.stairs(step_height=0.15, seed=1), (2.4, 2.0, 1.3))])
+def test_nmpc_returns_a_two_step_control_with_both_footholds_on_ground(name, terrain, state):
+    law = NmpcLaw(terrain, budget_ms=5.0)
+    plant = make_terrain_propagator(terrain, "fast")
+    u1 = law.control_at(state, GOAL)
+    assert law.last.second is not None and math.isfinite(law.last.v2)
+    first = plant.propagate(state, u1)
+    assert_lands_with_margin(terrain, first, law.margin)
+    second = plant.propagate(first.next_state, law.last.second)
+    assert_lands_with_margin(terrain, second, law.margin)
+    rel = (second.next_state[1], second.next_state[2] - second.descent.height)
+    rel1 = (first.next_state[1], first.next_state[2] - first.descent.height)
+    # the cost it reports is the pair's, re-simulated
+    assert law.last.v2 == pytest.approx(law.lyapunov.at(rel, GOAL) + 0.1 * law.lyapunov.at(rel1, GOAL), rel=1e-9)
+
+
+def test_with_no_ground_ahead_the_laws_answer_without_raising():
+    terrain = Terrain(((-2.0, 0.3, 0.0),))  # the course ends under the toe
+    for name in ("online-foothold", "nmpc"):
+        law = make_terrain_law(name, terrain)
+        u = law.control_at((0.2, 2.0, 1.3), GOAL)
+        assert len(u) == 3 and all(math.isfinite(c) for c in u)
+    assert law.last.second is None and law.last.v2 == math.inf
+    with pytest.raises(ValueError, match="one of"):
+        make_terrain_law("policy", terrain)
