@@ -7,10 +7,10 @@
   one-step preview (the receding-horizon idea of Zamani and Bhounsule, DSCC 2020) where the chosen step would
   leave no admissible foothold for the step after it: among candidate controls over the admissible angles, the
   one with the smallest V at the next apex whose next state has admissible footholds.
-- nmpc (workers/nmpc.py): the two-step nonlinear MPC baseline.
+- nmpc (workers/nmpc.py): the two-step nonlinear MPC baseline, a TerrainLaw too.
 
 Both predict with the fast model of the law's params on the terrain (workers/model/terrain_step.py).
-TERRAIN_LAWS names them; `make_terrain_law` builds one for a terrain.
+workers/terrain_laws.py names them (TERRAIN_LAWS) and builds one for a terrain (make_terrain_law).
 """
 
 from __future__ import annotations
@@ -239,18 +239,3 @@ class FootholdLaw(TerrainLaw):
         o = self.last.online
         return {"fallback": None if o is None else o.fallback, "online_target": None if o is None else o.target,
                 "law_mode": self.last.mode}
-
-
-def make_terrain_law(name: str, terrain: Terrain, policy=None, lyapunov: OrbitalLyapunov | None = None,
-                     params: HopperParams | None = None, *, robot: Robot = PAPER, **options) -> TerrainLaw:
-    """The terrain law of that name (TERRAIN_LAWS) on `terrain` for `robot`."""
-    from workers.nmpc import NmpcLaw
-
-    laws = {FootholdLaw.name: FootholdLaw, NmpcLaw.name: NmpcLaw}
-    if name not in laws:
-        raise ValueError(f"terrain control law must be one of {', '.join(laws)}, got {name!r}")
-    return laws[name](terrain, policy, lyapunov, params, robot=robot, **options)
-
-
-#: The laws that see the terrain, by name (make_terrain_law).
-TERRAIN_LAWS = ("online-foothold", "nmpc")

@@ -27,6 +27,7 @@ from service.planning.termination import Termination
 from workers.control_laws import ControlLaw, make_law
 from workers.model import OrbitalLyapunov
 from workers.model.robot import PAPER, Robot
+from workers.terrain_laws import TERRAIN_LAWS, make_terrain_law
 
 #: Replans a trial may make, and each one's time budget.
 MAX_REPLANS = 10
@@ -188,8 +189,8 @@ def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | 
     return Controller(law, following, name=name, goal=goal, lyapunov=lyapunov)
 
 
-#: The controllers that see the terrain (their laws: workers/terrain_control.TERRAIN_LAWS), for a plant on one.
-TERRAIN_CONTROLLERS = ("online-foothold", "nmpc")
+#: The controllers that see the terrain (their laws: workers/terrain_laws.TERRAIN_LAWS), for a plant on one.
+TERRAIN_CONTROLLERS = tuple(TERRAIN_LAWS)
 
 
 def make_terrain_controller(name: str, policy, goal, terrain, *, planner_config: PlannerConfig | None = None,
@@ -198,8 +199,6 @@ def make_terrain_controller(name: str, policy, goal, terrain, *, planner_config:
     built on the terrain with law_options: margin, budget_ms, ...), or any of CONTROLLERS, terrain-blind."""
     if name not in TERRAIN_CONTROLLERS:
         return make_controller(name, policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot)
-    from workers.terrain_control import make_terrain_law
-
     lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
     law = make_terrain_law(name, terrain, policy, lyapunov, robot=robot, **law_options)
     return Controller(law, Follow(), name=name, goal=goal, lyapunov=lyapunov)

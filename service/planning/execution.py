@@ -21,17 +21,17 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from pydantic import BaseModel, Field
 
 from service.planning.controllers import Controller, StepTarget
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
 from service.planning.space import PlanningBox, StateValidity
+from service.planning.terrain_execution import terrain_trial
+from service.planning.trials import ExecutedStep, ExecutionSummary, Trial, push_of  # noqa: F401 (their old home)
 from workers.model import (PROPAGATORS, HopperParams, NoLimitCycleError, OrbitalLyapunov, StatePropagator,
                            StepStatus, find_limit_cycle, make_propagator)
 from workers.model.robot import PAPER, Robot
 from workers.model.terrain import Terrain
-from workers.online import OnlineOutcome, outcomes_described
 
 PLANTS = tuple(PROPAGATORS)
 #: The reference plant's tolerance: 1e-10 keeps it within ~1e-11 of the 1e-12 reference path (measured)
@@ -74,64 +74,6 @@ class Plant:
         if self.terrain is None:
             raise ValueError("the plant has no terrain")
         return TerrainPropagator(self.propagator(), self.terrain)
-
-
-class ExecutedStep(BaseModel):
-    phase: str = Field(description="plan or hold")
-    state: tuple[float, float] = Field(description="the apex state the step starts from, after its push")
-    push: tuple[float, float]
-    fixed_point: tuple[float, float] = Field(description="the limit cycle the controller steers towards")
-    control: tuple[float, float, float]
-    next_state: tuple[float, float] | None = None
-    v_before: float = Field(description="V(state; fixed_point)")
-    v_next: float | None = Field(None, description="V(next_state; fixed_point)")
-    v_goal: float | None = Field(None, description="V(next_state; goal)")
-    decay_met: bool | None = Field(None, description="V(next_state; fixed_point) <= (1 - alpha) V(state; fixed_point)")
-    solve_ms: float | None = Field(None, description="the controller's time for this step's control (ms)")
-    fallback: bool | None = Field(None, description="online: no control met the decay bound; the one with the "
-                                  "smallest V(next_state) was applied (none for controllers that do not solve)")
-    online_target: OnlineOutcome | None = Field(None, description=f"online: the decay the control met "
-                                                f"({outcomes_described()})")
-    estimate: dict[str, float] | None = Field(None, description="online-adaptive: the plant's mass, stiffness and leg "
-                                              "factors as estimated when this step's control was chosen")
-
-
-class Trial(BaseModel):
-    index: int
-    success: bool = Field(description="V(x; goal) <= 0.1 at the end of the plan")
-    success_after_hold: bool = Field(description="... at the end of the holding steps")
-    reason: str = Field("", description="why the trial ended early, if it did")
-    steps: int = Field(description="steps taken, the holding ones included")
-    replans: int = 0
-    estimate: dict[str, float] | None = Field(None, description="online-adaptive: the final estimate of the plant's "
-                                              "mass, stiffness and leg factors")
-    v_goal: float | None = Field(None, description="V(x; goal) at the end of the plan")
-    v_goal_after_hold: float | None = None
-    largest_v: float | None = Field(None, description="the largest V(next_state; fixed_point) of the trial")
-    end_state: tuple[float, float] | None = Field(None, description="where a push threw the state out of the valid "
-                                                  "states, when one did (the trial ended there)")
-    records: list[ExecutedStep]
-
-
-class ExecutionSummary(BaseModel):
-    controller: str
-    trials: int
-    success_rate: float
-    success_after_hold_rate: float
-    median_steps: float
-    largest_v: float | None
-    mean_replans: float
-    failures: dict[str, int] = Field(description="trials that ended early, by reason")
-    elapsed_s: float
-    solve_ms_median: float | None = Field(None, description="the controller's time per step (ms), median over steps")
-    solve_ms_p99: float | None = Field(None, description="... its 99th percentile")
-    fallback_steps: int = Field(0, description="steps where no control met the decay bound (online)")
-
-
-def push_of(rng: np.random.Generator, sigma: float, lyapunov: OrbitalLyapunov) -> tuple[float, float]:
-    """delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I): sigma in ellipse units (the robot's: its lyapunov's s1, s2)."""
-    xi = rng.standard_normal(2)
-    return (sigma * lyapunov.s1 * float(xi[0]), sigma * lyapunov.s2 * float(xi[1]))
 
 
 class Executor:
@@ -179,8 +121,6 @@ class Executor:
 
     def trial(self, index: int, seed: int) -> Trial:
         if self.terrain_plant is not None:
-            from service.planning.terrain_execution import terrain_trial
-
             return terrain_trial(self, index, seed)
         rng = np.random.default_rng([seed, index])
         L = self.lyapunov

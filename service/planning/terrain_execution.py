@@ -29,7 +29,7 @@ from pydantic import Field
 
 from service.planning.controllers import StepTarget
 from service.planning.goal import GOAL_V
-from service.planning.execution import ExecutedStep, Trial, push_of
+from service.planning.trials import ExecutedStep, Trial, push_of
 from workers.model.terrain_step import TerrainPropagator
 
 #: At most this many steps in a trial with a goal position (a 20 m course takes about 20).

@@ -11,7 +11,8 @@ from workers.model.descent import DescentStatus
 from workers.model.terrain import Terrain
 from workers.model.terrain_step import make_terrain_propagator
 from workers.nmpc import NmpcLaw
-from workers.terrain_control import PREVIEW_WIDTH, FootholdLaw, FootholdMode, make_terrain_law
+from workers.terrain_control import PREVIEW_WIDTH, FootholdLaw, FootholdMode
+from workers.terrain_laws import make_terrain_law
 
 GOAL = (2.0, 1.3)
 

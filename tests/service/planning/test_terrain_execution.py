@@ -1,9 +1,7 @@
 """Executions on a terrain plant: on flat ground the flat executor's trials number for number; a trip or a miss ends
 a trial with the descent's reason; success is the goal gait beyond the goal position."""
 
-import math
 
-import numpy as np
 import pytest
 
 from service.planning.controllers import make_controller, make_terrain_controller
