@@ -109,6 +109,10 @@ class NmpcLaw(TerrainLaw):
         ok = np.flatnonzero(b1.ok)
         if not ok.size:
             return u1, np.zeros((FIRST, 3)), np.full(FIRST, np.inf)
+        # a first step that lands and stays valid, should no pair land twice
+        first = self._first_apex(b1.next_states[ok], b1.descent.height[ok], fixed_point)
+        if np.isfinite(first).any() and self._fallback is None:
+            self._fallback = u1[ok[int(np.argmin(first))]]
         res, counts = self.footholds.intervals_batch(b1.next_states[ok])
         pairs1, pairs2, s1 = [], [], []
         for r, i in enumerate(ok):
@@ -148,6 +152,7 @@ class NmpcLaw(TerrainLaw):
             return u
         budget = self.budget_ms / 1000.0
         best1, best2, best_v = None, None, math.inf
+        self._fallback = None
         rounds = evaluated = 0
         spread = SPREAD
         while True:
@@ -163,6 +168,8 @@ class NmpcLaw(TerrainLaw):
                 best1, best2, best_v = u1[j], u2[j], float(v[j])
             if time.perf_counter() - t0 >= budget:
                 break
+        if not math.isfinite(best_v) and self._fallback is not None:
+            best1 = self._fallback
         u = tuple(float(c) for c in best1)
         second = tuple(float(c) for c in best2) if math.isfinite(best_v) else None
         self.last = NmpcControl(u, second, best_v, rounds, evaluated, (time.perf_counter() - t0) * 1000.0)

@@ -87,6 +87,14 @@ class TerrainLaw(ControlLaw):
     def relative(self, state, h: float) -> tuple[float, float]:
         return (float(state[1]), float(state[2]) - h)
 
+    def valid_next(self, states: np.ndarray, heights: np.ndarray) -> np.ndarray:
+        """Whether each next apex, relative to the foothold it came from (height), lies in the robot's box above
+        l0: the valid states an execution keeps (NaN rows: not)."""
+        with np.errstate(invalid="ignore"):
+            xdot, y = states[:, 1], states[:, 2] - heights
+            (x_lo, x_hi), (y_lo, y_hi) = self.robot.xdot_range, self.robot.y_range
+            return (xdot >= x_lo) & (xdot <= x_hi) & (y >= y_lo) & (y <= y_hi) & (y > self.params.l0)
+
     def next_width(self, states: np.ndarray) -> np.ndarray:
         """The admissible angles' measure (rad) at each state (NaN rows: 0)."""
         ok = np.isfinite(states).all(axis=1)
@@ -197,8 +205,9 @@ class FootholdLaw(TerrainLaw):
             r, h = min(tried, key=lambda t: (t[0].target is OnlineOutcome.FALLBACK, t[0].target is OnlineOutcome.PAPER,
                                              math.inf if t[0].v_next is None else t[0].v_next))
             nxt = self.model.propagate(state, r.control).next_state
-            width = self.next_width(np.array([nxt if nxt is not None else (math.nan,) * 3]))[0]
-            if width >= PREVIEW_WIDTH:
+            nxt = np.array([nxt if nxt is not None else (math.nan,) * 3])
+            width = self.next_width(nxt)[0]
+            if width >= PREVIEW_WIDTH and self.valid_next(nxt, np.array([h]))[0]:
                 return self._done(r.control, FootholdMode.SOLVED, r, h, width, len(tried), t0)
         return self._preview(state, fixed_point, iv, [c.control for c, _ in tried], t0, 1 + len(tried))
 
@@ -221,9 +230,13 @@ class FootholdLaw(TerrainLaw):
         width = self.next_width(b.next_states)
         rel = np.c_[b.next_states[:, 1], b.next_states[:, 2] - b.descent.height]
         v = np.where(b.ok, self.lyapunov.value(np.nan_to_num(rel), np.asarray(fixed_point, float)), np.inf)
-        feasible = b.ok & (width >= PREVIEW_WIDTH)
-        # the smallest V among feasible next states; with none, the widest footing for the step after
-        j = int(np.argmin(np.where(feasible, v, np.inf))) if feasible.any() else int(np.argmax(np.where(b.ok, width, -1)))
+        valid = b.ok & self.valid_next(b.next_states, b.descent.height)
+        feasible = valid & (width >= PREVIEW_WIDTH)
+        # the smallest V among feasible next states; with none, the widest footing among valid ones, then any
+        if feasible.any():
+            j = int(np.argmin(np.where(feasible, v, np.inf)))
+        else:
+            j = int(np.argmax(np.where(valid, width, -1) + np.where(b.ok, 0.0, -1.0)))
         u = tuple(float(c) for c in cand[j])
         return self._done(u, FootholdMode.PREVIEW, None, float(b.descent.height[j]), float(width[j]), solves, t0)
 
