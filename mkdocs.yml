@@ -59,6 +59,7 @@ nav:
       - Architecture: design/architecture.md
       - The model: design/model.md
       - The model on terrain: design/terrain.md
+      - Control on terrain: design/terrain-control.md
       - The store: design/store.md
       - Testing: design/testing.md
       - "Tests against real parts": design/tests-real-parts.md
@@ -86,6 +87,7 @@ nav:
       - Optimal plans: results/optimal.md
       - Server resources: results/resources.md
       - Goal composition: results/goal-composition.md
+      - Control on terrain: results/terrain.md
       - Security: results/security.md
   - Findings: findings.md
 
