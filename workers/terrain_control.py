@@ -36,6 +36,8 @@ MARGIN_L0 = 0.02
 V_SETTLED = 1e-3
 #: Admissible intervals the law solves over before it settles for the best answer so far.
 MAX_SOLVES = 3
+#: SLSQP runs a decision may make before the preview decides (a decision's time is bounded by them).
+MAX_SLSQP = 8
 #: SLSQP's iterations per start of a solve over an interval (a feasible one converges in fewer; an infeasible one
 #: would spend the solver's 200).
 CONSTRAINED_MAXITER = 30
@@ -139,11 +141,11 @@ class FootholdLaw(TerrainLaw):
         dist = np.maximum(iv[:, IV_LO] - theta, 0.0) + np.maximum(theta - iv[:, IV_HI], 0.0)
         return float(iv[int(np.argmin(dist)), IV_HEIGHT])
 
-    def constrained(self, state, fixed_point, iv, warm) -> OnlineControl | None:
-        """Eqs. 5-7 with theta inside the interval row iv, at the apex height relative to its segment: SLSQP from
-        the warm control moved into the interval and from the interval's middle, for the tight decay, then the
-        paper's (not the solver's every start and search: the preview stands in for them); None when neither
-        is met."""
+    def constrained(self, state, fixed_point, iv, warm, starts=()) -> OnlineControl | None:
+        """Eqs. 5-7 with theta inside the interval row iv (lo, hi, segment, h), at the apex height relative to h:
+        SLSQP from the warm control moved into the interval, from `starts`, and from the interval's middle, for the
+        tight decay, then the paper's (not the flat solver's every start and search: the preview stands in for
+        them); None when neither is met."""
         from workers.trajopt.problem import DecayProblem, is_penalty
         from workers.trajopt.solver import _accept, _slsqp
 
@@ -153,14 +155,17 @@ class FootholdLaw(TerrainLaw):
         lo, hi = float(iv[IV_LO]), float(iv[IV_HI])
         v_now = float(self.lyapunov.value(x, xi))
         forces = (0.0, 0.0) if warm is None else (warm[1], warm[2])
-        starts = [(min(max(warm[0], lo), hi), *forces)] if warm is not None else []
-        starts.append((0.5 * (lo + hi), *forces))
+        starts = ([(min(max(warm[0], lo), hi), *forces)] if warm is not None else []) + \
+            [(min(max(u[0], lo), hi), u[1], u[2]) for u in starts] + [(0.5 * (lo + hi), *forces)]
         for target, base in ((OnlineOutcome.TIGHT, self.solver.tight), (OnlineOutcome.PAPER, self.solver.paper)):
             settings = replace(base, bounds=replace(base.bounds, theta=(lo, hi)), maxiter=CONSTRAINED_MAXITER)
             problem = DecayProblem(xi, x, settings)
             if problem.v_k == 0.0:
                 return None  # on the fixed point: its own control is the unconstrained solve's
             for u0 in starts:
+                if self._runs_left <= 0:
+                    return None
+                self._runs_left -= 1
                 res = _slsqp(problem, np.asarray(u0) / settings.u_scale)
                 f, _, c, _ = problem.evaluate(res.x)
                 if c >= -settings.feasibility_tol and not is_penalty(f):
@@ -172,31 +177,36 @@ class FootholdLaw(TerrainLaw):
     def control_at(self, state, fixed_point) -> tuple[float, float, float]:
         t0 = time.perf_counter()
         state = tuple(float(v) for v in state)
+        self._runs_left = MAX_SLSQP
         iv = self.footholds.intervals(state)
         if not len(iv):  # nowhere to land: the flat control on the ground under the body, if any
             h = self.terrain.height_at(state[0])
             r = self.solver.solve(self.relative(state, 0.0 if math.isnan(h) else h), fixed_point)
             return self._done(r.control, FootholdMode.NO_FOOTHOLD, r, math.nan, 0.0, 1, t0)
-        # 1. the flat online solve at the height of the ground the reference angle lands on: usually admissible
+        # 1. Eqs. 5-7 over every angle at the height of the ground the reference angle lands on: usually admissible
         previous = getattr(self, "_previous", None)
         hint = self.solver.theta_hint
-        ref = previous[0] if previous is not None else \
-            float(hint((float(fixed_point[0]), float(fixed_point[1])))) if hint is not None else 0.2
+        star = float(hint((float(fixed_point[0]), float(fixed_point[1])))) if hint is not None else 0.2
+        ref = previous[0] if previous is not None else star
         h0 = self._reference_height(state, iv, ref)
         x0 = self.relative(state, h0)
         tried: list[tuple[OnlineControl, float]] = []
         r = self._settled(x0, fixed_point)
-        if r is None:
-            r = self.solver.solve(x0, fixed_point, warm=self._warm(x0, fixed_point))
-        seg = self.footholds.admissible(state, r.control[0])
+        warm = self._warm(x0, fixed_point)
+        if r is None:  # the robot's whole range of angles, from the warm control and from theta*
+            lo, hi = self.robot.theta
+            r = self.constrained(state, fixed_point, (lo, hi, -1, h0), warm, [(star, 0.0, 0.0)])
+        seg = -1 if r is None else self.footholds.admissible(state, r.control[0])
         if seg >= 0 and self.terrain.heights[seg] == h0:
             tried.append((r, h0))
         else:
             # 2. over the admissible intervals nearest its angle, each at its own relative height
-            th = r.control[0]
+            th = ref if r is None else r.control[0]
+            if r is not None:
+                warm = r.control
             dist = np.maximum(iv[:, IV_LO] - th, 0.0) + np.maximum(th - iv[:, IV_HI], 0.0)
             for j in np.argsort(dist, kind="stable")[:MAX_SOLVES]:
-                c = self.constrained(state, fixed_point, iv[j], r.control)
+                c = self.constrained(state, fixed_point, iv[j], warm, [(star, 0.0, 0.0)])
                 if c is not None and self.footholds.admissible(state, c.control[0]) >= 0:
                     tried.append((c, float(iv[j, IV_HEIGHT])))
                     if c.target is OnlineOutcome.TIGHT:
