@@ -121,3 +121,21 @@ def test_a_start_over_a_gap_or_a_flat_start_on_a_terrain_is_refused_clearly(plan
         Executor(make_controller("open-loop", None, GOAL), plan, START, GOAL, plant=Plant("fast", terrain=terrain))
     with pytest.raises(ValueError, match="goal_x"):
         Executor(make_controller("open-loop", None, GOAL), plan, START, GOAL, plant=Plant("fast"), goal_x=3.0)
+
+
+def test_every_controller_runs_on_a_terrain_plant(plan):
+    """Each controller of CONTROLLERS (those of the policy's law aside: they need one) terrain-blind, and the terrain laws, on rough
+    ground under pushes: a trial ends in success or with a reason; the terrain laws reach the goal beyond goal_x."""
+    from service.planning.controllers import CONTROLLERS, TERRAIN_CONTROLLERS
+
+    terrain = tc.rough(sigma=0.05, seed=5)
+    for name in [n for n, (law, _) in CONTROLLERS.items() if law != "policy"] + list(TERRAIN_CONTROLLERS):
+        options = {"budget_ms": 20.0} if name == "nmpc" else {}
+        ex = Executor(make_terrain_controller(name, None, GOAL, terrain, **options), plan, (0.0, *START), GOAL,
+                      plant=Plant("fast", terrain=terrain), push_sigma=0.1, goal_x=6.0)
+        t = ex.trial(0, 1)
+        assert t.success or t.reason, name
+        assert t.success == (not t.reason) and (t.failure is None) == (t.success or t.reason.startswith("pushed"))
+        assert all(r.apex is not None for r in t.records) and t.records[0].phase == "plan"
+        if name in TERRAIN_CONTROLLERS:
+            assert t.success, (name, t.reason)
