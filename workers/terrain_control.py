@@ -53,7 +53,7 @@ class FootholdMode:
 
     SOLVED = "solved"  # the online solve over an admissible interval, its next state feasible
     PREVIEW = "preview"  # the one-step preview's candidate
-    NO_FOOTHOLD = "no foothold"  # no admissible angle at all: the flat online control, unconstrained
+    NO_FOOTHOLD = "no foothold"  # no admissible angle at all: the passive control at the hint, no solve
 
 
 @dataclass(frozen=True)
@@ -115,6 +115,8 @@ class FootholdLaw(TerrainLaw):
         super().__init__(terrain, policy, lyapunov, params, robot=robot, margin=margin)
         self.solver = online_solver(policy, self.lyapunov, self.params, robot=robot)
         self.last: FootholdControl | None = None
+        self._previous: tuple[float, float, float] | None = None  # the last control applied in the trial
+        self._runs_left = MAX_SLSQP
 
     def start_trial(self) -> None:
         self._previous = None
@@ -123,7 +125,7 @@ class FootholdLaw(TerrainLaw):
         """The policy's control at x; without a policy the last control applied (a steady gait's next is alike)."""
         if self.policy is not None:
             return policy_control(self.policy, fixed_point, x)
-        return getattr(self, "_previous", None)
+        return self._previous
 
     def _settled(self, x, fixed_point) -> OnlineControl | None:
         """On the gait already (V <= V_SETTLED): its cycle's own control (theta*, 0, 0), no solve. The decay
@@ -179,12 +181,11 @@ class FootholdLaw(TerrainLaw):
         state = tuple(float(v) for v in state)
         self._runs_left = MAX_SLSQP
         iv = self.footholds.intervals(state)
-        if not len(iv):  # nowhere to land: the flat control on the ground under the body, if any
-            h = self.terrain.height_at(state[0])
-            r = self.solver.solve(self.relative(state, 0.0 if math.isnan(h) else h), fixed_point)
-            return self._done(r.control, FootholdMode.NO_FOOTHOLD, r, math.nan, 0.0, 1, t0)
+        if not len(iv):  # nowhere to land: every control fails; the cycle's passive one, without a solve
+            th = self.solver.theta_hint(tuple(fixed_point)) if self.solver.theta_hint is not None else 0.2
+            return self._done((float(th), 0.0, 0.0), FootholdMode.NO_FOOTHOLD, None, math.nan, 0.0, 0, t0)
         # 1. Eqs. 5-7 over every angle at the height of the ground the reference angle lands on: usually admissible
-        previous = getattr(self, "_previous", None)
+        previous = self._previous
         hint = self.solver.theta_hint
         star = float(hint((float(fixed_point[0]), float(fixed_point[1])))) if hint is not None else 0.2
         ref = previous[0] if previous is not None else star
