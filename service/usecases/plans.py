@@ -15,16 +15,20 @@ from service.planning.result import PlanResult
 from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
-from service.usecases.errors import NotFound
+from service.planning.space import StateValidity
+from service.usecases.errors import InvalidRequest, NotFound
+from service.usecases.robots import RobotName, require_robot, robot_by_id, robot_id_of
+from workers.model.robot import PAPER, PRESETS, Robot
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
-from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, PlanFields, PlanRequest,  # noqa: F401
+from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, STATE_RULE, PlanFields, PlanRequest,  # noqa: F401
                                             RRTPlanRequest, SSTPlanRequest, apex_state, funnels_record,
                                             plan_configuration, plan_request, planner_config, valid_state)
 
 class PlanOutcome(PlanResult):
     id: int
+    robot_id: int | None = Field(None, description="the robot the plan was made for (GET /robots)")
     created_at: datetime | None = None
     verification: Verification | None = None
     request: dict | None = None
@@ -71,6 +75,7 @@ PlanSummary = view_of(PlanRecord, "PlanSummary", doc="A logged plan: its outcome
 
 
 class PlansQuery(PageQuery):
+    robot: RobotName | None = Field(None, description="only this robot's plans (default: every robot's)")
     found: bool | None = None
 
 
@@ -103,6 +108,17 @@ def planning(ctx: Context, req: PlanFields | PlanRequest, *, received_at: float 
     return Turn(plan, until=deadline, when_late=plan)
 
 
+def check_states(req, robot: Robot, fields: tuple[str, ...] = ("start", "goal")) -> None:
+    """InvalidRequest naming the field when a state of the request (its start and goal) is not a valid planning state
+    of a stored robot (a preset's are checked by the request model itself)."""
+    if robot.name in PRESETS:
+        return
+    for name in fields:
+        why = StateValidity.for_robot(robot).explain(getattr(req, name))
+        if why:
+            raise InvalidRequest(f"{name}: {why}")
+
+
 def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | None = None,
               anonymous: bool = False, stop: threading.Event | None = None) -> PlanOutcome:
     """Plan with the policy, verify when asked, log the plan (its tree only when asked for, capped, and the
@@ -116,15 +132,17 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     stop: once set (the client went away), planning ends as if its budget were spent."""
     req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
     deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
-    policy = ctx.policies.get(req.policy_id)
+    robot_id, robot = require_robot(ctx, req.robot)
+    check_states(req, robot)
+    policy = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)  # the robot's latest
     config = plan_configuration(ctx.store, req.model_dump(), policy.policy_id)
-    planner = build_planner(policy, config=config)
+    planner = build_planner(policy, config=config, robot=robot)  # its box, ground, ellipse, model and step
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
         result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=req.include_tree,
                               termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms, stop=stop))
-        verification = verify_plan(result, req.start, req.goal) if req.verify and result.found else None
+        verification = verify_plan(result, req.start, req.goal, robot=robot) if req.verify and result.found else None
     request = req.model_dump(mode="json")
     stored = result.model_dump(mode="json", exclude={"tree"})
     cap = ctx.settings.plan_tree_max_nodes
@@ -137,14 +155,14 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
         stored["verified_funnels"] = funnels_record(config.funnels)
     plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id, anonymous=anonymous,
                                   keep_anonymous=ctx.settings.plan_log_max,
-                                  keep_anonymous_bytes=ctx.settings.plan_log_max_bytes)
+                                  keep_anonymous_bytes=ctx.settings.plan_log_max_bytes, robot_id=robot_id)
     fields = {k: getattr(result, k) for k in PlanResult.model_fields}
-    return PlanOutcome.model_construct(id=plan_id, created_at=None, verification=verification, request=request,
+    return PlanOutcome.model_construct(id=plan_id, robot_id=robot_id, created_at=None, verification=verification, request=request,
                                        advice=stored["advice"] or execution_advice(request), **fields)
 
 
 def _outcome(rec: PlanRecord, *, include_tree: bool) -> PlanOutcome:
-    out = PlanOutcome.model_validate({**rec.result, "id": rec.id, "created_at": rec.created_at,
+    out = PlanOutcome.model_validate({**rec.result, "id": rec.id, "robot_id": rec.robot_id, "created_at": rec.created_at,
                                       "request": rec.request,
                                       "advice": rec.result.get("advice") or execution_advice(rec.request or {})})
     if not include_tree:
@@ -160,9 +178,10 @@ def get_plan(ctx: Context, plan_id: int, *, include_tree: bool = False) -> PlanO
 
 
 def list_plans(ctx: Context, query: PlansQuery = PlansQuery()) -> PlansPage:
-    recs = ctx.store.plans.list(limit=query.limit, offset=query.offset, found=query.found)
+    robot_id = robot_id_of(ctx, query.robot)
+    recs = ctx.store.plans.list(limit=query.limit, offset=query.offset, found=query.found, robot_id=robot_id)
     items = [PlanSummary.model_validate(r) for r in recs]
-    return PlansPage.of(query, items, ctx.store.plans.count(found=query.found))
+    return PlansPage.of(query, items, ctx.store.plans.count(found=query.found, robot_id=robot_id))
 
 
 def plan_figure(ctx: Context, plan_id: int) -> bytes:
@@ -170,10 +189,11 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
     from service.figures.plan_figure import plan_figure_png
 
     plan = get_plan(ctx, plan_id, include_tree=True)
+    robot = robot_by_id(ctx, plan.robot_id)  # its box, ellipse and ground
 
     def draw() -> bytes:
         with ctx.gate.turn():
-            return plan_figure_png(plan)
+            return plan_figure_png(plan, robot=robot)
 
     return ctx.drawn.get(("plan", plan.id, plan.created_at), draw)
 
@@ -181,17 +201,18 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
 PLANNER_NAMES = list(get_args(PlannerName))
 
 
-def plan_outcomes(ctx: Context) -> dict[str, int]:
-    """Logged plans by outcome: found, no_path, time_budget_exceeded, invalid_start, invalid_goal."""
-    return ctx.store.plans.by_status()
+def plan_outcomes(ctx: Context, robot: str | None = None) -> dict[str, int]:
+    """Logged plans (of the robot, when named) by outcome: found, no_path, time_budget_exceeded, invalid_start,
+    invalid_goal."""
+    return ctx.store.plans.by_status(robot_id=robot_id_of(ctx, robot))
 
 
-def plane() -> dict:
-    """What the pages draw the (xdot, y) plane with: the planning box, the apex height limit, the
-    region-of-attraction ellipse's semi-axes and the goal region's scale."""
+def plane(robot: Robot = PAPER) -> dict:
+    """What the pages draw the (xdot, y) plane of `robot` with: its planning box, its apex height limit (its leg
+    length), its region-of-attraction ellipse's semi-axes and the goal region's scale."""
     from service.planning.goal import GOAL_V
-    from workers.model import OrbitalLyapunov
 
-    d1, d2 = OrbitalLyapunov().deltas
-    return {"xdot": list(_VALID.box.xdot), "y": list(_VALID.box.y), "min_height": _VALID.min_height,
+    valid = StateValidity.for_robot(robot)
+    d1, d2 = robot.lyapunov().deltas
+    return {"robot": robot.name, "xdot": list(valid.box.xdot), "y": list(valid.box.y), "min_height": valid.min_height,
             "d_xdot": float(d1), "d_y": float(d2), "goal_v": GOAL_V}
