@@ -172,7 +172,8 @@ def report(results: dict, families, sigmas, methods, courses: int, cfg: dict) ->
 
 
 def figure(path: str, results: dict, families, sigmas, methods) -> None:
-    """Success against difficulty, a panel per family, one line per method (dashed: with pushes)."""
+    """Success against difficulty, a panel per family, one line per method and push sigma (a colour per method;
+    solid without pushes, dashed with)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -181,13 +182,13 @@ def figure(path: str, results: dict, families, sigmas, methods) -> None:
     fig, axes = plt.subplots(1, len(families), figsize=(4.2 * len(families), 3.8), squeeze=False)
     for ax, f in zip(axes[0], families):
         _, option, levels, _ = FAMILIES[f]
-        for m, marker in zip(methods, "osD^"):
+        for i, (m, marker) in enumerate(zip(methods, "osD^")):
             for s, ls in zip(sigmas, ("-", "--", ":")):
                 ys = []
                 for lv in levels:
                     rows = [r for r in results.values() if r["key"][:4] == [f, lv, s, m]]
                     ys.append(100 * sum(r["success"] for r in rows) / len(rows) if rows else np.nan)
-                ax.plot(levels, ys, marker=marker, ls=ls, label=f"{m}, sigma {s:g}")
+                ax.plot(levels, ys, marker=marker, ls=ls, color=f"C{i}", label=f"{m}, sigma {s:g}")
         ax.set_title(f)
         ax.set_xlabel(f"{option} (m)")
         ax.set_ylim(-2, 102)
