@@ -102,3 +102,28 @@ def test_with_no_ground_ahead_the_laws_answer_without_raising():
     assert law.last.second is None and law.last.v2 == math.inf
     with pytest.raises(ValueError, match="one of"):
         make_terrain_law("policy", terrain)
+
+
+@pytest.mark.parametrize("a_end,b_start", [(0.9, 3.0), (1.0, 3.6)])
+def test_the_preview_keeps_a_foothold_for_the_step_after_where_the_greedy_step_leaves_none(a_end, b_start):
+    """Ground to a_end, a gap, ground from b_start: the cycle's own step from X = 0 lands before the gap, and from its
+    next apex no angle reaches ground (the angles' measure there, brute force on the descent, is 0); the law's step
+    lands with the margin and leaves a next apex with admissible footing and a valid relative state."""
+    from workers.control_laws import make_law
+    from workers.model.descent import descend
+
+    terrain = Terrain(((-2.0, a_end, 0.0), (b_start, 10.0, 0.0)))
+    plant = make_terrain_propagator(terrain, "fast")
+    s = (0.0, *GOAL)
+    greedy = plant.propagate(s, make_law("online", None).control(GOAL, GOAL))
+    assert greedy.ok
+    thetas = np.linspace(-0.5, 1.0, 1501)
+    assert not any(descend(terrain, greedy.next_state, th).ok for th in thetas)
+    law = FootholdLaw(terrain)
+    out = plant.propagate(s, law.control_at(s, GOAL))
+    assert law.last.mode == FootholdMode.PREVIEW
+    assert_lands_with_margin(terrain, out, law.margin)
+    landed = [th for th in thetas if descend(terrain, out.next_state, th).ok]
+    assert len(landed) * (thetas[1] - thetas[0]) >= PREVIEW_WIDTH
+    rel = (out.next_state[1], out.next_state[2] - out.descent.height)
+    assert 0 < rel[0] < 7 and 1.0 < rel[1] < 2.0
