@@ -4,7 +4,7 @@
                                       [--families stairs,stones,rough] [--methods blind,online-foothold,nmpc]
                                       [--state PATH] [--figure docs/figures/terrain.png] [--publish] [--db URL]
 
-Families and levels: stairs (updown flights, step height 0.05, 0.1, 0.15, 0.2 m; tread 0.5 m), stepping stones
+Families and levels: stairs (flights up and down, or --stairs-direction up or down; step height 0.05, 0.1, 0.15, 0.2 m; tread 0.5 m), stepping stones
 (stones 0.6 m, gap 0.1, 0.2, 0.3, 0.5 m), rough ground (0.25 m segments, sigma 0.02, 0.05, 0.1 m): 20 m courses
 of workers.model.terrain_courses.generate, seeds 0..courses-1, each one seeded trial per push sigma (ellipse units,
 at every apex) and method, on the plant (the reference path by default: every step re-simulated there). A trial
@@ -58,10 +58,12 @@ def _init(db: str | None) -> None:
     _proc["policy"] = policy() if db else None
 
 
-def terrain_of(family: str, level: float, course: int):
+def terrain_of(family: str, level: float, course: int, stairs_direction: str = "updown"):
     from workers.model import terrain_courses
 
     kind, option, _, fixed = FAMILIES[family]
+    if family == "stairs":
+        fixed = {**fixed, "direction": stairs_direction}
     return terrain_courses.generate(kind, seed=course, **{option: level, **fixed})
 
 
@@ -72,7 +74,7 @@ def trial(task) -> dict:
     from service.planning.result import PlanResult
 
     family, level, sigma, method, course, cfg = task
-    terrain = terrain_of(family, level, course)
+    terrain = terrain_of(family, level, course, cfg.get("stairs_direction", "updown"))
     pol = _proc.get("policy")
     name = ("policy" if pol is not None else "online") if method == "blind" else method
     options = {"budget_ms": cfg["nmpc_budget_ms"], "seed": course} if method == "nmpc" else {}
@@ -122,7 +124,8 @@ def _rate(rows) -> str:
 def report(results: dict, families, sigmas, methods, courses: int, cfg: dict) -> str:
     out = [f"machine: {machine()}\n",
            f"## {courses} courses per family and level, 20 m each; start {tuple(cfg['start'])}, goal gait "
-           f"{tuple(cfg['goal'])} beyond X = {cfg['goal_x']:g} m; {cfg['plant']} plant; NMPC budget "
+           f"{tuple(cfg['goal'])} beyond X = {cfg['goal_x']:g} m; stairs {cfg.get('stairs_direction', 'updown')}; "
+           f"{cfg['plant']} plant; NMPC budget "
            f"{cfg['nmpc_budget_ms']:.2f} ms a decision\n"]
     by = {}
     for r in results.values():
@@ -210,6 +213,8 @@ def main() -> None:
     ap.add_argument("--start", default="2.0,1.3", help="the start gait (xdot, y) at X = 0")
     ap.add_argument("--goal", default="2.0,1.3", help="the goal gait (xdot, y)")
     ap.add_argument("--goal-x", type=float, default=20.0)
+    ap.add_argument("--stairs-direction", choices=("updown", "up", "down"), default="updown",
+                    help="the stairs' flights (up and down ignore the course's seed: only the pushes differ)")
     ap.add_argument("--nmpc-budget-ms", type=float, help="default: the foothold-aware law's mean, calibrated")
     ap.add_argument("--state", default="terrain-bench.jsonl", help="the resumable results file")
     ap.add_argument("--figure", help="success against difficulty (PNG), e.g. docs/figures/terrain.png")
@@ -223,7 +228,8 @@ def main() -> None:
     state = Path(args.state)
     meta, done = load_state(state)
     cfg = {"plant": args.plant, "start": [float(v) for v in args.start.split(",")],
-           "goal": [float(v) for v in args.goal.split(",")], "goal_x": args.goal_x, "db": bool(args.db)}
+           "goal": [float(v) for v in args.goal.split(",")], "goal_x": args.goal_x, "db": bool(args.db),
+           "stairs_direction": args.stairs_direction}
     if meta is not None:
         if {k: meta[k] for k in cfg} != cfg:
             raise SystemExit(f"{state} holds a run with other settings ({meta}): delete it or pass them")
