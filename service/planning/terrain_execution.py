@@ -51,6 +51,7 @@ class TerrainTrial(Trial):
     end_x: float = Field(description="X at the last apex reached")
     energy: float = Field(0.0, description="the trial's energy (J), every step's")
     goal_x: float | None = None
+    records: list[TerrainStep]  # declared again: pydantic serialises a field by its declared type
 
     @property
     def distance(self) -> float:

@@ -139,3 +139,16 @@ def test_every_controller_runs_on_a_terrain_plant(plan):
         assert all(r.apex is not None for r in t.records) and t.records[0].phase == "plan"
         if name in TERRAIN_CONTROLLERS:
             assert t.success, (name, t.reason)
+
+
+def test_a_terrain_trial_serialises_its_steps_terrain_fields_and_reads_back():
+    from service.planning.terrain_execution import TerrainTrial
+
+    terrain = tc.rough(sigma=0.05, seed=1)
+    ex = Executor(make_terrain_controller("online-foothold", None, GOAL, terrain), _empty(), (0.0, *START), GOAL,
+                  plant=Plant("fast", terrain=terrain), goal_x=4.0)
+    t = ex.trial(0, 0)
+    d = t.model_dump(mode="json")
+    assert d["failure"] is None and d["end_x"] == t.end_x and d["records"][0]["foothold"] == list(t.records[0].foothold)
+    assert d["records"][0]["law_mode"] == t.records[0].law_mode and d["records"][0]["apex"] == [0.0, *START]
+    assert TerrainTrial.model_validate(d) == t
