@@ -58,6 +58,7 @@ nav:
   - Design:
       - Architecture: design/architecture.md
       - The model: design/model.md
+      - Robots: design/robots.md
       - The model on terrain: design/terrain.md
       - Control on terrain: design/terrain-control.md
       - The store: design/store.md
