@@ -36,6 +36,10 @@ U_SCALE = u_scale(DEFAULT_PARAMS)
 #: objective and constraint assigned where the step fails or does not move forward
 PENALTY = 10.0
 GRADIENTS = ("exact", "fd")
+#: How a chunk's initial conditions are solved (workers/trajopt/solver.py): "neighbour", each after its nearest
+#: neighbour, warm started from its solution, SLSQP driven directly; "legacy", the code before it (the chunk in
+#: its given order, scipy's `minimize`), kept to compare against (bench/solver.py).
+SOLVERS = ("neighbour", "legacy")
 
 
 def is_penalty(f: float) -> bool:
@@ -111,10 +115,13 @@ class OptimiseSettings:
     # the nominal robot's params whose force and time units the solver uses, when `params` is a model of the plant
     # with errors (the online-adaptive law's estimate): its scaling and step stay the robot's. None: params' own.
     units: HopperParams | None = None
+    solver: str = "neighbour"  # SOLVERS; a stored job without it (before it) reads as the default
 
     def __post_init__(self) -> None:
         if self.gradients not in GRADIENTS:
             raise ValueError(f"gradients must be one of {GRADIENTS}, got {self.gradients!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -151,7 +158,7 @@ class OptimiseSettings:
             bounds=Bounds(**{k: tuple(v) for k, v in b.items()}),
             params=HopperParams(**d.get("params", {})),
             units=HopperParams(**d["units"]) if d.get("units") else None,
-            **{k: d[k] for k in ("gradients", "fd_step", "maxiter", "ftol", "feasibility_tol") if k in d},
+            **{k: d[k] for k in ("gradients", "fd_step", "maxiter", "ftol", "feasibility_tol", "solver") if k in d},
         )
 
 

@@ -17,10 +17,10 @@ import time
 import warnings
 
 import numpy as np
-from scipy.optimize import minimize
 
 from workers.trajopt.problem import U_SCALE, Bounds, DecayProblem, OptimiseSettings, is_penalty
 from workers.trajopt.result import SolveResult, SolveStatus
+from workers.trajopt.slsqp import slsqp_direct, slsqp_minimize
 
 # scipy's SLSQP exit modes that the result distinguishes (scipy/optimize/_slsqp_py.py).
 SLSQP_SUCCESS = 0
@@ -107,11 +107,10 @@ def _slsqp(problem: DecayProblem, z0: np.ndarray):
     s = problem.settings
     bounds = s.bounds.scaled(problem.u_scale)
     z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
+    run = slsqp_minimize if s.solver == "legacy" else slsqp_direct  # the same iterates; direct is faster
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return minimize(problem.objective, z0, jac=True, method="SLSQP", bounds=bounds,
-                        constraints=[{"type": "ineq", "fun": problem.constraint, "jac": problem.constraint_jac}],
-                        options={"maxiter": s.maxiter, "ftol": s.ftol})
+        return run(problem, z0, bounds, s.maxiter, s.ftol)
 
 
 def _accept(problem: DecayProblem, u: np.ndarray):
