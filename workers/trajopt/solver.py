@@ -148,7 +148,10 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         return result(SolveStatus.FIXED_POINT, u, problem.simulate(u), SolveStatus.FIXED_POINT.message, 0, 0)
     nit, last, tried = 0, None, []
     scale = problem.u_scale
-    starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale)
+    lo, hi = settings.bounds.lo / scale, settings.bounds.hi / scale
+    # the first start alone (as starting_points has it): the list is built only when it fails, as it mostly does not
+    first = ("neighbour", tuple(warm)) if warm is not None else ("theta*", (theta_star, 0.0, 0.0))
+    starts = [(first[0], np.clip(np.array(first[1], dtype=float), lo, hi))]
 
     def attempt(label: str, z0: np.ndarray):
         nonlocal nit, last
@@ -164,12 +167,17 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                 return u, sim
         return None
 
-    for n, (label, z0) in enumerate(starts, start=1):
+    n = 0
+    while n < len(starts):
+        label, z0 = starts[n]
+        n += 1
         found = attempt(label, z0)
         if found:
             st = SolveStatus.SOLVED
             msg = st.message if n == 1 else f"{st.message} (start {n}, {label}, after {', '.join(tried[:-1])})"
             return result(st, *found, msg, nit, n)
+        if n == 1:
+            starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale)
     if not search:
         u = settings.bounds.clip(last.x * scale)
         return result(SolveStatus.INFEASIBLE, u, problem.simulate(u), f"{SolveStatus.INFEASIBLE.message}; tried "
