@@ -229,28 +229,76 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     return result(st, u, problem.simulate(u), msg, nit, len(tried))
 
 
+#: Solved neighbours of the nearest one that fit the local slope of the solution, and the largest step (in the
+#: ellipse's units, relative to the distance to the nearest) the prediction may extrapolate over.
+SLOPE_NEIGHBOURS = 4
+
+
+def predicted_start(sx: np.ndarray, sz: np.ndarray, a: int, x: np.ndarray, scale: np.ndarray, settings, u_scale):
+    """The nearest solved neighbour's solution moved to x along the solution's slope (dz/dx, least squares over
+    the nearest one's own solved neighbours): on a ring or a ray of the grid, where the optimum moves smoothly, it
+    starts SLSQP nearer the optimum than the neighbour's own solution."""
+    dx = (sx - sx[a]) / scale
+    dd = np.sum(dx ** 2, axis=1)
+    dd[a] = np.inf
+    near = np.argsort(dd)[:SLOPE_NEIGHBOURS]
+    near = near[np.isfinite(dd[near]) & (dd[near] > 0)]
+    if len(near) < 2:
+        return sz[a]
+    J, *_ = np.linalg.lstsq(dx[near], sz[near] - sz[a], rcond=None)
+    z = sz[a] + ((x - sx[a]) / scale) @ J
+    lo, hi = settings.bounds.lo / u_scale, settings.bounds.hi / u_scale
+    return np.clip(z, lo, hi)
+
+
+def neighbour_order(states: np.ndarray, x_i, scale: np.ndarray) -> list[int]:
+    """An order of the chunk's initial conditions in which each one comes right after its nearest neighbour among
+    those before it (Prim's order on distances in the ellipse's units, from the one nearest the fixed point): a
+    grid's next level on the same angle or next angle on the same level, a random sample's nearest point."""
+    x = np.asarray(states, dtype=float) / scale
+    n = len(x)
+    if n == 0:
+        return []
+    first = int(np.argmin(np.sum((x - np.asarray(x_i, dtype=float) / scale) ** 2, axis=1)))
+    order, done = [first], np.zeros(n, dtype=bool)
+    done[first] = True
+    dist = np.sum((x - x[first]) ** 2, axis=1)
+    for _ in range(n - 1):
+        j = int(np.argmin(np.where(done, np.inf, dist)))
+        order.append(j)
+        done[j] = True
+        dist = np.minimum(dist, np.sum((x - x[j]) ** 2, axis=1))
+    return order
+
+
 def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, settings: OptimiseSettings,
                              ic_indices=None, ic_levels=None, angle_indices=None, warm_start: bool = True) -> list[SolveResult]:
     """Solve a chunk of initial conditions of one fixed point (what one Ray task does), each warm
-    started from the solution of the nearest one already solved (in the ellipse's own units)."""
+    started from the solution of the nearest one already solved (in the ellipse's own units). The "neighbour"
+    solver solves them in neighbour_order (the rows come back in the chunk's order); "legacy" in the chunk's order."""
     n = len(states)
     ic_indices = range(n) if ic_indices is None else ic_indices
     L = settings.lyapunov
     scale = np.array([L.s1, L.s2])
     solved_x, solved_z = [], []
     u_scale = settings.u_scale
-    out = []
-    for j in range(n):
+    out = [None] * n
+    order = range(n) if settings.solver == "legacy" else neighbour_order(states, x_i, scale)
+    for j in order:
         lv = None if ic_levels is None or ic_levels[j] is None or np.isnan(ic_levels[j]) else float(ic_levels[j])
         ai = None if angle_indices is None or angle_indices[j] is None or angle_indices[j] < 0 else int(angle_indices[j])
         warm = None
         if warm_start and solved_x:
-            d = np.sum(((np.array(solved_x) - states[j]) / scale) ** 2, axis=1)
-            warm = solved_z[int(np.argmin(d))]
+            sx = np.array(solved_x)
+            d = np.sum(((sx - states[j]) / scale) ** 2, axis=1)
+            a = int(np.argmin(d))
+            warm = solved_z[a]
+            if settings.solver != "legacy" and len(solved_x) >= 3:
+                warm = predicted_start(sx, np.array(solved_z), a, states[j], scale, settings, u_scale)
         r = solve_initial_condition(x_i, states[j], theta_star, settings, ic_index=int(ic_indices[j]), level=lv,
                                     angle_index=ai, warm=warm)
         if r.feasible and r.status == SolveStatus.SOLVED.value:
             solved_x.append(states[j])
             solved_z.append(np.array([r.theta, r.p_c, r.p_r]) / u_scale)
-        out.append(r)
+        out[j] = r
     return out
