@@ -5,7 +5,7 @@ asking for f and c, or for their gradients, at its current x). `minimize` drives
 bound and constraint standardisation and per-call array checks, which cost about three times the 3-variable
 problem's own evaluations. `slsqp_direct` runs the loop of `scipy.optimize._slsqp_py._minimize_slsqp` on one
 DecayProblem: the same state, buffers and calls, so the iterates, nit and status are those of `minimize`
-(tests/workers/trajopt/test_slsqp.py compares them on the paper grid). Where the routine is missing (older
+(tests/workers/test_trajopt_solvers.py compares them on rows of the paper grid). Where the routine is missing (older
 scipy) or different, it is `minimize`.
 """
 

@@ -47,7 +47,7 @@ def touchdown_angle(y_k: float, l0: float) -> float:
 
 
 def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None,
-                    scale: np.ndarray = U_SCALE) -> list[tuple[str, np.ndarray]]:
+                    scale: np.ndarray = U_SCALE, prior=None) -> list[tuple[str, np.ndarray]]:
     """(label, z) starts in scaled units (rad, and the robot's force unit `scale`[1]: kN for the paper), best
     first. The forces of the starts are so many force units (2: a fifth of the paper's bound), the angles are
     relative to the touchdown angle of y_k / l0: both the same numbers for a dynamically similar robot."""
@@ -57,6 +57,8 @@ def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None
     raw: list[tuple[str, tuple]] = []
     if warm is not None:
         raw.append(("neighbour", tuple(warm)))
+    if prior is not None:  # warm was predicted from it: the neighbour's own solution next, today's first start
+        raw.append(("neighbour's solution", tuple(prior)))
     raw.append(("theta*", (t, 0.0, 0.0)))
     if t < td:
         raw += [("touchdown", (td, 0.0, 0.0)), ("touchdown+push", (td, 0.0, 2.0)), ("touchdown+brake", (td, 2.0, 0.0))]
@@ -124,10 +126,13 @@ def _accept(problem: DecayProblem, u: np.ndarray):
 
 def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSettings, *, ic_index: int = 0,
                             level: float | None = None, angle_index: int | None = None,
-                            warm: np.ndarray | None = None, search: bool = True) -> SolveResult:
+                            warm: np.ndarray | None = None, search: bool = True,
+                            prior: np.ndarray | None = None) -> SolveResult:
     """Solve Eqs. 5-7 for one initial condition; never raises for a failed solve. warm: a scaled
     control to try first (the solution of a neighbouring initial condition). search=False: give up
-    after the starts (the online controller's first, tighter attempt: the search costs ~0.25 s)."""
+    after the starts (the online controller's first, tighter attempt: the search costs ~0.25 s). prior: the
+    neighbour's own solution when warm is a prediction from it: tried next when warm fails, and also when warm's
+    optimum lies more than JUMP from it (another basin, maybe a dearer one): the cheaper of the two stands."""
     t0 = time.perf_counter()
     problem = DecayProblem(x_i, x_k, settings)
     base = dict(ic_index=int(ic_index), level=level, angle_index=angle_index, xdot=float(x_k[0]), y=float(x_k[1]),
@@ -175,9 +180,14 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         if found:
             st = SolveStatus.SOLVED
             msg = st.message if n == 1 else f"{st.message} (start {n}, {label}, after {', '.join(tried[:-1])})"
+            if n == 1 and prior is not None and np.max(np.abs(found[0] / scale - prior)) > JUMP:
+                other = attempt("neighbour's solution", prior)
+                if other and other[1][1][0] < found[1][1][0]:
+                    return result(st, *other, f"{st.message} (the neighbour's solution: cheaper than the "
+                                  "predicted start's optimum)", nit, 2)
             return result(st, *found, msg, nit, n)
         if n == 1:
-            starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale)
+            starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
     if not search:
         u = settings.bounds.clip(last.x * scale)
         return result(SolveStatus.INFEASIBLE, u, problem.simulate(u), f"{SolveStatus.INFEASIBLE.message}; tried "
@@ -229,9 +239,11 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     return result(st, u, problem.simulate(u), msg, nit, len(tried))
 
 
-#: Solved neighbours of the nearest one that fit the local slope of the solution, and the largest step (in the
-#: ellipse's units, relative to the distance to the nearest) the prediction may extrapolate over.
+#: Solved neighbours of the nearest one that fit the local slope of the solutions.
 SLOPE_NEIGHBOURS = 4
+#: A predicted start's optimum this far (scaled units, any component) from the neighbour's solution is checked
+#: against the optimum from the neighbour's solution (measured on the whole box: a jump to another basin).
+JUMP = 0.5
 
 
 def predicted_start(sx: np.ndarray, sz: np.ndarray, a: int, x: np.ndarray, scale: np.ndarray, settings, u_scale):
@@ -241,7 +253,7 @@ def predicted_start(sx: np.ndarray, sz: np.ndarray, a: int, x: np.ndarray, scale
     dx = (sx - sx[a]) / scale
     dd = np.sum(dx ** 2, axis=1)
     dd[a] = np.inf
-    near = np.argsort(dd)[:SLOPE_NEIGHBOURS]
+    near = np.argsort(np.round(dd, 9), kind="stable")[:SLOPE_NEIGHBOURS]  # ties by index, as in neighbour_order
     near = near[np.isfinite(dd[near]) & (dd[near] > 0)]
     if len(near) < 2:
         return sz[a]
@@ -259,12 +271,15 @@ def neighbour_order(states: np.ndarray, x_i, scale: np.ndarray) -> list[int]:
     n = len(x)
     if n == 0:
         return []
-    first = int(np.argmin(np.sum((x - np.asarray(x_i, dtype=float) / scale) ** 2, axis=1)))
+    # distances rounded: a grid's ties (equal steps) are broken by index, not by the rounding of the robot's units,
+    # so that a dynamically similar robot's table is solved in the same order
+    tie = lambda d: np.round(d, 9)  # noqa: E731
+    first = int(np.argmin(tie(np.sum((x - np.asarray(x_i, dtype=float) / scale) ** 2, axis=1))))
     order, done = [first], np.zeros(n, dtype=bool)
     done[first] = True
     dist = np.sum((x - x[first]) ** 2, axis=1)
     for _ in range(n - 1):
-        j = int(np.argmin(np.where(done, np.inf, dist)))
+        j = int(np.argmin(np.where(done, np.inf, tie(dist))))
         order.append(j)
         done[j] = True
         dist = np.minimum(dist, np.sum((x - x[j]) ** 2, axis=1))
@@ -287,16 +302,18 @@ def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, setting
     for j in order:
         lv = None if ic_levels is None or ic_levels[j] is None or np.isnan(ic_levels[j]) else float(ic_levels[j])
         ai = None if angle_indices is None or angle_indices[j] is None or angle_indices[j] < 0 else int(angle_indices[j])
-        warm = None
+        warm = prior = None
         if warm_start and solved_x:
             sx = np.array(solved_x)
             d = np.sum(((sx - states[j]) / scale) ** 2, axis=1)
-            a = int(np.argmin(d))
+            a = int(np.argmin(d if settings.solver == "legacy" else np.round(d, 9)))
             warm = solved_z[a]
             if settings.solver != "legacy" and len(solved_x) >= 3:
+                prior = warm
                 warm = predicted_start(sx, np.array(solved_z), a, states[j], scale, settings, u_scale)
+                prior = None if np.array_equal(warm, prior) else prior
         r = solve_initial_condition(x_i, states[j], theta_star, settings, ic_index=int(ic_indices[j]), level=lv,
-                                    angle_index=ai, warm=warm)
+                                    angle_index=ai, warm=warm, prior=prior)
         if r.feasible and r.status == SolveStatus.SOLVED.value:
             solved_x.append(states[j])
             solved_z.append(np.array([r.theta, r.p_c, r.p_r]) / u_scale)
