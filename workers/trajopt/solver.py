@@ -131,8 +131,8 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     """Solve Eqs. 5-7 for one initial condition; never raises for a failed solve. warm: a scaled
     control to try first (the solution of a neighbouring initial condition). search=False: give up
     after the starts (the online controller's first, tighter attempt: the search costs ~0.25 s). prior: the
-    neighbour's own solution when warm is a prediction from it: tried next when warm fails, and also when warm's
-    optimum lies more than JUMP from it (another basin, maybe a dearer one): the cheaper of the two stands."""
+    neighbour's own solution when warm is a prediction from it: tried next when warm fails, and also when the
+    optimum found from warm lies more than JUMP from warm (another basin, maybe a dearer one): the cheaper stands."""
     t0 = time.perf_counter()
     problem = DecayProblem(x_i, x_k, settings)
     base = dict(ic_index=int(ic_index), level=level, angle_index=angle_index, xdot=float(x_k[0]), y=float(x_k[1]),
@@ -180,7 +180,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         if found:
             st = SolveStatus.SOLVED
             msg = st.message if n == 1 else f"{st.message} (start {n}, {label}, after {', '.join(tried[:-1])})"
-            if n == 1 and prior is not None and np.max(np.abs(found[0] / scale - prior)) > JUMP:
+            if n == 1 and prior is not None and np.max(np.abs(found[0] / scale - starts[0][1])) > JUMP:
                 other = attempt("neighbour's solution", prior)
                 if other and other[1][1][0] < found[1][1][0]:
                     return result(st, *other, f"{st.message} (the neighbour's solution: cheaper than the "
@@ -241,9 +241,9 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
 
 #: Solved neighbours of the nearest one that fit the local slope of the solutions.
 SLOPE_NEIGHBOURS = 4
-#: A predicted start's optimum this far (scaled units, any component) from the neighbour's solution is checked
-#: against the optimum from the neighbour's solution (measured on the whole box: a jump to another basin).
-JUMP = 0.5
+#: An optimum this far (scaled units, any component) from its predicted start is checked against the optimum from
+#: the neighbour's own solution (measured on the whole box: a jump to another, dearer basin).
+JUMP = 1.0
 
 
 def predicted_start(sx: np.ndarray, sz: np.ndarray, a: int, x: np.ndarray, scale: np.ndarray, settings, u_scale):
