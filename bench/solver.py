@@ -39,8 +39,8 @@ def _grid(spec) -> list[tuple[float, float]]:
 
 def table_specs(box_fixed: int) -> dict:
     from workers.jobspec import build_optimise_spec
-    from workers.sampler import GridSampler
     from workers.model.lyapunov import evenly_spaced_levels
+    from workers.sampler import GridSampler
 
     box = _grid(BOX_FIXED)
     pick = np.linspace(0, len(box) - 1, box_fixed).round().astype(int)

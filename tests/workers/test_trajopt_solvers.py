@@ -14,8 +14,8 @@ from workers.model.lyapunov import evenly_spaced_levels
 from workers.reference_data.compare import compare_with_paper
 from workers.sampler import GridSampler
 from workers.trajopt import DecayProblem, OptimiseSettings, solve_initial_conditions
+from workers.trajopt.neighbours import neighbour_order
 from workers.trajopt.slsqp import slsqp_direct, slsqp_minimize
-from workers.trajopt.solver import neighbour_order
 
 
 @pytest.fixture(scope="module")
