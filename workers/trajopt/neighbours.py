@@ -23,7 +23,13 @@ def predicted_start(sx: np.ndarray, sz: np.ndarray, a: int, x: np.ndarray, scale
     near = near[np.isfinite(dd[near]) & (dd[near] > 0)]
     if len(near) < 2:
         return sz[a]
-    J, *_ = np.linalg.lstsq(dx[near], sz[near] - sz[a], rcond=None)
+    A, dz = dx[near], sz[near] - sz[a]
+    n = A.T @ A  # the normal equations, 2 x 2 (lstsq costs ten times more)
+    det = n[0, 0] * n[1, 1] - n[0, 1] * n[1, 0]
+    if abs(det) > 1e-9 * (n[0, 0] + n[1, 1]) ** 2:
+        J = np.array([[n[1, 1], -n[0, 1]], [-n[1, 0], n[0, 0]]]) @ (A.T @ dz) / det
+    else:  # the neighbours on one line: the least-norm slope
+        J, *_ = np.linalg.lstsq(A, dz, rcond=None)
     z = sz[a] + ((x - sx[a]) / scale) @ J
     lo, hi = settings.bounds.lo / u_scale, settings.bounds.hi / u_scale
     return np.clip(z, lo, hi)

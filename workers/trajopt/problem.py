@@ -20,9 +20,11 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 from numba import njit
 
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
 from workers.model import fast
+from workers.model.propagator import params_array
 from workers.model.robot import force_unit, robot_dt
+from workers.model.status import StepStatus
 
 
 def u_scale(params: HopperParams) -> np.ndarray:
@@ -264,9 +266,15 @@ class DecayProblem:
     def simulate(self, u: np.ndarray):
         """(ok, mcot, next states, V_next) for the controls u (rows), one batched call."""
         s = self.settings
-        u = np.atleast_2d(u)
-        b = apex_map(np.tile(self.x_k, (len(u), 1)), u, s.params, dt=self._dt, parallel=False)
-        ok = b.ok & (b.distance > 0.0)
-        v_next = s.lyapunov.value(b.next_states, self.x_i)
-        self.nfev += len(u)
-        return ok, b.mcot, b.next_states, v_next
+        u = np.ascontiguousarray(np.atleast_2d(u), dtype=np.float64)
+        if not np.isfinite(u).all():  # as apex_map refuses them
+            raise ValueError(f"controls are not all finite: {u}")
+        # apex_map's fast path (FastPropagator.batch, serial) without its per-call checks: the same kernel and numbers
+        n = len(u)
+        out, status = np.empty((n, fast.N_OUT)), np.empty(n, dtype=np.int8)
+        fast.step_batch(np.tile(self.x_k, (n, 1)), u, params_array(s.params), self._dt, out, status)
+        ok = (status == StepStatus.OK) & (out[:, fast.OUT_DISTANCE] > 0.0)
+        next_states = out[:, :2]
+        v_next = s.lyapunov.value(next_states, self.x_i)
+        self.nfev += n
+        return ok, out[:, fast.OUT_MCOT], next_states, v_next
