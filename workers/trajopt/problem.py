@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 from numba import njit
 
-from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov
+from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
 from workers.model import fast
 from workers.model.propagator import params_array
 from workers.model.robot import force_unit, robot_dt
@@ -266,6 +266,10 @@ class DecayProblem:
     def simulate(self, u: np.ndarray):
         """(ok, mcot, next states, V_next) for the controls u (rows), one batched call."""
         s = self.settings
+        if s.solver == "legacy":  # today's call, its cost kept for the side-by-side bench
+            b = apex_map(np.tile(self.x_k, (len(u := np.atleast_2d(u)), 1)), u, s.params, dt=self._dt, parallel=False)
+            self.nfev += len(u)
+            return b.ok & (b.distance > 0.0), b.mcot, b.next_states, s.lyapunov.value(b.next_states, self.x_i)
         u = np.ascontiguousarray(np.atleast_2d(u), dtype=np.float64)
         if not np.isfinite(u).all():  # as apex_map refuses them
             raise ValueError(f"controls are not all finite: {u}")

@@ -164,6 +164,8 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     # the first start alone (as starting_points has it): the list is built only when it fails, as it mostly does not
     first = ("neighbour", tuple(warm)) if warm is not None else ("theta*", (theta_star, 0.0, 0.0))
     starts = [(first[0], np.clip(np.array(first[1], dtype=float), lo, hi))]
+    if settings.solver == "legacy":  # today's cost: every start built at once
+        starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
 
     def attempt(label: str, z0: np.ndarray):
         nonlocal nit, last
@@ -193,7 +195,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                     return result(st, *other, f"{st.message} (the neighbour's solution: cheaper than the "
                                   "predicted start's optimum)", nit, 2)
             return result(st, *found, msg, nit, n)
-        if n == 1:
+        if n == 1 and len(starts) == 1:
             starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
     if not search:
         u = settings.bounds.clip(last.x * scale)
