@@ -67,6 +67,7 @@ nav:
       - results/index.md
       - The model: results/model.md
       - The main job: results/optimise.md
+      - The solver per initial condition: results/solver.md
       - Coverage: results/coverage.md
       - The policy: results/policy.md
       - Planning: results/plan.md
