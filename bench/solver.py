@@ -9,8 +9,8 @@ job's chunk_size initial conditions of one fixed point, `solve_initial_condition
 from bench/scale.py's 600 x 451, all 451 initial conditions of each). Figures per initial condition (all rows,
 the fixed points' own included, as the issue counts them): solver time (solve_time summed over the rows, median
 of the repeats), SLSQP iterations, trajectories simulated, starts tried; the feasible share; and the largest
-MCOT difference new - old over the rows both solve (the invariant: <= 1e-6), with the rows only one of them
-solves. Target (issue 33): paper grid <= 0.5 ms per initial condition (1.43 ms before).
+MCOT difference new - old over the rows both solve (the invariant: <= 1e-6), the rows dearer and cheaper by more
+than 1e-6, and the rows only one of them solves. Target (issue 33): paper grid <= 0.5 ms per initial condition (1.43 ms before).
 """
 
 from __future__ import annotations
@@ -71,6 +71,7 @@ def compare(old: list, new: list) -> dict:
     both = [(a, b) for a, b in zip(old, new) if a.feasible and b.feasible]
     diff = [b.step_mcot - a.step_mcot for a, b in both]
     return {"max_diff": max(diff) if diff else float("nan"), "min_diff": min(diff) if diff else float("nan"),
+            "dearer": sum(d > 1e-6 for d in diff), "cheaper": sum(d < -1e-6 for d in diff),
             "only_old": sum(a.feasible and not b.feasible for a, b in zip(old, new)),
             "only_new": sum(b.feasible and not a.feasible for a, b in zip(old, new))}
 
@@ -101,12 +102,14 @@ def run(names: list[str], repeat: int, box_fixed: int) -> str:
                           f"{np.mean([x.nit for x in r]):.2f}", f"{np.mean([x.nfev for x in r]):.1f}",
                           f"{np.mean([x.starts for x in r]):.2f}", f"{100 * np.mean([x.feasible for x in r]):.2f} %",
                           "" if s == "legacy" else f"{c['max_diff']:.2e}",
+                          "" if s == "legacy" else f"{c['dearer']} / {c['cheaper']}",
                           "" if s == "legacy" else f"{c['only_old']} / {c['only_new']}"))
         ratio = statistics.median(times["legacy"]) / statistics.median(times["neighbour"])
         lines.append(f"{name}: legacy / neighbour solver time per initial condition {ratio:.2f}x")
     lines += ["", markdown_table(("table", "solver", "fixed points x ICs", "solver ms per IC: median (runs)",
                                   "SLSQP iterations per IC", "trajectories per IC", "starts per IC", "feasible",
-                                  "largest MCOT new - old (rows both solve)", "rows only old / only new solves"),
+                                  "largest MCOT new - old (rows both solve)", "rows dearer / cheaper by > 1e-6",
+                                  "rows only old / only new solves"),
                                  table)]
     return "\n".join(lines)
 
