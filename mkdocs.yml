@@ -58,7 +58,9 @@ nav:
   - Design:
       - Architecture: design/architecture.md
       - The model: design/model.md
+      - Robots: design/robots.md
       - The model on terrain: design/terrain.md
+      - Control on terrain: design/terrain-control.md
       - The store: design/store.md
       - Testing: design/testing.md
       - "Tests against real parts": design/tests-real-parts.md
@@ -87,6 +89,7 @@ nav:
       - Optimal plans: results/optimal.md
       - Server resources: results/resources.md
       - Goal composition: results/goal-composition.md
+      - Control on terrain: results/terrain.md
       - Security: results/security.md
   - Findings: findings.md
 

@@ -21,16 +21,17 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from pydantic import BaseModel, Field
 
 from service.planning.controllers import Controller, StepTarget
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
 from service.planning.space import PlanningBox, StateValidity
+from service.planning.terrain_execution import terrain_trial
+from service.planning.trials import ExecutedStep, ExecutionSummary, Trial, push_of  # noqa: F401 (their old home)
 from workers.model import (PROPAGATORS, HopperParams, NoLimitCycleError, OrbitalLyapunov, StatePropagator,
                            StepStatus, find_limit_cycle, make_propagator)
 from workers.model.robot import PAPER, Robot
-from workers.online import OnlineOutcome, outcomes_described
+from workers.model.terrain import Terrain
 
 PLANTS = tuple(PROPAGATORS)
 #: The reference plant's tolerance: 1e-10 keeps it within ~1e-11 of the 1e-12 reference path (measured)
@@ -49,6 +50,8 @@ class Plant:
     stiffness_factor: float = 1.0
     leg_factor: float = 1.0
     robot: Robot = PAPER
+    #: The ground it runs on (workers.model.terrain.Terrain); None: flat ground, the flat model's state (xdot, y).
+    terrain: Terrain | None = None
 
     def __post_init__(self) -> None:
         if self.method not in PLANTS:
@@ -64,63 +67,13 @@ class Plant:
         units = {"dt": self.robot.dt} if self.method == "fast" else {"units": self.robot.params}
         return make_propagator(self.method, self.params, **PLANT_OPTIONS[self.method], **units)
 
+    def terrain_propagator(self):
+        """The plant's step on its terrain (workers.model.terrain_step.TerrainPropagator over propagator())."""
+        from workers.model.terrain_step import TerrainPropagator
 
-class ExecutedStep(BaseModel):
-    phase: str = Field(description="plan or hold")
-    state: tuple[float, float] = Field(description="the apex state the step starts from, after its push")
-    push: tuple[float, float]
-    fixed_point: tuple[float, float] = Field(description="the limit cycle the controller steers towards")
-    control: tuple[float, float, float]
-    next_state: tuple[float, float] | None = None
-    v_before: float = Field(description="V(state; fixed_point)")
-    v_next: float | None = Field(None, description="V(next_state; fixed_point)")
-    v_goal: float | None = Field(None, description="V(next_state; goal)")
-    decay_met: bool | None = Field(None, description="V(next_state; fixed_point) <= (1 - alpha) V(state; fixed_point)")
-    solve_ms: float | None = Field(None, description="the controller's time for this step's control (ms)")
-    fallback: bool | None = Field(None, description="online: no control met the decay bound; the one with the "
-                                  "smallest V(next_state) was applied (none for controllers that do not solve)")
-    online_target: OnlineOutcome | None = Field(None, description=f"online: the decay the control met "
-                                                f"({outcomes_described()})")
-    estimate: dict[str, float] | None = Field(None, description="online-adaptive: the plant's mass, stiffness and leg "
-                                              "factors as estimated when this step's control was chosen")
-
-
-class Trial(BaseModel):
-    index: int
-    success: bool = Field(description="V(x; goal) <= 0.1 at the end of the plan")
-    success_after_hold: bool = Field(description="... at the end of the holding steps")
-    reason: str = Field("", description="why the trial ended early, if it did")
-    steps: int = Field(description="steps taken, the holding ones included")
-    replans: int = 0
-    estimate: dict[str, float] | None = Field(None, description="online-adaptive: the final estimate of the plant's "
-                                              "mass, stiffness and leg factors")
-    v_goal: float | None = Field(None, description="V(x; goal) at the end of the plan")
-    v_goal_after_hold: float | None = None
-    largest_v: float | None = Field(None, description="the largest V(next_state; fixed_point) of the trial")
-    end_state: tuple[float, float] | None = Field(None, description="where a push threw the state out of the valid "
-                                                  "states, when one did (the trial ended there)")
-    records: list[ExecutedStep]
-
-
-class ExecutionSummary(BaseModel):
-    controller: str
-    trials: int
-    success_rate: float
-    success_after_hold_rate: float
-    median_steps: float
-    largest_v: float | None
-    mean_replans: float
-    failures: dict[str, int] = Field(description="trials that ended early, by reason")
-    elapsed_s: float
-    solve_ms_median: float | None = Field(None, description="the controller's time per step (ms), median over steps")
-    solve_ms_p99: float | None = Field(None, description="... its 99th percentile")
-    fallback_steps: int = Field(0, description="steps where no control met the decay bound (online)")
-
-
-def push_of(rng: np.random.Generator, sigma: float, lyapunov: OrbitalLyapunov) -> tuple[float, float]:
-    """delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I): sigma in ellipse units (the robot's: its lyapunov's s1, s2)."""
-    xi = rng.standard_normal(2)
-    return (sigma * lyapunov.s1 * float(xi[0]), sigma * lyapunov.s2 * float(xi[1]))
+        if self.terrain is None:
+            raise ValueError("the plant has no terrain")
+        return TerrainPropagator(self.propagator(), self.terrain)
 
 
 class Executor:
@@ -128,12 +81,24 @@ class Executor:
     ellipse (lyapunov, unless given) sets the pushes' units, its box the valid states, its model the hold's cycle."""
 
     def __init__(self, controller: Controller, plan: PlanResult, start, goal, *, plant: Plant = Plant(),
-                 push_sigma: float = 0.0, hold: int = 3, lyapunov: OrbitalLyapunov | None = None):
+                 push_sigma: float = 0.0, hold: int = 3, lyapunov: OrbitalLyapunov | None = None,
+                 goal_x: float | None = None):
+        """On a plant with a terrain (service/planning/terrain_execution.py): start is the apex (X, xdot, Y), and
+        goal_x, when given, the position beyond which the goal gait must be reached."""
         robot = plant.robot
         lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
         self.robot = robot
         self.controller = controller
         self.plan = plan
+        self.terrain_plant = None if plant.terrain is None else plant.terrain_propagator()
+        if self.terrain_plant is not None:
+            if len(start) != 3:
+                raise ValueError(f"on a terrain the start is the apex (X, xdot, Y), got {tuple(start)!r}")
+            self.start3 = tuple(float(v) for v in start)
+            start = (self.start3[1], self.start3[2] - float(plant.terrain.height_at(self.start3[0])))
+        elif goal_x is not None:
+            raise ValueError("a goal position goal_x needs a plant on a terrain")
+        self.goal_x = None if goal_x is None else float(goal_x)
         self.start = (float(start[0]), float(start[1]))
         self.goal = (float(goal[0]), float(goal[1]))
         self.plant = plant
@@ -155,6 +120,8 @@ class Executor:
         return self._hold_target
 
     def trial(self, index: int, seed: int) -> Trial:
+        if self.terrain_plant is not None:
+            return terrain_trial(self, index, seed)
         rng = np.random.default_rng([seed, index])
         L = self.lyapunov
         self.controller.start_trial(rng)
@@ -241,7 +208,9 @@ class Executor:
         trials = len(results)
         failures: dict[str, int] = {}
         for r in results:
-            if r.reason:
+            if getattr(r, "failure", None):  # on a terrain: tripped, missed, ...
+                failures[r.failure] = failures.get(r.failure, 0) + 1
+            elif r.reason:
                 key = r.reason.split(": ", 1)[0] if r.reason.startswith("step") else r.reason.split(" (")[0]
                 key = "a step failed" if key.startswith("step") else "pushed out of the valid states"
                 failures[key] = failures.get(key, 0) + 1

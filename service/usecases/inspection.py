@@ -11,11 +11,13 @@ from db.store import SAMPLE_ORDERS, SampleFilter, StoreStats
 from service.usecases.context import Context
 from service.usecases.errors import NotFound, Unavailable
 from service.usecases.fields import Id, Offset, Page, PageQuery, view_of
+from service.usecases.robots import RobotName, robot_id_of
 
 
 class FixedPointsQuery(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
+    robot: RobotName | None = Field(None, description="only this robot's fixed points (default: every robot's)")
     job_id: Id | None = Field(None, description="only the fixed points of this job")
     limit: int = Field(1000, ge=1, le=10_000)
     offset: Offset = 0
@@ -114,7 +116,8 @@ def _checked(ctx: Context, f: RowsFilter, job_id: int | None = None) -> SampleFi
 
 def fixed_points(ctx: Context, query: FixedPointsQuery = FixedPointsQuery()) -> list[FixedPointView]:
     _require_job(ctx, query.job_id)
-    return ctx.store.fixed_points.list(job_id=query.job_id, limit=query.limit, offset=query.offset)
+    return ctx.store.fixed_points.list(job_id=query.job_id, limit=query.limit, offset=query.offset,
+                                       robot_id=robot_id_of(ctx, query.robot))
 
 
 def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
@@ -153,15 +156,17 @@ def _released_at_end(rows: Iterator[ExportRow], slot) -> Iterator[ExportRow]:
 
 
 class PoliciesQuery(PageQuery):
-    pass
+    robot: RobotName | None = Field(None, description="only this robot's policies (default: every robot's)")
 
 
 PoliciesPage = Page[PolicyView]
 
 
 def list_policies(ctx: Context, query: PoliciesQuery = PoliciesQuery()) -> PoliciesPage:
-    items = [PolicyView.model_validate(p) for p in ctx.store.policies.list(limit=query.limit, offset=query.offset)]
-    return PoliciesPage.of(query, items, ctx.store.policies.count())
+    robot_id = robot_id_of(ctx, query.robot)
+    items = [PolicyView.model_validate(p) for p in ctx.store.policies.list(limit=query.limit, offset=query.offset,
+                                                                           robot_id=robot_id)]
+    return PoliciesPage.of(query, items, ctx.store.policies.count(robot_id=robot_id))
 
 
 def policy(ctx: Context, policy_id: int) -> PolicyView:
@@ -194,12 +199,17 @@ def health(ctx: Context) -> Health:
 
 
 #: The store's counts (GET /stats, `hopper db stats`): every table counted, so not for a probe.
-Stats = view_of(StoreStats, "Stats", doc="Row counts of every table, jobs by status, and the latest policy.",
-                exclude=("url",), latest_policy_id=(int | None, None))
+Stats = view_of(StoreStats, "Stats", doc="Row counts of every table, jobs by status, the latest policy, and the rows "
+                "per robot.", exclude=("url",), latest_policy_id=(int | None, None),
+                robots=(dict[str, dict[str, int]], Field(default_factory=dict, description="robot name -> rows per "
+                                                                                           "table that belong to it")))
 
 
 def stats(ctx: Context) -> Stats:
-    return Stats.model_validate(ctx.store.stats()).model_copy(update={"latest_policy_id": ctx.store.policies.latest_id()})
+    per_robot = {c.name: {k: v for k, v in vars(c).items() if k not in ("robot_id", "name")}
+                 for c in ctx.store.robots.counts()}
+    return Stats.model_validate(ctx.store.stats()).model_copy(update={"latest_policy_id": ctx.store.policies.latest_id(),
+                                                                      "robots": per_robot})
 
 
 #: The most rows the dashboard draws for one fixed point of a job (a scatter of more is unreadable anyway).
