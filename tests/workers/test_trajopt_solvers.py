@@ -104,3 +104,19 @@ def test_the_solver_setting_reads_back_and_is_checked():
     assert OptimiseSettings.from_dict(legacy.as_dict()) == legacy
     with pytest.raises(ValueError, match="solver must be one of"):
         OptimiseSettings(solver="fast")
+
+
+@pytest.mark.slow
+def test_the_neighbour_solver_loses_no_row_of_the_dense_table():
+    # bench/optimise.py's dense table, 40 x 105: none lost, none dearer than legacy's (measured: within 3e-9)
+    from bench.solver import solve_table, table_specs
+
+    spec = table_specs(2)["dense"]
+    cycles = {fp: limit_cycle_task(fp, spec.settings["params"])["theta_star"] for fp in spec.fixed_points}
+    old, _ = solve_table(spec, "legacy", cycles)
+    new, _ = solve_table(spec, "neighbour", cycles)
+    assert sum(b.feasible for b in new) >= sum(a.feasible for a in old)
+    for a, b in zip(old, new):
+        assert b.feasible or not a.feasible, (a.ic_index, b.message)
+        if a.feasible and b.feasible:
+            assert b.step_mcot <= a.step_mcot + 1e-6, (a.xdot, a.y, a.message, b.message)
