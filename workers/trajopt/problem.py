@@ -22,7 +22,9 @@ from numba import njit
 
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
 from workers.model import fast
+from workers.model.propagator import params_array
 from workers.model.robot import force_unit, robot_dt
+from workers.model.status import StepStatus
 
 
 def u_scale(params: HopperParams) -> np.ndarray:
@@ -36,6 +38,10 @@ U_SCALE = u_scale(DEFAULT_PARAMS)
 #: objective and constraint assigned where the step fails or does not move forward
 PENALTY = 10.0
 GRADIENTS = ("exact", "fd")
+#: How a chunk's initial conditions are solved (workers/trajopt/solver.py): "neighbour", each after its nearest
+#: neighbour, warm started from its solution, SLSQP driven directly; "legacy", the code before it (the chunk in
+#: its given order, scipy's `minimize`), kept to compare against (bench/solver.py).
+SOLVERS = ("neighbour", "legacy")
 
 
 def is_penalty(f: float) -> bool:
@@ -111,10 +117,13 @@ class OptimiseSettings:
     # the nominal robot's params whose force and time units the solver uses, when `params` is a model of the plant
     # with errors (the online-adaptive law's estimate): its scaling and step stay the robot's. None: params' own.
     units: HopperParams | None = None
+    solver: str = "neighbour"  # SOLVERS; a stored job without it (before it) reads as the default
 
     def __post_init__(self) -> None:
         if self.gradients not in GRADIENTS:
             raise ValueError(f"gradients must be one of {GRADIENTS}, got {self.gradients!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -151,7 +160,7 @@ class OptimiseSettings:
             bounds=Bounds(**{k: tuple(v) for k, v in b.items()}),
             params=HopperParams(**d.get("params", {})),
             units=HopperParams(**d["units"]) if d.get("units") else None,
-            **{k: d[k] for k in ("gradients", "fd_step", "maxiter", "ftol", "feasibility_tol") if k in d},
+            **{k: d[k] for k in ("gradients", "fd_step", "maxiter", "ftol", "feasibility_tol", "solver") if k in d},
         )
 
 
@@ -257,9 +266,19 @@ class DecayProblem:
     def simulate(self, u: np.ndarray):
         """(ok, mcot, next states, V_next) for the controls u (rows), one batched call."""
         s = self.settings
-        u = np.atleast_2d(u)
-        b = apex_map(np.tile(self.x_k, (len(u), 1)), u, s.params, dt=self._dt, parallel=False)
-        ok = b.ok & (b.distance > 0.0)
-        v_next = s.lyapunov.value(b.next_states, self.x_i)
-        self.nfev += len(u)
-        return ok, b.mcot, b.next_states, v_next
+        if s.solver == "legacy":  # today's call, its cost kept for the side-by-side bench
+            b = apex_map(np.tile(self.x_k, (len(u := np.atleast_2d(u)), 1)), u, s.params, dt=self._dt, parallel=False)
+            self.nfev += len(u)
+            return b.ok & (b.distance > 0.0), b.mcot, b.next_states, s.lyapunov.value(b.next_states, self.x_i)
+        u = np.ascontiguousarray(np.atleast_2d(u), dtype=np.float64)
+        if not np.isfinite(u).all():  # as apex_map refuses them
+            raise ValueError(f"controls are not all finite: {u}")
+        # apex_map's fast path (FastPropagator.batch, serial) without its per-call checks: the same kernel and numbers
+        n = len(u)
+        out, status = np.empty((n, fast.N_OUT)), np.empty(n, dtype=np.int8)
+        fast.step_batch(np.tile(self.x_k, (n, 1)), u, params_array(s.params), self._dt, out, status)
+        ok = (status == StepStatus.OK) & (out[:, fast.OUT_DISTANCE] > 0.0)
+        next_states = out[:, :2]
+        v_next = s.lyapunov.value(next_states, self.x_i)
+        self.nfev += n
+        return ok, out[:, fast.OUT_MCOT], next_states, v_next

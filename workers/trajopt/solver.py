@@ -17,10 +17,17 @@ import time
 import warnings
 
 import numpy as np
-from scipy.optimize import minimize
 
-from workers.trajopt.problem import U_SCALE, Bounds, DecayProblem, OptimiseSettings, is_penalty
+from workers.trajopt.neighbours import JUMP, neighbour_order, predicted_start
+from workers.trajopt.problem import (
+    U_SCALE,
+    Bounds,
+    DecayProblem,
+    OptimiseSettings,
+    is_penalty,
+)
 from workers.trajopt.result import SolveResult, SolveStatus
+from workers.trajopt.slsqp import slsqp_direct, slsqp_minimize
 
 # scipy's SLSQP exit modes that the result distinguishes (scipy/optimize/_slsqp_py.py).
 SLSQP_SUCCESS = 0
@@ -47,7 +54,7 @@ def touchdown_angle(y_k: float, l0: float) -> float:
 
 
 def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None,
-                    scale: np.ndarray = U_SCALE) -> list[tuple[str, np.ndarray]]:
+                    scale: np.ndarray = U_SCALE, prior=None) -> list[tuple[str, np.ndarray]]:
     """(label, z) starts in scaled units (rad, and the robot's force unit `scale`[1]: kN for the paper), best
     first. The forces of the starts are so many force units (2: a fifth of the paper's bound), the angles are
     relative to the touchdown angle of y_k / l0: both the same numbers for a dynamically similar robot."""
@@ -57,6 +64,8 @@ def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None
     raw: list[tuple[str, tuple]] = []
     if warm is not None:
         raw.append(("neighbour", tuple(warm)))
+    if prior is not None:  # warm was predicted from it: the neighbour's own solution next, today's first start
+        raw.append(("neighbour's solution", tuple(prior)))
     raw.append(("theta*", (t, 0.0, 0.0)))
     if t < td:
         raw += [("touchdown", (td, 0.0, 0.0)), ("touchdown+push", (td, 0.0, 2.0)), ("touchdown+brake", (td, 2.0, 0.0))]
@@ -107,11 +116,10 @@ def _slsqp(problem: DecayProblem, z0: np.ndarray):
     s = problem.settings
     bounds = s.bounds.scaled(problem.u_scale)
     z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
+    run = slsqp_minimize if s.solver == "legacy" else slsqp_direct  # the same iterates; direct is faster
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return minimize(problem.objective, z0, jac=True, method="SLSQP", bounds=bounds,
-                        constraints=[{"type": "ineq", "fun": problem.constraint, "jac": problem.constraint_jac}],
-                        options={"maxiter": s.maxiter, "ftol": s.ftol})
+        return run(problem, z0, bounds, s.maxiter, s.ftol)
 
 
 def _accept(problem: DecayProblem, u: np.ndarray):
@@ -125,10 +133,13 @@ def _accept(problem: DecayProblem, u: np.ndarray):
 
 def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSettings, *, ic_index: int = 0,
                             level: float | None = None, angle_index: int | None = None,
-                            warm: np.ndarray | None = None, search: bool = True) -> SolveResult:
+                            warm: np.ndarray | None = None, search: bool = True,
+                            prior: np.ndarray | None = None) -> SolveResult:
     """Solve Eqs. 5-7 for one initial condition; never raises for a failed solve. warm: a scaled
     control to try first (the solution of a neighbouring initial condition). search=False: give up
-    after the starts (the online controller's first, tighter attempt: the search costs ~0.25 s)."""
+    after the starts (the online controller's first, tighter attempt: the search costs ~0.25 s). prior: the
+    neighbour's own solution when warm is a prediction from it: tried next when warm fails, and also when the
+    optimum found from warm lies more than JUMP from warm (another basin, maybe a dearer one): the cheaper stands."""
     t0 = time.perf_counter()
     problem = DecayProblem(x_i, x_k, settings)
     base = dict(ic_index=int(ic_index), level=level, angle_index=angle_index, xdot=float(x_k[0]), y=float(x_k[1]),
@@ -149,7 +160,12 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         return result(SolveStatus.FIXED_POINT, u, problem.simulate(u), SolveStatus.FIXED_POINT.message, 0, 0)
     nit, last, tried = 0, None, []
     scale = problem.u_scale
-    starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale)
+    lo, hi = settings.bounds.lo / scale, settings.bounds.hi / scale
+    # the first start alone (as starting_points has it): the list is built only when it fails, as it mostly does not
+    first = ("neighbour", tuple(warm)) if warm is not None else ("theta*", (theta_star, 0.0, 0.0))
+    starts = [(first[0], np.clip(np.array(first[1], dtype=float), lo, hi))]
+    if settings.solver == "legacy":  # today's cost: every start built at once
+        starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
 
     def attempt(label: str, z0: np.ndarray):
         nonlocal nit, last
@@ -165,12 +181,22 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                 return u, sim
         return None
 
-    for n, (label, z0) in enumerate(starts, start=1):
+    n = 0
+    while n < len(starts):
+        label, z0 = starts[n]
+        n += 1
         found = attempt(label, z0)
         if found:
             st = SolveStatus.SOLVED
             msg = st.message if n == 1 else f"{st.message} (start {n}, {label}, after {', '.join(tried[:-1])})"
+            if n == 1 and prior is not None and np.max(np.abs(found[0] / scale - starts[0][1])) > JUMP:
+                other = attempt("neighbour's solution", prior)
+                if other and other[1][1][0] < found[1][1][0]:
+                    return result(st, *other, f"{st.message} (the neighbour's solution: cheaper than the "
+                                  "predicted start's optimum)", nit, 2)
             return result(st, *found, msg, nit, n)
+        if n == 1 and len(starts) == 1:
+            starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
     if not search:
         u = settings.bounds.clip(last.x * scale)
         return result(SolveStatus.INFEASIBLE, u, problem.simulate(u), f"{SolveStatus.INFEASIBLE.message}; tried "
@@ -225,25 +251,33 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
 def solve_initial_conditions(x_i, theta_star: float, states: np.ndarray, settings: OptimiseSettings,
                              ic_indices=None, ic_levels=None, angle_indices=None, warm_start: bool = True) -> list[SolveResult]:
     """Solve a chunk of initial conditions of one fixed point (what one Ray task does), each warm
-    started from the solution of the nearest one already solved (in the ellipse's own units)."""
+    started from the solution of the nearest one already solved (in the ellipse's own units). The "neighbour"
+    solver solves them in neighbour_order (the rows come back in the chunk's order); "legacy" in the chunk's order."""
     n = len(states)
     ic_indices = range(n) if ic_indices is None else ic_indices
     L = settings.lyapunov
     scale = np.array([L.s1, L.s2])
     solved_x, solved_z = [], []
     u_scale = settings.u_scale
-    out = []
-    for j in range(n):
+    out = [None] * n
+    order = range(n) if settings.solver == "legacy" else neighbour_order(states, x_i, scale)
+    for j in order:
         lv = None if ic_levels is None or ic_levels[j] is None or np.isnan(ic_levels[j]) else float(ic_levels[j])
         ai = None if angle_indices is None or angle_indices[j] is None or angle_indices[j] < 0 else int(angle_indices[j])
-        warm = None
+        warm = prior = None
         if warm_start and solved_x:
-            d = np.sum(((np.array(solved_x) - states[j]) / scale) ** 2, axis=1)
-            warm = solved_z[int(np.argmin(d))]
+            sx = np.array(solved_x)
+            d = np.sum(((sx - states[j]) / scale) ** 2, axis=1)
+            a = int(np.argmin(d if settings.solver == "legacy" else np.round(d, 9)))
+            warm = solved_z[a]
+            if settings.solver != "legacy" and len(solved_x) >= 3:
+                prior = warm
+                warm = predicted_start(sx, np.array(solved_z), a, states[j], scale, settings, u_scale)
+                prior = None if np.array_equal(warm, prior) else prior
         r = solve_initial_condition(x_i, states[j], theta_star, settings, ic_index=int(ic_indices[j]), level=lv,
-                                    angle_index=ai, warm=warm)
+                                    angle_index=ai, warm=warm, prior=prior)
         if r.feasible and r.status == SolveStatus.SOLVED.value:
             solved_x.append(states[j])
             solved_z.append(np.array([r.theta, r.p_c, r.p_r]) / u_scale)
-        out.append(r)
+        out[j] = r
     return out
