@@ -90,6 +90,14 @@ def register(cli: click.Group) -> None:
             return echo_json(r)
         print_robot(r)
 
+    @robots_group.command("delete", short_help="Delete a robot no row uses.")
+    @click.argument("name")
+    @db_option
+    def robots_delete(name, db_url) -> None:
+        """Delete a robot added by mistake: refused (exit 1) when rows use it, and for `paper`."""
+        robots.delete_robot(open_ctx(db_url), name)
+        click.echo(f"robot {name} deleted")
+
     @robots_group.command("add", short_help="Add a robot: from a JSON file, flags, a preset or by scaling one.")
     @click.option("--file", "file_path", metavar="PATH", help="a JSON object of the robot's fields (GET /robots/NAME's "
                   "shape: name, params {m, g, l0, k, eps, t_max}, theta, p_c_max, ...); flags override it")

@@ -48,6 +48,7 @@ class WorkFailed(UseCaseError):
 
 def translate(exc: BaseException) -> UseCaseError | None:
     """The use-case error for an exception from the layers below, or None for a bug."""
+    from db.errors import Conflict as StoreConflict
     from db.errors import InvalidDatabaseURL, StoreError
     from workers.policy import CheckpointError
 
@@ -55,6 +56,8 @@ def translate(exc: BaseException) -> UseCaseError | None:
         return exc
     if isinstance(exc, InvalidDatabaseURL):
         return InvalidRequest(str(exc))
+    if isinstance(exc, StoreConflict):  # a name taken, a robot in use: the request contradicts what is stored
+        return Conflict(str(exc))
     if isinstance(exc, (StoreError, CheckpointError)):  # the database down or busy, a refused checkpoint
         return Unavailable(str(exc), getattr(exc, "detail", ""))
     return None

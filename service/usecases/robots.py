@@ -190,6 +190,27 @@ def add_robot(ctx: Context, req: RobotRequest) -> RobotView:
     return _view(rec)
 
 
+class RobotDeleted(BaseModel):
+    name: str
+    deleted: bool = True
+
+
+def delete_robot(ctx: Context, name: str) -> RobotDeleted:
+    """Delete a robot no row uses (one added by mistake); Conflict with what uses it otherwise (what was computed for
+    it stays true only with its numbers), and for the paper's hopper, the robot every request names by default."""
+    from db.errors import InUse
+
+    if name == DEFAULT_ROBOT:
+        raise Conflict(f"{name!r} is the default robot (every request without a robot names it): it is never deleted")
+    try:
+        deleted = ctx.store.robots.delete(name)
+    except InUse as exc:
+        raise Conflict(f"{exc}; its rows per table: {exc.usage}") from None
+    if not deleted:
+        raise NotFound(f"no robot named {name!r} (GET /robots lists them)")
+    return RobotDeleted(name=name)
+
+
 def list_robots(ctx: Context) -> list[RobotView]:
     return [_view(r) for r in ctx.store.robots.list()]
 
@@ -202,5 +223,5 @@ def show_robot(ctx: Context, name: str) -> RobotView:
     return _view(rec, usage=ctx.store.robots.usage(rec.id))
 
 
-__all__ = ["ROBOT_FIELD", "RobotName", "RobotRequest", "RobotView", "add_robot", "list_robots",
+__all__ = ["ROBOT_FIELD", "RobotDeleted", "RobotName", "RobotRequest", "RobotView", "add_robot", "delete_robot", "list_robots",
            "require_robot", "robot_by_id", "robot_id_of", "robot_names", "robot_of", "show_robot"]

@@ -26,3 +26,9 @@ def add_robot(req: robots.RobotRequest, ctx: ContextDep) -> robots.RobotView:
             summary="One robot, and the rows per table that belong to it")
 def show_robot(name: Name, ctx: ContextDep) -> robots.RobotView:
     return robots.show_robot(ctx, name)
+
+
+@router.delete("/{name}", response_model=robots.RobotDeleted, responses=responses(404, 409, 422), **WRITE_ROUTE,
+               summary="Delete a robot no row uses (409 with what uses it; the paper's hopper is never deleted)")
+def delete_robot(name: Name, ctx: ContextDep) -> robots.RobotDeleted:
+    return robots.delete_robot(ctx, name)

@@ -72,3 +72,19 @@ def test_the_model_commands_take_the_robot(run):
     assert abs(small["theta_star"] - paper["theta_star"]) < 1e-8 and abs(small["mcot"] - paper["mcot"]) < 1e-8
     res = run("limit-cycle", "3", "1.5", "--robot", "ghost")
     assert res.exit_code == 2 and "no robot named 'ghost'" in res.stderr
+
+
+def test_a_robot_in_use_is_not_deleted(run, ray_cluster):
+    assert run("robots", "add", "--preset", "small").exit_code == 0
+    res = run("optimise", "--robot", "small", "--fixed-point", "2.4749,0.65", "--grid", "2x4", "--json")
+    assert res.exit_code == 0, res.output
+    job = json.loads(res.stdout)["job"]
+    assert job["status"] == "completed" and job["parameters"]["settings"]["params"]["l0"] == 0.5
+    listed = json.loads(run("jobs", "list", "--robot", "small", "--json").stdout)
+    assert [j["id"] for j in listed] == [job["id"]] and json.loads(run("jobs", "list", "--robot", "paper",
+                                                                       "--json").stdout) == []
+    res = run("robots", "delete", "small")
+    assert res.exit_code == 1 and "is used by 1 job" in res.stderr
+    assert run("robots", "add", "--name", "spare").exit_code == 0
+    assert run("robots", "delete", "spare").exit_code == 0
+    assert [r["name"] for r in json.loads(run("robots", "list", "--json").stdout)] == ["paper", "small"]

@@ -63,3 +63,19 @@ def test_a_plan_for_a_robot_checks_its_own_box(client):
     client.post("/robots", json={"name": "tall", "params": {"l0": 1.2}, "y_range": [1.2, 2.4]})
     r = client.post("/plan", json={"robot": "tall", "start": [2, 1.2], "goal": [5, 1.5]})
     assert r.status_code == 422 and r.json()["detail"].startswith("start: apex height 1.2 m is not above the limit 1.2 m")
+
+
+def test_a_robot_in_use_is_not_deleted_and_an_unused_one_is(client):
+    from db.records import JobKind
+
+    small = client.post("/robots", json={"preset": "small"}).json()
+    client.post("/robots", json={"name": "typo", "params": {"m": 81.0}})
+    client.app.state.context.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, robot_id=small["id"])
+    r = client.delete("/robots/small")
+    assert r.status_code == 409 and "used by 1 job" in r.json()["detail"] and "{'jobs': 1}" in r.json()["detail"]
+    r = client.delete("/robots/paper")
+    assert r.status_code == 409 and "default robot" in r.json()["detail"]
+    assert client.delete("/robots/typo").json() == {"name": "typo", "deleted": True}
+    assert client.delete("/robots/typo").status_code == 404
+    assert [x["name"] for x in client.get("/robots").json()] == ["paper", "small"]
+    assert client.get("/robots/small").json()["usage"] == {"jobs": 1}
