@@ -10,13 +10,13 @@ import pytest
 
 from db.records import JobKind, JobStatus
 from service.runner.drivers import run_job
-from service.usecases import control, database, executions, inspection, jobs, plans, robots, validation
+from service.usecases import benchmarks, control, database, executions, inspection, jobs, plans, robots, scenarios, validation
 from service.usecases.errors import Conflict
 from tests.helpers import store_paper_table
 from tests.service.usecases.conftest import QUICK_POLICY
 from workers.jobspec import OptimiseJobSpec
 from workers.model.robot import PAPER, SMALL, map_state, similarity
-from workers.reference_data import PAPER_FIXED_POINTS, load_table, paper_theta_star
+from workers.reference_data import PAPER_FIXED_POINTS, PAPER_SCENARIOS, load_table, paper_theta_star
 from workers.trajopt import Bounds, OptimiseSettings
 from workers.train import train_policy
 
@@ -164,6 +164,17 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     by = lambda name: [e.id for e in executions.list_executions(ctx, executions.ExecutionsQuery(robot=name)).items]
     assert by("small") == [small_ex.id] and by("paper") == [paper_ex.id]
 
+    # the paper's scenarios and a benchmark on small: mapped onto it, planned with its policy, stored as its own
+    rep = scenarios.run_paper_scenarios(ctx, scenarios.ScenariosRequest(robot="small", seeds=1, planners=["rrt-goal"]))
+    assert rep.policy_id == two["small_policy"]
+    assert [tuple(r.start) for r in rep.rows] == [map_state(st, PAPER, SMALL) for st, _, _ in PAPER_SCENARIOS]
+    bench = benchmarks.run_benchmark(ctx, benchmarks.BenchmarkRequest(
+        robot="small", planners=["rrt-goal"], scenarios=[benchmarks.SCENARIO_NAMES[0]], seeds=1))
+    assert bench.robot_id == small_id and bench.policy_id == two["small_policy"]
+    assert ctx.store.plans.get(bench.runs[0].plan_id).request["start"] == list(small_start)
+    assert [b.id for b in benchmarks.list_benchmarks(ctx, robot="small")] == [bench.id]
+    assert benchmarks.list_benchmarks(ctx, robot="paper") == []
+
     # the control at a state of small's, from small's policy in small's units; Fig. 5 on small's mapped points
     c = control.control(ctx, control.ControlRequest(robot="small", state=map_state((3.2, 1.35), PAPER, SMALL),
                                                     fixed_point=small_fp_of_table))
@@ -182,7 +193,8 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
 
     # the store counts rows per robot: everything of small's, nothing of the paper's under it
     usage = ctx.store.robots.usage(small_id)
-    assert usage == {"jobs": 4, "fixed_points": 8, "policies": 1, "plans": 1, "executions": 1, "funnels": 1}
+    assert usage == {"jobs": 4, "fixed_points": 8, "policies": 1, "plans": 2, "executions": 1, "funnels": 1,
+                     "benchmarks": 1}
     assert robots.show_robot(ctx, "small").usage == usage
     # `hopper db check` on both: small's cycles reproduce on its own model, each policy was trained on its own robot's
     # jobs, the rows per robot are said. (The authors' rows at V_k = 0 land at V = 1e-6 on our model, above their
