@@ -43,8 +43,9 @@ def register(cli: click.Group) -> None:
     @click.option("--feasible-only", is_flag=True, help="only feasible rows")
     @click.option("--infeasible-only", is_flag=True, help="only infeasible rows")
     @click.option("--level", type=float, help="only this level set of V (0: the centre rows)")
+    @click.option("--robot", default=None, metavar="NAME", help="only the rows of this robot's jobs (default: all)")
     @output_option("--output", "output_path", help="file to write (default: stdout)")
-    def db_export(db_url, job_id, fixed_point_id, fixed_point, feasible_only, infeasible_only, level,
+    def db_export(db_url, job_id, fixed_point_id, fixed_point, feasible_only, infeasible_only, level, robot,
                   output_path) -> None:
         """The samples joined with their fixed points, as CSV (the filters of GET /samples.csv)."""
         if feasible_only and infeasible_only:
@@ -53,7 +54,7 @@ def register(cli: click.Group) -> None:
         q = build(inspection.ExportQuery, {"job_id": "--job", "fixed_point_id": "--fixed-point-id",
                                            "fixed_xdot": "--fixed-point", "fixed_y": "--fixed-point",
                                            "level": "--level"},
-                  job_id=job_id, fixed_point_id=fixed_point_id, fixed_xdot=fx, fixed_y=fy, level=level,
+                  robot=robot, job_id=job_id, fixed_point_id=fixed_point_id, fixed_xdot=fx, fixed_y=fy, level=level,
                   feasible=True if feasible_only else False if infeasible_only else None)
         emit_csv(output_path, EXPORT_COLUMNS, inspection.export_rows(open_ctx(db_url), q))
 

@@ -28,6 +28,7 @@ class RowsFilter(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
+    robot: RobotName | None = Field(None, description="only the rows of this robot's jobs (default: every robot's)")
     fixed_point_id: Id | None = Field(None, description="only this fixed point's rows")
     fixed_xdot: float | None = Field(None, allow_inf_nan=False,
                                      description="only the fixed point at this apex velocity (m/s; with fixed_y, "
@@ -52,6 +53,7 @@ class RowsFilter(BaseModel):
         return self
 
     def where(self, **more) -> SampleFilter:
+        """The store's filter; `more`: what the request names by reference (its robot's id, a path's job)."""
         return SampleFilter(**self.model_dump(include=set(SampleFilter.__dataclass_fields__)), **more)
 
 
@@ -111,7 +113,8 @@ def _checked(ctx: Context, f: RowsFilter, job_id: int | None = None) -> SampleFi
     _require_fixed_point(ctx, f.fixed_point_id)
     if f.fixed_xdot is not None and not ctx.store.fixed_points.list(xdot=f.fixed_xdot, y=f.fixed_y, limit=1):
         raise NotFound(f"no fixed point at ({f.fixed_xdot:g}, {f.fixed_y:g})")
-    return f.where() if isinstance(f, SamplesFilter) else f.where(job_id=job_id)
+    robot_id = robot_id_of(ctx, f.robot)
+    return f.where(robot_id=robot_id) if isinstance(f, SamplesFilter) else f.where(job_id=job_id, robot_id=robot_id)
 
 
 def fixed_points(ctx: Context, query: FixedPointsQuery = FixedPointsQuery()) -> list[FixedPointView]:
@@ -129,8 +132,8 @@ def fixed_point(ctx: Context, fixed_point_id: int) -> FixedPointView:
 
 def samples(ctx: Context, query: SamplesQuery) -> SamplesPage:
     """A page of the optimisation table, each row with its fixed point's coordinates."""
-    rows, total = ctx.store.samples.page_and_total(query.where(), limit=query.limit, offset=query.offset,
-                                                    order=query.order)
+    rows, total = ctx.store.samples.page_and_total(query.where(robot_id=robot_id_of(ctx, query.robot)),
+                                                    limit=query.limit, offset=query.offset, order=query.order)
     if total == 0:
         _checked(ctx, query)  # an empty page: NotFound when the job or fixed point it names does not exist
     return SamplesPage.of(query, rows, total)

@@ -104,6 +104,13 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     assert all(f.robot_id == small_id for f in small_fps)
     paper_fps = inspection.fixed_points(ctx, inspection.FixedPointsQuery(robot="paper"))
     assert {(f.xdot, f.y) for f in paper_fps} == {(3.5, 1.3), *PAPER_FIXED_POINTS}
+    # the table by robot: small's rows are its table's and its tiny job's, in its own units
+    page = inspection.samples(ctx, inspection.SamplesQuery(robot="small", limit=1000))
+    assert page.total == ctx.store.samples.count() - 735 - 8 and {r.job_id for r in page.items} == {
+        two["small_table"], two["small_opt"]}
+    assert all(r.y <= SMALL.y_range[1] for r in page.items)
+    exported = list(inspection.export_rows(ctx, inspection.ExportQuery(robot="paper", feasible=True)))
+    assert exported and all(r.fixed_y >= 1.0 for r in exported)
     # theta* of corresponding cycles is the same angle (dynamic similarity; the solver's tolerance)
     mine = {(f.xdot, f.y): f.theta_star for f in small_fps}
     theirs = {(f.xdot, f.y): f.theta_star for f in paper_fps}
