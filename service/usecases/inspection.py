@@ -179,10 +179,14 @@ def policy(ctx: Context, policy_id: int) -> PolicyView:
     return PolicyView.model_validate(p)
 
 
-def latest_policy(ctx: Context) -> PolicyView:
-    p = ctx.store.policies.get(None, with_checkpoint=False)
+def latest_policy(ctx: Context, robot: str | None = None) -> PolicyView:
+    """The newest valid policy (of `robot` when named: the one its plans use)."""
+    if robot is None:
+        p = ctx.store.policies.get(None, with_checkpoint=False)
+    else:
+        p = ctx.store.policies.latest(robot_id=robot_id_of(ctx, robot), with_checkpoint=False)
     if p is None:
-        raise NotFound("no policy has been trained yet")
+        raise NotFound("no policy has been trained yet" + (f" for the robot {robot!r}" if robot else ""))
     return PolicyView.model_validate(p)
 
 

@@ -7,6 +7,7 @@ from service.api.errors import file_response, responses
 from service.api.rate_limits import rate_limited
 from service.usecases.fields import Id
 from service.usecases import funnels, inspection
+from service.usecases.robots import RobotName
 from service.usecases.gate import Turn
 
 router = APIRouter(prefix="/policies", tags=["policies"])
@@ -25,10 +26,12 @@ def get_policy(policy_id: Id, ctx: ContextDep) -> inspection.PolicyView:
     return inspection.policy(ctx, policy_id)
 
 
-@router.get("/latest", response_model=inspection.PolicyView, summary="The policy the planner uses now",
-            responses=responses(404))
-def latest_policy(ctx: ContextDep) -> inspection.PolicyView:
-    return inspection.latest_policy(ctx)
+@router.get("/latest", response_model=inspection.PolicyView, summary="The policy the planner uses now (for a robot)",
+            responses=responses(404, 422))
+def latest_policy(ctx: ContextDep, robot: Annotated[RobotName | None, Query(
+        description="the robot whose latest policy (its plans use it; default: the newest of all)")] = None
+                  ) -> inspection.PolicyView:
+    return inspection.latest_policy(ctx, robot)
 
 
 @router.get("/{policy_id:id}/funnels", response_model=funnels.FunnelsReport, responses=responses(404, 422),

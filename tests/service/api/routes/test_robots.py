@@ -79,3 +79,18 @@ def test_a_robot_in_use_is_not_deleted_and_an_unused_one_is(client):
     assert client.delete("/robots/typo").status_code == 404
     assert [x["name"] for x in client.get("/robots").json()] == ["paper", "small"]
     assert client.get("/robots/small").json()["usage"] == {"jobs": 1}
+
+
+def test_the_latest_policy_of_a_robot(client, trained):
+    small = client.post("/robots", json={"preset": "small"}).json()
+    assert client.get("/policies/latest", params={"robot": "paper"}).json()["id"] == trained.policy_id
+    assert client.get("/policies/latest").json()["robot_id"] == 1
+    r = client.get("/policies/latest", params={"robot": "small"})
+    assert r.status_code == 404 and "for the robot 'small'" in r.json()["detail"]
+    r = client.post("/plan", json={"robot": "small", "start": [1.5, 0.65], "goal": [3.5, 0.65]})
+    assert r.status_code == 503 and "no policy has been trained yet for the robot 'small'" in r.json()["detail"]
+    r = client.post("/plan", json={"robot": "small", "start": [1.5, 0.65], "goal": [3.5, 0.65],
+                                   "policy_id": trained.policy_id})
+    assert r.status_code == 409 and f"policy {trained.policy_id} belongs to the robot 'paper', not 'small'" in r.json()[
+        "detail"]
+    assert small["id"] == 2
