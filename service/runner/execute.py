@@ -19,8 +19,8 @@ from functools import partial
 from db.records import JobKind
 from db.store import Store
 from service.runner.trial_fanout import run_trials
-from service.usecases.executions import (ExecutionRequest, execution_row, executor_for, plan_robot, replanning_config,
-                                         stored_plan)
+from service.usecases.executions import (ExecutionRequest, execution_row, executor_for, plan_robot, plan_terrain,
+                                         replanning_config, stored_plan)
 from workers.jobs import Done, JobCancelled, JobDriver
 
 
@@ -57,7 +57,8 @@ class ExecuteDriver(JobDriver):
                                        "nothing is stored")
 
         config = replanning_config(self.store, rec)  # before the trials: the replans' planner, as the plan's
-        build = partial(executor_for, policy, config, rec.request or {}, plan, req, robot=plan_robot(self.store, rec))
+        build = partial(executor_for, policy, config, rec.request or {}, plan, req, robot=plan_robot(self.store, rec),
+                        terrain=plan_terrain(self.store, rec))
         summary, trials = run_trials(build, req.trials, req.seed,
                                      fan_out=self.fan_out, on_trial=on_trial, chunk_size=self.chunk_size)
         self.row = execution_row(rec, policy, req, summary, trials)

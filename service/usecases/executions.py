@@ -22,8 +22,11 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from db.records import ExecutionRecord, JobKind
 from db.store import Store
-from service.planning.controllers import CONTROLLER_ALIASES, CONTROLLERS, controller_name, make_controller
+from service.planning.controllers import (CONTROLLER_ALIASES, CONTROLLERS, TERRAIN_CONTROLLERS, controller_name,
+                                          make_controller, make_terrain_controller)
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
+from service.planning.terrain_execution import TerrainTrial
+from service.planning.terrain_planner import TerrainPlanResult
 from service.planning.planners import PlannerConfig
 from service.planning.result import PlanResult
 from service.provenance import provenance
@@ -34,13 +37,16 @@ from service.usecases.job_views import JobView
 from service.usecases.plan_requests import plan_configuration
 from service.usecases.plans import execution_advice
 from service.usecases.robots import RobotName, require_robot, robot_id_of
+from service.usecases.terrain_plans import is_terrain_plan, plan_terrain  # noqa: F401 (the runner's too)
 from workers.model.robot import PAPER, Robot
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 #: The controllers' names, and after them the old ones still accepted (CONTROLLER_ALIASES: read as the new one).
-ControllerName = Literal["policy", "open-loop", "replan", "online", "online-replan", "online-adaptive", "feedback"]
+#: The terrain laws (TERRAIN_CONTROLLERS) run a plan made on a terrain only (a flat plan's execution with one is a 422).
+ControllerName = Literal["policy", "open-loop", "replan", "online", "online-replan", "online-adaptive",
+                         "online-foothold", "nmpc", "feedback"]
 PlantName = Literal["reference", "fast"]
-assert set(get_args(ControllerName)) == set(CONTROLLERS) | set(CONTROLLER_ALIASES)
+assert set(get_args(ControllerName)) == set(CONTROLLERS) | set(TERRAIN_CONTROLLERS) | set(CONTROLLER_ALIASES)
 assert set(get_args(PlantName)) == set(PLANTS)
 CONTROLLER_NAMES = list(CONTROLLERS)  # what the dashboard offers
 ACCEPTED_CONTROLLER_NAMES = list(get_args(ControllerName))  # what a request (and the CLI) takes
@@ -60,7 +66,9 @@ class ExecutionRequest(BaseModel):
                                        "5-7 solved at every apex (V_k+1 <= 0.01 V_k where feasible, else the paper's "
                                        "bound, else the smallest V_k+1); online-replan: online, replanning as replan; "
                                        "online-adaptive: online on the plant's m and k estimated from the trial's "
-                                       "steps so far")
+                                       "steps so far; for a plan made on a terrain only: online-foothold (Eqs. 5-7 "
+                                       "with the next touchdown on ground, a margin from its edges, one step of "
+                                       "preview) and nmpc (a two-step nonlinear MPC on the terrain)")
     trials: Whole(ge=1, le=1000) = Field(50, description="seeded trials, each with its own pushes")
     push_sigma: Finite = Field(0.0, ge=0.0, le=2.0, description="push before every step, in ellipse units "
                                "(1: to the edge of a region of attraction)")
@@ -74,15 +82,19 @@ class ExecutionRequest(BaseModel):
     @field_validator("controller")
     @classmethod
     def _one_vocabulary(cls, v):
-        return controller_name(v)  # an old name read as its new one (stored jobs' parameters too)
+        # an old name read as its new one (stored jobs' parameters too); a terrain law's name as it is
+        return v if v in TERRAIN_CONTROLLERS else controller_name(v)
 
 
 #: An execution: its record without the row's own counts (in its summary) and its job, the summary and trials typed.
 ExecutionView = view_of(ExecutionRecord, "ExecutionView", doc="An execution of a plan: its controller, parameters, "
                         "summary and (unless left out) every trial.", exclude=("n_trials", "success_rate", "job_id"),
                         summary=(ExecutionSummary, ...),
-                        trials=(list[Trial] | None, Field(None, description="every trial's steps (states, pushes, "
-                                                                              "controls, V)")),
+                        # a terrain plan's trials first: a flat trial lacks their required fields (start_x, apex)
+                        trials=(list[Annotated[TerrainTrial | Trial, Field(union_mode="left_to_right")]] | None,
+                                Field(None, description="every trial's steps (states, pushes, controls, V; on a "
+                                                        "terrain also each apex (X, xdot, Y), foothold and the "
+                                                        "failure's kind: tripped, missed, ...)")),
                         advice=(str | None, Field(None, description="what to know of an execution under pushes of "
                                                                     "a plan not made for them (the plan's advice), "
                                                                     "or none")))
@@ -119,7 +131,7 @@ def stored_plan(store: Store, plan_id: int):
     rec = store.plans.get(plan_id)
     if rec is None:
         raise NotFound(f"no plan with id {plan_id}")
-    plan = PlanResult.model_validate(rec.result)
+    plan = (TerrainPlanResult if is_terrain_plan(rec) else PlanResult).model_validate(rec.result)
     if not plan.found or not plan.steps:
         raise Conflict(f"plan {plan_id} has no steps to execute ({plan.status})")
     return rec, plan
@@ -152,7 +164,12 @@ def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
             raise Conflict(f"plan {plan_id} was made for the robot {plan_robot(ctx.store, rec).name!r}, not "
                            f"{robot.name!r}: a plan is executed on its own robot (leave robot out, or plan for "
                            f"{robot.name!r})")
+    if req.controller in TERRAIN_CONTROLLERS and not is_terrain_plan(rec):
+        raise InvalidRequest(f"controller: {req.controller!r} sees the terrain: it executes a plan made on a terrain "
+                             f"(plan {plan_id} is a flat-ground plan; plan with \"terrain\", or choose one of "
+                             f"{', '.join(CONTROLLERS)})")
     return rec, plan, replanning_config(ctx.store, rec)
+
 
 
 def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
@@ -161,13 +178,21 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
 
 
 def executor_for(policy, config: PlannerConfig, planned: dict, plan: PlanResult, req: ExecutionRequest,
-                 robot: Robot = PAPER) -> Executor:
+                 robot: Robot = PAPER, terrain=None) -> Executor:
     """The plan's executor on the requested plant of the plan's `robot` (its model scaled by the request's factors,
-    its box, its ellipse: the pushes' units), its replans made the way the plan was (`config`: replanning_config)."""
-    controller = make_controller(req.controller, policy, planned["goal"], planner_config=config, robot=robot)
-    return Executor(controller, plan, planned["start"], planned["goal"],
-                    plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor, robot=robot),
-                    push_sigma=req.push_sigma, hold=req.hold)
+    its box, its ellipse: the pushes' units), its replans made the way the plan was (`config`: replanning_config).
+    On the plan's `terrain` (plan_terrain; None: flat ground) the plant stands on it, the start is the request's apex
+    (X, xdot, Y) and a trial succeeds with the goal gait beyond the request's goal_x (service/planning/
+    terrain_execution.py)."""
+    plant = Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor, robot=robot, terrain=terrain)
+    if terrain is None:
+        controller = make_controller(req.controller, policy, planned["goal"], planner_config=config, robot=robot)
+        return Executor(controller, plan, planned["start"], planned["goal"], plant=plant, push_sigma=req.push_sigma,
+                        hold=req.hold)
+    controller = make_terrain_controller(req.controller, policy, planned["goal"], terrain, planner_config=config,
+                                         robot=robot)
+    return Executor(controller, plan, planned["start"], planned["goal"], plant=plant, push_sigma=req.push_sigma,
+                    hold=req.hold, goal_x=planned.get("goal_x"))
 
 
 def execution_row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: list[Trial]) -> dict:
@@ -199,8 +224,8 @@ def _execute(store: Store, policy, rec, plan: PlanResult, config: PlannerConfig,
         if seconds is not None and done < req.trials and _clock() - started > seconds:
             raise _PastDeadline
 
-    summary, trials = executor_for(policy, config, rec.request or {}, plan, req, plan_robot(store, rec)).run(
-        req.trials, seed=req.seed, on_trial=on_trial)
+    summary, trials = executor_for(policy, config, rec.request or {}, plan, req, plan_robot(store, rec),
+                                   plan_terrain(store, rec)).run(req.trials, seed=req.seed, on_trial=on_trial)
     return store.executions.add(**execution_row(rec, policy, req, summary, trials))
 
 

@@ -22,6 +22,7 @@ from workers.model.robot import PAPER, PRESETS, Robot
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
 from service.usecases.terrain_plans import (TerrainPlanOutcome, checked_terrain, is_terrain_plan, make_terrain_plan,
+                                           plan_terrain,
                                            terrain_outcome)
 # the request models live in plan_requests.py; the front doors read them here, beside the flow they feed
 from service.usecases.plan_requests import (_VALID, MAX_TIME_BUDGET_MS, STATE_RULE, TERRAIN_RULE,  # noqa: F401
@@ -200,10 +201,16 @@ def plan_figure(ctx: Context, plan_id: int) -> bytes:
     from service.figures.plan_figure import plan_figure_png
 
     plan = get_plan(ctx, plan_id, include_tree=True)
-    if isinstance(plan, TerrainPlanOutcome):
-        raise Conflict(f"plan {plan_id} was made on a terrain: its figure (X against height, the footholds) is not "
-                       "drawn here; GET /plans/{id} holds every apex and foothold")
     robot = robot_by_id(ctx, plan.robot_id)  # its box, ellipse and ground
+    if isinstance(plan, TerrainPlanOutcome):  # X against height over its terrain (figures/terrain_plan_figure.py)
+        from service.figures.terrain_plan_figure import terrain_plan_figure_png
+        terrain = plan_terrain(ctx.store, ctx.store.plans.get(plan_id))
+
+        def draw_on_terrain() -> bytes:
+            with ctx.gate.turn():
+                return terrain_plan_figure_png(plan, terrain, robot=robot)
+
+        return ctx.drawn.get(("plan", plan.id, plan.created_at), draw_on_terrain)
 
     def draw() -> bytes:
         with ctx.gate.turn():

@@ -19,8 +19,8 @@ from service.planning.terrain_verify import verify_terrain_plan
 from service.planning.termination import Termination
 from service.planning.verify import Verification
 from service.usecases.context import Context
-from service.usecases.errors import InvalidRequest
-from service.usecases.terrains import check_terrain_start, resolve_terrain
+from service.usecases.errors import Conflict, InvalidRequest
+from service.usecases.terrains import check_terrain_start, resolve_terrain, terrain_of
 from workers.model.robot import Robot
 
 
@@ -103,4 +103,15 @@ def is_terrain_plan(rec) -> bool:
     return rec.terrain_id is not None or (rec.request or {}).get("terrain") is not None
 
 
-__all__ = ["TerrainPlanOutcome", "checked_terrain", "make_terrain_plan", "relative_start", "terrain_outcome", "is_terrain_plan"]
+
+def plan_terrain(store, rec):
+    """The Terrain (workers.model.terrain) a stored plan was made on; None for a flat-ground plan."""
+    if not is_terrain_plan(rec):
+        return None
+    t = store.terrains.get_id(rec.terrain_id)
+    if t is None:
+        raise Conflict(f"plan {rec.id} was made on the terrain {rec.terrain_id}, which is no longer stored")
+    return terrain_of(t.segments, name=t.name or "")
+
+
+__all__ = ["TerrainPlanOutcome", "checked_terrain", "make_terrain_plan", "relative_start", "terrain_outcome", "is_terrain_plan", "plan_terrain"]
