@@ -27,8 +27,7 @@ def test_a_plan_on_a_preset_is_stored_with_it_and_read_back(ctx, trained):
                                                     seed=1))
     assert again.steps == out.steps and ctx.store.terrains.count() == 2  # flat and stairs: stored once
     assert terrains.show_terrain(ctx, stairs.id).usage == {"plans": 2}
-    with pytest.raises(Conflict, match="on a terrain"):
-        plans.plan_figure(ctx, out.id)
+    assert plans.plan_figure(ctx, out.id)[:4] == b"\x89PNG"  # drawn over the terrain (test_terrain_executions.py)
 
 
 def test_an_inline_terrain_is_stored_once_and_flat_is_the_flat_plan(ctx, trained):

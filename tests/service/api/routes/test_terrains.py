@@ -22,7 +22,8 @@ def test_a_plan_on_a_terrain_and_back(client, trained):
     t = client.get(f"/terrains/{plan['terrain_id']}").json()
     assert t["name"] == "stones" and t["usage"] == {"plans": 1} and t["gaps"] > 0
     assert [x["name"] for x in client.get("/terrains").json()["items"]] == ["flat", "stones"]
-    assert client.get(f"/plans/{plan['id']}/figure.png").status_code == 409
+    fig = client.get(f"/plans/{plan['id']}/figure.png")
+    assert fig.status_code == 200 and fig.content[:4] == b"\x89PNG"
     assert TERRAIN_RULE in str(client.get("/openapi.json").json()["paths"]["/plan"]["post"]["responses"]["422"])
 
 
@@ -60,3 +61,28 @@ def test_writing_a_terrain_takes_the_token(make_client):
     bad = c.post("/terrains", json={"segments": [[0, 2, 0], [1, 3, 0]]}, headers=AUTH)
     assert bad.status_code == 422 and "overlaps" in bad.json()["detail"]
     assert c.get("/terrains/999").status_code == 404
+
+
+def test_a_terrain_plan_executed_over_rest(client, trained):
+    """POST /plans/{id}/executions on a plan made on stairs: on the stairs, the execution naming them; the trials'
+    terrain fields in the answer and read back; a blind controller's trips counted by reason; nmpc and
+    online-foothold refused for a flat plan."""
+    plan = client.post("/plan", json={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": "stairs",
+                                      "goal_x": 5.0, "seed": 1}).json()
+    assert plan["found"], plan
+    r = client.post(f"/plans/{plan['id']}/executions", json={"trials": 2, "plant": "fast",
+                                                              "controller": "online-foothold"})
+    assert r.status_code == 201, r.text
+    ex = r.json()
+    assert ex["terrain_id"] == plan["terrain_id"] and ex["summary"]["success_rate"] == 1.0
+    t = ex["trials"][0]
+    assert t["start_x"] == 0.0 and t["end_x"] >= 5.0 and t["goal_x"] == 5.0 and t["failure"] is None
+    assert t["records"][0]["apex"] == [0.0, 2.0, 1.3] and len(t["records"][0]["foothold"]) == 2
+    assert client.get(f"/executions/{ex['id']}").json()["trials"] == ex["trials"]
+    blind = client.post(f"/plans/{plan['id']}/executions", json={"trials": 3, "plant": "fast", "push_sigma": 0.3})
+    assert blind.status_code == 201 and blind.json()["summary"]["failures"] == {"tripped": 3}
+    assert {x["failure"] for x in blind.json()["trials"]} == {"tripped"}
+    flat = client.post("/plan", json={"start": [2.0, 1.3], "goal": [3.0, 1.3], "seed": 1}).json()
+    for name in ("nmpc", "online-foothold"):
+        r = client.post(f"/plans/{flat['id']}/executions", json={"trials": 1, "controller": name})
+        assert r.status_code == 422 and "sees the terrain" in r.text
