@@ -25,10 +25,10 @@ from db.store import Store
 from service.planning.controllers import (CONTROLLER_ALIASES, CONTROLLERS, TERRAIN_CONTROLLERS, controller_name,
                                           make_controller, make_terrain_controller)
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
-from service.planning.terrain_execution import TerrainTrial
-from service.planning.terrain_planner import TerrainPlanResult
 from service.planning.planners import PlannerConfig
 from service.planning.result import PlanResult
+from service.planning.terrain_execution import TerrainTrial
+from service.planning.terrain_planner import TerrainPlanResult
 from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Abandoned, Conflict, InvalidRequest, NotFound
@@ -37,7 +37,7 @@ from service.usecases.job_views import JobView
 from service.usecases.plan_requests import plan_configuration
 from service.usecases.plans import execution_advice
 from service.usecases.robots import RobotName, require_robot, robot_id_of
-from service.usecases.terrain_plans import is_terrain_plan, plan_terrain  # noqa: F401 (the runner's too)
+from service.usecases.terrain_plans import is_terrain_plan, plan_terrain
 from workers.model.robot import PAPER, Robot
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]

@@ -16,7 +16,7 @@ from service.planning.termination import Termination
 from service.planning.verify import Verification, verify_plan
 from service.usecases.context import Context
 from service.planning.space import StateValidity
-from service.usecases.errors import Conflict, InvalidRequest, NotFound
+from service.usecases.errors import InvalidRequest, NotFound
 from service.usecases.robots import RobotName, require_robot, robot_by_id, robot_id_of
 from workers.model.robot import PAPER, PRESETS, Robot
 from service.usecases.fields import Page, PageQuery, Pair, view_of

@@ -13,10 +13,10 @@ from pydantic import Field
 
 from service.planning.planners import PlannerConfig
 from service.planning.space import StateValidity
+from service.planning.termination import Termination
 from service.planning.terrain_planner import TerrainPlanResult, build_terrain_planner
 from service.planning.terrain_space import relative_start
 from service.planning.terrain_verify import verify_terrain_plan
-from service.planning.termination import Termination
 from service.planning.verify import Verification
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest
@@ -103,7 +103,6 @@ def is_terrain_plan(rec) -> bool:
     return rec.terrain_id is not None or (rec.request or {}).get("terrain") is not None
 
 
-
 def plan_terrain(store, rec):
     """The Terrain (workers.model.terrain) a stored plan was made on; None for a flat-ground plan."""
     if not is_terrain_plan(rec):
@@ -114,4 +113,4 @@ def plan_terrain(store, rec):
     return terrain_of(t.segments, name=t.name or "")
 
 
-__all__ = ["TerrainPlanOutcome", "checked_terrain", "make_terrain_plan", "relative_start", "terrain_outcome", "is_terrain_plan", "plan_terrain"]
+__all__ = ["TerrainPlanOutcome", "checked_terrain", "is_terrain_plan", "make_terrain_plan", "plan_terrain", "relative_start", "terrain_outcome"]

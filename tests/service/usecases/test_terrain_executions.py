@@ -10,8 +10,7 @@ import pytest
 from service.planning.terrain_execution import TerrainTrial
 from service.usecases import executions, plans
 from service.usecases.errors import InvalidRequest
-from workers.model import make_propagator
-from workers.model import terrain_courses
+from workers.model import make_propagator, terrain_courses
 from workers.model.robot import PAPER
 from workers.model.terrain_step import TerrainPropagator
 
