@@ -136,3 +136,60 @@ def terrain_plan_figure_png(plan, terrain, dpi: int = 110, *, robot: Robot = PAP
     fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     return buf.getvalue()
+
+
+def _trial_steps(trial):
+    return [(r.apex, r.control, r.foothold, r.next_apex) for r in trial.records]
+
+
+def terrain_execution_figure_png(plan, terrain, trials, title: str = "", dpi: int = 100, *,
+                                 robot: Robot = PAPER) -> bytes:
+    """An execution of a terrain plan: every trial's flight arcs and footholds over the terrain (blue: reached the
+    goal, red: the others, each failed step's apex crossed), the plan's own arcs beneath (grey); beside it the trials
+    by how they ended (PNG bytes)."""
+    plt = _pyplot()
+    fig, (ax, axf) = plt.subplots(1, 2, figsize=(15, 4.8), gridspec_kw={"width_ratios": [3, 1]})
+    points = [s.state for s in plan.steps] + [r.apex for t in trials for r in t.records]
+    points += [r.foothold for t in trials for r in t.records if r.foothold is not None]
+    x_lo, x_hi, floor = _extent(points or [(0.0, 0.0, 0.0)], terrain, plan.goal_x)
+    draw_terrain(ax, terrain, x_lo, x_hi, floor)
+    draw_steps(ax, _plan_steps(plan), robot, color="0.6", lw=2.2, legs=False, footholds=False)
+    alpha = max(0.15, min(0.8, 4.0 / max(len(trials), 1)))
+    for t in trials:
+        colour = ROA if t.success else FOOT
+        draw_steps(ax, _trial_steps(t), robot, color=colour, lw=0.9, alpha=alpha, legs=False)
+        failed = t.records[-1] if t.records and t.records[-1].next_apex is None and t.failure else None
+        if failed is not None:
+            ax.plot(failed.apex[0], failed.apex[2], "x", color=FOOT, ms=7, mew=1.5, zorder=7)
+    if plan.goal_x is not None:
+        ax.axvline(plan.goal_x, color=GOAL, ls="--", lw=1.0, zorder=2)
+    tops = [p[2] for p in points if len(p) == 3]
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(floor, max(tops + [robot.params.l0]) + 0.15)
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("height (m)")
+    ax.set_title(title, fontsize=9)
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[Patch(color=GROUND, label="ground"), Line2D([], [], color="0.6", lw=2.2, label="the plan"),
+                       Line2D([], [], color=ROA, label="trials that reached the goal"),
+                       Line2D([], [], color=FOOT, label="the others"),
+                       Line2D([], [], color=FOOT, ls="none", marker="x", label="a failed step's apex")],
+              loc="upper left", fontsize=7, framealpha=0.9)
+    ax.grid(alpha=0.25)
+    ends: dict[str, int] = {}
+    for t in trials:
+        key = "reached the goal" if t.success else (t.failure or ("pushed out" if t.reason.startswith("pushed")
+                                                                  else "other"))
+        ends[key] = ends.get(key, 0) + 1
+    names = sorted(ends, key=lambda k: (k != "reached the goal", k))
+    axf.barh(names, [ends[k] for k in names], color=[ROA if k == "reached the goal" else FOOT for k in names])
+    axf.invert_yaxis()
+    axf.set_xlabel("trials")
+    axf.set_title("how the trials ended", fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    plt.close(fig)
+    return buf.getvalue()

@@ -292,6 +292,16 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
              f"{ex.parameters.get('push_sigma')}, plant {ex.parameters.get('plant')}: success {100 * s.success_rate:.1f} % "
              f"(after holding {100 * s.success_after_hold_rate:.1f} %)")
 
+    terrain = plan_terrain(ctx.store, rec)
+    if terrain is not None:  # the trials over the plan's terrain (figures/terrain_plan_figure.py)
+        from service.figures.terrain_plan_figure import terrain_execution_figure_png
+
+        def draw_on_terrain() -> bytes:
+            with ctx.gate.turn():
+                return terrain_execution_figure_png(plan, terrain, ex.trials or [], title=title, robot=robot)
+
+        return ctx.drawn.get(("execution", ex.id, ex.created_at), draw_on_terrain)
+
     def draw() -> bytes:
         with ctx.gate.turn():  # drawn a computing slot at a time, once per execution
             return execution_figure_png(plan, rec.request["start"], rec.request["goal"], ex.trials or [], title=title,
@@ -309,6 +319,9 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
         raise NotFound(f"execution {execution_id} has no trial {trial} (it has {len(ex.trials or [])})")
     p = ex.parameters
     rec, _ = stored_plan(ctx.store, ex.plan_id)
+    if is_terrain_plan(rec):
+        raise Conflict(f"execution {execution_id} ran on a terrain: its animation is drawn on flat ground only; its "
+                       "figure (GET /executions/{id}/figure.png) draws the trials over the terrain")
     plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
                   p.get("leg_factor", 1.0), robot=plan_robot(ctx.store, rec))
     t = ex.trials[trial]

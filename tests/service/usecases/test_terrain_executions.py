@@ -9,7 +9,7 @@ import pytest
 
 from service.planning.terrain_execution import TerrainTrial
 from service.usecases import executions, plans
-from service.usecases.errors import InvalidRequest
+from service.usecases.errors import Conflict, InvalidRequest
 from workers.model import make_propagator, terrain_courses
 from workers.model.robot import PAPER
 from workers.model.terrain_step import TerrainPropagator
@@ -82,3 +82,12 @@ def test_the_figure_of_a_terrain_plan_is_drawn_over_its_terrain(ctx, stairs_plan
     w, h = _png_size(png)
     assert (w, h) == (13 * 110, int(4.8 * 110)) and _png_size(flat_png) == (12 * 110, int(4.8 * 110))
     assert png != flat_png
+
+
+def test_a_terrain_executions_figure_draws_its_trials_over_the_terrain(ctx, stairs_plan):
+    blind = _run(ctx, stairs_plan.id, controller="policy", push_sigma=0.3)
+    aware = _run(ctx, stairs_plan.id, controller="online-foothold")
+    a, b = executions.execution_figure(ctx, blind.id), executions.execution_figure(ctx, aware.id)
+    assert _png_size(a) == _png_size(b) == (15 * 100, int(4.8 * 100)) and a != b
+    with pytest.raises(Conflict, match="ran on a terrain"):
+        executions.execution_animation(ctx, aware.id, 0)
