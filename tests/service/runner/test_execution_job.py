@@ -126,3 +126,21 @@ def test_an_execution_job_whose_plan_was_deleted_fails_with_the_reason(ctx, plan
         run_execution_job(ctx.store, job.id)
     failed = ctx.store.jobs.require(job.id)
     assert failed.status == JobStatus.FAILED and f"no plan with id {plan_id}" in failed.error
+
+
+def test_the_execute_job_of_a_terrain_plan_runs_on_its_terrain(ctx, trained):
+    """A stairs plan's execution queued as a job: stored naming the stairs, its trials the terrain's (the same as
+    the execution run in the request, trial for trial: both seeded alike)."""
+    p = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=(3.0, 1.3), terrain="stairs", goal_x=5.0,
+                                                seed=1))
+    req = {"trials": 2, "plant": "fast", "controller": "online-foothold", "seed": 2}
+    here = executions.execute_plan(ctx, p.id, executions.ExecutionRequest(**req))
+    job = _queued(ctx, p.id, **req)
+    run_execution_job(ctx.store, job.id)
+    assert ctx.store.jobs.require(job.id).status == JobStatus.COMPLETED
+    (stored,) = [e for e in ctx.store.executions.list(plan_id=p.id) if e.id != here.id]
+    ex = executions.get_execution(ctx, stored.id)
+    assert ex.terrain_id == p.terrain_id and ex.summary.success_rate == 1.0
+    steps = lambda e: [[r.model_dump(exclude={"solve_ms"}) for r in t.records] for t in e.trials]  # noqa: E731 (timed)
+    assert steps(ex) == steps(here)
+    assert all(r.foothold is not None and r.apex is not None for t in ex.trials for r in t.records)
