@@ -141,6 +141,8 @@ def test_the_execute_job_of_a_terrain_plan_runs_on_its_terrain(ctx, trained):
     (stored,) = [e for e in ctx.store.executions.list(plan_id=p.id) if e.id != here.id]
     ex = executions.get_execution(ctx, stored.id)
     assert ex.terrain_id == p.terrain_id and ex.summary.success_rate == 1.0
-    steps = lambda e: [[r.model_dump(exclude={"solve_ms"}) for r in t.records] for t in e.trials]  # noqa: E731 (timed)
+    def steps(e):  # all but the time each decision took
+        return [[r.model_dump(exclude={"solve_ms"}) for r in t.records] for t in e.trials]
+
     assert steps(ex) == steps(here)
     assert all(r.foothold is not None and r.apex is not None for t in ex.trials for r in t.records)
