@@ -171,9 +171,11 @@ def plan_page(request: Request, ctx: ContextDep, plan_id: Id | None = None, robo
         robot = robots.robot_names(ctx).get(ctx.store.plans.get(plan_id).robot_id, robot)
     _, chosen = robots.require_robot(ctx, robot)
     start, goal = benchmarks.scenario_on(benchmarks.SCENARIO_NAMES[0], chosen)  # the paper's first, on the robot
-    return render(request, "plan.html", "Plan", plan=plan, space=plans.plane(chosen), planners=plans.PLANNER_NAMES,
-                  controllers=executions.CONTROLLER_NAMES, plants=executions.PLANT_NAMES, robot=chosen.name,
-                  start=start, goal=goal)
+    # a plan on a terrain is drawn over its ground (its figure); the (xdot, y) plane is for flat plans
+    terrain_plan = plan if plan is not None and plan.get("terrain_id") is not None else None
+    return render(request, "plan.html", "Plan", plan=None if terrain_plan else plan, terrain_plan=terrain_plan,
+                  space=plans.plane(chosen), planners=plans.PLANNER_NAMES, controllers=executions.CONTROLLER_NAMES,
+                  plants=executions.PLANT_NAMES, robot=chosen.name, start=start, goal=goal)
 
 
 @pages.get("/plans", response_class=HTMLResponse)

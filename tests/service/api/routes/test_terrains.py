@@ -86,3 +86,14 @@ def test_a_terrain_plan_executed_over_rest(client, trained):
     for name in ("nmpc", "online-foothold"):
         r = client.post(f"/plans/{flat['id']}/executions", json={"trials": 1, "controller": name})
         assert r.status_code == 422 and "sees the terrain" in r.text
+
+
+def test_the_plan_page_of_a_terrain_plan_shows_its_figure(client, trained):
+    plan = client.post("/plan", json={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": "stairs",
+                                      "goal_x": 5.0, "seed": 1}).json()
+    page = client.get("/ui/plan", params={"plan_id": plan["id"]})
+    assert page.status_code == 200, page.text
+    src = f'/plans/{plan["id"]}/figure.png'
+    assert f'<img src="{src}"' in page.text and 'on stairs' in page.text
+    fig = client.get(src)
+    assert fig.status_code == 200 and fig.headers["content-type"] == "image/png" and fig.content[:4] == b"\x89PNG"
