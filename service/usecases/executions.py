@@ -23,21 +23,20 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from db.records import ExecutionRecord, JobKind
 from db.store import Store
 from service.planning.controllers import (CONTROLLER_ALIASES, CONTROLLERS, TERRAIN_CONTROLLERS, controller_name,
-                                          make_controller, make_terrain_controller)
+                                          make_controller)
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
 from service.planning.planners import PlannerConfig
 from service.planning.result import PlanResult
-from service.planning.terrain_execution import TerrainTrial
-from service.planning.terrain_planner import TerrainPlanResult
 from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Abandoned, Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, Id, Page, PageQuery, Seed, Whole, view_of
 from service.usecases.job_views import JobView
-from service.usecases.plan_requests import plan_configuration
 from service.usecases.plans import execution_advice
 from service.usecases.robots import RobotName, require_robot, robot_id_of
-from service.usecases.terrain_plans import is_terrain_plan, plan_terrain
+from service.usecases.stored_plans import plan_robot, plan_terrain, replanning_config, stored_plan
+from service.usecases.terrain_executions import (TERRAIN_LAWS_HELP, AnyTrial, check_controller, refuse_animation,
+                                                 terrain_execution_figure, terrain_executor)
 from workers.model.robot import PAPER, Robot
 
 Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
@@ -66,9 +65,7 @@ class ExecutionRequest(BaseModel):
                                        "5-7 solved at every apex (V_k+1 <= 0.01 V_k where feasible, else the paper's "
                                        "bound, else the smallest V_k+1); online-replan: online, replanning as replan; "
                                        "online-adaptive: online on the plant's m and k estimated from the trial's "
-                                       "steps so far; for a plan made on a terrain only: online-foothold (Eqs. 5-7 "
-                                       "with the next touchdown on ground, a margin from its edges, one step of "
-                                       "preview) and nmpc (a two-step nonlinear MPC on the terrain)")
+                                       "steps so far" + TERRAIN_LAWS_HELP)
     trials: Whole(ge=1, le=1000) = Field(50, description="seeded trials, each with its own pushes")
     push_sigma: Finite = Field(0.0, ge=0.0, le=2.0, description="push before every step, in ellipse units "
                                "(1: to the edge of a region of attraction)")
@@ -82,19 +79,15 @@ class ExecutionRequest(BaseModel):
     @field_validator("controller")
     @classmethod
     def _one_vocabulary(cls, v):
-        # an old name read as its new one (stored jobs' parameters too); a terrain law's name as it is
-        return v if v in TERRAIN_CONTROLLERS else controller_name(v)
+        return v if v in TERRAIN_CONTROLLERS else controller_name(v)  # an old name read as its new one (stored jobs too)
 
 
 #: An execution: its record without the row's own counts (in its summary) and its job, the summary and trials typed.
 ExecutionView = view_of(ExecutionRecord, "ExecutionView", doc="An execution of a plan: its controller, parameters, "
                         "summary and (unless left out) every trial.", exclude=("n_trials", "success_rate", "job_id"),
                         summary=(ExecutionSummary, ...),
-                        # a terrain plan's trials first: a flat trial lacks their required fields (start_x, apex)
-                        trials=(list[Annotated[TerrainTrial | Trial, Field(union_mode="left_to_right")]] | None,
-                                Field(None, description="every trial's steps (states, pushes, controls, V; on a "
-                                                        "terrain also each apex (X, xdot, Y), foothold and the "
-                                                        "failure's kind: tripped, missed, ...)")),
+                        trials=(list[AnyTrial] | None, Field(None, description="every trial's steps (states, pushes, "
+                                "controls, V; on a terrain each apex, foothold and the failure: tripped, missed, ...)")),
                         advice=(str | None, Field(None, description="what to know of an execution under pushes of "
                                                                     "a plan not made for them (the plan's advice), "
                                                                     "or none")))
@@ -127,30 +120,6 @@ class ExecutionsQuery(PageQuery):
 ExecutionsPage = Page[ExecutionView]
 
 
-def stored_plan(store: Store, plan_id: int):
-    rec = store.plans.get(plan_id)
-    if rec is None:
-        raise NotFound(f"no plan with id {plan_id}")
-    plan = (TerrainPlanResult if is_terrain_plan(rec) else PlanResult).model_validate(rec.result)
-    if not plan.found or not plan.steps:
-        raise Conflict(f"plan {plan_id} has no steps to execute ({plan.status})")
-    return rec, plan
-
-
-def plan_robot(store: Store, rec) -> Robot:
-    """The robot a stored plan was made for."""
-    from workers.jobspec import stored_robot
-
-    return stored_robot(store, rec.robot_id)
-
-
-def replanning_config(store: Store, rec) -> PlannerConfig:
-    """The planner configuration a stored plan was made with (its request, and the verified funnels stored with
-    it), which the replans of its executions reuse; Conflict when it cannot be had (module plan_requests)."""
-    return plan_configuration(store, rec.request or {}, rec.policy_id, plan_id=rec.id,
-                              stored_funnels=(rec.result or {}).get("verified_funnels"))
-
-
 def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
     """The plan, its result and its planner configuration, once the request is within the limits."""
     limit = ctx.settings.max_execution_trials
@@ -164,10 +133,7 @@ def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
             raise Conflict(f"plan {plan_id} was made for the robot {plan_robot(ctx.store, rec).name!r}, not "
                            f"{robot.name!r}: a plan is executed on its own robot (leave robot out, or plan for "
                            f"{robot.name!r})")
-    if req.controller in TERRAIN_CONTROLLERS and not is_terrain_plan(rec):
-        raise InvalidRequest(f"controller: {req.controller!r} sees the terrain: it executes a plan made on a terrain "
-                             f"(plan {plan_id} is a flat-ground plan; plan with \"terrain\", or choose one of "
-                             f"{', '.join(CONTROLLERS)})")
+    check_controller(req.controller, rec)
     return rec, plan, replanning_config(ctx.store, rec)
 
 
@@ -180,19 +146,14 @@ def simulated_steps(plan: PlanResult, req: ExecutionRequest) -> int:
 def executor_for(policy, config: PlannerConfig, planned: dict, plan: PlanResult, req: ExecutionRequest,
                  robot: Robot = PAPER, terrain=None) -> Executor:
     """The plan's executor on the requested plant of the plan's `robot` (its model scaled by the request's factors,
-    its box, its ellipse: the pushes' units), its replans made the way the plan was (`config`: replanning_config).
-    On the plan's `terrain` (plan_terrain; None: flat ground) the plant stands on it, the start is the request's apex
-    (X, xdot, Y) and a trial succeeds with the goal gait beyond the request's goal_x (service/planning/
-    terrain_execution.py)."""
-    plant = Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor, robot=robot, terrain=terrain)
-    if terrain is None:
-        controller = make_controller(req.controller, policy, planned["goal"], planner_config=config, robot=robot)
-        return Executor(controller, plan, planned["start"], planned["goal"], plant=plant, push_sigma=req.push_sigma,
-                        hold=req.hold)
-    controller = make_terrain_controller(req.controller, policy, planned["goal"], terrain, planner_config=config,
-                                         robot=robot)
-    return Executor(controller, plan, planned["start"], planned["goal"], plant=plant, push_sigma=req.push_sigma,
-                    hold=req.hold, goal_x=planned.get("goal_x"))
+    its box, its ellipse: the pushes' units), its replans made the way the plan was (`config`: replanning_config);
+    on the plan's `terrain` (plan_terrain; None: flat ground) terrain_executions.terrain_executor."""
+    if terrain is not None:
+        return terrain_executor(policy, config, planned, plan, req, robot, terrain)
+    controller = make_controller(req.controller, policy, planned["goal"], planner_config=config, robot=robot)
+    return Executor(controller, plan, planned["start"], planned["goal"],
+                    plant=Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor, robot=robot),
+                    push_sigma=req.push_sigma, hold=req.hold)
 
 
 def execution_row(rec, policy, req: ExecutionRequest, summary: ExecutionSummary, trials: list[Trial]) -> dict:
@@ -292,15 +253,9 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
              f"{ex.parameters.get('push_sigma')}, plant {ex.parameters.get('plant')}: success {100 * s.success_rate:.1f} % "
              f"(after holding {100 * s.success_after_hold_rate:.1f} %)")
 
-    terrain = plan_terrain(ctx.store, rec)
-    if terrain is not None:  # the trials over the plan's terrain (figures/terrain_plan_figure.py)
-        from service.figures.terrain_plan_figure import terrain_execution_figure_png
-
-        def draw_on_terrain() -> bytes:
-            with ctx.gate.turn():
-                return terrain_execution_figure_png(plan, terrain, ex.trials or [], title=title, robot=robot)
-
-        return ctx.drawn.get(("execution", ex.id, ex.created_at), draw_on_terrain)
+    on_terrain = terrain_execution_figure(ctx, ex, rec, plan, robot, title)
+    if on_terrain is not None:
+        return on_terrain
 
     def draw() -> bytes:
         with ctx.gate.turn():  # drawn a computing slot at a time, once per execution
@@ -319,9 +274,7 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
         raise NotFound(f"execution {execution_id} has no trial {trial} (it has {len(ex.trials or [])})")
     p = ex.parameters
     rec, _ = stored_plan(ctx.store, ex.plan_id)
-    if is_terrain_plan(rec):
-        raise Conflict(f"execution {execution_id} ran on a terrain: its animation is drawn on flat ground only; its "
-                       "figure (GET /executions/{id}/figure.png) draws the trials over the terrain")
+    refuse_animation(rec, execution_id)
     plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
                   p.get("leg_factor", 1.0), robot=plan_robot(ctx.store, rec))
     t = ex.trials[trial]

@@ -1,0 +1,66 @@
+"""Executions of a plan made on a terrain (issue 32), the execution use case's (executions.py) terrain parts: the
+plan's trials run on its terrain (service/planning/terrain_execution.py: the plant on the ground, the start apex
+(X, xdot, Y), success the goal gait beyond the request's goal_x; a trip or a miss ends a trial with that reason),
+the terrain laws (online-foothold, nmpc) for such a plan only, its trials read back with their terrain fields and
+drawn over the ground (service/figures/terrain_plan_figure.py)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field
+
+from service.planning.controllers import (
+    CONTROLLERS,
+    TERRAIN_CONTROLLERS,
+    make_terrain_controller,
+)
+from service.planning.execution import Executor, Plant, Trial
+from service.planning.terrain_execution import TerrainTrial
+from service.usecases.errors import Conflict, InvalidRequest
+from service.usecases.terrain_plans import is_terrain_plan, plan_terrain
+
+#: A stored trial read back: a terrain plan's first (a flat trial lacks their required start_x and apex).
+AnyTrial = Annotated[TerrainTrial | Trial, Field(union_mode="left_to_right")]
+
+TERRAIN_LAWS_HELP = ("; for a plan made on a terrain only: online-foothold (Eqs. 5-7 with the next touchdown on "
+                     "ground, a margin from its edges, one step of preview) and nmpc (a two-step nonlinear MPC)")
+
+
+def check_controller(controller: str, rec) -> None:
+    """InvalidRequest for a terrain law asked of a flat-ground plan (it sees a terrain the plan has not)."""
+    if controller in TERRAIN_CONTROLLERS and not is_terrain_plan(rec):
+        raise InvalidRequest(f"controller: {controller!r} sees the terrain: it executes a plan made on a terrain "
+                             f"(plan {rec.id} is a flat-ground plan; plan with \"terrain\", or choose one of "
+                             f"{', '.join(CONTROLLERS)})")
+
+
+def terrain_executor(policy, config, planned: dict, plan, req, robot, terrain) -> Executor:
+    """The executor of a plan made on `terrain` (planned: its request: the start apex, the goal, goal_x); any
+    controller, the terrain-blind ones measuring (xdot, Y - h) of their last foothold."""
+    controller = make_terrain_controller(req.controller, policy, planned["goal"], terrain, planner_config=config,
+                                         robot=robot)
+    plant = Plant(req.plant, req.mass_factor, req.stiffness_factor, req.leg_factor, robot=robot, terrain=terrain)
+    return Executor(controller, plan, planned["start"], planned["goal"], plant=plant, push_sigma=req.push_sigma,
+                    hold=req.hold, goal_x=planned.get("goal_x"))
+
+
+def terrain_execution_figure(ctx, ex, rec, plan, robot, title: str) -> bytes | None:
+    """The execution's trials over its plan's terrain (PNG), drawn once; None for a flat plan's."""
+    terrain = plan_terrain(ctx.store, rec)
+    if terrain is None:
+        return None
+    from service.figures.terrain_plan_figure import terrain_execution_figure_png
+
+    def draw() -> bytes:
+        with ctx.gate.turn():
+            return terrain_execution_figure_png(plan, terrain, ex.trials or [], title=title, robot=robot)
+
+    return ctx.drawn.get(("execution", ex.id, ex.created_at), draw)
+
+
+def refuse_animation(rec, execution_id: int) -> None:
+    """Conflict for an execution on a terrain: the animation draws flat ground."""
+    if is_terrain_plan(rec):
+        raise Conflict(f"execution {execution_id} ran on a terrain: its animation is drawn on flat ground only; its "
+                       "figure (GET /executions/{id}/figure.png) draws the trials over the terrain")
