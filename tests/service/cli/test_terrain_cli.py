@@ -71,3 +71,18 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     assert added.exit_code == 0 and t["kind"] == "stones" and t["options"] == {"seed": 4, "gap": 0.2}
     shown = run("terrains", "show", t["id"], "--db", db)
     assert shown.exit_code == 0 and "s4" in shown.output
+
+
+def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run):
+    res = run("plan", "--terrain", "stairs", "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "5", "--seed", "1",
+              "--db", db, "--json")
+    assert res.exit_code == 0, res.output
+    plan_id = json.loads(res.stdout)["id"]
+    blind = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 3, "--push-sigma", 0.3, "--db", db)
+    assert blind.exit_code == 0, blind.output
+    assert "tripped: 3" in blind.output and "0.0 %" in blind.output  # the terrain-blind policy trips on a riser
+    aware = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 2, "--controller", "online-foothold",
+                "--db", db, "--json")
+    assert aware.exit_code == 0, aware.output
+    ex = json.loads(aware.stdout)
+    assert ex["summary"]["success_rate"] == 1.0 and ex["trials"][0]["records"][0]["foothold"] is not None
