@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field
 
 from workers.model import OrbitalLyapunov
 from workers.model.lyapunov import InitialConditions
-from workers.model.robot import PAPER, Robot, map_state
+from workers.model.robot import PAPER, Robot, paper_point_on
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
 from workers.sampler import GridSampler, Sampler, evenly_spaced_levels, read_sampler
 from workers.trajopt import Bounds, OptimiseSettings
@@ -89,10 +89,10 @@ def stored_robot(store, robot_id: int) -> Robot:
 
 def default_fixed_points(robot: Robot = PAPER) -> list[tuple[float, float]]:
     """The paper's 7 fixed points on `robot`: themselves on the paper's hopper, else mapped at the same Froude
-    number and relative height (workers.model.robot.map_state)."""
+    number and relative height, kept inside its box (workers.model.robot.paper_point_on)."""
     if robot == PAPER:
         return list(PAPER_FIXED_POINTS)
-    return [map_state(x, PAPER, robot) for x in PAPER_FIXED_POINTS]
+    return [paper_point_on(x, robot) for x in PAPER_FIXED_POINTS]
 
 
 def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(), alpha: float = DEFAULT_ALPHA,
@@ -111,6 +111,14 @@ def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(
     if chunk_size < 1:
         raise ValueError("chunk_size must be >= 1")
     theta = tuple(theta_bounds) if theta_bounds is not None else tuple(robot.theta)
+    # a job may narrow the robot's actuator limits, never widen them: its rows are the robot's (issue 31's trial:
+    # a 3 kN robot's table solved with 9 kN)
+    if max_force is not None and max_force > max(robot.p_c_max, robot.p_r_max):
+        raise ValueError(f"max_force {max_force:g} N exceeds the actuator limit of robot {robot.name!r}, "
+                         f"{max(robot.p_c_max, robot.p_r_max):g} N (add a robot with larger limits instead)")
+    if not (robot.theta[0] <= theta[0] and theta[1] <= robot.theta[1]):
+        raise ValueError(f"theta_bounds [{theta[0]:g}, {theta[1]:g}] rad lie outside the foot-angle limits of robot "
+                         f"{robot.name!r}, [{robot.theta[0]:g}, {robot.theta[1]:g}]")
     p_c = (0.0, robot.p_c_max if max_force is None else max_force)
     p_r = (0.0, robot.p_r_max if max_force is None else max_force)
     settings = OptimiseSettings.for_robot(robot, alpha=alpha, bounds=Bounds(theta=theta, p_c=p_c, p_r=p_r),

@@ -23,7 +23,7 @@ from db.records import JobKind
 from db.store import Store, params_key
 from workers.jobspec import TrainConfig, TrainJobSpec, stored_robot
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
-from workers.model.robot import PAPER, Robot, force_unit, map_state
+from workers.model.robot import PAPER, Robot, force_unit, paper_point_on
 from workers.jobs import Done, JobDriver
 from workers.policy import load_checkpoint, sha256_hex, to_checkpoint
 from workers.trajopt import Bounds, OptimiseSettings, SolveStatus
@@ -224,7 +224,7 @@ def validation_points_for(config: TrainConfig, robot: Robot) -> tuple[tuple[floa
     """Where a policy is validated: the config's points; its defaults (the paper's) mapped onto another robot."""
     if robot == PAPER or tuple(config.validation_points) != tuple(DEFAULT_VALIDATION_POINTS):
         return tuple(config.validation_points)
-    return tuple(map_state(x, PAPER, robot) for x in config.validation_points)
+    return tuple(paper_point_on(x, robot) for x in config.validation_points)
 
 
 def train_policy(store: Store, *, job_ids: list[int] | None = None, config: TrainConfig = TrainConfig(),

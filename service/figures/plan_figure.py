@@ -74,7 +74,7 @@ def draw_plan(ax, plan: PlanResult, start, goal, lyapunov: OrbitalLyapunov | Non
         ys += [n.state[1] for n in tree]
     ax.set_xlim(min(xs) - 0.15, max(xs) + 0.15)
     ax.set_ylim(min(ys) - 0.05, max(ys) + 0.05)
-    ax.axhline(1.0, color="0.5", lw=0.8, ls=":", zorder=0)
+    ax.axhline(robot.params.l0, color="0.5", lw=0.8, ls=":", zorder=0)
     ax.set_xlabel("apex velocity ẋ (m/s)")
     ax.set_ylabel("apex height y (m)")
     handles = ([Line2D([], [], color=TREE, lw=0.8, marker=".", label=f"tree ({len(tree)} nodes)")] if tree else []) + [

@@ -7,7 +7,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from service.usecases.context import Context
 from service.usecases.fields import Id, Pair
 from service.usecases.robots import ROBOT_FIELD, RobotName, require_robot
-from workers.model.robot import PAPER, map_state
+from workers.model.robot import PAPER, paper_point_on
 from workers.validate import DEFAULT_VALIDATION_POINTS
 
 
@@ -73,7 +73,7 @@ def validate_policy(ctx: Context, req: ValidateRequest) -> tuple[ValidationRepor
 
     robot_id, robot = require_robot(ctx, req.robot)
     pol = ctx.policies.get(req.policy_id, robot_id=robot_id, robot_name=robot.name)
-    points = req.fixed_points or [map_state(x, PAPER, robot) if robot != PAPER else x for x in DEFAULT_VALIDATION_POINTS]
+    points = req.fixed_points or [paper_point_on(x, robot) if robot != PAPER else x for x in DEFAULT_VALIDATION_POINTS]
     results = [validate_controller(policy_controller(pol), fp, grid=req.grid, steps=req.steps, robot=robot)
                for fp in points]
     rows = validation_rows(results) if robot == PAPER else validation_rows(results, beside_paper=False)

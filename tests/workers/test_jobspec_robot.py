@@ -5,6 +5,8 @@ paper's fixed points mapped onto it."""
 import json
 import math
 
+import pytest
+
 from workers.jobspec import build_optimise_spec, default_fixed_points
 from workers.model import OrbitalLyapunov
 from workers.model.robot import PAPER, SMALL, Robot
@@ -43,3 +45,23 @@ def test_another_robots_spec_is_its_own():
     stiff = Robot(name="stiff", params=PAPER.params.__class__(k=64000.0), p_c_max=2000.0, p_r_max=3000.0)
     s = build_optimise_spec(sampler=GRID, fixed_points=[(3, 1.5)], robot=stiff).settings
     assert s["params"]["k"] == 64000.0 and s["bounds"]["p_c"] == (0.0, 2000.0) and s["bounds"]["p_r"] == (0.0, 3000.0)
+
+
+@pytest.mark.parametrize("kw,message", [(dict(max_force=1250.5), "exceeds the actuator limit of robot 'small', 1250 N"),
+                                        (dict(theta_bounds=(-0.6, 0.5)), "outside the foot-angle limits of robot 'small'"),
+                                        (dict(theta_bounds=(0.0, 1.1)), "outside the foot-angle limits of robot 'small'")])
+def test_a_job_may_narrow_the_robots_limits_but_not_widen_them(kw, message):
+    with pytest.raises(ValueError, match=message):
+        build_optimise_spec(sampler=GRID, paper=True, robot=SMALL, **kw)
+    narrowed = build_optimise_spec(sampler=GRID, paper=True, robot=SMALL, max_force=1000.0, theta_bounds=(0.0, 0.9))
+    assert narrowed.settings["bounds"]["p_c"] == (0.0, 1000.0)
+
+
+def test_the_papers_points_on_a_robot_with_a_narrower_box_stay_inside_it():
+    from workers.model import HopperParams
+    from workers.model.robot import Robot
+
+    hop = Robot(name="hop30", params=HopperParams(m=30.0, l0=0.8, k=20000.0), p_c_max=3000.0, p_r_max=3000.0,
+                s1=0.9, s2=0.24, xdot_range=(0.0, 5.0), y_range=(0.8, 1.6))
+    for x, y in build_optimise_spec(sampler=GRID, paper=True, robot=hop).fixed_points:
+        assert 0.0 <= x <= 5.0 and 0.8 < y <= 1.6

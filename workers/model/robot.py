@@ -259,3 +259,16 @@ def similarity(source: Robot, target: Robot) -> Units:
         if not math.isclose(a, b, rel_tol=1e-12):
             raise ValueError(f"{name} is {b:g}, the similar robot's would be {a:g}")
     return u
+
+
+def paper_point_on(x, robot: Robot) -> tuple[float, float]:
+    """A point of the paper's (a default fixed point, a validation point, a scenario's state) placed on `robot`:
+    map_state, then kept inside the robot's box (its speeds within the box, its height above the leg and at most
+    the box's top). A similar robot's mapped points lie inside already and are not moved; another robot's box may
+    be narrower than the map (issue 31's trial: the paper's (7, 1.3) mapped onto a 5 m/s box at 6.26 m/s)."""
+    if robot == PAPER:
+        return (float(x[0]), float(x[1]))
+    a, b = map_state(x, PAPER, robot)
+    (x0, x1), (y0, y1) = robot.xdot_range, robot.y_range
+    inside_y = y0 + 1e-3 * (y1 - y0)  # the box's bottom is the ground limit (not valid itself)
+    return (min(max(a, x0), x1), min(max(b, inside_y), y1))
