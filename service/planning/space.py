@@ -50,8 +50,10 @@ class StateValidity:
         if not (math.isfinite(x[0]) and math.isfinite(x[1])):
             return f"({x[0]}, {x[1]}) is not finite"
         if not self.box.contains(x):
+            # the box's floor is open where it is the ground limit (y must lie above l0): said as "(" (issue 31's trial)
+            opening = "(" if self.min_height >= self.box.y[0] else "["
             return (f"({x[0]:g}, {x[1]:g}) lies outside the planning box xdot in [{self.box.xdot[0]:g}, "
-                    f"{self.box.xdot[1]:g}], y in [{self.box.y[0]:g}, {self.box.y[1]:g}]")
+                    f"{self.box.xdot[1]:g}], y in {opening}{self.box.y[0]:g}, {self.box.y[1]:g}]")
         if not x[1] > self.min_height:
             return f"apex height {x[1]:g} m is not above the limit {self.min_height:g} m (the leg length l0)"
         return ""

@@ -105,7 +105,10 @@ def check_store(ctx: Context) -> CheckReport:
             b = apex_map(x, u, s.params)
             v_next = np.where(b.ok, s.lyapunov.value(b.next_states, xi), np.inf)
             v_k = np.array([r.v_k for r in part])
-            holds = s.lyapunov.decay_holds(v_next, v_k, rtol=DECAY_TOLERANCE)
+            # a fixed point's own row (V_k = 0) meets its bound 0 only up to the cycle's round-off: V of a miss of
+            # CYCLE_TOLERANCE on both axes is the absolute slack (issue 31's trial: V_k+1 = 1.15e-15 > 0 failed)
+            atol = (CYCLE_TOLERANCE / s.lyapunov.s1) ** 2 + (CYCLE_TOLERANCE / s.lyapunov.s2) ** 2
+            holds = s.lyapunov.decay_holds(v_next, v_k, rtol=DECAY_TOLERANCE, atol=atol)
             bound = s.lyapunov.decay_bound(v_k)
             n += len(part)
             for j in np.flatnonzero(~holds):

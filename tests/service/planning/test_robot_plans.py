@@ -91,7 +91,7 @@ def test_online_replanning_needs_no_policy():
                   plant=Plant("fast", robot=SMALL), push_sigma=1.0, hold=0)
     _, trials = ex.run(4, seed=1)
     assert sum(t.replans for t in trials) > 0
-    assert all("y in [0.5, 1]" in t.reason for t in trials if t.reason.startswith("pushed"))
+    assert all("y in (0.5, 1]" in t.reason for t in trials if t.reason.startswith("pushed"))
 
 
 def test_a_plan_for_a_robot_fails_verification_on_another():
