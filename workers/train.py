@@ -91,10 +91,7 @@ def load_training_rows(store: Store, job_ids: list[int] | None = None, params: H
 def control_sensitivity(x_k: np.ndarray, u: np.ndarray, params: HopperParams, bounds: Bounds) -> np.ndarray:
     """J = d x_k+1 / d u (N, 2, 3) by central differences of the fast model (one-sided at bounds)."""
     n = len(u)
-    # rad and 1e-5 of the robot's force unit (0.01 N for the paper): in the robot's own units, so a dynamically
-    # similar robot's J is the paper's in its units and its fit the same (an absolute 0.01 N was not: issue 31's trial)
-    f = force_unit(params) * 1e-5
-    h = np.array([1e-5, f, f])
+    h = np.array([1e-5, 1e-5 * force_unit(params), 1e-5 * force_unit(params)])  # the robot's units: a similar J
     lo = np.array([bounds.theta[0], bounds.p_c[0], bounds.p_r[0]])
     hi = np.array([bounds.theta[1], bounds.p_c[1], bounds.p_r[1]])
     J = np.zeros((n, 2, 3))
