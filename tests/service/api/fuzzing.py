@@ -39,11 +39,12 @@ def _app_on(url: str, folder: Path):
     # Executions run at most 5 trials here (the schema allows 1000: one such run on the reference
     # plant takes half a minute, and is refused with 422 naming HOPPER_MAX_EXECUTION_TRIALS); a
     # benchmark runs one plan (each run may plan for 10 s), else 422 naming HOPPER_MAX_BENCHMARK_RUNS. A plan
-    # (anonymous, as every case here) plans for at most 250 ms: a larger time_budget_ms is cut to it, as the
-    # server cuts anonymous plans to HOPPER_ANONYMOUS_TIME_BUDGET_MS (the cases asked for up to 10 s each).
+    # (anonymous, as every case here) grows at most 100 nodes (HOPPER_ANONYMOUS_MAX_NODES; the cases asked for up
+    # to 10 s each): it ends on its nodes, well inside its 2 s, so its answer does not depend on the machine's speed
+    # (a plan cut by time answered differently between runs, and the stateful run's replays diverged).
     return create_app(Settings(database_url=url, checkpoint_dir=str(folder / "ck"), run_jobs=False,
                                max_execution_trials=5, max_benchmark_runs=1, plan_rate_limit="100000/minute",
-                               anonymous_time_budget_ms=250.0))
+                               anonymous_time_budget_ms=2000.0, anonymous_max_nodes=100))
 
 
 def _stock(url: str, folder: Path) -> None:
@@ -114,8 +115,32 @@ def check(case, **transport) -> None:
     case.call_and_validate(excluded_checks=excluded, **transport)
 
 
+def _sqlite_copy(source: str, target: str) -> None:
+    """The SQLite database file `source` copied onto `target` through SQLite's backup API (safe while the app holds
+    connections to either: they see the copy)."""
+    import sqlite3
+
+    with sqlite3.connect(source) as src, sqlite3.connect(target) as dst:
+        src.backup(dst)
+
+
+_STOCKED = _FOLDER / "stocked.db"
+
+
 class StatefulAPI(schema.as_state_machine()):
-    """The same checks as the operations' own tests, chained through the inferred links."""
+    """The same checks as the operations' own tests, chained through the inferred links; each scenario on the
+    stocked store as it was (teardown copies it back)."""
+
+    # Each scenario starts from the stocked store: hypothesis replays choice prefixes across scenarios, and a
+    # response that depends on an earlier scenario (the paper's job deleted, a robot's name taken) made the same
+    # prefix draw differently (FlakyStrategyDefinition, once the robots' and terrains' routes were in the document).
+    def setup(self):
+        if not _STOCKED.exists():
+            _sqlite_copy(str(_FOLDER / "h.db"), str(_STOCKED))
+
+    def teardown(self):
+        _sqlite_copy(str(_STOCKED), str(_FOLDER / "h.db"))
+        super().teardown()
 
     def validate_response(self, response, case, additional_checks=None, **kwargs):
         excluded = [positive_data_acceptance] if case.operation.label in STATED_ELSEWHERE else []

@@ -117,7 +117,8 @@ def test_a_job_submitted_from_the_form_appears_with_progress_and_completes(page,
     assert page.get_attribute(f"{row} progress", "max") == "12"
     # the live update (every 2 s) shows it running, then completed, with no reload
     page.wait_for_selector(f"{row}[data-status=completed]", timeout=120_000)
-    assert page.inner_text(f"{row} td:nth-child(4)").strip().endswith("12 / 12")
+    # the progress cell, found by its bar (a column added before it, the robot, moved it once)
+    assert page.inner_text(f"{row} td:has(> progress)").strip().endswith("12 / 12")
     assert api(ui, "GET", f"/jobs/{job_id}")["status"] == "completed"
     page.goto(f"/ui/jobs/{job_id}")
     assert "hopper-rrt" in page.inner_text("#live-region") and "commit" in page.inner_text("#live-region")

@@ -135,7 +135,7 @@ def test_two_robots_in_one_store_never_mix(ctx, two):
     run_job(ctx, fj.id)
     (funnel,) = ctx.store.funnels.list(two["small_policy"])
     assert funnel.robot_id == small_id and (funnel.fixed_xdot, funnel.fixed_y) == small_fp_of_table
-    assert funnel.n == 300 and funnel.method == "reference"
+    assert funnel.n == 300 and funnel.method == "hybrid"  # the default path (workers/funnel_steps.py)
     with pytest.raises(Conflict, match="belongs to the robot 'small', not 'paper'"):
         jobs.submit_funnels(ctx, jobs.FunnelsJobRequest(policy_id=two["small_policy"]))
 
