@@ -70,6 +70,7 @@ nav:
       - The model: results/model.md
       - The main job: results/optimise.md
       - The solver per initial condition: results/solver.md
+      - Robots: results/robots.md
       - Coverage: results/coverage.md
       - The policy: results/policy.md
       - Planning: results/plan.md
