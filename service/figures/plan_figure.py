@@ -11,8 +11,8 @@ import numpy as np
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
 from service.planning.space import PlanningBox
-from workers.model.robot import PAPER, Robot
 from workers.model import OrbitalLyapunov
+from workers.model.robot import PAPER, Robot
 
 TREE, ROA, PATH, START, GOAL = "0.72", "#3b6ea8", "black", "#2a8a2a", "#b03030"
 
@@ -100,6 +100,13 @@ def plan_figure_png(plan: PlanResult, start=None, goal=None, dpi: int = 110, *, 
     draw_plan(ax, plan, start, goal, robot=robot)
     ax.set_title(f"plan {getattr(plan, 'id', '')}: ({start[0]:g}, {start[1]:g}) → ({goal[0]:g}, {goal[1]:g}), "
                  f"{plan.status}, {plan.n_steps} steps ({plan.planner}, policy {plan.policy_id})", fontsize=9)
+    draw_controls(axu, plan)
+    return png_of(fig, dpi)
+
+
+def draw_controls(axu, plan) -> None:
+    """The plan's controls per step on `axu`: theta, and P_c, P_r on a twin axis (kN); the plan's message when it
+    has no steps. The flat and the terrain plan figures share it."""
     k = np.arange(1, len(plan.steps) + 1)
     if len(k):
         u = np.array([s.control for s in plan.steps])
@@ -117,8 +124,12 @@ def plan_figure_png(plan: PlanResult, start=None, goal=None, dpi: int = 110, *, 
                  transform=axu.transAxes)
     axu.set_xlabel("step")
     axu.set_title("controls per step", fontsize=9)
+
+
+def png_of(fig, dpi: int) -> bytes:
+    """The figure laid out and encoded as PNG, then closed."""
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
+    _pyplot().close(fig)
     return buf.getvalue()

@@ -10,12 +10,19 @@ the figure shows where the feet go, not the stance). Apex arcs of an execution's
 
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
 
-from service.figures.plan_figure import GOAL, PATH, ROA, START, _pyplot
+from service.figures.plan_figure import (
+    GOAL,
+    PATH,
+    ROA,
+    START,
+    _pyplot,
+    draw_controls,
+    png_of,
+)
 from workers.model.robot import PAPER, Robot
 
 GROUND, FOOT, LEG = "#b9a27c", "#b03030", "0.45"
@@ -115,27 +122,8 @@ def terrain_plan_figure_png(plan, terrain, dpi: int = 110, *, robot: Robot = PAP
         handles.append(Line2D([], [], color=GOAL, ls="--", label="goal position"))
     ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.9)
     ax.grid(alpha=0.25)
-    k = np.arange(1, len(plan.steps) + 1)
-    if len(k):
-        u = np.array([s.control for s in plan.steps])
-        axu.plot(k, u[:, 0], "o-", color="black", label="θ (rad)")
-        axu.set_ylabel("foot angle θ (rad)")
-        ax2 = axu.twinx()
-        ax2.bar(k - 0.15, u[:, 1] / 1000, width=0.3, color=ROA, alpha=0.7, label="P_c (kN)")
-        ax2.bar(k + 0.15, u[:, 2] / 1000, width=0.3, color="#d08a2a", alpha=0.7, label="P_r (kN)")
-        ax2.set_ylabel("actuator force (kN)")
-        ax2.legend(loc="upper right", fontsize=7)
-        axu.legend(loc="upper left", fontsize=7)
-    else:
-        axu.text(0.5, 0.5, "no steps: " + plan.message, ha="center", va="center", wrap=True, fontsize=8,
-                 transform=axu.transAxes)
-    axu.set_xlabel("step")
-    axu.set_title("controls per step", fontsize=9)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return buf.getvalue()
+    draw_controls(axu, plan)
+    return png_of(fig, dpi)
 
 
 def _trial_steps(trial):
@@ -188,8 +176,4 @@ def terrain_execution_figure_png(plan, terrain, trials, title: str = "", dpi: in
     axf.invert_yaxis()
     axf.set_xlabel("trials")
     axf.set_title("how the trials ended", fontsize=9)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return buf.getvalue()
+    return png_of(fig, dpi)
