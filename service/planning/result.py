@@ -70,3 +70,13 @@ class PlanResult(BaseModel):
     first_cost: float | None = Field(None, description="sst: the cost of the first plan found")
     cost_history: list[CostPoint] | None = Field(None, description="sst: each improvement of the best plan, in order")
     tree: list[TreeNode] | None = None
+
+    def stored(self, verification=None, tree_cap: int = 0) -> dict:
+        """The answer as a plan's row keeps it (flat or terrain): the tree cut to `tree_cap` nodes, and its
+        verification (service.planning.verify.Verification or a terrain one) when it was re-simulated."""
+        out = self.model_dump(mode="json", exclude={"tree"})
+        # a prefix of the nodes in the order they were grown is a tree (every parent comes before its children)
+        out["tree"] = [n.model_dump(mode="json") for n in self.tree[:tree_cap]] if self.tree else None
+        out["tree_truncated"] = bool(self.tree) and len(self.tree) > tree_cap
+        out["verification"] = verification.model_dump(mode="json") if verification else None
+        return out

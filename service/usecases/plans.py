@@ -154,12 +154,7 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
                               termination=Termination(max_nodes=req.max_nodes, time_budget_ms=left_ms, stop=stop))
         verification = verify_plan(result, req.start, req.goal, robot=robot) if req.verify and result.found else None
     request = req.model_dump(mode="json")
-    stored = result.model_dump(mode="json", exclude={"tree"})
-    cap = ctx.settings.plan_tree_max_nodes
-    # a prefix of the nodes in the order they were grown is a tree (every parent comes before its children)
-    stored["tree"] = [n.model_dump(mode="json") for n in result.tree[:cap]] if result.tree else None
-    stored["tree_truncated"] = bool(result.tree) and len(result.tree) > cap
-    stored["verification"] = verification.model_dump(mode="json") if verification else None
+    stored = result.stored(verification, ctx.settings.plan_tree_max_nodes)
     stored["advice"] = margin_advice(planner.si, result.found, req.start, req.goal)
     if config.funnels is not None:  # what its executions' replans compose, whatever the store holds later
         stored["verified_funnels"] = funnels_record(config.funnels)

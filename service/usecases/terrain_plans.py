@@ -70,11 +70,7 @@ def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked,
         verification = (verify_terrain_plan(result, req.start, req.goal, terrain, goal_x=req.goal_x, robot=robot)
                         if req.verify and result.found else None)
     request = req.model_dump(mode="json")
-    stored = result.model_dump(mode="json", exclude={"tree"})
-    cap = ctx.settings.plan_tree_max_nodes
-    stored["tree"] = [n.model_dump(mode="json") for n in result.tree[:cap]] if result.tree else None
-    stored["tree_truncated"] = bool(result.tree) and len(result.tree) > cap
-    stored["verification"] = verification.model_dump(mode="json") if verification else None
+    stored = result.stored(verification, ctx.settings.plan_tree_max_nodes)
     stored["advice"] = margin_advice(planner.si, result.found, rel, req.goal) if margin_advice else None
     if config.funnels is not None and funnels_record is not None:
         stored["verified_funnels"] = funnels_record(config.funnels)
