@@ -9,6 +9,7 @@ import io
 import numpy as np
 
 from service.planning.execution import Trial
+from service.figures.hopper_animation import Frame, capped, gif_of
 from service.figures.plan_figure import GOAL, PATH, ROA, _pyplot, draw_plan
 from service.planning.goal import GOAL_V
 from service.planning.result import PlanResult
@@ -76,27 +77,18 @@ def execution_figure_png(plan: PlanResult, start, goal, trials: list[Trial], tit
     return buf.getvalue()
 
 
-#: The trail shows the last this many positions (what a 5.6 m wide view holds at the paper's speeds):
-#: each frame draws a bounded line, so an animation costs time linear in its frames.
-TRAIL_POINTS = 60
-#: The animation's few colours, as a palette (frames drawn in it need no quantising: that was most of the time).
-WHITE, GREY, TRAIL, LEG, BODY, TEXT = range(6)
-PALETTE = [255, 255, 255, 77, 77, 77, 150, 175, 215, 51, 51, 51, 59, 110, 168, 0, 0, 0]
-#: The most frames an animation has (a trial of 30 steps has about 550 at 20 fps): its cost is linear in them.
-MAX_FRAMES = 240
+def step_label(k: int, r) -> str:
+    """What a frame of step k (from 0) says of it: its control and the push before it."""
+    return (f"step {k + 1} ({r.phase}): theta = {r.control[0]:.3f} rad, P_c = {r.control[1]:.0f} N, "
+            f"P_r = {r.control[2]:.0f} N; pushed by ({r.push[0]:+.2f}, {r.push[1]:+.3f})")
 
 
 def animation_gif(trial: Trial, start, params: HopperParams | None = None, fps: float = 20.0,
                   title: str = "", *, robot: Robot = PAPER) -> bytes:
-    """The hopper (body, leg, foot) through one executed trial, as the authors' video shows it. A trial
-    that ended before its first step is one still frame at its start apex, with the reason.
-
-    Drawn with Pillow straight onto each frame (a few primitives; about a millisecond a frame, where
-    redrawing a matplotlib figure per frame took 65 ms), the trail growing by one point a frame. params: the
-    model the trial is drawn with (default the robot's)."""
+    """The hopper (body, leg, foot) through one executed trial on flat ground, as the authors' video shows it
+    (hopper_animation.gif_of draws it). A trial that ended before its first step is one still frame at its start
+    apex, with the reason. params: the model the trial is drawn with (default the robot's)."""
     params = robot.params if params is None else params
-    from PIL import Image, ImageDraw
-
     from workers.model.trajectory import step_motion
 
     frames, x0 = [], 0.0
@@ -104,50 +96,12 @@ def animation_gif(trial: Trial, start, params: HopperParams | None = None, fps: 
         motion = step_motion(x0, r.state, r.control, params, fps=fps)
         if motion is None:
             break
+        label = step_label(k, r)
         for i in range(len(motion.t)):
-            frames.append((k, motion.body[i], motion.foot_x[i], motion.theta, r))
+            fx = motion.foot_x[i]
+            frames.append(Frame(tuple(motion.body[i]), (fx, 0.0) if np.isfinite(fx) else None, motion.theta, label))
         x0 = motion.next_apex_x
-    if len(frames) > MAX_FRAMES:  # a long trial: every k-th frame, shown k times as long (the same real time)
-        k = -(-len(frames) // MAX_FRAMES)
-        frames, fps = frames[::k], fps / k
+    frames, fps = capped(frames, fps)
     if not frames:  # no step was taken: the hopper at its apex, the leg at rest, the reason written over it
-        frames.append((-1, (0.0, float(start[1])), np.nan, 0.0, None))
-    width, height, scale = 640, 280, 100.0  # pixels; pixels per metre
-    ground = height - 24
-    l0 = params.l0
-    trail: list[tuple[float, float]] = []
-    images = []
-    for k, (bx, by), fx, theta, r in frames:
-        px = lambda x: width / 2 + (x - bx) * scale  # the camera follows the hopper
-        py = lambda y: ground - y * scale
-        img = Image.new("P", (width, height), WHITE)
-        img.putpalette(PALETTE)
-        d = ImageDraw.Draw(img)
-        d.line([(0, ground), (width, ground)], fill=GREY, width=3)
-        for metre in range(int(bx - 4), int(bx + 5)):  # marks on the ground, one a metre: the forward motion
-            d.line([(px(metre), ground), (px(metre), ground + 6)], fill=GREY, width=1)
-            d.text((px(metre) - 4, ground + 8), f"{metre}", fill=GREY)
-        trail.append((bx, by))
-        seen = [(px(x), py(y)) for x, y in trail[-TRAIL_POINTS:]]  # the part the camera still shows
-        if len(seen) > 1:
-            d.line(seen, fill=TRAIL, width=1)
-        if np.isfinite(fx):
-            foot = (px(fx), py(0.0))
-        else:  # in flight the leg waits at its touchdown angle
-            foot = (px(bx + l0 * np.sin(theta)), py(by - l0 * np.cos(theta)))
-        body = (px(bx), py(by))
-        d.line([body, foot], fill=LEG, width=4)
-        d.polygon([(foot[0] - 6, foot[1] + 4), (foot[0] + 6, foot[1] + 4), (foot[0], foot[1] - 6)], fill=LEG)
-        radius = 0.12 * scale
-        d.ellipse([body[0] - radius, body[1] - radius, body[0] + radius, body[1] + radius], fill=BODY)
-        if r is None:
-            label = f"ended before its first step: {trial.reason}"
-        else:
-            label = (f"step {k + 1} ({r.phase}): theta = {r.control[0]:.3f} rad, P_c = {r.control[1]:.0f} N, "
-                     f"P_r = {r.control[2]:.0f} N; pushed by ({r.push[0]:+.2f}, {r.push[1]:+.3f})")
-        d.text((8, 8), title, fill=TEXT)
-        d.text((8, 24), label, fill=TEXT)
-        images.append(img)
-    buf = io.BytesIO()
-    images[0].save(buf, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
-    return buf.getvalue()
+        frames.append(Frame((0.0, float(start[1])), None, 0.0, f"ended before its first step: {trial.reason}"))
+    return gif_of(frames, fps, title, params.l0)

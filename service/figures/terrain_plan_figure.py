@@ -37,12 +37,14 @@ def flight_arc(X: float, xdot: float, Y: float, y_end: float, g: float, *, backw
     return X + xdot * t, Y - 0.5 * g * t * t
 
 
+def segments_within(terrain, x_lo: float, x_hi: float) -> list[tuple[float, float, float]]:
+    """The segments that meet [x_lo, x_hi], clipped to it: what a view of that span draws (a gap: nothing)."""
+    return [(max(a, x_lo), min(b, x_hi), h) for a, b, h in terrain.segments if not (b < x_lo or a > x_hi)]
+
+
 def draw_terrain(ax, terrain, x_lo: float, x_hi: float, floor: float) -> None:
     """The segments within [x_lo, x_hi], each a filled block from `floor` up to its height."""
-    for a, b, h in terrain.segments:
-        if b < x_lo or a > x_hi:
-            continue
-        a, b = max(a, x_lo), min(b, x_hi)
+    for a, b, h in segments_within(terrain, x_lo, x_hi):
         ax.fill_between([a, b], [floor, floor], [h, h], color=GROUND, alpha=0.85, lw=0, zorder=1)
         ax.plot([a, b], [h, h], color="#6e5a3a", lw=1.0, zorder=2)
 

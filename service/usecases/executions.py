@@ -35,7 +35,7 @@ from service.usecases.job_views import JobView
 from service.usecases.plans import execution_advice
 from service.usecases.robots import RobotName, require_robot, robot_id_of
 from service.usecases.stored_plans import plan_robot, plan_terrain, replanning_config, stored_plan
-from service.usecases.terrain_executions import (TERRAIN_LAWS_HELP, AnyTrial, check_controller, refuse_animation,
+from service.usecases.terrain_executions import (TERRAIN_LAWS_HELP, AnyTrial, check_controller,
                                                  terrain_execution_figure, terrain_executor)
 from workers.model.robot import PAPER, Robot
 
@@ -266,15 +266,16 @@ def execution_figure(ctx: Context, execution_id: int) -> bytes:
 
 
 def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> bytes:
-    """The hopper through one trial of the execution (GIF)."""
+    """The hopper through one trial of the execution (GIF); on its plan's terrain, over that ground."""
     from service.figures.execution_figure import animation_gif
+    from service.figures.terrain_animation import terrain_animation_gif
 
     ex = get_execution(ctx, execution_id)
     if not 0 <= trial < len(ex.trials or []):
         raise NotFound(f"execution {execution_id} has no trial {trial} (it has {len(ex.trials or [])})")
     p = ex.parameters
     rec, _ = stored_plan(ctx.store, ex.plan_id)
-    refuse_animation(rec, execution_id)
+    terrain = plan_terrain(ctx.store, rec)
     plant = Plant(p.get("plant", "reference"), p.get("mass_factor", 1.0), p.get("stiffness_factor", 1.0),
                   p.get("leg_factor", 1.0), robot=plan_robot(ctx.store, rec))
     t = ex.trials[trial]
@@ -283,6 +284,9 @@ def execution_animation(ctx: Context, execution_id: int, trial: int = 0) -> byte
 
     def draw() -> bytes:
         with ctx.gate.turn():
+            if terrain is not None:
+                return terrain_animation_gif(t, rec.request["start"], terrain, plant.params, title=title,
+                                             robot=plant.robot)
             return animation_gif(t, rec.request["start"], plant.params, title=title, robot=plant.robot)
 
     return ctx.drawn.get(("animation", ex.id, ex.created_at, trial), draw)

@@ -2,7 +2,8 @@
 plan's trials run on its terrain (service/planning/terrain_execution.py: the plant on the ground, the start apex
 (X, xdot, Y), success the goal gait beyond the request's goal_x; a trip or a miss ends a trial with that reason),
 the terrain laws (online-foothold, nmpc) for such a plan only, its trials read back with their terrain fields and
-drawn over the ground (service/figures/terrain_plan_figure.py)."""
+drawn over the ground (service/figures/terrain_plan_figure.py) and animated over it
+(service/figures/terrain_animation.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from service.planning.controllers import (
 )
 from service.planning.execution import Executor, Plant, Trial
 from service.planning.terrain_execution import TerrainTrial
-from service.usecases.errors import Conflict, InvalidRequest
+from service.usecases.errors import InvalidRequest
 from service.usecases.terrain_plans import is_terrain_plan, plan_terrain
 
 #: A stored trial read back: a terrain plan's first (a flat trial lacks their required start_x and apex).
@@ -57,10 +58,3 @@ def terrain_execution_figure(ctx, ex, rec, plan, robot, title: str) -> bytes | N
             return terrain_execution_figure_png(plan, terrain, ex.trials or [], title=title, robot=robot)
 
     return ctx.drawn.get(("execution", ex.id, ex.created_at), draw)
-
-
-def refuse_animation(rec, execution_id: int) -> None:
-    """Conflict for an execution on a terrain: the animation draws flat ground."""
-    if is_terrain_plan(rec):
-        raise Conflict(f"execution {execution_id} ran on a terrain: its animation is drawn on flat ground only; its "
-                       "figure (GET /executions/{id}/figure.png) draws the trials over the terrain")

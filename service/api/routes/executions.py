@@ -54,7 +54,8 @@ async def execution_figure(execution_id: Id, ctx: ContextDep, request: Request) 
 @router.get("/executions/{execution_id:id}/animation.gif", response_class=Response,
             dependencies=[rate_limited("figure")],
             responses={**file_response("image/gif"), **responses(404, 409, 422)},
-            summary="The hopper (body, leg, foot) through one trial")
+            summary="The hopper (body, leg, foot) through one trial (on a terrain plan's execution: over its terrain, "
+                    "a trip or a miss crossed where it happened)")
 async def execution_animation(execution_id: Id, ctx: ContextDep, request: Request,
                               trial: Annotated[int, Query(ge=0, le=999)] = 0) -> Response:
     gif = await in_turn(request, Turn.figure(lambda: executions.execution_animation(ctx, execution_id, trial)))

@@ -148,7 +148,7 @@ def test_anonymous_plans_are_rate_limited_per_client_and_the_token_is_not(make_c
 
 
 def test_figures_are_drawn_once_and_animations_capped(make_client, trained, monkeypatch):
-    from service.figures import execution_figure, plan_figure
+    from service.figures import execution_figure, hopper_animation, plan_figure
 
     c = make_client()
     plan = c.post("/plan", json={**PLAN, "planner": "rrt-robust"}).json()
@@ -170,7 +170,7 @@ def test_figures_are_drawn_once_and_animations_capped(make_client, trained, monk
     from service.planning.execution import Trial
 
     gif = real_gif(Trial.model_validate(long), (2.0, 1.3))
-    assert Image.open(io.BytesIO(gif)).n_frames <= execution_figure.MAX_FRAMES
+    assert Image.open(io.BytesIO(gif)).n_frames <= hopper_animation.MAX_FRAMES
 
 
 def test_the_in_flight_cap_never_exceeds_the_worker_threads():

@@ -1,13 +1,17 @@
 """`hopper plan --terrain` and `hopper terrains`: a plan on a preset prints its footholds per step, each on the
-terrain's ground where the reference path puts it; a terrain from a file; the mistakes named by their flag."""
+terrain's ground where the reference path puts it; a terrain from a file; the mistakes named by their flag; an
+execution's failures by reason and its animation over the terrain (--animate)."""
 
 import json
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
+from PIL import Image, ImageSequence
 
 from db.store import Store
 from service.cli import cli
+from service.figures.terrain_plan_figure import GROUND
 from tests.fitted import add_fitted
 from tests.helpers import store_paper_table
 from workers.model import make_propagator, terrain_courses
@@ -73,7 +77,7 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     assert shown.exit_code == 0 and "s4" in shown.output
 
 
-def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run):
+def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path):
     res = run("plan", "--terrain", "stairs", "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "5", "--seed", "1",
               "--db", db, "--json")
     assert res.exit_code == 0, res.output
@@ -81,8 +85,13 @@ def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run):
     blind = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 3, "--push-sigma", 0.3, "--db", db)
     assert blind.exit_code == 0, blind.output
     assert "tripped: 3" in blind.output and "0.0 %" in blind.output  # the terrain-blind policy trips on a riser
+    gif = tmp_path / "walk.gif"
     aware = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 2, "--controller", "online-foothold",
-                "--db", db, "--json")
+                "--animate", gif, "--trial", 1, "--db", db, "--json")
     assert aware.exit_code == 0, aware.output
     ex = json.loads(aware.stdout)
     assert ex["summary"]["success_rate"] == 1.0 and ex["trials"][0]["records"][0]["foothold"] is not None
+    with Image.open(gif) as im:  # the hopper over the stairs: their ground's colour in its frames, which move
+        frames = [np.array(f.convert("RGB")) for f in ImageSequence.Iterator(im)]
+    assert len(frames) > 20 and not np.array_equal(frames[0], frames[-1])
+    assert (frames[0] == [int(GROUND[i:i + 2], 16) for i in (1, 3, 5)]).all(axis=2).any()

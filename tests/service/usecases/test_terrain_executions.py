@@ -9,7 +9,7 @@ import pytest
 
 from service.planning.terrain_execution import TerrainTrial
 from service.usecases import executions, plans
-from service.usecases.errors import Conflict, InvalidRequest
+from service.usecases.errors import InvalidRequest
 from workers.model import make_propagator, terrain_courses
 from workers.model.robot import PAPER
 from workers.model.terrain_step import TerrainPropagator
@@ -89,5 +89,5 @@ def test_a_terrain_executions_figure_draws_its_trials_over_the_terrain(ctx, stai
     aware = _run(ctx, stairs_plan.id, controller="online-foothold")
     a, b = executions.execution_figure(ctx, blind.id), executions.execution_figure(ctx, aware.id)
     assert _png_size(a) == _png_size(b) == (15 * 100, int(4.8 * 100)) and a != b
-    with pytest.raises(Conflict, match="ran on a terrain"):
-        executions.execution_animation(ctx, aware.id, 0)
+    gifs = [executions.execution_animation(ctx, e.id, 0) for e in (blind, aware)]  # over the terrain (a 409 once)
+    assert all(g[:6] == b"GIF89a" for g in gifs) and gifs[0] != gifs[1]
