@@ -65,9 +65,10 @@ docs: venv
 deploy-test:
 	bash deploy/deploy-test.sh
 
-# The pictures of docs/usage/dashboard.md, written by the dashboard's browser test (tests/service/ui/test_pages.py).
+# The pictures of docs/usage/dashboard.md, written by the dashboard's browser tests (tests/service/ui/test_pages.py, test_terrain_pages.py).
 screenshots: venv
 	HOPPER_SCREENSHOTS=docs/screenshots $(PY) -m pytest -q tests/service/ui/test_pages.py -k every_page
+	HOPPER_SCREENSHOTS=docs/screenshots $(PY) -m pytest -q tests/service/ui/test_terrain_pages.py
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache site

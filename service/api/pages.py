@@ -175,6 +175,7 @@ def plan_page(request: Request, ctx: ContextDep, plan_id: Id | None = None, robo
     terrain_plan = plan if plan is not None and plan.get("terrain_id") is not None else None
     return render(request, "plan.html", "Plan", plan=None if terrain_plan else plan, terrain_plan=terrain_plan,
                   space=plans.plane(chosen), planners=plans.PLANNER_NAMES, controllers=executions.CONTROLLER_NAMES,
+                  terrain_controllers=executions.TERRAIN_PLAN_CONTROLLER_NAMES,
                   plants=executions.PLANT_NAMES, robot=chosen.name, start=start, goal=goal)
 
 
@@ -196,8 +197,11 @@ def executions_page(request: Request, ctx: ContextDep, plan_id: Id | None = None
 
 def _execution_data(ctx, execution_id: int) -> dict:
     ex = executions.get_execution(ctx, execution_id, include_trials=True)
-    plan = plans.get_plan(ctx, ex.plan_id)
-    return {"execution": ex.model_dump(mode="json"), "plan": plan.model_dump(mode="json")}
+    plan = plans.get_plan(ctx, ex.plan_id).model_dump(mode="json")
+    # on a terrain (a terrain plan's view names it): its figure and animations (trial 0, and the first that failed)
+    failed = next((k for k, t in enumerate(ex.trials or []) if not t.success), None)
+    return {"execution": ex.model_dump(mode="json"), "plan": plan, "terrain": plan.get("terrain_id") is not None,
+            "animated": sorted({0, failed} - {None}) if ex.trials else []}
 
 
 def _space_of_execution(ctx, data: dict) -> dict:

@@ -48,6 +48,7 @@ PlantName = Literal["reference", "fast"]
 assert set(get_args(ControllerName)) == set(CONTROLLERS) | set(TERRAIN_CONTROLLERS) | set(CONTROLLER_ALIASES)
 assert set(get_args(PlantName)) == set(PLANTS)
 CONTROLLER_NAMES = list(CONTROLLERS)  # what the dashboard offers
+TERRAIN_PLAN_CONTROLLER_NAMES = [*TERRAIN_CONTROLLERS, *CONTROLLERS]  # ... for a plan on a terrain: its laws first
 ACCEPTED_CONTROLLER_NAMES = list(get_args(ControllerName))  # what a request (and the CLI) takes
 PLANT_NAMES = list(get_args(PlantName))
 

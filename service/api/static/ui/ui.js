@@ -273,7 +273,8 @@ function drawV(id, execution) {
 
 function initPlan() {
   const d = pageData(), space = d.space, form = $("#plan-form"), exForm = $("#execute-form");
-  let current = d.plan;
+  let current = d.plan, onTerrain = d.terrain_plan;  // a plan on a terrain: drawn as its figure, executed on it
+  if (onTerrain) exForm.hidden = false;
   const pair = (a, b) => [Number(form.elements[a].value), Number(form.elements[b].value)];
   const redraw = () => {
     const { traces, shapes } = planTraces(current, pair("start_xdot", "start_y"), pair("goal_xdot", "goal_y"), space);
@@ -310,7 +311,7 @@ function initPlan() {
     form.elements[`${which}_xdot`].value = x.toFixed(3);
     form.elements[`${which}_y`].value = y.toFixed(3);
     if (which === "start") form.elements.clicks.value = "goal";
-    current = null; exForm.hidden = true;
+    current = null; onTerrain = null; exForm.hidden = true;
     redraw();
   });
   for (const name of ["start_xdot", "start_y", "goal_xdot", "goal_y"]) form.elements[name].addEventListener("change", redraw);
@@ -319,6 +320,7 @@ function initPlan() {
     $("#plan-outcome").textContent = "planning…";
     const r = await api("POST", "/plan", { ...body, include_tree: true });
     if (!r.ok) { $("#plan-outcome").textContent = ""; return setError(form, errorText(r)); }
+    onTerrain = null;
     showPlan(r.data);
     history.replaceState(null, "", `/ui/plan?plan_id=${r.data.id}`);
   };
@@ -337,7 +339,8 @@ function initPlan() {
     body.controller = exForm.elements.controller.value; body.plant = exForm.elements.plant.value;
     $("#execution").hidden = false;
     $("#execution-outcome").textContent = "executing…";
-    let r = await api("POST", `/plans/${current.id}/executions`, body);
+    $("#execution-link").hidden = true;
+    let r = await api("POST", `/plans/${(onTerrain || current).id}/executions`, body);
     if (r.status === 202) {  // a long execution runs as a job: follow its progress
       const job = r.data.id;
       for (;;) {
@@ -353,15 +356,19 @@ function initPlan() {
     const e = r.data, s = e.summary;
     $("#execution-outcome").textContent = `Execution ${e.id} (${s.controller}, ${s.trials} trials): success rate ` +
       `${(100 * s.success_rate).toFixed(1)} % at the plan's end, ${(100 * s.success_after_hold_rate).toFixed(1)} % after holding.`;
-    drawTrials("trials-plot", e, current, space);
-    drawV("v-plot", e);
+    if (onTerrain) $("#execution-figure").src = `/executions/${e.id}/figure.png`;  // the trials over the terrain
+    else { drawTrials("trials-plot", e, current, space); drawV("v-plot", e); }
     $("#animation").src = `/executions/${e.id}/animation.gif`;
+    Object.assign($("#execution-link"), { href: `/ui/executions/${e.id}`, hidden: false });
   });
 }
 
 function initExecution() {
   const d = pageData();
-  d.runs.forEach((run, i) => { drawTrials(`trials-${i}`, run.execution, run.plan, d.space); drawV(`v-${i}`, run.execution); });
+  d.runs.forEach((run, i) => {
+    if (run.terrain) return;  // drawn over its terrain by the server (its figure and animations)
+    drawTrials(`trials-${i}`, run.execution, run.plan, d.space); drawV(`v-${i}`, run.execution);
+  });
 }
 
 function initExecutions() {
