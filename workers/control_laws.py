@@ -13,6 +13,7 @@ controllers.py) is a law and the way it follows the plan; the funnels job verifi
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from functools import lru_cache
 from typing import ClassVar
 
 import numpy as np
@@ -43,10 +44,16 @@ def online_solver(policy, lyapunov: OrbitalLyapunov | None = None, params: Hoppe
 
 
 def bracketed_theta(fixed_point, params: HopperParams) -> float:
-    """The middle of the fast scan's bracket of theta* at fixed_point (a start for the solver: 0.2 without one)."""
+    """The middle of the fast scan's bracket of theta* at fixed_point (a start for the solver: 0.2 without one).
+    Kept per fixed point and params for the process: the scan (241 steps) cost more than a decision's solve."""
+    return _bracket_middle(float(fixed_point[0]), float(fixed_point[1]), params)
+
+
+@lru_cache(maxsize=4096)
+def _bracket_middle(xdot: float, y: float, params: HopperParams) -> float:
     from workers.model.limit_cycle import bracket_limit_cycles
 
-    b = bracket_limit_cycles([fixed_point], params)[0]
+    b = bracket_limit_cycles([(xdot, y)], params)[0]
     return 0.2 if isinstance(b, str) else 0.5 * (b[0] + b[1])
 
 

@@ -23,8 +23,10 @@ from typing import ClassVar
 import numpy as np
 
 from workers.control_laws import ControlLaw, online_solver, policy_control
+from workers.foothold_preview import PREVIEW_WIDTH, PreviewGrid, preview_candidates
 from workers.footholds import IV_HEIGHT, IV_HI, IV_LO, Footholds, total_width
 from workers.model import HopperParams, OrbitalLyapunov, make_propagator
+from workers.model.limit_cycle import NoLimitCycleError, fast_cycle_theta
 from workers.model.robot import PAPER, Robot
 from workers.model.terrain import Terrain
 from workers.model.terrain_step import TerrainPropagator
@@ -41,13 +43,6 @@ MAX_SLSQP = 8
 #: SLSQP's iterations per start of a solve over an interval (a feasible one converges in fewer; an infeasible one
 #: would spend the solver's 200).
 CONSTRAINED_MAXITER = 30
-#: A next state is a feasible start for the step after when its admissible angles span at least this (rad).
-PREVIEW_WIDTH = 0.02
-#: The preview's candidates: angles per admissible interval, and the actuator forces as shares of their bounds.
-PREVIEW_ANGLES = 5
-PREVIEW_FORCES = (0.0, 0.05, 0.3)
-
-
 class FootholdMode:
     """How the foothold-aware law chose (str values, recorded per step)."""
 
@@ -117,6 +112,7 @@ class FootholdLaw(TerrainLaw):
         self.last: FootholdControl | None = None
         self._previous: tuple[float, float, float] | None = None  # the last control applied in the trial
         self._runs_left = MAX_SLSQP
+        _warm_up()
 
     def start_trial(self) -> None:
         self._previous = None
@@ -127,6 +123,19 @@ class FootholdLaw(TerrainLaw):
             return policy_control(self.policy, fixed_point, x)
         return self._previous
 
+    def _star(self, fixed_point) -> float:
+        """The solver's hint of theta* (a start; kept per fixed point for the process, control_laws.bracketed_theta)."""
+        hint = self.solver.theta_hint
+        return float(hint((float(fixed_point[0]), float(fixed_point[1])))) if hint is not None else 0.2
+
+    def cycle_theta(self, fixed_point) -> float:
+        """theta* of the fixed point's cycle on the law's model (the fast path it predicts with; a few ms once per
+        fixed point and process, where the reference root took 50-100 ms inside a decision); the hint without one."""
+        try:
+            return fast_cycle_theta(float(fixed_point[0]), float(fixed_point[1]), self.params)
+        except NoLimitCycleError:
+            return self._star(fixed_point)
+
     def _settled(self, x, fixed_point) -> OnlineControl | None:
         """On the gait already (V <= V_SETTLED): its cycle's own control (theta*, 0, 0), no solve. The decay
         problem at a V of 1e-20 is all rounding, and its solves take the longest (every start, then the search)."""
@@ -134,7 +143,7 @@ class FootholdLaw(TerrainLaw):
         v = float(self.lyapunov.value(np.asarray(x, float), np.asarray(fixed_point, float)))
         if v > V_SETTLED:
             return None
-        u = (self.solver.theta_star(fixed_point), 0.0, 0.0)
+        u = (self.cycle_theta(fixed_point), 0.0, 0.0)
         return self.solver._answer(u, np.asarray(x, float), np.asarray(fixed_point, float), v,
                                    OnlineOutcome.FIXED_POINT, t0)
 
@@ -143,11 +152,12 @@ class FootholdLaw(TerrainLaw):
         dist = np.maximum(iv[:, IV_LO] - theta, 0.0) + np.maximum(theta - iv[:, IV_HI], 0.0)
         return float(iv[int(np.argmin(dist)), IV_HEIGHT])
 
-    def constrained(self, state, fixed_point, iv, warm, starts=()) -> OnlineControl | None:
+    def constrained(self, state, fixed_point, iv, plan) -> OnlineControl | None:
         """Eqs. 5-7 with theta inside the interval row iv (lo, hi, segment, h), at the apex height relative to h:
-        SLSQP from the warm control moved into the interval, from `starts`, and from the interval's middle, for the
-        tight decay, then the paper's (not the flat solver's every start and search: the preview stands in for
-        them); None when neither is met."""
+        for each (target decay, starts) of plan in turn (the tight, then the paper's), SLSQP from each start
+        (controls; None skipped) moved into the interval (not the flat solver's every start and search: the
+        preview stands in for them); the first answer that meets its decay, None when none does within the
+        decision's runs."""
         from workers.trajopt.problem import DecayProblem, is_penalty
         from workers.trajopt.solver import _accept, _slsqp
 
@@ -156,10 +166,9 @@ class FootholdLaw(TerrainLaw):
         xi = np.asarray(fixed_point, float)
         lo, hi = float(iv[IV_LO]), float(iv[IV_HI])
         v_now = float(self.lyapunov.value(x, xi))
-        forces = (0.0, 0.0) if warm is None else (warm[1], warm[2])
-        starts = ([(min(max(warm[0], lo), hi), *forces)] if warm is not None else []) + \
-            [(min(max(u[0], lo), hi), u[1], u[2]) for u in starts] + [(0.5 * (lo + hi), *forces)]
-        for target, base in ((OnlineOutcome.TIGHT, self.solver.tight), (OnlineOutcome.PAPER, self.solver.paper)):
+        for target, starts in plan:
+            starts = [(min(max(u[0], lo), hi), u[1], u[2]) for u in starts if u is not None]
+            base = self.solver.tight if target is OnlineOutcome.TIGHT else self.solver.paper
             settings = replace(base, bounds=replace(base.bounds, theta=(lo, hi)), maxiter=CONSTRAINED_MAXITER)
             problem = DecayProblem(xi, x, settings)
             if problem.v_k == 0.0:
@@ -176,38 +185,56 @@ class FootholdLaw(TerrainLaw):
                         return self.solver._answer(tuple(u), x, xi, v_now, target, t0, settings.params)
         return None
 
+    def _plan(self, grid: PreviewGrid, state, fixed_point, row, j: int, warm, star) -> list:
+        """The solves over interval j the grid's candidates there call for: [(target, starts)], the tight decay
+        from the cheapest candidate meeting it, the paper's from the cheapest meeting it (or the best one), then
+        from the warm control and theta*; [] when no candidate there lowers V."""
+        tight, paper = 1.0 - self.solver.tight.lyapunov.alpha, 1.0 - self.solver.paper.lyapunov.alpha
+        v_now = float(self.lyapunov.value(np.array(self.relative(state, float(row[IV_HEIGHT]))),
+                                          np.asarray(fixed_point, float)))
+        met = dict(grid.screen(j, v_now, (tight, paper), self.solver.paper.feasibility_tol))
+        plan = [(OnlineOutcome.TIGHT, [met[tight]])] if tight in met else []
+        if paper in met or tight in met:
+            plan.append((OnlineOutcome.PAPER, [met.get(paper, met.get(tight)), warm, (star, 0.0, 0.0)]))
+        return plan
+
     def control_at(self, state, fixed_point) -> tuple[float, float, float]:
         t0 = time.perf_counter()
         state = tuple(float(v) for v in state)
         self._runs_left = MAX_SLSQP
         iv = self.footholds.intervals(state)
+        star = self._star(fixed_point)
         if not len(iv):  # nowhere to land: every control fails; the cycle's passive one, without a solve
-            th = self.solver.theta_hint(tuple(fixed_point)) if self.solver.theta_hint is not None else 0.2
-            return self._done((float(th), 0.0, 0.0), FootholdMode.NO_FOOTHOLD, None, math.nan, 0.0, 0, t0)
+            return self._done((star, 0.0, 0.0), FootholdMode.NO_FOOTHOLD, None, math.nan, 0.0, 0, t0)
         # 1. Eqs. 5-7 over every angle at the height of the ground the reference angle lands on: usually admissible
         previous = self._previous
-        hint = self.solver.theta_hint
-        star = float(hint((float(fixed_point[0]), float(fixed_point[1])))) if hint is not None else 0.2
         ref = previous[0] if previous is not None else star
         h0 = self._reference_height(state, iv, ref)
         x0 = self.relative(state, h0)
         tried: list[tuple[OnlineControl, float]] = []
         r = self._settled(x0, fixed_point)
         warm = self._warm(x0, fixed_point)
-        if r is None:  # the robot's whole range of angles, from the warm control and from theta*
+        grid = None
+        if r is None:  # the robot's whole range of angles, from the warm control, from theta* and the middle
             lo, hi = self.robot.theta
-            r = self.constrained(state, fixed_point, (lo, hi, -1, h0), warm, [(star, 0.0, 0.0)])
+            forces = (0.0, 0.0) if warm is None else (warm[1], warm[2])
+            starts = [warm, (star, 0.0, 0.0), (0.5 * (lo + hi), *forces)]
+            r = self.constrained(state, fixed_point, (lo, hi, -1, h0),
+                                 [(OnlineOutcome.TIGHT, starts), (OnlineOutcome.PAPER, starts)])
         seg = -1 if r is None else self.footholds.admissible(state, r.control[0])
         if seg >= 0 and self.terrain.heights[seg] == h0:
             tried.append((r, h0))
         else:
-            # 2. over the admissible intervals nearest its angle, each at its own relative height
+            # 2. over the admissible intervals nearest its angle, each at its own relative height, from the
+            # cheapest candidate of the preview's grid there that meets the decay (none: that interval is not solved)
             th = ref if r is None else r.control[0]
             if r is not None:
                 warm = r.control
+            grid = self._grid(state, fixed_point, iv)
             dist = np.maximum(iv[:, IV_LO] - th, 0.0) + np.maximum(th - iv[:, IV_HI], 0.0)
             for j in np.argsort(dist, kind="stable")[:MAX_SOLVES]:
-                c = self.constrained(state, fixed_point, iv[j], warm, [(star, 0.0, 0.0)])
+                plan = self._plan(grid, state, fixed_point, iv[j], int(j), warm, star)
+                c = self.constrained(state, fixed_point, iv[j], plan) if plan else None
                 if c is not None and self.footholds.admissible(state, c.control[0]) >= 0:
                     tried.append((c, float(iv[j, IV_HEIGHT])))
                     if c.target is OnlineOutcome.TIGHT:
@@ -220,36 +247,17 @@ class FootholdLaw(TerrainLaw):
             width = self.next_width(nxt)[0]
             if width >= PREVIEW_WIDTH and self.valid_next(nxt, np.array([h]))[0]:
                 return self._done(r.control, FootholdMode.SOLVED, r, h, width, len(tried), t0)
-        return self._preview(state, fixed_point, iv, [c.control for c, _ in tried], t0, 1 + len(tried))
+        return self._preview(state, fixed_point, iv, [c.control for c, _ in tried], t0, 1 + len(tried), grid)
 
-    def preview_candidates(self, iv: np.ndarray) -> np.ndarray:
-        """Controls over the admissible intervals: PREVIEW_ANGLES angles inside each, times PREVIEW_FORCES."""
-        f = np.array(PREVIEW_FORCES)
-        forces = np.array(np.meshgrid(f * self.bounds_hi[0], f * self.bounds_hi[1], indexing="ij")).reshape(2, -1).T
-        rows = []
-        for lo, hi, *_ in iv:
-            pad = 0.02 * (hi - lo)
-            for th in np.linspace(lo + pad, hi - pad, PREVIEW_ANGLES):
-                rows.append(np.c_[np.full(len(forces), th), forces])
-        return np.vstack(rows)
+    def _grid(self, state, fixed_point, iv) -> PreviewGrid:
+        return PreviewGrid.of(self, state, fixed_point, *preview_candidates(iv, self.bounds_hi))
 
-    def _preview(self, state, fixed_point, iv, solved, t0, solves) -> tuple[float, float, float]:
-        cand = self.preview_candidates(iv)
-        if solved:
-            cand = np.vstack([np.array(solved), cand])
-        b = self.model.batch(np.tile(state, (len(cand), 1)), cand, parallel=False)
-        width = self.next_width(b.next_states)
-        rel = np.c_[b.next_states[:, 1], b.next_states[:, 2] - b.descent.height]
-        v = np.where(b.ok, self.lyapunov.value(np.nan_to_num(rel), np.asarray(fixed_point, float)), np.inf)
-        valid = b.ok & self.valid_next(b.next_states, b.descent.height)
-        feasible = valid & (width >= PREVIEW_WIDTH)
-        # the smallest V among feasible next states; with none, the widest footing among valid ones, then any
-        if feasible.any():
-            j = int(np.argmin(np.where(feasible, v, np.inf)))
-        else:
-            j = int(np.argmax(np.where(valid, width, -1) + np.where(b.ok, 0.0, -1.0)))
-        u = tuple(float(c) for c in cand[j])
-        return self._done(u, FootholdMode.PREVIEW, None, float(b.descent.height[j]), float(width[j]), solves, t0)
+    def _preview(self, state, fixed_point, iv, solved, t0, solves, grid=None) -> tuple[float, float, float]:
+        """Among the solves' answers and the grid's candidates, the one PreviewGrid.choose picks."""
+        grid = (self._grid(state, fixed_point, iv) if grid is None else grid).extended(self, state, fixed_point, solved)
+        j, width = grid.choose(self)
+        u = tuple(float(c) for c in grid.cand[j])
+        return self._done(u, FootholdMode.PREVIEW, None, float(grid.heights[j]), width, solves, t0)
 
     def _done(self, u, mode, online, h, width, solves, t0):
         self._previous = tuple(float(c) for c in u)
@@ -263,3 +271,23 @@ class FootholdLaw(TerrainLaw):
         o = self.last.online
         return {"fallback": None if o is None else o.fallback, "online_target": None if o is None else o.target,
                 "law_mode": self.last.mode}
+
+
+_WARMED: list = []
+#: The warm-up's gait: on the paper's box, apart from the benches' (2, 1.3), whose theta* is found in the first
+#: decision that needs it, as it is counted.
+WARM_UP_GAIT = (1.7, 1.25)
+
+
+def _warm_up() -> None:
+    """Once per process: a few decisions of the paper's robot on flat ground, so that the kernels a decision calls
+    are loaded (numba's cache, about 0.5 s; compiled on a fresh checkout) before the first decision is timed."""
+    if _WARMED:
+        return
+    _WARMED.append(True)
+    from workers.model.terrain import flat
+
+    law, fp = FootholdLaw(flat()), WARM_UP_GAIT
+    for x in ((0.0, *fp), (0.0, fp[0] * 1.05, fp[1] * 1.02)):
+        law.control_at(x, fp)
+    law._preview((0.0, *fp), fp, law.footholds.intervals((0.0, *fp)), [], time.perf_counter(), 0)

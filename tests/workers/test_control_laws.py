@@ -73,3 +73,14 @@ def test_the_adaptive_law_learns_within_a_trial_and_forgets_at_the_next(policy):
     assert law.step_record()["estimate"] == law.record()["estimate"]
     law.start_trial()
     assert law.record() == {"estimate": nominal}
+
+
+def test_without_a_policy_the_hint_is_the_middle_of_the_fast_scans_bracket_kept_per_fixed_point():
+    from workers.control_laws import bracketed_theta, online_solver
+    from workers.model import DEFAULT_PARAMS, bracket_limit_cycles
+
+    solver = online_solver(None)
+    for fp in ((2.0, 1.3), (3.0, 1.5), (1.2, 1.1)):
+        lo, hi = bracket_limit_cycles([fp])[0]
+        assert solver.theta_hint(fp) == bracketed_theta(fp, DEFAULT_PARAMS) == 0.5 * (lo + hi)
+    assert bracketed_theta((-1.0, 1.3), DEFAULT_PARAMS) == 0.2  # no cycle: the solver's plain start

@@ -127,3 +127,30 @@ def test_the_preview_keeps_a_foothold_for_the_step_after_where_the_greedy_step_l
     assert len(landed) * (thetas[1] - thetas[0]) >= PREVIEW_WIDTH
     rel = (out.next_state[1], out.next_state[2] - out.descent.height)
     assert 0 < rel[0] < 7 and 1.0 < rel[1] < 2.0
+
+
+@pytest.mark.parametrize("name,terrain", [("stones 0.5", tc.stepping_stones(gap=0.5, seed=2)),
+                                          ("stairs 0.15", tc.stairs(step_height=0.15, seed=1))],
+                         ids=["stones 0.5", "stairs 0.15"])
+def test_the_previews_pick_is_the_one_found_with_every_candidates_footing(name, terrain):
+    """PreviewGrid.choose finds the admissible angles of the next apexes in V order until the first feasible one;
+    the pick and its width are those of the definition: every candidate's width found, the smallest V among the
+    valid next apexes with PREVIEW_WIDTH of footing (with none, the widest valid footing)."""
+    law = FootholdLaw(terrain)
+    plant = make_terrain_propagator(terrain, "fast")
+    rng = np.random.default_rng(1)
+    s, checked = (0.0, 2.0, 1.3), 0
+    law.start_trial()
+    while s[0] < 8.0:
+        iv = law.footholds.intervals(s)
+        grid = law._grid(s, GOAL, iv).extended(law, s, GOAL, [law.control_at(s, GOAL)])
+        width = law.next_width(grid.next_states)
+        feasible = grid.valid & (width >= PREVIEW_WIDTH)
+        want = int(np.argmin(np.where(feasible, grid.v, np.inf))) if feasible.any() else \
+            int(np.argmax(np.where(grid.valid, width, -1.0) + np.where(grid.ok, 0.0, -1.0)))
+        assert grid.choose(law) == (want, pytest.approx(width[want], abs=1e-12))
+        checked += int(feasible.any())
+        out = plant.propagate(s, law.last.control)
+        assert out.ok, out.reason
+        s = (out.next_state[0], out.next_state[1] + 0.2 * rng.standard_normal(), out.next_state[2])
+    assert checked >= 5

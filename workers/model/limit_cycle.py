@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import brentq
@@ -98,3 +99,22 @@ def find_limit_cycle(xdot: float, y: float, params: HopperParams = DEFAULT_PARAM
     status, v = step_reference(xdot, y, theta, 0.0, 0.0, params)
     error = float(np.hypot(v["next_xdot"] - xdot, v["next_y"] - y))
     return LimitCycle(float(xdot), float(y), float(theta), float(v["mcot"]), error)
+
+
+@lru_cache(maxsize=4096)
+def fast_cycle_theta(xdot: float, y: float, params: HopperParams = DEFAULT_PARAMS) -> float:
+    """theta* of the cycle through (xdot, y) on the fast path (a law predicting with it holds its own model's
+    cycle): Brent's method on the fast step's velocity gain inside the scan's bracket, to 1e-12 rad; a few
+    milliseconds, once per fixed point and params in a process (find_limit_cycle's reference root: 50-100 ms)."""
+    _check_apex(xdot, y, params, 1.2)
+    bracket = bracket_limit_cycles([(xdot, y)], params)[0]
+    if isinstance(bracket, str):
+        raise NoLimitCycleError(bracket)
+
+    def gain(theta: float) -> float:
+        b = apex_map(np.array([[xdot, y]]), np.array([[theta, 0.0, 0.0]]), params, parallel=False)
+        if not b.ok[0]:
+            raise NoLimitCycleError(f"step failed at theta={theta} on the fast path")
+        return float(b.next_states[0, 0]) - xdot
+
+    return float(brentq(gain, bracket[0], bracket[1], xtol=1e-12, rtol=1e-12))

@@ -30,3 +30,17 @@ def test_symmetric_gait_where_mid_stance_and_max_compression_coincide():
         b = apex_map([4.428571428571429, 1.65], [lc.theta, 0.0, 0.0], method=method)
         assert b.ok[0]
         assert np.abs(b.next_states[0] - [4.428571428571429, 1.65]).max() < 1e-7
+
+
+def test_the_fast_paths_theta_star_is_a_fixed_point_of_the_fast_step_near_the_reference_root(paper_limit_cycles):
+    from workers.model.limit_cycle import fast_cycle_theta
+
+    t = paper_limit_cycles
+    for xd, y, theta in list(zip(t["fixed_xdot"], t["fixed_y"], t["theta_star"]))[::7]:
+        th = fast_cycle_theta(float(xd), float(y))
+        b = apex_map([xd, y], [th, 0.0, 0.0])
+        # the passive step returns its speed: energy conserved, so its height too
+        assert np.abs(b.next_states[0] - [xd, y]).max() < 1e-9
+        assert abs(th - theta) < 1e-6
+    with pytest.raises(NoLimitCycleError, match="xdot > 0"):
+        fast_cycle_theta(-1.0, 1.3)
