@@ -10,8 +10,9 @@ At each apex (X, xdot, Y), over the pair of controls (u_1, u_2):
 on the fast model of the law's params on the terrain, within a time budget per decision: random shooting
 (u_1 over the admissible angles here, u_2 over the admissible angles at each u_1's next apex, forces drawn
 over their bounds, denser near 0), then local refinement of the best pair (Gaussian moves, shrinking) until
-the budget is spent. At least one round runs whatever the budget. u_1 is applied; the search restarts at the
-next apex (its random stream seeded once per trial: the same trial draws the same candidates, though how
+the budget is spent, the pairs `_seeds` weighs (the last decision's planned second control, the cycle's passive
+control) beside the first round's. At least one round runs whatever the budget. u_1 is applied; the search restarts
+at the next apex (its random stream seeded once per trial: the same trial draws the same candidates, though how
 many fit in the budget depends on the machine).
 """
 
@@ -25,6 +26,7 @@ import numpy as np
 
 from workers.footholds import IV_HI, IV_LO
 from workers.model import HopperParams, OrbitalLyapunov
+from workers.model.limit_cycle import NoLimitCycleError, fast_cycle_theta
 from workers.model.robot import PAPER, Robot
 from workers.model.terrain import Terrain
 from workers.terrain_control import FootholdMode, TerrainLaw
@@ -74,6 +76,7 @@ class NmpcLaw(TerrainLaw):
 
     def start_trial(self) -> None:
         self.rng = np.random.default_rng(self.seed)
+        self.last = None
 
     def forces(self, n: int) -> np.ndarray:
         """(n, 2) forces over the bounds, denser near 0 (a quarter exactly 0)."""
@@ -128,19 +131,36 @@ class NmpcLaw(TerrainLaw):
         h1 = np.repeat(b1.descent.height[[i for r, i in enumerate(ok) if counts[r] > 0]], SECOND)
         return p1, p2, self._second_apex(s, p2, fixed_point) + self._first_apex(s, h1, fixed_point)
 
+    def _pairs(self, state, u1, u2, fixed_point) -> np.ndarray:
+        """The cost of each pair (u1[r], u2[r]) from state; inf where a foothold is not admissible or a step fails."""
+        b1 = self.model.batch(np.tile(state, (len(u1), 1)), u1, parallel=False)
+        v = np.full(len(u1), np.inf)
+        ok = np.array([bool(b1.ok[r]) and self.footholds.admissible(state, u1[r, 0]) >= 0 for r in range(len(u1))])
+        if ok.any():
+            s1 = b1.next_states[ok]
+            v[ok] = self._second_apex(s1, u2[ok], fixed_point) + self._first_apex(s1, b1.descent.height[ok], fixed_point)
+        return v
+
     def _refine(self, state, best1, best2, spread, fixed_point):
         """REFINE pairs moved about the best pair (angles by spread[0] rad, forces by spread[1] of the bounds)."""
         lo, hi = np.array([self.robot.theta[0], 0.0, 0.0]), np.array([self.robot.theta[1], *self.bounds_hi])
         scale = np.array([spread[0], spread[1] * self.bounds_hi[0], spread[1] * self.bounds_hi[1]])
         u1 = np.clip(best1 + self.rng.standard_normal((REFINE, 3)) * scale, lo, hi)
         u2 = np.clip(best2 + self.rng.standard_normal((REFINE, 3)) * scale, lo, hi)
-        b1 = self.model.batch(np.tile(state, (REFINE, 1)), u1, parallel=False)
-        v = np.full(REFINE, np.inf)
-        ok = np.array([bool(b1.ok[r]) and self.footholds.admissible(state, u1[r, 0]) >= 0 for r in range(REFINE)])
-        if ok.any():
-            s1 = b1.next_states[ok]
-            v[ok] = self._second_apex(s1, u2[ok], fixed_point) + self._first_apex(s1, b1.descent.height[ok], fixed_point)
-        return u1, u2, v
+        return u1, u2, self._pairs(state, u1, u2, fixed_point)
+
+    def _seeds(self, state, fixed_point):
+        """The pairs every decision also weighs (an MPC's warm start): the last decision's planned second control
+        then the cycle's passive one, and the passive one twice. Without them random shooting never draws the
+        gait's own control, and a hopper on its gait (V = 0) was steered off it (V 1.4 after one step)."""
+        try:
+            passive = np.array([fast_cycle_theta(float(fixed_point[0]), float(fixed_point[1]), self.params), 0.0, 0.0])
+        except NoLimitCycleError:
+            return None
+        u1 = [passive] if self.last is None or self.last.second is None else [np.array(self.last.second), passive]
+        u1 = np.array(u1)
+        u2 = np.tile(passive, (len(u1), 1))
+        return u1, u2, self._pairs(state, u1, u2, fixed_point)
 
     def control_at(self, state, fixed_point) -> tuple[float, float, float]:
         t0 = time.perf_counter()
@@ -155,8 +175,14 @@ class NmpcLaw(TerrainLaw):
         self._fallback = None
         rounds = evaluated = 0
         spread = SPREAD
+        seeds = self._seeds(state, fixed_point)
+        if seeds is not None:
+            evaluated += len(seeds[2])
+            j = int(np.argmin(seeds[2]))
+            if math.isfinite(seeds[2][j]):
+                best1, best2, best_v = seeds[0][j], seeds[1][j], float(seeds[2][j])
         while True:
-            if best1 is None or not math.isfinite(best_v):
+            if rounds == 0 or not math.isfinite(best_v):  # random shooting first, beside the seeds
                 u1, u2, v = self._shoot(state, iv, fixed_point)
             else:
                 u1, u2, v = self._refine(state, best1, best2, spread, fixed_point)

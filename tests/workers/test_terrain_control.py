@@ -154,3 +154,19 @@ def test_the_previews_pick_is_the_one_found_with_every_candidates_footing(name, 
         assert out.ok, out.reason
         s = (out.next_state[0], out.next_state[1] + 0.2 * rng.standard_normal(), out.next_state[2])
     assert checked >= 5
+
+
+def test_nmpc_on_its_gait_stays_on_it():
+    """On the stairs course's flat run-up, from the goal's own gait, the NMPC's step keeps V ~ 0 on the plant: the
+    cycle's passive pair is among the pairs it weighs. Random shooting alone stepped off the gait (V 1.4 after one
+    step) and, never settling within 0.1 of the goal beyond X = 20, hopped on past the course's end at 25 m:
+    the "missed" failures on stairs, which have no gap but the one after the last segment."""
+    terrain = tc.stairs(step_height=0.1, seed=0)
+    law = NmpcLaw(terrain, budget_ms=2.0)
+    plant = make_terrain_propagator(terrain, "fast")
+    law.start_trial()
+    s = (0.0, *GOAL)
+    out = plant.propagate(s, law.control_at(s, GOAL))
+    assert_lands_with_margin(terrain, out, law.margin)
+    s = out.next_state
+    assert s[0] < 2.0 and law.lyapunov.at((s[1], s[2] - out.descent.height), GOAL) < 1e-6
