@@ -5,8 +5,9 @@ pairs PREVIEW_FORCES (shares of the actuator bounds), each candidate's next apex
 its validity and MCOT. The law uses it twice in a decision that needs more than the first solve:
 
 - `screen(j, v_now, bounds)`: which decay bounds a candidate inside interval j meets, each with the cheapest
-  candidate meeting it: the starts of that interval's solves, and whether to solve there at all (an interval
-  where no candidate even lowers V is not solved: those solves ran to their iteration cap and failed);
+  candidate meeting it (with none, the candidate with the least V when it lowers V): the starts of that
+  interval's solves, which try the tight decay only where a candidate meets it, and none where no candidate
+  lowers V (such solves ran to their iteration cap and failed);
 - `choose(law)`: the one-step preview's pick, the smallest V at the next apex among candidates whose next apex is
   valid with admissible angles of at least PREVIEW_WIDTH; with none, the widest footing among valid ones. The
   widths are found in V order, a chunk at a time, until the first feasible one: the same pick as finding every
@@ -26,6 +27,8 @@ PREVIEW_ANGLES = 5
 PREVIEW_FORCES = (0.0, 0.05, 0.3)
 #: An interval none of whose candidates meets a decay bound is still solved from its best one when that one's V
 #: is at most this share of V now (the grid is coarse; SLSQP from a start that gains finds the bound's controls).
+#: The trade-off (bench.terrain, 20 courses): inf (every interval where a candidate lands) kept 0.5 m gaps at 20
+#: and 17 of 20 courses (16 before; 1.0: 18 and 13) but not the p99's gain.
 SCREEN_RATIO = 1.0
 #: Next states whose admissible angles are found at once while looking for the first feasible one.
 WIDTH_CHUNK = 8
