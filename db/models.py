@@ -89,6 +89,7 @@ class FixedPoint(Base):
     params: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     robot_id: Mapped[int] = robot_column("fixed_points")
+    cycle_version: Mapped[str | None] = mapped_column(String(40), nullable=True)  # how theta* was found (0014)
 
 
 class Sample(Base):
@@ -291,3 +292,4 @@ class ClientHold(Base):
 
 
 from db.terrain_models import Terrain  # noqa: E402,F401 (plans.terrain_id, executions.terrain_id: NULL is flat)
+from db.runner_models import Runner  # noqa: E402,F401 (live job runners, migration 0014)

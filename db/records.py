@@ -78,6 +78,7 @@ class FixedPointRecord(Record):
     params: dict
     created_at: datetime
     robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
+    cycle_version: str | None = None  # the method that found theta* (migration 0014; NULL before it)
 
 
 @dataclass(frozen=True)

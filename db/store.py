@@ -18,6 +18,7 @@ explicit step `migrate()`, and `require_migrated()` refuses a database that is b
     store.rate_counts   RateCountRepository    rate limits, counted once for every API process
     store.revoked_sessions  RevokedSessionRepository  dashboard sessions logged out
     store.client_holds  ClientHoldRepository   the requests a client address holds, for every API process
+    store.runners       RunnerRepository       the job runners that are up (a beat per poll)
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from db import PAPER_ROBOT_ID
 from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
 from db.repositories import (BenchmarkRepository, ClientHoldRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
-                             PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, RobotCounts, RobotRepository, SampleFilter,
+                             PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, RobotCounts, RobotRepository, RunnerRepository, SampleFilter,
                              SampleRepository, TerrainRepository)
 from db.repositories.samples import SAMPLE_ORDERS
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
@@ -79,6 +80,7 @@ class Store:
         self.rate_counts = RateCountRepository(self.tx)
         self.revoked_sessions = RevokedSessionRepository(self.tx)
         self.client_holds = ClientHoldRepository(self.tx)
+        self.runners = RunnerRepository(self.tx)
 
     @property
     def safe_url(self) -> str:

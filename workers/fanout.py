@@ -22,7 +22,7 @@ from db.records import JobKind
 from db.store import FixedPointSummary, Store
 from workers.jobs import Done, JobCancelled, JobFailed, Progress, RayDriver
 from workers.jobspec import OptimiseJobSpec
-from workers.model import HopperParams, LimitCycle, NoLimitCycleError, find_limit_cycle
+from workers.model import LIMIT_CYCLE_VERSION, HopperParams, LimitCycle, NoLimitCycleError, find_limit_cycle
 from workers.testhold import fixed_point_key, held_for_tests
 from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
@@ -41,6 +41,21 @@ def worker_name() -> str:
 @lru_cache(maxsize=256)
 def _limit_cycle(xdot: float, y: float, params: HopperParams) -> LimitCycle:
     return find_limit_cycle(xdot, y, params)
+
+
+def known_cycles(store: Store, robot_id: int, fixed_points, params: dict) -> tuple[list[dict | None], dict]:
+    """The cycles the store holds for these fixed points (the robot's, these parameters, this method), in their
+    order (None: to compute), and their rows' ids: a stored theta* is the float find_limit_cycle returned."""
+    stored = store.fixed_points.stored_cycles(fixed_points, params=params, robot_id=robot_id,
+                                              cycle_version=LIMIT_CYCLE_VERSION)
+    cycles, ids = [], {}
+    for fp in fixed_points:
+        row = stored.get((float(fp[0]), float(fp[1])))
+        cycles.append(None if row is None else
+                      {"fixed_point": tuple(fp), "theta_star": row.theta_star, "cycle_mcot": row.cycle_mcot})
+        if row is not None:
+            ids[tuple(fp)] = row.id
+    return cycles, ids
 
 
 def limit_cycle_task(fixed_point, params: dict) -> dict:
@@ -118,15 +133,19 @@ class OptimiseDriver(RayDriver):
                 self.on_progress(Progress(spec.n_total, counts["done"], counts["infeasible"], now - t0))
 
         params = spec.settings["params"]
-        cycles = ray.get([remote_lc.remote(fp, params) for fp in spec.fixed_points])
+        cycles, fp_ids = known_cycles(store, self.job.robot_id, spec.fixed_points, params)
+        missing = [fp for fp, c in zip(spec.fixed_points, cycles) if c is None]
+        found = iter(ray.get([remote_lc.remote(fp, params) for fp in missing]))
+        cycles = [c if c is not None else next(found) for c in cycles]
         errors = [c["error"] for c in cycles if "error" in c]
         if errors:
             raise JobFailed("; ".join(errors))
-        fp_ids = {}
         for c in cycles:
-            fp_ids[tuple(c["fixed_point"])] = store.fixed_points.upsert(
-                xdot=c["fixed_point"][0], y=c["fixed_point"][1], theta_star=c["theta_star"], cycle_mcot=c["cycle_mcot"],
-                params=params, robot_id=self.job.robot_id)  # the job's robot: its cycles are that machine's
+            if tuple(c["fixed_point"]) not in fp_ids:
+                fp_ids[tuple(c["fixed_point"])] = store.fixed_points.upsert(
+                    xdot=c["fixed_point"][0], y=c["fixed_point"][1], theta_star=c["theta_star"],
+                    cycle_mcot=c["cycle_mcot"], params=params, robot_id=self.job.robot_id,  # the job's robot's cycles
+                    cycle_version=LIMIT_CYCLE_VERSION)
         done = store.samples.done_keys(job_id=job_id)
         settings_ref = ray.put(spec.settings)
 
@@ -177,7 +196,8 @@ class OptimiseDriver(RayDriver):
         n_done, n_infeasible = store.jobs.refresh_counts(job_id)
         outcome = OptimiseOutcome(job_id=job_id, elapsed=elapsed, n_done=n_done, n_infeasible=n_infeasible,
                                   fixed_points=store.samples.job_summary(job_id=job_id))
-        return Done(outcome, {"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible})
+        return Done(outcome, {"elapsed": elapsed, "n_done": n_done, "n_infeasible": n_infeasible,
+                              "stored_cycles": len(spec.fixed_points) - len(missing)})
 
 
 def run_optimise_job(store: Store, job_id: int, **options) -> OptimiseOutcome:

@@ -11,9 +11,10 @@ from db.repositories.policies import PolicyRepository
 from db.repositories.rate_counts import RateCountRepository
 from db.repositories.robots import RobotCounts, RobotRepository
 from db.repositories.samples import FixedPointSummary, SampleFilter, SampleRepository
+from db.repositories.runners import RunnerRecord, RunnerRepository
 from db.repositories.sessions import RevokedSessionRepository
 from db.repositories.terrains import TerrainRepository
 
 __all__ = ["BenchmarkRepository", "ClientHoldRepository", "ExecutionRepository", "FixedPointRepository", "FixedPointSummary", "FunnelRepository", "JobCounts", "JobRepository",
-           "PlanRepository", "PolicyRepository", "RateCountRepository", "RevokedSessionRepository", "RobotCounts", "RobotRepository", "SampleFilter",
+           "PlanRepository", "PolicyRepository", "RateCountRepository", "RevokedSessionRepository", "RobotCounts", "RobotRepository", "RunnerRecord", "RunnerRepository", "SampleFilter",
            "SampleRepository", "TerrainRepository"]

@@ -24,14 +24,16 @@ def params_key(params: dict) -> str:
 
 class FixedPointRepository(Repository):
     def upsert(self, *, xdot: float, y: float, theta_star: float, cycle_mcot: float, params: dict,
-               robot_id: int = PAPER_ROBOT_ID) -> int:
-        """The robot's limit cycle at (xdot, y) for these model parameters: inserted, or updated in place."""
+               robot_id: int = PAPER_ROBOT_ID, cycle_version: str | None = None) -> int:
+        """The robot's limit cycle at (xdot, y) for these model parameters: inserted, or updated in place.
+        cycle_version: the method that found it (stored cycles of the current method are read, not recomputed)."""
         key = params_key(params)
         stmt = self.tx.insert(FixedPoint).values(xdot=xdot, y=y, theta_star=theta_star, cycle_mcot=cycle_mcot,
                                                  params_key=key, params=params, created_at=utcnow(),
-                                                 robot_id=robot_id)
+                                                 robot_id=robot_id, cycle_version=cycle_version)
         stmt = stmt.on_conflict_do_update(index_elements=["robot_id", "xdot", "y", "params_key"],
-                                          set_={"theta_star": theta_star, "cycle_mcot": cycle_mcot})
+                                          set_={"theta_star": theta_star, "cycle_mcot": cycle_mcot,
+                                                "cycle_version": cycle_version})
 
         def fn(s):
             s.execute(stmt)
@@ -39,6 +41,16 @@ class FixedPointRepository(Repository):
                                                         FixedPoint.y == y, FixedPoint.params_key == key))
 
         return self.tx.run(fn)
+
+    def stored_cycles(self, fixed_points, *, params: dict, robot_id: int, cycle_version: str
+                      ) -> dict[tuple[float, float], FixedPointRecord]:
+        """The robot's stored cycles at exactly these apex states, for these model parameters, found by the method
+        `cycle_version` (a row of another robot, other parameters, another method or none recorded is not one)."""
+        wanted = {(float(a), float(b)) for a, b in fixed_points}
+        q = select(FixedPoint).where(FixedPoint.robot_id == robot_id, FixedPoint.params_key == params_key(params),
+                                     FixedPoint.cycle_version == cycle_version)
+        return self.tx.run(lambda s: {(f.xdot, f.y): FixedPointRecord.from_orm(f) for f in s.scalars(q)
+                                      if (f.xdot, f.y) in wanted})
 
     def list(self, *, job_id: int | None = None, xdot: float | None = None, y: float | None = None,
              limit: int | None = None, offset: int = 0, robot_id: int | None = None) -> list[FixedPointRecord]:

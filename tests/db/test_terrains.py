@@ -57,7 +57,7 @@ def test_0013_goes_back_and_up(db_url):
     with store.engine.begin() as c:
         c.execute(text("INSERT INTO plans (id, created_at, found, status, n_steps, request, result) "
                        "VALUES (1, '2026-12-17 10:00:00', false, 'no_path', 0, '{}', '{}')"))
-    assert store.migrate() == "0013"
+    assert store.migrate() == "0014"
     assert store.plans.get(1).terrain_id is None and store.terrains.get("flat").id == 1
     downgrade(store.engine, "0012")
     with store.engine.connect() as c:
@@ -65,4 +65,4 @@ def test_0013_goes_back_and_up(db_url):
             {r[0] for r in c.execute(text("SELECT column_name FROM information_schema.columns WHERE table_name = 'plans' "
                                           "AND table_schema = current_schema()"))}
     assert "terrain_id" not in cols and "robot_id" in cols
-    assert store.migrate() == "0013" and store.plans.get(1) is not None
+    assert store.migrate() == "0014" and store.plans.get(1) is not None
