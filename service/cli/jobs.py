@@ -1,13 +1,7 @@
-"""`hopper optimise` (the main job, run here with a progress bar) and `hopper jobs ...`."""
+"""`hopper optimise` (the main job: handed to a runner that is up, else run here; a progress bar either way)
+and `hopper jobs ...`."""
 
 from __future__ import annotations
-
-import faulthandler
-import os
-import signal
-import sys
-import threading
-from contextlib import contextmanager
 
 import click
 
@@ -20,11 +14,13 @@ from service.cli.common import (
     parse_numbers,
     parse_pair,
 )
+from service.cli.job_progress import (INTERRUPT_EXIT_SECONDS, bounded_interrupt, follow_runner,  # noqa: F401
+                                     run_with_progress)  # (policy.py and the tests import them from here)
 from service.cli.render import console, echo_json, table, when
 from service.cli.robots import robot_filter_option, robot_option
 from service.usecases.robots import robot_names
 from service.usecases import jobs
-from service.usecases.errors import Conflict, InvalidRequest
+from service.usecases.errors import InvalidRequest
 
 OPTIMISE_FLAGS = {"fixed_points": "--fixed-point", "fixed_grid": "--fixed-grid", "grid": "--grid",
                   "levels": "--levels", "random": "--random", "max_force": "--max-force", "chunk_size": "--chunk-size",
@@ -48,87 +44,6 @@ def parse_fixed_grid(text: str) -> jobs.FixedGrid:
         detail = str(exc).splitlines()[-1].strip() if "validation error" in str(exc) else ""
         raise InvalidRequest(f"--fixed-grid must look like 1:7:8,1.2:1.8:5 (lo:hi:n for xdot, then y), got {text!r}"
                              + (f": {detail}" if detail else "")) from None
-
-
-#: After Ctrl-C the driver has this long to mark its job cancelled and leave Ray (alone: under a second; at
-#: load 13 on 2 cores: 2-4 s); then it exits 130 anyway, printing every thread's stack, so a Ctrl-C always ends it.
-INTERRUPT_EXIT_SECONDS = 20.0
-
-
-def _exit_now(message: str) -> None:
-    """Exit 130 at once (no interpreter teardown, which has nothing left to do for the job): stderr says why."""
-    try:
-        sys.stdout.flush()
-        sys.stderr.write(f"\n{message}\n")
-        sys.stderr.flush()
-    finally:
-        os._exit(130)
-
-
-@contextmanager
-def bounded_interrupt(job_id: int, seconds: float = INTERRUPT_EXIT_SECONDS):
-    """Ctrl-C raises KeyboardInterrupt as usual (the driver marks the job cancelled, keeps its rows and leaves
-    Ray) and starts a clock: a process still there `seconds` later prints every thread's stack and exits 130.
-    A second Ctrl-C exits at once. Outside the main thread (no signals there) it does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def too_long():
-        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
-        _exit_now(f"interrupted: job {job_id}'s clean-up took over {seconds:g} s (stacks above); exiting now. "
-                  f"If `hopper jobs show {job_id}` still says running, `hopper jobs cancel {job_id}` marks it.")
-
-    timer = threading.Timer(seconds, too_long)
-    timer.daemon = True
-
-    def on_sigint(signum, frame):
-        if timer.is_alive():
-            _exit_now(f"interrupted twice: exiting now; job {job_id} may still say running "
-                      f"(`hopper jobs cancel {job_id}` marks it)")
-        timer.start()
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    try:
-        yield
-        timer.cancel()  # the work ended of itself (an interrupt it handled): nothing left to bound
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def run_with_progress(ctx, job_id: int, *, resume: str | None = None, infeasible: bool = True):
-    """Run the job here with a progress bar on stderr; Ctrl-C cancels it and keeps its rows.
-    resume: the command that finishes it (default `hopper optimise --resume`); infeasible: show that count."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-    )
-
-    from service.runner.drivers import run_job
-
-    with Progress(TextColumn("[bold]job {task.fields[job]}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("infeasible {task.fields[failed]}" if infeasible else ""), TimeElapsedColumn(),
-                  console=console(stderr=True), transient=False) as bar:
-        task = bar.add_task("optimise", total=None, job=job_id, failed=0)
-
-        def on_progress(p):
-            bar.update(task, total=p.n_total, completed=p.n_done, failed=p.n_infeasible)
-
-        try:
-            with bounded_interrupt(job_id):
-                return run_job(ctx, job_id, on_progress=on_progress)
-        except KeyboardInterrupt:
-            bar.stop()
-            # the job row is marked and Ray left: nothing of the job is left to the interpreter's teardown
-            _exit_now(f"interrupted: job {job_id} cancelled; its stored rows are kept. "
-                      f"Finish it with: {resume or f'hopper optimise --resume {job_id}'}")
-        except Conflict:
-            bar.stop()
-            raise
 
 
 def print_report(report: jobs.JobReport) -> None:
@@ -181,11 +96,18 @@ def register(cli: click.Group) -> None:
     @click.option("--workers", type=int, help="CPUs of the private local Ray cluster (default: all)")
     @click.option("--ray-address", help="join this Ray cluster instead of starting one (default: $RAY_ADDRESS)")
     @click.option("--resume", "resume_id", type=int, metavar="JOB_ID", help="finish this job without recomputing stored rows")
+    @click.option("--here", "--local", "here", is_flag=True, help="run the job in this process on a Ray cluster of its "
+                  "own even when a runner is up (--workers, --ray-address and --resume imply it)")
     @json_option
     def optimise(robot, paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, theta_bounds,
-                 gradients, chunk_size, db_url, workers, ray_address, resume_id, as_json) -> None:
-        """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store."""
+                 gradients, chunk_size, db_url, workers, ray_address, resume_id, here, as_json) -> None:
+        """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store: handed to a
+        job runner that is up for this store (`hopper runner`, `hopper serve`), else run here."""
+        from service.usecases.runners import live_runner
+
         ctx = open_ctx(db_url, ray_num_cpus=workers, ray_address=ray_address)
+        here = here or resume_id is not None or workers is not None or ray_address is not None
+        runner = None if here else live_runner(ctx)
         if resume_id is not None:
             job = jobs.prepare_resume(ctx, resume_id, queue=False)
         else:
@@ -197,14 +119,19 @@ def register(cli: click.Group) -> None:
                         random=n_random, seed=seed, alpha=alpha, max_force=max_force, chunk_size=chunk_size,
                         theta_bounds=parse_bounds(theta_bounds, "--theta-bounds") if theta_bounds else None,
                         gradients=gradients)
-            job = jobs.submit_optimise(ctx, req, run_here=True)
+            job = jobs.submit_optimise(ctx, req, run_here=runner is None)
         n_fp = len(job.parameters["fixed_points"])
         click.echo(f"job {job.id}: {n_fp} fixed points x {job.n_total // max(n_fp, 1)} initial conditions "
                    f"= {job.n_total} optimisations -> {ctx.store.safe_url}", err=True)
-        run_with_progress(ctx, job.id)
+        ran = f"handed to {runner.name}" if runner is not None else "ran here on " + (
+            f"the Ray cluster at {ctx.settings.ray_address}" if ctx.settings.ray_address else "a private Ray cluster")
+        click.echo(f"job {job.id}: {ran.replace('ran here', 'running here', 1)}", err=True)
+        if runner is None or not follow_runner(ctx, job.id):
+            run_with_progress(ctx, job.id)
+            ran = ran if runner is None else "ran here on a private Ray cluster (its runner did not finish it)"
         report = jobs.job_report(ctx, job.id)
         if as_json:
-            return echo_json({"job_id": job.id, "elapsed": (report.result or {}).get("elapsed"),
+            return echo_json({"job_id": job.id, "ran": ran, "elapsed": (report.result or {}).get("elapsed"),
                               "fixed_points": report.fixed_points, "paper": report.paper,
                               "job": jobs.JobView.model_validate(jobs.require_job(ctx, job.id))})
         print_report(report)

@@ -163,7 +163,7 @@ def register(cli: click.Group) -> None:
         for sig in (signal.SIGTERM, signal.SIGINT):
             signal.signal(sig, lambda *_: stop.set())
         job_runner = JobRunner(ctx.store, ctx.settings)
-        job_runner.start()
+        job_runner.start(warm=True)  # its Ray cluster up and kept between jobs: a job handed over starts at once
         click.echo(f"{job_runner.name}: taking jobs from {ctx.store.safe_url}", err=True)
         try:
             while not stop.wait(0.5):

@@ -36,9 +36,13 @@ class JobRunner:
         self._thread = threading.Thread(target=self._loop, name="hopper-job-runner", daemon=True)
         self._started_ray = False
         self._remote = None
+        self._warm = False
         self.name = f"runner {driver_name()}"
 
-    def start(self) -> None:
+    def start(self, *, warm: bool = False) -> None:
+        """Start taking jobs. warm: start (or join) the Ray cluster now, not at the first job, so that the
+        first job handed over (`hopper optimise` with a runner up) finds it running."""
+        self._warm = warm
         self._thread.start()
 
     def _ray(self):
@@ -54,8 +58,15 @@ class JobRunner:
         return ray
 
     def _loop(self) -> None:
+        if self._warm:
+            try:
+                self._ray()
+            except Exception:  # the first job tries again, and its row says why
+                log.exception("job runner could not start Ray")
         while not self._stop.is_set():
             try:
+                # a beat per poll: `hopper optimise` hands its job over only to a runner that beat lately
+                self.store.runners.beat(self.name)
                 self.poll()
             except Exception:  # keep serving; the error is in the log and the job row
                 log.exception("job runner poll failed")
@@ -120,6 +131,10 @@ class JobRunner:
         self._stop.set()
         if self._thread.is_alive():  # (a runner driven by hand, poll by poll, never started one)
             self._thread.join(timeout=10)
+            try:
+                self.store.runners.gone(self.name)  # no more jobs handed here
+            except Exception:  # its beat goes stale instead
+                log.exception("job runner could not remove its row")
         if self._refs:
             import ray
 

@@ -33,18 +33,24 @@ def check_job_size(ctx: Context, n_fixed_points: int, per_fixed_point: int, what
                              f"{per_fixed_point:,}); the limit is {limit:,} (HOPPER_MAX_JOB_SOLVES)")
 
 
-def build_spec(ctx: Context, req: OptimiseJobRequest, robot: Robot = PAPER):
-    """The job's OptimiseJobSpec for `robot` (the request's, resolved), after every check; InvalidRequest names what
-    is wrong."""
+def build_spec(ctx: Context, req: OptimiseJobRequest, robot: Robot = PAPER, robot_id: int = PAPER_ROBOT_ID):
+    """The job's OptimiseJobSpec for `robot` (the request's, resolved; robot_id its row), after every check;
+    InvalidRequest names what is wrong."""
+    from dataclasses import asdict
+
     from workers.jobspec import build_optimise_spec
-    from workers.model import bracket_limit_cycles
+    from workers.model import LIMIT_CYCLE_VERSION, bracket_limit_cycles
 
     fps = req.all_fixed_points(robot)
     if len(fps) > MAX_FIXED_POINTS:
         raise InvalidRequest(f"the job names more than {MAX_FIXED_POINTS} fixed points; split it into several jobs")
     sampler = req.sampler()
     check_job_size(ctx, len(fps), sampler.count, "optimisations")
-    missing = [b for b in bracket_limit_cycles(fps, robot.params) if isinstance(b, str)]
+    # a fixed point whose cycle the store holds has one: only the others are scanned (the scan loads the kernels)
+    stored = ctx.store.fixed_points.stored_cycles(fps, params=asdict(robot.params), robot_id=robot_id,
+                                                  cycle_version=LIMIT_CYCLE_VERSION)
+    unknown = [fp for fp in fps if (float(fp[0]), float(fp[1])) not in stored]
+    missing = [b for b in (bracket_limit_cycles(unknown, robot.params) if unknown else []) if isinstance(b, str)]
     if missing:
         more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
         raise InvalidRequest("; ".join(missing[:3]) + more)
@@ -60,7 +66,7 @@ def submit_optimise(ctx: Context, req: OptimiseJobRequest, *, run_here: bool = F
     """Record an optimisation job. Queued for the API's job runner, or (run_here) already
     running, owned by the caller, who runs it next with service.runner.drivers.run_job()."""
     robot_id, robot = require_robot(ctx, req.robot)
-    spec = build_spec(ctx, req, robot)
+    spec = build_spec(ctx, req, robot, robot_id)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters=spec.as_dict(), n_total=spec.n_total,
                                            status=status, provenance=provenance(), robot_id=robot_id))
