@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 from workers.model.params import DEFAULT_PARAMS, HopperParams
 from workers.model.reference import step_reference
@@ -96,6 +95,8 @@ def find_limit_cycle(xdot: float, y: float, params: HopperParams = DEFAULT_PARAM
     With no actuation the step conserves energy, so x_{k+1} = x_k reduces to one equation,
     next_xdot(theta) = xdot. A fast-path scan brackets the root (bracket_limit_cycles); Brent's
     method on the reference path refines it to ~1e-14 rad."""
+    from scipy.optimize import brentq  # here, as in reference.py: importing the model skips scipy
+
     _check_apex(xdot, y, params, theta_max)
     bracket = bracket_limit_cycles([(xdot, y)], params, theta_max, n_scan)[0]
     if isinstance(bracket, str):

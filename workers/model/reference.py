@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from workers.model.equations import (
     fall_to_touchdown,
@@ -88,6 +87,8 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
 
     Returns (status, values) where values has next_xdot, next_y, e_spring, e_pc, e_pr,
     distance, mcot, t_stance (NaN unless status is OK)."""
+    from scipy.integrate import solve_ivp  # here: importing the model (a CLI that only hands a job over) skips scipy
+
     m, g, l0, k, eps, t_max = params.as_tuple()
     su = state_units(params if units is None else units)
     atol_paper, atol = atol, (atol if su is None else atol * su[1])

@@ -10,7 +10,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from workers.model.equations import stance_dynamics
 from workers.model.params import DEFAULT_PARAMS, HopperParams
@@ -30,6 +29,8 @@ class StepMotion:
 
 def step_motion(x0: float, state, control, params: HopperParams = DEFAULT_PARAMS, fps: float = 30.0) -> StepMotion | None:
     """The motion of one step from the apex (x0, y) with apex velocity xdot; None if it cannot happen."""
+    from scipy.integrate import solve_ivp  # here, as in reference.py: importing the model skips scipy
+
     xdot, yapex = float(state[0]), float(state[1])
     theta, p_c, p_r = (float(v) for v in control)
     m, g, l0, k, eps = params.m, params.g, params.l0, params.k, params.eps

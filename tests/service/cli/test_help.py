@@ -5,7 +5,16 @@ import pytest
 from click.testing import CliRunner
 
 from service import __version__
-from service.cli import cli
+from service.cli import COMMANDS, cli
+
+cli.load_all()  # (a command's topic is imported when it is asked for: here every one, to read them all)
+
+
+def test_every_command_is_where_the_table_says():
+    # the lazy group finds a command through COMMANDS: a command its module adds but the table lacks would be missing
+    assert sorted(cli.commands) == sorted(COMMANDS)
+    for name, topic in COMMANDS.items():
+        assert cli.commands[name].callback.__module__ == f"service.cli.{topic}", name
 
 
 def _commands(group: click.Group, path=("hopper",)):
