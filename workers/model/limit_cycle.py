@@ -6,12 +6,17 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from workers.model.params import DEFAULT_PARAMS, HopperParams
 from workers.model.reference import step_reference
 from workers.model.status import StepStatus
 from workers.model.step import apex_map
+
+
+#: The method find_limit_cycle's theta* comes from, stored with each cycle (fixed_points.cycle_version): a job
+#: reads a stored cycle instead of recomputing it only when this matches. Change it with anything that moves
+#: theta* by a bit (the reference step, the scan, Brent's tolerances): older rows are then recomputed.
+LIMIT_CYCLE_VERSION = "reference-brentq-1e-15/1"
 
 
 class NoLimitCycleError(ValueError):
@@ -91,6 +96,8 @@ def find_limit_cycle(xdot: float, y: float, params: HopperParams = DEFAULT_PARAM
     With no actuation the step conserves energy, so x_{k+1} = x_k reduces to one equation,
     next_xdot(theta) = xdot. A fast-path scan brackets the root (bracket_limit_cycles); Brent's
     method on the reference path refines it to ~1e-14 rad."""
+    from scipy.optimize import brentq  # here, as in reference.py: importing the model skips scipy
+
     _check_apex(xdot, y, params, theta_max)
     bracket = bracket_limit_cycles([(xdot, y)], params, theta_max, n_scan)[0]
     if isinstance(bracket, str):
