@@ -25,6 +25,9 @@ MAX_FORCE_LIMIT = 1e6  # N: the largest bound a job may ask for
 #: A foot angle bound must lie strictly inside (-THETA_LIMIT, THETA_LIMIT) rad (a leg below the horizontal).
 THETA_LIMIT = 1.57
 DEFAULT_GRADIENTS = "exact"
+#: How a chunk's initial conditions are solved (workers/trajopt/problem.SOLVERS): "legacy" is the code before warm
+#: starts, kept selectable so that a bench can run today's pipeline beside the new one.
+DEFAULT_SOLVER = OptimiseSettings().solver
 DEFAULT_CHUNK_SIZE = 35
 MAX_CHUNK_SIZE = 10_000
 
@@ -98,7 +101,7 @@ def default_fixed_points(robot: Robot = PAPER) -> list[tuple[float, float]]:
 def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(), alpha: float = DEFAULT_ALPHA,
                         max_force: float | None = None, theta_bounds: tuple[float, float] | None = None,
                         gradients: str = DEFAULT_GRADIENTS, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                        robot: Robot = PAPER) -> OptimiseJobSpec:
+                        robot: Robot = PAPER, solver: str = DEFAULT_SOLVER) -> OptimiseJobSpec:
     """The job a user asks for with `hopper optimise` or POST /jobs/optimise (ValueError if malformed), for `robot`:
     its model, ROA axes and actuator limits (max_force and theta_bounds, when given, replace its limits); `paper`: the
     paper's fixed points (default_fixed_points: mapped onto another robot). For the paper's hopper the settings are
@@ -122,7 +125,7 @@ def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(
     p_c = (0.0, robot.p_c_max if max_force is None else max_force)
     p_r = (0.0, robot.p_r_max if max_force is None else max_force)
     settings = OptimiseSettings.for_robot(robot, alpha=alpha, bounds=Bounds(theta=theta, p_c=p_c, p_r=p_r),
-                                          gradients=gradients)
+                                          gradients=gradients, solver=solver)
     return OptimiseJobSpec(fixed_points=list(dict.fromkeys(fps)), sampler=sampler, settings=settings.as_dict(),
                            chunk_size=chunk_size)
 
@@ -178,14 +181,17 @@ class TrainJobSpec:
     # queue a funnels job (workers.funnels) for the new policy: c* on every fixed point of its table
     verify_funnels: bool = True
     funnel_samples: int | None = None  # states per fixed point of that funnels job (None: its default, 2,000)
+    funnel_method: str | None = None  # the path its states are stepped on (None: its default, hybrid)
 
     def as_dict(self) -> dict:
         return {"job_ids": list(self.job_ids), "config": self.config.as_dict(), "checkpoint_dir": self.checkpoint_dir,
-                "verify_funnels": self.verify_funnels, "funnel_samples": self.funnel_samples}
+                "verify_funnels": self.verify_funnels, "funnel_samples": self.funnel_samples,
+                "funnel_method": self.funnel_method}
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainJobSpec":
         return cls(job_ids=[int(j) for j in d.get("job_ids", [])], config=TrainConfig.from_dict(d.get("config", {})),
                    checkpoint_dir=str(d.get("checkpoint_dir", "checkpoints")),
                    verify_funnels=bool(d.get("verify_funnels", False)),  # a job from before funnels: none
-                   funnel_samples=None if d.get("funnel_samples") is None else int(d["funnel_samples"]))
+                   funnel_samples=None if d.get("funnel_samples") is None else int(d["funnel_samples"]),
+                   funnel_method=d.get("funnel_method"))

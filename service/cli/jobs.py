@@ -176,6 +176,8 @@ def register(cli: click.Group) -> None:
     @click.option("--theta-bounds", metavar="LO,HI", help="foot angle bounds in rad (default: the robot's, {:g},{:g} "
                   "for paper)".format(*jobs.DEFAULT_THETA_BOUNDS))
     @click.option("--gradients", type=click.Choice(["exact", "fd"]), help="exact (default) or forward differences")
+    @click.option("--solver", type=click.Choice(["neighbour", "legacy"]),
+                  help="neighbour (default): warm starts from solved neighbours; legacy: every solve cold, as before")
     @click.option("--chunk-size", type=int, help=f"initial conditions per Ray task (default {jobs.DEFAULT_CHUNK_SIZE})")
     @db_option
     @click.option("--workers", type=int, help="CPUs of the private local Ray cluster (default: all)")
@@ -183,7 +185,7 @@ def register(cli: click.Group) -> None:
     @click.option("--resume", "resume_id", type=int, metavar="JOB_ID", help="finish this job without recomputing stored rows")
     @json_option
     def optimise(robot, paper, fixed_points, fixed_grid, grid, levels_text, n_random, seed, alpha, max_force, theta_bounds,
-                 gradients, chunk_size, db_url, workers, ray_address, resume_id, as_json) -> None:
+                 gradients, solver, chunk_size, db_url, workers, ray_address, resume_id, as_json) -> None:
         """Solve Eqs. 5-7 for every initial condition of every fixed point, on Ray, into the store."""
         ctx = open_ctx(db_url, ray_num_cpus=workers, ray_address=ray_address)
         if resume_id is not None:
@@ -196,7 +198,7 @@ def register(cli: click.Group) -> None:
                         levels=parse_numbers(levels_text, "--levels") if levels_text else None,
                         random=n_random, seed=seed, alpha=alpha, max_force=max_force, chunk_size=chunk_size,
                         theta_bounds=parse_bounds(theta_bounds, "--theta-bounds") if theta_bounds else None,
-                        gradients=gradients)
+                        gradients=gradients, solver=solver)
             job = jobs.submit_optimise(ctx, req, run_here=True)
         n_fp = len(job.parameters["fixed_points"])
         click.echo(f"job {job.id}: {n_fp} fixed points x {job.n_total // max(n_fp, 1)} initial conditions "

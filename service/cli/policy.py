@@ -86,8 +86,12 @@ def register(cli: click.Group) -> None:
     @click.option("--funnels/--no-funnels", "verify_funnels", default=True, show_default=True,
                   help="then verify the new policy's funnels (c* per fixed point of its table: a funnels job, run here)")
     @click.option("--funnel-samples", type=int, help="states sampled per fixed point by that verification (default 2000)")
+    @click.option("--funnel-method", type=click.Choice(["hybrid", "reference"]),
+                  help="the path that verification steps its states on (default hybrid: the reference path where it "
+                       "decides; reference: on every state, as before, the same c*)")
     @json_option
-    def train(robot, job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, verify_funnels, funnel_samples, as_json) -> None:
+    def train(robot, job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, verify_funnels, funnel_samples,
+              funnel_method, as_json) -> None:
         """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it; then verify its
         funnels (`hopper validate --funnels` shows them)."""
         from service.cli.jobs import run_with_progress
@@ -95,7 +99,7 @@ def register(cli: click.Group) -> None:
 
         ctx = open_ctx(db_url, checkpoint_dir=checkpoint_dir)
         req = build(jobs.TrainJobRequest, {"job_ids": "--job"}, robot=robot, job_ids=list(job_ids), seed=seed, epochs=epochs,
-                    ensemble=ensemble, verify_funnels=verify_funnels, funnel_samples=funnel_samples)
+                    ensemble=ensemble, verify_funnels=verify_funnels, funnel_samples=funnel_samples, funnel_method=funnel_method)
         job = jobs.submit_train(ctx, req, run_here=True)
         out = run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
         if out.funnels_job_id is not None:

@@ -23,6 +23,8 @@ def funnels_after_training(driver: JobDriver, done: Done, log: Callable[[str], N
     if not spec.verify_funnels:
         return done
     options = {} if spec.funnel_samples is None else {"n": spec.funnel_samples}
+    if spec.funnel_method is not None:
+        options["method"] = spec.funnel_method
     policy_id = done.outcome.policy_id
     funnels_job_id = submit_funnels_job(driver.store, policy_id, provenance=driver.job.provenance, **options)
     log(f"queued job {funnels_job_id}: the funnels of policy {policy_id} (c* per fixed point)")

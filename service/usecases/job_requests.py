@@ -10,10 +10,11 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from db.records import JobKind, JobStatus
 from service.usecases.fields import Finite, Flag, JsonId, Number, OneStepLaw, PageQuery, Pair, Seed, Whole
 from service.usecases.robots import ROBOT_FIELD, RobotName
-from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE,
+from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE, DEFAULT_SOLVER,
                              DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig,
                              default_fixed_points)
 from workers.model.robot import PAPER, Robot
+from workers.funnel_steps import DEFAULT_FUNNEL_METHOD
 from workers.funnels import DEFAULT_FUNNEL_SAMPLES
 from workers.reference_data import PAPER_GRID
 from workers.sampler import Sampler, requested_sampler
@@ -82,6 +83,9 @@ class OptimiseJobRequest(BaseModel):
     gradients: Literal["exact", "fd"] = Field(DEFAULT_GRADIENTS, description="exact: forward sensitivities of the "
                                               "model; fd: forward differences")
     chunk_size: Whole(ge=1, le=MAX_CHUNK_SIZE) = Field(DEFAULT_CHUNK_SIZE, description="initial conditions per Ray task")
+    solver: Literal["neighbour", "legacy"] = Field(DEFAULT_SOLVER, description="neighbour: each initial condition "
+                                                   "warm started from its solved nearest neighbour; legacy: every one "
+                                                   "cold (the code before warm starts)")
 
     @model_validator(mode="after")
     def _shape(self):
@@ -121,6 +125,10 @@ class TrainJobRequest(BaseModel):
     verify_funnels: Flag = Field(True, description="queue a funnels job for the new policy (c* per fixed point)")
     funnel_samples: Whole(ge=300, le=100_000) = Field(DEFAULT_FUNNEL_SAMPLES,
                                                      description="states sampled per fixed point by that funnels job")
+    funnel_method: Literal["hybrid", "reference"] = Field(DEFAULT_FUNNEL_METHOD, description="the path that funnels "
+                                                          "job steps its states on: hybrid (the reference path only "
+                                                          "where the fast path's error could change an outcome) or "
+                                                          "reference (solve_ivp on every state, as before; the same c*)")
 
 
 class FunnelsJobRequest(BaseModel):

@@ -51,7 +51,7 @@ def build_spec(ctx: Context, req: OptimiseJobRequest, robot: Robot = PAPER):
     try:
         return build_optimise_spec(fixed_points=fps, sampler=sampler, alpha=req.alpha, max_force=req.max_force,
                                    theta_bounds=req.theta_bounds, gradients=req.gradients, chunk_size=req.chunk_size,
-                                   robot=robot)
+                                   robot=robot, solver=req.solver)
     except ValueError as exc:
         raise InvalidRequest(str(exc)) from None
 
@@ -84,7 +84,8 @@ def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) 
                        "first")
     spec = TrainJobSpec(job_ids=job_ids, checkpoint_dir=ctx.settings.checkpoint_dir,
                         config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble),
-                        verify_funnels=req.verify_funnels, funnel_samples=req.funnel_samples)
+                        verify_funnels=req.verify_funnels, funnel_samples=req.funnel_samples,
+                        funnel_method=req.funnel_method)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1, status=status,
                                                         provenance=provenance(), robot_id=robot_id))

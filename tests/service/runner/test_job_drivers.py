@@ -50,7 +50,7 @@ def test_training_is_followed_by_its_funnels_job_by_the_runner_rule_not_by_the_d
 
     def train_job() -> int:
         spec = TrainJobSpec(config=QUICK_POLICY, checkpoint_dir=str(tmp_path / "ck"), verify_funnels=True,
-                            funnel_samples=300)
+                            funnel_samples=300, funnel_method="reference")
         return ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1).id
 
     alone = run_train_job(ctx.store, train_job())  # the driver by itself queues nothing
@@ -61,6 +61,7 @@ def test_training_is_followed_by_its_funnels_job_by_the_runner_rule_not_by_the_d
     funnels = ctx.store.jobs.require(out.funnels_job_id)
     assert funnels.kind == JobKind.FUNNELS and funnels.status == JobStatus.QUEUED
     assert funnels.parameters["policy_id"] == out.policy_id and funnels.parameters["n"] == 300
+    assert funnels.parameters["method"] == "reference"  # the training's choice of path, passed on
     done = ctx.store.jobs.require(job_id)
     assert done.status == JobStatus.COMPLETED and done.result["funnels_job_id"] == out.funnels_job_id
     assert said[-1] == f"queued job {out.funnels_job_id}: the funnels of policy {out.policy_id} (c* per fixed point)"

@@ -19,6 +19,9 @@ def test_submit_records_a_queued_job_with_its_spec(ctx):
     assert b["p_c"] == [0.0, 3000.0] and b["theta"] == [0.0, 0.8] and j.parameters["settings"]["gradients"] == "fd"
     assert jobs.submit_optimise(ctx, _req()).parameters["settings"]["bounds"]["theta"] == [-0.5, 1.0]
     assert jobs.submit_optimise(ctx, _req(), run_here=True).status == JobStatus.RUNNING
+    # the solver: warm starts by default, today's cold starts when asked (bench/pipeline.py runs both)
+    assert jobs.submit_optimise(ctx, _req()).parameters["settings"]["solver"] == "neighbour"
+    assert jobs.submit_optimise(ctx, _req(solver="legacy")).parameters["settings"]["solver"] == "legacy"
 
 
 @pytest.mark.parametrize("kw,message", [
@@ -39,6 +42,7 @@ def test_bad_jobs_are_refused_before_anything_is_stored(ctx, kw, message):
     (dict(theta_bounds=(-2.0, 0.1)), "greater than -1.57"),
     (dict(max_force=-5.0), "greater than or equal to 0"),
     (dict(gradients="adjoint"), "'exact' or 'fd'"),
+    (dict(solver="warm"), "'neighbour' or 'legacy'"),
 ])
 def test_malformed_job_requests_are_refused_by_the_model(kw, message):
     from pydantic import ValidationError
@@ -63,6 +67,12 @@ def test_train_requests_are_checked(ctx, paper_job):
     # a job named many times is one table: stored once (the fuzzer's 1000 x [1] held a request past 10 s)
     j = jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[paper_job] * 1000, epochs=5))
     assert ctx.store.jobs.get(j.id).parameters["job_ids"] == [paper_job]
+    # the path its funnels job steps on: hybrid by default, all-reference (as before) when asked
+    assert ctx.store.jobs.get(j.id).parameters["funnel_method"] == "hybrid"
+    j = jobs.submit_train(ctx, jobs.TrainJobRequest(job_ids=[paper_job], funnel_method="reference"))
+    assert ctx.store.jobs.get(j.id).parameters["funnel_method"] == "reference"
+    with pytest.raises(ValueError, match="'hybrid' or 'reference'"):
+        jobs.TrainJobRequest(job_ids=[paper_job], funnel_method="fast")  # the fast path alone verifies nothing
 
 
 def test_cancel_resume_delete_lifecycle(ctx):
