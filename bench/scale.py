@@ -33,12 +33,14 @@ from pathlib import Path
 import numpy as np
 
 from bench._common import fresh_database, machine, markdown_table, publish, serving
+from bench.scale_projection import marginal_driver_ms, projection
 
 REPO = Path(__file__).resolve().parents[1]
 HOPPER = str(Path(sys.executable).parent / "hopper")
 DB_NAME = "hopper_bench_scale"
 SIZES = {
     "1k": ("1:7:10,1.2:1.8:6", "3x6"),
+    "9k": ("1:7:10,1.2:1.8:2", "11x41"),  # 20 x 451 = 9,020: per-solve and per-row costs in a few minutes
     "27k": ("1:7:10,1.2:1.8:6", "11x41"),
     "270k": ("1:7:100,1.2:1.8:6", "11x41"),
 }
@@ -111,9 +113,10 @@ def optimise(url: str, store, size: str, cpus: int) -> dict:
             "driver_cpu_ms_per_row": 1000 * r["driver_cpu_s"] / rows["rows"]}
 
 
-def insert_rate(store, job_id: int, n: int = 50_000, chunk: int = 35) -> float:
+def insert_rate(store, job_id: int, n: int = 50_000, chunk: int = 35) -> tuple[float, float]:
     """Rows/s of the driver's own write path (upserts of chunk rows), rows copied from a stored job
-    into a job of their own."""
+    into a job of their own, and the writer's own CPU per row (ms): the rest of its time it waits on the
+    database."""
     from db.records import JobKind
 
     src = store.samples.page(job_id=job_id, limit=n)
@@ -121,13 +124,14 @@ def insert_rate(store, job_id: int, n: int = 50_000, chunk: int = 35) -> float:
     by_fp: dict[int, list[dict]] = {}
     for r in src:
         by_fp.setdefault(r.fixed_point_id, []).append(r.__dict__)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for fp, rows in by_fp.items():
         for i in range(0, len(rows), chunk):
             store.samples.upsert(job_id=tmp.id, fixed_point_id=fp, rows=rows[i:i + chunk])
     rate = len(src) / (time.perf_counter() - t0)
+    cpu_ms = 1000 * (time.process_time() - c0) / len(src)
     store.jobs.delete(tmp.id, statuses=[store.jobs.require(tmp.id).status])
-    return rate
+    return rate, cpu_ms
 
 
 def plan_pairs(store, policy_id: int, n: int = 1000, seed: int = 0) -> dict:
@@ -169,6 +173,33 @@ def samples_latency(url: str, store, job_id: int, n: int = 300) -> dict:
     return {"p50": float(np.median(lat)), "p99": float(np.percentile(lat, 99))}
 
 
+def tables_section(runs: list[dict], rate: float, write_cpu_ms: float) -> list[str]:
+    """The optimisation runs' table, the insert rate and the 10^6-solve projection from the largest run."""
+    largest = max(runs, key=lambda r: (r["rows"], r["cpus"]))
+    driver_row_ms = marginal_driver_ms(runs, largest) + max(1000 / rate - write_cpu_ms, 0.0)
+    lines = [f"machine: {machine()}", "",
+             f"## Whole-box tables into Postgres (`hopper optimise --fixed-grid ... --grid ...`, one driver)", "",
+             markdown_table(
+                 ["size", "Ray CPUs", "rows", "feasible", "wall s", "solver s / CPUs", "wall / ideal",
+                  "wall x CPUs per row ms", "solver per row ms", "driver CPU per row ms", "driver peak MB",
+                  "workers"],
+                 [[r["size"], r["cpus"], f"{r['rows']:,}", f"{100 * r['feasible'] / r['rows']:.1f} %",
+                   f"{r['wall']:.1f}", f"{r['ideal']:.1f}", f"{r['ratio']:.2f}", f"{r['per_solve_ms']:.2f}",
+                   f"{r['solver_ms']:.2f}", f"{r['driver_cpu_ms_per_row']:.2f}" if "driver_cpu_ms_per_row" in r
+                   else "-", f"{r['peak_mb']:.0f}", r["workers"]] for r in runs]), ""]
+    one = next((r for r in runs if r["size"] == "27k" and r["cpus"] == 1), None)
+    two = next((r for r in runs if r["size"] == "27k" and r["cpus"] == 2), None)
+    if one and two:
+        lines.append(f"27k with 2 CPUs / with 1: {one['wall'] / two['wall']:.2f}x (target >= 1.8x)")
+    per = [r["per_solve_ms"] for r in runs if r["cpus"] == 2]
+    lines += [f"per-solve cost (wall x CPUs / rows) over the 2-CPU runs: {min(per):.2f} to {max(per):.2f} ms "
+              f"(spread {100 * (max(per) / min(per) - 1):.0f} %, target <= 20 %)",
+              f"store insert rate (upserts of 35 rows, as the driver writes): {rate:,.0f} rows/s, the writer's own "
+              f"CPU {write_cpu_ms:.3f} ms per row", "",
+              *projection(largest["per_solve_ms"], driver_row_ms), ""]
+    return lines
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--server", default="postgresql://postgres@127.0.0.1:5432")
@@ -176,6 +207,8 @@ def main() -> None:
     ap.add_argument("--out", default=str(REPO / "docs" / "results" / "scale.md"))
     ap.add_argument("--resume", action="store_true", help="keep the database and the runs recorded in "
                     "bench/.work/scale-runs.jsonl; run only what is missing (a run takes up to 11 min)")
+    ap.add_argument("--tables-only", action="store_true", help="the optimisation runs, the insert rate and the "
+                    "projection only, printed (no policies, plans or server; the page is not written)")
     args = ap.parse_args()
     from db.store import Store
 
@@ -203,7 +236,10 @@ def main() -> None:
                 f.write(json.dumps(runs[-1]) + "\n")
             print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
     largest = max(runs, key=lambda r: (r["rows"], r["cpus"]))
-    rate = insert_rate(store, largest["job_id"])
+    rate, write_cpu_ms = insert_rate(store, largest["job_id"])
+    if args.tables_only:
+        print("\n".join(tables_section(runs, rate, write_cpu_ms)))
+        return store.close()
 
     trained = next((r for r in done if r.get("size") == "policies" and store.policies.get(r["scale table"])), None)
     if trained is None:
@@ -223,25 +259,8 @@ def main() -> None:
     plans = {name: plan_pairs(store, pid) for name, pid in policies.items()}
     lat = samples_latency(url, store, largest["job_id"])
 
-    lines = [f"machine: {machine()}", "",
-             f"## Whole-box tables into Postgres (`hopper optimise --fixed-grid ... --grid ...`, one driver)", "",
-             markdown_table(
-                 ["size", "Ray CPUs", "rows", "feasible", "wall s", "solver s / CPUs", "wall / ideal",
-                  "wall x CPUs per row ms", "solver per row ms", "driver CPU per row ms", "driver peak MB",
-                  "workers"],
-                 [[r["size"], r["cpus"], f"{r['rows']:,}", f"{100 * r['feasible'] / r['rows']:.1f} %",
-                   f"{r['wall']:.1f}", f"{r['ideal']:.1f}", f"{r['ratio']:.2f}", f"{r['per_solve_ms']:.2f}",
-                   f"{r['solver_ms']:.2f}", f"{r['driver_cpu_ms_per_row']:.2f}" if "driver_cpu_ms_per_row" in r
-                   else "-", f"{r['peak_mb']:.0f}", r["workers"]] for r in runs]), ""]
-    one = next((r for r in runs if r["size"] == "27k" and r["cpus"] == 1), None)
-    two = next((r for r in runs if r["size"] == "27k" and r["cpus"] == 2), None)
-    if one and two:
-        lines.append(f"27k with 2 CPUs / with 1: {one['wall'] / two['wall']:.2f}x (target >= 1.8x)")
-    per = [r["per_solve_ms"] for r in runs if r["cpus"] == 2]
-    lines += [f"per-solve cost (wall x CPUs / rows) over the 2-CPU runs: {min(per):.2f} to {max(per):.2f} ms "
-              f"(spread {100 * (max(per) / min(per) - 1):.0f} %, target <= 20 %)",
-              f"store insert rate (upserts of 35 rows, as the driver writes): {rate:,.0f} rows/s", "",
-              f"## Policies and plans: 1,000 seeded random start/goal pairs in the box (rrt-goal, N_p = 1000, 2 s)", "",
+    lines = tables_section(runs, rate, write_cpu_ms)
+    lines += [f"## Policies and plans: 1,000 seeded random start/goal pairs in the box (rrt-goal, N_p = 1000, 2 s)", "",
               f"training on the {largest['rows']:,}-row table (`hopper train`, default config: fitted on a seeded "
               f"sample of {trained_rows:,} of its feasible rows): {train_s:.0f} s (target <= 600 s), peak memory "
               f"{trained['peak_mb']:.0f} MB", "",
