@@ -20,7 +20,10 @@ funnels and states, tests/workers/test_funnel_steps.py checks that it holds). V 
 than that from every threshold T in play is on the same side of each on both paths: the fast path decides it.
 The others go to the reference path (`decision_margin` < bound), and so do the states the paths could disagree
 on succeeding at all:
-- every state whose fast step failed (a reference step that succeeds might meet the condition);
+- every state whose fast step failed (a reference step that succeeds might meet the condition), but for an apex
+  at or below the touchdown height: the reference step fails there on its first test, before any integration,
+  and that test is evaluated here on the same numbers (`fails_before_stance`: on the dense table's y = 1.2 points
+  these are most of the states the reference path would otherwise step);
 - a fast step that succeeded, whose V_k+1 is not above every threshold by more than the bound (a step above
   them fails every condition on both paths, whether or not the reference's succeeds), within FAST_STEP_ERROR
   of a failure the reference path could report instead: a stance within it of t_max (NO_MIDSTANCE,
@@ -47,7 +50,8 @@ import numpy as np
 
 from workers.model import HopperParams, OrbitalLyapunov, apex_map
 from workers.model.lyapunov import DECAY_ATOL
-from workers.model.reference import state_units
+from workers.model.reference import below_touchdown, state_units
+from workers.model.status import StepStatus
 
 #: The paths a funnel's states may be stepped on (module docstring).
 FUNNEL_METHODS = ("hybrid", "reference", "fast")
@@ -112,6 +116,15 @@ def near_a_failure(step, params: HopperParams, errors: StepErrors) -> np.ndarray
     return step.ok & ((t_stance >= params.t_max - errors.time) | (y_next - params.l0 <= errors.length))
 
 
+def fails_before_stance(step, x, u, params: HopperParams) -> np.ndarray:
+    """Fast failures the reference path fails the same way without integrating: an apex at or below the touchdown
+    height, by the reference's own test on the same numbers (reference.below_touchdown)."""
+    out = np.zeros(len(x), dtype=bool)
+    for j in np.flatnonzero(np.asarray(step.status) == StepStatus.APEX_BELOW_TOUCHDOWN):
+        out[j] = below_touchdown(float(x[j, 1]), float(u[j, 0]), params.l0)
+    return out
+
+
 @dataclass(frozen=True)
 class FunnelStep:
     """One step of each sampled state: V_k+1 (NaN where the step failed), whether it succeeded, and which
@@ -145,7 +158,8 @@ def funnel_step(x, u, x_i, v_k, lyapunov: OrbitalLyapunov, params: HopperParams,
         # a step above every threshold by more than the bound fails every condition on either path, whatever
         # the reference's status: only the others are guarded against a failure near the fast one's success
         could_hold = v_fast <= np.fmax(*thresholds(v_k, lyapunov, v_floor)) + bound
-        on_reference = ~ok | (ok & close) | (could_hold & near_a_failure(step, params, errors))
+        on_reference = ((~ok & ~fails_before_stance(step, x, u, params)) | (ok & close)
+                        | (could_hold & near_a_failure(step, params, errors)))
         j = np.flatnonzero(on_reference)
         if len(j):
             ref = apex_map(x[j], u[j], params, method="reference", parallel=False)

@@ -135,18 +135,25 @@ def test_the_hybrid_re_simulates_a_state_whose_floor_lies_between_the_paths():
     assert met["fast"] != met["reference"] == met["hybrid"]
 
 
-def test_every_fast_failure_is_re_simulated_and_nothing_else_far_from_a_threshold():
-    x, x_i, u, _ = funnel_cases(PAPER, 40, seed=1)
-    x, u, x_i = x[:40], u[:40], x_i[0]  # the states of (1, 1.2): some cannot touch down
+def test_every_fast_failure_but_below_touchdown_is_re_simulated_and_nothing_else_far_from_a_threshold():
+    x, x_i, u, _ = funnel_cases(PAPER, 200, seed=1)
+    x, u, x_i = x[:200], u[:200], x_i[0]  # the states of (1, 1.2): some cannot touch down
     v_k = L.value(x, x_i)
     h = funnel_step(x, u, x_i, v_k, L, PAPER.params, v_floor=0.1)
     fast = apex_map(x, u, parallel=False)
-    assert (~fast.ok).sum() > 0
+    ref_steps = apex_map(x, u, method="reference", parallel=False)
+    below = fast.status == StepStatus.APEX_BELOW_TOUCHDOWN
+    other = ~fast.ok & ~below
+    assert below.sum() > 0 and other.sum() > 0, (below.sum(), other.sum())
     margin = decision_margin(v_k, L.value(fast.next_states, x_i), L, 0.1)
-    assert h.on_reference[~fast.ok].all()
+    assert h.on_reference[other].all() and not h.on_reference[below].any()
+    # the reference path fails those states the same way: the hybrid did not need to step them
+    assert (ref_steps.status[below] == StepStatus.APEX_BELOW_TOUCHDOWN).all()
     assert (margin[h.on_reference & fast.ok] < 1e-4).all()  # the bound is some 1e-6 here: 1e-4 is above it
     ref = funnel_step(x, u, x_i, v_k, L, PAPER.params, method="reference", v_floor=0.1)
     assert ref.n_reference == len(x) and np.array_equal(h.ok, ref.ok)
+    both = h.ok & ref.ok
+    assert np.abs(h.v_next[both] - ref.v_next[both]).max() < 1e-6
 
 
 def test_an_unknown_method_says_which_there_are():
@@ -174,3 +181,23 @@ def test_the_hybrid_verifies_what_the_all_reference_verification_does():
             assert (a[3] is None) == (b[3] is None) and (a[3] is None or abs(a[3] - b[3]) < 1e-6)
         if c < 1:
             assert 0 < ref.c_star < c and ref.failures
+
+
+@pytest.mark.slow  # tests.fitted's policy, then 4,200 reference steps
+def test_the_hybrid_gives_the_all_reference_c_star_on_every_fixed_point_of_the_paper_table():
+    from tests.fitted import fitted_policy
+    from workers.reference_data import PAPER_FIXED_POINTS
+
+    policy = fitted_policy()
+    # the paper's 7 fixed points, in V <= 0.15 (the quick fit fails from V = 0.1 on: in V <= 1 its c* is 0 on
+    # all 7, which would not tell the paths apart); n = 600: with fewer than 299 states within it no level reaches
+    # the 99 % bound, so at a funnels job's least (300) c* is c or 0
+    c_stars = []
+    for point in PAPER_FIXED_POINTS:
+        ref = verify_funnel(policy, point, n=600, c=0.15, method="reference")
+        hyb = verify_funnel(policy, point, n=600, c=0.15)
+        assert hyb.n_reference < ref.n_reference == 600
+        assert (hyb.c_star, hyb.n_within, hyb.n_met_within, hyb.share_met) == \
+               (ref.c_star, ref.n_within, ref.n_met_within, ref.share_met), point
+        c_stars.append(ref.c_star)
+    assert sum(0 < c < 0.15 for c in c_stars) >= 2, c_stars  # c* decided inside the sampled level, not at its ends

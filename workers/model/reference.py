@@ -80,6 +80,12 @@ def _event(fun, direction: float):
     return fun
 
 
+def below_touchdown(y: float, theta: float, l0: float) -> bool:
+    """The apex at or below the touchdown height: the foot cannot reach the ground, and the reference step
+    fails on this test alone, before any integration (the hybrid funnel step reads its outcome from it)."""
+    return not (y > l0 * math.cos(theta))
+
+
 def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
                    params: HopperParams, rtol: float = RTOL, atol: float = ATOL,
                    units: HopperParams | None = None) -> tuple[StepStatus, dict]:
@@ -92,7 +98,7 @@ def step_reference(xdot: float, y: float, theta: float, p_c: float, p_r: float,
     su = state_units(params if units is None else units)
     atol_paper, atol = atol, (atol if su is None else atol * su[1])
     nan = dict.fromkeys(("next_xdot", "next_y", "e_spring", "e_pc", "e_pr", "distance", "mcot", "t_stance"), math.nan)
-    if not (y > l0 * math.cos(theta)):
+    if below_touchdown(y, theta, l0):
         return StepStatus.APEX_BELOW_TOUCHDOWN, nan
     t_fall, vy = _fall(y, theta, g, l0)
     x_td = -l0 * math.sin(theta)
