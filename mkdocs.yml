@@ -75,6 +75,7 @@ nav:
       - The policy: results/policy.md
       - Planning: results/plan.md
       - Load: results/load.md
+      - The pipeline: results/pipeline.md
       - Scale: results/scale.md
       - Soak: results/soak.md
       - Feedback execution: results/robustness.md
