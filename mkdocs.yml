@@ -76,6 +76,7 @@ nav:
       - Planning: results/plan.md
       - Load: results/load.md
       - "The job's fixed cost": results/handoff.md
+      - The pipeline: results/pipeline.md
       - Scale: results/scale.md
       - Soak: results/soak.md
       - Feedback execution: results/robustness.md
