@@ -130,8 +130,10 @@ def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(
 @dataclass
 class TrainConfig:
     seed: int = 0
-    epochs: int = 1500  # Adam, full batch
-    lbfgs_iterations: int = 1000  # then L-BFGS
+    # Mini-batch Adam, at most this many passes over the training rows; early stopping on the held-out
+    # rows usually ends it sooner (workers/fit.py), then L-BFGS on tables of at most lbfgs_max_rows.
+    epochs: int = 1500
+    lbfgs_iterations: int = 1000
     hidden: tuple[int, ...] = (64, 64, 64)
     activation: str = "silu"  # extrapolates linearly (tanh saturates: measured worse on (7, 1.3))
     lr: float = 3e-3
@@ -149,10 +151,20 @@ class TrainConfig:
     # the average of 3 was measured above every target.
     ensemble: int = 3
     validation_points: tuple[tuple[float, float], ...] = DEFAULT_VALIDATION_POINTS
-    # Full-batch training costs time in proportion to the rows (measured: 1.3 s per Adam epoch on
-    # 269,000 rows, some 2 h for the whole fit); a larger table is fitted on a seeded uniform sample
-    # of this many of its rows (the paper's 588 and a dense 3,577 are used whole).
-    max_rows: int = 12_000
+    # None: every feasible row. N: a seeded uniform sample of N rows (before early stopping, full-batch
+    # Adam cost 1.3 s per epoch on 244,227 rows, and the whole box was fitted on 12,000 of them).
+    max_rows: int | None = None
+    held_out: float = 0.1  # share of the rows held out (seeded split) to stop on and to report
+    batch_size: int = 1024
+    check_steps: int = 50  # Adam steps between held-out checks (at least an epoch)
+    plateau: int = 4  # checks without a new best (by min_improvement, relative) before the rate is halved
+    halvings: int = 5  # the fit stops at the next plateau after this many halvings
+    min_improvement: float = 1e-3
+    # A table of at most this many rows is fitted again on every row, to the length the held-out rows chose.
+    refit_max_rows: int = 20_000
+    # L-BFGS takes full-batch steps: worth it on small tables, hours on the whole box.
+    lbfgs_max_rows: int = 20_000
+    cpus: int | None = None  # threads for the members (None: the CPUs this process may use); the fit is the same
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -24,6 +24,7 @@ from db.store import Store, params_key
 from workers.jobspec import TrainConfig, TrainJobSpec, stored_robot
 from workers.model import DEFAULT_PARAMS, HopperParams, OrbitalLyapunov, apex_map
 from workers.model.robot import PAPER, Robot, force_unit, paper_point_on
+from workers.fit import fit_members, split_meta, split_rows
 from workers.jobs import Done, JobDriver
 from workers.policy import load_checkpoint, sha256_hex, to_checkpoint
 from workers.trajopt import Bounds, OptimiseSettings, SolveStatus
@@ -106,93 +107,45 @@ def control_sensitivity(x_k: np.ndarray, u: np.ndarray, params: HopperParams, bo
     return J
 
 
-def _fit_member(seed: int, X, T, Wt, R, config: TrainConfig, sizes: list[int]):
-    """One network of the ensemble: full-batch Adam, then L-BFGS. Returns (state tensors, loss history)."""
-    import torch
-
-    torch.manual_seed(seed)
-    layers = torch.nn.ModuleList(torch.nn.Linear(a, b, dtype=torch.float64) for a, b in zip(sizes, sizes[1:]))
-    act = torch.tanh if config.activation == "tanh" else torch.nn.functional.silu
-
-    def forward(x):
-        for j, layer in enumerate(layers):
-            x = layer(x)
-            if j < len(layers) - 1:
-                x = act(x)
-        return torch.sigmoid(x)
-
-    def objective():
-        d = forward(X) - T
-        e = torch.einsum("nac,nc->na", Wt, d) + config.pull * R
-        return (e ** 2).sum(1).mean() + config.mse_weight * (d ** 2).sum(1).mean()
-
-    opt = torch.optim.Adam(layers.parameters(), lr=config.lr)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs, eta_min=config.lr * 1e-2)
-    history = []
-    for _ in range(config.epochs):
-        opt.zero_grad()
-        loss = objective()
-        loss.backward()
-        opt.step()
-        sched.step()
-        history.append(float(loss.detach()))
-    if config.lbfgs_iterations:
-        # Full-batch quasi-Newton polish: Adam gets close, L-BFGS gets the last orders of magnitude.
-        lbfgs = torch.optim.LBFGS(layers.parameters(), lr=1.0, max_iter=config.lbfgs_iterations, history_size=50,
-                                  tolerance_grad=1e-12, tolerance_change=1e-15, line_search_fn="strong_wolfe")
-
-        def closure():
-            lbfgs.zero_grad()
-            loss = objective()
-            loss.backward()
-            return loss
-
-        lbfgs.step(closure)
-        history.append(float(objective().detach()))
-    tensors = {f"layers.{j}.{k}": v.detach().numpy().copy() for j, layer in enumerate(layers)
-               for k, v in layer.state_dict().items()}
-    return tensors, history
-
-
 def fit_policy(data: TrainingData, config: TrainConfig) -> tuple[dict[str, np.ndarray], dict, list[float]]:
-    """Fit the ensemble (members seeded config.seed, seed + 1, ...); returns (tensors, meta, loss history
-    of the first member)."""
+    """Fit the ensemble (members seeded config.seed, seed + 1, ...; workers/fit.py) on a seeded split of the
+    rows; returns (tensors, meta, loss history of the first member)."""
     import torch
 
     torch.use_deterministic_algorithms(True)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # a small full-batch problem: one thread is fastest and reproducible
-    try:
-        mean, std = data.x_i.mean(0), data.x_i.std(0)
-        std = np.where(std > 1e-9, std, 1.0)
-        s = np.array([data.lyapunov.s1, data.lyapunov.s2])
-        lo = np.array([data.bounds.theta[0], data.bounds.p_c[0], data.bounds.p_r[0]])
-        hi = np.array([data.bounds.theta[1], data.bounds.p_c[1], data.bounds.p_r[1]])
-        feats = np.concatenate([(data.x_i - mean) / std, (data.x_k - data.x_i) / s], axis=1)
-        J = control_sensitivity(data.x_k, data.u, data.params, data.bounds)
-        W = np.einsum("ab,nbc->nac", np.diag(1.0 / s), J) * (hi - lo)  # error per unit of normalised control
-        X = torch.tensor(feats, dtype=torch.float64)
-        T = torch.tensor((data.u - lo) / (hi - lo), dtype=torch.float64)
-        Wt = torch.tensor(W, dtype=torch.float64)
-        # Where the optimal control sends x_k, in the metric S, relative to the fixed point.
-        R = torch.tensor((data.x_next - data.x_i) / s, dtype=torch.float64)
-        sizes = [4, *config.hidden, 3]
-        tensors, histories = {}, []
-        for m in range(config.ensemble):
-            member, history = _fit_member(config.seed + m, X, T, Wt, R, config, sizes)
-            tensors.update({f"members.{m}.{k}": v for k, v in member.items()})
-            histories.append(history)
-    finally:
-        torch.set_num_threads(threads)
+    mean, std = data.x_i.mean(0), data.x_i.std(0)
+    std = np.where(std > 1e-9, std, 1.0)
+    s = np.array([data.lyapunov.s1, data.lyapunov.s2])
+    lo = np.array([data.bounds.theta[0], data.bounds.p_c[0], data.bounds.p_r[0]])
+    hi = np.array([data.bounds.theta[1], data.bounds.p_c[1], data.bounds.p_r[1]])
+    feats = np.concatenate([(data.x_i - mean) / std, (data.x_k - data.x_i) / s], axis=1)
+    J = control_sensitivity(data.x_k, data.u, data.params, data.bounds)
+    W = np.einsum("ab,nbc->nac", np.diag(1.0 / s), J) * (hi - lo)  # error per unit of normalised control
+    # Where the optimal control sends x_k, in the metric S, relative to the fixed point.
+    arrays = (feats, (data.u - lo) / (hi - lo), W, (data.x_next - data.x_i) / s)
+    train_idx, held_idx = split_rows(len(data), config.held_out, config.seed)
+    part = lambda idx: tuple(torch.tensor(a[idx], dtype=torch.float64) for a in arrays)
+    sizes = [4, *config.hidden, 3]
+    refit = len(held_idx) and len(data) <= config.refit_max_rows  # small: fitted again on every row
+    fits = fit_members(config, sizes, part(train_idx), part(held_idx), part(np.arange(len(data))) if refit else None)
+    tensors = {f"members.{m}.{k}": v for m, (member, _, _) in enumerate(fits) for k, v in member.items()}
     meta = {
         "architecture": {"kind": "mlp ensemble", "sizes": sizes, "activation": config.activation,
                          "n_layers": len(sizes) - 1, "n_members": config.ensemble,
                          "output": "sigmoid onto bounds, averaged over the members"},
         "normalisation": {"feature_mean": mean.tolist(), "feature_std": std.tolist(), "s": s.tolist()},
         "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
-        "member_final_losses": [h[-1] for h in histories],
+        "member_final_losses": [h[-1] for _, h, _ in fits],
+        "fit": {"split": split_meta(held_idx, len(data), config.held_out, config.seed),
+                "members": [info for _, _, info in fits]},
     }
-    return tensors, meta, histories[0]
+    return tensors, meta, fits[0][1]
+
+
+def held_out_loss(members: list[dict]) -> float | None:
+    """The members' mean loss on the held-out rows (None: no split)."""
+    v = [m["held_out_loss"] for m in members if m.get("held_out_loss") is not None]
+    return float(np.mean(v)) if v else None
 
 
 def baseline_loss(data: TrainingData) -> float:
@@ -232,9 +185,10 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
     robot = stored_robot(store, robot_id)
     table = load_training_rows(store, job_ids, params=robot.params, include_fixed_points=config.include_fixed_points,
                                robot_id=robot_id)
-    data = table.sample(config.max_rows, config.seed)
+    data = table.sample(config.max_rows, config.seed) if config.max_rows else table
     of = f" (a seeded sample of the {len(table)})" if len(data) < len(table) else ""
-    log(f"training on {len(data)} feasible rows{of} of jobs {data.job_ids} ({config.epochs} epochs, seed {config.seed})")
+    log(f"training on {len(data)} feasible rows{of} of jobs {data.job_ids} ({100 * config.held_out:g} % held out, "
+        f"batches of {config.batch_size}, at most {config.epochs} epochs, seed {config.seed})")
     tensors, meta, history = fit_policy(data, config)
     train_seconds = time.perf_counter() - t0
     meta.update({
@@ -245,6 +199,7 @@ def train_policy(store: Store, *, job_ids: list[int] | None = None, config: Trai
         "lyapunov": data.lyapunov.as_dict(),
         "config": config.as_dict(),
         "loss": {"final": float(np.mean(meta["member_final_losses"])), "first": history[0],
+                 "held_out": held_out_loss(meta["fit"]["members"]),
                  "mse_of_mean": baseline_loss(data)},
         "train_seconds": train_seconds,
         "created_at": datetime.now(timezone.utc).isoformat(),

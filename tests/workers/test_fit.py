@@ -1,0 +1,104 @@
+"""The fit: a seeded held-out split, mini-batches with early stopping, the same fit whatever the CPUs, and
+checkpoints written before early stopping still loading."""
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workers.fit import split_rows
+from workers.jobspec import TrainConfig
+from workers.model.robot import PAPER
+from workers.policy import load_checkpoint, to_checkpoint
+from workers.reference_data import load_table
+from workers.train import TrainingData, fit_policy
+from workers.trajopt import Bounds
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+SMALL = TrainConfig(hidden=(32, 32), ensemble=1, lbfgs_iterations=0, refit_max_rows=0, validation_points=())
+
+
+@pytest.fixture(scope="module")
+def paper_rows():
+    """The authors' 521 solved rows off the fixed points, as training reads them from a store."""
+    t = load_table()
+    keep = (t["level"] > 0) & (t["snopt_exitflag"] == 1)
+    pair = lambda a, b: np.c_[t[a][keep], t[b][keep]]
+    return TrainingData(pair("fixed_xdot", "fixed_y"), pair("xdot", "y"), np.c_[t["theta"], t["p_c"], t["p_r"]][keep],
+                        pair("next_xdot", "next_y"), [1], Bounds(theta=(0.0, 1.0)), PAPER.lyapunov(), PAPER.params)
+
+
+def test_the_split_is_disjoint_complete_and_seeded():
+    train, held = split_rows(1000, 0.1, seed=3)
+    assert len(held) == 100 and not set(train) & set(held) and sorted({*train, *held}) == list(range(1000))
+    again, other = split_rows(1000, 0.1, seed=3)[1], split_rows(1000, 0.1, seed=4)[1]
+    assert np.array_equal(held, again) and not np.array_equal(held, other)
+    assert len(split_rows(1000, 0.0, seed=3)[1]) == 0 and len(split_rows(10, 0.5, seed=3)[1]) == 0
+
+
+def test_the_checkpoint_states_the_split(paper_rows):
+    _, meta, _ = fit_policy(paper_rows, dataclasses.replace(SMALL, epochs=20))
+    split = meta["fit"]["split"]
+    _, held = split_rows(len(paper_rows), 0.1, 0)
+    assert (split["n_rows"], split["n_held_out"], split["n_train"]) == (521, 52, 469)
+    import hashlib
+    assert split["held_out_sha256"] == hashlib.sha256(held.astype(np.int64).tobytes()).hexdigest()
+
+
+def test_mini_batches_reach_the_held_out_loss_of_full_batch(paper_rows):
+    # Same split, same network, same epochs cap: full-batch Adam for all of them (no stopping) against
+    # batches of 64 that stop on the held-out rows; the held-out loss is the judge.
+    full = dataclasses.replace(SMALL, epochs=1500, batch_size=10 ** 9, plateau=10 ** 9)
+    mini = dataclasses.replace(SMALL, batch_size=64)
+    _, mf, _ = fit_policy(paper_rows, full)
+    _, mm, _ = fit_policy(paper_rows, mini)
+    f, m = mf["fit"]["members"][0], mm["fit"]["members"][0]
+    assert f["stopped"] == "epochs" and f["steps"] == 1500
+    assert m["held_out_loss"] <= f["held_out_loss"]
+    assert m["steps"] < 1500 * 8  # fewer than 1500 epochs of its batches: it stopped on the held-out loss
+
+
+def test_early_stopping_stops_and_keeps_the_best_check(paper_rows):
+    cfg = dataclasses.replace(SMALL, epochs=100_000, batch_size=128, halvings=2)
+    _, meta, history = fit_policy(paper_rows, cfg)
+    m = meta["fit"]["members"][0]
+    assert m["stopped"] == "plateau" and m["epochs"] < 100_000 and m["lr_halvings"] == 3
+    assert history[-1] < 0.1 * history[0]
+
+
+def test_a_small_table_is_refitted_on_every_row(paper_rows):
+    # The refit replays the split fit's schedule on all rows: it has seen the held-out rows, so it fits them
+    # better than the fit that held them out (judged by the controls' error there, not by either fit's loss).
+    cfg = dataclasses.replace(SMALL, epochs=300, lbfgs_iterations=100)
+    split, ms, _ = fit_policy(paper_rows, cfg)
+    every, me, _ = fit_policy(paper_rows, dataclasses.replace(cfg, refit_max_rows=10 ** 6))
+    assert not ms["fit"]["members"][0]["refit"] and me["fit"]["members"][0]["refit"]
+    _, held = split_rows(len(paper_rows), 0.1, 0)
+    assert _error(every, me, paper_rows, held) < _error(split, ms, paper_rows, held)
+
+
+def _error(tensors, meta, rows, idx) -> float:
+    """The mean squared error of a fit's controls on rows idx, in units of the bounds."""
+    lo, hi = np.array(meta["bounds"]["lo"]), np.array(meta["bounds"]["hi"])
+    u = load_checkpoint(to_checkpoint(tensors, meta))(rows.x_i[idx], rows.x_k[idx])
+    return float((((u - rows.u[idx]) / (hi - lo)) ** 2).sum(1).mean())
+
+
+def test_the_fit_is_the_same_on_one_cpu_and_two(paper_rows):
+    cfg = dataclasses.replace(SMALL, ensemble=2, epochs=40, lbfgs_iterations=20)
+    a, _, ha = fit_policy(paper_rows, dataclasses.replace(cfg, cpus=1))
+    b, _, hb = fit_policy(paper_rows, dataclasses.replace(cfg, cpus=2))
+    assert ha == hb and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_a_checkpoint_from_before_early_stopping_loads():
+    # Written by the full-batch code (Adam 150 epochs, L-BFGS 50; hidden (8,), one member); its controls at
+    # these states were recorded by that code's own loader.
+    blob = (DATA / "policy-full-batch.safetensors").read_bytes()
+    known = json.loads((DATA / "policy-full-batch.json").read_text())
+    pol = load_checkpoint(blob, known["sha256"])
+    assert np.array_equal(pol(np.array(known["x_i"]), np.array(known["x_k"])), np.array(known["u"]))
+    old = TrainConfig.from_dict(pol.meta["config"])  # its config (max_rows 12,000, no split) is read as it was
+    assert old.max_rows == 12_000 and old.epochs == 150 and "fit" not in pol.meta
