@@ -80,14 +80,19 @@ def register(cli: click.Group) -> None:
                   help="optimisation job(s) of the robot to train on (default: all of the robot's)")
     @db_option
     @click.option("--seed", type=int, help="seed of the first network (default 0)")
-    @click.option("--epochs", type=int, help="Adam epochs, then L-BFGS (default 1500)")
+    @click.option("--epochs", type=int, help="at most this many epochs of mini-batch Adam; early stopping on "
+                  "held-out rows ends it sooner (default 1500)")
     @click.option("--ensemble", type=int, help="networks averaged (default 3)")
+    @click.option("--sample", type=int, metavar="N",
+                  help="fit on a seeded sample of N feasible rows (default: every feasible row)")
+    @click.option("--cpus", type=int, help="threads for the fit (default: the CPUs it may use); the fit is the same")
     @click.option("--checkpoint-dir", help="where checkpoint files go (default: $HOPPER_CHECKPOINT_DIR or ./checkpoints)")
     @click.option("--funnels/--no-funnels", "verify_funnels", default=True, show_default=True,
                   help="then verify the new policy's funnels (c* per fixed point of its table: a funnels job, run here)")
     @click.option("--funnel-samples", type=int, help="states sampled per fixed point by that verification (default 2000)")
     @json_option
-    def train(robot, job_ids, db_url, seed, epochs, ensemble, checkpoint_dir, verify_funnels, funnel_samples, as_json) -> None:
+    def train(robot, job_ids, db_url, seed, epochs, ensemble, sample, cpus, checkpoint_dir, verify_funnels, funnel_samples,
+              as_json) -> None:
         """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it; then verify its
         funnels (`hopper validate --funnels` shows them)."""
         from service.cli.jobs import run_with_progress
@@ -95,7 +100,7 @@ def register(cli: click.Group) -> None:
 
         ctx = open_ctx(db_url, checkpoint_dir=checkpoint_dir)
         req = build(jobs.TrainJobRequest, {"job_ids": "--job"}, robot=robot, job_ids=list(job_ids), seed=seed, epochs=epochs,
-                    ensemble=ensemble, verify_funnels=verify_funnels, funnel_samples=funnel_samples)
+                    ensemble=ensemble, sample=sample, cpus=cpus, verify_funnels=verify_funnels, funnel_samples=funnel_samples)
         job = jobs.submit_train(ctx, req, run_here=True)
         out = run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
         if out.funnels_job_id is not None:

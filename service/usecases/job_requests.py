@@ -116,7 +116,12 @@ class TrainJobRequest(BaseModel):
     job_ids: list[JsonId] = Field(default_factory=list, max_length=1000, description="optimisation jobs of the robot "
                                   "(default: every one of the robot's made with its model); another robot's is a 409")
     seed: Seed = 0
-    epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="Adam epochs (then L-BFGS)")
+    epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="at most this many epochs of "
+                                            "mini-batch Adam (early stopping on held-out rows ends it sooner)")
+    sample: Whole(ge=1) | None = Field(None, description="fit on a seeded sample of this many feasible rows "
+                                       "(default: every feasible row)")
+    cpus: Whole(ge=1, le=256) | None = Field(None, description="threads for the fit (default: the CPUs it may use); "
+                                             "the fit is the same")
     ensemble: Whole(ge=1, le=20) = Field(TrainConfig().ensemble, description="networks averaged")
     verify_funnels: Flag = Field(True, description="queue a funnels job for the new policy (c* per fixed point)")
     funnel_samples: Whole(ge=300, le=100_000) = Field(DEFAULT_FUNNEL_SAMPLES,

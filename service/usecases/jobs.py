@@ -83,7 +83,8 @@ def submit_train(ctx: Context, req: TrainJobRequest, *, run_here: bool = False) 
         raise Conflict(f"no optimisation job to train on{of}: run `hopper optimise{flag}` (or POST /jobs/optimise) "
                        "first")
     spec = TrainJobSpec(job_ids=job_ids, checkpoint_dir=ctx.settings.checkpoint_dir,
-                        config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble),
+                        config=TrainConfig(seed=req.seed, epochs=req.epochs, ensemble=req.ensemble,
+                                           max_rows=req.sample, cpus=req.cpus),
                         verify_funnels=req.verify_funnels, funnel_samples=req.funnel_samples)
     status = JobStatus.RUNNING if run_here else JobStatus.QUEUED
     return JobView.model_validate(ctx.store.jobs.create(kind=JobKind.TRAIN, parameters=spec.as_dict(), n_total=1, status=status,
