@@ -7,9 +7,11 @@ new best (by a relative min_improvement) for `plateau` checks the learning rate 
 halvings (or `epochs` passes) the fit stops. The weights of the best check are kept, so the table's size decides
 how long a fit runs: full-batch Adam over a fixed 1,500 epochs cost 1.3 s an epoch on 244,227 rows (about 2 h).
 L-BFGS then runs in chunks on the training part and stops as soon as the held-out loss stops falling.
-A small table (at most refit_max_rows) is then fitted again on every row, the same schedule replayed to the
-step and iteration the held-out rows chose: there every row counts (the paper's table holds 7 cycles, and Fig. 5
-is measured on them: holding 10 % out cost up to 8 points of it).
+A table of at most refit_max_rows (off by default) can then be fitted again on every row, the same schedule
+replayed to the step and iteration the held-out rows chose (measured on the paper's table: no gain on Fig. 5).
+A table of at most full_batch_max_rows is fitted as before: full-batch Adam over a cosine schedule, then L-BFGS,
+no rows held out. There every row counts (the paper's 7 cycles are Fig. 5's own: the held-out fit, refitted or not,
+gave (7, 1.3) 81.6-81.8 % below 0.1 against 89.8 %).
 
 Members are independent: they run in parallel threads, each op on one torch thread, so a fit is the same
 whatever the CPUs given (checked in tests/workers/test_fit.py).
@@ -177,6 +179,41 @@ def _lbfgs(layers, act, config, train, watch: _Watch | None, iterations: int | N
     return watch.at if watch.best < start else 0
 
 
+def fit_full_batch(layers, act, config, rows):
+    """A small table's fit, as before mini-batches: full-batch Adam over `epochs` (cosine schedule), then L-BFGS.
+    On the paper's 588 rows the held-out fit fell short of it on Fig. 5 ((7, 1.3) < 0.1: 81.8 % against 89.8 %)."""
+    import torch
+
+    opt = torch.optim.Adam(layers.parameters(), lr=config.lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs, eta_min=config.lr * 1e-2)
+    history = []
+    for _ in range(config.epochs):
+        opt.zero_grad()
+        loss = _objective(layers, act, config, rows)
+        loss.backward()
+        opt.step()
+        sched.step()
+        history.append(float(loss.detach()))
+    if config.lbfgs_iterations:
+        lbfgs = torch.optim.LBFGS(layers.parameters(), lr=1.0, max_iter=config.lbfgs_iterations, history_size=50,
+                                  tolerance_grad=1e-12, tolerance_change=1e-15, line_search_fn="strong_wolfe")
+
+        def closure():
+            lbfgs.zero_grad()
+            loss = _objective(layers, act, config, rows)
+            loss.backward()
+            return loss
+
+        lbfgs.step(closure)
+        with torch.no_grad():
+            history.append(float(_objective(layers, act, config, rows)))
+    tensors = {f"layers.{j}.{k}": v.detach().numpy().copy() for j, layer in enumerate(layers)
+               for k, v in layer.state_dict().items()}
+    return tensors, history, {"full_batch": True, "epochs": config.epochs, "steps": config.epochs,
+                              "batch_size": len(rows[0]), "stopped": "epochs",
+                              "lbfgs_iterations": config.lbfgs_iterations, "held_out_loss": None}
+
+
 def fit_member(layers, act, config, train, held, seed: int, everything=None, again=None):
     """One network of the ensemble (its layers initialised by the caller): Adam, then L-BFGS on small tables;
     with `everything` (all the rows) and `again` (the same layers, initialised alike), refitted on all rows to
@@ -206,9 +243,10 @@ def fit_member(layers, act, config, train, held, seed: int, everything=None, aga
     return tensors, history, info
 
 
-def fit_members(config, sizes: list[int], train, held, everything=None):
+def fit_members(config, sizes: list[int], train, held, everything=None, full_batch=None):
     """Every member: initialised in turn (torch's global seed, as before), fitted in parallel threads; refitted
-    on `everything` (all the rows) when given."""
+    on `everything` (all the rows) when given; or, given `full_batch` (all the rows of a small table), fitted
+    on it as before mini-batches."""
     import torch
 
     act = torch.tanh if config.activation == "tanh" else torch.nn.functional.silu
@@ -224,6 +262,9 @@ def fit_members(config, sizes: list[int], train, held, everything=None):
     torch.set_num_threads(1)  # one torch thread per member: small ops gain nothing from more, and stay reproducible
     try:
         with ThreadPoolExecutor(max_workers=max(1, min(cpus, config.ensemble))) as pool:
+            if full_batch is not None:
+                return list(pool.map(lambda m: fit_full_batch(nets[m], act, config, full_batch),
+                                     range(config.ensemble)))
             return list(pool.map(lambda m: fit_member(nets[m], act, config, train, held, config.seed + m,
                                                       everything, again[m]), range(config.ensemble)))
     finally:

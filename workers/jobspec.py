@@ -160,8 +160,12 @@ class TrainConfig:
     plateau: int = 4  # checks without a new best (by min_improvement, relative) before the rate is halved
     halvings: int = 5  # the fit stops at the next plateau after this many halvings
     min_improvement: float = 1e-3
-    # A table of at most this many rows is fitted again on every row, to the length the held-out rows chose.
-    refit_max_rows: int = 20_000
+    # A table of at most this many rows is fitted again on every row, to the length the held-out rows chose
+    # (measured on the paper's table: no gain on Fig. 5, twice the time; off).
+    refit_max_rows: int = 0
+    # A table of at most this many rows is fitted as before mini-batches: full-batch Adam over `epochs` (cosine
+    # schedule), L-BFGS, nothing held out (the paper's 588 rows: the held-out fit lost 8 points of Fig. 5).
+    full_batch_max_rows: int = 1_000
     # L-BFGS takes full-batch steps: worth it on small tables, hours on the whole box.
     lbfgs_max_rows: int = 20_000
     cpus: int | None = None  # threads for the members (None: the CPUs this process may use); the fit is the same

@@ -123,11 +123,14 @@ def fit_policy(data: TrainingData, config: TrainConfig) -> tuple[dict[str, np.nd
     W = np.einsum("ab,nbc->nac", np.diag(1.0 / s), J) * (hi - lo)  # error per unit of normalised control
     # Where the optimal control sends x_k, in the metric S, relative to the fixed point.
     arrays = (feats, (data.u - lo) / (hi - lo), W, (data.x_next - data.x_i) / s)
-    train_idx, held_idx = split_rows(len(data), config.held_out, config.seed)
+    small = len(data) <= config.full_batch_max_rows  # fitted as before mini-batches, on every row
+    train_idx, held_idx = split_rows(len(data), 0.0 if small else config.held_out, config.seed)
     part = lambda idx: tuple(torch.tensor(a[idx], dtype=torch.float64) for a in arrays)
     sizes = [4, *config.hidden, 3]
     refit = len(held_idx) and len(data) <= config.refit_max_rows  # small: fitted again on every row
-    fits = fit_members(config, sizes, part(train_idx), part(held_idx), part(np.arange(len(data))) if refit else None)
+    every = part(np.arange(len(data))) if refit or small else None
+    fits = fit_members(config, sizes, part(train_idx), part(held_idx), every if refit else None,
+                       every if small else None)
     tensors = {f"members.{m}.{k}": v for m, (member, _, _) in enumerate(fits) for k, v in member.items()}
     meta = {
         "architecture": {"kind": "mlp ensemble", "sizes": sizes, "activation": config.activation,
@@ -136,7 +139,7 @@ def fit_policy(data: TrainingData, config: TrainConfig) -> tuple[dict[str, np.nd
         "normalisation": {"feature_mean": mean.tolist(), "feature_std": std.tolist(), "s": s.tolist()},
         "bounds": {"lo": lo.tolist(), "hi": hi.tolist()},
         "member_final_losses": [h[-1] for _, h, _ in fits],
-        "fit": {"split": split_meta(held_idx, len(data), config.held_out, config.seed),
+        "fit": {"split": split_meta(held_idx, len(data), 0.0 if small else config.held_out, config.seed),
                 "members": [info for _, _, info in fits]},
     }
     return tensors, meta, fits[0][1]

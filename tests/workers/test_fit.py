@@ -17,7 +17,7 @@ from workers.train import TrainingData, fit_policy
 from workers.trajopt import Bounds
 
 DATA = Path(__file__).resolve().parents[1] / "data"
-SMALL = TrainConfig(hidden=(32, 32), ensemble=1, lbfgs_iterations=0, refit_max_rows=0, validation_points=())
+SMALL = TrainConfig(hidden=(32, 32), ensemble=1, lbfgs_iterations=0, full_batch_max_rows=0, validation_points=())
 
 
 @pytest.fixture(scope="module")
@@ -102,3 +102,17 @@ def test_a_checkpoint_from_before_early_stopping_loads():
     assert np.array_equal(pol(np.array(known["x_i"]), np.array(known["x_k"])), np.array(known["u"]))
     old = TrainConfig.from_dict(pol.meta["config"])  # its config (max_rows 12,000, no split) is read as it was
     assert old.max_rows == 12_000 and old.epochs == 150 and "fit" not in pol.meta
+
+
+def test_a_small_table_is_fitted_as_before_mini_batches(paper_rows):
+    # At most full_batch_max_rows: full-batch Adam and L-BFGS on every row, the old code's fit bit for bit (its
+    # checkpoint above, fitted to the same rows read from a store: by fixed point, then the table's order).
+    order = np.lexsort((np.arange(len(paper_rows)), paper_rows.x_i[:, 1], paper_rows.x_i[:, 0]))
+    rows = dataclasses.replace(paper_rows, x_i=paper_rows.x_i[order], x_k=paper_rows.x_k[order],
+                               u=paper_rows.u[order], x_next=paper_rows.x_next[order])
+    old = load_checkpoint((DATA / "policy-full-batch.safetensors").read_bytes())
+    cfg = TrainConfig(epochs=150, lbfgs_iterations=50, hidden=(8,), ensemble=1, validation_points=())
+    tensors, meta, _ = fit_policy(rows, cfg)
+    assert meta["fit"]["split"]["n_held_out"] == 0 and meta["fit"]["members"][0]["full_batch"]
+    assert all(np.array_equal(tensors[f"members.0.layers.{j}.{k}"], v) for j, layer in enumerate(old.members[0])
+               for k, v in zip(("weight", "bias"), layer))
