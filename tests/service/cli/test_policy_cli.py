@@ -29,6 +29,17 @@ def run():
     return lambda *args: runner.invoke(cli, [str(a) for a in args], catch_exceptions=False)
 
 
+def test_train_on_a_sample(db, run, tmp_path):
+    # --sample N: a seeded N of the 521 feasible rows; the policy's row says how many of how many
+    res = run("train", "--db", db, "--epochs", "20", "--ensemble", "1", "--sample", "200", "--cpus", "1",
+              "--checkpoint-dir", tmp_path / "ck", "--no-funnels", "--json")
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    meta = Store(db).policies.get(out["policy_id"]).meta
+    assert out["n_rows"] == 200 and meta["trained_on"]["table_rows"] == 521 and meta["config"]["cpus"] == 1
+    assert run("train", "--db", db, "--sample", "0", "--no-funnels").exit_code == 2
+
+
 def test_train_validate_predict(db, run, tmp_path):
     res = run("train", "--db", db, "--epochs", "100", "--ensemble", "1", "--checkpoint-dir", tmp_path / "ck", "--no-funnels",
               "--json")
