@@ -11,7 +11,7 @@ A table of at most refit_max_rows (off by default) can then be fitted again on e
 replayed to the step and iteration the held-out rows chose (measured on the paper's table: no gain on Fig. 5).
 A table of at most full_batch_max_rows is fitted as before: full-batch Adam over a cosine schedule, then L-BFGS,
 no rows held out. There every row counts (the paper's 7 cycles are Fig. 5's own: the held-out fit, refitted or not,
-gave (7, 1.3) 81.6-81.8 % below 0.1 against 89.8 %).
+gave (7, 1.3) 81.6-81.8 % below 0.1 against 90.4 %; on the dense table 99.1 % against 100 %).
 
 Members are independent: they run in parallel threads, each op on one torch thread, so a fit is the same
 whatever the CPUs given (checked in tests/workers/test_fit.py).
@@ -181,7 +181,8 @@ def _lbfgs(layers, act, config, train, watch: _Watch | None, iterations: int | N
 
 def fit_full_batch(layers, act, config, rows):
     """A small table's fit, as before mini-batches: full-batch Adam over `epochs` (cosine schedule), then L-BFGS.
-    On the paper's 588 rows the held-out fit fell short of it on Fig. 5 ((7, 1.3) < 0.1: 81.8 % against 89.8 %)."""
+    On the paper's 588 rows the held-out fit fell short of it on Fig. 5 ((7, 1.3) < 0.1: 81.8 % against 90.4 %),
+    on the dense 3,577 by up to 0.9 points."""
     import torch
 
     opt = torch.optim.Adam(layers.parameters(), lr=config.lr)

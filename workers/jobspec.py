@@ -164,8 +164,9 @@ class TrainConfig:
     # (measured on the paper's table: no gain on Fig. 5, twice the time; off).
     refit_max_rows: int = 0
     # A table of at most this many rows is fitted as before mini-batches: full-batch Adam over `epochs` (cosine
-    # schedule), L-BFGS, nothing held out (the paper's 588 rows: the held-out fit lost 8 points of Fig. 5).
-    full_batch_max_rows: int = 1_000
+    # schedule), L-BFGS, nothing held out. Measured with the held-out fit: the paper's 588 rows lost 8 points of
+    # Fig. 5 at (7, 1.3), the dense 3,577 up to 0.9 (below 0.1: 99.1 % against 100 %).
+    full_batch_max_rows: int = 5_000
     # L-BFGS takes full-batch steps: worth it on small tables, hours on the whole box.
     lbfgs_max_rows: int = 20_000
     cpus: int | None = None  # threads for the members (None: the CPUs this process may use); the fit is the same
