@@ -1,9 +1,10 @@
 """Benchmark of the training job: both training setups, validation tables, training and inference times.
 
-    .venv/bin/python -m bench.policy [--paper-db URL] [--dense-db URL]
+    .venv/bin/python -m bench.policy [--paper-db URL] [--dense-db URL] [--box-db URL] [--sample N] [--cpus N]
 
-Without the --*-db options it first builds the tables with `hopper optimise` (as in
-bench/optimise.py) into a temporary folder. Targets (issue 4): paper table -> (3.5, 1.3) and
+Without the --paper-db and --dense-db options it first builds those tables with `hopper optimise` (as in
+bench/optimise.py) into a temporary folder; a whole-box table (bench/scale.py's 270k) is trained on only
+when --box-db names it. Every table is fitted on all its feasible rows (--sample N: on a seeded N of them). Targets (issue 4): paper table -> (3.5, 1.3) and
 (2, 1.7) 100 % < 0.3 and >= 90 % < 0.1, (7, 1.3) at least the paper's 98.0 % / 67.6 %;
 dense table -> >= 99.5 % < 0.3 and >= 95 % < 0.1 on the three cycles and on 20 seeded random
 cycles, no V increasing over 10 further steps; training <= 60 s / <= 5 min; inference
@@ -39,10 +40,29 @@ def random_cycles(n: int = 20, seed: int = 0) -> list[tuple[float, float]]:
     return [(float(a), float(b)) for a, b in zip(rng.uniform(1.5, 6.5, n), rng.uniform(1.25, 1.75, n))]
 
 
+TARGETS = {"paper": "60 s", "dense": "5 min", "box": "10 min"}
+
+
+def fit_line(meta: dict) -> str:
+    """What the fit did: the split, and per member its epochs, steps, why it stopped, L-BFGS iterations."""
+    fit = meta.get("fit")
+    if fit is None:
+        return "fit: full-batch (a checkpoint from before early stopping)"
+    sp = fit["split"]
+    members = "; ".join(f"{m['epochs']} epochs / {m['steps']} steps of {m['batch_size']} ({m['stopped']}), "
+                        f"L-BFGS {m['lbfgs_iterations']}" for m in fit["members"])
+    held = meta["loss"].get("held_out")
+    there = f" (loss there {held:.3e})" if held is not None else ""
+    return f"fit: {sp['n_train']} rows trained on, {sp['n_held_out']} held out{there}; members: {members}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--paper-db")
     ap.add_argument("--dense-db")
+    ap.add_argument("--box-db", help="a whole-box table (e.g. bench/scale.py's 270k) to train on as well")
+    ap.add_argument("--sample", type=int, help="fit on a seeded sample of N feasible rows (default: all)")
+    ap.add_argument("--cpus", type=int, help="threads for the fit (default: the CPUs this process may use)")
     args = ap.parse_args()
 
     from db.store import Store
@@ -53,17 +73,21 @@ def main() -> None:
     tmp = Path(tempfile.mkdtemp(prefix="hopper-bench-policy-"))
     urls = {"paper": args.paper_db or build(tmp / "paper.db", ["--paper"]),
             "dense": args.dense_db or build(tmp / "dense.db", DENSE_ARGS)}
+    if args.box_db:
+        urls["box"] = args.box_db
+    config = TrainConfig(max_rows=args.sample, cpus=args.cpus)
     print(f"machine: {machine()}\n")
     for name, url in urls.items():
         store = Store(url)
         t0 = time.perf_counter()
-        out = train_policy(store, config=TrainConfig(), checkpoint_dir=tmp / "checkpoints")
+        out = train_policy(store, config=config, checkpoint_dir=tmp / "checkpoints")
         wall = time.perf_counter() - t0
         pol = load_policy(store, out.policy_id)
-        cycles = list(TrainConfig().validation_points) + (random_cycles() if name == "dense" else [])
+        cycles = list(TrainConfig().validation_points) + (random_cycles() if name != "paper" else [])
         results = [validate_controller(policy_controller(pol), fp) for fp in cycles]
         print(f"## trained on the {name} table: {out.n_rows} rows, training {out.train_seconds:.1f} s "
-              f"(with validation and storing {wall:.1f} s), target <= {'60 s' if name == 'paper' else '5 min'}\n")
+              f"(with validation and storing {wall:.1f} s), target <= {TARGETS[name]}\n")
+        print(fit_line(pol.meta) + "\n")
         rows = []
         for r in results[:3]:
             extra = ""
@@ -72,7 +96,7 @@ def main() -> None:
             rows.append((f"({r.fixed_point[0]:g}, {r.fixed_point[1]:g})", r.n, f"{100 * r.below_0_1:.1f} %",
                          f"{100 * r.below_0_3:.1f} %" + extra, f"{100 * r.decreased:.1f} %", f"{r.max_v_next:.3f}",
                          r.n_increasing, f"{r.v_final_median:.1e}"))
-        if name == "dense":
+        if name != "paper":
             rest = results[3:]
             rows.append(("20 random cycles (worst)", sum(r.n for r in rest), f"{100 * min(r.below_0_1 for r in rest):.1f} %",
                          f"{100 * min(r.below_0_3 for r in rest):.1f} %", f"{100 * min(r.decreased for r in rest):.1f} %",

@@ -80,8 +80,8 @@ def register(cli: click.Group) -> None:
                   help="optimisation job(s) of the robot to train on (default: all of the robot's)")
     @db_option
     @click.option("--seed", type=int, help="seed of the first network (default 0)")
-    @click.option("--epochs", type=int, help="at most this many epochs of mini-batch Adam; early stopping on "
-                  "held-out rows ends it sooner (default 1500)")
+    @click.option("--epochs", type=int, help="Adam epochs (default 1500): full-batch on a table of up to 5,000 rows, "
+                  "else at most this many of mini-batches, early stopping on held-out rows ending it sooner")
     @click.option("--ensemble", type=int, help="networks averaged (default 3)")
     @click.option("--sample", type=int, metavar="N",
                   help="fit on a seeded sample of N feasible rows (default: every feasible row)")

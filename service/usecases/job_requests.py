@@ -116,8 +116,9 @@ class TrainJobRequest(BaseModel):
     job_ids: list[JsonId] = Field(default_factory=list, max_length=1000, description="optimisation jobs of the robot "
                                   "(default: every one of the robot's made with its model); another robot's is a 409")
     seed: Seed = 0
-    epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="at most this many epochs of "
-                                            "mini-batch Adam (early stopping on held-out rows ends it sooner)")
+    epochs: Whole(ge=1, le=100_000) = Field(TrainConfig().epochs, description="Adam epochs: full-batch on a "
+                                            "table of up to 5,000 rows, else at most this many of mini-batches "
+                                            "(early stopping on held-out rows ends it sooner)")
     sample: Whole(ge=1) | None = Field(None, description="fit on a seeded sample of this many feasible rows "
                                        "(default: every feasible row)")
     cpus: Whole(ge=1, le=256) | None = Field(None, description="threads for the fit (default: the CPUs it may use); "
