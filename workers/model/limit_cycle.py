@@ -113,6 +113,8 @@ def fast_cycle_theta(xdot: float, y: float, params: HopperParams = DEFAULT_PARAM
     """theta* of the cycle through (xdot, y) on the fast path (a law predicting with it holds its own model's
     cycle): Brent's method on the fast step's velocity gain inside the scan's bracket, to 1e-12 rad; a few
     milliseconds, once per fixed point and params in a process (find_limit_cycle's reference root: 50-100 ms)."""
+    from scipy.optimize import brentq  # here, as in find_limit_cycle: importing the model skips scipy
+
     _check_apex(xdot, y, params, 1.2)
     bracket = bracket_limit_cycles([(xdot, y)], params)[0]
     if isinstance(bracket, str):
