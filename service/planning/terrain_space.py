@@ -9,8 +9,11 @@ terrain `flat` (h = 0) every node is the flat planner's. The tree's state is (xd
 NEAREST_NEIGHBOR, NEW_FIXED_POINT, the goal region and SST's witnesses measure.
 
 - A node is valid when its step touched down on ground (not tripped, not missed, not toe below ground), the
-  flat step on that foothold completed, and its relative apex state is valid (the space's validity: the
-  box, above l0, with the planner's margin).
+  flat step on that foothold completed, its relative apex state is valid (the space's validity: the
+  box, above l0, with the planner's margin), and the **stance** its step started from, (xdot, Y - h) of the
+  parent's apex over the foothold it landed on, is a valid state too (the box, above l0): the state the
+  policy chose the control at and the flat step ran from, the policy's and the funnel's domain. Going down
+  a step of Delta, the stance is Delta higher than the parent node; going up, Delta lower.
 - SELECT_INPUT on a terrain (select_on_terrain): the policy's control at the relative state the stance will
   see, (xdot, Y - h_next). h_next depends on the control (the foot angle), so it is found by iteration: the
   control for the last foothold's height, its descent's foothold, the control for that, ... until the
@@ -174,6 +177,7 @@ class TerrainEdge:
     state: tuple[float, float, float]  # (xdot', y_rel', X')
     apex: tuple[float, float, float]  # (X', xdot', Y')
     foothold: tuple[float, float]
+    stance: tuple[float, float]  # (xdot, Y - h): the parent's apex over the foothold, where the flat step started
 
     @property
     def relative(self) -> tuple[float, float]:
@@ -182,7 +186,8 @@ class TerrainEdge:
 
 def terrain_step(si, task: TerrainTask, tree, node: int, x_fixed, control=None) -> TerrainEdge | None:
     """SIMULATION on a terrain from `node` towards x_fixed (the control: SELECT_INPUT's unless given): None when the
-    step tripped, missed or failed. Validity is the caller's (the node's or the goal's)."""
+    step tripped, missed or failed, or when its stance started outside the valid states (si.validity: the box,
+    above l0, without the planner's margin). The child's validity is the caller's (the node's or the goal's)."""
     apex = tree.apex(node)
     u = control if control is not None else select_on_terrain(si.controls, task, x_fixed, apex,
                                                               float(tree.states[node, 1]), tree.h_ref[node])
@@ -190,9 +195,12 @@ def terrain_step(si, task: TerrainTask, tree, node: int, x_fixed, control=None) 
     out = task.propagator.propagate(apex, u)
     if not out.ok:
         return None
+    stance = (apex[1], float(out.descent.relative_y))  # the flat step's start: the policy's and the funnel's domain
+    if not si.validity(stance):
+        return None
     X1, xdot1, Y1 = out.next_state
     rel = out.step.next_state  # the flat model's (xdot', y') on the foothold: exactly, not Y' - h recomputed
-    return TerrainEdge(u, out, (float(rel[0]), float(rel[1]), float(X1)), (X1, xdot1, Y1), out.foothold)
+    return TerrainEdge(u, out, (float(rel[0]), float(rel[1]), float(X1)), (X1, xdot1, Y1), out.foothold, stance)
 
 
 def relative_start(task: TerrainTask, start) -> tuple[tuple[float, float, float], float]:

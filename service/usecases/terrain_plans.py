@@ -16,7 +16,7 @@ from service.planning.space import StateValidity
 from service.planning.termination import Termination
 from service.planning.terrain_planner import TerrainPlanResult, build_terrain_planner
 from service.planning.terrain_space import relative_start
-from service.planning.terrain_verify import verify_terrain_plan
+from service.planning.terrain_verify import box_advice, verify_terrain_plan
 from service.planning.verify import Verification
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest
@@ -71,7 +71,8 @@ def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked,
                         if req.verify and result.found else None)
     request = req.model_dump(mode="json")
     stored = result.stored(verification, ctx.settings.plan_tree_max_nodes)
-    stored["advice"] = margin_advice(planner.si, result.found, rel, req.goal) if margin_advice else None
+    stored["advice"] = ((margin_advice(planner.si, result.found, rel, req.goal) if margin_advice else None)
+                        or box_advice(verification))
     if config.funnels is not None and funnels_record is not None:
         stored["verified_funnels"] = funnels_record(config.funnels)
     terrain_id = store_terrain().id
