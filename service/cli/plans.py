@@ -64,7 +64,8 @@ def print_plan(p: plans.PlanOutcome) -> None:
 def register(cli: click.Group) -> None:
     @cli.command(short_help='Plan a gait transition without a server.')
     @robot_option
-    @click.option("--from", "start", required=True, metavar="XDOT,Y", help="start apex state")
+    @click.option("--from", "start", required=True, metavar="XDOT,Y|X,XDOT,Y",
+                  help="start apex state: XDOT,Y, or X,XDOT,Y with --terrain")
     @click.option("--to", "goal", required=True, metavar="XDOT,Y", help="goal apex state")
     @click.option("--seed", type=int, help="seed of the random samples (default 0)")
     @click.option("--max-nodes", type=int, help="N_p: nodes the tree may grow (default 1000)")
@@ -85,13 +86,12 @@ def register(cli: click.Group) -> None:
     @policy_option
     @db_option
     @click.option("--no-verify", is_flag=True, help="skip the re-simulation with the reference path")
-    @output_option("--plot", "plot_path", help="draw the plan (PNG), like Fig. 6/7")
+    @output_option("--plot", "plot_path", help="draw the plan (PNG), like Fig. 6/7; with --terrain "
+                   "over its ground, X against height")
     @json_option
     def plan(robot, start, goal, seed, max_nodes, planner, time_budget_ms, max_step_v, clearance, objective, margin,
              funnels, terrain, goal_x, policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
-        if terrain is not None and plot_path:
-            raise InvalidRequest("--plot: a plan on a terrain is not drawn here (its steps print every foothold)")
         first = parse_apex(start, "--from") if terrain is not None else parse_pair(start, "--from")
         req = build(plans.plan_request, {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x"}, robot=robot,
                     terrain=terrain_ref(terrain), goal_x=goal_x, start=first, goal=parse_pair(goal, "--to"),

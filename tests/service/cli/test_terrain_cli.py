@@ -77,6 +77,18 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     assert shown.exit_code == 0 and "s4" in shown.output
 
 
+def test_plot_draws_a_terrain_plan_over_its_ground(db, run, tmp_path):
+    # trial defect 3: --plot refused a plan on a terrain
+    png = tmp_path / "plan.png"
+    res = run("plan", "--terrain", "stairs", "--from", "0,3,1.3", "--to", "3,1.3", "--goal-x", "10", "--plot", png,
+              "--db", db)
+    assert res.exit_code == 0, res.output
+    with Image.open(png) as im:  # the stairs' ground colour (alpha 0.85 over white), drawn under the plan
+        pixels = np.array(im.convert("RGB")).astype(float)
+    ground = 0.85 * np.array([int(GROUND[i:i + 2], 16) for i in (1, 3, 5)]) + 0.15 * 255
+    assert (np.abs(pixels - ground) < 3).all(axis=2).sum() > 10000
+
+
 def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path):
     res = run("plan", "--terrain", "stairs", "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "5", "--seed", "1",
               "--db", db, "--json")
