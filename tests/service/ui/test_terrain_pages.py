@@ -37,6 +37,10 @@ def test_a_terrain_plan_is_executed_from_its_page_and_drawn_over_its_terrain(pag
     page.goto(f"/ui/plan?plan_id={plan['id']}")
     page.wait_for_selector(f"{FORM}:not([hidden])")
     assert "on its terrain" in page.inner_text(f"{FORM} h2")
+    # trial defect 5: no flat (xdot, y) plane, plan form with the defaults nor empty download buttons
+    for flat_only in ("#plane", "#plan-form", "#controls-plot", "#trials-plot"):
+        assert page.query_selector(flat_only) is None, flat_only
+    assert page.inner_text("h1") == f"Plan {plan['id']} on its terrain"
     offered = page.eval_on_selector_all(f"{FORM} [name=controller] option", "os => os.map((o) => o.value)")
     assert offered[:2] == ["online-foothold", "nmpc"] and "policy" in offered
     assert page.input_value(f"{FORM} [name=controller]") == "online-foothold"

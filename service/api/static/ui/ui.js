@@ -275,62 +275,65 @@ function initPlan() {
   const d = pageData(), space = d.space, form = $("#plan-form"), exForm = $("#execute-form");
   let current = d.plan, onTerrain = d.terrain_plan;  // a plan on a terrain: drawn as its figure, executed on it
   if (onTerrain) exForm.hidden = false;
-  const pair = (a, b) => [Number(form.elements[a].value), Number(form.elements[b].value)];
-  const redraw = () => {
-    const { traces, shapes } = planTraces(current, pair("start_xdot", "start_y"), pair("goal_xdot", "goal_y"), space);
-    plot("plane", traces, planeLayout(space, shapes));
-  };
-  const showPlan = (p) => {
-    current = p;
-    $("#plan-outcome").textContent = `Plan ${p.id}: ${p.status}${p.found ? `, ${p.n_steps} steps` : ""}, tree ${p.tree_size} nodes, ` +
-      `${p.elapsed_ms.toFixed(1)} ms (${p.planner}, policy ${p.policy_id}). ${p.found ? "" : p.message}`;
-    $("#plan-outcome").dataset.status = p.status;
-    redraw();
-    if (p.steps.length) drawControls(p);
-    exForm.hidden = !p.found;
-    // an sst plan of least energy was not made for pushes: say so beside it, and offer the margin
-    $("#plan-advice").hidden = !(p.found && p.advice);
-    $("#plan-advice [data-advice]").textContent = p.advice || "";
-  };
-  if (current) {
-    const r = current.request;
-    form.elements.start_xdot.value = r.start[0]; form.elements.start_y.value = r.start[1];
-    form.elements.goal_xdot.value = r.goal[0]; form.elements.goal_y.value = r.goal[1];
-    form.elements.planner.value = r.planner; form.elements.seed.value = r.seed; form.elements.max_nodes.value = r.max_nodes;
-    showPlan(current);
-  } else redraw();
-  const plane = $("#plane");
-  plane.addEventListener("click", (ev) => {
-    // a click anywhere on the plane (Plotly's own click event fires on points only)
-    const layout = plane._fullLayout, drag = plane.querySelector(".nsewdrag");
-    if (!layout || !drag) return;
-    const box = drag.getBoundingClientRect();
-    if (ev.clientX < box.left || ev.clientX > box.right || ev.clientY < box.top || ev.clientY > box.bottom) return;
-    const x = layout.xaxis.p2d(ev.clientX - box.left), y = layout.yaxis.p2d(ev.clientY - box.top);
-    const which = form.elements.clicks.value;
-    form.elements[`${which}_xdot`].value = x.toFixed(3);
-    form.elements[`${which}_y`].value = y.toFixed(3);
-    if (which === "start") form.elements.clicks.value = "goal";
-    current = null; onTerrain = null; exForm.hidden = true;
-    redraw();
-  });
-  for (const name of ["start_xdot", "start_y", "goal_xdot", "goal_y"]) form.elements[name].addEventListener("change", redraw);
-  const planWith = async (body) => {
-    setError(form, "");
-    $("#plan-outcome").textContent = "planning…";
-    const r = await api("POST", "/plan", { ...body, include_tree: true });
-    if (!r.ok) { $("#plan-outcome").textContent = ""; return setError(form, errorText(r)); }
-    onTerrain = null;
-    showPlan(r.data);
-    history.replaceState(null, "", `/ui/plan?plan_id=${r.data.id}`);
-  };
-  form.addEventListener("submit", (ev) => {
-    ev.preventDefault();
-    planWith({ robot: form.elements.robot.value, start: pair("start_xdot", "start_y"), goal: pair("goal_xdot", "goal_y"),
-      planner: form.elements.planner.value, seed: num(form, "seed"), max_nodes: num(form, "max_nodes") });
-  });
-  // the same request as the plan shown, with rrt-robust's funnel rules (sst's margin)
-  $("#plan-advice [data-plan-with-margin]").addEventListener("click", () => planWith({ ...current.request, margin: true }));
+  // a terrain plan's page has no flat plane nor plan form: its figure and the execute form only
+  if (form) {
+    const pair = (a, b) => [Number(form.elements[a].value), Number(form.elements[b].value)];
+    const redraw = () => {
+      const { traces, shapes } = planTraces(current, pair("start_xdot", "start_y"), pair("goal_xdot", "goal_y"), space);
+      plot("plane", traces, planeLayout(space, shapes));
+    };
+    const showPlan = (p) => {
+      current = p;
+      $("#plan-outcome").textContent = `Plan ${p.id}: ${p.status}${p.found ? `, ${p.n_steps} steps` : ""}, tree ${p.tree_size} nodes, ` +
+        `${p.elapsed_ms.toFixed(1)} ms (${p.planner}, policy ${p.policy_id}). ${p.found ? "" : p.message}`;
+      $("#plan-outcome").dataset.status = p.status;
+      redraw();
+      if (p.steps.length) drawControls(p);
+      exForm.hidden = !p.found;
+      // an sst plan of least energy was not made for pushes: say so beside it, and offer the margin
+      $("#plan-advice").hidden = !(p.found && p.advice);
+      $("#plan-advice [data-advice]").textContent = p.advice || "";
+    };
+    if (current) {
+      const r = current.request;
+      form.elements.start_xdot.value = r.start[0]; form.elements.start_y.value = r.start[1];
+      form.elements.goal_xdot.value = r.goal[0]; form.elements.goal_y.value = r.goal[1];
+      form.elements.planner.value = r.planner; form.elements.seed.value = r.seed; form.elements.max_nodes.value = r.max_nodes;
+      showPlan(current);
+    } else redraw();
+    const plane = $("#plane");
+    plane.addEventListener("click", (ev) => {
+      // a click anywhere on the plane (Plotly's own click event fires on points only)
+      const layout = plane._fullLayout, drag = plane.querySelector(".nsewdrag");
+      if (!layout || !drag) return;
+      const box = drag.getBoundingClientRect();
+      if (ev.clientX < box.left || ev.clientX > box.right || ev.clientY < box.top || ev.clientY > box.bottom) return;
+      const x = layout.xaxis.p2d(ev.clientX - box.left), y = layout.yaxis.p2d(ev.clientY - box.top);
+      const which = form.elements.clicks.value;
+      form.elements[`${which}_xdot`].value = x.toFixed(3);
+      form.elements[`${which}_y`].value = y.toFixed(3);
+      if (which === "start") form.elements.clicks.value = "goal";
+      current = null; onTerrain = null; exForm.hidden = true;
+      redraw();
+    });
+    for (const name of ["start_xdot", "start_y", "goal_xdot", "goal_y"]) form.elements[name].addEventListener("change", redraw);
+    const planWith = async (body) => {
+      setError(form, "");
+      $("#plan-outcome").textContent = "planning…";
+      const r = await api("POST", "/plan", { ...body, include_tree: true });
+      if (!r.ok) { $("#plan-outcome").textContent = ""; return setError(form, errorText(r)); }
+      onTerrain = null;
+      showPlan(r.data);
+      history.replaceState(null, "", `/ui/plan?plan_id=${r.data.id}`);
+    };
+    form.addEventListener("submit", (ev) => {
+      ev.preventDefault();
+      planWith({ robot: form.elements.robot.value, start: pair("start_xdot", "start_y"), goal: pair("goal_xdot", "goal_y"),
+        planner: form.elements.planner.value, seed: num(form, "seed"), max_nodes: num(form, "max_nodes") });
+    });
+    // the same request as the plan shown, with rrt-robust's funnel rules (sst's margin)
+    $("#plan-advice [data-plan-with-margin]").addEventListener("click", () => planWith({ ...current.request, margin: true }));
+  }
   exForm.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     setError(exForm, "");
