@@ -39,8 +39,20 @@ def describe_validation(exc: ValidationError, flags: dict[str, str] | None = Non
     else:
         name = "--" + field.replace("_", "-") if field else "input"
     msg = e["msg"].removeprefix("Value error, ")
+    msg = msg if field else flag_named(msg, flags)  # a whole-request check's message names its field first
     more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
     return f"{name}: {msg}{more}" if field else f"{msg}{more}"
+
+
+def flag_named(msg: str, flags: dict[str, str]) -> str:
+    """A use case's message with its leading field (start: ..., goal_x: ...) and the routes it points to named as
+    the CLI's flags and commands."""
+    head, sep, rest = msg.partition(": ")
+    if sep and head in flags:
+        msg = f"{flags[head]}: {rest}"
+    for key, flag in flags.items():
+        msg = msg.replace(f'"{key}"', flag)
+    return msg.replace("GET /terrains/{id}", "hopper terrains show").replace("GET /terrains", "hopper terrains list")
 
 
 def build(model, flags: dict[str, str] | None = None, **values):

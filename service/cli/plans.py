@@ -8,6 +8,7 @@ import click
 
 from service.cli.common import (
     build,
+    flag_named,
     db_option,
     json_option,
     open_ctx,
@@ -19,7 +20,7 @@ from service.cli.common import (
 from service.cli.render import echo_json, table, write_bytes
 from service.cli.robots import robot_option
 from service.cli.terrains import parse_apex, print_terrain_plan, terrain_ref
-from service.usecases.errors import InvalidRequest, WorkFailed
+from service.usecases.errors import InvalidRequest, NotFound, WorkFailed
 from service.usecases import executions, plans, scenarios
 from service.usecases.plans import PlannerName
 from workers.model import terrain_courses
@@ -93,14 +94,18 @@ def register(cli: click.Group) -> None:
              funnels, terrain, goal_x, policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
         first = parse_apex(start, "--from") if terrain is not None else parse_pair(start, "--from")
-        req = build(plans.plan_request, {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x"}, robot=robot,
+        flags = {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x"}
+        req = build(plans.plan_request, flags, robot=robot,
                     terrain=terrain_ref(terrain), goal_x=goal_x, start=first, goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
                     max_step_v=max_step_v, clearance=clearance, objective=objective,
                     margin=margin, funnels=funnels, policy_id=policy_ref(policy), verify=not no_verify,
                     include_tree=bool(plot_path))  # the figure draws the tree: stored only when asked
         ctx = open_ctx(db_url)
-        out = plans.make_plan(ctx, req)
+        try:
+            out = plans.make_plan(ctx, req)
+        except (InvalidRequest, NotFound) as exc:  # the use case's messages name REST fields: say the flags
+            raise type(exc)(flag_named(str(exc), flags)) from None
         if plot_path:
             write_bytes(plot_path, plans.plan_figure(ctx, out.id))
         if as_json:

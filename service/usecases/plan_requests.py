@@ -148,7 +148,8 @@ class RRTPlanRequest(PlanFields):
     @classmethod
     def _sst_only(cls, v, info):
         if v is not None and v is not False:
-            raise ValueError(f"{info.field_name} is an option of the sst planner (rrt-robust has the margin always)")
+            keeps = " (rrt-robust keeps its margin always)" if info.field_name == "margin" else ""
+            raise ValueError(f"{info.field_name} is an option of the sst planner{keeps}")
         return v
 
 

@@ -64,9 +64,15 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     bad.write_text(json.dumps([[0, 2, 0], [1, 3, 0]]))
     for args, phrase in [(("--terrain", bad, "--from", "0,2,1.3"), "overlaps segments[0]"),
                          (("--terrain", "stairs", "--from", "2,1.3"), "--from must be three numbers X,XDOT,Y"),
-                         (("--terrain", "stairs", "--from", "0,2,1.3", "--goal-x", "-1"), "goal_x: -1 m lies behind"),
+                         (("--terrain", "stairs", "--from", "0,2,1.3", "--goal-x", "-1"), "--goal-x: -1 m lies behind"),
                          (("--terrain", "nowhere", "--from", "0,2,1.3"), "no terrain named 'nowhere'"),
-                         (("--from", "2,1.3", "--goal-x", "3"), "goal_x: a goal position needs a terrain")]:
+                         (("--from", "2,1.3", "--goal-x", "3"), "--goal-x: a goal position needs a terrain (--terrain)"),
+                         (("--terrain", "stairs", "--from", "0,2,5"), "--from: relative to the ground under it"),
+                         (("--terrain", "999", "--from", "0,2,1.3"), "(hopper terrains list lists them)"),
+                         (("--from", "2,1.3", "--planner", "rrt", "--objective", "steps"),
+                          "--objective: objective is an option of the sst planner"),
+                         (("--from", "2,1.3", "--planner", "rrt", "--margin"),
+                          "--margin: margin is an option of the sst planner (rrt-robust keeps its margin always)")]:
         out = run("plan", *args, "--to", "3,1.3", "--db", db)
         assert out.exit_code == 2 and phrase in out.output and "Traceback" not in out.output, (args, out.output)
     added = run("terrains", "add", "--generate", "stones", "--option", "gap=0.2", "--seed", "4", "--name", "s4",
