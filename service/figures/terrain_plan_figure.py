@@ -122,7 +122,8 @@ def terrain_plan_figure_png(plan, terrain, dpi: int = 110, *, robot: Robot = PAP
                Line2D([], [], color=START, ls="none", marker="s", label="start")]
     if goal_x is not None:
         handles.append(Line2D([], [], color=GOAL, ls="--", label="goal position"))
-    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.9)
+    # below the axes: inside them it covered the start marker (the trial's)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=len(handles), fontsize=7)
     ax.grid(alpha=0.25)
     draw_controls(axu, plan)
     return png_of(fig, dpi)
@@ -162,11 +163,14 @@ def terrain_execution_figure_png(plan, terrain, trials, title: str = "", dpi: in
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    ax.legend(handles=[Patch(color=GROUND, label="ground"), Line2D([], [], color="0.6", lw=2.2, label="the plan"),
-                       Line2D([], [], color=ROA, label="trials that reached the goal"),
-                       Line2D([], [], color=FOOT, label="the others"),
-                       Line2D([], [], color=FOOT, ls="none", marker="x", label="a failed step's apex")],
-              loc="upper left", fontsize=7, framealpha=0.9)
+    handles = [Patch(color=GROUND, label="ground"), Line2D([], [], color="0.6", lw=2.2, label="the plan"),
+               Line2D([], [], color=ROA, label="trials that reached the goal"),
+               Line2D([], [], color=FOOT, label="the others"),
+               Line2D([], [], color=FOOT, ls="none", marker="v", label="footholds"),
+               Line2D([], [], color=FOOT, ls="none", marker="x", label="a failed step's apex")]
+    if plan.goal_x is not None:
+        handles.append(Line2D([], [], color=GOAL, ls="--", label="goal position"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=4, fontsize=7)
     ax.grid(alpha=0.25)
     ends: dict[str, int] = {}
     for t in trials:
