@@ -20,19 +20,21 @@ from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import Finite, JsonId, Page, PageQuery, Whole
 from workers.model import terrain_courses
-from workers.model.terrain import MAX_SEGMENTS, Terrain, TerrainError
+from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
 
 TerrainName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9_-]{0,59}$")]
 #: The schema of the segments (what a JSON Schema can say of them; Terrain says the rest, naming the segment).
 SEGMENTS_SCHEMA = {"type": "array", "minItems": 1, "items": {"type": "array", "minItems": 3, "maxItems": 3,
                                                             "items": {"type": "number"}}}
 SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights relative to the start's ground; x not "
-                        f"covered is a gap. 422 naming the segment when one is reversed, empty, not finite or overlaps "
-                        f"another, or when there are none or more than MAX_SEGMENTS = {MAX_SEGMENTS}")
+                        f"covered is a gap. 422 naming the segment when one is reversed, empty, not finite, beyond |x| <= "
+                        f"{COORD_LIMITS['x']:g} m or |height| <= {COORD_LIMITS['height']:g} m, or overlaps another, "
+                        f"or when there are none or more than MAX_SEGMENTS = {MAX_SEGMENTS}")
 
 
 #: What a terrain's 422 also answers (no JSON schema of the segments can say it).
-RULE = ("each segment's x_end lies after its x_start, every number is finite, no two segments overlap, at most "
+RULE = ("each segment's x_end lies after its x_start, every number is finite, |x| <= "
+        f"{COORD_LIMITS['x']:g} m, |height| <= {COORD_LIMITS['height']:g} m, no two segments overlap, at most "
         f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's (409)")
 
 

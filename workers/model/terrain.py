@@ -23,6 +23,10 @@ import numpy as np
 MAX_SEGMENTS = 4096
 #: flat(): ground from -FLAT_HALF_WIDTH to +FLAT_HALF_WIDTH (m): "everywhere" with finite ends.
 FLAT_HALF_WIDTH = 1.0e6
+#: The bounds of every terrain's numbers (m): segment ends |x| <= X_LIMIT, heights |h| <= HEIGHT_LIMIT. flat()'s ends
+#: are the largest x any ground needs; a hopper with a leg of about a metre never climbs or drops a kilometre.
+#: Beyond them a number is a typo (1e308) whose arithmetic in the descent overflows or loses all precision.
+COORD_LIMITS = {"x": FLAT_HALF_WIDTH, "height": 1.0e3}
 
 
 class TerrainError(ValueError):
@@ -49,6 +53,9 @@ def _segment(i: int, raw) -> tuple[float, float, float]:
             raise TerrainError(where, f"{name} must be a number, got {v!r}") from None
         if not math.isfinite(f):
             raise TerrainError(where, f"{name} is not finite ({f})")
+        bound = COORD_LIMITS["height" if name == "height" else "x"]
+        if abs(f) > bound:
+            raise TerrainError(where, f"{name} = {f:g} m lies beyond ±{bound:g} m (COORD_LIMITS)")
         values.append(f)
     a, b, h = values
     if b < a:

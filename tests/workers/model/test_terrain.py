@@ -25,7 +25,17 @@ BAD = [
     ([[0, 1, 0], [2, 2, 0]], "segments[1]", "empty"),
     ([[0, 2, 0], [1, 3, 0.1]], "segments[1]", "overlaps segments[0]"),
     ([[5, 7, 0], [0, 2, 0], [1.5, 3, 0.1]], "segments[2]", "overlaps segments[1]"),  # named in the order given
+    ([[0, 1, 1e308]], "segments[0]", "height = 1e+308 m lies beyond ±1000 m"),  # COORD_LIMITS
+    ([[0, 1e300, 0]], "segments[0]", "x_end = 1e+300 m lies beyond ±1e+06 m"),
+    ([[-1.0000001e6, 0, 0]], "segments[0]", "x_start"),
+    ([[0, 1, -1000.5]], "segments[0]", "height"),
 ]
+
+
+def test_the_bounds_themselves_are_ground():
+    """The limits are inclusive: flat's ends and a kilometre-high segment are terrains."""
+    t = Terrain.from_segments([[-FLAT_HALF_WIDTH, 0, -1000.0], [0, FLAT_HALF_WIDTH, 1000.0]])
+    assert t.x_range == (-FLAT_HALF_WIDTH, FLAT_HALF_WIDTH) and list(t.heights) == [-1000.0, 1000.0]
 
 
 @pytest.mark.parametrize("segments,field,words", BAD, ids=[f"{b[1]}-{b[2]}" for b in BAD])
