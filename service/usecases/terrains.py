@@ -18,8 +18,9 @@ from pydantic import (BaseModel, ConfigDict, Field, StringConstraints, TypeAdapt
 
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
-from service.usecases.fields import Finite, JsonId, Page, PageQuery, Whole
+from service.usecases.fields import JsonId, Page, PageQuery, Whole
 from workers.model import terrain_courses
+from workers.model.course_options import OPTIONS
 from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
 
 TerrainName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9_-]{0,59}$")]
@@ -98,8 +99,11 @@ class GeneratedTerrain(BaseModel):
 
     kind: str = Field(description=f"one of flat, {', '.join(terrain_courses.KINDS)}")
     seed: Whole(ge=0, le=2**31 - 1) = 0
-    options: dict[str, Finite | str | int] = Field(default_factory=dict, description="the kind's options "
-                                                   "(step_height, tread, direction, stone, gap, sigma, length, ...)")
+    options: dict[str, Any] = Field(default_factory=dict, description="the kind's options, each checked by "
+                                    "workers/model/course_options.py (its type and range; 422 naming an option the "
+                                    "kind does not take, listing those it takes): " + "; ".join(
+                                        f"{k}: {', '.join(v) or 'none'}" for k, v in OPTIONS.items()),
+                                    json_schema_extra={"additionalProperties": {"type": ["number", "string"]}})
 
 
 class TerrainRequest(BaseModel):

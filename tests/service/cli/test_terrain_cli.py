@@ -75,6 +75,11 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     assert added.exit_code == 0 and t["kind"] == "stones" and t["options"] == {"seed": 4, "gap": 0.2}
     shown = run("terrains", "show", t["id"], "--db", db)
     assert shown.exit_code == 0 and "s4" in shown.output
+    for option, phrase in [("length=1e9", "generate.options.length: must lie in (-2, 100000]"),
+                           ("length=20000", "would have 39998 segments"),
+                           ("bogus=1", "stairs takes no option 'bogus'; its options: step_height, tread")]:
+        out = run("terrains", "add", "--generate", "stairs", "--option", option, "--db", db)
+        assert out.exit_code == 2 and phrase in out.output and "internal error" not in out.output, out.output
 
 
 def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path):

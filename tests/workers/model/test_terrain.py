@@ -155,18 +155,71 @@ def test_mix_has_every_kind_somewhere():
     assert ((rises > 0) & ~np.isclose(rises, 0.1)).any()  # rough ground
 
 
-@pytest.mark.parametrize("kind,options,field", [
-    ("stairs", {"step_height": -0.1}, "step_height"),
-    ("stairs", {"direction": "sideways"}, "direction"),
-    ("stairs", {"max_flight": 0}, "max_flight"),
-    ("stones", {"gap": 0.0}, "gap"),
-    ("stones", {"stone": "big"}, "stone"),
-    ("rough", {"sigma": math.nan}, "sigma"),
-    ("rough", {"length": 1.0}, "length"),
-    ("rough", {"colour": 1}, "options"),
-    ("spiral", {}, "kind"),
+@pytest.mark.parametrize("kind,options,field,words", [
+    ("stairs", {"step_height": -0.1}, "options.step_height", "must lie in (0, 10]"),
+    ("stairs", {"step_height": 1e9}, "options.step_height", "must lie in (0, 10]"),
+    ("stairs", {"step_height": True}, "options.step_height", "must be a number, got True"),  # not 1 m
+    ("stairs", {"step_height": "0.1"}, "options.step_height", "must be a number, got '0.1'"),
+    ("stairs", {"direction": "sideways"}, "options.direction", "'up', 'down', 'updown'"),
+    ("stairs", {"max_flight": 0}, "options.max_flight", "[1, 1000]"),
+    ("stairs", {"max_flight": 2.5}, "options.max_flight", "whole number"),
+    ("stones", {"gap": 0.0}, "options.gap", "[0.001, 100]"),
+    ("stones", {"stone": "big"}, "options.stone", "must be a number"),
+    ("rough", {"sigma": math.nan}, "options.sigma", "finite"),
+    ("rough", {"length": 1.0}, "options.length", "beyond run_up = 2"),
+    ("rough", {"length": 1e9}, "options.length", "(-2, 100000]"),
+    ("rough", {"segment": 1e-9}, "options.segment", "[0.001, 100]"),
+    ("rough", {"colour": 1}, "options.colour", "its options: segment, sigma, length, run_up"),
+    ("stairs", {"bogus": 1}, "options.bogus", "its options: step_height, tread, direction, max_flight, length"),
+    ("flat", {"length": 5}, "options.length", "flat takes no option 'length'; it takes none"),
+    ("spiral", {}, "kind", "'flat', 'stairs'"),
 ])
-def test_generator_options_are_checked(kind, options, field):
+def test_generator_options_are_checked(kind, options, field, words):
     with pytest.raises(TerrainError) as e:
         generate(kind, **options)
-    assert e.value.field == field
+    assert e.value.field == field and words in e.value.message, e.value
+
+
+@pytest.mark.parametrize("kind,options", [
+    ("stairs", {"length": 20000}),  # 39,998 segments: counted, not built
+    ("rough", {"length": 5e4}),
+    ("rough", {"segment": 1e-3, "length": 10.0}),
+    ("stones", {"stone": 1e-3, "gap": 1e-3, "length": 20.0}),
+    ("mix", {"length": 1e5}),
+])
+def test_a_course_of_too_many_segments_is_refused_before_it_is_built(kind, options, monkeypatch):
+    import workers.model.terrain_courses as tc
+
+    def never(*a, **k):
+        raise AssertionError("built")
+
+    for f in ("_stairs_features", "_rough_features", "_stones_features"):
+        monkeypatch.setattr(tc, f, never)
+    with pytest.raises(TerrainError) as e:
+        generate(kind, **options)
+    assert e.value.field == "options" and f"more than MAX_SEGMENTS = {MAX_SEGMENTS}" in e.value.message
+
+
+def test_a_climb_beyond_the_height_bound_is_refused_naming_the_options():
+    with pytest.raises(TerrainError) as e:
+        stairs(direction="up", step_height=10.0, tread=0.2, length=500.0)
+    assert e.value.field == "options" and "beyond ±1000 m" in e.value.message
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_segment_count_known_before_building_is_the_courses_or_more(seed):
+    """Exact for stairs and rough; at least the built count for stones (the phase is the seed's) and mix."""
+    from workers.model.course_options import feature_count
+
+    rng = np.random.default_rng(seed)
+    pitch = lambda: float(rng.uniform(0.05, 3.0))  # noqa: E731
+    span = dict(length=float(rng.uniform(3.0, 60.0)), run_up=2.0)
+    cases = [("stairs", dict(step_height=0.1, tread=pitch(), direction="updown", max_flight=5, **span), True),
+             ("rough", dict(segment=pitch(), sigma=0.05, **span), True),
+             ("stones", dict(stone=pitch(), gap=pitch(), height_sigma=0.0, **span), False),
+             ("mix", dict(chunk=float(rng.uniform(0.5, 8.0)), step_height=0.1, tread=pitch(), stone=pitch(),
+                          gap=pitch(), segment=pitch(), sigma=0.05, **span), False)]
+    for kind, o, exact in cases:
+        built = len(generate(kind, seed=seed, **o)) - 2  # less the run-up and the run-out
+        counted = feature_count(kind, o)
+        assert counted == built if exact else counted >= built, (kind, o, counted, built)

@@ -97,3 +97,27 @@ def test_the_plan_page_of_a_terrain_plan_shows_its_figure(client, trained):
     assert f'<img src="{src}"' in page.text and 'on stairs' in page.text
     fig = client.get(src)
     assert fig.status_code == 200 and fig.headers["content-type"] == "image/png" and fig.content[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("generate,phrase", [
+    ({"kind": "rough", "options": {"length": 1e9}}, "generate.options.length: must lie in (-2, 100000]"),
+    ({"kind": "rough", "options": {"segment": 1e-9}}, "generate.options.segment: must lie in [0.001, 100]"),
+    ({"kind": "stairs", "options": {"length": 20000}}, "would have 39998 segments"),
+    ({"kind": "stairs", "options": {"step_height": 1e9}}, "generate.options.step_height: must lie in (0, 10]"),
+    ({"kind": "stairs", "options": {"step_height": True}}, "step_height: must be a number, got True"),
+    ({"kind": "stairs", "options": {"step_height": "0.1"}}, "step_height: must be a number, got '0.1'"),
+    ({"kind": "flat", "options": {"length": 5}}, "flat takes no option 'length'; it takes none"),
+    ({"kind": "stairs", "options": {"bogus": 1}}, "its options: step_height, tread, direction, max_flight"),
+])
+def test_generator_options_are_422_naming_them_with_nothing_stored(client, generate, phrase):
+    r = client.post("/terrains", json={"generate": generate})
+    assert r.status_code == 422 and phrase in r.json()["detail"], r.text
+    assert client.app.state.context.store.terrains.count() == 1  # flat only
+
+
+@pytest.mark.parametrize("segments,phrase", [([[0, 1, 1e308]], "height = 1e+308 m lies beyond ±1000 m"),
+                                             ([[0, 1e300, 0]], "x_end = 1e+300 m lies beyond ±1e+06 m")])
+def test_segments_beyond_the_bounds_are_422(client, segments, phrase):
+    r = client.post("/terrains", json={"segments": segments})
+    assert r.status_code == 422 and phrase in r.json()["detail"], r.text
+    assert client.app.state.context.store.terrains.count() == 1
