@@ -77,7 +77,8 @@ def print_terrain_plan(p) -> None:
     if not p.found and p.closest:
         c = p.closest
         click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}, {c.state[2]:.3f}) at "
-                   f"V = {c.v_goal:.3f} from the goal gait, {c.n_steps} steps")
+                   f"V = {c.v_goal:.3f} from the goal gait, {c.n_steps} steps"
+                   + (f", {c.short_of_goal_x:.2f} m short of goal_x" if c.short_of_goal_x else ""))
     if p.advice:
         click.echo(f"advice: {p.advice}")
 

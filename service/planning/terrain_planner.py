@@ -50,6 +50,8 @@ class TerrainPlanStep(PlanStep):
 
 class TerrainClosestNode(ClosestNode):
     state: tuple[float, float, float] = Field(description="(X, xdot, Y)")
+    short_of_goal_x: float | None = Field(None, description="how far its X is short of goal_x (m; 0 beyond it): with "
+                                          "a goal position the closest node is the one farthest along X")
 
 
 class TerrainPlanResult(PlanResult):
@@ -164,10 +166,7 @@ class TerrainPlanning:
         steps, closest = [], None
         if tree is not None:
             if node is None:
-                vs = [region.v(tree.state(i)) if tree.alive(i) else math.inf for i in range(tree.size)]
-                c = int(np.argmin(vs))
-                closest = TerrainClosestNode(state=tree.apex(c), v_goal=vs[c], n_steps=len(tree.path_to(c)) - 1,
-                                             index=c)
+                closest = self.closest(tree, region)
             else:
                 steps = self.steps_to(tree, node, region)
         found = fields["found"]
@@ -178,6 +177,17 @@ class TerrainPlanning:
                       extrapolated_steps=self.extrapolated(steps) if found else None,
                       tree=tree.nodes() if data.include_tree and tree is not None else None)
         return TerrainPlanResult(**fields, goal_x=self.task.goal_x, terrain=self.task.terrain.name)
+
+    def closest(self, tree, region) -> TerrainClosestNode:
+        """The node nearest the goal: with a goal position the one farthest along X short of it (all beyond it
+        alike), then the lowest V from the goal gait; without one the lowest V."""
+        gx = self.task.goal_x
+        alive = [i for i in range(tree.size) if tree.alive(i)]
+        vs = {i: region.v(tree.state(i)) for i in alive}
+        short = {i: 0.0 if gx is None else max(gx - tree.apex(i)[0], 0.0) for i in alive}
+        c = min(alive, key=lambda i: (short[i], vs[i]))
+        return TerrainClosestNode(state=tree.apex(c), v_goal=vs[c], n_steps=len(tree.path_to(c)) - 1, index=c,
+                                  short_of_goal_x=None if gx is None else short[c])
 
     def steps_to(self, tree, node: int, region) -> list[TerrainPlanStep]:
         L = self.si.lyapunov

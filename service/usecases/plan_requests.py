@@ -46,7 +46,8 @@ TERRAIN_START = {"type": "array", "minItems": 3, "maxItems": 3, "description": "
                  "over the ground under X", "items": {"type": "number"}}
 #: What a plan request's 422 also answers for a terrain (its schema cannot say: the ground is the terrain's).
 TERRAIN_RULE = ("with \"terrain\": start is [X, xdot, Y] over ground, more than the leg length above the ground under "
-                "X, its relative state (xdot, Y - h) in the planning box; goal_x not behind X; the segments a terrain")
+                "X, its relative state (xdot, Y - h) in the planning box; goal_x not behind X nor beyond the end of the "
+                "terrain's last ground; the segments a terrain")
 
 
 def _start_kind(v) -> str:
@@ -109,7 +110,8 @@ class PlanFields(BaseModel):
         "funnel tested against it")
     terrain: TerrainRef | None = TERRAIN_FIELD
     goal_x: Finite | None = Field(None, description="with \"terrain\": the goal gait is reached at X >= goal_x (m), "
-                                  "not behind the start's X; absent: anywhere")
+                                  "not behind the start's X nor beyond the end of the terrain's last ground (422 "
+                                  "naming it); absent: anywhere")
 
     @field_validator("start", "goal")
     @classmethod

@@ -170,7 +170,7 @@ def resolve_terrain(ctx: Context, ref) -> tuple[Terrain, object]:
 def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: float) -> None:
     """InvalidRequest naming the field when the start (X, xdot, Y) lies over a gap or its body is not above the
     ground under it by more than the leg length l0 (the toe would be in the ground at any angle), or when the goal
-    position lies behind it."""
+    position lies behind it or beyond the terrain's last ground (no step lands there)."""
     if len(start) != 3:
         raise InvalidRequest(f"start: on a terrain the start is [X, xdot, Y] (3 numbers), got {len(start)}")
     X, _, Y = (float(v) for v in start)
@@ -184,6 +184,9 @@ def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: fl
                              f"{h:g} m at X = {X:g}), not above the leg length l0 = {l0:g} m")
     if goal_x is not None and goal_x < X:
         raise InvalidRequest(f"goal_x: {goal_x:g} m lies behind the start's X = {X:g} m")
+    end = terrain.x_range[1]
+    if goal_x is not None and goal_x > end:  # no stance lands beyond the last ground: the goal is unreachable
+        raise InvalidRequest(f"goal_x: {goal_x:g} m lies beyond the terrain's last ground, which ends at {end:g} m")
 
 
 def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:

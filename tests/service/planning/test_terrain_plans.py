@@ -105,6 +105,20 @@ def test_the_goal_is_beyond_goal_x():
     assert q.plan((0.0, 3.0, 1.3), GOAL, seed=0).n_steps == 0
 
 
+def test_the_closest_node_of_a_failed_plan_is_the_one_farthest_along_x():
+    """A goal position the tree never reaches (beyond the course, as the use case would refuse): the closest node is
+    the tree's farthest X, not the start (already at the goal gait, V = 0)."""
+    course = COURSES["stairs 0.1"]
+    p = build_terrain_planner(None, PlannerConfig(planner="rrt-goal"), course, goal_x=course.x_range[1] + 50.0,
+                              controls=CONTROLS)
+    r = p.plan((0.0, 3.0, 1.3), GOAL, seed=0, termination=Termination(max_nodes=80))
+    assert not r.found and r.tree_size > 10
+    farthest = max(n.state[0] for n in r.tree)
+    c = r.closest
+    assert c.state[0] == farthest > 1.0 and c.n_steps >= 1
+    assert c.short_of_goal_x == pytest.approx(course.x_range[1] + 50.0 - farthest)
+
+
 def test_a_start_off_the_ground_is_invalid():
     stones = COURSES["stones 0.2"]
     gap = next(g for g in stones.gaps() if g[0] > 2.0)

@@ -34,6 +34,8 @@ def test_a_plan_on_a_terrain_and_back(client, trained):
     ({"terrain": {"segments": [[0, 1, 0]] * 4097}}, "more than MAX_SEGMENTS"),
     ({"terrain": "stairs", "start": [0.0, 2.0, 0.9]}, "not above the leg length"),
     ({"terrain": "stairs", "goal_x": -3.0}, "goal_x: -3 m lies behind"),
+    ({"terrain": "stairs", "goal_x": 100.0}, "goal_x: 100 m lies beyond the terrain's last ground, which ends at 25 m"),
+    ({"terrain": {"segments": [[-2, 8, 0]]}, "goal_x": 8.5}, "beyond the terrain's last ground, which ends at 8 m"),
     ({"terrain": "stones", "start": [2.7, 2.0, 1.3]}, "lies over a gap"),
     ({"terrain": None, "goal_x": 2.0, "start": [2.0, 1.3]}, "goal_x: a goal position needs a terrain"),
 ])
