@@ -4,7 +4,7 @@ terrain sent inline (no name) is one row per segments (their key), found again w
 
 from __future__ import annotations
 
-from sqlalchemy import func, select
+from sqlalchemy import delete, func, select
 from sqlalchemy.exc import IntegrityError
 
 from db.errors import AlreadyExists
@@ -82,3 +82,22 @@ class TerrainRepository(Repository):
             return {t: n for t, n in counts.items() if n}
 
         return self.tx.run(fn)
+
+    def delete(self, terrain_id: int, *, shown: int = 10) -> dict[str, list[int]] | None:
+        """Delete a terrain no plan or execution ran on, in one transaction (its row locked on Postgres: a plan
+        stored on it meanwhile waits, then fails its foreign key, or holds it). None when there is no such terrain;
+        else the ids of the plans and executions that use it (the first `shown` per table), empty when deleted."""
+        def fn(s):
+            if s.get(Terrain, terrain_id, with_for_update=self.tx.dialect == "postgresql") is None:
+                return None
+            users = {}
+            for t, m in (("plans", Plan), ("executions", Execution)):
+                ids = [int(i) for i in s.scalars(select(m.id).where(m.terrain_id == terrain_id).order_by(m.id)
+                                                 .limit(shown))]
+                if ids:
+                    users[t] = ids
+            if not users:
+                s.execute(delete(Terrain).where(Terrain.id == terrain_id))
+            return users
+
+        return self.tx.run(fn, retry=False)

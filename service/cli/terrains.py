@@ -1,4 +1,4 @@
-"""`hopper terrains list|show|add`, and what `hopper plan --terrain` reads and prints (a terrain reference, the
+"""`hopper terrains list|show|add|delete`, and what `hopper plan --terrain` reads and prints (a terrain reference, the
 start [X, xdot, Y], the footholds per step)."""
 
 from __future__ import annotations
@@ -103,8 +103,12 @@ def _option_value(text: str):
         return text
 
 
+def _id_or_name(text: str) -> int | str:
+    return int(text) if text.isdigit() and len(text) <= 10 else text  # (a longer number: no id, a name not found)
+
+
 def register(cli: click.Group) -> None:
-    @cli.group("terrains", short_help="The terrains plans run on: list, show, add.")
+    @cli.group("terrains", short_help="The terrains plans run on: list, show, add, delete.")
     def terrains_group() -> None:
         """The ground plans and executions run on: flat, the presets used so far, those sent or added."""
 
@@ -121,12 +125,21 @@ def register(cli: click.Group) -> None:
                 "[{:g}, {:g}]".format(*t.height_range), t.gaps, (t.description or "")[:50]) for t in page.items])
 
     @terrains_group.command("show", short_help="One terrain, and what ran on it.")
-    @click.argument("terrain_id", type=int)
+    @click.argument("terrain", metavar="ID|NAME")
     @db_option
     @json_option
-    def terrains_show(terrain_id, db_url, as_json) -> None:
-        t = terrains.show_terrain(open_ctx(db_url), terrain_id)
+    def terrains_show(terrain, db_url, as_json) -> None:
+        t = terrains.show_terrain(open_ctx(db_url), _id_or_name(terrain))
         return echo_json(t) if as_json else _print_terrain(t)
+
+    @terrains_group.command("delete", short_help="Delete a terrain nothing ran on.")
+    @click.argument("terrain", metavar="ID|NAME")
+    @db_option
+    @json_option
+    def terrains_delete(terrain, db_url, as_json) -> None:
+        """Delete a stored terrain no plan or execution ran on (refused naming those that did; flat never)."""
+        d = terrains.delete_terrain(open_ctx(db_url), _id_or_name(terrain))
+        return echo_json(d) if as_json else click.echo(f"terrain {d.id}{' ' + d.name if d.name else ''} deleted")
 
     @terrains_group.command("add", short_help="Store a terrain: a file of segments or a generated course.")
     @click.option("--file", "path", metavar="FILE.json", help="{\"segments\": [[x_start, x_end, height], ...]}")

@@ -221,10 +221,44 @@ def list_terrains(ctx: Context, query: PageQuery = PageQuery()) -> TerrainsPage:
     return TerrainsPage.of(query, [_view(r) for r in recs], ctx.store.terrains.count())
 
 
-def show_terrain(ctx: Context, terrain_id: int) -> TerrainView:
-    rec = ctx.store.terrains.get_id(terrain_id)
-    if rec is None:
-        raise NotFound(f"no terrain with id {terrain_id} (GET /terrains lists them)")
+def _record(ctx: Context, ref: int | str):
+    """The stored terrain of an id or a name; NotFound naming it."""
+    rec = ctx.store.terrains.get_id(ref) if isinstance(ref, int) else ctx.store.terrains.get(ref)
+    if rec is not None:
+        return rec
+    if isinstance(ref, int):
+        raise NotFound(f"no terrain with id {ref} (GET /terrains lists them)")
+    unused = " (a preset is stored on its first use, by a plan on it)" if ref in terrain_courses.PRESETS else ""
+    raise NotFound(f"no stored terrain named {ref!r}{unused} (GET /terrains lists them)")
+
+
+def show_terrain(ctx: Context, ref: int | str) -> TerrainView:
+    """A stored terrain by its id or its name."""
+    rec = _record(ctx, ref)
     view = _view(rec, full=True)
     view.usage = ctx.store.terrains.usage(rec.id)
     return view
+
+
+class TerrainDeleted(BaseModel):
+    id: int
+    name: str | None
+    deleted: bool = True
+
+
+def delete_terrain(ctx: Context, ref: int | str) -> TerrainDeleted:
+    """Delete a stored terrain no plan or execution ran on (what ran on it names it: plans.terrain_id); Conflict
+    naming those that did, and for `flat`, the ground of every flat plan (never deleted). A preset deleted is
+    stored again on its next use."""
+    rec = _record(ctx, ref)
+    if rec.name == "flat":
+        raise Conflict("'flat' is the ground of every plan without a terrain: it is never deleted")
+    users = ctx.store.terrains.delete(rec.id)
+    if users is None:
+        raise NotFound(f"no terrain with id {rec.id} (GET /terrains lists them)")
+    if users:
+        counts = ctx.store.terrains.usage(rec.id)
+        named = "; ".join(f"{counts.get(t, len(ids))} {t} ({', '.join(map(str, ids))}"
+                          f"{', ...' if counts.get(t, 0) > len(ids) else ''})" for t, ids in users.items())
+        raise Conflict(f"terrain {rec.id}{' ' + repr(rec.name) if rec.name else ''} is used by {named}: it is kept")
+    return TerrainDeleted(id=rec.id, name=rec.name)

@@ -66,3 +66,12 @@ def test_0013_goes_back_and_up(db_url):
                                           "AND table_schema = current_schema()"))}
     assert "terrain_id" not in cols and "robot_id" in cols
     assert store.migrate() == "0014" and store.plans.get(1) is not None
+
+
+def test_a_terrain_is_deleted_only_when_nothing_ran_on_it(store):
+    used, free = store.terrains.inline([[-5.0, 20.0, 0.0]]), store.terrains.inline([[-5.0, 9.0, 0.0]])
+    pids = [store.plans.add(request={"terrain": used.id}, result={"found": False}, policy_id=None, terrain_id=used.id)
+            for _ in range(3)]
+    assert store.terrains.delete(used.id, shown=2) == {"plans": pids[:2]} and store.terrains.get_id(used.id) == used
+    assert store.terrains.delete(free.id) == {} and store.terrains.get_id(free.id) is None
+    assert store.terrains.delete(free.id) is None and store.terrains.count() == 2

@@ -1,6 +1,6 @@
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Path, Query
 
 from service.api.access import WRITE_ROUTE
 from service.api.deps import ContextDep
@@ -21,6 +21,19 @@ def list_terrains(ctx: ContextDep, query: Annotated[PageQuery, Query()]) -> terr
             summary="One terrain: its segments and the plans and executions that ran on it")
 def get_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainView:
     return terrains.show_terrain(ctx, terrain_id)
+
+
+@router.get("/{name}", response_model=terrains.TerrainView, responses=responses(404, 422),
+            summary="One terrain by its name (a preset's once a plan used it)")
+def get_terrain_by_name(name: Annotated[terrains.TerrainName, Path()], ctx: ContextDep) -> terrains.TerrainView:
+    return terrains.show_terrain(ctx, name)
+
+
+@router.delete("/{terrain_id:id}", response_model=terrains.TerrainDeleted, responses=responses(404, 409, 422),
+               **WRITE_ROUTE, summary="Delete a terrain no plan or execution ran on (409 naming those that did; "
+                                      "flat is never deleted)")
+def delete_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainDeleted:
+    return terrains.delete_terrain(ctx, terrain_id)
 
 
 @router.post("", status_code=201, response_model=terrains.TerrainView,

@@ -75,6 +75,14 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     assert added.exit_code == 0 and t["kind"] == "stones" and t["options"] == {"seed": 4, "gap": 0.2}
     shown = run("terrains", "show", t["id"], "--db", db)
     assert shown.exit_code == 0 and "s4" in shown.output
+    assert run("terrains", "show", "s4", "--db", db).output == shown.output  # by its name
+    missing = run("terrains", "show", "stepgap", "--db", db)
+    assert missing.exit_code != 0 and "no stored terrain named 'stepgap'" in missing.output
+    flat = run("terrains", "delete", "flat", "--db", db)
+    assert flat.exit_code != 0 and "never deleted" in flat.output
+    gone = run("terrains", "delete", "s4", "--db", db)
+    assert gone.exit_code == 0 and f"terrain {t['id']} s4 deleted" in gone.output, gone.output
+    assert run("terrains", "show", t["id"], "--db", db).exit_code != 0
     for option, phrase in [("length=1e9", "generate.options.length: must lie in (-2, 100000]"),
                            ("length=20000", "would have 39998 segments"),
                            ("bogus=1", "stairs takes no option 'bogus'; its options: step_height, tread")]:

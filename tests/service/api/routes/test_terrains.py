@@ -123,3 +123,26 @@ def test_segments_beyond_the_bounds_are_422(client, segments, phrase):
     r = client.post("/terrains", json={"segments": segments})
     assert r.status_code == 422 and phrase in r.json()["detail"], r.text
     assert client.app.state.context.store.terrains.count() == 1
+
+
+def test_a_terrain_by_name_and_deleted_unless_something_ran_on_it(make_client):
+    c = make_client(api_token=TOKEN)
+    t = c.post("/terrains", json={"name": "two-steps", "segments": [[-2, 1, 0], [1, 9, 0.1]]}, headers=AUTH).json()
+    assert c.get("/terrains/two-steps").json()["id"] == t["id"] == c.get(f"/terrains/{t['id']}").json()["id"]
+    missing = c.get("/terrains/stepgap")
+    assert missing.status_code == 404 and "no stored terrain named 'stepgap'" in missing.json()["detail"]
+    store = c.app.state.context.store
+    pid = store.plans.add(request={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": t["id"]},
+                          result={"found": True, "status": "found", "n_steps": 1}, policy_id=None, terrain_id=t["id"])
+    eid = store.executions.add(plan_id=pid, policy_id=None, controller="policy", n_trials=1, success_rate=1.0,
+                               parameters={}, summary={}, trials=[])
+    assert c.delete(f"/terrains/{t['id']}").status_code == 401
+    used = c.delete(f"/terrains/{t['id']}", headers=AUTH)
+    assert used.status_code == 409, used.text
+    assert f"is used by 1 plans ({pid}); 1 executions ({eid}): it is kept" in used.json()["detail"]
+    assert c.delete("/terrains/1", headers=AUTH).status_code == 409  # flat: never
+    free = c.post("/terrains", json={"segments": [[-2, 3, 0]]}, headers=AUTH).json()
+    gone = c.delete(f"/terrains/{free['id']}", headers=AUTH)
+    assert gone.status_code == 200 and gone.json() == {"id": free["id"], "name": None, "deleted": True}
+    assert c.get(f"/terrains/{free['id']}").status_code == 404 and c.get("/terrains/two-steps").status_code == 200
+    assert c.delete("/terrains/999", headers=AUTH).status_code == 404
