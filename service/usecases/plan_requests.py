@@ -47,7 +47,7 @@ TERRAIN_START = {"type": "array", "minItems": 3, "maxItems": 3, "description": "
 #: What a plan request's 422 also answers for a terrain (its schema cannot say: the ground is the terrain's).
 TERRAIN_RULE = ("with \"terrain\": start is [X, xdot, Y] over ground, more than the leg length above the ground under "
                 "X, its relative state (xdot, Y - h) in the planning box; goal_x not behind X nor beyond the end of the "
-                "terrain's last ground; the segments a terrain")
+                "last ground of the terrain; the segments a terrain")
 
 
 def _start_kind(v) -> str:
