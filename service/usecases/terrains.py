@@ -18,21 +18,24 @@ from pydantic import (BaseModel, ConfigDict, Field, StringConstraints, TypeAdapt
 
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
-from service.usecases.fields import Finite, JsonId, Page, PageQuery, Whole
+from service.usecases.fields import JsonId, Page, PageQuery, Whole
 from workers.model import terrain_courses
-from workers.model.terrain import MAX_SEGMENTS, Terrain, TerrainError
+from workers.model.course_options import OPTIONS
+from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
 
 TerrainName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9_-]{0,59}$")]
 #: The schema of the segments (what a JSON Schema can say of them; Terrain says the rest, naming the segment).
 SEGMENTS_SCHEMA = {"type": "array", "minItems": 1, "items": {"type": "array", "minItems": 3, "maxItems": 3,
                                                             "items": {"type": "number"}}}
 SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights relative to the start's ground; x not "
-                        f"covered is a gap. 422 naming the segment when one is reversed, empty, not finite or overlaps "
-                        f"another, or when there are none or more than MAX_SEGMENTS = {MAX_SEGMENTS}")
+                        f"covered is a gap. 422 naming the segment when one is reversed, empty, not finite, beyond |x| <= "
+                        f"{COORD_LIMITS['x']:g} m or |height| <= {COORD_LIMITS['height']:g} m, or overlaps another, "
+                        f"or when there are none or more than MAX_SEGMENTS = {MAX_SEGMENTS}")
 
 
 #: What a terrain's 422 also answers (no JSON schema of the segments can say it).
-RULE = ("each segment's x_end lies after its x_start, every number is finite, no two segments overlap, at most "
+RULE = ("each segment's x_end lies after its x_start, every number is finite, |x| <= "
+        f"{COORD_LIMITS['x']:g} m, |height| <= {COORD_LIMITS['height']:g} m, no two segments overlap, at most "
         f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's (409)")
 
 
@@ -96,8 +99,11 @@ class GeneratedTerrain(BaseModel):
 
     kind: str = Field(description=f"one of flat, {', '.join(terrain_courses.KINDS)}")
     seed: Whole(ge=0, le=2**31 - 1) = 0
-    options: dict[str, Finite | str | int] = Field(default_factory=dict, description="the kind's options "
-                                                   "(step_height, tread, direction, stone, gap, sigma, length, ...)")
+    options: dict[str, Any] = Field(default_factory=dict, description="the kind's options, each checked by "
+                                    "workers/model/course_options.py (its type and range; 422 naming an option the "
+                                    "kind does not take, listing those it takes): " + "; ".join(
+                                        f"{k}: {', '.join(v) or 'none'}" for k, v in OPTIONS.items()),
+                                    json_schema_extra={"additionalProperties": {"type": ["number", "string"]}})
 
 
 class TerrainRequest(BaseModel):
@@ -164,7 +170,7 @@ def resolve_terrain(ctx: Context, ref) -> tuple[Terrain, object]:
 def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: float) -> None:
     """InvalidRequest naming the field when the start (X, xdot, Y) lies over a gap or its body is not above the
     ground under it by more than the leg length l0 (the toe would be in the ground at any angle), or when the goal
-    position lies behind it."""
+    position lies behind it or beyond the terrain's last ground (no step lands there)."""
     if len(start) != 3:
         raise InvalidRequest(f"start: on a terrain the start is [X, xdot, Y] (3 numbers), got {len(start)}")
     X, _, Y = (float(v) for v in start)
@@ -178,6 +184,9 @@ def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: fl
                              f"{h:g} m at X = {X:g}), not above the leg length l0 = {l0:g} m")
     if goal_x is not None and goal_x < X:
         raise InvalidRequest(f"goal_x: {goal_x:g} m lies behind the start's X = {X:g} m")
+    end = terrain.x_range[1]
+    if goal_x is not None and goal_x > end:  # no stance lands beyond the last ground: the goal is unreachable
+        raise InvalidRequest(f"goal_x: {goal_x:g} m lies beyond the terrain's last ground, which ends at {end:g} m")
 
 
 def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
@@ -212,10 +221,44 @@ def list_terrains(ctx: Context, query: PageQuery = PageQuery()) -> TerrainsPage:
     return TerrainsPage.of(query, [_view(r) for r in recs], ctx.store.terrains.count())
 
 
-def show_terrain(ctx: Context, terrain_id: int) -> TerrainView:
-    rec = ctx.store.terrains.get_id(terrain_id)
-    if rec is None:
-        raise NotFound(f"no terrain with id {terrain_id} (GET /terrains lists them)")
+def _record(ctx: Context, ref: int | str):
+    """The stored terrain of an id or a name; NotFound naming it."""
+    rec = ctx.store.terrains.get_id(ref) if isinstance(ref, int) else ctx.store.terrains.get(ref)
+    if rec is not None:
+        return rec
+    if isinstance(ref, int):
+        raise NotFound(f"no terrain with id {ref} (GET /terrains lists them)")
+    unused = " (a preset is stored on its first use, by a plan on it)" if ref in terrain_courses.PRESETS else ""
+    raise NotFound(f"no stored terrain named {ref!r}{unused} (GET /terrains lists them)")
+
+
+def show_terrain(ctx: Context, ref: int | str) -> TerrainView:
+    """A stored terrain by its id or its name."""
+    rec = _record(ctx, ref)
     view = _view(rec, full=True)
     view.usage = ctx.store.terrains.usage(rec.id)
     return view
+
+
+class TerrainDeleted(BaseModel):
+    id: int
+    name: str | None
+    deleted: bool = True
+
+
+def delete_terrain(ctx: Context, ref: int | str) -> TerrainDeleted:
+    """Delete a stored terrain no plan or execution ran on (what ran on it names it: plans.terrain_id); Conflict
+    naming those that did, and for `flat`, the ground of every flat plan (never deleted). A preset deleted is
+    stored again on its next use."""
+    rec = _record(ctx, ref)
+    if rec.name == "flat":
+        raise Conflict("'flat' is the ground of every plan without a terrain: it is never deleted")
+    users = ctx.store.terrains.delete(rec.id)
+    if users is None:
+        raise NotFound(f"no terrain with id {rec.id} (GET /terrains lists them)")
+    if users:
+        counts = ctx.store.terrains.usage(rec.id)
+        named = "; ".join(f"{counts.get(t, len(ids))} {t} ({', '.join(map(str, ids))}"
+                          f"{', ...' if counts.get(t, 0) > len(ids) else ''})" for t, ids in users.items())
+        raise Conflict(f"terrain {rec.id}{' ' + repr(rec.name) if rec.name else ''} is used by {named}: it is kept")
+    return TerrainDeleted(id=rec.id, name=rec.name)

@@ -34,6 +34,8 @@ def test_a_plan_on_a_terrain_and_back(client, trained):
     ({"terrain": {"segments": [[0, 1, 0]] * 4097}}, "more than MAX_SEGMENTS"),
     ({"terrain": "stairs", "start": [0.0, 2.0, 0.9]}, "not above the leg length"),
     ({"terrain": "stairs", "goal_x": -3.0}, "goal_x: -3 m lies behind"),
+    ({"terrain": "stairs", "goal_x": 100.0}, "goal_x: 100 m lies beyond the terrain's last ground, which ends at 25 m"),
+    ({"terrain": {"segments": [[-2, 8, 0]]}, "goal_x": 8.5}, "beyond the terrain's last ground, which ends at 8 m"),
     ({"terrain": "stones", "start": [2.7, 2.0, 1.3]}, "lies over a gap"),
     ({"terrain": None, "goal_x": 2.0, "start": [2.0, 1.3]}, "goal_x: a goal position needs a terrain"),
 ])
@@ -97,3 +99,50 @@ def test_the_plan_page_of_a_terrain_plan_shows_its_figure(client, trained):
     assert f'<img src="{src}"' in page.text and 'on stairs' in page.text
     fig = client.get(src)
     assert fig.status_code == 200 and fig.headers["content-type"] == "image/png" and fig.content[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("generate,phrase", [
+    ({"kind": "rough", "options": {"length": 1e9}}, "generate.options.length: must lie in (-2, 100000]"),
+    ({"kind": "rough", "options": {"segment": 1e-9}}, "generate.options.segment: must lie in [0.001, 100]"),
+    ({"kind": "stairs", "options": {"length": 20000}}, "would have 39998 segments"),
+    ({"kind": "stairs", "options": {"step_height": 1e9}}, "generate.options.step_height: must lie in (0, 10]"),
+    ({"kind": "stairs", "options": {"step_height": True}}, "step_height: must be a number, got True"),
+    ({"kind": "stairs", "options": {"step_height": "0.1"}}, "step_height: must be a number, got '0.1'"),
+    ({"kind": "flat", "options": {"length": 5}}, "flat takes no option 'length'; it takes none"),
+    ({"kind": "stairs", "options": {"bogus": 1}}, "its options: step_height, tread, direction, max_flight"),
+])
+def test_generator_options_are_422_naming_them_with_nothing_stored(client, generate, phrase):
+    r = client.post("/terrains", json={"generate": generate})
+    assert r.status_code == 422 and phrase in r.json()["detail"], r.text
+    assert client.app.state.context.store.terrains.count() == 1  # flat only
+
+
+@pytest.mark.parametrize("segments,phrase", [([[0, 1, 1e308]], "height = 1e+308 m lies beyond ±1000 m"),
+                                             ([[0, 1e300, 0]], "x_end = 1e+300 m lies beyond ±1e+06 m")])
+def test_segments_beyond_the_bounds_are_422(client, segments, phrase):
+    r = client.post("/terrains", json={"segments": segments})
+    assert r.status_code == 422 and phrase in r.json()["detail"], r.text
+    assert client.app.state.context.store.terrains.count() == 1
+
+
+def test_a_terrain_by_name_and_deleted_unless_something_ran_on_it(make_client):
+    c = make_client(api_token=TOKEN)
+    t = c.post("/terrains", json={"name": "two-steps", "segments": [[-2, 1, 0], [1, 9, 0.1]]}, headers=AUTH).json()
+    assert c.get("/terrains/two-steps").json()["id"] == t["id"] == c.get(f"/terrains/{t['id']}").json()["id"]
+    missing = c.get("/terrains/stepgap")
+    assert missing.status_code == 404 and "no stored terrain named 'stepgap'" in missing.json()["detail"]
+    store = c.app.state.context.store
+    pid = store.plans.add(request={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": t["id"]},
+                          result={"found": True, "status": "found", "n_steps": 1}, policy_id=None, terrain_id=t["id"])
+    eid = store.executions.add(plan_id=pid, policy_id=None, controller="policy", n_trials=1, success_rate=1.0,
+                               parameters={}, summary={}, trials=[])
+    assert c.delete(f"/terrains/{t['id']}").status_code == 401
+    used = c.delete(f"/terrains/{t['id']}", headers=AUTH)
+    assert used.status_code == 409, used.text
+    assert f"is used by 1 plans ({pid}); 1 executions ({eid}): it is kept" in used.json()["detail"]
+    assert c.delete("/terrains/1", headers=AUTH).status_code == 409  # flat: never
+    free = c.post("/terrains", json={"segments": [[-2, 3, 0]]}, headers=AUTH).json()
+    gone = c.delete(f"/terrains/{free['id']}", headers=AUTH)
+    assert gone.status_code == 200 and gone.json() == {"id": free["id"], "name": None, "deleted": True}
+    assert c.get(f"/terrains/{free['id']}").status_code == 404 and c.get("/terrains/two-steps").status_code == 200
+    assert c.delete("/terrains/999", headers=AUTH).status_code == 404
