@@ -140,6 +140,9 @@ def register(cli: click.Group) -> None:
         req = build(executions.ExecutionRequest, robot=robot, controller=controller, trials=trials, push_sigma=push_sigma,
                     mass_factor=mass_factor, stiffness_factor=stiffness_factor, leg_factor=leg_factor, hold=hold,
                     seed=seed, plant=plant)
+        if not 0 <= trial_index < req.trials:  # refused before any trial runs or is stored
+            raise InvalidRequest(f"--trial {trial_index}: the execution runs {req.trials} trials, "
+                                 f"numbered 0 to {req.trials - 1}")
         ctx = open_ctx(db_url)
         if plan_id is None:
             preq = build(plans.plan_request, PLAN_FLAGS, robot=robot, start=parse_pair(start, "--from"),

@@ -139,3 +139,17 @@ def test_hopper_execute_under_pushes_of_an_sst_plan_of_least_energy_gives_its_ad
     assert pushed.exit_code == 0 and f"advice: {NOT_FOR_PUSHES}" in pushed.stdout, pushed.output
     still = run("execute", "--plan", plan["id"], "--trials", 1, "--hold", 0, "--plant", "fast", "--db", url)
     assert still.exit_code == 0 and "advice:" not in still.stdout  # no pushes: nothing to say
+
+
+def test_hopper_execute_refuses_a_trial_it_will_not_run_before_running_any(db, run, tmp_path):
+    url = f"sqlite:///{db}"
+    plan = json.loads(run("plan", "--from", "2,1.3", "--to", "3,1.3", *UNHURRIED, "--no-verify", "--db", url,
+                          "--json").stdout)
+    con = sqlite3.connect(db)
+    before = con.execute("SELECT count(*) FROM executions").fetchone()[0]
+    for index in (2, -1):
+        res = run("execute", "--plan", plan["id"], "--trials", 2, "--hold", 0, "--plant", "fast",
+                  "--animate", tmp_path / "x.gif", "--trial", index, "--db", url)
+        assert res.exit_code == 2 and f"--trial {index}: the execution runs 2 trials" in res.stderr, res.output
+    assert con.execute("SELECT count(*) FROM executions").fetchone()[0] == before  # nothing ran, nothing stored
+    assert not (tmp_path / "x.gif").exists()
