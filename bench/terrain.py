@@ -113,7 +113,7 @@ def trial(task) -> dict:
                   push_sigma=sigma, goal_x=cfg["goal_x"])
     t = ex.trial(0, course)
     return {"key": key, "success": t.success,
-            "failure": t.failure or ("pushed out" if t.reason.startswith("pushed") else None), "steps": t.steps,
+            "failure": t.failure, "steps": t.steps,
             "ms": [round(r.solve_ms, 4) for r in t.records], "energy": t.energy, "distance": t.distance,
             "modes": [r.law_mode for r in t.records if getattr(r, "law_mode", None)],
             "wall_s": round(time.perf_counter() - t0, 3)}

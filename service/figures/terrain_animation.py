@@ -31,7 +31,7 @@ def _descent_frames(r, terrain, params, fps: float, k: int) -> list[Frame]:
     theta = float(r.control[0])
     out = descend(terrain, r.apex, theta, params)
     label = step_label(k, r)
-    if out.status not in (DescentStatus.TRIPPED, DescentStatus.MISSED):  # recorded as failed: its flight to l0
+    if out.status not in (DescentStatus.TRIPPED, DescentStatus.MISSED, DescentStatus.OFF_END):  # failed: to l0
         t_end, mark = float(np.sqrt(2.0 * params.l0 / params.g)), None
     else:
         t_end, mark = out.time, (out.x, out.height)

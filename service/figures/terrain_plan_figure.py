@@ -170,8 +170,9 @@ def terrain_execution_figure_png(plan, terrain, trials, title: str = "", dpi: in
     ax.grid(alpha=0.25)
     ends: dict[str, int] = {}
     for t in trials:
-        key = "reached the goal" if t.success else (t.failure or ("pushed out" if t.reason.startswith("pushed")
-                                                                  else "other"))
+        # a push's failure was stored as null before it had its name
+        key = "reached the goal" if t.success else (t.failure or ("pushed out of the valid states"
+                                                                  if t.reason.startswith("pushed") else "other"))
         ends[key] = ends.get(key, 0) + 1
     names = sorted(ends, key=lambda k: (k != "reached the goal", k))
     axf.barh(names, [ends[k] for k in names], color=[ROA if k == "reached the goal" else FOOT for k in names])

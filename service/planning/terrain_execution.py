@@ -11,8 +11,9 @@ ground, sigma in the robot's ellipse units. What a controller measures of it:
   ignores the terrain knows. That relative state is also the one recorded as `state`, checked for validity
   (the box, above l0) and measured against the goal.
 
-A step whose toe trips or misses ends the trial as a failure with the descent's reason (`failure` "tripped"
-or "missed"; a flat step's failure with its status). After the plan's steps the goal's cycle is held. With a
+A step whose toe trips, misses or runs off the end of the ground ends the trial as a failure with the descent's
+reason (`failure` "tripped", "missed" or "off the end"; a flat step's failure with its status); a push out of the
+valid states: "pushed out of the valid states", the flat summary's name. After the plan's steps the goal's cycle is held. With a
 goal position goal_x, a trial succeeds when an apex at X >= goal_x has V(x; goal) <= GOAL_V relative to the
 ground it stood on, holding for at most max_steps steps in all; without one (None), as on flat ground: success
 at the plan's end, up to `hold` steps more. On the terrain `flat` without a goal position a trial is the flat
@@ -45,8 +46,9 @@ class TerrainStep(ExecutedStep):
 
 
 class TerrainTrial(Trial):
-    failure: str | None = Field(None, description="the failed step's kind: tripped, missed, a flat step's status, "
-                                "or 'step limit'")
+    failure: str | None = Field(None, description="why the trial failed, the summary's failures key: the failed "
+                                "step's kind (tripped, missed, off the end, a flat step's status), 'pushed out of the "
+                                "valid states', 'left the valid states', 'start over a gap' or 'step limit'")
     start_x: float
     end_x: float = Field(description="X at the last apex reached")
     energy: float = Field(0.0, description="the trial's energy (J), every step's")
@@ -93,7 +95,7 @@ def terrain_trial(ex, index: int, seed: int) -> TerrainTrial:
         x_meas = (apex[1], apex[2] - h)
         if not ex.valid(x_meas):  # a push, or a step (its apex relative to the ground it landed on)
             if push != (0.0, 0.0):
-                reason = f"pushed to {ex.valid.explain(x_meas)}"
+                reason, failure = f"pushed to {ex.valid.explain(x_meas)}", "pushed out of the valid states"
             else:
                 reason, failure = f"left the valid states: {ex.valid.explain(x_meas)}", "left the valid states"
             end_state = x_meas

@@ -17,11 +17,12 @@ cell (segment or gap) in the order the toe crosses them, each in closed form:
 - TRIPPED: the toe reaches the vertical face of a segment before its top: crossing into segment j at its
   near end (x_start_j moving forward, x_end_j moving backward) with y_toe < h_j. Only a higher segment has
   such a face (the toe is above the ground it leaves). Reported at the face: (its x, the toe's height).
-- MISSED: while strictly over a gap, the toe goes below the height of both neighbours of the gap (below
-  min(h_left, h_right); a gap before the first or after the last segment has one neighbour, its height): it
-  is in the hole and can land on neither side. Reported at the moment it passes that height. A toe over a
-  gap that meets the face of the segment ahead while still above the lower neighbour has TRIPPED; a toe
-  that crosses the gap above the segment ahead lands on it as usual.
+- MISSED: while strictly over a gap between two segments, the toe goes below the height of both its
+  neighbours (below min(h_left, h_right)): it is in the hole and can land on neither side. Reported at the
+  moment it passes that height. A toe over a gap that meets the face of the segment ahead while still above
+  the lower neighbour has TRIPPED; a toe that crosses the gap above the segment ahead lands on it as usual.
+- OFF_END: the same beyond the terrain's ground (after its last segment, or before its first going back; the
+  one neighbour's height): the course ended under the toe, no gap opened in it.
 - TOE_BELOW_GROUND: at the apex the toe is already at or below the ground under it (y_toe(0) <= h): the
   flat model's APEX_BELOW_TOUCHDOWN (Y - h <= l0 cos theta) on that segment. Over a gap, a toe already
   below both neighbours at the apex has MISSED at t = 0.
@@ -52,6 +53,7 @@ class DescentStatus(IntEnum):
     TRIPPED = 1
     MISSED = 2
     TOE_BELOW_GROUND = 3
+    OFF_END = 4
 
     @property
     def reason(self) -> str:
@@ -64,13 +66,16 @@ _REASONS = {
     DescentStatus.MISSED: "missed: the toe descended over a gap below both of its neighbours' heights",
     DescentStatus.TOE_BELOW_GROUND: "the toe is at or below the ground under it at the apex "
                                     "(apex at or below the touchdown height l0*cos(theta) above that ground)",
+    DescentStatus.OFF_END: "off the end: the toe descended beyond the terrain's ground (past its last segment "
+                           "or before its first)",
 }
 
 # Kernel status codes, equal to DescentStatus (tests check it).
-_TOUCHDOWN, _TRIPPED, _MISSED, _TOE_BELOW = 0, 1, 2, 3
+_TOUCHDOWN, _TRIPPED, _MISSED, _TOE_BELOW, _OFF_END = 0, 1, 2, 3, 4
 
 # Output columns: the event's x, height (the ground's for a touchdown, the toe's otherwise), time from the
-# apex, the segment index (-1 for a miss), the relative apex height Y - h (NaN unless on a segment).
+# apex, the segment index (-1 for a miss or off the end), the relative apex height Y - h (NaN unless on a
+# segment).
 OUT_X, OUT_H, OUT_T, OUT_SEGMENT, OUT_REL_Y = range(5)
 N_OUT = 5
 
@@ -159,13 +164,13 @@ def descend_one(X, xdot, Y, theta, l0, g, starts, ends, heights, out):
             t_miss = max(fall_time(y0 - h_min, g), t_in)
             if t_miss < t_out:
                 xm, ym = toe_position(X, xdot, Y, theta, l0, g, t_miss)
-                return _finish(out, xm, ym, t_miss, -1, math.nan, _MISSED)
+                return _finish(out, xm, ym, t_miss, -1, math.nan, _OFF_END if gap == 0 or gap == n else _MISSED)
             y_edge = y0 - 0.5 * g * t_out * t_out
             if y_edge < heights[ahead]:
                 return _finish(out, edge, y_edge, t_out, ahead, math.nan, _TRIPPED)
             seg, gap, t_in = ahead, -1, t_out
-    # not reachable: the last cell either way is an unbounded gap, where the toe always misses
-    return _finish(out, math.nan, math.nan, math.nan, -1, math.nan, _MISSED)
+    # not reachable: the last cell either way is the unbounded gap beyond the ground, where the toe always ends
+    return _finish(out, math.nan, math.nan, math.nan, -1, math.nan, _OFF_END)
 
 
 @njit(cache=True, error_model="numpy")
@@ -178,8 +183,8 @@ def descend_rows(states, thetas, l0, g, starts, ends, heights, out, status):
 @dataclass(frozen=True, slots=True)
 class DescentOutcome:
     """One descent: its status, the event's x and height (for a touchdown the foothold (x, h); otherwise where
-    the toe tripped or missed), the time from the apex (s), the segment index (-1 for a miss) and the relative
-    apex height Y - h (the flat model's y; NaN unless the toe is on a segment)."""
+    the toe tripped, missed or ran off the end), the time from the apex (s), the segment index (-1 for a miss
+    or off the end) and the relative apex height Y - h (the flat model's y; NaN unless the toe is on a segment)."""
 
     status: DescentStatus
     x: float

@@ -4,7 +4,7 @@ The state is (X, xdot, Y): the body's horizontal position, its speed and its hei
 the apex. With the control u = (theta, P_c, P_r):
 
 1. the descent (workers.model.descent) from (X, xdot, Y) with the leg at theta finds the foothold (x_f, h)
-   on the segment under the toe, or fails (TRIPPED, MISSED);
+   on the segment under the toe, or fails (TRIPPED, MISSED, OFF_END);
 2. the stance is the paper's on that foothold, in coordinates relative to it: the flat step from the apex
    (xdot, Y - h) with u gives the next apex (xdot', y') and the distance D, apex to apex (the flat step's D
    includes the fall: its body starts at -l0 sin(theta) from the foot, so X + D is measured from X);
@@ -41,9 +41,10 @@ NO_STEP = -1
 
 
 def _kind(descent: DescentStatus, step: int) -> str:
-    """The short name of an outcome: "ok", "tripped", "missed" or the flat StepStatus's name in lower case."""
-    if descent in (DescentStatus.TRIPPED, DescentStatus.MISSED):
-        return descent.name.lower()
+    """The short name of an outcome: "ok", "tripped", "missed", "off the end" or the flat StepStatus's name in
+    lower case."""
+    if descent in (DescentStatus.TRIPPED, DescentStatus.MISSED, DescentStatus.OFF_END):
+        return "off the end" if descent == DescentStatus.OFF_END else descent.name.lower()
     return StepStatus(step).name.lower()
 
 

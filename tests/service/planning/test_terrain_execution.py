@@ -57,20 +57,23 @@ def test_on_flat_ground_an_execution_is_the_flat_executors(plan, controller, pla
         for r, s in zip(x.records, y.records):
             assert [getattr(r, f) for f in STEP_FIELDS] == [getattr(s, f) for f in STEP_FIELDS]
             assert s.apex[0] >= -1.5 and s.apex[1:] == (r.state[0], r.state[1])  # X forward, Y the flat y on 0
-    if sigma == 2.0:  # pushes out of the valid states end both alike
+    if sigma == 2.0:  # pushes out of the valid states end both alike, the trial's failure the summary's key
         assert any(t.reason.startswith("pushed") for t in tb)
+        assert all(t.failure == "pushed out of the valid states" for t in tb if t.reason.startswith("pushed"))
+        assert b.failures == {"pushed out of the valid states": sum(t.reason.startswith("pushed") for t in tb)}
 
 
 def _toe_lands_at(u, state=(0.0, *START)):
     return make_terrain_propagator(flat(), "fast").propagate(state, u).foothold[0]
 
 
-def test_a_trip_or_a_miss_ends_a_trial_with_the_descents_reason(plan):
+def test_a_trip_a_miss_or_the_courses_end_ends_a_trial_with_the_descents_reason(plan):
     u = plan.steps[0].control
     x_f = _toe_lands_at(u)
     riser = Terrain(((-2.0, x_f - 0.05, 0.0), (x_f - 0.05, 30.0, 0.15)))  # its toe is ~6 cm up 5 cm before x_f
     hole = Terrain(((-2.0, x_f - 0.3, 0.0), (x_f + 0.3, 30.0, 0.0)))
-    for terrain, kind in ((riser, "tripped"), (hole, "missed")):
+    ends = Terrain(((-2.0, x_f - 0.3, 0.0),))  # the course ends 30 cm before the toe comes down
+    for terrain, kind in ((riser, "tripped"), (hole, "missed"), (ends, "off the end")):
         ex = Executor(make_terrain_controller("open-loop", None, GOAL, terrain), plan, (0.0, *START), GOAL,
                       plant=Plant("fast", terrain=terrain))
         summary, trials = ex.run(2, seed=0)
@@ -135,7 +138,7 @@ def test_every_controller_runs_on_a_terrain_plant(plan):
                       plant=Plant("fast", terrain=terrain), push_sigma=0.1, goal_x=6.0)
         t = ex.trial(0, 1)
         assert t.success or t.reason, name
-        assert t.success == (not t.reason) and (t.failure is None) == (t.success or t.reason.startswith("pushed"))
+        assert t.success == (not t.reason) and (t.failure is None) == t.success  # a failure always says why
         assert all(r.apex is not None for r in t.records) and t.records[0].phase == "plan"
         if name in TERRAIN_CONTROLLERS:
             assert t.success, (name, t.reason)

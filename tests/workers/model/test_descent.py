@@ -46,8 +46,9 @@ def simulate(segs, X, xdot, Y, theta, dt=DT):
     near = ((np.abs(x[: k + 1, None] - corners_x) < margin) & (np.abs(y[: k + 1, None] - corners_y) < margin)).any()
     under0 = over[0] & (np.abs(y[0] - h) < margin)
     near = bool(near or under0.any())
-    if missed[k]:
-        return DescentStatus.MISSED, k * dt, x[k], -1, near
+    if missed[k]:  # beyond every block: the terrain ended under the toe
+        beyond = x[k] > e.max() or x[k] < s.min()
+        return DescentStatus.OFF_END if beyond else DescentStatus.MISSED, k * dt, x[k], -1, near
     i = int(np.flatnonzero(inside[k])[np.argmax(h[inside[k]])])
     if k == 0:
         return DescentStatus.TOE_BELOW_GROUND, 0.0, x[0], i, near
@@ -104,7 +105,8 @@ def test_descent_agrees_with_a_time_stepped_toe():
 
 
 def test_kernel_codes_equal_the_enum():
-    assert (descent._TOUCHDOWN, descent._TRIPPED, descent._MISSED, descent._TOE_BELOW) == tuple(DescentStatus)
+    assert (descent._TOUCHDOWN, descent._TRIPPED, descent._MISSED, descent._TOE_BELOW,
+            descent._OFF_END) == tuple(DescentStatus)
     assert all(s.reason for s in DescentStatus)
 
 
@@ -151,9 +153,13 @@ def test_examples_of_each_outcome():
     d = descend(stones, (0.1, 1.0, L0 + 0.05), 0.0)
     assert d.status == DescentStatus.MISSED and d.segment == -1
     assert d.time == pytest.approx(math.sqrt(2 * 0.05 / G)) and d.height == pytest.approx(0.0)
-    # straight down over a gap: missed; over the end of the terrain too
+    # straight down over a gap: missed; beyond the terrain's last ground (or before its first): off the end
     assert descend(stones, (0.3, 0.0, 1.5), 0.0).status == DescentStatus.MISSED
-    assert descend(stones, (7.0, 0.0, 1.5), 0.0).status == DescentStatus.MISSED
+    d = descend(stones, (7.0, 0.0, 1.5), 0.0)
+    assert d.status == DescentStatus.OFF_END and d.segment == -1 and d.height == pytest.approx(0.2)
+    assert descend(stones, (-6.0, 0.0, 1.5), 0.0).status == DescentStatus.OFF_END
+    d = descend(stones, (4.8, 2.0, 1.5), 0.0)  # flies on past the end at 5 m
+    assert d.status == DescentStatus.OFF_END and d.x > 5.0
     # the toe at the apex below the ground under it
     d = descend(stones, (1.0, 1.0, L0 + 0.1), 0.0)
     assert d.status == DescentStatus.TOE_BELOW_GROUND and d.segment == 1 and d.relative_y == pytest.approx(L0 - 0.1)
