@@ -126,6 +126,8 @@ def register(cli: click.Group) -> None:
     @click.option("--hold", type=int, help="steps on the goal's cycle after the plan (default 3)")
     @click.option("--seed", type=int, help="seed of the pushes (default 0)")
     @click.option("--plant", type=click.Choice(["reference", "fast"]), help="default reference (the accurate path)")
+    @click.option("--nmpc-budget-ms", type=float, help="with --controller nmpc: its time per decision (ms, default 2, "
+                  "0.5 to 100)")
     @policy_option
     @db_option
     @output_option("--plot", "plot_path", help="draw V per step and the trials' states (PNG)")
@@ -133,13 +135,16 @@ def register(cli: click.Group) -> None:
     @click.option("--trial", "trial_index", type=int, default=0, show_default=True, help="the trial --animate shows")
     @json_option
     def execute(robot, plan_id, start, goal, planner, plan_seed, controller, trials, push_sigma, mass_factor, stiffness_factor,
-                leg_factor, hold, seed, plant, policy, db_url, plot_path, gif_path, trial_index, as_json) -> None:
+                leg_factor, hold, seed, plant, nmpc_budget_ms, policy, db_url, plot_path, gif_path, trial_index,
+                as_json) -> None:
         """Execute a plan on a plant, against pushes and model error: the policy closes the loop at every apex."""
         if (plan_id is None) == (start is None or goal is None):
             raise InvalidRequest("give --plan ID, or --from X,Y --to X,Y to plan first")
-        req = build(executions.ExecutionRequest, robot=robot, controller=controller, trials=trials, push_sigma=push_sigma,
+        req = build(executions.ExecutionRequest, {"controller_options": "--nmpc-budget-ms"}, robot=robot,
+                    controller=controller, trials=trials, push_sigma=push_sigma,
                     mass_factor=mass_factor, stiffness_factor=stiffness_factor, leg_factor=leg_factor, hold=hold,
-                    seed=seed, plant=plant)
+                    seed=seed, plant=plant,
+                    controller_options=None if nmpc_budget_ms is None else {"budget_ms": nmpc_budget_ms})
         if not 0 <= trial_index < req.trials:  # refused before any trial runs or is stored
             raise InvalidRequest(f"--trial {trial_index}: the execution runs {req.trials} trials, "
                                  f"numbered 0 to {req.trials - 1}")

@@ -35,7 +35,7 @@ from service.usecases.job_views import JobView
 from service.usecases.plans import execution_advice
 from service.usecases.robots import RobotName, require_robot, robot_id_of
 from service.usecases.stored_plans import plan_robot, plan_terrain, replanning_config, stored_plan
-from service.usecases.terrain_executions import (TERRAIN_LAWS_HELP, AnyTrial, check_controller,
+from service.usecases.terrain_executions import (TERRAIN_LAWS_HELP, AnyTrial, ControllerOptions, check_controller,
                                                  terrain_execution_figure, terrain_executor)
 from workers.model.robot import PAPER, Robot
 
@@ -67,6 +67,7 @@ class ExecutionRequest(BaseModel):
                                        "bound, else the smallest V_k+1); online-replan: online, replanning as replan; "
                                        "online-adaptive: online on the plant's m and k estimated from the trial's "
                                        "steps so far" + TERRAIN_LAWS_HELP)
+    controller_options: ControllerOptions | None = Field(None, description="the law's options: budget_ms (nmpc)")
     trials: Whole(ge=1, le=1000) = Field(50, description="seeded trials, each with its own pushes")
     push_sigma: Finite = Field(0.0, ge=0.0, le=2.0, description="push before every step, in ellipse units "
                                "(1: to the edge of a region of attraction)")
@@ -134,7 +135,7 @@ def _checked(ctx: Context, plan_id: int, req: ExecutionRequest):
             raise Conflict(f"plan {plan_id} was made for the robot {plan_robot(ctx.store, rec).name!r}, not "
                            f"{robot.name!r}: a plan is executed on its own robot (leave robot out, or plan for "
                            f"{robot.name!r})")
-    check_controller(req.controller, rec)
+    check_controller(req.controller, rec, req.controller_options)
     return rec, plan, replanning_config(ctx.store, rec)
 
 

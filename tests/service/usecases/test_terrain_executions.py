@@ -91,3 +91,21 @@ def test_a_terrain_executions_figure_draws_its_trials_over_the_terrain(ctx, stai
     assert _png_size(a) == _png_size(b) == (15 * 100, int(4.8 * 100)) and a != b
     gifs = [executions.execution_animation(ctx, e.id, 0) for e in (blind, aware)]  # over the terrain (a 409 once)
     assert all(g[:6] == b"GIF89a" for g in gifs) and gifs[0] != gifs[1]
+
+
+def test_the_nmpcs_time_per_decision_is_the_requests_and_stored_with_it(ctx, stairs_plan):
+    from pydantic import ValidationError
+
+    ex = executions.execute_plan(ctx, stairs_plan.id, executions.ExecutionRequest(
+        plant="fast", trials=1, controller="nmpc", controller_options={"budget_ms": 30.0}))
+    solved = [r for r in ex.trials[0].records if r.law_mode == "solved"]
+    # it weighs pairs until its budget is spent: every solved decision took at least that long (default 2 ms)
+    assert solved and min(r.solve_ms for r in solved) >= 30.0
+    assert ctx.store.executions.get(ex.id).parameters["controller_options"] == {"budget_ms": 30.0}
+    before = ctx.store.executions.count()
+    for bad in (0.1, 1000.0, True, "5"):
+        with pytest.raises(ValidationError, match="budget_ms"):
+            executions.ExecutionRequest(controller="nmpc", controller_options={"budget_ms": bad})
+    with pytest.raises(InvalidRequest, match="controller_options.budget_ms: the time per decision of nmpc only"):
+        _run(ctx, stairs_plan.id, controller="online-foothold", controller_options={"budget_ms": 5.0})
+    assert ctx.store.executions.count() == before
