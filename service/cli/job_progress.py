@@ -146,3 +146,23 @@ def follow_runner(ctx, job_id: int) -> bool:
     if job.status == JobStatus.CANCELLED:
         raise Conflict(f"job {job_id} was cancelled; its rows are kept (resume it to finish)")
     return True
+
+
+def run_chained(ctx, job_id: int, what: str, *, here: bool) -> str:
+    """A job another one queued (the funnels after a training): handed to a live runner unless `here`, as
+    `hopper optimise` does; else claimed for this process (compare-and-set: a runner that polled first keeps
+    it, and is followed) and run here. Says which on stderr; returns it ("ran here" or "ran on <runner>")."""
+    from service.usecases.runners import live_runner
+    from workers.jobs import driver_name
+
+    runner = None if here else live_runner(ctx)
+    if runner is None and ctx.store.jobs.claim(job_id, runner=driver_name()):  # the name its driver beats with
+        click.echo(f"job {job_id}: {what}, running here", err=True)
+        run_with_progress(ctx, job_id, resume=f"hopper jobs resume {job_id}", infeasible=False)
+        return "ran here"
+    name = runner.name if runner is not None else ctx.store.jobs.require(job_id).runner
+    click.echo(f"job {job_id}: {what}, handed to {name}", err=True)
+    if follow_runner(ctx, job_id):
+        return f"ran on {name}"
+    run_with_progress(ctx, job_id, resume=f"hopper jobs resume {job_id}", infeasible=False)
+    return "ran here (its runner did not finish it)"

@@ -88,17 +88,19 @@ def register(cli: click.Group) -> None:
     @click.option("--cpus", type=int, help="threads for the fit (default: the CPUs it may use); the fit is the same")
     @click.option("--checkpoint-dir", help="where checkpoint files go (default: $HOPPER_CHECKPOINT_DIR or ./checkpoints)")
     @click.option("--funnels/--no-funnels", "verify_funnels", default=True, show_default=True,
-                  help="then verify the new policy's funnels (c* per fixed point of its table: a funnels job, run here)")
+                  help="then verify the new policy's funnels (c* per fixed point of its table: a funnels job, handed "
+                  "to a job runner up for this store, else run here)")
     @click.option("--funnel-samples", type=int, help="states sampled per fixed point by that verification (default 2000)")
     @click.option("--funnel-method", type=click.Choice(["hybrid", "reference"]),
                   help="the path that verification steps its states on (default hybrid: the reference path where it "
                        "decides; reference: on every state, as before, the same c*)")
+    @click.option("--here", is_flag=True, help="run the funnels job here even when a job runner is up")
     @json_option
     def train(robot, job_ids, db_url, seed, epochs, ensemble, sample, cpus, checkpoint_dir, verify_funnels, funnel_samples,
-              funnel_method, as_json) -> None:
+              funnel_method, here, as_json) -> None:
         """Fit the policy u = f(x_i, x_k) to the stored table, validate it (Fig. 5), store it; then verify its
         funnels (`hopper validate --funnels` shows them)."""
-        from service.cli.jobs import run_with_progress
+        from service.cli.job_progress import run_chained
         from service.runner.drivers import run_job
 
         ctx = open_ctx(db_url, checkpoint_dir=checkpoint_dir)
@@ -107,11 +109,11 @@ def register(cli: click.Group) -> None:
                     funnel_method=funnel_method)
         job = jobs.submit_train(ctx, req, run_here=True)
         out = run_job(ctx, job.id, log=lambda m: click.echo(m, err=True))
+        ran = None
         if out.funnels_job_id is not None:
-            run_with_progress(ctx, out.funnels_job_id, resume=f"hopper jobs resume {out.funnels_job_id}",
-                              infeasible=False)
+            ran = run_chained(ctx, out.funnels_job_id, f"the funnels of policy {out.policy_id}", here=here)
         if as_json:
-            return echo_json({"job_id": job.id, **out.__dict__})
+            return echo_json({"job_id": job.id, **out.__dict__, "funnels_ran": ran})
         click.echo(f"policy {out.policy_id} (sha256 {out.sha256[:12]}...) trained on {out.n_rows} rows of jobs "
                    f"{out.job_ids} in {out.train_seconds:.1f} s; loss {out.loss['final']:.2e} "
                    f"(predicting the mean: {out.loss['mse_of_mean']:.2e}); checkpoint {out.path}")
