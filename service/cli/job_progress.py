@@ -152,11 +152,13 @@ def run_chained(ctx, job_id: int, what: str, *, here: bool) -> str:
     """A job another one queued (the funnels after a training): handed to a live runner unless `here`, as
     `hopper optimise` does; else claimed for this process (compare-and-set: a runner that polled first keeps
     it, and is followed) and run here. Says which on stderr; returns it ("ran here" or "ran on <runner>")."""
+    import socket
+
     from service.usecases.runners import live_runner
-    from workers.jobs import driver_name
 
     runner = None if here else live_runner(ctx)
-    if runner is None and ctx.store.jobs.claim(job_id, runner=driver_name()):  # the name its driver beats with
+    me = f"{socket.gethostname()}/{os.getpid()}"  # the name its driver here beats with (workers.jobs.driver_name)
+    if runner is None and ctx.store.jobs.claim(job_id, runner=me):
         click.echo(f"job {job_id}: {what}, running here", err=True)
         run_with_progress(ctx, job_id, resume=f"hopper jobs resume {job_id}", infeasible=False)
         return "ran here"
