@@ -104,7 +104,9 @@ def test_one_reference_step_of_the_image_is_the_papers_table_row_mapped(paper_ta
         _, w = step_reference(*x, *u, PAPER.params)
         assert v["next_xdot"] / UNITS.speed == pytest.approx(w["next_xdot"], abs=1e-10)
         assert v["next_y"] / UNITS.length == pytest.approx(w["next_y"], abs=1e-10)
-        assert v["mcot"] == pytest.approx(w["mcot"], rel=1e-9)
+        # MCOT sums the stance's energies, integrated adaptively: in other units the step sequence differs. With
+        # scipy 1.17.1 the two agree within 4.3e-8 relative over all 735 rows (3.5e-9 on these), 1e-9 before.
+        assert v["mcot"] == pytest.approx(w["mcot"], rel=1e-7)
         assert v["distance"] / UNITS.length == pytest.approx(w["distance"], rel=1e-9)
 
 
