@@ -23,7 +23,8 @@ from workers.model import terrain_courses
 from workers.model.course_options import OPTIONS
 from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
 
-TerrainName = Annotated[str, StringConstraints(pattern=r"^[a-z0-9][a-z0-9_-]{0,59}$")]
+# not digits only: /terrains/{id} reads digits as an id, so such a name could not be opened by name
+TerrainName = Annotated[str, StringConstraints(pattern=r"^([a-z]|[0-9]+[a-z_-])[a-z0-9_-]*$", max_length=60)]
 #: The schema of the segments (what a JSON Schema can say of them; Terrain says the rest, naming the segment).
 SEGMENTS_SCHEMA = {"type": "array", "minItems": 1, "items": {"type": "array", "minItems": 3, "maxItems": 3,
                                                             "items": {"type": "number"}}}
@@ -111,7 +112,7 @@ class TerrainRequest(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    name: TerrainName | None = Field(None, description="1-60 lower-case letters, digits, '-' or '_' (not a preset's)")
+    name: TerrainName | None = Field(None, description="1-60 lower-case letters, digits, '-' or '_', not digits only (not a preset's)")
     segments: list[Any] | None = Field(None, description=SEGMENTS_DESCRIPTION, examples=[[[-2.0, 2.0, 0.0]]])
     generate: GeneratedTerrain | None = None
     description: Annotated[str, StringConstraints(max_length=2000)] | None = None

@@ -36,6 +36,13 @@ def delete_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainDeleted:
     return terrains.delete_terrain(ctx, terrain_id)
 
 
+# by name as well: each of the two paths then answers the same methods (GET, DELETE), as its Allow header says
+@router.delete("/{name}", response_model=terrains.TerrainDeleted, responses=responses(404, 409, 422),
+               **WRITE_ROUTE, summary="Delete a terrain by its name (as by its id)")
+def delete_terrain_by_name(name: Annotated[terrains.TerrainName, Path()], ctx: ContextDep) -> terrains.TerrainDeleted:
+    return terrains.delete_terrain(ctx, name)
+
+
 @router.post("", status_code=201, response_model=terrains.TerrainView,
              responses=responses(409, 413, 422, 503, rules=terrains.RULE),
              **WRITE_ROUTE, summary="Store a terrain: its segments or a generated course, named or not")

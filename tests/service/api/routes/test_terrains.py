@@ -146,3 +146,9 @@ def test_a_terrain_by_name_and_deleted_unless_something_ran_on_it(make_client):
     assert gone.status_code == 200 and gone.json() == {"id": free["id"], "name": None, "deleted": True}
     assert c.get(f"/terrains/{free['id']}").status_code == 404 and c.get("/terrains/two-steps").status_code == 200
     assert c.delete("/terrains/999", headers=AUTH).status_code == 404
+    # by name, as by id: the same answers
+    assert c.delete("/terrains/two-steps", headers=AUTH).status_code == 409
+    assert c.delete("/terrains/flat", headers=AUTH).status_code == 409
+    assert c.delete("/terrains/stepgap", headers=AUTH).status_code == 404
+    named = c.post("/terrains", json={"name": "spare", "segments": [[-2, 3, 0]]}, headers=AUTH).json()
+    assert c.delete("/terrains/spare", headers=AUTH).json() == {"id": named["id"], "name": "spare", "deleted": True}
