@@ -196,16 +196,7 @@ def fit_full_batch(layers, act, config, rows):
         sched.step()
         history.append(float(loss.detach()))
     if config.lbfgs_iterations:
-        lbfgs = torch.optim.LBFGS(layers.parameters(), lr=1.0, max_iter=config.lbfgs_iterations, history_size=50,
-                                  tolerance_grad=1e-12, tolerance_change=1e-15, line_search_fn="strong_wolfe")
-
-        def closure():
-            lbfgs.zero_grad()
-            loss = _objective(layers, act, config, rows)
-            loss.backward()
-            return loss
-
-        lbfgs.step(closure)
+        _lbfgs(layers, act, config, rows, None, config.lbfgs_iterations)
         with torch.no_grad():
             history.append(float(_objective(layers, act, config, rows)))
     tensors = {f"layers.{j}.{k}": v.detach().numpy().copy() for j, layer in enumerate(layers)
