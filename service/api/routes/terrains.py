@@ -10,6 +10,11 @@ from service.usecases.fields import Id, PageQuery
 
 router = APIRouter(prefix="/terrains", tags=["terrains"])
 
+#: A name in the path is any text up to a name's length: one no terrain can have (say "None", upper case) is
+#: simply not found (404 naming it), as a well-formed name nobody stored is. Its pattern is checked where a
+#: name is given to a terrain (POST /terrains), not where one is looked up.
+PathName = Annotated[str, Path(min_length=1, max_length=60, description="a stored terrain's name")]
+
 
 @router.get("", response_model=terrains.TerrainsPage, responses=responses(422),
             summary="Stored terrains (flat, the presets used so far, those sent with plans or added)")
@@ -25,7 +30,7 @@ def get_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainView:
 
 @router.get("/{name}", response_model=terrains.TerrainView, responses=responses(404, 422),
             summary="One terrain by its name (a preset's once a plan used it)")
-def get_terrain_by_name(name: Annotated[terrains.TerrainName, Path()], ctx: ContextDep) -> terrains.TerrainView:
+def get_terrain_by_name(name: PathName, ctx: ContextDep) -> terrains.TerrainView:
     return terrains.show_terrain(ctx, name)
 
 
@@ -39,7 +44,7 @@ def delete_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainDeleted:
 # by name as well: each of the two paths then answers the same methods (GET, DELETE), as its Allow header says
 @router.delete("/{name}", response_model=terrains.TerrainDeleted, responses=responses(404, 409, 422),
                **WRITE_ROUTE, summary="Delete a terrain by its name (as by its id)")
-def delete_terrain_by_name(name: Annotated[terrains.TerrainName, Path()], ctx: ContextDep) -> terrains.TerrainDeleted:
+def delete_terrain_by_name(name: PathName, ctx: ContextDep) -> terrains.TerrainDeleted:
     return terrains.delete_terrain(ctx, name)
 
 
