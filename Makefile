@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml
 # their number of tests, which put one-test files of minutes (the compose stack) at the end.
 TEST_WORKERS ?= 2
 test: venv
-	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder --durations=40
 
 test-fast: venv
 	$(PY) -m pytest -m "not slow"
