@@ -3,7 +3,7 @@
     .venv/bin/python -m bench.terrain [--courses 200] [--processes 2] [--plant reference|fast] [--sigmas 0,0.2]
                                       [--families stairs,stones,rough] [--methods blind,plan-feedback,...]
                                       [--planner rrt-goal] [--plan-nodes 1000] [--state PATH]
-                                      [--figure docs/figures/terrain.png] [--publish] [--db URL]
+                                      [--cells all|targets] [--figure docs/figures/terrain.png] [--publish] [--db URL]
 
 Families and levels: stairs (flights up and down, or --stairs-direction up or down; step height 0.05, 0.1, 0.15,
 0.2 m; tread 0.5 m), stepping stones (stones 0.6 m, gap 0.1, 0.2, 0.3, 0.5 m), rough ground (0.25 m segments,
@@ -53,7 +53,7 @@ import numpy as np
 from bench._common import open_store, policy, publish
 from bench.terrain_plans import (DEFAULT_PLAN_NODES, DEFAULT_PLANNER, NO_PLAN, PLAN_METHODS, controller_name,
                                  followed, plan_course, plan_key)
-from bench.terrain_report import FAMILIES, figure, report
+from bench.terrain_report import FAMILIES, TARGETS, figure, report
 
 METHODS = ("blind", "plan-feedback", "online-foothold", "plan-foothold", "nmpc")
 CALIBRATION_SEED = 1_000_000
@@ -173,6 +173,9 @@ def main() -> None:
     ap.add_argument("--goal-x", type=float, default=20.0)
     ap.add_argument("--stairs-direction", choices=("updown", "up", "down"), default="updown",
                     help="the stairs' flights (up and down ignore the course's seed: only the pushes differ)")
+    ap.add_argument("--cells", choices=("all", "targets"), default="all",
+                    help="targets: only the issue's target cells (family, level, push sigma; terrain_report.TARGETS), "
+                         "e.g. to run those on more courses than the rest")
     ap.add_argument("--nmpc-budget-ms", type=float, help="default: the foothold-aware law's mean, calibrated")
     ap.add_argument("--state", default="terrain-bench.jsonl", help="the resumable results file")
     ap.add_argument("--figure", help="success against difficulty (PNG), e.g. docs/figures/terrain.png")
@@ -209,14 +212,17 @@ def main() -> None:
         state.write_text(json.dumps({"meta": cfg}) + "\n")
     print(f"NMPC budget {cfg['nmpc_budget_ms']:.2f} ms a decision; {len(done)} trials and {len(plans)} plans "
           f"already in {state}", flush=True)
-    grid = [(f, lv, c) for f in families for lv in FAMILIES[f][2] for c in range(args.courses)]
+    wanted = (lambda f, lv, s: True) if args.cells == "all" else (lambda f, lv, s: (f, lv, s) in TARGETS)
+    grid = [(f, lv, c) for f in families for lv in FAMILIES[f][2] for c in range(args.courses)
+            if any(wanted(f, lv, s) for s in sigmas)]
     to_plan = [(f, lv, c, cfg) for f, lv, c in grid if any(m in PLAN_METHODS for m in methods)
                and plan_key(f, lv, c) not in plans]
     with Pool(args.processes, initializer=_init, initargs=(args.db,)) as pool, state.open("a") as fh:
         for row in _run(pool, plan_task, to_plan, fh, "plans"):
             plans[plan_key(*row["plan"])] = row
         tasks = [(f, lv, s, m, c, cfg, *([plans[plan_key(f, lv, c)]] if m in PLAN_METHODS else []))
-                 for f, lv, c in grid for s in sigmas for m in methods if (f, lv, s, m, c) not in done]
+                 for f, lv, c in grid for s in sigmas for m in methods if (f, lv, s, m, c) not in done
+                 and wanted(f, lv, s)]
         for row in _run(pool, trial, tasks, fh, "trials"):
             done[tuple(row["key"])] = row
     keep = {k: r for k, r in done.items() if k[0] in families and k[3] in methods and float(k[2]) in sigmas

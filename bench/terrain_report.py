@@ -29,7 +29,7 @@ def _cell(rows, method: str, target: float | None) -> str:
     share = _share(rows)
     if share is None:
         return "-"
-    out = f"{100 * share:.1f} %"
+    out = f"{100 * share:.1f} % of {len(rows)}"
     no_plan = sum(r["failure"] == NO_PLAN for r in rows)
     if no_plan:
         out += f" ({no_plan} {NO_PLAN})"
@@ -78,7 +78,7 @@ def plans_table(plans: dict, families, courses: int) -> str:
 
 def report(results: dict, plans: dict, families, sigmas, methods, courses: int, cfg: dict) -> str:
     out = [f"machine: {machine()}\n",
-           (f"## {courses} courses per family and level, 20 m each; start {tuple(cfg['start'])}, goal gait "
+           (f"## up to {courses} courses per family and level (a cell says its trials), 20 m each; start {tuple(cfg['start'])}, goal gait "
            f"{tuple(cfg['goal'])} beyond X = {cfg['goal_x']:g} m; stairs {cfg.get('stairs_direction', 'updown')}; "
            f"{cfg['plant']} plant; NMPC budget {cfg['nmpc_budget_ms']:.2f} ms a decision; plans: "
            f"{cfg.get('planner', '-')}, at most {cfg.get('plan_nodes', '-')} nodes\n")]

@@ -51,7 +51,7 @@ def test_a_course_without_a_plan_fails_as_no_plan():
     results = {tuple(trial["key"]): trial}
     text = terrain_report.report(results, {("stones", 0.1, 0): row}, ["stones"], [0.0], ["plan-foothold"], 1,
                                  CFG)
-    assert f"0.0 % (1 {NO_PLAN})" in text and f"{NO_PLAN} 1" in text and "0 of 1" in text
+    assert f"0.0 % of 1 (1 {NO_PLAN})" in text and f"{NO_PLAN} 1" in text and "0 of 1" in text
 
 
 def test_the_bench_runs_every_method_and_resumes(tmp_path, monkeypatch, capsys):
@@ -76,3 +76,19 @@ def test_the_bench_runs_every_method_and_resumes(tmp_path, monkeypatch, capsys):
     again = capsys.readouterr().out
     assert f"{len(bench.METHODS)} trials and 1 plans already in" in again
     assert len(state.read_text().splitlines()) == len(rows)
+
+
+def test_the_target_cells_alone(tmp_path, monkeypatch, capsys):
+    # --cells targets: only (family, level, push sigma) of terrain_report.TARGETS run; the rest stays "-"
+    state = tmp_path / "state.jsonl"
+    argv = ["bench.terrain", "--courses", "1", "--families", "stones", "--sigmas", "0,0.2", "--plant", "fast",
+            "--methods", "online-foothold", "--cells", "targets", "--goal-x", str(GOAL_X), "--nmpc-budget-ms", "5",
+            "--processes", "1", "--state", str(state)]
+    monkeypatch.setattr(sys, "argv", argv)
+    bench.main()
+    keys = [tuple(json.loads(ln)["key"]) for ln in state.read_text().splitlines() if '"key"' in ln]
+    assert keys == [("stones", 0.3, 0.0, "online-foothold", 0)]
+    rows = {ln.split("|")[2].strip() + "/" + ln.split("|")[3].strip(): ln.split("|")[4].strip()
+            for ln in capsys.readouterr().out.splitlines() if ln.startswith("| stones |")}
+    assert rows["gap 0.3/0"].endswith("of 1 (met)") or rows["gap 0.3/0"].endswith("of 1 (not met)")
+    assert rows["gap 0.3/0.2"] == "-" and rows["gap 0.1/0"] == "-"
