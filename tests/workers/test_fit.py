@@ -99,7 +99,9 @@ def test_a_checkpoint_from_before_early_stopping_loads():
     blob = (DATA / "policy-full-batch.safetensors").read_bytes()
     known = json.loads((DATA / "policy-full-batch.json").read_text())
     pol = load_checkpoint(blob, known["sha256"])
-    assert np.array_equal(pol(np.array(known["x_i"]), np.array(known["x_k"])), np.array(known["u"]))
+    # equal on the CPU that wrote them; another CPU's float kernels round differently (2.9e-16 on an Intel Xeon
+    # against the AMD EPYC that recorded them)
+    np.testing.assert_allclose(pol(np.array(known["x_i"]), np.array(known["x_k"])), np.array(known["u"]), rtol=1e-14)
     old = TrainConfig.from_dict(pol.meta["config"])  # its config (max_rows 12,000, no split) is read as it was
     assert old.max_rows == 12_000 and old.epochs == 150 and "fit" not in pol.meta
 
@@ -114,5 +116,10 @@ def test_a_small_table_is_fitted_as_before_mini_batches(paper_rows):
     cfg = TrainConfig(epochs=150, lbfgs_iterations=50, hidden=(8,), ensemble=1, validation_points=())
     tensors, meta, _ = fit_policy(rows, cfg)
     assert meta["fit"]["split"]["n_held_out"] == 0 and meta["fit"]["members"][0]["full_batch"]
-    assert all(np.array_equal(tensors[f"members.0.layers.{j}.{k}"], v) for j, layer in enumerate(old.members[0])
-               for k, v in zip(("weight", "bias"), layer))
+    # bit for bit on the CPU that wrote the checkpoint; on another, the kernels' rounding moves the fitted weights
+    # by 9e-13 of their largest (an Intel Xeon against the AMD EPYC that wrote it); one Adam epoch fewer moves the
+    # first layer's by 6.4e-2, one L-BFGS iteration fewer by 1.1e-2 (measured there)
+    for j, layer in enumerate(old.members[0]):
+        for k, v in zip(("weight", "bias"), layer):
+            w = tensors[f"members.0.layers.{j}.{k}"]
+            assert np.max(np.abs(w - v)) <= 1e-10 * np.max(np.abs(v)), (j, k)

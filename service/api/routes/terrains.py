@@ -10,10 +10,12 @@ from service.usecases.fields import Id, PageQuery
 
 router = APIRouter(prefix="/terrains", tags=["terrains"])
 
-#: A name in the path is any text up to a name's length: one no terrain can have (say "None", upper case) is
-#: simply not found (404 naming it), as a well-formed name nobody stored is. Its pattern is checked where a
-#: name is given to a terrain (POST /terrains), not where one is looked up.
-PathName = Annotated[str, Path(min_length=1, max_length=60, description="a stored terrain's name")]
+#: A name in the path: a name's characters in either case, not digits only (1-10 digits are an id: the route
+#: above). One no terrain can have (say "None", upper case: what a link from an unnamed terrain's null name
+#: gives) is simply not found (404 naming it), as a well-formed name nobody stored is; the name rule itself is
+#: checked where a name is given to a terrain (POST /terrains).
+PathName = Annotated[str, Path(min_length=1, max_length=60, pattern=r"^[A-Za-z0-9_-]*[A-Za-z_-][A-Za-z0-9_-]*$",
+                               description="a stored terrain's name")]
 
 
 @router.get("", response_model=terrains.TerrainsPage, responses=responses(422),

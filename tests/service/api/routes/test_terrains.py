@@ -151,8 +151,9 @@ def test_a_terrain_by_name_and_deleted_unless_something_ran_on_it(make_client):
     assert c.delete("/terrains/flat", headers=AUTH).status_code == 409
     assert c.delete("/terrains/stepgap", headers=AUTH).status_code == 404
     # a name no terrain can have (what a link from an unnamed terrain's null name gives): not found, not a 422
-    for path in ("/terrains/None", "/terrains/Two%20Steps"):
+    for path in ("/terrains/None", "/terrains/Two-Steps"):
         assert c.get(path).status_code == 404 and c.delete(path, headers=AUTH).status_code == 404, path
+    assert c.get("/terrains/12345678901").status_code == 422  # digits only and no id (over 10 digits)
     assert "no stored terrain named 'None'" in c.get("/terrains/None").json()["detail"]
     named = c.post("/terrains", json={"name": "spare", "segments": [[-2, 3, 0]]}, headers=AUTH).json()
     assert c.delete("/terrains/spare", headers=AUTH).json() == {"id": named["id"], "name": "spare", "deleted": True}
