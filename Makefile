@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 HOPPER := $(VENV)/bin/hopper
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv test test-fast fuzz demo bench docs deploy-test screenshots clean
+.PHONY: venv test test-heavy test-fast fuzz demo bench docs deploy-test screenshots clean
 
 venv: $(STAMP)
 
@@ -23,6 +23,11 @@ $(STAMP): pyproject.toml
 TEST_WORKERS ?= 2
 test: venv
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder --durations=40
+
+# The tests make test leaves out (tests/heavy.py: minutes each, each repeating at that cost what a cheaper test
+# of the suite checks): the paper table's c* on all 7 fixed points, the compose stack as local processes, ...
+test-heavy: venv
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder --heavy -m heavy --durations=20
 
 test-fast: venv
 	$(PY) -m pytest -m "not slow"

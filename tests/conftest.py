@@ -77,6 +77,28 @@ def pytest_configure(config):
         compile_kernels()
 
 
+def pytest_addoption(parser):
+    parser.addoption("--heavy", action="store_true",
+                     help="also run the tests of tests/heavy.py (make test-heavy); make test leaves them out")
+
+
+def _leave_out_heavy(config, items) -> None:
+    """The tests of tests/heavy.py are marked heavy and, unless --heavy (or a -m naming heavy) asks for them,
+    deselected: CI's `make test` has 25 minutes on a 2-core machine, and each of these repeats at minutes' cost
+    what a cheaper test in the suite checks (tests/heavy.py says which)."""
+    from tests.heavy import is_heavy
+
+    heavy = {item.nodeid for item in items if is_heavy(item)}
+    for item in items:
+        if item.nodeid in heavy:
+            item.add_marker(pytest.mark.heavy)
+    if config.getoption("heavy") or "heavy" in (config.option.markexpr or ""):
+        return
+    if heavy:
+        config.hook.pytest_deselected(items=[item for item in items if item.nodeid in heavy])
+        items[:] = [item for item in items if item.nodeid not in heavy]
+
+
 def pytest_collection_modifyitems(config, items):
     """The files with end-to-end tests (marked slow: Ray jobs, servers, browsers) first, each file's tests in
     their order: xdist (--dist loadfile) hands files out in this order as its processes come free, so the long
@@ -91,6 +113,7 @@ def pytest_collection_modifyitems(config, items):
     shared = sorted(n for n, k in seen.items() if k > 1)
     if shared:  # xdist schedules by node id: items sharing one would run once, and the run would look complete
         raise pytest.UsageError(f"{len(shared)} node ids are shared by several collected items, e.g. {shared[0]}")
+    _leave_out_heavy(config, items)
     slow = {item.path for item in items if item.get_closest_marker("slow")}
     items.sort(key=lambda item: item.path not in slow)  # stable: files stay whole and in order within each group
 
