@@ -15,8 +15,17 @@ def test_every_heavy_test_exists_and_says_what_covers_it():
         function = re.sub(r"\[.*\]$", "", name)
         source = (REPO / path).read_text()
         assert re.search(rf"^(async )?def {function}\(", source, re.M), nodeid
-        param = re.search(r"\[(.*)\]$", name)
-        if param:  # a store's variant: the test takes db_url (or a store), or its parametrize names the id
-            ids = param.group(1)
-            assert ids in ("sqlite", "postgres") or all(p in source for p in ids.split("-")), nodeid
         assert re.match(r"\d+ s: ", why) and len(why) > 20, nodeid  # its cost here, then what stays in make test
+
+
+def test_the_postgres_variant_of_a_routes_test_is_heavy_and_the_stores_is_not():
+    class Item:
+        def __init__(self, nodeid, store):
+            self.nodeid, self.callspec = nodeid, type("C", (), {"params": {"db_url": store}})()
+
+    from tests.heavy import is_heavy
+
+    assert is_heavy(Item("tests/service/api/routes/test_plan.py::test_x[postgres]", "postgres"))
+    assert not is_heavy(Item("tests/service/api/routes/test_plan.py::test_x[sqlite]", "sqlite"))
+    assert not is_heavy(Item("tests/db/test_store.py::test_x[postgres]", "postgres"))
+    assert not is_heavy(Item("tests/workers/test_fanout.py::test_x[postgres]", "postgres"))
