@@ -28,4 +28,5 @@ def test_the_postgres_variant_of_a_routes_test_is_heavy_and_the_stores_is_not():
     assert is_heavy(Item("tests/service/api/routes/test_plan.py::test_x[postgres]", "postgres"))
     assert not is_heavy(Item("tests/service/api/routes/test_plan.py::test_x[sqlite]", "sqlite"))
     assert not is_heavy(Item("tests/db/test_store.py::test_x[postgres]", "postgres"))
-    assert not is_heavy(Item("tests/workers/test_fanout.py::test_x[postgres]", "postgres"))
+    assert is_heavy(Item("tests/workers/test_fanout.py::test_x[postgres]", "postgres"))
+    assert not is_heavy(Item("tests/service/api/test_limits.py::test_x[postgres]", "postgres"))
