@@ -29,6 +29,41 @@ HEAVY: dict[str, str] = {
     "tests/workers/test_runners.py::test_a_runner_runs_an_execution_job_with_progress":
         "77 s: tests/service/runner/test_execution_job.py runs execution jobs through the same driver, with "
         "progress; a real runner process: the other tests of tests/workers/test_runners.py",
+    "tests/workers/test_funnel_steps.py::test_the_hybrid_verifies_what_the_all_reference_verification_does":
+        "95 s: the hybrid's rule, state by state (test_the_hybrid_re_simulates_a_state_whose_threshold_lies_between_"
+        "the_paths and the floor's, every fast failure re-simulated): this file's other tests; all-reference c* on "
+        "a trained policy: tests/workers/test_funnels.py; hybrid against reference c*: bench.pipeline, bench.funnels",
+    "tests/service/api/test_schemathesis_postgres.py::test_planning_conforms_on_postgres[POST /plan]":
+        "66 s: POST /plan fuzzed on SQLite (test_planning_conforms_on_sqlite); every other operation on Postgres",
+    "tests/workers/test_raycluster.py::test_a_running_cluster_is_not_joined_unless_asked":
+        "47 s: test_a_stale_address_file_is_not_followed, the same rule (an address only when asked) on a dead "
+        "cluster's file",
+    "tests/workers/test_multinode.py::test_a_job_on_two_nodes_and_one_node_killed_mid_job":
+        "78 s (with its setup): make deploy-test runs a job on the compose stack's Ray head and worker; a worker "
+        "killed mid-job: test_fanout's crashed worker retried by Ray",
+    "tests/workers/test_runners.py::test_two_runners_two_jobs_each_run_once":
+        "34 s: two runners claiming one job once, tests/service/runner/test_jobrunner.py::test_two_runners_claim_a_job_once "
+        "(and the claim's compare-and-set, tests/db); a runner process handed a job: tests/service/cli/test_handoff.py",
+    "tests/workers/test_runners.py::test_a_killed_runners_job_is_taken_over_after_its_heartbeat_stops":
+        "57 s: the take-over after a stale heartbeat in process, tests/service/runner/test_jobrunner.py; the "
+        "store's take_over, tests/db",
+    "tests/service/planning/test_goal_composition.py::"
+    "test_every_planner_ends_in_a_funnel_inside_the_goal_region_on_random_pairs[sst-assumed]":
+        "30 s: the same for sst with verified funnels, and for the other planners with both",
+    "tests/service/cli/test_security_serve.py::test_two_worker_processes_let_one_address_hold_exactly_its_cap[sqlite]":
+        "27 s: test_two_worker_processes_let_exactly_the_limit_of_plans_through (the counters shared by two "
+        "worker processes); the caps themselves: tests/service/api/test_limits.py",
+    "tests/workers/test_funnel_steps.py::test_the_fast_paths_error_is_within_its_bound_on_funnel_states[paper-V4]":
+        "17 s: the same at V <= 1 on the paper robot",
+    "tests/service/cli/test_handoff.py::test_ctrl_c_cancels_a_job_a_runner_drives":
+        "28 s: a runner's job cancelled through its row: tests/service/runner; Ctrl-C of a job run here: "
+        "tests/workers/test_fanout.py::test_ctrl_c_cancels_and_keeps_rows",
+    "tests/service/api/routes/test_jobs.py::test_a_running_job_survives_a_restart_of_the_api[sqlite]":
+        "22 s: tests/service/runner/test_jobrunner_ray.py::test_shutdown_hands_a_running_job_back_and_the_next_"
+        "runner_finishes_it (the same hand-back, without the API around it)",
+    "tests/workers/test_fanout.py::test_hopper_jobs_cancel_stops_a_driver_in_another_process[sqlite]":
+        "29 s: a cancel seen in the job's row by a driver: tests/service/api/routes/test_jobs.py's cancel test and "
+        "tests/service/runner; Ctrl-C of a driver: test_ctrl_c_cancels_and_keeps_rows",
 }
 
 #: Where a test taking db_url (SQLite and Postgres: tests/conftest.py) runs on both stores in make test: the store

@@ -15,7 +15,7 @@ def test_every_heavy_test_exists_and_says_what_covers_it():
         function = re.sub(r"\[.*\]$", "", name)
         source = (REPO / path).read_text()
         assert re.search(rf"^(async )?def {function}\(", source, re.M), nodeid
-        assert re.match(r"\d+ s: ", why) and len(why) > 20, nodeid  # its cost here, then what stays in make test
+        assert re.match(r"\d+ s( \(with its setup\))?: ", why) and len(why) > 20, nodeid  # its cost here, then what stays in make test
 
 
 def test_the_postgres_variant_of_a_routes_test_is_heavy_and_the_stores_is_not():

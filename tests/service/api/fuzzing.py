@@ -2,7 +2,7 @@
 test_schemathesis_postgres.py: Postgres; two files, so that the suite's two processes can take one each): the
 document read from the app, the app on each store, its stock, and the checks.
 
-Examples per operation: in `make test` SQLite gets 30, Postgres 6, and POST /plan (each case plans) 10 and 3; `make fuzz` (HOPPER_FUZZ_FULL=1) runs 200 and 50 on every operation. The cases are
+Examples per operation: in `make test` SQLite gets 20, Postgres 6, and POST /plan (each case plans) 5 on SQLite (Postgres's: make test-heavy); `make fuzz` (HOPPER_FUZZ_FULL=1) runs 200 and 50 on every operation. The cases are
 derandomized, so Postgres sees the first of SQLite's, and what differs between the two stores is the database's
 own limits (integer range, text, NaN), which the first examples already reach (ids beyond 32 and 64 bits among them)."""
 
@@ -24,13 +24,13 @@ from service.api.app import create_app
 from service.settings import Settings
 
 FULL = os.environ.get("HOPPER_FUZZ_FULL", "") not in ("", "0")
-SQLITE_EXAMPLES = 200 if FULL else 30  # 60 and 12 before the slower Intel Xeon of 18 December 2026
+SQLITE_EXAMPLES = 200 if FULL else 20  # 60 and 12 before the slower Intel Xeon of 18 December 2026
 POSTGRES_EXAMPLES = 50 if FULL else 6
 #: POST /plan plans each case (up to its time budget, 250 ms here): the most expensive operation (272 s of the
 #: 916 s of a full run here, both stores, before the budget was cut; 95 s and 89 s in CI at 50 and 20 cases; 67 s
 #: and 69 s at 20 and 6 on the slower Intel Xeon of 18 December 2026), so fewer of its cases in `make test`. The
 #: counts keep the fresh clone's CI within its 25 minutes (24.4 with 100/30).
-PLAN_EXAMPLES = {"sqlite": 200 if FULL else 10, "postgres": 50 if FULL else 3}
+PLAN_EXAMPLES = {"sqlite": 200 if FULL else 5, "postgres": 50 if FULL else 3}  # Postgres: make test-heavy
 PLAN = dict(method="POST", path="/plan")
 _SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck),
                  phases=[Phase.explicit, Phase.generate])

@@ -148,7 +148,8 @@ class TickingClock:
 
 
 def test_every_plan_ends_within_its_budget(policy, monkeypatch):
-    # 1,000 seeded random start/goal pairs in the box, a node budget too large to end them: the time
+    # 300 seeded random start/goal pairs in the box (1,000 before CI's slower machine), a node budget too large to
+    # end them: the time
     # budget must. (Before, a node outside the box could leave NEW_FIXED_POINT resampling for ever.)
     # The clock ticks once per reading, so the budget is 200 iterations here on any machine; how
     # close to a real budget plans end is a speed, measured in bench/plan.py.
@@ -159,7 +160,7 @@ def test_every_plan_ends_within_its_budget(policy, monkeypatch):
     monkeypatch.setattr(termination, "time", TickingClock())
     rng = np.random.default_rng(2026)
     statuses, ended_by_clock = {}, set()
-    for k in range(1000):
+    for k in range(300):
         start = (rng.uniform(0, 7), rng.uniform(1.0, 2.0))
         goal = (rng.uniform(0, 7), rng.uniform(1.0, 2.0))
         r = p.plan(start, goal, seed=k, include_tree=False,
@@ -177,7 +178,7 @@ def test_every_plan_ends_within_its_budget(policy, monkeypatch):
     # the budget, exactly: 200 ticks after the start (199 where the float sum of ticks rounds past the deadline)
     assert ended_by_clock and ended_by_clock <= {199, 200}, ended_by_clock
     assert statuses.get("time_budget_exceeded", 0) >= 1  # the budget was really what ended some of them
-    assert statuses["found"] >= 500, statuses  # and most were planned
+    assert statuses["found"] >= 150, statuses  # and most were planned
 
 
 def test_verify_plan_rejects_a_plan_that_does_not_hold(policy):
