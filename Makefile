@@ -24,8 +24,8 @@ TEST_WORKERS ?= 2
 test: venv
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder --durations=40
 
-# The tests make test leaves out (tests/heavy.py: minutes each, each repeating at that cost what a cheaper test
-# of the suite checks): the paper table's c* on all 7 fixed points, the compose stack as local processes, ...
+# The tests make test leaves out (tests/heavy.py: tens of seconds to minutes each, each repeating what a cheaper
+# test of the suite checks): the paper table's c* on all 7 fixed points, the compose stack as local processes, ...
 test-heavy: venv
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder --heavy -m heavy --durations=20
 

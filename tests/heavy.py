@@ -2,8 +2,8 @@
 
 CI's `make test` has 25 minutes on a 2-core machine, with its venv made first. On an Intel Xeon at 2.00 GHz (the
 machine of 18 December 2026, about 3x slower per solve than the AMD EPYC the suite was timed on) the whole suite
-took 34 minutes. Each test here costs a minute or more there and repeats what a cheaper test of the suite checks:
-the same code path on the other store, on a second robot, or on more fixed points. The value says what stays in
+took 34 minutes. Each test here costs 17-178 s there and repeats what a cheaper test of the suite checks: the
+same code path on the other store, on a second robot, on more fixed points, or in more processes. The value says what stays in
 `make test` for it. A test is listed here by its node id exactly; tests/test_heavy.py checks each one exists.
 """
 
