@@ -56,7 +56,7 @@ class Settings(BaseSettings):
     max_job_solves: int = Field(1_000_000, ge=1, description="the most optimisations one job may ask for")
     run_jobs: bool = Field(True, description="the API runs a job runner of its own (false: `hopper runner` "
                            "processes run the jobs)")
-    job_poll_seconds: float = Field(1.0, gt=0, description="how often a runner looks for queued jobs")
+    job_poll_seconds: float = Field(0.25, gt=0, description="how often a runner looks for queued jobs")
     stale_job_seconds: float = Field(30.0, gt=0, description="a running job whose driver sent no heartbeat for this "
                                      "long is taken over by a runner (drivers beat every 2 s)")
     # planning

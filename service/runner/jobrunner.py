@@ -1,8 +1,9 @@
 """Runs the jobs recorded in the store in the background, from a long-lived process (the API),
 on Ray, without blocking it.
 
-A job is queued by a submission; this thread claims it and submits run_stored_job_task as a
-Ray task. A cancelled job's task is cancelled (recursively: its solves stop too). A job
+A job is queued by a submission; this thread claims it and runs its driver in a Ray actor of its own
+(driver_hosts.py: a spare one waits with the imports done). A cancelled job's driver stops itself; one
+that does not is stopped by force (its solves cancelled, its actor killed). A job
 survives a restart of the process: on a clean shutdown the jobs it had submitted go back to
 `queued`, and a `running` job whose progress stopped for stale_job_seconds (its driver died)
 is taken over and resumed. Every status move is a compare-and-set, so several runners (several
@@ -24,6 +25,8 @@ from workers.raycluster import ensure_ray, plain_error
 log = logging.getLogger("hopper.jobs")
 #: How long a cancelled job's driver has to stop by itself before its task is killed.
 CANCEL_GRACE_SECONDS = 10.0
+#: How often a runner writes its heartbeat row (it polls for jobs every HOPPER_JOB_POLL_SECONDS).
+BEAT_SECONDS = 1.0
 
 
 class JobRunner:
@@ -35,7 +38,7 @@ class JobRunner:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="hopper-job-runner", daemon=True)
         self._started_ray = False
-        self._remote = None
+        self._hosts = None
         self._warm = False
         self.name = f"runner {driver_name()}"
 
@@ -50,11 +53,11 @@ class JobRunner:
 
         if not ray.is_initialized():
             self._started_ray = ensure_ray(self.settings.ray_address, self.settings.ray_num_cpus)
-        if self._remote is None:
-            from service.runner.drivers import run_stored_job_task
+        if self._hosts is None:
+            from service.runner.driver_hosts import DriverHosts
 
-            # The driver task waits on its own sub-tasks most of the time: it takes no CPU slot.
-            self._remote = ray.remote(num_cpus=0, max_retries=1)(run_stored_job_task)
+            self._hosts = DriverHosts(ray)
+            self._hosts.warm()
         return ray
 
     def _loop(self) -> None:
@@ -63,10 +66,14 @@ class JobRunner:
                 self._ray()
             except Exception:  # the first job tries again, and its row says why
                 log.exception("job runner could not start Ray")
+        beat_at = float("-inf")
         while not self._stop.is_set():
             try:
-                # a beat per poll: `hopper optimise` hands its job over only to a runner that beat lately
-                self.store.runners.beat(self.name)
+                # a beat a second at most (a write): `hopper optimise` hands its job over only to a runner
+                # that beat lately; the polls between are reads, so a handed job waits a quarter second
+                if time.monotonic() - beat_at >= BEAT_SECONDS:
+                    self.store.runners.beat(self.name)
+                    beat_at = time.monotonic()
                 self.poll()
             except Exception:  # keep serving; the error is in the log and the job row
                 log.exception("job runner poll failed")
@@ -85,7 +92,7 @@ class JobRunner:
                 continue  # its driver's heartbeat is fresh (or another runner took it first)
             ray = self._ray()
             log.info("submitting job %s (%s)", job.id, job.kind.value)
-            self._refs[job.id] = self._remote.remote(self.settings.database_url, job.id, self.settings.db_retry_seconds)
+            self._refs[job.id] = self._hosts.remote(self.settings.database_url, job.id, self.settings.db_retry_seconds)
         if not self._refs:
             return
         ray = self._ray()
@@ -93,6 +100,7 @@ class JobRunner:
         for jid, ref in list(self._refs.items()):
             if ref in done:
                 del self._refs[jid]
+                self._hosts.release(ref)
                 try:
                     ray.get(ref)
                 except Exception as exc:  # the task itself died; make sure the row says so
@@ -104,7 +112,7 @@ class JobRunner:
                 first = self._cancelled_at.setdefault(jid, time.monotonic())
                 if time.monotonic() - first > CANCEL_GRACE_SECONDS:
                     log.info("stopping cancelled job %s", jid)
-                    ray.cancel(ref, force=True, recursive=True)
+                    self._hosts.stop(ref)
                     self._recount(jid)
                     del self._refs[jid]
         for jid in list(self._cancelled_at):
@@ -139,7 +147,7 @@ class JobRunner:
             import ray
 
             for ref in self._refs.values():
-                ray.cancel(ref, force=True, recursive=True)
+                self._hosts.stop(ref)
             ray.wait(list(self._refs.values()), num_returns=len(self._refs), timeout=10)
             for jid in self._refs:
                 if not self.store.jobs.transition(jid, from_status=[JobStatus.RUNNING], to_status=JobStatus.QUEUED,
@@ -147,6 +155,8 @@ class JobRunner:
                     self._hand_back_interrupted(jid)
                 self._recount(jid)
             self._refs.clear()
+        if self._hosts is not None:
+            self._hosts.close()
         if self._started_ray:
             import ray
 

@@ -30,24 +30,37 @@ class FakeRay:
             raise self.failed[ref]
         return "completed"
 
-    def cancel(self, ref, force, recursive):
-        self.cancelled.append(ref)
-        self.done.add(ref)
 
 
-class Remote:
-    def __init__(self):
+class Hosts:
+    """The runner's driver actors (driver_hosts.DriverHosts): what it hands them, stops and releases."""
+
+    def __init__(self, ray: FakeRay):
+        self.ray = ray
         self.calls: list[int] = []
+        self.released: list = []
+        self.closed = False
 
     def remote(self, url, job_id, retry):
         self.calls.append(job_id)
         return f"ref-{job_id}-{len(self.calls)}"
 
+    def stop(self, ref):
+        self.ray.cancelled.append(ref)
+        self.ray.done.add(ref)
+
+    def release(self, ref):
+        self.released.append(ref)
+
+    def close(self):
+        self.closed = True
+
 
 class Runner(JobRunner):
     def __init__(self, store, settings):
         super().__init__(store, settings)
-        self.ray, self._remote = FakeRay(), Remote()
+        self.ray = FakeRay()
+        self._hosts = Hosts(self.ray)
 
     def _ray(self):
         return self.ray
@@ -82,7 +95,7 @@ def test_a_queued_job_is_claimed_and_submitted_once(store, runner):
     runner.poll()
     runner.poll()
     job = store.jobs.get(j)
-    assert runner._remote.calls == [j] and job.status == JobStatus.RUNNING and job.runner == runner.name
+    assert runner._hosts.calls == [j] and job.status == JobStatus.RUNNING and job.runner == runner.name
     assert job.started_at is not None and job.heartbeat_at is not None
 
 
@@ -92,7 +105,7 @@ def test_two_runners_claim_a_job_once(store, db_url):
     jobs = [_job(store) for _ in range(3)]
     a.poll()
     b.poll()
-    assert sorted(a._remote.calls) == jobs and b._remote.calls == []
+    assert sorted(a._hosts.calls) == jobs and b._hosts.calls == []
 
 
 def test_a_job_is_taken_over_when_its_heartbeat_stops_not_its_progress(store, runner):
@@ -102,7 +115,7 @@ def test_a_job_is_taken_over_when_its_heartbeat_stops_not_its_progress(store, ru
     store.jobs.heartbeat(beating, "another process")  # but its driver says it is alive
     _beat_at(store, silent, 61)  # this one's driver went silent a minute ago
     runner.poll()
-    assert sorted(runner._remote.calls) == [silent, legacy]  # legacy: no heartbeat ever, no progress for an hour
+    assert sorted(runner._hosts.calls) == [silent, legacy]  # legacy: no heartbeat ever, no progress for an hour
     assert store.jobs.get(silent).runner == runner.name
     assert not store.jobs.take_over(silent, "a third", silent_for=60)  # its new heartbeat is fresh: one winner
 
@@ -115,6 +128,7 @@ def test_a_task_that_died_marks_its_job_failed_with_the_reason(store, runner):
     runner.poll()
     job = store.jobs.get(j)
     assert job.status == JobStatus.FAILED and job.error == "RuntimeError: worker died" and j not in runner._refs
+    assert runner._hosts.released == [ref]  # its actor goes with it
 
 
 def test_a_finished_task_leaves_its_job_as_the_driver_wrote_it(store, runner):
@@ -146,9 +160,8 @@ def test_shutdown_hands_running_jobs_back_to_the_queue(store, runner, monkeypatc
     j = _job(store)
     runner.poll()
     fake = runner.ray
-    monkeypatch.setattr(ray, "cancel", fake.cancel)
     monkeypatch.setattr(ray, "wait", fake.wait)
     runner.shutdown()
     job = store.jobs.get(j)
     assert job.status == JobStatus.QUEUED and job.finished_at is None and runner._refs == {}
-    assert fake.cancelled == [f"ref-{j}-1"]
+    assert fake.cancelled == [f"ref-{j}-1"] and runner._hosts.closed

@@ -74,10 +74,10 @@ def test_a_job_its_driver_marked_interrupted_is_queued_again_at_shutdown(store, 
     job_id = _long_job(store)
     runner = JobRunner(store, settings)
     _running_with_rows(store, runner, job_id)
-    # A cancel without force is a KeyboardInterrupt in the driver: it marks the job as Ctrl-C would
-    # (what the runner's own cancel can do when it reaches the driver before the hand-back).
-    ray.cancel(runner._refs[job_id], force=False, recursive=False)
-    _until(lambda: store.jobs.get(job_id).status != JobStatus.RUNNING, "the driver marked the job cancelled")
+    # As a driver marks its job on a KeyboardInterrupt (Ctrl-C; a task's cancel without force was one, when
+    # the runner's own cancel reached it before the hand-back): the driver then stops, seeing the row.
+    assert store.jobs.transition(job_id, from_status=[JobStatus.RUNNING], to_status=JobStatus.CANCELLED,
+                                 error=INTERRUPTED)
     job = store.jobs.get(job_id)
     assert (job.status, job.error) == (JobStatus.CANCELLED, INTERRUPTED)
     runner.shutdown()
@@ -98,3 +98,30 @@ def test_a_job_a_user_cancelled_stays_cancelled_at_shutdown(store, settings):
     assert job.n_done == store.samples.count(job_id=job_id) < job.n_total
     JobRunner(store, settings).poll()  # nothing to take up: the job is not queued
     assert store.jobs.get(job_id).status == JobStatus.CANCELLED
+
+
+
+def test_a_job_stopped_by_force_loses_its_driver_and_its_solves_and_the_spare_waits_warm(store, settings):
+    job_id = _long_job(store)
+    runner = JobRunner(store, settings)
+    _running_with_rows(store, runner, job_id)
+    ref = runner._refs[job_id]
+    actor, spare = runner._hosts._hosts[ref], runner._hosts._spare
+    assert spare is not None and ray.get(spare.ready.remote(), timeout=120)  # the next job's, its imports done
+    runner._hosts.stop(ref)  # what the runner does to a cancelled job whose driver outlived its grace
+    with pytest.raises(ray.exceptions.RayError):
+        ray.get(ref, timeout=60)
+    with pytest.raises(ray.exceptions.RayActorError):
+        ray.get(actor.ready.remote(), timeout=60)  # its process is gone
+    # and so are its solves: the cluster's CPUs come back while the job is far from done
+    _until(lambda: ray.available_resources().get("CPU", 0) == ray.cluster_resources()["CPU"], "the solves stopped",
+           seconds=30)
+    kept = store.samples.count(job_id=job_id)
+    assert 0 < kept < store.jobs.get(job_id).n_total
+    runner.poll()  # the dead driver's job: failed, with the reason
+    job = store.jobs.get(job_id)
+    assert job.status == JobStatus.FAILED and job.error and job_id not in runner._refs  # (TaskCancelledError)
+    assert store.samples.count(job_id=job_id) == kept  # nothing written after its driver went
+    runner.shutdown()
+    with pytest.raises(ray.exceptions.RayActorError):
+        ray.get(spare.ready.remote(), timeout=60)  # the spare goes with the runner

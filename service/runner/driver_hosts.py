@@ -1,0 +1,82 @@
+"""The processes a runner's job drivers run in: one Ray actor per running job, and one spare started
+ahead of time with the drivers' modules imported.
+
+A job's driver used to be a Ray task (num_cpus=0). Its worker process is over Ray's pool of idle
+workers (one per CPU, which the solves keep), so Ray often ended it after a job and started a fresh one
+for the next: that job then waited for the imports (3.0-3.6 s on the Xeon host of
+docs/results/handoff.md) before its first solve. A spare actor pays them while the runner waits.
+
+One job per actor: stopping a job by force is killing its actor, as a task's forced cancel ended
+its worker; its solves are cancelled first (recursively), and a killed owner's leased workers are
+released by Ray. An actor whose node dies is restarted once and its job retried once, as the task was
+(max_retries=1); the job resumes from its stored rows.
+"""
+
+from __future__ import annotations
+
+import logging
+
+log = logging.getLogger("hopper.jobs")
+
+
+class DriverHost:
+    """A Ray actor (num_cpus=0: a driver waits on its solves) that runs one stored job's driver."""
+
+    def __init__(self):
+        # what every job's driver imports first, so that the job handed to this actor does not wait for it
+        import service.runner.drivers  # noqa: F401
+        import workers.fanout  # noqa: F401
+
+    def ready(self) -> bool:
+        return True
+
+    def run(self, database_url: str, job_id: int, db_retry_seconds: float) -> str:
+        from service.runner.drivers import run_stored_job_task
+
+        return run_stored_job_task(database_url, job_id, db_retry_seconds)
+
+
+class DriverHosts:
+    """Hands jobs to driver actors (remote: the job's ref), keeps one spare ready, stops a job by force
+    (stop) and ends a finished job's actor (release)."""
+
+    def __init__(self, ray):
+        self._ray = ray
+        self._cls = ray.remote(num_cpus=0, max_restarts=1, max_task_retries=1)(DriverHost)
+        self._spare = None
+        self._hosts: dict = {}  # a running job's ref -> its actor
+
+    def warm(self) -> None:
+        """Start the spare (its imports run in its own process; this returns at once)."""
+        if self._spare is None:
+            self._spare = self._cls.remote()
+
+    def remote(self, database_url: str, job_id: int, db_retry_seconds: float):
+        actor, self._spare = self._spare or self._cls.remote(), None
+        ref = actor.run.remote(database_url, job_id, db_retry_seconds)
+        self._hosts[ref] = actor
+        self.warm()  # the next job's
+        return ref
+
+    def stop(self, ref) -> None:
+        """Stop a running job by force: its solves, then its driver's process."""
+        actor = self._hosts.pop(ref, None)
+        try:
+            self._ray.cancel(ref, force=False, recursive=True)
+        except Exception:  # already finished: nothing to cancel
+            log.debug("cancel of a finished job's task", exc_info=True)
+        if actor is not None:
+            self._ray.kill(actor, no_restart=True)
+
+    def release(self, ref) -> None:
+        """The job's driver returned (or died): its actor goes (a clean process for every job)."""
+        actor = self._hosts.pop(ref, None)
+        if actor is not None:
+            self._ray.kill(actor, no_restart=True)
+
+    def close(self) -> None:
+        for ref in list(self._hosts):
+            self.release(ref)
+        if self._spare is not None:
+            self._ray.kill(self._spare, no_restart=True)
+            self._spare = None
