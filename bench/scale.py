@@ -261,8 +261,8 @@ def main() -> None:
 
     lines = tables_section(runs, rate, write_cpu_ms)
     lines += [f"## Policies and plans: 1,000 seeded random start/goal pairs in the box (rrt-goal, N_p = 1000, 2 s)", "",
-              f"training on the {largest['rows']:,}-row table (`hopper train`, default config: fitted on a seeded "
-              f"sample of {trained_rows:,} of its feasible rows): {train_s:.0f} s (target <= 600 s), peak memory "
+              f"training on the {largest['rows']:,}-row table (`hopper train --no-funnels`, default config: fitted on "
+              f"{trained_rows:,} rows, its feasible rows off the fixed points): {train_s:.0f} s (target <= 600 s), peak memory "
               f"{trained['peak_mb']:.0f} MB", "",
               markdown_table(["policy", "id", "found", "median steps", "p95 steps", "median ms per plan"],
                              [[name, policies[name], f"{100 * p['found']:.1f} %", p["median_steps"], p["p95_steps"],
