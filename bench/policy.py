@@ -62,7 +62,7 @@ def main() -> None:
     ap.add_argument("--dense-db")
     ap.add_argument("--box-db", help="a whole-box table (e.g. bench/scale.py's 270k) to train on as well")
     ap.add_argument("--sample", type=int, help="fit on a seeded sample of N feasible rows (default: all)")
-    ap.add_argument("--cpus", type=int, help="threads for the fit (default: the CPUs this process may use)")
+    ap.add_argument("--cpus", type=int, help="threads for the fit (default: one per member)")
     args = ap.parse_args()
 
     from db.store import Store

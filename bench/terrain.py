@@ -35,9 +35,9 @@ of |spring power| plus |actuator power| over each stance, the plant's own) over 
 last apex minus X at the start); the median over the method's successful trials.
 
 Resumable: every trial's result and every plan is a line of --state (JSON); a rerun skips what it holds (delete
-the file to start over). Targets (issue 32), foothold-aware: stairs 0.1 >= 99 % without pushes and >= 95 % with
-them, stones 0.3 >= 95 % without pushes, rough 0.05 >= 99 % (marked in the table for online-foothold and
-plan-foothold). Decision time: median <= 2 ms, p99 <= 20 ms.
+the file to start over); --report-only reports what it holds and runs nothing. Targets (issue 32), foothold-aware:
+stairs 0.1 >= 99 % without pushes and >= 95 % with them, stones 0.3 >= 95 % without pushes, rough 0.05 >= 99 %
+(marked in the table for online-foothold and plan-foothold). Decision time: median <= 2 ms, p99 <= 20 ms.
 """
 
 from __future__ import annotations
@@ -184,6 +184,8 @@ def main() -> None:
                     "policy's, and the online laws start from it")
     ap.add_argument("--planner", default=DEFAULT_PLANNER, help="the terrain planner of the plan methods")
     ap.add_argument("--plan-nodes", type=int, default=DEFAULT_PLAN_NODES, help="a plan's budget (tree nodes)")
+    ap.add_argument("--report-only", action="store_true", help="plan and run nothing: the report (and --figure, "
+                    "--publish) of what --state holds, each cell saying how many of its courses it has")
     args = ap.parse_args()
     families = [f for f in args.families.split(",") if f]
     methods = [m for m in args.methods.split(",") if m]
@@ -217,6 +219,8 @@ def main() -> None:
             if any(wanted(f, lv, s) for s in sigmas)]
     to_plan = [(f, lv, c, cfg) for f, lv, c in grid if any(m in PLAN_METHODS for m in methods)
                and plan_key(f, lv, c) not in plans]
+    if args.report_only:
+        to_plan, grid = [], []
     with Pool(args.processes, initializer=_init, initargs=(args.db,)) as pool, state.open("a") as fh:
         for row in _run(pool, plan_task, to_plan, fh, "plans"):
             plans[plan_key(*row["plan"])] = row

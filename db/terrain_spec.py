@@ -1,5 +1,6 @@
-"""A stored terrain (TerrainRecord) and the key of its segments's segments: the SHA-256 of their canonical JSON (floats, no spaces), so the same ground
-sent twice is found again (migration 0013 writes the rule out for the terrain it holds)."""
+"""A stored terrain (TerrainRecord), the key of its segments (the SHA-256 of their canonical JSON: floats, no spaces),
+so the same ground sent twice is found again (migration 0013 writes the rule out for the terrain it holds), and the
+filter of the rows that ran on one (on_terrain)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,20 @@ import json
 from dataclasses import dataclass
 from datetime import datetime
 
+from sqlalchemy import or_
+
 from db.record_base import Record
+
+
+#: The terrain `flat` (migration 0013 stores it under this id); a plan or execution with no terrain_id ran on it too.
+FLAT_TERRAIN_ID = 1
+
+
+def on_terrain(model, terrain_id: int):
+    """model's rows that ran on terrain_id (flat's include those stored without a terrain: NULL is flat)."""
+    if terrain_id == FLAT_TERRAIN_ID:
+        return or_(model.terrain_id == terrain_id, model.terrain_id.is_(None))
+    return model.terrain_id == terrain_id
 
 
 def canonical_segments(segments) -> list[list[float]]:

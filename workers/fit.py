@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -43,13 +42,6 @@ def split_meta(held: np.ndarray, n: int, fraction: float, seed: int) -> dict:
     return {"rule": "numpy.random.default_rng([seed, 1]).permutation(n_rows)[:n_held_out]", "seed": seed,
             "fraction": fraction, "n_rows": n, "n_train": n - len(held), "n_held_out": len(held),
             "held_out_sha256": hashlib.sha256(np.asarray(held, dtype=np.int64).tobytes()).hexdigest()}
-
-
-def available_cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 def _forward(layers, act, x):
@@ -249,11 +241,13 @@ def fit_members(config, sizes: list[int], train, held, everything=None, full_bat
 
     nets = [init(m) for m in range(config.ensemble)]
     again = [init(m) if everything is not None else None for m in range(config.ensemble)]
-    cpus = config.cpus or available_cpus()
+    # Every member at once by default, also with fewer CPUs than members: torch releases the GIL in its ops, and 3
+    # members on 2 cores took the dense table's fit from 110.0 s (2 at a time, then the third alone) to 81.2 s.
+    workers = config.ensemble if config.cpus is None else config.cpus
     threads = torch.get_num_threads()
     torch.set_num_threads(1)  # one torch thread per member: small ops gain nothing from more, and stay reproducible
     try:
-        with ThreadPoolExecutor(max_workers=max(1, min(cpus, config.ensemble))) as pool:
+        with ThreadPoolExecutor(max_workers=max(1, min(workers, config.ensemble))) as pool:
             if full_batch is not None:
                 return list(pool.map(lambda m: fit_full_batch(nets[m], act, config, full_batch),
                                      range(config.ensemble)))

@@ -172,7 +172,7 @@ class TrainConfig:
     full_batch_max_rows: int = 5_000
     # L-BFGS takes full-batch steps: worth it on small tables, hours on the whole box.
     lbfgs_max_rows: int = 20_000
-    cpus: int | None = None  # threads for the members (None: the CPUs this process may use); the fit is the same
+    cpus: int | None = None  # threads for the members (None: one per member); the fit is the same
 
     def as_dict(self) -> dict:
         return asdict(self)

@@ -9,6 +9,7 @@ from db.errors import StoreError
 from db.models import Execution, Job, Plan, utcnow
 from db.records import ExecutionRecord, JobStatus
 from db.repositories.jobs import _status_values
+from db.terrain_spec import on_terrain
 from db.transaction import Repository
 
 
@@ -75,19 +76,23 @@ class ExecutionRepository(Repository):
     def get(self, execution_id: int) -> ExecutionRecord | None:
         return self._by_id(Execution, execution_id, ExecutionRecord.from_orm)
 
-    def list(self, *, plan_id: int | None = None, limit: int = 100, offset: int = 0,
-             robot_id: int | None = None) -> list[ExecutionRecord]:
-        q = select(Execution).order_by(Execution.id.desc()).limit(limit).offset(offset)
+    @staticmethod
+    def _where(q, *, plan_id: int | None, robot_id: int | None, terrain_id: int | None):
+        """The list's and the count's filters, one definition."""
         if robot_id is not None:
             q = q.where(Execution.robot_id == robot_id)
         if plan_id is not None:
             q = q.where(Execution.plan_id == plan_id)
+        if terrain_id is not None:
+            q = q.where(on_terrain(Execution, terrain_id))
+        return q
+
+    def list(self, *, plan_id: int | None = None, limit: int = 100, offset: int = 0,
+             robot_id: int | None = None, terrain_id: int | None = None) -> list[ExecutionRecord]:
+        q = self._where(select(Execution).order_by(Execution.id.desc()).limit(limit).offset(offset), plan_id=plan_id,
+                        robot_id=robot_id, terrain_id=terrain_id)
         return self.tx.run(lambda s: [ExecutionRecord.from_orm(e, with_trials=False) for e in s.scalars(q)])
 
-    def count(self, *, plan_id: int | None = None, robot_id: int | None = None) -> int:
-        q = select(func.count(Execution.id))
-        if robot_id is not None:
-            q = q.where(Execution.robot_id == robot_id)
-        if plan_id is not None:
-            q = q.where(Execution.plan_id == plan_id)
+    def count(self, *, plan_id: int | None = None, robot_id: int | None = None, terrain_id: int | None = None) -> int:
+        q = self._where(select(func.count(Execution.id)), plan_id=plan_id, robot_id=robot_id, terrain_id=terrain_id)
         return self.tx.run(lambda s: int(s.scalar(q)))

@@ -8,6 +8,7 @@ from db import PAPER_ROBOT_ID
 from db.models import Execution, Plan, utcnow
 from db.session import dumps_json
 from db.records import PlanRecord
+from db.terrain_spec import on_terrain
 from db.transaction import Repository
 
 
@@ -86,13 +87,21 @@ class PlanRepository(Repository):
     def get(self, plan_id: int) -> PlanRecord | None:
         return self._by_id(Plan, plan_id, PlanRecord.from_orm)
 
-    def list(self, *, limit: int = 100, offset: int = 0, found: bool | None = None,
-             robot_id: int | None = None) -> list[PlanRecord]:
-        q = select(Plan).order_by(Plan.id.desc()).limit(limit).offset(offset)
+    @staticmethod
+    def _where(q, *, found: bool | None, robot_id: int | None, terrain_id: int | None):
+        """The list's and the count's filters, one definition."""
         if robot_id is not None:
             q = q.where(Plan.robot_id == robot_id)
         if found is not None:
             q = q.where(Plan.found.is_(bool(found)))
+        if terrain_id is not None:
+            q = q.where(on_terrain(Plan, terrain_id))
+        return q
+
+    def list(self, *, limit: int = 100, offset: int = 0, found: bool | None = None,
+             robot_id: int | None = None, terrain_id: int | None = None) -> list[PlanRecord]:
+        q = self._where(select(Plan).order_by(Plan.id.desc()).limit(limit).offset(offset), found=found,
+                        robot_id=robot_id, terrain_id=terrain_id)
         return self.tx.run(lambda s: [PlanRecord.from_orm(p, with_payload=False) for p in s.scalars(q)])
 
     def by_status(self, *, robot_id: int | None = None) -> dict[str, int]:
@@ -102,10 +111,6 @@ class PlanRepository(Repository):
             q = q.where(Plan.robot_id == robot_id)
         return self.tx.run(lambda s: {st: int(n) for st, n in s.execute(q)})
 
-    def count(self, *, found: bool | None = None, robot_id: int | None = None) -> int:
-        q = select(func.count(Plan.id))
-        if robot_id is not None:
-            q = q.where(Plan.robot_id == robot_id)
-        if found is not None:
-            q = q.where(Plan.found.is_(bool(found)))
+    def count(self, *, found: bool | None = None, robot_id: int | None = None, terrain_id: int | None = None) -> int:
+        q = self._where(select(func.count(Plan.id)), found=found, robot_id=robot_id, terrain_id=terrain_id)
         return self.tx.run(lambda s: int(s.scalar(q)))

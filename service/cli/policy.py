@@ -85,7 +85,7 @@ def register(cli: click.Group) -> None:
     @click.option("--ensemble", type=int, help="networks averaged (default 3)")
     @click.option("--sample", type=int, metavar="N",
                   help="fit on a seeded sample of N feasible rows (default: every feasible row)")
-    @click.option("--cpus", type=int, help="threads for the fit (default: the CPUs it may use); the fit is the same")
+    @click.option("--cpus", type=int, help="threads for the fit (default: one per member); the fit is the same")
     @click.option("--checkpoint-dir", help="where checkpoint files go (default: $HOPPER_CHECKPOINT_DIR or ./checkpoints)")
     @click.option("--funnels/--no-funnels", "verify_funnels", default=True, show_default=True,
                   help="then verify the new policy's funnels (c* per fixed point of its table: a funnels job, handed "

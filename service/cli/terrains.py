@@ -13,6 +13,7 @@ from service.cli.common import build, db_option, json_option, open_ctx
 from service.cli.render import echo_json, table, when
 from service.usecases import terrains
 from service.usecases.errors import InvalidRequest
+from service.usecases.fields import PageQuery
 from workers.model import terrain_courses
 
 
@@ -113,13 +114,17 @@ def register(cli: click.Group) -> None:
         """The ground plans and executions run on: flat, the presets used so far, those sent or added."""
 
     @terrains_group.command("list", short_help="List the stored terrains.")
+    @click.option("--limit", type=int, help="at most N (default 100)")
+    @click.option("--offset", type=int, help="skip the first N (default 0)")
     @db_option
     @json_option
-    def terrains_list(db_url, as_json) -> None:
-        page = terrains.list_terrains(open_ctx(db_url))
+    def terrains_list(limit, offset, db_url, as_json) -> None:
+        query = build(PageQuery, {"limit": "--limit", "offset": "--offset"}, limit=limit, offset=offset)
+        page = terrains.list_terrains(open_ctx(db_url), query)
         if as_json:
             return echo_json(page)
-        table(f"terrains ({page.total}; presets: {', '.join(terrain_courses.PRESETS)})",
+        shown = f"{len(page.items)} of {page.total}" if len(page.items) < page.total else f"{page.total}"
+        table(f"terrains ({shown}; presets: {', '.join(terrain_courses.PRESETS)})",
               ("id", "name", "segments", "x range", "heights", "gaps", "description"),
               [(t.id, t.name or "-", t.n_segments, "[{:g}, {:g}]".format(*t.x_range),
                 "[{:g}, {:g}]".format(*t.height_range), t.gaps, (t.description or "")[:50]) for t in page.items])

@@ -35,6 +35,7 @@ from service.usecases.job_views import JobView
 from service.usecases.plans import execution_advice
 from service.usecases.robots import RobotName, require_robot, robot_id_of
 from service.usecases.stored_plans import plan_robot, plan_terrain, replanning_config, stored_plan
+from service.usecases.terrains import TerrainFilter, terrain_id_of
 from service.usecases.terrain_executions import (TERRAIN_LAWS_HELP, AnyTrial, ControllerOptions, check_controller,
                                                  terrain_execution_figure, terrain_executor)
 from workers.model.robot import PAPER, Robot
@@ -117,6 +118,8 @@ def _view(store: Store, r: ExecutionRecord, *, include_trials: bool, plan_reques
 class ExecutionsQuery(PageQuery):
     robot: RobotName | None = Field(None, description="only this robot's executions (default: every robot's)")
     plan_id: Id | None = None
+    terrain: TerrainFilter | None = Field(None, description="only the executions on this terrain, by id or name "
+                                          "(flat: also those made without one)")
 
 
 ExecutionsPage = Page[ExecutionView]
@@ -234,12 +237,13 @@ def get_execution(ctx: Context, execution_id: int, *, include_trials: bool = Tru
 def list_executions(ctx: Context, query: ExecutionsQuery = ExecutionsQuery()) -> ExecutionsPage:
     if query.plan_id is not None and ctx.store.plans.get(query.plan_id) is None:
         raise NotFound(f"no plan with id {query.plan_id}")
-    robot_id = robot_id_of(ctx, query.robot)
+    robot_id, terrain_id = robot_id_of(ctx, query.robot), terrain_id_of(ctx, query.terrain)
     requests: dict = {}  # each plan read once
     items = [_view(ctx.store, r, include_trials=False, plan_requests=requests)
              for r in ctx.store.executions.list(plan_id=query.plan_id, limit=query.limit, offset=query.offset,
-                                                robot_id=robot_id)]
-    return ExecutionsPage.of(query, items, ctx.store.executions.count(plan_id=query.plan_id, robot_id=robot_id))
+                                                robot_id=robot_id, terrain_id=terrain_id)]
+    return ExecutionsPage.of(query, items, ctx.store.executions.count(plan_id=query.plan_id, robot_id=robot_id,
+                                                                       terrain_id=terrain_id))
 
 
 def execution_figure(ctx: Context, execution_id: int) -> bytes:

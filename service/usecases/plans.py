@@ -18,6 +18,7 @@ from service.usecases.context import Context
 from service.planning.space import StateValidity
 from service.usecases.errors import InvalidRequest, NotFound
 from service.usecases.robots import RobotName, require_robot, robot_by_id, robot_id_of
+from service.usecases.terrains import TerrainFilter, terrain_id_of
 from workers.model.robot import PAPER, PRESETS, Robot
 from service.usecases.fields import Page, PageQuery, Pair, view_of
 from service.usecases.gate import Turn
@@ -81,6 +82,8 @@ PlanSummary = view_of(PlanRecord, "PlanSummary", doc="A logged plan: its outcome
 class PlansQuery(PageQuery):
     robot: RobotName | None = Field(None, description="only this robot's plans (default: every robot's)")
     found: bool | None = None
+    terrain: TerrainFilter | None = Field(None, description="only the plans on this terrain, by id or name (flat: "
+                                          "also those made without one)")
 
 
 PlansPage = Page[PlanSummary]
@@ -185,10 +188,11 @@ def get_plan(ctx: Context, plan_id: int, *, include_tree: bool = False) -> PlanO
 
 
 def list_plans(ctx: Context, query: PlansQuery = PlansQuery()) -> PlansPage:
-    robot_id = robot_id_of(ctx, query.robot)
-    recs = ctx.store.plans.list(limit=query.limit, offset=query.offset, found=query.found, robot_id=robot_id)
+    robot_id, terrain_id = robot_id_of(ctx, query.robot), terrain_id_of(ctx, query.terrain)
+    recs = ctx.store.plans.list(limit=query.limit, offset=query.offset, found=query.found, robot_id=robot_id,
+                                terrain_id=terrain_id)
     items = [PlanSummary.model_validate(r) for r in recs]
-    return PlansPage.of(query, items, ctx.store.plans.count(found=query.found, robot_id=robot_id))
+    return PlansPage.of(query, items, ctx.store.plans.count(found=query.found, robot_id=robot_id, terrain_id=terrain_id))
 
 
 def plan_figure(ctx: Context, plan_id: int) -> bytes:

@@ -233,6 +233,18 @@ def _record(ctx: Context, ref: int | str):
     raise NotFound(f"no stored terrain named {ref!r}{unused} (GET /terrains lists them)")
 
 
+#: A listing's terrain filter: a stored terrain's id (digits) or its name.
+TerrainFilter = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_-]+$", max_length=60)]
+
+
+def terrain_id_of(ctx: Context, ref: str | None) -> int | None:
+    """A listing's filter: the terrain's row id, by its id or its name (None: no filter); NotFound naming an unknown
+    one. `flat` (or its id) also selects what was stored without a terrain (db.terrain_spec.on_terrain)."""
+    if ref is None:
+        return None
+    return _record(ctx, int(ref) if ref.isdigit() else ref).id
+
+
 def show_terrain(ctx: Context, ref: int | str) -> TerrainView:
     """A stored terrain by its id or its name."""
     rec = _record(ctx, ref)

@@ -92,3 +92,10 @@ def test_the_target_cells_alone(tmp_path, monkeypatch, capsys):
             for ln in capsys.readouterr().out.splitlines() if ln.startswith("| stones |")}
     assert rows["gap 0.3/0"].endswith("of 1 (met)") or rows["gap 0.3/0"].endswith("of 1 (not met)")
     assert rows["gap 0.3/0.2"] == "-" and rows["gap 0.1/0"] == "-"
+    # --report-only: the same table from the state, nothing run (the cells not in it stay "-")
+    before = state.read_text()
+    monkeypatch.setattr(sys, "argv", [a if a != "targets" else "all" for a in argv] + ["--report-only"])
+    bench.main()
+    again = {ln.split("|")[2].strip() + "/" + ln.split("|")[3].strip(): ln.split("|")[4].strip()
+             for ln in capsys.readouterr().out.splitlines() if ln.startswith("| stones |")}
+    assert state.read_text() == before and again == rows

@@ -53,6 +53,12 @@ def test_plan_on_stairs_prints_footholds_that_are_on_the_ground(db, run):
     assert f"({first[0]:.3f}, {first[1]:.3f})" in table.output
     listed = run("terrains", "list", "--db", db, "--json")
     assert [t["name"] for t in json.loads(listed.stdout)["items"]] == ["flat", "stairs"]
+    second = json.loads(run("terrains", "list", "--offset", "1", "--limit", "1", "--db", db, "--json").stdout)
+    assert [t["name"] for t in second["items"]] == ["stairs"] and second["total"] == 2
+    shown = run("terrains", "list", "--limit", "1", "--db", db)
+    assert shown.exit_code == 0 and "terrains (1 of 2;" in shown.output and "stairs" not in shown.output.split("\n", 2)[2]
+    bad = run("terrains", "list", "--limit", "0", "--db", db)
+    assert bad.exit_code != 0 and "--limit" in bad.output
 
 
 def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):

@@ -88,6 +88,20 @@ def test_a_terrain_plan_executed_over_rest(client, trained):
     for name in ("nmpc", "online-foothold"):
         r = client.post(f"/plans/{flat['id']}/executions", json={"trials": 1, "controller": name})
         assert r.status_code == 422 and "sees the terrain" in r.text
+    # the listings by terrain, by name or id; flat also lists what was made without one
+    on_stairs = client.get("/plans", params={"terrain": "stairs"}).json()
+    assert [p["id"] for p in on_stairs["items"]] == [plan["id"]] and on_stairs["total"] == 1
+    assert client.get("/plans", params={"terrain": str(plan["terrain_id"])}).json()["items"] == on_stairs["items"]
+    on_flat = client.get("/plans", params={"terrain": "flat"}).json()
+    assert [p["id"] for p in on_flat["items"]] == [flat["id"]] and on_flat["total"] == 1
+    runs = client.get("/executions", params={"terrain": "stairs"}).json()
+    assert {e["id"] for e in runs["items"]} == {ex["id"], blind.json()["id"]} and runs["total"] == 2
+    assert client.get("/executions", params={"terrain": "flat"}).json()["total"] == 0
+    for ref, status, phrase in (("stones", 404, "no stored terrain named 'stones' (a preset is stored on its first use"),
+                                ("999999", 404, "no terrain with id 999999"), ("a b", 422, "terrain")):
+        for path in ("/plans", "/executions"):
+            r = client.get(path, params={"terrain": ref})
+            assert r.status_code == status and phrase in r.text, (path, ref, r.text)
 
 
 def test_the_plan_page_of_a_terrain_plan_shows_its_figure(client, trained):
