@@ -1,12 +1,13 @@
 """The network fit behind the training job: mini-batch Adam with early stopping on a held-out split, then an
-L-BFGS polish where the table is small enough for full-batch steps.
+L-BFGS polish (on a seeded lbfgs_max_rows of the training rows where the table is larger).
 
 The rows are split once (seeded) into a training part and a held-out part. Adam takes shuffled mini-batches of
 the training part; every `check` steps (at least an epoch) the held-out loss is measured: when it has not set a
 new best (by a relative min_improvement) for `plateau` checks the learning rate is halved, and after `halvings`
 halvings (or `epochs` passes) the fit stops. The weights of the best check are kept, so the table's size decides
 how long a fit runs: full-batch Adam over a fixed 1,500 epochs cost 1.3 s an epoch on 244,227 rows (about 2 h).
-L-BFGS then runs in chunks on the training part and stops as soon as the held-out loss stops falling.
+L-BFGS then runs in chunks on the training part (a seeded lbfgs_max_rows of it on a larger table) and stops as
+soon as the held-out loss stops falling.
 A table of at most refit_max_rows (off by default) can then be fitted again on every row, the same schedule
 replayed to the step and iteration the held-out rows chose (measured on the paper's table: no gain on Fig. 5).
 A table of at most full_batch_max_rows is fitted as before: full-batch Adam over a cosine schedule, then L-BFGS,
@@ -198,6 +199,14 @@ def fit_full_batch(layers, act, config, rows):
                               "lbfgs_iterations": config.lbfgs_iterations, "held_out_loss": None}
 
 
+def polish_rows(train, k: int, seed: int):
+    """A seeded k of the training rows (in their order), for the L-BFGS polish of a table too large for it."""
+    import torch
+
+    idx = torch.randperm(len(train[0]), generator=torch.Generator().manual_seed(seed + 7_919))[:k].sort().values
+    return tuple(a[idx] for a in train)
+
+
 def fit_member(layers, act, config, train, held, seed: int, everything=None, again=None):
     """One network of the ensemble (its layers initialised by the caller): Adam, then L-BFGS on small tables;
     with `everything` (all the rows) and `again` (the same layers, initialised alike), refitted on all rows to
@@ -210,8 +219,13 @@ def fit_member(layers, act, config, train, held, seed: int, everything=None, aga
         history = [float(_objective(layers, act, config, train))]
     info = _adam(layers, act, config, train, watch, seed)
     info["lbfgs_iterations"] = 0
-    if config.lbfgs_iterations and len(train[0]) <= config.lbfgs_max_rows:
-        info["lbfgs_iterations"] = _lbfgs(layers, act, config, train, watch)
+    if config.lbfgs_iterations:
+        # A larger table is polished on a seeded lbfgs_max_rows of its training rows (a full-batch step on all of
+        # them is an epoch), still stopped by the whole held-out part: on the whole box, the fit without it fell
+        # short of a 12,000-row sample's fit on Fig. 5 ((7, 1.3) below 0.1: 87.1 % against 99.8 %).
+        polish = train if len(train[0]) <= config.lbfgs_max_rows else polish_rows(train, config.lbfgs_max_rows, seed)
+        info["lbfgs_iterations"] = _lbfgs(layers, act, config, polish, watch)
+        info["lbfgs_rows"] = len(polish[0])
     with torch.no_grad():
         history.append(float(_objective(layers, act, config, train)))
         info["held_out_loss"] = float(_objective(layers, act, config, held)) if len(held[0]) else None

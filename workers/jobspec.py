@@ -134,7 +134,7 @@ def build_optimise_spec(*, sampler: Sampler, paper: bool = False, fixed_points=(
 class TrainConfig:
     seed: int = 0
     # Mini-batch Adam, at most this many passes over the training rows; early stopping on the held-out
-    # rows usually ends it sooner (workers/fit.py), then L-BFGS on tables of at most lbfgs_max_rows.
+    # rows usually ends it sooner (workers/fit.py), then L-BFGS (on at most lbfgs_max_rows of the rows).
     epochs: int = 1500
     lbfgs_iterations: int = 1000
     hidden: tuple[int, ...] = (64, 64, 64)
@@ -170,7 +170,8 @@ class TrainConfig:
     # schedule), L-BFGS, nothing held out. Measured with the held-out fit: the paper's 588 rows lost 8 points of
     # Fig. 5 at (7, 1.3), the dense 3,577 up to 0.9 (below 0.1: 99.1 % against 100 %).
     full_batch_max_rows: int = 5_000
-    # L-BFGS takes full-batch steps: worth it on small tables, hours on the whole box.
+    # L-BFGS takes full-batch steps (hours on all of the whole box): a larger table's polish takes a seeded this many
+    # of its training rows, stopped by its whole held-out part.
     lbfgs_max_rows: int = 20_000
     cpus: int | None = None  # threads for the members (None: one per member); the fit is the same
 

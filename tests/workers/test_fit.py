@@ -123,3 +123,25 @@ def test_a_small_table_is_fitted_as_before_mini_batches(paper_rows):
         for k, v in zip(("weight", "bias"), layer):
             w = tensors[f"members.0.layers.{j}.{k}"]
             assert np.max(np.abs(w - v)) <= 1e-10 * np.max(np.abs(v)), (j, k)
+
+
+def test_a_table_too_large_for_lbfgs_is_polished_on_a_seeded_share_of_its_rows(paper_rows):
+    # lbfgs_max_rows 200 of the 469 training rows: the polish runs on a seeded 200 (stated in the checkpoint), is
+    # stopped by the whole held-out part, so its held-out loss is never above the fit without it, and is the same
+    # polish every time.
+    cfg = dataclasses.replace(SMALL, epochs=200, batch_size=64, lbfgs_iterations=300, lbfgs_max_rows=200)
+    _, bare, _ = fit_policy(paper_rows, dataclasses.replace(cfg, lbfgs_iterations=0))
+    a, polished, _ = fit_policy(paper_rows, cfg)
+    b, _, _ = fit_policy(paper_rows, cfg)
+    p, q = polished["fit"]["members"][0], bare["fit"]["members"][0]
+    assert p["lbfgs_rows"] == 200 and p["lbfgs_iterations"] > 0
+    assert p["held_out_loss"] < q["held_out_loss"]
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    from workers.fit import polish_rows
+    import torch
+
+    rows = (torch.arange(469.0)[:, None],)
+    picked = polish_rows(rows, 200, seed=0)[0][:, 0]
+    assert len(set(picked.tolist())) == 200 and bool((picked[1:] > picked[:-1]).all())  # 200 distinct, in order
+    assert torch.equal(picked, polish_rows(rows, 200, seed=0)[0][:, 0])
+    assert not torch.equal(picked, polish_rows(rows, 200, seed=1)[0][:, 0])
