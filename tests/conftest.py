@@ -245,12 +245,12 @@ def ray_cluster():
     """One local Ray cluster for the whole session (starting one costs ~4 s); shut down at the end."""
     import ray
 
-    from workers.raycluster import ensure_ray
+    from workers.raycluster import ensure_ray, stop_ray
 
     # a private cluster (on loopback, with the session's token, in its temp dir), whatever else runs here
     ensure_ray(num_cpus=2)
     yield ray.get_runtime_context().gcs_address
-    ray.shutdown()
+    stop_ray()
 
 
 def pytest_unconfigure(config):

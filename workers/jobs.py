@@ -33,7 +33,7 @@ from typing import Any, Callable, ClassVar
 
 from db.records import JobKind, JobRecord, JobStatus
 from db.store import Store
-from workers.raycluster import ensure_ray, plain_error
+from workers.raycluster import ensure_ray, plain_error, stop_ray
 
 #: The error of a job whose driver was interrupted (Ctrl-C, or its Ray task cancelled by a runner that is
 #: stopping): the runner that stops hands such a job back (service.runner.jobrunner).
@@ -228,6 +228,4 @@ class RayDriver(JobDriver):
 
     def close(self) -> None:
         if self.started_ray:
-            import ray
-
-            ray.shutdown()
+            stop_ray()

@@ -8,9 +8,14 @@ can reach it, and nobody on the machine without the token can join it.
 
 from __future__ import annotations
 
+import ctypes
 import logging
 import os
 import re
+import signal
+import threading
+import time
+from contextlib import contextmanager
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 
@@ -52,11 +57,99 @@ def ensure_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
         return False
     ray_constants.ENABLE_RAY_CLUSTER = not single_machine and not ray_constants.IS_WINDOWS_OR_OSX
     common = dict(include_dashboard=False, logging_level=logging.WARNING, log_to_driver=False)
-    if address:
-        ray.init(address=address, **common)
-    else:
-        ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, **common)
+    with _own_sigterm():
+        if address:
+            ray.init(address=address, **common)
+        else:
+            ray.init(address="local", num_cpus=num_cpus or os.cpu_count() or 1, **common)
     return True
+
+
+def stop_ray() -> None:
+    """ray.shutdown(), then end the node agents of a cluster this process started that outlive it. Ray gives its
+    raylet 1 s to exit on SIGTERM before a SIGKILL; on a busy machine it takes longer, and its two agents
+    (DashboardAgent, RuntimeEnvAgent), seeing it die "unexpectedly", then wait for ever to report that to the GCS
+    that was stopped next (found with `hopper runner`: both were left running after it stopped)."""
+    import ray
+
+    agents = _agents_of_own_raylet()
+    ray.shutdown()
+    deadline = time.monotonic() + 3.0  # the pipe to the raylet tells them at once; a report that succeeds is quick
+    while agents and time.monotonic() < deadline:
+        agents = {p for p in agents if _running(p)}
+        time.sleep(0.1)
+    for pid in agents:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def _agents_of_own_raylet() -> set[int]:
+    """The pids of the child processes of the raylet this process started (none when it joined a cluster)."""
+    try:
+        from ray._private import ray_constants, worker
+
+        node = worker._global_node
+        if node is None or ray_constants.PROCESS_TYPE_RAYLET not in node.all_processes:
+            return set()
+        raylet = node.all_processes[ray_constants.PROCESS_TYPE_RAYLET][0].process.pid
+    except (ImportError, AttributeError, IndexError, KeyError):
+        return set()
+    found = set()
+    for d in os.listdir("/proc") if os.path.isdir("/proc") else ():
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == raylet:
+                        with open(f"/proc/{d}/cmdline", "rb") as c:
+                            if c.read().startswith((b"ray::DashboardAgent", b"ray::RuntimeEnvAgent")):
+                                found.add(int(d))
+            except (OSError, IndexError, ValueError):
+                pass
+    return found
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@contextmanager
+def _own_sigterm():
+    """Keep the process's SIGTERM handler through ray.init. Ray's core worker installs absl's failure handler
+    over SIGTERM at the C level, so a SIGTERM then dumped a stack and aborted (exit 134) where the process's
+    own handler should have run: found with `hopper runner`, whose hand-back on SIGTERM never ran and whose
+    cluster was left behind. From the main thread, Python's handler (Ray's own exit) is armed again; from
+    another (a runner's thread, where Python cannot set handlers) the C-level handler is put back as it was."""
+    main = threading.current_thread() is threading.main_thread()
+    saved = None if main else _sigaction(signal.SIGTERM)
+    try:
+        yield
+    finally:
+        if main:
+            handler = signal.getsignal(signal.SIGTERM)
+            if handler is not None:  # (None: set outside Python; leave it)
+                signal.signal(signal.SIGTERM, handler)
+        elif saved is not None:
+            _sigaction(signal.SIGTERM, saved)
+
+
+def _sigaction(sig: int, new=None):
+    """The C library's sigaction: the handler now, as an opaque struct (new None), or `new` put back.
+    None where there is no such call."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        if new is not None:
+            libc.sigaction(sig, new, None)
+            return new
+        buf = ctypes.create_string_buffer(512)  # struct sigaction is 152 bytes on x86-64 glibc
+        return buf if libc.sigaction(sig, None, buf) == 0 else None
+    except (OSError, AttributeError):
+        return None
 
 
 def plain_error(exc: BaseException, limit: int = 2000) -> str:

@@ -129,9 +129,10 @@ class JobRepository(Repository):
 
     def heartbeat(self, job_id: int, runner: str) -> bool:
         """The driver of a running job says it is alive; False when the job is no longer running."""
-        # updated_at stays: it is the row's last change of content (progress), which a heartbeat is not
+        # updated_at stays: it is the row's last change of content (progress), which a heartbeat is not. The
+        # runner that claimed the job keeps its name there (its driver runs in an actor of another pid)
         stmt = (update(Job).where(Job.id == job_id, Job.status == JobStatus.RUNNING.value)
-                .values(runner=runner, heartbeat_at=utcnow(), updated_at=Job.updated_at))
+                .values(runner=func.coalesce(Job.runner, runner), heartbeat_at=utcnow(), updated_at=Job.updated_at))
         return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
 
     def progress(self, job_id: int, n_done: int) -> bool:

@@ -10,7 +10,7 @@ from sqlalchemy.exc import IntegrityError
 from db.errors import AlreadyExists
 from db.models import Execution, Plan, Terrain
 from db.records import TerrainRecord
-from db.terrain_spec import canonical_segments, segments_key
+from db.terrain_spec import canonical_segments, on_terrain, segments_key
 from db.transaction import Repository
 
 
@@ -75,9 +75,10 @@ class TerrainRepository(Repository):
         return self.tx.run(lambda s: int(s.scalar(select(func.count(Terrain.id)))))
 
     def usage(self, terrain_id: int) -> dict[str, int]:
-        """Plans and executions that ran on it (the tables without any left out)."""
+        """Plans and executions that ran on it (the tables without any left out); flat's include those stored
+        without a terrain, as the listings' `?terrain=flat` does (db.terrain_spec.on_terrain)."""
         def fn(s):
-            counts = {t: int(s.scalar(select(func.count()).select_from(m).where(m.terrain_id == terrain_id)))
+            counts = {t: int(s.scalar(select(func.count()).select_from(m).where(on_terrain(m, terrain_id))))
                       for t, m in (("plans", Plan), ("executions", Execution))}
             return {t: n for t, n in counts.items() if n}
 

@@ -127,10 +127,14 @@ def register(cli: click.Group) -> None:
                    f"= {job.n_total} optimisations -> {ctx.store.safe_url}", err=True)
         ran = f"handed to {runner.name}" if runner is not None else "ran here on " + (
             f"the Ray cluster at {ctx.settings.ray_address}" if ctx.settings.ray_address else "a private Ray cluster")
-        click.echo(f"job {job.id}: {ran.replace('ran here', 'running here', 1)}", err=True)
-        if runner is None or not follow_runner(ctx, job.id):
-            run_with_progress(ctx, job.id)
-            ran = ran if runner is None else "ran here on a private Ray cluster (its runner did not finish it)"
+        if job.status == jobs.JobStatus.COMPLETED:  # --resume of a finished job: nothing to run, no Ray started
+            ran = "nothing to run: it was completed already"
+            click.echo(f"job {job.id}: completed already, nothing to resume", err=True)
+        else:
+            click.echo(f"job {job.id}: {ran.replace('ran here', 'running here', 1)}", err=True)
+            if runner is None or not follow_runner(ctx, job.id):
+                run_with_progress(ctx, job.id)
+                ran = ran if runner is None else "ran here on a private Ray cluster (its runner did not finish it)"
         report = jobs.job_report(ctx, job.id)
         if as_json:
             return echo_json({"job_id": job.id, "ran": ran, "elapsed": (report.result or {}).get("elapsed"),
@@ -196,7 +200,11 @@ def register(cli: click.Group) -> None:
         """Run the job here to its end (a progress bar on stderr); stored results are not recomputed."""
         ctx = open_ctx(db_url)
         job = jobs.prepare_resume(ctx, build_id(job_id), queue=False)
-        run_with_progress(ctx, job.id, resume=f"hopper jobs resume {job.id}", infeasible=job.kind == jobs.JobKind.OPTIMISE)
+        if job.status == jobs.JobStatus.COMPLETED:
+            click.echo(f"job {job.id}: completed already, nothing to resume", err=True)
+        else:
+            run_with_progress(ctx, job.id, resume=f"hopper jobs resume {job.id}",
+                              infeasible=job.kind == jobs.JobKind.OPTIMISE)
         click.echo(f"job {job.id}: {jobs.require_job(ctx, job.id).status.value}")
 
     @jobs_group.command("delete", short_help='Delete a finished or cancelled job and its rows.')

@@ -59,7 +59,7 @@ class TerrainPlanResult(PlanResult):
     closest: TerrainClosestNode | None = None
     tree: list[TerrainTreeNode] | None = None
     goal_x: float | None = Field(None, description="the goal gait is reached at X >= goal_x (None: anywhere)")
-    terrain: str = Field("", description="the terrain's name, if it has one")
+    terrain: str | None = Field(None, description="the terrain's name; null for one sent inline without a name")
 
 
 class TerrainPlanning:
@@ -176,7 +176,7 @@ class TerrainPlanning:
                       distance_m=sum(s.distance_m for s in steps) if found else None,
                       extrapolated_steps=self.extrapolated(steps) if found else None,
                       tree=tree.nodes() if data.include_tree and tree is not None else None)
-        return TerrainPlanResult(**fields, goal_x=self.task.goal_x, terrain=self.task.terrain.name)
+        return TerrainPlanResult(**fields, goal_x=self.task.goal_x, terrain=self.task.terrain.name or None)
 
     def closest(self, tree, region) -> TerrainClosestNode:
         """The node nearest the goal: with a goal position the one farthest along X short of it (all beyond it

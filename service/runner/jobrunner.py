@@ -20,7 +20,7 @@ from db.records import JobKind, JobStatus
 from db.store import Store
 from service.settings import Settings
 from workers.jobs import INTERRUPTED, driver_name
-from workers.raycluster import ensure_ray, plain_error
+from workers.raycluster import ensure_ray, plain_error, stop_ray
 
 log = logging.getLogger("hopper.jobs")
 #: How long a cancelled job's driver has to stop by itself before its task is killed.
@@ -40,6 +40,7 @@ class JobRunner:
         self._started_ray = False
         self._hosts = None
         self._warm = False
+        self._torn_down = False
         self.name = f"runner {driver_name()}"
 
     def start(self, *, warm: bool = False) -> None:
@@ -78,6 +79,7 @@ class JobRunner:
             except Exception:  # keep serving; the error is in the log and the job row
                 log.exception("job runner poll failed")
             self._stop.wait(self.settings.job_poll_seconds)
+        self._teardown()  # here, in the thread that started Ray (see shutdown)
 
     def poll(self) -> None:
         active = self.store.jobs.list(status=(JobStatus.QUEUED, JobStatus.RUNNING), limit=1000)
@@ -136,9 +138,20 @@ class JobRunner:
                                        error=None)
 
     def shutdown(self) -> None:
+        """Stop taking jobs, hand the running ones back to the queue and stop the Ray cluster this runner started.
+        That is done by the runner's own thread as it ends: Ray starts a private cluster's processes with a
+        parent-death signal, which Linux sends when the *thread* that started them ends, so a raylet started
+        from this thread was SIGKILLed as the thread returned, before ray.shutdown(), and its agents were left
+        behind (found by a new user's `hopper runner`)."""
         self._stop.set()
-        if self._thread.is_alive():  # (a runner driven by hand, poll by poll, never started one)
-            self._thread.join(timeout=10)
+        if self._thread.is_alive():
+            self._thread.join(timeout=120)
+        elif not self._torn_down:  # a runner driven by hand, poll by poll, never started its thread
+            self._teardown()
+
+    def _teardown(self) -> None:
+        self._torn_down = True
+        if self._thread.ident is not None:
             try:
                 self.store.runners.gone(self.name)  # no more jobs handed here
             except Exception:  # its beat goes stale instead
@@ -158,6 +171,4 @@ class JobRunner:
         if self._hosts is not None:
             self._hosts.close()
         if self._started_ray:
-            import ray
-
-            ray.shutdown()
+            stop_ray()

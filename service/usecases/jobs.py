@@ -131,10 +131,12 @@ def require_job(ctx: Context, job_id: int) -> JobRecord:
 
 
 def prepare_resume(ctx: Context, job_id: int, *, queue: bool) -> JobView:
-    """Make an optimisation job runnable again: queued for the runner (queue) or running here.
+    """Make an optimisation or funnels job runnable again: queued for the runner (queue) or held to run here.
 
-    A job another process is running (and whose progress has not stalled) cannot be resumed by
-    the API; the CLI's --resume takes over any job, as a user who killed a driver expects."""
+    A completed job is refused by the API (queue) and handed back unchanged here: the caller runs nothing. Here,
+    the job is held in one statement with this process's name and a fresh heartbeat (so a runner polling
+    meanwhile does not take it too); a running job whose driver still beats is refused: two drivers would
+    run it twice."""
     job = require_job(ctx, job_id)
     if job.kind not in (JobKind.OPTIMISE, JobKind.FUNNELS):
         raise Conflict(f"job {job_id} is a {job.kind.value} job; only optimisation and funnels jobs resume")
@@ -142,15 +144,57 @@ def prepare_resume(ctx: Context, job_id: int, *, queue: bool) -> JobView:
         pid = job.parameters.get("policy_id")
         if ctx.store.policies.get(pid, with_checkpoint=False) is None:
             raise Conflict(f"job {job_id} verifies policy {pid}, which no longer exists: nothing to resume")
-    if queue:
-        if job.status == JobStatus.COMPLETED:
+    if job.status == JobStatus.COMPLETED:
+        if queue:
             raise Conflict(f"job {job_id} is completed: nothing to resume")
+        return JobView.model_validate(job)
+    if queue:
         if not ctx.store.jobs.transition(job_id, from_status=[JobStatus.CANCELLED, JobStatus.FAILED],
                                         to_status=JobStatus.QUEUED, error=None):
             raise Conflict(f"job {job_id} is {job.status.value}: only cancelled or failed jobs can be resumed")
-    elif not ctx.store.jobs.transition(job_id, from_status=list(JobStatus), to_status=JobStatus.RUNNING, error=None):
-        raise NotFound(f"no job with id {job_id}")  # deleted meanwhile (the CLI's --resume takes over any job)
+        return JobView.model_validate(ctx.store.jobs.require(job_id))
+    _hold_here(ctx, job_id)
     return JobView.model_validate(ctx.store.jobs.require(job_id))
+
+
+def _hold_here(ctx: Context, job_id: int) -> None:
+    """Hold the job for a driver in this process (its name, a fresh heartbeat): a queued, cancelled or failed job
+    at once, a running one only once its driver has been silent for stale_job_seconds (compare-and-set: of this
+    and a runner, one wins). Conflict naming the driver that holds it otherwise."""
+    import os
+    import socket
+    from datetime import datetime, timezone
+
+    # the name the driver of this process beats with (workers.jobs.driver_name, which use cases do not import)
+    me, stale = f"{socket.gethostname()}/{os.getpid()}", ctx.settings.stale_job_seconds
+    for _ in range(3):  # the job may move between the read and the statement: read it again
+        job = require_job(ctx, job_id)
+        if job.status == JobStatus.COMPLETED:
+            return
+        if job.status == JobStatus.RUNNING:
+            if ctx.store.jobs.take_over(job_id, me, silent_for=stale):
+                return
+            job = require_job(ctx, job_id)
+            if job.status == JobStatus.RUNNING:
+                beat = job.heartbeat_at or job.updated_at
+                ago = (datetime.now(timezone.utc) - _aware(beat)).total_seconds() if beat else None
+                raise Conflict(
+                    f"job {job_id} is running on {job.runner or 'another process'}"
+                    f"{f', whose driver beat {ago:.0f} s ago' if ago is not None else ''}: a second driver would "
+                    f"run it twice. Cancel it first (hopper jobs cancel {job_id}) and resume it, or, if that "
+                    f"driver is dead, resume it once it has been silent for {stale:g} s (HOPPER_STALE_JOB_SECONDS)")
+            continue
+        if ctx.store.jobs.transition(job_id, from_status=[JobStatus.QUEUED, JobStatus.CANCELLED, JobStatus.FAILED],
+                                     to_status=JobStatus.RUNNING, error=None, runner=me,
+                                     heartbeat_at=datetime.now(timezone.utc)):
+            return
+    raise Conflict(f"job {job_id} keeps changing status (another process is moving it): try again")
+
+
+def _aware(t):
+    from datetime import timezone
+
+    return t if t.tzinfo is not None else t.replace(tzinfo=timezone.utc)  # SQLite gives naive UTC times back
 
 
 def cancel_job(ctx: Context, job_id: int) -> JobView:

@@ -48,7 +48,8 @@ def test_a_plan_and_its_execution_name_their_terrain(store):
     eid = store.executions.add(plan_id=pid, policy_id=None, controller="feedback", n_trials=1, success_rate=1.0,
                                parameters={}, summary={}, trials=[])
     assert store.executions.get(eid).terrain_id == t.id  # the plan's
-    assert store.terrains.usage(t.id) == {"plans": 1, "executions": 1} and store.terrains.usage(1) == {}
+    assert store.terrains.usage(t.id) == {"plans": 1, "executions": 1}
+    assert store.terrains.usage(1) == {"plans": 1}  # flat's: the plan stored without a terrain
 
 
 def test_0013_goes_back_and_up(db_url):

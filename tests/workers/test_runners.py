@@ -137,3 +137,64 @@ def test_a_runner_runs_an_execution_job_with_progress(pg_store, ray_cluster):
     ex = executions.get_execution(ctx, j.result["execution_id"])
     here = executions.execute_plan(ctx, plan.id, req)
     assert physics(ex.trials) == physics(here.trials)
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below pid now (from /proc: the Ray processes a runner's private cluster started)."""
+    parents = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    parents[int(d)] = int(f.read().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                pass
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, pp in parents.items() if pp in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    def running(p):
+        try:
+            with open(f"/proc/{p}/stat") as f:
+                return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+        except OSError:
+            return False
+
+    return {p for p in pids if running(p)}
+
+
+@pytest.mark.slow
+def test_sigterm_to_a_runner_on_its_own_ray_cluster_hands_its_job_back_and_stops_the_cluster(tmp_path):
+    # found by a new user: with a private cluster, Ray's C-level SIGTERM handler replaced the runner's, so
+    # SIGTERM aborted it (exit 134) with its job still running and Ray's agents left behind
+    url = f"sqlite:///{tmp_path / 'h.db'}"
+    store = Store(url)
+    store.migrate()
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    proc = subprocess.Popen([HOPPER, "runner", "--db", url], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**env, "HOPPER_JOB_POLL_SECONDS": "0.2", "HOPPER_RAY_NUM_CPUS": "1"})
+    try:
+        with ChunkHold(MEDIUM["fixed_points"][0]) as hold:
+            job_id, _ = _queued(store, MEDIUM)
+            hold.wait_entered(timeout=240)  # claimed, its driver started, a chunk under way
+            ray_processes = _descendants(proc.pid)
+            assert store.jobs.get(job_id).status == JobStatus.RUNNING and ray_processes
+            err = _stop(proc)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err[-3000:]
+    assert "stopped; its running jobs are queued again" in err and "SIGTERM received" not in err, err[-3000:]
+    assert store.jobs.get(job_id).status == JobStatus.QUEUED
+    try:
+        wait_until(lambda: not _alive(ray_processes), "the runner's Ray processes to end", timeout=30, every=0.5)
+    except AssertionError:
+        left = {p: open(f"/proc/{p}/cmdline").read().replace("\0", " ")[:120] for p in _alive(ray_processes)}
+        for p in left:
+            os.kill(p, signal.SIGKILL)
+        raise AssertionError(f"left running: {left}") from None
+    store.close()

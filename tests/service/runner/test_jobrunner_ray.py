@@ -37,6 +37,14 @@ def _until(condition, what: str, seconds: float = 120.0) -> None:
         time.sleep(0.05)
 
 
+def _dead(actor) -> bool:
+    try:
+        ray.get(actor.ready.remote(), timeout=60)
+    except ray.exceptions.RayActorError:
+        return True
+    return False
+
+
 def _running_with_rows(store, runner, job_id) -> None:
     """Submit the job on Ray and wait until its driver has written rows (so the interruption lands mid-job)."""
     runner.poll()
@@ -123,5 +131,6 @@ def test_a_job_stopped_by_force_loses_its_driver_and_its_solves_and_the_spare_wa
     assert job.status == JobStatus.FAILED and job.error and job_id not in runner._refs  # (TaskCancelledError)
     assert store.samples.count(job_id=job_id) == kept  # nothing written after its driver went
     runner.shutdown()
-    with pytest.raises(ray.exceptions.RayActorError):
-        ray.get(spare.ready.remote(), timeout=60)  # the spare goes with the runner
+    # the spare goes with the runner (ray.kill lands asynchronously: a call just after may still be answered;
+    # one CI run on a loaded machine saw that)
+    _until(lambda: _dead(spare), "the spare to go with the runner", seconds=60)

@@ -97,6 +97,46 @@ def test_cancel_resume_delete_lifecycle(ctx):
     assert ctx.store.jobs.get(running).status == JobStatus.RUNNING
 
 
+def test_resume_here_holds_the_job_at_once_and_refuses_one_whose_driver_beats(ctx):
+    from datetime import datetime, timedelta, timezone
+
+    from workers.jobs import driver_name
+
+    # a cancelled job: held for this process in the same statement (its name, a fresh beat), so a runner
+    # polling before its driver starts does not see a silent running job and drive it too
+    j = jobs.submit_optimise(ctx, _req()).id
+    jobs.cancel_job(ctx, j)
+    held = jobs.prepare_resume(ctx, j, queue=False)
+    rec = ctx.store.jobs.get(j)
+    assert held.status == rec.status == JobStatus.RUNNING and rec.runner == driver_name()
+    assert datetime.now(timezone.utc) - rec.heartbeat_at < timedelta(seconds=30)
+    assert not ctx.store.jobs.take_over(j, "runner elsewhere", silent_for=ctx.settings.stale_job_seconds)
+    # its driver beating (another runner's): refused with what to do, nothing changed
+    ctx.store.jobs.heartbeat(j, "runner elsewhere")
+    ctx.store.jobs.update(j, runner="runner elsewhere")
+    with pytest.raises(Conflict, match=r"running on runner elsewhere, whose driver beat \d+ s ago.*hopper jobs cancel"):
+        jobs.prepare_resume(ctx, j, queue=False)
+    assert ctx.store.jobs.get(j).runner == "runner elsewhere"
+    # silent for longer than stale_job_seconds (a killed driver): taken over
+    ctx.store.jobs.update(j, heartbeat_at=datetime.now(timezone.utc) - timedelta(seconds=600))
+    assert jobs.prepare_resume(ctx, j, queue=False).status == JobStatus.RUNNING
+    assert ctx.store.jobs.get(j).runner == driver_name()
+    # a completed job: handed back as it is (the CLI then runs nothing)
+    done = ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, status=JobStatus.COMPLETED).id
+    before = ctx.store.jobs.get(done)
+    assert jobs.prepare_resume(ctx, done, queue=False).status == JobStatus.COMPLETED
+    assert ctx.store.jobs.get(done) == before
+
+
+def test_a_heartbeat_keeps_the_name_of_the_runner_that_claimed_the_job(ctx):
+    j = ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}).id
+    assert ctx.store.jobs.claim(j, runner="runner host/1")
+    assert ctx.store.jobs.heartbeat(j, "host/2")  # its driver, in an actor of another pid
+    assert ctx.store.jobs.get(j).runner == "runner host/1"
+    k = ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, status=JobStatus.RUNNING).id
+    assert ctx.store.jobs.heartbeat(k, "host/2") and ctx.store.jobs.get(k).runner == "host/2"  # none before
+
+
 @pytest.mark.parametrize("status", [JobStatus.QUEUED, JobStatus.RUNNING])
 def test_a_job_that_may_still_write_rows_is_not_deleted(ctx, status):
     j = ctx.store.jobs.create(kind=JobKind.OPTIMISE, parameters={}, status=status).id

@@ -35,9 +35,14 @@ def test_an_inline_terrain_is_stored_once_and_flat_is_the_flat_plan(ctx, trained
     a = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=GOAL, terrain={"segments": segs}, goal_x=4.0))
     b = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=GOAL, terrain={"segments": segs}, goal_x=4.0))
     assert a.found and a.terrain_id == b.terrain_id and ctx.store.terrains.get_id(a.terrain_id).name is None
+    assert a.terrain is None and plans.get_plan(ctx, a.id).terrain is None  # unnamed, as its row says (not "")
     flat = plans.make_plan(ctx, plans.plan_request(start=(2.0, 1.3), goal=(5.0, 1.3), seed=2))
     on_flat = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=(5.0, 1.3), seed=2, terrain="flat"))
     assert flat.found and on_flat.terrain_id == 1 and ctx.store.plans.get(flat.id).terrain_id is None
+    assert on_flat.terrain == "flat"
+    # flat's usage counts what ?terrain=flat lists: the plan made on it and the one made without a terrain
+    assert terrains.show_terrain(ctx, "flat").usage == {"plans": 2} == {"plans": plans.list_plans(
+        ctx, plans.PlansQuery(terrain="flat")).total}
     assert [(s.control, s.next_state) for s in flat.steps] == [(s.control, s.next_relative) for s in on_flat.steps]
 
 
