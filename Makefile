@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 	test -d $(VENV) || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip
 	$(VENV)/bin/pip install --quiet -e '.[test]'
+	$(PY) -m workers.kernels  # the numba kernels into their cache once (about 20 s): no first plan or job compiles them
 	touch $(STAMP)
 
 # Two processes (pytest-xdist), a test file each at a time: most of the suite's time is spent waiting on

@@ -19,8 +19,6 @@ def compile_kernels() -> None:
     from workers.jobspec import OptimiseJobSpec
     from workers.sampler import GridSampler
     from workers.model import make_propagator
-    from workers.model.descent import descend, descend_batch
-    from workers.model.terrain import flat
     from workers.trajopt import OptimiseSettings, solve_initial_conditions
 
     spec = OptimiseJobSpec(fixed_points=[(3.0, 1.5)], sampler=GridSampler(level_values=(0.0, 1.0), angles=2))
@@ -35,13 +33,24 @@ def compile_kernels() -> None:
     states, controls = np.tile([3.0, 1.5], (4, 1)), np.tile([0.227, 0.0, 0.0], (4, 1))
     fast.batch(states, controls, parallel=False)
     fast.batch(states, controls, parallel=True)
-    descend(flat(), (0.0, 3.0, 1.5), 0.227)
-    descend_batch(flat(), np.c_[np.zeros(4), states], controls[:, 0])
-    from workers.footholds import Footholds  # the admissible touchdown angles, one and batched
+    compile_terrain_kernels()
 
+
+def compile_terrain_kernels() -> None:
+    """The descent on a terrain, one and batched, and the admissible touchdown angles on it: also run before a
+    terrain plan's clock starts (service/usecases/terrain_plans.py), so that a first plan on a fresh install does
+    not spend its time budget compiling them (a new user's first `hopper plan --terrain` stopped at 2.26 s with 5
+    nodes; the same command then planned in 0.44 s)."""
+    from workers.footholds import Footholds
+    from workers.model.descent import descend, descend_batch
+    from workers.model.terrain import flat
+
+    states, controls = np.tile([0.0, 3.0, 1.5], (4, 1)), np.full(4, 0.227)
+    descend(flat(), (0.0, 3.0, 1.5), 0.227)
+    descend_batch(flat(), states, controls)
     footholds = Footholds(flat(), 0.02, (-0.5, 1.0))
     footholds.intervals((0.0, 3.0, 1.5))
-    footholds.intervals_batch(np.c_[np.zeros(4), states])
+    footholds.intervals_batch(states)
     footholds.admissible((0.0, 3.0, 1.5), 0.227)
 
 

@@ -122,15 +122,15 @@ def register(cli: click.Group) -> None:
                         theta_bounds=parse_bounds(theta_bounds, "--theta-bounds") if theta_bounds else None,
                         gradients=gradients, solver=solver)
             job = jobs.submit_optimise(ctx, req, run_here=runner is None)
-        n_fp = len(job.parameters["fixed_points"])
-        click.echo(f"job {job.id}: {n_fp} fixed points x {job.n_total // max(n_fp, 1)} initial conditions "
-                   f"= {job.n_total} optimisations -> {ctx.store.safe_url}", err=True)
         ran = f"handed to {runner.name}" if runner is not None else "ran here on " + (
             f"the Ray cluster at {ctx.settings.ray_address}" if ctx.settings.ray_address else "a private Ray cluster")
         if job.status == jobs.JobStatus.COMPLETED:  # --resume of a finished job: nothing to run, no Ray started
             ran = "nothing to run: it was completed already"
             click.echo(f"job {job.id}: completed already, nothing to resume", err=True)
         else:
+            n_fp = len(job.parameters["fixed_points"])
+            click.echo(f"job {job.id}: {n_fp} fixed points x {job.n_total // max(n_fp, 1)} initial conditions "
+                       f"= {job.n_total} optimisations -> {ctx.store.safe_url}", err=True)
             click.echo(f"job {job.id}: {ran.replace('ran here', 'running here', 1)}", err=True)
             if runner is None or not follow_runner(ctx, job.id):
                 run_with_progress(ctx, job.id)

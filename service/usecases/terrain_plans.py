@@ -21,6 +21,7 @@ from service.planning.verify import Verification
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest
 from service.usecases.terrains import check_terrain_start, resolve_terrain, terrain_of
+from workers.kernels import compile_terrain_kernels
 from workers.model.robot import Robot
 
 
@@ -62,6 +63,7 @@ def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked,
     """plans.make_plan's flow on the request's terrain (`checked`: checked_terrain's): plan, verify when asked (the
     reference path's TerrainPropagator), store the terrain (once) and the plan naming it."""
     terrain, store_terrain, rel = checked
+    compile_terrain_kernels()  # loaded (or compiled, on a fresh install) before the planner's clock starts
     planner = build_terrain_planner(policy, config, terrain, goal_x=req.goal_x, robot=robot)
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0

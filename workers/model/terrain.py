@@ -45,7 +45,7 @@ def _segment(i: int, raw) -> tuple[float, float, float]:
         raise TerrainError(where, f"must be [x_start, x_end, height], got {raw!r}")
     values = []
     for name, v in zip(("x_start", "x_end", "height"), raw):
-        if isinstance(v, bool):
+        if isinstance(v, (bool, str, bytes)):  # float("5") would take a string: a number is asked for
             raise TerrainError(where, f"{name} must be a number, got {v!r}")
         try:
             f = float(v)

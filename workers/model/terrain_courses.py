@@ -141,8 +141,9 @@ def generate(kind: str, *, seed: int = 0, **options) -> Terrain:
     return flat() if kind == "flat" else KINDS[kind](seed=seed, **options)
 
 
-#: Named terrains with their default parameters (seed 0).
-PRESETS = {
+#: Named terrains with their default parameters (seed 0), each under its preset's name (a plan on stairs-up named
+#: its terrain "stairs", the kind's name, found by a new user's trial).
+PRESETS = {name: Terrain(t.segments, name, t.description) for name, t in {
     "flat": flat(),
     "stairs-up": stairs(direction="up"),
     "stairs-down": stairs(direction="down"),
@@ -150,4 +151,4 @@ PRESETS = {
     "stones": stepping_stones(),
     "rough": rough(),
     "mix": mix(),
-}
+}.items()}

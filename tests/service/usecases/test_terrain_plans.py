@@ -19,13 +19,16 @@ def test_a_plan_on_a_preset_is_stored_with_it_and_read_back(ctx, trained):
     assert isinstance(out, TerrainPlanOutcome) and out.found and out.verification.verified, out.verification
     stairs = ctx.store.terrains.get("stairs")  # stored on its first use, under its name
     assert stairs.segments == [list(s) for s in terrain_courses.PRESETS["stairs"].segments]
+    assert out.terrain == "stairs"
+    up = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=GOAL, terrain="stairs-up", goal_x=5.0))
+    assert up.terrain == "stairs-up" == ctx.store.terrains.get_id(up.terrain_id).name  # not its kind's "stairs"
     assert out.terrain_id == stairs.id == ctx.store.plans.get(out.id).terrain_id
     assert out.steps[-1].next_state[0] >= 5.0 and all(len(s.foothold) == 2 for s in out.steps)
     back = plans.get_plan(ctx, out.id)
     assert isinstance(back, TerrainPlanOutcome) and back.steps == out.steps and back.terrain_id == stairs.id
     again = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=GOAL, terrain=stairs.id, goal_x=5.0,
                                                     seed=1))
-    assert again.steps == out.steps and ctx.store.terrains.count() == 2  # flat and stairs: stored once
+    assert again.steps == out.steps and ctx.store.terrains.count() == 3  # flat, stairs, stairs-up: each stored once
     assert terrains.show_terrain(ctx, stairs.id).usage == {"plans": 2}
     assert plans.plan_figure(ctx, out.id)[:4] == b"\x89PNG"  # drawn over the terrain (test_terrain_executions.py)
 

@@ -18,6 +18,7 @@ BAD = [
     ([[0, 1, 0], [1, 2, 0, 5]], "segments[1]", "[x_start, x_end, height]"),
     ([[0, 1, "high"]], "segments[0]", "height must be a number"),
     ([[0, True, 0]], "segments[0]", "x_end must be a number"),
+    ([[-1, "5", 0]], "segments[0]", "x_end must be a number, got '5'"),  # not 5 m (a new user's trial: it was)
     ([[0, 1, math.nan]], "segments[0]", "height is not finite"),
     ([[0, math.inf, 0]], "segments[0]", "x_end is not finite"),
     ([[-math.inf, 1, 0]], "segments[0]", "x_start is not finite"),

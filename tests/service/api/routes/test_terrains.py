@@ -132,7 +132,8 @@ def test_generator_options_are_422_naming_them_with_nothing_stored(client, gener
 
 
 @pytest.mark.parametrize("segments,phrase", [([[0, 1, 1e308]], "height = 1e+308 m lies beyond ±1000 m"),
-                                             ([[0, 1e300, 0]], "x_end = 1e+300 m lies beyond ±1e+06 m")])
+                                             ([[0, 1e300, 0]], "x_end = 1e+300 m lies beyond ±1e+06 m"),
+                                             ([["0", "2", "0"]], "x_start must be a number, got '0'")])
 def test_segments_beyond_the_bounds_are_422(client, segments, phrase):
     r = client.post("/terrains", json={"segments": segments})
     assert r.status_code == 422 and phrase in r.json()["detail"], r.text
