@@ -148,6 +148,28 @@ def load_state(path: Path) -> tuple[dict | None, dict, dict]:
     return meta, done, plans
 
 
+class _InProcess:
+    """--processes 1: the tasks in this process, in order (no fork). A forked pool worker of a process with other
+    threads (a pytest worker's Ray and asyncio threads) can start with a lock another thread held, and wait on it for
+    ever: tests/bench/test_terrain.py hung so in CI, its pool's terminate waiting on that worker."""
+
+    def __init__(self, db):
+        _init(db)
+
+    def imap_unordered(self, fn, tasks, chunksize=1):
+        return map(fn, tasks)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def _pool(processes: int, db):
+    return _InProcess(db) if processes <= 1 else Pool(processes, initializer=_init, initargs=(db,))
+
+
 def _run(pool, fn, tasks, fh, what: str):
     """Each task's row through the pool, appended to the state file as it comes."""
     t0 = time.perf_counter()
@@ -221,7 +243,7 @@ def main() -> None:
                and plan_key(f, lv, c) not in plans]
     if args.report_only:
         to_plan, grid = [], []
-    with Pool(args.processes, initializer=_init, initargs=(args.db,)) as pool, state.open("a") as fh:
+    with _pool(args.processes, args.db) as pool, state.open("a") as fh:
         for row in _run(pool, plan_task, to_plan, fh, "plans"):
             plans[plan_key(*row["plan"])] = row
         tasks = [(f, lv, s, m, c, cfg, *([plans[plan_key(f, lv, c)]] if m in PLAN_METHODS else []))
