@@ -126,9 +126,13 @@ def test_a_job_stopped_by_force_loses_its_driver_and_its_solves_and_the_spare_wa
            seconds=30)
     kept = store.samples.count(job_id=job_id)
     assert 0 < kept < store.jobs.get(job_id).n_total
-    runner.poll()  # the dead driver's job: failed, with the reason
+    runner.poll()  # the dead driver's job ends, with the reason
     job = store.jobs.get(job_id)
-    assert job.status == JobStatus.FAILED and job.error and job_id not in runner._refs  # (TaskCancelledError)
+    # Failed by the runner (TaskCancelledError: the kill came first), or cancelled by the driver itself as on Ctrl-C
+    # (the recursive cancel reached its thread before the kill; seen in one CI run of this session): either way
+    # not running, with why, and resumable from its rows
+    assert job_id not in runner._refs and job.error, job
+    assert job.status == JobStatus.FAILED or (job.status == JobStatus.CANCELLED and job.error == INTERRUPTED), job
     assert store.samples.count(job_id=job_id) == kept  # nothing written after its driver went
     runner.shutdown()
     # the spare goes with the runner (ray.kill lands asynchronously: a call just after may still be answered;
