@@ -98,24 +98,29 @@ def _agents_of_own_raylet() -> set[int]:
         return set()
     found = set()
     for d in os.listdir("/proc") if os.path.isdir("/proc") else ():
-        if d.isdigit():
+        if d.isdigit() and (_stat(int(d)) or ("", 0))[1] == raylet:
             try:
-                with open(f"/proc/{d}/stat") as f:
-                    if int(f.read().rsplit(")", 1)[1].split()[1]) == raylet:
-                        with open(f"/proc/{d}/cmdline", "rb") as c:
-                            if c.read().startswith((b"ray::DashboardAgent", b"ray::RuntimeEnvAgent")):
-                                found.add(int(d))
-            except (OSError, IndexError, ValueError):
+                with open(f"/proc/{d}/cmdline", "rb") as c:
+                    if c.read().startswith((b"ray::DashboardAgent", b"ray::RuntimeEnvAgent")):
+                        found.add(int(d))
+            except OSError:
                 pass
     return found
 
 
-def _running(pid: int) -> bool:
+def _stat(pid: int) -> tuple[str, int] | None:
+    """(state, parent pid) of a process from /proc/PID/stat; None when it is gone."""
     try:
         with open(f"/proc/{pid}/stat") as f:
-            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
+            state, ppid = f.read().rsplit(")", 1)[1].split()[:2]
+        return state, int(ppid)
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _running(pid: int) -> bool:
+    stat = _stat(pid)
+    return stat is not None and stat[0] != "Z"
 
 
 @contextmanager

@@ -176,11 +176,10 @@ def _hold_here(ctx: Context, job_id: int) -> None:
                 return
             job = require_job(ctx, job_id)
             if job.status == JobStatus.RUNNING:
-                beat = job.heartbeat_at or job.updated_at
-                ago = (datetime.now(timezone.utc) - _aware(beat)).total_seconds() if beat else None
+                ago = (datetime.now(timezone.utc) - (job.heartbeat_at or job.updated_at)).total_seconds()
                 raise Conflict(
-                    f"job {job_id} is running on {job.runner or 'another process'}"
-                    f"{f', whose driver beat {ago:.0f} s ago' if ago is not None else ''}: a second driver would "
+                    f"job {job_id} is running on {job.runner or 'another process'}, whose driver beat {ago:.0f} s "
+                    f"ago: a second driver would "
                     f"run it twice. Cancel it first (hopper jobs cancel {job_id}) and resume it, or, if that "
                     f"driver is dead, resume it once it has been silent for {stale:g} s (HOPPER_STALE_JOB_SECONDS)")
             continue
@@ -189,12 +188,6 @@ def _hold_here(ctx: Context, job_id: int) -> None:
                                      heartbeat_at=datetime.now(timezone.utc)):
             return
     raise Conflict(f"job {job_id} keeps changing status (another process is moving it): try again")
-
-
-def _aware(t):
-    from datetime import timezone
-
-    return t if t.tzinfo is not None else t.replace(tzinfo=timezone.utc)  # SQLite gives naive UTC times back
 
 
 def cancel_job(ctx: Context, job_id: int) -> JobView:

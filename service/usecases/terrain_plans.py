@@ -6,6 +6,7 @@ by more than the leg, the start's relative state outside the planning box, the g
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 
@@ -57,13 +58,17 @@ def checked_terrain(ctx: Context, req, robot: Robot):
     return terrain, store_terrain, relative_start_state(terrain, req.start, robot)
 
 
+#: Once a process: a later call is 0.2 ms of every terrain plan, for kernels already loaded.
+_terrain_kernels = functools.cache(compile_terrain_kernels)
+
+
 def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked, *, robot: Robot, robot_id: int,
                       deadline: float, anonymous: bool = False, stop: threading.Event | None = None,
                       funnels_record=None, margin_advice=None) -> TerrainPlanOutcome:
     """plans.make_plan's flow on the request's terrain (`checked`: checked_terrain's): plan, verify when asked (the
     reference path's TerrainPropagator), store the terrain (once) and the plan naming it."""
     terrain, store_terrain, rel = checked
-    compile_terrain_kernels()  # loaded (or compiled, on a fresh install) before the planner's clock starts
+    _terrain_kernels()  # loaded (or compiled, on a fresh install) before the planner's clock starts
     planner = build_terrain_planner(policy, config, terrain, goal_x=req.goal_x, robot=robot)
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
