@@ -116,3 +116,32 @@ def test_settings_round_trip():
     assert OptimiseSettings.from_dict(s.as_dict()) == s
     with pytest.raises(ValueError, match="gradients must be one of"):
         OptimiseSettings(gradients="adjoint")
+
+
+@pytest.fixture(scope="module")
+def whole_box_corner():
+    """Rows of the whole box's fixed point (1.303, 1.2) (11 levels x 41 angles) near the ellipse's edge, where its
+    infeasible rows lie: ic 273 infeasible, 234 solved from the 7th start, 277 only by a control of the search."""
+    from workers.sampler import evenly_spaced_levels
+
+    fp = (1.303030303030303, 1.2)
+    L = OrbitalLyapunov()
+    return fp, L.grid(fp, evenly_spaced_levels(11, L.c), 41).states, find_limit_cycle(*fp).theta
+
+
+def test_the_search_skips_the_restarts_only_where_none_of_them_solves(whole_box_corner, monkeypatch):
+    import workers.trajopt.solver as solver
+
+    fp, states, theta = whole_box_corner
+    gated = {i: solve_initial_condition(fp, states[i], theta, SETTINGS) for i in (273, 234, 277)}
+    monkeypatch.setattr(solver, "GATE_AFTER", 99)  # every start, then the search: the solver before the gate
+    every = {i: solve_initial_condition(fp, states[i], theta, SETTINGS) for i in (273, 234, 277)}
+    # infeasible either way; the gated solve stopped after 3 starts and says why
+    assert not gated[273].feasible and not every[273].feasible
+    assert gated[273].starts == 3 < every[273].starts and "restarts left were skipped" in gated[273].message
+    assert "a search over" in gated[273].message
+    # rows the later starts or the search solve: the same control, to the last digit
+    for i in (234, 277):
+        assert gated[i].feasible and every[i].feasible, (gated[i].message, every[i].message)
+        assert (gated[i].theta, gated[i].p_c, gated[i].p_r) == (every[i].theta, every[i].p_c, every[i].p_r)
+        assert gated[i].starts == every[i].starts > 3

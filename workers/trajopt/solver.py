@@ -45,6 +45,9 @@ FORCE_FRACTIONS = (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.35, 0.6, 1.0)
 #: Candidates of the search that are refined (a local grid, halved REFINE_ROUNDS times) and started from.
 SEARCH_STARTS = 3
 REFINE_ROUNDS = 5
+#: Starts tried before the search decides whether the rest are worth trying (the neighbour, its solution or
+#: theta*, and the next two; rows solved later all had a control of the search meeting the decay).
+GATE_AFTER = 3
 
 
 def touchdown_angle(y_k: float, l0: float) -> float:
@@ -131,6 +134,38 @@ def _accept(problem: DecayProblem, u: np.ndarray):
     return None
 
 
+def _failed_status(last) -> SolveStatus:
+    """A row's status when nothing met the decay, from the last SLSQP run's exit."""
+    slsqp_status = last.get("status", SLSQP_SUCCESS)
+    if slsqp_status == SLSQP_ITERATION_LIMIT:
+        return SolveStatus.ITERATION_LIMIT
+    if slsqp_status in (SLSQP_SUCCESS, SLSQP_INCOMPATIBLE_CONSTRAINTS):
+        return SolveStatus.INFEASIBLE
+    return SolveStatus.FAILED
+
+
+def _search(problem: DecayProblem, settings: OptimiseSettings, x_k):
+    """The coarse search over the bounds (one batched call of the fast model), the best controls refined when none
+    meets the decay: (grid, ratio V_k+1/V_k per control, mcot, the candidates to start SLSQP from that meet the
+    decay, cheapest first (None when none does), a note for messages)."""
+    grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)
+    ok, mcot, _, v_next = problem.simulate(grid)
+    ratio = np.where(ok, v_next / problem.v_k, np.inf)
+    bound = 1.0 - settings.lyapunov.alpha
+    feasible = np.flatnonzero(ratio <= bound)
+    candidates = list(feasible[np.argsort(mcot[feasible])][:SEARCH_STARTS])
+    if not candidates:  # none feasible: refine the most promising ones
+        step = np.array([0.02, 0.05, 0.05]) * (settings.bounds.hi - settings.bounds.lo)
+        for j in np.argsort(ratio)[:SEARCH_STARTS]:
+            if np.isfinite(ratio[j]):
+                grid[j], ratio[j] = refine(problem, grid[j], step, settings.bounds)
+        candidates = [j for j in np.argsort(ratio)[:SEARCH_STARTS] if ratio[j] <= bound]
+    best_ratio = float(np.min(ratio)) if len(ratio) else math.inf
+    note = (f"a search over {len(grid)} controls, refined around the best (best V_k+1/V_k {best_ratio:.3g}, "
+            f"{int(np.sum(ratio <= bound))} feasible)")
+    return grid, ratio, mcot, (candidates or None), note
+
+
 def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSettings, *, ic_index: int = 0,
                             level: float | None = None, angle_index: int | None = None,
                             warm: np.ndarray | None = None, search: bool = True,
@@ -181,6 +216,14 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                 return u, sim
         return None
 
+    searched = None  # the search, once run: (grid, ratio, mcot, candidates, note)
+
+    def run_search():
+        nonlocal searched
+        if searched is None:
+            searched = _search(problem, settings, x_k)
+        return searched
+
     n = 0
     while n < len(starts):
         label, z0 = starts[n]
@@ -197,29 +240,25 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
             return result(st, *found, msg, nit, n)
         if n == 1 and len(starts) == 1:
             starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
+        if search and n == GATE_AFTER and n < len(starts) and settings.solver != "legacy" and \
+                run_search()[3] is None:
+            # the search, refined, found no control meeting the decay: the restarts left (and SLSQP from the
+            # search's best) are skipped; they solved no such row over the whole box (docs/results/solver.md)
+            st = _failed_status(last)
+            u = settings.bounds.clip(last.x * scale)
+            return result(st, u, problem.simulate(u), f"{st.message}; tried {n} starts "
+                          f"({', '.join(dict.fromkeys(tried))}) and {searched[4]}: none meets the decay, so the "
+                          f"{len(starts) - n} restarts left were skipped", nit, len(tried))
     if not search:
         u = settings.bounds.clip(last.x * scale)
         return result(SolveStatus.INFEASIBLE, u, problem.simulate(u), f"{SolveStatus.INFEASIBLE.message}; tried "
                       f"{len(starts)} starts, no search", nit, len(tried))
-    # Every start failed: search the bounds coarsely, refine the best controls found, and start
-    # SLSQP from them (from the cheapest feasible ones, if any).
-    grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)
-    ok, mcot, _, v_next = problem.simulate(grid)
-    ratio = np.where(ok, v_next / problem.v_k, np.inf)
+    # Every start failed: the search (run once) over the bounds, refined around its best controls, and SLSQP
+    # from them (from the cheapest feasible ones, if any).
+    grid, ratio, mcot, feasible_first, search_note = run_search()
     bound = 1.0 - settings.lyapunov.alpha
-    feasible = np.flatnonzero(ratio <= bound)
-    candidates = list(feasible[np.argsort(mcot[feasible])][:SEARCH_STARTS])
-    if not candidates:  # none feasible: refine the most promising ones
-        step = np.array([0.02, 0.05, 0.05]) * (settings.bounds.hi - settings.bounds.lo)
-        for j in np.argsort(ratio)[:SEARCH_STARTS]:
-            if np.isfinite(ratio[j]):
-                grid[j], ratio[j] = refine(problem, grid[j], step, settings.bounds)
-        candidates = [j for j in np.argsort(ratio)[:SEARCH_STARTS] if ratio[j] <= bound] or \
-            [j for j in np.argsort(ratio)[:SEARCH_STARTS] if np.isfinite(ratio[j])]
-    best_ratio = float(np.min(ratio)) if len(ratio) else math.inf
-    n_feasible = int(np.sum(ratio <= bound))
-    search_note = (f"a search over {len(grid)} controls, refined around the best (best V_k+1/V_k {best_ratio:.3g}, "
-                   f"{n_feasible} feasible)")
+    candidates = feasible_first if feasible_first is not None else \
+        [j for j in np.argsort(ratio)[:SEARCH_STARTS] if np.isfinite(ratio[j])]
     for j in candidates:
         found = attempt("search", grid[j] / scale)
         if found:
@@ -235,13 +274,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
             return result(st, u, sim, f"{st.message} (a control of {search_note}; SLSQP did not improve it)",
                           nit, len(tried))
     # Nothing met the decay condition: report the last SLSQP point with the reason.
-    slsqp_status = last.get("status", SLSQP_SUCCESS)
-    if slsqp_status == SLSQP_ITERATION_LIMIT:
-        st = SolveStatus.ITERATION_LIMIT
-    elif slsqp_status in (SLSQP_SUCCESS, SLSQP_INCOMPATIBLE_CONSTRAINTS):
-        st = SolveStatus.INFEASIBLE
-    else:
-        st = SolveStatus.FAILED
+    st = _failed_status(last)
     u = settings.bounds.clip(last.x * scale)
     labels = ", ".join(dict.fromkeys(tried))
     msg = f"{st.message}; tried {len(starts)} starts ({labels}) and {search_note}; SLSQP: {last.get('message', '-')}"
