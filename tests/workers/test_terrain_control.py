@@ -170,3 +170,36 @@ def test_nmpc_on_its_gait_stays_on_it():
     assert_lands_with_margin(terrain, out, law.margin)
     s = out.next_state
     assert s[0] < 2.0 and law.lyapunov.at((s[1], s[2] - out.descent.height), GOAL) < 1e-6
+
+
+@pytest.mark.parametrize("x", [(2.03, 1.31), (2.05, 1.32), (2.1, 1.3), (1.97, 1.3)])
+def test_the_early_stopped_solve_meets_the_bound_in_fewer_iterations(x):
+    # the law's solves aim DECAY_MARGIN inside the decay bound and stop once the bound itself holds and the MCOT
+    # has settled: the control meets the bound on re-simulation, costs no less than the optimum (SLSQP run to its
+    # own end on the same problem), and takes fewer iterations. How much dearer it may be is measured, not bounded
+    # here: docs/results/terrain.md (the first of these states: 18 % dearer on the tight bound, a plateau SLSQP
+    # later leaves)
+    from dataclasses import replace
+
+    from workers.online import OnlineSolver
+    from workers.terrain_control import CONSTRAINED_MAXITER, DECAY_MARGIN, _early_stopped_slsqp
+    from workers.trajopt.problem import DecayProblem
+    from workers.trajopt.solver import _accept, _slsqp
+
+    stopped = 0
+    for settings in (OnlineSolver().tight, OnlineSolver().paper):
+        start = np.array([0.2, 0.0, 0.0])
+        full = DecayProblem(GOAL, x, replace(settings, maxiter=200))
+        optimum = _slsqp(full, start)
+        inside = DecayProblem(GOAL, x, replace(settings, maxiter=CONSTRAINED_MAXITER,
+                                               lyapunov=settings.lyapunov.tightened(DECAY_MARGIN)))
+        early = _early_stopped_slsqp(inside, start, DECAY_MARGIN)
+        met = _accept(full, early.x * settings.u_scale)  # the true bound, re-simulated
+        if early.status != 0:  # ran out of iterations: the law's check refuses it (and tries its next start)
+            assert early.nit == CONSTRAINED_MAXITER and met is None
+            continue
+        stopped += 1
+        assert met is not None
+        assert met[1][0] >= full.simulate(optimum.x * settings.u_scale)[1][0] * (1 - 1e-9)
+        assert early.nit < optimum.nit
+    assert stopped >= (1 if x != (1.97, 1.3) else 0)  # (1.97, 1.3): both run out (a case of the other branch)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -50,6 +50,10 @@ class OrbitalLyapunov:
     def decay_bound(self, v_k) -> np.ndarray:
         """(1 - alpha) V_k: the largest V_{k+1} the decay condition (paper Eq. 7) allows."""
         return (1.0 - self.alpha) * np.asarray(v_k, dtype=float)
+
+    def tightened(self, share: float) -> "OrbitalLyapunov":
+        """The same function with its decay bound (1 - alpha) moved `share` of itself inside."""
+        return replace(self, alpha=1.0 - (1.0 - share) * (1.0 - self.alpha))
 
     def decay_holds(self, v_next, v_k, *, rtol: float = 0.0, atol: float = DECAY_ATOL):
         """Eq. 7 holds: V_{k+1} <= (1 - alpha) V_k, with a relative slack rtol on the bound (the

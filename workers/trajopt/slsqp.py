@@ -36,7 +36,7 @@ def slsqp_minimize(problem, z0: np.ndarray, bounds: list[tuple[float, float]], m
                     options={"maxiter": maxiter, "ftol": ftol})
 
 
-def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter: int, ftol: float):
+def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter: int, ftol: float, stop=None):
     n, m, meq = len(z0), 1, 0
     xl = np.array([b[0] for b in bounds], dtype=float)
     xu = np.array([b[1] for b in bounds], dtype=float)
@@ -61,7 +61,10 @@ def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter:
         if mode == 1:  # f and c at the new x
             fx, _, c, _ = problem.evaluate(x)
             d[0] = c
-        elif mode == -1:  # their gradients
+        elif mode == -1:  # their gradients, at the iterate the line search accepted
+            if stop is not None and stop(x, fx, d[0]):
+                mode = 0  # the caller's test says it is good enough: ended as converged
+                break
             _, gg, _, cg = problem.evaluate(x)
             g = np.array(gg, dtype=float)
             C[0, :] = cg
@@ -71,9 +74,11 @@ def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter:
                           success=mode == 0, multipliers=mult[:m])
 
 
-def slsqp_direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter: int, ftol: float):
+def slsqp_direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter: int, ftol: float, *,
+                 stop=None):
     """SLSQP on the problem as `slsqp_minimize` runs it (the same iterates), through scipy's C routine directly
-    where this scipy has it."""
+    where this scipy has it. stop(z, f, c): asked at each accepted iterate; True ends the run there, as converged
+    (the terrain law's early stop; `minimize`, without the routine, runs to its own end)."""
     if _c_slsqp is None:
         return slsqp_minimize(problem, z0, bounds, maxiter, ftol)
-    return _direct(problem, z0, bounds, maxiter, ftol)
+    return _direct(problem, z0, bounds, maxiter, ftol, stop)
