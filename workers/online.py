@@ -112,7 +112,8 @@ class OnlineSolver:
 
     def solve(self, x, fixed_point, warm=None, params: HopperParams | None = None) -> OnlineControl:
         from workers.trajopt.problem import DecayProblem
-        from workers.trajopt.solver import refine, search_controls, solve_initial_condition
+        from workers.trajopt.search import refine, search_controls
+        from workers.trajopt.solver import solve_initial_condition
 
         t0 = time.perf_counter()
         tight, paper = self.with_params(params) if params is not None else (self.tight, self.paper)

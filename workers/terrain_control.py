@@ -43,11 +43,8 @@ MAX_SLSQP = 8
 #: SLSQP's iterations per start of a solve over an interval (with the early stop a feasible one converges in
 #: fewer; an infeasible one would spend the solver's 200).
 CONSTRAINED_MAXITER = 20
-#: The solves over an interval aim this share inside the decay bound, so that their iterates, which come to an
-#: active bound from outside it, meet the bound itself before they converge; and stop at the first iterate that
-#: meets it whose MCOT moved by at most STOP_RTOL (relative) since the iterate before. Measured over the grid's 22
-#: cells x 4 courses, the fast plant (docs/results/terrain.md): evaluations per decision 80 -> 48 on average,
-#: p99 594 -> 329, with energy per metre 1.5 % higher.
+#: The solves aim this share inside the decay bound and stop once the bound itself holds and the MCOT moved by at
+#: most STOP_RTOL since the iterate before (slsqp_inside_bound; why and what it costs: docs/results/terrain.md).
 DECAY_MARGIN = 0.05
 STOP_RTOL = 1e-4
 class FootholdMode:
@@ -166,6 +163,7 @@ class FootholdLaw(TerrainLaw):
         preview stands in for them); the first answer that meets its decay, None when none does within the
         decision's runs."""
         from workers.trajopt.problem import DecayProblem, is_penalty
+        from workers.trajopt.slsqp import slsqp_inside_bound
         from workers.trajopt.solver import _accept
 
         t0 = time.perf_counter()
@@ -185,7 +183,7 @@ class FootholdLaw(TerrainLaw):
                 if self._runs_left <= 0:
                     return None
                 self._runs_left -= 1
-                res = _early_stopped_slsqp(inside, np.asarray(u0) / settings.u_scale, DECAY_MARGIN)
+                res = slsqp_inside_bound(inside, np.asarray(u0) / settings.u_scale, DECAY_MARGIN, STOP_RTOL)
                 f, _, c, _ = problem.evaluate(res.x)
                 if c >= -settings.feasibility_tol and not is_penalty(f):
                     u = settings.bounds.clip(res.x * settings.u_scale)
@@ -279,26 +277,6 @@ class FootholdLaw(TerrainLaw):
         o = self.last.online
         return {"fallback": None if o is None else o.fallback, "online_target": None if o is None else o.target,
                 "law_mode": self.last.mode}
-
-
-def _early_stopped_slsqp(inside, z0: np.ndarray, margin: float):
-    """SLSQP on `inside` (the problem with its decay bound tightened by `margin` of it), stopped at the first
-    iterate that meets the untightened bound and whose MCOT moved by at most STOP_RTOL since the iterate before."""
-    from workers.trajopt.slsqp import slsqp_direct
-
-    s = inside.settings
-    bounds = s.bounds.scaled(inside.u_scale)
-    z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
-    # inside's constraint is (1 - alpha') - V'/V; the true bound holds where it is >= -margin (1 - alpha)
-    c_true = -margin / (1.0 - margin) * (1.0 - s.lyapunov.alpha)
-    before: list[float] = []
-
-    def stop(z, f, c) -> bool:
-        done = c >= c_true and bool(before) and abs(before[-1] - f) <= STOP_RTOL * abs(f)
-        before.append(float(f))
-        return done
-
-    return slsqp_direct(inside, z0, bounds, s.maxiter, s.ftol, stop=stop)
 
 
 _WARMED: list = []

@@ -182,7 +182,8 @@ def test_the_early_stopped_solve_meets_the_bound_in_fewer_iterations(x):
     from dataclasses import replace
 
     from workers.online import OnlineSolver
-    from workers.terrain_control import CONSTRAINED_MAXITER, DECAY_MARGIN, _early_stopped_slsqp
+    from workers.terrain_control import CONSTRAINED_MAXITER, DECAY_MARGIN, STOP_RTOL
+    from workers.trajopt.slsqp import slsqp_inside_bound
     from workers.trajopt.problem import DecayProblem
     from workers.trajopt.solver import _accept, _slsqp
 
@@ -193,7 +194,7 @@ def test_the_early_stopped_solve_meets_the_bound_in_fewer_iterations(x):
         optimum = _slsqp(full, start)
         inside = DecayProblem(GOAL, x, replace(settings, maxiter=CONSTRAINED_MAXITER,
                                                lyapunov=settings.lyapunov.tightened(DECAY_MARGIN)))
-        early = _early_stopped_slsqp(inside, start, DECAY_MARGIN)
+        early = slsqp_inside_bound(inside, start, DECAY_MARGIN, STOP_RTOL)
         met = _accept(full, early.x * settings.u_scale)  # the true bound, re-simulated
         if early.status != 0:  # ran out of iterations: the law's check refuses it (and tries its next start)
             assert early.nit == CONSTRAINED_MAXITER and met is None

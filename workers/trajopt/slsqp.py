@@ -82,3 +82,23 @@ def slsqp_direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], max
     if _c_slsqp is None:
         return slsqp_minimize(problem, z0, bounds, maxiter, ftol)
     return _direct(problem, z0, bounds, maxiter, ftol, stop)
+
+
+def slsqp_inside_bound(inside, z0: np.ndarray, margin: float, rtol: float):
+    """SLSQP on `inside`, a DecayProblem whose decay bound is tightened by `margin` of itself, stopped at the first
+    iterate that meets the untightened bound and whose objective moved by at most rtol (relative) since the iterate
+    before. SLSQP comes to an active bound from outside it, so on the bound itself it meets it only as it converges;
+    aimed inside, its iterates meet the bound sooner. The price: a stop on a plateau SLSQP would later leave."""
+    s = inside.settings
+    bounds = s.bounds.scaled(inside.u_scale)
+    z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
+    # inside's constraint is (1 - alpha') - V'/V; the untightened bound holds where it is >= -margin (1 - alpha)
+    c_true = -margin / (1.0 - margin) * (1.0 - s.lyapunov.alpha)
+    before: list[float] = []
+
+    def stop(z, f, c) -> bool:
+        done = c >= c_true and bool(before) and abs(before[-1] - f) <= rtol * abs(f)
+        before.append(float(f))
+        return done
+
+    return slsqp_direct(inside, z0, bounds, s.maxiter, s.ftol, stop=stop)

@@ -27,6 +27,7 @@ from workers.trajopt.problem import (
     is_penalty,
 )
 from workers.trajopt.result import SolveResult, SolveStatus
+from workers.trajopt.search import SEARCH_STARTS, coarse_search, touchdown_angle
 from workers.trajopt.slsqp import slsqp_direct, slsqp_minimize
 
 # scipy's SLSQP exit modes that the result distinguishes (scipy/optimize/_slsqp_py.py).
@@ -36,24 +37,9 @@ SLSQP_ITERATION_LIMIT = 9
 
 #: Margin (rad) above the smallest foot angle that touches down from the apex.
 TOUCHDOWN_MARGIN = 0.05
-#: The coarse search: foot angles evenly over the bounds, and more just past the touchdown angle
-#: (from an apex below l0 the best steps touch down at once: measured 2e-3 rad past it), times
-#: actuator forces as shares of their range (denser near 0).
-SEARCH_ANGLES = 41
-TOUCHDOWN_OFFSETS = (5e-4, 1e-3, 2e-3, 4e-3, 7e-3, 0.01, 0.015, 0.02, 0.03, 0.045, 0.06, 0.08, 0.1, 0.13, 0.17)
-FORCE_FRACTIONS = (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.35, 0.6, 1.0)
-#: Candidates of the search that are refined (a local grid, halved REFINE_ROUNDS times) and started from.
-SEARCH_STARTS = 3
-REFINE_ROUNDS = 5
 #: Starts tried before the search decides whether the rest are worth trying (the neighbour, its solution or
 #: theta*, and the next two; rows solved later all had a control of the search meeting the decay).
 GATE_AFTER = 3
-
-
-def touchdown_angle(y_k: float, l0: float) -> float:
-    """The smallest |theta| for which the foot reaches the ground from apex height y_k: touchdown
-    is at l0 cos(theta), so |theta| must exceed acos(y_k / l0) (0 when y_k >= l0)."""
-    return math.acos(min(y_k / l0, 1.0))
 
 
 def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None,
@@ -87,34 +73,6 @@ def starting_points(theta_star: float, x_k, bounds: Bounds, l0: float, warm=None
     return out
 
 
-def search_controls(bounds: Bounds, y_k: float, l0: float) -> np.ndarray:
-    """The coarse search's controls (N, 3) in physical units, inside the bounds."""
-    td = touchdown_angle(y_k, l0)
-    th = list(np.linspace(bounds.theta[0], bounds.theta[1], SEARCH_ANGLES))
-    th += [td + d for d in TOUCHDOWN_OFFSETS] + [-(td + d) for d in TOUCHDOWN_OFFSETS]
-    th = np.unique(np.clip(th, *bounds.theta))
-    fc = bounds.p_c[0] + np.array(FORCE_FRACTIONS) * (bounds.p_c[1] - bounds.p_c[0])
-    fr = bounds.p_r[0] + np.array(FORCE_FRACTIONS) * (bounds.p_r[1] - bounds.p_r[0])
-    return np.array(np.meshgrid(th, fc, fr, indexing="ij")).reshape(3, -1).T
-
-
-def refine(problem: DecayProblem, u: np.ndarray, step: np.ndarray, bounds: Bounds) -> tuple[np.ndarray, float]:
-    """A local grid search around u: 5 x 5 x 5 controls spaced `step`, recentred on the best and
-    halved REFINE_ROUNDS times. Returns the control with the smallest V_k+1 / V_k and that ratio."""
-    offsets = np.array(np.meshgrid(*[np.linspace(-1, 1, 5)] * 3, indexing="ij")).reshape(3, -1).T
-    best_u, best_r = u, math.inf
-    for _ in range(REFINE_ROUNDS):
-        cand = bounds.clip(best_u + offsets * step)
-        ok, _, _, v_next = problem.simulate(cand)
-        # (V_k = 0: the online fallback on a fixed point whose passive step failed; the smallest V_k+1 then)
-        r = np.where(ok, v_next / (problem.v_k if problem.v_k > 0 else 1.0), np.inf)
-        j = int(np.argmin(r))
-        if r[j] <= best_r:
-            best_u, best_r = cand[j], float(r[j])
-        step = step / 2
-    return best_u, best_r
-
-
 def _slsqp(problem: DecayProblem, z0: np.ndarray):
     s = problem.settings
     bounds = s.bounds.scaled(problem.u_scale)
@@ -142,28 +100,6 @@ def _failed_status(last) -> SolveStatus:
     if slsqp_status in (SLSQP_SUCCESS, SLSQP_INCOMPATIBLE_CONSTRAINTS):
         return SolveStatus.INFEASIBLE
     return SolveStatus.FAILED
-
-
-def _search(problem: DecayProblem, settings: OptimiseSettings, x_k):
-    """The coarse search over the bounds (one batched call of the fast model), the best controls refined when none
-    meets the decay: (grid, ratio V_k+1/V_k per control, mcot, the candidates to start SLSQP from that meet the
-    decay, cheapest first (None when none does), a note for messages)."""
-    grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)
-    ok, mcot, _, v_next = problem.simulate(grid)
-    ratio = np.where(ok, v_next / problem.v_k, np.inf)
-    bound = 1.0 - settings.lyapunov.alpha
-    feasible = np.flatnonzero(ratio <= bound)
-    candidates = list(feasible[np.argsort(mcot[feasible])][:SEARCH_STARTS])
-    if not candidates:  # none feasible: refine the most promising ones
-        step = np.array([0.02, 0.05, 0.05]) * (settings.bounds.hi - settings.bounds.lo)
-        for j in np.argsort(ratio)[:SEARCH_STARTS]:
-            if np.isfinite(ratio[j]):
-                grid[j], ratio[j] = refine(problem, grid[j], step, settings.bounds)
-        candidates = [j for j in np.argsort(ratio)[:SEARCH_STARTS] if ratio[j] <= bound]
-    best_ratio = float(np.min(ratio)) if len(ratio) else math.inf
-    note = (f"a search over {len(grid)} controls, refined around the best (best V_k+1/V_k {best_ratio:.3g}, "
-            f"{int(np.sum(ratio <= bound))} feasible)")
-    return grid, ratio, mcot, (candidates or None), note
 
 
 def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSettings, *, ic_index: int = 0,
@@ -221,7 +157,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
     def run_search():
         nonlocal searched
         if searched is None:
-            searched = _search(problem, settings, x_k)
+            searched = coarse_search(problem, settings, x_k)
         return searched
 
     n = 0
