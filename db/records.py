@@ -169,6 +169,8 @@ class PlanRecord(Record):
     result: dict | None
     robot_id: int = PAPER_ROBOT_ID  # the robot it belongs to (migration 0012)
     terrain_id: int | None = None  # the terrain it was planned on; None: flat (migration 0013)
+    start_x: float | None = None  # a terrain plan's start X and goal_x; None on flat ground (migration 0015)
+    goal_x: float | None = None
 
     @property
     def start(self) -> tuple[float, float] | None:

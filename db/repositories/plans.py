@@ -38,13 +38,15 @@ class PlanRepository(Repository):
         (100 stored trees of 0.37 MB: 37 MB). (One compiled INSERT ... RETURNING
         with the values bound: the ORM's unit of work, or a statement built with its values, whose cache
         key SQLAlchemy computes over the JSON, cost more than the insert: 0.64 ms in all before.)"""
-        # the listing's (xdot, y): a terrain plan's start is (X, xdot, Y), its last two numbers
-        start, goal = (request.get("start") or (None, None))[-2:], request.get("goal") or (None, None)
+        # the listing's (xdot, y): a terrain plan's start is (X, xdot, Y), its last two numbers; its X a column too
+        given = request.get("start") or (None, None)
+        start, goal = given[-2:], request.get("goal") or (None, None)
         values = dict(request=request, result=result, policy_id=policy_id, found=bool(result.get("found")),
                       status=str(result.get("status")), n_steps=int(result.get("n_steps", 0)), start_xdot=start[0],
                       start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
                       anonymous=anonymous, created_at=utcnow(), payload_bytes=payload_bytes(request, result),
-                      robot_id=robot_id, terrain_id=terrain_id)
+                      robot_id=robot_id, terrain_id=terrain_id, start_x=given[0] if len(given) == 3 else None,
+                      goal_x=request.get("goal_x"))
         every = prune_every(keep_anonymous if keep_anonymous is not None else 10_000)
 
         def fn(s):

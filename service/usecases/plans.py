@@ -76,7 +76,13 @@ def execution_advice(request: dict) -> str | None:
 #: A logged plan in a listing: its record without the request and result, and where it went.
 PlanSummary = view_of(PlanRecord, "PlanSummary", doc="A logged plan: its outcome, start, goal and planner.",
                       exclude=("request", "result", "start_xdot", "start_y", "goal_xdot", "goal_y"),
-                      start=(Pair | None, None), goal=(Pair | None, None))
+                      start=(Pair | None, Field(None, description="[xdot, y] (a terrain plan's: the last two of its "
+                                                "start [X, xdot, Y])")),
+                      goal=(Pair | None, None),
+                      start_x=(float | None, Field(None, description="a terrain plan's start X (m); null on flat "
+                                                   "ground")),
+                      goal_x=(float | None, Field(None, description="a terrain plan's goal_x (m): its goal gait "
+                                                  "reached beyond it; null when none")))
 
 
 class PlansQuery(PageQuery):

@@ -52,13 +52,47 @@ def test_a_plan_and_its_execution_name_their_terrain(store):
     assert store.terrains.usage(1) == {"plans": 1}  # flat's: the plan stored without a terrain
 
 
+def test_a_terrain_plans_listing_row_holds_its_start_x_and_goal_x(store):
+    # trial defect: GET /plans showed a terrain plan's start as (xdot, Y) alone, without X or goal_x
+    t = store.terrains.inline([[-5.0, 20.0, 0.0]])
+    pid = store.plans.add(request={"start": [0.5, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": t.id, "goal_x": 6.0},
+                          result={"found": True, "status": "found", "n_steps": 2}, policy_id=None, terrain_id=t.id)
+    flat_pid = store.plans.add(request={"start": [2.0, 1.3], "goal": [5.0, 1.3]}, result={"found": False},
+                               policy_id=None)
+    listed = {p.id: p for p in store.plans.list()}  # a listing: no JSON read
+    assert listed[pid].request is None and (listed[pid].start_x, listed[pid].goal_x) == (0.5, 6.0)
+    assert listed[pid].start == (2.0, 1.3) and (listed[flat_pid].start_x, listed[flat_pid].goal_x) == (None, None)
+
+
+def test_0015_fills_a_terrain_plans_start_x_and_goal_x_and_goes_back(db_url):
+    import json
+
+    store = Store(db_url)
+    upgrade(store.engine, "0014")
+    rows = [(1, None, {"start": [2.0, 1.3], "goal": [3.0, 1.3]}),
+            (2, 1, {"start": [0.5, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": "flat", "goal_x": 4.0}),
+            (3, 1, {"start": [1.5, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": "flat"})]
+    with store.engine.begin() as c:
+        for pid, terrain_id, request in rows:
+            c.execute(text("INSERT INTO plans (id, created_at, found, status, n_steps, request, result, terrain_id) "
+                           "VALUES (:id, '2026-12-18 10:00:00', false, 'no_path', 0, :r, '{}', :t)"),
+                      {"id": pid, "r": json.dumps(request), "t": terrain_id})
+    assert store.migrate() == "0015"
+    assert {p.id: (p.start_x, p.goal_x) for p in store.plans.list()} == {1: (None, None), 2: (0.5, 4.0),
+                                                                           3: (1.5, None)}
+    downgrade(store.engine, "0014")
+    upgrade(store.engine, "0015")
+    assert store.plans.get(2).start_x == 0.5
+    store.close()
+
+
 def test_0013_goes_back_and_up(db_url):
     store = Store(db_url)
     upgrade(store.engine, "0012")
     with store.engine.begin() as c:
         c.execute(text("INSERT INTO plans (id, created_at, found, status, n_steps, request, result) "
                        "VALUES (1, '2026-12-17 10:00:00', false, 'no_path', 0, '{}', '{}')"))
-    assert store.migrate() == "0014"
+    assert store.migrate() == "0015"
     assert store.plans.get(1).terrain_id is None and store.terrains.get("flat").id == 1
     downgrade(store.engine, "0012")
     with store.engine.connect() as c:
@@ -66,7 +100,7 @@ def test_0013_goes_back_and_up(db_url):
             {r[0] for r in c.execute(text("SELECT column_name FROM information_schema.columns WHERE table_name = 'plans' "
                                           "AND table_schema = current_schema()"))}
     assert "terrain_id" not in cols and "robot_id" in cols
-    assert store.migrate() == "0014" and store.plans.get(1) is not None
+    assert store.migrate() == "0015" and store.plans.get(1) is not None
 
 
 def test_a_terrain_is_deleted_only_when_nothing_ran_on_it(store):

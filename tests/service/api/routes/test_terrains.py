@@ -19,6 +19,11 @@ def test_a_plan_on_a_terrain_and_back(client, trained):
     assert step["state"] == [0.0, 2.0, 1.3] and len(step["foothold"]) == 2 and len(step["next_state"]) == 3
     got = client.get(f"/plans/{plan['id']}").json()
     assert got["steps"] == plan["steps"] and got["terrain_id"] == plan["terrain_id"]
+    # trial defect: the listing's row dropped the start's X and goal_x, which GET /plans/{id} has
+    row = client.get("/plans").json()["items"][0]
+    assert (row["start_x"], row["start"], row["goal_x"]) == (got["request"]["start"][0], [2.0, 1.3], got["goal_x"]) \
+        == (0.0, [2.0, 1.3], 4.0)
+    assert "(0, 2, 1.3) → (3, 1.3) beyond X = 4</td>" in client.get("/ui/plans").text  # the dashboard's listing
     t = client.get(f"/terrains/{plan['terrain_id']}").json()
     assert t["name"] == "stones" and t["usage"] == {"plans": 1} and t["gaps"] > 0
     assert [x["name"] for x in client.get("/terrains").json()["items"]] == ["flat", "stones"]
