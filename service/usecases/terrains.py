@@ -98,7 +98,8 @@ class GeneratedTerrain(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    kind: str = Field(description=f"one of flat, {', '.join(terrain_courses.KINDS)}")
+    kind: str = Field(description=f"one of {', '.join(terrain_courses.KINDS)} (a preset's name, flat among them, is "
+                      "a 422: a preset is planned on by its name)")
     seed: Whole(ge=0, le=2**31 - 1) = 0
     options: dict[str, Any] = Field(default_factory=dict, description="the kind's options, each checked by "
                                     "workers/model/course_options.py (its type and range; 422 naming an option the "
@@ -190,6 +191,19 @@ def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: fl
         raise InvalidRequest(f"goal_x: {goal_x:g} m lies beyond the terrain's last ground, which ends at {end:g} m")
 
 
+def check_kind(kind: str) -> None:
+    """InvalidRequest unless the generator makes `kind` (terrain_courses.KINDS). "flat" is a preset (stored as
+    terrain 1), not a course: generating it stored another copy of flat ground per request, its seed recorded though
+    nothing draws from it; a preset's name says to plan on the preset."""
+    if kind in terrain_courses.KINDS:
+        return
+    kinds = ", ".join(map(repr, terrain_courses.KINDS))
+    if kind in terrain_courses.PRESETS:
+        raise InvalidRequest(f"generate.kind: {kind!r} is a preset, not a kind of course: plan on it by its name "
+                             f"(\"terrain\": {kind!r}; hopper plan --terrain {kind}); the kinds: {kinds}")
+    raise InvalidRequest(f"generate.kind: must be one of {kinds}, got {kind!r}")
+
+
 def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
     """Store a terrain (its segments, or a generated course); InvalidRequest naming what is wrong, Conflict for a
     taken or a preset's name. One insert: nothing half-stored."""
@@ -200,6 +214,7 @@ def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
     kind = options = None
     if req.generate is not None:
         g = req.generate
+        check_kind(g.kind)
         try:
             t = terrain_courses.generate(g.kind, seed=g.seed, **g.options)
         except TerrainError as exc:

@@ -95,6 +95,9 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     gone = run("terrains", "delete", "s4", "--db", db)
     assert gone.exit_code == 0 and f"terrain {t['id']} s4 deleted" in gone.output, gone.output
     assert run("terrains", "show", t["id"], "--db", db).exit_code != 0
+    flat_kind = run("terrains", "add", "--generate", "flat", "--db", db)  # a preset, not a course: nothing stored
+    assert flat_kind.exit_code == 2 and "'flat' is a preset, not a kind of course" in flat_kind.output
+    assert "--terrain flat" in flat_kind.output
     for option, phrase in [("length=1e9", "generate.options.length: must lie in (-2, 100000]"),
                            ("length=20000", "would have 39998 segments"),
                            ("bogus=1", "stairs takes no option 'bogus'; its options: step_height, tread")]:

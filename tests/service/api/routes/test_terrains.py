@@ -127,7 +127,11 @@ def test_the_plan_page_of_a_terrain_plan_shows_its_figure(client, trained):
     ({"kind": "stairs", "options": {"step_height": 1e9}}, "generate.options.step_height: must lie in (0, 10]"),
     ({"kind": "stairs", "options": {"step_height": True}}, "step_height: must be a number, got True"),
     ({"kind": "stairs", "options": {"step_height": "0.1"}}, "step_height: must be a number, got '0.1'"),
-    ({"kind": "flat", "options": {"length": 5}}, "flat takes no option 'length'; it takes none"),
+    # trial defect: flat was generated, a new copy of flat ground per request with its unused seed recorded
+    ({"kind": "flat"}, "generate.kind: 'flat' is a preset, not a kind of course: plan on it by its name"),
+    ({"kind": "flat", "seed": 5, "options": {"length": 5}}, "'flat' is a preset, not a kind of course"),
+    ({"kind": "stairs-up"}, "'stairs-up' is a preset, not a kind of course"),
+    ({"kind": "ramp"}, "generate.kind: must be one of 'stairs', 'stones', 'rough', 'mix', got 'ramp'"),
     ({"kind": "stairs", "options": {"bogus": 1}}, "its options: step_height, tread, direction, max_flight"),
 ])
 def test_generator_options_are_422_naming_them_with_nothing_stored(client, generate, phrase):
