@@ -1,6 +1,7 @@
-"""Path parameters' types: a row id as a route's path holds it."""
+"""Path parameters' types: a row id as a route's path holds it, a terrain's name."""
 
 from starlette.convertors import Convertor
+
 
 class IdConvertor(Convertor):
     """A row id in a path: 1 to 10 digits (2^31 - 1 has 10), so a 5000-digit number never reaches
@@ -14,3 +15,17 @@ class IdConvertor(Convertor):
 
     def to_string(self, value: int) -> str:
         return str(int(value))
+
+
+class TerrainNameConvertor(Convertor):
+    """A terrain's name in a path: any segment but "presets", which GET /terrains/presets answers (no terrain may
+    take it), so /terrains/presets is that route's alone and answers only its method (DELETE there is a 405, not a
+    delete of a terrain named so). The name's own rule is the route's Path pattern (422)."""
+
+    regex = "(?!presets$)[^/]+"
+
+    def convert(self, value: str) -> str:
+        return value
+
+    def to_string(self, value: str) -> str:
+        return value

@@ -1,5 +1,5 @@
-"""`hopper terrains list|show|add|delete`, and what `hopper plan --terrain` reads and prints (a terrain reference, the
-start [X, xdot, Y], the footholds per step)."""
+"""`hopper terrains list|presets|show|add|delete`, and what `hopper plan --terrain` reads and prints (a terrain
+reference, the start [X, xdot, Y], the footholds per step)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import click
 
 from service.cli.common import build, db_option, json_option, open_ctx
 from service.cli.render import echo_json, table, when
-from service.usecases import terrains
+from service.usecases import terrain_presets, terrains
 from service.usecases.errors import InvalidRequest
 from service.usecases.fields import PageQuery
 from workers.model import terrain_courses
@@ -109,7 +109,7 @@ def _id_or_name(text: str) -> int | str:
 
 
 def register(cli: click.Group) -> None:
-    @cli.group("terrains", short_help="The terrains plans run on: list, show, add, delete.")
+    @cli.group("terrains", short_help="The terrains plans run on: list, presets, show, add, delete.")
     def terrains_group() -> None:
         """The ground plans and executions run on: flat, the presets used so far, those sent or added."""
 
@@ -128,6 +128,21 @@ def register(cli: click.Group) -> None:
               ("id", "name", "segments", "x range", "heights", "gaps", "description"),
               [(t.id, t.name or "-", t.n_segments, "[{:g}, {:g}]".format(*t.x_range),
                 "[{:g}, {:g}]".format(*t.height_range), t.gaps, (t.description or "")[:50]) for t in page.items])
+
+    @terrains_group.command("presets", short_help="The presets: kind, parameters, description.")
+    @json_option
+    def terrains_presets(as_json) -> None:
+        """The presets a plan takes by name (--terrain NAME): each one's kind, every parameter it is built with and
+        its ground. Stored on first use, then in `hopper terrains list`."""
+        presets = terrain_presets.list_presets()
+        if as_json:
+            return echo_json(presets)
+        table("terrain presets (plan on one by its name: hopper plan --terrain NAME)",
+              ("name", "kind", "parameters", "segments", "x range", "heights", "gaps", "description"),
+              [(p.name, p.kind, " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                         for k, v in p.parameters.items()) or "-",
+                p.n_segments, "[{:g}, {:g}]".format(*p.x_range), "[{:g}, {:g}]".format(*p.height_range), p.gaps,
+                p.description) for p in presets], justify="left")
 
     @terrains_group.command("show", short_help="One terrain, and what ran on it.")
     @click.argument("terrain", metavar="ID|NAME")

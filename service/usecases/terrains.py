@@ -19,6 +19,7 @@ from pydantic import (BaseModel, ConfigDict, Field, StringConstraints, TypeAdapt
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import JsonId, Page, PageQuery, Whole
+from service.usecases.terrain_presets import PRESETS_PATH, check_kind, shape
 from workers.model import terrain_courses
 from workers.model.course_options import OPTIONS
 from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
@@ -37,7 +38,8 @@ SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights 
 #: What a terrain's 422 also answers (no JSON schema of the segments can say it).
 RULE = ("each segment's x_end lies after its x_start, every number is finite, |x| <= "
         f"{COORD_LIMITS['x']:g} m, |height| <= {COORD_LIMITS['height']:g} m, no two segments overlap, at most "
-        f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's (409)")
+        f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's nor "
+        "'presets' (409)")
 
 
 def terrain_of(segments, *, name: str = "", description: str = "", where: str = "terrain") -> Terrain:
@@ -99,7 +101,7 @@ class GeneratedTerrain(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     kind: str = Field(description=f"one of {', '.join(terrain_courses.KINDS)} (a preset's name, flat among them, is "
-                      "a 422: a preset is planned on by its name)")
+                      "a 422: a preset is planned on by its name, GET /terrains/presets)")
     seed: Whole(ge=0, le=2**31 - 1) = 0
     options: dict[str, Any] = Field(default_factory=dict, description="the kind's options, each checked by "
                                     "workers/model/course_options.py (its type and range; 422 naming an option the "
@@ -138,12 +140,9 @@ TerrainsPage = Page[TerrainView]
 
 
 def _view(rec, *, full: bool = False) -> TerrainView:
-    t = Terrain.from_segments(rec.segments)
-    heights = t.heights
-    return TerrainView(id=rec.id, name=rec.name, created_at=rec.created_at, n_segments=rec.n_segments,
-                       x_range=list(t.x_range), height_range=[float(heights.min()), float(heights.max())],
-                       gaps=len(t.gaps()), kind=rec.kind, options=rec.options, description=rec.description,
-                       segments=rec.segments if full else None)
+    return TerrainView(id=rec.id, name=rec.name, created_at=rec.created_at,
+                       **shape(Terrain.from_segments(rec.segments)), kind=rec.kind, options=rec.options,
+                       description=rec.description, segments=rec.segments if full else None)
 
 
 def resolve_terrain(ctx: Context, ref) -> tuple[Terrain, object]:
@@ -191,19 +190,6 @@ def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: fl
         raise InvalidRequest(f"goal_x: {goal_x:g} m lies beyond the terrain's last ground, which ends at {end:g} m")
 
 
-def check_kind(kind: str) -> None:
-    """InvalidRequest unless the generator makes `kind` (terrain_courses.KINDS). "flat" is a preset (stored as
-    terrain 1), not a course: generating it stored another copy of flat ground per request, its seed recorded though
-    nothing draws from it; a preset's name says to plan on the preset."""
-    if kind in terrain_courses.KINDS:
-        return
-    kinds = ", ".join(map(repr, terrain_courses.KINDS))
-    if kind in terrain_courses.PRESETS:
-        raise InvalidRequest(f"generate.kind: {kind!r} is a preset, not a kind of course: plan on it by its name "
-                             f"(\"terrain\": {kind!r}; hopper plan --terrain {kind}); the kinds: {kinds}")
-    raise InvalidRequest(f"generate.kind: must be one of {kinds}, got {kind!r}")
-
-
 def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
     """Store a terrain (its segments, or a generated course); InvalidRequest naming what is wrong, Conflict for a
     taken or a preset's name. One insert: nothing half-stored."""
@@ -224,6 +210,8 @@ def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
         t = terrain_of(req.segments, where="terrain")
     if req.name in terrain_courses.PRESETS:
         raise Conflict(f"{req.name!r} is a preset's name (its segments are the preset's): choose another name")
+    if req.name == PRESETS_PATH:  # GET /terrains/presets answers the list: a terrain so named is not found by name
+        raise Conflict(f"{req.name!r} names the list of presets (GET /terrains/presets): choose another name")
     try:
         rec = ctx.store.terrains.add(t.segments, name=req.name, kind=kind, options=options,
                                      description=req.description or t.description)

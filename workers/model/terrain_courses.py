@@ -8,6 +8,7 @@ a few with their default parameters.
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
@@ -141,14 +142,28 @@ def generate(kind: str, *, seed: int = 0, **options) -> Terrain:
     return flat() if kind == "flat" else KINDS[kind](seed=seed, **options)
 
 
+#: Each preset's kind and the options it sets (seed 0; the kind's defaults for the rest: preset_parameters).
+PRESET_OPTIONS = {
+    "flat": ("flat", {}),
+    "stairs-up": ("stairs", {"direction": "up"}),
+    "stairs-down": ("stairs", {"direction": "down"}),
+    "stairs": ("stairs", {}),
+    "stones": ("stones", {}),
+    "rough": ("rough", {}),
+    "mix": ("mix", {}),
+}
+
 #: Named terrains with their default parameters (seed 0), each under its preset's name (a plan on stairs-up named
 #: its terrain "stairs", the kind's name, found by a new user's trial).
-PRESETS = {name: Terrain(t.segments, name, t.description) for name, t in {
-    "flat": flat(),
-    "stairs-up": stairs(direction="up"),
-    "stairs-down": stairs(direction="down"),
-    "stairs": stairs(),
-    "stones": stepping_stones(),
-    "rough": rough(),
-    "mix": mix(),
-}.items()}
+PRESETS = {name: Terrain(t.segments, name, t.description) for name, t in
+           ((name, generate(kind, **options)) for name, (kind, options) in PRESET_OPTIONS.items())}
+
+
+def preset_parameters(name: str) -> dict:
+    """Every parameter a preset was built with: its kind's defaults (the builder's signature), the seed among them,
+    with the preset's own options over them (flat has none)."""
+    kind, options = PRESET_OPTIONS[name]
+    if kind not in KINDS:
+        return {}
+    defaults = {p.name: p.default for p in inspect.signature(KINDS[kind]).parameters.values()}
+    return {**defaults, **options}

@@ -5,7 +5,7 @@ from fastapi import APIRouter, Path, Query
 from service.api.access import WRITE_ROUTE
 from service.api.deps import ContextDep
 from service.api.errors import responses
-from service.usecases import terrains
+from service.usecases import terrain_presets, terrains
 from service.usecases.fields import Id, PageQuery
 
 router = APIRouter(prefix="/terrains", tags=["terrains"])
@@ -30,7 +30,15 @@ def get_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainView:
     return terrains.show_terrain(ctx, terrain_id)
 
 
-@router.get("/{name}", response_model=terrains.TerrainView, responses=responses(404, 422),
+# "presets" is the one name a stored terrain cannot take (POST /terrains refuses it, 409): the names' routes below
+# match every other (their convertor), so this path answers GET alone
+@router.get("/presets", response_model=list[terrain_presets.PresetView], responses=responses(),
+            summary="The presets: each one's kind, parameters, description and ground (plan on one by its name)")
+def list_terrain_presets() -> list[terrain_presets.PresetView]:
+    return terrain_presets.list_presets()
+
+
+@router.get("/{name:terrain_name}", response_model=terrains.TerrainView, responses=responses(404, 422),
             summary="One terrain by its name (a preset's once a plan used it)")
 def get_terrain_by_name(name: PathName, ctx: ContextDep) -> terrains.TerrainView:
     return terrains.show_terrain(ctx, name)
@@ -44,7 +52,7 @@ def delete_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainDeleted:
 
 
 # by name as well: each of the two paths then answers the same methods (GET, DELETE), as its Allow header says
-@router.delete("/{name}", response_model=terrains.TerrainDeleted, responses=responses(404, 409, 422),
+@router.delete("/{name:terrain_name}", response_model=terrains.TerrainDeleted, responses=responses(404, 409, 422),
                **WRITE_ROUTE, summary="Delete a terrain by its name (as by its id)")
 def delete_terrain_by_name(name: PathName, ctx: ContextDep) -> terrains.TerrainDeleted:
     return terrains.delete_terrain(ctx, name)

@@ -105,6 +105,18 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
         assert out.exit_code == 2 and phrase in out.output and "internal error" not in out.output, out.output
 
 
+def test_terrains_presets_lists_each_with_its_parameters(run):
+    # trial defect: no command listed the presets
+    out = run("terrains", "presets")
+    assert out.exit_code == 0, out.output
+    for name in terrain_courses.PRESETS:
+        assert f"│ {name} " in out.output, name
+    assert "direction=up" in out.output and "flat ground at height 0" in out.output
+    listed = json.loads(run("terrains", "presets", "--json").stdout)
+    assert [p["name"] for p in listed] == list(terrain_courses.PRESETS)
+    assert listed[1]["parameters"]["direction"] == "up" and listed[1]["kind"] == "stairs"
+
+
 def test_plot_draws_a_terrain_plan_over_its_ground(db, run, tmp_path):
     # trial defect 3: --plot refused a plan on a terrain
     png = tmp_path / "plan.png"

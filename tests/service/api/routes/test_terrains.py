@@ -181,3 +181,31 @@ def test_a_terrain_by_name_and_deleted_unless_something_ran_on_it(make_client):
     assert "no stored terrain named 'None'" in c.get("/terrains/None").json()["detail"]
     named = c.post("/terrains", json={"name": "spare", "segments": [[-2, 3, 0]]}, headers=AUTH).json()
     assert c.delete("/terrains/spare", headers=AUTH).json() == {"id": named["id"], "name": "spare", "deleted": True}
+
+
+def test_the_presets_are_listed_with_their_parameters_and_presets_is_no_terrains_name(make_client):
+    # trial defect: no listing of the presets; GET /terrains/presets was a 404 for a terrain named "presets"
+    c = make_client(api_token=TOKEN)
+    r = c.get("/terrains/presets")
+    assert r.status_code == 200, r.text
+    presets = {p["name"]: p for p in r.json()}
+    assert list(presets) == ["flat", "stairs-up", "stairs-down", "stairs", "stones", "rough", "mix"]
+    up = presets["stairs-up"]
+    assert up["kind"] == "stairs" and up["parameters"] == {"step_height": 0.1, "tread": 0.5, "direction": "up",
+                                                           "max_flight": 5, "seed": 0, "length": 20.0, "run_up": 2.0}
+    assert up["description"] == "stairs up: rise 0.1 m, tread 0.5 m, seed 0" and up["n_segments"] == 38
+    assert presets["flat"]["parameters"] == {} and presets["stones"]["gaps"] > 0
+    # what a plan on one stores is that ground (the generator's kind and parameters give it again)
+    gen = c.post("/terrains", json={"generate": {"kind": "stairs", "options": {"direction": "up"}}}, headers=AUTH)
+    assert gen.status_code == 201 and gen.json()["n_segments"] == 38
+    taken = c.post("/terrains", json={"name": "presets", "segments": [[-2, 3, 0]]}, headers=AUTH)
+    assert taken.status_code == 409 and "names the list of presets" in taken.json()["detail"]
+    assert c.app.state.context.store.terrains.get("presets") is None
+
+
+def test_the_presets_path_answers_get_alone(make_client):
+    # DELETE /terrains/presets was a delete by name, and Allow named it: the by-name routes now leave that path alone
+    c = make_client(api_token=TOKEN)
+    r = c.delete("/terrains/presets", headers=AUTH)
+    assert r.status_code == 405 and r.headers["allow"] == "GET"
+    assert c.get("/terrains/presetsx").status_code == 404 and c.get("/terrains/flat").json()["id"] == 1
