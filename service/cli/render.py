@@ -22,12 +22,17 @@ def console(stderr: bool = False):
     return Console(file=f, width=None if f.isatty() else 140)
 
 
-def table(title: str, columns, rows, justify: str = "right"):
+def table(title: str, columns, rows, justify: str = "right", wrap: tuple[str, ...] = ()):
+    """A rich table. `wrap`: the columns of free text, shown whole (wrapped, left-justified, in the width the
+    others leave); the others then keep each cell on one line."""
     from rich.table import Table
 
     t = Table(title=title)
     for c in columns:
-        t.add_column(c, justify=justify)
+        if c in wrap:
+            t.add_column(c, justify="left", overflow="fold")
+        else:
+            t.add_column(c, justify=justify, no_wrap=bool(wrap))
     for r in rows:
         t.add_row(*[str(c) for c in r])
     console().print(t)

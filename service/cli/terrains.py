@@ -127,7 +127,8 @@ def register(cli: click.Group) -> None:
         table(f"terrains ({shown}; presets: {', '.join(terrain_courses.PRESETS)})",
               ("id", "name", "segments", "x range", "heights", "gaps", "description"),
               [(t.id, t.name or "-", t.n_segments, "[{:g}, {:g}]".format(*t.x_range),
-                "[{:g}, {:g}]".format(*t.height_range), t.gaps, (t.description or "")[:50]) for t in page.items])
+                "[{:g}, {:g}]".format(*t.height_range), t.gaps, t.description or "") for t in page.items],
+              wrap=("description",))  # whole: a trial's were cut at 50 characters
 
     @terrains_group.command("presets", short_help="The presets: kind, parameters, description.")
     @json_option
@@ -142,7 +143,7 @@ def register(cli: click.Group) -> None:
               [(p.name, p.kind, " ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
                                          for k, v in p.parameters.items()) or "-",
                 p.n_segments, "[{:g}, {:g}]".format(*p.x_range), "[{:g}, {:g}]".format(*p.height_range), p.gaps,
-                p.description) for p in presets], justify="left")
+                p.description) for p in presets], justify="left", wrap=("parameters", "description"))
 
     @terrains_group.command("show", short_help="One terrain, and what ran on it.")
     @click.argument("terrain", metavar="ID|NAME")

@@ -117,6 +117,23 @@ def test_terrains_presets_lists_each_with_its_parameters(run):
     assert listed[1]["parameters"]["direction"] == "up" and listed[1]["kind"] == "stairs"
 
 
+def test_terrains_list_shows_descriptions_whole(run, tmp_path):
+    # trial defect: the listing cut every description at 50 characters
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    words = ("two steps up of 0.1 m, then a gap of 0.3 m, then rough ground to the end of the course, for a trial of "
+             "the foothold law on mixed ground")
+    path = tmp_path / "course.json"
+    path.write_text(json.dumps({"segments": [[-2, 1, 0], [1, 2, 0.1], [2, 5, 0.2], [5.3, 12, 0.2]]}))
+    assert run("terrains", "add", "--file", path, "--name", "course", "--description", words, "--db", db).exit_code == 0
+    out = run("terrains", "list", "--db", db)
+    assert out.exit_code == 0, out.output
+    rows = [line for line in out.output.splitlines() if line.startswith("│")]
+    shown = " ".join(line.rsplit("│", 2)[1].strip() for line in rows[1:])  # its description cells, wrapped
+    assert shown == words and max(len(line) for line in out.output.splitlines()) <= 140
+    # one row, its other cells each on one line
+    assert "│ course │" in rows[1] and all(set(line.rsplit("│", 2)[0]) <= {"│", " "} for line in rows[2:])
+
+
 def test_plot_draws_a_terrain_plan_over_its_ground(db, run, tmp_path):
     # trial defect 3: --plot refused a plan on a terrain
     png = tmp_path / "plan.png"
