@@ -20,6 +20,7 @@ from db.errors import StoreError
 from service.api.deps import reject_unknown_query
 from service.api.access import CHANGES_STATE, ReadAccess, machine_addresses
 from service.api.body_limits import BodyLimit, JsonDepthLimit
+from service.api.errors import echoed
 from service.api.client_limits import ClientHolds, ClientLimit, InFlightLimit
 from service.api.rate_limits import PlanRateLimit
 from service.api.sessions import load_session
@@ -172,7 +173,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.exception_handler(RequestValidationError)
     async def _validation_error(_request: Request, exc: RequestValidationError):
-        errors = [{k: _clean(v) for k, v in e.items() if k not in ("ctx", "url")} for e in exc.errors()]
+        errors = [echoed({k: _clean(v) for k, v in e.items() if k not in ("ctx", "url")}) for e in exc.errors()]
         return JSONResponse(status_code=422, content={"detail": jsonable_encoder(errors)})
 
     @app.exception_handler(StarletteHTTPException)

@@ -12,6 +12,18 @@ class ErrorBody(BaseModel):
     detail: Any
 
 
+#: The longest input (its JSON's characters) a 422 of the request's validation echoes back: a longer one is left out
+#: (the error's msg names what is wrong: 4,097 segments echoed all of them, 33 kB, to say there were too many).
+MAX_ECHOED_INPUT = 200
+
+
+def echoed(error: dict) -> dict:
+    """A validation error as the API answers it: pydantic's, its `input` left out when longer than MAX_ECHOED_INPUT."""
+    if "input" in error and len(json.dumps(error["input"], default=str)) > MAX_ECHOED_INPUT:
+        return {k: v for k, v in error.items() if k != "input"}
+    return error
+
+
 _DESCRIPTIONS = {
     400: "the request cannot be parsed (a body that is not UTF-8 JSON, a malformed Content-Length), or its Host "
          "is not one of HOPPER_ALLOWED_HOSTS",

@@ -3,6 +3,7 @@ GET /terrains/presets), and what a generated course's kind may be: the generator
 
 from __future__ import annotations
 
+import reprlib
 from typing import Any
 
 from pydantic import BaseModel, Field
@@ -54,4 +55,4 @@ def check_kind(kind: str) -> None:
     if kind in terrain_courses.PRESETS:
         raise InvalidRequest(f"generate.kind: {kind!r} is a preset, not a kind of course: plan on it by its name "
                              f"(\"terrain\": {kind!r}; hopper plan --terrain {kind}); the kinds: {kinds}")
-    raise InvalidRequest(f"generate.kind: must be one of {kinds}, got {kind!r}")
+    raise InvalidRequest(f"generate.kind: must be one of {kinds}, got {reprlib.repr(kind)}")

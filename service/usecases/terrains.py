@@ -10,6 +10,7 @@ migration (id 1). A terrain sent inline is stored once per segments (db: its key
 from __future__ import annotations
 
 import math
+import reprlib
 from datetime import datetime
 from typing import Annotated, Any
 
@@ -79,7 +80,8 @@ def _one_terrain(v, handler):
     elif isinstance(v, (int, float)) and not isinstance(v, bool):
         kind = JsonId
     else:
-        raise ValueError(f"must be a terrain's id, a name or {{\"segments\": [...]}}, got {v!r}")
+        # reprlib: the value cut short (a bare list of 4,097 segments was echoed whole)
+        raise ValueError(f"must be a terrain's id, a name or {{\"segments\": [...]}}, got {reprlib.repr(v)}")
     try:
         return TypeAdapter(kind).validate_python(v)
     except ValidationError as exc:

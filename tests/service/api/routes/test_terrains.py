@@ -209,3 +209,18 @@ def test_the_presets_path_answers_get_alone(make_client):
     r = c.delete("/terrains/presets", headers=AUTH)
     assert r.status_code == 405 and r.headers["allow"] == "GET"
     assert c.get("/terrains/presetsx").status_code == 404 and c.get("/terrains/flat").json()["id"] == 1
+
+
+@pytest.mark.parametrize("terrain", [{"segments": [[0, 1, 0]] * 4097}, [[0, 1, 0]] * 4097])
+def test_a_422_for_too_many_segments_names_the_bound_and_the_count_without_echoing_them(client, terrain):
+    # trial defect: the 422 echoed all 4,097 segments (33 kB) back as pydantic's "input"
+    r = client.post("/plan", json={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": terrain})
+    assert r.status_code == 422 and len(r.content) < 1000, r.text[:300]
+    (error,) = r.json()["detail"]
+    assert error["loc"] == ["body", "terrain"] and "input" not in error
+    if isinstance(terrain, dict):
+        assert "has 4097 segments, more than MAX_SEGMENTS = 4096" in error["msg"]
+    else:  # not {"segments": [...]}: named as such, the value cut short
+        assert "must be a terrain's id, a name or" in error["msg"] and "...]" in error["msg"]
+    short = client.post("/plan", json={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": {"segments": 3}})
+    assert short.status_code == 422 and short.json()["detail"][0]["input"] == {"segments": 3}  # a short one is echoed
