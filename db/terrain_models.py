@@ -13,8 +13,8 @@ from db.model_base import Base, utcnow
 class Terrain(Base):
     """Ground as segments [[x_start, x_end, height], ...] (m), validated by workers/model/terrain.Terrain before
     it is stored; `key` the SHA-256 of the segments' canonical JSON (db/terrain_key.py), so an inline terrain sent
-    twice is one row; a name for presets and named terrains (NULL inline); the generator's kind and options when
-    generated."""
+    twice, or one with a stored terrain's segments, is one row; a name for presets and named terrains (NULL
+    inline); the generator's kind and options when generated."""
 
     __tablename__ = "terrains"
     __table_args__ = (UniqueConstraint("name", name="uq_terrains_name"),)

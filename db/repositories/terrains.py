@@ -1,6 +1,7 @@
 """The terrains table: the ground plans and executions ran on. Segments come validated (workers/model/terrain
 checks them before a use case stores them; db imports nothing of workers). A named terrain is one row per name; a
-terrain sent inline (no name) is one row per segments (their key), found again when it is sent again."""
+terrain sent inline (no name) is the row of its segments (their key), a named one's when it has them, found again
+when it is sent again."""
 
 from __future__ import annotations
 
@@ -42,9 +43,12 @@ class TerrainRepository(Repository):
             raise
 
     def inline(self, segments, *, description: str = "") -> TerrainRecord:
-        """The unnamed terrain of these segments: the one stored before, else a new row."""
+        """The stored terrain of these segments, named or not (a named one first, then the oldest: the stairs preset's
+        segments sent inline are the preset's row, as a trial expected), else a new unnamed row. Two requests storing
+        new segments at once may each add a row (no unique key: POST /terrains may store the same segments twice);
+        later ones find the first."""
         key = segments_key(segments)
-        q = select(Terrain).where(Terrain.key == key, Terrain.name.is_(None)).order_by(Terrain.id).limit(1)
+        q = select(Terrain).where(Terrain.key == key).order_by(Terrain.name.is_(None), Terrain.id).limit(1)
         found = self.tx.run(lambda s: (lambda r: TerrainRecord.from_orm(r) if r else None)(s.scalars(q).first()))
         return found if found is not None else self.add(segments, description=description)
 

@@ -4,7 +4,8 @@ what is wrong with one (a 422 naming the segment and the rule: workers/model/ter
 on it must satisfy (above the ground under it, the goal position ahead of it).
 
 Presets (workers.model.terrain_courses.PRESETS) are stored under their names on first use; `flat` is stored by the
-migration (id 1). A terrain sent inline is stored once per segments (db: its key), when the plan that uses it is.
+migration (id 1). A terrain sent inline is stored once per segments (db: its key), when the plan that uses it is; a
+stored terrain with those segments (a preset's, a named one's) is its row.
 """
 
 from __future__ import annotations

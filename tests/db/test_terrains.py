@@ -35,6 +35,18 @@ def test_presets_by_name_and_inline_terrains_by_segments(store):
     assert [t.name for t in store.terrains.list()] == ["flat", "stairs", None, None] and store.terrains.count() == 4
 
 
+def test_an_inline_terrain_with_a_stored_terrains_segments_is_that_row(store):
+    # trial defect: the stairs preset's segments sent inline were stored again, as a new unnamed row
+    stairs = terrain_courses.PRESETS["stairs"]
+    named = store.terrains.named("stairs", stairs.segments)
+    assert store.terrains.inline([list(s) for s in stairs.segments]) == named
+    assert store.terrains.inline(flat().segments).id == 1  # flat's, the migration's
+    early = store.terrains.inline([[-2.0, 9.0, 0.0]])  # sent inline first, then stored under a name
+    late = store.terrains.add([[-2, 9, 0]], name="nine")
+    assert store.terrains.inline([[-2, 9, 0]]) == late != early  # the named one: the row a user knows
+    assert store.terrains.count() == 4  # flat, stairs, the unnamed nine and the named one: nothing more
+
+
 def test_a_plan_and_its_execution_name_their_terrain(store):
     t = store.terrains.inline([[-5.0, 20.0, 0.0]])
     request = {"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": t.id}

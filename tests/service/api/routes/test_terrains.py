@@ -27,6 +27,9 @@ def test_a_plan_on_a_terrain_and_back(client, trained):
     t = client.get(f"/terrains/{plan['terrain_id']}").json()
     assert t["name"] == "stones" and t["usage"] == {"plans": 1} and t["gaps"] > 0
     assert [x["name"] for x in client.get("/terrains").json()["items"]] == ["flat", "stones"]
+    # trial defect: the preset's segments sent inline were stored again as a new row; they are the preset's
+    inline = client.post("/plan", json={**body, "terrain": {"segments": t["segments"]}, "verify": False}).json()
+    assert inline["terrain_id"] == plan["terrain_id"] and client.get("/terrains").json()["total"] == 2
     fig = client.get(f"/plans/{plan['id']}/figure.png")
     assert fig.status_code == 200 and fig.content[:4] == b"\x89PNG"
     assert TERRAIN_RULE in str(client.get("/openapi.json").json()["paths"]["/plan"]["post"]["responses"]["422"])
