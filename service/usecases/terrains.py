@@ -4,12 +4,14 @@ what is wrong with one (a 422 naming the segment and the rule: workers/model/ter
 on it must satisfy (above the ground under it, the goal position ahead of it).
 
 Presets (workers.model.terrain_courses.PRESETS) are stored under their names on first use; `flat` is stored by the
-migration (id 1). A terrain sent inline is stored once per segments (db: its key), when the plan that uses it is.
+migration (id 1). A terrain sent inline is stored once per segments (db: its key), when the plan that uses it is; a
+stored terrain with those segments (a preset's, a named one's) is its row.
 """
 
 from __future__ import annotations
 
 import math
+import reprlib
 from datetime import datetime
 from typing import Annotated, Any
 
@@ -19,6 +21,7 @@ from pydantic import (BaseModel, ConfigDict, Field, StringConstraints, TypeAdapt
 from service.usecases.context import Context
 from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import JsonId, Page, PageQuery, Whole
+from service.usecases.terrain_presets import PRESETS_PATH, check_kind, shape
 from workers.model import terrain_courses
 from workers.model.course_options import OPTIONS
 from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
@@ -37,7 +40,8 @@ SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights 
 #: What a terrain's 422 also answers (no JSON schema of the segments can say it).
 RULE = ("each segment's x_end lies after its x_start, every number is finite, |x| <= "
         f"{COORD_LIMITS['x']:g} m, |height| <= {COORD_LIMITS['height']:g} m, no two segments overlap, at most "
-        f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's (409)")
+        f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's nor "
+        "'presets' (409)")
 
 
 def terrain_of(segments, *, name: str = "", description: str = "", where: str = "terrain") -> Terrain:
@@ -77,7 +81,8 @@ def _one_terrain(v, handler):
     elif isinstance(v, (int, float)) and not isinstance(v, bool):
         kind = JsonId
     else:
-        raise ValueError(f"must be a terrain's id, a name or {{\"segments\": [...]}}, got {v!r}")
+        # reprlib: the value cut short (a bare list of 4,097 segments was echoed whole)
+        raise ValueError(f"must be a terrain's id, a name or {{\"segments\": [...]}}, got {reprlib.repr(v)}")
     try:
         return TypeAdapter(kind).validate_python(v)
     except ValidationError as exc:
@@ -98,7 +103,8 @@ class GeneratedTerrain(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    kind: str = Field(description=f"one of flat, {', '.join(terrain_courses.KINDS)}")
+    kind: str = Field(description=f"one of {', '.join(terrain_courses.KINDS)} (a preset's name, flat among them, is "
+                      "a 422: a preset is planned on by its name, GET /terrains/presets)")
     seed: Whole(ge=0, le=2**31 - 1) = 0
     options: dict[str, Any] = Field(default_factory=dict, description="the kind's options, each checked by "
                                     "workers/model/course_options.py (its type and range; 422 naming an option the "
@@ -137,12 +143,9 @@ TerrainsPage = Page[TerrainView]
 
 
 def _view(rec, *, full: bool = False) -> TerrainView:
-    t = Terrain.from_segments(rec.segments)
-    heights = t.heights
-    return TerrainView(id=rec.id, name=rec.name, created_at=rec.created_at, n_segments=rec.n_segments,
-                       x_range=list(t.x_range), height_range=[float(heights.min()), float(heights.max())],
-                       gaps=len(t.gaps()), kind=rec.kind, options=rec.options, description=rec.description,
-                       segments=rec.segments if full else None)
+    return TerrainView(id=rec.id, name=rec.name, created_at=rec.created_at,
+                       **shape(Terrain.from_segments(rec.segments)), kind=rec.kind, options=rec.options,
+                       description=rec.description, segments=rec.segments if full else None)
 
 
 def resolve_terrain(ctx: Context, ref) -> tuple[Terrain, object]:
@@ -200,6 +203,7 @@ def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
     kind = options = None
     if req.generate is not None:
         g = req.generate
+        check_kind(g.kind)
         try:
             t = terrain_courses.generate(g.kind, seed=g.seed, **g.options)
         except TerrainError as exc:
@@ -209,6 +213,8 @@ def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
         t = terrain_of(req.segments, where="terrain")
     if req.name in terrain_courses.PRESETS:
         raise Conflict(f"{req.name!r} is a preset's name (its segments are the preset's): choose another name")
+    if req.name == PRESETS_PATH:  # GET /terrains/presets answers the list: a terrain so named is not found by name
+        raise Conflict(f"{req.name!r} names the list of presets (GET /terrains/presets): choose another name")
     try:
         rec = ctx.store.terrains.add(t.segments, name=req.name, kind=kind, options=options,
                                      description=req.description or t.description)

@@ -95,11 +95,43 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     gone = run("terrains", "delete", "s4", "--db", db)
     assert gone.exit_code == 0 and f"terrain {t['id']} s4 deleted" in gone.output, gone.output
     assert run("terrains", "show", t["id"], "--db", db).exit_code != 0
+    flat_kind = run("terrains", "add", "--generate", "flat", "--db", db)  # a preset, not a course: nothing stored
+    assert flat_kind.exit_code == 2 and "'flat' is a preset, not a kind of course" in flat_kind.output
+    assert "--terrain flat" in flat_kind.output
     for option, phrase in [("length=1e9", "generate.options.length: must lie in (-2, 100000]"),
                            ("length=20000", "would have 39998 segments"),
                            ("bogus=1", "stairs takes no option 'bogus'; its options: step_height, tread")]:
         out = run("terrains", "add", "--generate", "stairs", "--option", option, "--db", db)
         assert out.exit_code == 2 and phrase in out.output and "internal error" not in out.output, out.output
+
+
+def test_terrains_presets_lists_each_with_its_parameters(run):
+    # trial defect: no command listed the presets
+    out = run("terrains", "presets")
+    assert out.exit_code == 0, out.output
+    for name in terrain_courses.PRESETS:
+        assert f"│ {name} " in out.output, name
+    assert "direction=up" in out.output and "flat ground at height 0" in out.output
+    listed = json.loads(run("terrains", "presets", "--json").stdout)
+    assert [p["name"] for p in listed] == list(terrain_courses.PRESETS)
+    assert listed[1]["parameters"]["direction"] == "up" and listed[1]["kind"] == "stairs"
+
+
+def test_terrains_list_shows_descriptions_whole(run, tmp_path):
+    # trial defect: the listing cut every description at 50 characters
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    words = ("two steps up of 0.1 m, then a gap of 0.3 m, then rough ground to the end of the course, for a trial of "
+             "the foothold law on mixed ground")
+    path = tmp_path / "course.json"
+    path.write_text(json.dumps({"segments": [[-2, 1, 0], [1, 2, 0.1], [2, 5, 0.2], [5.3, 12, 0.2]]}))
+    assert run("terrains", "add", "--file", path, "--name", "course", "--description", words, "--db", db).exit_code == 0
+    out = run("terrains", "list", "--db", db)
+    assert out.exit_code == 0, out.output
+    rows = [line for line in out.output.splitlines() if line.startswith("│")]
+    shown = " ".join(line.rsplit("│", 2)[1].strip() for line in rows[1:])  # its description cells, wrapped
+    assert shown == words and max(len(line) for line in out.output.splitlines()) <= 140
+    # one row, its other cells each on one line
+    assert "│ course │" in rows[1] and all(set(line.rsplit("│", 2)[0]) <= {"│", " "} for line in rows[2:])
 
 
 def test_plot_draws_a_terrain_plan_over_its_ground(db, run, tmp_path):

@@ -19,9 +19,17 @@ def test_a_plan_on_a_terrain_and_back(client, trained):
     assert step["state"] == [0.0, 2.0, 1.3] and len(step["foothold"]) == 2 and len(step["next_state"]) == 3
     got = client.get(f"/plans/{plan['id']}").json()
     assert got["steps"] == plan["steps"] and got["terrain_id"] == plan["terrain_id"]
+    # trial defect: the listing's row dropped the start's X and goal_x, which GET /plans/{id} has
+    row = client.get("/plans").json()["items"][0]
+    assert (row["start_x"], row["start"], row["goal_x"]) == (got["request"]["start"][0], [2.0, 1.3], got["goal_x"]) \
+        == (0.0, [2.0, 1.3], 4.0)
+    assert "(0, 2, 1.3) → (3, 1.3) beyond X = 4</td>" in client.get("/ui/plans").text  # the dashboard's listing
     t = client.get(f"/terrains/{plan['terrain_id']}").json()
     assert t["name"] == "stones" and t["usage"] == {"plans": 1} and t["gaps"] > 0
     assert [x["name"] for x in client.get("/terrains").json()["items"]] == ["flat", "stones"]
+    # trial defect: the preset's segments sent inline were stored again as a new row; they are the preset's
+    inline = client.post("/plan", json={**body, "terrain": {"segments": t["segments"]}, "verify": False}).json()
+    assert inline["terrain_id"] == plan["terrain_id"] and client.get("/terrains").json()["total"] == 2
     fig = client.get(f"/plans/{plan['id']}/figure.png")
     assert fig.status_code == 200 and fig.content[:4] == b"\x89PNG"
     assert TERRAIN_RULE in str(client.get("/openapi.json").json()["paths"]["/plan"]["post"]["responses"]["422"])
@@ -122,7 +130,11 @@ def test_the_plan_page_of_a_terrain_plan_shows_its_figure(client, trained):
     ({"kind": "stairs", "options": {"step_height": 1e9}}, "generate.options.step_height: must lie in (0, 10]"),
     ({"kind": "stairs", "options": {"step_height": True}}, "step_height: must be a number, got True"),
     ({"kind": "stairs", "options": {"step_height": "0.1"}}, "step_height: must be a number, got '0.1'"),
-    ({"kind": "flat", "options": {"length": 5}}, "flat takes no option 'length'; it takes none"),
+    # trial defect: flat was generated, a new copy of flat ground per request with its unused seed recorded
+    ({"kind": "flat"}, "generate.kind: 'flat' is a preset, not a kind of course: plan on it by its name"),
+    ({"kind": "flat", "seed": 5, "options": {"length": 5}}, "'flat' is a preset, not a kind of course"),
+    ({"kind": "stairs-up"}, "'stairs-up' is a preset, not a kind of course"),
+    ({"kind": "ramp"}, "generate.kind: must be one of 'stairs', 'stones', 'rough', 'mix', got 'ramp'"),
     ({"kind": "stairs", "options": {"bogus": 1}}, "its options: step_height, tread, direction, max_flight"),
 ])
 def test_generator_options_are_422_naming_them_with_nothing_stored(client, generate, phrase):
@@ -172,3 +184,46 @@ def test_a_terrain_by_name_and_deleted_unless_something_ran_on_it(make_client):
     assert "no stored terrain named 'None'" in c.get("/terrains/None").json()["detail"]
     named = c.post("/terrains", json={"name": "spare", "segments": [[-2, 3, 0]]}, headers=AUTH).json()
     assert c.delete("/terrains/spare", headers=AUTH).json() == {"id": named["id"], "name": "spare", "deleted": True}
+
+
+def test_the_presets_are_listed_with_their_parameters_and_presets_is_no_terrains_name(make_client):
+    # trial defect: no listing of the presets; GET /terrains/presets was a 404 for a terrain named "presets"
+    c = make_client(api_token=TOKEN)
+    r = c.get("/terrains/presets")
+    assert r.status_code == 200, r.text
+    presets = {p["name"]: p for p in r.json()}
+    assert list(presets) == ["flat", "stairs-up", "stairs-down", "stairs", "stones", "rough", "mix"]
+    up = presets["stairs-up"]
+    assert up["kind"] == "stairs" and up["parameters"] == {"step_height": 0.1, "tread": 0.5, "direction": "up",
+                                                           "max_flight": 5, "seed": 0, "length": 20.0, "run_up": 2.0}
+    assert up["description"] == "stairs up: rise 0.1 m, tread 0.5 m, seed 0" and up["n_segments"] == 38
+    assert presets["flat"]["parameters"] == {} and presets["stones"]["gaps"] > 0
+    # what a plan on one stores is that ground (the generator's kind and parameters give it again)
+    gen = c.post("/terrains", json={"generate": {"kind": "stairs", "options": {"direction": "up"}}}, headers=AUTH)
+    assert gen.status_code == 201 and gen.json()["n_segments"] == 38
+    taken = c.post("/terrains", json={"name": "presets", "segments": [[-2, 3, 0]]}, headers=AUTH)
+    assert taken.status_code == 409 and "names the list of presets" in taken.json()["detail"]
+    assert c.app.state.context.store.terrains.get("presets") is None
+
+
+def test_the_presets_path_answers_get_alone(make_client):
+    # DELETE /terrains/presets was a delete by name, and Allow named it: the by-name routes now leave that path alone
+    c = make_client(api_token=TOKEN)
+    r = c.delete("/terrains/presets", headers=AUTH)
+    assert r.status_code == 405 and r.headers["allow"] == "GET"
+    assert c.get("/terrains/presetsx").status_code == 404 and c.get("/terrains/flat").json()["id"] == 1
+
+
+@pytest.mark.parametrize("terrain", [{"segments": [[0, 1, 0]] * 4097}, [[0, 1, 0]] * 4097])
+def test_a_422_for_too_many_segments_names_the_bound_and_the_count_without_echoing_them(client, terrain):
+    # trial defect: the 422 echoed all 4,097 segments (33 kB) back as pydantic's "input"
+    r = client.post("/plan", json={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": terrain})
+    assert r.status_code == 422 and len(r.content) < 1000, r.text[:300]
+    (error,) = r.json()["detail"]
+    assert error["loc"] == ["body", "terrain"] and "input" not in error
+    if isinstance(terrain, dict):
+        assert "has 4097 segments, more than MAX_SEGMENTS = 4096" in error["msg"]
+    else:  # not {"segments": [...]}: named as such, the value cut short
+        assert "must be a terrain's id, a name or" in error["msg"] and "...]" in error["msg"]
+    short = client.post("/plan", json={"start": [0.0, 2.0, 1.3], "goal": [3.0, 1.3], "terrain": {"segments": 3}})
+    assert short.status_code == 422 and short.json()["detail"][0]["input"] == {"segments": 3}  # a short one is echoed
