@@ -4,10 +4,12 @@ The starts, in order: the solution of the nearest initial condition already solv
 chunk (a warm start: neighbours on a ring have nearly the same optimum), the limit cycle's
 control (theta*, 0, 0), a foot angle that can touch down from this apex at all (theta above
 acos(y_k / l0): below it the step fails and SLSQP never leaves the penalty plateau), and a few
-fixed restarts. When every start fails, a coarse search over the bounds (SEARCH_GRID controls, one
-batched call of the fast model) finds the best controls to start SLSQP from once more; a feasible
-control of the search is kept even when SLSQP cannot improve it. Only then is an initial condition
-reported infeasible, and its message says what was tried.
+fixed restarts. After the third start fails, a coarse search over the bounds (workers/trajopt/search.py:
+some 5,750 controls, one batched call of the fast model, its best refined) decides whether the rest are worth
+trying: with no control of it meeting the decay the row is infeasible there (no row the later starts or the
+search solve lacked one, over the whole box). Otherwise the restarts follow, then SLSQP from the search's best
+controls; a feasible control of the search is kept even when SLSQP cannot improve it. An infeasible row's
+message says what was tried. (The legacy solver tries every start, then the search.)
 """
 
 from __future__ import annotations
