@@ -40,11 +40,11 @@ V_SETTLED = 1e-3
 MAX_SOLVES = 3
 #: SLSQP runs a decision may make before the preview decides (a decision's time is bounded by them).
 MAX_SLSQP = 8
-#: SLSQP's iterations per start of a solve over an interval (with the early stop a feasible one converges in
-#: fewer; an infeasible one would spend the solver's 200).
+#: SLSQP's iterations, and evaluations of f and c (its line searches took some 3 an iteration in the slowest
+#: decisions), per start of a solve over an interval (an infeasible one would spend the solver's 200).
 CONSTRAINED_MAXITER = 20
-#: The solves aim this share inside the decay bound and stop once the bound itself holds and the MCOT moved by at
-#: most STOP_RTOL since the iterate before (slsqp_inside_bound; why and what it costs: docs/results/terrain.md).
+CONSTRAINED_MAX_EVALS = 30
+#: Solves aim this share inside the decay bound, stop once it holds and the MCOT settles (docs/results/terrain.md).
 DECAY_MARGIN = 0.05
 STOP_RTOL = 1e-4
 class FootholdMode:
@@ -183,7 +183,8 @@ class FootholdLaw(TerrainLaw):
                 if self._runs_left <= 0:
                     return None
                 self._runs_left -= 1
-                res = slsqp_inside_bound(inside, np.asarray(u0) / settings.u_scale, DECAY_MARGIN, STOP_RTOL)
+                res = slsqp_inside_bound(inside, np.asarray(u0) / settings.u_scale, DECAY_MARGIN, STOP_RTOL,
+                                         CONSTRAINED_MAX_EVALS)
                 f, _, c, _ = problem.evaluate(res.x)
                 if c >= -settings.feasibility_tol and not is_penalty(f):
                     u = settings.bounds.clip(res.x * settings.u_scale)

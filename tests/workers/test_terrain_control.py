@@ -204,3 +204,26 @@ def test_the_early_stopped_solve_meets_the_bound_in_fewer_iterations(x):
         assert met[1][0] >= full.simulate(optimum.x * settings.u_scale)[1][0] * (1 - 1e-9)
         assert early.nit < optimum.nit
     assert stopped >= (1 if x != (1.97, 1.3) else 0)  # (1.97, 1.3): both run out (a case of the other branch)
+
+
+def test_a_run_ends_as_out_of_iterations_after_its_evaluations():
+    # slsqp_direct's max_evals: the run stops after that many evaluations of f and c (the law's bound on a run)
+    from workers.online import OnlineSolver
+    from workers.trajopt.problem import DecayProblem
+    from workers.trajopt.slsqp import slsqp_direct
+
+    s = OnlineSolver().tight
+    bounds = s.bounds.scaled(s.u_scale)
+    seen = []
+
+    class Counted(DecayProblem):
+        def evaluate(self, z):
+            seen.append(z.tobytes())
+            return super().evaluate(z)
+
+    free = slsqp_direct(Counted(GOAL, (2.03, 1.31), s), np.array([0.2, 0.0, 0.0]), bounds, 200, s.ftol)
+    n_free = len(set(seen))
+    seen.clear()
+    capped = slsqp_direct(Counted(GOAL, (2.03, 1.31), s), np.array([0.2, 0.0, 0.0]), bounds, 200, s.ftol, max_evals=10)
+    assert free.status == 0 and n_free > 12
+    assert capped.status == 9 and len(set(seen)) <= 11  # the start's and 10 more

@@ -36,7 +36,8 @@ def slsqp_minimize(problem, z0: np.ndarray, bounds: list[tuple[float, float]], m
                     options={"maxiter": maxiter, "ftol": ftol})
 
 
-def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter: int, ftol: float, stop=None):
+def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter: int, ftol: float, stop=None,
+            max_evals: int | None = None):
     n, m, meq = len(z0), 1, 0
     xl = np.array([b[0] for b in bounds], dtype=float)
     xu = np.array([b[1] for b in bounds], dtype=float)
@@ -55,10 +56,15 @@ def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter:
     g = np.array(g, dtype=float)
     C[0, :] = cg
     d[0] = c
+    evals = 0
     while True:
         _c_slsqp(state, fx, g, C, d, x, mult, xl, xu, buffer, indices)
         mode = state["mode"]
         if mode == 1:  # f and c at the new x
+            evals += 1
+            if max_evals is not None and evals > max_evals:  # the caller's bound on the run's cost
+                mode = 9  # as scipy's "Iteration limit reached"
+                break
             fx, _, c, _ = problem.evaluate(x)
             d[0] = c
         elif mode == -1:  # their gradients, at the iterate the line search accepted
@@ -75,20 +81,22 @@ def _direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter:
 
 
 def slsqp_direct(problem, z0: np.ndarray, bounds: list[tuple[float, float]], maxiter: int, ftol: float, *,
-                 stop=None):
+                 stop=None, max_evals: int | None = None):
     """SLSQP on the problem as `slsqp_minimize` runs it (the same iterates), through scipy's C routine directly
     where this scipy has it. stop(z, f, c): asked at each accepted iterate; True ends the run there, as converged
-    (the terrain law's early stop; `minimize`, without the routine, runs to its own end)."""
+    (the terrain law's early stop); max_evals: evaluations of f and c after which the run ends as out of
+    iterations (line searches can spend several an iteration). `minimize`, without the routine, ignores both."""
     if _c_slsqp is None:
         return slsqp_minimize(problem, z0, bounds, maxiter, ftol)
-    return _direct(problem, z0, bounds, maxiter, ftol, stop)
+    return _direct(problem, z0, bounds, maxiter, ftol, stop, max_evals)
 
 
-def slsqp_inside_bound(inside, z0: np.ndarray, margin: float, rtol: float):
+def slsqp_inside_bound(inside, z0: np.ndarray, margin: float, rtol: float, max_evals: int | None = None):
     """SLSQP on `inside`, a DecayProblem whose decay bound is tightened by `margin` of itself, stopped at the first
     iterate that meets the untightened bound and whose objective moved by at most rtol (relative) since the iterate
-    before. SLSQP comes to an active bound from outside it, so on the bound itself it meets it only as it converges;
-    aimed inside, its iterates meet the bound sooner. The price: a stop on a plateau SLSQP would later leave."""
+    before (and after max_evals evaluations of f and c, as out of iterations). SLSQP comes to an active bound from
+    outside it, so on the bound itself it meets it only as it converges; aimed inside, its iterates meet the bound
+    sooner. The price: a stop on a plateau SLSQP would later leave."""
     s = inside.settings
     bounds = s.bounds.scaled(inside.u_scale)
     z0 = np.clip(z0, [b[0] for b in bounds], [b[1] for b in bounds])
@@ -101,4 +109,4 @@ def slsqp_inside_bound(inside, z0: np.ndarray, margin: float, rtol: float):
         before.append(float(f))
         return done
 
-    return slsqp_direct(inside, z0, bounds, s.maxiter, s.ftol, stop=stop)
+    return slsqp_direct(inside, z0, bounds, s.maxiter, s.ftol, stop=stop, max_evals=max_evals)
