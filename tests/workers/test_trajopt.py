@@ -145,3 +145,20 @@ def test_the_search_skips_the_restarts_only_where_none_of_them_solves(whole_box_
         assert gated[i].feasible and every[i].feasible, (gated[i].message, every[i].message)
         assert (gated[i].theta, gated[i].p_c, gated[i].p_r) == (every[i].theta, every[i].p_c, every[i].p_r)
         assert gated[i].starts == every[i].starts > 3
+
+
+def test_the_gate_keeps_a_row_whose_search_comes_near_the_bound(monkeypatch):
+    # a new user's trial: at (3, 1.02), 9 x 41 initial conditions, row 117's search came to 1.07 times the bound and
+    # the 4th start solves it; with the gate at the bound itself it was reported infeasible after 3 starts
+    import workers.trajopt.solver as solver
+    from workers.sampler import evenly_spaced_levels
+
+    fp = (3.0, 1.02)
+    L = OrbitalLyapunov()
+    x = L.grid(fp, evenly_spaced_levels(9, L.c), 41).states[117]
+    theta = find_limit_cycle(*fp).theta
+    gated = solve_initial_condition(fp, x, theta, SETTINGS)
+    monkeypatch.setattr(solver, "GATE_AFTER", 99)
+    every = solve_initial_condition(fp, x, theta, SETTINGS)
+    assert every.feasible and gated.feasible, gated.message
+    assert (gated.theta, gated.p_c, gated.p_r) == (every.theta, every.p_c, every.p_r)

@@ -19,6 +19,9 @@ FORCE_FRACTIONS = (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.35, 0.6, 1.0)
 #: Candidates of the search that are refined (a local grid, halved REFINE_ROUNDS times) and started from.
 SEARCH_STARTS = 3
 REFINE_ROUNDS = 5
+#: The solver skips the restarts left only where the search's best V_k+1/V_k exceeds this many times the bound
+#: (at 1.0 a new user's trial lost two rows, ratios 1.07 and 1.12, that the 4th and 9th starts solved).
+GATE_RATIO = 1.5
 
 
 def touchdown_angle(y_k: float, l0: float) -> float:
@@ -58,7 +61,8 @@ def refine(problem: DecayProblem, u: np.ndarray, step: np.ndarray, bounds: Bound
 def coarse_search(problem: DecayProblem, settings: OptimiseSettings, x_k):
     """The coarse search over the bounds (one batched call of the fast model), the best controls refined when none
     meets the decay: (grid, ratio V_k+1/V_k per control, mcot, the candidates to start SLSQP from that meet the
-    decay, cheapest first (None when none does), a note for messages)."""
+    decay, cheapest first (None when none does), a note for messages, whether even the best is beyond GATE_RATIO
+    times the bound)."""
     grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)
     ok, mcot, _, v_next = problem.simulate(grid)
     ratio = np.where(ok, v_next / problem.v_k, np.inf)
@@ -74,4 +78,5 @@ def coarse_search(problem: DecayProblem, settings: OptimiseSettings, x_k):
     best_ratio = float(np.min(ratio)) if len(ratio) else math.inf
     note = (f"a search over {len(grid)} controls, refined around the best (best V_k+1/V_k {best_ratio:.3g}, "
             f"{int(np.sum(ratio <= bound))} feasible)")
-    return grid, ratio, mcot, (candidates or None), note
+    hopeless = not candidates and not best_ratio <= GATE_RATIO * bound
+    return grid, ratio, mcot, (candidates or None), note, hopeless

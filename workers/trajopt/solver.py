@@ -154,7 +154,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                 return u, sim
         return None
 
-    searched = None  # the search, once run: (grid, ratio, mcot, candidates, note)
+    searched = None  # the search, once run: (grid, ratio, mcot, candidates, note, hopeless)
 
     def run_search():
         nonlocal searched
@@ -179,13 +179,13 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         if n == 1 and len(starts) == 1:
             starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
         if search and n == GATE_AFTER and n < len(starts) and settings.solver != "legacy" and \
-                run_search()[3] is None:
-            # the search, refined, found no control meeting the decay: the restarts left (and SLSQP from the
-            # search's best) are skipped; they solved no such row over the whole box (docs/results/solver.md)
+                run_search()[5]:
+            # the search, refined, found no control within GATE_RATIO of the decay: the restarts left (and SLSQP
+            # from the search's best) are skipped; they solved no such row over the whole box (docs/results/solver.md)
             st = _failed_status(last)
             u = settings.bounds.clip(last.x * scale)
             return result(st, u, problem.simulate(u), f"{st.message}; tried {n} starts "
-                          f"({', '.join(dict.fromkeys(tried))}) and {searched[4]}: none meets the decay, so the "
+                          f"({', '.join(dict.fromkeys(tried))}) and {searched[4]}: none comes near the decay, so the "
                           f"{len(starts) - n} restarts left were skipped", nit, len(tried))
     if not search:
         u = settings.bounds.clip(last.x * scale)
@@ -193,7 +193,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                       f"{len(starts)} starts, no search", nit, len(tried))
     # Every start failed: the search (run once) over the bounds, refined around its best controls, and SLSQP
     # from them (from the cheapest feasible ones, if any).
-    grid, ratio, mcot, feasible_first, search_note = run_search()
+    grid, ratio, mcot, feasible_first, search_note, _ = run_search()
     bound = 1.0 - settings.lyapunov.alpha
     candidates = feasible_first if feasible_first is not None else \
         [j for j in np.argsort(ratio)[:SEARCH_STARTS] if np.isfinite(ratio[j])]
