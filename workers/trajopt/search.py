@@ -5,6 +5,7 @@ range) in one batched call of the fast model, the best refined on a local grid (
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -58,11 +59,18 @@ def refine(problem: DecayProblem, u: np.ndarray, step: np.ndarray, bounds: Bound
     return best_u, best_r
 
 
-def coarse_search(problem: DecayProblem, settings: OptimiseSettings, x_k):
+class Search(NamedTuple):
+    grid: np.ndarray  # the controls (N, 3), the refined ones in place
+    ratio: np.ndarray  # V_k+1 / V_k per control (inf where the step fails)
+    mcot: np.ndarray
+    feasible: list | None  # the controls meeting the decay to start SLSQP from, cheapest first; None: none does
+    note: str  # for messages
+    hopeless: bool  # even the best is beyond GATE_RATIO times the bound: the restarts left are not worth trying
+
+
+def coarse_search(problem: DecayProblem, settings: OptimiseSettings, x_k) -> Search:
     """The coarse search over the bounds (one batched call of the fast model), the best controls refined when none
-    meets the decay: (grid, ratio V_k+1/V_k per control, mcot, the candidates to start SLSQP from that meet the
-    decay, cheapest first (None when none does), a note for messages, whether even the best is beyond GATE_RATIO
-    times the bound)."""
+    meets the decay."""
     grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)
     ok, mcot, _, v_next = problem.simulate(grid)
     ratio = np.where(ok, v_next / problem.v_k, np.inf)
@@ -78,5 +86,5 @@ def coarse_search(problem: DecayProblem, settings: OptimiseSettings, x_k):
     best_ratio = float(np.min(ratio)) if len(ratio) else math.inf
     note = (f"a search over {len(grid)} controls, refined around the best (best V_k+1/V_k {best_ratio:.3g}, "
             f"{int(np.sum(ratio <= bound))} feasible)")
-    hopeless = not candidates and not best_ratio <= GATE_RATIO * bound
-    return grid, ratio, mcot, (candidates or None), note, hopeless
+    return Search(grid, ratio, mcot, candidates or None, note,
+                  hopeless=not candidates and not best_ratio <= GATE_RATIO * bound)

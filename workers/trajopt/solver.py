@@ -154,7 +154,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
                 return u, sim
         return None
 
-    searched = None  # the search, once run: (grid, ratio, mcot, candidates, note, hopeless)
+    searched = None  # the search (workers/trajopt/search.Search), once run
 
     def run_search():
         nonlocal searched
@@ -179,13 +179,13 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         if n == 1 and len(starts) == 1:
             starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
         if search and n == GATE_AFTER and n < len(starts) and settings.solver != "legacy" and \
-                run_search()[5]:
+                run_search().hopeless:
             # the search, refined, found no control within GATE_RATIO of the decay: the restarts left (and SLSQP
             # from the search's best) are skipped; they solved no such row over the whole box (docs/results/solver.md)
             st = _failed_status(last)
             u = settings.bounds.clip(last.x * scale)
             return result(st, u, problem.simulate(u), f"{st.message}; tried {n} starts "
-                          f"({', '.join(dict.fromkeys(tried))}) and {searched[4]}: none comes near the decay, so the "
+                          f"({', '.join(dict.fromkeys(tried))}) and {searched.note}: none comes near the decay, so the "
                           f"{len(starts) - n} restarts left were skipped", nit, len(tried))
     if not search:
         u = settings.bounds.clip(last.x * scale)
