@@ -26,6 +26,9 @@ from workers.model.descent import N_OUT, OUT_SEGMENT, OUT_X, descend_one
 from workers.model.params import DEFAULT_PARAMS, HopperParams
 from workers.model.terrain import Terrain
 
+#: A foothold's margin from every edge, in leg lengths (0.02 m for the paper's hopper): the terrain laws' and the
+#: terrain planner's steering keep it.
+MARGIN_L0 = 0.02
 #: Angles of the grid over the theta bounds (spacing 0.01 rad over the paper's (-0.5, 1.0)).
 GRID_POINTS = 151
 #: Halvings of the grid spacing at each end of an interval (0.01 / 2^24: below 1e-9 rad).

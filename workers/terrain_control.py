@@ -24,7 +24,7 @@ import numpy as np
 
 from workers.control_laws import ControlLaw, online_solver, policy_control
 from workers.foothold_preview import PREVIEW_WIDTH, PreviewGrid, preview_candidates
-from workers.footholds import IV_HEIGHT, IV_HI, IV_LO, Footholds, total_width
+from workers.footholds import IV_HEIGHT, IV_HI, IV_LO, MARGIN_L0, Footholds, total_width
 from workers.model import HopperParams, OrbitalLyapunov, make_propagator
 from workers.model.limit_cycle import NoLimitCycleError, fast_cycle_theta
 from workers.model.robot import PAPER, Robot
@@ -32,8 +32,6 @@ from workers.model.terrain import Terrain
 from workers.model.terrain_step import TerrainPropagator
 from workers.online import OnlineControl, OnlineOutcome
 
-#: The foothold's margin from every edge, in leg lengths (0.02 m for the paper's hopper).
-MARGIN_L0 = 0.02
 #: V at or below which the hopper is on its gait: the cycle's passive control, unless its foothold is not admissible.
 V_SETTLED = 1e-3
 #: Admissible intervals the law solves over before it settles for the best answer so far.

@@ -17,7 +17,7 @@ from service.cli.common import (
     policy_option,
     policy_ref,
 )
-from service.cli.render import echo_json, table, write_bytes
+from service.cli.render import echo_budget, echo_json, table, write_bytes
 from service.cli.robots import robot_option
 from service.cli.terrains import parse_apex, print_terrain_plan, terrain_ref
 from service.usecases.errors import InvalidRequest, NotFound, WorkFailed
@@ -58,6 +58,7 @@ def print_plan(p: plans.PlanOutcome) -> None:
         c = p.closest
         click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}) at V = {c.v_goal:.3f} "
                    f"from the goal, {c.n_steps} steps")
+    echo_budget(p)
     if p.advice:
         click.echo(f"advice: {p.advice}")
 

@@ -84,3 +84,12 @@ def when(value) -> str:
 
 def pair(p, fmt: str = "{:g}") -> str:
     return "(" + ", ".join(fmt.format(v) for v in p) + ")"
+
+
+def echo_budget(p) -> None:
+    """For a plan whose time ran out: the planning time it had (the rest of its budget went to waiting, loading
+    and answering) and the iterations it made in it."""
+    if p.status == "time_budget_exceeded" and getattr(p, "planning_budget_ms", None) is not None:
+        asked = (p.request or {}).get("time_budget_ms")
+        of = f" of the {asked:g} ms budget" if asked else ""
+        click.echo(f"planning had {p.planning_budget_ms:.0f} ms{of} and made {p.iterations} iterations in it")

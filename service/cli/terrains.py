@@ -10,7 +10,7 @@ import re
 import click
 
 from service.cli.common import build, db_option, json_option, open_ctx
-from service.cli.render import echo_json, table, when
+from service.cli.render import echo_budget, echo_json, table, when
 from service.usecases import terrain_presets, terrains
 from service.usecases.errors import InvalidRequest
 from service.usecases.fields import PageQuery
@@ -80,6 +80,7 @@ def print_terrain_plan(p) -> None:
         click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}, {c.state[2]:.3f}) at "
                    f"V = {c.v_goal:.3f} from the goal gait, {c.n_steps} steps"
                    + (f", {c.short_of_goal_x:.2f} m short of goal_x" if c.short_of_goal_x else ""))
+    echo_budget(p)
     if p.advice:
         click.echo(f"advice: {p.advice}")
 

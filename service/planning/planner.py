@@ -116,6 +116,8 @@ class Planner(ABC):
         if data.region.reached(start):
             self.found(data, 0)
             return self.result(data, PlanStatus.FOUND)
+        if self.stuck(data):
+            return self.result(data, PlanStatus.NO_PATH)
         data.term.start()
         if self.connects(data, 0):
             self.connect_start(data)
@@ -131,6 +133,10 @@ class Planner(ABC):
         return self.result(data, PlanStatus.FOUND if data.node is not None else status)
 
     # -- the pieces ------------------------------------------------------------------------
+    def stuck(self, data: PlanData) -> bool:
+        """Whether no step can leave the start whatever the samples (then no path, at once): never on flat ground."""
+        return False
+
     def choose_fixed_point(self, x_near, x_rand, rng: np.random.Generator) -> tuple[float, float] | None:
         """NEW_FIXED_POINT towards x_rand, x_near on the boundary of the funnel (placement.py)."""
         return self.placement.choose(x_near, x_rand, rng)
@@ -203,7 +209,7 @@ class Planner(ABC):
             found=found, status=status.value, message=status.message, n_steps=len(steps),
             tree_size=tree.count() if tree is not None else 0, iterations=data.iterations,
             policy_id=getattr(self.si.controls, "policy_id", None), planner=self.name, funnels=self.si.funnels.name,
-            elapsed_ms=(time.perf_counter() - data.t0) * 1e3, steps=steps,
+            elapsed_ms=(time.perf_counter() - data.t0) * 1e3, planning_budget_ms=data.term.time_budget_ms, steps=steps,
             largest_step_v=max((s.v_next for s in steps), default=None), closest=closest,
             energy_j=sum(s.energy_j for s in steps) if found else None,
             distance_m=sum(s.distance_m for s in steps) if found else None,

@@ -55,6 +55,9 @@ class PlanResult(BaseModel):
     funnels: str = Field("assumed", description="the funnels composed: assumed (V <= c, the paper) or verified "
                          "(V <= c* of the policy, workers/funnels.py)")
     elapsed_ms: float
+    planning_budget_ms: float | None = Field(None, description="the planning time the plan had when planning began "
+                                             "(null: no limit): a request's time budget less the share kept for "
+                                             "answering and the time spent waiting for a turn and loading")
     steps: list[PlanStep]
     largest_step_v: float | None = Field(
         default=None, description="largest V(next_state; fixed_point) over the steps: above c = 1 a step leaves "

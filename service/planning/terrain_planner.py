@@ -31,8 +31,10 @@ from service.planning.rrt import RRT
 from service.planning.sst import SST, SSTData, Witnesses
 from service.planning.status import PlanStatus
 from service.planning.terrain_space import (X_AHEAD_LEGS, X_UNIT_LEGS, TerrainGoalRegion, TerrainPrunedTree, TerrainSampler,
-                                            TerrainTask, TerrainTree, TerrainTreeNode, relative_start, terrain_step)
+                                            TerrainTask, TerrainTree, TerrainTreeNode, relative_start)
+from service.planning.terrain_steering import blocked_start, terrain_step, terrain_steps
 from service.planning.termination import Termination
+from workers.footholds import MARGIN_L0, Footholds
 from workers.model.robot import PAPER, Robot
 from workers.model.terrain import Terrain
 from workers.model.terrain_step import TerrainPropagator
@@ -66,6 +68,7 @@ class TerrainPlanning:
     """The terrain's pieces over a Planner (mixed in before RRT or SST)."""
 
     task: TerrainTask
+    blocked: str | None = None  # why no step can leave the start (stuck), for the answer's advice
 
     # -- the space's shape -----------------------------------------------------------
     def plan(self, start, goal, *, seed: int = 0, termination: Termination | None = None,
@@ -110,6 +113,11 @@ class TerrainPlanning:
         return TerrainTree(capacity, self.si.to_paper, start, h0, self.x_weight())
 
     # -- the pieces ------------------------------------------------------------------
+    def stuck(self, data) -> bool:
+        """No step leaves the start because of the ground (blocked_start): its reason kept for the advice."""
+        self.blocked = blocked_start(self.si, self.task, self._start[0])
+        return self.blocked is not None
+
     def added(self, tree, parent: int, node: int) -> None:
         """A node the goal connection added (SST costs it)."""
 
@@ -120,11 +128,13 @@ class TerrainPlanning:
         return si.margin_spares_goal and si.validity(state) and region is not None and region.reached(state)
 
     def extend(self, tree, parent: int, x_fixed, region=None) -> int | None:
-        e = terrain_step(self.si, self.task, tree, parent, x_fixed)
-        if e is None or not self._valid_node(e.state, region) or not self.si.edge_valid(e.relative, x_fixed):
-            return None
-        return tree.add(e.state, parent, tuple(x_fixed), e.control, e.outcome, Y=e.apex[2], h_ref=e.foothold[1],
-                        foothold=e.foothold)
+        """The first of terrain_steps' edges whose child is valid (the policy's step, or where it does not touch
+        down, a fallback onto the footholds)."""
+        for e in terrain_steps(self.si, self.task, tree, parent, x_fixed):
+            if self._valid_node(e.state, region) and self.si.edge_valid(e.relative, x_fixed):
+                return tree.add(e.state, parent, tuple(x_fixed), e.control, e.outcome, Y=e.apex[2],
+                                h_ref=e.foothold[1], foothold=e.foothold)
+        return None
 
     def step_onto_goal(self, tree, node: int, region, tries: int = FINISH_TRIES) -> int | None:
         """The finishing step (Planner.step_onto_goal's, on the terrain), and while the gait is reached short of
@@ -170,6 +180,8 @@ class TerrainPlanning:
             else:
                 steps = self.steps_to(tree, node, region)
         found = fields["found"]
+        if self.blocked:
+            fields["message"] = "no step can leave the start: the ground ahead is out of its reach (the advice says why)"
         fields.update(steps=steps, n_steps=len(steps), closest=closest,
                       largest_step_v=max((s.v_next for s in steps), default=None),
                       energy_j=sum(s.energy_j for s in steps) if found else None,
@@ -255,6 +267,7 @@ def build_terrain_planner(policy, config: PlannerConfig | None, terrain: Terrain
     """The configured planner (build_planner) on `terrain`, its steps the TerrainPropagator over its space's flat
     propagator (or over `propagator`), the goal gait reached beyond goal_x."""
     planner = build_planner(policy, config, robot=robot, controls=controls, propagator=propagator)
-    task = TerrainTask(terrain, TerrainPropagator(planner.si.propagator, terrain), goal_x,
-                       x_unit=robot.params.l0 * X_UNIT_LEGS)
+    prop = TerrainPropagator(planner.si.propagator, terrain)
+    footholds = Footholds(terrain, MARGIN_L0 * robot.params.l0, tuple(robot.theta), prop.params)
+    task = TerrainTask(terrain, prop, goal_x, x_unit=robot.params.l0 * X_UNIT_LEGS, footholds=footholds)
     return on_terrain(planner, task)

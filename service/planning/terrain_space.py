@@ -14,10 +14,7 @@ NEAREST_NEIGHBOR, NEW_FIXED_POINT, the goal region and SST's witnesses measure.
   parent's apex over the foothold it landed on, is a valid state too (the box, above l0): the state the
   policy chose the control at and the flat step ran from, the policy's and the funnel's domain. Going down
   a step of Delta, the stance is Delta higher than the parent node; going up, Delta lower.
-- SELECT_INPUT on a terrain (select_on_terrain): the policy's control at the relative state the stance will
-  see, (xdot, Y - h_next). h_next depends on the control (the foot angle), so it is found by iteration: the
-  control for the last foothold's height, its descent's foothold, the control for that, ... until the
-  foothold stays (FOOTHOLD_TRIES at most). On a level run the first guess stands: the flat control.
+- SELECT_INPUT and SIMULATION on a terrain, and why a start no step leaves is stuck: terrain_steering.py.
 - The goal: the goal gait reached beyond goal_x, X >= goal_x and V((xdot, y_rel); goal) <= goal_v.
 """
 
@@ -32,12 +29,10 @@ from service.planning.goal import GoalRegion
 from service.planning.result import TreeNode
 from service.planning.sampling import UniformSampler
 from service.planning.tree import PrunedTree, Tree, nearest_neighbor
-from workers.model.descent import descend
+from workers.footholds import Footholds
 from workers.model.terrain import Terrain
-from workers.model.terrain_step import TerrainPropagator, TerrainStepOutcome
+from workers.model.terrain_step import TerrainPropagator
 
-#: The foothold-finding iterations of SELECT_INPUT (the control, its foothold, the control for it, ...).
-FOOTHOLD_TRIES = 3
 #: One unit of progress in X, in leg lengths: NEAREST_NEIGHBOR weighs a difference of this many leg lengths in X
 #: as one m/s of speed (or one leg length of apex height); SST's ellipse unit in X is this many leg lengths too.
 X_UNIT_LEGS = 1.0
@@ -54,6 +49,7 @@ class TerrainTask:
     propagator: TerrainPropagator
     goal_x: float | None = None
     x_unit: float = X_UNIT_LEGS  # m (X_UNIT_LEGS leg lengths)
+    footholds: Footholds | None = None  # the admissible touchdown angles (None: no fallback steering)
 
     def ground_under(self, X: float) -> float:
         """The ground's height under X (NaN over a gap)."""
@@ -150,57 +146,6 @@ class TerrainPrunedTree(TerrainTreeMixin, PrunedTree):
 
     def nodes(self) -> list[TerrainTreeNode]:
         return self.terrain_nodes([i for i in range(self.size) if not self.removed[i]])
-
-
-def select_on_terrain(controls, task: TerrainTask, x_fixed, apex, y_rel: float, h_ref: float):
-    """SELECT_INPUT on a terrain: the control sampler's control towards x_fixed at the relative state the
-    stance will see, (xdot, Y - h_next), h_next found by iterating control and foothold (FOOTHOLD_TRIES)."""
-    X, xdot, Y = apex
-    params = task.propagator.params
-    h, y = h_ref, y_rel
-    u = controls.select(x_fixed, (xdot, y))
-    for _ in range(FOOTHOLD_TRIES - 1):
-        d = descend(task.terrain, apex, float(u[0]), params)
-        if not d.ok or d.height == h:
-            break
-        h, y = d.height, Y - d.height
-        u = controls.select(x_fixed, (xdot, y))
-    return u
-
-
-@dataclass(frozen=True)
-class TerrainEdge:
-    """One step from a node: its control, the terrain step and the child's tree state, apex and foothold."""
-
-    control: tuple[float, float, float]
-    outcome: TerrainStepOutcome
-    state: tuple[float, float, float]  # (xdot', y_rel', X')
-    apex: tuple[float, float, float]  # (X', xdot', Y')
-    foothold: tuple[float, float]
-    stance: tuple[float, float]  # (xdot, Y - h): the parent's apex over the foothold, where the flat step started
-
-    @property
-    def relative(self) -> tuple[float, float]:
-        return (self.state[0], self.state[1])
-
-
-def terrain_step(si, task: TerrainTask, tree, node: int, x_fixed, control=None) -> TerrainEdge | None:
-    """SIMULATION on a terrain from `node` towards x_fixed (the control: SELECT_INPUT's unless given): None when the
-    step tripped, missed or failed, or when its stance started outside the valid states (si.validity: the box,
-    above l0, without the planner's margin). The child's validity is the caller's (the node's or the goal's)."""
-    apex = tree.apex(node)
-    u = control if control is not None else select_on_terrain(si.controls, task, x_fixed, apex,
-                                                              float(tree.states[node, 1]), tree.h_ref[node])
-    u = (float(u[0]), float(u[1]), float(u[2]))
-    out = task.propagator.propagate(apex, u)
-    if not out.ok:
-        return None
-    stance = (apex[1], float(out.descent.relative_y))  # the flat step's start: the policy's and the funnel's domain
-    if not si.validity(stance):
-        return None
-    X1, xdot1, Y1 = out.next_state
-    rel = out.step.next_state  # the flat model's (xdot', y') on the foothold: exactly, not Y' - h recomputed
-    return TerrainEdge(u, out, (float(rel[0]), float(rel[1]), float(X1)), (X1, xdot1, Y1), out.foothold, stance)
 
 
 def relative_start(task: TerrainTask, start) -> tuple[tuple[float, float, float], float]:

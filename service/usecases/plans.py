@@ -138,13 +138,13 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
     verified funnels it planned on, which its executions' replans compose); never raises for a plan that was
     not found: that is a status.
 
-    deadline: when planning stops (time.perf_counter(); ctx.plan_deadline from now when not given), so a
-    request that waited for its turn to plan still answers within its budget: planning stops then, with
-    status time_budget_exceeded and the closest node.
+    deadline: when planning stops (time.perf_counter()), so a request that waited for its turn to plan still
+    answers within its budget: planning stops then, with status time_budget_exceeded and the closest node.
+    Not given (the CLI, in-process callers: no request's arrival to count from), the budget counts from when the
+    policy, the terrain and the kernels are loaded and planning is about to begin.
     anonymous: made without the token; the log keeps the newest HOPPER_PLAN_LOG_MAX of those.
     stop: once set (the client went away), planning ends as if its budget were spent."""
     req = req.root if isinstance(req, PlanRequest) else req  # a body as read, or its planner's request
-    deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
     robot_id, robot = require_robot(ctx, req.robot)
     # from [X, xdot, Y] over the ground to the gait beyond goal_x (terrain_plans.py): the terrain checked first
     on_terrain = checked_terrain(ctx, req, robot) if req.terrain is not None else None
@@ -156,6 +156,7 @@ def make_plan(ctx: Context, req: PlanFields | PlanRequest, *, deadline: float | 
                                  deadline=deadline, anonymous=anonymous, stop=stop, funnels_record=funnels_record,
                                  margin_advice=margin_advice)
     planner = build_planner(policy, config=config, robot=robot)  # its box, ground, ellipse, model and step
+    deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline
     # The whole request runs in its turn: time-sliced with thirty others it would crawl past its budget.
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0

@@ -17,6 +17,7 @@ from service.planning.space import StateValidity
 from service.planning.termination import Termination
 from service.planning.terrain_planner import TerrainPlanResult, build_terrain_planner
 from service.planning.terrain_space import relative_start
+from service.planning.terrain_steering import probe_start
 from service.planning.terrain_verify import box_advice, verify_terrain_plan
 from service.planning.verify import Verification
 from service.usecases.context import Context
@@ -63,13 +64,14 @@ _terrain_kernels = functools.cache(compile_terrain_kernels)
 
 
 def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked, *, robot: Robot, robot_id: int,
-                      deadline: float, anonymous: bool = False, stop: threading.Event | None = None,
+                      deadline: float | None, anonymous: bool = False, stop: threading.Event | None = None,
                       funnels_record=None, margin_advice=None) -> TerrainPlanOutcome:
     """plans.make_plan's flow on the request's terrain (`checked`: checked_terrain's): plan, verify when asked (the
     reference path's TerrainPropagator), store the terrain (once) and the plan naming it."""
     terrain, store_terrain, rel = checked
     _terrain_kernels()  # loaded (or compiled, on a fresh install) before the planner's clock starts
     planner = build_terrain_planner(policy, config, terrain, goal_x=req.goal_x, robot=robot)
+    deadline = ctx.plan_deadline(req.time_budget_ms) if deadline is None else deadline  # (plans.make_plan's doc)
     with ctx.gate.turn(until=deadline) as got_turn:
         left_ms = max(deadline - time.perf_counter(), 0.0) * 1000.0 if got_turn else 0.0
         result = planner.plan(req.start, req.goal, seed=req.seed, include_tree=req.include_tree,
@@ -78,8 +80,12 @@ def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked,
                         if req.verify and result.found else None)
     request = req.model_dump(mode="json")
     stored = result.stored(verification, ctx.settings.plan_tree_max_nodes)
-    stored["advice"] = ((margin_advice(planner.si, result.found, rel, req.goal) if margin_advice else None)
-                        or box_advice(verification))
+    margin = margin_advice(planner.si, result.found, rel, req.goal) if margin_advice else None
+    # a tree that never left its start: why (the ground, or every control, or the policy's)
+    stuck = planner.blocked or (probe_start(planner.si, planner.task, req.start, (robot.p_c_max, robot.p_r_max))
+                                if not (result.found or margin) and result.tree_size <= 1
+                                and result.status != "invalid_start" else None)
+    stored["advice"] = stuck or margin or box_advice(verification)
     if config.funnels is not None and funnels_record is not None:
         stored["verified_funnels"] = funnels_record(config.funnels)
     terrain_id = store_terrain().id

@@ -164,3 +164,24 @@ def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path)
         frames = [np.array(f.convert("RGB")) for f in ImageSequence.Iterator(im)]
     assert len(frames) > 20 and not np.array_equal(frames[0], frames[-1])
     assert (frames[0] == [int(GROUND[i:i + 2], 16) for i in (1, 3, 5)]).all(axis=2).any()
+
+
+def test_a_start_no_step_can_leave_gets_its_reason_and_a_short_answer(db, run, tmp_path):
+    # a 0.35 m step 0.3 m ahead of an apex 1.3 m high: every foothold leaves the stance below the leg
+    f = tmp_path / "riser.json"
+    f.write_text(json.dumps({"segments": [[-2, 0.3, 0], [0.3, 12, 0.35]]}))
+    res = run("plan", "--terrain", f, "--from", "0,3,1.3", "--to", "3,1.3", "--goal-x", "8", "--db", db, "--json")
+    plan = json.loads(res.stdout)
+    assert plan["status"] == "no_path" and plan["iterations"] == 0  # answered before any iteration ran
+    assert "h = 0.35 m" in plan["advice"] and "no step can leave the start" in plan["message"]
+    shown = run("plan", "--terrain", f, "--from", "0,3,1.3", "--to", "3,1.3", "--goal-x", "8", "--db", db)
+    assert "advice: every foothold the start can reach" in shown.output
+
+
+def test_the_cli_budget_counts_from_when_planning_begins(db, run):
+    # sst runs its whole budget; planning had 90 % of it (the rest kept for answering), loading not counted
+    res = run("plan", "--terrain", "rough", "--from", "0,2,1.3", "--to", "6.5,1.9", "--goal-x", "15", "--planner",
+              "sst", "--max-nodes", "10000", "--time-budget-ms", "400", "--db", db, "--json")
+    plan = json.loads(res.stdout)
+    assert plan["status"] == "time_budget_exceeded" and 340 <= plan["planning_budget_ms"] <= 360
+    assert plan["elapsed_ms"] >= 355  # it planned for that long
