@@ -170,9 +170,14 @@ class OnlineSolver:
             return tuple(float(v) for v in self.paper.bounds.clip(r.x * scale))
         return tuple(u)
 
-    def _answer(self, u, x, xi, v_now, target, t0, params: HopperParams | None = None) -> OnlineControl:
+    def _answer(self, u, x, xi, v_now, target, t0, params: HopperParams | None = None,
+                v_next: float | None = None) -> OnlineControl:
         # a solution on the paper's bound meets it to the solver's tolerance, as the table's feasible rows do
-        _, v_next, met = predict(x, xi, u, self.lyapunov, params or self.paper.params, rtol=self.paper.feasibility_tol)
+        if v_next is None:  # (given: the caller simulated u on the same model already)
+            _, v_next, met = predict(x, xi, u, self.lyapunov, params or self.paper.params,
+                                     rtol=self.paper.feasibility_tol)
+        else:
+            met = bool(self.lyapunov.decay_holds(v_next, v_now, rtol=self.paper.feasibility_tol))
         return OnlineControl(control=(float(u[0]), float(u[1]), float(u[2])), v_now=v_now, v_next=v_next,
                              decay_met=met, target=target, solve_ms=(time.perf_counter() - t0) * 1000.0)
 

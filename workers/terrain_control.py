@@ -98,7 +98,9 @@ class TerrainLaw(ControlLaw):
         """The admissible angles' measure (rad) at each state (NaN rows: 0)."""
         ok = np.isfinite(states).all(axis=1)
         w = np.zeros(len(states))
-        if ok.any():
+        if len(states) == 1:  # a decision's own next apex: the one-state search, without the batch's set-up
+            w[0] = total_width(self.footholds.intervals(states[0])) if ok[0] else 0.0
+        elif ok.any():
             res, counts = self.footholds.intervals_batch(states[ok])
             w[ok] = [total_width(res[r, :counts[r]]) for r in range(len(counts))]
         return w
@@ -157,10 +159,9 @@ class FootholdLaw(TerrainLaw):
     def constrained(self, state, fixed_point, iv, plan) -> OnlineControl | None:
         """Eqs. 5-7 with theta inside the interval row iv (lo, hi, segment, h), at the apex height relative to h:
         for each (target decay, starts) of plan in turn (the tight, then the paper's), SLSQP from each start
-        (controls; None skipped) moved into the interval (not the flat solver's every start and search: the
-        preview stands in for them); the first answer that meets its decay, None when none does within the
-        decision's runs."""
-        from workers.trajopt.problem import DecayProblem, is_penalty
+        (None skipped) moved into the interval (not the flat solver's starts and search: the preview stands in
+        for them); the first answer that meets its decay, None when none does within the decision's runs."""
+        from workers.trajopt.problem import DecayProblem
         from workers.trajopt.slsqp import slsqp_inside_bound
         from workers.trajopt.solver import _accept
 
@@ -183,11 +184,12 @@ class FootholdLaw(TerrainLaw):
                 self._runs_left -= 1
                 res = slsqp_inside_bound(inside, np.asarray(u0) / settings.u_scale, DECAY_MARGIN, STOP_RTOL,
                                          CONSTRAINED_MAX_EVALS)
-                f, _, c, _ = problem.evaluate(res.x)
-                if c >= -settings.feasibility_tol and not is_penalty(f):
-                    u = settings.bounds.clip(res.x * settings.u_scale)
-                    if _accept(problem, u) is not None:
-                        return self.solver._answer(tuple(u), x, xi, v_now, target, t0, settings.params)
+                u = settings.bounds.clip(res.x * settings.u_scale)
+                met = _accept(problem, u)  # re-simulated: (ok, MCOT, next state, V_next) when the decay holds
+                # Eq. 7 to the feasibility tolerance too, from the same step (its V_next is the answer's)
+                if met is not None and (1.0 - settings.lyapunov.alpha) - met[3][0] / problem.v_k >= \
+                        -settings.feasibility_tol:
+                    return self.solver._answer(tuple(u), x, xi, v_now, target, t0, settings.params, float(met[3][0]))
         return None
 
     def _plan(self, grid: PreviewGrid, state, fixed_point, row, j: int, warm, star) -> list:

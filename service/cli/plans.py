@@ -177,9 +177,10 @@ def register(cli: click.Group) -> None:
               f"push sigma {req.push_sigma:g}, m x {req.mass_factor:g}, k x {req.stiffness_factor:g}, "
               f"l0 x {req.leg_factor:g} ({s.elapsed_s:.2f} s)",
               ("success at the plan's end", "after holding", "median steps", "largest V", "replans (mean)",
-               "ended early"),
+               "decision ms p50 / p99", "ended early"),
               [(f"{100 * s.success_rate:.1f} %", f"{100 * s.success_after_hold_rate:.1f} %", f"{s.median_steps:g}",
                 f"{s.largest_v:.3g}" if s.largest_v is not None else "-", f"{s.mean_replans:.2f}",
+                f"{s.solve_ms_median:.2f} / {s.solve_ms_p99:.2f}" if s.solve_ms_median is not None else "-",
                 ", ".join(f"{k}: {v}" for k, v in s.failures.items()) or "-")])
         if ex.advice:
             click.echo(f"advice: {ex.advice}")

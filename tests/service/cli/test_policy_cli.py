@@ -112,6 +112,11 @@ def test_execute_plans_first_and_runs_trials(db, run, tmp_path):
     row = next(line for line in again.stdout.splitlines() if line.count("%") >= 2)  # the table's one row
     assert [c.strip() for c in row.split("│")[1:3]] == [f"{100 * rate:.1f} %", f"{100 * hold_rate:.1f} %"], \
         again.stdout  # the stored rates, in percent
+    ms = [s["solve_ms"] for t in trials for s in t["records"]] if trials and "records" in trials[0] else None
+    assert "decision ms p50 / p99" in again.stdout
+    if ms:  # the stored decisions' median and 99th percentile, as the table shows them
+        import numpy as np
+        assert f"{np.median(ms):.2f} / {np.percentile(ms, 99):.2f}" in row
     assert run("execute", "--db", db).exit_code == 2  # neither --plan nor --from/--to
 
 
