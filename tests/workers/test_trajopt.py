@@ -162,3 +162,14 @@ def test_the_gate_keeps_a_row_whose_search_comes_near_the_bound(monkeypatch):
     every = solve_initial_condition(fp, x, theta, SETTINGS)
     assert every.feasible and gated.feasible, gated.message
     assert (gated.theta, gated.p_c, gated.p_r) == (every.theta, every.p_c, every.p_r)
+
+
+def test_the_gates_search_is_a_subset_of_the_full_search():
+    # the gate decides on a thinned grid; every control of it is one the full search tries too (search.py)
+    from workers.trajopt.problem import Bounds
+    from workers.trajopt.search import GATE_THIN, search_controls
+
+    for y in (0.95, 1.02, 1.3, 1.8):
+        full = {tuple(u) for u in search_controls(Bounds(), y, 1.0)}
+        gate = search_controls(Bounds(), y, 1.0, GATE_THIN)
+        assert 0 < len(gate) < len(full) / 4 and all(tuple(u) in full for u in gate)

@@ -17,6 +17,12 @@ from workers.trajopt.problem import Bounds, DecayProblem, OptimiseSettings
 SEARCH_ANGLES = 41
 TOUCHDOWN_OFFSETS = (5e-4, 1e-3, 2e-3, 4e-3, 7e-3, 0.01, 0.015, 0.02, 0.03, 0.045, 0.06, 0.08, 0.1, 0.13, 0.17)
 FORCE_FRACTIONS = (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.35, 0.6, 1.0)
+#: The gate's search (whether the restarts left are worth trying) over every GATE_THIN-th angle, offset and force
+#: share of the full grid: a subset of it, a sixth of its controls. Over the whole box the search was half the
+#: solver's time, nearly all of it at the gate on rows that then proved infeasible; the full grid still runs where
+#: every start failed (its controls are SLSQP's last starts), so a row the restarts or the search solve is solved
+#: as before.
+GATE_THIN = 2
 #: Candidates of the search that are refined (a local grid, halved REFINE_ROUNDS times) and started from.
 SEARCH_STARTS = 3
 REFINE_ROUNDS = 5
@@ -31,14 +37,16 @@ def touchdown_angle(y_k: float, l0: float) -> float:
     return math.acos(min(y_k / l0, 1.0))
 
 
-def search_controls(bounds: Bounds, y_k: float, l0: float) -> np.ndarray:
-    """The coarse search's controls (N, 3) in physical units, inside the bounds."""
+def search_controls(bounds: Bounds, y_k: float, l0: float, thin: int = 1) -> np.ndarray:
+    """The coarse search's controls (N, 3) in physical units, inside the bounds (thin: every thin-th angle, offset
+    and force share of the grid)."""
     td = touchdown_angle(y_k, l0)
-    th = list(np.linspace(bounds.theta[0], bounds.theta[1], SEARCH_ANGLES))
-    th += [td + d for d in TOUCHDOWN_OFFSETS] + [-(td + d) for d in TOUCHDOWN_OFFSETS]
+    offsets, forces = TOUCHDOWN_OFFSETS[::thin], np.array(FORCE_FRACTIONS[::thin])
+    th = list(np.linspace(bounds.theta[0], bounds.theta[1], SEARCH_ANGLES)[::thin])
+    th += [td + d for d in offsets] + [-(td + d) for d in offsets]
     th = np.unique(np.clip(th, *bounds.theta))
-    fc = bounds.p_c[0] + np.array(FORCE_FRACTIONS) * (bounds.p_c[1] - bounds.p_c[0])
-    fr = bounds.p_r[0] + np.array(FORCE_FRACTIONS) * (bounds.p_r[1] - bounds.p_r[0])
+    fc = bounds.p_c[0] + forces * (bounds.p_c[1] - bounds.p_c[0])
+    fr = bounds.p_r[0] + forces * (bounds.p_r[1] - bounds.p_r[0])
     return np.array(np.meshgrid(th, fc, fr, indexing="ij")).reshape(3, -1).T
 
 
@@ -68,10 +76,10 @@ class Search(NamedTuple):
     hopeless: bool  # even the best is beyond GATE_RATIO times the bound: the restarts left are not worth trying
 
 
-def coarse_search(problem: DecayProblem, settings: OptimiseSettings, x_k) -> Search:
+def coarse_search(problem: DecayProblem, settings: OptimiseSettings, x_k, thin: int = 1) -> Search:
     """The coarse search over the bounds (one batched call of the fast model), the best controls refined when none
-    meets the decay."""
-    grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0)
+    meets the decay (thin: search_controls'; GATE_THIN for the gate's)."""
+    grid = search_controls(settings.bounds, float(x_k[1]), settings.params.l0, thin)
     ok, mcot, _, v_next = problem.simulate(grid)
     ratio = np.where(ok, v_next / problem.v_k, np.inf)
     bound = 1.0 - settings.lyapunov.alpha

@@ -29,7 +29,7 @@ from workers.trajopt.problem import (
     is_penalty,
 )
 from workers.trajopt.result import SolveResult, SolveStatus
-from workers.trajopt.search import SEARCH_STARTS, coarse_search, touchdown_angle
+from workers.trajopt.search import GATE_THIN, SEARCH_STARTS, coarse_search, touchdown_angle
 from workers.trajopt.slsqp import slsqp_direct, slsqp_minimize
 
 # scipy's SLSQP exit modes that the result distinguishes (scipy/optimize/_slsqp_py.py).
@@ -179,13 +179,14 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         if n == 1 and len(starts) == 1:
             starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
         if search and n == GATE_AFTER and n < len(starts) and settings.solver != "legacy" and \
-                run_search().hopeless:
-            # the search, refined, found no control within GATE_RATIO of the decay: the restarts left (and SLSQP
-            # from the search's best) are skipped; they solved no such row over the whole box (docs/results/solver.md)
+                (gate := coarse_search(problem, settings, x_k, GATE_THIN)).hopeless:
+            # the gate's search, refined, found no control within GATE_RATIO of the decay: the restarts left (and
+            # SLSQP from the search's best) are skipped; they solved no such row over the whole box
+            # (docs/results/solver.md). (Not hopeless: the restarts, then the full search where they all fail.)
             st = _failed_status(last)
             u = settings.bounds.clip(last.x * scale)
             return result(st, u, problem.simulate(u), f"{st.message}; tried {n} starts "
-                          f"({', '.join(dict.fromkeys(tried))}) and {searched.note}: none comes near the decay, so the "
+                          f"({', '.join(dict.fromkeys(tried))}) and {gate.note}: none comes near the decay, so the "
                           f"{len(starts) - n} restarts left were skipped", nit, len(tried))
     if not search:
         u = settings.bounds.clip(last.x * scale)
