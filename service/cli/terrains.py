@@ -9,10 +9,10 @@ import re
 
 import click
 
-from service.cli.common import build, db_option, json_option, open_ctx
+from service.cli.common import build, db_option, flag_named, json_option, open_ctx
 from service.cli.render import echo_json, table, when
 from service.usecases import terrain_presets, terrains
-from service.usecases.errors import InvalidRequest
+from service.usecases.errors import Conflict, InvalidRequest
 from service.usecases.fields import PageQuery
 from workers.model import terrain_courses
 
@@ -185,5 +185,8 @@ def register(cli: click.Group) -> None:
         generate = None if kind is None else {"kind": kind, "seed": seed or 0, "options": opts}
         req = build(terrains.TerrainRequest, {"segments": "--file", "generate": "--generate", "name": "--name"},
                     name=name, segments=segments, generate=generate, description=description)
-        t = terrains.add_terrain(open_ctx(db_url), req)
+        try:
+            t = terrains.add_terrain(open_ctx(db_url), req)
+        except (InvalidRequest, Conflict) as exc:  # the use case's messages name REST fields and routes: say the flags
+            raise type(exc)(flag_named(str(exc), {"name": "--name"})) from None
         return echo_json(t) if as_json else _print_terrain(t)

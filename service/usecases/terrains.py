@@ -41,7 +41,7 @@ SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights 
 RULE = ("each segment's x_end lies after its x_start, every number is finite, |x| <= "
         f"{COORD_LIMITS['x']:g} m, |height| <= {COORD_LIMITS['height']:g} m, no two segments overlap, at most "
         f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's nor "
-        "'presets' (409)")
+        "'presets' (a 422 too: no stored state decides it); a name taken is a 409")
 
 
 def terrain_of(segments, *, name: str = "", description: str = "", where: str = "terrain") -> Terrain:
@@ -194,8 +194,9 @@ def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: fl
 
 
 def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
-    """Store a terrain (its segments, or a generated course); InvalidRequest naming what is wrong, Conflict for a
-    taken or a preset's name. One insert: nothing half-stored."""
+    """Store a terrain (its segments, or a generated course); InvalidRequest naming what is wrong (a preset's name
+    among it: a fixed rule, as the name's pattern is, the same on every store), Conflict for a name taken (what is
+    stored decides). One insert: nothing half-stored."""
     from db.errors import AlreadyExists
 
     if (req.segments is None) == (req.generate is None):
@@ -212,9 +213,11 @@ def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
     else:
         t = terrain_of(req.segments, where="terrain")
     if req.name in terrain_courses.PRESETS:
-        raise Conflict(f"{req.name!r} is a preset's name (its segments are the preset's): choose another name")
+        raise InvalidRequest(f"name: {req.name!r} is a preset's name (its segments are the preset's): choose "
+                             "another name")
     if req.name == PRESETS_PATH:  # GET /terrains/presets answers the list: a terrain so named is not found by name
-        raise Conflict(f"{req.name!r} names the list of presets (GET /terrains/presets): choose another name")
+        raise InvalidRequest(f"name: {req.name!r} names the list of presets (GET /terrains/presets): choose another "
+                             "name")
     try:
         rec = ctx.store.terrains.add(t.segments, name=req.name, kind=kind, options=options,
                                      description=req.description or t.description)

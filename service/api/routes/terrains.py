@@ -30,7 +30,7 @@ def get_terrain(terrain_id: Id, ctx: ContextDep) -> terrains.TerrainView:
     return terrains.show_terrain(ctx, terrain_id)
 
 
-# "presets" is the one name a stored terrain cannot take (POST /terrains refuses it, 409): the names' routes below
+# "presets" is the one name a stored terrain cannot take (POST /terrains refuses it, 422): the names' routes below
 # match every other (their convertor), so this path answers GET alone
 @router.get("/presets", response_model=list[terrain_presets.PresetView], responses=responses(),
             summary="The presets: each one's kind, parameters, description and ground (plan on one by its name)")

@@ -164,3 +164,17 @@ def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path)
         frames = [np.array(f.convert("RGB")) for f in ImageSequence.Iterator(im)]
     assert len(frames) > 20 and not np.array_equal(frames[0], frames[-1])
     assert (frames[0] == [int(GROUND[i:i + 2], 16) for i in (1, 3, 5)]).all(axis=2).any()
+
+
+def test_a_presets_name_is_bad_input_and_a_taken_name_a_conflict(run, tmp_path):
+    # trial defect (issue 32): `terrains add --name flat` exited 1, as a failure; every other bad input exits 2
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps([[-2, 9, 0]]))
+    for name, phrase in [("flat", "--name: 'flat' is a preset's name"), ("stairs-up", "'stairs-up' is a preset's"),
+                         ("presets", "--name: 'presets' names the list of presets")]:
+        out = run("terrains", "add", "--file", path, "--name", name, "--db", db)
+        assert out.exit_code == 2 and phrase in out.output, out.output
+    assert run("terrains", "add", "--file", path, "--name", "mine", "--db", db).exit_code == 0
+    taken = run("terrains", "add", "--file", path, "--name", "mine", "--db", db)  # what is stored decides: a conflict
+    assert taken.exit_code == 1 and "exists already (hopper terrains list)" in taken.output, taken.output

@@ -98,7 +98,7 @@ def test_terrains_added_listed_and_shown(ctx):
     assert plain.name is None and plain.height_range == [0.0, 0.1]
     with pytest.raises(Conflict, match="exists already"):
         terrains.add_terrain(ctx, terrains.TerrainRequest(name="my-stones", segments=[[0, 1, 0]]))
-    with pytest.raises(Conflict, match="a preset's name"):
+    with pytest.raises(InvalidRequest, match="^name: 'stairs' is a preset's name"):  # bad input, as the pattern
         terrains.add_terrain(ctx, terrains.TerrainRequest(name="stairs", segments=[[0, 1, 0]]))
     with pytest.raises(InvalidRequest, match=r"terrain.segments\[1\]: overlaps"):
         terrains.add_terrain(ctx, terrains.TerrainRequest(segments=[[0, 2, 0], [1, 3, 0]]))

@@ -202,7 +202,7 @@ def test_the_presets_are_listed_with_their_parameters_and_presets_is_no_terrains
     gen = c.post("/terrains", json={"generate": {"kind": "stairs", "options": {"direction": "up"}}}, headers=AUTH)
     assert gen.status_code == 201 and gen.json()["n_segments"] == 38
     taken = c.post("/terrains", json={"name": "presets", "segments": [[-2, 3, 0]]}, headers=AUTH)
-    assert taken.status_code == 409 and "names the list of presets" in taken.json()["detail"]
+    assert taken.status_code == 422 and "names the list of presets" in taken.json()["detail"]
     assert c.app.state.context.store.terrains.get("presets") is None
 
 
