@@ -81,7 +81,8 @@ def register(cli: click.Group) -> None:
     @click.option("--funnels", type=click.Choice(["assumed", "verified"]), help="the funnels composed: assumed "
                   "V <= c (default, the paper) or verified V <= c* of the policy (`hopper validate --funnels`)")
     @click.option("--terrain", metavar="NAME|FILE.json|ID", help="plan on a terrain: a preset's name "
-                  f"({', '.join(terrain_courses.PRESETS)}), a file of {{\"segments\": [...]}} or a stored terrain's id; "
+                  f"({', '.join(terrain_courses.PRESETS)}), a file of {{\"segments\": [...]}} (and a \"description\"; no "
+                  "other key) or of the bare list of segments, or a stored terrain's id; "
                   "--from is then X,XDOT,Y and the footholds are printed per step")
     @click.option("--goal-x", type=float, help="with --terrain: the goal gait is reached at X >= this (m)")
     @policy_option

@@ -27,20 +27,41 @@ def _json_file(path: str, flag: str):
         raise InvalidRequest(f"{flag}: {path} is not JSON: {exc}") from None
 
 
+#: The keys a terrain file may hold: `plan --terrain` sends the terrain inline (a name is no inline terrain's);
+#: `terrains add` takes POST /terrains's body, a name among them.
+PLAN_FILE_KEYS = ("segments", "description")
+ADD_FILE_KEYS = ("segments", "name", "description")
+
+
+def terrain_file(path: str, flag: str, accepted: tuple[str, ...]) -> dict:
+    """A terrain file's body: {"segments": [...], ...} holding the accepted keys only, or the bare list of segments
+    (kept on purpose: the shortest file there is). A key not accepted is refused naming it: any other key was
+    dropped silently (a misspelt "nmae", a generator's "gap"), the terrain stored or planned on without it."""
+    body = _json_file(path, flag)
+    if isinstance(body, list):
+        return {"segments": body}
+    keys = ", ".join(f'"{k}"' for k in accepted)
+    if not isinstance(body, dict):
+        raise InvalidRequest(f"{flag}: {path} must hold an object of {keys} or a bare list of segments")
+    unknown = [k for k in body if k not in accepted]
+    if unknown:
+        raise InvalidRequest(f"{flag}: {path} holds {'keys' if len(unknown) > 1 else 'a key'} "
+                             f"{', '.join(repr(k) for k in unknown)} it does not take; the keys: {keys} (or a bare "
+                             "list of segments)")
+    if "segments" not in body:
+        raise InvalidRequest(f"{flag}: {path} holds no \"segments\" (the keys: {keys}, or a bare list of segments)")
+    return body
+
+
 def terrain_ref(text: str | None, flag: str = "--terrain"):
-    """A terrain reference from the flag: a stored terrain's id (digits), a file of JSON ({"segments": [...]}, or
-    the list of segments alone), else a name (a preset's or a stored terrain's)."""
+    """A terrain reference from the flag: a stored terrain's id (digits), a file of JSON ({"segments": [...]} with
+    a "description" or not, or the list of segments alone), else a name (a preset's or a stored terrain's)."""
     if text is None:
         return None
     if text.isdigit():
         return int(text)
     if text.endswith(".json") or "/" in text:
-        body = _json_file(text, flag)
-        if isinstance(body, list):
-            body = {"segments": body}
-        if not isinstance(body, dict):
-            raise InvalidRequest(f"{flag}: {text} must hold {{\"segments\": [...]}} or a list of segments")
-        return {k: v for k, v in body.items() if k in ("segments", "description")}
+        return terrain_file(text, flag, PLAN_FILE_KEYS)
     return text
 
 
@@ -163,19 +184,24 @@ def register(cli: click.Group) -> None:
         return echo_json(d) if as_json else click.echo(f"terrain {d.id}{' ' + d.name if d.name else ''} deleted")
 
     @terrains_group.command("add", short_help="Store a terrain: a file of segments or a generated course.")
-    @click.option("--file", "path", metavar="FILE.json", help="{\"segments\": [[x_start, x_end, height], ...]}")
+    @click.option("--file", "path", metavar="FILE.json", help="{\"segments\": [[x_start, x_end, height], ...]} with "
+                  "\"name\" and \"description\" or not (no other key), or the bare list of segments")
     @click.option("--generate", "kind", metavar="KIND", help=f"a course: {', '.join(terrain_courses.KINDS)}")
     @click.option("--seed", type=int, help="the course's seed (default 0)")
     @click.option("--option", "options", multiple=True, metavar="KEY=VALUE", help="the course's options, e.g. gap=0.2")
-    @click.option("--name", help="a unique name (default none)")
-    @click.option("--description", help="what it is")
+    @click.option("--name", help="a unique name (default: the file's \"name\", else none)")
+    @click.option("--description", help="what it is (default: the file's \"description\")")
     @db_option
     @json_option
     def terrains_add(path, kind, seed, options, name, description, db_url, as_json) -> None:
+        """Store a terrain: the segments of a file or a generated course (its options: `hopper terrains presets`
+        shows each kind's, with their defaults)."""
         segments = None
         if path is not None:
-            body = _json_file(path, "--file")
-            segments = body.get("segments") if isinstance(body, dict) else body
+            body = terrain_file(path, "--file", ADD_FILE_KEYS)
+            segments = body["segments"]
+            name = body.get("name") if name is None else name  # flags over the file's, as `robots add --file`
+            description = body.get("description") if description is None else description
         opts = {}
         for o in options:
             key, sep, value = o.partition("=")

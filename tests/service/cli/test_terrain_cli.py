@@ -166,6 +166,34 @@ def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path)
     assert (frames[0] == [int(GROUND[i:i + 2], 16) for i in (1, 3, 5)]).all(axis=2).any()
 
 
+def test_a_terrain_file_with_keys_it_does_not_take_is_refused(run, tmp_path):
+    # trial defect (issue 32): a file's other keys were dropped silently, the terrain stored or planned on without them
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps({"segments": [[-2, 9, 0]], "nmae": "mine", "gap": 0.3}))
+    out = run("terrains", "add", "--file", path, "--db", db)
+    assert out.exit_code == 2 and "holds keys 'nmae', 'gap' it does not take; the keys: \"segments\", \"name\", " \
+        "\"description\" (or a bare list of segments)" in out.output, out.output
+    assert json.loads(run("terrains", "list", "--db", db, "--json").stdout)["total"] == 1  # flat alone: none stored
+    path.write_text(json.dumps({"segments": [[-2, 9, 0]], "name": "nine"}))  # a name: no inline terrain has one
+    plan = run("plan", "--terrain", path, "--from", "0,2,1.3", "--to", "3,1.3", "--db", db)
+    assert plan.exit_code == 2 and "--terrain: " in plan.output and "holds a key 'name' it does not take; the keys: " \
+        "\"segments\", \"description\"" in plan.output, plan.output
+    path.write_text(json.dumps({"description": "no ground"}))
+    assert "holds no \"segments\"" in run("terrains", "add", "--file", path, "--db", db).output
+    # what a file may hold: the name and description (POST /terrains's body), or the bare list of segments
+    path.write_text(json.dumps({"segments": [[-2, 9, 0]], "name": "nine", "description": "nine metres"}))
+    added = json.loads(run("terrains", "add", "--file", path, "--db", db, "--json").stdout)
+    assert (added["name"], added["description"]) == ("nine", "nine metres")
+    ten = json.loads(run("terrains", "add", "--file", path, "--name", "ten", "--db", db, "--json").stdout)
+    assert (ten["name"], ten["description"]) == ("ten", "nine metres")  # a flag over the file's, as robots add
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps([[-2, 5, 0]]))
+    assert run("terrains", "add", "--file", bare, "--db", db).exit_code == 0
+    for command in (("terrains", "add"), ("plan",)):
+        assert "bare list of segments" in " ".join(run(*command, "--help").output.split()), command
+
+
 def test_a_presets_name_is_bad_input_and_a_taken_name_a_conflict(run, tmp_path):
     # trial defect (issue 32): `terrains add --name flat` exited 1, as a failure; every other bad input exits 2
     db = f"sqlite:///{tmp_path / 'h.db'}"
