@@ -15,6 +15,7 @@ from service.usecases import terrain_presets, terrains
 from service.usecases.errors import Conflict, InvalidRequest
 from service.usecases.fields import PageQuery
 from workers.model import terrain_courses
+from workers.model.course_options import described
 
 
 def _json_file(path: str, flag: str):
@@ -183,19 +184,21 @@ def register(cli: click.Group) -> None:
         d = terrains.delete_terrain(open_ctx(db_url), _id_or_name(terrain))
         return echo_json(d) if as_json else click.echo(f"terrain {d.id}{' ' + d.name if d.name else ''} deleted")
 
-    @terrains_group.command("add", short_help="Store a terrain: a file of segments or a generated course.")
+    @terrains_group.command("add", short_help="Store a terrain: a file of segments or a generated course.",
+                            help="Store a terrain: the segments of a file or a generated course. Each kind's options "
+                                 "and their ranges (m; the ground a leg of l0 = 1 m meets, exit 2 naming one beyond "
+                                 "them): " + "; ".join(f"{k}: {described(k)}" for k in terrain_courses.KINDS) + ".")
     @click.option("--file", "path", metavar="FILE.json", help="{\"segments\": [[x_start, x_end, height], ...]} with "
                   "\"name\" and \"description\" or not (no other key), or the bare list of segments")
     @click.option("--generate", "kind", metavar="KIND", help=f"a course: {', '.join(terrain_courses.KINDS)}")
     @click.option("--seed", type=int, help="the course's seed (default 0)")
-    @click.option("--option", "options", multiple=True, metavar="KEY=VALUE", help="the course's options, e.g. gap=0.2")
+    @click.option("--option", "options", multiple=True, metavar="KEY=VALUE", help="the course's options, e.g. gap=0.2 "
+                  "(their ranges: above; their defaults: hopper terrains presets)")
     @click.option("--name", help="a unique name (default: the file's \"name\", else none)")
     @click.option("--description", help="what it is (default: the file's \"description\")")
     @db_option
     @json_option
     def terrains_add(path, kind, seed, options, name, description, db_url, as_json) -> None:
-        """Store a terrain: the segments of a file or a generated course (its options: `hopper terrains presets`
-        shows each kind's, with their defaults)."""
         segments = None
         if path is not None:
             body = terrain_file(path, "--file", ADD_FILE_KEYS)

@@ -23,7 +23,7 @@ from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import JsonId, Page, PageQuery, Whole
 from service.usecases.terrain_presets import PRESETS_PATH, check_kind, shape
 from workers.model import terrain_courses
-from workers.model.course_options import OPTIONS
+from workers.model.course_options import OPTIONS, described
 from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
 
 # not digits only: /terrains/{id} reads digits as an id, so such a name could not be opened by name
@@ -107,9 +107,10 @@ class GeneratedTerrain(BaseModel):
                       "a 422: a preset is planned on by its name, GET /terrains/presets)")
     seed: Whole(ge=0, le=2**31 - 1) = 0
     options: dict[str, Any] = Field(default_factory=dict, description="the kind's options, each checked by "
-                                    "workers/model/course_options.py (its type and range; 422 naming an option the "
+                                    "workers/model/course_options.py (its type and range, the ground a leg of l0 = "
+                                    "1 m meets; 422 naming the option, its value and its range, or an option the "
                                     "kind does not take, listing those it takes): " + "; ".join(
-                                        f"{k}: {', '.join(v) or 'none'}" for k, v in OPTIONS.items()),
+                                        f"{k}: {described(k)}" for k in OPTIONS),
                                     json_schema_extra={"additionalProperties": {"type": ["number", "string"]}})
 
 

@@ -98,10 +98,15 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     flat_kind = run("terrains", "add", "--generate", "flat", "--db", db)  # a preset, not a course: nothing stored
     assert flat_kind.exit_code == 2 and "'flat' is a preset, not a kind of course" in flat_kind.output
     assert "--terrain flat" in flat_kind.output
-    for option, phrase in [("length=1e9", "generate.options.length: must lie in (-2, 100000]"),
-                           ("length=20000", "would have 39998 segments"),
-                           ("bogus=1", "stairs takes no option 'bogus'; its options: step_height, tread")]:
-        out = run("terrains", "add", "--generate", "stairs", "--option", option, "--db", db)
+    for options, phrase in [(["length=1e9"], "generate.options.length: must lie in (-2, 1000]"),
+                            (["tread=0.1", "length=500"], "would have 4982 segments"),
+                            # trial defect (issue 32): a 10 m rise was stored; the ranges are what a 1 m leg meets
+                            (["step_height=10"], "generate.options.step_height: must lie in (0, 0.5] (m), got 10 "
+                                                 "(a rise over L0/2 is a wall"),
+                            (["max_flight=100"], "generate.options.max_flight: must lie in [1, 20] (steps), got 100"),
+                            (["bogus=1"], "stairs takes no option 'bogus'; its options: step_height, tread")]:
+        flags = [a for o in options for a in ("--option", o)]
+        out = run("terrains", "add", "--generate", "stairs", *flags, "--db", db)
         assert out.exit_code == 2 and phrase in out.output and "internal error" not in out.output, out.output
 
 

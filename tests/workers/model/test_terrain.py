@@ -157,19 +157,19 @@ def test_mix_has_every_kind_somewhere():
 
 
 @pytest.mark.parametrize("kind,options,field,words", [
-    ("stairs", {"step_height": -0.1}, "options.step_height", "must lie in (0, 10]"),
-    ("stairs", {"step_height": 1e9}, "options.step_height", "must lie in (0, 10]"),
+    ("stairs", {"step_height": -0.1}, "options.step_height", "must lie in (0, 0.5]"),
+    ("stairs", {"step_height": 1e9}, "options.step_height", "must lie in (0, 0.5]"),
     ("stairs", {"step_height": True}, "options.step_height", "must be a number, got True"),  # not 1 m
     ("stairs", {"step_height": "0.1"}, "options.step_height", "must be a number, got '0.1'"),
     ("stairs", {"direction": "sideways"}, "options.direction", "'up', 'down', 'updown'"),
-    ("stairs", {"max_flight": 0}, "options.max_flight", "[1, 1000]"),
+    ("stairs", {"max_flight": 0}, "options.max_flight", "[1, 20]"),
     ("stairs", {"max_flight": 2.5}, "options.max_flight", "whole number"),
-    ("stones", {"gap": 0.0}, "options.gap", "[0.001, 100]"),
+    ("stones", {"gap": 0.0}, "options.gap", "[0.05, 3]"),
     ("stones", {"stone": "big"}, "options.stone", "must be a number"),
     ("rough", {"sigma": math.nan}, "options.sigma", "finite"),
     ("rough", {"length": 1.0}, "options.length", "beyond run_up = 2"),
-    ("rough", {"length": 1e9}, "options.length", "(-2, 100000]"),
-    ("rough", {"segment": 1e-9}, "options.segment", "[0.001, 100]"),
+    ("rough", {"length": 1e9}, "options.length", "(-2, 1000]"),
+    ("rough", {"segment": 1e-9}, "options.segment", "[0.05, 10]"),
     ("rough", {"colour": 1}, "options.colour", "its options: segment, sigma, length, run_up"),
     ("stairs", {"bogus": 1}, "options.bogus", "its options: step_height, tread, direction, max_flight, length"),
     ("flat", {"length": 5}, "options.length", "flat takes no option 'length'; it takes none"),
@@ -182,11 +182,10 @@ def test_generator_options_are_checked(kind, options, field, words):
 
 
 @pytest.mark.parametrize("kind,options", [
-    ("stairs", {"length": 20000}),  # 39,998 segments: counted, not built
-    ("rough", {"length": 5e4}),
-    ("rough", {"segment": 1e-3, "length": 10.0}),
-    ("stones", {"stone": 1e-3, "gap": 1e-3, "length": 20.0}),
-    ("mix", {"length": 1e5}),
+    ("stairs", {"tread": 0.1, "length": 500}),  # 4,982 segments: counted, not built
+    ("rough", {"segment": 0.05, "length": 300.0}),
+    ("stones", {"stone": 0.05, "gap": 0.05, "length": 500.0}),
+    ("mix", {"length": 1000.0}),
 ])
 def test_a_course_of_too_many_segments_is_refused_before_it_is_built(kind, options, monkeypatch):
     import workers.model.terrain_courses as tc
@@ -203,7 +202,7 @@ def test_a_course_of_too_many_segments_is_refused_before_it_is_built(kind, optio
 
 def test_a_climb_beyond_the_height_bound_is_refused_naming_the_options():
     with pytest.raises(TerrainError) as e:
-        stairs(direction="up", step_height=10.0, tread=0.2, length=500.0)
+        stairs(direction="up", step_height=0.5, tread=0.05, length=105.0)  # 2,060 rises of 0.5 m
     assert e.value.field == "options" and "beyond ±1000 m" in e.value.message
 
 
@@ -224,3 +223,23 @@ def test_the_segment_count_known_before_building_is_the_courses_or_more(seed):
         built = len(generate(kind, seed=seed, **o)) - 2  # less the run-up and the run-out
         counted = feature_count(kind, o)
         assert counted == built if exact else counted >= built, (kind, o, counted, built)
+
+
+def _numbers():
+    from workers.model.course_options import OPTIONS, Number
+
+    return [(kind, name, t) for kind, table in OPTIONS.items() for name, t in table.items() if isinstance(t, Number)]
+
+
+@pytest.mark.parametrize("kind,name,bound", _numbers(), ids=[f"{k}-{n}" for k, n, _ in _numbers()])
+def test_every_numeric_option_is_bounded_by_what_a_one_metre_leg_meets(kind, name, bound):
+    # trial defect (issue 32): stairs of 10 m rises were accepted (and 100 m gaps, 1 mm treads, 1,000-step flights)
+    assert bound.why and bound.high <= {"length": 1000, "run_up": 100, "max_flight": 20}.get(name, 50)
+    for value in (bound.high * 2 + 1, bound.low - 1 if bound.low > 0 or not bound.low_open else bound.low):
+        with pytest.raises(TerrainError) as e:
+            generate(kind, **{name: int(value) if bound.whole else value})
+        assert e.value.field == f"options.{name}", e.value
+        assert f"must lie in {bound.interval} ({bound.unit}), got " in e.value.message and bound.why in e.value.message
+    # the bound itself is taken (a kilometre of mix in its coarser pieces: its defaults' would pass MAX_SEGMENTS)
+    coarse = {"segment": 1.0} if (kind, name) == ("mix", "length") else {}
+    assert generate(kind, **{name: bound.high if name != "run_up" else 15.0}, **coarse)

@@ -124,10 +124,14 @@ def test_the_plan_page_of_a_terrain_plan_shows_its_figure(client, trained):
 
 
 @pytest.mark.parametrize("generate,phrase", [
-    ({"kind": "rough", "options": {"length": 1e9}}, "generate.options.length: must lie in (-2, 100000]"),
-    ({"kind": "rough", "options": {"segment": 1e-9}}, "generate.options.segment: must lie in [0.001, 100]"),
-    ({"kind": "stairs", "options": {"length": 20000}}, "would have 39998 segments"),
-    ({"kind": "stairs", "options": {"step_height": 1e9}}, "generate.options.step_height: must lie in (0, 10]"),
+    ({"kind": "rough", "options": {"length": 1e9}}, "generate.options.length: must lie in (-2, 1000]"),
+    ({"kind": "rough", "options": {"segment": 1e-9}}, "generate.options.segment: must lie in [0.05, 10]"),
+    ({"kind": "stairs", "options": {"tread": 0.1, "length": 500}}, "would have 4982 segments"),
+    # trial defect (issue 32): a 10 m rise was generated and stored; each option's range is what a 1 m leg meets
+    ({"kind": "stairs", "options": {"step_height": 10}}, "generate.options.step_height: must lie in (0, 0.5] (m), "
+                                                          "got 10 (a rise over L0/2 is a wall to a leg of L0 = 1 m"),
+    ({"kind": "stones", "options": {"gap": 5.0}}, "generate.options.gap: must lie in [0.05, 3] (m), got 5.0 (narrower"),
+    ({"kind": "mix", "options": {"sigma": 1}}, "generate.options.sigma: must lie in [0, 0.2] (m), got 1 (beyond 0.2 L0"),
     ({"kind": "stairs", "options": {"step_height": True}}, "step_height: must be a number, got True"),
     ({"kind": "stairs", "options": {"step_height": "0.1"}}, "step_height: must be a number, got '0.1'"),
     # trial defect: flat was generated, a new copy of flat ground per request with its unused seed recorded
