@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from sqlalchemy import JSON, DateTime, Integer, String, Text, UniqueConstraint
+from sqlalchemy import JSON, DateTime, Index, Integer, String, Text, UniqueConstraint, text
 from sqlalchemy.orm import Mapped, mapped_column
 
 from db.model_base import Base, utcnow
@@ -14,10 +14,13 @@ class Terrain(Base):
     """Ground as segments [[x_start, x_end, height], ...] (m), validated by workers/model/terrain.Terrain before
     it is stored; `key` the SHA-256 of the segments' canonical JSON (db/terrain_key.py), so an inline terrain sent
     twice, or one with a stored terrain's segments, is one row; a name for presets and named terrains (NULL
-    inline); the generator's kind and options when generated."""
+    inline); the generator's kind and options when generated. One unnamed row per key (migration 0016: two requests
+    storing the same new inline terrain at once stored two); a named one may share its key."""
 
     __tablename__ = "terrains"
-    __table_args__ = (UniqueConstraint("name", name="uq_terrains_name"),)
+    __table_args__ = (UniqueConstraint("name", name="uq_terrains_name"),
+                      Index("uq_terrains_inline_key", "key", unique=True, sqlite_where=text("name IS NULL"),
+                            postgresql_where=text("name IS NULL")))
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     name: Mapped[str | None] = mapped_column(String(60), nullable=True)

@@ -1,7 +1,8 @@
 """The terrains table: the ground plans and executions ran on. Segments come validated (workers/model/terrain
 checks them before a use case stores them; db imports nothing of workers). A named terrain is one row per name; a
 terrain sent inline (no name) is the row of its segments (their key), a named one's when it has them, found again
-when it is sent again."""
+when it is sent again. One unnamed row per key (a unique index, migration 0016): of two requests storing the same new
+segments at once, the second insert fails and reads the first's row back."""
 
 from __future__ import annotations
 
@@ -20,11 +21,18 @@ def _name_taken(exc: IntegrityError) -> bool:
     return "uq_terrains_name" in text or "terrains.name" in text
 
 
+def _key_taken(exc: IntegrityError) -> bool:
+    """The unnamed row of these segments is stored already (Postgres names the index, SQLite the column)."""
+    text = str(exc.orig)
+    return "uq_terrains_inline_key" in text or "terrains.key" in text
+
+
 class TerrainRepository(Repository):
     def add(self, segments, *, name: str | None = None, kind: str | None = None, options: dict | None = None,
             description: str = "") -> TerrainRecord:
         """Store a terrain; AlreadyExists when its name is taken (the unique name decides: of two processes adding
-        one name only one succeeds)."""
+        one name only one succeeds). Unnamed, the stored unnamed row of these segments when there is one: the unique
+        key decides, so of two processes adding the same segments at once both answer the one row."""
         segs = canonical_segments(segments)
         values = dict(name=name, key=segments_key(segs), n_segments=len(segs), segments=segs, kind=kind,
                       options=options, description=description)
@@ -40,16 +48,27 @@ class TerrainRepository(Repository):
         except IntegrityError as exc:
             if name is not None and _name_taken(exc):
                 raise AlreadyExists("terrain", name) from exc
+            if name is None and _key_taken(exc):  # the other insert has committed (Postgres waits for it to)
+                found = self._unnamed(values["key"])
+                if found is not None:
+                    return found
             raise
 
+    def _unnamed(self, key: str) -> TerrainRecord | None:
+        q = select(Terrain).where(Terrain.key == key, Terrain.name.is_(None))
+        return self.tx.run(lambda s: (lambda r: TerrainRecord.from_orm(r) if r else None)(s.scalars(q).first()))
+
+    def find(self, segments) -> TerrainRecord | None:
+        """The stored terrain of these segments, named or not: a named one first, then the oldest (the stairs
+        preset's segments sent inline are the preset's row, as a trial expected)."""
+        q = (select(Terrain).where(Terrain.key == segments_key(segments))
+             .order_by(Terrain.name.is_(None), Terrain.id).limit(1))
+        return self.tx.run(lambda s: (lambda r: TerrainRecord.from_orm(r) if r else None)(s.scalars(q).first()))
+
     def inline(self, segments, *, description: str = "") -> TerrainRecord:
-        """The stored terrain of these segments, named or not (a named one first, then the oldest: the stairs preset's
-        segments sent inline are the preset's row, as a trial expected), else a new unnamed row. Two requests storing
-        new segments at once may each add a row (no unique key: POST /terrains may store the same segments twice);
-        later ones find the first."""
-        key = segments_key(segments)
-        q = select(Terrain).where(Terrain.key == key).order_by(Terrain.name.is_(None), Terrain.id).limit(1)
-        found = self.tx.run(lambda s: (lambda r: TerrainRecord.from_orm(r) if r else None)(s.scalars(q).first()))
+        """The stored terrain of these segments (find), else a new unnamed row: of two requests storing new segments
+        at once, one adds it and the other answers it (add)."""
+        found = self.find(segments)
         return found if found is not None else self.add(segments, description=description)
 
     def named(self, name: str, segments, *, kind: str | None = None, options: dict | None = None,
