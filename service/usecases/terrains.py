@@ -23,7 +23,7 @@ from service.usecases.errors import Conflict, InvalidRequest, NotFound
 from service.usecases.fields import JsonId, Page, PageQuery, Whole
 from service.usecases.terrain_presets import PRESETS_PATH, check_kind, shape
 from workers.model import terrain_courses
-from workers.model.course_options import OPTIONS
+from workers.model.course_options import OPTIONS, described
 from workers.model.terrain import COORD_LIMITS, MAX_SEGMENTS, Terrain, TerrainError
 
 # not digits only: /terrains/{id} reads digits as an id, so such a name could not be opened by name
@@ -41,7 +41,7 @@ SEGMENTS_DESCRIPTION = (f"ground segments [x_start, x_end, height] (m), heights 
 RULE = ("each segment's x_end lies after its x_start, every number is finite, |x| <= "
         f"{COORD_LIMITS['x']:g} m, |height| <= {COORD_LIMITS['height']:g} m, no two segments overlap, at most "
         f"MAX_SEGMENTS = {MAX_SEGMENTS}; give the segments or generate, not both; a name is not a preset's nor "
-        "'presets' (409)")
+        "'presets' (a 422 too: no stored state decides it); a name taken is a 409")
 
 
 def terrain_of(segments, *, name: str = "", description: str = "", where: str = "terrain") -> Terrain:
@@ -107,9 +107,10 @@ class GeneratedTerrain(BaseModel):
                       "a 422: a preset is planned on by its name, GET /terrains/presets)")
     seed: Whole(ge=0, le=2**31 - 1) = 0
     options: dict[str, Any] = Field(default_factory=dict, description="the kind's options, each checked by "
-                                    "workers/model/course_options.py (its type and range; 422 naming an option the "
+                                    "workers/model/course_options.py (its type and range, the ground a leg of l0 = "
+                                    "1 m meets; 422 naming the option, its value and its range, or an option the "
                                     "kind does not take, listing those it takes): " + "; ".join(
-                                        f"{k}: {', '.join(v) or 'none'}" for k, v in OPTIONS.items()),
+                                        f"{k}: {described(k)}" for k in OPTIONS),
                                     json_schema_extra={"additionalProperties": {"type": ["number", "string"]}})
 
 
@@ -194,8 +195,9 @@ def check_terrain_start(terrain: Terrain, start, goal_x: float | None, *, l0: fl
 
 
 def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
-    """Store a terrain (its segments, or a generated course); InvalidRequest naming what is wrong, Conflict for a
-    taken or a preset's name. One insert: nothing half-stored."""
+    """Store a terrain (its segments, or a generated course); InvalidRequest naming what is wrong (a preset's name
+    among it: a fixed rule, as the name's pattern is, the same on every store), Conflict for a name taken (what is
+    stored decides). One insert: nothing half-stored."""
     from db.errors import AlreadyExists
 
     if (req.segments is None) == (req.generate is None):
@@ -212,9 +214,11 @@ def add_terrain(ctx: Context, req: TerrainRequest) -> TerrainView:
     else:
         t = terrain_of(req.segments, where="terrain")
     if req.name in terrain_courses.PRESETS:
-        raise Conflict(f"{req.name!r} is a preset's name (its segments are the preset's): choose another name")
+        raise InvalidRequest(f"name: {req.name!r} is a preset's name (its segments are the preset's): choose "
+                             "another name")
     if req.name == PRESETS_PATH:  # GET /terrains/presets answers the list: a terrain so named is not found by name
-        raise Conflict(f"{req.name!r} names the list of presets (GET /terrains/presets): choose another name")
+        raise InvalidRequest(f"name: {req.name!r} names the list of presets (GET /terrains/presets): choose another "
+                             "name")
     try:
         rec = ctx.store.terrains.add(t.segments, name=req.name, kind=kind, options=options,
                                      description=req.description or t.description)

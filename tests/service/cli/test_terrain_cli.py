@@ -98,10 +98,15 @@ def test_a_terrain_from_a_file_and_the_mistakes(db, run, tmp_path):
     flat_kind = run("terrains", "add", "--generate", "flat", "--db", db)  # a preset, not a course: nothing stored
     assert flat_kind.exit_code == 2 and "'flat' is a preset, not a kind of course" in flat_kind.output
     assert "--terrain flat" in flat_kind.output
-    for option, phrase in [("length=1e9", "generate.options.length: must lie in (-2, 100000]"),
-                           ("length=20000", "would have 39998 segments"),
-                           ("bogus=1", "stairs takes no option 'bogus'; its options: step_height, tread")]:
-        out = run("terrains", "add", "--generate", "stairs", "--option", option, "--db", db)
+    for options, phrase in [(["length=1e9"], "generate.options.length: must lie in (-2, 1000]"),
+                            (["tread=0.1", "length=500"], "would have 4982 segments"),
+                            # trial defect (issue 32): a 10 m rise was stored; the ranges are what a 1 m leg meets
+                            (["step_height=10"], "generate.options.step_height: must lie in (0, 0.5] (m), got 10 "
+                                                 "(a rise over L0/2 is a wall"),
+                            (["max_flight=100"], "generate.options.max_flight: must lie in [1, 20] (steps), got 100"),
+                            (["bogus=1"], "stairs takes no option 'bogus'; its options: step_height, tread")]:
+        flags = [a for o in options for a in ("--option", o)]
+        out = run("terrains", "add", "--generate", "stairs", *flags, "--db", db)
         assert out.exit_code == 2 and phrase in out.output and "internal error" not in out.output, out.output
 
 
@@ -185,3 +190,45 @@ def test_the_cli_budget_counts_from_when_planning_begins(db, run):
     plan = json.loads(res.stdout)
     assert plan["status"] == "time_budget_exceeded" and 340 <= plan["planning_budget_ms"] <= 360
     assert plan["elapsed_ms"] >= 355  # it planned for that long
+
+
+def test_a_terrain_file_with_keys_it_does_not_take_is_refused(run, tmp_path):
+    # trial defect (issue 32): a file's other keys were dropped silently, the terrain stored or planned on without them
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps({"segments": [[-2, 9, 0]], "nmae": "mine", "gap": 0.3}))
+    out = run("terrains", "add", "--file", path, "--db", db)
+    assert out.exit_code == 2 and "holds keys 'nmae', 'gap' it does not take; the keys: \"segments\", \"name\", " \
+        "\"description\" (or a bare list of segments)" in out.output, out.output
+    assert json.loads(run("terrains", "list", "--db", db, "--json").stdout)["total"] == 1  # flat alone: none stored
+    path.write_text(json.dumps({"segments": [[-2, 9, 0]], "name": "nine"}))  # a name: no inline terrain has one
+    plan = run("plan", "--terrain", path, "--from", "0,2,1.3", "--to", "3,1.3", "--db", db)
+    assert plan.exit_code == 2 and "--terrain: " in plan.output and "holds a key 'name' it does not take; the keys: " \
+        "\"segments\", \"description\"" in plan.output, plan.output
+    path.write_text(json.dumps({"description": "no ground"}))
+    assert "holds no \"segments\"" in run("terrains", "add", "--file", path, "--db", db).output
+    # what a file may hold: the name and description (POST /terrains's body), or the bare list of segments
+    path.write_text(json.dumps({"segments": [[-2, 9, 0]], "name": "nine", "description": "nine metres"}))
+    added = json.loads(run("terrains", "add", "--file", path, "--db", db, "--json").stdout)
+    assert (added["name"], added["description"]) == ("nine", "nine metres")
+    ten = json.loads(run("terrains", "add", "--file", path, "--name", "ten", "--db", db, "--json").stdout)
+    assert (ten["name"], ten["description"]) == ("ten", "nine metres")  # a flag over the file's, as robots add
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps([[-2, 5, 0]]))
+    assert run("terrains", "add", "--file", bare, "--db", db).exit_code == 0
+    for command in (("terrains", "add"), ("plan",)):
+        assert "bare list of segments" in " ".join(run(*command, "--help").output.split()), command
+
+
+def test_a_presets_name_is_bad_input_and_a_taken_name_a_conflict(run, tmp_path):
+    # trial defect (issue 32): `terrains add --name flat` exited 1, as a failure; every other bad input exits 2
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps([[-2, 9, 0]]))
+    for name, phrase in [("flat", "--name: 'flat' is a preset's name"), ("stairs-up", "'stairs-up' is a preset's"),
+                         ("presets", "--name: 'presets' names the list of presets")]:
+        out = run("terrains", "add", "--file", path, "--name", name, "--db", db)
+        assert out.exit_code == 2 and phrase in out.output, out.output
+    assert run("terrains", "add", "--file", path, "--name", "mine", "--db", db).exit_code == 0
+    taken = run("terrains", "add", "--file", path, "--name", "mine", "--db", db)  # what is stored decides: a conflict
+    assert taken.exit_code == 1 and "exists already (hopper terrains list)" in taken.output, taken.output
