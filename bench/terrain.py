@@ -22,12 +22,13 @@ Methods, side by side:
   (workers/terrain_control.py), steering to the goal gait from the start;
 - plan-foothold: the course's plan, its fixed points followed with online-foothold;
 - nmpc: the two-step nonlinear MPC (workers/nmpc.py), given the same time per decision: --nmpc-budget-ms, by
-  default the foothold-aware law's mean decision time on calibration courses (printed).
+  default the foothold-aware law's mean decision time on calibration courses (printed);
+- plan-nmpc: the course's plan, its fixed points followed with nmpc (its budget the same).
 
-A course's plan (bench/terrain_plans.py) is made once for both plan methods and every push sigma: --planner
+A course's plan (bench/terrain_plans.py) is made once for the plan methods and every push sigma: --planner
 (rrt-goal) on the course from (0, --start) to --goal beyond --goal-x, seeded with the course's seed, at most
 --plan-nodes tree nodes (1,000; no clock: the same plan under any load); its controls the policy's (--db), else
-the online law's. A course without a plan in the budget is a failure of both plan methods ("no plan"). The
+the online law's. A course without a plan in the budget is a failure of every plan method ("no plan"). The
 planner's time is reported per plan, apart from the time per apex decision.
 
 Energy per metre: a trial's mechanical energy (the paper's Eq. 8 numerator, summed over its steps: the integral
@@ -55,7 +56,7 @@ from bench.terrain_plans import (DEFAULT_PLAN_NODES, DEFAULT_PLANNER, NO_PLAN, P
                                  followed, plan_course, plan_key)
 from bench.terrain_report import FAMILIES, TARGETS, figure, report
 
-METHODS = ("blind", "plan-feedback", "online-foothold", "plan-foothold", "nmpc")
+METHODS = ("blind", "plan-feedback", "online-foothold", "plan-foothold", "nmpc", "plan-nmpc")
 CALIBRATION_SEED = 1_000_000
 
 _proc: dict = {}
@@ -106,7 +107,7 @@ def trial(task) -> dict:
         plan = PlanResult(found=True, status="found", message="the goal gait held from the start", n_steps=0,
                           tree_size=1, policy_id=None, planner="none", elapsed_ms=0.0, steps=[])
     terrain = terrain_of(family, level, course, cfg.get("stairs_direction", "updown"))
-    options = {"budget_ms": cfg["nmpc_budget_ms"], "seed": course} if method == "nmpc" else {}
+    options = {"budget_ms": cfg["nmpc_budget_ms"], "seed": course} if name == "nmpc" else {}
     goal = tuple(cfg["goal"])
     controller = make_terrain_controller(name, pol, goal, terrain, **options)
     ex = Executor(controller, plan, (0.0, *cfg["start"]), goal, plant=Plant(cfg["plant"], terrain=terrain),

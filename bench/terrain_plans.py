@@ -1,5 +1,5 @@
 """bench/terrain.py's plans on the terrain: one plan per course (family, level, seed), made once and kept in the
-bench's state file, then executed by its two plan methods.
+bench's state file, then executed by its plan methods.
 
 A plan: the terrain planner (service/planning/terrain_planner.py, rrt-goal by default) on the course, from the
 start apex (0, xdot, y) to the goal gait beyond goal_x, seeded with the course's seed, its budget a number of nodes
@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 #: The bench's plan-based methods: the controller that follows the plan ("feedback": the policy with --db, else
 #: the online law, both measuring the apex height above the last foothold, as the executor does for every
-#: terrain-blind controller).
-PLAN_METHODS = {"plan-feedback": "feedback", "plan-foothold": "online-foothold"}
+#: terrain-blind controller; the terrain laws measure the apex itself).
+PLAN_METHODS = {"plan-feedback": "feedback", "plan-foothold": "online-foothold", "plan-nmpc": "nmpc"}
 #: A plan method's failure when the course has no plan within the budget.
 NO_PLAN = "no plan"
 DEFAULT_PLANNER = "rrt-goal"
