@@ -3,11 +3,13 @@ predictive control for rough-terrain robot hopping": two steps of horizon were e
 
 At each apex (X, xdot, Y), over the pair of controls (u_1, u_2):
 
-    minimise  V(x_2; x_goal) + STAGE_WEIGHT V(x_1; x_goal)    x_j the j-th apex relative to its foothold's h
+    minimise  V(x_2; xi_2) + STAGE_WEIGHT V(x_1; xi_1)    x_j the j-th apex relative to its foothold's h
     subject to  both footholds admissible (workers/footholds.py: on ground, a margin from every edge),
                 x_1 in the robot's box above l0 (the valid states)
 
-on the fast model of the law's params on the terrain, within a time budget per decision: random shooting
+xi_1 the step's fixed point, xi_2 the next step's (`next_fixed_point`: a plan's next step's; xi_1 itself without
+one, as when holding a gait or not following a plan), on the fast model of the law's params on the terrain,
+within a time budget per decision: random shooting
 (u_1 over the admissible angles here, u_2 over the admissible angles at each u_1's next apex, forces drawn
 over their bounds, denser near 0), then local refinement of the best pair (Gaussian moves, shrinking) until
 the budget is spent, the pairs `_seeds` weighs (the last decision's planned second control, the cycle's passive
@@ -86,7 +88,7 @@ class NmpcLaw(TerrainLaw):
         return f
 
     def _first_apex(self, s1: np.ndarray, h1: np.ndarray, fixed_point) -> np.ndarray:
-        """STAGE_WEIGHT V at the first apex relative to its foothold; inf outside the valid states."""
+        """STAGE_WEIGHT V at the first apex relative to its foothold (towards xi_1); inf outside the valid states."""
         rel = np.c_[s1[:, 1], s1[:, 2] - h1]
         (x_lo, x_hi), (y_lo, y_hi) = self.robot.xdot_range, self.robot.y_range
         valid = (rel[:, 0] >= x_lo) & (rel[:, 0] <= x_hi) & (rel[:, 1] >= y_lo) & (rel[:, 1] <= y_hi) & \
@@ -106,7 +108,11 @@ class NmpcLaw(TerrainLaw):
             v[ok] = self.lyapunov.value(rel, np.asarray(fixed_point, float))
         return v
 
-    def _shoot(self, state, iv, fixed_point):
+    def _cost(self, s1, h1, u2, fps) -> np.ndarray:
+        """A pair's cost: V at the second apex towards xi_2 plus the stage cost at the first towards xi_1."""
+        return self._second_apex(s1, u2, fps[1]) + self._first_apex(s1, h1, fps[0])
+
+    def _shoot(self, state, iv, fps):
         """One round of random shooting: (u1 (n, 3), u2 (n, 3), V2 (n,)) of the pairs tried."""
         u1 = np.c_[sample_angles(self.rng, iv, FIRST), self.forces(FIRST)]
         b1 = self.model.batch(np.tile(state, (FIRST, 1)), u1, parallel=False)
@@ -114,7 +120,7 @@ class NmpcLaw(TerrainLaw):
         if not ok.size:
             return u1, np.zeros((FIRST, 3)), np.full(FIRST, np.inf)
         # a first step that lands and stays valid, should no pair land twice
-        first = self._first_apex(b1.next_states[ok], b1.descent.height[ok], fixed_point)
+        first = self._first_apex(b1.next_states[ok], b1.descent.height[ok], fps[0])
         if np.isfinite(first).any() and self._fallback is None:
             self._fallback = u1[ok[int(np.argmin(first))]]
         res, counts = self.footholds.intervals_batch(b1.next_states[ok])
@@ -130,40 +136,44 @@ class NmpcLaw(TerrainLaw):
             return u1, np.zeros((FIRST, 3)), np.full(FIRST, np.inf)
         p1, p2, s = np.vstack(pairs1), np.vstack(pairs2), np.vstack(s1)
         h1 = np.repeat(b1.descent.height[[i for r, i in enumerate(ok) if counts[r] > 0]], SECOND)
-        return p1, p2, self._second_apex(s, p2, fixed_point) + self._first_apex(s, h1, fixed_point)
+        return p1, p2, self._cost(s, h1, p2, fps)
 
-    def _pairs(self, state, u1, u2, fixed_point) -> np.ndarray:
+    def _pairs(self, state, u1, u2, fps) -> np.ndarray:
         """The cost of each pair (u1[r], u2[r]) from state; inf where a foothold is not admissible or a step fails."""
         b1 = self.model.batch(np.tile(state, (len(u1), 1)), u1, parallel=False)
         v = np.full(len(u1), np.inf)
         ok = np.array([bool(b1.ok[r]) and self.footholds.admissible(state, u1[r, 0]) >= 0 for r in range(len(u1))])
         if ok.any():
             s1 = b1.next_states[ok]
-            v[ok] = self._second_apex(s1, u2[ok], fixed_point) + self._first_apex(s1, b1.descent.height[ok], fixed_point)
+            v[ok] = self._cost(s1, b1.descent.height[ok], u2[ok], fps)
         return v
 
-    def _refine(self, state, best1, best2, spread, fixed_point):
+    def _refine(self, state, best1, best2, spread, fps):
         """REFINE pairs moved about the best pair (angles by spread[0] rad, forces by spread[1] of the bounds)."""
         lo, hi = np.array([self.robot.theta[0], 0.0, 0.0]), np.array([self.robot.theta[1], *self.bounds_hi])
         scale = np.array([spread[0], spread[1] * self.bounds_hi[0], spread[1] * self.bounds_hi[1]])
         u1 = np.clip(best1 + self.rng.standard_normal((REFINE, 3)) * scale, lo, hi)
         u2 = np.clip(best2 + self.rng.standard_normal((REFINE, 3)) * scale, lo, hi)
-        return u1, u2, self._pairs(state, u1, u2, fixed_point)
+        return u1, u2, self._pairs(state, u1, u2, fps)
 
-    def _seeds(self, state, fixed_point):
+    def _passive(self, fixed_point) -> np.ndarray:
+        return np.array([fast_cycle_theta(float(fixed_point[0]), float(fixed_point[1]), self.params), 0.0, 0.0])
+
+    def _seeds(self, state, fps):
         """The pairs every decision also weighs (an MPC's warm start): the last decision's planned second control
-        then the cycle's passive one, and the passive one twice. Without them random shooting never draws the
-        gait's own control, and a hopper on its gait (V = 0) was steered off it (V 1.4 after one step)."""
+        then xi_2's cycle's passive one, and xi_1's passive one then xi_2's. Without them random shooting never
+        draws the gait's own control, and a hopper on its gait (V = 0) was steered off it (V 1.4 after one step)."""
         try:
-            passive = np.array([fast_cycle_theta(float(fixed_point[0]), float(fixed_point[1]), self.params), 0.0, 0.0])
+            passive = self._passive(fps[0])
+            after = passive if fps[1] is fps[0] else self._passive(fps[1])
         except NoLimitCycleError:
             return None
         u1 = [passive] if self.last is None or self.last.second is None else [np.array(self.last.second), passive]
         u1 = np.array(u1)
-        u2 = np.tile(passive, (len(u1), 1))
-        return u1, u2, self._pairs(state, u1, u2, fixed_point)
+        u2 = np.tile(after, (len(u1), 1))
+        return u1, u2, self._pairs(state, u1, u2, fps)
 
-    def control_at(self, state, fixed_point) -> tuple[float, float, float]:
+    def control_at(self, state, fixed_point, *, next_fixed_point=None) -> tuple[float, float, float]:
         t0 = time.perf_counter()
         state = np.array([float(v) for v in state])
         iv = self.footholds.intervals(state)
@@ -176,7 +186,8 @@ class NmpcLaw(TerrainLaw):
         self._fallback = None
         rounds = evaluated = 0
         spread = SPREAD
-        seeds = self._seeds(state, fixed_point)
+        fps = (fixed_point, fixed_point if next_fixed_point is None else next_fixed_point)
+        seeds = self._seeds(state, fps)
         if seeds is not None:
             evaluated += len(seeds[2])
             j = int(np.argmin(seeds[2]))
@@ -184,9 +195,9 @@ class NmpcLaw(TerrainLaw):
                 best1, best2, best_v = seeds[0][j], seeds[1][j], float(seeds[2][j])
         while True:
             if rounds == 0 or not math.isfinite(best_v):  # random shooting first, beside the seeds
-                u1, u2, v = self._shoot(state, iv, fixed_point)
+                u1, u2, v = self._shoot(state, iv, fps)
             else:
-                u1, u2, v = self._refine(state, best1, best2, spread, fixed_point)
+                u1, u2, v = self._refine(state, best1, best2, spread, fps)
                 spread = (spread[0] * SHRINK, spread[1] * SHRINK)
             rounds += 1
             evaluated += len(v)

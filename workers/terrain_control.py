@@ -1,17 +1,16 @@
 """Control laws on a terrain: the control at a measured apex (X, xdot, Y) that steers the hopper towards a gait
 (a fixed point (xdot, y) relative to the ground under it) and puts its next foot on ground.
 
-- online-foothold (`FootholdLaw`): the online solve (Eqs. 5-7 at the measured state, workers/online.py) over
-  the admissible touchdown angles (workers/footholds.py: the next foothold on ground, `margin` from every
-  edge, the descent not tripping), one interval at a time, each at its own relative apex height Y - h; and a
-  one-step preview (the receding-horizon idea of Zamani and Bhounsule, DSCC 2020) where the chosen step would
-  leave no admissible foothold for the step after it: among candidate controls over the admissible angles, the
-  one with the smallest V at the next apex whose next state has admissible footholds.
+- online-foothold (`FootholdLaw`): the online solve (Eqs. 5-7 at the measured state, workers/online.py) over the
+  admissible touchdown angles (workers/footholds.py: the next foothold on ground, `margin` from every edge, the
+  descent not tripping), one interval at a time, each at its own relative apex height Y - h; and a one-step
+  preview (the receding-horizon idea of Zamani and Bhounsule, DSCC 2020) where the chosen step would leave no
+  admissible foothold for the step after it: among candidate controls over the admissible angles, the one with
+  the smallest V at the next apex whose next state has admissible footholds.
 - nmpc (workers/nmpc.py): the two-step nonlinear MPC baseline, a TerrainLaw too.
 
-Both predict with the fast model of the law's params on the terrain (workers/model/terrain_step.py).
-workers/terrain_laws.py names them (TERRAIN_LAWS) and builds one for a terrain (make_terrain_law).
-"""
+Both predict with the fast model of the law's params on the terrain (workers/model/terrain_step.py);
+workers/terrain_laws.py names them (TERRAIN_LAWS) and builds one for a terrain (make_terrain_law)."""
 
 from __future__ import annotations
 
@@ -67,8 +66,10 @@ class FootholdControl:
 
 
 class TerrainLaw(ControlLaw):
-    """A law that sees the terrain: control_at(state (X, xdot, Y), fixed_point) -> u. Its prediction model is
-    the fast path of its params on the terrain; footholds keep `margin` (m, default MARGIN_L0 leg lengths)."""
+    """A law that sees the terrain: control_at(state (X, xdot, Y), fixed_point, *, next_fixed_point=None) -> u,
+    next_fixed_point the one the step after aims at (a plan's next step's, the goal's after its last; None: the
+    same, as when holding a gait or without a plan): nmpc aims its second step at it, online-foothold ignores it.
+    Its model: the fast path of its params on the terrain; footholds keep `margin` (m, default MARGIN_L0 x l0)."""
 
     terrain_aware: ClassVar[bool] = True
     solves = True
@@ -205,8 +206,8 @@ class FootholdLaw(TerrainLaw):
             plan.append((OnlineOutcome.PAPER, [met.get(paper, met.get(tight)), warm, (star, 0.0, 0.0)]))
         return plan
 
-    def control_at(self, state, fixed_point) -> tuple[float, float, float]:
-        t0 = time.perf_counter()
+    def control_at(self, state, fixed_point, *, next_fixed_point=None) -> tuple[float, float, float]:
+        t0 = time.perf_counter()  # next_fixed_point ignored: its preview is of one step, towards fixed_point
         state = tuple(float(v) for v in state)
         self._runs_left = MAX_SLSQP
         iv = self.footholds.intervals(state)
@@ -281,8 +282,7 @@ class FootholdLaw(TerrainLaw):
 
 
 _WARMED: list = []
-#: The warm-up's gait: on the paper's box, apart from the benches' (2, 1.3), whose theta* is found in the first
-#: decision that needs it, as it is counted.
+#: The warm-up's gait, on the paper's box apart from the benches' (2, 1.3): theirs is found, and timed, in a decision.
 WARM_UP_GAIT = (1.7, 1.25)
 
 

@@ -144,11 +144,14 @@ class Controller:
             return tuple(target.control)
         return self.law.control(x, self.aim(x, target))
 
-    def control_on(self, apex, x, target: StepTarget) -> tuple[float, float, float]:
-        """On a terrain: a law that sees it (workers/terrain_control.py) gets the apex (X, xdot, Y); any other the
-        flat model's state x relative to the ground it last stood on (terrain-blind)."""
+    def control_on(self, apex, x, target: StepTarget, next_target: StepTarget | None = None) -> tuple:
+        """On a terrain: a law that sees it (workers/terrain_control.py) gets the apex (X, xdot, Y), and the fixed
+        point the step after this one aims at (next_target's, aimed as this one's; None: this step's, as while
+        holding the goal); any other the flat model's state x relative to the ground it last stood on
+        (terrain-blind)."""
         if self.law is not None and getattr(self.law, "terrain_aware", False):
-            return self.law.control_at(apex, self.aim(x, target))
+            nxt = None if next_target is None else self.aim(x, next_target)
+            return self.law.control_at(apex, self.aim(x, target), next_fixed_point=nxt)
         return self.control(x, target)
 
     def record(self) -> dict:

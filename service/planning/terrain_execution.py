@@ -5,7 +5,8 @@ the model error, as on flat ground). The state at an apex is (X, xdot, Y); a pus
 ground, sigma in the robot's ellipse units. What a controller measures of it:
 
 - a controller whose law sees the terrain (workers/terrain_control.py: online-foothold, nmpc) gets the apex
-  (X, xdot, Y) itself;
+  (X, xdot, Y) itself, and the step's target with the next one (the plan's next step's; the goal's hold after
+  the plan's last): nmpc's second step aims at it;
 - every other (policy, open-loop, replan, online, ...) the flat model's state (xdot, Y - h), h the height of
   the ground it last stood on (its last foothold; at the start the ground under the body): what a robot that
   ignores the terrain knows. That relative state is also the one recorded as `state`, checked for validity
@@ -106,8 +107,10 @@ def terrain_trial(ex, index: int, seed: int) -> TerrainTrial:
                 s = apex
                 continue
         target = targets[k] if in_plan else ex.hold_target()
+        # the step after this one's: the plan's next, the goal's hold after the plan's last (holding: the same)
+        after = (targets[k + 1] if k + 1 < len(targets) else ex.hold_target()) if in_plan else None
         t0 = time.perf_counter()
-        u = tuple(float(v) for v in controller.control_on(apex, x_meas, target))
+        u = tuple(float(v) for v in controller.control_on(apex, x_meas, target, after))
         solve_ms = (time.perf_counter() - t0) * 1000.0
         out = plant.propagate(apex, u)
         fp = target.fixed_point

@@ -155,3 +155,21 @@ def test_a_terrain_trial_serialises_its_steps_terrain_fields_and_reads_back():
     assert d["failure"] is None and d["end_x"] == t.end_x and d["records"][0]["foothold"] == list(t.records[0].foothold)
     assert d["records"][0]["law_mode"] == t.records[0].law_mode and d["records"][0]["apex"] == [0.0, *START]
     assert TerrainTrial.model_validate(d) == t
+
+
+def test_a_terrain_law_is_told_the_plans_next_fixed_point(plan):
+    """The executor hands a terrain law the step's fixed point and the next step's: the plan's second at its first
+    step, the goal's (held next) at its last, none while holding (the law then aims both steps at the goal)."""
+    terrain = flat()
+    controller = make_terrain_controller("nmpc", None, GOAL, terrain, budget_ms=0.0)
+    seen, control_at = [], controller.law.control_at
+
+    def recording(state, fixed_point, *, next_fixed_point=None):
+        seen.append((tuple(fixed_point), None if next_fixed_point is None else tuple(next_fixed_point)))
+        return control_at(state, fixed_point, next_fixed_point=next_fixed_point)
+
+    controller.law.control_at = recording
+    ex = Executor(controller, plan, (0.0, *START), GOAL, plant=Plant("fast", terrain=terrain), hold=2)
+    t = ex.trial(0, 0)
+    assert [r.phase for r in t.records][:2] == ["plan", "plan"] and len(seen) == t.steps
+    assert seen[:2] == [((2.5, 1.3), GOAL), (GOAL, GOAL)] and all(s == (GOAL, None) for s in seen[2:])
