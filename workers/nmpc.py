@@ -8,14 +8,15 @@ At each apex (X, xdot, Y), over the pair of controls (u_1, u_2):
                 x_1 in the robot's box above l0 (the valid states)
 
 xi_1 the step's fixed point, xi_2 the next step's (`next_fixed_point`: a plan's next step's; xi_1 itself without
-one, as when holding a gait or not following a plan), on the fast model of the law's params on the terrain,
-within a time budget per decision: random shooting
-(u_1 over the admissible angles here, u_2 over the admissible angles at each u_1's next apex, forces drawn
-over their bounds, denser near 0), then local refinement of the best pair (Gaussian moves, shrinking) until
-the budget is spent, the pairs `_seeds` weighs (the last decision's planned second control, the cycle's passive
-control) beside the first round's. At least one round runs whatever the budget. u_1 is applied; the search restarts
-at the next apex (its random stream seeded once per trial: the same trial draws the same candidates, though how
-many fit in the budget depends on the machine).
+one, as when holding a gait or not following a plan), on the fast model of the law's params on the terrain, within
+a time budget per decision: random shooting (u_1 over the admissible angles here, u_2 over the admissible angles at
+each u_1's next apex, forces drawn over their bounds, denser near 0), then local refinement of the best pair
+(Gaussian moves, shrinking) until the budget is spent, the pairs `_seeds` weighs (the last decision's planned second
+control, the cycle's passive control) beside the first round's. At least one round runs whatever the budget. u_1 is
+applied; the search restarts at the next apex (its random stream seeded once per trial: the same trial draws the
+same candidates, though how many fit in the budget depends on the machine). When no pair lands twice: the first
+step with the least stage cost among those staying valid, else the least V among those landing with xdot > 0, else
+the cycle's passive control at the nearest admissible angle; never an arbitrary candidate.
 """
 
 from __future__ import annotations
@@ -108,6 +109,26 @@ class NmpcLaw(TerrainLaw):
             v[ok] = self.lyapunov.value(rel, np.asarray(fixed_point, float))
         return v
 
+    def _forward_step(self, u1, s1, h1, fixed_point) -> None:
+        """Of first steps that land, none staying valid: the one with the least V at its apex among those moving
+        forward (xdot > 0), kept over the rounds. What a decision applies when no pair lands twice and no first step
+        stays valid; it applied the round's first candidate whatever it did, and sent the hopper backwards."""
+        rel = np.c_[s1[:, 1], s1[:, 2] - h1]
+        v = np.where(rel[:, 0] > 0, self.lyapunov.value(rel, np.asarray(fixed_point, float)), np.inf)
+        j = int(np.argmin(v))
+        if math.isfinite(v[j]) and (self._forward is None or v[j] < self._forward[0]):
+            self._forward = (float(v[j]), u1[j])
+
+    def _nothing_landed(self, iv, fixed_point) -> np.ndarray:
+        """No first step landed forward: the cycle's passive control, its angle moved into the nearest admissible
+        interval."""
+        try:
+            theta = float(self._passive(fixed_point)[0])
+        except NoLimitCycleError:
+            theta = 0.2
+        near = np.clip(theta, iv[:, IV_LO], iv[:, IV_HI])
+        return np.array([float(near[int(np.argmin(np.abs(near - theta)))]), 0.0, 0.0])
+
     def _cost(self, s1, h1, u2, fps) -> np.ndarray:
         """A pair's cost: V at the second apex towards xi_2 plus the stage cost at the first towards xi_1."""
         return self._second_apex(s1, u2, fps[1]) + self._first_apex(s1, h1, fps[0])
@@ -123,6 +144,8 @@ class NmpcLaw(TerrainLaw):
         first = self._first_apex(b1.next_states[ok], b1.descent.height[ok], fps[0])
         if np.isfinite(first).any() and self._fallback is None:
             self._fallback = u1[ok[int(np.argmin(first))]]
+        elif self._fallback is None:
+            self._forward_step(u1[ok], b1.next_states[ok], b1.descent.height[ok], fps[0])
         res, counts = self.footholds.intervals_batch(b1.next_states[ok])
         pairs1, pairs2, s1 = [], [], []
         for r, i in enumerate(ok):
@@ -183,7 +206,7 @@ class NmpcLaw(TerrainLaw):
             return u
         budget = self.budget_ms / 1000.0
         best1, best2, best_v = None, None, math.inf
-        self._fallback = None
+        self._fallback = self._forward = None
         rounds = evaluated = 0
         spread = SPREAD
         fps = (fixed_point, fixed_point if next_fixed_point is None else next_fixed_point)
@@ -206,8 +229,9 @@ class NmpcLaw(TerrainLaw):
                 best1, best2, best_v = u1[j], u2[j], float(v[j])
             if time.perf_counter() - t0 >= budget:
                 break
-        if not math.isfinite(best_v) and self._fallback is not None:
-            best1 = self._fallback
+        if not math.isfinite(best_v):  # no pair landed twice: a valid first step, else a forward one, else passive
+            best1 = self._fallback if self._fallback is not None else \
+                self._forward[1] if self._forward is not None else self._nothing_landed(iv, fixed_point)
         u = tuple(float(c) for c in best1)
         second = tuple(float(c) for c in best2) if math.isfinite(best_v) else None
         self.last = NmpcControl(u, second, best_v, rounds, evaluated, (time.perf_counter() - t0) * 1000.0)

@@ -1,5 +1,6 @@
 """nmpc told the plan's next fixed point (control_at's next_fixed_point): its second step aims there, the first at
-the step's own; without one (no plan, or holding a gait) its controls are what they were before the keyword."""
+the step's own; without one (no plan, or holding a gait) its controls are what they were before the keyword. And
+when no pair lands twice it steps forward, not with an arbitrary candidate."""
 
 import numpy as np
 import pytest
@@ -59,21 +60,42 @@ def _apex_rel(law, state, u):
 def test_nmpc_aims_its_second_step_at_the_next_fixed_point():
     """From the goal's gait on flat ground, the step's fixed point the gait's own and the next one 0.8 m/s faster:
     the pair's cost is V(x_2; next) + STAGE_WEIGHT V(x_1; this), recomputed on the law's model, and its second apex
-    lies far nearer the next fixed point than the pair chosen without it (which stays on the gait)."""
+    lies far nearer the next fixed point than the pair chosen without it (which stays on the gait). Budget 0: one
+    round a decision whatever the machine's load, so the same candidates every run."""
     from workers.model.terrain import flat
 
-    law = NmpcLaw(flat(), budget_ms=30.0, seed=2)
+    law = NmpcLaw(flat(), budget_ms=0.0, seed=1)
     s, nxt = (0.0, *GOAL), (2.8, 1.3)
     L = law.lyapunov
     second = {}
     for name, kw in (("without", {}), ("with", {"next_fixed_point": nxt})):
         law.start_trial()
         u = law.control_at(s, GOAL, **kw)
-        assert law.last.second is not None
+        assert law.last.second is not None and law.last.rounds == 1
         s1, x1 = _apex_rel(law, s, u)
         _, x2 = _apex_rel(law, s1, law.last.second)
         aim2 = nxt if kw else GOAL
         assert law.last.v2 == pytest.approx(L.at(x2, aim2) + STAGE_WEIGHT * L.at(x1, GOAL), rel=1e-6, abs=1e-9)
         second[name] = x2
-    assert L.at(second["without"], nxt) > 0.5  # on the gait: (0.8 / s1)^2 away from the next
-    assert L.at(second["with"], nxt) < 0.25 * L.at(second["without"], nxt)
+    assert L.at(second["without"], nxt) == pytest.approx(0.64, abs=1e-3)  # on the gait: (0.8 / s1)^2 from the next
+    assert L.at(second["with"], nxt) < 0.1
+
+
+def test_nmpc_with_no_pair_landing_twice_steps_forward():
+    """Stairs 0.1 (seed 0), pushes of sigma 0.3, budget 0 (one round a decision), no plan: at step 13 (the apex
+    (15.90, 1.36, 1.26)) no pair of the round landed twice and none of its first steps stayed valid. The law applied
+    the round's first candidate whatever it did, (0.62, 42, 5458), and the hopper came back at xdot -4.18, X 14.79:
+    backwards. Now, of the first steps that land, the least V among those moving forward: no step of the trial goes
+    backwards."""
+    from workers.terrain_control import FootholdMode
+
+    terrain = TERRAINS["stairs"]()
+    controller = make_terrain_controller("nmpc", None, GOAL, terrain, budget_ms=0.0, seed=0)
+    ex = Executor(controller, _no_plan(), (0.0, *GOAL), GOAL, plant=Plant("fast", terrain=terrain), push_sigma=0.3,
+                  goal_x=20.0)
+    t = ex.trial(0, 0)
+    r = t.records[13]
+    assert r.apex[0] == pytest.approx(15.9036, abs=1e-3) and r.law_mode == FootholdMode.NO_FOOTHOLD
+    assert r.next_apex is not None and r.next_apex[1] > 0 and r.next_apex[0] > r.apex[0]
+    for r in t.records:
+        assert r.next_apex is None or (r.next_apex[1] > 0 and r.next_apex[0] > r.apex[0]), r
