@@ -75,6 +75,9 @@ class ControlLaw(ABC):
         self.lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
         self.params = robot.params if params is None else params
 
+    def prepare(self, fixed_points) -> None:
+        """Before the trials: what the law can find of the fixed points they will aim at (nothing by default)."""
+
     def start_trial(self) -> None:
         """A new trial begins."""
 

@@ -28,11 +28,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from workers.footholds import IV_HI, IV_LO
+from workers.law_warm_up import warm_up
 from workers.model import HopperParams, OrbitalLyapunov
 from workers.model.limit_cycle import NoLimitCycleError, fast_cycle_theta
 from workers.model.robot import PAPER, Robot
 from workers.model.terrain import Terrain
-from workers.terrain_control import FootholdMode, TerrainLaw, _warm_up
+from workers.terrain_control import FootholdLaw, FootholdMode, TerrainLaw
 
 #: The budget per decision (ms) when none is given: the foothold-aware law's median target.
 DEFAULT_BUDGET_MS = 2.0
@@ -76,7 +77,7 @@ class NmpcLaw(TerrainLaw):
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.last: NmpcControl | None = None
-        _warm_up()  # the kernels its decisions share with online-foothold's, loaded before the first is timed
+        warm_up(FootholdLaw)  # the kernels its decisions share with online-foothold's, loaded before the first is timed
 
     def start_trial(self) -> None:
         self.rng = np.random.default_rng(self.seed)

@@ -24,6 +24,7 @@ import numpy as np
 from workers.control_laws import ControlLaw, online_solver, policy_control
 from workers.foothold_preview import PREVIEW_WIDTH, PreviewGrid, preview_candidates
 from workers.footholds import IV_HEIGHT, IV_HI, IV_LO, MARGIN_L0, Footholds, total_width
+from workers.law_warm_up import prepare_fixed_points, warm_up
 from workers.model import HopperParams, OrbitalLyapunov, make_propagator
 from workers.model.limit_cycle import NoLimitCycleError, fast_cycle_theta
 from workers.model.robot import PAPER, Robot
@@ -84,6 +85,10 @@ class TerrainLaw(ControlLaw):
     def control(self, x, fixed_point):
         raise TypeError(f"{self.name} needs the apex (X, xdot, Y) on its terrain: call control_at")
 
+    def prepare(self, fixed_points) -> None:
+        """Before a trial: the cycles of the fixed points it will aim at (law_warm_up.prepare_fixed_points)."""
+        prepare_fixed_points(self, fixed_points)
+
     def relative(self, state, h: float) -> tuple[float, float]:
         return (float(state[1]), float(state[2]) - h)
 
@@ -117,7 +122,7 @@ class FootholdLaw(TerrainLaw):
         self.last: FootholdControl | None = None
         self._previous: tuple[float, float, float] | None = None  # the last control applied in the trial
         self._runs_left = MAX_SLSQP
-        _warm_up()
+        warm_up(FootholdLaw)
 
     def start_trial(self) -> None:
         self._previous = None
@@ -279,22 +284,3 @@ class FootholdLaw(TerrainLaw):
         o = self.last.online
         return {"fallback": None if o is None else o.fallback, "online_target": None if o is None else o.target,
                 "law_mode": self.last.mode}
-
-
-_WARMED: list = []
-#: The warm-up's gait, on the paper's box apart from the benches' (2, 1.3): theirs is found, and timed, in a decision.
-WARM_UP_GAIT = (1.7, 1.25)
-
-
-def _warm_up() -> None:
-    """Once per process: a few decisions of the paper's robot on flat ground, so that the kernels a decision calls
-    are loaded (numba's cache, about 0.5 s; compiled on a fresh checkout) before the first decision is timed."""
-    if _WARMED:
-        return
-    _WARMED.append(True)
-    from workers.model.terrain import flat
-
-    law, fp = FootholdLaw(flat()), WARM_UP_GAIT
-    for x in ((0.0, *fp), (0.0, fp[0] * 1.05, fp[1] * 1.02)):
-        law.control_at(x, fp)
-    law._preview((0.0, *fp), fp, law.footholds.intervals((0.0, *fp)), [], time.perf_counter(), 0)

@@ -120,6 +120,11 @@ class Controller:
             lyapunov = law.lyapunov if law is not None else PAPER.lyapunov()
         self.lyapunov = lyapunov
 
+    def prepare(self, fixed_points) -> None:
+        """Before the trials: the law finds what it can of the fixed points they aim at (a plan's and the goal)."""
+        if self.law is not None:
+            self.law.prepare(fixed_points)
+
     def start_trial(self, rng: np.random.Generator) -> None:
         """A new trial begins; rng is the trial's own stream (the pushes draw from it too)."""
         if self.law is not None:

@@ -108,6 +108,8 @@ class Executor:
         self.lyapunov = lyapunov
         self.valid = StateValidity(PlanningBox.for_robot(robot), plant.params.l0)
         self._hold_target = None
+        # the cycles of the plan's fixed points and the goal's, found before the trials rather than in their decisions
+        controller.prepare([tuple(s.fixed_point) for s in plan.steps] + [self.goal])
 
     def hold_target(self) -> StepTarget:
         """The goal's cycle and its passive control (theta*, 0, 0): what open loop holds it with."""

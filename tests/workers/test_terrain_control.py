@@ -227,3 +227,18 @@ def test_a_run_ends_as_out_of_iterations_after_its_evaluations():
     capped = slsqp_direct(Counted(GOAL, (2.03, 1.31), s), np.array([0.2, 0.0, 0.0]), bounds, 200, s.ftol, max_evals=10)
     assert free.status == 0 and n_free > 12
     assert capped.status == 9 and len(set(seen)) <= 11  # the start's and 10 more
+
+
+def test_a_trials_fixed_points_are_prepared_before_its_decisions():
+    # a plan's fixed points' cycles, found before the trial (some 3 ms each), not inside its first decisions there
+    from workers.model.limit_cycle import fast_cycle_theta
+    from workers.model.terrain import flat
+
+    law = FootholdLaw(flat())
+    fps = [(2.3137, 1.3311), (2.4729, 1.4123)]  # fixed points no other test aims at
+    misses = fast_cycle_theta.cache_info().misses
+    law.prepare(fps + fps)
+    assert fast_cycle_theta.cache_info().misses == misses + 2  # each found once
+    hits = fast_cycle_theta.cache_info().hits
+    law.control_at((0.0, 2.3137, 1.3311), fps[0])  # on its gait: the cycle's own control, the cycle not found again
+    assert fast_cycle_theta.cache_info().hits > hits and fast_cycle_theta.cache_info().misses == misses + 2
