@@ -6,10 +6,10 @@ start no step leaves is stuck (terrain_space.py says what a node and its validit
   for the last foothold's height, its descent's foothold, the control for that, ... until the foothold stays
   (FOOTHOLD_TRIES at most). On a level run the first guess stands: the flat control.
 - Where the ground fails that control (its descent trips, misses a gap or runs off the end, or its foothold
-  leaves the stance outside the valid states), the steering falls back on the footholds (terrain_steps): for
-  each interval of admissible touchdown angles (workers/footholds.py: on ground, MARGIN_L0 leg lengths from
-  every edge), the policy's control at that interval's relative height with its angle clipped into the
-  interval, nearest the policy's own angle first (FOOTHOLD_FALLBACKS of them). The policy alone never changes
+  leaves the stance outside the valid states), the steering falls back on the footholds (terrain_steps): that
+  control with its angle moved into each interval of admissible touchdown angles (workers/footholds.py: on
+  ground, MARGIN_L0 leg lengths from every edge), its forces kept, the nearest angle first (FOOTHOLD_FALLBACKS
+  of them). The policy alone never changes
   its angle enough to clear a gap just ahead (a new user's trial: a 0.6 m gap 0.55 m ahead was never
   crossed). A step the ground did not fail is never replaced, so on flat ground every step is the policy's.
 - A start is stuck (blocked_start, checked before planning) when no touchdown angle reaches ground, or every
@@ -75,8 +75,8 @@ def terrain_step(si, task: TerrainTask, tree, node: int, x_fixed, control=None) 
 
 def terrain_steps(si, task: TerrainTask, tree, node: int, x_fixed, control=None):
     """The steps from `node` towards x_fixed, in the order to try them: SELECT_INPUT's control (or `control`),
-    then, when the ground failed it (its descent did not touch down, or its stance is not valid), the fallback on the footholds (the module's doc). A step is
-    yielded only if it completed and its stance started inside the valid states (si.validity: the box, above
+    then, when the ground failed it (its descent did not touch down, or its stance is not valid), the fallback on
+    the footholds (the module's doc). A step is yielded only if it completed and its stance started inside the valid states (si.validity: the box, above
     l0, without the planner's margin); the child's validity is the caller's (the node's or the goal's)."""
     apex = tree.apex(node)
     u = control if control is not None else select_on_terrain(si.controls, task, x_fixed, apex,
@@ -88,14 +88,12 @@ def terrain_steps(si, task: TerrainTask, tree, node: int, x_fixed, control=None)
         return
     theta = float(u[0])
     ivs = task.footholds.intervals(apex)
-    tries = []
-    for lo, hi, h in zip(ivs[:, IV_LO], ivs[:, IV_HI], ivs[:, IV_HEIGHT]):
-        v = si.controls.select(x_fixed, (apex[1], apex[2] - float(h)))
-        th = min(max(float(v[0]), float(lo)), float(hi))
-        tries.append((abs(th - theta), (th, float(v[1]), float(v[2]))))
-    tries.sort(key=lambda t: t[0])
-    for _, v in tries[:FOOTHOLD_FALLBACKS]:
-        e, _ = _edge(si, task, apex, v)
+    # the control's own forces, its angle moved into each interval: no other SELECT_INPUT (the online law's is a
+    # solve of its own, some 10-100 ms: one per interval made a bench's terrain plans 2.5 times as long)
+    angles = sorted((min(max(theta, float(lo)), float(hi)) for lo, hi in zip(ivs[:, IV_LO], ivs[:, IV_HI])),
+                    key=lambda th: abs(th - theta))
+    for th in angles[:FOOTHOLD_FALLBACKS]:
+        e, _ = _edge(si, task, apex, (th, float(u[1]), float(u[2])))
         if e is not None:
             yield e
 
