@@ -23,6 +23,8 @@ FORCE_FRACTIONS = (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.35, 0.6, 1.0)
 #: every start failed (its controls are SLSQP's last starts), so a row the restarts or the search solve is solved
 #: as before.
 GATE_THIN = 2
+#: Where the thinned grid finds a row hopeless by less than this many times the bound, the full grid decides.
+GATE_CONFIRM = 3.0
 #: Candidates of the search that are refined (a local grid, halved REFINE_ROUNDS times) and started from.
 SEARCH_STARTS = 3
 REFINE_ROUNDS = 5

@@ -29,7 +29,7 @@ from workers.trajopt.problem import (
     is_penalty,
 )
 from workers.trajopt.result import SolveResult, SolveStatus
-from workers.trajopt.search import GATE_THIN, SEARCH_STARTS, coarse_search, touchdown_angle
+from workers.trajopt.search import GATE_CONFIRM, GATE_THIN, SEARCH_STARTS, coarse_search, touchdown_angle
 from workers.trajopt.slsqp import slsqp_direct, slsqp_minimize
 
 # scipy's SLSQP exit modes that the result distinguishes (scipy/optimize/_slsqp_py.py).
@@ -92,6 +92,16 @@ def _accept(problem: DecayProblem, u: np.ndarray):
     if ok[0] and settings.lyapunov.decay_holds(v_next[0], problem.v_k, rtol=settings.feasibility_tol):
         return ok, mcot, nxt, v_next
     return None
+
+
+def _gate(problem, settings, x_k, full_search):
+    """The gate's search: the thinned grid, and where it finds the row hopeless by less than GATE_CONFIRM times the
+    bound, the full search (full_search(): run once, kept for the solve) to decide (the thinned grid alone lost one
+    row of the whole box's 270,600)."""
+    gate = coarse_search(problem, settings, x_k, GATE_THIN)
+    if gate.hopeless and np.min(gate.ratio) <= GATE_CONFIRM * (1.0 - settings.lyapunov.alpha):
+        return full_search()
+    return gate
 
 
 def _failed_status(last) -> SolveStatus:
@@ -179,7 +189,7 @@ def solve_initial_condition(x_i, x_k, theta_star: float, settings: OptimiseSetti
         if n == 1 and len(starts) == 1:
             starts = starting_points(theta_star, x_k, settings.bounds, settings.params.l0, warm, scale, prior)
         if search and n == GATE_AFTER and n < len(starts) and settings.solver != "legacy" and \
-                (gate := coarse_search(problem, settings, x_k, GATE_THIN)).hopeless:
+                (gate := _gate(problem, settings, x_k, run_search)).hopeless:
             # the gate's search, refined, found no control within GATE_RATIO of the decay: the restarts left (and
             # SLSQP from the search's best) are skipped; they solved no such row over the whole box
             # (docs/results/solver.md). (Not hopeless: the restarts, then the full search where they all fail.)
