@@ -77,7 +77,10 @@ class Watch:
             self.problems.append(f"cross-origin: {r.url}")
 
     def expected(self, problem: str) -> bool:
-        """An error status the test asked for (and Chromium's console line about it)."""
+        """An error status the test asked for (and Chromium's console line about it), or a favicon's load the
+        browser cancelled as the test navigated on (net::ERR_ABORTED: no failure of the page; seen once in CI)."""
+        if problem.startswith("failed: ") and "favicon" in problem and problem.endswith("net::ERR_ABORTED"):
+            return True
         return any(problem.startswith(f"{code}: ") or f"status of {code} " in problem for code in self.allow)
 
     def check(self) -> None:
