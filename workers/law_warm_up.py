@@ -30,13 +30,10 @@ def warm_up(foothold_law) -> None:
 
 
 def prepare_fixed_points(law, fixed_points) -> None:
-    """The fast path's cycle of each fixed point (cached per process: fast_cycle_theta) and, for a law that solves
-    from one, the solver's hint of theta* (kept per fixed point too); one without a cycle is left to the decision."""
+    """The fast path's cycle of each fixed point (cached per process: fast_cycle_theta); one without a cycle is
+    left to the decision."""
     for fp in dict.fromkeys((float(a), float(b)) for a, b in fixed_points):
         try:
             fast_cycle_theta(fp[0], fp[1], law.params)
         except NoLimitCycleError:
             pass
-        star = getattr(law, "_star", None)
-        if star is not None:
-            star(fp)

@@ -127,6 +127,12 @@ class FootholdLaw(TerrainLaw):
     def start_trial(self) -> None:
         self._previous = None
 
+    def prepare(self, fixed_points) -> None:
+        """TerrainLaw.prepare's cycles, and the solver's hint of theta* at each fixed point (kept for the process)."""
+        super().prepare(fixed_points)
+        for fp in fixed_points:
+            self._star(fp)
+
     def _warm(self, x, fixed_point):
         """The policy's control at x; without a policy the last control applied (a steady gait's next is alike)."""
         if self.policy is not None:

@@ -76,6 +76,7 @@ class TerrainPlanning:
         """From the apex (X, xdot, Y) to the goal gait (xdot, y) beyond task.goal_x."""
         if len(start) != 3:
             raise ValueError(f"a start on a terrain is (X, xdot, Y), got {tuple(start)!r}")
+        self.blocked = None  # (stuck() sets it; a plan ending before it must not show an earlier plan's)
         state, h0 = relative_start(self.task, start)
         self._start = (tuple(float(v) for v in start), h0)
         term = termination or Termination()
@@ -181,7 +182,8 @@ class TerrainPlanning:
                 steps = self.steps_to(tree, node, region)
         found = fields["found"]
         if self.blocked:
-            fields["message"] = "no step can leave the start: the ground ahead is out of its reach (the advice says why)"
+            fields["message"] = ("no step can leave the start: the ground ahead is out of its reach (the advice says "
+                                 "why)")
         fields.update(steps=steps, n_steps=len(steps), closest=closest,
                       largest_step_v=max((s.v_next for s in steps), default=None),
                       energy_j=sum(s.energy_j for s in steps) if found else None,

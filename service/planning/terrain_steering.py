@@ -9,9 +9,9 @@ start no step leaves is stuck (terrain_space.py says what a node and its validit
   leaves the stance outside the valid states), the steering falls back on the footholds (terrain_steps): that
   control with its angle moved into each interval of admissible touchdown angles (workers/footholds.py: on
   ground, MARGIN_L0 leg lengths from every edge), its forces kept, the nearest angle first (FOOTHOLD_FALLBACKS
-  of them). The policy alone never changes
-  its angle enough to clear a gap just ahead (a new user's trial: a 0.6 m gap 0.55 m ahead was never
-  crossed). A step the ground did not fail is never replaced, so on flat ground every step is the policy's.
+  of them). The policy alone never changes its angle enough to clear a gap just ahead (a new user's trial: a
+  0.6 m gap 0.55 m ahead was never crossed). A step the ground did not fail is never replaced, so on flat
+  ground every step is the policy's.
 - A start is stuck (blocked_start, checked before planning) when no touchdown angle reaches ground, or every
   foothold leaves the stance outside the valid states: the plan answers no_path at once, with the reason. A
   tree that never left its start otherwise is explained by stepping random controls from it (probe_start).
@@ -76,8 +76,9 @@ def terrain_step(si, task: TerrainTask, tree, node: int, x_fixed, control=None) 
 def terrain_steps(si, task: TerrainTask, tree, node: int, x_fixed, control=None):
     """The steps from `node` towards x_fixed, in the order to try them: SELECT_INPUT's control (or `control`),
     then, when the ground failed it (its descent did not touch down, or its stance is not valid), the fallback on
-    the footholds (the module's doc). A step is yielded only if it completed and its stance started inside the valid states (si.validity: the box, above
-    l0, without the planner's margin); the child's validity is the caller's (the node's or the goal's)."""
+    the footholds (the module's doc). A step is yielded only if it completed and its stance started inside the
+    valid states (si.validity: the box, above l0, without the planner's margin); the child's validity is the
+    caller's (the node's or the goal's)."""
     apex = tree.apex(node)
     u = control if control is not None else select_on_terrain(si.controls, task, x_fixed, apex,
                                                               float(tree.states[node, 1]), tree.h_ref[node])
