@@ -39,6 +39,9 @@ from workers.model.robot import PAPER, Robot
 from workers.model.terrain import Terrain
 from workers.model.terrain_step import TerrainPropagator
 
+#: Extensions in a row that added no node before a step may fall back on the footholds (TerrainPlanning.stalled).
+STALL_EXTENSIONS = 60
+
 
 class TerrainPlanStep(PlanStep):
     state: tuple[float, float, float] = Field(description="apex state (X m, xdot m/s, Y m) the step starts from")
@@ -69,6 +72,7 @@ class TerrainPlanning:
 
     task: TerrainTask
     blocked: str | None = None  # why no step can leave the start (stuck), for the answer's advice
+    _failed: int = 0
 
     # -- the space's shape -----------------------------------------------------------
     def plan(self, start, goal, *, seed: int = 0, termination: Termination | None = None,
@@ -77,6 +81,7 @@ class TerrainPlanning:
         if len(start) != 3:
             raise ValueError(f"a start on a terrain is (X, xdot, Y), got {tuple(start)!r}")
         self.blocked = None  # (stuck() sets it; a plan ending before it must not show an earlier plan's)
+        self._failed = 0  # extensions in a row that added no node (stalled(): when the fallback steering may step)
         state, h0 = relative_start(self.task, start)
         self._start = (tuple(float(v) for v in start), h0)
         term = termination or Termination()
@@ -128,13 +133,22 @@ class TerrainPlanning:
             return True
         return si.margin_spares_goal and si.validity(state) and region is not None and region.reached(state)
 
+    def stalled(self) -> bool:
+        """Whether the tree has stalled: STALL_EXTENSIONS extensions in a row added no node. Only then may a step
+        fall back on the footholds (terrain_steering.py): a fallback step holds an angle the follower's own law
+        does not choose there, so a plan made of them is harder to follow (bench.terrain: with the fallback at
+        every failed step, plan-feedback 1,103 -> 632 of 4,400 trials); a tree held up by the ground stalls."""
+        return self._failed >= STALL_EXTENSIONS
+
     def extend(self, tree, parent: int, x_fixed, region=None) -> int | None:
-        """The first of terrain_steps' edges whose child is valid (the policy's step, or where it does not touch
-        down, a fallback onto the footholds)."""
-        for e in terrain_steps(self.si, self.task, tree, parent, x_fixed):
+        """The first of terrain_steps' edges whose child is valid (the policy's step, or where the tree has
+        stalled and the ground failed it, a fallback onto the footholds)."""
+        for e in terrain_steps(self.si, self.task, tree, parent, x_fixed, fallback=self.stalled()):
             if self._valid_node(e.state, region) and self.si.edge_valid(e.relative, x_fixed):
+                self._failed = 0
                 return tree.add(e.state, parent, tuple(x_fixed), e.control, e.outcome, Y=e.apex[2],
                                 h_ref=e.foothold[1], foothold=e.foothold)
+        self._failed += 1
         return None
 
     def step_onto_goal(self, tree, node: int, region, tries: int = FINISH_TRIES) -> int | None:
@@ -145,7 +159,7 @@ class TerrainPlanning:
         while True:
             target, landed_node = goal, None
             for _ in range(tries):
-                e = terrain_step(self.si, self.task, tree, node, target)
+                e = terrain_step(self.si, self.task, tree, node, target, fallback=self.stalled())
                 if e is None:
                     return None
                 if region.v(e.state) <= region.threshold:

@@ -6,7 +6,8 @@ start no step leaves is stuck (terrain_space.py says what a node and its validit
   for the last foothold's height, its descent's foothold, the control for that, ... until the foothold stays
   (FOOTHOLD_TRIES at most). On a level run the first guess stands: the flat control.
 - Where the ground fails that control (its descent trips, misses a gap or runs off the end, or its foothold
-  leaves the stance outside the valid states), the steering falls back on the footholds (terrain_steps): that
+  leaves the stance outside the valid states) and the caller allows it (a terrain planner once its tree has
+  stalled: TerrainPlanning.stalled), the steering falls back on the footholds (terrain_steps): that
   control with its angle moved into each interval of admissible touchdown angles (workers/footholds.py: on
   ground, MARGIN_L0 leg lengths from every edge), its forces kept, the nearest angle first (FOOTHOLD_FALLBACKS
   of them). The policy alone never changes its angle enough to clear a gap just ahead (a new user's trial: a
@@ -68,12 +69,13 @@ class TerrainEdge:
         return (self.state[0], self.state[1])
 
 
-def terrain_step(si, task: TerrainTask, tree, node: int, x_fixed, control=None) -> TerrainEdge | None:
+def terrain_step(si, task: TerrainTask, tree, node: int, x_fixed, control=None, *,
+                 fallback: bool = True) -> TerrainEdge | None:
     """SIMULATION on a terrain from `node` towards x_fixed: the first of terrain_steps' edges (None when none)."""
-    return next(terrain_steps(si, task, tree, node, x_fixed, control), None)
+    return next(terrain_steps(si, task, tree, node, x_fixed, control, fallback=fallback), None)
 
 
-def terrain_steps(si, task: TerrainTask, tree, node: int, x_fixed, control=None):
+def terrain_steps(si, task: TerrainTask, tree, node: int, x_fixed, control=None, *, fallback: bool = True):
     """The steps from `node` towards x_fixed, in the order to try them: SELECT_INPUT's control (or `control`),
     then, when the ground failed it (its descent did not touch down, or its stance is not valid), the fallback on
     the footholds (the module's doc). A step is yielded only if it completed and its stance started inside the
@@ -85,7 +87,7 @@ def terrain_steps(si, task: TerrainTask, tree, node: int, x_fixed, control=None)
     e, ground = _edge(si, task, apex, u)
     if e is not None:
         yield e
-    if not ground or control is not None or task.footholds is None:
+    if not (ground and fallback) or control is not None or task.footholds is None:
         return
     theta = float(u[0])
     ivs = task.footholds.intervals(apex)

@@ -45,6 +45,29 @@ def test_a_gap_just_ahead_is_crossed_on_a_foothold_clear_of_its_edge(planner):
     assert not r.found and r.tree_size == 1
 
 
+def test_a_tree_falls_back_on_the_footholds_only_once_it_has_stalled(monkeypatch):
+    # the gap's start fails every step of the policy: the first node comes after STALL_EXTENSIONS failures, and a
+    # fallback step's angle is none the policy chose (a plan of fallback steps is harder to follow)
+    import service.planning.terrain_planner as tp
+
+    p = _planner(GAP)
+    r = p.plan(START, GOAL, seed=0, termination=Termination(max_nodes=300))
+    assert r.found and r.iterations > tp.STALL_EXTENSIONS
+    # rough ground the policy steps over unhelped: the plan is exactly the one with the fallback off, though the
+    # ground failed some of its steps (the fallback at every failure changed it: the test sees the stall rule)
+    rough = Terrain.from_segments([[-2, 0.4, 0.0]] + [[0.4 + 0.5 * k, 0.9 + 0.5 * k, h] for k, h in
+                                                       enumerate([0.06, -0.04, 0.1, 0.02, -0.08, 0.05, 0.0, 0.08,
+                                                                  -0.03, 0.04, 0.0, 0.0])])
+    plans = {}
+    for k in (tp.STALL_EXTENSIONS, 10**9, 0):
+        monkeypatch.setattr(tp, "STALL_EXTENSIONS", k)
+        plans[k] = _planner(rough).plan(START, GOAL, seed=3, termination=Termination(max_nodes=300))
+    stalled, never, eager = plans.values()
+    assert stalled.found and never.found
+    assert [s.control for s in stalled.steps] == [s.control for s in never.steps]
+    assert [s.control for s in eager.steps] != [s.control for s in never.steps]
+
+
 def test_a_start_whose_every_foothold_leaves_the_stance_below_the_leg_is_answered_at_once():
     # a 0.35 m step 0.3 m ahead: the toe cannot land before its riser, and on top the apex is 0.95 m above it
     step = Terrain.from_segments([[-2, 0.3, 0], [0.3, 12, 0.35]])
