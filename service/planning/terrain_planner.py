@@ -57,6 +57,8 @@ class TerrainClosestNode(ClosestNode):
     state: tuple[float, float, float] = Field(description="(X, xdot, Y)")
     short_of_goal_x: float | None = Field(None, description="how far its X is short of goal_x (m; 0 beyond it): with "
                                           "a goal position the closest node is the one farthest along X")
+    relative_state: tuple[float, float] | None = Field(None, description="(xdot, Y - h) relative to the foothold "
+                                                       "that reached it: what its V from the goal gait measures")
 
 
 class TerrainPlanResult(PlanResult):
@@ -215,7 +217,8 @@ class TerrainPlanning:
         short = {i: 0.0 if gx is None else max(gx - tree.apex(i)[0], 0.0) for i in alive}
         c = min(alive, key=lambda i: (short[i], vs[i]))
         return TerrainClosestNode(state=tree.apex(c), v_goal=vs[c], n_steps=len(tree.path_to(c)) - 1, index=c,
-                                  short_of_goal_x=None if gx is None else short[c])
+                                  short_of_goal_x=None if gx is None else short[c],
+                                  relative_state=(float(tree.states[c, 0]), float(tree.states[c, 1])))
 
     def steps_to(self, tree, node: int, region) -> list[TerrainPlanStep]:
         L = self.si.lyapunov

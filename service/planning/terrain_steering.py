@@ -142,17 +142,27 @@ def blocked_start(si, task: TerrainTask, start) -> str | None:
 
 def probe_start(si, task: TerrainTask, start, force_max: tuple[float, float], n: int = PROBE_CONTROLS,
                 seed: int = 0) -> str:
-    """Why a plan's tree never left its start, found by stepping n random controls from it (theta over the
-    footholds' bounds, the forces over [0, force_max]) with the planner's own rules: how many the ground failed
-    (a trip, a miss, a stance outside the valid states), how many landed outside the valid states or the
-    planner's margin, and how many would have made a node (none: the start is a dead end for any control; some:
-    the policy's steps, not the start, failed)."""
+    """Why a plan's tree never left its start, found by stepping n random controls from it (probe's counts):
+    none making a node, the start is a dead end for any control; some, the policy's steps failed, not the start."""
+    head, nodes = probe(si, task, start, force_max, n, seed, where="the start")
+    if nodes == 0:
+        return head + ": none makes a node, so no plan can leave this start; start elsewhere on the ground"
+    return (head + f", and {nodes} would make a node: none of the policy's controls did (its table may not reach "
+            "this state); plan from a start nearer the states its table holds")
+
+
+def probe(si, task: TerrainTask, apex, force_max: tuple[float, float], n: int = PROBE_CONTROLS, seed: int = 0, *,
+          where: str) -> tuple[str, int]:
+    """n random controls stepped from the apex (X, xdot, Y) with the planner's own rules (theta over the
+    footholds' bounds, the forces over [0, force_max]): a sentence of how many the ground failed (a trip, a miss,
+    a stance outside the valid states), how many landed outside the valid states or the planner's margin, and
+    the number that would have made a node."""
     rng = np.random.default_rng(seed)
     lo, hi = task.footholds.theta if task.footholds is not None else (-0.5, 1.0)
     u = np.c_[rng.uniform(lo, hi, n), rng.uniform(0, force_max[0], n), rng.uniform(0, force_max[1], n)]
-    b = task.propagator.batch(np.tile(np.asarray(start, float), (n, 1)), u)
+    b = task.propagator.batch(np.tile(np.asarray(apex, float), (n, 1)), u)
     landed = b.descent.ok
-    stance_ok = np.array([bool(landed[i]) and si.validity((float(start[1]), float(b.descent.relative_y[i])))
+    stance_ok = np.array([bool(landed[i]) and si.validity((float(apex[1]), float(b.descent.relative_y[i])))
                           for i in range(n)])
     done = b.ok & stance_ok
     child = [tuple(b.step.next_states[i]) for i in np.flatnonzero(done)]
@@ -164,8 +174,4 @@ def probe_start(si, task: TerrainTask, start, force_max: tuple[float, float], n:
              f"{len(child) - valid} land outside the valid states"]
     if valid > nodes:
         parts.append(f"{valid - nodes} land within the planner's margin")
-    head = f"of {n:,} random controls from the start, " + ", ".join(parts)
-    if nodes == 0:
-        return head + ": none makes a node, so no plan can leave this start; start elsewhere on the ground"
-    return (head + f", and {nodes} would make a node: none of the policy's controls did (its table may not reach "
-            "this state); plan from a start nearer the states its table holds")
+    return f"of {n:,} random controls from {where}, " + ", ".join(parts), nodes

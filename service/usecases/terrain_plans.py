@@ -15,6 +15,7 @@ from pydantic import Field
 from service.planning.planners import PlannerConfig
 from service.planning.space import StateValidity
 from service.planning.termination import Termination
+from service.planning.terrain_advice import unreached_advice
 from service.planning.terrain_planner import TerrainPlanResult, build_terrain_planner
 from service.planning.terrain_space import relative_start
 from service.planning.terrain_steering import probe_start
@@ -85,7 +86,9 @@ def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked,
     stuck = planner.blocked or (probe_start(planner.si, planner.task, req.start, (robot.p_c_max, robot.p_r_max))
                                 if not (result.found or margin) and result.tree_size <= 1
                                 and result.status != "invalid_start" else None)
-    stored["advice"] = stuck or margin or box_advice(verification)
+    unreached = (unreached_advice(planner, result, req.goal, (robot.p_c_max, robot.p_r_max))
+                 if not (stuck or margin) else None)  # a tree that left its start but found no path: why
+    stored["advice"] = stuck or margin or unreached or box_advice(verification)
     if config.funnels is not None and funnels_record is not None:
         stored["verified_funnels"] = funnels_record(config.funnels)
     terrain_id = store_terrain().id
