@@ -200,6 +200,11 @@ def register(cli: click.Group) -> None:
     @db_option
     @json_option
     def terrains_add(path, kind, seed, options, name, description, db_url, as_json) -> None:
+        # said by their flags before the file is read (the use case's message names the REST fields)
+        if path is not None and kind is not None:
+            raise InvalidRequest("give --file or --generate, not both")
+        if path is None and kind is None:
+            raise InvalidRequest("give --file FILE.json or --generate KIND")
         segments = None
         if path is not None:
             body = terrain_file(path, "--file", ADD_FILE_KEYS)

@@ -232,3 +232,15 @@ def test_a_presets_name_is_bad_input_and_a_taken_name_a_conflict(run, tmp_path):
     assert run("terrains", "add", "--file", path, "--name", "mine", "--db", db).exit_code == 0
     taken = run("terrains", "add", "--file", path, "--name", "mine", "--db", db)  # what is stored decides: a conflict
     assert taken.exit_code == 1 and "exists already (hopper terrains list)" in taken.output, taken.output
+
+
+def test_terrains_add_names_its_flags_when_given_both_or_neither(run, tmp_path):
+    # trial defect (issue 32): both --file and --generate said "give the segments or generate", the REST fields
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps([[-2, 9, 0]]))
+    for args, phrase in [(("--file", path, "--generate", "stairs"), "error: give --file or --generate, not both"),
+                         ((), "error: give --file FILE.json or --generate KIND")]:
+        out = run("terrains", "add", *args, "--db", db)
+        assert out.exit_code == 2 and phrase in out.output and "segments" not in out.output, out.output
+    assert json.loads(run("terrains", "list", "--db", db, "--json").stdout)["total"] == 1  # flat alone: none stored
