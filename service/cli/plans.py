@@ -17,7 +17,7 @@ from service.cli.common import (
     policy_option,
     policy_ref,
 )
-from service.cli.render import echo_budget, echo_json, table, write_bytes
+from service.cli.render import echo_budget, echo_json, table, timing, write_bytes
 from service.cli.robots import robot_option
 from service.cli.terrains import parse_apex, print_terrain_plan, terrain_ref
 from service.usecases.errors import InvalidRequest, NotFound, WorkFailed
@@ -33,7 +33,7 @@ def print_plan(p: plans.PlanOutcome) -> None:
     s, g = p.request["start"], p.request["goal"]
     energy = f", {p.energy_j / 1000:.2f} kJ over {p.distance_m:.2f} m" if p.energy_j is not None else ""
     table(f"plan {p.id}: ({s[0]:g}, {s[1]:g}) -> ({g[0]:g}, {g[1]:g}): {p.status}, {p.n_steps} steps{energy}, "
-          f"tree {p.tree_size}, {p.elapsed_ms:.1f} ms, policy {p.policy_id}",
+          f"tree {p.tree_size}, {timing(p)}, policy {p.policy_id}",
           ("step", "state", "fixed point", "θ", "P_c", "P_r", "next state", "V next", "V goal", "MCOT", "energy J"),
           [(i, "({:.3f}, {:.3f})".format(*st.state),
             "({:.3f}, {:.3f})".format(*st.fixed_point) + ("*" if st.extrapolated else ""),

@@ -86,6 +86,13 @@ def pair(p, fmt: str = "{:g}") -> str:
     return "(" + ", ".join(fmt.format(v) for v in p) + ")"
 
 
+def timing(p) -> str:
+    """A plan's time in its summary line: what it used, and of which planning budget (found or not: the JSON's
+    planning_budget_ms, which a trial found missing from the text)."""
+    budget = getattr(p, "planning_budget_ms", None)
+    return f"{p.elapsed_ms:.1f} ms" + (f" of a {budget:.0f} ms planning budget" if budget is not None else "")
+
+
 def echo_budget(p) -> None:
     """For a plan whose time ran out: the planning time it had (the rest of its budget went to waiting, loading
     and answering) and the iterations it made in it."""

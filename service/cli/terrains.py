@@ -10,7 +10,7 @@ import re
 import click
 
 from service.cli.common import build, db_option, flag_named, json_option, open_ctx
-from service.cli.render import echo_budget, echo_json, table, when
+from service.cli.render import echo_budget, echo_json, table, timing, when
 from service.usecases import terrain_presets, terrains
 from service.usecases.errors import Conflict, InvalidRequest
 from service.usecases.fields import PageQuery
@@ -86,7 +86,7 @@ def print_terrain_plan(p) -> None:
     energy = f", {p.energy_j / 1000:.2f} kJ over {p.distance_m:.2f} m" if p.energy_j is not None else ""
     table(f"plan {p.id} on terrain {p.terrain_id}{' ' + p.terrain if p.terrain else ''}: ({s[0]:g}, {s[1]:g}, "
           f"{s[2]:g}) -> ({g[0]:g}, {g[1]:g}){where}: {p.status}, {p.n_steps} steps{energy}, tree {p.tree_size}, "
-          f"{p.elapsed_ms:.1f} ms",
+          f"{timing(p)}",
           ("step", "apex X, xdot, Y", "θ", "P_c", "P_r", "foothold x, h", "next apex", "relative next", "V next",
            "V goal"),
           [(i, "({:.3f}, {:.3f}, {:.3f})".format(*st.state), f"{st.control[0]:.4f}", f"{st.control[1]:.0f}",

@@ -4,6 +4,7 @@ row it logged, read with plain sqlite3; the scenarios against the paper's list a
 resumed job's rows against the ones it had before they were lost."""
 
 import json
+import re
 import sqlite3
 
 import pytest
@@ -62,6 +63,8 @@ def test_hopper_plan_plans_verifies_and_logs_the_plan(db, run):
     shown = run("plan", "--from", "2,1.3", "--to", "5,1.3", *UNHURRIED, "--db", f"sqlite:///{db}")
     assert shown.exit_code == 0 and f"(2, 1.3) -> (5, 1.3): found, {plan['n_steps']} steps" in shown.stdout
     assert "reference re-simulation: verified" in shown.stdout
+    # trial defect (issue 32): a found plan's text gave no planning budget (its JSON's planning_budget_ms)
+    assert re.search(r"[0-9.]+ ms of a (8999|9000) ms planning budget", " ".join(shown.stdout.split())), shown.stdout
     assert con.execute("SELECT count(*) FROM plans").fetchone()[0] == 2  # one row per run
 
 

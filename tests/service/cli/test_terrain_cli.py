@@ -3,6 +3,7 @@ terrain's ground where the reference path puts it; a terrain from a file; the mi
 execution's failures by reason and its animation over the terrain (--animate)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -49,6 +50,10 @@ def test_plan_on_stairs_prints_footholds_that_are_on_the_ground(db, run):
             s["foothold"][1]
     table = run("plan", "--terrain", "stairs", "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "5", "--db", db)
     assert table.exit_code == 0 and "foothold x, h" in table.output and "verified" in table.output
+    # trial defect (issue 32): a found plan's text gave no planning budget (its JSON's planning_budget_ms)
+    assert plan["planning_budget_ms"] is not None
+    assert re.search(r"found, [0-9]+ steps.* [0-9.]+ ms of a 1[78][0-9]{2} ms planning budget",
+                     " ".join(table.output.split())), table.output
     first = plan["steps"][0]["foothold"]
     assert f"({first[0]:.3f}, {first[1]:.3f})" in table.output
     listed = run("terrains", "list", "--db", db, "--json")
