@@ -61,7 +61,9 @@ class TerrainPlanResult(PlanResult):
     closest: TerrainClosestNode | None = None
     tree: list[TerrainTreeNode] | None = None
     goal_x: float | None = Field(None, description="the goal gait is reached at X >= goal_x (None: anywhere)")
-    terrain: str | None = Field(None, description="the terrain's name; null for one sent inline without a name")
+    terrain: str | None = Field(None, description="the stored terrain's name (GET /terrains/{terrain_id}): a "
+                                "preset's or one's added with a name, also when its segments were sent inline; null "
+                                "when it has none")
 
 
 class TerrainPlanning:

@@ -88,13 +88,15 @@ def make_terrain_plan(ctx: Context, req, config: PlannerConfig, policy, checked,
     stored["advice"] = stuck or margin or box_advice(verification)
     if config.funnels is not None and funnels_record is not None:
         stored["verified_funnels"] = funnels_record(config.funnels)
-    terrain_id = store_terrain().id
-    stored["terrain_id"] = terrain_id
+    row = store_terrain()
+    terrain_id = stored["terrain_id"] = row.id
+    # the row's name: inline segments a named terrain (a preset, one added with a name) holds are that terrain
+    stored["terrain"] = row.name or None
     plan_id = ctx.store.plans.add(request=request, result=stored, policy_id=policy.policy_id, anonymous=anonymous,
                                   keep_anonymous=ctx.settings.plan_log_max,
                                   keep_anonymous_bytes=ctx.settings.plan_log_max_bytes, robot_id=robot_id,
                                   terrain_id=terrain_id)
-    fields = {k: getattr(result, k) for k in TerrainPlanResult.model_fields}
+    fields = {k: getattr(result, k) for k in TerrainPlanResult.model_fields} | {"terrain": stored["terrain"]}
     return TerrainPlanOutcome.model_construct(id=plan_id, robot_id=robot_id, created_at=None, verification=verification, request=request,
                                               advice=stored["advice"], terrain_id=terrain_id,
                                               tree_truncated=stored["tree_truncated"], **fields)

@@ -39,6 +39,12 @@ def test_an_inline_terrain_is_stored_once_and_flat_is_the_flat_plan(ctx, trained
     b = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=GOAL, terrain={"segments": segs}, goal_x=4.0))
     assert a.found and a.terrain_id == b.terrain_id and ctx.store.terrains.get_id(a.terrain_id).name is None
     assert a.terrain is None and plans.get_plan(ctx, a.id).terrain is None  # unnamed, as its row says (not "")
+    # trial defect (issue 32): segments sent inline (`hopper plan --terrain FILE`) that a named terrain holds were
+    # planned on that row (terrain_id) with "terrain" null
+    ramp = terrains.add_terrain(ctx, terrains.TerrainRequest(name="ramp", segments=[[-2.0, 2.0, 0.0], [2.0, 30.0, 0.1]]))
+    c = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=GOAL, terrain={"segments": [
+        [-2.0, 2.0, 0.0], [2.0, 30.0, 0.1]]}, goal_x=4.0, max_nodes=1))
+    assert c.terrain_id == ramp.id and c.terrain == "ramp" == plans.get_plan(ctx, c.id).terrain
     flat = plans.make_plan(ctx, plans.plan_request(start=(2.0, 1.3), goal=(5.0, 1.3), seed=2))
     on_flat = plans.make_plan(ctx, plans.plan_request(start=(0.0, 2.0, 1.3), goal=(5.0, 1.3), seed=2, terrain="flat"))
     assert flat.found and on_flat.terrain_id == 1 and ctx.store.plans.get(flat.id).terrain_id is None
