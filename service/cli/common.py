@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import sys
 from functools import wraps
 
@@ -44,15 +45,37 @@ def describe_validation(exc: ValidationError, flags: dict[str, str] | None = Non
     return f"{name}: {msg}{more}" if field else f"{msg}{more}"
 
 
+#: A field a use case's text names as the REST body spells it: "key", or "key": VALUE (true, a "string", a number).
+QUOTED_FIELD = re.compile(r'"(\w+)"(?:: (true|"[^"]*"|-?[0-9][0-9.]*)(?=[\s,.;)]|$))?')
+
+
 def flag_named(msg: str, flags: dict[str, str]) -> str:
-    """A use case's message with its leading field (start: ..., goal_x: ...) and the routes it points to named as
-    the CLI's flags and commands."""
+    """A use case's message with its leading field (start: ..., goal_x: ...), the fields it quotes ("margin": true,
+    "funnels": "assumed") and the routes it points to named as the CLI's flags (--margin, --funnels assumed) and
+    commands."""
     head, sep, rest = msg.partition(": ")
     if sep and head in flags:
         msg = f"{flags[head]}: {rest}"
-    for key, flag in flags.items():
-        msg = msg.replace(f'"{key}"', flag)
+
+    def named(m: re.Match) -> str:
+        flag, value = flags.get(m[1]), m[2]
+        if flag is None:
+            return m[0]
+        return flag if value in (None, "true") else f"{flag} {value.strip(chr(34))}"
+
+    msg = QUOTED_FIELD.sub(named, msg)
     return msg.replace("GET /terrains/{id}", "hopper terrains show").replace("GET /terrains", "hopper terrains list")
+
+
+#: The request fields a plan's advice names (stored, and answered by REST, as the body spells them): `hopper plan`'s.
+ADVICE_FLAGS = {"margin": "--margin", "clearance": "--clearance", "funnels": "--funnels", "planner": "--planner",
+                "objective": "--objective", "max_step_v": "--max-step-v", "goal_x": "--goal-x"}
+
+
+def cli_advice(text: str) -> str:
+    """A plan's or an execution's advice as the CLI shows it: its fields named as the flags (a trial's user was told
+    to plan with "margin": true, a REST field)."""
+    return flag_named(text, ADVICE_FLAGS)
 
 
 def build(model, flags: dict[str, str] | None = None, **values):

@@ -8,6 +8,7 @@ import click
 
 from service.cli.common import (
     build,
+    cli_advice,
     flag_named,
     db_option,
     json_option,
@@ -20,7 +21,7 @@ from service.cli.common import (
 from service.cli.render import echo_budget, echo_json, table, timing, write_bytes
 from service.cli.robots import robot_option
 from service.cli.terrains import parse_apex, print_terrain_plan, terrain_ref
-from service.usecases.errors import InvalidRequest, NotFound, WorkFailed
+from service.usecases.errors import Conflict, InvalidRequest, NotFound, WorkFailed
 from service.usecases import executions, plans, scenarios
 from service.usecases.plans import PlannerName
 from workers.model import terrain_courses
@@ -60,7 +61,7 @@ def print_plan(p: plans.PlanOutcome) -> None:
                    f"from the goal, {c.n_steps} steps")
     echo_budget(p)
     if p.advice:
-        click.echo(f"advice: {p.advice}")
+        click.echo(f"advice: {cli_advice(p.advice)}")
 
 
 def register(cli: click.Group) -> None:
@@ -96,7 +97,7 @@ def register(cli: click.Group) -> None:
              funnels, terrain, goal_x, policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
         first = parse_apex(start, "--from") if terrain is not None else parse_pair(start, "--from")
-        flags = {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x"}
+        flags = {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x", "funnels": "--funnels"}
         req = build(plans.plan_request, flags, robot=robot,
                     terrain=terrain_ref(terrain), goal_x=goal_x, start=first, goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
@@ -106,7 +107,7 @@ def register(cli: click.Group) -> None:
         ctx = open_ctx(db_url)
         try:
             out = plans.make_plan(ctx, req)
-        except (InvalidRequest, NotFound) as exc:  # the use case's messages name REST fields: say the flags
+        except (InvalidRequest, NotFound, Conflict) as exc:  # the use case's messages name REST fields: say the flags
             raise type(exc)(flag_named(str(exc), flags)) from None
         if plot_path:
             write_bytes(plot_path, plans.plan_figure(ctx, out.id))
@@ -163,7 +164,7 @@ def register(cli: click.Group) -> None:
             planned = plans.make_plan(ctx, preq)
             if not planned.found:
                 raise WorkFailed(f"plan {planned.id} found no path ({planned.status}): nothing to execute"
-                                 + (f"; {planned.advice}" if planned.advice else ""))
+                                 + (f"; {cli_advice(planned.advice)}" if planned.advice else ""))
             plan_id = planned.id
             click.echo(f"plan {plan_id}: {planned.n_steps} steps ({planned.planner})", err=True)
         ex = executions.execute_plan(ctx, plan_id, req)
@@ -184,7 +185,7 @@ def register(cli: click.Group) -> None:
                 f"{s.solve_ms_median:.2f} / {s.solve_ms_p99:.2f}" if s.solve_ms_median is not None else "-",
                 ", ".join(f"{k}: {v}" for k, v in s.failures.items()) or "-")])
         if ex.advice:
-            click.echo(f"advice: {ex.advice}")
+            click.echo(f"advice: {cli_advice(ex.advice)}")
 
     @cli.command("scenarios", short_help="Plan the paper's four scenarios of Figs. 6 and 7.")
     @robot_option

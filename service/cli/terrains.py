@@ -9,7 +9,7 @@ import re
 
 import click
 
-from service.cli.common import build, db_option, flag_named, json_option, open_ctx
+from service.cli.common import build, cli_advice, db_option, flag_named, json_option, open_ctx
 from service.cli.render import echo_budget, echo_json, table, timing, when
 from service.usecases import terrain_presets, terrains
 from service.usecases.errors import Conflict, InvalidRequest
@@ -101,10 +101,10 @@ def print_terrain_plan(p) -> None:
         c = p.closest
         click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}, {c.state[2]:.3f}) at "
                    f"V = {c.v_goal:.3f} from the goal gait, {c.n_steps} steps"
-                   + (f", {c.short_of_goal_x:.2f} m short of goal_x" if c.short_of_goal_x else ""))
+                   + (f", {c.short_of_goal_x:.2f} m short of --goal-x {p.goal_x:g}" if c.short_of_goal_x else ""))
     echo_budget(p)
     if p.advice:
-        click.echo(f"advice: {p.advice}")
+        click.echo(f"advice: {cli_advice(p.advice)}")
 
 
 def _print_terrain(t: terrains.TerrainView) -> None:

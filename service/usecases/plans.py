@@ -60,10 +60,11 @@ def margin_advice(si, found: bool, start, goal) -> str | None:
              if binds and si.validity(x) and not si.node_validity(x)]
     if not where:
         return None
+    # REST's field names: the CLI shows them as its flags (cli.common.cli_advice)
     return (f"the {' and the '.join(where)} lie{'s' if len(where) == 1 else ''} within the margin this planner keeps "
-            "from the box's edges and the ground (rrt-robust's, sst's with \"margin\", or the \"clearance\" asked "
-            "for), where none of its steps may land: plan with a smaller \"clearance\" (0 keeps none; the CLI's "
-            "--clearance) or with rrt-goal")
+            "from the box's edges and the ground (rrt-robust's, sst's with \"margin\": true, or the \"clearance\" "
+            "asked for), where none of its steps may land: plan with a smaller \"clearance\" (0 keeps none) or with "
+            "the rrt-goal planner")
 
 
 def execution_advice(request: dict) -> str | None:

@@ -14,6 +14,7 @@ from sqlalchemy import text
 from db.records import JobStatus
 from db.store import Store
 from service.cli import cli
+from service.cli.common import cli_advice
 from service.planning.goal import GOAL_V
 from service.usecases.plans import NOT_FOR_PUSHES
 from tests.fitted import add_fitted
@@ -139,7 +140,9 @@ def test_hopper_execute_under_pushes_of_an_sst_plan_of_least_energy_gives_its_ad
     assert plan["found"], plan["status"]
     pushed = run("execute", "--plan", plan["id"], "--trials", 1, "--hold", 0, "--plant", "fast", "--push-sigma", 0.1,
                  "--db", url)
-    assert pushed.exit_code == 0 and f"advice: {NOT_FOR_PUSHES}" in pushed.stdout, pushed.output
+    # trial defect (issue 32): the CLI's advice said REST's "margin": true; it names the flag (REST keeps the field)
+    assert pushed.exit_code == 0 and f"advice: {cli_advice(NOT_FOR_PUSHES)}" in pushed.stdout, pushed.output
+    assert "plan again with --margin (sst" in pushed.stdout and '"margin"' not in pushed.stdout
     still = run("execute", "--plan", plan["id"], "--trials", 1, "--hold", 0, "--plant", "fast", "--db", url)
     assert still.exit_code == 0 and "advice:" not in still.stdout  # no pushes: nothing to say
 
@@ -156,3 +159,36 @@ def test_hopper_execute_refuses_a_trial_it_will_not_run_before_running_any(db, r
         assert res.exit_code == 2 and f"--trial {index}: the execution runs 2 trials" in res.stderr, res.output
     assert con.execute("SELECT count(*) FROM executions").fetchone()[0] == before  # nothing ran, nothing stored
     assert not (tmp_path / "x.gif").exists()
+
+
+def test_a_plans_advice_names_the_cli_flags(db, run):
+    # trial defect (issue 32): the advice shown by the CLI named REST fields ("margin", "clearance")
+    res = run("plan", "--from", "6.9,1.5", "--to", "5,1.5", "--planner", "rrt-robust", "--max-nodes", 50, "--no-verify",
+              "--db", f"sqlite:///{db}")
+    assert res.exit_code == 0, res.output
+    advice = " ".join(res.stdout.split()).partition("advice: ")[2]
+    assert advice.startswith("the start lies within the margin"), res.stdout
+    assert "sst's with --margin, or the --clearance asked for" in advice and "a smaller --clearance (0 keeps none)" in \
+        advice and '"' not in advice
+    js = json.loads(run("plan", "--from", "6.9,1.5", "--to", "5,1.5", "--planner", "rrt-robust", "--max-nodes", 50,
+                        "--no-verify", "--db", f"sqlite:///{db}", "--json").stdout)
+    assert '"margin": true' in js["advice"] and "--" not in js["advice"]  # JSON: the answer as REST gives it
+
+
+def test_flag_named_says_a_quoted_field_and_its_value_as_the_flag():
+    from service.cli.common import flag_named
+
+    flags = {"margin": "--margin", "funnels": "--funnels", "terrain": "--terrain", "clearance": "--clearance"}
+    for msg, said in [('plan with "margin": true or not', "plan with --margin or not"),
+                      ('or plan with "funnels": "assumed"', "or plan with --funnels assumed"),
+                      ('a smaller "clearance" (0 keeps none)', "a smaller --clearance (0 keeps none)"),
+                      ('"clearance": 0.5, then', "--clearance 0.5, then"),
+                      ('with "terrain": start is [X, xdot, Y]', "with --terrain: start is [X, xdot, Y]"),
+                      ('give "segments"', 'give "segments"')]:  # a field without a flag: as it was
+        assert flag_named(msg, flags) == said, msg
+
+
+def test_a_policy_without_verified_funnels_is_told_the_funnels_flag(db, run):
+    # the use case's message names REST's "funnels": "assumed"; the CLI says its flag
+    res = run("plan", "--from", "2,1.3", "--to", "5,1.3", "--funnels", "verified", "--db", f"sqlite:///{db}")
+    assert res.exit_code == 1 and "or plan with --funnels assumed" in res.output and '"' not in res.output, res.output

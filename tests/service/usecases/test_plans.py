@@ -105,6 +105,7 @@ def test_a_plan_not_found_from_inside_the_margin_says_so_and_keeps_saying_it(ctx
     out = plans.make_plan(ctx, near_edge)
     assert not out.found and out.advice is not None
     assert "the start lies within the margin" in out.advice and '"clearance"' in out.advice
+    assert '"margin": true' in out.advice and "--" not in out.advice  # REST's fields (the CLI says its flags)
     assert plans.get_plan(ctx, out.id).advice == out.advice  # stored with the plan, read back
     # the same start without a margin: no such advice (found or not, nothing about a margin)
     free = plans.make_plan(ctx, plans.plan_request(start=(6.9, 1.5), goal=(5.0, 1.5), planner="rrt-goal",
