@@ -33,6 +33,7 @@ RobotFilter = Annotated[robots.RobotName | None, Query()]
 
 TEMPLATES = Jinja2Templates(directory=Path(__file__).parent / "templates")  # autoescape on (.html)
 # JSON shown as text (escaped like any other text); |tojson is for data handed to the page's script
+TEMPLATES.env.filters["failure"] = executions.failure_label  # a summary's failures key as people read it (hit_ground)
 TEMPLATES.env.filters["pretty"] = lambda v: json.dumps(v, indent=2, sort_keys=True, ensure_ascii=False)
 #: No script, style, image or connection from another origin; no inline script (an injected <script> is inert).
 CSP = ("default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; "

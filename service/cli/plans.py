@@ -183,7 +183,7 @@ def register(cli: click.Group) -> None:
               [(f"{100 * s.success_rate:.1f} %", f"{100 * s.success_after_hold_rate:.1f} %", f"{s.median_steps:g}",
                 f"{s.largest_v:.3g}" if s.largest_v is not None else "-", f"{s.mean_replans:.2f}",
                 f"{s.solve_ms_median:.2f} / {s.solve_ms_p99:.2f}" if s.solve_ms_median is not None else "-",
-                ", ".join(f"{k}: {v}" for k, v in s.failures.items()) or "-")])
+                executions.failures_described(s.failures) or "-")])
         if ex.advice:
             click.echo(f"advice: {cli_advice(ex.advice)}")
 

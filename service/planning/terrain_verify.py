@@ -54,7 +54,7 @@ def verify_terrain_plan(result, start, goal, terrain: Terrain, *, goal_x: float 
     for k, st in enumerate(result.steps, 1):
         out = plant.propagate(x, st.control)
         if not out.ok:
-            return Verification(verified=False, reason=f"step from {list(x)} failed: {out.kind}: {out.reason}")
+            return Verification(verified=False, reason=f"step from {list(x)} failed: {out.reason}")
         why = outside_box(k, (x[1], out.descent.relative_y), out.step.next_state, robot)
         if why:
             return Verification(verified=False, reason=why, final_state=out.step.next_state)

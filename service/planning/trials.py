@@ -62,6 +62,31 @@ class ExecutionSummary(BaseModel):
     fallback_steps: int = Field(0, description="steps where no control met the decay bound (online)")
 
 
+#: A summary's failures key as people read it (the CLI's and the pages' summaries; JSON keeps the key): a terrain
+#: step's kind (workers.model.terrain_step: tripped, missed, off the end, a flat StepStatus's name) read as
+#: identifiers (hit_ground) beside the others' phrases.
+FAILURE_LABELS = {
+    "tripped": "tripped on a riser",
+    "missed": "missed the ground over a gap",
+    "off the end": "ran off the terrain's end",
+    "apex_below_touchdown": "apex below the touchdown height",
+    "hit_ground": "the body hit the ground",
+    "no_midstance": "no mid-stance",
+    "no_takeoff": "no take-off",
+    "no_upward_velocity": "took off without upward velocity",
+}
+
+
+def failure_label(key: str) -> str:
+    """A failures key as people read it; the phrases (pushed out of the valid states, step limit, ...) as they are."""
+    return FAILURE_LABELS.get(key, key)
+
+
+def failures_described(failures: dict[str, int]) -> str:
+    """A summary's failures as one line for people ("the body hit the ground: 2, ..."); "" for none."""
+    return ", ".join(f"{failure_label(k)}: {n}" for k, n in failures.items())
+
+
 def push_of(rng: np.random.Generator, sigma: float, lyapunov: OrbitalLyapunov) -> tuple[float, float]:
     """delta = sigma (s1 xi1, s2 xi2), xi ~ N(0, I): sigma in ellipse units (the robot's: its lyapunov's s1, s2)."""
     xi = rng.standard_normal(2)

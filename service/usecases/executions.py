@@ -27,6 +27,7 @@ from service.planning.controllers import (CONTROLLER_ALIASES, CONTROLLERS, TERRA
 from service.planning.execution import PLANTS, ExecutionSummary, Executor, Plant, Trial
 from service.planning.planners import PlannerConfig
 from service.planning.result import PlanResult
+from service.planning.trials import failure_label, failures_described  # noqa: F401 (the adapters' labels of failures)
 from service.provenance import provenance
 from service.usecases.context import Context
 from service.usecases.errors import Abandoned, Conflict, InvalidRequest, NotFound

@@ -7,6 +7,7 @@ import pytest
 from service.planning.controllers import make_controller, make_terrain_controller
 from service.planning.execution import Executor, Plant
 from service.planning.result import PlanResult, PlanStep
+from service.planning.terrain_verify import verify_terrain_plan
 from workers.control_laws import make_law
 from workers.model import terrain_courses as tc
 from workers.model.terrain import Terrain, flat
@@ -81,6 +82,10 @@ def test_a_trip_a_miss_or_the_courses_end_ends_a_trial_with_the_descents_reason(
         t = trials[0]
         assert t.failure == kind and t.steps == 1 and t.reason == f"step 1 failed: {kind}: " + t.reason.split(": ", 2)[2]
         assert t.records[0].foothold is None and t.records[0].next_state is None and t.end_x == 0.0
+        # a plan's re-simulation says it once, as the trial does (it read "failed: tripped: tripped: the toe ...")
+        why = verify_terrain_plan(plan, (0.0, *START), GOAL, terrain, propagator=make_terrain_propagator(terrain,
+                                                                                                         "fast")).reason
+        assert why == f"step from [0.0, 2.0, 1.3] failed: {t.reason.split(': ', 1)[1]}", why
 
 
 def test_success_is_the_goal_gait_beyond_the_goal_position_on_a_course():
@@ -173,3 +178,16 @@ def test_a_terrain_law_is_told_the_plans_next_fixed_point(plan):
     t = ex.trial(0, 0)
     assert [r.phase for r in t.records][:2] == ["plan", "plan"] and len(seen) == t.steps
     assert seen[:2] == [((2.5, 1.3), GOAL), (GOAL, GOAL)] and all(s == (GOAL, None) for s in seen[2:])
+
+
+def test_every_way_a_terrain_step_fails_has_a_label_people_read():
+    # trial defect (issue 32): `hopper execute` on a terrain listed "hit_ground" among its failures, an identifier
+    from service.planning.trials import FAILURE_LABELS, failures_described
+    from workers.model.descent import DescentStatus
+    from workers.model.status import StepStatus
+    from workers.model.terrain_step import _kind
+
+    kinds = {_kind(d, int(s)) for d in DescentStatus for s in StepStatus} - {"ok"}
+    assert kinds <= set(FAILURE_LABELS) and not any("_" in FAILURE_LABELS[k] for k in kinds)
+    assert failures_described({"hit_ground": 2, "pushed out of the valid states": 1}) == \
+        "the body hit the ground: 2, pushed out of the valid states: 1"  # a phrase already: as it is

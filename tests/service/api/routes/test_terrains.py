@@ -92,6 +92,9 @@ def test_a_terrain_plan_executed_over_rest(client, trained):
     blind = client.post(f"/plans/{plan['id']}/executions", json={"trials": 3, "plant": "fast", "push_sigma": 0.3})
     assert blind.status_code == 201 and blind.json()["summary"]["failures"] == {"tripped": 3}
     assert {x["failure"] for x in blind.json()["trials"]} == {"tripped"}
+    # the pages say a failure as people read it; the JSON keeps its key (above)
+    page = client.get(f"/ui/executions/{blind.json()['id']}").text
+    assert "tripped on a riser: 3" in page and "tripped on a riser: 3" in client.get("/ui/executions").text
     flat = client.post("/plan", json={"start": [2.0, 1.3], "goal": [3.0, 1.3], "seed": 1}).json()
     for name in ("nmpc", "online-foothold"):
         r = client.post(f"/plans/{flat['id']}/executions", json={"trials": 1, "controller": name})
