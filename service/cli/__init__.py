@@ -1,8 +1,8 @@
 """The `hopper` command: parses flags into Settings and request models, calls a use case, renders.
 
-One module per topic (model, db, jobs, policy, plans, robots, serve, terrains) plus the rendering. A command
-imports its own topic's module only (COMMANDS): `hopper optimise`, which hands its job to a runner, loads neither
-the planning layer nor the policy's code; heavy imports (ray, torch, fastapi) happen inside the commands that
+One module per topic (model, db, jobs, policy, plans, logged_plans, robots, serve, terrains) plus the rendering. A
+command imports its own topic's module only (COMMANDS): `hopper optimise`, which hands its job to a runner, loads
+neither the planning layer nor the policy's code; heavy imports (ray, torch, fastapi) happen inside the commands that
 need them. `hopper --help` lists every command, and so imports every topic.
 """
 
@@ -19,7 +19,8 @@ from service.cli.common import HopperGroup
 COMMANDS = {
     "limit-cycle": "model", "simulate": "model", "db": "db", "jobs": "jobs", "optimise": "jobs",
     "policies": "policy", "predict": "policy", "train": "policy", "validate": "policy",
-    "benchmark": "plans", "execute": "plans", "plan": "plans", "scenarios": "plans", "robots": "robots",
+    "benchmark": "plans", "execute": "plans", "plan": "plans", "plans": "logged_plans", "scenarios": "plans",
+    "robots": "robots",
     "runner": "serve", "serve": "serve", "terrains": "terrains",
 }
 

@@ -255,6 +255,11 @@ def terrain_id_of(ctx: Context, ref: str | None) -> int | None:
     return _record(ctx, int(ref) if ref.isdigit() else ref).id
 
 
+def terrain_names(ctx: Context, ids) -> dict[int, str | None]:
+    """Terrain row id -> name (None: unnamed), for the ids a listing's rows name (beside their terrain_id)."""
+    return {i: rec.name for i in ids if (rec := ctx.store.terrains.get_id(i)) is not None}
+
+
 def show_terrain(ctx: Context, ref: int | str) -> TerrainView:
     """A stored terrain by its id or its name."""
     rec = _record(ctx, ref)
