@@ -162,6 +162,7 @@ class Plan(Base):
     # a terrain plan's start X ([X, xdot, Y]) and goal_x (migration 0015; NULL on flat ground)
     start_x: Mapped[float | None] = mapped_column(Float)
     goal_x: Mapped[float | None] = mapped_column(Float)
+    elapsed_ms: Mapped[float | None] = mapped_column(Float)  # its planning time, the result's (migration 0017)
     planner: Mapped[str | None] = mapped_column(String(32))
     anonymous: Mapped[bool] = mapped_column(Boolean, default=True, server_default=true())  # made without the token
     payload_bytes: Mapped[int] = mapped_column(Integer, default=0, server_default="0")  # request + result as stored

@@ -171,6 +171,7 @@ class PlanRecord(Record):
     terrain_id: int | None = None  # the terrain it was planned on; None: flat (migration 0013)
     start_x: float | None = None  # a terrain plan's start X and goal_x; None on flat ground (migration 0015)
     goal_x: float | None = None
+    elapsed_ms: float | None = None  # its planning time (ms), the result's (migration 0017)
 
     @property
     def start(self) -> tuple[float, float] | None:

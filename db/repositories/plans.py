@@ -46,7 +46,7 @@ class PlanRepository(Repository):
                       start_y=start[1], goal_xdot=goal[0], goal_y=goal[1], planner=request.get("planner"),
                       anonymous=anonymous, created_at=utcnow(), payload_bytes=payload_bytes(request, result),
                       robot_id=robot_id, terrain_id=terrain_id, start_x=given[0] if len(given) == 3 else None,
-                      goal_x=request.get("goal_x"))
+                      goal_x=request.get("goal_x"), elapsed_ms=result.get("elapsed_ms"))
         every = prune_every(keep_anonymous if keep_anonymous is not None else 10_000)
 
         def fn(s):

@@ -47,9 +47,10 @@ def register(cli: click.Group) -> None:
         grounds = terrain_names(ctx, {p.terrain_id for p in page.items if p.terrain_id is not None})
         shown = f"{len(page.items)} of {page.total}" if len(page.items) < page.total else f"{page.total}"
         table(f"plans ({shown}; newest first; one in full: hopper plans show ID)",
-              ("id", "created", "robot", "terrain", "planner", "status", "steps"),
+              ("id", "created", "robot", "terrain", "planner", "status", "steps", "elapsed ms"),
               [(p.id, when(p.created_at), robots.get(p.robot_id, p.robot_id), _terrain(p, grounds), p.planner or "-",
-                p.status, p.n_steps) for p in page.items], justify="left")
+                p.status, p.n_steps, f"{p.elapsed_ms:.1f}" if p.elapsed_ms is not None else "-")
+               for p in page.items], justify="left")
 
     @plans_group.command("show", short_help="Show one logged plan, as hopper plan printed it.")
     @click.argument("plan_id", type=click.IntRange(min=1), metavar="ID")

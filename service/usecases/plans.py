@@ -83,7 +83,9 @@ PlanSummary = view_of(PlanRecord, "PlanSummary", doc="A logged plan: its outcome
                       start_x=(float | None, Field(None, description="a terrain plan's start X (m); null on flat "
                                                    "ground")),
                       goal_x=(float | None, Field(None, description="a terrain plan's goal_x (m): its goal gait "
-                                                  "reached beyond it; null when none")))
+                                                  "reached beyond it; null when none")),
+                      elapsed_ms=(float | None, Field(None, description="its planning time (ms), the plan's "
+                                                      "elapsed_ms")))
 
 
 class PlansQuery(PageQuery):

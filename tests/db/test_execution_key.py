@@ -75,7 +75,7 @@ def test_0010_keys_the_executions_of_old_execute_jobs_and_goes_back(db_url):
                        "created_at, updated_at) VALUES (1, 'execute', 'completed', '{}', 1, 1, 0, :r, :t, :t), "
                        "(2, 'execute', 'cancelled', '{}', 1, 0, 0, NULL, :t, :t)"),
                   {"r": '{"execution_id": 1}', "t": "2026-12-16 10:00:00"})
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     assert _executions(store, 1) == [(1, 1), (2, None)]
     assert store.executions.get(1).job_id == 1 and store.jobs.require(1).result == {"execution_id": 1}
     # the old job's driver run again stores nothing: its execution is found by its key

@@ -41,7 +41,7 @@ def test_0003_keeps_every_value_under_its_new_name_and_goes_back(db_url):
     upgrade(engine, "0002")
     _rows_under_0002(engine)
 
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     assert {"n_infeasible"} <= _columns(engine, "jobs") and "n_failed" not in _columns(engine, "jobs")
     assert "cycle_mcot" in _columns(engine, "fixed_points") and "step_mcot" in _columns(engine, "samples")
     assert {"train_job_id", "trained_on"} <= _columns(engine, "policies")
@@ -80,7 +80,7 @@ def test_0004_fills_the_plan_log_columns_from_each_request_and_goes_back(db_url)
         c.execute(text("INSERT INTO plans (id, created_at, policy_id, found, status, n_steps, request, result) "
                        "VALUES (1, :t, NULL, :f, 'found', 3, :r, '{}')"),
                   {"t": "2026-12-14 10:00:00", "f": True, "r": json.dumps(request)})
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     p = store.plans.get(1)
     assert (p.start, p.goal, p.planner, p.anonymous) == ((2.0, 1.3), (5.0, 1.3), "rrt-robust", True)
     assert p.request == request and store.plans.list()[0].request is None  # a listing reads no JSON
@@ -101,7 +101,7 @@ def test_0006_and_0007_keep_a_0005_job_and_add_provenance_and_benchmarks_then_go
                        "updated_at) VALUES ('optimise', 'completed', '{}', 2, 2, 0, :t, :t)"),
                   {"t": "2026-12-15 10:00:00"})
         old = c.execute(text("SELECT id FROM jobs")).scalar()
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     assert store.jobs.get(old).provenance is None  # a job from before 0006: nothing recorded, nothing made up
     j = store.jobs.create(kind="optimise", parameters={}, provenance={"version": "9.9", "host": "h"})
     assert store.jobs.get(j.id).provenance == {"version": "9.9", "host": "h"}

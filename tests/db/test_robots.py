@@ -52,7 +52,7 @@ def test_0012_gives_every_stored_row_the_paper_robot_and_goes_back(db_url):
     engine = store.engine
     upgrade(engine, "0011")
     _rows_under_0011(engine)
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
 
     assert [r.name for r in store.robots.list()] == ["paper"] and store.robots.get("paper").id == PAPER_ROBOT_ID
     with engine.connect() as c:
@@ -78,7 +78,7 @@ def test_0012_gives_every_stored_row_the_paper_robot_and_goes_back(db_url):
     assert fp != 1
     with pytest.raises(RuntimeError, match="hold rows of robots other than paper"):
         downgrade(engine, "0011")  # 0011 has no robots: the row would silently become the paper's
-    assert current_revision(engine) == "0016"
+    assert current_revision(engine) == "0017"
     with engine.begin() as c:
         c.execute(text("DELETE FROM fixed_points WHERE id = :i"), {"i": fp})
 

@@ -34,7 +34,7 @@ def test_0014_goes_back_and_up_and_a_cycle_stored_before_it_has_no_method(db_url
     from db.store import Store
 
     store = Store(db_url)
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     fp = store.fixed_points.upsert(xdot=3.0, y=1.5, theta_star=0.227, cycle_mcot=0.6, params={"m": 80.0},
                                    cycle_version="m/1")
     store.runners.beat("runner a/1")
@@ -44,7 +44,7 @@ def test_0014_goes_back_and_up_and_a_cycle_stored_before_it_has_no_method(db_url
     assert "cycle_version" not in {c["name"] for c in insp.get_columns("fixed_points")}
     with store.engine.connect() as c:  # the view that reads fixed_points still reads it
         assert c.execute(text("SELECT count(*) FROM optimisation_table")).scalar() == 0
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     row = store.fixed_points.get(fp)
     assert (row.theta_star, row.cycle_version) == (0.227, None)  # kept, and never read as the current method's
     assert store.fixed_points.stored_cycles([(3.0, 1.5)], params={"m": 80.0}, robot_id=1, cycle_version="m/1") == {}

@@ -124,7 +124,7 @@ def test_0009_weighs_the_plans_already_logged_and_goes_back(db_url):
                        "VALUES (1, :t, :f, 'found', 3, :r, :res, :a)"),
                   {"t": "2026-12-16 10:00:00", "f": True, "a": True, "r": json.dumps(REQUEST),
                    "res": json.dumps(result)})
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     stored = store.plans.get(1)
     with store.engine.connect() as c:
         weighed = c.execute(text("SELECT payload_bytes FROM plans WHERE id = 1")).scalar_one()

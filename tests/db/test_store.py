@@ -22,7 +22,7 @@ def _row(i, **over):
 
 
 def test_migrations_from_empty(store):
-    assert current_revision(store.engine) == head_revision(store.engine) == "0016"
+    assert current_revision(store.engine) == head_revision(store.engine) == "0017"
     insp = inspect(store.engine)
     assert {"jobs", "fixed_points", "samples", "policies", "plans", "executions"} <= set(insp.get_table_names())
     assert "optimisation_table" in insp.get_view_names()
@@ -99,7 +99,7 @@ def test_creating_a_store_opens_nothing_and_migration_is_explicit(pg_database):
     s = Store(pg_database)  # no connection, no schema yet
     with pytest.raises(NotMigrated, match="not migrated: run `hopper db upgrade"):
         s.require_migrated()
-    assert s.migrate() == "0016"
+    assert s.migrate() == "0017"
     s.require_migrated()
     s.close()
 

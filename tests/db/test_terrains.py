@@ -90,12 +90,32 @@ def test_0015_fills_a_terrain_plans_start_x_and_goal_x_and_goes_back(db_url):
             c.execute(text("INSERT INTO plans (id, created_at, found, status, n_steps, request, result, terrain_id) "
                            "VALUES (:id, '2026-12-18 10:00:00', false, 'no_path', 0, :r, '{}', :t)"),
                       {"id": pid, "r": json.dumps(request), "t": terrain_id})
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     assert {p.id: (p.start_x, p.goal_x) for p in store.plans.list()} == {1: (None, None), 2: (0.5, 4.0),
                                                                            3: (1.5, None)}
     downgrade(store.engine, "0014")
     upgrade(store.engine, "0015")
-    assert store.plans.get(2).start_x == 0.5
+    with store.engine.connect() as c:  # (the store's reads are the head's: a later column is not here yet)
+        assert c.execute(text("SELECT start_x FROM plans WHERE id = 2")).scalar() == 0.5
+    store.close()
+
+
+def test_0017_fills_each_plans_elapsed_ms_from_its_result_and_goes_back(db_url):
+    # `hopper plans list` shows each plan's planning time: a column, as a listing reads no JSON
+    store = Store(db_url)
+    upgrade(store.engine, "0016")
+    with store.engine.begin() as c:
+        for pid, result in ((101, {"found": True, "elapsed_ms": 12.5}), (102, {})):  # (ids past the new plan's)
+            c.execute(text("INSERT INTO plans (id, created_at, found, status, n_steps, request, result) "
+                           "VALUES (:id, '2026-12-18 10:00:00', false, 'no_path', 0, '{}', :r)"),
+                      {"id": pid, "r": json.dumps(result)})
+    assert store.migrate() == "0017"
+    assert {p.id: p.elapsed_ms for p in store.plans.list()} == {101: 12.5, 102: None}
+    pid = store.plans.add(request={}, result={"found": False, "elapsed_ms": 3.25}, policy_id=None)
+    assert next(p for p in store.plans.list() if p.id == pid).elapsed_ms == 3.25  # a new plan's, from its result
+    downgrade(store.engine, "0016")
+    upgrade(store.engine, "0017")
+    assert store.plans.get(101).elapsed_ms == 12.5 and store.plans.get(pid).elapsed_ms == 3.25
     store.close()
 
 
@@ -105,7 +125,7 @@ def test_0013_goes_back_and_up(db_url):
     with store.engine.begin() as c:
         c.execute(text("INSERT INTO plans (id, created_at, found, status, n_steps, request, result) "
                        "VALUES (1, '2026-12-17 10:00:00', false, 'no_path', 0, '{}', '{}')"))
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     assert store.plans.get(1).terrain_id is None and store.terrains.get("flat").id == 1
     downgrade(store.engine, "0012")
     with store.engine.connect() as c:
@@ -113,7 +133,7 @@ def test_0013_goes_back_and_up(db_url):
             {r[0] for r in c.execute(text("SELECT column_name FROM information_schema.columns WHERE table_name = 'plans' "
                                           "AND table_schema = current_schema()"))}
     assert "terrain_id" not in cols and "robot_id" in cols
-    assert store.migrate() == "0016" and store.plans.get(1) is not None
+    assert store.migrate() == "0017" and store.plans.get(1) is not None
 
 
 def test_a_terrain_is_deleted_only_when_nothing_ran_on_it(store):
@@ -186,7 +206,7 @@ def test_0016_merges_unnamed_rows_of_one_key_into_the_lowest_id_and_goes_back(db
                            "'feedback', 1, 1.0, '{}', '{}', '[]', :t)"), {"e": eid, "p": pid, "t": tid})
         if store.dialect == "postgresql":  # ids were given: the sequence must not hand them out again
             c.execute(text("SELECT setval(pg_get_serial_sequence('terrains', 'id'), 6)"))
-    assert store.migrate() == "0016"
+    assert store.migrate() == "0017"
     assert [(t.id, t.name) for t in store.terrains.list()] == [(1, "flat"), (2, None), (5, "five"), (6, None)]
     assert {p: store.plans.get(p).terrain_id for p in range(1, 6)} == {1: 2, 2: 2, 3: 6, 4: None, 5: 5}
     assert {e: store.executions.get(e).terrain_id for e in range(1, 4)} == {1: 2, 2: 2, 3: 6}
@@ -194,5 +214,5 @@ def test_0016_merges_unnamed_rows_of_one_key_into_the_lowest_id_and_goes_back(db
     assert store.terrains.inline(dup).id == 5 and store.terrains.add(dup).id == 2  # the named first; unnamed: 2
     downgrade(store.engine, "0015")
     assert store.terrains.add(dup).id not in (2, 5)  # no unique key below 0016: a second unnamed row
-    assert store.migrate() == "0016" and store.terrains.count() == 4  # merged again
+    assert store.migrate() == "0017" and store.terrains.count() == 4  # merged again
     store.close()

@@ -54,11 +54,14 @@ def test_plans_list_and_show(db, run, tmp_path):
     assert ids == [3, 2, 1] and "plans (3; newest first" in listed.output  # newest first
     header = [c.strip() for c in next(line for line in listed.output.splitlines() if line.startswith("┃")).strip(
         "┃").split("┃")]
-    assert header == ["id", "created", "robot", "terrain", "planner", "status", "steps"]
+    assert header == ["id", "created", "robot", "terrain", "planner", "status", "steps", "elapsed ms"]
     stairs_id = json.loads(run("terrains", "show", "stairs", "--db", db, "--json").stdout)["id"]
     assert [r[2:4] for r in rows] == [["paper", f"{stairs_id} stairs"], ["paper", str(stairs_id - 1)],
                                       ["paper", "flat"]]  # the file's terrain: stored unnamed, by its id
     assert all(r[4] == "rrt-goal" and r[5] == "found" and int(r[6]) > 0 for r in rows), rows
+    # each plan's planning time, as its own answer gave it (a column: the listing reads no JSON)
+    made_ms = [json.loads(run("plans", "show", i, "--db", db, "--json").stdout)["elapsed_ms"] for i in ids]
+    assert [r[7] for r in rows] == [f"{ms:.1f}" for ms in made_ms]
     # --limit, --json: the use case's page, as GET /plans answers it
     assert [int(r[0]) for r in _rows(run("plans", "list", "--limit", 1, "--db", db).output)] == [3]
     page = json.loads(run("plans", "list", "--limit", 2, "--db", db, "--json").stdout)

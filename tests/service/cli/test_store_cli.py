@@ -44,7 +44,7 @@ def test_optimise_then_inspect(tmp_path, run, ray_cluster):
     n, feas = con.execute("SELECT count(*), sum(feasible) FROM optimisation_table WHERE job_id = ?", (job_id,)).fetchone()
     assert (n, feas) == (8, 8)
     stats = json.loads(run("db", "stats", "--db", db, "--json").stdout)
-    assert stats["samples"] == 8 and stats["revision"] == "0016"
+    assert stats["samples"] == 8 and stats["revision"] == "0017"
     # resuming a finished job recomputes nothing
     again = json.loads(run("optimise", "--resume", job_id, "--db", db, "--json").stdout)
     assert again["job"]["n_done"] == 8

@@ -29,7 +29,7 @@ def test_health_reads_no_table_and_stats_count_them(client):
         event.remove(store.engine, "before_cursor_execute", statement)
         event.remove(store.engine.pool, "checkout", checkout)
     assert r.status_code == 200 and r.json() == {"status": "ok", "version": __version__,
-                                                 "database": store.dialect, "revision": "0016"}
+                                                 "database": store.dialect, "revision": "0017"}
     st = client.get("/stats").json()
     assert st["samples"] == 735 and st["feasible_samples"] == 668 and st["jobs_by_status"] == {"completed": 1}
     assert "url" not in st and st["latest_policy_id"] is None
