@@ -8,6 +8,7 @@ import click
 
 from service.cli.common import (
     build,
+    cli_advice,
     flag_named,
     db_option,
     json_option,
@@ -17,10 +18,10 @@ from service.cli.common import (
     policy_option,
     policy_ref,
 )
-from service.cli.render import echo_budget, echo_json, table, write_bytes
+from service.cli.render import echo_budget, echo_json, table, timing, write_bytes
 from service.cli.robots import robot_option
 from service.cli.terrains import parse_apex, print_terrain_plan, terrain_ref
-from service.usecases.errors import InvalidRequest, NotFound, WorkFailed
+from service.usecases.errors import Conflict, InvalidRequest, NotFound, WorkFailed
 from service.usecases import executions, plans, scenarios
 from service.usecases.plans import PlannerName
 from workers.model import terrain_courses
@@ -33,7 +34,7 @@ def print_plan(p: plans.PlanOutcome) -> None:
     s, g = p.request["start"], p.request["goal"]
     energy = f", {p.energy_j / 1000:.2f} kJ over {p.distance_m:.2f} m" if p.energy_j is not None else ""
     table(f"plan {p.id}: ({s[0]:g}, {s[1]:g}) -> ({g[0]:g}, {g[1]:g}): {p.status}, {p.n_steps} steps{energy}, "
-          f"tree {p.tree_size}, {p.elapsed_ms:.1f} ms, policy {p.policy_id}",
+          f"tree {p.tree_size}, {timing(p)}, policy {p.policy_id}",
           ("step", "state", "fixed point", "θ", "P_c", "P_r", "next state", "V next", "V goal", "MCOT", "energy J"),
           [(i, "({:.3f}, {:.3f})".format(*st.state),
             "({:.3f}, {:.3f})".format(*st.fixed_point) + ("*" if st.extrapolated else ""),
@@ -60,7 +61,7 @@ def print_plan(p: plans.PlanOutcome) -> None:
                    f"from the goal, {c.n_steps} steps")
     echo_budget(p)
     if p.advice:
-        click.echo(f"advice: {p.advice}")
+        click.echo(f"advice: {cli_advice(p.advice)}")
 
 
 def register(cli: click.Group) -> None:
@@ -96,7 +97,7 @@ def register(cli: click.Group) -> None:
              funnels, terrain, goal_x, policy, db_url, no_verify, plot_path, as_json) -> None:
         """Plan a gait transition without a server (the paper's Algorithm 1 on the latest policy)."""
         first = parse_apex(start, "--from") if terrain is not None else parse_pair(start, "--from")
-        flags = {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x"}
+        flags = {**PLAN_FLAGS, "terrain": "--terrain", "goal_x": "--goal-x", "funnels": "--funnels"}
         req = build(plans.plan_request, flags, robot=robot,
                     terrain=terrain_ref(terrain), goal_x=goal_x, start=first, goal=parse_pair(goal, "--to"),
                     seed=seed, max_nodes=max_nodes, planner=planner, time_budget_ms=time_budget_ms,
@@ -106,7 +107,7 @@ def register(cli: click.Group) -> None:
         ctx = open_ctx(db_url)
         try:
             out = plans.make_plan(ctx, req)
-        except (InvalidRequest, NotFound) as exc:  # the use case's messages name REST fields: say the flags
+        except (InvalidRequest, NotFound, Conflict) as exc:  # the use case's messages name REST fields: say the flags
             raise type(exc)(flag_named(str(exc), flags)) from None
         if plot_path:
             write_bytes(plot_path, plans.plan_figure(ctx, out.id))
@@ -163,7 +164,7 @@ def register(cli: click.Group) -> None:
             planned = plans.make_plan(ctx, preq)
             if not planned.found:
                 raise WorkFailed(f"plan {planned.id} found no path ({planned.status}): nothing to execute"
-                                 + (f"; {planned.advice}" if planned.advice else ""))
+                                 + (f"; {cli_advice(planned.advice)}" if planned.advice else ""))
             plan_id = planned.id
             click.echo(f"plan {plan_id}: {planned.n_steps} steps ({planned.planner})", err=True)
         ex = executions.execute_plan(ctx, plan_id, req)
@@ -182,9 +183,9 @@ def register(cli: click.Group) -> None:
               [(f"{100 * s.success_rate:.1f} %", f"{100 * s.success_after_hold_rate:.1f} %", f"{s.median_steps:g}",
                 f"{s.largest_v:.3g}" if s.largest_v is not None else "-", f"{s.mean_replans:.2f}",
                 f"{s.solve_ms_median:.2f} / {s.solve_ms_p99:.2f}" if s.solve_ms_median is not None else "-",
-                ", ".join(f"{k}: {v}" for k, v in s.failures.items()) or "-")])
+                executions.failures_described(s.failures) or "-")])
         if ex.advice:
-            click.echo(f"advice: {ex.advice}")
+            click.echo(f"advice: {cli_advice(ex.advice)}")
 
     @cli.command("scenarios", short_help="Plan the paper's four scenarios of Figs. 6 and 7.")
     @robot_option

@@ -9,8 +9,8 @@ import re
 
 import click
 
-from service.cli.common import build, db_option, flag_named, json_option, open_ctx
-from service.cli.render import echo_budget, echo_json, table, when
+from service.cli.common import build, cli_advice, db_option, flag_named, json_option, open_ctx
+from service.cli.render import echo_budget, echo_json, table, timing, when
 from service.usecases import terrain_presets, terrains
 from service.usecases.errors import Conflict, InvalidRequest
 from service.usecases.fields import PageQuery
@@ -86,7 +86,7 @@ def print_terrain_plan(p) -> None:
     energy = f", {p.energy_j / 1000:.2f} kJ over {p.distance_m:.2f} m" if p.energy_j is not None else ""
     table(f"plan {p.id} on terrain {p.terrain_id}{' ' + p.terrain if p.terrain else ''}: ({s[0]:g}, {s[1]:g}, "
           f"{s[2]:g}) -> ({g[0]:g}, {g[1]:g}){where}: {p.status}, {p.n_steps} steps{energy}, tree {p.tree_size}, "
-          f"{p.elapsed_ms:.1f} ms",
+          f"{timing(p)}",
           ("step", "apex X, xdot, Y", "θ", "P_c", "P_r", "foothold x, h", "next apex", "relative next", "V next",
            "V goal"),
           [(i, "({:.3f}, {:.3f}, {:.3f})".format(*st.state), f"{st.control[0]:.4f}", f"{st.control[1]:.0f}",
@@ -101,10 +101,10 @@ def print_terrain_plan(p) -> None:
         c = p.closest
         click.echo(f"{p.message}: closest node ({c.state[0]:.3f}, {c.state[1]:.3f}, {c.state[2]:.3f}) at "
                    f"V = {c.v_goal:.3f} from the goal gait, {c.n_steps} steps"
-                   + (f", {c.short_of_goal_x:.2f} m short of goal_x" if c.short_of_goal_x else ""))
+                   + (f", {c.short_of_goal_x:.2f} m short of --goal-x {p.goal_x:g}" if c.short_of_goal_x else ""))
     echo_budget(p)
     if p.advice:
-        click.echo(f"advice: {p.advice}")
+        click.echo(f"advice: {cli_advice(p.advice)}")
 
 
 def _print_terrain(t: terrains.TerrainView) -> None:
@@ -200,6 +200,11 @@ def register(cli: click.Group) -> None:
     @db_option
     @json_option
     def terrains_add(path, kind, seed, options, name, description, db_url, as_json) -> None:
+        # said by their flags before the file is read (the use case's message names the REST fields)
+        if path is not None and kind is not None:
+            raise InvalidRequest("give --file or --generate, not both")
+        if path is None and kind is None:
+            raise InvalidRequest("give --file FILE.json or --generate KIND")
         segments = None
         if path is not None:
             body = terrain_file(path, "--file", ADD_FILE_KEYS)

@@ -3,6 +3,7 @@ terrain's ground where the reference path puts it; a terrain from a file; the mi
 execution's failures by reason and its animation over the terrain (--animate)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -49,6 +50,10 @@ def test_plan_on_stairs_prints_footholds_that_are_on_the_ground(db, run):
             s["foothold"][1]
     table = run("plan", "--terrain", "stairs", "--from", "0,2,1.3", "--to", "3,1.3", "--goal-x", "5", "--db", db)
     assert table.exit_code == 0 and "foothold x, h" in table.output and "verified" in table.output
+    # trial defect (issue 32): a found plan's text gave no planning budget (its JSON's planning_budget_ms)
+    assert plan["planning_budget_ms"] is not None
+    assert re.search(r"found, [0-9]+ steps.* [0-9.]+ ms of a 1[78][0-9]{2} ms planning budget",
+                     " ".join(table.output.split())), table.output
     first = plan["steps"][0]["foothold"]
     assert f"({first[0]:.3f}, {first[1]:.3f})" in table.output
     listed = run("terrains", "list", "--db", db, "--json")
@@ -158,7 +163,8 @@ def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path)
     plan_id = json.loads(res.stdout)["id"]
     blind = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 3, "--push-sigma", 0.3, "--db", db)
     assert blind.exit_code == 0, blind.output
-    assert "tripped: 3" in blind.output and "0.0 %" in blind.output  # the terrain-blind policy trips on a riser
+    # the terrain-blind policy trips on a riser: said as people read it (the JSON keeps the key "tripped")
+    assert "tripped on a riser: 3" in blind.output and "0.0 %" in blind.output
     gif = tmp_path / "walk.gif"
     aware = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 2, "--controller", "online-foothold",
                 "--animate", gif, "--trial", 1, "--db", db, "--json")
@@ -232,3 +238,15 @@ def test_a_presets_name_is_bad_input_and_a_taken_name_a_conflict(run, tmp_path):
     assert run("terrains", "add", "--file", path, "--name", "mine", "--db", db).exit_code == 0
     taken = run("terrains", "add", "--file", path, "--name", "mine", "--db", db)  # what is stored decides: a conflict
     assert taken.exit_code == 1 and "exists already (hopper terrains list)" in taken.output, taken.output
+
+
+def test_terrains_add_names_its_flags_when_given_both_or_neither(run, tmp_path):
+    # trial defect (issue 32): both --file and --generate said "give the segments or generate", the REST fields
+    db = f"sqlite:///{tmp_path / 'h.db'}"
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps([[-2, 9, 0]]))
+    for args, phrase in [(("--file", path, "--generate", "stairs"), "error: give --file or --generate, not both"),
+                         ((), "error: give --file FILE.json or --generate KIND")]:
+        out = run("terrains", "add", *args, "--db", db)
+        assert out.exit_code == 2 and phrase in out.output and "segments" not in out.output, out.output
+    assert json.loads(run("terrains", "list", "--db", db, "--json").stdout)["total"] == 1  # flat alone: none stored
