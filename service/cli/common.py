@@ -69,7 +69,8 @@ def flag_named(msg: str, flags: dict[str, str]) -> str:
 
 #: The request fields a plan's advice names (stored, and answered by REST, as the body spells them): `hopper plan`'s.
 ADVICE_FLAGS = {"margin": "--margin", "clearance": "--clearance", "funnels": "--funnels", "planner": "--planner",
-                "objective": "--objective", "max_step_v": "--max-step-v", "goal_x": "--goal-x"}
+                "objective": "--objective", "max_step_v": "--max-step-v", "goal_x": "--goal-x",
+                "time_budget_ms": "--time-budget-ms", "max_nodes": "--max-nodes"}
 
 
 def cli_advice(text: str) -> str:

@@ -26,8 +26,8 @@ def test_a_tree_past_goal_x_without_the_goal_gait_is_told_to_put_goal_x_farther(
     assert not r.found and r.closest.short_of_goal_x == 0.0
     advice = unreached_advice(p, r, goal, FORCES)
     X, (xd, y) = r.closest.state[0], r.closest.relative_state
-    assert advice.startswith("the tree passed goal_x = 3 m") and f"X = {X:.2f} m" in advice
-    assert f"({xd:.2f}, {y:.2f})" in advice and "put goal_x farther ahead" in advice
+    assert advice.startswith('the tree passed X = 3 m ("goal_x")') and f"X = {X:.2f} m" in advice
+    assert f"({xd:.2f}, {y:.2f})" in advice and 'put "goal_x" farther ahead' in advice
     assert r.closest.v_goal > p.goal_v  # the node named is out of the goal region, as the advice says
 
 
