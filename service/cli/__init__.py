@@ -8,6 +8,7 @@ need them. `hopper --help` lists every command, and so imports every topic.
 
 from __future__ import annotations
 
+import gc
 import importlib
 
 import click
@@ -57,7 +58,13 @@ def cli() -> None:
 
 
 def main() -> None:
-    cli.main(prog_name="hopper")
+    try:
+        cli.main(prog_name="hopper")
+    finally:
+        # The interpreter's teardown collects every object the imports made (SQLAlchemy's, pydantic's, numpy's):
+        # 0.5-0.6 s of CPU after a handed job's last line was printed. Frozen objects are left to the exit
+        # instead; atexit handlers (Ray's shutdown, logging's flush) still run.
+        gc.freeze()
 
 
 __all__ = ["COMMANDS", "cli", "main"]
