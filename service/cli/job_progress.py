@@ -106,10 +106,20 @@ def _stalled(ctx, job, handed_at: float) -> str | None:
     if job.status == JobStatus.QUEUED and time.monotonic() - handed_at > CLAIM_SECONDS:
         if store.jobs.claim(job.id, runner=name):
             return f"no runner took job {job.id} in {CLAIM_SECONDS:g} s"
-    elif job.status == JobStatus.RUNNING and store.jobs.take_over(job.id, name,
-                                                                 silent_for=ctx.settings.stale_job_seconds):
+    elif (job.status == JobStatus.RUNNING and _silent(job, ctx.settings.stale_job_seconds)
+          and store.jobs.take_over(job.id, name, silent_for=ctx.settings.stale_job_seconds)):
         return f"job {job.id}'s driver has been silent for {ctx.settings.stale_job_seconds:g} s"
     return None
+
+
+def _silent(job, seconds: float) -> bool:
+    """The row just read says its driver has been silent for `seconds` (take_over's own test, on the same
+    clock): only then is the take-over tried, a write that was made on every read of the row before (10 a
+    second for the whole job)."""
+    from datetime import datetime, timedelta, timezone
+
+    last = job.heartbeat_at or job.updated_at
+    return last is None or last < datetime.now(timezone.utc) - timedelta(seconds=seconds)
 
 
 def follow_runner(ctx, job_id: int) -> bool:
