@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 from typing import Iterator
 
@@ -114,6 +116,44 @@ def downgrade(engine: Engine, revision: str) -> None:
     with _migrating(engine) as conn:
         cfg.attributes["connection"] = conn
         command.downgrade(cfg, revision)
+
+
+#: A migration file's `revision = "0016"` and `down_revision = "0015"` (or None) lines, as Alembic's own template
+#: writes them.
+_REVISION_LINE = re.compile(r"""^(down_revision|revision)\s*(?::[^=]*)?=\s*(None|"([^"]*)"|'([^']*)')\s*$""", re.M)
+
+
+@lru_cache(maxsize=1)
+def files_head() -> str | None:
+    """The head revision as the migration files say it (what Alembic's ScriptDirectory finds), read without
+    importing Alembic and executing every migration (0.2-0.5 s of a command's start); None when the files do
+    not name exactly one head plainly, and then Alembic is asked."""
+    revisions, downs = set(), set()
+    for path in (MIGRATIONS / "versions").glob("*.py"):
+        found = {}
+        for name, value, dq, sq in _REVISION_LINE.findall(path.read_text(encoding="utf-8")):
+            found.setdefault(name, None if value == "None" else (dq or sq))
+        if "revision" not in found or "down_revision" not in found or not found["revision"]:
+            return None  # a file in another form (a merge's tuple of down revisions, ...)
+        revisions.add(found["revision"])
+        if found["down_revision"] is not None:
+            downs.add(found["down_revision"])
+    heads = revisions - downs
+    return next(iter(heads)) if len(heads) == 1 and downs <= revisions else None
+
+
+#: What stamped_revision answers when the version table holds no single revision Alembic's way (several heads).
+UNKNOWN = object()
+
+
+def stamped_revision(engine: Engine):
+    """The revision the database is stamped with (what Alembic's MigrationContext reads: its version table, None
+    when there is none or it is empty), read without importing Alembic; UNKNOWN when it holds several."""
+    with engine.connect() as conn:
+        if not conn.dialect.has_table(conn, "alembic_version"):
+            return None
+        rows = conn.exec_driver_sql("SELECT version_num FROM alembic_version").scalars().all()
+    return rows[0] if len(rows) == 1 else None if not rows else UNKNOWN
 
 
 def current_revision(engine: Engine) -> str | None:

@@ -35,7 +35,7 @@ from db.repositories import (BenchmarkRepository, ClientHoldRepository, Executio
                              SampleRepository, TerrainRepository)
 from db.repositories.samples import SAMPLE_ORDERS
 from db.repositories.fixed_points import COORDINATE_TOLERANCE, params_key
-from db.session import current_revision, head_revision, make_engine, upgrade
+from db.session import UNKNOWN, current_revision, files_head, head_revision, make_engine, stamped_revision, upgrade
 from db.transaction import MAX_ID, Transactor
 from db.url import DEFAULT_URL, normalise_url
 
@@ -96,8 +96,13 @@ class Store:
 
     # ------------------------------------------------------------------ schema
     def migrate(self) -> str:
-        """Apply the Alembic migrations (idempotent); returns the revision now current."""
+        """Apply the Alembic migrations (idempotent); returns the revision now current. A database already at
+        the head (files_head) is left alone without loading Alembic (the embedded SQLite store is migrated
+        by every command)."""
         try:
+            head = files_head()
+            if head is not None and stamped_revision(self.engine) == head:
+                return head
             upgrade(self.engine)
             return current_revision(self.engine)
         except Exception as exc:
@@ -110,9 +115,18 @@ class Store:
             raise DatabaseUnavailable(f"cannot open {self.tx.where}", self.tx.failure(exc)) from exc
 
     def require_migrated(self) -> str:
-        """The head revision; NotMigrated (with the command to run) unless the schema is at it."""
-        head = head_revision(self.engine)
-        if self.revision() != head:
+        """The head revision; NotMigrated (with the command to run) unless the schema is at it. The files' head
+        and the stamp are read without Alembic (db.session.files_head, stamped_revision) where they are plain."""
+        head = files_head()
+        if head is None:
+            head = head_revision(self.engine)
+        try:
+            stamped = stamped_revision(self.engine)
+        except Exception as exc:
+            raise DatabaseUnavailable(f"cannot open {self.tx.where}", self.tx.failure(exc)) from exc
+        if stamped is UNKNOWN:
+            stamped = self.revision()
+        if stamped != head:
             raise NotMigrated(f"{self.tx.where} is not migrated: run `hopper db upgrade --db URL`", self.safe_url)
         return head
 

@@ -6,7 +6,7 @@ from sqlalchemy import inspect, text
 from db.errors import DatabaseUnavailable, InvalidDatabaseURL, NotMigrated
 from db.models import Base
 from db.records import JobKind, JobRecord, JobStatus
-from db.session import current_revision, head_revision
+from db.session import UNKNOWN, current_revision, downgrade, files_head, head_revision, stamped_revision
 from db.store import Store
 
 VIEW_COLUMNS = ["fixed_xdot", "fixed_y", "xdot", "y", "theta", "p_c", "p_r", "next_xdot", "next_y", "mcot",
@@ -102,6 +102,27 @@ def test_creating_a_store_opens_nothing_and_migration_is_explicit(pg_database):
     assert s.migrate() == "0016"
     s.require_migrated()
     s.close()
+
+
+def test_the_revisions_read_without_alembic_are_alembics(db_url):
+    """files_head and stamped_revision (a command's start reads them instead of loading Alembic) say what
+    Alembic says: on an empty database, at the head, and one revision behind (not migrated, and migrated again)."""
+    s = Store(db_url)
+    try:
+        assert files_head() == head_revision(s.engine) == "0016"
+        assert stamped_revision(s.engine) is None is current_revision(s.engine)
+        assert s.migrate() == "0016" and stamped_revision(s.engine) == current_revision(s.engine) == "0016"
+        s.require_migrated()
+        downgrade(s.engine, "0015")
+        assert stamped_revision(s.engine) == current_revision(s.engine) == "0015"
+        with pytest.raises(NotMigrated):
+            s.require_migrated()
+        assert s.migrate() == "0016" and stamped_revision(s.engine) == "0016"
+        with s.engine.begin() as c:  # two rows (branches Alembic would name): left to Alembic to read
+            c.execute(text("INSERT INTO alembic_version (version_num) VALUES ('0015')"))
+        assert stamped_revision(s.engine) is UNKNOWN
+    finally:
+        s.close()
 
 
 def test_unreachable_server_is_a_clear_error():
