@@ -245,3 +245,42 @@ def test_the_runtime_check_can_fail(tmp_path, name):
     out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "h.db")], capture_output=True, text=True,
                          cwd=REPO, timeout=120)
     assert name in out.stdout
+
+
+HANDED = r"""
+import sys
+from dataclasses import asdict
+from db.store import Store
+from workers.model.cycle_version import LIMIT_CYCLE_VERSION
+from workers.model.robot import PAPER
+
+url = "sqlite:///" + sys.argv[1]
+if sys.argv[2] == "prepare":  # a migrated store that holds the cycle the job names (as a runner leaves it)
+    s = Store(url)
+    s.migrate()
+    s.fixed_points.upsert(xdot=3.0, y=1.5, theta_star=0.2, cycle_mcot=0.7, params=asdict(PAPER.params),
+                          cycle_version=LIMIT_CYCLE_VERSION)
+    raise SystemExit
+from service.cli import cli
+from service.cli.common import build, open_ctx
+
+cli.get_command(None, "optimise")
+from service.usecases import jobs
+
+ctx = open_ctx(url)
+job = jobs.submit_optimise(ctx, build(jobs.OptimiseJobRequest, fixed_points=[(3.0, 1.5)], grid=(2, 3)))
+assert job.status == jobs.JobStatus.QUEUED and job.n_total == 6, job
+print(",".join(m for m in ("numba", "scipy", "alembic", "ray", "torch", "fastapi", "workers.trajopt.problem")
+               if m in sys.modules))
+"""
+
+
+def test_a_job_handed_to_a_runner_loads_neither_numba_nor_alembic(tmp_path):
+    """`hopper optimise` with a runner up validates and stores its job without the model's kernels (numba,
+    scipy: the cycle is read from the store) or Alembic (the schema's revision read plainly): issue 33."""
+    db = str(tmp_path / "h.db")
+    for step in ("prepare", "submit"):
+        out = subprocess.run([sys.executable, "-c", HANDED, db, step], capture_output=True, text=True, cwd=REPO,
+                             timeout=120)
+        assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ""

@@ -48,14 +48,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# the paths a funnel's states may be stepped on (module docstring) and the default, held by the job's spec
+from workers.jobspec import DEFAULT_FUNNEL_METHOD, FUNNEL_METHODS  # noqa: F401
 from workers.model import HopperParams, OrbitalLyapunov, apex_map
 from workers.model.lyapunov import DECAY_ATOL
 from workers.model.reference import below_touchdown, state_units
 from workers.model.status import StepStatus
 
-#: The paths a funnel's states may be stepped on (module docstring).
-FUNNEL_METHODS = ("hybrid", "reference", "fast")
-DEFAULT_FUNNEL_METHOD = "hybrid"
 #: A bound on |fast - reference| of each next-apex component, in the paper's units (m/s, m; s for the stance
 #: time); another robot's in its own units. The largest measured on funnels of the paper's fixed points is 2e-8
 #: (tests/workers/model/test_physics.py holds the fast path to 1e-7 on the paper's range): a factor 50 of room,

@@ -38,12 +38,12 @@ from db.records import FunnelLevel, JobKind
 from db.store import Store
 from workers.control_laws import FUNNEL_LAWS, LAWS
 from workers.funnel_steps import DEFAULT_FUNNEL_METHOD, FUNNEL_METHODS, FunnelStep, funnel_step
+from workers.jobspec import DEFAULT_FUNNEL_SAMPLES  # a request's default, held by the job's spec
 from workers.model import HopperParams, OrbitalLyapunov
 from workers.model.robot import PAPER, Robot
 
 #: The control laws (workers/control_laws.py) a funnel is verified for: those that do not learn from a trial.
 FUNNEL_CONTROLLERS = FUNNEL_LAWS
-DEFAULT_FUNNEL_SAMPLES = 2000
 DEFAULT_CONFIDENCE = 0.95
 DEFAULT_TARGET = 0.99
 #: The level the online controller's funnel is sampled in: above the assumed c = 1, since the

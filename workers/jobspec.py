@@ -14,7 +14,6 @@ from workers.model.robot import PAPER, Robot, paper_point_on
 from workers.reference_data import PAPER_FIXED_POINTS, PAPER_GRID
 from workers.sampler import GridSampler, Sampler, evenly_spaced_levels, read_sampler
 from workers.trajopt import Bounds, OptimiseSettings
-from workers.validate import DEFAULT_VALIDATION_POINTS
 
 # A job's defaults and bounds, in one place: the CLI's flags, the REST requests and the specs below
 # all take these (the solver's own defaults unless a job names others).
@@ -30,6 +29,13 @@ DEFAULT_GRADIENTS = "exact"
 DEFAULT_SOLVER = OptimiseSettings().solver
 DEFAULT_CHUNK_SIZE = 35
 MAX_CHUNK_SIZE = 10_000
+#: The fixed points a training validates its policy on (workers/validate.py).
+DEFAULT_VALIDATION_POINTS = ((3.5, 1.3), (2.0, 1.7), (7.0, 1.3))
+#: The paths a funnel's states may be stepped on, and the default (workers/funnel_steps.py), and the states a
+#: funnels job samples per fixed point (workers/funnels.py): here, so that a request's checks do not load the model.
+FUNNEL_METHODS = ("hybrid", "reference", "fast")
+DEFAULT_FUNNEL_METHOD = "hybrid"
+DEFAULT_FUNNEL_SAMPLES = 2000
 
 
 @dataclass

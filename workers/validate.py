@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 
+from workers.jobspec import DEFAULT_VALIDATION_POINTS  # noqa: F401 (named here before jobspec held it)
 from workers.model import HopperParams, OrbitalLyapunov, apex_map
 from workers.model.robot import PAPER, Robot
 
@@ -23,7 +24,6 @@ BIN_LABELS = ("[0, 0.1)", "[0.1, 0.2)", "[0.2, 0.3)", "[0.3, 0.5)", "[0.5, 1)", 
 #: 11 x 41 grid (0.1). Below it V sits at the policy's own accuracy floor: the closed loop settles
 #: a little off x_i (measured V ~ 4e-4 for the dense policy) and drifts there by ~1e-5.
 INCREASE_TOL = 1e-3
-DEFAULT_VALIDATION_POINTS = ((3.5, 1.3), (2.0, 1.7), (7.0, 1.3))
 
 Controller = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x_i (N,2), x_k (N,2)) -> u (N,3)
 

@@ -10,12 +10,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from db.records import JobKind, JobStatus
 from service.usecases.fields import Finite, Flag, JsonId, Number, OneStepLaw, PageQuery, Pair, Seed, Whole
 from service.usecases.robots import ROBOT_FIELD, RobotName
-from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE, DEFAULT_SOLVER,
-                             DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE, MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig,
-                             default_fixed_points)
+from workers.jobspec import (DEFAULT_ALPHA, DEFAULT_CHUNK_SIZE, DEFAULT_FUNNEL_METHOD, DEFAULT_FUNNEL_SAMPLES,
+                             DEFAULT_GRADIENTS, DEFAULT_MAX_FORCE, DEFAULT_SOLVER, DEFAULT_THETA_BOUNDS, MAX_CHUNK_SIZE,
+                             MAX_FORCE_LIMIT, THETA_LIMIT, TrainConfig, default_fixed_points)
 from workers.model.robot import PAPER, Robot
-from workers.funnel_steps import DEFAULT_FUNNEL_METHOD
-from workers.funnels import DEFAULT_FUNNEL_SAMPLES
 from workers.reference_data import PAPER_GRID
 from workers.sampler import Sampler, requested_sampler
 

@@ -39,7 +39,7 @@ def build_spec(ctx: Context, req: OptimiseJobRequest, robot: Robot = PAPER, robo
     from dataclasses import asdict
 
     from workers.jobspec import build_optimise_spec
-    from workers.model import LIMIT_CYCLE_VERSION, bracket_limit_cycles
+    from workers.model import LIMIT_CYCLE_VERSION
 
     fps = req.all_fixed_points(robot)
     if len(fps) > MAX_FIXED_POINTS:
@@ -50,7 +50,11 @@ def build_spec(ctx: Context, req: OptimiseJobRequest, robot: Robot = PAPER, robo
     stored = ctx.store.fixed_points.stored_cycles(fps, params=asdict(robot.params), robot_id=robot_id,
                                                   cycle_version=LIMIT_CYCLE_VERSION)
     unknown = [fp for fp in fps if (float(fp[0]), float(fp[1])) not in stored]
-    missing = [b for b in (bracket_limit_cycles(unknown, robot.params) if unknown else []) if isinstance(b, str)]
+    missing = []
+    if unknown:
+        from workers.model import bracket_limit_cycles  # the reference step and numba: loaded for a scan only
+
+        missing = [b for b in bracket_limit_cycles(unknown, robot.params) if isinstance(b, str)]
     if missing:
         more = f" (and {len(missing) - 3} more)" if len(missing) > 3 else ""
         raise InvalidRequest("; ".join(missing[:3]) + more)

@@ -7,16 +7,11 @@ from functools import lru_cache
 
 import numpy as np
 
+from workers.model.cycle_version import LIMIT_CYCLE_VERSION  # noqa: F401 (the method's version: its own module)
 from workers.model.params import DEFAULT_PARAMS, HopperParams
 from workers.model.reference import step_reference
 from workers.model.status import StepStatus
 from workers.model.step import apex_map
-
-
-#: The method find_limit_cycle's theta* comes from, stored with each cycle (fixed_points.cycle_version): a job
-#: reads a stored cycle instead of recomputing it only when this matches. Change it with anything that moves
-#: theta* by a bit (the reference step, the scan, Brent's tolerances): older rows are then recomputed.
-LIMIT_CYCLE_VERSION = "reference-brentq-1e-15/1"
 
 
 class NoLimitCycleError(ValueError):

@@ -1,11 +1,12 @@
 """Eqs. 5-7 of the paper: the per-initial-condition trajectory optimisation.
 
-The problem and its settings load with the package; the solver (scipy's SLSQP) only when it is
-asked for, so that code which merely describes a job (the REST service) never loads it.
+The settings load with the package (settings.py: plain numbers); the problem (numba's kernels) and the
+solver (scipy's SLSQP) only when they are asked for, so that code which merely describes a job (the REST
+service, `hopper optimise` handing its job to a runner) never loads them.
 """
 
-from workers.trajopt.problem import Bounds, DecayProblem, OptimiseSettings, decay_constraint, mcot_objective
 from workers.trajopt.result import SolveResult, SolveStatus
+from workers.trajopt.settings import Bounds, OptimiseSettings
 
 __all__ = ["Bounds", "DecayProblem", "OptimiseSettings", "SolveResult", "SolveStatus", "decay_constraint",
            "mcot_objective", "solve_initial_condition", "solve_initial_conditions"]
@@ -16,4 +17,8 @@ def __getattr__(name):
         from workers.trajopt import solver
 
         return getattr(solver, name)
+    if name in ("DecayProblem", "decay_constraint", "mcot_objective"):
+        from workers.trajopt import problem
+
+        return getattr(problem, name)
     raise AttributeError(f"module 'workers.trajopt' has no attribute {name!r}")
