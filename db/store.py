@@ -30,6 +30,7 @@ from sqlalchemy import func, select
 from db import PAPER_ROBOT_ID
 from db.errors import DatabaseUnavailable, NotMigrated
 from db.models import Job
+from db.notify import Listener
 from db.repositories import (BenchmarkRepository, ClientHoldRepository, ExecutionRepository, FixedPointRepository, FixedPointSummary, FunnelRepository, JobCounts, JobRepository,
                              PlanRepository, PolicyRepository, RateCountRepository, RevokedSessionRepository, RobotCounts, RobotRepository, RunnerRepository, SampleFilter,
                              SampleRepository, TerrainRepository)
@@ -93,6 +94,11 @@ class Store:
 
     def close(self) -> None:
         self.engine.dispose()
+
+    def listen(self, *channels: str) -> Listener:
+        """A Listener on db.notify's channels (Postgres' LISTEN on a connection of its own; on SQLite its waits
+        are plain sleeps): close it when done."""
+        return Listener(self.engine, *channels)
 
     # ------------------------------------------------------------------ schema
     def migrate(self) -> str:

@@ -57,6 +57,9 @@ class Settings(BaseSettings):
     run_jobs: bool = Field(True, description="the API runs a job runner of its own (false: `hopper runner` "
                            "processes run the jobs)")
     job_poll_seconds: float = Field(0.25, gt=0, description="how often a runner looks for queued jobs")
+    listen_for_jobs: bool = Field(True, description="on Postgres, a runner is woken by a queued job and `hopper "
+                                  "optimise` by its handed job's changes (LISTEN/NOTIFY) instead of waiting for the "
+                                  "next poll (false: poll only, e.g. behind a pooler that does not pass LISTEN on)")
     stale_job_seconds: float = Field(30.0, gt=0, description="a running job whose driver sent no heartbeat for this "
                                      "long is taken over by a runner (drivers beat every 2 s)")
     # planning

@@ -12,6 +12,7 @@ from sqlalchemy import and_, delete, func, or_, select, update
 from db import PAPER_ROBOT_ID
 from db.errors import StoreError
 from db.models import Job, Policy, Sample, utcnow
+from db.notify import CHANGED, QUEUED, notify
 from db.records import JobKind, JobRecord, JobStatus
 from db.session import dumps_json
 from db.transaction import Repository
@@ -61,6 +62,8 @@ class JobRepository(Repository):
                       n_total=n_total, n_done=0, n_infeasible=0, provenance=provenance, robot_id=robot_id)
             s.add(job)
             s.flush()
+            if job.status == JobStatus.QUEUED.value:
+                notify(s, QUEUED, job.id)  # a runner that listens claims it now, not at its next poll
             return JobRecord.from_orm(job)
 
         return self.tx.run(fn, retry=False)  # an insert is not idempotent
@@ -89,7 +92,8 @@ class JobRepository(Repository):
         transition() where another process may move the job too."""
         now = utcnow()
         values = _status_values(JobStatus(status), now, fields) if status is not None else {**fields, "updated_at": now}
-        self.tx.run(lambda s: s.execute(update(Job).where(Job.id == job_id).values(**values)))
+        self.tx.run(lambda s: self._changed(s, job_id, s.execute(update(Job).where(Job.id == job_id).values(**values)),
+                                            to_status=status))
 
     def transition(self, job_id: int, *, from_status: Sequence[JobStatus], to_status: JobStatus, **fields) -> bool:
         """Move a job to to_status only if it is in one of from_status now (one statement, so two
@@ -97,7 +101,7 @@ class JobRepository(Repository):
         values = _status_values(JobStatus(to_status), utcnow(), fields)
         stmt = (update(Job).where(Job.id == job_id, Job.status.in_([JobStatus(x).value for x in from_status]))
                 .values(**values))
-        return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
+        return self.tx.run(lambda s: self._changed(s, job_id, s.execute(stmt), to_status=to_status) == 1)
 
     def start(self, job_id: int, **fields) -> bool:
         """A driver takes the job it was handed (queued, or running: claimed for it, or resumed); False
@@ -140,7 +144,7 @@ class JobRepository(Repository):
         (cancelled or deleted: the driver stops)."""
         stmt = (update(Job).where(Job.id == job_id, Job.status == JobStatus.RUNNING.value)
                 .values(n_done=n_done, updated_at=utcnow()))
-        return self.tx.run(lambda s: s.execute(stmt).rowcount == 1)
+        return self.tx.run(lambda s: self._changed(s, job_id, s.execute(stmt)) == 1)
 
     def refresh_counts(self, job_id: int) -> tuple[int, int]:
         """n_done / n_infeasible recounted from the samples themselves (so they stay right under retries)."""
@@ -148,8 +152,8 @@ class JobRepository(Repository):
             done, infeasible = s.execute(
                 select(func.count(Sample.id), func.count(Sample.id).filter(Sample.feasible.is_(False)))
                 .where(Sample.job_id == job_id)).one()
-            s.execute(update(Job).where(Job.id == job_id).values(n_done=done, n_infeasible=infeasible,
-                                                                 updated_at=utcnow()))
+            self._changed(s, job_id, s.execute(update(Job).where(Job.id == job_id).values(
+                n_done=done, n_infeasible=infeasible, updated_at=utcnow())))
             return int(done), int(infeasible)
 
         return self.tx.run(fn)
@@ -168,6 +172,17 @@ class JobRepository(Repository):
             return int(n)
 
         return self.tx.run(fn, retry=False)
+
+    @staticmethod
+    def _changed(s, job_id: int, result, *, to_status: JobStatus | None = None) -> int:
+        """Notify (Postgres, on commit) that the job's row changed, and that it was queued when it was; returns
+        the statement's row count (read before the notification's statement)."""
+        rowcount = result.rowcount
+        if rowcount:
+            notify(s, CHANGED, job_id)
+            if to_status is not None and JobStatus(to_status) == JobStatus.QUEUED:
+                notify(s, QUEUED, job_id)
+        return rowcount
 
     def counts(self) -> list[JobCounts]:
         """Every job's counters beside the counts of its rows."""

@@ -21,6 +21,9 @@ from service.usecases.errors import Conflict, WorkFailed
 INTERRUPT_EXIT_SECONDS = 20.0
 #: How often a job handed to a runner is read back from the store (its driver writes its counters every second).
 FOLLOW_SECONDS = 0.1
+#: The same on Postgres, where each change of the job's row wakes the follower at once (NOTIFY): a read at least
+#: this often (a claim's and a driver's silence are told by the clock, not by a change).
+LISTENED_FOLLOW_SECONDS = 1.0
 #: A handed-over job that no runner has claimed in this long is run here (its runner died after its last beat).
 CLAIM_SECONDS = 15.0
 
@@ -126,10 +129,14 @@ def follow_runner(ctx, job_id: int) -> bool:
     """Show the progress of a job a runner drives, from its row, to its end. Ctrl-C cancels it (its driver sees
     that in the row and stops; its rows stay). True when it completed there; False when it stalled and was
     claimed for this process instead (the caller runs it here); WorkFailed or Conflict as run_job raises them."""
+    from db.notify import CHANGED
     from db.records import JobStatus
     from service.usecases.jobs import cancel_job
 
     handed_at = time.monotonic()
+    # listening before the first read: a change after it is never missed (Postgres; on SQLite its waits are sleeps)
+    changes = ctx.store.listen(CHANGED) if ctx.settings.listen_for_jobs else None
+    period = LISTENED_FOLLOW_SECONDS if changes is not None and changes.listening else FOLLOW_SECONDS
     with _bar(job_id, True) as (bar, show):
         try:
             while True:
@@ -142,7 +149,10 @@ def follow_runner(ctx, job_id: int) -> bool:
                     bar.stop()
                     click.echo(f"{why}: running it here", err=True)
                     return False
-                time.sleep(FOLLOW_SECONDS)
+                if changes is not None:
+                    changes.wait(period, payload=job_id)
+                else:
+                    time.sleep(FOLLOW_SECONDS)
         except KeyboardInterrupt:
             bar.stop()
             try:
@@ -151,6 +161,9 @@ def follow_runner(ctx, job_id: int) -> bool:
                 pass
             _exit_now(f"interrupted: job {job_id} cancelled; its stored rows are kept. "
                       f"Finish it with: hopper optimise --resume {job_id}")
+        finally:
+            if changes is not None:
+                changes.close()
     if job.status == JobStatus.FAILED:
         raise WorkFailed(f"job {job_id} failed: {job.error}")
     if job.status == JobStatus.CANCELLED:

@@ -16,6 +16,7 @@ import logging
 import threading
 import time
 
+from db.notify import QUEUED
 from db.records import JobKind, JobStatus
 from db.store import Store
 from service.settings import Settings
@@ -57,7 +58,7 @@ class JobRunner:
         if self._hosts is None:
             from service.runner.driver_hosts import DriverHosts
 
-            self._hosts = DriverHosts(ray)
+            self._hosts = DriverHosts(ray, self.settings.database_url, self.settings.db_retry_seconds)
             self._hosts.warm()
         return ray
 
@@ -67,6 +68,17 @@ class JobRunner:
                 self._ray()
             except Exception:  # the first job tries again, and its row says why
                 log.exception("job runner could not start Ray")
+        # Postgres: a queued job wakes the loop at once (NOTIFY, db/notify.py); the poll's period stays, for what
+        # no notification says (a job to take over, a job of its own finished) and on SQLite
+        queued = self.store.listen(QUEUED) if self.settings.listen_for_jobs else None
+        try:
+            self._serve(queued)
+        finally:
+            if queued is not None:
+                queued.close()
+        self._teardown()  # here, in the thread that started Ray (see shutdown)
+
+    def _serve(self, queued) -> None:
         beat_at = float("-inf")
         while not self._stop.is_set():
             try:
@@ -78,8 +90,10 @@ class JobRunner:
                 self.poll()
             except Exception:  # keep serving; the error is in the log and the job row
                 log.exception("job runner poll failed")
-            self._stop.wait(self.settings.job_poll_seconds)
-        self._teardown()  # here, in the thread that started Ray (see shutdown)
+            if queued is not None and queued.listening:
+                queued.wait(self.settings.job_poll_seconds)  # (a stop is seen within the period, as before)
+            else:
+                self._stop.wait(self.settings.job_poll_seconds)
 
     def poll(self) -> None:
         active = self.store.jobs.list(status=(JobStatus.QUEUED, JobStatus.RUNNING), limit=1000)
