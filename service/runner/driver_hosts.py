@@ -22,10 +22,24 @@ log = logging.getLogger("hopper.jobs")
 class DriverHost:
     """A Ray actor (num_cpus=0: a driver waits on its solves) that runs one stored job's driver."""
 
-    def __init__(self):
+    def __init__(self, database_url: str | None = None, db_retry_seconds: float = 30.0):
         # what every job's driver imports first, so that the job handed to this actor does not wait for it
         import service.runner.drivers  # noqa: F401
         import workers.fanout  # noqa: F401
+
+        # and its store, connected (the database's driver imported, a connection in the pool): 0.12 s of CPU
+        # of a job's start on a quiet core, 0.3-0.8 s in this niced process at a load of 5 (2 cores)
+        self._store, self._opened = None, (database_url, db_retry_seconds)
+        if database_url is not None:
+            from db.store import Store
+
+            try:
+                store = Store(database_url, retry_seconds=db_retry_seconds)
+                with store.engine.connect() as conn:
+                    conn.exec_driver_sql("SELECT 1")
+                self._store = store
+            except Exception:  # the job opens its own, and says what is wrong
+                log.warning("a driver's store could not be opened ahead", exc_info=True)
 
     def ready(self) -> bool:
         return True
@@ -33,26 +47,31 @@ class DriverHost:
     def run(self, database_url: str, job_id: int, db_retry_seconds: float) -> str:
         from service.runner.drivers import run_stored_job_task
 
-        return run_stored_job_task(database_url, job_id, db_retry_seconds)
+        store, self._store = self._store, None  # one job per actor
+        if store is not None and self._opened != (database_url, db_retry_seconds):  # (another store: not this one)
+            store.close()
+            store = None
+        return run_stored_job_task(database_url, job_id, db_retry_seconds, store=store)
 
 
 class DriverHosts:
     """Hands jobs to driver actors (remote: the job's ref), keeps one spare ready, stops a job by force
     (stop) and ends a finished job's actor (release)."""
 
-    def __init__(self, ray):
+    def __init__(self, ray, database_url: str | None = None, db_retry_seconds: float = 30.0):
         self._ray = ray
         self._cls = ray.remote(num_cpus=0, max_restarts=1, max_task_retries=1)(DriverHost)
+        self._store_args = (database_url, db_retry_seconds)  # the store each actor opens ahead of its job
         self._spare = None
         self._hosts: dict = {}  # a running job's ref -> its actor
 
     def warm(self) -> None:
         """Start the spare (its imports run in its own process; this returns at once)."""
         if self._spare is None:
-            self._spare = self._cls.remote()
+            self._spare = self._cls.remote(*self._store_args)
 
     def remote(self, database_url: str, job_id: int, db_retry_seconds: float):
-        actor, self._spare = self._spare or self._cls.remote(), None
+        actor, self._spare = self._spare or self._cls.remote(*self._store_args), None
         ref = actor.run.remote(database_url, job_id, db_retry_seconds)
         self._hosts[ref] = actor
         self.warm()  # the next job's

@@ -90,9 +90,11 @@ def run_stored_job(store: Store, job_id: int, options: RunOptions = RunOptions()
     return make(store, job_id, options).run(then=None if rule is None else partial(rule, log=options.log))
 
 
-def run_stored_job_task(database_url: str, job_id: int, db_retry_seconds: float = 30.0) -> str:
-    """What a runner hands to Ray (jobrunner.py): run the stored job in a Ray worker; returns its status."""
-    store = Store(database_url, retry_seconds=db_retry_seconds)
+def run_stored_job_task(database_url: str, job_id: int, db_retry_seconds: float = 30.0, *,
+                        store: Store | None = None) -> str:
+    """What a runner hands to Ray (jobrunner.py): run the stored job in a Ray worker; returns its status.
+    store: that database's store, opened ahead (driver_hosts.py; closed here as one opened here is)."""
+    store = store if store is not None else Store(database_url, retry_seconds=db_retry_seconds)
     try:
         try:
             run_stored_job(store, job_id, RunOptions(in_ray_task=True))
