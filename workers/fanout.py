@@ -14,7 +14,7 @@ import socket
 import time
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -22,9 +22,16 @@ from db.records import JobKind
 from db.store import FixedPointSummary, Store
 from workers.jobs import Done, JobCancelled, JobFailed, Progress, RayDriver
 from workers.jobspec import OptimiseJobSpec
-from workers.model import LIMIT_CYCLE_VERSION, HopperParams, LimitCycle, NoLimitCycleError, find_limit_cycle
+from workers.model import LIMIT_CYCLE_VERSION, HopperParams
 from workers.testhold import fixed_point_key, held_for_tests
-from workers.trajopt import OptimiseSettings, solve_initial_conditions
+from workers.trajopt import OptimiseSettings
+
+if TYPE_CHECKING:
+    from workers.model import LimitCycle
+
+# The tasks' model code (the reference step, the solver: numba's kernels, scipy) is imported by the tasks that run
+# it, in the Ray workers: the driver (a runner's actor) loads none of it (2.4-2.6 s of CPU per actor, on the
+# cores the job's solves run on).
 
 
 # --------------------------------------------------------------------------- tasks (pure)
@@ -39,7 +46,9 @@ def worker_name() -> str:
 
 
 @lru_cache(maxsize=256)
-def _limit_cycle(xdot: float, y: float, params: HopperParams) -> LimitCycle:
+def _limit_cycle(xdot: float, y: float, params: HopperParams) -> "LimitCycle":
+    from workers.model import find_limit_cycle
+
     return find_limit_cycle(xdot, y, params)
 
 
@@ -60,6 +69,8 @@ def known_cycles(store: Store, robot_id: int, fixed_points, params: dict) -> tup
 
 def limit_cycle_task(fixed_point, params: dict) -> dict:
     """theta* of one fixed point, or the reason there is none."""
+    from workers.model import NoLimitCycleError
+
     try:
         lc = _limit_cycle(float(fixed_point[0]), float(fixed_point[1]), HopperParams(**params))
     except NoLimitCycleError as exc:
@@ -69,6 +80,8 @@ def limit_cycle_task(fixed_point, params: dict) -> dict:
 
 def solve_chunk(fixed_point, theta_star: float, settings: dict, ic_indices, states, ic_levels, angles) -> dict:
     """Solve a chunk of initial conditions of one fixed point; returns the rows, never writes."""
+    from workers.trajopt import solve_initial_conditions
+
     held_for_tests(fixed_point_key(fixed_point))  # a test-only hook (workers/testhold.py)
     s = OptimiseSettings.from_dict(settings)
     rows = solve_initial_conditions(fixed_point, theta_star, np.asarray(states), s, ic_indices, ic_levels, angles)
