@@ -4,7 +4,10 @@ ahead of time with the drivers' modules imported.
 A job's driver used to be a Ray task (num_cpus=0). Its worker process is over Ray's pool of idle
 workers (one per CPU, which the solves keep), so Ray often ended it after a job and started a fresh one
 for the next: that job then waited for the imports (3.0-3.6 s on the Xeon host of
-docs/results/handoff.md) before its first solve. A spare actor pays them while the runner waits.
+docs/results/handoff.md) before its first solve. A spare actor pays them while the runner waits: it is
+started when no job runs (at the runner's start, when its last job ends), never beside a running job,
+whose solves need the cores (a spare started as a job was handed took 1.7-2.2 s of CPU from it on 2
+cores). A job handed while another runs starts an actor of its own.
 
 One job per actor: stopping a job by force is killing its actor, as a task's forced cancel ended
 its worker; its solves are cancelled first (recursively), and a killed owner's leased workers are
@@ -73,9 +76,13 @@ class DriverHosts:
     def remote(self, database_url: str, job_id: int, db_retry_seconds: float):
         actor, self._spare = self._spare or self._cls.remote(*self._store_args), None
         ref = actor.run.remote(database_url, job_id, db_retry_seconds)
-        self._hosts[ref] = actor
-        self.warm()  # the next job's
+        self._hosts[ref] = actor  # the next job's spare is started once this one ends (_ended)
         return ref
+
+    def _ended(self) -> None:
+        """A job's actor went: with none left running, the next job's spare starts now (the cores are free)."""
+        if not self._hosts:
+            self.warm()
 
     def stop(self, ref) -> None:
         """Stop a running job by force: its solves, then its driver's process."""
@@ -86,16 +93,21 @@ class DriverHosts:
             log.debug("cancel of a finished job's task", exc_info=True)
         if actor is not None:
             self._ray.kill(actor, no_restart=True)
+        self._ended()
 
     def release(self, ref) -> None:
         """The job's driver returned (or died): its actor goes (a clean process for every job)."""
+        self._kill(ref)
+        self._ended()
+
+    def _kill(self, ref) -> None:
         actor = self._hosts.pop(ref, None)
         if actor is not None:
             self._ray.kill(actor, no_restart=True)
 
     def close(self) -> None:
         for ref in list(self._hosts):
-            self.release(ref)
+            self._kill(ref)
         if self._spare is not None:
             self._ray.kill(self._spare, no_restart=True)
             self._spare = None

@@ -109,14 +109,16 @@ def test_a_job_a_user_cancelled_stays_cancelled_at_shutdown(store, settings):
 
 
 
-def test_a_job_stopped_by_force_loses_its_driver_and_its_solves_and_the_spare_waits_warm(store, settings):
+def test_a_job_stopped_by_force_loses_its_driver_and_its_solves_and_then_a_spare_waits_warm(store, settings):
     job_id = _long_job(store)
     runner = JobRunner(store, settings)
     _running_with_rows(store, runner, job_id)
     ref = runner._refs[job_id]
-    actor, spare = runner._hosts._hosts[ref], runner._hosts._spare
-    assert spare is not None and ray.get(spare.ready.remote(), timeout=120)  # the next job's, its imports done
+    actor = runner._hosts._hosts[ref]
+    assert runner._hosts._spare is None  # none beside a running job: its solves have the cores
     runner._hosts.stop(ref)  # what the runner does to a cancelled job whose driver outlived its grace
+    spare = runner._hosts._spare  # the runner is idle: the next job's is started
+    assert spare is not None and ray.get(spare.ready.remote(), timeout=120)  # its imports done
     with pytest.raises(ray.exceptions.RayError):
         ray.get(ref, timeout=60)
     with pytest.raises(ray.exceptions.RayActorError):
