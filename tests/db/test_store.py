@@ -109,17 +109,19 @@ def test_the_revisions_read_without_alembic_are_alembics(db_url):
     Alembic says: on an empty database, at the head, and one revision behind (not migrated, and migrated again)."""
     s = Store(db_url)
     try:
-        assert files_head() == head_revision(s.engine) == "0016"
+        head = head_revision(s.engine)  # Alembic's answer: the truth the fast reads must agree with
+        previous = f"{int(head) - 1:04d}"
+        assert files_head() == head
         assert stamped_revision(s.engine) is None is current_revision(s.engine)
-        assert s.migrate() == "0016" and stamped_revision(s.engine) == current_revision(s.engine) == "0016"
+        assert s.migrate() == head and stamped_revision(s.engine) == current_revision(s.engine) == head
         s.require_migrated()
-        downgrade(s.engine, "0015")
-        assert stamped_revision(s.engine) == current_revision(s.engine) == "0015"
+        downgrade(s.engine, previous)
+        assert stamped_revision(s.engine) == current_revision(s.engine) == previous
         with pytest.raises(NotMigrated):
             s.require_migrated()
-        assert s.migrate() == "0016" and stamped_revision(s.engine) == "0016"
+        assert s.migrate() == head and stamped_revision(s.engine) == head
         with s.engine.begin() as c:  # two rows (branches Alembic would name): left to Alembic to read
-            c.execute(text("INSERT INTO alembic_version (version_num) VALUES ('0015')"))
+            c.execute(text(f"INSERT INTO alembic_version (version_num) VALUES ('{previous}')"))
         assert stamped_revision(s.engine) is UNKNOWN
     finally:
         s.close()
