@@ -17,7 +17,8 @@ Methods, side by side:
 - blind: a flat law ignoring the terrain (the paper's method: the policy with --db, else the online law with
   no policy), measuring its apex height above the ground it last stood on;
 - plan-feedback: the course's plan on the terrain (below), its fixed points followed with the blind method's law
-  (the policy, else the online law), measuring as it does: what executing a terrain plan with `policy` does;
+  (the policy, else the online law) choosing its control at the apex over the foothold that control lands on
+  (as the plan chose it): what executing a terrain plan with `policy` does;
 - online-foothold: the online solve over the admissible touchdown angles, with a one-step preview
   (workers/terrain_control.py), steering to the goal gait from the start;
 - plan-foothold: the course's plan, its fixed points followed with online-foothold;
@@ -109,7 +110,7 @@ def trial(task) -> dict:
     terrain = terrain_of(family, level, course, cfg.get("stairs_direction", "updown"))
     options = {"budget_ms": cfg["nmpc_budget_ms"], "seed": course} if name == "nmpc" else {}
     goal = tuple(cfg["goal"])
-    controller = make_terrain_controller(name, pol, goal, terrain, **options)
+    controller = make_terrain_controller(name, pol, goal, terrain, blind=method == "blind", **options)
     ex = Executor(controller, plan, (0.0, *cfg["start"]), goal, plant=Plant(cfg["plant"], terrain=terrain),
                   push_sigma=sigma, goal_x=cfg["goal_x"])
     t = ex.trial(0, course)

@@ -24,8 +24,10 @@ import numpy as np
 from service.planning.goal import GOAL_V
 from service.planning.planners import PlannerConfig, build_planner
 from service.planning.termination import Termination
+from service.planning.terrain_steering import FOOTHOLD_TRIES
 from workers.control_laws import ControlLaw, make_law
 from workers.model import OrbitalLyapunov
+from workers.model.descent import descend
 from workers.model.robot import PAPER, Robot
 from workers.terrain_laws import TERRAIN_LAWS, make_terrain_law
 
@@ -119,11 +121,14 @@ class Controller:
         if lyapunov is None:
             lyapunov = law.lyapunov if law is not None else PAPER.lyapunov()
         self.lyapunov = lyapunov
+        self.ground = None  # (terrain, the model's params): a flat law that measures over its next foothold
 
     def prepare(self, fixed_points) -> None:
         """Before the trials: the law finds what it can of the fixed points they aim at (a plan's and the goal)."""
         if self.law is not None:
             self.law.prepare(fixed_points)
+        if self.ground is not None:  # the descent's kernel loaded here, not in the first decision (0.3 s)
+            descend(self.ground[0], (0.0, 1.0, 1.5), 0.2, self.ground[1])
 
     def start_trial(self, rng: np.random.Generator) -> None:
         """A new trial begins; rng is the trial's own stream (the pushes draw from it too)."""
@@ -157,7 +162,26 @@ class Controller:
         if self.law is not None and getattr(self.law, "terrain_aware", False):
             nxt = None if next_target is None else self.aim(x, next_target)
             return self.law.control_at(apex, self.aim(x, target), next_fixed_point=nxt)
-        return self.control(x, target)
+        if self.law is None or self.ground is None:
+            return self.control(x, target)
+        return self.control_over_foothold(apex, x, target)
+
+    def control_over_foothold(self, apex, x, target: StepTarget) -> tuple[float, float, float]:
+        """A flat law on a terrain it knows (self.ground: the terrain and the model's params): its control at the
+        state the stance will see, (xdot, Y - h_next), h_next the foothold of that control's descent on the model,
+        iterated as a terrain plan's SELECT_INPUT chose its controls (FOOTHOLD_TRIES; terrain_steering). Measured
+        above the last foothold instead, the policy missed every plan whose ground changes height (a new user's
+        trial: 0 % on stairs-up without pushes, where the plan's own controls replayed at 100 %)."""
+        terrain, params = self.ground
+        h = apex[2] - x[1]
+        u = self.control(x, target)
+        for _ in range(FOOTHOLD_TRIES - 1):
+            d = descend(terrain, apex, float(u[0]), params)
+            if not d.ok or d.height == h:
+                break
+            h = d.height
+            u = self.control((x[0], apex[2] - h), target)
+        return u
 
     def record(self) -> dict:
         """What the controller did in the trial, beside its steps (the Trial's fields)."""
@@ -207,11 +231,17 @@ TERRAIN_CONTROLLERS = tuple(TERRAIN_LAWS)
 
 
 def make_terrain_controller(name: str, policy, goal, terrain, *, planner_config: PlannerConfig | None = None,
-                            lyapunov: OrbitalLyapunov | None = None, robot: Robot = PAPER, **law_options) -> Controller:
+                            lyapunov: OrbitalLyapunov | None = None, robot: Robot = PAPER, blind: bool = False,
+                            **law_options) -> Controller:
     """A controller for executions on `terrain`: one of TERRAIN_CONTROLLERS (the plan followed as made, its law
-    built on the terrain with law_options: margin, budget_ms, ...), or any of CONTROLLERS, terrain-blind."""
+    built on the terrain with law_options: margin, budget_ms, ...), or any of CONTROLLERS, its flat law measuring
+    the apex over the foothold its control lands on (Controller.control_over_foothold); blind: over the last
+    foothold, terrain-blind (the paper's method on a terrain: bench.terrain's blind baseline)."""
     if name not in TERRAIN_CONTROLLERS:
-        return make_controller(name, policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot)
+        c = make_controller(name, policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot)
+        if not blind:
+            c.ground = (terrain, robot.params)
+        return c
     lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
     law = make_terrain_law(name, terrain, policy, lyapunov, robot=robot, **law_options)
     return Controller(law, Follow(), name=name, goal=goal, lyapunov=lyapunov)

@@ -8,9 +8,11 @@ ground, sigma in the robot's ellipse units. What a controller measures of it:
   (X, xdot, Y) itself, and the step's target with the next one (the plan's next step's; the goal's hold after
   the plan's last): nmpc's second step aims at it;
 - every other (policy, open-loop, replan, online, ...) the flat model's state (xdot, Y - h), h the height of
-  the ground it last stood on (its last foothold; at the start the ground under the body): what a robot that
-  ignores the terrain knows. That relative state is also the one recorded as `state`, checked for validity
-  (the box, above l0) and measured against the goal.
+  the ground it last stood on (its last foothold; at the start the ground under the body). That relative state
+  is the one recorded as `state`, checked for validity (the box, above l0) and measured against the goal. A
+  flat law then chooses its control at the state over the foothold that control lands on (iterated as a terrain
+  plan's SELECT_INPUT: Controller.control_over_foothold), as the plan chose its controls; built `blind`
+  (bench.terrain's baseline, the paper's method) it chooses at the state over the last foothold.
 
 A step whose toe trips, misses or runs off the end of the ground ends the trial as a failure with the descent's
 reason (`failure` "tripped", "missed" or "off the end"; a flat step's failure with its status); a push out of the

@@ -191,3 +191,27 @@ def test_every_way_a_terrain_step_fails_has_a_label_people_read():
     assert kinds <= set(FAILURE_LABELS) and not any("_" in FAILURE_LABELS[k] for k in kinds)
     assert failures_described({"hit_ground": 2, "pushed out of the valid states": 1}) == \
         "the body hit the ground: 2, pushed out of the valid states: 1"  # a phrase already: as it is
+
+
+def test_a_flat_law_following_a_terrain_plan_measures_the_apex_over_its_next_foothold():
+    # a new user's trial: the policy, measuring the apex over the last foothold, missed every stairs plan (0 %
+    # without pushes) that the plan's own controls replayed at 100 %: the plan chose each control for the height
+    # over the next foothold. Blind (the paper's method on a terrain, bench.terrain's baseline) it still fails.
+    from service.planning.planners import PlannerConfig
+    from service.planning.sampling import online_control_sampler
+    from service.planning.termination import Termination
+    from service.planning.terrain_planner import build_terrain_planner
+
+    stairs = Terrain.from_segments([[-2, 0.8, 0]] + [[0.8 + 0.6 * k, 1.4 + 0.6 * k, 0.1 * (k + 1)] for k in range(4)]
+                                   + [[3.2, 12, 0.4]])
+    start = (0.0, 2.5, 1.4)
+    planner = build_terrain_planner(None, PlannerConfig(planner="rrt-goal"), stairs, goal_x=6.0,
+                                    controls=online_control_sampler())
+    plan = planner.plan(start, GOAL, seed=0, termination=Termination(max_nodes=200))
+    assert plan.found and len({s.foothold[1] for s in plan.steps}) > 2  # it climbs
+    rates = {}
+    for blind in (False, True):
+        c = make_terrain_controller("online", None, GOAL, stairs, blind=blind)
+        ex = Executor(c, plan, start, GOAL, plant=Plant("fast", terrain=stairs), goal_x=6.0)
+        rates[blind] = ex.run(3, seed=0)[0].success_rate
+    assert rates[False] == 1.0 and rates[True] < 1.0
