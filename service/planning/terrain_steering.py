@@ -146,7 +146,8 @@ def probe_start(si, task: TerrainTask, start, force_max: tuple[float, float], n:
     none making a node, the start is a dead end for any control; some, the policy's steps failed, not the start."""
     head, nodes = probe(si, task, start, force_max, n, seed, where="the start")
     if nodes == 0:
-        return head + ": none makes a node, so no plan can leave this start; start elsewhere on the ground"
+        return (head + ": none makes a node, so this start is most likely a dead end (a count, not a proof: a "
+                "window narrower than the samples' spacing is missed); start elsewhere on the ground")
     return (head + f", and {nodes} would make a node: none of the policy's controls did (its table may not reach "
             "this state); plan from a start nearer the states its table holds")
 
