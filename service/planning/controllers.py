@@ -226,8 +226,12 @@ def make_controller(name: str, policy, goal, *, planner_config: PlannerConfig | 
     return Controller(law, following, name=name, goal=goal, lyapunov=lyapunov)
 
 
-#: The controllers that see the terrain (their laws: workers/terrain_laws.TERRAIN_LAWS), for a plant on one.
-TERRAIN_CONTROLLERS = tuple(TERRAIN_LAWS)
+#: A terrain plan's policy measuring the apex over the last foothold only: the paper's method on a terrain, the
+#: baseline a user compares with (every other flat law measures over its next foothold on a terrain plan).
+POLICY_BLIND = "policy-blind"
+#: The controllers for a plan made on a terrain only: those that see it (their laws:
+#: workers/terrain_laws.TERRAIN_LAWS), and the blind policy.
+TERRAIN_CONTROLLERS = (*TERRAIN_LAWS, POLICY_BLIND)
 
 
 def make_terrain_controller(name: str, policy, goal, terrain, *, planner_config: PlannerConfig | None = None,
@@ -237,10 +241,14 @@ def make_terrain_controller(name: str, policy, goal, terrain, *, planner_config:
     built on the terrain with law_options: margin, budget_ms, ...), or any of CONTROLLERS, its flat law measuring
     the apex over the foothold its control lands on (Controller.control_over_foothold); blind: over the last
     foothold, terrain-blind (the paper's method on a terrain: bench.terrain's blind baseline)."""
-    if name not in TERRAIN_CONTROLLERS:
+    if name == POLICY_BLIND:
+        name, blind = "policy", True
+    if name not in TERRAIN_LAWS:
         c = make_controller(name, policy, goal, planner_config=planner_config, lyapunov=lyapunov, robot=robot)
         if not blind:
             c.ground = (terrain, robot.params)
+        else:
+            c.name = POLICY_BLIND if name == "policy" else c.name
         return c
     lyapunov = robot.lyapunov() if lyapunov is None else lyapunov
     law = make_terrain_law(name, terrain, policy, lyapunov, robot=robot, **law_options)

@@ -45,7 +45,7 @@ Factor = Annotated[Finite, Field(ge=0.5, le=2.0)]
 #: The controllers' names, and after them the old ones still accepted (CONTROLLER_ALIASES: read as the new one).
 #: The terrain laws (TERRAIN_CONTROLLERS) run a plan made on a terrain only (a flat plan's execution with one is a 422).
 ControllerName = Literal["policy", "open-loop", "replan", "online", "online-replan", "online-adaptive",
-                         "online-foothold", "nmpc", "feedback"]
+                         "online-foothold", "nmpc", "policy-blind", "feedback"]
 PlantName = Literal["reference", "fast"]
 assert set(get_args(ControllerName)) == set(CONTROLLERS) | set(TERRAIN_CONTROLLERS) | set(CONTROLLER_ALIASES)
 assert set(get_args(PlantName)) == set(PLANTS)

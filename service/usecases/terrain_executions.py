@@ -26,7 +26,8 @@ from service.usecases.terrain_plans import is_terrain_plan, plan_terrain
 AnyTrial = Annotated[TerrainTrial | Trial, Field(union_mode="left_to_right")]
 
 TERRAIN_LAWS_HELP = ("; for a plan made on a terrain only: online-foothold (Eqs. 5-7 with the next touchdown on "
-                     "ground, a margin from its edges, one step of preview) and nmpc (a two-step nonlinear MPC)")
+                     "ground, a margin from its edges, one step of preview), nmpc (a two-step nonlinear MPC) and policy-blind (the "
+                     "policy measuring the apex over its last foothold: the paper's method, terrain-blind)")
 
 
 class ControllerOptions(BaseModel):

@@ -161,7 +161,8 @@ def test_execute_a_terrain_plan_prints_its_failures_by_reason(db, run, tmp_path)
               "--db", db, "--json")
     assert res.exit_code == 0, res.output
     plan_id = json.loads(res.stdout)["id"]
-    blind = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 3, "--push-sigma", 0.3, "--db", db)
+    blind = run("execute", "--plan", plan_id, "--plant", "fast", "--trials", 3, "--push-sigma", 0.3, "--controller",
+                "policy-blind", "--db", db)
     assert blind.exit_code == 0, blind.output
     # the terrain-blind policy trips on a riser: said as people read it (the JSON keeps the key "tripped")
     assert "tripped on a riser: 3" in blind.output and "0.0 %" in blind.output

@@ -134,10 +134,11 @@ def test_a_start_over_a_gap_or_a_flat_start_on_a_terrain_is_refused_clearly(plan
 def test_every_controller_runs_on_a_terrain_plant(plan):
     """Each controller of CONTROLLERS (those of the policy's law aside: they need one) terrain-blind, and the terrain laws, on rough
     ground under pushes: a trial ends in success or with a reason; the terrain laws reach the goal beyond goal_x."""
-    from service.planning.controllers import CONTROLLERS, TERRAIN_CONTROLLERS
+    from service.planning.controllers import CONTROLLERS, POLICY_BLIND, TERRAIN_CONTROLLERS
 
     terrain = tc.rough(sigma=0.05, seed=5)
-    for name in [n for n, (law, _) in CONTROLLERS.items() if law != "policy"] + list(TERRAIN_CONTROLLERS):
+    aware = [n for n in TERRAIN_CONTROLLERS if n != POLICY_BLIND]  # (the blind policy needs a policy)
+    for name in [n for n, (law, _) in CONTROLLERS.items() if law != "policy"] + aware:
         options = {"budget_ms": 20.0} if name == "nmpc" else {}
         ex = Executor(make_terrain_controller(name, None, GOAL, terrain, **options), plan, (0.0, *START), GOAL,
                       plant=Plant("fast", terrain=terrain), push_sigma=0.1, goal_x=6.0)
@@ -145,7 +146,7 @@ def test_every_controller_runs_on_a_terrain_plant(plan):
         assert t.success or t.reason, name
         assert t.success == (not t.reason) and (t.failure is None) == t.success  # a failure always says why
         assert all(r.apex is not None for r in t.records) and t.records[0].phase == "plan"
-        if name in TERRAIN_CONTROLLERS:
+        if name in aware:
             assert t.success, (name, t.reason)
 
 

@@ -50,7 +50,7 @@ def test_a_terrain_plan_runs_on_its_terrain_and_the_execution_names_it(ctx, stai
 
 def test_a_blind_controller_trips_on_the_stairs_with_the_reason(ctx, stairs_plan):
     # the policy sees (xdot, Y - h of its last foothold) only; pushed, its touchdowns meet the risers
-    ex = _run(ctx, stairs_plan.id, controller="policy", push_sigma=0.3)
+    ex = _run(ctx, stairs_plan.id, controller="policy-blind", push_sigma=0.3)
     assert ex.summary.success_rate == 0.0 and ex.summary.failures == {"tripped": 3}
     fast = TerrainPropagator(make_propagator("fast", PAPER.params, dt=PAPER.dt), STAIRS)
     for t in ex.trials:

@@ -66,7 +66,7 @@ def test_the_animation_walks_the_stairs_profile(client, stairs_plan):
 
 
 def test_a_tripped_trial_is_crossed_at_the_riser(client, stairs_plan):
-    ex = _execution(client, stairs_plan, trials=2, push_sigma=0.3)  # the terrain-blind policy trips (the REST test)
+    ex = _execution(client, stairs_plan, trials=2, push_sigma=0.3, controller="policy-blind")  # it trips (the REST test)
     assert {t["failure"] for t in ex["trials"]} == {"tripped"}
     frames = frames_of(client.get(f"/executions/{ex['id']}/animation.gif", params={"trial": 1}).content)
     red = lambda f: (f == rgb(FOOT)).all(axis=2)

@@ -89,7 +89,8 @@ def test_a_terrain_plan_executed_over_rest(client, trained):
     assert t["start_x"] == 0.0 and t["end_x"] >= 5.0 and t["goal_x"] == 5.0 and t["failure"] is None
     assert t["records"][0]["apex"] == [0.0, 2.0, 1.3] and len(t["records"][0]["foothold"]) == 2
     assert client.get(f"/executions/{ex['id']}").json()["trials"] == ex["trials"]
-    blind = client.post(f"/plans/{plan['id']}/executions", json={"trials": 3, "plant": "fast", "push_sigma": 0.3})
+    blind = client.post(f"/plans/{plan['id']}/executions", json={"trials": 3, "plant": "fast", "push_sigma": 0.3,
+                                                                  "controller": "policy-blind"})
     assert blind.status_code == 201 and blind.json()["summary"]["failures"] == {"tripped": 3}
     assert {x["failure"] for x in blind.json()["trials"]} == {"tripped"}
     # the pages say a failure as people read it; the JSON keeps its key (above)
