@@ -24,7 +24,7 @@ import numpy as np
 from service.planning.goal import GOAL_V
 from service.planning.planners import PlannerConfig, build_planner
 from service.planning.termination import Termination
-from service.planning.terrain_steering import FOOTHOLD_TRIES
+from service.planning.terrain_steering import control_over_foothold
 from workers.control_laws import ControlLaw, make_law
 from workers.model import OrbitalLyapunov
 from workers.model.descent import descend
@@ -173,15 +173,8 @@ class Controller:
         above the last foothold instead, the policy missed every plan whose ground changes height (a new user's
         trial: 0 % on stairs-up without pushes, where the plan's own controls replayed at 100 %)."""
         terrain, params = self.ground
-        h = apex[2] - x[1]
-        u = self.control(x, target)
-        for _ in range(FOOTHOLD_TRIES - 1):
-            d = descend(terrain, apex, float(u[0]), params)
-            if not d.ok or d.height == h:
-                break
-            h = d.height
-            u = self.control((x[0], apex[2] - h), target)
-        return u
+        return control_over_foothold(lambda y: self.control((x[0], y), target), terrain, params, apex,
+                                     apex[2] - x[1], x[1])
 
     def record(self) -> dict:
         """What the controller did in the trial, beside its steps (the Trial's fields)."""

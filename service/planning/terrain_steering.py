@@ -40,16 +40,23 @@ PROBE_CONTROLS = 2000
 def select_on_terrain(controls, task: TerrainTask, x_fixed, apex, y_rel: float, h_ref: float):
     """SELECT_INPUT on a terrain: the control sampler's control towards x_fixed at the relative state the
     stance will see, (xdot, Y - h_next), h_next found by iterating control and foothold (FOOTHOLD_TRIES)."""
-    X, xdot, Y = apex
-    params = task.propagator.params
-    h, y = h_ref, y_rel
-    u = controls.select(x_fixed, (xdot, y))
+    return control_over_foothold(lambda y: controls.select(x_fixed, (apex[1], y)), task.terrain,
+                                 task.propagator.params, apex, h_ref, y_rel)
+
+
+def control_over_foothold(choose, terrain, params, apex, h: float, y: float):
+    """choose(y)'s control at the apex height y = Y - h_next over the foothold that control's descent lands on:
+    the control for the last foothold's height h (y its Y - h), its descent's foothold, the control for that,
+    ... until the foothold stays (FOOTHOLD_TRIES at most). On a level run the first guess stands. SELECT_INPUT
+    of a terrain plan, and a flat law following one (Controller.control_over_foothold)."""
+    Y = apex[2]
+    u = choose(y)
     for _ in range(FOOTHOLD_TRIES - 1):
-        d = descend(task.terrain, apex, float(u[0]), params)
+        d = descend(terrain, apex, float(u[0]), params)
         if not d.ok or d.height == h:
             break
-        h, y = d.height, Y - d.height
-        u = controls.select(x_fixed, (xdot, y))
+        h = d.height
+        u = choose(Y - h)
     return u
 
 
