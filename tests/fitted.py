@@ -66,3 +66,18 @@ def perturbed_checkpoint(scale: float = 0.02, seed: int = 0) -> bytes:
     rng = np.random.default_rng(seed)
     return to_checkpoint({k: v * (1 + scale * rng.standard_normal(v.shape)) for k, v in load(row.checkpoint).items()},
                          meta)
+
+
+def fitted_sqlite_store(folder: Path) -> Path:
+    """A migrated SQLite store in folder holding the paper's table and the session's fitted policy: the CLI
+    tests' shared store (each module makes one). Its file's path."""
+    from db.store import Store
+    from tests.helpers import store_paper_table
+
+    path = folder / "h.db"
+    store = Store(f"sqlite:///{path}")
+    store.migrate()
+    store_paper_table(store)
+    add_fitted(store)
+    store.close()
+    return path

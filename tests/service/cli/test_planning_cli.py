@@ -17,8 +17,7 @@ from service.cli import cli
 from service.cli.common import cli_advice
 from service.planning.goal import GOAL_V
 from service.usecases.plans import NOT_FOR_PUSHES
-from tests.fitted import add_fitted
-from tests.helpers import store_paper_table
+from tests.fitted import fitted_sqlite_store
 from workers.model import DEFAULT_PARAMS, OrbitalLyapunov
 from workers.model.reference import step_reference
 from workers.reference_data import PAPER_SCENARIOS
@@ -37,13 +36,7 @@ def run():
 @pytest.fixture(scope="module")
 def db(tmp_path_factory):
     """A SQLite store with the paper's table and the session's fitted policy (shared by this module's plans)."""
-    folder = tmp_path_factory.mktemp("cli")
-    store = Store(f"sqlite:///{folder / 'h.db'}")
-    store.migrate()
-    store_paper_table(store)
-    add_fitted(store)
-    store.close()
-    return folder / "h.db"
+    return fitted_sqlite_store(tmp_path_factory.mktemp("cli"))
 
 
 def test_hopper_plan_plans_verifies_and_logs_the_plan(db, run):

@@ -6,13 +6,11 @@ import json
 import pytest
 from click.testing import CliRunner
 
-from db.store import Store
 from service.cli import cli
 from service.settings import Settings
 from service.usecases import plans
 from service.usecases.context import open_context
-from tests.fitted import add_fitted
-from tests.helpers import store_paper_table
+from tests.fitted import fitted_sqlite_store
 
 
 @pytest.fixture
@@ -23,13 +21,7 @@ def run():
 
 @pytest.fixture(scope="module")
 def db(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("plans-cli")
-    store = Store(f"sqlite:///{folder / 'h.db'}")
-    store.migrate()
-    store_paper_table(store)
-    add_fitted(store)
-    store.close()
-    return f"sqlite:///{folder / 'h.db'}"
+    return f"sqlite:///{fitted_sqlite_store(tmp_path_factory.mktemp('plans-cli'))}"
 
 
 def _rows(output: str) -> list[list[str]]:

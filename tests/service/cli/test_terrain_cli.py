@@ -10,11 +10,9 @@ import pytest
 from click.testing import CliRunner
 from PIL import Image, ImageSequence
 
-from db.store import Store
 from service.cli import cli
 from service.figures.terrain_plan_figure import GROUND
-from tests.fitted import add_fitted
-from tests.helpers import store_paper_table
+from tests.fitted import fitted_sqlite_store
 from workers.model import make_propagator, terrain_courses
 from workers.model.terrain_step import TerrainPropagator
 
@@ -27,13 +25,7 @@ def run():
 
 @pytest.fixture(scope="module")
 def db(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("terrain-cli")
-    store = Store(f"sqlite:///{folder / 'h.db'}")
-    store.migrate()
-    store_paper_table(store)
-    add_fitted(store)
-    store.close()
-    return f"sqlite:///{folder / 'h.db'}"
+    return f"sqlite:///{fitted_sqlite_store(tmp_path_factory.mktemp('terrain-cli'))}"
 
 
 def test_plan_on_stairs_prints_footholds_that_are_on_the_ground(db, run):
